@@ -1,0 +1,131 @@
+"""The PSO leg planner: three (or n) waypoints between two points, judged by the dense check.
+
+Particles are the free waypoints ``T1..Tn`` of a cubic-spline path (Eqs. 8-10), flattened to
+``3n`` numbers inside the workspace box; fitness is the path length (Eq. 4) plus the
+constraint penalty (Eqs. 5-7) on ``samples`` points (:class:`trajopt.LegObjective`).
+
+A sparse penalty can be cheated (a path can slip through a narrow peak between samples),
+so the returned path is judged by :func:`trajopt.check` alone. If that dense check fails,
+the planner runs again with four times the penalty samples, the previous best among the
+particles (``max_rounds`` rounds in all), and keeps the best path: the shortest clear one,
+else the least violating one, with ``feasible = False`` said plainly.
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from trajopt import Environment, FeasibilityReport, LegObjective, Path, check
+
+from .pso import PSOParams, PSOResult, minimize, preset
+
+__all__ = ["LegPlan", "plan_leg"]
+
+log = logging.getLogger(__name__)
+Array = NDArray[np.float64]
+
+
+@dataclass(frozen=True, eq=False)
+class LegPlan:
+    """A PSO-planned leg: the :class:`Path`, the optimiser's :class:`PSOResult` (of the kept
+    round), the dense-check :class:`FeasibilityReport`, arc ``length``, total ``time_s`` over
+    all ``rounds``, and the ``penalty_samples`` of the kept round."""
+
+    path: Path
+    result: PSOResult
+    report: FeasibilityReport
+    length: float
+    time_s: float
+    rounds: int
+    penalty_samples: int
+    preset: str
+
+    @property
+    def feasible(self) -> bool:
+        return self.report.feasible
+
+    @property
+    def success(self) -> bool:
+        return self.result.success and self.report.feasible
+
+    def to_dict(self, samples: bool = True) -> dict[str, Any]:
+        """The ``pso`` block of a ``mission.json`` leg (DESIGN.md), plus details."""
+        d: dict[str, Any] = {
+            "waypoints": self.path.waypoints.tolist(),
+            "length": self.length,
+            "time_s": self.time_s,
+            "iterations": self.result.iterations,
+            "converged_at": self.result.converged_at,
+            "history": self.result.history.tolist(),
+            "feasible": self.report.feasible,
+            "min_clearance": self.report.min_clearance,
+            "success": self.success,
+            "status": self.result.status if self.report.feasible else "infeasible",
+            "message": self.result.message if self.report.feasible else self.report.summary(),
+            "preset": self.preset,
+            "fitness": self.result.fun,
+            "nfev": self.result.nfev,
+            "rounds": self.rounds,
+            "penalty_samples": self.penalty_samples,
+            "spline": self.path.kind,
+            "check": self.report.to_dict(),
+        }
+        if samples:
+            d["samples"] = self.path.dense().tolist()
+        return d
+
+
+def _rank(plan: tuple[Path, FeasibilityReport]) -> tuple[int, float]:
+    path, rep = plan
+    return (0, path.length) if rep.feasible else (1, -rep.min_slack)
+
+
+def plan_leg(
+    env: Environment,
+    start: ArrayLike,
+    end: ArrayLike,
+    params: str | PSOParams | None = "paper",
+    n_waypoints: int = 3,
+    samples: int = 100,
+    seed: int | np.random.Generator | None = None,
+    max_rounds: int = 3,
+    **overrides: Any,
+) -> LegPlan:
+    """Plan one leg ``start -> end`` with PSO (Eqs. 2-10); see the module docstring.
+
+    ``params`` is a preset name or :class:`PSOParams`; ``overrides`` (e.g. ``particles=30``)
+    change its fields. The same ``seed`` gives a bit-identical plan.
+    """
+    prm = preset(params, **overrides)
+    rng = np.random.default_rng(seed)
+    s = np.asarray(start, float)
+    e = np.asarray(end, float)
+    t0 = time.perf_counter()
+    best: tuple[Path, FeasibilityReport, PSOResult, int] | None = None
+    x0 = None
+    n = int(samples)
+    rounds = 0
+    for rounds in range(1, max(1, int(max_rounds)) + 1):
+        obj = LegObjective(env, s, e, n_waypoints, n)
+        lo, hi = obj.bounds()
+        res = minimize(obj, lo, hi, prm, seed=rng, x0=x0)
+        path = obj.path(res.x)
+        rep = check(env, path)
+        if best is None or _rank((path, rep)) < _rank((best[0], best[1])):
+            best = (path, rep, res, n)
+        if rep.feasible:
+            break
+        log.info("leg %s -> %s: dense check failed with %d penalty samples (%s); retrying",
+                 s.tolist(), e.tolist(), n, rep.summary())
+        x0 = res.x
+        n *= 4
+    assert best is not None
+    path, rep, res, n_used = best
+    return LegPlan(path, res, rep, path.length, time.perf_counter() - t0, rounds, n_used,
+                   prm.name)

@@ -1,0 +1,251 @@
+"""Particle swarm optimisation over a box (Eqs. 2-3), vectorised over particles, ask/tell.
+
+The swarm knows nothing of paths: it minimises any ``f(X) -> (P,)`` that evaluates a whole
+population ``X (P, D)`` at once (the pymoo convention), inside ``lower <= x <= upper``.
+
+Each iteration (Eqs. 2-3, with ``p_g`` where the paper's Eq. 2 misprints ``x_g``)::
+
+    v <- w v + c1 r1 (p_i - x) + c2 r2 (p_g - x)        r1, r2 ~ U(0, 1) per dimension
+    v <- clip(v, -vmax, vmax)                          vmax = vmax_fraction * (upper - lower)
+    x <- x + v ;  x outside the box is put back on it and that velocity component zeroed
+
+The velocity clamp is what keeps the paper's ``w = 1.2 > 1`` from diverging: with ``w > 1``
+plain PSO's velocities grow geometrically. The ``paper`` preset keeps Table 2's numbers
+(M = 50, k = 100, w = 1.2, c1 = c2 = 2) with ``vmax = 0.2 * span``, a common choice in the
+PSO literature (Eberhart & Shi 2000). Beside it: ``constriction`` (Clerc & Kennedy 2002,
+chi = 0.7298, c1 = c2 = 1.49618, the convergent standard) and ``inertia`` (Shi & Eberhart
+1998, w falling linearly from 0.9 to 0.4).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field, replace
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from trajopt.result import SolverResult
+
+__all__ = ["PSOParams", "PRESETS", "PSO", "PSOResult", "minimize", "preset", "settled_at"]
+
+Array = NDArray[np.float64]
+Objective = Callable[[Array], ArrayLike]
+
+
+@dataclass(frozen=True)
+class PSOParams:
+    """Swarm settings. ``w_end`` set -> inertia falls linearly from ``w`` to ``w_end``.
+
+    ``vmax_fraction`` is the velocity clamp as a fraction of the box span per dimension
+    (``None``: no clamp; only safe with ``w < 1``).
+    """
+
+    particles: int = 50
+    iterations: int = 100
+    w: float = 1.2
+    c1: float = 2.0
+    c2: float = 2.0
+    vmax_fraction: float | None = 0.2
+    w_end: float | None = None
+    name: str = "custom"
+
+    def __post_init__(self) -> None:
+        if int(self.particles) < 2:
+            raise ValueError(f"pso.particles: need at least 2, got {self.particles}")
+        if int(self.iterations) < 1:
+            raise ValueError(f"pso.iterations: need at least 1, got {self.iterations}")
+        for key in ("w", "c1", "c2"):
+            v = getattr(self, key)
+            if not math.isfinite(v) or v < 0:
+                raise ValueError(f"pso.{key}: must be a finite number >= 0, got {v}")
+        if self.vmax_fraction is not None and not (0 < self.vmax_fraction <= 1):
+            raise ValueError(f"pso.vmax_fraction: must be in (0, 1], got {self.vmax_fraction}")
+
+    def inertia(self, k: int) -> float:
+        """Inertia weight at iteration ``k`` (0-based)."""
+        if self.w_end is None or self.iterations <= 1:
+            return self.w
+        return self.w + (self.w_end - self.w) * k / (self.iterations - 1)
+
+    def to_dict(self) -> dict[str, Any]:
+        return dict(self.__dict__)
+
+
+PRESETS: dict[str, PSOParams] = {
+    "paper": PSOParams(50, 100, w=1.2, c1=2.0, c2=2.0, vmax_fraction=0.2, name="paper"),
+    "constriction": PSOParams(
+        50, 100, w=0.7298, c1=1.49618, c2=1.49618, vmax_fraction=0.5, name="constriction"
+    ),
+    "inertia": PSOParams(
+        50, 100, w=0.9, w_end=0.4, c1=2.0, c2=2.0, vmax_fraction=0.2, name="inertia"
+    ),
+}
+
+
+def preset(p: str | PSOParams | None, **overrides: Any) -> PSOParams:
+    """A preset by name (``paper``, ``constriction``, ``inertia``) or the given params."""
+    if p is None:
+        p = "paper"
+    if isinstance(p, str):
+        if p not in PRESETS:
+            raise ValueError(f"pso.preset: unknown preset {p!r} (choose from {sorted(PRESETS)})")
+        p = PRESETS[p]
+    return replace(p, **overrides) if overrides else p
+
+
+def settled_at(history: ArrayLike, rtol: float = 1e-9) -> int:
+    """First iteration (1-based) from which the best value stays within ``rtol`` of the final."""
+    h = np.asarray(history, float)
+    if h.size == 0:
+        return 0
+    final = h[-1]
+    tol = rtol * max(1.0, abs(final)) if math.isfinite(final) else 0.0
+    far = np.nonzero(np.abs(h - final) > tol)[0]
+    return int(far[-1] + 2) if far.size else 1
+
+
+@dataclass(frozen=True)
+class PSOResult(SolverResult):
+    """PSO outcome: best ``x (D,)``, ``fun``, best-per-iteration ``history (k,)``, ``nfev``,
+    and ``converged_at``, the iteration from which the best no longer changed."""
+
+    x: Array
+    fun: float
+    nfev: int
+    history: Array
+    converged_at: int
+
+
+@dataclass(eq=False)
+class PSO:
+    """The swarm as an ask/tell optimiser (Eqs. 2-3).
+
+    ``ask()`` returns the positions to evaluate, ``(P, D)``; ``tell(f)`` takes their values
+    ``(P,)``, updates personal and global bests and moves the swarm. ``seed`` may be an int
+    or a ``numpy.random.Generator``; the same seed gives bit-identical runs.
+    """
+
+    lower: ArrayLike
+    upper: ArrayLike
+    params: PSOParams = field(default_factory=lambda: PRESETS["paper"])
+    seed: int | np.random.Generator | None = None
+    x0: ArrayLike | None = None
+
+    def __post_init__(self) -> None:
+        lo = np.asarray(self.lower, float).ravel()
+        hi = np.asarray(self.upper, float).ravel()
+        if lo.shape != hi.shape or not np.all(np.isfinite(lo)) or not np.all(np.isfinite(hi)):
+            raise ValueError("pso.bounds: lower and upper must be finite and of one shape")
+        if np.any(hi <= lo):
+            raise ValueError("pso.bounds: need lower < upper in every dimension")
+        self.lower, self.upper = lo, hi
+        self.rng = np.random.default_rng(self.seed)
+        p, d = int(self.params.particles), lo.size
+        span = hi - lo
+        self.vmax = None if self.params.vmax_fraction is None else self.params.vmax_fraction * span
+        self.x = lo + self.rng.random((p, d)) * span
+        if self.x0 is not None:
+            seeds = np.atleast_2d(np.asarray(self.x0, float))[:p]
+            self.x[: len(seeds)] = np.clip(seeds, lo, hi)
+        vlim = span if self.vmax is None else self.vmax
+        self.v = (2.0 * self.rng.random((p, d)) - 1.0) * vlim
+        self.pbest = self.x.copy()
+        self.pbest_f = np.full(p, np.inf)
+        self.gbest = self.x[0].copy()
+        self.gbest_f = math.inf
+        self.k = 0
+        self.nfev = 0
+        self.history: list[float] = []
+
+    @property
+    def dim(self) -> int:
+        return int(self.lower.size)
+
+    def ask(self) -> Array:
+        """Positions to evaluate next: ``(P, D)`` (a copy; changing it changes nothing)."""
+        return self.x.copy()
+
+    def tell(self, f: ArrayLike) -> None:
+        """Values ``(P,)`` of the last ``ask()``; NaN counts as +inf. Then Eqs. 2-3."""
+        f = np.asarray(f, float).reshape(-1)
+        if f.shape[0] != self.x.shape[0]:
+            raise ValueError(f"pso.tell: expected {self.x.shape[0]} values, got {f.shape[0]}")
+        f = np.where(np.isnan(f), np.inf, f)
+        self.nfev += f.size
+        better = f < self.pbest_f
+        self.pbest[better] = self.x[better]
+        self.pbest_f[better] = f[better]
+        i = int(np.argmin(self.pbest_f))
+        if self.pbest_f[i] < self.gbest_f:
+            self.gbest_f = float(self.pbest_f[i])
+            self.gbest = self.pbest[i].copy()
+        self.history.append(self.gbest_f)
+        self._move()
+        self.k += 1
+
+    def _move(self) -> None:
+        """Eqs. 2-3 with the velocity clamp and absorbing walls."""
+        prm = self.params
+        r1 = self.rng.random(self.x.shape)
+        r2 = self.rng.random(self.x.shape)
+        v = prm.inertia(self.k) * self.v
+        v += prm.c1 * r1 * (self.pbest - self.x)
+        v += prm.c2 * r2 * (self.gbest - self.x)
+        if self.vmax is not None:
+            np.clip(v, -self.vmax, self.vmax, out=v)
+        x = self.x + v
+        out = (x < self.lower) | (x > self.upper)
+        np.clip(x, self.lower, self.upper, out=x)
+        v[out] = 0.0
+        self.x, self.v = x, v
+
+    def result(self, t0: float | None = None, message: str | None = None) -> PSOResult:
+        h = np.asarray(self.history, float)
+        ok = math.isfinite(self.gbest_f)
+        return PSOResult(
+            success=ok,
+            status="max_iterations" if ok else "no_finite_value",
+            message=message
+            or (
+                f"{self.k} iterations of {self.params.particles} particles"
+                if ok
+                else "no particle had a finite objective value"
+            ),
+            iterations=self.k,
+            time_s=0.0 if t0 is None else time.perf_counter() - t0,
+            x=self.gbest.copy(),
+            fun=self.gbest_f,
+            nfev=self.nfev,
+            history=h,
+            converged_at=settled_at(h),
+        )
+
+
+def minimize(
+    f: Objective,
+    lower: ArrayLike,
+    upper: ArrayLike,
+    params: str | PSOParams | None = "paper",
+    seed: int | np.random.Generator | None = None,
+    x0: ArrayLike | None = None,
+    callback: Callable[[PSO], Any] | None = None,
+) -> PSOResult:
+    """Minimise the vectorised ``f(X (P, D)) -> (P,)`` over the box (Eqs. 2-3).
+
+    ``x0`` (``(D,)`` or ``(K, D)``) replaces the first K random particles. ``callback(pso)``
+    runs after every iteration; returning True stops early. Never raises for a bad objective
+    value: NaN counts as +inf and a run without any finite value has ``success=False``.
+    """
+    t0 = time.perf_counter()
+    pso = PSO(lower, upper, preset(params), seed, x0)
+    stopped = None
+    for _ in range(pso.params.iterations):
+        pso.tell(f(pso.x))
+        if callback is not None and callback(pso):
+            stopped = f"stopped by callback after {pso.k} iterations"
+            break
+    return pso.result(t0, stopped)

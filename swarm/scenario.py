@@ -1,0 +1,506 @@
+"""Scenarios: an Environment, the start, the fires and planner settings; TOML/JSON files, built-ins.
+
+The file format is the contract of DESIGN.md (TOML; JSON with the same keys also loads)::
+
+    name = "yan2024"
+    units = "m"                 # optional
+    scale = 1.0                 # optional, metres per unit
+    [workspace]  lower = [0, 0, 0]  upper = [100, 100, 100]
+    [terrain]    kind = "gaussian_hills"  base = 0.0
+                 hills = [{ center = [25, 45], height = 67, spread = [7, 8] }, ...]
+                 # or kind = "heightmap" with x = [...], y = [...], heights = [[...], ...]
+                 # (heights[j][i] at (x[i], y[j]))
+    [start]      position = [0, 0, 0]
+    [[fires]]    name = "F1"  position = [44, 59, 30]  hill = 0   # hill optional
+    [planner]    clearance = 0.5   # optional, and the other PlannerSettings keys
+
+Everything is validated when loaded; a bad file raises :class:`ScenarioError` (a
+``ValueError``) whose one-line message names the key and the value.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import sys
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field, fields, replace
+from importlib import resources
+from pathlib import Path as FilePath
+from typing import Any
+
+import numpy as np
+
+from trajopt.environment import Environment, Workspace
+from trajopt.terrain import GaussianHills, Heightmap, Hill
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover
+    import tomli as tomllib
+
+__all__ = [
+    "Fire",
+    "PlannerSettings",
+    "Scenario",
+    "ScenarioError",
+    "builtin_names",
+    "load_scenario",
+    "random_scenario",
+    "GROUND_TOL",
+]
+
+#: How far below the terrain a start or fire may sit (numerical slack for "on the ground").
+GROUND_TOL = 1e-6
+
+
+class ScenarioError(ValueError):
+    """A scenario that cannot be used; the message names the key and the value."""
+
+
+# --------------------------------------------------------------------------------------------
+# value types
+
+
+@dataclass(frozen=True)
+class Fire:
+    """A fire point ``position = (x, y, z)``; ``hill`` indexes the terrain's hills (Table 3)."""
+
+    name: str
+    position: tuple[float, float, float]
+    hill: int | None = None
+
+    def to_dict(self) -> dict[str, Any]:
+        d: dict[str, Any] = {"name": self.name, "position": list(self.position)}
+        if self.hill is not None:
+            d["hill"] = self.hill
+        return d
+
+
+@dataclass(frozen=True)
+class PlannerSettings:
+    """The ``[planner]`` table. Clearance is the margin above terrain between the endpoints;
+    ``clearance_ramp`` the distance over which it ramps up from the endpoints (default
+    ``max(2 * clearance, 1)``); ``waypoints`` the free points per PSO path (paper: 3);
+    ``preset`` the PSO preset; ``particles``/``iterations`` override the preset's;
+    ``samples`` the penalty samples per path."""
+
+    clearance: float = 0.5
+    clearance_ramp: float | None = None
+    waypoints: int = 3
+    preset: str = "paper"
+    particles: int | None = None
+    iterations: int | None = None
+    samples: int = 100
+
+    def to_dict(self) -> dict[str, Any]:
+        return {k: v for k, v in self.__dict__.items() if v is not None}
+
+
+@dataclass(frozen=True, eq=False)
+class Scenario:
+    """A complete problem: the world (:class:`Environment`), the start, the fires, settings.
+
+    ``start`` and fire positions are 3-tuples in the scenario's length ``units``; ``scale``
+    is metres per unit (for exports).
+    """
+
+    name: str
+    environment: Environment
+    start: tuple[float, float, float]
+    fires: tuple[Fire, ...]
+    planner: PlannerSettings = field(default_factory=PlannerSettings)
+    units: str = "m"
+    scale: float = 1.0
+
+    @property
+    def terrain(self) -> GaussianHills | Heightmap:
+        return self.environment.terrain
+
+    @property
+    def workspace(self) -> Workspace:
+        return self.environment.workspace
+
+    def fire(self, name: str) -> Fire:
+        for f in self.fires:
+            if f.name == name:
+                return f
+        raise KeyError(name)
+
+    def waypoints_sequence(self) -> list[tuple[str, np.ndarray]]:
+        """The mission order: ``[("start", S), ("F1", F1), ...]`` (Fig. 6)."""
+        return [("start", np.asarray(self.start))] + [
+            (f.name, np.asarray(f.position)) for f in self.fires
+        ]
+
+    def to_dict(self) -> dict[str, Any]:
+        """The scenario in file form (the keys of DESIGN.md)."""
+        return {
+            "name": self.name,
+            "units": self.units,
+            "scale": self.scale,
+            "workspace": self.workspace.to_dict(),
+            "terrain": self.terrain.to_dict(),
+            "start": {"position": list(self.start)},
+            "fires": [f.to_dict() for f in self.fires],
+            "planner": self.planner.to_dict(),
+        }
+
+    @classmethod
+    def from_dict(cls, d: Mapping[str, Any], source: str = "scenario") -> Scenario:
+        """Validate and build (raises :class:`ScenarioError` naming the key)."""
+        return _parse(d, source)
+
+    def to_toml(self) -> str:
+        return _to_toml(self.to_dict())
+
+    def to_json(self) -> str:
+        return json.dumps(self.to_dict(), indent=2)
+
+    def replace(self, **changes: Any) -> Scenario:
+        """A copy with fields changed (re-validated)."""
+        return _parse(replace(self, **changes).to_dict(), self.name)
+
+
+# --------------------------------------------------------------------------------------------
+# loading
+
+
+def builtin_names() -> list[str]:
+    """Names of the scenarios shipped with the package (``yan2024``, ...)."""
+    files = resources.files("swarm").joinpath("data")
+    return sorted(p.name[:-5] for p in files.iterdir() if p.name.endswith(".toml"))
+
+
+def load_scenario(spec: str | FilePath | Mapping[str, Any] = "yan2024") -> Scenario:
+    """A scenario from a built-in name, a ``.toml``/``.json`` file, or a mapping."""
+    if isinstance(spec, Mapping):
+        return _parse(spec, "scenario")
+    s = str(spec)
+    if s in builtin_names():
+        text = resources.files("swarm").joinpath("data", f"{s}.toml").read_text()
+        return _parse(_loads(text, "toml", s), s)
+    p = FilePath(s)
+    if not p.exists():
+        raise ScenarioError(
+            f"scenario: no file {s!r} and no built-in of that name (built-ins: "
+            f"{', '.join(builtin_names())})"
+        )
+    try:
+        text = p.read_text()
+    except (OSError, UnicodeDecodeError) as e:
+        raise ScenarioError(f"{p.name}: cannot read: {e}") from None
+    kind = "json" if p.suffix.lower() == ".json" else "toml"
+    return _parse(_loads(text, kind, p.name), p.name)
+
+
+def _loads(text: str, kind: str, source: str) -> dict[str, Any]:
+    try:
+        if kind == "json":
+            d = json.loads(text)
+        else:
+            d = tomllib.loads(text)
+    except json.JSONDecodeError as e:
+        raise ScenarioError(f"{source}: not valid JSON: {e}") from None
+    except tomllib.TOMLDecodeError as e:
+        raise ScenarioError(f"{source}: not valid TOML: {e}") from None
+    if not isinstance(d, dict):
+        raise ScenarioError(f"{source}: the top level must be a table")
+    return d
+
+
+# --------------------------------------------------------------------------------------------
+# validation
+
+
+class _V:
+    """Small validators that raise ScenarioError('<source>: <key>: <problem>, got <value>')."""
+
+    def __init__(self, source: str) -> None:
+        self.source = source
+
+    def fail(self, key: str, problem: str, value: Any = ...) -> ScenarioError:
+        got = "" if value is ... else f", got {_show(value)}"
+        return ScenarioError(f"{self.source}: {key}: {problem}{got}")
+
+    def table(self, d: Any, key: str, allowed: Sequence[str], required: Sequence[str] = ()):
+        if not isinstance(d, Mapping):
+            raise self.fail(key or "top level", "must be a table", d)
+        for k in d:
+            if k not in allowed:
+                where = f"{key}.{k}" if key else str(k)
+                raise self.fail(where, f"unknown key (allowed: {', '.join(allowed)})")
+        for k in required:
+            if k not in d:
+                raise self.fail(f"{key}.{k}" if key else k, "is required")
+        return d
+
+    def number(self, v: Any, key: str, *, positive: bool = False, nonneg: bool = False) -> float:
+        if isinstance(v, bool) or not isinstance(v, (int, float)):
+            raise self.fail(key, "must be a number", v)
+        x = float(v)
+        if not math.isfinite(x):
+            raise self.fail(key, "must be finite", v)
+        if positive and x <= 0:
+            raise self.fail(key, "must be positive", v)
+        if nonneg and x < 0:
+            raise self.fail(key, "must be >= 0", v)
+        return x
+
+    def integer(self, v: Any, key: str, lo: int | None = None) -> int:
+        if isinstance(v, bool) or not isinstance(v, int):
+            raise self.fail(key, "must be an integer", v)
+        if lo is not None and v < lo:
+            raise self.fail(key, f"must be >= {lo}", v)
+        return int(v)
+
+    def string(self, v: Any, key: str) -> str:
+        if not isinstance(v, str) or not v:
+            raise self.fail(key, "must be a non-empty string", v)
+        return v
+
+    def vector(self, v: Any, key: str, n: int, **kw: bool) -> tuple[float, ...]:
+        if not isinstance(v, (list, tuple)) or len(v) != n:
+            raise self.fail(key, f"must be a list of {n} numbers", v)
+        return tuple(self.number(x, f"{key}[{i}]", **kw) for i, x in enumerate(v))
+
+    def array(self, v: Any, key: str, ndim: int) -> np.ndarray:
+        try:
+            a = np.asarray(v, dtype=float)
+        except (TypeError, ValueError):
+            raise self.fail(key, f"must be a {ndim}-D array of numbers") from None
+        if a.ndim != ndim:
+            raise self.fail(key, f"must be a {ndim}-D array of numbers (got {a.ndim}-D)")
+        if not np.all(np.isfinite(a)):
+            raise self.fail(key, "must hold finite numbers only (NaN/inf found)")
+        return a
+
+
+def _show(v: Any) -> str:
+    s = repr(v) if not isinstance(v, float) else str(v)
+    return s if len(s) <= 60 else s[:57] + "..."
+
+
+_TOP = ("name", "units", "scale", "workspace", "terrain", "start", "fires", "planner")
+_PLANNER = tuple(f.name for f in fields(PlannerSettings))
+
+
+def _parse(d: Mapping[str, Any], source: str) -> Scenario:
+    v = _V(source)
+    v.table(d, "", _TOP, ("workspace", "terrain", "start", "fires"))
+    name = v.string(d.get("name", source), "name")
+    units = v.string(d.get("units", "m"), "units")
+    scale = v.number(d.get("scale", 1.0), "scale", positive=True)
+
+    ws_d = v.table(d["workspace"], "workspace", ("lower", "upper"), ("lower", "upper"))
+    lo = v.vector(ws_d["lower"], "workspace.lower", 3)
+    hi = v.vector(ws_d["upper"], "workspace.upper", 3)
+    for i, axis in enumerate("xyz"):
+        if lo[i] >= hi[i]:
+            raise v.fail(f"workspace.upper[{i}]", f"must exceed workspace.lower[{i}] ({axis})",
+                         hi[i])
+    workspace = Workspace(lo, hi)
+
+    terrain = _parse_terrain(v, d["terrain"])
+
+    pl_d = v.table(d.get("planner", {}), "planner", _PLANNER)
+    pl = PlannerSettings(
+        clearance=v.number(pl_d.get("clearance", 0.5), "planner.clearance", nonneg=True),
+        clearance_ramp=(
+            None if "clearance_ramp" not in pl_d
+            else v.number(pl_d["clearance_ramp"], "planner.clearance_ramp", positive=True)
+        ),
+        waypoints=v.integer(pl_d.get("waypoints", 3), "planner.waypoints", 1),
+        preset=v.string(pl_d.get("preset", "paper"), "planner.preset"),
+        particles=(None if "particles" not in pl_d
+                   else v.integer(pl_d["particles"], "planner.particles", 2)),
+        iterations=(None if "iterations" not in pl_d
+                    else v.integer(pl_d["iterations"], "planner.iterations", 1)),
+        samples=v.integer(pl_d.get("samples", 100), "planner.samples", 10),
+    )
+    from .pso import PRESETS
+
+    if pl.preset not in PRESETS:
+        raise v.fail("planner.preset", f"unknown preset (choose from {', '.join(PRESETS)})",
+                     pl.preset)
+    env = Environment(terrain, workspace, pl.clearance, pl.clearance_ramp)
+
+    st_d = v.table(d["start"], "start", ("position",), ("position",))
+    start = v.vector(st_d["position"], "start.position", 3)
+    _check_point(v, env, start, "start.position")
+
+    fires_d = d["fires"]
+    if not isinstance(fires_d, list):
+        raise v.fail("fires", "must be a list of tables ([[fires]])", fires_d)
+    if not fires_d:
+        raise v.fail("fires", "needs at least one fire")
+    n_hills = len(terrain.hills) if isinstance(terrain, GaussianHills) else 0
+    fires = []
+    seen = set()
+    for i, f in enumerate(fires_d):
+        key = f"fires[{i}]"
+        v.table(f, key, ("name", "position", "hill"), ("position",))
+        fname = v.string(f.get("name", f"F{i + 1}"), f"{key}.name")
+        if fname in seen:
+            raise v.fail(f"{key}.name", "duplicate fire name", fname)
+        seen.add(fname)
+        pos = v.vector(f["position"], f"{key}.position", 3)
+        _check_point(v, env, pos, f"{key}.position")
+        hill = None
+        if "hill" in f:
+            hill = v.integer(f["hill"], f"{key}.hill", 0)
+            if hill >= n_hills:
+                raise v.fail(f"{key}.hill", f"must index terrain.hills (0..{n_hills - 1})", hill)
+        fires.append(Fire(fname, pos, hill))
+    return Scenario(name, env, start, tuple(fires), pl, units, scale)
+
+
+def _parse_terrain(v: _V, t: Any) -> GaussianHills | Heightmap:
+    if not isinstance(t, Mapping):
+        raise v.fail("terrain", "must be a table", t)
+    kind = t.get("kind", "gaussian_hills")
+    if kind == "gaussian_hills":
+        v.table(t, "terrain", ("kind", "base", "hills"), ("hills",))
+        base = v.number(t.get("base", 0.0), "terrain.base")
+        hills_d = t["hills"]
+        if not isinstance(hills_d, list):
+            raise v.fail("terrain.hills", "must be a list of tables", hills_d)
+        hills = []
+        for i, h in enumerate(hills_d):
+            key = f"terrain.hills[{i}]"
+            v.table(h, key, ("center", "height", "spread"), ("center", "height", "spread"))
+            hills.append(Hill(
+                center=v.vector(h["center"], f"{key}.center", 2),
+                height=v.number(h["height"], f"{key}.height", positive=True),
+                spread=v.vector(h["spread"], f"{key}.spread", 2, positive=True),
+            ))
+        return GaussianHills(tuple(hills), base)
+    if kind == "heightmap":
+        v.table(t, "terrain", ("kind", "x", "y", "heights"), ("x", "y", "heights"))
+        x = v.array(t["x"], "terrain.x", 1)
+        y = v.array(t["y"], "terrain.y", 1)
+        z = v.array(t["heights"], "terrain.heights", 2)
+        try:
+            return Heightmap(x, y, z)
+        except ValueError as e:
+            raise ScenarioError(f"{v.source}: {e}") from None
+    raise v.fail("terrain.kind", "unknown kind (use 'gaussian_hills' or 'heightmap')", kind)
+
+
+def _check_point(v: _V, env: Environment, p: tuple[float, ...], key: str) -> None:
+    ws = env.workspace
+    if not ws.contains(np.asarray(p)):
+        raise v.fail(key, f"must lie inside the workspace {list(ws.lower)}..{list(ws.upper)}",
+                     list(p))
+    ground = float(env.terrain.height(p[0], p[1]))
+    if p[2] < ground - GROUND_TOL:
+        raise v.fail(key, f"is under the terrain (ground there is {ground:.6g})", list(p))
+
+
+# --------------------------------------------------------------------------------------------
+# writing TOML (the scenario's fixed structure; no dependency needed)
+
+
+def _toml_value(x: Any) -> str:
+    if isinstance(x, bool):
+        return "true" if x else "false"
+    if isinstance(x, (int, np.integer)):
+        return str(int(x))
+    if isinstance(x, (float, np.floating)):
+        x = float(x)
+        return str(int(x)) if x.is_integer() and abs(x) < 1e15 else repr(x)
+    if isinstance(x, str):
+        return json.dumps(x)
+    if isinstance(x, (list, tuple)):
+        return "[" + ", ".join(_toml_value(e) for e in x) + "]"
+    if isinstance(x, Mapping):
+        return "{ " + ", ".join(f"{k} = {_toml_value(e)}" for k, e in x.items()) + " }"
+    raise TypeError(f"cannot write {type(x).__name__} to TOML")
+
+
+def _to_toml(d: Mapping[str, Any]) -> str:
+    lines = [f"{k} = {_toml_value(d[k])}" for k in ("name", "units", "scale") if k in d]
+    for table in ("workspace", "terrain", "start", "planner"):
+        if table not in d or not d[table]:
+            continue
+        lines += ["", f"[{table}]"]
+        for k, x in d[table].items():
+            if k == "hills":
+                lines.append("hills = [")
+                lines += [f"  {_toml_value(h)}," for h in x]
+                lines.append("]")
+            elif k == "heights":
+                lines.append("heights = [")
+                lines += [f"  {_toml_value(row)}," for row in x]
+                lines.append("]")
+            else:
+                lines.append(f"{k} = {_toml_value(x)}")
+    for f in d.get("fires", []):
+        lines += ["", "[[fires]]"] + [f"{k} = {_toml_value(x)}" for k, x in f.items()]
+    return "\n".join(lines) + "\n"
+
+
+# --------------------------------------------------------------------------------------------
+# random scenarios for experiments and property tests
+
+
+def random_scenario(
+    seed: int | np.random.Generator | None = 0,
+    n_hills: int | tuple[int, int] = (3, 15),
+    n_fires: int | tuple[int, int] = (2, 6),
+    narrow: float = 0.3,
+    blockers: float = 0.5,
+    size: float = 100.0,
+    clearance: float = 0.5,
+    name: str | None = None,
+) -> Scenario:
+    """A varied, valid scenario on a ``size``-square workspace (height ``size``).
+
+    ``n_hills``/``n_fires`` are counts or inclusive ranges. A fraction ``narrow`` of hills
+    are narrow steep peaks (spread 1-2.5, the kind a sparse penalty can tunnel through);
+    a fraction ``blockers`` of hills is put on the straight line between consecutive mission
+    points, so legs must climb over or detour around them. Fires sit on the terrain surface
+    or up to 5 units above it (often on steep slopes); the start is on the ground at a corner.
+    """
+    rng = np.random.default_rng(seed)
+    pick = (lambda r: int(r) if np.isscalar(r) else int(rng.integers(r[0], r[1] + 1)))
+    nh, nf = pick(n_hills), pick(n_fires)
+    L = float(size)
+    fires_xy = rng.uniform(0.12 * L, 0.88 * L, size=(nf, 2))
+    start_xy = np.array([0.0, 0.0]) if rng.random() < 0.5 else np.array([L, 0.0])
+    route = np.vstack([start_xy, fires_xy])
+    hills = []
+    for _ in range(nh):
+        if rng.random() < blockers and len(route) > 1:
+            k = int(rng.integers(0, len(route) - 1))
+            c = route[k] + rng.uniform(0.3, 0.7) * (route[k + 1] - route[k])
+            c = c + rng.normal(0, 0.03 * L, 2)
+        else:
+            c = rng.uniform(0.05 * L, 0.95 * L, 2)
+        if rng.random() < narrow:
+            spread = rng.uniform(0.01, 0.025, 2) * L
+            height = rng.uniform(0.4, 0.9) * L
+        else:
+            spread = rng.uniform(0.03, 0.12, 2) * L
+            height = rng.uniform(0.2, 0.85) * L
+        hills.append(Hill(tuple(np.clip(c, 0, L)), float(height), tuple(spread)))
+    terrain = GaussianHills(tuple(hills), 0.0)
+    zmax = L
+    fires = []
+    for i, (x, y) in enumerate(fires_xy):
+        ground = float(terrain.height(x, y))
+        z = min(ground + (0.0 if rng.random() < 0.3 else rng.uniform(0.0, 0.05 * L)),
+                0.98 * zmax)
+        if z < ground:  # a peak above the ceiling: move the fire to the peak's foot
+            z = ground
+        fires.append({"name": f"F{i + 1}", "position": [float(x), float(y), float(z)]})
+    fires = [f for f in fires if f["position"][2] <= zmax]
+    d = {
+        "name": name or f"random-{seed}",
+        "workspace": {"lower": [0.0, 0.0, 0.0], "upper": [L, L, zmax]},
+        "terrain": terrain.to_dict(),
+        "start": {"position": [*map(float, start_xy), float(terrain.height(*start_xy))]},
+        "fires": fires or [{"name": "F1", "position": [L / 2, L / 2, zmax * 0.98]}],
+        "planner": {"clearance": clearance},
+    }
+    return _parse(d, d["name"])

@@ -1,0 +1,187 @@
+"""Paths: free waypoints between two fixed endpoints, smoothed by a cubic B-spline (Eqs. 4, 8-10).
+
+A :class:`Path` is the start ``S``, the end ``E`` and ``n`` free points ``T1..Tn`` plus the kind
+of spline basis (:mod:`trajopt.spline`). Every method - PSO, CasADi NLP, SCP - and every
+report measures length with the same function, :func:`polyline_length` (Eq. 4), on samples
+of the same spline, so comparisons are like for like.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from functools import cached_property
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from .spline import SplineBasis, SplineKind, basis
+
+__all__ = ["Path", "polyline_length", "DENSE_SPACING", "DENSE_MIN_POINTS"]
+
+Array = NDArray[np.float64]
+
+#: Default spacing of :meth:`Path.dense` samples (length units) and their minimum count.
+DENSE_SPACING = 0.2
+DENSE_MIN_POINTS = 1000
+_FINE = 4001  # parameter samples used to measure arc length before resampling
+
+
+def polyline_length(samples: ArrayLike) -> Array:
+    """Eq. 4: ``sum_i |p_{i+1} - p_i|`` over axis -2 of ``samples (..., S, 3)`` -> ``(...)``."""
+    p = np.asarray(samples, float)
+    d = np.diff(p, axis=-2)
+    return np.sqrt((d * d).sum(axis=-1)).sum(axis=-1)
+
+
+@dataclass(frozen=True, eq=False)
+class Path:
+    """A smoothed leg: ``start (3,)``, free ``waypoints (n, 3)``, ``end (3,)`` and a basis kind.
+
+    ``kind="interp"`` passes through every point (the paper's PSO paths); ``kind="bspline"``
+    treats the waypoints as control points (the refiners). See :mod:`trajopt.spline`.
+    """
+
+    start: Array
+    end: Array
+    waypoints: Array
+    kind: SplineKind = "interp"
+
+    def __post_init__(self) -> None:
+        s = np.asarray(self.start, float).reshape(3).copy()
+        e = np.asarray(self.end, float).reshape(3).copy()
+        w = np.asarray(self.waypoints, float).reshape(-1, 3).copy()
+        for a in (s, e, w):
+            a.setflags(write=False)
+        object.__setattr__(self, "start", s)
+        object.__setattr__(self, "end", e)
+        object.__setattr__(self, "waypoints", w)
+
+    # -- construction -----------------------------------------------------------------------
+    @classmethod
+    def straight(
+        cls, start: ArrayLike, end: ArrayLike, n: int = 3, kind: SplineKind = "interp"
+    ) -> Path:
+        """The straight segment start -> end with ``n`` evenly spaced free points."""
+        s, e = np.asarray(start, float), np.asarray(end, float)
+        t = np.linspace(0.0, 1.0, n + 2)[1:-1, None]
+        return cls(s, e, s + t * (e - s), kind)
+
+    @classmethod
+    def fit(
+        cls,
+        samples: ArrayLike,
+        n: int,
+        kind: SplineKind = "bspline",
+        start: ArrayLike | None = None,
+        end: ArrayLike | None = None,
+    ) -> Path:
+        """Least-squares fit of an ``n``-waypoint path to ``samples (K, 3)`` of another curve.
+
+        The samples are taken at uniform arc length; the endpoints are kept exactly
+        (``samples[0]`` and ``samples[-1]`` unless given).
+        """
+        q = np.asarray(samples, float)
+        s = q[0] if start is None else np.asarray(start, float)
+        e = q[-1] if end is None else np.asarray(end, float)
+        seg = np.sqrt((np.diff(q, axis=0) ** 2).sum(axis=1))
+        cum = np.concatenate([[0.0], np.cumsum(seg)])
+        t = cum / cum[-1] if cum[-1] > 0 else np.linspace(0.0, 1.0, len(q))
+        b = basis(n + 2, kind).at(t)
+        rhs = q - np.outer(b[:, 0], s) - np.outer(b[:, -1], e)
+        w, *_ = np.linalg.lstsq(b[:, 1:-1], rhs, rcond=None)
+        return cls(s, e, w, kind)
+
+    def with_waypoints(self, waypoints: ArrayLike) -> Path:
+        return Path(self.start, self.end, waypoints, self.kind)
+
+    # -- geometry ---------------------------------------------------------------------------
+    @property
+    def n_waypoints(self) -> int:
+        return int(self.waypoints.shape[0])
+
+    @property
+    def points(self) -> Array:
+        """``{S, T1..Tn, E}`` stacked: ``(n + 2, 3)``."""
+        return np.vstack([self.start, self.waypoints, self.end])
+
+    @property
+    def basis(self) -> SplineBasis:
+        return basis(self.n_waypoints + 2, self.kind)
+
+    def at(self, t: ArrayLike) -> Array:
+        """Points of the smoothed path at parameters ``t`` in [0, 1]: ``(len(t), 3)``."""
+        return self.basis.at(t) @ self.points
+
+    def sample(self, n: int) -> Array:
+        """``n`` samples at uniform parameter: ``(n, 3)`` (the optimisers' view)."""
+        return self.basis.matrix(n) @ self.points
+
+    def _fine(self) -> tuple[Array, Array]:
+        t = np.linspace(0.0, 1.0, _FINE)
+        p = self.basis.matrix(_FINE) @ self.points
+        seg = np.sqrt((np.diff(p, axis=0) ** 2).sum(axis=1))
+        return t, np.concatenate([[0.0], np.cumsum(seg)])
+
+    @cached_property
+    def length(self) -> float:
+        """Arc length of the smoothed path (Eq. 4 on a 4,001-sample polyline)."""
+        return float(self._fine()[1][-1])
+
+    def dense(self, spacing: float = DENSE_SPACING, min_points: int = DENSE_MIN_POINTS) -> Array:
+        """Samples at (nearly) uniform arc length, at most ~``spacing`` apart: ``(K, 3)``.
+
+        ``K = max(min_points, ceil(length / spacing) + 1)``; these are what ``mission.json``
+        exports and what the independent feasibility check reads.
+        """
+        if spacing <= 0 or not math.isfinite(spacing):
+            raise ValueError(f"spacing: must be a positive number, got {spacing}")
+        t, cum = self._fine()
+        total = cum[-1]
+        k = max(int(min_points), int(math.ceil(total / spacing)) + 1, 2)
+        if total <= 0:
+            return np.repeat(self.start[None, :], k, axis=0)
+        # invert s(t) piecewise-linearly; strictly increasing cum is needed by np.interp
+        keep = np.concatenate([[True], np.diff(cum) > 0])
+        tt = np.interp(np.linspace(0.0, total, k), cum[keep], t[keep])
+        tt[0], tt[-1] = 0.0, 1.0
+        return self.at(tt)
+
+    def turn_angles(self, n: int = 400) -> Array:
+        """Turning angle (rad) between successive chords of ``n`` samples: ``(n - 2,)``."""
+        d = np.diff(self.sample(n), axis=0)
+        norms = np.linalg.norm(d, axis=1)
+        a, b, na, nb = d[:-1], d[1:], norms[:-1], norms[1:]
+        ok = (na > 1e-12) & (nb > 1e-12)
+        cos = np.ones_like(na)
+        cos[ok] = (a[ok] * b[ok]).sum(axis=1) / (na[ok] * nb[ok])
+        return np.arccos(np.clip(cos, -1.0, 1.0))
+
+    def max_curvature(self, n: int = 2001) -> float:
+        """Largest curvature ``|r' x r''| / |r'|^3`` over ``n`` parameter samples (1/units)."""
+        t = np.linspace(0.0, 1.0, n)
+        d1 = self.basis.derivative_at(t, 1) @ self.points
+        d2 = self.basis.derivative_at(t, 2) @ self.points
+        speed = np.linalg.norm(d1, axis=1)
+        cross = np.linalg.norm(np.cross(d1, d2), axis=1)
+        ok = speed > 1e-9
+        return float((cross[ok] / speed[ok] ** 3).max()) if ok.any() else 0.0
+
+    # -- serialisation ----------------------------------------------------------------------
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "start": self.start.tolist(),
+            "end": self.end.tolist(),
+            "waypoints": self.waypoints.tolist(),
+            "kind": self.kind,
+        }
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> Path:
+        return cls(
+            np.asarray(d["start"]),
+            np.asarray(d["end"]),
+            np.asarray(d["waypoints"]).reshape(-1, 3),
+            d.get("kind", "interp"),
+        )

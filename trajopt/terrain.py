@@ -1,0 +1,285 @@
+"""Terrain height fields Z(x, y): the paper's Gaussian hills (Eq. 1) and gridded heightmaps.
+
+Every terrain answers the same four questions, on arrays of any shape:
+
+* ``height(x, y)``           -> Z, same shape as the broadcast of x and y;
+* ``gradient(x, y)``         -> (dZ/dx, dZ/dy);
+* ``casadi(x, y)``           -> Z as a CasADi expression (for the NLP refinement);
+* ``to_dict()``/``from_dict`` -> the ``[terrain]`` table of a scenario file.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from typing import Any, Protocol, runtime_checkable
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+__all__ = ["Hill", "GaussianHills", "Heightmap", "Terrain", "terrain_from_dict"]
+
+Array = NDArray[np.float64]
+
+
+@runtime_checkable
+class Terrain(Protocol):
+    """What path optimisation needs of the ground."""
+
+    def height(self, x: ArrayLike, y: ArrayLike) -> Array: ...
+
+    def gradient(self, x: ArrayLike, y: ArrayLike) -> tuple[Array, Array]: ...
+
+    def casadi(self, x: Any, y: Any) -> Any: ...
+
+    def to_dict(self) -> dict[str, Any]: ...
+
+
+@dataclass(frozen=True)
+class Hill:
+    """One mountain of Eq. 1: ``h * exp(-((x-xc)/xs)^2 - ((y-yc)/ys)^2)``.
+
+    ``center`` = (x_i, y_i), ``height`` = h_i, ``spread`` = (xs_i, ys_i), all in length units.
+    """
+
+    center: tuple[float, float]
+    height: float
+    spread: tuple[float, float]
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "center", (float(self.center[0]), float(self.center[1])))
+        object.__setattr__(self, "spread", (float(self.spread[0]), float(self.spread[1])))
+        object.__setattr__(self, "height", float(self.height))
+        if not all(math.isfinite(v) for v in (*self.center, *self.spread, self.height)):
+            raise ValueError(f"hill: values must be finite, got {self}")
+        if self.spread[0] <= 0 or self.spread[1] <= 0:
+            raise ValueError(f"hill: spread must be positive, got {list(self.spread)}")
+
+    def term(self, x: ArrayLike, y: ArrayLike) -> Array:
+        """This hill's own height term of Eq. 1 at (x, y) (any broadcastable shapes)."""
+        x = np.asarray(x, dtype=float)
+        y = np.asarray(y, dtype=float)
+        u = (x - self.center[0]) / self.spread[0]
+        v = (y - self.center[1]) / self.spread[1]
+        return self.height * np.exp(-(u * u) - v * v)
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"center": list(self.center), "height": self.height, "spread": list(self.spread)}
+
+
+@dataclass(frozen=True, eq=False)
+class GaussianHills:
+    """Eq. 1: ``Z(x, y) = z0 + sum_i h_i exp(-((x - x_i)/xs_i)^2 - ((y - y_i)/ys_i)^2)``.
+
+    Heights and gradients are vectorised over inputs of any shape and over the hills: for
+    inputs shaped ``S`` the work is one ``S + (n_hills,)`` array expression.
+    """
+
+    hills: tuple[Hill, ...]
+    base: float = 0.0
+    _c: Array = field(init=False, repr=False)
+    _s: Array = field(init=False, repr=False)
+    _h: Array = field(init=False, repr=False)
+    _inv: Array = field(init=False, repr=False)
+    _off: Array = field(init=False, repr=False)
+
+    def __post_init__(self) -> None:
+        hills = tuple(h if isinstance(h, Hill) else Hill(**h) for h in self.hills)
+        object.__setattr__(self, "hills", hills)
+        object.__setattr__(self, "base", float(self.base))
+        if not math.isfinite(self.base):
+            raise ValueError(f"terrain.base: must be finite, got {self.base}")
+        n = len(hills)
+        object.__setattr__(self, "_c", np.array([h.center for h in hills], float).reshape(n, 2))
+        object.__setattr__(self, "_s", np.array([h.spread for h in hills], float).reshape(n, 2))
+        object.__setattr__(self, "_h", np.array([h.height for h in hills], float).reshape(n))
+        object.__setattr__(self, "_inv", 1.0 / self._s)
+        object.__setattr__(self, "_off", self._c / self._s)
+
+    # -- evaluation -------------------------------------------------------------------------
+    # Evaluation loops over the hills on flat arrays of the points, in place. Measured: one
+    # (n_hills, N) broadcast with temporaries is 2-4x slower here, because glibc hands the
+    # large temporaries back to the OS and page-faults them in again on every call.
+    def _flat(self, x: ArrayLike, y: ArrayLike) -> tuple[Array, Array, tuple[int, ...]]:
+        x, y = np.broadcast_arrays(np.asarray(x, dtype=float), np.asarray(y, dtype=float))
+        return x.ravel(), y.ravel(), x.shape
+
+    def _term(self, k: int, x: Array, y: Array) -> tuple[Array, Array, Array]:
+        """Hill k's term ``h exp(-(u^2 + v^2))`` with its u, v, for flat x, y."""
+        u = x * self._inv[k, 0]
+        u -= self._off[k, 0]
+        v = y * self._inv[k, 1]
+        v -= self._off[k, 1]
+        e = u * u
+        e += v * v
+        # exp(-e) underflows for e > ~708, where numpy's SIMD exp takes a slow path;
+        # clamping at 700 changes a term by < 1e-300.
+        np.minimum(e, 700.0, out=e)
+        np.negative(e, out=e)
+        np.exp(e, out=e)
+        e *= self._h[k]
+        return e, u, v
+
+    def height(self, x: ArrayLike, y: ArrayLike) -> Array:
+        """Z(x, y) of Eq. 1; output shape = broadcast shape of x and y."""
+        xf, yf, shape = self._flat(x, y)
+        z = np.full(xf.shape, self.base)
+        for k in range(len(self.hills)):
+            z += self._term(k, xf, yf)[0]
+        return z.reshape(shape)
+
+    def terms(self, x: ArrayLike, y: ArrayLike) -> Array:
+        """Each hill's own term at (x, y): shape ``broadcast(x, y).shape + (n_hills,)``."""
+        xf, yf, shape = self._flat(x, y)
+        out = np.empty((xf.size, len(self.hills)))
+        for k in range(len(self.hills)):
+            out[:, k] = self._term(k, xf, yf)[0]
+        return out.reshape(*shape, len(self.hills))
+
+    def gradient(self, x: ArrayLike, y: ArrayLike) -> tuple[Array, Array]:
+        """Analytic (dZ/dx, dZ/dy) of Eq. 1; each shaped like the broadcast of x and y."""
+        xf, yf, shape = self._flat(x, y)
+        gx = np.zeros(xf.shape)
+        gy = np.zeros(xf.shape)
+        for k in range(len(self.hills)):
+            e, u, v = self._term(k, xf, yf)
+            gx -= (2.0 * self._inv[k, 0]) * e * u
+            gy -= (2.0 * self._inv[k, 1]) * e * v
+        return gx.reshape(shape), gy.reshape(shape)
+
+    def casadi(self, x: Any, y: Any) -> Any:
+        """Eq. 1 as a CasADi expression of the (SX or MX) symbols x and y."""
+        import casadi as ca
+
+        z = self.base
+        for h in self.hills:
+            u = (x - h.center[0]) / h.spread[0]
+            v = (y - h.center[1]) / h.spread[1]
+            z = z + h.height * ca.exp(-(u * u) - v * v)
+        return z
+
+    # -- serialisation ----------------------------------------------------------------------
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "kind": "gaussian_hills",
+            "base": self.base,
+            "hills": [h.to_dict() for h in self.hills],
+        }
+
+    @classmethod
+    def from_dict(cls, d: Mapping[str, Any]) -> GaussianHills:
+        return cls(hills=tuple(Hill(**h) for h in d.get("hills", ())), base=d.get("base", 0.0))
+
+
+@dataclass(frozen=True, eq=False)
+class Heightmap:
+    """Heights on a rectilinear grid, interpolated by a bicubic spline (scipy).
+
+    ``heights[j, i]`` is the height at ``(x[i], y[j])`` (image/row-major layout, shape
+    ``(len(y), len(x))``, as a DEM raster is read). Both axes must be strictly increasing
+    with at least 4 points (cubic). Outside the grid the height of the nearest edge is used.
+    The same bicubic spline (scipy ``RectBivariateSpline``, kx = ky = 3, no smoothing) is
+    offered to CasADi as a ``bspline`` interpolant, so every method sees one surface.
+    """
+
+    x: Array
+    y: Array
+    heights: Array
+
+    def __post_init__(self) -> None:
+        from scipy.interpolate import RectBivariateSpline
+
+        x = np.asarray(self.x, dtype=float).copy()
+        y = np.asarray(self.y, dtype=float).copy()
+        z = np.asarray(self.heights, dtype=float).copy()
+        if x.ndim != 1 or y.ndim != 1 or len(x) < 4 or len(y) < 4:
+            raise ValueError("terrain.x/terrain.y: need 1-D axes of at least 4 points each")
+        if np.any(np.diff(x) <= 0) or np.any(np.diff(y) <= 0):
+            raise ValueError("terrain.x/terrain.y: axes must be strictly increasing")
+        if z.shape != (len(y), len(x)):
+            raise ValueError(
+                f"terrain.heights: shape {z.shape} does not match (len(y), len(x)) = "
+                f"({len(y)}, {len(x)})"
+            )
+        if not (np.all(np.isfinite(x)) and np.all(np.isfinite(y)) and np.all(np.isfinite(z))):
+            raise ValueError("terrain.heights: values must be finite (fill nodata cells first)")
+        for a in (x, y, z):
+            a.setflags(write=False)
+        object.__setattr__(self, "x", x)
+        object.__setattr__(self, "y", y)
+        object.__setattr__(self, "heights", z)
+        object.__setattr__(self, "_spline", RectBivariateSpline(x, y, z.T, kx=3, ky=3, s=0))
+
+    def _clip(self, x: ArrayLike, y: ArrayLike) -> tuple[Array, Array]:
+        x, y = np.broadcast_arrays(np.asarray(x, float), np.asarray(y, float))
+        return np.clip(x, self.x[0], self.x[-1]), np.clip(y, self.y[0], self.y[-1])
+
+    def height(self, x: ArrayLike, y: ArrayLike) -> Array:
+        """Bicubic-interpolated height; output shape = broadcast shape of x and y."""
+        xc, yc = self._clip(x, y)
+        return self._spline.ev(xc.ravel(), yc.ravel()).reshape(xc.shape)
+
+    def gradient(self, x: ArrayLike, y: ArrayLike) -> tuple[Array, Array]:
+        """(dZ/dx, dZ/dy) of the bicubic spline (zero across the clamped edges)."""
+        x0, y0 = np.broadcast_arrays(np.asarray(x, float), np.asarray(y, float))
+        xc, yc = self._clip(x0, y0)
+        gx = self._spline.ev(xc.ravel(), yc.ravel(), dx=1).reshape(xc.shape)
+        gy = self._spline.ev(xc.ravel(), yc.ravel(), dy=1).reshape(xc.shape)
+        gx = np.where((x0 < self.x[0]) | (x0 > self.x[-1]), 0.0, gx)
+        gy = np.where((y0 < self.y[0]) | (y0 > self.y[-1]), 0.0, gy)
+        return gx, gy
+
+    def casadi_function(self) -> Any:
+        """A CasADi ``bspline`` interpolant ``Z([x, y])`` over the grid (built once, cached).
+
+        Note: CasADi's bspline interpolant cannot be used inside ``expand=True`` (SX) graphs.
+        """
+        cached = self.__dict__.get("_casadi_fn")
+        if cached is None:
+            import casadi as ca
+
+            # CasADi wants values with the first axis (x) varying fastest.
+            cached = ca.interpolant(
+                "Z", "bspline", [self.x, self.y], self.heights.T.ravel(order="F")
+            )
+            object.__setattr__(self, "_casadi_fn", cached)
+        return cached
+
+    def casadi(self, x: Any, y: Any) -> Any:
+        """Z as a CasADi expression (inputs clamped to the grid like ``height``)."""
+        import casadi as ca
+
+        xc = ca.fmin(ca.fmax(x, self.x[0]), self.x[-1])
+        yc = ca.fmin(ca.fmax(y, self.y[0]), self.y[-1])
+        return self.casadi_function()(ca.vertcat(xc, yc))
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "kind": "heightmap",
+            "x": self.x.tolist(),
+            "y": self.y.tolist(),
+            "heights": self.heights.tolist(),
+        }
+
+    @classmethod
+    def from_dict(cls, d: Mapping[str, Any]) -> Heightmap:
+        return cls(x=np.asarray(d["x"]), y=np.asarray(d["y"]), heights=np.asarray(d["heights"]))
+
+    @classmethod
+    def from_function(
+        cls, terrain: Terrain, x: Sequence[float] | Array, y: Sequence[float] | Array
+    ) -> Heightmap:
+        """Sample another terrain on the grid ``x`` by ``y`` (e.g. to test against Eq. 1)."""
+        xx, yy = np.meshgrid(np.asarray(x, float), np.asarray(y, float))
+        return cls(x=np.asarray(x, float), y=np.asarray(y, float), heights=terrain.height(xx, yy))
+
+
+def terrain_from_dict(d: Mapping[str, Any]) -> GaussianHills | Heightmap:
+    """Build a terrain from a scenario's ``[terrain]`` table (already validated)."""
+    kind = d.get("kind", "gaussian_hills")
+    if kind == "gaussian_hills":
+        return GaussianHills.from_dict(d)
+    if kind == "heightmap":
+        return Heightmap.from_dict(d)
+    raise ValueError(f"terrain.kind: unknown kind {kind!r} (use 'gaussian_hills' or 'heightmap')")
