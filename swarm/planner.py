@@ -4,11 +4,17 @@ Particles are the free waypoints ``T1..Tn`` of a cubic-spline path (Eqs. 8-10), 
 ``3n`` numbers inside the workspace box; fitness is the path length (Eq. 4) plus the
 constraint penalty (Eqs. 5-7) on ``samples`` points (:class:`trajopt.LegObjective`).
 
-A sparse penalty can be cheated (a path can slip through a narrow peak between samples),
-so the returned path is judged by :func:`trajopt.check` alone. If that dense check fails,
-the planner runs again with four times the penalty samples, the previous best among the
-particles (``max_rounds`` rounds in all), and keeps the best path: the shortest clear one,
-else the least violating one, with ``feasible = False`` said plainly.
+A sparse penalty can be cheated: a path can slip through a narrow peak between samples, and
+PSO finds such paths, speeding the spline through the peak where samples (uniform in the
+spline parameter) are far apart. So:
+
+* the penalty samples are at least ``SAMPLES_PER_FEATURE`` per terrain feature size
+  (:attr:`GaussianHills.feature_size`, the narrowest spread) of straight-line distance,
+  and never fewer than ``samples`` (the paper's scenario keeps its 100);
+* the returned path is judged by :func:`trajopt.check` alone; if that dense check fails,
+  the planner runs again with three times the samples and the previous best among the
+  particles (``max_rounds`` rounds in all), and keeps the best path: the shortest clear
+  one, else the least violating one, with ``feasible = False`` said plainly.
 """
 
 from __future__ import annotations
@@ -25,7 +31,11 @@ from trajopt import Environment, FeasibilityReport, LegObjective, Path, check
 
 from .pso import PSOParams, PSOResult, minimize, preset
 
-__all__ = ["LegPlan", "plan_leg"]
+__all__ = ["LegPlan", "plan_leg", "penalty_samples", "SAMPLES_PER_FEATURE", "MAX_SAMPLES"]
+
+#: Penalty samples per terrain feature size of straight-line distance, and the cap.
+SAMPLES_PER_FEATURE = 4.0
+MAX_SAMPLES = 2000
 
 log = logging.getLogger(__name__)
 Array = NDArray[np.float64]
@@ -86,6 +96,14 @@ def _rank(plan: tuple[Path, FeasibilityReport]) -> tuple[int, float]:
     return (0, path.length) if rep.feasible else (1, -rep.min_slack)
 
 
+def penalty_samples(env: Environment, start: ArrayLike, end: ArrayLike, samples: int) -> int:
+    """Penalty samples for the first round of a leg (see the module docstring)."""
+    d = float(np.linalg.norm(np.subtract(end, start)))
+    scale = getattr(env.terrain, "feature_size", np.inf)
+    need = 0 if not np.isfinite(scale) or scale <= 0 else SAMPLES_PER_FEATURE * d / scale
+    return int(min(max(int(samples), int(np.ceil(need))), max(MAX_SAMPLES, int(samples))))
+
+
 def plan_leg(
     env: Environment,
     start: ArrayLike,
@@ -109,7 +127,7 @@ def plan_leg(
     t0 = time.perf_counter()
     best: tuple[Path, FeasibilityReport, PSOResult, int] | None = None
     x0 = None
-    n = int(samples)
+    n = penalty_samples(env, s, e, samples)
     rounds = 0
     for rounds in range(1, max(1, int(max_rounds)) + 1):
         obj = LegObjective(env, s, e, n_waypoints, n)
@@ -124,7 +142,7 @@ def plan_leg(
         log.info("leg %s -> %s: dense check failed with %d penalty samples (%s); retrying",
                  s.tolist(), e.tolist(), n, rep.summary())
         x0 = res.x
-        n *= 4
+        n = min(3 * n, max(MAX_SAMPLES, n))
     assert best is not None
     path, rep, res, n_used = best
     return LegPlan(path, res, rep, path.length, time.perf_counter() - t0, rounds, n_used,

@@ -76,7 +76,7 @@ class PSOParams:
 
 
 PRESETS: dict[str, PSOParams] = {
-    "paper": PSOParams(50, 100, w=1.2, c1=2.0, c2=2.0, vmax_fraction=0.2, name="paper"),
+    "paper": PSOParams(50, 100, w=1.2, c1=2.0, c2=2.0, vmax_fraction=0.1, name="paper"),
     "constriction": PSOParams(
         50, 100, w=0.7298, c1=1.49618, c2=1.49618, vmax_fraction=0.5, name="constriction"
     ),

@@ -80,8 +80,9 @@ class Environment:
 
     The margin ramps linearly from zero at the two endpoints (take-off from and arrival on
     the ground are allowed, see DESIGN.md) to ``clearance`` at 3-D distance ``ramp`` from
-    them. ``ramp`` defaults to ``max(2 * clearance, 1)`` units: any ramp >= clearance still
-    lets a vertical climb out of an endpoint meet the margin.
+    them. ``ramp`` defaults to ``max(10 * clearance, 1)`` units (5 for the paper's 0.5): a
+    climb out of flat ground then meets the margin at any angle steeper than
+    ``atan(clearance / ramp)`` (5.7 degrees), so a near-straight take-off is clear.
     """
 
     terrain: GaussianHills | Heightmap
@@ -94,7 +95,7 @@ class Environment:
         if not math.isfinite(c) or c < 0:
             raise ValueError(f"planner.clearance: must be a finite number >= 0, got {c}")
         object.__setattr__(self, "clearance", c)
-        r = max(2.0 * c, 1.0) if self.ramp is None else float(self.ramp)
+        r = max(10.0 * c, 1.0) if self.ramp is None else float(self.ramp)
         if not math.isfinite(r) or r <= 0:
             raise ValueError(f"planner.clearance_ramp: must be a finite number > 0, got {r}")
         object.__setattr__(self, "ramp", r)

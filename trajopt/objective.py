@@ -32,6 +32,12 @@ class LegObjective:
     is the summed depth below the clearance margin plus distance out of the box; ``count``
     the number of violating samples, so that even a shallow violation costs more than any
     length it could save (``count_weight`` is in length units per violating sample).
+    The penalty asks ``(1 + safety)`` times the clearance margin, so that the optimum, which
+    sits on the margin at its samples, stays clear between them too (the dense check asks
+    the plain margin).
+
+    An instance reuses work buffers between calls (one set per population size): it is
+    not thread-safe; make one per thread or process.
     """
 
     env: Environment
@@ -42,8 +48,12 @@ class LegObjective:
     kind: SplineKind = "interp"
     depth_weight: float = 100.0
     count_weight: float = 10.0
+    safety: float = 0.05
     _b_free: Array = field(init=False, repr=False)
     _offset: Array = field(init=False, repr=False)
+    _lo: tuple[float, ...] = field(init=False, repr=False)
+    _hi: tuple[float, ...] = field(init=False, repr=False)
+    _cache: dict[int, _Work] = field(init=False, repr=False, default_factory=dict)
 
     def __post_init__(self) -> None:
         s = np.asarray(self.start, float).reshape(3)
@@ -53,6 +63,8 @@ class LegObjective:
         b = basis(self.n_waypoints + 2, self.kind).matrix(self.n_samples)
         object.__setattr__(self, "_b_free", np.ascontiguousarray(b[:, 1:-1]))
         object.__setattr__(self, "_offset", np.outer(b[:, 0], s) + np.outer(b[:, -1], e))
+        object.__setattr__(self, "_lo", self.env.workspace.lower)
+        object.__setattr__(self, "_hi", self.env.workspace.upper)
 
     @property
     def dim(self) -> int:
@@ -68,44 +80,69 @@ class LegObjective:
         w = np.asarray(w, float).reshape(-1, self.n_waypoints, 3)
         return self._b_free @ w + self._offset
 
-    def _planes(self, w: ArrayLike) -> list[Array]:
-        """x, y, z of all samples as three ``(S, P)`` arrays (one small GEMM each)."""
-        w = np.asarray(w, float).reshape(-1, self.n_waypoints, 3)
-        return [self._b_free @ w[:, :, k].T + self._offset[:, k : k + 1] for k in range(3)]
+    def _work(self, p: int) -> _Work:
+        wk = self._cache.get(p)
+        if wk is None:
+            wk = self._cache[p] = _Work(self, p)
+        return wk
 
     def parts(self, w: ArrayLike) -> tuple[Array, Array, Array]:
         """``(length, depth, count)`` per path, each ``(P,)``.
 
         Same quantities as :func:`trajopt.polyline_length` and
         :func:`trajopt.constraints.violations` on :meth:`samples` (a test holds them equal),
-        computed on coordinate planes with few temporaries: this is the PSO's inner loop.
+        computed on ``(S, P)`` coordinate planes in preallocated buffers: this is the PSO's
+        inner loop, so nothing is allocated per call beyond the three results.
         """
+        w = np.asarray(w, float).reshape(-1, self.n_waypoints, 3)
+        wk = self._work(w.shape[0])
         env = self.env
-        x, y, z = self._planes(w)
-        dx, dy, dz = np.diff(x, axis=0), np.diff(y, axis=0), np.diff(z, axis=0)
-        dx *= dx
-        dy *= dy
-        dz *= dz
-        dx += dy
-        dx += dz
-        length = np.sqrt(dx, out=dx).sum(axis=0)
-        # endpoint-ramped clearance margin (Environment.margin)
-        ds = (x - self.start[0]) ** 2 + (y - self.start[1]) ** 2 + (z - self.start[2]) ** 2
-        de = (x - self.end[0]) ** 2 + (y - self.end[1]) ** 2 + (z - self.end[2]) ** 2
-        np.minimum(ds, de, out=ds)
-        np.sqrt(ds, out=ds)
-        ds *= env.clearance / env.ramp
-        np.minimum(ds, env.clearance, out=ds)
-        # depth below the margin (Eq. 7) ...
-        below = env.terrain.height(x, y)
-        below += ds
+        x, y, z = wk.xyz
+        for k, plane in enumerate(wk.xyz):  # Eqs. 8-10: samples = B @ points, per coordinate
+            np.matmul(self._b_free, w[:, :, k].T, out=plane)
+            plane += self._offset[:, k : k + 1]
+        # Eq. 4: polyline length
+        d, acc = wk.seg, wk.seg2
+        np.subtract(x[1:], x[:-1], out=d)
+        np.multiply(d, d, out=acc)
+        for c in (y, z):
+            np.subtract(c[1:], c[:-1], out=d)
+            d *= d
+            acc += d
+        np.sqrt(acc, out=acc)
+        length = acc.sum(axis=0)
+        # endpoint-ramped clearance margin (Environment.margin) into m
+        m, t = wk.m, wk.t
+        for e, out in ((self.start, m), (self.end, t)):
+            np.subtract(x, e[0], out=out)
+            out *= out
+            for c, ec in ((y, e[1]), (z, e[2])):
+                np.subtract(c, ec, out=wk.s)
+                wk.s *= wk.s
+                out += wk.s
+        np.minimum(m, t, out=m)
+        np.sqrt(m, out=m)
+        c = env.clearance * (1.0 + self.safety)
+        m *= c / env.ramp
+        np.minimum(m, c, out=m)
+        # depth below the margin (Eq. 7): max(Z + margin - z, 0) ...
+        below = wk.below
+        np.add(wk.height(x, y).reshape(below.shape), m, out=below)
         below -= z
         np.maximum(below, 0.0, out=below)
-        # ... plus distance out of the box (Eqs. 5-7)
-        lo, hi = env.workspace.lower, env.workspace.upper
+        # ... plus distance out of the box (Eqs. 5-7); most populations are inside it, and two
+        # reductions per coordinate say so for far less than the full test.
         for k, c in enumerate((x, y, z)):
-            below += np.abs(c - np.clip(c, lo[k], hi[k]))
-        count = (below > TOL).sum(axis=0).astype(float)
+            if c.min() < self._lo[k]:
+                np.subtract(self._lo[k], c, out=t)
+                np.maximum(t, 0.0, out=t)
+                below += t
+            if c.max() > self._hi[k]:
+                np.subtract(c, self._hi[k], out=t)
+                np.maximum(t, 0.0, out=t)
+                below += t
+        np.greater(below, TOL, out=wk.bad)
+        count = wk.bad.sum(axis=0, dtype=float)
         return length, below.sum(axis=0), count
 
     def __call__(self, w: ArrayLike) -> Array:
@@ -116,3 +153,16 @@ class LegObjective:
     def path(self, w: ArrayLike) -> Path:
         """The :class:`Path` of one flattened waypoint vector ``(3n,)``."""
         return Path(self.start, self.end, np.asarray(w, float).reshape(-1, 3), self.kind)
+
+
+class _Work:
+    """Preallocated ``(S, P)`` buffers for one population size."""
+
+    def __init__(self, obj: LegObjective, p: int) -> None:
+        s = obj.n_samples
+        self.xyz = [np.empty((s, p)) for _ in range(3)]
+        self.seg, self.seg2 = np.empty((s - 1, p)), np.empty((s - 1, p))
+        self.m, self.t, self.s, self.below = (np.empty((s, p)) for _ in range(4))
+        self.bad = np.empty((s, p), dtype=bool)
+        ev = obj.env.terrain.evaluator(s * p)
+        self.height = lambda x, y: ev(x.reshape(-1), y.reshape(-1))

@@ -25,7 +25,7 @@ Array = NDArray[np.float64]
 #: Default spacing of :meth:`Path.dense` samples (length units) and their minimum count.
 DENSE_SPACING = 0.2
 DENSE_MIN_POINTS = 1000
-_FINE = 4001  # parameter samples used to measure arc length before resampling
+_FINE = 4001  # parameter samples used to invert s(t) before resampling at uniform arc length
 
 
 def polyline_length(samples: ArrayLike) -> Array:
@@ -126,8 +126,17 @@ class Path:
 
     @cached_property
     def length(self) -> float:
-        """Arc length of the smoothed path (Eq. 4 on a 4,001-sample polyline)."""
-        return float(self._fine()[1][-1])
+        """Arc length of the smoothed path: the integral of the speed |r'(t)| (Eq. 4 in the
+        limit of dense points), by 5-point Gauss-Legendre on 64 pieces of each knot span."""
+        knots = np.unique(self.basis._spline.t)
+        knots = knots[(knots >= 0.0) & (knots <= 1.0)]
+        edges = np.unique(np.concatenate(
+            [np.linspace(a, b, 65) for a, b in zip(knots[:-1], knots[1:])]))
+        x, wq = np.polynomial.legendre.leggauss(5)
+        a, b = edges[:-1, None], edges[1:, None]
+        t = (0.5 * (b - a) * x + 0.5 * (a + b)).ravel()
+        speed = np.linalg.norm(self.basis.derivative_at(t) @ self.points, axis=1)
+        return float((speed.reshape(-1, 5) * (0.5 * (b - a)) * wq).sum())
 
     def dense(self, spacing: float = DENSE_SPACING, min_points: int = DENSE_MIN_POINTS) -> Array:
         """Samples at (nearly) uniform arc length, at most ~``spacing`` apart: ``(K, 3)``.

@@ -11,7 +11,7 @@ Every terrain answers the same four questions, on arrays of any shape:
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any, Protocol, runtime_checkable
 
@@ -32,6 +32,11 @@ class Terrain(Protocol):
     def gradient(self, x: ArrayLike, y: ArrayLike) -> tuple[Array, Array]: ...
 
     def casadi(self, x: Any, y: Any) -> Any: ...
+
+    def evaluator(self, n: int) -> Callable[[Array, Array], Array]: ...
+
+    @property
+    def feature_size(self) -> float: ...
 
     def to_dict(self) -> dict[str, Any]: ...
 
@@ -148,6 +153,22 @@ class GaussianHills:
             gy -= (2.0 * self._inv[k, 1]) * e * v
         return gx.reshape(shape), gy.reshape(shape)
 
+    @property
+    def feature_size(self) -> float:
+        """The smallest horizontal scale of the relief: the narrowest spread (inf if flat).
+
+        Samplers use it to space their points finely enough not to step over a peak."""
+        return float(self._s.min()) if len(self.hills) else math.inf
+
+    def evaluator(self, n: int) -> Callable[[Array, Array], Array]:
+        """A height function for flat ``(n,)`` inputs that reuses preallocated buffers.
+
+        For hot loops (the PSO objective): no allocation per call, all hills in one
+        ``(n_hills, n)`` pass. The returned array is overwritten by the next call; the
+        evaluator is not thread-safe (make one per thread).
+        """
+        return _HillsEvaluator(self, int(n))
+
     def casadi(self, x: Any, y: Any) -> Any:
         """Eq. 1 as a CasADi expression of the (SX or MX) symbols x and y."""
         import casadi as ca
@@ -170,6 +191,33 @@ class GaussianHills:
     @classmethod
     def from_dict(cls, d: Mapping[str, Any]) -> GaussianHills:
         return cls(hills=tuple(Hill(**h) for h in d.get("hills", ())), base=d.get("base", 0.0))
+
+
+class _HillsEvaluator:
+    """Eq. 1 on flat inputs of a fixed size with reused buffers (see ``evaluator``)."""
+
+    def __init__(self, hills: GaussianHills, n: int) -> None:
+        k = len(hills.hills)
+        self.n, self.base, self.h = n, hills.base, hills._h
+        self.i0, self.i1 = hills._inv[:, :1].copy(), hills._inv[:, 1:].copy()
+        self.o0, self.o1 = hills._off[:, :1].copy(), hills._off[:, 1:].copy()
+        self.u, self.v, self.z = np.empty((k, n)), np.empty((k, n)), np.empty(n)
+
+    def __call__(self, x: Array, y: Array) -> Array:
+        u, v = self.u, self.v
+        np.multiply(np.reshape(x, self.n), self.i0, out=u)
+        np.subtract(u, self.o0, out=u)
+        np.multiply(u, u, out=u)
+        np.multiply(np.reshape(y, self.n), self.i1, out=v)
+        np.subtract(v, self.o1, out=v)
+        np.multiply(v, v, out=v)
+        np.add(u, v, out=u)
+        np.minimum(u, 700.0, out=u)  # see GaussianHills._term
+        np.negative(u, out=u)
+        np.exp(u, out=u)
+        np.dot(self.h, u, out=self.z)
+        self.z += self.base
+        return self.z
 
 
 @dataclass(frozen=True, eq=False)
@@ -229,6 +277,15 @@ class Heightmap:
         gx = np.where((x0 < self.x[0]) | (x0 > self.x[-1]), 0.0, gx)
         gy = np.where((y0 < self.y[0]) | (y0 > self.y[-1]), 0.0, gy)
         return gx, gy
+
+    @property
+    def feature_size(self) -> float:
+        """The smallest horizontal scale the grid resolves: twice its finest step."""
+        return 2.0 * float(min(np.diff(self.x).min(), np.diff(self.y).min()))
+
+    def evaluator(self, n: int) -> Callable[[Array, Array], Array]:
+        """A height function for flat ``(n,)`` inputs (same interface as GaussianHills')."""
+        return self.height
 
     def casadi_function(self) -> Any:
         """A CasADi ``bspline`` interpolant ``Z([x, y])`` over the grid (built once, cached).

@@ -1,0 +1,200 @@
+"""The ``fireswarm`` command: plan missions, show and export scenarios, assess fires.
+
+Errors in what the user gave (a bad scenario file, a bad option) are printed as one line on
+stderr and exit with status 2; no traceback.
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import sys
+import time
+from collections.abc import Sequence
+from pathlib import Path as FilePath
+
+__all__ = ["main"]
+
+EXIT_USAGE = 2
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str) -> None:  # one line, status 2 (argparse's own convention)
+        self.print_usage(sys.stderr)
+        print(f"fireswarm: error: {message}", file=sys.stderr)
+        raise SystemExit(EXIT_USAGE)
+
+
+def _build_parser() -> argparse.ArgumentParser:
+    p = _Parser(
+        prog="fireswarm",
+        description="UAV-swarm forest-fire missions after Yan & Chen (2024): PSO paths over "
+        "Gaussian-hill terrain, refined by CasADi/IPOPT or convex SCP; fire assessment and "
+        "UAV allocation.",
+    )
+    p.add_argument("-q", "--quiet", action="store_true", help="print nothing but errors")
+    p.add_argument("-v", "--verbose", action="store_true", help="log what the library does")
+    sub = p.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
+
+    m = sub.add_parser("mission", help="plan the whole strategy (Fig. 6) and write mission.json",
+                       description="Plan start -> F1 -> ... -> Fn with PSO (and refinement), "
+                       "assess every fire and allocate the fleet; write DIR/mission.json and "
+                       "the paper's figures as PNG, and print a table.")
+    m.add_argument("--scenario", default="yan2024",
+                   help="built-in name or .toml/.json file (default: yan2024)")
+    m.add_argument("--out", default="out", help="output folder (default: ./out)")
+    m.add_argument("--seed", type=int, default=0, help="random seed (default: 0)")
+    m.add_argument("--refine", choices=("nlp", "scp", "none"), default="none",
+                   help="refine the PSO seeds (default: none)")
+    m.add_argument("--uavs", type=int, default=20, help="fleet size to allocate (default: 20)")
+    m.add_argument("--preset", default=None,
+                   help="PSO preset: paper, constriction or inertia (default: the scenario's)")
+    m.add_argument("--no-figures", action="store_true", help="write mission.json only")
+
+    s = sub.add_parser("scenario", help="show or export a scenario")
+    ssub = s.add_subparsers(dest="action", metavar="ACTION", parser_class=_Parser)
+    show = ssub.add_parser("show", help="print a scenario's summary")
+    show.add_argument("spec", nargs="?", default="yan2024", help="built-in name or file")
+    exp = ssub.add_parser("export", help="write a scenario as TOML (or JSON)")
+    exp.add_argument("spec", nargs="?", default="yan2024", help="built-in name or file")
+    exp.add_argument("--out", default=None, help="file to write (default: stdout)")
+    exp.add_argument("--format", choices=("toml", "json"), default=None,
+                     help="default: from --out's suffix, else toml")
+    ssub.add_parser("list", help="list the built-in scenarios")
+    return p
+
+
+# --------------------------------------------------------------------------------------------
+
+
+def _say(args: argparse.Namespace, *lines: str) -> None:
+    if not args.quiet:
+        for line in lines:
+            print(line)
+
+
+def _fmt(v: float, nd: int = 2) -> str:
+    return "-" if v is None else f"{v:.{nd}f}"
+
+
+def _mission_table(mission) -> list[str]:
+    refined = mission.refine != "none"
+    head = ["leg", "length", "straight", "feasible", "min clear", "settled", "time ms"]
+    if refined:
+        head += [f"{mission.refine} length", "gap %", f"{mission.refine} feasible",
+                 f"{mission.refine} ms"]
+    rows = []
+    for i, leg in enumerate(mission.legs):
+        p = leg.pso
+        row = [f"P{i + 1} {leg.source}->{leg.target}", _fmt(p.length), _fmt(leg.straight),
+               "yes" if p.feasible else "NO", _fmt(p.report.min_clearance, 3),
+               str(p.result.converged_at), _fmt(p.time_s * 1e3, 1)]
+        if refined:
+            r = leg.refined
+            gap = 100.0 * (p.length - r.length) / p.length if p.length > 0 else 0.0
+            row += [_fmt(r.length), _fmt(gap, 2), "yes" if r.report.feasible else "NO",
+                    _fmt(r.time_s * 1e3, 1)]
+        rows.append(row)
+    widths = [max(len(h), *(len(r[j]) for r in rows)) for j, h in enumerate(head)]
+    line = lambda cells: "  ".join(c.rjust(w) if j else c.ljust(w)  # noqa: E731
+                                   for j, (c, w) in enumerate(zip(cells, widths)))
+    return [line(head), line(["-" * w for w in widths])] + [line(r) for r in rows]
+
+
+def _cmd_mission(args: argparse.Namespace) -> int:
+    from .mission import plan_mission
+    from .scenario import load_scenario
+
+    t0 = time.perf_counter()
+    scenario = load_scenario(args.scenario)
+    if args.uavs < 1:
+        raise ValueError(f"--uavs: need a whole number >= 1, got {args.uavs}")
+    mission = plan_mission(scenario, seed=args.seed, preset=args.preset,
+                           refine=None if args.refine == "none" else args.refine,
+                           n_uavs=args.uavs)
+    path = mission.save(args.out)
+    written = []
+    if not args.no_figures:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        from .figures import save_all
+
+        written = save_all(mission, args.out)
+    _say(args, f"fireswarm mission: {scenario.name}, seed {args.seed}, PSO preset "
+               f"'{mission.preset}', refine {mission.refine}", "", *_mission_table(mission), "")
+    if mission.fires:
+        _say(args, *_fires_table(mission.fires), "")
+    ok = "all legs clear" if mission.feasible else "SOME LEGS ARE NOT CLEAR"
+    _say(args, f"total length {mission.length:.2f} {scenario.units}; {ok}; planned in "
+               f"{mission.time_s:.2f} s, {time.perf_counter() - t0:.2f} s with output",
+         f"wrote {path}" + (f" and {len(written)} figures" if written else ""))
+    return 0
+
+
+def _fires_table(rows) -> list[str]:
+    head = f"{'fire':<6}{'hill':>5}{'A_f':>10}{'S_f':>7}{'F_contrl':>12}{'p':>8}{'prop':>6}{'milp':>6}"
+    out = [head, "-" * len(head)]
+    for r in rows:
+        hill = "-" if r.get("hill") is None else f"M{r['hill'] + 1}"
+        out.append(f"{r['name']:<6}{hill:>5}{r['area']:>10,.0f}{r['severity']:>7.0f}"
+                   f"{r['control']:>12,.0f}{r['probability']:>8.4f}"
+                   f"{r['uavs']['proportional']:>6}{r['uavs'].get('milp', '-'):>6}")
+    return out
+
+
+def _cmd_scenario(args: argparse.Namespace) -> int:
+    from .scenario import builtin_names, load_scenario
+
+    if args.action in (None, "list"):
+        _say(args, *builtin_names())
+        return 0
+    sc = load_scenario(args.spec)
+    if args.action == "show":
+        ws = sc.workspace
+        lines = [f"scenario {sc.name} (units {sc.units}, scale {sc.scale} m/unit)",
+                 f"workspace {list(ws.lower)} .. {list(ws.upper)}",
+                 f"terrain   {sc.terrain.to_dict()['kind']}"]
+        hills = getattr(sc.terrain, "hills", ())
+        for i, h in enumerate(hills):
+            lines.append(f"  M{i + 1}: center {list(h.center)}, height {h.height:g}, "
+                         f"spread {list(h.spread)}")
+        lines.append(f"start     {list(sc.start)}")
+        for f in sc.fires:
+            ground = float(sc.terrain.height(f.position[0], f.position[1]))
+            hill = "" if f.hill is None else f", hill M{f.hill + 1}"
+            lines.append(f"  {f.name}: {list(f.position)} ({f.position[2] - ground:.2f} above "
+                         f"ground{hill})")
+        lines.append(f"planner   {sc.planner.to_dict()}")
+        _say(args, *lines)
+        return 0
+    fmt = args.format or ("json" if args.out and args.out.endswith(".json") else "toml")
+    text = sc.to_json() + "\n" if fmt == "json" else sc.to_toml()
+    if args.out:
+        FilePath(args.out).write_text(text)
+        _say(args, f"wrote {args.out}")
+    else:
+        sys.stdout.write(text)
+    return 0
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of the ``fireswarm`` console script."""
+    parser = _build_parser()
+    args = parser.parse_args(argv)
+    logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING,
+                        format="%(levelname)s %(name)s: %(message)s")
+    handlers = {"mission": _cmd_mission, "scenario": _cmd_scenario}
+    if args.command is None:
+        parser.print_help()
+        return EXIT_USAGE
+    try:
+        return handlers[args.command](args)
+    except (ValueError, OSError, KeyError) as e:
+        msg = str(e).splitlines()[0] if str(e) else type(e).__name__
+        print(f"fireswarm: error: {msg}", file=sys.stderr)
+        return EXIT_USAGE
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

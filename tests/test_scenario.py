@@ -1,0 +1,138 @@
+"""swarm.scenario: the file contract of DESIGN.md, validation, built-ins, random scenarios."""
+
+import json
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from swarm import ScenarioError, builtin_names, load_scenario, random_scenario
+from trajopt import GaussianHills, Heightmap
+
+TABLE1 = {
+    "centers": [(25, 45), (53, 27), (62, 36), (75, 75), (52, 85)],
+    "heights": [67, 71, 37, 75, 80],
+    "spreads": [(7, 8), (6, 5), (7, 9), (3, 3), (9, 9)],
+    "fires": [(44, 59, 30), (42, 20, 35), (87, 45, 42), (25, 50, 48), (74, 73, 44)],
+}
+
+
+def test_yan2024_is_tables_1_and_2(paper):
+    assert "yan2024" in builtin_names()
+    t = paper.terrain
+    assert isinstance(t, GaussianHills) and t.base == 0
+    assert [h.center for h in t.hills] == TABLE1["centers"]
+    assert [h.height for h in t.hills] == TABLE1["heights"]
+    assert [h.spread for h in t.hills] == TABLE1["spreads"]
+    assert [f.position for f in paper.fires] == TABLE1["fires"]
+    assert [f.hill for f in paper.fires] == [0, 1, 2, 3, 4]
+    assert paper.start == (0, 0, 0)
+    assert paper.workspace.lower == (0, 0, 0) and paper.workspace.upper == (100, 100, 100)
+    assert paper.planner.waypoints == 3 and paper.planner.clearance == 0.5
+
+
+def test_toml_and_json_round_trip(paper, tmp_path):
+    f = tmp_path / "s.toml"
+    f.write_text(paper.to_toml())
+    assert load_scenario(f).to_dict() == paper.to_dict()
+    j = tmp_path / "s.json"
+    j.write_text(paper.to_json())
+    assert load_scenario(j).to_dict() == paper.to_dict()
+    assert load_scenario(paper.to_dict()).to_dict() == paper.to_dict()
+
+
+def test_heightmap_scenario_loads(tmp_path):
+    x = np.linspace(0, 50, 11)
+    heights = (np.add.outer(np.zeros(11), np.zeros(11)) + 2.0).tolist()
+    d = {"workspace": {"lower": [0, 0, 0], "upper": [50, 50, 40]},
+         "terrain": {"kind": "heightmap", "x": x.tolist(), "y": x.tolist(), "heights": heights},
+         "start": {"position": [0, 0, 2]}, "fires": [{"position": [40, 40, 3]}]}
+    s = load_scenario(d)
+    assert isinstance(s.terrain, Heightmap) and s.fires[0].name == "F1"
+    f = tmp_path / "h.toml"
+    f.write_text(s.to_toml())
+    assert load_scenario(f).terrain.heights.shape == (11, 11)
+
+
+def _base(paper):
+    return json.loads(paper.to_json())
+
+
+BAD = [
+    (lambda d: d.update(colour="red"), "colour: unknown key"),
+    (lambda d: d["terrain"]["hills"][0].update(spread=[0, 8]), r"terrain.hills\[0\].spread\[0\]: must be positive"),
+    (lambda d: d["terrain"]["hills"][1].update(height=-3), r"terrain.hills\[1\].height: must be positive"),
+    (lambda d: d["terrain"]["hills"][1].update(height="tall"), r"terrain.hills\[1\].height: must be a number"),
+    (lambda d: d["terrain"]["hills"][1].update(center=[1, float("nan")]), r"center\[1\]: must be finite"),
+    (lambda d: d["terrain"].update(base=float("inf")), "terrain.base: must be finite"),
+    (lambda d: d.update(fires=[]), "fires: needs at least one fire"),
+    (lambda d: d["fires"][2].update(position=[87, 145, 42]), r"fires\[2\].position: must lie inside the workspace"),
+    (lambda d: d["fires"][3].update(position=[25, 45, 10]), r"fires\[3\].position: is under the terrain"),
+    (lambda d: d["fires"][0].update(hill=9), r"fires\[0\].hill: must index terrain.hills"),
+    (lambda d: d["fires"][0].update(hill=True), r"fires\[0\].hill: must be an integer"),
+    (lambda d: d["fires"][0].update(wind=3), r"fires\[0\].wind: unknown key"),
+    (lambda d: d["fires"][1].update(name="F1"), "duplicate fire name"),
+    (lambda d: d["start"].update(position=[0, 0]), "start.position: must be a list of 3"),
+    (lambda d: d["start"].update(position=[-1, 0, 0]), "start.position: must lie inside"),
+    (lambda d: d["workspace"].update(upper=[100, 0, 100]), r"workspace.upper\[1\]: must exceed"),
+    (lambda d: d["planner"].update(clearance=-1), "planner.clearance: must be >= 0"),
+    (lambda d: d["planner"].update(preset="magic"), "planner.preset: unknown preset"),
+    (lambda d: d["planner"].update(waypoints=0), "planner.waypoints: must be >= 1"),
+    (lambda d: d["terrain"].update(kind="fractal"), "terrain.kind: unknown kind"),
+    (lambda d: d.pop("start"), "start: is required"),
+    (lambda d: d.update(scale=0), "scale: must be positive"),
+]
+
+
+@pytest.mark.parametrize("mutate, match", BAD)
+def test_bad_scenarios_fail_with_one_line_naming_the_key(paper, mutate, match):
+    d = _base(paper)
+    mutate(d)
+    with pytest.raises(ScenarioError, match=match) as e:
+        load_scenario(d)
+    assert "\n" not in str(e.value)
+    assert isinstance(e.value, ValueError)
+
+
+def test_start_on_the_ground_is_accepted_and_slightly_below_refused(paper):
+    d = _base(paper)
+    z = float(paper.terrain.height(25, 50))
+    d["fires"][0]["position"] = [25, 50, z - 1e-7]
+    load_scenario(d)  # within the 1e-6 tolerance
+    d["fires"][0]["position"] = [25, 50, z - 1e-3]
+    with pytest.raises(ScenarioError, match="under the terrain"):
+        load_scenario(d)
+
+
+def test_bad_files(tmp_path):
+    with pytest.raises(ScenarioError, match="no file"):
+        load_scenario(tmp_path / "missing.toml")
+    f = tmp_path / "broken.toml"
+    f.write_text("name = [unclosed")
+    with pytest.raises(ScenarioError, match="not valid TOML"):
+        load_scenario(f)
+    j = tmp_path / "broken.json"
+    j.write_text("{")
+    with pytest.raises(ScenarioError, match="not valid JSON"):
+        load_scenario(j)
+
+
+@settings(max_examples=30, deadline=None)
+@given(st.integers(0, 10**6))
+def test_random_scenarios_are_valid_and_reproducible(seed):
+    s = random_scenario(seed)
+    assert 3 <= len(s.terrain.hills) <= 15 and 1 <= len(s.fires) <= 6
+    assert s.to_dict() == random_scenario(seed).to_dict()
+    for f in s.fires:
+        x, y, z = f.position
+        assert z >= float(s.terrain.height(x, y)) - 1e-6
+        assert s.workspace.contains(np.asarray(f.position))
+    # round trip through the file format
+    assert load_scenario(s.to_dict()).to_dict() == s.to_dict()
+
+
+def test_random_scenario_options():
+    s = random_scenario(1, n_hills=12, n_fires=4, narrow=1.0)
+    assert len(s.terrain.hills) == 12 and len(s.fires) == 4
+    assert max(max(h.spread) for h in s.terrain.hills) <= 2.5

@@ -1,0 +1,140 @@
+"""trajopt.terrain: Eq. 1, its gradient, the CasADi form and heightmaps."""
+
+import casadi as ca
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from trajopt import GaussianHills, Heightmap, Hill, terrain_from_dict
+
+HILLS = GaussianHills((Hill((25, 45), 67, (7, 8)), Hill((53, 27), 71, (6, 5)),
+                       Hill((75, 75), 75, (3, 3))), base=1.5)
+
+
+def eq1(x, y, t=HILLS):
+    """Eq. 1 written out literally, one hill at a time."""
+    z = t.base
+    for h in t.hills:
+        z = z + h.height * np.exp(-((x - h.center[0]) / h.spread[0]) ** 2
+                                  - ((y - h.center[1]) / h.spread[1]) ** 2)
+    return z
+
+
+def test_height_matches_eq1_on_any_shape():
+    rng = np.random.default_rng(0)
+    for shape in [(), (7,), (3, 4), (2, 3, 5)]:
+        x = rng.uniform(0, 100, shape)
+        y = rng.uniform(0, 100, shape)
+        z = HILLS.height(x, y)
+        assert np.shape(z) == shape
+        np.testing.assert_allclose(z, eq1(x, y), rtol=1e-13, atol=1e-12)
+
+
+def test_height_broadcasts_and_far_field_is_base():
+    z = HILLS.height(np.linspace(0, 100, 5)[:, None], np.linspace(0, 100, 3)[None, :])
+    assert z.shape == (5, 3)
+    assert HILLS.height(1e4, -1e4) == pytest.approx(1.5)
+    # the underflow clamp does not change anything visible
+    assert HILLS.height(200.0, 200.0) == 1.5
+
+
+def test_peak_heights_and_terms():
+    assert HILLS.height(75, 75) == pytest.approx(1.5 + 75, abs=1e-6)
+    terms = HILLS.terms(np.array([25.0, 75.0]), np.array([45.0, 75.0]))
+    assert terms.shape == (2, 3)
+    np.testing.assert_allclose(terms.sum(-1) + 1.5, HILLS.height([25.0, 75.0], [45.0, 75.0]))
+    assert terms[0, 0] == pytest.approx(67)
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.floats(0, 100), st.floats(0, 100))
+def test_gradient_matches_finite_differences(x, y):
+    gx, gy = HILLS.gradient(x, y)
+    h = 1e-5
+    fx = (HILLS.height(x + h, y) - HILLS.height(x - h, y)) / (2 * h)
+    fy = (HILLS.height(x, y + h) - HILLS.height(x, y - h)) / (2 * h)
+    assert gx == pytest.approx(fx, abs=1e-5)
+    assert gy == pytest.approx(fy, abs=1e-5)
+
+
+def test_casadi_expression_equals_numpy():
+    x, y = ca.SX.sym("x"), ca.SX.sym("y")
+    f = ca.Function("Z", [x, y], [HILLS.casadi(x, y)])
+    g = ca.Function("g", [x, y], [ca.gradient(HILLS.casadi(x, y), ca.vertcat(x, y))])
+    rng = np.random.default_rng(1)
+    for px, py in rng.uniform(0, 100, (20, 2)):
+        assert float(f(px, py)) == pytest.approx(float(HILLS.height(px, py)), rel=1e-12, abs=1e-12)
+        gx, gy = HILLS.gradient(px, py)
+        np.testing.assert_allclose(np.array(g(px, py)).ravel(), [gx, gy], atol=1e-10)
+
+
+def test_evaluator_reuses_buffers_and_agrees():
+    ev = HILLS.evaluator(500)
+    rng = np.random.default_rng(2)
+    x, y = rng.uniform(0, 100, (2, 500))
+    np.testing.assert_allclose(ev(x, y), HILLS.height(x, y), rtol=1e-13)
+
+
+def test_hill_validation():
+    with pytest.raises(ValueError, match="spread"):
+        Hill((0, 0), 10, (0, 1))
+    with pytest.raises(ValueError, match="finite"):
+        Hill((0, float("nan")), 10, (1, 1))
+
+
+def test_heightmap_interpolates_a_smooth_surface():
+    g = np.linspace(0, 100, 101)
+    hm = Heightmap.from_function(HILLS, g, g)
+    rng = np.random.default_rng(3)
+    x, y = rng.uniform(0, 100, (2, 200))
+    err = np.abs(hm.height(x, y) - HILLS.height(x, y))
+    assert err.max() < 0.05 * 75  # bicubic on a 1-unit grid of 3-unit-wide peaks
+    np.testing.assert_allclose(hm.height(g[:5], g[:5]), HILLS.height(g[:5], g[:5]), atol=1e-9)
+    # gradients of the spline against finite differences
+    gx, gy = hm.gradient(x, y)
+    h = 1e-5
+    np.testing.assert_allclose(gx, (hm.height(x + h, y) - hm.height(x - h, y)) / (2 * h),
+                               atol=1e-4)
+    # clamped outside the grid
+    assert hm.height(-10.0, 50.0) == pytest.approx(float(hm.height(0.0, 50.0)))
+
+
+def test_heightmap_casadi_matches_scipy():
+    g = np.linspace(0, 100, 41)
+    hm = Heightmap.from_function(HILLS, g, g)
+    xy = ca.MX.sym("xy", 2)
+    f = ca.Function("Z", [xy], [hm.casadi(xy[0], xy[1])])
+    rng = np.random.default_rng(4)
+    for px, py in rng.uniform(0, 100, (20, 2)):
+        assert float(f([px, py])) == pytest.approx(float(hm.height(px, py)), abs=1e-8)
+
+
+def test_heightmap_layout_rows_are_y():
+    x = np.arange(6.0)
+    y = np.arange(5.0) * 2
+    z = np.add.outer(10 * y, x)  # heights[j, i] = 10 y_j + x_i
+    hm = Heightmap(x, y, z)
+    assert hm.height(3.0, 4.0) == pytest.approx(43.0)
+
+
+@pytest.mark.parametrize("bad, match", [
+    (dict(x=[0, 1, 2], y=[0, 1, 2, 3], heights=np.zeros((4, 3))), "at least 4"),
+    (dict(x=[0, 2, 1, 3], y=[0, 1, 2, 3], heights=np.zeros((4, 4))), "increasing"),
+    (dict(x=[0, 1, 2, 3], y=[0, 1, 2, 3], heights=np.zeros((3, 4))), "shape"),
+    (dict(x=[0, 1, 2, 3], y=[0, 1, 2, 3], heights=np.full((4, 4), np.nan)), "finite"),
+])
+def test_heightmap_validation(bad, match):
+    with pytest.raises(ValueError, match=match):
+        Heightmap(**bad)
+
+
+def test_round_trip_dicts():
+    t2 = terrain_from_dict(HILLS.to_dict())
+    assert t2.to_dict() == HILLS.to_dict()
+    g = np.linspace(0, 10, 5)
+    hm = Heightmap.from_function(HILLS, g, g)
+    hm2 = terrain_from_dict(hm.to_dict())
+    np.testing.assert_array_equal(hm2.heights, hm.heights)
+    with pytest.raises(ValueError, match="terrain.kind"):
+        terrain_from_dict({"kind": "fractal"})
