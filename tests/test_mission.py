@@ -1,0 +1,72 @@
+"""swarm.mission: the Fig. 6 strategy and the mission.json contract of DESIGN.md."""
+
+import json
+
+import numpy as np
+import pytest
+
+from swarm import random_scenario
+from swarm.mission import plan_mission
+from trajopt import check_samples, polyline_length
+
+
+@pytest.fixture(scope="module")
+def mission(paper):
+    return plan_mission(paper, seed=0)
+
+
+def test_mission_json_contract(mission, paper, tmp_path):
+    path = mission.save(tmp_path)
+    d = json.loads(path.read_text())
+    assert d["seed"] == 0 and d["uavs"] == 20
+    assert d["scenario"]["name"] == "yan2024"
+    assert [leg["target"] for leg in d["legs"]] == ["F1", "F2", "F3", "F4", "F5"]
+    assert d["legs"][0]["from"] == [0, 0, 0] and d["legs"][0]["to"] == [44, 59, 30]
+    for a, b in zip(d["legs"][:-1], d["legs"][1:]):
+        assert a["to"] == b["from"]
+    for leg in d["legs"]:
+        p = leg["pso"]
+        for key in ("waypoints", "length", "time_s", "iterations", "converged_at", "history",
+                    "feasible", "min_clearance", "samples"):
+            assert key in p, key
+        assert len(p["waypoints"]) == 3 and len(p["history"]) == p["iterations"]
+        s = np.asarray(p["samples"])
+        assert s.shape[0] >= 1000 and s.shape[1] == 3
+        assert np.linalg.norm(np.diff(s, axis=0), axis=1).max() < 0.25
+        np.testing.assert_allclose(s[0], leg["from"], atol=1e-9)
+        np.testing.assert_allclose(s[-1], leg["to"], atol=1e-9)
+        assert polyline_length(s) == pytest.approx(p["length"], rel=1e-5)
+        # feasible is true only if an independent check of the exported samples agrees
+        rep = check_samples(paper.environment, s)
+        assert (not p["feasible"]) or rep.feasible
+
+
+def _without_times(d):
+    if isinstance(d, dict):
+        return {k: _without_times(v) for k, v in d.items() if k != "time_s"}
+    if isinstance(d, list):
+        return [_without_times(v) for v in d]
+    return d
+
+
+def test_same_seed_same_mission(paper, mission):
+    """Bit-identical: everything in mission.json but the wall-clock times."""
+    again = plan_mission(paper, seed=0)
+    assert _without_times(again.to_dict()) == _without_times(mission.to_dict())
+    other = plan_mission(paper, seed=1)
+    assert not np.array_equal(other.legs[0].pso.path.waypoints, mission.legs[0].pso.path.waypoints)
+
+
+def test_random_scenario_mission_is_honest():
+    sc = random_scenario(3, n_fires=3)
+    m = plan_mission(sc, seed=2, preset="constriction", iterations=40)
+    assert len(m.legs) == len(sc.fires)
+    for leg in m.legs:
+        assert leg.pso.feasible == check_samples(sc.environment, leg.pso.path.dense(0.05)).feasible
+
+
+def test_bad_arguments(paper):
+    with pytest.raises(ValueError, match="refine"):
+        plan_mission(paper, refine="magic")
+    with pytest.raises(ValueError, match="uavs"):
+        plan_mission(paper, n_uavs=0)
