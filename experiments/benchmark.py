@@ -128,7 +128,7 @@ def _pyswarms_run(obj, lo, hi, prm, seed: int) -> tuple[float, np.ndarray]:
 
     logging.getLogger("pyswarms").setLevel(logging.ERROR)
     vmax = prm.vmax_fraction * float((hi - lo).max())
-    np.random.seed(seed)  # pyswarms draws from numpy's global generator
+    np.random.seed(seed)  # noqa: NPY002 - pyswarms draws from numpy's global generator
     t0 = time.perf_counter()
     opt = ps.single.GlobalBestPSO(
         n_particles=prm.particles, dimensions=len(lo),

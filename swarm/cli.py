@@ -133,7 +133,8 @@ def _cmd_mission(args: argparse.Namespace) -> int:
 
 
 def _fires_table(rows) -> list[str]:
-    head = f"{'fire':<6}{'hill':>5}{'A_f':>10}{'S_f':>7}{'F_contrl':>12}{'p':>8}{'prop':>6}{'milp':>6}"
+    head = (f"{'fire':<6}{'hill':>5}{'A_f':>10}{'S_f':>7}{'F_contrl':>12}{'p':>8}"
+            f"{'prop':>6}{'milp':>6}")
     out = [head, "-" * len(head)]
     for r in rows:
         hill = "-" if r.get("hill") is None else f"M{r['hill'] + 1}"

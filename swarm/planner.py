@@ -129,7 +129,8 @@ def plan_leg(
     x0 = None
     n = penalty_samples(env, s, e, samples)
     rounds = 0
-    for rounds in range(1, max(1, int(max_rounds)) + 1):
+    while rounds < max(1, int(max_rounds)):
+        rounds += 1
         obj = LegObjective(env, s, e, n_waypoints, n)
         lo, hi = obj.bounds()
         res = minimize(obj, lo, hi, prm, seed=rng, x0=x0)

@@ -463,7 +463,10 @@ def random_scenario(
     or up to 5 units above it (often on steep slopes); the start is on the ground at a corner.
     """
     rng = np.random.default_rng(seed)
-    pick = (lambda r: int(r) if np.isscalar(r) else int(rng.integers(r[0], r[1] + 1)))
+
+    def pick(r: int | tuple[int, int]) -> int:
+        return int(r) if np.isscalar(r) else int(rng.integers(r[0], r[1] + 1))
+
     nh, nf = pick(n_hills), pick(n_fires)
     L = float(size)
     fires_xy = rng.uniform(0.12 * L, 0.88 * L, size=(nf, 2))

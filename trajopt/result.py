@@ -1,4 +1,4 @@
-"""The result shape shared by every optimiser in fireswarm (after ``scipy.optimize.OptimizeResult``)."""
+"""The result shape shared by every optimiser here (after scipy's ``OptimizeResult``)."""
 
 from __future__ import annotations
 
