@@ -1,0 +1,535 @@
+"""Fire assessment (Eqs. 14-16): area A_f, severity S_f and control value F_contrl of each fire.
+
+The paper measures a fire by "a series of height projections on the horizontal plane":
+
+    A_f = sum_{(x_i, y_i) in R} Z(x_i, y_i)        (Eq. 14, fire area)
+    S_f = max_{(x_i, y_i) in R} Z(x_i, y_i)        (Eq. 15, fire severity)
+    F_contrl = A_f * S_f                           (Eq. 16, fire control value)
+
+Three definitions of Z and R are offered (``method=``):
+
+``"grid"`` (Table 3; the default on Gaussian-hill terrains)
+    Z is the fire's own mountain term ``h_i exp(-((x-x_i)/xs_i)^2 - ((y-y_i)/ys_i)^2)`` of
+    Eq. 1 and R the workspace's grid with spacing ``step`` (1 unit: the integer grid
+    0..100 x 0..100 of the paper). ``A_f = round(step^2 * sum)``, ``S_f`` = the grid maximum
+    (= h_i when the centre is a grid node), ``F = A_f * S_f``. This reproduces Table 3 exactly
+    for ``yan2024`` (see DESIGN.md). The mountain is the fire's ``hill`` when the scenario
+    names it, else the hill whose term is largest at the fire's (x, y).
+``"integral"``
+    The continuum limit of ``"grid"``: A_f is the exact integral of the mountain term over
+    the workspace rectangle (a product of two erf differences), S_f the term's maximum over
+    the rectangle; nothing rounded. For yan2024 it is within 0.2 % of Table 3 (the grid sum
+    counts the boundary nodes in full, which matters for F5, 1.7 spreads from y = 100).
+``"region"`` (the default on heightmaps or terrains without hills)
+    Eq. 14-15 read literally with a region R around the fire (:class:`Region`): the nodes of
+    a ``step`` grid (anchored at the workspace's lower corner) that lie inside the workspace
+    and within ``radius`` of the fire's (x, y) (a disc, or a square of half-side ``radius``),
+    with Z the terrain height above a ``datum`` (by default the lowest ground in R, so a DEM's
+    elevation above sea level does not count as fire). ``A_f = step^2 * sum``, not rounded.
+
+:func:`identify` is the paper's ABC mechanism made concrete: member UAVs (onlooker bees)
+sample the fire's height field with the bee colony of :mod:`swarm.abc` to find S_f (its
+maximum) and estimate A_f from their samples, to be compared with :func:`assess`.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import time
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy.special import erf
+
+from trajopt.terrain import GaussianHills
+
+from .abc import ABCParams
+from .abc import minimize as abc_minimize
+from .scenario import Fire, Scenario
+
+__all__ = [
+    "FireAssessment",
+    "FireError",
+    "FireIdentification",
+    "METHODS",
+    "Region",
+    "assess",
+    "assess_all",
+    "fire_hill",
+    "identify",
+]
+
+log = logging.getLogger(__name__)
+Array = NDArray[np.float64]
+
+#: The assessment methods of :func:`assess` (``"auto"`` picks one of them).
+METHODS = ("grid", "integral", "region")
+
+
+class FireError(ValueError):
+    """Bad input to fire assessment; the message names the argument and the value."""
+
+
+@dataclass(frozen=True)
+class Region:
+    """The region R of Eqs. 14-15 for ``method="region"``.
+
+    ``radius`` in length units (``None``: 10 % of the workspace's smaller horizontal side);
+    ``shape`` ``"disc"`` or ``"square"`` (half-side ``radius``); ``step`` the grid spacing
+    (the grid is anchored at the workspace's lower corner, so step 1 on an integer workspace
+    is the paper's integer grid); ``datum`` the zero of Z: ``"min"`` (lowest ground in R),
+    ``"zero"`` (Z as it is, Eq. 14 literally) or a number.
+    """
+
+    radius: float | None = None
+    shape: str = "disc"
+    step: float = 1.0
+    datum: str | float = "min"
+
+    def __post_init__(self) -> None:
+        if self.radius is not None and not (math.isfinite(self.radius) and self.radius > 0):
+            raise FireError(f"region.radius: must be a finite number > 0, got {self.radius}")
+        if self.shape not in ("disc", "square"):
+            raise FireError(f"region.shape: must be 'disc' or 'square', got {self.shape!r}")
+        if not (math.isfinite(self.step) and self.step > 0):
+            raise FireError(f"region.step: must be a finite number > 0, got {self.step}")
+        if isinstance(self.datum, str):
+            if self.datum not in ("min", "zero"):
+                raise FireError(f"region.datum: must be 'min', 'zero' or a number, got "
+                                f"{self.datum!r}")
+        elif isinstance(self.datum, bool) or not math.isfinite(float(self.datum)):
+            raise FireError(f"region.datum: must be 'min', 'zero' or a number, got "
+                            f"{self.datum!r}")
+
+    def resolved_radius(self, scenario: Scenario) -> float:
+        if self.radius is not None:
+            return float(self.radius)
+        span = scenario.workspace.span
+        return 0.1 * float(min(span[0], span[1]))
+
+    def to_dict(self) -> dict[str, Any]:
+        return dict(self.__dict__)
+
+    @classmethod
+    def from_dict(cls, d: Mapping[str, Any]) -> Region:
+        return cls(**dict(d))
+
+
+@dataclass(frozen=True)
+class FireAssessment:
+    """One fire's Eqs. 14-16: ``area`` A_f, ``severity`` S_f, ``control`` F = A_f * S_f.
+
+    ``hill`` is the mountain the fire is tied to (``None`` for the region method);
+    ``method`` one of :data:`METHODS`; ``area_raw`` the unrounded sum (or integral);
+    ``nodes`` the number of grid nodes summed (0 for the integral); ``step`` the grid
+    spacing; ``region`` the :class:`Region` used (region method only); ``peak`` the (x, y)
+    where the severity is reached.
+    """
+
+    name: str
+    position: tuple[float, float, float]
+    hill: int | None
+    area: float
+    severity: float
+    control: float
+    method: str
+    area_raw: float
+    nodes: int
+    step: float
+    peak: tuple[float, float]
+    region: Region | None = None
+
+    def to_dict(self) -> dict[str, Any]:
+        """The fire's entry of ``mission.json`` (DESIGN.md), plus how it was measured."""
+        return {
+            "name": self.name,
+            "hill": self.hill,
+            "area": _num(self.area),
+            "severity": _num(self.severity),
+            "control": _num(self.control),
+            "method": self.method,
+            "position": list(self.position),
+            "area_raw": self.area_raw,
+            "nodes": self.nodes,
+            "step": self.step,
+            "peak": list(self.peak),
+            "region": None if self.region is None else self.region.to_dict(),
+        }
+
+    @classmethod
+    def from_dict(cls, d: Mapping[str, Any]) -> FireAssessment:
+        reg = d.get("region")
+        return cls(
+            name=str(d["name"]),
+            position=tuple(float(v) for v in d["position"]),  # type: ignore[arg-type]
+            hill=None if d.get("hill") is None else int(d["hill"]),
+            area=float(d["area"]),
+            severity=float(d["severity"]),
+            control=float(d["control"]),
+            method=str(d["method"]),
+            area_raw=float(d.get("area_raw", d["area"])),
+            nodes=int(d.get("nodes", 0)),
+            step=float(d.get("step", 1.0)),
+            peak=tuple(float(v) for v in d.get("peak", d["position"][:2])),  # type: ignore
+            region=None if reg is None else Region.from_dict(reg),
+        )
+
+
+def _num(v: float) -> float | int:
+    """An integral float as int (Table 3's numbers stay 11787, not 11787.0, in JSON)."""
+    return int(v) if float(v).is_integer() and abs(v) < 2**53 else float(v)
+
+
+# --------------------------------------------------------------------------------------------
+# which mountain, which grid
+
+
+def _get_fire(scenario: Scenario, fire: Fire | str | int) -> Fire:
+    if isinstance(fire, Fire):
+        return fire
+    if isinstance(fire, (int, np.integer)) and not isinstance(fire, bool):
+        if not 0 <= int(fire) < len(scenario.fires):
+            raise FireError(f"fire: index must be in 0..{len(scenario.fires) - 1}, got {fire}")
+        return scenario.fires[int(fire)]
+    if isinstance(fire, str):
+        try:
+            return scenario.fire(fire)
+        except KeyError:
+            names = ", ".join(f.name for f in scenario.fires)
+            raise FireError(f"fire: no fire named {fire!r} (fires: {names})") from None
+    raise FireError(f"fire: need a Fire, a fire name or an index, got {fire!r}")
+
+
+def _hills(scenario: Scenario) -> tuple[Any, ...]:
+    t = scenario.terrain
+    return t.hills if isinstance(t, GaussianHills) else ()
+
+
+def fire_hill(scenario: Scenario, fire: Fire | str | int) -> int | None:
+    """The index of the mountain a fire belongs to, or ``None`` without hills.
+
+    The scenario's ``hill`` when given (Table 3's pairing), else the hill whose term of
+    Eq. 1 is largest at the fire's (x, y); compared as ``log h - u^2 - v^2`` so that a fire
+    far from every hill (all terms underflowing to 0) still gets its nearest one. Ties go
+    to the lower index.
+    """
+    f = _get_fire(scenario, fire)
+    hills = _hills(scenario)
+    if f.hill is not None:
+        return int(f.hill)
+    if not hills:
+        return None
+    x, y = f.position[0], f.position[1]
+    score = [
+        math.log(h.height)
+        - ((x - h.center[0]) / h.spread[0]) ** 2
+        - ((y - h.center[1]) / h.spread[1]) ** 2
+        for h in hills
+    ]
+    return int(np.argmax(score))
+
+
+def _axes(scenario: Scenario, step: float) -> tuple[Array, Array]:
+    """The workspace grid's x and y nodes, ``lower + step * k`` up to ``upper``."""
+    lo, hi = scenario.workspace.lo, scenario.workspace.hi
+    out = []
+    for a in (0, 1):
+        n = int(math.floor((hi[a] - lo[a]) / step + 1e-9)) + 1
+        out.append(lo[a] + step * np.arange(n))
+    return out[0], out[1]
+
+
+def _resolve_method(scenario: Scenario, method: str, region: Region | float | None) -> str:
+    if method not in ("auto", *METHODS):
+        raise FireError(f"method: must be one of auto, {', '.join(METHODS)}; got {method!r}")
+    if method == "auto":
+        return "region" if region is not None or not _hills(scenario) else "grid"
+    if method in ("grid", "integral") and not _hills(scenario):
+        raise FireError(
+            f"method: {method!r} needs a Gaussian-hill terrain; this scenario has "
+            f"{type(scenario.terrain).__name__} (use method='region')"
+        )
+    return method
+
+
+def _as_region(region: Region | float | None) -> Region:
+    if region is None:
+        return Region()
+    if isinstance(region, Region):
+        return region
+    if isinstance(region, Mapping):
+        return Region.from_dict(region)
+    if isinstance(region, (int, float)) and not isinstance(region, bool):
+        return Region(radius=float(region))
+    raise FireError(f"region: need a Region, a radius or None, got {region!r}")
+
+
+def _check_step(step: float) -> float:
+    if isinstance(step, bool) or not isinstance(step, (int, float)) or not (
+        math.isfinite(step) and step > 0
+    ):
+        raise FireError(f"step: must be a finite number > 0, got {step!r}")
+    return float(step)
+
+
+# --------------------------------------------------------------------------------------------
+# Eqs. 14-16
+
+
+def assess(
+    scenario: Scenario,
+    fire: Fire | str | int,
+    *,
+    method: str = "auto",
+    region: Region | float | None = None,
+    step: float = 1.0,
+    rounded: bool = True,
+) -> FireAssessment:
+    """Eqs. 14-16 for one fire of ``scenario`` (a :class:`Fire`, its name or its index).
+
+    ``method``: ``"grid"`` (Table 3), ``"integral"`` or ``"region"``, see the module text;
+    ``"auto"`` takes ``"region"`` when a ``region`` is given or the terrain has no hills,
+    else ``"grid"``. ``region``: a :class:`Region`, a radius, or ``None`` (defaults).
+    ``step``: grid spacing of the grid method (1: the paper's integer grid). ``rounded``:
+    the grid method rounds A_f to an integer as Table 3 does.
+    """
+    f = _get_fire(scenario, fire)
+    m = _resolve_method(scenario, method, region)
+    if m == "region":
+        return _assess_region(scenario, f, _as_region(region))
+    step = _check_step(step)
+    k = fire_hill(scenario, f)
+    assert k is not None
+    hill = _hills(scenario)[k]
+    lo, hi = scenario.workspace.lo, scenario.workspace.hi
+    if m == "integral":
+        # int_a^b exp(-((x - c)/s)^2) dx = s sqrt(pi)/2 (erf((b - c)/s) - erf((a - c)/s))
+        ix = hill.spread[0] * math.sqrt(math.pi) / 2 * (
+            erf((hi[0] - hill.center[0]) / hill.spread[0])
+            - erf((lo[0] - hill.center[0]) / hill.spread[0])
+        )
+        iy = hill.spread[1] * math.sqrt(math.pi) / 2 * (
+            erf((hi[1] - hill.center[1]) / hill.spread[1])
+            - erf((lo[1] - hill.center[1]) / hill.spread[1])
+        )
+        area = float(hill.height * ix * iy)
+        px, py = np.clip(hill.center[0], lo[0], hi[0]), np.clip(hill.center[1], lo[1], hi[1])
+        sev = float(hill.term(px, py))
+        return FireAssessment(f.name, f.position, k, area, sev, area * sev, m, area, 0, 0.0,
+                              (float(px), float(py)))
+    xs, ys = _axes(scenario, step)
+    z = hill.term(xs[None, :], ys[:, None])  # (ny, nx)
+    raw = float(z.sum() * step * step)
+    area = float(round(raw)) if rounded else raw
+    j = np.unravel_index(int(np.argmax(z)), z.shape)
+    sev = float(z[j])
+    return FireAssessment(f.name, f.position, k, area, sev, area * sev, m, raw, int(z.size),
+                          step, (float(xs[j[1]]), float(ys[j[0]])))
+
+
+def _region_nodes(scenario: Scenario, f: Fire, reg: Region) -> tuple[Array, Array]:
+    """The grid nodes (x, y), each ``(n,)``, of region R around the fire."""
+    r = reg.resolved_radius(scenario)
+    xs, ys = _axes(scenario, reg.step)
+    cx, cy = f.position[0], f.position[1]
+    xs = xs[np.abs(xs - cx) <= r + 1e-9]
+    ys = ys[np.abs(ys - cy) <= r + 1e-9]
+    gx, gy = np.meshgrid(xs, ys)
+    gx, gy = gx.ravel(), gy.ravel()
+    if reg.shape == "disc":
+        inside = (gx - cx) ** 2 + (gy - cy) ** 2 <= r * r * (1 + 1e-12)
+        gx, gy = gx[inside], gy[inside]
+    if gx.size == 0:
+        raise FireError(
+            f"region.radius: {r} around {f.name} at ({cx}, {cy}) holds no node of the "
+            f"step-{reg.step} grid; use a larger radius or a smaller step"
+        )
+    return gx, gy
+
+
+def _region_field(scenario: Scenario, f: Fire, reg: Region) -> tuple[Array, Array, Array]:
+    """Nodes of R and Z above the datum there: x, y, z, each ``(n,)``."""
+    gx, gy = _region_nodes(scenario, f, reg)
+    z = scenario.terrain.height(gx, gy)
+    datum = 0.0 if reg.datum == "zero" else float(z.min()) if reg.datum == "min" else float(
+        reg.datum)
+    return gx, gy, z - datum
+
+
+def _assess_region(scenario: Scenario, f: Fire, reg: Region) -> FireAssessment:
+    """Eqs. 14-16 literally, over region R around the fire."""
+    gx, gy, z = _region_field(scenario, f, reg)
+    area = float(z.sum() * reg.step * reg.step)
+    i = int(np.argmax(z))
+    sev = float(z[i])
+    resolved = Region(reg.resolved_radius(scenario), reg.shape, reg.step, reg.datum)
+    return FireAssessment(f.name, f.position, None, area, sev, area * sev, "region", area,
+                          int(z.size), reg.step, (float(gx[i]), float(gy[i])), resolved)
+
+
+def assess_all(scenario: Scenario, **kwargs: Any) -> tuple[FireAssessment, ...]:
+    """:func:`assess` for every fire of the scenario, in mission order (same keywords)."""
+    return tuple(assess(scenario, f, **kwargs) for f in scenario.fires)
+
+
+# --------------------------------------------------------------------------------------------
+# the paper's ABC mechanism: onlooker UAVs measure the fire
+
+
+@dataclass(frozen=True)
+class FireIdentification:
+    """What ``samples`` UAV readings of a fire's height field tell (Sections 3.3 and 4.3).
+
+    ``severity`` the largest reading (the ABC's best), ``area`` the estimate of A_f from
+    all readings, ``control`` their product; ``exact`` the :func:`assess` values they
+    estimate; ``severity_error``/``area_error``/``control_error`` relative errors against
+    ``exact``. ``points`` the readings' (x, y), ``(samples, 2)``, and ``values``
+    ``(samples,)``; ``abc`` the colony's :class:`~swarm.abc.ABCResult`.
+    """
+
+    name: str
+    samples: int
+    severity: float
+    area: float
+    control: float
+    exact: FireAssessment
+    severity_error: float
+    area_error: float
+    control_error: float
+    time_s: float
+    points: Array = field(repr=False)
+    values: Array = field(repr=False)
+    abc: Any = field(repr=False)
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "name": self.name,
+            "samples": self.samples,
+            "severity": self.severity,
+            "area": self.area,
+            "control": self.control,
+            "exact": self.exact.to_dict(),
+            "severity_error": self.severity_error,
+            "area_error": self.area_error,
+            "control_error": self.control_error,
+            "time_s": self.time_s,
+        }
+
+
+def identify(
+    scenario: Scenario,
+    fire: Fire | str | int,
+    samples: int = 500,
+    *,
+    seed: int | np.random.Generator | None = None,
+    params: ABCParams | None = None,
+    method: str = "auto",
+    region: Region | float | None = None,
+    step: float = 1.0,
+    survey: float = 0.5,
+) -> FireIdentification:
+    """Onlooker UAVs measure a fire with the bee colony (Eqs. 11-13), ``samples`` readings.
+
+    The field the UAVs read is the one :func:`assess` sums: the fire's mountain term over
+    the workspace (grid/integral methods), or the height above the datum inside region R
+    (region method; 0 outside R, the datum taken from the exact assessment), over the
+    bounding box of the assessed domain.
+
+    A fraction ``survey`` of the readings is a space-filling sweep of that box (a scrambled
+    Halton sequence: "the member UAVs detect the overall fire situation"); the rest are the
+    colony's (the ABC maximises the field, so S_f is the largest reading). A colony alone
+    piles its readings onto the peak and leaves the flanks unseen, which caps the area
+    estimate's accuracy (about 3 % for yan2024 however many samples); the sweep lifts the
+    cap. A_f is then estimated model-free from all readings: they are interpolated
+    (piecewise-linear on their Delaunay triangulation, nearest reading outside their hull)
+    onto the assessment's grid and summed, ``step^2`` per node, as Eq. 14 sums the true
+    field. Errors are relative to :func:`assess` (unrounded). Exactly ``samples`` readings
+    are used.
+    """
+    from scipy.interpolate import griddata
+
+    if isinstance(samples, bool) or not isinstance(samples, (int, np.integer)) or samples < 4:
+        raise FireError(f"samples: need an integer >= 4, got {samples!r}")
+    if not (isinstance(survey, (int, float)) and 0.0 <= survey < 1.0):
+        raise FireError(f"survey: must be a fraction in [0, 1), got {survey!r}")
+    n_sweep = int(round(survey * samples))
+    n_abc = int(samples) - n_sweep
+    if n_abc < 4:
+        raise FireError(f"survey: leaves {n_abc} of {samples} readings to the colony, need 4")
+    rng = np.random.default_rng(seed)
+    t0 = time.perf_counter()
+    f = _get_fire(scenario, fire)
+    exact = assess(scenario, f, method=method, region=region, step=step, rounded=False)
+    lo, hi = scenario.workspace.lo[:2], scenario.workspace.hi[:2]
+    if exact.method == "region":
+        assert exact.region is not None
+        reg = exact.region
+        gx, gy, zr = _region_field(scenario, f, reg)
+        datum = float((scenario.terrain.height(gx, gy) - zr)[0])
+        r = reg.resolved_radius(scenario)
+        c = np.asarray(f.position[:2])
+        lo, hi = np.maximum(lo, c - r), np.minimum(hi, c + r)
+
+        def field_(p: Array) -> Array:
+            z = scenario.terrain.height(p[:, 0], p[:, 1]) - datum
+            d = p - c
+            inside = (
+                np.einsum("ij,ij->i", d, d) <= r * r
+                if reg.shape == "disc"
+                else np.all(np.abs(d) <= r, axis=1)
+            )
+            return np.where(inside, z, 0.0)
+
+        grid = np.column_stack([gx, gy])
+        cell = reg.step**2
+    else:
+        hill = _hills(scenario)[exact.hill]  # type: ignore[index]
+
+        def field_(p: Array) -> Array:
+            return hill.term(p[:, 0], p[:, 1])
+
+        xs, ys = _axes(scenario, _check_step(step))
+        gx, gy = np.meshgrid(xs, ys)
+        grid = np.column_stack([gx.ravel(), gy.ravel()])
+        cell = _check_step(step) ** 2
+
+    seen: list[Array] = []
+    vals: list[Array] = []
+
+    def readings(p: Array) -> Array:
+        z = field_(p)
+        seen.append(p.copy())
+        vals.append(z)
+        return -z  # the colony minimises
+
+    if n_sweep:
+        from scipy.stats import qmc
+
+        sweep = qmc.Halton(2, scramble=True, seed=rng).random(n_sweep)
+        readings(lo + sweep * (hi - lo))
+    prm = params or ABCParams(sources=max(2, min(25, n_abc // 10)), iterations=10**6)
+    res = abc_minimize(readings, lo, hi, prm, seed=rng, max_nfev=n_abc)
+    pts = np.concatenate(seen)[:samples]
+    z = np.concatenate(vals)[:samples]
+    sev = float(z.max())
+    est = griddata(pts, z, grid, method="linear")
+    hole = np.isnan(est)
+    if hole.any():
+        est[hole] = griddata(pts, z, grid[hole], method="nearest")
+    area = float(est.sum() * cell)
+    ctrl = area * sev
+
+    def rel(a: float, b: float) -> float:
+        return abs(a - b) / abs(b) if b != 0 else abs(a - b)
+
+    out = FireIdentification(
+        f.name, int(samples), sev, area, ctrl, exact, rel(sev, exact.severity),
+        rel(area, exact.area), rel(ctrl, exact.control), time.perf_counter() - t0, pts, z, res,
+    )
+    log.debug("identify %s: %d samples, S_f %.4g (exact %.4g), A_f %.6g (exact %.6g)",
+              f.name, samples, sev, exact.severity, area, exact.area)
+    return out
