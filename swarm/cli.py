@@ -61,6 +61,20 @@ def _build_parser() -> argparse.ArgumentParser:
     exp.add_argument("--format", choices=("toml", "json"), default=None,
                      help="default: from --out's suffix, else toml")
     ssub.add_parser("list", help="list the built-in scenarios")
+
+    x = sub.add_parser("export", help="export a mission.json for a ground station",
+                       description="Thin each leg's flown path (refined if clear, else PSO) "
+                       "to waypoints within --tolerance, check the thinned route against the "
+                       "terrain, and write QGC WPL 110, a QGroundControl .plan, GeoJSON or "
+                       "CSV. Geodetic coordinates come from the scenario's [geo] origin (or "
+                       "--origin) and scale.")
+    x.add_argument("mission", help="a mission.json written by 'fireswarm mission'")
+    x.add_argument("--format", choices=("qgc-wpl", "plan", "geojson", "csv"), default="qgc-wpl")
+    x.add_argument("--out", default=None, help="file to write (default: next to the mission)")
+    x.add_argument("--tolerance", type=float, default=0.25,
+                   help="thinning tolerance in scenario units (default: 0.25)")
+    x.add_argument("--origin", default=None, metavar="LAT,LON,ALT",
+                   help="geodetic origin of the local (0, 0, 0) if the scenario has none")
     return p
 
 
@@ -179,13 +193,40 @@ def _cmd_scenario(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_export(args: argparse.Namespace) -> int:
+    import json
+
+    from .export import SUFFIX, export_mission
+
+    src = FilePath(args.mission)
+    try:
+        mission = json.loads(src.read_text())
+    except json.JSONDecodeError as e:
+        raise ValueError(f"{src.name}: not valid JSON: {e}") from None
+    origin = None
+    if args.origin:
+        try:
+            origin = tuple(float(v) for v in args.origin.split(","))
+            assert len(origin) == 3
+        except (ValueError, AssertionError):
+            raise ValueError(f"--origin: need LAT,LON,ALT, got {args.origin!r}") from None
+    text, route = export_mission(mission, args.format, args.tolerance, origin)
+    out = FilePath(args.out) if args.out else src.with_suffix(SUFFIX[args.format])
+    out.write_text(text)
+    n = sum(len(leg.waypoints) - 1 for leg in route.legs)
+    status = "clear" if route.feasible else "NOT CLEAR (see the legs' checks)"
+    _say(args, f"wrote {out}: {n} waypoints after home over {len(route.legs)} legs; thinned "
+               f"route {status}")
+    return 0 if route.feasible else 1
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``fireswarm`` console script."""
     parser = _build_parser()
     args = parser.parse_args(argv)
     logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING,
                         format="%(levelname)s %(name)s: %(message)s")
-    handlers = {"mission": _cmd_mission, "scenario": _cmd_scenario}
+    handlers = {"mission": _cmd_mission, "scenario": _cmd_scenario, "export": _cmd_export}
     if args.command is None:
         parser.print_help()
         return EXIT_USAGE

@@ -9,10 +9,13 @@ The file format is the contract of DESIGN.md (TOML; JSON with the same keys also
     [terrain]    kind = "gaussian_hills"  base = 0.0
                  hills = [{ center = [25, 45], height = 67, spread = [7, 8] }, ...]
                  # or kind = "heightmap" with x = [...], y = [...], heights = [[...], ...]
-                 # (heights[j][i] at (x[i], y[j]))
+                 # (heights[j][i] at (x[i], y[j])), or kind = "geotiff" with
+                 # file = "dem.tif" (relative to the scenario file; needs rasterio),
+                 # optional band = 1, nodata = "fill" | "error"
     [start]      position = [0, 0, 0]
     [[fires]]    name = "F1"  position = [44, 59, 30]  hill = 0   # hill optional
     [planner]    clearance = 0.5   # optional, and the other PlannerSettings keys
+    [geo]        origin = [lat, lon, alt]   # optional: WGS84 degrees and metres of (0, 0, 0)
 
 Everything is validated when loaded; a bad file raises :class:`ScenarioError` (a
 ``ValueError``) whose one-line message names the key and the value.
@@ -102,7 +105,8 @@ class Scenario:
     """A complete problem: the world (:class:`Environment`), the start, the fires, settings.
 
     ``start`` and fire positions are 3-tuples in the scenario's length ``units``; ``scale``
-    is metres per unit (for exports).
+    is metres per unit (for exports). ``geo_origin`` = (latitude, longitude, altitude) in
+    WGS84 degrees and metres of the local point (0, 0, 0), with x east, y north, z up.
     """
 
     name: str
@@ -112,6 +116,7 @@ class Scenario:
     planner: PlannerSettings = field(default_factory=PlannerSettings)
     units: str = "m"
     scale: float = 1.0
+    geo_origin: tuple[float, float, float] | None = None
 
     @property
     def terrain(self) -> GaussianHills | Heightmap:
@@ -135,7 +140,7 @@ class Scenario:
 
     def to_dict(self) -> dict[str, Any]:
         """The scenario in file form (the keys of DESIGN.md)."""
-        return {
+        d = {
             "name": self.name,
             "units": self.units,
             "scale": self.scale,
@@ -145,11 +150,16 @@ class Scenario:
             "fires": [f.to_dict() for f in self.fires],
             "planner": self.planner.to_dict(),
         }
+        if self.geo_origin is not None:
+            d["geo"] = {"origin": list(self.geo_origin)}
+        return d
 
     @classmethod
-    def from_dict(cls, d: Mapping[str, Any], source: str = "scenario") -> Scenario:
-        """Validate and build (raises :class:`ScenarioError` naming the key)."""
-        return _parse(d, source)
+    def from_dict(cls, d: Mapping[str, Any], source: str = "scenario",
+                  base_dir: str | FilePath | None = None) -> Scenario:
+        """Validate and build (raises :class:`ScenarioError` naming the key); ``base_dir``
+        resolves a GeoTIFF terrain's relative ``file``."""
+        return _parse(d, source, base_dir)
 
     def to_toml(self) -> str:
         return _to_toml(self.to_dict())
@@ -191,7 +201,7 @@ def load_scenario(spec: str | FilePath | Mapping[str, Any] = "yan2024") -> Scena
     except (OSError, UnicodeDecodeError) as e:
         raise ScenarioError(f"{p.name}: cannot read: {e}") from None
     kind = "json" if p.suffix.lower() == ".json" else "toml"
-    return _parse(_loads(text, kind, p.name), p.name)
+    return _parse(_loads(text, kind, p.name), p.name, p.parent)
 
 
 def _loads(text: str, kind: str, source: str) -> dict[str, Any]:
@@ -281,11 +291,11 @@ def _show(v: Any) -> str:
     return s if len(s) <= 60 else s[:57] + "..."
 
 
-_TOP = ("name", "units", "scale", "workspace", "terrain", "start", "fires", "planner")
+_TOP = ("name", "units", "scale", "workspace", "terrain", "start", "fires", "planner", "geo")
 _PLANNER = tuple(f.name for f in fields(PlannerSettings))
 
 
-def _parse(d: Mapping[str, Any], source: str) -> Scenario:
+def _parse(d: Mapping[str, Any], source: str, base_dir: str | FilePath | None = None) -> Scenario:
     v = _V(source)
     v.table(d, "", _TOP, ("workspace", "terrain", "start", "fires"))
     name = v.string(d.get("name", source), "name")
@@ -301,7 +311,7 @@ def _parse(d: Mapping[str, Any], source: str) -> Scenario:
                          hi[i])
     workspace = Workspace(lo, hi)
 
-    terrain = _parse_terrain(v, d["terrain"])
+    terrain = _parse_terrain(v, d["terrain"], base_dir)
 
     pl_d = v.table(d.get("planner", {}), "planner", _PLANNER)
     pl = PlannerSettings(
@@ -352,10 +362,19 @@ def _parse(d: Mapping[str, Any], source: str) -> Scenario:
             if hill >= n_hills:
                 raise v.fail(f"{key}.hill", f"must index terrain.hills (0..{n_hills - 1})", hill)
         fires.append(Fire(fname, pos, hill))
-    return Scenario(name, env, start, tuple(fires), pl, units, scale)
+    geo = None
+    if "geo" in d:
+        g = v.table(d["geo"], "geo", ("origin",), ("origin",))
+        geo = v.vector(g["origin"], "geo.origin", 3)
+        if not -90 <= geo[0] <= 90:
+            raise v.fail("geo.origin[0]", "latitude must be in [-90, 90]", geo[0])
+        if not -180 <= geo[1] <= 180:
+            raise v.fail("geo.origin[1]", "longitude must be in [-180, 180]", geo[1])
+    return Scenario(name, env, start, tuple(fires), pl, units, scale, geo)
 
 
-def _parse_terrain(v: _V, t: Any) -> GaussianHills | Heightmap:
+def _parse_terrain(v: _V, t: Any, base_dir: str | FilePath | None = None
+                   ) -> GaussianHills | Heightmap:
     if not isinstance(t, Mapping):
         raise v.fail("terrain", "must be a table", t)
     kind = t.get("kind", "gaussian_hills")
@@ -384,7 +403,24 @@ def _parse_terrain(v: _V, t: Any) -> GaussianHills | Heightmap:
             return Heightmap(x, y, z)
         except ValueError as e:
             raise ScenarioError(f"{v.source}: {e}") from None
-    raise v.fail("terrain.kind", "unknown kind (use 'gaussian_hills' or 'heightmap')", kind)
+    if kind == "geotiff":
+        v.table(t, "terrain", ("kind", "file", "band", "nodata"), ("file",))
+        f = FilePath(v.string(t["file"], "terrain.file"))
+        if not f.is_absolute() and base_dir is not None:
+            f = FilePath(base_dir) / f
+        if not f.exists():
+            raise v.fail("terrain.file", "no such file", str(f))
+        band = v.integer(t.get("band", 1), "terrain.band", 1)
+        nodata = v.string(t.get("nodata", "fill"), "terrain.nodata")
+        try:
+            return Heightmap.from_geotiff(str(f), band=band, nodata=nodata)
+        except ImportError as e:
+            raise ScenarioError(f"{v.source}: terrain.kind: {e}") from None
+        except Exception as e:  # rasterio's own errors: unreadable file, bad band, ...
+            msg = str(e).splitlines()[0] if str(e) else type(e).__name__
+            raise ScenarioError(f"{v.source}: terrain.file: cannot read {f.name}: {msg}") from None
+    raise v.fail("terrain.kind", "unknown kind (use 'gaussian_hills', 'heightmap' or 'geotiff')",
+                 kind)
 
 
 def _check_point(v: _V, env: Environment, p: tuple[float, ...], key: str) -> None:
@@ -420,7 +456,7 @@ def _toml_value(x: Any) -> str:
 
 def _to_toml(d: Mapping[str, Any]) -> str:
     lines = [f"{k} = {_toml_value(d[k])}" for k in ("name", "units", "scale") if k in d]
-    for table in ("workspace", "terrain", "start", "planner"):
+    for table in ("workspace", "terrain", "start", "planner", "geo"):
         if table not in d or not d[table]:
             continue
         lines += ["", f"[{table}]"]

@@ -324,6 +324,54 @@ class Heightmap:
         return cls(x=np.asarray(d["x"]), y=np.asarray(d["y"]), heights=np.asarray(d["heights"]))
 
     @classmethod
+    def from_geotiff(cls, path: str, band: int = 1, nodata: str = "fill",
+                     local: bool = True) -> Heightmap:
+        """A heightmap from a GeoTIFF DEM (needs the ``geo`` extra: rasterio).
+
+        Cell centres become the grid; rows are flipped so that y increases (rasters store
+        north first). ``local=True`` shifts the axes so that the south-west cell centre is
+        (0, 0) (x east, y north, in the raster's CRS units, usually metres); ``False`` keeps
+        the CRS coordinates. Only axis-aligned rasters (no rotation terms) are accepted.
+
+        ``nodata``: cells equal to the raster's nodata value or NaN are ``"fill"``-ed with
+        the value of the nearest valid cell (scipy's Euclidean distance transform), or
+        refused with ``"error"``; a raster with no valid cell is always refused.
+        """
+        try:
+            import rasterio
+        except ImportError:  # pragma: no cover - exercised without the extra
+            raise ImportError("Heightmap.from_geotiff needs rasterio: pip install "
+                              "'fireswarm[geo]'") from None
+        if nodata not in ("fill", "error"):
+            raise ValueError(f"nodata: use 'fill' or 'error', got {nodata!r}")
+        with rasterio.open(path) as src:
+            z = src.read(band, masked=True).astype(float)
+            tr = src.transform
+        if tr.b != 0 or tr.d != 0:
+            raise ValueError(f"{path}: rotated rasters are not supported (transform {tr})")
+        bad = np.ma.getmaskarray(z) | ~np.isfinite(z.filled(np.nan))
+        z = np.asarray(z.filled(np.nan), float)
+        if bad.all():
+            raise ValueError(f"{path}: band {band} has no valid height")
+        if bad.any():
+            if nodata == "error":
+                raise ValueError(f"{path}: {int(bad.sum())} nodata cells (use nodata='fill')")
+            from scipy.ndimage import distance_transform_edt
+
+            idx = distance_transform_edt(bad, return_distances=False, return_indices=True)
+            z = z[tuple(idx)]
+        ny, nx = z.shape
+        x = tr.c + tr.a * (np.arange(nx) + 0.5)
+        y = tr.f + tr.e * (np.arange(ny) + 0.5)
+        if tr.a < 0:
+            x, z = x[::-1], z[:, ::-1]
+        if tr.e < 0:
+            y, z = y[::-1], z[::-1, :]
+        if local:
+            x, y = x - x[0], y - y[0]
+        return cls(x=x, y=y, heights=z)
+
+    @classmethod
     def from_function(
         cls, terrain: Terrain, x: Sequence[float] | Array, y: Sequence[float] | Array
     ) -> Heightmap:

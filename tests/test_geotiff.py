@@ -1,0 +1,91 @@
+"""Heightmap.from_geotiff and GeoTIFF scenarios, on small rasters the test writes itself."""
+
+import numpy as np
+import pytest
+
+rasterio = pytest.importorskip("rasterio")
+from rasterio.transform import from_origin  # noqa: E402
+
+import swarm  # noqa: E402
+from swarm.planner import plan_leg  # noqa: E402
+from trajopt import GaussianHills, Heightmap, Hill, check  # noqa: E402
+
+
+def _write(path, z, nodata=None, cell=2.0):
+    ny, nx = z.shape
+    with rasterio.open(path, "w", driver="GTiff", height=ny, width=nx, count=1,
+                       dtype="float32", crs="EPSG:32632",
+                       transform=from_origin(600000.0, 5100000.0 + ny * cell, cell, cell),
+                       nodata=nodata) as dst:
+        dst.write(z.astype("float32"), 1)
+
+
+@pytest.fixture()
+def hill_dem(tmp_path):
+    """A 2 m DEM of one Gaussian hill, north row first as rasters are stored."""
+    g = GaussianHills((Hill((40, 30), 25, (8, 6)),), base=3.0)
+    x = 1.0 + 2.0 * np.arange(40)  # cell centres
+    y = 1.0 + 2.0 * np.arange(30)
+    z = g.height(*np.meshgrid(x, y))[::-1]  # north first
+    path = tmp_path / "hill.tif"
+    _write(path, z)
+    return path, g
+
+
+def test_geotiff_axes_orientation_and_heights(hill_dem):
+    path, g = hill_dem
+    hm = Heightmap.from_geotiff(str(path))
+    assert hm.heights.shape == (30, 40)
+    np.testing.assert_allclose(hm.x[:2], [0, 2]) and np.testing.assert_allclose(hm.y[:2], [0, 2])
+    # local (0, 0) is the south-west cell centre (1, 1) of the original grid
+    assert float(hm.height(39.0, 29.0)) == pytest.approx(float(g.height(40.0, 30.0)), abs=0.05)
+    crs = Heightmap.from_geotiff(str(path), local=False)
+    assert crs.x[0] == pytest.approx(600001.0) and crs.y[0] == pytest.approx(5100001.0)
+
+
+def test_nodata_filled_or_refused(tmp_path):
+    z = np.arange(36.0).reshape(6, 6)
+    z[2, 3] = -9999
+    p = tmp_path / "nd.tif"
+    _write(p, z, nodata=-9999)
+    hm = Heightmap.from_geotiff(str(p))
+    assert np.all(np.isfinite(hm.heights)) and hm.heights.min() >= 0
+    with pytest.raises(ValueError, match="1 nodata cells"):
+        Heightmap.from_geotiff(str(p), nodata="error")
+    _write(p, np.full((6, 6), -9999.0), nodata=-9999)
+    with pytest.raises(ValueError, match="no valid height"):
+        Heightmap.from_geotiff(str(p))
+
+
+def test_geotiff_scenario_plans_a_clear_leg(hill_dem, tmp_path):
+    path, _ = hill_dem
+    (tmp_path / "s.toml").write_text(f"""
+name = "dem"
+[workspace]
+lower = [0, 0, 0]
+upper = [78, 58, 60]
+[terrain]
+kind = "geotiff"
+file = "{path.name}"
+[start]
+position = [2, 2, 3]
+[[fires]]
+position = [70, 50, 3.5]
+""")
+    sc = swarm.load_scenario(tmp_path / "s.toml")
+    assert isinstance(sc.terrain, Heightmap)
+    plan = plan_leg(sc.environment, sc.start, sc.fires[0].position, "constriction", seed=0)
+    assert plan.feasible == check(sc.environment, plan.path).feasible
+    assert plan.feasible, plan.report.summary()
+
+
+def test_bad_geotiff_scenarios(tmp_path):
+    base = """[workspace]\nlower=[0,0,0]\nupper=[10,10,10]\n[start]\nposition=[0,0,5]\n
+[[fires]]\nposition=[5,5,5]\n"""
+    (tmp_path / "a.toml").write_text(base + '[terrain]\nkind="geotiff"\nfile="none.tif"\n')
+    with pytest.raises(swarm.ScenarioError, match="terrain.file: no such file"):
+        swarm.load_scenario(tmp_path / "a.toml")
+    (tmp_path / "junk.tif").write_text("not a tiff")
+    (tmp_path / "b.toml").write_text(base + '[terrain]\nkind="geotiff"\nfile="junk.tif"\n')
+    with pytest.raises(swarm.ScenarioError, match="terrain.file: cannot read junk.tif"):
+        swarm.load_scenario(tmp_path / "b.toml")
