@@ -62,6 +62,16 @@ def _build_parser() -> argparse.ArgumentParser:
                      help="default: from --out's suffix, else toml")
     ssub.add_parser("list", help="list the built-in scenarios")
 
+    a = sub.add_parser("assess", help="assess the fires and allocate the fleet (Table 3)",
+                       description="Fire area A_f, severity S_f and F_contrl = A_f x S_f "
+                       "(Eqs. 14-16) for every fire, the probability F_i / sum F (Eq. 12) and "
+                       "the UAV counts by largest remainder and by the exact integer "
+                       "programme.")
+    a.add_argument("--scenario", default="yan2024", help="built-in name or file")
+    a.add_argument("--uavs", type=int, default=20, help="fleet size (default: 20)")
+    a.add_argument("--min-per-fire", type=int, default=0, help="UAVs every fire gets at least")
+    a.add_argument("--json", action="store_true", help="print mission.json's fires list")
+
     x = sub.add_parser("export", help="export a mission.json for a ground station",
                        description="Thin each leg's flown path (refined if clear, else PSO) "
                        "to waypoints within --tolerance, check the thinned route against the "
@@ -137,25 +147,13 @@ def _cmd_mission(args: argparse.Namespace) -> int:
         written = save_all(mission, args.out)
     _say(args, f"fireswarm mission: {scenario.name}, seed {args.seed}, PSO preset "
                f"'{mission.preset}', refine {mission.refine}", "", *_mission_table(mission), "")
-    if mission.fires:
-        _say(args, *_fires_table(mission.fires), "")
+    if mission.table is not None:
+        _say(args, mission.table.to_text(), "")
     ok = "all legs clear" if mission.feasible else "SOME LEGS ARE NOT CLEAR"
     _say(args, f"total length {mission.length:.2f} {scenario.units}; {ok}; planned in "
                f"{mission.time_s:.2f} s, {time.perf_counter() - t0:.2f} s with output",
          f"wrote {path}" + (f" and {len(written)} figures" if written else ""))
     return 0
-
-
-def _fires_table(rows) -> list[str]:
-    head = (f"{'fire':<6}{'hill':>5}{'A_f':>10}{'S_f':>7}{'F_contrl':>12}{'p':>8}"
-            f"{'prop':>6}{'milp':>6}")
-    out = [head, "-" * len(head)]
-    for r in rows:
-        hill = "-" if r.get("hill") is None else f"M{r['hill'] + 1}"
-        out.append(f"{r['name']:<6}{hill:>5}{r['area']:>10,.0f}{r['severity']:>7.0f}"
-                   f"{r['control']:>12,.0f}{r['probability']:>8.4f}"
-                   f"{r['uavs']['proportional']:>6}{r['uavs'].get('milp', '-'):>6}")
-    return out
 
 
 def _cmd_scenario(args: argparse.Namespace) -> int:
@@ -193,6 +191,22 @@ def _cmd_scenario(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_assess(args: argparse.Namespace) -> int:
+    import json
+
+    from .allocation import fire_table
+    from .scenario import load_scenario
+
+    sc = load_scenario(args.scenario)
+    table = fire_table(sc, args.uavs, args.min_per_fire)
+    if args.json:
+        _say(args, json.dumps(table.to_dict(), indent=1))
+    else:
+        _say(args, f"fireswarm assess: {sc.name}, {args.uavs} UAVs", "", table.to_text())
+    ok = table.proportional.success and table.milp.success
+    return 0 if ok else 1
+
+
 def _cmd_export(args: argparse.Namespace) -> int:
     import json
 
@@ -226,7 +240,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = parser.parse_args(argv)
     logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING,
                         format="%(levelname)s %(name)s: %(message)s")
-    handlers = {"mission": _cmd_mission, "scenario": _cmd_scenario, "export": _cmd_export}
+    handlers = {"mission": _cmd_mission, "scenario": _cmd_scenario, "assess": _cmd_assess,
+                "export": _cmd_export}
     if args.command is None:
         parser.print_help()
         return EXIT_USAGE

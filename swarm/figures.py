@@ -227,14 +227,18 @@ def allocation_figure(rows: Sequence[dict[str, Any]], n_uavs: int) -> Figure:
         ax.set_xticks(x, names)
         ax.set_title(label, fontsize=10)
     ax = axes[3]
-    prop = [r["uavs"]["proportional"] for r in rows]
-    milp = [r["uavs"].get("milp", np.nan) for r in rows]
+    def counts(key: str) -> list[float]:  # a failed allocation has None counts
+        return [np.nan if r["uavs"].get(key) is None else r["uavs"][key] for r in rows]
+
+    prop, milp = counts("proportional"), counts("milp")
     b1 = ax.bar(x - 0.2, prop, 0.4, label="proportional (Eq. 12)", color="#29335c")
     b2 = ax.bar(x + 0.2, milp, 0.4, label="integer programme", color="#f3a712")
     ax.bar_label(b1, fontsize=7)
     ax.bar_label(b2, fontsize=7)
     ax.set_xticks(x, names)
-    ax.set_title(f"UAVs sent ({n_uavs} in all)", fontsize=10)
+    failed = np.isnan(prop).all() or np.isnan(milp).all()
+    ax.set_title(f"UAVs sent ({n_uavs} in all)" + (": allocation failed" if failed else ""),
+                 fontsize=10)
     ax.legend(fontsize=7)
     fig.suptitle("Fig. 11: fire identification and control")
     fig.tight_layout()

@@ -14,12 +14,13 @@ import json
 import logging
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path as FilePath
 from typing import Any
 
 import numpy as np
 
+from .allocation import fire_table
 from .planner import LegPlan, plan_leg
 from .scenario import Scenario
 
@@ -77,12 +78,16 @@ class MissionResult:
     scenario: Scenario
     seed: int
     legs: tuple[Leg, ...]
-    fires: tuple[dict[str, Any], ...] = ()
+    table: Any = None  # swarm.allocation.FireTable: assessments and both allocations
     uavs: int = 20
     preset: str = "paper"
     refine: str = "none"
     time_s: float = 0.0
-    assessments: tuple[Any, ...] = field(default=(), repr=False)
+
+    @property
+    def fires(self) -> list[dict[str, Any]]:
+        """``mission.json``'s ``fires`` list: A_f, S_f, F, probability, both UAV counts."""
+        return [] if self.table is None else self.table.to_dict()
 
     @property
     def feasible(self) -> bool:
@@ -107,7 +112,7 @@ class MissionResult:
             "length": self.length,
             "time_s": self.time_s,
             "legs": [leg.to_dict(samples) for leg in self.legs],
-            "fires": list(self.fires),
+            "fires": self.fires,
         }
 
     def to_json(self, samples: bool = True) -> str:
@@ -174,11 +179,9 @@ def plan_mission(
         legs.append(Leg(src, dst, tuple(map(float, a)), tuple(map(float, b)), plan, refined))
         if progress is not None:
             progress(f"{src} -> {dst}")
-    assessments, fires = _assess_and_allocate(scenario, int(n_uavs))
-    return MissionResult(scenario, int(seed), tuple(legs), fires, int(n_uavs), prm_name, method,
-                         time.perf_counter() - t0, assessments)
-
-
-def _assess_and_allocate(scenario: Scenario, n_uavs: int) -> tuple[tuple, tuple]:
-    """Eqs. 12, 14-16 at every fire: assessment, probability, both allocations."""
-    return (), ()
+    # Eqs. 12, 14-16 at every fire: assessment, probability, both allocations
+    table = fire_table(scenario, int(n_uavs))
+    if not (table.proportional.success and table.milp.success):
+        log.warning("allocation: %s / %s", table.proportional.message, table.milp.message)
+    return MissionResult(scenario, int(seed), tuple(legs), table, int(n_uavs), prm_name, method,
+                         time.perf_counter() - t0)

@@ -16,7 +16,7 @@ def test_mission_writes_json_figures_and_a_table(tmp_path, capsys):
     d = json.loads((tmp_path / "mission.json").read_text())
     assert d["seed"] == 3 and len(d["legs"]) == 5
     for name in ("fig03_one_mountain.png", "fig07_terrain_fires.png", "fig08_paths_3d.png",
-                 "fig09_paths_top.png", "fig10_convergence.png"):
+                 "fig09_paths_top.png", "fig10_convergence.png", "fig11_allocation.png"):
         assert (tmp_path / name).stat().st_size > 10_000, name
 
 
@@ -25,6 +25,18 @@ def test_quiet_and_no_figures(tmp_path, capsys):
     assert capsys.readouterr().out == ""
     assert (tmp_path / "mission.json").exists()
     assert not list(tmp_path.glob("*.png"))
+
+
+def test_assess_prints_table_3_with_both_allocations(capsys):
+    assert main(["assess"]) == 0
+    out = capsys.readouterr().out
+    for row in ("F1      M1  11787   67    789729", "F5      M5  20207   80   1616560"):
+        assert row in out
+    assert main(["assess", "--uavs", "3", "--min-per-fire", "1"]) == 1
+    assert "infeasible" in capsys.readouterr().out
+    assert main(["assess", "--json"]) == 0
+    rows = json.loads(capsys.readouterr().out)
+    assert [r["uavs"]["milp"] for r in rows] == [5, 3, 1, 1, 10]
 
 
 def test_scenario_show_export_round_trip(tmp_path, capsys):

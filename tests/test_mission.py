@@ -49,6 +49,20 @@ def _without_times(d):
     return d
 
 
+def test_fires_block_is_table_3_with_both_allocations(mission):
+    d = mission.to_dict(samples=False)
+    table3 = {"F1": (11787, 67, 789729), "F2": (6692, 71, 475132), "F3": (7323, 37, 270951),
+              "F4": (2121, 75, 159075), "F5": (20207, 80, 1616560)}
+    assert [f["name"] for f in d["fires"]] == list(table3)
+    for f in d["fires"]:
+        assert (f["area"], f["severity"], f["control"]) == table3[f["name"]]
+        assert f["hill"] == int(f["name"][1]) - 1
+        assert f["uavs"]["proportional"] == f["uavs"]["milp"]
+    assert sum(f["uavs"]["proportional"] for f in d["fires"]) == 20
+    assert sum(f["probability"] for f in d["fires"]) == pytest.approx(1.0)
+    assert [f["uavs"]["proportional"] for f in d["fires"]] == [5, 3, 1, 1, 10]
+
+
 def test_same_seed_same_mission(paper, mission):
     """Bit-identical: everything in mission.json but the wall-clock times."""
     again = plan_mission(paper, seed=0)

@@ -111,27 +111,25 @@ class LegObjective:
             acc += d
         np.sqrt(acc, out=acc)
         length = acc.sum(axis=0)
-        # endpoint-ramped clearance margin (Environment.margin) into m
-        m, t = wk.m, wk.t
-        for e, out in ((self.start, m), (self.end, t)):
-            np.subtract(x, e[0], out=out)
-            out *= out
-            for c, ec in ((y, e[1]), (z, e[2])):
-                np.subtract(c, ec, out=wk.s)
-                wk.s *= wk.s
-                out += wk.s
-        np.minimum(m, t, out=m)
-        np.sqrt(m, out=m)
+        # depth below the margin (Eq. 7): max(Z + margin - z, 0), with the endpoint-ramped
+        # margin of Environment.margin. The ramp only lowers the margin, so it is computed
+        # only where the full margin is violated (usually a small fraction of the samples).
         c = env.clearance * (1.0 + self.safety)
-        m *= c / env.ramp
-        np.minimum(m, c, out=m)
-        # depth below the margin (Eq. 7): max(Z + margin - z, 0) ...
         below = wk.below
-        np.add(wk.height(x, y).reshape(below.shape), m, out=below)
+        np.add(wk.height(x, y).reshape(below.shape), c, out=below)
         below -= z
+        hit = np.greater(below, 0.0, out=wk.bad)
+        if c > 0 and hit.any():
+            idx = np.nonzero(hit)
+            px, py, pz = x[idx], y[idx], z[idx]
+            ds = (px - self.start[0]) ** 2 + (py - self.start[1]) ** 2 + (pz - self.start[2]) ** 2
+            de = (px - self.end[0]) ** 2 + (py - self.end[1]) ** 2 + (pz - self.end[2]) ** 2
+            ramp = np.minimum(np.sqrt(np.minimum(ds, de)) * (c / env.ramp), c)
+            below[idx] -= c - ramp
         np.maximum(below, 0.0, out=below)
         # ... plus distance out of the box (Eqs. 5-7); most populations are inside it, and two
         # reductions per coordinate say so for far less than the full test.
+        t = wk.t
         for k, c in enumerate((x, y, z)):
             if c.min() < self._lo[k]:
                 np.subtract(self._lo[k], c, out=t)
@@ -162,7 +160,7 @@ class _Work:
         s = obj.n_samples
         self.xyz = [np.empty((s, p)) for _ in range(3)]
         self.seg, self.seg2 = np.empty((s - 1, p)), np.empty((s - 1, p))
-        self.m, self.t, self.s, self.below = (np.empty((s, p)) for _ in range(4))
+        self.t, self.below = np.empty((s, p)), np.empty((s, p))
         self.bad = np.empty((s, p), dtype=bool)
         ev = obj.env.terrain.evaluator(s * p)
         self.height = lambda x, y: ev(x.reshape(-1), y.reshape(-1))
