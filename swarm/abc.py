@@ -19,13 +19,18 @@ Like :mod:`swarm.pso`, the colony knows nothing of fires or paths: it minimises 
 The best point ever evaluated is memorised, so abandoning a source never loses it.
 
 Vectorisation. Every phase is one batch: the employed bees of a cycle all move at once from
-the sources as they stand (as in Karaboga's reference code, whose employed loop is
-independent per source), and so do the onlookers (the synchronous variant used by parallel
-ABCs). Where several onlookers chose one source, the source takes the best of their
-candidates if it improves, and otherwise its trial counter grows by the number of failed
-onlookers. One scout per cycle at most (the source with the most trials), as in the
-original algorithm. Defaults follow Karaboga & Basturk (2007/2008): 25 sources (a colony
-of 50 bees), as many onlookers as sources, ``limit = SN * D``.
+the sources as they stood when the phase began, and so do the onlookers. (Karaboga's
+reference code updates the sources one after another, so a later bee may start from an
+earlier bee's move; the batch form is the synchronous variant that parallel ABCs use.)
+Where several onlookers chose one source, the source takes the best of their candidates if
+it improves, and otherwise its trial counter grows by the number of failed onlookers. One
+scout per cycle at most (the source with the most trials), as in the original algorithm.
+Defaults: 25 sources (a colony of 50 bees), as many onlookers as sources, and
+``limit = SN * D``, the choice of Karaboga & Basturk (2008).
+
+Stated tolerances (tests/test_abc.py, defaults, about 50 evaluations per cycle): sphere in
+10-D below 1e-15 in 500 cycles; Rastrigin in 5-D at its global minimum (below 1e-8) in 500
+cycles; Rosenbrock in 2-D below 1e-2 in 1,000 cycles (ABC is slow along curved valleys).
 """
 
 from __future__ import annotations
