@@ -103,8 +103,10 @@ def settled_at(history: ArrayLike, rtol: float = 1e-9) -> int:
     if h.size == 0:
         return 0
     final = h[-1]
-    tol = rtol * max(1.0, abs(final)) if math.isfinite(final) else 0.0
-    far = np.nonzero(np.abs(h - final) > tol)[0]
+    if not math.isfinite(final):
+        return int(h.size)
+    tol = rtol * max(1.0, abs(final))
+    far = np.nonzero(~(np.abs(h - final) <= tol))[0]  # inf entries count as far
     return int(far[-1] + 2) if far.size else 1
 
 
