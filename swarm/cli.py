@@ -44,8 +44,9 @@ def _build_parser() -> argparse.ArgumentParser:
                    help="built-in name or .toml/.json file (default: yan2024)")
     m.add_argument("--out", default="out", help="output folder (default: ./out)")
     m.add_argument("--seed", type=int, default=0, help="random seed (default: 0)")
-    m.add_argument("--refine", choices=("nlp", "scp", "none"), default="none",
-                   help="refine the PSO seeds (default: none)")
+    m.add_argument("--refine", choices=("nlp", "scp", "none"), default="nlp",
+                   help="refine the PSO seeds by CasADi/IPOPT (nlp), the convex SCP (scp) "
+                   "or not at all (default: nlp)")
     m.add_argument("--uavs", type=int, default=20, help="fleet size to allocate (default: 20)")
     m.add_argument("--preset", default=None,
                    help="PSO preset: paper, constriction or inertia (default: the scenario's)")

@@ -14,7 +14,7 @@ import json
 import logging
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path as FilePath
 from typing import Any
 
@@ -30,12 +30,15 @@ log = logging.getLogger(__name__)
 
 #: Values accepted by ``plan_mission(refine=...)`` and ``fireswarm mission --refine``.
 REFINE_METHODS = ("nlp", "scp", "none")
+#: Where refinement starts from: the PSO path, and the straight line lifted over the terrain.
+REFINE_STARTS = ("pso", "line")
 
 
 @dataclass(frozen=True, eq=False)
 class Leg:
     """One leg: from ``source`` at ``start`` to fire ``target`` at ``end``; its PSO plan and,
-    when refinement was asked, the refiner's result (a :class:`trajopt.refine.RefineResult`)."""
+    when refinement was asked, the refiner's result (a :class:`trajopt.refine.RefineResult`):
+    the best of ``attempts``, one per refinement start, ``refined_from`` naming its start."""
 
     source: str
     target: str
@@ -43,6 +46,8 @@ class Leg:
     end: tuple[float, float, float]
     pso: LegPlan
     refined: Any = None
+    refined_from: str = "pso"
+    attempts: tuple[Any, ...] = ()
 
     @property
     def straight(self) -> float:
@@ -68,6 +73,12 @@ class Leg:
         }
         if self.refined is not None:
             d["refined"] = self.refined.to_dict(samples)
+            d["refined"]["start"] = self.refined_from
+            d["refined"]["attempts"] = [
+                {"start": name, "status": r.status, "success": r.success, "length": r.length,
+                 "feasible": r.report.feasible, "time_s": r.time_s}
+                for name, r in self.attempts]
+            d["refined"]["time_s"] = sum(r.time_s for _, r in self.attempts)
         return d
 
 
@@ -129,6 +140,24 @@ class MissionResult:
         return target
 
 
+def _refine(leg: Leg, refiner: Any, env: Any, a: np.ndarray, b: np.ndarray,
+            starts: tuple[str, ...]) -> Leg:
+    from trajopt.refine import lifted_line
+
+    attempts = []
+    for name in starts:
+        seed = leg.pso.path if name == "pso" else lifted_line(env, a, b, refiner.n_points)
+        attempts.append((name, refiner.solve(seed)))
+    k = 0  # the PSO-seeded result, unless another start is clear and shorter by > 1e-7
+    for i, (_, r) in enumerate(attempts):
+        best = attempts[k][1]
+        if r.report.feasible and (not best.report.feasible
+                                  or r.length < best.length * (1 - 1e-7)):
+            k = i
+    return replace(leg, refined=attempts[k][1], refined_from=attempts[k][0],
+                   attempts=tuple(attempts))
+
+
 def _leg_seeds(seed: int, n: int) -> list[np.random.Generator]:
     return [np.random.default_rng(s) for s in np.random.SeedSequence(seed).spawn(n)]
 
@@ -140,13 +169,18 @@ def plan_mission(
     refine: str | None = None,
     n_uavs: int = 20,
     refine_options: dict[str, Any] | None = None,
+    refine_starts: tuple[str, ...] = REFINE_STARTS,
     progress: Callable[[str], None] | None = None,
     **pso_overrides: Any,
 ) -> MissionResult:
     """Plan the whole mission of Fig. 6 on ``scenario``.
 
     ``preset`` defaults to the scenario's ``[planner] preset``; ``refine`` is ``"nlp"``,
-    ``"scp"`` or ``None``/``"none"``; ``n_uavs`` the fleet to allocate. Each leg gets its own
+    ``"scp"`` or ``None``/``"none"``. The refiner starts from each of ``refine_starts``:
+    ``"pso"``, the PSO path (the global seed), and ``"line"``, the straight line lifted over
+    the terrain (:func:`trajopt.refine.lifted_line`), a cheap second local start; the leg
+    keeps the shortest clear result (or the PSO-seeded one if none is clear) and records
+    every attempt. ``n_uavs`` is the fleet to allocate. Each leg gets its own
     random stream spawned from ``seed``: the same seed gives a bit-identical mission.
     ``progress(message)`` is called as each leg finishes (the command shows it).
     Never raises for an optimiser failure: a leg that cannot be made clear says so
@@ -171,12 +205,18 @@ def plan_mission(
         from trajopt.refine import make_refiner
 
         refiner = make_refiner(method, env, **(refine_options or {}))
+        bad = [s for s in refine_starts if s not in REFINE_STARTS]
+        if bad or not refine_starts or refine_starts[0] != "pso":
+            raise ValueError(f"refine_starts: need 'pso' first, then any of {REFINE_STARTS}, "
+                             f"got {refine_starts!r}")
     legs = []
     for (src, a), (dst, b), rng in zip(seq[:-1], seq[1:], rngs):
         plan = plan_leg(env, a, b, prm_name, n_waypoints=pl.waypoints, samples=pl.samples,
                         seed=rng, **overrides)
-        refined = refiner.solve(plan.path) if refiner is not None else None
-        legs.append(Leg(src, dst, tuple(map(float, a)), tuple(map(float, b)), plan, refined))
+        leg = Leg(src, dst, tuple(map(float, a)), tuple(map(float, b)), plan)
+        if refiner is not None:
+            leg = _refine(leg, refiner, env, a, b, refine_starts)
+        legs.append(leg)
         if progress is not None:
             progress(f"{src} -> {dst}")
     # Eqs. 12, 14-16 at every fire: assessment, probability, both allocations

@@ -84,3 +84,34 @@ def test_bad_arguments(paper):
         plan_mission(paper, refine="magic")
     with pytest.raises(ValueError, match="uavs"):
         plan_mission(paper, n_uavs=0)
+
+
+BEST_KNOWN = [79.53, 39.37, 52.63, 62.49, 54.28]  # the measured best-known lengths
+
+
+@pytest.mark.parametrize("method", ["nlp", "scp"])
+def test_refined_mission_meets_the_paper_target_and_the_contract(paper, method):
+    m = plan_mission(paper, seed=0, refine=method)
+    d = m.to_dict()
+    assert d["refine"] == method
+    for leg, best, obj in zip(d["legs"], BEST_KNOWN, m.legs):
+        r = leg["refined"]
+        for key in ("method", "status", "length", "time_s", "feasible", "min_clearance",
+                    "samples", "start", "attempts"):
+            assert key in r, key
+        assert r["method"] == method and r["feasible"] is True
+        assert r["length"] <= leg["pso"]["length"] + 1e-9
+        assert abs(r["length"] / best - 1) < 5e-4, (leg["target"], r["length"])
+        s = np.asarray(r["samples"])
+        assert len(s) >= 1000 and np.linalg.norm(np.diff(s, axis=0), axis=1).max() < 0.25
+        assert polyline_length(s) == pytest.approx(r["length"], rel=1e-5)
+        assert check_samples(paper.environment, s).feasible
+        assert obj.best_path is obj.refined.path
+    assert m.length < sum(leg.pso.length for leg in m.legs)
+
+
+def test_refine_starts_validation(paper):
+    with pytest.raises(ValueError, match="refine_starts"):
+        plan_mission(paper, refine="nlp", refine_starts=("line",))
+    m = plan_mission(paper, seed=0, refine="nlp", refine_starts=("pso",))
+    assert all(leg.refined_from == "pso" and len(leg.attempts) == 1 for leg in m.legs)
