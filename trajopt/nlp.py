@@ -184,6 +184,7 @@ class NLPRefiner(Refiner):
         ipopt.update(self.ipopt_options)
         opts = {
             "print_time": False,
+            "show_eval_warnings": False,  # NaN from a terrain is reported in the result
             "error_on_fail": False,
             "expand": kind == "MX-expand",
             "ipopt": ipopt,

@@ -1,0 +1,118 @@
+"""trajopt.refine: the shared result, the factory, and properties of both refiners."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+from test_nlp import PAPER_SEEDS
+
+import swarm
+from swarm.planner import plan_leg
+from trajopt import Path, check
+from trajopt.nlp import NLPRefiner
+from trajopt.refine import METHODS, RefineResult, discretisation, energy, make_refiner
+from trajopt.scp import SCPRefiner
+
+
+@pytest.fixture(scope="module")
+def paper():
+    return swarm.load_scenario("yan2024")
+
+
+@pytest.fixture(scope="module")
+def seed(paper):
+    seq = dict(paper.waypoints_sequence())
+    return Path(seq["F1"], seq["F2"], PAPER_SEEDS[("F1", "F2")])
+
+
+def test_factory_makes_each_method(paper):
+    assert isinstance(make_refiner("nlp", paper.environment), NLPRefiner)
+    assert isinstance(make_refiner("scp", paper.environment), SCPRefiner)
+    assert set(METHODS) == {"nlp", "scp"}
+
+
+def test_factory_refuses_unknown_method(paper):
+    with pytest.raises(ValueError, match="'ipopt'"):
+        make_refiner("ipopt", paper.environment)
+
+
+def test_factory_caches_per_environment_and_options(paper):
+    env = paper.environment
+    a = make_refiner("nlp", env, n_points=12)
+    assert make_refiner("nlp", env, n_points=12) is a
+    assert make_refiner("nlp", env, n_points=14) is not a
+    assert make_refiner("scp", env, n_points=12) is not a
+
+
+@pytest.mark.parametrize("method", METHODS)
+def test_to_dict_is_the_mission_json_refined_block(paper, seed, method):
+    r = make_refiner(method, paper.environment).solve(seed)
+    assert isinstance(r, RefineResult)
+    d = r.to_dict()
+    for key in ("method", "status", "length", "time_s", "feasible", "min_clearance", "samples"):
+        assert key in d
+    assert d["method"] == method and d["feasible"] is True
+    samples = np.asarray(d["samples"])
+    assert samples.shape[0] >= 1000 and samples.shape[1] == 3
+    assert np.linalg.norm(np.diff(samples, axis=0), axis=1).max() < 0.25
+    # length is the arc length of that same path
+    seg = np.linalg.norm(np.diff(samples, axis=0), axis=1).sum()
+    assert d["length"] == pytest.approx(seg, rel=1e-4)
+    json.dumps(d)  # plain JSON types only
+    assert "samples" not in r.to_dict(samples=False)
+
+
+def test_energy_is_the_sampled_sum_of_squared_segments():
+    disc = discretisation(10, 64, 512)
+    rng = np.random.default_rng(0)
+    P = rng.uniform(0, 100, size=(10, 3))
+    p = Path(P[0], P[-1], P[1:-1], "bspline").sample(512)
+    assert energy(disc.Q, P) == pytest.approx(511 * (np.diff(p, axis=0) ** 2).sum(), rel=1e-10)
+    # Cauchy-Schwarz: energy >= length^2 of the sampled polyline
+    assert energy(disc.Q, P) >= np.linalg.norm(np.diff(p, axis=0), axis=1).sum() ** 2
+
+
+def test_refiner_shares_no_state_between_calls(paper, seed):
+    """Solving another leg in between does not change a result (same inputs, same result)."""
+    seq = dict(paper.waypoints_sequence())
+    other = Path(seq["F4"], seq["F5"], PAPER_SEEDS[("F4", "F5")])
+    for method in METHODS:
+        ref = make_refiner(method, paper.environment)
+        first = ref.solve(seed)
+        ref.solve(other)
+        again = ref.solve(seed)
+        np.testing.assert_array_equal(first.path.points, again.path.points)
+        assert first.status == again.status
+
+
+# --------------------------------------------------------------------------------------------
+# property: over varied scenarios (many hills, narrow peaks, blocked legs)
+
+
+@settings(max_examples=8, deadline=None, derandomize=True,
+          suppress_health_check=[HealthCheck.too_slow])
+@given(scenario=st.integers(0, 10_000), leg=st.integers(0, 5))
+def test_refined_paths_are_verified_and_never_worse(scenario, leg):
+    sc = swarm.random_scenario(scenario, n_fires=(2, 3))
+    env = sc.environment
+    seq = sc.waypoints_sequence()
+    k = leg % (len(seq) - 1)
+    plan = plan_leg(env, seq[k][1], seq[k + 1][1], "paper", seed=0)
+    for method in METHODS:
+        r = make_refiner(method, env).solve(plan.path)
+        assert isinstance(r, RefineResult)
+        assert r.report.feasible == check(env, r.path).feasible
+        if r.feasible and not r.kept_seed:
+            # every refined path called feasible passes the check at ten times the density
+            assert check(env, r.path, spacing=0.005).feasible, (method, r.message)
+        if plan.feasible:
+            assert r.feasible
+            assert r.length <= plan.length
+        if not r.success:
+            assert r.kept_seed and r.path is plan.path
+        assert math.isfinite(r.time_s)
