@@ -9,8 +9,9 @@ Methods, per leg (every path judged by the same independent dense check, ``trajo
 
   pso_paper         PSO only, the ``paper`` preset (Table 2: w = 1.2, c1 = c2 = 2, clamp)
   pso_constriction  PSO only, Clerc-Kennedy constriction
-  pso_nlp           the pso_paper seed refined by CasADi/IPOPT
-  pso_scp           the pso_paper seed refined by the convex SCP (cvxpy/OSQP)
+  pso_nlp           the pso_paper swarm's seeds (its best path and up to 3 distinct personal
+                    bests, ``LegPlan.seeds``) refined by CasADi/IPOPT, the shortest clear
+  pso_scp           the same seeds refined by the convex SCP (cvxpy/OSQP)
   line_nlp          IPOPT from the straight line lifted above the terrain (no PSO: shows
                     what global seeds are for)
   multistart        IPOPT from both PSO seeds and nine lifted/side-stepped lines, the best:
@@ -41,6 +42,7 @@ import numpy as np
 
 METHODS = ("pso_paper", "pso_constriction", "pso_nlp", "pso_scp", "line_nlp", "multistart")
 SUITE_SEED = 1000
+PSO_SEEDS = 4  # as swarm.mission.PSO_SEEDS
 
 
 def _scenario(name: str):
@@ -61,6 +63,12 @@ def _path_metrics(env, path, t: float) -> dict[str, Any]:
             "max_curvature": path.max_curvature(),
             "max_turn_deg": float(np.degrees(path.turn_angles().max(initial=0.0))),
             "time_s": t}
+
+
+def _best(results: list[Any]) -> Any:
+    """The shortest clear refinement result, else the first (its failure says why)."""
+    clear = [r for r in results if r.report.feasible]
+    return min(clear, key=lambda r: r.length) if clear else results[0]
 
 
 def run_scenario(name: str) -> dict[str, Any]:
@@ -87,11 +95,14 @@ def run_scenario(name: str) -> dict[str, Any]:
         t0 = time.perf_counter()
         p_con = plan_leg(env, a, b, "constriction", seed=r_con)
         out["pso_constriction"] = _path_metrics(env, p_con.path, time.perf_counter() - t0)
+        seeds = p_paper.seeds(PSO_SEEDS)
         for key, ref in (("pso_nlp", nlp), ("pso_scp", scp)):
-            res = ref.solve(p_paper.path)
-            m = _path_metrics(env, res.path, res.time_s)
-            m.update(status=res.status, success=res.success,
-                     time_s=res.time_s + out["pso_paper"]["time_s"], refine_s=res.time_s)
+            tries = [ref.solve(sd) for sd in seeds]
+            res = _best(tries)
+            t_ref = sum(r.time_s for r in tries)
+            m = _path_metrics(env, res.path, t_ref)
+            m.update(status=res.status, success=res.success, seeds=len(seeds),
+                     time_s=t_ref + out["pso_paper"]["time_s"], refine_s=t_ref)
             out[key] = m
         t0 = time.perf_counter()
         line = lifted_line(env, a, b, nlp.n_points)
@@ -99,7 +110,7 @@ def run_scenario(name: str) -> dict[str, Any]:
         out["line_nlp"] = _path_metrics(env, res.path, time.perf_counter() - t0)
         out["line_nlp"].update(status=res.status, success=res.success)
         t0 = time.perf_counter()
-        ms = multistart(env, a, b, seeds=[p_paper.path, p_con.path])
+        ms = multistart(env, a, b, seeds=seeds + p_con.seeds(PSO_SEEDS))
         best = ms.path if ms.path is not None else p_con.path
         out["multistart"] = _path_metrics(env, best, time.perf_counter() - t0)
         out["multistart"].update(status=ms.status, success=ms.success)

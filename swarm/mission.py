@@ -30,8 +30,10 @@ log = logging.getLogger(__name__)
 
 #: Values accepted by ``plan_mission(refine=...)`` and ``fireswarm mission --refine``.
 REFINE_METHODS = ("nlp", "scp", "none")
-#: Where refinement starts from: the PSO path, and the straight line lifted over the terrain.
+#: Where refinement starts from: the PSO seeds, and the straight line lifted over the terrain.
 REFINE_STARTS = ("pso", "line")
+#: How many distinct PSO seeds (the best path and distinct personal bests) are refined.
+PSO_SEEDS = 4
 
 
 @dataclass(frozen=True, eq=False)
@@ -141,13 +143,16 @@ class MissionResult:
 
 
 def _refine(leg: Leg, refiner: Any, env: Any, a: np.ndarray, b: np.ndarray,
-            starts: tuple[str, ...]) -> Leg:
+            starts: tuple[str, ...], pso_seeds: int) -> Leg:
     from trajopt.refine import lifted_line
 
     attempts = []
     for name in starts:
-        seed = leg.pso.path if name == "pso" else lifted_line(env, a, b, refiner.n_points)
-        attempts.append((name, refiner.solve(seed)))
+        if name == "pso":
+            for i, seed in enumerate(leg.pso.seeds(pso_seeds)):
+                attempts.append(("pso" if i == 0 else f"pso#{i}", refiner.solve(seed)))
+        else:
+            attempts.append((name, refiner.solve(lifted_line(env, a, b, refiner.n_points))))
     k = 0  # the PSO-seeded result, unless another start is clear and shorter by > 1e-7
     for i, (_, r) in enumerate(attempts):
         best = attempts[k][1]
@@ -170,6 +175,7 @@ def plan_mission(
     n_uavs: int = 20,
     refine_options: dict[str, Any] | None = None,
     refine_starts: tuple[str, ...] = REFINE_STARTS,
+    pso_seeds: int = PSO_SEEDS,
     progress: Callable[[str], None] | None = None,
     **pso_overrides: Any,
 ) -> MissionResult:
@@ -177,10 +183,11 @@ def plan_mission(
 
     ``preset`` defaults to the scenario's ``[planner] preset``; ``refine`` is ``"nlp"``,
     ``"scp"`` or ``None``/``"none"``. The refiner starts from each of ``refine_starts``:
-    ``"pso"``, the PSO path (the global seed), and ``"line"``, the straight line lifted over
-    the terrain (:func:`trajopt.refine.lifted_line`), a cheap second local start; the leg
-    keeps the shortest clear result (or the PSO-seeded one if none is clear) and records
-    every attempt. ``n_uavs`` is the fleet to allocate. Each leg gets its own
+    ``"pso"``, the PSO seeds (the best path and up to ``pso_seeds - 1`` distinct personal
+    bests of the swarm: the basins it found, :meth:`LegPlan.seeds`), and ``"line"``, the
+    straight line lifted over the terrain (:func:`trajopt.refine.lifted_line`), a cheap extra
+    local start; the leg keeps the shortest clear result (ties go to the PSO's best path)
+    and records every attempt. ``n_uavs`` is the fleet to allocate. Each leg gets its own
     random stream spawned from ``seed``: the same seed gives a bit-identical mission.
     ``progress(message)`` is called as each leg finishes (the command shows it).
     Never raises for an optimiser failure: a leg that cannot be made clear says so
@@ -215,7 +222,7 @@ def plan_mission(
                         seed=rng, **overrides)
         leg = Leg(src, dst, tuple(map(float, a)), tuple(map(float, b)), plan)
         if refiner is not None:
-            leg = _refine(leg, refiner, env, a, b, refine_starts)
+            leg = _refine(leg, refiner, env, a, b, refine_starts, pso_seeds)
         legs.append(leg)
         if progress is not None:
             progress(f"{src} -> {dst}")

@@ -64,6 +64,27 @@ class LegPlan:
     def success(self) -> bool:
         return self.result.success and self.report.feasible
 
+    def seeds(self, k: int = 4, spread: float = 0.05) -> list[Path]:
+        """Up to ``k`` distinct seed paths for a local refiner, best first: the returned
+        path, then the swarm's personal bests in order of fitness, skipping any whose path
+        lies within ``spread`` x the leg's straight length (RMS over 64 samples) of one
+        already taken. Distinct personal bests are the other basins the swarm found."""
+        out = [self.path]
+        res = self.result
+        if k <= 1 or res.pbest.size == 0:
+            return out
+        d = float(np.linalg.norm(self.path.end - self.path.start)) or 1.0
+        taken = [self.path.sample(64)]
+        for i in np.argsort(res.pbest_f, kind="stable"):
+            if len(out) >= k or not np.isfinite(res.pbest_f[i]):
+                break
+            cand = self.path.with_waypoints(res.pbest[i].reshape(-1, 3))
+            s = cand.sample(64)
+            if all(np.sqrt(((s - t) ** 2).sum(axis=1).mean()) > spread * d for t in taken):
+                out.append(cand)
+                taken.append(s)
+        return out
+
     def to_dict(self, samples: bool = True) -> dict[str, Any]:
         """The ``pso`` block of a ``mission.json`` leg (DESIGN.md), plus details."""
         d: dict[str, Any] = {

@@ -113,13 +113,17 @@ def settled_at(history: ArrayLike, rtol: float = 1e-9) -> int:
 @dataclass(frozen=True)
 class PSOResult(SolverResult):
     """PSO outcome: best ``x (D,)``, ``fun``, best-per-iteration ``history (k,)``, ``nfev``,
-    and ``converged_at``, the iteration from which the best no longer changed."""
+    ``converged_at``, the iteration from which the best no longer changed, and the swarm's
+    personal bests ``pbest (P, D)`` with their values ``pbest_f (P,)`` (candidate seeds for a
+    local refiner: the swarm remembers more than one basin)."""
 
     x: Array
     fun: float
     nfev: int
     history: Array
     converged_at: int
+    pbest: Array = field(default_factory=lambda: np.empty((0, 0)), repr=False)
+    pbest_f: Array = field(default_factory=lambda: np.empty(0), repr=False)
 
 
 @dataclass(eq=False)
@@ -224,6 +228,8 @@ class PSO:
             nfev=self.nfev,
             history=h,
             converged_at=settled_at(h),
+            pbest=self.pbest.copy(),
+            pbest_f=self.pbest_f.copy(),
         )
 
 
