@@ -231,6 +231,11 @@ class NLPRefiner(Refiner):
         )
 
 
+    def _info(self, disc: Discretisation | None, last: RoundOutcome | None) -> dict[str, Any]:
+        built = self._built.get(disc.n_samples) if disc is not None else None
+        return {"symbolic": built.symbolic if built is not None else None}
+
+
 def refine(env: Environment, seed: Path, **options: Any) -> RefineResult:
     """Refine ``seed`` with CasADi/IPOPT (a cached :class:`NLPRefiner` for ``env``/options)."""
     return make_refiner("nlp", env, **options).solve(seed)

@@ -121,7 +121,9 @@ class RefineResult(SolverResult):
     ``improved``     the returned path is the refined one and shorter than the seed, or
                      feasible where the seed was not;
     ``kept_seed``    ``path`` is the seed; ``candidate``/``candidate_report`` the refined
-                     attempt and its dense check (None if the solver produced nothing).
+                     attempt and its dense check (None if the solver produced nothing);
+    ``info``         method details (NLP: the graph's symbolics; SCP: final trust radius and
+                     penalty).
     """
 
     method: str
@@ -187,6 +189,7 @@ class RefineResult(SolverResult):
             "control_points": self.path.points.tolist(),
             "spline": self.path.kind,
             "check": self.report.to_dict(),
+            "info": dict(self.info),
         }
         if samples:
             d["samples"] = self.path.dense().tolist()
@@ -544,7 +547,12 @@ class Refiner:
             max_backoff=float(beta.max()) if beta.size else 0.0,
             candidate=cand,
             candidate_report=cand_rep,
+            info=self._info(disc, last),
         )
+
+    def _info(self, disc: Discretisation | None, last: RoundOutcome | None) -> dict[str, Any]:
+        """Method-specific details for :attr:`RefineResult.info` (JSON-ready)."""
+        return {}
 
 
 class _Abort(Exception):

@@ -23,7 +23,12 @@ multipliers of the last QP, ``[.]^+`` the PSD part of the 2x2 terrain Hessian, b
 differences of the gradient): without it the iterates crawl along a curved active
 constraint (every tangent step cuts a little into the hillside, the merit rejects it and
 Delta collapses; measured: 60+ iterations instead of ~5). With it the QP is a convexified
-SQP step (cf. Fletcher's Sl1QP); it stays a QP, and DPP.
+SQP step (cf. Fletcher's Sl1QP); it stays a QP, and DPP. Its weight ``kappa`` adapts:
+quartered when ``rho > 1.1`` (the PSD part over-damps the step where the terrain is
+concave), raised back towards 1 when ``rho < rho1``. Along concave active constraints the
+SCP still converges only linearly (the convexified model cannot see the negative
+curvature an exact-Hessian NLP uses): measured on random scenarios it needs ~5x the
+NLP's time per leg, at the NLP's length (median gap 1e-11).
 
 Accept/reject and the trust region follow SCvx (Mao, Szmuk & Acikmese, "Successive
 convexification of non-convex optimal control problems and its convergence properties",
@@ -50,6 +55,7 @@ from __future__ import annotations
 
 import logging
 import time
+import warnings
 from dataclasses import dataclass
 from typing import Any
 
@@ -74,12 +80,13 @@ log = logging.getLogger(__name__)
 Array = NDArray[np.float64]
 
 _RHO0, _RHO1, _RHO2 = 0.0, 0.25, 0.7
+_RHO_OVER, _KAPPA_MIN = 1.1, 1e-3
 
 
 @dataclass
 class _QP:
     problem: Any
-    X: Any
+    X: Any  # the step D of the free control points
     s: Any
     clearance: Any  # the linearised Eq. 7 constraint (its dual gives the multipliers)
     params: dict[str, Any]
@@ -96,7 +103,10 @@ class SCPRefiner(Refiner):
     (initial ``lambda`` on the scaled objective ``J / |b - a|^2``, default 0.1 per length
     unit: ~100 times the multipliers measured on the paper's legs; raised tenfold, up to
     ``penalty_max``, whenever the SCP converges with a sampled constraint still violated),
-    ``osqp`` (extra OSQP settings; defaults ``eps_abs = eps_rel = 1e-7``, polishing on).
+    ``osqp`` (extra OSQP settings; defaults ``eps_abs = eps_rel = 1e-5``, polishing on:
+    measured 3-4x faster than 1e-7 at the same lengths, since the merit test, not the QP's
+    accuracy, decides each step), ``slack_quad`` (a small quadratic on the slacks beside
+    the l1 penalty, default 1: it conditions OSQP's ADMM without changing the exactness).
     """
 
     method = "scp"
@@ -111,6 +121,7 @@ class SCPRefiner(Refiner):
         trust_radius: float | None = None,
         penalty: float = 0.1,
         penalty_max: float = 1e4,
+        slack_quad: float = 1.0,
         osqp: dict[str, Any] | None = None,
         **common: Any,
     ) -> None:
@@ -125,11 +136,12 @@ class SCPRefiner(Refiner):
         self.trust_min = 1e-7 * span
         self.penalty = float(penalty)
         self.penalty_max = max(float(penalty_max), self.penalty)
+        self.slack_quad = float(slack_quad)
         for name in ("tol", "trust_radius", "penalty"):
             v = getattr(self, name)
             if not np.isfinite(v) or v <= 0:
                 raise ValueError(f"{name}: must be a positive number, got {v!r}")
-        self.osqp_options = {"eps_abs": 1e-7, "eps_rel": 1e-7, "max_iter": 20000,
+        self.osqp_options = {"eps_abs": 1e-5, "eps_rel": 1e-5, "max_iter": 20000,
                              "polishing": True, **(osqp or {})}
         self._qps: dict[int, _QP] = {}
 
@@ -151,37 +163,34 @@ class SCPRefiner(Refiner):
         # J(P) = sum_k X_k' Qff X_k + 2 X_k' C_k + const, Qff = L' L (Cholesky)
         Qff = disc.Q[1:-1, 1:-1]
         L = np.linalg.cholesky(Qff).T
-        X = cp.Variable((nf, 3), name="X")  # free control points
+        # the QP is posed in the step D = X - X^k (well scaled: all its numbers are small)
+        D = cp.Variable((nf, 3), name="D")  # step of the free control points
         s = cp.Variable(K, nonneg=True, name="s")  # virtual buffers (slack of Eq. 7)
         tick = cp.Variable(name="tick")  # see the OSQP work-around below
         par = {
             "scale": cp.Parameter(nonneg=True, name="scale"),  # 1 / |b - a|^2
-            "C": cp.Parameter((nf, 3), name="C"),  # scaled linear term of J
-            "gx": cp.Parameter(K, name="gx"),  # gradient of g at the samples
+            "G": cp.Parameter((nf, 3), name="G"),  # scaled gradient of J at X^k
+            "gx": cp.Parameter(K, name="gx"),  # gradient of g at the samples p^k
             "gy": cp.Parameter(K, name="gy"),
             "gz": cp.Parameter(K, name="gz"),
-            "rhs": cp.Parameter(K, name="rhs"),  # beta - g^k + grad g . (p^k - offset)
-            "Xk": cp.Parameter((nf, 3), name="Xk"),  # linearisation point
-            "delta": cp.Parameter(nonneg=True, name="delta"),  # trust radius
+            "rhs": cp.Parameter(K, name="rhs"),  # beta - g(p^k)
+            "dlo": cp.Parameter((nf, 3), name="dlo"),  # max(lower - X^k, -Delta)
+            "dhi": cp.Parameter((nf, 3), name="dhi"),  # min(upper - X^k, Delta)
             "lam": cp.Parameter(nonneg=True, name="lam"),  # penalty weight
             # curvature model: rows a_i = sqrt(mu_j lambda_i^+ / 2) v_i of the terrain Hessian
             "a1x": cp.Parameter(K, name="a1x"), "a1y": cp.Parameter(K, name="a1y"),
             "a2x": cp.Parameter(K, name="a2x"), "a2y": cp.Parameter(K, name="a2y"),
-            "c1": cp.Parameter(K, name="c1"), "c2": cp.Parameter(K, name="c2"),
             "tick": cp.Parameter(name="tick"),
         }
-        x, y, z = Bf @ X[:, 0], Bf @ X[:, 1], Bf @ X[:, 2]  # sample coordinates less offsets
-        lo, hi = self._lo, self._hi
+        dx, dy, dz = Bf @ D[:, 0], Bf @ D[:, 1], Bf @ D[:, 2]  # steps of the samples
         constraints = [
-            # Eq. 7 linearised: g_lin + s >= beta
-            cp.multiply(par["gx"], x) + cp.multiply(par["gy"], y) + cp.multiply(par["gz"], z)
+            # Eq. 7 linearised: g(p^k) + grad g . dp + s >= beta
+            cp.multiply(par["gx"], dx) + cp.multiply(par["gy"], dy) + cp.multiply(par["gz"], dz)
             + s >= par["rhs"],
-            # Eqs. 5-7 on the control points (convex hull => on the whole curve)
-            X >= np.broadcast_to(lo, (nf, 3)),
-            X <= np.broadcast_to(hi, (nf, 3)),
-            # trust region (box)
-            X - par["Xk"] <= par["delta"],
-            par["Xk"] - X <= par["delta"],
+            # Eqs. 5-7 on the control points (convex hull => on the whole curve), intersected
+            # with the box trust region |D|_inf <= Delta
+            D >= par["dlo"],
+            D <= par["dhi"],
             # Work-around for cvxpy#2235 / osqp-python#119: when only the upper bounds of
             # OSQP's rows change (a rejected step shrinks Delta), cvxpy updates u alone and
             # OSQP checks it against its *scaled* l, fails, and returns the stale solution.
@@ -189,15 +198,16 @@ class SCPRefiner(Refiner):
             tick == par["tick"],
         ]
         curvature = (
-            cp.sum_squares(cp.multiply(par["a1x"], x) + cp.multiply(par["a1y"], y) - par["c1"])
-            + cp.sum_squares(cp.multiply(par["a2x"], x) + cp.multiply(par["a2y"], y) - par["c2"])
+            cp.sum_squares(cp.multiply(par["a1x"], dx) + cp.multiply(par["a1y"], dy))
+            + cp.sum_squares(cp.multiply(par["a2x"], dx) + cp.multiply(par["a2y"], dy))
         )
-        objective = (par["scale"] * cp.sum_squares(L @ X) + 2 * cp.sum(cp.multiply(par["C"], X))
-                     + curvature + par["lam"] * cp.sum(s))
+        # J(X^k + D) - J(X^k) = D' Qff D + 2 (Qff X^k + C)' D, scaled by 1 / |b - a|^2
+        objective = (par["scale"] * cp.sum_squares(L @ D) + cp.sum(cp.multiply(par["G"], D))
+                     + curvature + par["lam"] * cp.sum(s) + self.slack_quad * cp.sum_squares(s))
         problem = cp.Problem(cp.Minimize(objective), constraints)
         if not problem.is_dpp():  # pragma: no cover - a programming error, not data
             raise RuntimeError("scp: the QP is not DPP; it would be rebuilt per iteration")
-        return _QP(problem, X, s, constraints[0], par, Bf, time.perf_counter() - t0)
+        return _QP(problem, D, s, constraints[0], par, Bf, time.perf_counter() - t0)
 
     # -- the nonlinear pieces -------------------------------------------------------------------
     def _g_and_grad(
@@ -266,10 +276,9 @@ class SCPRefiner(Refiner):
         chord2 = float(np.sum((b - a) ** 2))
         scale = 1.0 / max(chord2, 1e-6 * float(np.max(self.env.workspace.span)) ** 2)
         Q = disc.Q
-        C = Q[1:-1, 0:1] @ a[None, :] + Q[1:-1, -1:] @ b[None, :]
-        offset = disc.B[:, 0:1] @ a[None, :] + disc.B[:, -1:] @ b[None, :]  # (K, 3)
+        C = Q[1:-1, 0:1] @ a[None, :] + Q[1:-1, -1:] @ b[None, :]  # J's linear term
+        Qff = Q[1:-1, 1:-1]
         par["scale"].value = scale
-        par["C"].value = scale * C
         pen = self.penalty if previous is None or previous.state is None else (
             float(previous.state[1]))
         lam = pen / scale
@@ -283,10 +292,13 @@ class SCPRefiner(Refiner):
         warm = False
         it = 0
         qp_fail = 0
-        mu: Array | None = None  # multipliers of the linearised Eq. 7 (scaled QP units)
+        # multipliers of the linearised Eq. 7 (scaled QP units), kept from the last round
+        mu: Array | None = None if previous is None or previous.state is None else (
+            previous.state[2])
         relin = True  # the curvature model needs refreshing (new P^k or new multipliers)
+        kappa = 1.0  # weight of the curvature term
         zeros = np.zeros(disc.n_samples)
-        for k in ("a1x", "a1y", "a2x", "a2y", "c1", "c2"):
+        for k in ("a1x", "a1y", "a2x", "a2y"):
             par[k].value = zeros
         curv_rows: list[tuple[Array, Array]] = [(zeros, zeros), (zeros, zeros)]
         for it in range(1, self.max_iter + 1):
@@ -298,30 +310,33 @@ class SCPRefiner(Refiner):
             par["gx"].value = grad[:, 0]
             par["gy"].value = grad[:, 1]
             par["gz"].value = grad[:, 2]
-            par["rhs"].value = beta - g + (grad * (p - offset)).sum(axis=1)
-            par["Xk"].value = P[1:-1]
-            par["delta"].value = delta
+            par["rhs"].value = beta - g
+            Xk = P[1:-1]
+            par["G"].value = 2.0 * scale * (Qff @ Xk + C)
+            par["dlo"].value = np.maximum(self._lo - Xk, -delta)
+            par["dhi"].value = np.minimum(self._hi - Xk, delta)
             # curvature of the active constraints (multipliers of the last QP at P^k): the
             # QP objective gains 1/2 sum_j mu_j d_j' [Hess Z_j]^+ d_j, d_j = xy_j - xy_j^k
             if mu is not None and relin:
                 lam_h, vec = self._terrain_curvature(p)
-                rt = np.sqrt(0.5 * mu[:, None] * lam_h)  # (K, 2)
-                q = p[:, :2] - offset[:, :2]
-                for i, (ax, ay, c) in enumerate((("a1x", "a1y", "c1"), ("a2x", "a2y", "c2"))):
-                    vx, vy = rt[:, i] * vec[:, 0, i], rt[:, i] * vec[:, 1, i]
-                    par[ax].value, par[ay].value = vx, vy
-                    par[c].value = vx * q[:, 0] + vy * q[:, 1]
+                rt = np.sqrt(0.5 * kappa * mu[:, None] * lam_h)  # (K, 2)
+                for i, (ax, ay) in enumerate((("a1x", "a1y"), ("a2x", "a2y"))):
+                    par[ax].value = rt[:, i] * vec[:, 0, i]
+                    par[ay].value = rt[:, i] * vec[:, 1, i]
                 curv_rows = [(par[k].value, par[k2].value) for k, k2 in (("a1x", "a1y"),
                                                                          ("a2x", "a2y"))]
             relin = False
             par["tick"].value = float(it % 2)
             try:
-                qp.problem.solve(solver=cp.OSQP, warm_start=warm, **self.osqp_options)
+                with warnings.catch_warnings():  # "inaccurate" is judged below, not printed
+                    warnings.simplefilter("ignore", UserWarning)
+                    qp.problem.solve(solver=cp.OSQP, warm_start=warm, **self.osqp_options)
                 qstat = qp.problem.status
             except cp.error.SolverError as e:
                 qstat = f"solver_error: {e}"
             warm = True
-            Xn = qp.X.value
+            Dn = qp.X.value
+            Xn = None if Dn is None else P[1:-1] + Dn
             if qstat not in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE) or Xn is None:
                 qp_fail += 1
                 if qp_fail >= 3:
@@ -360,6 +375,13 @@ class SCPRefiner(Refiner):
                           it, phi, pred, rho, delta, viol_n)
             if mu is None and mu_new is not None:  # first multipliers: model curvature now
                 mu, relin = mu_new, True
+            # the curvature weight kappa follows how well the model predicted the merit:
+            # rho > 1 means the curvature term over-damped the step (the PSD part of the
+            # terrain Hessian over-estimates the Lagrangian's); rho < rho1, too little
+            if rho > _RHO_OVER and kappa > _KAPPA_MIN:
+                kappa, relin = max(0.25 * kappa, _KAPPA_MIN), True
+            elif rho < _RHO1 and kappa < 1.0:
+                kappa, relin = min(4.0 * kappa, 1.0), True
             if rho < _RHO0:
                 delta *= 0.5
             else:
@@ -382,7 +404,13 @@ class SCPRefiner(Refiner):
                 f"SCP stopped at a point violating a sampled constraint by {worst:.3g} "
                 f"(penalty {pen:.3g})")
         return RoundOutcome(P, ok, status, message, it, history, objective=energy(Q, P),
-                            state=(max(delta, 1e3 * self.trust_min), pen))
+                            state=(max(delta, 1e3 * self.trust_min), pen, mu))
+
+
+    def _info(self, disc: Discretisation | None, last: RoundOutcome | None) -> dict[str, Any]:
+        if last is None or last.state is None:
+            return {}
+        return {"trust_radius": float(last.state[0]), "penalty": float(last.state[1])}
 
 
 def refine(env: Environment, seed: Path, **options: Any) -> RefineResult:
