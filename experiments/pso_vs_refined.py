@@ -38,7 +38,11 @@ import zlib
 from pathlib import Path as FilePath
 from typing import Any
 
-import numpy as np
+# one BLAS/IPOPT thread per worker: on 2 cores more threads only add contention (measured)
+os.environ.setdefault("OMP_NUM_THREADS", "1")
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
+import numpy as np  # noqa: E402
 
 METHODS = ("pso_paper", "pso_constriction", "pso_nlp", "pso_scp", "line_nlp", "multistart")
 SUITE_SEED = 1000

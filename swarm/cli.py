@@ -248,6 +248,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         return EXIT_USAGE
     try:
         return handlers[args.command](args)
+    except BrokenPipeError:  # `fireswarm ... | head`: the reader left; not an error of ours
+        sys.stderr.close()
+        return 0
     except (ValueError, OSError, KeyError) as e:
         msg = str(e).splitlines()[0] if str(e) else type(e).__name__
         print(f"fireswarm: error: {msg}", file=sys.stderr)

@@ -8,9 +8,12 @@ cvxpy/OSQP (:mod:`trajopt.scp`). Knows nothing of fires or swarms.
 
 from .constraints import FeasibilityReport, check, check_samples, violations
 from .environment import Environment, Workspace
+from .nlp import NLPRefiner, multistart
 from .objective import LegObjective
 from .path import Path, polyline_length
+from .refine import Refiner, RefineResult, lifted_line, make_refiner
 from .result import SolverResult
+from .scp import SCPRefiner
 from .spline import SplineBasis, basis
 from .terrain import GaussianHills, Heightmap, Hill, Terrain, terrain_from_dict
 
@@ -21,7 +24,11 @@ __all__ = [
     "Heightmap",
     "Hill",
     "LegObjective",
+    "NLPRefiner",
     "Path",
+    "RefineResult",
+    "Refiner",
+    "SCPRefiner",
     "SolverResult",
     "SplineBasis",
     "Terrain",
@@ -29,6 +36,9 @@ __all__ = [
     "basis",
     "check",
     "check_samples",
+    "lifted_line",
+    "make_refiner",
+    "multistart",
     "polyline_length",
     "terrain_from_dict",
     "violations",

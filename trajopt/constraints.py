@@ -107,11 +107,12 @@ def check_samples(
     if not full.any():
         full = d_end > tol
     min_clear = float(above[full].min()) if full.any() else float(above.min())
-    i = int(np.argmin(slack))
-    n_below = int((slack < -tol).sum())
+    i = int(np.nanargmin(slack)) if np.isfinite(slack).any() else 0
+    n_below = int(((slack < -tol) | ~np.isfinite(slack)).sum())
     n_out = int((out > tol).sum())
+    finite = bool(np.all(np.isfinite(p)) and np.all(np.isfinite(slack)))
     return FeasibilityReport(
-        feasible=bool(n_below == 0 and n_out == 0 and np.all(np.isfinite(p))),
+        feasible=bool(n_below == 0 and n_out == 0 and finite),
         min_clearance=min_clear,
         min_slack=float(slack[i]),
         where=tuple(float(v) for v in p[i]),

@@ -18,10 +18,13 @@ nothing is rebuilt per leg. We call ``nlpsol`` rather than ``Opti`` because the 
 object's ``stats()`` (return status, iterations, objective history) and per-call bounds are
 what the rounds need; the expressions above read the same either way.
 
-Symbolics: ``symbolic="auto"`` builds the graph in SX (scalar expressions, the fastest to
-evaluate and differentiate; measured in ``experiments/bench_refine.py``) and falls back to MX
-if the terrain's expression cannot be built in SX; ``"MX"`` and ``"MX-expand"`` are offered
-for comparison. CasADi 3.8 evaluates the Heightmap's bspline interpolant in SX graphs too.
+Symbolics: ``symbolic="auto"`` builds the graph in MX. SX (scalar expressions) solves
+about 10 % faster on the paper's legs (17.7 against 19.8 ms median, both measured with
+``experiments/bench_refine.py``) but its build grows with hills x constraint samples: 1.6-2.3 s
+per sample count on 15-hill scenarios against 0.25-0.4 s for MX, which dominates a mission
+on a new scenario. ``"SX"`` (falling back to MX if the terrain's expression cannot be built
+in SX) and ``"MX-expand"`` are offered for reuse-heavy work. CasADi 3.8 evaluates the
+Heightmap's bspline interpolant in SX graphs too.
 """
 
 from __future__ import annotations
@@ -112,7 +115,7 @@ class NLPRefiner(Refiner):
         b = self._built.get(n_samples)
         if b is None:
             disc = discretisation(self.n_points, n_samples, self.objective_samples)
-            kinds = ("SX", "MX") if self.symbolic == "auto" else (self.symbolic,)
+            kinds = {"auto": ("MX",), "SX": ("SX", "MX")}.get(self.symbolic, (self.symbolic,))
             err: Exception | None = None
             for kind in kinds:
                 try:

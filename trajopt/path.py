@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from functools import cached_property
+from functools import cached_property, lru_cache
 from typing import Any
 
 import numpy as np
@@ -26,6 +26,24 @@ Array = NDArray[np.float64]
 DENSE_SPACING = 0.2
 DENSE_MIN_POINTS = 1000
 _FINE = 4001  # parameter samples used to invert s(t) before resampling at uniform arc length
+
+
+@lru_cache(maxsize=128)
+def _length_rule(b: SplineBasis) -> tuple[Array, Array]:
+    """Quadrature for the arc length of any curve on basis ``b``: the derivative basis at the
+    Gauss-Legendre nodes ``(N, m)`` and the weights ``(N,)`` (cached per basis)."""
+    knots = np.unique(b._spline.t)
+    knots = knots[(knots >= 0.0) & (knots <= 1.0)]
+    edges = np.unique(np.concatenate(
+        [np.linspace(lo, hi, 65) for lo, hi in zip(knots[:-1], knots[1:])]))
+    x, wq = np.polynomial.legendre.leggauss(5)
+    lo, hi = edges[:-1, None], edges[1:, None]
+    t = (0.5 * (hi - lo) * x + 0.5 * (lo + hi)).ravel()
+    w = ((0.5 * (hi - lo)) * wq).ravel()
+    d = b.derivative_at(t)
+    d.setflags(write=False)
+    w.setflags(write=False)
+    return d, w
 
 
 def polyline_length(samples: ArrayLike) -> Array:
@@ -128,15 +146,9 @@ class Path:
     def length(self) -> float:
         """Arc length of the smoothed path: the integral of the speed |r'(t)| (Eq. 4 in the
         limit of dense points), by 5-point Gauss-Legendre on 64 pieces of each knot span."""
-        knots = np.unique(self.basis._spline.t)
-        knots = knots[(knots >= 0.0) & (knots <= 1.0)]
-        edges = np.unique(np.concatenate(
-            [np.linspace(a, b, 65) for a, b in zip(knots[:-1], knots[1:])]))
-        x, wq = np.polynomial.legendre.leggauss(5)
-        a, b = edges[:-1, None], edges[1:, None]
-        t = (0.5 * (b - a) * x + 0.5 * (a + b)).ravel()
-        speed = np.linalg.norm(self.basis.derivative_at(t) @ self.points, axis=1)
-        return float((speed.reshape(-1, 5) * (0.5 * (b - a)) * wq).sum())
+        d, w = _length_rule(self.basis)
+        speed = np.sqrt(((d @ self.points) ** 2).sum(axis=1))
+        return float(speed @ w)
 
     def dense(self, spacing: float = DENSE_SPACING, min_points: int = DENSE_MIN_POINTS) -> Array:
         """Samples at (nearly) uniform arc length, at most ~``spacing`` apart: ``(K, 3)``.
