@@ -12,10 +12,13 @@ Methods, per leg (every path judged by the same independent dense check, ``trajo
   pso_nlp           the pso_paper swarm's seeds (its best path and up to 3 distinct personal
                     bests, ``LegPlan.seeds``) refined by CasADi/IPOPT, the shortest clear
   pso_scp           the same seeds refined by the convex SCP (cvxpy/OSQP)
+  pso_c_nlp         the pso_constriction swarm's seeds refined by CasADi/IPOPT
   line_nlp          IPOPT from the straight line lifted above the terrain (no PSO: shows
                     what global seeds are for)
-  multistart        IPOPT from both PSO seeds and nine lifted/side-stepped lines, the best:
-                    the best-known reference every gap is measured against
+  mission           what ``fireswarm mission`` does: the pso_nlp starts plus the fan of
+                    lifted lines ``swarm.mission.LINE_OFFSETS``, the best
+  multistart        IPOPT from both PSOs' seeds and nine lifted/side-stepped lines
+                    (``trajopt.nlp.DEFAULT_OFFSETS``), the best: the best-known reference
 
 Metrics: length, gap to the best known (%), feasible, min clearance, max curvature (1/units),
 max turn angle between 400 samples (deg), time (s). Output in ``--out`` (default
@@ -44,7 +47,8 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 import numpy as np  # noqa: E402
 
-METHODS = ("pso_paper", "pso_constriction", "pso_nlp", "pso_scp", "line_nlp", "multistart")
+METHODS = ("pso_paper", "pso_constriction", "pso_nlp", "pso_scp", "pso_c_nlp", "line_nlp",
+           "mission", "multistart")
 SUITE_SEED = 1000
 PSO_SEEDS = 4  # as swarm.mission.PSO_SEEDS
 
@@ -69,6 +73,15 @@ def _path_metrics(env, path, t: float) -> dict[str, Any]:
             "time_s": t}
 
 
+def _refined_metrics(env, tries: list[Any], pso_s: float) -> dict[str, Any]:
+    """Metrics of the best of several refinement results (their times added up)."""
+    res = _best(tries)
+    t_ref = sum(r.time_s for r in tries)
+    m = _path_metrics(env, res.path, t_ref + pso_s)
+    m.update(status=res.status, success=res.success, starts=len(tries), refine_s=t_ref)
+    return m
+
+
 def _best(results: list[Any]) -> Any:
     """The shortest clear refinement result, else the first (its failure says why)."""
     clear = [r for r in results if r.report.feasible]
@@ -77,8 +90,9 @@ def _best(results: list[Any]) -> Any:
 
 def run_scenario(name: str) -> dict[str, Any]:
     """All methods on every leg of one scenario (runs in a worker process)."""
+    from swarm.mission import LINE_OFFSETS
     from swarm.planner import plan_leg
-    from trajopt.nlp import multistart
+    from trajopt.nlp import DEFAULT_OFFSETS
     from trajopt.refine import lifted_line, make_refiner
 
     sc = _scenario(name)
@@ -100,24 +114,26 @@ def run_scenario(name: str) -> dict[str, Any]:
         p_con = plan_leg(env, a, b, "constriction", seed=r_con)
         out["pso_constriction"] = _path_metrics(env, p_con.path, time.perf_counter() - t0)
         seeds = p_paper.seeds(PSO_SEEDS)
-        for key, ref in (("pso_nlp", nlp), ("pso_scp", scp)):
-            tries = [ref.solve(sd) for sd in seeds]
-            res = _best(tries)
-            t_ref = sum(r.time_s for r in tries)
-            m = _path_metrics(env, res.path, t_ref)
-            m.update(status=res.status, success=res.success, seeds=len(seeds),
-                     time_s=t_ref + out["pso_paper"]["time_s"], refine_s=t_ref)
-            out[key] = m
-        t0 = time.perf_counter()
-        line = lifted_line(env, a, b, nlp.n_points)
-        res = nlp.solve(line)
-        out["line_nlp"] = _path_metrics(env, res.path, time.perf_counter() - t0)
-        out["line_nlp"].update(status=res.status, success=res.success)
-        t0 = time.perf_counter()
-        ms = multistart(env, a, b, seeds=seeds + p_con.seeds(PSO_SEEDS))
-        best = ms.path if ms.path is not None else p_con.path
-        out["multistart"] = _path_metrics(env, best, time.perf_counter() - t0)
-        out["multistart"].update(status=ms.status, success=ms.success)
+        seeds_c = p_con.seeds(PSO_SEEDS)
+        tries: dict[str, list[Any]] = {}
+        for key, ref, sds, pso_key in (("pso_nlp", nlp, seeds, "pso_paper"),
+                                       ("pso_scp", scp, seeds, "pso_paper"),
+                                       ("pso_c_nlp", nlp, seeds_c, "pso_constriction")):
+            tries[key] = [ref.solve(sd) for sd in sds]
+            out[key] = _refined_metrics(env, tries[key], out[pso_key]["time_s"])
+        lines = {}
+        for off in DEFAULT_OFFSETS:
+            t0 = time.perf_counter()
+            r = nlp.solve(lifted_line(env, a, b, nlp.n_points, lateral=off))
+            lines[off] = (r, time.perf_counter() - t0)
+        r0, t0_line = lines[0.0]
+        out["line_nlp"] = _refined_metrics(env, [r0], 0.0)
+        out["line_nlp"]["time_s"] = t0_line
+        fan = [lines[o][0] for o in LINE_OFFSETS]
+        out["mission"] = _refined_metrics(env, tries["pso_nlp"] + fan, out["pso_paper"]["time_s"])
+        every = tries["pso_nlp"] + tries["pso_c_nlp"] + [r for r, _ in lines.values()]
+        out["multistart"] = _refined_metrics(env, every, out["pso_paper"]["time_s"]
+                                             + out["pso_constriction"]["time_s"])
         # the best known: the shortest clear path any method found on this leg
         clear = [out[k]["length"] for k in METHODS if out[k]["feasible"]]
         out["best_known"] = min(clear) if clear else math.nan
@@ -226,12 +242,14 @@ def summarise(legs: list[dict[str, Any]], out: FilePath, command: str) -> str:
              or g["line_nlp"]["gap_pct"] > 0.5]
     better = sum(1 for g in local if g["pso_nlp"]["feasible"] and (
         not g["line_nlp"]["feasible"] or g["pso_nlp"]["length"] < g["line_nlp"]["length"]))
-    vs_ms = [g["pso_nlp"]["gap_pct"] for g in legs]
-    ok = sum(1 for x in vs_ms if math.isfinite(x) and x <= 0.5)
+    lines.append("")
+    for k, label in (("pso_nlp", "PSO (paper) + NLP"), ("pso_c_nlp", "PSO (constriction) + NLP"),
+                     ("mission", "the mission's refinement (PSO seeds + lifted lines)")):
+        gaps = [g[k]["gap_pct"] for g in legs]
+        ok = sum(1 for x in gaps if math.isfinite(x) and x <= 0.5)
+        lines.append(f"* {label} within 0.5 % of the best known on {ok}/{n} legs "
+                     f"({100 * ok / max(n, 1):.1f} %).")
     lines += [
-        "",
-        f"* PSO + NLP within 0.5 % of the best known on {ok}/{n} legs "
-        f"({100 * ok / max(n, 1):.1f} %).",
         f"* Legs with a local optimum (straight-line NLP infeasible or > 0.5 % above the best "
         f"known): {len(local)}; on {better} of them PSO + NLP is strictly better than the "
         "straight-line NLP.",

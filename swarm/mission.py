@@ -30,10 +30,13 @@ log = logging.getLogger(__name__)
 
 #: Values accepted by ``plan_mission(refine=...)`` and ``fireswarm mission --refine``.
 REFINE_METHODS = ("nlp", "scp", "none")
-#: Where refinement starts from: the PSO seeds, and the straight line lifted over the terrain.
-REFINE_STARTS = ("pso", "line")
+#: Where refinement starts from: the PSO seeds, and a fan of lines lifted over the terrain.
+REFINE_STARTS = ("pso", "lines")
 #: How many distinct PSO seeds (the best path and distinct personal bests) are refined.
 PSO_SEEDS = 4
+#: Lateral offsets of the lifted lines (fractions of the leg's horizontal length; 0 is the
+#: straight line, the others bow out to either side), see :func:`trajopt.lifted_line`.
+LINE_OFFSETS = (0.0, 0.1, -0.1, 0.2, -0.2, 0.35, -0.35)
 
 
 @dataclass(frozen=True, eq=False)
@@ -152,7 +155,9 @@ def _refine(leg: Leg, refiner: Any, env: Any, a: np.ndarray, b: np.ndarray,
             for i, seed in enumerate(leg.pso.seeds(pso_seeds)):
                 attempts.append(("pso" if i == 0 else f"pso#{i}", refiner.solve(seed)))
         else:
-            attempts.append((name, refiner.solve(lifted_line(env, a, b, refiner.n_points))))
+            for off in LINE_OFFSETS:
+                line = lifted_line(env, a, b, refiner.n_points, lateral=off)
+                attempts.append((f"line{off:+.2f}", refiner.solve(line)))
     k = 0  # the PSO-seeded result, unless another start is clear and shorter by > 1e-7
     for i, (_, r) in enumerate(attempts):
         best = attempts[k][1]
@@ -184,10 +189,12 @@ def plan_mission(
     ``preset`` defaults to the scenario's ``[planner] preset``; ``refine`` is ``"nlp"``,
     ``"scp"`` or ``None``/``"none"``. The refiner starts from each of ``refine_starts``:
     ``"pso"``, the PSO seeds (the best path and up to ``pso_seeds - 1`` distinct personal
-    bests of the swarm: the basins it found, :meth:`LegPlan.seeds`), and ``"line"``, the
-    straight line lifted over the terrain (:func:`trajopt.refine.lifted_line`), a cheap extra
-    local start; the leg keeps the shortest clear result (ties go to the PSO's best path)
-    and records every attempt. ``n_uavs`` is the fleet to allocate. Each leg gets its own
+    bests of the swarm: the basins it found, :meth:`LegPlan.seeds`), and ``"lines"``, the
+    straight line lifted over the terrain and lines bowed to either side of it
+    (:data:`LINE_OFFSETS`, :func:`trajopt.lifted_line`): cheap deterministic starts in the
+    other basins a leg may have. The leg keeps the shortest clear result (ties go to the
+    PSO's best path) and records every attempt. ``experiments/pso_vs_refined.py`` measures
+    what each kind of start contributes. ``n_uavs`` is the fleet to allocate. Each leg gets its own
     random stream spawned from ``seed``: the same seed gives a bit-identical mission.
     ``progress(message)`` is called as each leg finishes (the command shows it).
     Never raises for an optimiser failure: a leg that cannot be made clear says so

@@ -112,6 +112,6 @@ def test_refined_mission_meets_the_paper_target_and_the_contract(paper, method):
 
 def test_refine_starts_validation(paper):
     with pytest.raises(ValueError, match="refine_starts"):
-        plan_mission(paper, refine="nlp", refine_starts=("line",))
+        plan_mission(paper, refine="nlp", refine_starts=("lines",))
     m = plan_mission(paper, seed=0, refine="nlp", refine_starts=("pso",), pso_seeds=1)
     assert all(leg.refined_from == "pso" and len(leg.attempts) == 1 for leg in m.legs)
