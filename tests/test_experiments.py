@@ -1,0 +1,56 @@
+"""The experiment scripts run end to end (small sizes), as a user runs them."""
+
+import importlib.util
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1] / "experiments"
+
+
+def _load(name):
+    spec = importlib.util.spec_from_file_location(name, ROOT / f"{name}.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def test_pso_vs_refined_runs_resumes_and_summarises(tmp_path, capsys):
+    exp = _load("pso_vs_refined")
+    out = tmp_path / "pvr"
+    assert exp.main(["--scenarios", "0", "--jobs", "1", "--out", str(out), "--no-examples"]) == 0
+    text = (out / "summary.md").read_text()
+    assert "| multistart |" in text and "start->F1" in text
+    assert (out / "gap_boxplot.png").stat().st_size > 5000
+    rows = (out / "legs.csv").read_text().splitlines()
+    assert len(rows) == 1 + 5 * len(exp.METHODS)
+    first = (out / "cases" / "yan2024.json").stat().st_mtime_ns
+    capsys.readouterr()
+    assert exp.main(["--scenarios", "0", "--jobs", "1", "--out", str(out), "--no-examples"]) == 0
+    assert "already done" in capsys.readouterr().out
+    assert (out / "cases" / "yan2024.json").stat().st_mtime_ns == first  # skipped, not redone
+
+
+def test_pso_vs_refined_on_a_dask_local_cluster(tmp_path):
+    distributed = pytest.importorskip("distributed")
+    exp = _load("pso_vs_refined")
+    with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=False,
+                                  dashboard_address=None) as cluster:
+        out = tmp_path / "dask"
+        assert exp.main(["--scenarios", "0", "--dask", cluster.scheduler_address,
+                         "--out", str(out), "--no-examples"]) == 0
+    assert (out / "cases" / "yan2024.json").exists()
+
+
+def test_reproduce_paper_writes_its_report(tmp_path):
+    exp = _load("reproduce_paper")
+    assert exp.main(["--seeds", "1", "--out", str(tmp_path)]) == 0
+    text = (tmp_path / "REPORT.md").read_text()
+    assert "62" in text and "13.3" in text and "P5 F4->F5" in text
+    assert (tmp_path / "fig08_paths_3d.png").exists()
+
+
+def test_benchmark_quick_pso_section(capsys):
+    bench = _load("benchmark")
+    assert bench.main(["--only", "pso", "--quick"]) == 0
+    assert "median over all legs" in capsys.readouterr().out
