@@ -11,7 +11,9 @@ Sections:
            time ratio and median lengths (target: >= 5x faster at equal or better length).
   mission  ``fireswarm mission`` on ``yan2024`` as a user runs it: a fresh process,
            imports, planning and figures.
-  refine   the refiners (experiments/bench_refine.py), when present.
+  refine   the refiners (experiments/bench_refine.py): NLP and SCP time per leg, gaps.
+  ompl     when ``ompl`` is installed: BIT* and RRT* (0.1 s, 1 s, simplified) with the same
+           validity rule against the mission's refinement, median gap and time.
 
 Figures are wall-clock medians on this machine; nothing here is asserted by the tests.
 """
@@ -153,6 +155,99 @@ def bench_mission(repeats: int, report=print) -> dict:
     return {"median_s": statistics.median(ts), "planning_s": m["time_s"]}
 
 
+def _ompl_plan(env, a, b, planner: str, budget: float):
+    """One OMPL plan (``BITstar`` / ``RRTstar``, ``budget`` s, then path simplification) on
+    the same validity rule as ours: a state is valid when it clears the ramped margin."""
+    from ompl import base as ob
+    from ompl import geometric as og
+    from ompl import util as ou
+
+    ou.setLogLevel(ou.LOG_ERROR)
+    sp = ob.RealVectorStateSpace(3)
+    bounds = ob.RealVectorBounds(3)
+    for i in range(3):
+        bounds.setLow(i, env.workspace.lower[i])
+        bounds.setHigh(i, env.workspace.upper[i])
+    sp.setBounds(bounds)
+    ss = og.SimpleSetup(sp)
+    ss.setStateValidityChecker(
+        lambda st: bool(env.clearance_of(np.array([st[0], st[1], st[2]]), a, b) >= -1e-6))
+    si = ss.getSpaceInformation()
+    si.setStateValidityCheckingResolution(0.002)  # of the space's extent: 0.35 units here
+    st, gl = si.allocState(), si.allocState()
+    for i in range(3):
+        st[i], gl[i] = float(a[i]), float(b[i])
+    ss.setStartAndGoalStates(st, gl)
+    ss.setOptimizationObjective(ob.PathLengthOptimizationObjective(si))
+    ss.setPlanner(getattr(og, planner)(si))
+    t0 = time.perf_counter()
+    solved = ss.solve(budget)
+    if not ss.haveExactSolutionPath():
+        return None, time.perf_counter() - t0
+    ss.simplifySolution()
+    pts = np.array([[s[k] for k in range(3)] for s in ss.getSolutionPath().getStates()])
+    return pts, time.perf_counter() - t0 if solved else None
+
+
+def bench_ompl(repeats: int, report=print) -> dict | None:
+    """OMPL's BIT* and RRT* (0.1 s and 1 s, simplified) against the mission's refinement,
+    on the paper's legs and the first leg of five random scenarios; gaps to the best of all."""
+    if importlib.util.find_spec("ompl") is None:
+        report("\nompl not installed (pip install ompl): no OMPL comparison")
+        return None
+    from swarm.mission import plan_mission
+    from trajopt import check_samples
+    from trajopt.constraints import CHECK_SPACING
+
+    sc = swarm.load_scenario("yan2024")
+    cases = [(sc, i) for i in range(len(sc.fires))]
+    cases += [(swarm.random_scenario(2000 + k, n_fires=(2, 2)), 0) for k in range(5)]
+    configs = [(p, t) for p in ("BITstar", "RRTstar") for t in (0.1, 1.0)]
+    rows = []
+    for scen, i in cases:
+        env = scen.environment
+        seq = scen.waypoints_sequence()
+        a, b = seq[i][1], seq[i + 1][1]
+        one = scen.replace(start=tuple(a), fires=(scen.fires[i],))
+        m = plan_mission(one, seed=0, refine="nlp")
+        leg = m.legs[0]  # PSO plus every refinement start, graph builds included
+        t_ours = leg.pso.time_s + sum(r.time_s for _, r in leg.attempts)
+        ours = leg.refined
+        row = {"case": f"{scen.name}:{i}", "ours": (ours.length if ours.feasible else np.nan,
+                                                    t_ours)}
+        for planner, budget in configs:
+            pts, t = _ompl_plan(env, a, b, planner, budget)
+            L = np.nan
+            if pts is not None:
+                seg = [np.linspace(p, q, max(2, int(np.linalg.norm(q - p) / CHECK_SPACING)))
+                       for p, q in zip(pts[:-1], pts[1:])]
+                dense = np.vstack(seg)
+                if check_samples(env, dense, a, b).feasible:
+                    L = float(np.linalg.norm(np.diff(pts, axis=0), axis=1).sum())
+            row[f"{planner} {budget:g}s"] = (L, t)
+        rows.append(row)
+    keys = ["ours"] + [f"{p} {t:g}s" for p, t in configs]
+    report("\n== OMPL (same validity rule) vs ours (PSO seeds + lifted lines, IPOPT) ==")
+    report(f"{'method':<14}{'solved':>8}{'median gap %':>14}{'median time s':>15}")
+    out = {}
+    for k in keys:
+        gaps, times, solved = [], [], 0
+        for r in rows:
+            best = np.nanmin([r[j][0] for j in keys])
+            L, t = r[k]
+            times.append(t)
+            if np.isfinite(L):
+                solved += 1
+                gaps.append(100 * (L / best - 1))
+        out[k] = {"solved": solved, "median_gap_pct": float(np.median(gaps)) if gaps else None,
+                  "median_time_s": float(np.median(times))}
+        g = "-" if not gaps else f"{np.median(gaps):.3f}"
+        report(f"{k:<14}{solved:>5}/{len(rows)}{g:>14}{np.median(times):>15.3f}")
+    report("OMPL paths are polylines (not smooth); 'solved' counts paths that also pass our "
+           "dense check on the polyline")
+    return out
+
+
 def bench_refine(repeats: int, report=print) -> dict | None:
     path = HERE / "bench_refine.py"
     if not path.exists():
@@ -163,7 +258,8 @@ def bench_refine(repeats: int, report=print) -> dict | None:
     return mod.run(report=report, repeats=repeats)
 
 
-SECTIONS = {"pso": bench_pso, "mission": bench_mission, "refine": bench_refine}
+SECTIONS = {"pso": bench_pso, "mission": bench_mission, "refine": bench_refine,
+            "ompl": bench_ompl}
 
 
 def main(argv=None) -> int:
@@ -177,7 +273,7 @@ def main(argv=None) -> int:
         if name not in SECTIONS:
             ap.error(f"unknown section {name!r} (choose from {', '.join(SECTIONS)})")
         reps = {"pso": 5 if args.quick else 15, "mission": 1 if args.quick else 3,
-                "refine": 3 if args.quick else 10}[name]
+                "refine": 3 if args.quick else 10, "ompl": 1}[name]
         results[name] = SECTIONS[name](reps)
     if args.json:
         Path(args.json).write_text(json.dumps(results, indent=1, default=float))
