@@ -1,10 +1,26 @@
 """swarm: swarm intelligence and the fire mission of Yan & Chen (2024).
 
-Scenarios (Tables 1-2, TOML/JSON, random), PSO (Eqs. 2-3), the PSO leg planner, and the
-whole locate -> assess -> allocate strategy (Fig. 6) with its figures and command.
+Modules, in the order of the paper:
+
+* :mod:`swarm.scenario`   scenarios (Tables 1-2 built in as ``yan2024``; TOML/JSON files;
+  :func:`random_scenario`), validated with one-line errors naming the key;
+* :mod:`swarm.pso`        particle swarm optimisation (Eqs. 2-3), ask/tell and ``minimize``,
+  presets ``paper`` (with its velocity clamp), ``constriction``, ``inertia``;
+* :mod:`swarm.planner`    the PSO leg planner (Eqs. 2-10), judged by :func:`trajopt.check`;
+* :mod:`swarm.abc`        the artificial bee colony (Eqs. 11-13), ask/tell and ``minimize``;
+* :mod:`swarm.fire`       fire assessment A_f, S_f, F = A_f x S_f (Eqs. 14-16, Table 3) and the
+  colony's identification of a fire from UAV readings;
+* :mod:`swarm.allocation` UAVs to fires in proportion to F (Eq. 12): largest remainder, the
+  exact MILP cross-check, the onlookers' stochastic reading, per-UAV assignment;
+* :mod:`swarm.mission`    the whole strategy of Fig. 6, :func:`plan_mission` -> ``mission.json``;
+* :mod:`swarm.figures`    the paper's figures (3, 7-11); :mod:`swarm.export` ground-station files;
+* :mod:`swarm.cli`        the ``fireswarm`` command.
+
 Imports :mod:`trajopt`, never the reverse.
 """
 
+from .mission import Leg, MissionResult, plan_mission
+from .planner import LegPlan, plan_leg
 from .pso import PRESETS, PSO, PSOParams, PSOResult, minimize
 from .scenario import (
     Fire,
@@ -22,11 +38,16 @@ __all__ = [
     "PSOParams",
     "PSOResult",
     "Fire",
+    "Leg",
+    "LegPlan",
+    "MissionResult",
     "PlannerSettings",
     "Scenario",
     "ScenarioError",
     "builtin_names",
     "load_scenario",
     "minimize",
+    "plan_leg",
+    "plan_mission",
     "random_scenario",
 ]
