@@ -31,12 +31,24 @@ def _build_parser() -> argparse.ArgumentParser:
         description="UAV-swarm forest-fire missions after Yan & Chen (2024): PSO paths over "
         "Gaussian-hill terrain, refined by CasADi/IPOPT or convex SCP; fire assessment and "
         "UAV allocation.",
+        epilog="examples:\n  fireswarm mission                       the paper's mission -> "
+        "./out\n  fireswarm mission --refine scp --seed 3 --out run3\n  fireswarm assess "
+        "--uavs 30\n  fireswarm scenario export yan2024 --out mine.toml\n  fireswarm export "
+        "out/mission.json --format plan --origin 46.25,7.10,900",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     p.add_argument("-q", "--quiet", action="store_true", help="print nothing but errors")
     p.add_argument("-v", "--verbose", action="store_true", help="log what the library does")
     sub = p.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
+    # -q/-v also after the sub-command (fireswarm mission -q); SUPPRESS keeps the global value
+    common = argparse.ArgumentParser(add_help=False)
+    common.add_argument("-q", "--quiet", action="store_true", default=argparse.SUPPRESS,
+                        help="print nothing but errors")
+    common.add_argument("-v", "--verbose", action="store_true", default=argparse.SUPPRESS,
+                        help="log what the library does")
 
-    m = sub.add_parser("mission", help="plan the whole strategy (Fig. 6) and write mission.json",
+    m = sub.add_parser("mission", parents=[common],
+                       help="plan the whole strategy (Fig. 6) and write mission.json",
                        description="Plan start -> F1 -> ... -> Fn with PSO (and refinement), "
                        "assess every fire and allocate the fleet; write DIR/mission.json and "
                        "the paper's figures as PNG, and print a table.")
@@ -52,18 +64,20 @@ def _build_parser() -> argparse.ArgumentParser:
                    help="PSO preset: paper, constriction or inertia (default: the scenario's)")
     m.add_argument("--no-figures", action="store_true", help="write mission.json only")
 
-    s = sub.add_parser("scenario", help="show or export a scenario")
+    s = sub.add_parser("scenario", parents=[common], help="show or export a scenario")
     ssub = s.add_subparsers(dest="action", metavar="ACTION", parser_class=_Parser)
-    show = ssub.add_parser("show", help="print a scenario's summary")
+    show = ssub.add_parser("show", parents=[common], help="print a scenario's summary")
     show.add_argument("spec", nargs="?", default="yan2024", help="built-in name or file")
-    exp = ssub.add_parser("export", help="write a scenario as TOML (or JSON)")
+    exp = ssub.add_parser("export", parents=[common],
+                       help="write a scenario as TOML (or JSON)")
     exp.add_argument("spec", nargs="?", default="yan2024", help="built-in name or file")
     exp.add_argument("--out", default=None, help="file to write (default: stdout)")
     exp.add_argument("--format", choices=("toml", "json"), default=None,
                      help="default: from --out's suffix, else toml")
     ssub.add_parser("list", help="list the built-in scenarios")
 
-    a = sub.add_parser("assess", help="assess the fires and allocate the fleet (Table 3)",
+    a = sub.add_parser("assess", parents=[common],
+                       help="assess the fires and allocate the fleet (Table 3)",
                        description="Fire area A_f, severity S_f and F_contrl = A_f x S_f "
                        "(Eqs. 14-16) for every fire, the probability F_i / sum F (Eq. 12) and "
                        "the UAV counts by largest remainder and by the exact integer "
@@ -73,7 +87,8 @@ def _build_parser() -> argparse.ArgumentParser:
     a.add_argument("--min-per-fire", type=int, default=0, help="UAVs every fire gets at least")
     a.add_argument("--json", action="store_true", help="print mission.json's fires list")
 
-    x = sub.add_parser("export", help="export a mission.json for a ground station",
+    x = sub.add_parser("export", parents=[common],
+                       help="export a mission.json for a ground station",
                        description="Thin each leg's flown path (refined if clear, else PSO) "
                        "to waypoints within --tolerance, check the thinned route against the "
                        "terrain, and write QGC WPL 110, a QGroundControl .plan, GeoJSON or "
