@@ -312,11 +312,13 @@ def examples_figure(names: list[str], out: FilePath, n: int = 4) -> None:
         a, b = seq[g["leg"]][1], seq[g["leg"] + 1][1]
         seed = np.random.SeedSequence([SUITE_SEED, zlib.crc32(g["scenario"].encode()), g["leg"]])
         r_paper, _ = (np.random.default_rng(s) for s in seed.spawn(2))
-        p = plan_leg(env, a, b, "paper", seed=r_paper).path
+        plan = plan_leg(env, a, b, "paper", seed=r_paper)
         nlp = make_refiner("nlp", env)
-        paths = {"PSO (paper)": p, "PSO + NLP": nlp.solve(p).path,
+        seeds = plan.seeds(PSO_SEEDS)
+        paths = {"PSO (paper)": plan.path,
+                 "PSO + NLP": _best([nlp.solve(s) for s in seeds]).path,
                  "line + NLP": nlp.solve(lifted_line(env, a, b, nlp.n_points)).path}
-        ms = multistart(env, a, b, seeds=[p])
+        ms = multistart(env, a, b, seeds=seeds)
         if ms.path is not None:
             paths["multistart"] = ms.path
         ws = env.workspace
@@ -329,8 +331,8 @@ def examples_figure(names: list[str], out: FilePath, n: int = 4) -> None:
         ax.plot(*a[:2], "ws", mec="k")
         ax.plot(*b[:2], "r*", ms=14, mec="k")
         ax.set_aspect("equal")
-        ax.set_title(f"{g['scenario']} leg {g['leg']}: PSO gap {g['pso_paper']['gap_pct']:.1f} %",
-                     fontsize=9)
+        ax.set_title(f"{g['scenario']} leg {g['leg']}: PSO (paper) "
+                     f"{g['pso_paper']['gap_pct']:.0f} % above the best", fontsize=9)
         ax.legend(fontsize=7, loc="lower right")
     fig.tight_layout()
     fig.savefig(out / "examples.png", dpi=100)
