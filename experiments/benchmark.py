@@ -141,18 +141,21 @@ def _pyswarms_run(obj, lo, hi, prm, seed: int) -> tuple[float, np.ndarray]:
 
 
 def bench_mission(repeats: int, report=print) -> dict:
-    ts = []
-    with tempfile.TemporaryDirectory() as d:
-        for _ in range(repeats):
-            t0 = time.perf_counter()
-            subprocess.run([sys.executable, "-m", "swarm.cli", "-q", "mission", "--out", d],
-                           check=True)
-            ts.append(time.perf_counter() - t0)
-        m = json.loads((Path(d) / "mission.json").read_text())
     report("\n== fireswarm mission on yan2024 (fresh process: imports, planning, figures) ==")
-    report(f"median {statistics.median(ts):.2f} s over {repeats} runs "
-           f"(planning alone {m['time_s']:.2f} s; refine={m['refine']})")
-    return {"median_s": statistics.median(ts), "planning_s": m["time_s"]}
+    out = {}
+    for refine in ("nlp", "none"):
+        ts = []
+        with tempfile.TemporaryDirectory() as d:
+            for _ in range(repeats):
+                t0 = time.perf_counter()
+                subprocess.run([sys.executable, "-m", "swarm.cli", "-q", "mission", "--out", d,
+                                "--refine", refine], check=True)
+                ts.append(time.perf_counter() - t0)
+            m = json.loads((Path(d) / "mission.json").read_text())
+        report(f"--refine {refine:<5} median {statistics.median(ts):.2f} s over {repeats} runs "
+               f"(planning alone {m['time_s']:.2f} s)")
+        out[refine] = {"median_s": statistics.median(ts), "planning_s": m["time_s"]}
+    return out
 
 
 def _ompl_plan(env, a, b, planner: str, budget: float):
@@ -255,7 +258,7 @@ def bench_refine(repeats: int, report=print) -> dict | None:
     spec = importlib.util.spec_from_file_location("bench_refine", path)
     mod = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(mod)
-    return mod.run(report=report, repeats=repeats)
+    return mod.run(report=report, repeat=repeats)
 
 
 SECTIONS = {"pso": bench_pso, "mission": bench_mission, "refine": bench_refine,
@@ -273,7 +276,7 @@ def main(argv=None) -> int:
         if name not in SECTIONS:
             ap.error(f"unknown section {name!r} (choose from {', '.join(SECTIONS)})")
         reps = {"pso": 5 if args.quick else 15, "mission": 1 if args.quick else 3,
-                "refine": 3 if args.quick else 10, "ompl": 1}[name]
+                "refine": 3 if args.quick else 5, "ompl": 1}[name]
         results[name] = SECTIONS[name](reps)
     if args.json:
         Path(args.json).write_text(json.dumps(results, indent=1, default=float))
