@@ -121,8 +121,8 @@ def _mission_table(mission) -> list[str]:
     refined = mission.refine != "none"
     head = ["leg", "length", "straight", "feasible", "min clear", "settled", "time ms"]
     if refined:
-        head += [f"{mission.refine} length", "gap %", f"{mission.refine} feasible",
-                 f"{mission.refine} ms"]
+        head += [f"{mission.refine} length", "gap %", f"{mission.refine} feasible", "from",
+                 f"{mission.refine} ms (all starts)"]
     rows = []
     for i, leg in enumerate(mission.legs):
         p = leg.pso
@@ -133,7 +133,7 @@ def _mission_table(mission) -> list[str]:
             r = leg.refined
             gap = 100.0 * (p.length - r.length) / p.length if p.length > 0 else 0.0
             row += [_fmt(r.length), _fmt(gap, 2), "yes" if r.report.feasible else "NO",
-                    _fmt(r.time_s * 1e3, 1)]
+                    leg.refined_from, _fmt(sum(a.time_s for _, a in leg.attempts) * 1e3, 1)]
         rows.append(row)
     widths = [max(len(h), *(len(r[j]) for r in rows)) for j, h in enumerate(head)]
     line = lambda cells: "  ".join(c.rjust(w) if j else c.ljust(w)  # noqa: E731
