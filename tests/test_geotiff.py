@@ -77,6 +77,13 @@ position = [70, 50, 3.5]
     plan = plan_leg(sc.environment, sc.start, sc.fires[0].position, "constriction", seed=0)
     assert plan.feasible == check(sc.environment, plan.path).feasible
     assert plan.feasible, plan.report.summary()
+    # and the refinement works on it (CasADi bspline interpolant of the DEM)
+    from trajopt import make_refiner
+
+    ref = make_refiner("nlp", sc.environment).solve(plan.path)
+    assert ref.success and ref.feasible, ref.message
+    assert ref.length <= plan.length + 1e-9
+    assert check(sc.environment, ref.path, spacing=0.01).feasible
 
 
 def test_bad_geotiff_scenarios(tmp_path):
