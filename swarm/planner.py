@@ -146,6 +146,14 @@ def plan_leg(
     s = np.asarray(start, float)
     e = np.asarray(end, float)
     t0 = time.perf_counter()
+    if np.linalg.norm(e - s) <= 1e-9:  # already there: the leg is a point, nothing to search
+        path = Path.straight(s, e, n_waypoints)
+        obj = LegObjective(env, s, e, n_waypoints, int(samples))
+        f = float(obj(path.waypoints.reshape(1, -1))[0])
+        res = PSOResult(True, "trivial", "start and end coincide: the leg has length 0", 0,
+                        0.0, path.waypoints.ravel().copy(), f, 1, np.array([f]), 0)
+        return LegPlan(path, res, check(env, path), 0.0, time.perf_counter() - t0, 0,
+                       int(samples), prm.name)
     best: tuple[Path, FeasibilityReport, PSOResult, int] | None = None
     x0 = None
     n = penalty_samples(env, s, e, samples)

@@ -115,3 +115,16 @@ def test_refine_starts_validation(paper):
         plan_mission(paper, refine="nlp", refine_starts=("lines",))
     m = plan_mission(paper, seed=0, refine="nlp", refine_starts=("pso",), pso_seeds=1)
     assert all(leg.refined_from == "pso" and len(leg.attempts) == 1 for leg in m.legs)
+
+
+def test_repeated_fire_positions_give_zero_length_legs(paper):
+    d = paper.to_dict()
+    d["fires"] = [{"name": "A", "position": [0, 0, 0]}, {"name": "B", "position": [30, 80, 10]},
+                  {"name": "C", "position": [30, 80, 10]}]
+    from swarm import load_scenario
+
+    m = plan_mission(load_scenario(d), seed=0, refine="nlp")
+    a, b, c = m.legs
+    assert a.pso.length == 0 and c.pso.length == 0
+    assert a.refined.success and c.refined.success and b.refined.feasible
+    assert m.to_dict()["legs"][2]["refined"]["length"] == pytest.approx(0, abs=1e-9)

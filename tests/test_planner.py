@@ -91,3 +91,10 @@ def test_overrides_and_bad_preset(paper_env):
     assert plan.result.iterations == 5 and plan.result.nfev == 50
     with pytest.raises(ValueError, match="preset"):
         plan_leg(paper_env, [0, 0, 0], [1, 1, 1], "bogus")
+
+
+def test_a_leg_that_is_a_point_has_length_zero(paper_env):
+    plan = plan_leg(paper_env, [10, 10, 5], [10, 10, 5], "paper", seed=0)
+    assert plan.length == 0 and plan.feasible and plan.result.status == "trivial"
+    d = plan.to_dict()
+    assert len(d["samples"]) >= 1000 and d["samples"][0] == d["samples"][-1]

@@ -93,8 +93,10 @@ SAMPLE_LADDER = (64, 128, 256, 512, 1024, 2048)
 #: ``g >= (1 - _ACCEPT) * safety * ramp - tol``, which covers the dips between its points).
 _ACCEPT = 0.25
 
-#: Relative length tolerance under which a refined path "equals" its seed.
+#: Relative (and absolute, in length units) tolerance under which a refined path "equals"
+#: its seed; the absolute part keeps a zero-length leg (start = end) from failing on round-off.
 _SAME_LENGTH = 1e-9
+_SAME_ABS = 1e-9
 
 
 # --------------------------------------------------------------------------------------------
@@ -502,7 +504,7 @@ class Refiner:
         elif cand_rep is None or not cand_rep.feasible:
             status = "Dense_Check_Failed"
             msg = f"{self.method}: refined path fails the dense check: {cand_rep.summary()}"
-        elif seed_report.feasible and cand.length > seed_length * (1 + _SAME_LENGTH):
+        elif seed_report.feasible and cand.length > seed_length * (1 + _SAME_LENGTH) + _SAME_ABS:
             status = "Worse_Than_Seed"
             msg = (f"{self.method}: refined length {cand.length:.6g} exceeds the feasible "
                    f"seed's {seed_length:.6g}")
