@@ -426,6 +426,18 @@ class Refiner:
         disc: Discretisation | None = None
         beta = np.zeros(0)
         verdict: _Verdict | None = None
+        if (np.all(np.isfinite(seed.points)) and seed_report.feasible
+                and float(np.linalg.norm(seed.end - seed.start)) <= _SAME_ABS
+                and seed_length <= _SAME_ABS):
+            # the leg is a point (start = end) and the seed stays on it: nothing to refine
+            return RefineResult(
+                success=True, status="Trivial", message=f"{self.method}: start and end "
+                "coincide; the seed is the point itself", iterations=0,
+                time_s=time.perf_counter() - t0, method=self.method, path=seed,
+                seed_length=seed_length, length=seed_length, report=seed_report,
+                seed_report=seed_report, history=np.zeros(0), rounds=0,
+                n_points=self.n_points, n_samples=0, improved=False, kept_seed=True,
+                solver_status="Trivial", objective=0.0)
         try:
             if not np.all(np.isfinite(seed.points)):
                 raise _Abort("Invalid_Seed", "the seed path has non-finite points")
