@@ -147,17 +147,25 @@ class MissionResult:
 
 def _refine(leg: Leg, refiner: Any, env: Any, a: np.ndarray, b: np.ndarray,
             starts: tuple[str, ...], pso_seeds: int) -> Leg:
+    from trajopt import check
     from trajopt.refine import lifted_line
 
     attempts = []
     for name in starts:
         if name == "pso":
             for i, seed in enumerate(leg.pso.seeds(pso_seeds)):
-                attempts.append(("pso" if i == 0 else f"pso#{i}", refiner.solve(seed)))
+                # the best path is refined even if not clear (a repair attempt); further
+                # seeds only when clear, for the same reason as the lines below
+                if i == 0 or check(env, seed).feasible:
+                    attempts.append(("pso" if i == 0 else f"pso#{i}", refiner.solve(seed)))
         else:
             for off in LINE_OFFSETS:
                 line = lifted_line(env, a, b, refiner.n_points, lateral=off)
-                attempts.append((f"line{off:+.2f}", refiner.solve(line)))
+                # a lifted line that is still not clear hit the ceiling (a ridge above zmax):
+                # IPOPT from it grinds to its iteration limit (measured: minutes on a
+                # 31-peak wall), and the PSO seeds are what finds the way round
+                if check(env, line).feasible:
+                    attempts.append((f"line{off:+.2f}", refiner.solve(line)))
     k = 0  # the PSO-seeded result, unless another start is clear and shorter by > 1e-7
     for i, (_, r) in enumerate(attempts):
         best = attempts[k][1]
@@ -192,7 +200,8 @@ def plan_mission(
     bests of the swarm: the basins it found, :meth:`LegPlan.seeds`), and ``"lines"``, the
     straight line lifted over the terrain and lines bowed to either side of it
     (:data:`LINE_OFFSETS`, :func:`trajopt.lifted_line`): cheap deterministic starts in the
-    other basins a leg may have. The leg keeps the shortest clear result (ties go to the
+    other basins a leg may have (a line that cannot clear the terrain under the ceiling is
+    not tried). The leg keeps the shortest clear result (ties go to the
     PSO's best path) and records every attempt. ``experiments/pso_vs_refined.py`` measures
     what each kind of start contributes. ``n_uavs`` is the fleet to allocate. Each leg gets its own
     random stream spawned from ``seed``: the same seed gives a bit-identical mission.

@@ -128,3 +128,23 @@ def test_repeated_fire_positions_give_zero_length_legs(paper):
     assert a.pso.length == 0 and c.pso.length == 0
     assert a.refined.success and c.refined.success and b.refined.feasible
     assert m.to_dict()["legs"][2]["refined"]["length"] == pytest.approx(0, abs=1e-9)
+
+
+def test_long_detour_round_a_wall_above_the_ceiling():
+    """A ridge of 150-high peaks under a 100 ceiling, open only at the far end: the lifted
+    lines cannot clear it (and are not tried); the PSO seeds find the way round."""
+    from swarm import load_scenario
+
+    hills = [{"center": [50, float(y)], "height": 150, "spread": [3, 3]}
+             for y in np.arange(0, 76, 2.5)]
+    sc = load_scenario({"name": "detour", "workspace": {"lower": [0, 0, 0],
+                                                        "upper": [100, 100, 100]},
+                        "terrain": {"hills": hills}, "start": {"position": [10, 10, 0]},
+                        "fires": [{"name": "F1", "position": [90, 10, 0]}]})
+    m = plan_mission(sc, seed=0, refine="nlp")
+    leg = m.legs[0]
+    assert leg.pso.feasible and leg.refined.feasible
+    assert leg.refined.length <= leg.pso.length
+    assert leg.refined.path.dense()[:, 1].max() > 80  # round the open end of the ridge
+    assert all(name.startswith("pso") for name, _ in leg.attempts)
+    assert check_samples(sc.environment, leg.refined.path.dense(0.05)).feasible
