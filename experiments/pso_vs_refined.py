@@ -16,7 +16,8 @@ Methods, per leg (every path judged by the same independent dense check, ``trajo
   line_nlp          IPOPT from the straight line lifted above the terrain (no PSO: shows
                     what global seeds are for)
   mission           what ``fireswarm mission`` does: the pso_nlp starts plus the fan of
-                    lifted lines ``swarm.mission.LINE_OFFSETS``, the best
+                    lifted lines ``swarm.mission.LINE_OFFSETS``, those that are clear to
+                    begin with (and the PSO's best path always), the best
   multistart        IPOPT from both PSOs' seeds and nine lifted/side-stepped lines
                     (``trajopt.nlp.DEFAULT_OFFSETS``), the best: the best-known reference
 
@@ -129,8 +130,11 @@ def run_scenario(name: str) -> dict[str, Any]:
         r0, t0_line = lines[0.0]
         out["line_nlp"] = _refined_metrics(env, [r0], 0.0)
         out["line_nlp"]["time_s"] = t0_line
-        fan = [lines[o][0] for o in LINE_OFFSETS]
-        out["mission"] = _refined_metrics(env, tries["pso_nlp"] + fan, out["pso_paper"]["time_s"])
+        # the mission's rule (swarm.mission._refine): the PSO's best path always, further
+        # seeds and lifted lines only when they are clear to begin with
+        fan = [lines[o][0] for o in LINE_OFFSETS if lines[o][0].seed_report.feasible]
+        mine = [r for i, r in enumerate(tries["pso_nlp"]) if i == 0 or r.seed_report.feasible]
+        out["mission"] = _refined_metrics(env, mine + fan, out["pso_paper"]["time_s"])
         every = tries["pso_nlp"] + tries["pso_c_nlp"] + [r for r, _ in lines.values()]
         out["multistart"] = _refined_metrics(env, every, out["pso_paper"]["time_s"]
                                              + out["pso_constriction"]["time_s"])
