@@ -149,6 +149,8 @@ def _cmd_mission(args: argparse.Namespace) -> int:
     scenario = load_scenario(args.scenario)
     if args.uavs < 1:
         raise ValueError(f"--uavs: need a whole number >= 1, got {args.uavs}")
+    if args.seed < 0:
+        raise ValueError(f"--seed: need a whole number >= 0, got {args.seed}")
     mission = plan_mission(scenario, seed=args.seed, preset=args.preset,
                            refine=None if args.refine == "none" else args.refine,
                            n_uavs=args.uavs)

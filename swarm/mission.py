@@ -214,6 +214,8 @@ def plan_mission(
         raise ValueError(f"refine: unknown method {refine!r} (use nlp, scp or none)")
     if isinstance(n_uavs, bool) or not isinstance(n_uavs, (int, np.integer)) or n_uavs < 1:
         raise ValueError(f"uavs: need a whole number >= 1, got {n_uavs!r}")
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
+        raise ValueError(f"seed: need a whole number >= 0, got {seed!r}")
     t0 = time.perf_counter()
     pl = scenario.planner
     prm_name = preset or pl.preset

@@ -79,3 +79,6 @@ def test_console_script_exit_status_and_usage_errors(tmp_path):
     r = subprocess.run([sys.executable, "-m", "swarm.cli", "mission", "--uavs", "0",
                         "--out", str(tmp_path)], capture_output=True, text=True)
     assert r.returncode == 2 and "uavs" in r.stderr
+    r = subprocess.run([sys.executable, "-m", "swarm.cli", "mission", "--seed", "-1",
+                        "--out", str(tmp_path)], capture_output=True, text=True)
+    assert r.returncode == 2 and "--seed" in r.stderr and "Traceback" not in r.stderr
