@@ -84,7 +84,7 @@ class Fire:
 class PlannerSettings:
     """The ``[planner]`` table. Clearance is the margin above terrain between the endpoints;
     ``clearance_ramp`` the distance over which it ramps up from the endpoints (default
-    ``max(10 * clearance, 1)``); ``waypoints`` the free points per PSO path (paper: 3);
+    ``max(4 * clearance, 1)``); ``waypoints`` the free points per PSO path (paper: 3);
     ``preset`` the PSO preset; ``particles``/``iterations`` override the preset's;
     ``samples`` the penalty samples per path."""
 

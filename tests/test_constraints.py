@@ -28,8 +28,8 @@ def test_margin_ramps_from_endpoints():
     assert ENV.margin(e, s, e) == 0
     assert ENV.margin([0.5, 0, 0], s, e) == pytest.approx(0.5 * 0.5 / ENV.ramp)
     assert ENV.margin([50, 0, 0], s, e) == pytest.approx(0.5)
-    assert ENV.ramp == 5.0
-    assert Environment(PEAK, clearance=2.0).ramp == 20.0
+    assert ENV.ramp == 2.0
+    assert Environment(PEAK, clearance=2.0).ramp == 8.0
     assert Environment(PEAK, clearance=0.0).ramp == 1.0
     assert Environment(PEAK, clearance=0.5, ramp=2.0).ramp == 2.0
 

@@ -80,9 +80,11 @@ class Environment:
 
     The margin ramps linearly from zero at the two endpoints (take-off from and arrival on
     the ground are allowed, see DESIGN.md) to ``clearance`` at 3-D distance ``ramp`` from
-    them. ``ramp`` defaults to ``max(10 * clearance, 1)`` units (5 for the paper's 0.5): a
+    them. ``ramp`` defaults to ``max(4 * clearance, 1)`` units (2 for the paper's 0.5): a
     climb out of flat ground then meets the margin at any angle steeper than
-    ``atan(clearance / ramp)`` (5.7 degrees), so a near-straight take-off is clear.
+    ``atan(clearance / ramp)`` (14 degrees), so a near-straight take-off is clear, while the
+    full margin holds from 2 units out. (A 1-unit ramp makes the paper's start -> F1 leg
+    0.015 % longer; 2 and 5 give the same lengths on all five legs.)
     """
 
     terrain: GaussianHills | Heightmap
@@ -95,7 +97,7 @@ class Environment:
         if not math.isfinite(c) or c < 0:
             raise ValueError(f"planner.clearance: must be a finite number >= 0, got {c}")
         object.__setattr__(self, "clearance", c)
-        r = max(10.0 * c, 1.0) if self.ramp is None else float(self.ramp)
+        r = max(4.0 * c, 1.0) if self.ramp is None else float(self.ramp)
         if not math.isfinite(r) or r <= 0:
             raise ValueError(f"planner.clearance_ramp: must be a finite number > 0, got {r}")
         object.__setattr__(self, "ramp", r)
