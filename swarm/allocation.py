@@ -153,22 +153,6 @@ class Allocation(SolverResult):
     objective: float
     tied: bool
 
-    def to_dict(self) -> dict[str, Any]:
-        return {
-            "method": self.method,
-            "success": self.success,
-            "status": self.status,
-            "message": self.message,
-            "iterations": self.iterations,
-            "time_s": self.time_s,
-            "n_uavs": self.n_uavs,
-            "min_per_fire": self.min_per_fire,
-            "counts": list(self.counts),
-            "quotas": list(self.quotas),
-            "probabilities": list(self.probabilities),
-            "objective": self.objective,
-            "tied": self.tied,
-        }
 
     def check(self) -> Allocation:
         """``self`` if successful, else raise :class:`AllocationError` with the message."""
@@ -554,24 +538,6 @@ class Assignment(SolverResult):
     notes: tuple[str, ...]
     method: str = "assignment"
 
-    def to_dict(self) -> dict[str, Any]:
-        return {
-            "method": self.method,
-            "success": self.success,
-            "status": self.status,
-            "message": self.message,
-            "iterations": self.iterations,
-            "time_s": self.time_s,
-            "fire_of": list(self.fire_of),
-            "counts": list(self.counts),
-            "targets": list(self.targets),
-            "travel": self.travel,
-            "deviation": self.deviation,
-            "weight": self.weight,
-            "objective": self.objective,
-            "reachable": list(self.reachable),
-            "notes": list(self.notes),
-        }
 
 
 def assign(

@@ -2,7 +2,10 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
+from typing import Any
+
+import numpy as np
 
 __all__ = ["SolverResult"]
 
@@ -22,3 +25,18 @@ class SolverResult:
     message: str
     iterations: int
     time_s: float
+
+    def to_dict(self) -> dict[str, Any]:
+        """Every field as plain JSON data (tuples and arrays as lists, numpy scalars as
+        Python numbers); results with nested objects override this."""
+        return {f.name: _plain(getattr(self, f.name)) for f in fields(self)}
+
+
+def _plain(v: Any) -> Any:
+    if isinstance(v, np.ndarray):
+        return v.tolist()
+    if isinstance(v, np.generic):
+        return v.item()
+    if isinstance(v, (list, tuple)):
+        return [_plain(x) for x in v]
+    return v
