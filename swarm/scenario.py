@@ -16,6 +16,8 @@ The file format is the contract of DESIGN.md (TOML; JSON with the same keys also
     [[fires]]    name = "F1"  position = [44, 59, 30]  hill = 0   # hill optional
     [planner]    clearance = 0.5   # optional, and the other PlannerSettings keys
     [geo]        origin = [lat, lon, alt]   # optional: WGS84 degrees and metres of (0, 0, 0)
+    [vehicle]    kind = "multirotor"  max_speed = 12.0 ...   # optional, SI units
+                 (trajopt.vehicle.Vehicle; docs/vehicle-and-trajectories.md)
 
 Everything is validated when loaded; a bad file raises :class:`ScenarioError` (a
 ``ValueError``) whose one-line message names the key and the value.
@@ -36,6 +38,7 @@ import numpy as np
 
 from trajopt.environment import Environment, Workspace
 from trajopt.terrain import GaussianHills, Heightmap, Hill
+from trajopt.vehicle import Vehicle, VehicleError
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -117,6 +120,7 @@ class Scenario:
     units: str = "m"
     scale: float = 1.0
     geo_origin: tuple[float, float, float] | None = None
+    vehicle: Vehicle = field(default_factory=Vehicle)
 
     @property
     def terrain(self) -> GaussianHills | Heightmap:
@@ -152,6 +156,7 @@ class Scenario:
         }
         if self.geo_origin is not None:
             d["geo"] = {"origin": list(self.geo_origin)}
+        d["vehicle"] = self.vehicle.to_dict()
         return d
 
     @classmethod
@@ -291,7 +296,8 @@ def _show(v: Any) -> str:
     return s if len(s) <= 60 else s[:57] + "..."
 
 
-_TOP = ("name", "units", "scale", "workspace", "terrain", "start", "fires", "planner", "geo")
+_TOP = ("name", "units", "scale", "workspace", "terrain", "start", "fires", "planner", "geo",
+        "vehicle")
 _PLANNER = tuple(f.name for f in fields(PlannerSettings))
 
 
@@ -370,7 +376,11 @@ def _parse(d: Mapping[str, Any], source: str, base_dir: str | FilePath | None = 
             raise v.fail("geo.origin[0]", "latitude must be in [-90, 90]", geo[0])
         if not -180 <= geo[1] <= 180:
             raise v.fail("geo.origin[1]", "longitude must be in [-180, 180]", geo[1])
-    return Scenario(name, env, start, tuple(fires), pl, units, scale, geo)
+    try:
+        vehicle = Vehicle.from_dict(d.get("vehicle"))
+    except VehicleError as e:
+        raise ScenarioError(f"{source}: {e}") from None
+    return Scenario(name, env, start, tuple(fires), pl, units, scale, geo, vehicle)
 
 
 def _parse_terrain(v: _V, t: Any, base_dir: str | FilePath | None = None
@@ -456,7 +466,7 @@ def _toml_value(x: Any) -> str:
 
 def _to_toml(d: Mapping[str, Any]) -> str:
     lines = [f"{k} = {_toml_value(d[k])}" for k in ("name", "units", "scale") if k in d]
-    for table in ("workspace", "terrain", "start", "planner", "geo"):
+    for table in ("workspace", "terrain", "start", "planner", "geo", "vehicle"):
         if table not in d or not d[table]:
             continue
         lines += ["", f"[{table}]"]

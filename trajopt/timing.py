@@ -1,0 +1,433 @@
+"""Minimum-time speed profile along a fixed path, as a convex programme in b(s) = sdot^2.
+
+The geometric path ``P(s)`` is fixed; only the timing ``s(t)`` is free. Writing
+``b(s) = sdot^2`` and ``a(s) = sddot = b'(s) / 2`` (Verscheure, Demeulenaere, Swevers,
+De Schutter & Diehl, "Time-optimal path tracking for robots: a convex optimization
+approach", IEEE TAC 54(10), 2009; Lipp & Boyd, "Minimum-time speed optimisation over a fixed
+path", Int. J. Control 87(6), 2014) turns velocity and acceleration into linear functions of
+``(a, b)``::
+
+    v = P'(s) sqrt(b)          a_vec = P'(s) a + P''(s) b
+
+so every limit of :class:`trajopt.vehicle.Vehicle` is convex in ``(a, b)``:
+
+- speed        ``|P'|^2 b <= v_max^2`` (and ``>= v_min^2`` for a fixed wing),
+- climb        ``P'_z^2 b <= climb^2`` where ``P'_z > 0``, descent likewise where ``P'_z < 0``,
+- acceleration ``|| P'(s) a + P''(s) b || <= a_max``: one second-order cone per point; it
+  bounds the tangential and the normal (centripetal, ``|v|^2 kappa``) parts together,
+
+and the travel time ``T = int ds / sqrt(b)`` is a convex function of ``b``. The programme is
+discretised on ``K`` spans of the path parameter with ``a`` continuous and piecewise linear
+(``b`` piecewise quadratic, ``b_{k+1} = b_k + du (a_k + a_{k+1})``), the limits imposed at
+the span nodes and midpoints, and the time by Verscheure's ``sum 2 du / (sqrt b_k + sqrt
+b_{k+1})`` (second-order cones for ``c_k <= sqrt b_k`` and ``d_k >= 1 / (c_k + c_{k+1})``).
+A continuous ``a`` makes ``s(t)`` C^2 and so the trajectory C^2 in position, unlike the
+piecewise-constant ``a`` of the classical discretisation.
+
+The problem is built once per ``K`` as a DPP-parametrised cvxpy problem (the path enters
+only as parameters) and solved by Clarabel; ``experiments/bench_trajectory.py`` measures it
+against toppra (Pham & Pham, IEEE T-RO 34(3), 2018) on the same path.
+
+Boundary conditions: a multirotor starts and ends at rest (``b = 0``; the acceleration may
+step at the two ends, from and to hover). A fixed wing is airborne at both ends of a leg,
+flying through at ``cruise_speed`` (take-off and landing are the autopilot's, see
+docs/vehicle-and-trajectories.md).
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import time
+import warnings
+from dataclasses import dataclass
+from functools import lru_cache
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+from scipy.interpolate import make_interp_spline
+
+from .result import SolverResult
+from .trajectory import Trajectory
+from .vehicle import Vehicle
+
+__all__ = ["time_parametrize", "TimingResult", "TimingError", "path_spline", "SPANS",
+           "PLAN_FACTOR"]
+
+log = logging.getLogger(__name__)
+Array = NDArray[np.float64]
+
+#: Default number of spans of the speed-profile programme (nodes = SPANS + 1).
+SPANS = 60
+#: Passes that move nodes to where a limit was exceeded between them.
+REPAIRS = 3
+#: The programme plans at this fraction of each limit, so the limits hold also between the
+#: points where they are imposed (measured by :func:`trajopt.trajectory.check_limits`).
+PLAN_FACTOR = 0.995
+#: Default largest time step between trajectory knots (s), DESIGN's 0.5 s.
+MAX_DT = 0.5
+
+_GAUSS = np.polynomial.legendre.leggauss(10)
+
+
+class TimingError(ValueError):
+    """Input that cannot be time-parametrised; the message names the argument and value."""
+
+
+@dataclass(frozen=True)
+class TimingResult(SolverResult):
+    """The speed-profile programme's outcome: ``duration`` (s), ``spans``, the solver's
+    ``solve_time_s`` (inside Clarabel) beside the total ``time_s``, ``length_m`` of the path,
+    the speed ceiling ``speed`` (m/s) and the boundary speeds (m/s)."""
+
+    duration: float = 0.0
+    spans: int = 0
+    solve_time_s: float = 0.0
+    length_m: float = 0.0
+    speed: float = 0.0
+    start_speed: float = 0.0
+    end_speed: float = 0.0
+
+
+def path_spline(samples: ArrayLike, scale: float = 1.0):
+    """A C^2 cubic spline ``P(s)`` in metres through ``samples (N, 3)`` (scenario units),
+    parametrised by chord length ``s`` in metres; returns ``(spline, length_m)``. Repeated
+    consecutive samples are dropped."""
+    q = np.asarray(samples, float).reshape(-1, 3) * float(scale)
+    if len(q) == 0 or not np.all(np.isfinite(q)):
+        raise TimingError("samples: need finite (N, 3) points")
+    seg = np.linalg.norm(np.diff(q, axis=0), axis=1)
+    keep = np.concatenate([[True], seg > 1e-9 * max(1.0, float(seg.sum()))])
+    q = q[keep]
+    if len(q) < 2:
+        return None, 0.0
+    s = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(q, axis=0), axis=1))])
+    spl = make_interp_spline(s, q, k=min(3, len(q) - 1))
+    return spl, float(s[-1])
+
+
+@lru_cache(maxsize=8)
+def _programme(K: int):
+    """The DPP-parametrised cvxpy problem with ``K`` spans (built once per K)."""
+    import cvxpy as cp
+    import scipy.sparse as sp
+
+    M = 2 * K + 1  # collocation points: nodes 0..K and the K midpoints (interleaved)
+    b = cp.Variable(K + 1)
+    a = cp.Variable(K + 1)
+    c = cp.Variable(K + 1)
+    du = cp.Parameter(K, nonneg=True, name="du")  # span lengths in u (sum 1)
+    P1 = cp.Parameter((M, 3), name="P1")      # dP/du (normalised) at the points
+    P2 = cp.Parameter((M, 3), name="P2")      # d2P/du2 (normalised)
+    ub = cp.Parameter(M, nonneg=True, name="ub")
+    lb = cp.Parameter(M, nonneg=True, name="lb")
+    amax = cp.Parameter(nonneg=True, name="amax")
+    b0 = cp.Parameter(nonneg=True, name="b0")
+    bK = cp.Parameter(nonneg=True, name="bK")
+    # values at the collocation points as linear maps of the node values:
+    # node 2k: b_k, a_k; midpoint 2k+1: b_k + du_k (3 a_k + a_{k+1}) / 4, (a_k + a_{k+1}) / 2
+    ev, od = np.arange(K + 1) * 2, np.arange(K) * 2 + 1
+    ks = np.arange(K)
+    Sb = sp.csr_matrix((np.ones(2 * K + 1), (np.concatenate([ev, od]),
+                                             np.concatenate([np.arange(K + 1), ks]))),
+                       shape=(M, K + 1))
+    Sa = sp.csr_matrix((np.concatenate([np.ones(K + 1), np.full(2 * K, 0.5)]),
+                        (np.concatenate([ev, od, od]),
+                         np.concatenate([np.arange(K + 1), ks, ks + 1]))), shape=(M, K + 1))
+    Od = sp.csr_matrix((np.ones(K), (od, ks)), shape=(M, K))  # spans -> midpoint rows
+    mid_a = cp.multiply(du, 0.75 * a[:-1] + 0.25 * a[1:])
+    B = cp.Variable(M)     # b at the points (a variable, so that P2 * B stays DPP)
+    A = Sa @ a             # a at the points
+    acc = cp.multiply(P1, cp.reshape(A, (M, 1), order="C")) + \
+        cp.multiply(P2, cp.reshape(B, (M, 1), order="C"))
+    cons = [
+        b[1:] == b[:-1] + cp.multiply(du, a[:-1] + a[1:]),
+        B == Sb @ b + Od @ mid_a,
+        b[0] == b0, b[K] == bK,
+        B <= ub, B >= lb,
+        cp.norm(acc, 2, axis=1) <= amax,
+        cp.square(c) <= b, c >= 0,
+    ]
+    obj = cp.Minimize(2.0 * (du @ cp.inv_pos(c[:-1] + c[1:])))
+    prob = cp.Problem(obj, cons)
+    assert prob.is_dpp()
+    params = dict(du=du, P1=P1, P2=P2, ub=ub, lb=lb, amax=amax, b0=b0, bK=bK)
+    return prob, params, (a, b)
+
+
+def _ub(P1: Array, vmax: float, climb: float, descent: float) -> Array:
+    """Upper bounds on b (normalised) from speed, climb and descent at the points."""
+    n2 = np.maximum((P1 * P1).sum(axis=1), 1e-12)
+    ub = vmax**2 / n2
+    z2 = P1[:, 2] ** 2
+    up, down = P1[:, 2] > 0, P1[:, 2] < 0
+    ub[up] = np.minimum(ub[up], climb**2 / z2[up])
+    ub[down] = np.minimum(ub[down], descent**2 / z2[down])
+    return ub
+
+
+def _span_times(bk: Array, bk1: Array, ak: Array, ak1: Array, h: Array) -> Array:
+    """Exact-to-quadrature time ``int_0^h du / sqrt(b(u))`` over spans with ``b`` quadratic,
+    ``b(0) = bk``, ``b'(u) = 2 (ak + (ak1 - ak) u / h)``. Substitutes ``u = h w^2`` from the end
+    with the smaller ``b`` so that a zero there (rest) is integrated accurately."""
+    x, w = _GAUSS
+    wq = 0.5 * (x + 1.0)  # Gauss nodes on [0, 1]
+    ww = 0.5 * w
+    flip = bk1 < bk
+    # from the small end: b(sigma) for sigma measured from that end
+    b_from = np.where(flip, bk1, bk)
+    slope = np.where(flip, -2.0 * ak1, 2.0 * ak)        # db/dsigma at the small end
+    curv = np.where(flip, (ak1 - ak) / h, (ak1 - ak) / h)  # b'' / 2 (same either way)
+    sig = h[:, None] * wq[None, :] ** 2
+    bval = b_from[:, None] + slope[:, None] * sig + curv[:, None] * sig**2
+    bval = np.maximum(bval, 1e-300)
+    integrand = 2.0 * h[:, None] * wq[None, :] / np.sqrt(bval)
+    return (integrand * ww[None, :]).sum(axis=1)
+
+
+def time_parametrize(
+    samples: ArrayLike,
+    vehicle: Vehicle | None = None,
+    scale: float = 1.0,
+    speed: float | None = None,
+    spans: int = SPANS,
+    max_dt: float = MAX_DT,
+    max_step: float | None = None,
+    plan_factor: float = PLAN_FACTOR,
+) -> Trajectory:
+    """The minimum-time trajectory along the path through ``samples (N, 3)`` (scenario units).
+
+    ``vehicle`` gives the limits (default :class:`Vehicle`), ``scale`` metres per unit.
+    ``speed`` is the ceiling of the speed profile (default ``vehicle.cruise_speed``; at most
+    ``max_speed``). The path is the C^2 cubic spline through the samples (give them dense,
+    e.g. a leg's ``Path.dense()``). The returned :class:`Trajectory` has knots at most
+    ``max_dt`` seconds and ``max_step`` units (default: the largest sample spacing) apart,
+    and carries the programme's :class:`TimingResult` as ``solver``. A programme that
+    fails (e.g. a fixed wing on a curve tighter than its limits allow) is reported there
+    (``success = False``) with the most cautious profile it has, never silently.
+    """
+    t0 = time.perf_counter()
+    veh = Vehicle() if vehicle is None else vehicle
+    if not isinstance(veh, Vehicle):
+        raise TimingError(f"vehicle: need a trajopt.vehicle.Vehicle, got {type(veh).__name__}")
+    scale = float(scale)
+    if not (math.isfinite(scale) and scale > 0):
+        raise TimingError(f"scale: must be a positive number, got {scale!r}")
+    vcap = veh.cruise_speed if speed is None else float(speed)
+    if not (math.isfinite(vcap) and 0 < vcap <= veh.max_speed * (1 + 1e-12)):
+        raise TimingError(f"speed: must be in (0, max_speed = {veh.max_speed:g}], got {speed!r}")
+    if veh.fixed_wing and vcap < veh.min_speed:
+        raise TimingError(f"speed: must be at least min_speed = {veh.min_speed:g}, got {vcap!r}")
+    if isinstance(spans, bool) or not isinstance(spans, int) or spans < 4:
+        raise TimingError(f"spans: need a whole number >= 4, got {spans!r}")
+    q = np.asarray(samples, float)
+    if q.ndim != 2 or q.shape[1] != 3 or len(q) < 1:
+        raise TimingError(f"samples: need an (N, 3) array, got shape {q.shape}")
+    spl, L = path_spline(q, scale)
+    if spl is None:  # a point leg: nothing to fly
+        res = TimingResult(True, "trivial", "zero-length path", 0, time.perf_counter() - t0,
+                           0.0, 0, 0.0, 0.0, vcap, 0.0, 0.0)
+        z = np.zeros((1, 3))
+        return Trajectory(np.zeros(1), q[:1], z, z, scale, res)
+    if max_step is None:
+        max_step = float(np.linalg.norm(np.diff(q, axis=0), axis=1).max())
+    step_m = max(float(max_step) * scale, 1e-9)
+
+    K = spans
+    T0 = L / vcap  # normalised units: length L, time T0, so b ~ 1 at the speed ceiling
+    extra = np.zeros(0)
+    iters = 0
+    solve_s = 0.0
+    for attempt in range(REPAIRS + 1):
+        un = _nodes(spl, L, K, extra)
+        bn, an, status, message, st = _solve(spl, L, un, veh, vcap, float(plan_factor))
+        iters += st[0]
+        solve_s += st[1]
+        traj = _build(spl, L, T0, vcap, un, bn, an, scale, step_m, float(max_dt))
+        worst = _excess(traj, veh, vcap)
+        if status not in ("optimal", "optimal_inaccurate") or worst.size == 0:
+            break
+        # a limit is exceeded between the points where it was imposed: put nodes there
+        extra = np.concatenate([extra, worst])
+        log.debug("timing: pass %d exceeds a limit at s = %s m; refining", attempt, worst)
+    ok = status in ("optimal", "optimal_inaccurate")
+    res = TimingResult(
+        success=bool(ok), status=status, message=message,
+        iterations=iters, time_s=time.perf_counter() - t0, duration=traj.duration, spans=K,
+        solve_time_s=solve_s, length_m=L, speed=vcap,
+        start_speed=float(np.linalg.norm(traj.velocities[0])),
+        end_speed=float(np.linalg.norm(traj.velocities[-1])),
+    )
+    return Trajectory(traj.times, traj.positions, traj.velocities, traj.accelerations, scale,
+                      res)
+
+
+def _solve(spl: Any, L: float, un: Array, veh: Vehicle, vcap: float, f: float):
+    """One solve of the programme on nodes ``un``: ``(b, a, status, message, (iters, s))``."""
+    K = len(un) - 1
+    prob, prm, (a_var, b_var) = _programme(K)
+    u = np.empty(2 * K + 1)
+    u[0::2] = un
+    u[1::2] = 0.5 * (un[:-1] + un[1:])
+    s = u * L
+    P1 = spl(s, 1)                  # dP/ds (~unit) = d(P/L)/du
+    P2 = spl(s, 2) * L              # L d2P/ds2 = d2(P/L)/du2
+    n2 = np.maximum((P1 * P1).sum(axis=1), 1e-12)
+    ub = _ub(P1, f, f * veh.max_climb_rate / vcap, f * veh.max_descent_rate / vcap)
+    if veh.fixed_wing:
+        lb = (veh.min_speed / vcap) ** 2 / n2
+        ends = (veh.cruise_speed / vcap) ** 2
+        b0, bK = ends / n2[0], ends / n2[-1]
+        ub = np.maximum(ub, lb)
+    else:
+        lb = np.zeros_like(ub)
+        b0 = bK = 0.0
+    prm["du"].value = np.diff(un)
+    prm["P1"].value = P1
+    prm["P2"].value = P2
+    prm["ub"].value = ub
+    prm["lb"].value = lb
+    prm["amax"].value = f * veh.max_accel * L / vcap**2
+    prm["b0"].value = min(b0, ub[0])
+    prm["bK"].value = min(bK, ub[-1])
+    status, message, stats = "optimal", "minimum-time profile found", (0, 0.0)
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # "solution may be inaccurate": in the status
+            prob.solve(solver="CLARABEL", warm_start=False)
+        status = str(prob.status)
+        st = prob.solver_stats
+        stats = (int(st.num_iters or 0), float(st.solve_time or 0.0))
+    except Exception as e:  # cvxpy.SolverError and friends: data in the result
+        status, message = "solver_error", f"{type(e).__name__}: {e}".splitlines()[0]
+    if status in ("optimal", "optimal_inaccurate") and b_var.value is not None:
+        bn = np.maximum(np.asarray(b_var.value, float), 0.0)
+        an = np.asarray(a_var.value, float)
+        bn[0], bn[-1] = prm["b0"].value, prm["bK"].value
+        if status != "optimal":
+            message = "solved to reduced accuracy"
+    else:
+        if status != "solver_error":
+            message = (f"the speed-profile programme is {status}: the path asks more than the "
+                       f"vehicle's limits allow")
+        bn, an = _fallback(ub, lb, K)
+    return bn, _consistent(un, bn, an), status, message, stats
+
+
+def _excess(traj: Trajectory, veh: Vehicle, vcap: float) -> Array:
+    """Arc lengths (m) of the knots where the trajectory exceeds a limit (beyond 1e-4)."""
+    v, a = traj.velocities, traj.accelerations
+    over = (np.linalg.norm(a, axis=1) > veh.max_accel * (1 + 1e-4)) \
+        | (np.linalg.norm(v, axis=1) > vcap * (1 + 1e-4)) \
+        | (v[:, 2] > veh.max_climb_rate * (1 + 1e-4)) \
+        | (-v[:, 2] > veh.max_descent_rate * (1 + 1e-4))
+    if not over.any():
+        return np.zeros(0)
+    seg = np.linalg.norm(np.diff(traj.positions, axis=0), axis=1) * traj.scale
+    s = np.concatenate([[0.0], np.cumsum(seg)])
+    return s[over]
+
+
+def _nodes(spl: Any, L: float, K: int, extra: Array | None = None) -> Array:
+    """Span nodes ``u_0 = 0 < ... < u_K = 1``: half of them uniform in arc length, half uniform
+    in turning angle (equidistributing ``1 / L + kappa / Theta``), so that tight turns, where
+    the normal acceleration changes fast, get the points they need. ``extra`` arc lengths
+    (m; where a previous pass exceeded a limit) each draw a further share to their
+    neighbourhood."""
+    s = np.linspace(0.0, L, 8 * K + 1)
+    d1, d2 = spl(s, 1), spl(s, 2)
+    sp1 = np.maximum(np.linalg.norm(d1, axis=1), 1e-12)
+    kappa = np.linalg.norm(np.cross(d1, d2), axis=1) / sp1**3
+    seg = np.diff(s)
+    km = 0.5 * (kappa[:-1] + kappa[1:])
+    theta = float((km * seg).sum())
+    w = 1.0 / L + (km / theta if theta > 1e-9 else 0.0)
+    if extra is not None and len(extra):
+        sm = 0.5 * (s[:-1] + s[1:])
+        width = max(2.0 * L / K, 1e-9)
+        bump = np.exp(-(((sm[:, None] - np.asarray(extra)[None, :]) / width) ** 2)).sum(axis=1)
+        w = w + bump / max(float((bump * seg).sum()), 1e-12) / len(extra) ** 0.5
+    cum = np.concatenate([[0.0], np.cumsum(w * seg)])
+    un = np.interp(np.linspace(0.0, cum[-1], K + 1), cum, s) / L
+    un[0], un[-1] = 0.0, 1.0
+    return un
+
+
+def _fallback(ub: Array, lb: Array, K: int) -> tuple[Array, Array]:
+    """A constant-b profile at the smallest upper bound (clipped to the lower ones)."""
+    level = float(max(min(ub.min(), 0.01), lb.max()))
+    bn = np.full(K + 1, level)
+    return bn, np.zeros(K + 1)
+
+
+def _consistent(un: Array, bn: Array, an: Array) -> Array:
+    """The smallest change to ``a`` that makes ``b_{k+1} = b_k + du_k (a_k + a_{k+1})`` hold
+    exactly for the solver's ``b`` (it meets it to its tolerance, ~1e-8)."""
+    du = np.diff(un)
+    K = len(du)
+    A = np.zeros((K, K + 1))
+    idx = np.arange(K)
+    A[idx, idx] = A[idx, idx + 1] = du
+    r = np.diff(bn) - A @ an
+    delta, *_ = np.linalg.lstsq(A, r, rcond=None)
+    return an + delta
+
+
+def _span_of(un: Array, u: Array) -> Array:
+    return np.clip(np.searchsorted(un, u, side="right") - 1, 0, len(un) - 2)
+
+
+def _eval_profile(uf: Array, un: Array, bn: Array, an: Array) -> tuple[Array, Array]:
+    """b and a at parameters ``uf`` (b quadratic, a linear on each span of nodes ``un``)."""
+    k = _span_of(un, uf)
+    h = un[k + 1] - un[k]
+    sig = uf - un[k]
+    slope = (an[k + 1] - an[k]) / h
+    af = an[k] + slope * sig
+    bf = np.maximum(bn[k] + 2.0 * an[k] * sig + slope * sig**2, 0.0)
+    return bf, af
+
+
+def _interval_times(uf: Array, un: Array, bn: Array, an: Array) -> Array:
+    """Normalised time between consecutive parameters ``uf`` (each pair inside one span)."""
+    k = _span_of(un, 0.5 * (uf[:-1] + uf[1:]))
+    slope = (an[k + 1] - an[k]) / (un[k + 1] - un[k])
+    s0 = uf[:-1] - un[k]
+    h = np.diff(uf)
+    a0 = an[k] + slope * s0
+    a1 = a0 + slope * h
+    b0 = np.maximum(bn[k] + 2.0 * an[k] * s0 + slope * s0**2, 0.0)
+    b1 = np.maximum(b0 + 2.0 * a0 * h + slope * h**2, 0.0)
+    return _span_times(b0, b1, a0, a1, h)
+
+
+def _build(spl: Any, L: float, T0: float, vcap: float, un: Array, bn: Array, an: Array,
+           scale: float, step_m: float, max_dt: float) -> Trajectory:
+    """Knots of the trajectory: a fine grid in u (spacing <= step, time gaps <= max_dt) at
+    which position, velocity and acceleration are evaluated exactly from P(s) and b(u)."""
+    per = np.maximum(1, np.ceil(np.diff(un) * L / step_m).astype(int))
+    uf = np.concatenate([np.linspace(un[k], un[k + 1], n + 1)[:-1] for k, n in enumerate(per)]
+                        + [[1.0]])
+    for _ in range(60):
+        dt = _interval_times(uf, un, bn, an) * T0
+        bad = np.flatnonzero(dt > max_dt)
+        if bad.size == 0:
+            break
+        extra = [np.linspace(uf[i], uf[i + 1], int(math.ceil(dt[i] / max_dt)) + 1)[1:-1]
+                 for i in bad]
+        uf = np.unique(np.concatenate([uf, *extra]))
+    else:
+        log.warning("timing: knots still more than %.3g s apart after refinement", max_dt)
+    t = np.concatenate([[0.0], np.cumsum(dt)])
+    bf, af = _eval_profile(uf, un, bn, an)
+    s = uf * L
+    sdot = vcap * np.sqrt(bf)                  # ds/dt (m/s)
+    sddot = vcap**2 / L * af                   # d2s/dt2 (m/s^2)
+    P = spl(s)
+    d1 = spl(s, 1)
+    d2 = spl(s, 2)
+    vel = d1 * sdot[:, None]
+    acc = d1 * sddot[:, None] + d2 * (sdot**2)[:, None]
+    keep = np.concatenate([[True], np.diff(t) > 1e-12])
+    return Trajectory(t[keep], P[keep] / scale, vel[keep], acc[keep], scale)

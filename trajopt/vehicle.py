@@ -1,0 +1,151 @@
+"""The vehicle that flies a path: speed, acceleration, climb and turn limits (SI units).
+
+A :class:`Vehicle` is the scenario's ``[vehicle]`` table (docs/vehicle-and-trajectories.md).
+Every number is SI (m, m/s, m/s^2), independent of the scenario's length ``units``; the
+library converts with the scenario's ``scale`` (metres per unit) where it meets geometry.
+The defaults describe a typical survey quadrotor of the 2-5 kg class (DJI Matrice 300 /
+Mavic 3 Enterprise, Freefly Astro, a PX4 ``x500``): it *can* fly 12 m/s, surveys at 10 m/s,
+is tuned for 3 m/s^2 of manoeuvre (PX4's ``MPC_ACC_HOR`` default is 3, ArduCopter's
+``WPNAV_ACCEL`` 2.5), climbs 4 m/s and sinks 3 m/s (PX4 ``MPC_Z_VEL_MAX_UP`` 3,
+``MPC_Z_VEL_MAX_DN`` 1.5-3; ArduCopter ``PILOT_SPEED_UP`` 2.5), and its position controller
+holds the planned path to within about a metre (``tracking_margin``) in light wind.
+
+A ``fixed_wing`` vehicle must also state its stall-safe ``min_speed`` and ``min_turn_radius``
+(both > 0); a ``multirotor`` hovers, so its ``min_speed`` is 0 and it turns on the spot.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, fields
+from typing import Any, Literal
+
+__all__ = ["Vehicle", "VehicleError", "VEHICLE_KINDS"]
+
+#: The kinds of vehicle ``[vehicle] kind`` accepts.
+VEHICLE_KINDS = ("multirotor", "fixed_wing")
+
+VehicleKind = Literal["multirotor", "fixed_wing"]
+
+
+class VehicleError(ValueError):
+    """A vehicle that cannot fly; the one-line message names ``vehicle.<key>`` and the value."""
+
+
+def _fail(key: str, problem: str, value: Any = ...) -> VehicleError:
+    got = "" if value is ... else f", got {value!r}"
+    return VehicleError(f"vehicle.{key}: {problem}{got}")
+
+
+@dataclass(frozen=True)
+class Vehicle:
+    """Limits of the vehicle flying every leg (all SI).
+
+    ``kind``              ``"multirotor"`` or ``"fixed_wing"``.
+    ``max_speed``         m/s, never exceeded along a trajectory (airframe limit).
+    ``cruise_speed``      m/s, the speed legs are planned at: the ceiling of the speed profile
+                          (:func:`trajopt.timing.time_parametrize`) and the speed an export
+                          commands; ``min_speed <= cruise_speed <= max_speed``.
+    ``max_accel``         m/s^2, bound on the norm of the total (tangential + normal)
+                          acceleration.
+    ``max_climb_rate``    m/s, bound on the upward velocity.
+    ``max_descent_rate``  m/s, bound on the downward velocity (a positive number).
+    ``min_speed``         m/s, 0 for a multirotor; a fixed wing's stall margin (> 0).
+    ``min_turn_radius``   m, 0 for a multirotor; a fixed wing's tightest turn (> 0).
+    ``tracking_margin``   m of clearance above the planned one that the flown vehicle needs
+                          for its tracking error (planning adds it, see
+                          docs/vehicle-and-trajectories.md).
+    """
+
+    kind: VehicleKind = "multirotor"
+    max_speed: float = 12.0
+    cruise_speed: float = 10.0
+    max_accel: float = 3.0
+    max_climb_rate: float = 4.0
+    max_descent_rate: float = 3.0
+    min_speed: float = 0.0
+    min_turn_radius: float = 0.0
+    tracking_margin: float = 1.0
+
+    def __post_init__(self) -> None:
+        if self.kind not in VEHICLE_KINDS:
+            raise _fail("kind", f"unknown kind (use {' or '.join(VEHICLE_KINDS)})", self.kind)
+        for f in fields(self):
+            if f.name == "kind":
+                continue
+            v = getattr(self, f.name)
+            if isinstance(v, bool) or not isinstance(v, (int, float)):
+                raise _fail(f.name, "must be a number", v)
+            x = float(v)
+            if not math.isfinite(x):
+                raise _fail(f.name, "must be finite", v)
+            object.__setattr__(self, f.name, x)
+        for key in ("max_speed", "cruise_speed", "max_accel", "max_climb_rate",
+                    "max_descent_rate"):
+            if getattr(self, key) <= 0:
+                raise _fail(key, "must be positive", getattr(self, key))
+        for key in ("min_speed", "min_turn_radius", "tracking_margin"):
+            if getattr(self, key) < 0:
+                raise _fail(key, "must be >= 0", getattr(self, key))
+        if self.cruise_speed > self.max_speed:
+            raise _fail("cruise_speed", f"must not exceed max_speed ({self.max_speed:g})",
+                        self.cruise_speed)
+        if self.kind == "fixed_wing":
+            if self.min_speed <= 0:
+                raise _fail("min_speed", "must be positive for a fixed_wing (stall margin)",
+                            self.min_speed)
+            if self.min_turn_radius <= 0:
+                raise _fail("min_turn_radius", "must be positive for a fixed_wing",
+                            self.min_turn_radius)
+            if self.cruise_speed < self.min_speed:
+                raise _fail("cruise_speed", f"must be at least min_speed ({self.min_speed:g})",
+                            self.cruise_speed)
+        else:
+            if self.min_speed != 0:
+                raise _fail("min_speed", "must be 0 for a multirotor (it starts and stops at "
+                            "rest)", self.min_speed)
+            if self.min_turn_radius != 0:
+                raise _fail("min_turn_radius", "must be 0 for a multirotor (it turns on the "
+                            "spot)", self.min_turn_radius)
+
+    @property
+    def fixed_wing(self) -> bool:
+        return self.kind == "fixed_wing"
+
+    @property
+    def max_climb_angle(self) -> float:
+        """Steepest climb (rad) a fixed wing can hold at cruise: ``asin(climb / cruise)``.
+
+        For a multirotor this is pi/2 (it climbs vertically)."""
+        if not self.fixed_wing:
+            return math.pi / 2
+        return math.asin(min(1.0, self.max_climb_rate / self.cruise_speed))
+
+    @property
+    def max_descent_angle(self) -> float:
+        """Steepest descent (rad) of a fixed wing at cruise; pi/2 for a multirotor."""
+        if not self.fixed_wing:
+            return math.pi / 2
+        return math.asin(min(1.0, self.max_descent_rate / self.cruise_speed))
+
+    def to_dict(self) -> dict[str, Any]:
+        """The ``[vehicle]`` table, every key present (defaults filled in)."""
+        return {f.name: getattr(self, f.name) for f in fields(self)}
+
+    @classmethod
+    def from_dict(cls, d: Mapping[str, Any] | None) -> Vehicle:
+        """Validate a ``[vehicle]`` table (missing keys take the defaults); raises
+        :class:`VehicleError` naming ``vehicle.<key>`` for unknown keys or bad values."""
+        if d is None:
+            return cls()
+        if not isinstance(d, Mapping):
+            raise VehicleError(f"vehicle: must be a table, got {d!r}")
+        names = [f.name for f in fields(cls)]
+        for k in d:
+            if k not in names:
+                raise _fail(str(k), f"unknown key (allowed: {', '.join(names)})")
+        kind = d.get("kind", "multirotor")
+        if not isinstance(kind, str):
+            raise _fail("kind", "must be a string", kind)
+        return cls(**dict(d))
