@@ -16,6 +16,9 @@ from .result import SolverResult
 from .scp import SCPRefiner
 from .spline import SplineBasis, basis
 from .terrain import GaussianHills, Heightmap, Hill, Terrain, terrain_from_dict
+from .timing import TimingResult, time_parametrize
+from .trajectory import LimitReport, Trajectory, check_limits
+from .vehicle import Vehicle, VehicleError
 
 __all__ = [
     "Environment",
@@ -23,6 +26,7 @@ __all__ = [
     "GaussianHills",
     "Heightmap",
     "Hill",
+    "LimitReport",
     "LegObjective",
     "NLPRefiner",
     "Path",
@@ -32,14 +36,20 @@ __all__ = [
     "SolverResult",
     "SplineBasis",
     "Terrain",
+    "TimingResult",
+    "Trajectory",
+    "Vehicle",
+    "VehicleError",
     "Workspace",
     "basis",
     "check",
+    "check_limits",
     "check_samples",
     "lifted_line",
     "make_refiner",
     "multistart",
     "polyline_length",
     "terrain_from_dict",
+    "time_parametrize",
     "violations",
 ]
