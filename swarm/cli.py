@@ -134,7 +134,11 @@ def _mission_table(mission) -> list[str]:
             gap = 100.0 * (p.length - r.length) / p.length if p.length > 0 else 0.0
             row += [_fmt(r.length), _fmt(gap, 2), "yes" if r.report.feasible else "NO",
                     leg.refined_from, _fmt(sum(a.time_s for _, a in leg.attempts) * 1e3, 1)]
+        if leg.trajectory is not None:
+            row.append(_fmt(leg.trajectory.duration, 1))
         rows.append(row)
+    if any(leg.trajectory is not None for leg in mission.legs):
+        head.append("flight s")
     widths = [max(len(h), *(len(r[j]) for r in rows)) for j, h in enumerate(head)]
     line = lambda cells: "  ".join(c.rjust(w) if j else c.ljust(w)  # noqa: E731
                                    for j, (c, w) in enumerate(zip(cells, widths)))
@@ -168,7 +172,9 @@ def _cmd_mission(args: argparse.Namespace) -> int:
     if mission.table is not None:
         _say(args, mission.table.to_text(), "")
     ok = "all legs clear" if mission.feasible else "SOME LEGS ARE NOT CLEAR"
-    _say(args, f"total length {mission.length:.2f} {scenario.units}; {ok}; planned in "
+    flight = (f"; flight {mission.duration:.1f} s" if any(leg.trajectory is not None
+                                                        for leg in mission.legs) else "")
+    _say(args, f"total length {mission.length:.2f} {scenario.units}{flight}; {ok}; planned in "
                f"{mission.time_s:.2f} s, {time.perf_counter() - t0:.2f} s with output",
          f"wrote {path}" + (f" and {len(written)} figures" if written else ""))
     return 0

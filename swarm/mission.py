@@ -5,7 +5,9 @@ planned by PSO (Eqs. 2-10, :func:`swarm.planner.plan_leg`) and, if asked, refine
 CasADi/IPOPT NLP or the convex SCP (:mod:`trajopt.refine`); every path is judged by the
 independent dense check. At each fire the member UAVs assess it (Eqs. 14-16) and the fleet
 is allocated in proportion to F_contrl (Eq. 12), cross-checked by an exact integer
-programme. The :class:`MissionResult` writes ``mission.json`` (DESIGN.md).
+programme. Each leg's flown path is then timed under the scenario's ``[vehicle]`` limits
+(:func:`trajopt.timing.time_parametrize`; docs/vehicle-and-trajectories.md). The
+:class:`MissionResult` writes ``mission.json`` (schema 2).
 """
 
 from __future__ import annotations
@@ -24,7 +26,8 @@ from .allocation import fire_table
 from .planner import LegPlan, plan_leg
 from .scenario import Scenario
 
-__all__ = ["Leg", "MissionResult", "plan_mission", "REFINE_METHODS"]
+__all__ = ["Leg", "MissionResult", "plan_mission", "planning_environment", "REFINE_METHODS",
+           "SCHEMA"]
 
 log = logging.getLogger(__name__)
 
@@ -37,6 +40,8 @@ PSO_SEEDS = 4
 #: Lateral offsets of the lifted lines (fractions of the leg's horizontal length; 0 is the
 #: straight line, the others bow out to either side), see :func:`trajopt.lifted_line`.
 LINE_OFFSETS = (0.0, 0.1, -0.1, 0.2, -0.2, 0.35, -0.35)
+#: ``mission.json``'s ``schema``: 2 adds the timed trajectories and the mission duration.
+SCHEMA = 2
 
 
 @dataclass(frozen=True, eq=False)
@@ -53,6 +58,20 @@ class Leg:
     refined: Any = None
     refined_from: str = "pso"
     attempts: tuple[Any, ...] = ()
+    trajectory: Any = None  # trajopt.Trajectory of the flown path (best_path)
+    limits: Any = None      # trajopt.LimitReport: the finite-difference check of it
+
+    @property
+    def flown(self) -> str:
+        """Which path is flown: ``"refined"`` when refinement succeeded and is clear, else
+        ``"pso"`` (the rule of :attr:`best_path`)."""
+        r = self.refined
+        return "refined" if r is not None and r.report.feasible else "pso"
+
+    @property
+    def duration(self) -> float:
+        """Seconds to fly the leg (0 when it was not timed)."""
+        return 0.0 if self.trajectory is None else self.trajectory.duration
 
     @property
     def straight(self) -> float:
@@ -84,6 +103,12 @@ class Leg:
                  "feasible": r.report.feasible, "time_s": r.time_s}
                 for name, r in self.attempts]
             d["refined"]["time_s"] = sum(r.time_s for _, r in self.attempts)
+        if self.trajectory is not None:
+            d["flown"] = self.flown
+            d["duration"] = self.duration
+            d["trajectory"] = self.trajectory.to_dict()
+            if self.limits is not None:
+                d["trajectory"]["check"] = self.limits.to_dict()
         return d
 
 
@@ -99,6 +124,14 @@ class MissionResult:
     preset: str = "paper"
     refine: str = "none"
     time_s: float = 0.0
+    planning_clearance: float | None = None  # clearance the legs were planned with (units)
+
+    @property
+    def duration(self) -> float:
+        """Seconds from the locator's take-off to its arrival at the last fire: the sum of
+        the legs' flight times (the locator does not hover between legs; a multirotor
+        stops at each fire, the time spent there is not counted)."""
+        return float(sum(leg.duration for leg in self.legs))
 
     @property
     def fires(self) -> list[dict[str, Any]]:
@@ -118,7 +151,8 @@ class MissionResult:
 
     def to_dict(self, samples: bool = True) -> dict[str, Any]:
         """``mission.json`` per DESIGN.md (scenario, seed, legs, fires, uavs) plus settings."""
-        return {
+        d = {
+            "schema": SCHEMA,
             "scenario": self.scenario.to_dict(),
             "seed": self.seed,
             "preset": self.preset,
@@ -130,6 +164,13 @@ class MissionResult:
             "legs": [leg.to_dict(samples) for leg in self.legs],
             "fires": self.fires,
         }
+        if any(leg.trajectory is not None for leg in self.legs):
+            d["duration"] = self.duration
+        if self.planning_clearance is not None:
+            d["planning"] = {"clearance": self.planning_clearance,
+                             "nominal_clearance": self.scenario.environment.clearance,
+                             "tracking_margin_m": self.scenario.vehicle.tracking_margin}
+        return d
 
     def to_json(self, samples: bool = True) -> str:
         return json.dumps(self.to_dict(samples), indent=1)
@@ -176,6 +217,31 @@ def _refine(leg: Leg, refiner: Any, env: Any, a: np.ndarray, b: np.ndarray,
                    attempts=tuple(attempts))
 
 
+def planning_environment(scenario: Scenario, tracking_margin: bool = True):
+    """The environment legs are planned in: the scenario's, with the clearance raised by the
+    vehicle's ``tracking_margin`` (metres, / ``scale`` in units) when ``tracking_margin``, so
+    that the flown vehicle, off the plan by up to that much, still keeps the nominal
+    clearance. The ramp at the endpoints follows the scenario's ``clearance_ramp`` rule."""
+    from trajopt.environment import Environment
+
+    env = scenario.environment
+    extra = scenario.vehicle.tracking_margin / scenario.scale if tracking_margin else 0.0
+    if extra == 0.0:
+        return env
+    return Environment(env.terrain, env.workspace, env.clearance + extra,
+                       scenario.planner.clearance_ramp)
+
+
+def _timed(leg: Leg, scenario: Scenario) -> Leg:
+    from trajopt.timing import time_parametrize
+
+    path = leg.best_path
+    traj = time_parametrize(path.dense(), scenario.vehicle, scenario.scale)
+    if not traj.solver.success:
+        log.warning("leg %s -> %s: %s", leg.source, leg.target, traj.solver.message)
+    return replace(leg, trajectory=traj, limits=traj.check(scenario.vehicle))
+
+
 def _leg_seeds(seed: int, n: int) -> list[np.random.Generator]:
     return [np.random.default_rng(s) for s in np.random.SeedSequence(seed).spawn(n)]
 
@@ -190,6 +256,8 @@ def plan_mission(
     refine_starts: tuple[str, ...] = REFINE_STARTS,
     pso_seeds: int = PSO_SEEDS,
     progress: Callable[[str], None] | None = None,
+    tracking_margin: bool = True,
+    timing: bool = True,
     **pso_overrides: Any,
 ) -> MissionResult:
     """Plan the whole mission of Fig. 6 on ``scenario``.
@@ -206,6 +274,11 @@ def plan_mission(
     what each kind of start contributes. ``n_uavs`` is the fleet to allocate. Each leg gets its own
     random stream spawned from ``seed``: the same seed gives a bit-identical mission.
     ``progress(message)`` is called as each leg finishes (the command shows it).
+    With ``tracking_margin`` (default) legs are planned and refined in
+    :func:`planning_environment`: clearance + the vehicle's tracking margin; ``False`` plans
+    at the scenario's own clearance (the paper's numbers). With ``timing`` (default) each
+    leg's flown path gets its minimum-time :class:`trajopt.Trajectory` under the
+    scenario's vehicle and the finite-difference check of its limits.
     Never raises for an optimiser failure: a leg that cannot be made clear says so
     (``feasible = False``) and a refiner that fails keeps the seed with ``success = False``.
     """
@@ -222,7 +295,7 @@ def plan_mission(
     overrides = {k: v for k, v in (("particles", pl.particles), ("iterations", pl.iterations))
                  if v is not None}
     overrides.update(pso_overrides)
-    env = scenario.environment
+    env = planning_environment(scenario, tracking_margin)
     seq = scenario.waypoints_sequence()
     rngs = _leg_seeds(int(seed), len(seq) - 1)
     refiner = None
@@ -241,6 +314,8 @@ def plan_mission(
         leg = Leg(src, dst, tuple(map(float, a)), tuple(map(float, b)), plan)
         if refiner is not None:
             leg = _refine(leg, refiner, env, a, b, refine_starts, pso_seeds)
+        if timing:
+            leg = _timed(leg, scenario)
         legs.append(leg)
         if progress is not None:
             progress(f"{src} -> {dst}")
@@ -249,4 +324,4 @@ def plan_mission(
     if not (table.proportional.success and table.milp.success):
         log.warning("allocation: %s / %s", table.proportional.message, table.milp.message)
     return MissionResult(scenario, int(seed), tuple(legs), table, int(n_uavs), prm_name, method,
-                         time.perf_counter() - t0)
+                         time.perf_counter() - t0, env.clearance)

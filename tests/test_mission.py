@@ -35,7 +35,9 @@ def test_mission_json_contract(mission, paper, tmp_path):
         assert np.linalg.norm(np.diff(s, axis=0), axis=1).max() < 0.25
         np.testing.assert_allclose(s[0], leg["from"], atol=1e-9)
         np.testing.assert_allclose(s[-1], leg["to"], atol=1e-9)
-        assert polyline_length(s) == pytest.approx(p["length"], rel=1e-5)
+        # (2e-4: the seed-0 PSO path F4 -> F5 planned with the tracking margin has a hairpin
+        # of ~3 cm radius, which chords 0.06 apart cut by ~6 mm)
+        assert polyline_length(s) == pytest.approx(p["length"], rel=2e-4)
         # feasible is true only if an independent check of the exported samples agrees
         rep = check_samples(paper.environment, s)
         assert (not p["feasible"]) or rep.feasible
@@ -91,7 +93,8 @@ BEST_KNOWN = [79.53, 39.37, 52.63, 62.49, 54.28]  # the issue's measured best-kn
 
 @pytest.mark.parametrize("method", ["nlp", "scp"])
 def test_refined_mission_meets_the_paper_target_and_the_contract(paper, method):
-    m = plan_mission(paper, seed=0, refine=method)
+    # the paper's geometry: planned at the paper's clearance, without the vehicle's margin
+    m = plan_mission(paper, seed=0, refine=method, tracking_margin=False)
     d = m.to_dict()
     assert d["refine"] == method
     for leg, best, obj in zip(d["legs"], BEST_KNOWN, m.legs):

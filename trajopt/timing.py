@@ -67,6 +67,8 @@ REPAIRS = 3
 PLAN_FACTOR = 0.995
 #: Default largest time step between trajectory knots (s), DESIGN's 0.5 s.
 MAX_DT = 0.5
+#: Largest change of acceleration between knots, as a fraction of ``max_accel``.
+KNOT_DA = 0.05
 
 _GAUSS = np.polynomial.legendre.leggauss(10)
 
@@ -88,6 +90,12 @@ class TimingResult(SolverResult):
     speed: float = 0.0
     start_speed: float = 0.0
     end_speed: float = 0.0
+
+    def to_dict(self) -> dict[str, Any]:
+        """Every field but the solver-internal clock (``time_s`` is the wall clock)."""
+        d = super().to_dict()
+        d.pop("solve_time_s")
+        return d
 
 
 def path_spline(samples: ArrayLike, scale: float = 1.0):
@@ -122,7 +130,7 @@ def _programme(K: int):
     P2 = cp.Parameter((M, 3), name="P2")      # d2P/du2 (normalised)
     ub = cp.Parameter(M, nonneg=True, name="ub")
     lb = cp.Parameter(M, nonneg=True, name="lb")
-    amax = cp.Parameter(nonneg=True, name="amax")
+    amax = cp.Parameter(M, nonneg=True, name="amax")
     b0 = cp.Parameter(nonneg=True, name="b0")
     bK = cp.Parameter(nonneg=True, name="bK")
     # values at the collocation points as linear maps of the node values:
@@ -236,21 +244,40 @@ def time_parametrize(
 
     K = spans
     T0 = L / vcap  # normalised units: length L, time T0, so b ~ 1 at the speed ceiling
-    extra = np.zeros(0)
+    extra = np.zeros((0, 2))
+    tight = None  # per-point factors on the limits, < 1 where a pass exceeded them
     iters = 0
     solve_s = 0.0
+    un = _nodes(spl, L, K)
     for attempt in range(REPAIRS + 1):
-        un = _nodes(spl, L, K, extra)
-        bn, an, status, message, st = _solve(spl, L, un, veh, vcap, float(plan_factor))
+        bn, an, status, message, st = _solve(spl, L, un, veh, vcap, float(plan_factor), tight)
         iters += st[0]
         solve_s += st[1]
-        traj = _build(spl, L, T0, vcap, un, bn, an, scale, step_m, float(max_dt))
-        worst = _excess(traj, veh, vcap)
-        if status not in ("optimal", "optimal_inaccurate") or worst.size == 0:
+        traj = _build(spl, L, T0, vcap, un, bn, an, scale, step_m, float(max_dt),
+                      KNOT_DA * veh.max_accel)
+        where, ratio = _excess(traj, veh, vcap)
+        if status not in ("optimal", "optimal_inaccurate") or where.size == 0:
             break
-        # a limit is exceeded between the points where it was imposed: put nodes there
-        extra = np.concatenate([extra, worst])
-        log.debug("timing: pass %d exceeds a limit at s = %s m; refining", attempt, worst)
+        # a limit is exceeded between the points where it was imposed. First pass: move
+        # nodes there (a cluster per span holding violations, a quarter-span wide); later
+        # passes: tighten the limits at the points of those spans and their neighbours
+        k = np.unique(_span_of(un, where / L))
+        if attempt == 0:
+            extra = np.c_[0.5 * (un[k] + un[k + 1]) * L, 0.25 * (un[k + 1] - un[k]) * L]
+            un = _nodes(spl, L, K, extra)
+            tight = None
+        else:
+            if tight is None:
+                tight = np.ones(2 * K + 1)
+            kk = _span_of(un, where / L)
+            for j in np.unique(kk):
+                r = float(ratio[kk == j].max())
+                lo, hi = max(0, 2 * j - 2), min(2 * K, 2 * j + 4)
+                tight[lo:hi + 1] = np.minimum(tight[lo:hi + 1], tight[lo:hi + 1] / r)
+        log.debug("timing: pass %d exceeds a limit at s = %s m; repairing", attempt, where)
+    traj, slowed = _slow_down(traj, veh, vcap)
+    if slowed > 0:
+        message += f"; slowed down uniformly by {100 * slowed:.2f} % to meet the limits"
     ok = status in ("optimal", "optimal_inaccurate")
     res = TimingResult(
         success=bool(ok), status=status, message=message,
@@ -263,8 +290,10 @@ def time_parametrize(
                       res)
 
 
-def _solve(spl: Any, L: float, un: Array, veh: Vehicle, vcap: float, f: float):
-    """One solve of the programme on nodes ``un``: ``(b, a, status, message, (iters, s))``."""
+def _solve(spl: Any, L: float, un: Array, veh: Vehicle, vcap: float, f: float,
+           tight: Array | None = None):
+    """One solve of the programme on nodes ``un``: ``(b, a, status, message, (iters, s))``.
+    ``tight`` (2K + 1,) scales the limits at each point (repairs), default 1."""
     K = len(un) - 1
     prob, prm, (a_var, b_var) = _programme(K)
     u = np.empty(2 * K + 1)
@@ -288,7 +317,9 @@ def _solve(spl: Any, L: float, un: Array, veh: Vehicle, vcap: float, f: float):
     prm["P2"].value = P2
     prm["ub"].value = ub
     prm["lb"].value = lb
-    prm["amax"].value = f * veh.max_accel * L / vcap**2
+    g = np.ones(2 * K + 1) if tight is None else np.asarray(tight, float)
+    ub = np.maximum(ub * g * g, lb)
+    prm["amax"].value = g * (f * veh.max_accel * L / vcap**2)
     prm["b0"].value = min(b0, ub[0])
     prm["bK"].value = min(bK, ub[-1])
     status, message, stats = "optimal", "minimum-time profile found", (0, 0.0)
@@ -315,18 +346,40 @@ def _solve(spl: Any, L: float, un: Array, veh: Vehicle, vcap: float, f: float):
     return bn, _consistent(un, bn, an), status, message, stats
 
 
-def _excess(traj: Trajectory, veh: Vehicle, vcap: float) -> Array:
-    """Arc lengths (m) of the knots where the trajectory exceeds a limit (beyond 1e-4)."""
-    v, a = traj.velocities, traj.accelerations
-    over = (np.linalg.norm(a, axis=1) > veh.max_accel * (1 + 1e-4)) \
-        | (np.linalg.norm(v, axis=1) > vcap * (1 + 1e-4)) \
-        | (v[:, 2] > veh.max_climb_rate * (1 + 1e-4)) \
-        | (-v[:, 2] > veh.max_descent_rate * (1 + 1e-4))
-    if not over.any():
-        return np.zeros(0)
+def _ratios(v: Array, a: Array, veh: Vehicle, vcap: float) -> tuple[Array, Array]:
+    """Per-sample ratios to the limits: speed-like (speed, climb, descent) and acceleration."""
+    rv = np.maximum.reduce([np.linalg.norm(v, axis=1) / vcap, v[:, 2] / veh.max_climb_rate,
+                            -v[:, 2] / veh.max_descent_rate])
+    return rv, np.linalg.norm(a, axis=1) / veh.max_accel
+
+
+def _excess(traj: Trajectory, veh: Vehicle, vcap: float) -> tuple[Array, Array]:
+    """Arc lengths (m) of the knots where the trajectory exceeds a limit by more than 1e-4,
+    and by how much (the factor the limit there must shrink by)."""
+    rv, ra = _ratios(traj.velocities, traj.accelerations, veh, vcap)
+    r = np.maximum(rv, ra)
+    over = r > 1 + 1e-4
     seg = np.linalg.norm(np.diff(traj.positions, axis=0), axis=1) * traj.scale
     s = np.concatenate([[0.0], np.cumsum(seg)])
-    return s[over]
+    return s[over], r[over]
+
+
+def _slow_down(traj: Trajectory, veh: Vehicle, vcap: float) -> tuple[Trajectory, float]:
+    """The last resort: stretch time by the factor that brings every limit within 1 on a
+    fine resampling of the curve (speeds scale by 1/lambda, accelerations by 1/lambda^2).
+    Returns the trajectory and ``lambda - 1`` (0 if nothing was needed)."""
+    if traj.duration <= 0:
+        return traj, 0.0
+    tk = traj.times
+    t = np.concatenate([tk, (tk[:-1, None] + np.diff(tk)[:, None] * np.linspace(0, 1, 6)[1:-1]
+                             ).ravel()])
+    rv, ra = _ratios(traj.velocity(t), traj.acceleration(t), veh, vcap)
+    lam = max(1.0, float(rv.max()), float(np.sqrt(ra.max())))
+    if lam <= 1.0 + 1e-6:
+        return traj, 0.0
+    lam *= 1.0 + 1e-6
+    return Trajectory(traj.times * lam, traj.positions, traj.velocities / lam,
+                      traj.accelerations / lam**2, traj.scale), lam - 1.0
 
 
 def _nodes(spl: Any, L: float, K: int, extra: Array | None = None) -> Array:
@@ -335,7 +388,7 @@ def _nodes(spl: Any, L: float, K: int, extra: Array | None = None) -> Array:
     the normal acceleration changes fast, get the points they need. ``extra`` arc lengths
     (m; where a previous pass exceeded a limit) each draw a further share to their
     neighbourhood."""
-    s = np.linspace(0.0, L, 8 * K + 1)
+    s = np.linspace(0.0, L, 32 * K + 1)
     d1, d2 = spl(s, 1), spl(s, 2)
     sp1 = np.maximum(np.linalg.norm(d1, axis=1), 1e-12)
     kappa = np.linalg.norm(np.cross(d1, d2), axis=1) / sp1**3
@@ -344,10 +397,16 @@ def _nodes(spl: Any, L: float, K: int, extra: Array | None = None) -> Array:
     theta = float((km * seg).sum())
     w = 1.0 / L + (km / theta if theta > 1e-9 else 0.0)
     if extra is not None and len(extra):
+        # extra rows: (arc length m, width m); each cluster draws an equal share of 1/5 of
+        # the nodes (on top of the 2 parts above) to within its width
         sm = 0.5 * (s[:-1] + s[1:])
-        width = max(2.0 * L / K, 1e-9)
-        bump = np.exp(-(((sm[:, None] - np.asarray(extra)[None, :]) / width) ** 2)).sum(axis=1)
-        w = w + bump / max(float((bump * seg).sum()), 1e-12) / len(extra) ** 0.5
+        bump = np.zeros_like(sm)
+        for s0, width in np.asarray(extra).reshape(-1, 2):
+            g = np.exp(-(((sm - s0) / max(width, 1e-9)) ** 2))
+            mass = float((g * seg).sum())
+            if mass > 0:
+                bump += g / mass
+        w = w + 0.5 * bump / max(len(extra), 1)
     cum = np.concatenate([[0.0], np.cumsum(w * seg)])
     un = np.interp(np.linspace(0.0, cum[-1], K + 1), cum, s) / L
     un[0], un[-1] = 0.0, 1.0
@@ -403,31 +462,121 @@ def _interval_times(uf: Array, un: Array, bn: Array, an: Array) -> Array:
 
 
 def _build(spl: Any, L: float, T0: float, vcap: float, un: Array, bn: Array, an: Array,
-           scale: float, step_m: float, max_dt: float) -> Trajectory:
-    """Knots of the trajectory: a fine grid in u (spacing <= step, time gaps <= max_dt) at
-    which position, velocity and acceleration are evaluated exactly from P(s) and b(u)."""
+           scale: float, step_m: float, max_dt: float, max_da: float) -> Trajectory:
+    """Knots of the trajectory: a fine grid in u at which position, velocity and acceleration
+    are evaluated exactly from P(s) and b(u); spacing <= step, time gaps <= max_dt, and the
+    acceleration changing by at most ``max_da`` (m/s^2) from knot to knot, so that the
+    quintic between the knots follows the exact curve (refined by bisection)."""
     per = np.maximum(1, np.ceil(np.diff(un) * L / step_m).astype(int))
     uf = np.concatenate([np.linspace(un[k], un[k + 1], n + 1)[:-1] for k, n in enumerate(per)]
                         + [[1.0]])
-    for _ in range(60):
+
+    def states(uf: Array):
+        bf, af = _eval_profile(uf, un, bn, an)
+        s = uf * L
+        sdot = vcap * np.sqrt(bf)                  # ds/dt (m/s)
+        sddot = vcap**2 / L * af                   # d2s/dt2 (m/s^2)
+        d1 = spl(s, 1)
+        vel = d1 * sdot[:, None]
+        acc = d1 * sddot[:, None] + spl(s, 2) * (sdot**2)[:, None]
+        return s, vel, acc
+
+    for _ in range(40):
         dt = _interval_times(uf, un, bn, an) * T0
-        bad = np.flatnonzero(dt > max_dt)
-        if bad.size == 0:
+        s, vel, acc = states(uf)
+        da = np.linalg.norm(np.diff(acc, axis=0), axis=1)
+        # the exact acceleration at the interval midpoints against the knots' mean: where
+        # the curve bends between two knots, the knots are too far apart
+        _, _, acc_m = states(0.5 * (uf[:-1] + uf[1:]))
+        dev = np.linalg.norm(acc_m - 0.5 * (acc[:-1] + acc[1:]), axis=1)
+        n_t = np.ceil(dt / max_dt)
+        n_a = np.maximum(np.ceil(da / max_da), np.where(dev > 0.1 * max_da, 2, 1))
+        n = np.maximum(n_t, np.minimum(n_a, 8)).astype(int)
+        n[np.diff(uf) < 1e-9] = 1
+        bad = np.flatnonzero(n > 1)
+        if bad.size == 0 or len(uf) > 200_000:
             break
-        extra = [np.linspace(uf[i], uf[i + 1], int(math.ceil(dt[i] / max_dt)) + 1)[1:-1]
-                 for i in bad]
+        extra = [np.linspace(uf[i], uf[i + 1], n[i] + 1)[1:-1] for i in bad]
         uf = np.unique(np.concatenate([uf, *extra]))
     else:
-        log.warning("timing: knots still more than %.3g s apart after refinement", max_dt)
+        log.warning("timing: knot refinement stopped before meeting its spacing rules")
     t = np.concatenate([[0.0], np.cumsum(dt)])
-    bf, af = _eval_profile(uf, un, bn, an)
-    s = uf * L
-    sdot = vcap * np.sqrt(bf)                  # ds/dt (m/s)
-    sddot = vcap**2 / L * af                   # d2s/dt2 (m/s^2)
     P = spl(s)
-    d1 = spl(s, 1)
-    d2 = spl(s, 2)
-    vel = d1 * sdot[:, None]
-    acc = d1 * sddot[:, None] + d2 * (sdot**2)[:, None]
     keep = np.concatenate([[True], np.diff(t) > 1e-12])
     return Trajectory(t[keep], P[keep] / scale, vel[keep], acc[keep], scale)
+
+
+def _sphere_directions(n: int) -> Array:
+    """``n`` unit vectors spread evenly over the sphere (Fibonacci lattice): ``(n, 3)``."""
+    i = np.arange(n) + 0.5
+    z = 1.0 - 2.0 * i / n
+    r = np.sqrt(1.0 - z * z)
+    phi = np.pi * (1.0 + 5**0.5) * i
+    return np.c_[r * np.cos(phi), r * np.sin(phi), z]
+
+
+def toppra_reference(
+    samples: ArrayLike, vehicle: Vehicle | None = None, scale: float = 1.0,
+    speed: float | None = None, gridpoints: int = 1000, directions: int = 400,
+) -> dict[str, Any]:
+    """The same minimum-time problem solved by toppra (Pham & Pham 2018), for cross-checks.
+
+    Same path (:func:`path_spline` of the samples), same limits: speed and acceleration
+    norms as toppra second-order constraints (the ball ``|a| <= a_max`` as the polytope of
+    ``directions`` tangent planes, an outer approximation within ``1 / cos`` of its covering
+    angle, about 0.1 % for 400), climb and descent as joint-velocity bounds; ``gridpoints``
+    uniform stations. Returns ``{"duration", "time_s", "gridpoints", "sd"}``. Needs the
+    ``toppra`` package (the ``test`` extra). Fixed-wing boundary speeds follow
+    :func:`time_parametrize`.
+    """
+    try:
+        import toppra as ta
+        import toppra.algorithm as algo
+        import toppra.constraint as constraint
+    except ImportError as e:  # pragma: no cover - the test extra installs it
+        raise ImportError("toppra_reference needs toppra (pip install toppra)") from e
+    veh = Vehicle() if vehicle is None else vehicle
+    vcap = veh.cruise_speed if speed is None else float(speed)
+    spl, L = path_spline(samples, scale)
+    if spl is None:
+        return {"duration": 0.0, "time_s": 0.0, "gridpoints": 0, "sd": []}
+
+    class _Path(ta.interpolator.AbstractGeometricPath):
+        def __call__(self, s, order=0):
+            return spl(s, order)
+
+        @property
+        def dof(self):
+            return 3
+
+        @property
+        def path_interval(self):
+            return np.array([0.0, L])
+
+    D = _sphere_directions(int(directions))
+    F = np.zeros((len(D) + 1, 4))
+    F[:-1, :3] = D
+    F[-1, 3] = 1.0
+    g = np.r_[np.full(len(D), veh.max_accel), vcap**2]
+
+    def inv_dyn(q, qd, qdd):
+        return np.r_[qdd, qd @ qd]
+
+    acc = constraint.SecondOrderConstraint(inv_dyn, lambda q: F, lambda q: g, dof=3,
+                                           discretization_scheme=1)
+    big = 1e6
+    vel = constraint.JointVelocityConstraint(
+        np.array([[-big, big], [-big, big], [-veh.max_descent_rate, veh.max_climb_rate]]))
+    grid = np.linspace(0.0, L, int(gridpoints) + 1)
+    t0 = time.perf_counter()
+    inst = algo.TOPPRA([vel, acc], _Path(), gridpoints=grid, parametrizer="ParametrizeConstAccel")
+    sd0 = sd1 = 0.0
+    if veh.fixed_wing:
+        sd0 = sd1 = veh.cruise_speed / float(np.linalg.norm(spl(0.0, 1)))
+    sdd, sd, _ = inst.compute_parameterization(sd0, sd1)
+    el = time.perf_counter() - t0
+    if sd is None:
+        return {"duration": float("nan"), "time_s": el, "gridpoints": len(grid), "sd": []}
+    sd = np.asarray(sd, float)
+    dur = float((2.0 * np.diff(grid) / np.maximum(sd[:-1] + sd[1:], 1e-300)).sum())
+    return {"duration": dur, "time_s": el, "gridpoints": len(grid), "sd": sd.tolist()}
