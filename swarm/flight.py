@@ -1,0 +1,284 @@
+"""Flying the planned trajectories in rotorpy, a multirotor simulator that is not ours.
+
+rotorpy (Folk, Paulos & Kumar, "RotorPy: A Python-based multirotor simulator with
+aerodynamics for education and research", arXiv:2306.04485, 2023) integrates the rigid-body
+dynamics of a quadrotor with rotor thrust and drag, blade flapping and induced drag, and
+ships a geometric SE(3) tracking controller (Lee, Leok & McClamroch, CDC 2010; Mellinger &
+Kumar, ICRA 2011) that follows a differentially flat trajectory: position, velocity,
+acceleration, jerk and snap, and yaw. :func:`fly` hands one leg's
+:class:`trajopt.Trajectory` to that controller as such a flat output (metres: positions
+times the scenario's ``scale``), simulates it with one of rotorpy's vehicle parameter sets,
+and measures the tracking error and the *simulated* vehicle's clearance above the terrain.
+:func:`plot_flight` draws planned against flown paths and speed against time.
+
+rotorpy is an optional dependency (the ``test`` extra); the rest of ``swarm`` never imports
+it. See docs/vehicle-and-trajectories.md.
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path as FilePath
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from trajopt.environment import Environment
+from trajopt.trajectory import Trajectory
+
+__all__ = ["FlatOutput", "FlightResult", "fly", "fly_mission", "plot_flight", "PARAMETER_SETS"]
+
+log = logging.getLogger(__name__)
+Array = NDArray[np.float64]
+
+#: rotorpy vehicle parameter sets :func:`fly` accepts (module of ``rotorpy.vehicles``).
+PARAMETER_SETS = ("hummingbird", "crazyflie")
+
+
+class FlatOutput:
+    """A :class:`trajopt.Trajectory` as rotorpy's trajectory object: ``update(t)`` returns the
+    flat outputs (x, x_dot, x_ddot, x_dddot, x_ddddot in metres and seconds; yaw held at
+    ``yaw``). Before 0 and after the end it holds the end point at rest (hover)."""
+
+    def __init__(self, trajectory: Trajectory, yaw: float = 0.0) -> None:
+        self.trajectory = trajectory
+        self.scale = trajectory.scale
+        self.yaw = float(yaw)
+
+    def update(self, t: float) -> dict[str, Any]:
+        tr = self.trajectory
+        inside = 0.0 <= t <= tr.duration
+        z = np.zeros(3)
+        return {
+            "x": tr.position(t) * self.scale,
+            "x_dot": tr.velocity(t) if inside else z,
+            "x_ddot": tr.acceleration(t) if inside else z,
+            "x_dddot": tr.jerk(t) if inside else z,
+            "x_ddddot": tr.snap(t) if inside else z,
+            "yaw": self.yaw,
+            "yaw_dot": 0.0,
+            "yaw_ddot": 0.0,
+        }
+
+
+def _drag_compensated(qp: dict[str, Any]):
+    """rotorpy's ``SE3Control`` with the vehicle's own aerodynamic drag fed forward.
+
+    rotorpy's model drags the vehicle with parasitic drag ``-|v| C_D v`` and rotor drag (the
+    H force) ``-sum_i omega_i K v`` (body frame; Faessler, Franchi & Scaramuzza, "Differential
+    flatness of quadrotor dynamics subject to rotor drag", IEEE RA-L 3(2), 2018). At 10 m/s
+    on the Hummingbird that is ~5 m/s^2, which the PD law of ``SE3Control`` answers only with
+    a steady position error. This subclass adds the predicted drag at the measured state to
+    the desired acceleration (model-based compensation, as Faessler et al. do); the
+    controller law is otherwise rotorpy's own."""
+    from rotorpy.controllers.quadrotor_control import SE3Control
+    from scipy.spatial.transform import Rotation
+
+    C = np.diag([qp["c_Dx"], qp["c_Dy"], qp["c_Dz"]])
+    K = np.diag([qp["k_d"], qp["k_d"], qp["k_z"]])
+    m = qp["mass"]
+
+    class DragCompensatedSE3(SE3Control):
+        def update(self, t, state, flat_output):
+            R = Rotation.from_quat(state["q"]).as_matrix()
+            va = R.T @ (state["v"] - state.get("wind", np.zeros(3)))
+            omega = float(np.sum(state.get("rotor_speeds", 0.0)))
+            drag_body = -np.linalg.norm(va) * (C @ va) - omega * (K @ va)
+            flat = dict(flat_output)
+            flat["x_ddot"] = flat_output["x_ddot"] - (R @ drag_body) / m
+            return super().update(t, state, flat)
+
+    return DragCompensatedSE3(qp)
+
+
+@dataclass(frozen=True, eq=False)
+class FlightResult:
+    """One simulated leg. ``t (N,)`` s; ``planned`` and ``flown (N, 3)`` in scenario units;
+    ``speed (N,)`` flown and ``planned_speed (N,)`` in m/s; ``error (N,)`` the distance
+    flown - planned in metres, ``max_error`` / ``rms_error`` its maximum and RMS;
+    ``min_height`` the lowest flown height above the terrain (scenario units; >= 0 means
+    the simulated vehicle never touched the ground), ``min_slack`` the lowest flown
+    ``z - Z - margin`` against the scenario's nominal (ramped) clearance; ``exit`` rotorpy's
+    exit status, ``time_s`` the wall clock."""
+
+    name: str
+    t: Array
+    planned: Array
+    flown: Array
+    speed: Array
+    planned_speed: Array
+    error: Array
+    max_error: float
+    rms_error: float
+    min_height: float
+    min_slack: float
+    exit: str
+    params: str
+    time_s: float
+    controller: str = "se3+drag"
+
+    @property
+    def ok(self) -> bool:
+        """The flight completed and stayed above the terrain."""
+        return self.exit.startswith("Success") or self.exit.startswith("Timeout") and \
+            bool(np.isfinite(self.max_error)) and self.min_height >= 0.0
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"name": self.name, "max_error_m": self.max_error, "rms_error_m": self.rms_error,
+                "min_height": self.min_height, "min_slack": self.min_slack, "exit": self.exit,
+                "params": self.params, "controller": self.controller, "duration": float(self.t[-1]) if len(self.t) else 0.0,
+                "time_s": self.time_s}
+
+
+def _quad_params(name: str) -> dict[str, Any]:
+    if name == "hummingbird":
+        from rotorpy.vehicles.hummingbird_params import quad_params
+    elif name == "crazyflie":
+        from rotorpy.vehicles.crazyflie_params import quad_params
+    else:
+        raise ValueError(f"params: unknown rotorpy parameter set {name!r} "
+                         f"(use {', '.join(PARAMETER_SETS)})")
+    return dict(quad_params)
+
+
+def fly(
+    trajectory: Trajectory,
+    environment: Environment | None = None,
+    params: str = "hummingbird",
+    sim_rate: float = 100.0,
+    wind: Sequence[float] = (0.0, 0.0, 0.0),
+    settle: float = 1.0,
+    name: str = "leg",
+    controller: str = "se3+drag",
+) -> FlightResult:
+    """Simulate ``trajectory`` in rotorpy and measure how it was flown.
+
+    The vehicle (rotorpy's ``params`` set: ``"hummingbird"``, the 0.5 kg AscTec Hummingbird,
+    by default) starts hovering at the trajectory's start and is driven by rotorpy's
+    ``SE3Control`` at ``sim_rate`` Hz with rotor-speed commands and its aerodynamic model on,
+    in constant ``wind`` (m/s); the run lasts ``duration + settle`` s (hovering at the end).
+    ``controller="se3+drag"`` (default) feeds the model's drag forward
+    (:func:`_drag_compensated`); ``"se3"`` is rotorpy's controller as shipped.
+    With ``environment``, the flown positions are checked against its terrain. Positions
+    are flown in metres (``trajectory.scale`` per unit).
+    """
+    from rotorpy.controllers.quadrotor_control import SE3Control
+    from rotorpy.environments import Environment as RotorpyEnvironment
+    from rotorpy.vehicles.multirotor import Multirotor
+    from rotorpy.wind.default_winds import ConstantWind, NoWind
+    from rotorpy.world import World
+
+    qp = _quad_params(params)
+    scale = trajectory.scale
+    x0 = trajectory.position(0.0) * scale
+    hover = float(np.sqrt(qp["mass"] * 9.81 / (qp["num_rotors"] * qp["k_eta"])))
+    state0 = {"x": x0, "v": np.zeros(3), "q": np.array([0.0, 0.0, 0.0, 1.0]), "w": np.zeros(3),
+              "wind": np.zeros(3), "rotor_speeds": np.full(qp["num_rotors"], hover)}
+    vehicle = Multirotor(qp, initial_state=state0)
+    w = np.asarray(wind, float)
+    wind_profile = ConstantWind(*w) if np.any(w != 0) else NoWind()
+    pts = trajectory.positions * scale
+    lo, hi = pts.min(axis=0) - 50.0, pts.max(axis=0) + 50.0
+    world = World.empty((lo[0], hi[0], lo[1], hi[1], lo[2], hi[2]))
+    if controller == "se3":
+        ctrl = SE3Control(qp)
+    elif controller == "se3+drag":
+        ctrl = _drag_compensated(qp)
+    else:
+        raise ValueError(f"controller: unknown {controller!r} (use 'se3+drag' or 'se3')")
+    sim = RotorpyEnvironment(vehicle=vehicle, controller=ctrl,
+                             trajectory=FlatOutput(trajectory), wind_profile=wind_profile,
+                             world=world, sim_rate=int(sim_rate))
+    t0 = time.perf_counter()
+    t_final = trajectory.duration + float(settle)
+    sim.run(t_final=t_final, terminate=False, plot=False, animate_bool=False, verbose=False)
+    res = sim.result
+    t = np.asarray(res["time"], float)
+    flown_m = np.asarray(res["state"]["x"], float)
+    planned_m = np.asarray(res["flat"]["x"], float)
+    err = np.linalg.norm(flown_m - planned_m, axis=1)
+    flown = flown_m / scale
+    planned = planned_m / scale
+    min_height = min_slack = float("nan")
+    if environment is not None:
+        ground = environment.terrain.height(flown[:, 0], flown[:, 1])
+        min_height = float((flown[:, 2] - ground).min())
+        slack = environment.clearance_of(flown, trajectory.start, trajectory.end)
+        min_slack = float(slack.min())
+    return FlightResult(
+        name=name, t=t, planned=planned, flown=flown,
+        speed=np.linalg.norm(np.asarray(res["state"]["v"], float), axis=1),
+        planned_speed=np.linalg.norm(np.asarray(res["flat"]["x_dot"], float), axis=1),
+        error=err, max_error=float(err.max()), rms_error=float(np.sqrt((err**2).mean())),
+        min_height=min_height, min_slack=min_slack, exit=str(res["exit"].value),
+        params=params, time_s=time.perf_counter() - t0, controller=controller,
+    )
+
+
+def fly_mission(mission: Any, params: str = "hummingbird", **kw: Any) -> list[FlightResult]:
+    """:func:`fly` every timed leg of a :class:`swarm.mission.MissionResult`, checking the
+    flown positions against the scenario's terrain and nominal clearance."""
+    env = mission.scenario.environment
+    out = []
+    for leg in mission.legs:
+        if leg.trajectory is None:
+            raise ValueError(f"leg {leg.source} -> {leg.target}: has no trajectory "
+                             "(plan the mission with timing=True)")
+        out.append(fly(leg.trajectory, env, params=params,
+                       name=f"{leg.source}->{leg.target}", **kw))
+    return out
+
+
+def plot_flight(flights: Sequence[FlightResult], path: str | FilePath | None = None,
+                environment: Environment | None = None, units: str = "m"):
+    """Planned against flown: top view (with the terrain's contours when ``environment`` is
+    given), height over time, speed over time and tracking error over time, one colour
+    per leg, legs laid end to end in time. Saves to ``path`` (PNG) if given; returns the
+    matplotlib figure."""
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(2, 2, figsize=(13, 9))
+    ax_xy, ax_z, ax_v, ax_e = axes.ravel()
+    if environment is not None:
+        ws = environment.workspace
+        gx = np.linspace(ws.lower[0], ws.upper[0], 200)
+        gy = np.linspace(ws.lower[1], ws.upper[1], 200)
+        X, Y = np.meshgrid(gx, gy)
+        ax_xy.contour(X, Y, environment.terrain.height(X, Y), levels=12, colors="0.75",
+                      linewidths=0.6)
+    offset = 0.0
+    colours = plt.cm.tab10(np.linspace(0, 1, 10))
+    for i, f in enumerate(flights):
+        c = colours[i % 10]
+        tt = f.t + offset
+        ax_xy.plot(f.planned[:, 0], f.planned[:, 1], "--", color=c, lw=1.2)
+        ax_xy.plot(f.flown[:, 0], f.flown[:, 1], "-", color=c, lw=0.9, alpha=0.8,
+                   label=f"{f.name} (max err {f.max_error:.2f} m)")
+        ax_z.plot(tt, f.planned[:, 2], "--", color=c, lw=1.2)
+        ax_z.plot(tt, f.flown[:, 2], "-", color=c, lw=0.9, alpha=0.8)
+        if environment is not None:
+            ax_z.plot(tt, environment.terrain.height(f.flown[:, 0], f.flown[:, 1]), ":",
+                      color="0.4", lw=0.8)
+        ax_v.plot(tt, f.planned_speed, "--", color=c, lw=1.2)
+        ax_v.plot(tt, f.speed, "-", color=c, lw=0.9, alpha=0.8)
+        ax_e.plot(tt, f.error, "-", color=c, lw=0.9)
+        offset = tt[-1]
+    ax_xy.set(xlabel=f"x [{units}]", ylabel=f"y [{units}]",
+              title="top view: planned (dashed) and flown (solid)")
+    ax_xy.set_aspect("equal", adjustable="datalim")
+    ax_xy.legend(fontsize=7, loc="best")
+    ax_z.set(xlabel="time [s]", ylabel=f"z [{units}]",
+             title="height: planned --, flown -, ground under the vehicle :")
+    ax_v.set(xlabel="time [s]", ylabel="speed [m/s]",
+             title="speed: planned (dashed) and flown (solid)")
+    ax_e.set(xlabel="time [s]", ylabel="|flown - planned| [m]", title="tracking error")
+    params = flights[0].params if flights else ""
+    fig.suptitle(f"trajectories flown in rotorpy ({params}, SE(3) controller)")
+    fig.tight_layout()
+    if path is not None:
+        fig.savefig(path, dpi=120)
+    return fig
