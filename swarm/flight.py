@@ -101,7 +101,11 @@ class FlightResult:
     ``speed (N,)`` flown and ``planned_speed (N,)`` in m/s; ``error (N,)`` the distance
     flown - planned in metres, ``max_error`` / ``rms_error`` its maximum and RMS;
     ``min_height`` the lowest flown height above the terrain (scenario units; >= 0 means
-    the simulated vehicle never touched the ground), ``min_slack`` the lowest flown
+    the simulated vehicle never touched the ground) outside the touchdown zones: within
+    ``ground_zone`` metres of a leg endpoint that itself lies on the ground (a start on the
+    ground, a fire on the terrain surface), where the vehicle takes off or sets down and
+    any tracking error dips into the terrain; ``min_height_all`` the same over every sample,
+    ``n_below`` the samples under the terrain anywhere; ``min_slack`` the lowest flown
     ``z - Z - margin`` against the scenario's nominal (ramped) clearance; ``exit`` rotorpy's
     exit status, ``time_s`` the wall clock."""
 
@@ -120,16 +124,19 @@ class FlightResult:
     params: str
     time_s: float
     controller: str = "se3+drag"
+    min_height_all: float = float("nan")
+    n_below: int = 0
 
     @property
     def ok(self) -> bool:
         """The flight completed and stayed above the terrain."""
-        return self.exit.startswith("Success") or self.exit.startswith("Timeout") and \
-            bool(np.isfinite(self.max_error)) and self.min_height >= 0.0
+        done = self.exit.startswith("Success") or self.exit.startswith("Timeout")
+        return done and bool(np.isfinite(self.max_error)) and self.min_height >= -1e-9
 
     def to_dict(self) -> dict[str, Any]:
         return {"name": self.name, "max_error_m": self.max_error, "rms_error_m": self.rms_error,
-                "min_height": self.min_height, "min_slack": self.min_slack, "exit": self.exit,
+                "min_height": self.min_height, "min_height_all": self.min_height_all,
+                "n_below": self.n_below, "min_slack": self.min_slack, "exit": self.exit,
                 "params": self.params, "controller": self.controller, "duration": float(self.t[-1]) if len(self.t) else 0.0,
                 "time_s": self.time_s}
 
@@ -154,6 +161,7 @@ def fly(
     settle: float = 1.0,
     name: str = "leg",
     controller: str = "se3+drag",
+    ground_zone: float = 1.0,
 ) -> FlightResult:
     """Simulate ``trajectory`` in rotorpy and measure how it was flown.
 
@@ -163,8 +171,9 @@ def fly(
     in constant ``wind`` (m/s); the run lasts ``duration + settle`` s (hovering at the end).
     ``controller="se3+drag"`` (default) feeds the model's drag forward
     (:func:`_drag_compensated`); ``"se3"`` is rotorpy's controller as shipped.
-    With ``environment``, the flown positions are checked against its terrain. Positions
-    are flown in metres (``trajectory.scale`` per unit).
+    With ``environment``, the flown positions are checked against its terrain (see
+    :class:`FlightResult` for the touchdown zones of ``ground_zone`` metres). Positions are
+    flown in metres (``trajectory.scale`` per unit).
     """
     from rotorpy.controllers.quadrotor_control import SE3Control
     from rotorpy.environments import Environment as RotorpyEnvironment
@@ -203,10 +212,19 @@ def fly(
     err = np.linalg.norm(flown_m - planned_m, axis=1)
     flown = flown_m / scale
     planned = planned_m / scale
-    min_height = min_slack = float("nan")
+    min_height = min_slack = min_all = float("nan")
+    n_below = 0
     if environment is not None:
         ground = environment.terrain.height(flown[:, 0], flown[:, 1])
-        min_height = float((flown[:, 2] - ground).min())
+        height = flown[:, 2] - ground
+        zone = np.zeros(len(flown), bool)
+        r = float(ground_zone) / scale
+        for p in (trajectory.start, trajectory.end):
+            if p[2] - float(environment.terrain.height(p[0], p[1])) < r:
+                zone |= np.linalg.norm(flown - p, axis=1) < r
+        min_all = float(height.min())
+        n_below = int((height < -1e-9).sum())
+        min_height = float(height[~zone].min()) if (~zone).any() else min_all
         slack = environment.clearance_of(flown, trajectory.start, trajectory.end)
         min_slack = float(slack.min())
     return FlightResult(
@@ -216,6 +234,7 @@ def fly(
         error=err, max_error=float(err.max()), rms_error=float(np.sqrt((err**2).mean())),
         min_height=min_height, min_slack=min_slack, exit=str(res["exit"].value),
         params=params, time_s=time.perf_counter() - t0, controller=controller,
+        min_height_all=min_all, n_below=n_below,
     )
 
 

@@ -58,13 +58,22 @@ __all__ = ["time_parametrize", "TimingResult", "TimingError", "path_spline", "SP
 log = logging.getLogger(__name__)
 Array = NDArray[np.float64]
 
-#: Default number of spans of the speed-profile programme (nodes = SPANS + 1).
+#: Default number of spans of the speed-profile programme (nodes = spans + 1): SPANS for
+#: legs up to SPAN_LENGTH * SPANS metres, more for longer legs (in steps of 20, at most
+#: MAX_SPANS), so that a span stays about SPAN_LENGTH long.
 SPANS = 60
-#: Passes that move nodes to where a limit was exceeded between them.
+SPAN_LENGTH = 1.5
+MAX_SPANS = 240
+#: Passes that move nodes to where a limit was exceeded between them (an excess below
+#: ``REPAIR_ABOVE`` is removed by the uniform slow-down instead, costing at most its root).
 REPAIRS = 3
+REPAIR_ABOVE = 1.003
+#: Clarabel's tolerances: 1e-7 relative duality gap is ample for a speed profile whose
+#: discretisation error is ~1e-3 (fewer interior-point iterations than the 1e-8 default).
+CLARABEL_OPTIONS = {"tol_gap_abs": 1e-7, "tol_gap_rel": 1e-7, "tol_feas": 1e-7}
 #: The programme plans at this fraction of each limit, so the limits hold also between the
 #: points where they are imposed (measured by :func:`trajopt.trajectory.check_limits`).
-PLAN_FACTOR = 0.995
+PLAN_FACTOR = 0.998
 #: Default largest time step between trajectory knots (s), DESIGN's 0.5 s.
 MAX_DT = 0.5
 #: Largest change of acceleration between knots, as a fraction of ``max_accel``.
@@ -115,7 +124,7 @@ def path_spline(samples: ArrayLike, scale: float = 1.0):
     return spl, float(s[-1])
 
 
-@lru_cache(maxsize=8)
+@lru_cache(maxsize=16)
 def _programme(K: int):
     """The DPP-parametrised cvxpy problem with ``K`` spans (built once per K)."""
     import cvxpy as cp
@@ -124,7 +133,7 @@ def _programme(K: int):
     M = 2 * K + 1  # collocation points: nodes 0..K and the K midpoints (interleaved)
     b = cp.Variable(K + 1)
     a = cp.Variable(K + 1)
-    c = cp.Variable(K + 1)
+    c = cp.Variable(M)     # c <= sqrt(b) at the points
     du = cp.Parameter(K, nonneg=True, name="du")  # span lengths in u (sum 1)
     P1 = cp.Parameter((M, 3), name="P1")      # dP/du (normalised) at the points
     P2 = cp.Parameter((M, 3), name="P2")      # d2P/du2 (normalised)
@@ -155,9 +164,13 @@ def _programme(K: int):
         b[0] == b0, b[K] == bK,
         B <= ub, B >= lb,
         cp.norm(acc, 2, axis=1) <= amax,
-        cp.square(c) <= b, c >= 0,
+        cp.square(c) <= B, c >= 0,
     ]
-    obj = cp.Minimize(2.0 * (du @ cp.inv_pos(c[:-1] + c[1:])))
+    # time: Verscheure's 2 h / (sqrt b_j + sqrt b_{j+1}) over the 2K half-spans
+    half = cp.hstack([cp.multiply(0.5, du), cp.multiply(0.5, du)])
+    order = np.r_[np.arange(K) * 2, np.arange(K) * 2 + 1]  # half-span j of span k
+    inv = cp.inv_pos(c[:-1] + c[1:])
+    obj = cp.Minimize(2.0 * (half @ inv[order]))
     prob = cp.Problem(obj, cons)
     assert prob.is_dpp()
     params = dict(du=du, P1=P1, P2=P2, ub=ub, lb=lb, amax=amax, b0=b0, bK=bK)
@@ -199,7 +212,7 @@ def time_parametrize(
     vehicle: Vehicle | None = None,
     scale: float = 1.0,
     speed: float | None = None,
-    spans: int = SPANS,
+    spans: int | None = None,
     max_dt: float = MAX_DT,
     max_step: float | None = None,
     plan_factor: float = PLAN_FACTOR,
@@ -227,7 +240,8 @@ def time_parametrize(
         raise TimingError(f"speed: must be in (0, max_speed = {veh.max_speed:g}], got {speed!r}")
     if veh.fixed_wing and vcap < veh.min_speed:
         raise TimingError(f"speed: must be at least min_speed = {veh.min_speed:g}, got {vcap!r}")
-    if isinstance(spans, bool) or not isinstance(spans, int) or spans < 4:
+    if spans is not None and (isinstance(spans, bool) or not isinstance(spans, int)
+                              or spans < 4):
         raise TimingError(f"spans: need a whole number >= 4, got {spans!r}")
     q = np.asarray(samples, float)
     if q.ndim != 2 or q.shape[1] != 3 or len(q) < 1:
@@ -242,13 +256,14 @@ def time_parametrize(
         max_step = float(np.linalg.norm(np.diff(q, axis=0), axis=1).max())
     step_m = max(float(max_step) * scale, 1e-9)
 
-    K = spans
+    K = spans if spans is not None else \
+        int(min(MAX_SPANS, max(SPANS, 20 * math.ceil(L / SPAN_LENGTH / 20))))
     T0 = L / vcap  # normalised units: length L, time T0, so b ~ 1 at the speed ceiling
     extra = np.zeros((0, 2))
     tight = None  # per-point factors on the limits, < 1 where a pass exceeded them
     iters = 0
     solve_s = 0.0
-    un = _nodes(spl, L, K)
+    un = _nodes(spl, L, K, None, veh, vcap)
     for attempt in range(REPAIRS + 1):
         bn, an, status, message, st = _solve(spl, L, un, veh, vcap, float(plan_factor), tight)
         iters += st[0]
@@ -256,7 +271,8 @@ def time_parametrize(
         traj = _build(spl, L, T0, vcap, un, bn, an, scale, step_m, float(max_dt),
                       KNOT_DA * veh.max_accel)
         where, ratio = _excess(traj, veh, vcap)
-        if status not in ("optimal", "optimal_inaccurate") or where.size == 0:
+        if status not in ("optimal", "optimal_inaccurate") or where.size == 0 \
+                or ratio.max() <= REPAIR_ABOVE:
             break
         # a limit is exceeded between the points where it was imposed. First pass: move
         # nodes there (a cluster per span holding violations, a quarter-span wide); later
@@ -264,7 +280,7 @@ def time_parametrize(
         k = np.unique(_span_of(un, where / L))
         if attempt == 0:
             extra = np.c_[0.5 * (un[k] + un[k + 1]) * L, 0.25 * (un[k + 1] - un[k]) * L]
-            un = _nodes(spl, L, K, extra)
+            un = _nodes(spl, L, K, extra, veh, vcap)
             tight = None
         else:
             if tight is None:
@@ -326,7 +342,7 @@ def _solve(spl: Any, L: float, un: Array, veh: Vehicle, vcap: float, f: float,
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")  # "solution may be inaccurate": in the status
-            prob.solve(solver="CLARABEL", warm_start=False)
+            prob.solve(solver="CLARABEL", **CLARABEL_OPTIONS)
         status = str(prob.status)
         st = prob.solver_stats
         stats = (int(st.num_iters or 0), float(st.solve_time or 0.0))
@@ -382,12 +398,15 @@ def _slow_down(traj: Trajectory, veh: Vehicle, vcap: float) -> tuple[Trajectory,
                       traj.accelerations / lam**2, traj.scale), lam - 1.0
 
 
-def _nodes(spl: Any, L: float, K: int, extra: Array | None = None) -> Array:
-    """Span nodes ``u_0 = 0 < ... < u_K = 1``: half of them uniform in arc length, half uniform
-    in turning angle (equidistributing ``1 / L + kappa / Theta``), so that tight turns, where
-    the normal acceleration changes fast, get the points they need. ``extra`` arc lengths
-    (m; where a previous pass exceeded a limit) each draw a further share to their
-    neighbourhood."""
+def _nodes(spl: Any, L: float, K: int, extra: Array | None = None,
+           veh: Vehicle | None = None, vcap: float = 1.0) -> Array:
+    """Span nodes ``u_0 = 0 < ... < u_K = 1``: half of them uniform in an estimate of the
+    time (the speed each limit alone allows: the ceiling, ``sqrt(a_max / kappa)`` in turns,
+    the climb and descent rates, ``sqrt(2 a_max d)`` at distance d from a stop), half uniform
+    in turning angle. Transitions of the optimal profile (where the acceleration switches)
+    take a span each, so spans are made short where they take the time, and tight turns
+    get the points their fast-changing normal acceleration needs. ``extra`` rows
+    ``(s, width)`` (m; where a previous pass exceeded a limit) each draw a further share."""
     s = np.linspace(0.0, L, 32 * K + 1)
     d1, d2 = spl(s, 1), spl(s, 2)
     sp1 = np.maximum(np.linalg.norm(d1, axis=1), 1e-12)
@@ -395,10 +414,20 @@ def _nodes(spl: Any, L: float, K: int, extra: Array | None = None) -> Array:
     seg = np.diff(s)
     km = 0.5 * (kappa[:-1] + kappa[1:])
     theta = float((km * seg).sum())
-    w = 1.0 / L + (km / theta if theta > 1e-9 else 0.0)
+    veh = Vehicle() if veh is None else veh
+    v = np.full_like(s, vcap)
+    v = np.minimum(v, np.sqrt(veh.max_accel / np.maximum(kappa, 1e-12)))
+    tz = d1[:, 2] / sp1
+    v = np.where(tz > 1e-9, np.minimum(v, veh.max_climb_rate / np.maximum(tz, 1e-9)), v)
+    v = np.where(tz < -1e-9, np.minimum(v, veh.max_descent_rate / np.maximum(-tz, 1e-9)), v)
+    if not veh.fixed_wing:
+        d_end = np.minimum(s, L - s)
+        v = np.minimum(v, np.sqrt(2.0 * veh.max_accel * d_end) + 1e-3 * vcap)
+    vm = 0.5 * (v[:-1] + v[1:])
+    wt = 1.0 / vm
+    wt = wt / float((wt * seg).sum())
+    w = 0.5 * wt + (0.5 * km / theta if theta > 1e-9 else 0.5 * wt)
     if extra is not None and len(extra):
-        # extra rows: (arc length m, width m); each cluster draws an equal share of 1/5 of
-        # the nodes (on top of the 2 parts above) to within its width
         sm = 0.5 * (s[:-1] + s[1:])
         bump = np.zeros_like(sm)
         for s0, width in np.asarray(extra).reshape(-1, 2):
@@ -406,7 +435,7 @@ def _nodes(spl: Any, L: float, K: int, extra: Array | None = None) -> Array:
             mass = float((g * seg).sum())
             if mass > 0:
                 bump += g / mass
-        w = w + 0.5 * bump / max(len(extra), 1)
+        w = w + 0.25 * bump / max(len(extra), 1)
     cum = np.concatenate([[0.0], np.cumsum(w * seg)])
     un = np.interp(np.linspace(0.0, cum[-1], K + 1), cum, s) / L
     un[0], un[-1] = 0.0, 1.0

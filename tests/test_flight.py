@@ -1,0 +1,74 @@
+"""swarm.flight: every leg's trajectory flown in rotorpy, its SE(3) controller and its
+Hummingbird model (docs/vehicle-and-trajectories.md). The simulated positions, not the
+plan, are checked against the terrain."""
+
+import numpy as np
+import pytest
+
+from swarm import random_scenario
+from swarm.flight import FlatOutput, fly, fly_mission, plot_flight
+from swarm.mission import plan_mission
+from trajopt import Path, Vehicle, time_parametrize
+
+pytestmark = pytest.mark.slow
+
+
+def _assert_flown_safely(mission, flights):
+    margin = mission.scenario.vehicle.tracking_margin
+    for leg, f in zip(mission.legs, flights):
+        assert f.exit.startswith("Timeout") or f.exit.startswith("Success"), f.exit
+        assert f.t[-1] >= leg.trajectory.duration
+        # the tracking margin the legs were planned with covers the error ...
+        assert f.max_error <= margin, (f.name, f.max_error)
+        # ... so the simulated vehicle stays above the terrain everywhere but where it sets
+        # down on a fire that lies on the terrain surface (FlightResult's touchdown zones)
+        assert f.min_height >= -1e-9, (f.name, f.min_height)
+        assert f.ok
+
+
+def test_yan2024_flown_in_rotorpy(paper, tmp_path):
+    m = plan_mission(paper, seed=0, refine="nlp")
+    flights = fly_mission(m)
+    _assert_flown_safely(m, flights)
+    # planned with clearance + margin and flown within the margin: the nominal clearance
+    # holds on the flown path wherever the plan was clear
+    for leg, f in zip(m.legs, flights):
+        assert f.min_height_all >= -1e-9 and f.n_below == 0  # the paper's fires float
+        if leg.refined.feasible:
+            assert f.min_slack >= -1e-6, (f.name, f.min_slack)
+    rms = [f.rms_error for f in flights]
+    assert max(rms) < 0.5
+    fig = plot_flight(flights, tmp_path / "flight.png", paper.environment)
+    assert (tmp_path / "flight.png").stat().st_size > 10_000
+    assert len(fig.axes) == 4
+
+
+@pytest.mark.parametrize("seed", [2, 5])
+def test_random_scenarios_flown_in_rotorpy(seed):
+    sc = random_scenario(seed, n_fires=2)
+    m = plan_mission(sc, seed=0, preset="constriction", iterations=60)
+    flights = fly_mission(m)
+    _assert_flown_safely(m, flights)
+
+
+def test_flat_output_is_the_trajectory_in_metres():
+    tr = time_parametrize(Path.straight([0, 0, 0], [20, 10, 5]).dense(), Vehicle(), scale=2.0)
+    flat = FlatOutput(tr)
+    out = flat.update(1.0)
+    np.testing.assert_allclose(out["x"], tr.position(1.0) * 2.0)
+    np.testing.assert_allclose(out["x_dot"], tr.velocity(1.0))
+    np.testing.assert_allclose(out["x_dddot"], tr.jerk(1.0))
+    after = flat.update(tr.duration + 5)
+    np.testing.assert_allclose(after["x"], tr.end * 2.0)
+    assert not after["x_dot"].any() and not after["x_ddot"].any()
+
+
+def test_plain_se3_lags_behind_the_drag_compensated_controller():
+    """rotorpy's SE3Control as shipped has no drag model: at 10 m/s the Hummingbird's rotor
+    drag (~5 m/s^2) leaves it a steady error; the feed-forward removes most of it."""
+    tr = time_parametrize(Path.straight([0, 0, 5], [80, 0, 5]).dense(), Vehicle())
+    plain = fly(tr, controller="se3")
+    comp = fly(tr)
+    assert comp.max_error < 0.5 * plain.max_error
+    with pytest.raises(ValueError, match="controller"):
+        fly(tr, controller="pid")
