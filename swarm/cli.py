@@ -88,19 +88,39 @@ def _build_parser() -> argparse.ArgumentParser:
     a.add_argument("--json", action="store_true", help="print mission.json's fires list")
 
     x = sub.add_parser("export", parents=[common],
-                       help="export a mission.json for a ground station",
-                       description="Thin each leg's flown path (refined if clear, else PSO) "
-                       "to waypoints within --tolerance, check the thinned route against the "
-                       "terrain, and write QGC WPL 110, a QGroundControl .plan, GeoJSON or "
-                       "CSV. Geodetic coordinates come from the scenario's [geo] origin (or "
-                       "--origin) and scale.")
+                       help="export a mission.json for a ground station / autopilot",
+                       description="Read a mission.json (validated), take each leg's flown "
+                       "path (refined if it is clear by a fresh check against the terrain, "
+                       "else PSO), thin it to waypoints whose straight segments keep the "
+                       "clearance margin (RDP, then repair), and write a mission: take-off, "
+                       "speed changes, waypoints, optional loiter at each fire, then return "
+                       "or land, as QGC WPL 110, a QGroundControl .plan, GeoJSON or CSV. "
+                       "Exit status: 0 written and clear; 2 bad input; 3 the route is not "
+                       "clear (nothing written unless --force). See docs/exports.md.",
+                       formatter_class=argparse.ArgumentDefaultsHelpFormatter)
     x.add_argument("mission", help="a mission.json written by 'fireswarm mission'")
     x.add_argument("--format", choices=("qgc-wpl", "plan", "geojson", "csv"), default="qgc-wpl")
-    x.add_argument("--out", default=None, help="file to write (default: next to the mission)")
+    x.add_argument("--out", default=None,
+                   help="file to write (default: next to the mission, by format)")
     x.add_argument("--tolerance", type=float, default=0.25,
-                   help="thinning tolerance in scenario units (default: 0.25)")
+                   help="thinning (RDP) tolerance in scenario units")
     x.add_argument("--origin", default=None, metavar="LAT,LON,ALT",
                    help="geodetic origin of the local (0, 0, 0) if the scenario has none")
+    x.add_argument("--end", choices=("rtl", "land", "none"), default="rtl",
+                   help="after the last fire: climb to a terrain-clear return altitude and "
+                   "return to launch, land there, or stop")
+    x.add_argument("--loiter", type=float, default=0.0, metavar="SECONDS",
+                   help="loiter this long at each fire (MAV_CMD_NAV_LOITER_TIME); 0 flies on")
+    x.add_argument("--accept-radius", type=float, default=None, metavar="M",
+                   help="waypoint acceptance radius in metres; closer waypoints are merged "
+                   "(default: 2 m, a fixed wing's min_turn_radius if larger)")
+    x.add_argument("--firmware", choices=("px4", "ardupilot", "generic"), default="px4",
+                   help=".plan firmwareType")
+    x.add_argument("--all-uavs", default=None, metavar="DIR",
+                   help="write one file per UAV of the mission's dispatch (and the locator) "
+                   "into DIR, plus DIR/fleet.json")
+    x.add_argument("--force", action="store_true",
+                   help="write the files even if the route is NOT clear (exit status stays 3)")
     return p
 
 
@@ -225,31 +245,80 @@ def _cmd_assess(args: argparse.Namespace) -> int:
     return 0 if ok else 1
 
 
+EXIT_NOT_CLEAR = 3
+
+
+def _same_file(a: FilePath, b: FilePath) -> bool:
+    try:
+        return a.resolve() == b.resolve() or (b.exists() and a.samefile(b))
+    except OSError:
+        return False
+
+
 def _cmd_export(args: argparse.Namespace) -> int:
     import json
 
-    from .export import SUFFIX, export_mission
+    from .export import SUFFIX, ExportOptions, export_fleet, mission_route, render, write_atomic
 
     src = FilePath(args.mission)
+    if not src.is_file():
+        raise ValueError(f"mission: no such file {args.mission!r}")
     try:
         mission = json.loads(src.read_text())
     except json.JSONDecodeError as e:
         raise ValueError(f"{src.name}: not valid JSON: {e}") from None
-    origin = None
-    if args.origin:
-        try:
-            origin = tuple(float(v) for v in args.origin.split(","))
-            assert len(origin) == 3
-        except (ValueError, AssertionError):
-            raise ValueError(f"--origin: need LAT,LON,ALT, got {args.origin!r}") from None
-    text, route = export_mission(mission, args.format, args.tolerance, origin)
-    out = FilePath(args.out) if args.out else src.with_suffix(SUFFIX[args.format])
-    out.write_text(text)
-    n = sum(len(leg.waypoints) - 1 for leg in route.legs)
-    status = "clear" if route.feasible else "NOT CLEAR (see the legs' checks)"
-    _say(args, f"wrote {out}: {n} waypoints after home over {len(route.legs)} legs; thinned "
-               f"route {status}")
-    return 0 if route.feasible else 1
+    except UnicodeDecodeError:
+        raise ValueError(f"{src.name}: not a JSON text file") from None
+    opts = ExportOptions(tolerance=args.tolerance, end=args.end, loiter=args.loiter,
+                         accept_radius=args.accept_radius, firmware=args.firmware,
+                         force=args.force)
+    if args.all_uavs:
+        out_dir = FilePath(args.all_uavs)
+        if out_dir.exists() and not out_dir.is_dir():
+            raise ValueError(f"--all-uavs: {args.all_uavs!r} exists and is not a folder")
+        files, routes = export_fleet(mission, args.format, opts, args.origin, str(src))
+        targets = [out_dir / name for name in files]
+        if any(_same_file(t, src) for t in targets):
+            raise ValueError(f"--all-uavs: would overwrite the input mission {str(src)!r}")
+    else:
+        route = mission_route(mission, opts, args.origin)
+        routes = [route]
+        out = FilePath(args.out) if args.out else src.with_suffix(SUFFIX[args.format])
+        if _same_file(out, src):
+            raise ValueError(f"--out: {str(out)!r} is the input mission; choose another file")
+        files, targets = {out.name: render(route, args.format)}, [out]
+    bad = [line for r in routes for line in r.violations()]
+    for line in bad:
+        print(f"fireswarm: {line}", file=sys.stderr)
+    if bad and not args.force:
+        print(f"fireswarm: error: route NOT CLEAR; nothing written (--force writes it "
+              f"anyway)", file=sys.stderr)
+        return EXIT_NOT_CLEAR
+    if args.all_uavs:
+        out_dir.mkdir(parents=True, exist_ok=True)
+    for t, text in zip(targets, files.values()):
+        write_atomic(t, text)
+    for r in routes:
+        n = sum(it.local is not None for it in r.items)
+        kinds = ",".join(sorted({leg.kind for leg in r.legs}))
+        ret = (f", return at {r.return_alt_m:.1f} m above home" if r.return_alt_m is not None
+               else "")
+        _say(args, f"{r.name}: {len(r.items)} items ({n} positioned) over {len(r.legs)} legs "
+                   f"[{kinds}]{ret}; {'clear' if r.feasible else 'NOT CLEAR'}, "
+                   f"{r.reserve:.3f} m above the margin at least")
+        close = sum(leg.close for leg in r.legs)
+        if close:
+            print(f"fireswarm: warning: {r.name}: {close} waypoint(s) closer than the "
+                  f"{r.accept_radius:g} m acceptance radius (kept: the straight segments "
+                  "need them)", file=sys.stderr)
+        if r.feasible and r.reserve < r.vehicle.tracking_margin:
+            print(f"fireswarm: warning: {r.name} keeps the clearance margin but only "
+                  f"{r.reserve:.3f} m of the vehicle's {r.vehicle.tracking_margin:g} m "
+                  f"tracking margin", file=sys.stderr)
+    where = str(out_dir / "fleet.json") if args.all_uavs else str(targets[0])
+    _say(args, f"wrote {where}" + (f" and {len(targets) - 1} route files" if args.all_uavs
+                                     else ""))
+    return EXIT_NOT_CLEAR if bad else 0
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -1,25 +1,42 @@
-"""Missions out to flight software: thinned waypoints in QGC WPL, QGroundControl .plan,
-GeoJSON and CSV.
+"""Missions out to flight software: routes a ground station and an autopilot accept, written
+as QGC WPL 110, QGroundControl ``.plan``, GeoJSON or CSV (docs/exports.md).
 
-Local scenario coordinates (x east, y north, z up, in the scenario's units) become
-geodetic WGS84 through the scenario's ``[geo] origin = [lat, lon, alt]`` and ``scale``
-(metres per unit), with pymap3d's ENU -> geodetic conversion (exact on the ellipsoid, not a
-flat-earth approximation). The origin's altitude is taken as metres above mean sea level.
+The mission is read only through :meth:`swarm.mission.MissionResult.from_dict` (the versioned
+``mission.json`` schema, every field validated) and the one flown-path rule,
+:meth:`swarm.mission.Leg.flown`: the refined path when it is clear, else the PSO path, where
+*clear* is judged again here against the scenario's terrain, never read from the file.
 
-The dense path of each leg (thousands of samples) is thinned to a few tens of waypoints
-with a 3-D Ramer-Douglas-Peucker pass within ``tolerance`` (scenario units). The thinned
-polyline is what a ground station flies straight between waypoints, so it is checked
-against the terrain (:func:`trajopt.check_samples`, densified at the check's spacing); if
-it is not clear, the tolerance is halved and the thinning repeated, a bounded number of
-times. The :class:`ExportedRoute` says what tolerance was used and whether the check passed.
+**The route.** Each leg's flown samples are thinned with repair
+(:func:`trajopt.route.thin_with_repair`: Ramer-Douglas-Peucker within ``tolerance``, waypoints
+closer than the acceptance radius merged, then every straight segment that cuts the clearance
+margin split at the sample nearest its worst violation until all are clear). Every straight
+segment the vehicle is told to fly (take-off climb, waypoints, the return) is then verified by
+the segment check at a spacing that follows the terrain
+(:func:`trajopt.route.check_polyline`). The items, in order:
 
-Altitudes: QGC WPL and .plan items use ``MAV_FRAME_GLOBAL_RELATIVE_ALT`` (frame 3),
-altitude in metres above the home position (the mission's start), which is how
-QGroundControl plans by default and needs no geoid; home (item 0 of a WPL file) is in
-``MAV_FRAME_GLOBAL`` (frame 0) at the origin-referenced AMSL altitude. GeoJSON carries
-``[lon, lat, alt]`` with the altitude in metres above mean sea level (stated in each
-feature's ``properties.altitude_datum``). CSV holds the dense local samples and their
-geodetic coordinates.
+1. ``MAV_CMD_NAV_DELAY`` (member UAVs of ``--all-uavs`` only): wait on the ground until the
+   UAV's departure time, counted from the moment all missions are started together;
+2. ``MAV_CMD_NAV_TAKEOFF`` straight up from home to the first waypoint's height (at least the
+   clearance; the climbed-out first segment is above the planned one, so never lower);
+3. ``MAV_CMD_DO_CHANGE_SPEED`` to the first segment's planned speed, and again wherever the
+   planned speed changes materially (by more than :data:`SPEED_STEP` and 0.5 m/s). Planned
+   speeds come from the leg's timed ``trajectory`` when it follows the flown path (chord length
+   over time between the waypoints), else the vehicle's ``cruise_speed``;
+4. ``MAV_CMD_NAV_WAYPOINT`` per waypoint, with the acceptance radius in param 2, and at each
+   fire ``MAV_CMD_NAV_LOITER_TIME`` instead when ``loiter`` > 0 s;
+5. the end: ``rtl`` climbs over the last fire to the *return altitude* (the highest ground on
+   the straight line home + clearance + the vehicle's tracking margin), then
+   ``MAV_CMD_NAV_RETURN_TO_LAUNCH`` (ArduPilot and PX4 both return at no less than their
+   current altitude); ``land`` is ``MAV_CMD_NAV_LAND`` at the last fire; ``none`` stops.
+
+Geodetic coordinates: local x east, y north, z up (scenario units) times ``scale`` (metres
+per unit), through pymap3d's exact ENU -> WGS84 conversion about the origin (``--origin``, the
+scenario's ``[geo] origin``, or ``mission.json``'s ``geo.origin``; the origin's altitude is
+metres above mean sea level). Waypoint altitudes are ``MAV_FRAME_GLOBAL_RELATIVE_ALT``
+(metres above home); a WPL file's line 0 and a ``.plan``'s ``plannedHomePosition`` are AMSL.
+
+A route that is not clear is never written unless asked (``force=True``, ``--force``); the
+command then says on stderr which leg, where (x, y, z and lat/lon) and by how much.
 """
 
 from __future__ import annotations
@@ -27,272 +44,726 @@ from __future__ import annotations
 import csv
 import io
 import json
+import math
+import os
+import tempfile
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
+from pathlib import Path as FilePath
 from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from trajopt import FeasibilityReport, check_samples
-from trajopt.constraints import CHECK_SPACING
+from trajopt import FeasibilityReport
+from trajopt.route import check_polyline, rdp, segment_spacing, thin_with_repair
 
-from .scenario import Scenario, load_scenario
+from .scenario import Scenario, ScenarioError, check_geo_origin
 
 __all__ = [
-    "ExportedRoute",
+    "END_ACTIONS",
+    "ExportError",
+    "ExportOptions",
+    "FIRMWARES",
     "FORMATS",
+    "MAV_CMD_DO_CHANGE_SPEED",
+    "MAV_CMD_NAV_DELAY",
+    "MAV_CMD_NAV_LAND",
+    "MAV_CMD_NAV_LOITER_TIME",
+    "MAV_CMD_NAV_RETURN_TO_LAUNCH",
+    "MAV_CMD_NAV_TAKEOFF",
     "MAV_CMD_NAV_WAYPOINT",
     "MAV_FRAME_GLOBAL",
     "MAV_FRAME_GLOBAL_RELATIVE_ALT",
-    "rdp",
-    "route_from_mission",
-    "to_geodetic",
-    "thin_leg",
+    "MAV_FRAME_MISSION",
+    "MissionItem",
+    "Route",
+    "RouteLeg",
+    "VehicleSpec",
+    "export_fleet",
     "export_mission",
+    "fleet_routes",
+    "mission_route",
+    "rdp",
+    "render",
+    "to_geodetic",
+    "write_atomic",
 ]
 
 Array = NDArray[np.float64]
 
+# MAVLink common.xml
 MAV_CMD_NAV_WAYPOINT = 16
+MAV_CMD_NAV_LOITER_TIME = 19
+MAV_CMD_NAV_RETURN_TO_LAUNCH = 20
+MAV_CMD_NAV_LAND = 21
+MAV_CMD_NAV_TAKEOFF = 22
+MAV_CMD_NAV_DELAY = 93
+MAV_CMD_DO_CHANGE_SPEED = 178
 MAV_FRAME_GLOBAL = 0
+MAV_FRAME_MISSION = 2
 MAV_FRAME_GLOBAL_RELATIVE_ALT = 3
+NAV_COMMANDS = (MAV_CMD_NAV_WAYPOINT, MAV_CMD_NAV_LOITER_TIME, MAV_CMD_NAV_TAKEOFF,
+                MAV_CMD_NAV_LAND)
+
 FORMATS = ("qgc-wpl", "plan", "geojson", "csv")
+SUFFIX = {"qgc-wpl": ".waypoints", "plan": ".plan", "geojson": ".geojson", "csv": ".csv"}
+END_ACTIONS = ("rtl", "land", "none")
+#: ``.plan`` firmwareType (MAV_AUTOPILOT): PX4 = 12, ArduPilot = 3, generic = 0.
+FIRMWARES = {"px4": 12, "ardupilot": 3, "generic": 0}
+#: ``.plan`` vehicleType (MAV_TYPE) per vehicle kind.
+VEHICLE_TYPES = {"multirotor": 2, "fixed_wing": 1}
+#: A planned speed change is material when larger than this fraction of the commanded speed
+#: and than :data:`SPEED_STEP_MIN` m/s.
+SPEED_STEP = 0.15
+SPEED_STEP_MIN = 0.5
+#: Slowest speed ever commanded (m/s): a hovering start has a planned mean speed near zero.
+SPEED_FLOOR = 1.0
+#: Default acceptance radius (m) of a multirotor: ArduCopter's WPNAV_RADIUS default (2 m). A
+#: fixed wing uses its min_turn_radius (it cannot meet waypoints closer than that).
+ACCEPT_RADIUS = 2.0
+#: Lowest take-off altitude above home (m).
+MIN_TAKEOFF_M = 1.0
+NAN = float("nan")
 
 
 class ExportError(ValueError):
-    """A mission that cannot be exported (the message says why)."""
+    """A mission that cannot be exported (the message says which field or option, and why)."""
 
 
-def rdp(points: ArrayLike, tolerance: float) -> NDArray[np.intp]:
-    """Ramer-Douglas-Peucker in 3-D: indices of ``points (K, 3)`` kept so that every dropped
-    point lies within ``tolerance`` of the segment between the kept points around it.
-
-    Iterative (no recursion limit); the first and last points are always kept.
-    """
-    p = np.asarray(points, float)
-    n = len(p)
-    if n <= 2:
-        return np.arange(n)
-    keep = np.zeros(n, bool)
-    keep[0] = keep[-1] = True
-    stack = [(0, n - 1)]
-    while stack:
-        i, j = stack.pop()
-        if j <= i + 1:
-            continue
-        a, b = p[i], p[j]
-        seg = b - a
-        L2 = float(seg @ seg)
-        q = p[i + 1 : j] - a
-        if L2 == 0.0:
-            d = np.linalg.norm(q, axis=1)
-        else:
-            t = np.clip(q @ seg / L2, 0.0, 1.0)
-            d = np.linalg.norm(q - t[:, None] * seg, axis=1)
-        k = int(np.argmax(d))
-        if d[k] > tolerance:
-            m = i + 1 + k
-            keep[m] = True
-            stack += [(i, m), (m, j)]
-    return np.nonzero(keep)[0]
-
-
-def _densify(poly: Array, spacing: float) -> Array:
-    """Points along a polyline ``(K, 3)`` at most ``spacing`` apart (the flown route)."""
-    out = [poly[:1]]
-    for a, b in zip(poly[:-1], poly[1:]):
-        n = max(1, int(np.ceil(np.linalg.norm(b - a) / spacing)))
-        t = np.linspace(0.0, 1.0, n + 1)[1:, None]
-        out.append(a + t * (b - a))
-    return np.vstack(out)
+# --------------------------------------------------------------------------------------------
+# the vehicle and the options
 
 
 @dataclass(frozen=True)
-class ThinnedLeg:
-    """One leg's waypoints after thinning: ``waypoints (W, 3)`` local, the ``tolerance``
-    finally used, and the dense check of the straight-segment route between them."""
+class VehicleSpec:
+    """What the export needs of the scenario's ``[vehicle]`` (SI units, docs/exports.md):
+    ``kind``, ``cruise_speed``, ``max_speed``, ``min_speed`` (m/s), ``min_turn_radius`` and
+    ``tracking_margin`` (m). Defaults: the survey multirotor of the scenario format."""
 
-    target: str
-    waypoints: Array
-    tolerance: float
-    report: FeasibilityReport
+    kind: str = "multirotor"
+    cruise_speed: float = 10.0
+    max_speed: float = 12.0
+    min_speed: float = 0.0
+    min_turn_radius: float = 0.0
+    tracking_margin: float = 1.0
+
+    @classmethod
+    def of(cls, scenario: Scenario, raw: Mapping[str, Any] | None = None) -> VehicleSpec:
+        """From ``scenario.vehicle`` when the scenario has one, else from the raw
+        ``[vehicle]`` table of the mission file (validated), else the defaults."""
+        v = getattr(scenario, "vehicle", None)
+        if v is not None:
+            return cls(*(getattr(v, f, getattr(cls, f)) for f in
+                         ("kind", "cruise_speed", "max_speed", "min_speed", "min_turn_radius",
+                          "tracking_margin")))
+        if raw is None:
+            return cls()
+        if not isinstance(raw, Mapping):
+            raise ExportError(f"scenario.vehicle: expected a table, got {raw!r}")
+        out = {}
+        for k, default in cls().__dict__.items():
+            if k not in raw:
+                continue
+            x = raw[k]
+            if k == "kind":
+                if x not in VEHICLE_TYPES:
+                    raise ExportError(f"scenario.vehicle.kind: expected one of "
+                                      f"{', '.join(VEHICLE_TYPES)}, got {x!r}")
+            elif (isinstance(x, bool) or not isinstance(x, (int, float))
+                  or not math.isfinite(x) or x < 0):
+                raise ExportError(f"scenario.vehicle.{k}: expected a finite number >= 0, "
+                                  f"got {x!r}")
+            out[k] = x if k == "kind" else float(x)
+        spec = cls(**out)
+        if spec.cruise_speed <= 0 or spec.max_speed <= 0:
+            raise ExportError(f"scenario.vehicle.cruise_speed: must be > 0, got "
+                              f"{spec.cruise_speed}")
+        return spec
+
+    @property
+    def accept_radius(self) -> float:
+        """Default acceptance radius (m): :data:`ACCEPT_RADIUS`, or a fixed wing's turn radius."""
+        if self.kind == "fixed_wing":
+            return max(ACCEPT_RADIUS, self.min_turn_radius)
+        return ACCEPT_RADIUS
 
 
-def thin_leg(scenario: Scenario, samples: ArrayLike, tolerance: float = 0.25,
-             target: str = "", max_halvings: int = 6) -> ThinnedLeg:
-    """Thin one leg's dense ``samples (K, 3)`` and check the straight-segment route."""
-    s = np.asarray(samples, float)
-    tol = float(tolerance)
-    if not tol > 0:
-        raise ExportError(f"tolerance: must be a positive number, got {tolerance}")
-    for _ in range(max_halvings + 1):
-        wp = s[rdp(s, tol)]
-        rep = check_samples(scenario.environment, _densify(wp, CHECK_SPACING), s[0], s[-1])
-        if rep.feasible:
-            break
-        tol /= 2.0
-    return ThinnedLeg(target, wp, tol, rep)
+@dataclass(frozen=True)
+class ExportOptions:
+    """How the route is made: RDP ``tolerance`` (scenario units), the ``end`` action
+    (:data:`END_ACTIONS`), ``loiter`` seconds at each fire (0: fly through), the
+    ``accept_radius`` in metres (None: the vehicle's), the ``.plan`` ``firmware``
+    (:data:`FIRMWARES`) and ``force`` (write a route that is not clear)."""
+
+    tolerance: float = 0.25
+    end: str = "rtl"
+    loiter: float = 0.0
+    accept_radius: float | None = None
+    firmware: str = "px4"
+    force: bool = False
+
+    def __post_init__(self) -> None:
+        t = self.tolerance
+        if isinstance(t, bool) or not isinstance(t, (int, float)) or not (0 < t < math.inf):
+            raise ExportError(f"tolerance: must be a positive finite number, got {t!r}")
+        if self.end not in END_ACTIONS:
+            raise ExportError(f"end: must be one of {', '.join(END_ACTIONS)}, got {self.end!r}")
+        lo = self.loiter
+        if isinstance(lo, bool) or not isinstance(lo, (int, float)) or not (0 <= lo < math.inf):
+            raise ExportError(f"loiter: must be a finite number of seconds >= 0, got {lo!r}")
+        r = self.accept_radius
+        if r is not None and (isinstance(r, bool) or not isinstance(r, (int, float))
+                              or not (0 <= r < math.inf)):
+            raise ExportError(f"accept_radius: must be a finite number of metres >= 0, got "
+                              f"{r!r}")
+        if self.firmware not in FIRMWARES:
+            raise ExportError(f"firmware: must be one of {', '.join(FIRMWARES)}, got "
+                              f"{self.firmware!r}")
 
 
-def to_geodetic(scenario: Scenario, points: ArrayLike,
-                origin: Sequence[float] | None = None) -> Array:
+def parse_origin(text: str | Sequence[float], key: str = "--origin"
+                 ) -> tuple[float, float, float]:
+    """``"LAT,LON,ALT"`` (or three numbers) -> a valid origin by the scenario's ``[geo]
+    origin`` rule (:func:`swarm.scenario.check_geo_origin`); ExportError naming ``key``."""
+    if isinstance(text, str):
+        parts = text.split(",")
+        try:
+            vals: list[Any] = [float(p) for p in parts]
+        except ValueError:
+            raise ExportError(f"{key}: need LAT,LON,ALT (three numbers), got {text!r}") from None
+    else:
+        vals = list(text)
+    try:
+        return check_geo_origin(vals, key, "origin")
+    except ScenarioError as e:
+        raise ExportError(str(e).split(": ", 1)[1]) from None
+
+
+# --------------------------------------------------------------------------------------------
+# geodesy
+
+
+def to_geodetic(scenario: Scenario, points: ArrayLike, origin: Sequence[float]) -> Array:
     """Local ``points (..., 3)`` -> ``(..., 3)`` of (latitude deg, longitude deg, alt m AMSL)."""
     import pymap3d
 
-    o = origin if origin is not None else scenario.geo_origin
-    if o is None:
-        raise ExportError(
-            f"scenario {scenario.name!r} has no [geo] origin: add `[geo] origin = [lat, lon, "
-            "alt]` to it or pass --origin LAT,LON,ALT")
     p = np.asarray(points, float) * scenario.scale
-    lat, lon, alt = pymap3d.enu2geodetic(p[..., 0], p[..., 1], p[..., 2], o[0], o[1], o[2])
-    return np.stack([np.asarray(lat), np.asarray(lon), np.asarray(alt)], axis=-1)
+    lat, lon, alt = pymap3d.enu2geodetic(p[..., 0], p[..., 1], p[..., 2], origin[0], origin[1],
+                                         origin[2])
+    out = np.stack([np.asarray(lat), np.asarray(lon), np.asarray(alt)], axis=-1)
+    if not np.all(np.isfinite(out)):
+        raise ExportError(f"origin: geodetic coordinates are not finite for origin "
+                          f"{list(origin)}")
+    return out
+
+
+# --------------------------------------------------------------------------------------------
+# the route
 
 
 @dataclass(frozen=True)
-class ExportedRoute:
-    """The route handed to a ground station: the thinned legs, the home point and origin."""
+class MissionItem:
+    """One mission item: MAVLink ``command``, ``frame``, the seven ``params`` (param1-4, then
+    latitude, longitude, altitude; NaN = unset) and, for positioned items, the ``local``
+    point it is at (scenario units); ``tag`` says what it is ("F2", "takeoff", ...)."""
 
+    command: int
+    frame: int
+    params: tuple[float, ...]
+    local: tuple[float, float, float] | None = None
+    tag: str = ""
+
+
+@dataclass(frozen=True)
+class RouteLeg:
+    """One checked piece of the route: ``name`` ("F1", "return", "land", ...), which path it
+    came from (``kind``), the leg's endpoints, the ``dense`` samples it was thinned from, the
+    ``waypoints (W, 3)`` flown straight between, the segment check's ``report``, the planned
+    ``speeds (W - 1,)`` in m/s, ``splits`` made by repair, waypoints left ``close`` together
+    (nearer than the acceptance radius), and why the refined path was passed over
+    (``refused``)."""
+
+    name: str
+    kind: str
+    start: Array
+    end: Array
+    dense: Array
+    waypoints: Array
+    report: FeasibilityReport
+    speeds: Array
+    splits: int = 0
+    close: int = 0
+    refused: FeasibilityReport | None = None
+    timed: bool = False
+
+    @property
+    def clear(self) -> bool:
+        return self.report.feasible
+
+
+@dataclass(frozen=True)
+class Route:
+    """A vehicle's whole route: home, its checked legs and the mission items after home."""
+
+    name: str
     scenario: Scenario
-    legs: tuple[ThinnedLeg, ...]
-    dense: tuple[Array, ...]
     origin: tuple[float, float, float]
+    vehicle: VehicleSpec
+    options: ExportOptions
+    home: Array
+    legs: tuple[RouteLeg, ...]
+    items: tuple[MissionItem, ...]
+    accept_radius: float
+    return_alt_m: float | None = None
+    delay: float = 0.0
+    info: dict[str, Any] = field(default_factory=dict)
 
     @property
     def feasible(self) -> bool:
-        return all(leg.report.feasible for leg in self.legs)
+        return all(leg.clear for leg in self.legs)
 
     @property
-    def home(self) -> Array:
-        return np.asarray(self.scenario.start, float)
+    def reserve(self) -> float:
+        """Least height above the clearance margin over the route's full-margin points, in
+        metres (how much of the vehicle's tracking margin the route leaves; the final
+        descent of ``end = "land"`` is not counted: it ends on the ground)."""
+        c = self.scenario.environment.clearance
+        low = min(leg.report.min_clearance for leg in self.legs if leg.kind != "land")
+        return float(low - c) * self.scenario.scale
 
-    def waypoints(self) -> tuple[Array, list[str]]:
-        """All waypoints after home, in order ``(W, 3)`` local, and what each one is
-        (``"F2"`` where a leg arrives, ``""`` between)."""
-        pts, tags = [], []
+    def violations(self) -> list[str]:
+        """One line per leg that is not clear: which, where (x, y, z and lat/lon) and how far
+        below the margin (or out of the workspace)."""
+        out = []
+        sc = self.scenario
         for leg in self.legs:
-            pts.append(leg.waypoints[1:])
-            tags += [""] * (len(leg.waypoints) - 2) + [leg.target]
-        return np.vstack(pts), tags
+            rep = leg.report
+            if rep.feasible:
+                continue
+            w = np.asarray(rep.where, float)
+            try:
+                g = to_geodetic(sc, w, self.origin)
+                ll = f"lat {g[0]:.7f}, lon {g[1]:.7f}, {g[2]:.1f} m AMSL"
+            except ExportError:
+                ll = "lat/lon not finite"
+            ground = float(sc.terrain.height(w[0], w[1])) if np.all(np.isfinite(w)) else NAN
+            how = (f"{-rep.min_slack:.4g} {sc.units} ({-rep.min_slack * sc.scale:.3g} m) below "
+                   f"the {sc.environment.clearance:g}-unit margin, {w[2] - ground:.4g} above "
+                   "ground") if math.isfinite(rep.min_slack) else "not finite"
+            oob = (f"; {rep.n_out_of_bounds} check points out of the workspace by up to "
+                   f"{rep.max_bound_violation:.3g}") if rep.n_out_of_bounds else ""
+            out.append(f"{self.name} leg {leg.name} ({leg.kind}): NOT CLEAR at "
+                       f"({w[0]:.3f}, {w[1]:.3f}, {w[2]:.3f}) [{ll}]: {how}{oob}")
+        return out
+
+    def nav_points(self) -> Array:
+        """Local positions ``(N, 3)`` of the positioned items, in order."""
+        return np.asarray([it.local for it in self.items if it.local is not None], float)
 
 
-def _flown_samples(leg: Mapping[str, Any]) -> list:
-    r = leg.get("refined")
-    if r and r.get("feasible") and r.get("samples"):
-        return r["samples"]
-    return leg["pso"]["samples"]
+def _speeds_from(timed: Any, dense: Array, idx: NDArray[np.intp], scale: float
+                 ) -> Array | None:
+    """Planned speed (m/s) of each thinned segment: chord length over the time the timed
+    trajectory takes between the two waypoints. None if the trajectory does not follow
+    ``dense`` (e.g. it was made on the refined path and the PSO path is flown)."""
+    from scipy.spatial import cKDTree
+
+    pos, t = np.asarray(timed.position, float), np.asarray(timed.t, float)
+    if len(pos) < 2:
+        return None
+    step = float(np.max(np.linalg.norm(np.diff(dense, axis=0), axis=1), initial=0.0))
+    dist, _ = cKDTree(dense).query(pos)
+    if float(np.max(dist)) > max(2.0 * step, 1e-6):
+        return None
+    # arc length along the dense path of each trajectory point -> time at each waypoint
+    s_dense = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(dense, axis=0), axis=1))])
+    s_traj = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(pos, axis=0), axis=1))])
+    if s_traj[-1] <= 0 or s_dense[-1] <= 0:
+        return None
+    tw = np.interp(s_dense[idx] / s_dense[-1] * s_traj[-1], s_traj, t)
+    wp = dense[idx]
+    chord = np.linalg.norm(np.diff(wp, axis=0), axis=1) * scale
+    dt = np.diff(tw)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        v = np.where(dt > 0, chord / dt, NAN)
+    return v
 
 
-def route_from_mission(mission: Mapping[str, Any], tolerance: float = 0.25,
-                       origin: Sequence[float] | None = None) -> ExportedRoute:
-    """Thin every leg of a ``mission.json`` dict (its flown path: refined when that passed
-    the check, else the PSO path)."""
-    try:
-        sc = load_scenario(mission["scenario"])
-        legs_d = mission["legs"]
-    except (KeyError, TypeError) as e:
-        raise ExportError(f"mission: not a fireswarm mission.json (missing {e})") from None
-    o = tuple(origin) if origin is not None else sc.geo_origin
-    if o is None:
-        to_geodetic(sc, np.zeros(3))  # raises the clear message
-    dense = tuple(np.asarray(_flown_samples(leg), float) for leg in legs_d)
-    legs = tuple(thin_leg(sc, s, tolerance, leg.get("target", "")) for s, leg in
-                 zip(dense, legs_d))
-    return ExportedRoute(sc, legs, dense, tuple(map(float, o)))
+def _clamp_speeds(v: Array | None, n: int, veh: VehicleSpec) -> tuple[Array, bool]:
+    lo = max(veh.min_speed, SPEED_FLOOR)
+    if v is None or not np.any(np.isfinite(v)):
+        return np.full(n, float(np.clip(veh.cruise_speed, lo, veh.max_speed))), False
+    v = np.where(np.isfinite(v), v, veh.cruise_speed)
+    return np.clip(v, lo, max(lo, veh.max_speed)), True
 
 
-def _rel_alt(route: ExportedRoute, pts: Array) -> Array:
-    return (pts[:, 2] - route.home[2]) * route.scenario.scale
+def _thin(sc: Scenario, name: str, kind: str, dense: Array, a: Array, b: Array,
+          opts: ExportOptions, gap: float, timed: Any, veh: VehicleSpec,
+          refused: FeasibilityReport | None = None) -> RouteLeg:
+    th = thin_with_repair(sc.environment, dense, opts.tolerance, a, b, min_gap=gap)
+    v = _speeds_from(timed, dense, th.indices, sc.scale) if timed is not None else None
+    speeds, used = _clamp_speeds(v, len(th.waypoints) - 1, veh)
+    return RouteLeg(name, kind, a, b, dense, th.waypoints, th.report, speeds, th.splits,
+                    th.close, refused, used)
 
 
-def qgc_wpl(route: ExportedRoute) -> str:
-    """QGC WPL 110 text: tab-separated, home on line 0 (frame 0, AMSL), then one
-    MAV_CMD_NAV_WAYPOINT (16) per waypoint in MAV_FRAME_GLOBAL_RELATIVE_ALT (3)."""
-    pts, _ = route.waypoints()
-    geo = to_geodetic(route.scenario, pts, route.origin)
-    home = to_geodetic(route.scenario, route.home, route.origin)
-    rel = _rel_alt(route, pts)
-    rows = ["QGC WPL 110"]
+def _recheck(sc: Scenario, leg: RouteLeg, waypoints: Array) -> RouteLeg:
+    """``leg`` with its waypoints replaced and the straight segments checked again."""
+    rep, _ = check_polyline(sc.environment, waypoints, leg.start, leg.end)
+    return RouteLeg(leg.name, leg.kind, leg.start, leg.end, leg.dense, waypoints, rep,
+                    leg.speeds, leg.splits, leg.close, leg.refused, leg.timed)
+
+
+def _return_altitude(sc: Scenario, a: Array, home: Array, veh: VehicleSpec) -> float:
+    """Lowest altitude (scenario units) at which the straight line from above ``a`` to above
+    ``home`` keeps the clearance plus the tracking margin over the ground."""
+    env = sc.environment
+    h = segment_spacing(env)
+    n = max(2, int(math.ceil(float(np.linalg.norm((home - a)[:2])) / h)) + 1)
+    t = np.linspace(0.0, 1.0, n)
+    xy = a[None, :2] + t[:, None] * (home - a)[None, :2]
+    ground = float(np.max(env.terrain.height(xy[:, 0], xy[:, 1])))
+    return max(ground + env.clearance + veh.tracking_margin / sc.scale, float(a[2]),
+               float(home[2]) + env.clearance)
+
+
+def _build(name: str, sc: Scenario, origin: tuple[float, float, float], veh: VehicleSpec,
+           opts: ExportOptions, home: Array, legs: list[RouteLeg], delay: float,
+           end_ok: bool = True) -> Route:
+    """Take-off, speeds, waypoints / loiters, the end; every straight segment checked."""
+    env = sc.environment
+    accept = veh.accept_radius if opts.accept_radius is None else float(opts.accept_radius)
+    items: list[MissionItem] = []
+    geo_cache: dict[tuple[float, float, float], Array] = {}
+
+    def geo(p: Array) -> Array:
+        key = tuple(map(float, p))
+        if key not in geo_cache:
+            geo_cache[key] = to_geodetic(sc, p, origin)
+        return geo_cache[key]
+
+    def rel(p: Array) -> float:
+        return float((p[2] - home[2]) * sc.scale)
+
+    def nav(cmd: int, p: Array, p1: float = 0.0, p2: float = 0.0, p3: float = 0.0,
+            p4: float = NAN, tag: str = "") -> None:
+        g = geo(p)
+        items.append(MissionItem(cmd, MAV_FRAME_GLOBAL_RELATIVE_ALT,
+                                 (p1, p2, p3, p4, float(g[0]), float(g[1]), rel(p)),
+                                 tuple(map(float, p)), tag))
+
+    speed_type = 0.0 if veh.kind == "fixed_wing" else 1.0  # airspeed / ground speed
+    current: list[float] = []
+
+    def speed(v: float) -> None:
+        if current and abs(v - current[0]) <= max(SPEED_STEP * current[0], SPEED_STEP_MIN):
+            return
+        items.append(MissionItem(MAV_CMD_DO_CHANGE_SPEED, MAV_FRAME_MISSION,
+                                 (speed_type, round(float(v), 2), -1.0, 0.0, 0.0, 0.0, 0.0),
+                                 None, "speed"))
+        current[:] = [float(v)]
+
+    if delay > 0:
+        items.append(MissionItem(MAV_CMD_NAV_DELAY, MAV_FRAME_MISSION,
+                                 (round(float(delay), 2), -1.0, -1.0, -1.0, 0.0, 0.0, 0.0),
+                                 None, "delay"))
+    # take-off: straight up from home to the first waypoint's height (the first segment then
+    # lies above the planned one at every (x, y), so it is no closer to the ground)
+    first = legs[0]
+    w1 = first.waypoints[1] if len(first.waypoints) > 1 else first.end
+    zt = max(float(w1[2]), float(home[2]) + max(env.clearance, MIN_TAKEOFF_M / sc.scale))
+    top = np.array([home[0], home[1], zt])
+    legs[0] = _recheck(sc, first, np.vstack([home, top, first.waypoints[1:]]))
+    nav(MAV_CMD_NAV_TAKEOFF, top, tag="takeoff")
+    for leg in legs:
+        wps = leg.waypoints
+        start = 2 if leg is legs[0] else 1  # leg 0: home, take-off top, then waypoints
+        sp = leg.speeds
+        for k in range(start, len(wps)):
+            seg = min(max(k - (2 if leg is legs[0] else 1), 0), len(sp) - 1)
+            speed(float(sp[seg]))
+            last = k == len(wps) - 1
+            if last and opts.loiter > 0:
+                nav(MAV_CMD_NAV_LOITER_TIME, wps[k], float(opts.loiter), 0.0, 0.0, NAN, leg.name)
+            else:
+                nav(MAV_CMD_NAV_WAYPOINT, wps[k], 0.0, float(accept), 0.0, NAN,
+                    leg.name if last else "")
+    final = legs[-1].end
+    ret_alt = None
+    if opts.end == "rtl" and end_ok:
+        zr = _return_altitude(sc, final, home, veh)
+        over, back = np.array([*final[:2], zr]), np.array([*home[:2], zr])
+        pts = [final] + ([over] if zr > final[2] + 1e-9 else []) + [back, home]
+        rep, _ = check_polyline(env, np.vstack(pts), final, home)
+        ret = np.vstack(pts)
+        legs.append(RouteLeg("return", "rtl", final, home, ret, ret, rep,
+                             np.full(len(ret) - 1, current[0] if current else veh.cruise_speed)))
+        if zr > final[2] + 1e-9:
+            nav(MAV_CMD_NAV_WAYPOINT, over, 0.0, float(accept), 0.0, NAN, "climb")
+        items.append(MissionItem(MAV_CMD_NAV_RETURN_TO_LAUNCH, MAV_FRAME_MISSION,
+                                 (0.0,) * 7, None, "rtl"))
+        ret_alt = rel(np.array([0, 0, zr]))
+    elif opts.end == "land" and end_ok:
+        ground = np.array([*final[:2], float(env.terrain.height(final[0], final[1]))])
+        rep, _ = check_polyline(env, np.vstack([final, ground]), final, ground)
+        legs.append(RouteLeg("land", "land", final, ground, np.vstack([final, ground]),
+                             np.vstack([final, ground]), rep, np.full(1, SPEED_FLOOR)))
+        g = geo(final)
+        items.append(MissionItem(MAV_CMD_NAV_LAND, MAV_FRAME_GLOBAL_RELATIVE_ALT,
+                                 (0.0, 0.0, 0.0, NAN, float(g[0]), float(g[1]), 0.0),
+                                 tuple(map(float, ground)), "land"))
+    return Route(name, sc, origin, veh, opts, np.asarray(home, float), tuple(legs),
+                 tuple(items), float(accept), ret_alt, float(delay))
+
+
+def _load(mission: Any, origin: Sequence[float] | str | None) -> tuple[Any, tuple, VehicleSpec]:
+    from .mission import MissionResult
+
+    # one way in: a planned MissionResult goes through its mission.json form as well
+    raw = mission.to_dict() if isinstance(mission, MissionResult) else mission
+    m = MissionResult.from_dict(raw)
+    sc = m.scenario
+    if origin is not None:
+        o = parse_origin(origin) if isinstance(origin, str) else parse_origin(list(origin))
+    elif sc.geo_origin is not None:
+        o = tuple(map(float, sc.geo_origin))
+    elif isinstance(raw.get("geo"), Mapping) and raw["geo"].get("origin") is not None:
+        o = parse_origin(list(raw["geo"]["origin"]) if isinstance(raw["geo"]["origin"], list)
+                         else raw["geo"]["origin"], "geo.origin")
+    else:
+        raise ExportError(
+            f"origin: scenario {sc.name!r} has no [geo] origin: add `[geo] origin = [lat, lon, "
+            "alt]` to it or pass --origin LAT,LON,ALT")
+    sraw = raw.get("scenario", {}) if isinstance(raw, Mapping) else {}
+    veh = VehicleSpec.of(sc, sraw.get("vehicle") if isinstance(sraw, Mapping) else None)
+    return m, tuple(map(float, o)), veh
+
+
+def mission_route(mission: Any, options: ExportOptions | None = None,
+                  origin: Sequence[float] | str | None = None) -> Route:
+    """The locating UAV's route from a ``mission.json`` object (or a MissionResult)."""
+    opts = options or ExportOptions()
+    m, o, veh = _load(mission, origin)
+    return _locator_route(m, o, veh, opts)
+
+
+def _locator_route(m: Any, o: tuple, veh: VehicleSpec, opts: ExportOptions) -> Route:
+    sc = m.scenario
+    gap = (veh.accept_radius if opts.accept_radius is None else opts.accept_radius) / sc.scale
+    legs = []
+    for leg in m.legs:
+        fp = leg.flown(sc.environment)
+        a, b = np.asarray(leg.start, float), np.asarray(leg.end, float)
+        # the trajectory's speeds are used only where it follows the flown samples
+        legs.append(_thin(sc, leg.target, fp.kind, fp.samples, a, b, opts, gap,
+                          leg.trajectory, veh, fp.refused))
+    return _build("locator", sc, o, veh, opts, np.asarray(sc.start, float), legs, 0.0)
+
+
+def fleet_routes(mission: Any, options: ExportOptions | None = None,
+                 origin: Sequence[float] | str | None = None) -> list[Route]:
+    """One route per member UAV of ``mission.json``'s ``dispatch`` (docs/exports.md): wait on
+    the ground until ``depart`` (MAV_CMD_NAV_DELAY), take off at its base, fly its
+    trajectory's positions thinned with repair at the trajectory's speeds, loiter at its
+    station if asked, end. The locator's route comes first."""
+    opts = options or ExportOptions()
+    m, o, veh = _load(mission, origin)
+    if not m.dispatch:
+        raise ExportError("dispatch: the mission has no member UAV flights to export (no "
+                          "'dispatch' entries in mission.json)")
+    sc = m.scenario
+    gap = (veh.accept_radius if opts.accept_radius is None else opts.accept_radius) / sc.scale
+    routes = [_locator_route(m, o, veh, opts)]
+    for e in sorted(m.dispatch, key=lambda e: e.uav):
+        tr = e.trajectory
+        a, b = np.asarray(e.base, float), np.asarray(e.station, float)
+        leg = _thin(sc, e.fire, "dispatch", np.asarray(tr.position, float), a, b, opts, gap,
+                    tr, veh)
+        r = _build(f"uav{e.uav:02d}", sc, o, veh, opts, a, [leg], e.depart)
+        r.info.update(uav=e.uav, fire=e.fire, depart=e.depart, arrive=e.arrive)
+        routes.append(r)
+    return routes
+
+
+# --------------------------------------------------------------------------------------------
+# writers
+
+
+def _home_geo(route: Route) -> Array:
+    return to_geodetic(route.scenario, route.home, route.origin)
+
+
+def _num(v: float, nd: int) -> str:
+    return "nan" if not math.isfinite(v) else f"{v:.{nd}f}"
+
+
+def qgc_wpl(route: Route) -> str:
+    """QGC WPL 110 text: tab-separated, home on line 0 (frame 0, AMSL), then the items."""
+    home = _home_geo(route)
     fmt = lambda *f: "\t".join(str(v) for v in f)  # noqa: E731
-    rows.append(fmt(0, 1, MAV_FRAME_GLOBAL, MAV_CMD_NAV_WAYPOINT, 0, 0, 0, 0,
-                    f"{home[0]:.8f}", f"{home[1]:.8f}", f"{home[2]:.3f}", 1))
-    for i, (g, a) in enumerate(zip(geo, rel), start=1):
-        rows.append(fmt(i, 0, MAV_FRAME_GLOBAL_RELATIVE_ALT, MAV_CMD_NAV_WAYPOINT, 0, 0, 0, 0,
-                        f"{g[0]:.8f}", f"{g[1]:.8f}", f"{a:.3f}", 1))
+    rows = ["QGC WPL 110",
+            fmt(0, 1, MAV_FRAME_GLOBAL, MAV_CMD_NAV_WAYPOINT, 0, 0, 0, 0, f"{home[0]:.8f}",
+                f"{home[1]:.8f}", f"{home[2]:.3f}", 1)]
+    for i, it in enumerate(route.items, start=1):
+        p = it.params
+        rows.append(fmt(i, 0, it.frame, it.command, *(_num(v, 6) for v in p[:4]),
+                        _num(p[4], 8), _num(p[5], 8), _num(p[6], 3), 1))
     return "\n".join(rows) + "\n"
 
 
-def qgc_plan(route: ExportedRoute) -> str:
-    """QGroundControl ``.plan`` JSON: mission items as ``SimpleItem`` waypoints (command 16,
-    frame 3, relative altitude), ``plannedHomePosition`` [lat, lon, AMSL alt]."""
-    pts, _ = route.waypoints()
-    geo = to_geodetic(route.scenario, pts, route.origin)
-    home = to_geodetic(route.scenario, route.home, route.origin)
-    rel = _rel_alt(route, pts)
-    items = [{
-        "type": "SimpleItem", "autoContinue": True, "command": MAV_CMD_NAV_WAYPOINT,
-        "doJumpId": i, "frame": MAV_FRAME_GLOBAL_RELATIVE_ALT,
-        "params": [0, 0, 0, None, round(float(g[0]), 8), round(float(g[1]), 8),
-                   round(float(a), 3)],
-        "Altitude": round(float(a), 3), "AltitudeMode": 1, "AMSLAltAboveTerrain": None,
-    } for i, (g, a) in enumerate(zip(geo, rel), start=1)]
+def qgc_plan(route: Route) -> str:
+    """QGroundControl ``.plan`` JSON (fileType Plan, version 1; mission version 2) with the
+    vehicle type, the speeds and every item as a ``SimpleItem`` (NaN params as null)."""
+    home = _home_geo(route)
+    items = []
+    for i, it in enumerate(route.items, start=1):
+        p = [None if not math.isfinite(v) else round(float(v), 8 if k in (4, 5) else 6)
+             for k, v in enumerate(it.params)]
+        d: dict[str, Any] = {"type": "SimpleItem", "autoContinue": True, "command": it.command,
+                             "doJumpId": i, "frame": it.frame, "params": p}
+        if it.frame == MAV_FRAME_GLOBAL_RELATIVE_ALT:
+            d.update(Altitude=p[6], AltitudeMode=1, AMSLAltAboveTerrain=None)
+        items.append(d)
+    veh = route.vehicle
     plan = {
         "fileType": "Plan", "version": 1, "groundStation": "QGroundControl",
         "geoFence": {"circles": [], "polygons": [], "version": 2},
         "rallyPoints": {"points": [], "version": 2},
-        "mission": {"version": 2, "firmwareType": 12, "vehicleType": 2, "cruiseSpeed": 15,
-                    "hoverSpeed": 5, "globalPlanAltitudeMode": 1,
-                    "plannedHomePosition": [round(float(v), 8) for v in home],
+        "mission": {"version": 2, "firmwareType": FIRMWARES[route.options.firmware],
+                    "vehicleType": VEHICLE_TYPES[veh.kind],
+                    "cruiseSpeed": veh.cruise_speed, "hoverSpeed": veh.cruise_speed,
+                    "globalPlanAltitudeMode": 1,
+                    "plannedHomePosition": [round(float(home[0]), 8), round(float(home[1]), 8),
+                                            round(float(home[2]), 3)],
                     "items": items},
     }
-    return json.dumps(plan, indent=2)
+    return json.dumps(plan, indent=2, allow_nan=False)
 
 
-def geojson(route: ExportedRoute) -> str:
-    """A GeoJSON FeatureCollection: one LineString per leg ``[lon, lat, alt]`` (thinned),
-    and a Point per fire, altitudes in metres above mean sea level."""
+def geojson(route: Route) -> str:
+    """A GeoJSON FeatureCollection: one LineString per route leg ``[lon, lat, alt]`` (the
+    straight segments flown, altitudes metres AMSL) and a Point per fire. Never NaN."""
+    sc = route.scenario
     feats = []
     for leg in route.legs:
-        g = to_geodetic(route.scenario, leg.waypoints, route.origin)
+        g = to_geodetic(sc, leg.waypoints, route.origin)
         feats.append({"type": "Feature",
                       "geometry": {"type": "LineString",
                                    "coordinates": [[round(float(p[1]), 9), round(float(p[0]), 9),
                                                     round(float(p[2]), 3)] for p in g]},
-                      "properties": {"target": leg.target, "waypoints": len(g),
-                                     "tolerance": leg.tolerance, "clear": leg.report.feasible,
+                      "properties": {"route": route.name, "leg": leg.name, "path": leg.kind,
+                                     "waypoints": len(g), "clear": leg.clear,
+                                     "min_slack": _finite(leg.report.min_slack),
                                      "altitude_datum": "metres above mean sea level"}})
-    for f in route.scenario.fires:
-        g = to_geodetic(route.scenario, f.position, route.origin)
+    for f in sc.fires:
+        g = to_geodetic(sc, f.position, route.origin)
         feats.append({"type": "Feature",
                       "geometry": {"type": "Point", "coordinates": [float(g[1]), float(g[0]),
                                                                     float(g[2])]},
                       "properties": {"fire": f.name,
                                      "altitude_datum": "metres above mean sea level"}})
-    return json.dumps({"type": "FeatureCollection", "features": feats})
+    try:
+        return json.dumps({"type": "FeatureCollection", "features": feats}, allow_nan=False)
+    except ValueError as e:  # pragma: no cover - coordinates are validated finite above
+        raise ExportError(f"geojson: {e}") from None
 
 
-def samples_csv(route: ExportedRoute) -> str:
-    """CSV of the dense samples: leg, target, i, x, y, z (local), lat, lon, alt (AMSL)."""
+def _finite(v: float) -> float | None:
+    return float(v) if math.isfinite(v) else None
+
+
+def samples_csv(route: Route) -> str:
+    """CSV of the dense flown samples: leg, target, path, i, x, y, z, lat, lon, alt_m."""
     buf = io.StringIO()
     w = csv.writer(buf)
-    w.writerow(["leg", "target", "i", "x", "y", "z", "lat", "lon", "alt_m"])
-    for k, (leg, s) in enumerate(zip(route.legs, route.dense), start=1):
-        g = to_geodetic(route.scenario, s, route.origin)
-        for i, (p, q) in enumerate(zip(s, g)):
-            w.writerow([k, leg.target, i, f"{p[0]:.6f}", f"{p[1]:.6f}", f"{p[2]:.6f}",
+    w.writerow(["leg", "target", "path", "i", "x", "y", "z", "lat", "lon", "alt_m"])
+    k = 0
+    for leg in route.legs:
+        if leg.kind in ("rtl", "land"):
+            continue
+        k += 1
+        g = to_geodetic(route.scenario, leg.dense, route.origin)
+        for i, (p, q) in enumerate(zip(leg.dense, g)):
+            w.writerow([k, leg.name, leg.kind, i, f"{p[0]:.6f}", f"{p[1]:.6f}", f"{p[2]:.6f}",
                         f"{q[0]:.9f}", f"{q[1]:.9f}", f"{q[2]:.3f}"])
     return buf.getvalue()
 
 
 WRITERS = {"qgc-wpl": qgc_wpl, "plan": qgc_plan, "geojson": geojson, "csv": samples_csv}
-SUFFIX = {"qgc-wpl": ".waypoints", "plan": ".plan", "geojson": ".geojson", "csv": ".csv"}
 
 
-def export_mission(mission: Mapping[str, Any], fmt: str, tolerance: float = 0.25,
-                   origin: Sequence[float] | None = None) -> tuple[str, ExportedRoute]:
-    """The text of ``mission`` in format ``fmt`` (one of :data:`FORMATS`) and its route."""
+def render(route: Route, fmt: str) -> str:
+    """The text of ``route`` in ``fmt`` (one of :data:`FORMATS`)."""
     if fmt not in WRITERS:
         raise ExportError(f"format: unknown format {fmt!r} (choose from {', '.join(FORMATS)})")
-    route = route_from_mission(mission, tolerance, origin)
-    return WRITERS[fmt](route), route
+    return WRITERS[fmt](route)
+
+
+def export_mission(mission: Any, fmt: str, tolerance: float = 0.25,
+                   origin: Sequence[float] | str | None = None,
+                   options: ExportOptions | None = None) -> tuple[str, Route]:
+    """The text of ``mission`` (a ``mission.json`` object) in ``fmt`` and its route.
+
+    Raises :class:`ExportError` / :class:`swarm.missionfile.MissionFormatError` for bad input;
+    a route that is not clear is still returned (``route.feasible`` False) for the caller to
+    refuse or, explicitly, write."""
+    if fmt not in WRITERS:
+        raise ExportError(f"format: unknown format {fmt!r} (choose from {', '.join(FORMATS)})")
+    opts = options or ExportOptions(tolerance=tolerance)
+    route = mission_route(mission, opts, origin)
+    return render(route, fmt), route
+
+
+def fleet_manifest(routes: Sequence[Route], files: Sequence[str], fmt: str,
+                   mission_file: str = "") -> dict[str, Any]:
+    """The fleet manifest (``fleet.json``): per route its file, UAV, fire, departure and
+    arrival (s from the common start), items, clearance verdict and reserve."""
+    out = []
+    for r, f in zip(routes, files):
+        out.append({"name": r.name, "file": f, "uav": r.info.get("uav"),
+                    "fire": r.info.get("fire"), "depart": r.delay,
+                    "arrive": r.info.get("arrive"), "items": len(r.items),
+                    "waypoints": int(sum(it.command in NAV_COMMANDS for it in r.items)),
+                    "clear": r.feasible, "reserve_m": round(r.reserve, 4),
+                    "return_altitude_m": r.return_alt_m,
+                    "home": [float(v) for v in _home_geo(r)]})
+    r0 = routes[0]
+    return {"fileType": "fireswarm-fleet", "version": 1, "mission": mission_file,
+            "format": fmt, "origin": list(r0.origin),
+            "start": "start every file at the same moment (t = 0, the locator's take-off); "
+                     "each member waits on the ground for its 'depart' seconds "
+                     "(MAV_CMD_NAV_DELAY) before it takes off",
+            "end": r0.options.end, "loiter_s": r0.options.loiter,
+            "accept_radius_m": r0.accept_radius, "routes": out}
+
+
+def export_fleet(mission: Any, fmt: str, options: ExportOptions | None = None,
+                 origin: Sequence[float] | str | None = None, mission_file: str = ""
+                 ) -> tuple[dict[str, str], list[Route]]:
+    """Texts of every route of the fleet (``{file name: text}``, the manifest
+    ``fleet.json`` last) and the routes."""
+    routes = fleet_routes(mission, options, origin)
+    files = {f"{r.name}{SUFFIX[fmt]}": render(r, fmt) for r in routes}
+    man = fleet_manifest(routes, list(files), fmt, mission_file)
+    files["fleet.json"] = json.dumps(man, indent=1, allow_nan=False) + "\n"
+    return files, routes
+
+
+def write_atomic(path: str | FilePath, text: str) -> FilePath:
+    """Write ``text`` to ``path`` through a unique temporary file in the same folder and an
+    atomic replace: a reader sees the old file or the new one, never half of one, and
+    concurrent writers never share a temporary file."""
+    p = FilePath(path)
+    fd, tmp = tempfile.mkstemp(prefix=f".{p.name}.", suffix=".tmp", dir=p.parent or ".")
+    try:
+        with os.fdopen(fd, "w") as f:
+            f.write(text)
+        os.replace(tmp, p)
+    except BaseException:
+        try:
+            os.unlink(tmp)
+        except OSError:
+            pass
+        raise
+    return p

@@ -24,7 +24,7 @@ from .allocation import fire_table
 from .planner import LegPlan, plan_leg
 from .scenario import Scenario
 
-__all__ = ["Leg", "MissionResult", "plan_mission", "REFINE_METHODS"]
+__all__ = ["FlownPath", "Leg", "MissionResult", "plan_mission", "REFINE_METHODS"]
 
 log = logging.getLogger(__name__)
 
@@ -37,6 +37,28 @@ PSO_SEEDS = 4
 #: Lateral offsets of the lifted lines (fractions of the leg's horizontal length; 0 is the
 #: straight line, the others bow out to either side), see :func:`trajopt.lifted_line`.
 LINE_OFFSETS = (0.0, 0.1, -0.1, 0.2, -0.2, 0.35, -0.35)
+
+
+@dataclass(frozen=True, eq=False)
+class FlownPath:
+    """A leg's flown path (:meth:`Leg.flown`): ``samples (K, 3)`` (scenario units), which path
+    they are (``kind``: "refined" or "pso"), and, when the refined path was passed over, the
+    check that refused it (``refused``: a :class:`trajopt.FeasibilityReport`, else None)."""
+
+    kind: str
+    samples: np.ndarray
+    refused: Any = None
+
+
+def _samples_of(p: Any) -> np.ndarray:
+    """Dense samples of a planned path (LegPlan / RefineResult) or a loaded PathRecord."""
+    s = getattr(p, "samples", None)
+    return np.asarray(s if s is not None else p.path.dense(), float)
+
+
+def _stored_verdict(p: Any) -> bool:
+    rep = getattr(p, "report", None)
+    return bool(rep.feasible if rep is not None else getattr(p, "feasible", False))
 
 
 @dataclass(frozen=True, eq=False)
@@ -53,6 +75,35 @@ class Leg:
     refined: Any = None
     refined_from: str = "pso"
     attempts: tuple[Any, ...] = ()
+    trajectory: Any = None  # a timed trajectory of the flown path, when one was made
+
+    def flown(self, env: Any = None) -> FlownPath:
+        """The flown path: the refined path when there is one and it is clear, else the PSO
+        path (docs/mission-format.md, "the flown path").
+
+        With ``env`` (an :class:`trajopt.Environment`) "clear" is judged here, by the dense
+        check of the straight segments between the samples
+        (:func:`trajopt.route.check_polyline`, spacing following the terrain), never by the
+        verdict stored with the path; without it, by the stored verdict.
+        """
+        r = self.refined
+        if r is None:
+            return FlownPath("pso", _samples_of(self.pso))
+        s = _samples_of(r)
+        if env is None:
+            if _stored_verdict(r):
+                return FlownPath("refined", s)
+            return FlownPath("pso", _samples_of(self.pso))
+        from trajopt.route import check_polyline
+
+        rep, _ = check_polyline(env, s, self.start, self.end)
+        if rep.feasible:
+            return FlownPath("refined", s)
+        return FlownPath("pso", _samples_of(self.pso), rep)
+
+    def flown_path(self, env: Any = None) -> np.ndarray:
+        """Samples ``(K, 3)`` of :meth:`flown` (the one rule for which path a leg flies)."""
+        return self.flown(env).samples
 
     @property
     def straight(self) -> float:
@@ -99,6 +150,24 @@ class MissionResult:
     preset: str = "paper"
     refine: str = "none"
     time_s: float = 0.0
+    dispatch: tuple[Any, ...] = ()  # member UAV flights (swarm.missionfile.DispatchRecord)
+    schema: int = 2  # mission.json schema version (swarm.missionfile.MISSION_SCHEMA)
+
+    @classmethod
+    def from_dict(cls, d: Any, source: str = "mission.json") -> MissionResult:
+        """A mission from ``mission.json``'s object (schema 1 or 2), every field it uses
+        validated: :class:`swarm.missionfile.MissionFormatError` (a ValueError) names the
+        field path and value otherwise. Loaded legs hold
+        :class:`swarm.missionfile.PathRecord` paths (samples and stored verdicts); ask
+        :meth:`Leg.flown` for the flown path. ``table`` is not rebuilt (None)."""
+        from .missionfile import mission_from_dict
+
+        return mission_from_dict(d, source)
+
+    def flown_paths(self) -> list[FlownPath]:
+        """Every leg's :meth:`Leg.flown`, judged again on this mission's scenario."""
+        env = self.scenario.environment
+        return [leg.flown(env) for leg in self.legs]
 
     @property
     def fires(self) -> list[dict[str, Any]]:
@@ -119,6 +188,7 @@ class MissionResult:
     def to_dict(self, samples: bool = True) -> dict[str, Any]:
         """``mission.json`` per DESIGN.md (scenario, seed, legs, fires, uavs) plus settings."""
         return {
+            "schema": self.schema,
             "scenario": self.scenario.to_dict(),
             "seed": self.seed,
             "preset": self.preset,

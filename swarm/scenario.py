@@ -286,6 +286,20 @@ class _V:
         return a
 
 
+def check_geo_origin(value: Any, key: str = "geo.origin", source: str = "scenario"
+                     ) -> tuple[float, float, float]:
+    """The ``[geo] origin`` rule: three finite numbers, latitude in [-90, 90] and longitude in
+    [-180, 180] (degrees WGS84), altitude in metres; ScenarioError naming ``key`` otherwise.
+    (Also what ``fireswarm export --origin`` is held to.)"""
+    v = _V(source)
+    geo = v.vector(value, key, 3)
+    if not -90 <= geo[0] <= 90:
+        raise v.fail(f"{key}[0]", "latitude must be in [-90, 90]", geo[0])
+    if not -180 <= geo[1] <= 180:
+        raise v.fail(f"{key}[1]", "longitude must be in [-180, 180]", geo[1])
+    return geo  # type: ignore[return-value]
+
+
 def _show(v: Any) -> str:
     s = repr(v) if not isinstance(v, float) else str(v)
     return s if len(s) <= 60 else s[:57] + "..."
@@ -365,11 +379,7 @@ def _parse(d: Mapping[str, Any], source: str, base_dir: str | FilePath | None = 
     geo = None
     if "geo" in d:
         g = v.table(d["geo"], "geo", ("origin",), ("origin",))
-        geo = v.vector(g["origin"], "geo.origin", 3)
-        if not -90 <= geo[0] <= 90:
-            raise v.fail("geo.origin[0]", "latitude must be in [-90, 90]", geo[0])
-        if not -180 <= geo[1] <= 180:
-            raise v.fail("geo.origin[1]", "longitude must be in [-180, 180]", geo[1])
+        geo = check_geo_origin(g["origin"], "geo.origin", source)
     return Scenario(name, env, start, tuple(fires), pl, units, scale, geo)
 
 

@@ -1,0 +1,246 @@
+"""Straight-segment routes: thinning a dense path to waypoints, and checking the segments.
+
+A ground station and an autopilot fly straight lines between waypoints, so the route that is
+handed out must itself keep the clearance margin, not only the dense path it came from
+(docs/exports.md). This module does three things:
+
+* :func:`rdp` - 3-D Ramer-Douglas-Peucker (Ramer 1972; Douglas & Peucker 1973): the fewest
+  samples such that every dropped sample lies within ``tolerance`` of its segment.
+* :func:`check_polyline` - the dense check of the straight segments between given points, at
+  a spacing that follows the terrain (:func:`segment_spacing`: a fraction of the narrowest
+  relief feature, never a fixed number), each point judged against the leg's endpoint-ramped
+  margin (:meth:`trajopt.environment.Environment.margin`) exactly as
+  :func:`trajopt.check_samples` judges a path.
+* :func:`thin_with_repair` - RDP, then every segment whose straight line cuts the margin is
+  split at the path sample nearest to its worst violation, until every segment is clear. If
+  the polyline through the samples themselves is clear, this always ends clear (at worst it
+  keeps every sample); the check is never relaxed.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from .constraints import CHECK_SPACING, TOL, FeasibilityReport, check_samples
+from .environment import Environment
+
+__all__ = ["SegmentCheck", "check_polyline", "rdp", "segment_spacing", "thin_with_repair",
+           "SPACING_PER_FEATURE"]
+
+Array = NDArray[np.float64]
+
+#: Check points per narrowest terrain feature (a Gaussian hill's smallest spread, or two grid
+#: cells of a heightmap): the segment check's spacing is ``feature_size / 20`` (capped at the
+#: dense check's 0.05 units), so a needle peak of spread 0.01 is sampled every 0.0005 units.
+SPACING_PER_FEATURE = 20
+#: Points handled per batch by :func:`check_polyline` (bounds memory on very fine spacings).
+_CHUNK = 200_000
+
+
+def segment_spacing(env: Environment) -> float:
+    """Spacing (length units) of the segment check on ``env``: ``min(0.05, feature / 20)``."""
+    fs = float(getattr(env.terrain, "feature_size", math.inf))
+    if not math.isfinite(fs) or fs <= 0:
+        return CHECK_SPACING
+    return min(CHECK_SPACING, fs / SPACING_PER_FEATURE)
+
+
+def rdp(points: ArrayLike, tolerance: float) -> NDArray[np.intp]:
+    """Ramer-Douglas-Peucker in 3-D: indices of ``points (K, 3)`` kept so that every dropped
+    point lies within ``tolerance`` of the segment between the kept points around it.
+
+    Iterative (no recursion limit); the first and last points are always kept.
+    """
+    p = np.asarray(points, float)
+    n = len(p)
+    if n <= 2:
+        return np.arange(n)
+    keep = np.zeros(n, bool)
+    keep[0] = keep[-1] = True
+    stack = [(0, n - 1)]
+    while stack:
+        i, j = stack.pop()
+        if j <= i + 1:
+            continue
+        a, b = p[i], p[j]
+        seg = b - a
+        L2 = float(seg @ seg)
+        q = p[i + 1 : j] - a
+        if L2 == 0.0:
+            d = np.linalg.norm(q, axis=1)
+        else:
+            t = np.clip(q @ seg / L2, 0.0, 1.0)
+            d = np.linalg.norm(q - t[:, None] * seg, axis=1)
+        k = int(np.argmax(d))
+        if d[k] > tolerance:
+            m = i + 1 + k
+            keep[m] = True
+            stack += [(i, m), (m, j)]
+    return np.nonzero(keep)[0]
+
+
+@dataclass(frozen=True)
+class SegmentCheck:
+    """The check of one straight segment ``a -> b``: its :class:`FeasibilityReport` (``where``
+    is the check point of least slack) and the spacing used."""
+
+    a: tuple[float, float, float]
+    b: tuple[float, float, float]
+    report: FeasibilityReport
+    spacing: float
+
+    @property
+    def clear(self) -> bool:
+        return self.report.feasible
+
+
+def _segment_points(a: Array, b: Array, spacing: float) -> Array:
+    n = max(1, int(math.ceil(float(np.linalg.norm(b - a)) / spacing)))
+    t = np.linspace(0.0, 1.0, n + 1)[:, None]
+    return a + t * (b - a)
+
+
+def check_segment(env: Environment, a: ArrayLike, b: ArrayLike, start: ArrayLike,
+                  end: ArrayLike, spacing: float | None = None, tol: float = TOL
+                  ) -> SegmentCheck:
+    """Dense check of the straight segment ``a -> b`` of the leg ``start -> end``."""
+    a, b = np.asarray(a, float), np.asarray(b, float)
+    h = segment_spacing(env) if spacing is None else float(spacing)
+    pts = _segment_points(a, b, h)
+    worst = None
+    for i in range(0, len(pts), _CHUNK):
+        worst = _merge(worst, check_samples(env, pts[i:i + _CHUNK + 1], start, end, tol))
+    assert worst is not None
+    return SegmentCheck(tuple(map(float, a)), tuple(map(float, b)), worst, h)
+
+
+def _rank(rep: FeasibilityReport) -> float:
+    return rep.min_slack if math.isfinite(rep.min_slack) else -math.inf
+
+
+def _merge(best: FeasibilityReport | None, other: FeasibilityReport) -> FeasibilityReport:
+    """One report for two chunks: the worst slack's point, counts summed."""
+    if best is None:
+        return other
+    lo, hi = (best, other) if _rank(best) <= _rank(other) else (other, best)
+    return FeasibilityReport(
+        feasible=best.feasible and other.feasible,
+        min_clearance=min(best.min_clearance, other.min_clearance),
+        min_slack=lo.min_slack, where=lo.where,
+        n_samples=best.n_samples + other.n_samples,
+        n_below_margin=best.n_below_margin + other.n_below_margin,
+        n_under_terrain=best.n_under_terrain + other.n_under_terrain,
+        n_out_of_bounds=best.n_out_of_bounds + other.n_out_of_bounds,
+        max_bound_violation=max(hi.max_bound_violation, lo.max_bound_violation),
+    )
+
+
+def check_polyline(env: Environment, points: ArrayLike, start: ArrayLike | None = None,
+                   end: ArrayLike | None = None, spacing: float | None = None,
+                   tol: float = TOL) -> tuple[FeasibilityReport, list[SegmentCheck]]:
+    """Check the straight segments through ``points (W, 3)`` of the leg ``start -> end``
+    (default: the first and last point). Returns the whole route's report (the worst
+    segment's point and slack, counts summed) and one :class:`SegmentCheck` per segment."""
+    p = np.asarray(points, float)
+    if p.ndim != 2 or p.shape[1] != 3 or len(p) < 2:
+        raise ValueError(f"points: need an array (W >= 2, 3), got shape {p.shape}")
+    s = p[0] if start is None else np.asarray(start, float)
+    e = p[-1] if end is None else np.asarray(end, float)
+    segs = [check_segment(env, a, b, s, e, spacing, tol) for a, b in zip(p[:-1], p[1:])]
+    rep = None
+    for c in segs:
+        rep = _merge(rep, c.report)
+    assert rep is not None
+    return rep, segs
+
+
+@dataclass(frozen=True)
+class Thinned:
+    """A thinned leg: ``indices`` into the dense samples, the ``waypoints (W, 3)`` they are,
+    the route's :class:`FeasibilityReport`, how many segments repair split (``splits``) and
+    how many consecutive waypoints ended closer than the merge distance (``close``)."""
+
+    indices: NDArray[np.intp]
+    waypoints: Array
+    report: FeasibilityReport
+    segments: tuple[SegmentCheck, ...]
+    splits: int
+    close: int
+
+    @property
+    def clear(self) -> bool:
+        return self.report.feasible
+
+
+def _merge_close(p: Array, idx: list[int], min_gap: float) -> list[int]:
+    """Drop interior waypoints closer than ``min_gap`` to the last one kept (the last point,
+    the leg's end, is never dropped: the interior point before it goes instead)."""
+    if min_gap <= 0 or len(idx) <= 2:
+        return idx
+    out = [idx[0]]
+    for k in idx[1:-1]:
+        if np.linalg.norm(p[k] - p[out[-1]]) >= min_gap:
+            out.append(k)
+    while len(out) > 1 and np.linalg.norm(p[idx[-1]] - p[out[-1]]) < min_gap:
+        out.pop()
+    return out + [idx[-1]]
+
+
+def thin_with_repair(env: Environment, samples: ArrayLike, tolerance: float,
+                     start: ArrayLike | None = None, end: ArrayLike | None = None,
+                     min_gap: float = 0.0, spacing: float | None = None,
+                     tol: float = TOL) -> Thinned:
+    """Thin ``samples (K, 3)`` of a leg to waypoints whose straight segments keep the margin.
+
+    RDP within ``tolerance``; waypoints closer than ``min_gap`` merged; then each segment
+    that the dense check (:func:`check_segment`) finds below the margin is split at the
+    sample nearest to its point of worst slack, and the new segments checked again, until
+    every segment is clear or a failing segment joins two consecutive samples (the samples'
+    own polyline is not clear: the result says so, ``clear = False``).
+    """
+    p = np.asarray(samples, float)
+    s = p[0] if start is None else np.asarray(start, float)
+    e = p[-1] if end is None else np.asarray(end, float)
+    h = segment_spacing(env) if spacing is None else float(spacing)
+    idx = _merge_close(p, [int(i) for i in rdp(p, tolerance)], min_gap)
+    cache: dict[tuple[int, int], SegmentCheck] = {}
+
+    def seg(i: int, j: int) -> SegmentCheck:
+        if (i, j) not in cache:
+            cache[(i, j)] = check_segment(env, p[i], p[j], s, e, h, tol)
+        return cache[(i, j)]
+
+    splits = 0
+    while True:
+        new = [idx[0]]
+        changed = False
+        for i, j in zip(idx[:-1], idx[1:]):
+            c = seg(i, j)
+            if not c.clear and j > i + 1:
+                w = np.asarray(c.report.where)
+                d = np.linalg.norm(p[i + 1:j] - w, axis=1)
+                if min_gap > 0:  # prefer samples at least min_gap from both ends
+                    far = ((np.linalg.norm(p[i + 1:j] - p[i], axis=1) >= min_gap)
+                           & (np.linalg.norm(p[i + 1:j] - p[j], axis=1) >= min_gap))
+                    if far.any():
+                        d = np.where(far, d, np.inf)
+                k = i + 1 + int(np.argmin(d))
+                new.append(k)
+                splits += 1
+                changed = True
+            new.append(j)
+        idx = new
+        if not changed:
+            break
+    segs = tuple(seg(i, j) for i, j in zip(idx[:-1], idx[1:]))
+    rep = None
+    for c in segs:
+        rep = _merge(rep, c.report)
+    assert rep is not None
+    wp = p[idx]
+    close = int((np.linalg.norm(np.diff(wp, axis=0), axis=1) < min_gap).sum()) if min_gap else 0
+    return Thinned(np.asarray(idx, np.intp), wp, rep, segs, splits, close)
