@@ -79,7 +79,7 @@ class Leg:
 
     def flown(self, env: Any = None) -> FlownPath:
         """The flown path: the refined path when there is one and it is clear, else the PSO
-        path (docs/mission-format.md, "the flown path").
+        path (docs/exports.md, "The flown path").
 
         With ``env`` (an :class:`trajopt.Environment`) "clear" is judged here, by the dense
         check of the straight segments between the samples

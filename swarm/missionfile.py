@@ -6,7 +6,7 @@ refused with one line naming its path and value, e.g.::
 
     mission.json: legs[2].pso.samples: expected a list of [x, y, z], got [[1, 2], ...]
 
-Schema versions (the ``"schema"`` key; docs/mission-format.md):
+Schema versions (the ``"schema"`` key; docs/exports.md, "Reading mission.json"):
 
 * 1 - files without the key (fireswarm before the flyable/swarm work): scenario, seed, legs
   with ``pso`` and optional ``refined`` blocks, fires, uavs.

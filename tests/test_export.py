@@ -1,8 +1,12 @@
-"""swarm.export: thinning, QGC WPL / .plan / GeoJSON / CSV read back by real parsers."""
+"""swarm.export: routes (take-off, speeds, waypoints, loiter, end) kept clear by thin-with-repair,
+read back by real parsers (pymavlink for QGC WPL), mission.json validated on load, unsafe
+output never written. The MAVSDK upload test is tests/test_export_mavsdk.py."""
 
 import csv
 import io
 import json
+import math
+import os
 
 import numpy as np
 import pymap3d
@@ -12,15 +16,28 @@ from hypothesis import strategies as st
 
 from swarm.cli import main
 from swarm.export import (
+    MAV_CMD_DO_CHANGE_SPEED,
+    MAV_CMD_NAV_DELAY,
+    MAV_CMD_NAV_LAND,
+    MAV_CMD_NAV_LOITER_TIME,
+    MAV_CMD_NAV_RETURN_TO_LAUNCH,
+    MAV_CMD_NAV_TAKEOFF,
     MAV_CMD_NAV_WAYPOINT,
     MAV_FRAME_GLOBAL_RELATIVE_ALT,
     ExportError,
+    ExportOptions,
+    export_fleet,
     export_mission,
     rdp,
+    write_atomic,
 )
-from swarm.mission import plan_mission
+from swarm.mission import MissionResult, plan_mission
+from swarm.missionfile import MissionFormatError
+from swarm.scenario import random_scenario
+from trajopt.route import check_polyline, segment_spacing, thin_with_repair
 
 ORIGIN = (46.55, 7.98, 1500.0)
+FIRES = ["F1", "F2", "F3", "F4", "F5"]
 
 
 @pytest.fixture(scope="module")
@@ -28,6 +45,31 @@ def mission_dict(paper):
     d = plan_mission(paper, seed=0, preset="constriction").to_dict()
     d["scenario"]["geo"] = {"origin": list(ORIGIN)}
     return d
+
+
+def _copy(d):
+    return json.loads(json.dumps(d))
+
+
+def dispatch_from_legs(d, speed=10.0, per_fire=2, stagger=12.5):
+    """A DESIGN-format ``dispatch`` built from a real mission's legs: ``per_fire`` members
+    for each of the first two fires, waiting at the start, flying the mission's flown paths
+    (start -> F1, and start -> F1 -> F2) at ``speed`` m/s, departures ``stagger`` s apart."""
+    m = MissionResult.from_dict(d)
+    scale = m.scenario.scale
+    paths = [leg.flown_path(m.scenario.environment) for leg in m.legs[:2]]
+    routes = [paths[0], np.vstack([paths[0], paths[1][1:]])]
+    out, uav = [], 0
+    for fire, pos in zip(FIRES[:2], routes):
+        s = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(pos, axis=0), axis=1))])
+        for j in range(per_fire):
+            dep = stagger * uav
+            t = dep + s * scale / speed
+            out.append({"uav": uav, "fire": fire, "base": pos[0].tolist(),
+                        "station": pos[-1].tolist(), "depart": dep, "arrive": float(t[-1]),
+                        "trajectory": {"t": t.tolist(), "position": pos.tolist()}})
+            uav += 1
+    return out
 
 
 def _seg_dist(p, a, b):
@@ -52,105 +94,412 @@ def _enu(lat, lon, alt):
     return np.array(pymap3d.geodetic2enu(lat, lon, alt, *ORIGIN))
 
 
-def test_qgc_wpl_parses_in_pymavlink_with_expected_count_and_coordinates(mission_dict, tmp_path):
+# --------------------------------------------------------------------------------------------
+# the route
+
+
+def test_route_structure_takeoff_speed_waypoints_end(mission_dict):
+    text, route = export_mission(mission_dict, "plan")
+    assert route.feasible
+    cmds = [it.command for it in route.items]
+    assert cmds[0] == MAV_CMD_NAV_TAKEOFF and cmds[1] == MAV_CMD_DO_CHANGE_SPEED
+    assert cmds[-1] == MAV_CMD_NAV_RETURN_TO_LAUNCH
+    tags = [it.tag for it in route.items if it.tag.startswith("F")]
+    assert tags == FIRES
+    # the take-off climbs straight up from home to the first waypoint's height
+    top, w1 = route.items[0].local, route.items[2].local
+    assert top[:2] == pytest.approx(route.home[:2]) and top[2] == pytest.approx(w1[2])
+    # every positioned item's local point is on the checked route, and the route is clear
+    for leg in route.legs:
+        rep, _ = check_polyline(route.scenario.environment, leg.waypoints, leg.start, leg.end,
+                                spacing=segment_spacing(route.scenario.environment) / 3)
+        assert rep.feasible, leg.name
+    # the return: a climb over F5 to the return altitude, which clears the ground home
+    ret = route.legs[-1]
+    assert ret.name == "return" and ret.clear
+    assert route.return_alt_m > 0
+
+
+def test_end_land_none_and_loiter(mission_dict):
+    _, land = export_mission(mission_dict, "plan", options=ExportOptions(end="land", loiter=12))
+    assert land.items[-1].command == MAV_CMD_NAV_LAND
+    loit = [it for it in land.items if it.command == MAV_CMD_NAV_LOITER_TIME]
+    assert [it.tag for it in loit] == FIRES and all(it.params[0] == 12 for it in loit)
+    _, none = export_mission(mission_dict, "plan", options=ExportOptions(end="none"))
+    assert none.items[-1].tag == "F5" and none.items[-1].command == MAV_CMD_NAV_WAYPOINT
+
+
+def test_qgc_wpl_parses_in_pymavlink_with_expected_items_and_coordinates(mission_dict, tmp_path):
     from pymavlink import mavwp
 
     text, route = export_mission(mission_dict, "qgc-wpl")
-    assert route.feasible
     f = tmp_path / "m.waypoints"
     f.write_text(text)
     lines = text.splitlines()
     assert lines[0] == "QGC WPL 110" and all(line.count("\t") == 11 for line in lines[1:])
     loader = mavwp.MAVWPLoader()
     n = loader.load(str(f))
-    pts, tags = route.waypoints()
-    assert n == loader.count() == len(pts) + 1  # home on line 0
-    assert 5 <= len(pts) <= 200  # tens of waypoints, not thousands
+    assert n == loader.count() == len(route.items) + 1  # home on line 0
     home = loader.wp(0)
     assert home.frame == 0 and (home.x, home.y) == pytest.approx(ORIGIN[:2], abs=1e-8)
-    for k in range(1, n):
+    for k, it in enumerate(route.items, start=1):
         w = loader.wp(k)
-        assert w.command == MAV_CMD_NAV_WAYPOINT and w.frame == MAV_FRAME_GLOBAL_RELATIVE_ALT
-        e, nn, _ = _enu(w.x, w.y, ORIGIN[2] + w.z)  # relative altitude above home (z = 0)
-        np.testing.assert_allclose([e, nn, w.z], pts[k - 1], atol=2e-3)
-    # every leg ends on its fire
-    ends = [i for i, t in enumerate(tags) if t]
-    assert [tags[i] for i in ends] == ["F1", "F2", "F3", "F4", "F5"]
-    np.testing.assert_allclose(pts[ends[-1]], [74, 73, 44], atol=1e-6)
+        assert (w.seq, w.command, w.frame) == (k, it.command, it.frame)
+        if it.local is not None and it.command != MAV_CMD_NAV_LAND:
+            assert w.frame == MAV_FRAME_GLOBAL_RELATIVE_ALT
+            e, nn, _ = _enu(w.x, w.y, ORIGIN[2] + w.z)  # relative altitude above home (z = 0)
+            np.testing.assert_allclose([e, nn, w.z], it.local, atol=2e-3)
+    assert 5 <= sum(it.command == MAV_CMD_NAV_WAYPOINT for it in route.items) <= 300
+    f5 = next(it for it in route.items if it.tag == "F5")
+    np.testing.assert_allclose(f5.local, [74, 73, 44], atol=1e-6)
 
 
-def test_thinned_route_is_checked_clear(mission_dict, paper):
-    from swarm.export import _densify
-    from trajopt import check_samples
-    from trajopt.constraints import CHECK_SPACING
-
-    _, route = export_mission(mission_dict, "csv")
-    for leg in route.legs:
-        assert leg.report.feasible and leg.tolerance <= 0.25
-        rep = check_samples(paper.environment, _densify(leg.waypoints, CHECK_SPACING / 2))
-        assert rep.feasible
-
-
-def test_plan_json_structure(mission_dict):
-    text, route = export_mission(mission_dict, "plan")
-    plan = json.loads(text)
-    assert plan["fileType"] == "Plan" and plan["version"] == 1
-    m = plan["mission"]
+def test_plan_json_states_vehicle_and_speeds(mission_dict):
+    d = _copy(mission_dict)
+    d["scenario"].pop("vehicle", None)
+    text, route = export_mission(d, "plan", options=ExportOptions(firmware="ardupilot"))
+    m = json.loads(text)["mission"]
+    assert json.loads(text)["fileType"] == "Plan"
+    assert m["firmwareType"] == 3 and m["vehicleType"] == 2
+    assert m["cruiseSpeed"] == m["hoverSpeed"] == 10.0  # [vehicle] default cruise_speed
     assert m["plannedHomePosition"][:2] == pytest.approx(ORIGIN[:2])
-    pts, _ = route.waypoints()
-    assert len(m["items"]) == len(pts)
-    for i, (it, p) in enumerate(zip(m["items"], pts), start=1):
-        assert it["type"] == "SimpleItem" and it["command"] == 16 and it["doJumpId"] == i
-        assert it["frame"] == 3 and len(it["params"]) == 7
-        lat, lon, alt = it["params"][4:]
-        np.testing.assert_allclose(_enu(lat, lon, ORIGIN[2] + alt), p, atol=2e-3)
+    assert len(m["items"]) == len(route.items)
+    for i, (it, r) in enumerate(zip(m["items"], route.items), start=1):
+        assert it["type"] == "SimpleItem" and it["doJumpId"] == i
+        assert it["command"] == r.command and len(it["params"]) == 7
+        if it["frame"] == 3 and it["command"] != MAV_CMD_NAV_LAND:
+            lat, lon, alt = it["params"][4:]
+            np.testing.assert_allclose(_enu(lat, lon, ORIGIN[2] + alt), r.local, atol=2e-3)
+    speeds = [it for it in m["items"] if it["command"] == MAV_CMD_DO_CHANGE_SPEED]
+    assert len(speeds) == 1 and speeds[0]["params"][:2] == [1.0, 10.0]  # ground speed, cruise
 
 
-def test_geojson_linestrings_lon_lat_alt(mission_dict):
+def test_speed_changes_follow_a_leg_trajectory(mission_dict):
+    """A leg trajectory (DESIGN format) that flies the first half of every leg at 4 m/s and
+    the rest at 11 m/s gives DO_CHANGE_SPEED items at those speeds where it changes."""
+    d = _copy(mission_dict)
+    m = MissionResult.from_dict(d)
+    t0 = 0.0
+    for leg, ld in zip(m.legs, d["legs"]):
+        pos = leg.flown_path(m.scenario.environment)
+        s = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(pos, axis=0), axis=1))])
+        v = np.where(s < s[-1] / 2, 4.0, 11.0)
+        dt = np.diff(s) / v[1:]
+        t = t0 + np.concatenate([[0.0], np.cumsum(dt)])
+        ld["trajectory"] = {"duration": float(t[-1] - t[0]), "t": t.tolist(),
+                            "position": pos.tolist()}
+        t0 = float(t[-1])
+    d["schema"] = 2
+    d["scenario"]["vehicle"] = {"kind": "multirotor", "cruise_speed": 8.0, "max_speed": 12.0}
+    _, route = export_mission(d, "plan")
+    sp = [it.params[1] for it in route.items if it.command == MAV_CMD_DO_CHANGE_SPEED]
+    # a segment's speed is its chord over the planned time (a mean where it straddles the
+    # change); every item is a material change from the one before
+    assert len(sp) >= 3
+    assert all(3.9 <= v <= 11.01 for v in sp)
+    assert all(abs(b - a) > max(0.15 * a, 0.5) for a, b in zip(sp[:-1], sp[1:]))
+    assert any(v == pytest.approx(4.0, abs=0.2) for v in sp)
+    assert any(v == pytest.approx(11.0, abs=0.2) for v in sp)
+    assert all(leg.timed for leg in route.legs if leg.name in FIRES)
+
+
+def test_geojson_linestrings_lon_lat_alt_never_nan(mission_dict):
     text, route = export_mission(mission_dict, "geojson")
-    g = json.loads(text)
-    assert g["type"] == "FeatureCollection"
+    g = json.loads(text, parse_constant=lambda c: pytest.fail(f"non-JSON constant {c}"))
     lines = [f for f in g["features"] if f["geometry"]["type"] == "LineString"]
     points = [f for f in g["features"] if f["geometry"]["type"] == "Point"]
-    assert len(lines) == 5 and len(points) == 5
+    assert len(lines) == len(route.legs) and len(points) == 5
     for f, leg in zip(lines, route.legs):
         c = np.asarray(f["geometry"]["coordinates"])
-        assert c.shape == (len(leg.waypoints), 3)
+        assert c.shape == (len(leg.waypoints), 3) and np.all(np.isfinite(c))
         assert "sea level" in f["properties"]["altitude_datum"]
         lon, lat, alt = c[-1]
         np.testing.assert_allclose(_enu(lat, lon, alt), leg.waypoints[-1], atol=2e-3)
-        assert -180 <= lon <= 180 and -90 <= lat <= 90
 
 
 def test_csv_samples(mission_dict):
     text, route = export_mission(mission_dict, "csv")
     rows = list(csv.DictReader(io.StringIO(text)))
-    assert len(rows) == sum(len(s) for s in route.dense) >= 5000
-    r = rows[-1]
-    assert r["target"] == "F5" and float(r["x"]) == pytest.approx(74, abs=1e-5)
+    fl = [leg for leg in route.legs if leg.name in FIRES]
+    assert len(rows) == sum(len(leg.dense) for leg in fl) >= 5000
+    assert rows[-1]["target"] == "F5" and float(rows[-1]["x"]) == pytest.approx(74, abs=1e-5)
 
 
-def test_missing_origin_and_bad_format(mission_dict):
-    d = json.loads(json.dumps(mission_dict))
+# --------------------------------------------------------------------------------------------
+# thin with repair
+
+
+def test_repair_makes_every_segment_clear_where_plain_rdp_cuts_the_margin(mission_dict, paper):
+    """A coarse RDP tolerance (5 units) cuts the margin on plain RDP; repair splits until
+    every straight segment is clear, without relaxing the check."""
+    env = paper.environment
+    m = MissionResult.from_dict(mission_dict)
+    cut = 0
+    for leg in m.legs:
+        s = leg.flown_path(env)
+        plain = s[rdp(s, 5.0)]
+        rep_plain, _ = check_polyline(env, plain, leg.start, leg.end)
+        cut += not rep_plain.feasible
+        th = thin_with_repair(env, s, 5.0, leg.start, leg.end)
+        assert th.clear and th.report.min_slack >= -1e-6
+        assert set(rdp(s, 5.0)) <= set(th.indices)
+    assert cut >= 1  # the repair had something to do
+
+
+def test_needle_peak_is_caught_by_the_terrain_following_spacing():
+    """A straight segment under a needle hill (spread 0.01) that a fixed 0.05 spacing steps
+    over is found not clear: the spacing follows the narrowest feature."""
+    from swarm.scenario import load_scenario
+
+    sc = load_scenario({"name": "needle", "workspace": {"lower": [0, 0, 0],
+                                                        "upper": [100, 100, 100]},
+                        "terrain": {"kind": "gaussian_hills", "base": 0.0, "hills": [
+                            {"center": [50.025, 50.0], "height": 90, "spread": [0.01, 0.01]}]},
+                        "start": {"position": [10, 50, 5]},
+                        "fires": [{"name": "F1", "position": [90, 50, 5]}]})
+    env = sc.environment
+    assert segment_spacing(env) <= 0.01 / 10
+    a, b = np.array([10.0, 50, 5]), np.array([90.0, 50, 5])
+    rep, _ = check_polyline(env, [a, b])
+    assert not rep.feasible and rep.n_under_terrain > 0
+    coarse, _ = check_polyline(env, [a, b], spacing=0.05)
+    assert coarse.feasible  # what a fixed spacing would have said
+
+
+@pytest.mark.parametrize("seed", [3, 11])
+def test_random_scenarios_export_clear(seed):
+    sc = random_scenario(seed, n_hills=(4, 8), n_fires=(2, 3))
+    d = plan_mission(sc, seed=0, preset="constriction").to_dict()
+    text, route = export_mission(d, "plan", origin=ORIGIN)
+    m = MissionResult.from_dict(d)
+    if all(leg.pso.feasible for leg in m.legs):
+        assert route.feasible, route.violations()
+    else:  # a leg the planner could not clear: refused, with the place said
+        assert not route.feasible and route.violations()
+
+
+# --------------------------------------------------------------------------------------------
+# mission.json validated on load
+
+
+def _bad_missions(d):
+    """(name, crafted mission dict, a fragment of the expected one-line error)."""
+    out = []
+    x = _copy(d); x["legs"] = "abc"; out.append(("legs-str", x, "legs: expected a non-empty list"))
+    x = _copy(d); x["legs"][1]["pso"]["samples"] = []; out.append(("empty", x, "legs[1].pso.samples"))
+    x = _copy(d); x["legs"][0]["pso"]["samples"] = [[1, 2]] * 5
+    out.append(("2-coord", x, "legs[0].pso.samples[0]: expected [x, y, z]"))
+    x = _copy(d); x["legs"][2]["pso"]["samples"][7] = [1e308, 0, 0]
+    out.append(("1e308", x, "legs[2].pso.samples[7]: lies far outside the workspace"))
+    x = _copy(d); s = x["legs"][3]["pso"]["samples"]; x["legs"][3]["pso"]["samples"] = s[:len(s) // 2]
+    out.append(("truncated", x, "does not end at its fire F4"))
+    x = _copy(d); x["legs"] = x["legs"][::-1]
+    out.append(("reversed", x, "legs[0].from: does not meet where the mission is (start)"))
+    x = _copy(d); x["legs"][2]["from"] = [0, 0, 0]; out.append(("join", x, "legs[2].from"))
+    x = _copy(d); x["schema"] = 7; out.append(("schema", x, "schema: unsupported version"))
+    x = _copy(d); x["legs"][0]["target"] = "F9"; out.append(("target", x, "legs[0].target"))
+    x = _copy(d); x["legs"][0]["pso"]["samples"][3][1] = float("nan")
+    out.append(("nan", x, "legs[0].pso.samples[3]: expected finite numbers"))
+    x = _copy(d); del x["legs"][0]["pso"]; out.append(("no-pso", x, "legs[0].pso: is required"))
+    x = _copy(d); x["dispatch"] = [{"uav": 0}]; out.append(("dispatch", x, "dispatch[0].fire"))
+    x = _copy(d); x["scenario"]["fires"] = 3; out.append(("scenario", x, "scenario: fires"))
+    return out
+
+
+def test_crafted_missions_refused_with_field_path(mission_dict):
+    for name, d, msg in _bad_missions(mission_dict):
+        with pytest.raises(MissionFormatError) as e:
+            MissionResult.from_dict(d)
+        assert msg in str(e.value), (name, str(e.value))
+        assert "\n" not in str(e.value)
+
+
+def test_crafted_missions_exit_2_one_line(mission_dict, tmp_path, capsys):
+    for name, d, msg in _bad_missions(mission_dict):
+        f = tmp_path / f"{name}.json"
+        f.write_text(json.dumps(d))
+        capsys.readouterr()
+        assert main(["export", str(f), "--format", "plan"]) == 2, name
+        err = capsys.readouterr().err.strip()
+        assert err.count("\n") == 0 and msg in err and "Traceback" not in err, (name, err)
+        assert not (tmp_path / f"{name}.plan").exists()
+    bad = tmp_path / "bad.json"
+    for text in ("{", "[1, 2]", "\x00\xff"):
+        bad.write_text(text)
+        assert main(["export", str(bad)]) == 2
+        assert capsys.readouterr().err.count("\n") == 1
+
+
+def test_schema_1_files_still_load(mission_dict):
+    d = _copy(mission_dict)
+    d.pop("schema", None)
+    m = MissionResult.from_dict(d)
+    assert m.schema == 1 and len(m.legs) == 5
+    assert MissionResult.from_dict(mission_dict).schema == 2
+
+
+def test_flown_path_rule_rechecks_instead_of_trusting_the_file(mission_dict, paper):
+    """A refined path wrongly flagged feasible (it runs along the ground) is not flown: the
+    export re-checks it and flies the clear PSO path."""
+    d = _copy(mission_dict)
+    leg = d["legs"][0]
+    a, b = np.asarray(leg["from"]), np.asarray(leg["to"])
+    t = np.linspace(0, 1, 400)[:, None]
+    bad = a + t * (b - a)
+    bad[1:-1, 2] = 0.0  # on the ground between the endpoints: under the margin
+    leg["refined"] = {"method": "nlp", "status": "Solve_Succeeded", "feasible": True,
+                      "length": 1.0, "samples": bad.tolist()}
+    m = MissionResult.from_dict(d)
+    fp = m.legs[0].flown(paper.environment)
+    assert fp.kind == "pso" and fp.refused is not None and not fp.refused.feasible
+    assert m.legs[0].flown().kind == "refined"  # the stored verdict alone would have flown it
+    _, route = export_mission(d, "plan")
+    assert route.feasible and route.legs[0].kind == "pso"
+
+
+# --------------------------------------------------------------------------------------------
+# the command: unsafe output never written, inputs checked
+
+
+def _unsafe(d):
+    """Every path of leg 2 along the ground (both flagged feasible): no clear path to fly."""
+    x = _copy(d)
+    leg = x["legs"][1]
+    a, b = np.asarray(leg["from"]), np.asarray(leg["to"])
+    t = np.linspace(0, 1, 500)[:, None]
+    p = a + t * (b - a)
+    p[1:-1, 2] = 0.0
+    leg["pso"]["samples"] = p.tolist()
+    leg.pop("refined", None)
+    return x
+
+
+def test_not_clear_writes_nothing_says_where_exit_3(mission_dict, tmp_path, capsys):
+    f = tmp_path / "m.json"
+    f.write_text(json.dumps(_unsafe(mission_dict)))
+    out = tmp_path / "q.waypoints"
+    assert main(["-q", "export", str(f), "--out", str(out)]) == 3
+    err = capsys.readouterr().err
+    assert not out.exists() and not list(tmp_path.glob("*.tmp"))
+    assert "leg F2" in err and "NOT CLEAR at (" in err and "lat " in err and "below the" in err
+    assert "nothing written" in err
+    assert main(["-q", "export", str(f), "--out", str(out), "--force"]) == 3
+    assert out.read_text().startswith("QGC WPL 110")
+
+
+def test_out_equal_to_input_refused(mission_dict, tmp_path, capsys):
+    f = tmp_path / "m.json"
+    text = json.dumps(mission_dict)
+    f.write_text(text)
+    assert main(["export", str(f), "--out", str(f)]) == 2
+    assert "input mission" in capsys.readouterr().err
+    assert main(["export", str(f), "--out", str(tmp_path / "." / "m.json")]) == 2
+    assert f.read_text() == text
+
+
+@pytest.mark.parametrize("origin, key", [("nan,7.1,900", "--origin[0]"),
+                                         ("91,7.1,900", "--origin[0]"),
+                                         ("46,400,900", "--origin[1]"),
+                                         ("46,7,inf", "--origin[2]"),
+                                         ("1,2", "--origin"), ("a,b,c", "--origin")])
+def test_origin_validated_like_the_scenario(mission_dict, tmp_path, capsys, origin, key):
+    d = _copy(mission_dict)
     del d["scenario"]["geo"]
+    f = tmp_path / "m.json"
+    f.write_text(json.dumps(d))
+    assert main(["export", str(f), "--origin", origin, "--format", "geojson"]) == 2
+    err = capsys.readouterr().err
+    assert key in err and err.count("\n") == 1
+    assert not (tmp_path / "m.geojson").exists()
     with pytest.raises(ExportError, match="no \\[geo\\] origin"):
-        export_mission(d, "qgc-wpl")
-    text, _ = export_mission(d, "qgc-wpl", origin=ORIGIN)
-    assert text.startswith("QGC WPL 110")
-    with pytest.raises(ExportError, match="format"):
-        export_mission(mission_dict, "kml")
+        export_mission(d, "plan")
 
 
-def test_cli_export(mission_dict, tmp_path, capsys):
+def test_huge_tolerance_is_repaired_not_written_unsafe(mission_dict, tmp_path):
+    f = tmp_path / "m.json"
+    f.write_text(json.dumps(mission_dict))
+    out = tmp_path / "q.w"
+    assert main(["-q", "export", str(f), "--tolerance", "1e9", "--out", str(out)]) == 0
+    _, route = export_mission(mission_dict, "qgc-wpl", tolerance=1e9)
+    assert route.feasible
+
+
+def test_cli_export_formats_and_options(mission_dict, tmp_path, capsys):
     f = tmp_path / "mission.json"
     f.write_text(json.dumps(mission_dict))
     assert main(["export", str(f)]) == 0
     assert (tmp_path / "mission.waypoints").read_text().startswith("QGC WPL 110")
-    assert main(["export", str(f), "--format", "plan", "--out", str(tmp_path / "x.plan")]) == 0
-    assert json.loads((tmp_path / "x.plan").read_text())["fileType"] == "Plan"
+    assert main(["export", str(f), "--format", "plan", "--out", str(tmp_path / "x.plan"),
+                 "--end", "land", "--loiter", "10", "--accept-radius", "3"]) == 0
+    plan = json.loads((tmp_path / "x.plan").read_text())
+    cmds = [it["command"] for it in plan["mission"]["items"]]
+    assert cmds[-1] == MAV_CMD_NAV_LAND and cmds.count(MAV_CMD_NAV_LOITER_TIME) == 5
+    assert {it["params"][1] for it in plan["mission"]["items"] if it["command"] == 16} == {3.0}
     capsys.readouterr()
-    assert main(["export", str(f), "--origin", "1,2"]) == 2
-    assert "--origin" in capsys.readouterr().err
-    bad = tmp_path / "bad.json"
-    bad.write_text("{")
-    assert main(["export", str(bad)]) == 2
+    assert main(["export", str(f), "--loiter", "-1"]) == 2
+    assert "loiter" in capsys.readouterr().err
+    assert main(["export", str(tmp_path / "nope.json")]) == 2
+
+
+def test_write_atomic_unique_temp_and_old_file_kept_on_failure(tmp_path):
+    p = tmp_path / "a.plan"
+    write_atomic(p, "one")
+    with pytest.raises(TypeError):
+        write_atomic(p, 123)  # the write fails half-way: the old file stays, no temp left
+    assert p.read_text() == "one" and os.listdir(tmp_path) == ["a.plan"]
+
+
+# --------------------------------------------------------------------------------------------
+# per-UAV exports
+
+
+def test_all_uavs_files_delays_and_manifest(mission_dict, tmp_path, capsys):
+    d = _copy(mission_dict)
+    d["schema"] = 2
+    d["dispatch"] = dispatch_from_legs(d)
+    files, routes = export_fleet(d, "plan", ExportOptions(loiter=20))
+    assert all(r.feasible for r in routes), [v for r in routes for v in r.violations()]
+    assert list(files)[0] == "locator.plan" and list(files)[-1] == "fleet.json"
+    for e in d["dispatch"]:
+        r = next(r for r in routes if r.info.get("uav") == e["uav"])
+        cmds = [it.command for it in r.items]
+        if e["depart"] > 0:
+            assert cmds[0] == MAV_CMD_NAV_DELAY and r.items[0].params[0] == e["depart"]
+            cmds = cmds[1:]
+        assert cmds[0] == MAV_CMD_NAV_TAKEOFF and cmds[-1] == MAV_CMD_NAV_RETURN_TO_LAUNCH
+        st_item = next(it for it in r.items if it.tag == e["fire"])
+        assert st_item.command == MAV_CMD_NAV_LOITER_TIME
+        np.testing.assert_allclose(st_item.local, e["station"], atol=1e-9)
+        assert r.items[0 if e["depart"] == 0 else 1].local[:2] == pytest.approx(e["base"][:2])
+    f = tmp_path / "m.json"
+    f.write_text(json.dumps(d))
+    out = tmp_path / "fleet"
+    assert main(["-q", "export", str(f), "--all-uavs", str(out), "--format", "qgc-wpl"]) == 0
+    names = sorted(os.listdir(out))
+    assert names == sorted(["fleet.json", "locator.waypoints"]
+                           + [f"uav{e['uav']:02d}.waypoints" for e in d["dispatch"]])
+    man = json.loads((out / "fleet.json").read_text())
+    assert man["fileType"] == "fireswarm-fleet" and len(man["routes"]) == 1 + len(d["dispatch"])
+    for r in man["routes"][1:]:
+        e = next(x for x in d["dispatch"] if x["uav"] == r["uav"])
+        assert r["depart"] == e["depart"] and r["fire"] == e["fire"] and r["clear"]
+        assert (out / r["file"]).read_text().startswith("QGC WPL 110")
+    # a mission without dispatch: one line, exit 2
+    capsys.readouterr()
+    f.write_text(json.dumps(mission_dict))
+    assert main(["export", str(f), "--all-uavs", str(tmp_path / "x")]) == 2
+    assert "dispatch" in capsys.readouterr().err
+    assert not (tmp_path / "x").exists()
+
+
+def test_all_uavs_unsafe_member_writes_nothing(mission_dict, tmp_path):
+    d = _copy(mission_dict)
+    d["dispatch"] = dispatch_from_legs(d)
+    pos = np.asarray(d["dispatch"][1]["trajectory"]["position"])
+    pos[1:-1, 2] = 0.0
+    d["dispatch"][1]["trajectory"]["position"] = pos.tolist()
+    f = tmp_path / "m.json"
+    f.write_text(json.dumps(d))
+    assert main(["-q", "export", str(f), "--all-uavs", str(tmp_path / "fleet")]) == 3
+    assert not (tmp_path / "fleet").exists()
+    assert math.isfinite(pos.sum())
