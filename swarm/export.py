@@ -330,6 +330,8 @@ class Route:
         descent of ``end = "land"`` is not counted: it ends on the ground)."""
         c = self.scenario.environment.clearance
         low = min(leg.report.min_clearance for leg in self.legs if leg.kind != "land")
+        if not math.isfinite(low):  # no point of the route is a full ramp from its ends
+            return float(min(leg.report.min_slack for leg in self.legs)) * self.scenario.scale
         return float(low - c) * self.scenario.scale
 
     def violations(self) -> list[str]:

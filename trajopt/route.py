@@ -20,7 +20,7 @@ handed out must itself keep the clearance margin, not only the dense path it cam
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -86,7 +86,8 @@ def rdp(points: ArrayLike, tolerance: float) -> NDArray[np.intp]:
 @dataclass(frozen=True)
 class SegmentCheck:
     """The check of one straight segment ``a -> b``: its :class:`FeasibilityReport` (``where``
-    is the check point of least slack) and the spacing used."""
+    is the check point of least slack; ``min_clearance`` is over the points at least the
+    clearance ramp from the leg's endpoints, +inf if there are none) and the spacing used."""
 
     a: tuple[float, float, float]
     b: tuple[float, float, float]
@@ -111,9 +112,10 @@ def check_segment(env: Environment, a: ArrayLike, b: ArrayLike, start: ArrayLike
     a, b = np.asarray(a, float), np.asarray(b, float)
     h = segment_spacing(env) if spacing is None else float(spacing)
     pts = _segment_points(a, b, h)
+    s0, e0 = np.asarray(start, float), np.asarray(end, float)
     worst = None
     for i in range(0, len(pts), _CHUNK):
-        worst = _merge(worst, check_samples(env, pts[i:i + _CHUNK + 1], start, end, tol))
+        worst = _merge(worst, _check_points(env, pts[i:i + _CHUNK + 1], s0, e0, tol))
     assert worst is not None
     return SegmentCheck(tuple(map(float, a)), tuple(map(float, b)), worst, h)
 
@@ -139,23 +141,59 @@ def _merge(best: FeasibilityReport | None, other: FeasibilityReport) -> Feasibil
     )
 
 
+def _check_points(env: Environment, q: Array, s0: Array, e0: Array, tol: float
+                  ) -> FeasibilityReport:
+    """:func:`check_samples` of points ``q`` of the leg ``s0 -> e0``, with ``min_clearance``
+    over the points a full clearance ramp from both endpoints only (+inf if none)."""
+    rep = check_samples(env, q, s0, e0, tol)
+    d_end = np.minimum(np.linalg.norm(q - s0, axis=1), np.linalg.norm(q - e0, axis=1))
+    full = d_end >= env.ramp
+    above = q[:, 2] - env.terrain.height(q[:, 0], q[:, 1])
+    mc = float(above[full].min()) if full.any() else math.inf
+    return replace(rep, min_clearance=mc)
+
+
 def check_polyline(env: Environment, points: ArrayLike, start: ArrayLike | None = None,
                    end: ArrayLike | None = None, spacing: float | None = None,
-                   tol: float = TOL) -> tuple[FeasibilityReport, list[SegmentCheck]]:
+                   tol: float = TOL) -> tuple[FeasibilityReport, NDArray[np.intp]]:
     """Check the straight segments through ``points (W, 3)`` of the leg ``start -> end``
-    (default: the first and last point). Returns the whole route's report (the worst
-    segment's point and slack, counts summed) and one :class:`SegmentCheck` per segment."""
+    (default: the first and last point), every segment densified at ``spacing`` (default
+    :func:`segment_spacing`). Returns the whole route's report (the worst point and slack,
+    counts summed) and the indices of the segments that are not clear. Vectorised over
+    segments, in batches of about 200,000 check points."""
     p = np.asarray(points, float)
     if p.ndim != 2 or p.shape[1] != 3 or len(p) < 2:
         raise ValueError(f"points: need an array (W >= 2, 3), got shape {p.shape}")
-    s = p[0] if start is None else np.asarray(start, float)
-    e = p[-1] if end is None else np.asarray(end, float)
-    segs = [check_segment(env, a, b, s, e, spacing, tol) for a, b in zip(p[:-1], p[1:])]
-    rep = None
-    for c in segs:
-        rep = _merge(rep, c.report)
+    s0 = p[0] if start is None else np.asarray(start, float)
+    e0 = p[-1] if end is None else np.asarray(end, float)
+    h = segment_spacing(env) if spacing is None else float(spacing)
+    a, b = p[:-1], p[1:]
+    n = np.maximum(1, np.ceil(np.linalg.norm(b - a, axis=1) / h)).astype(np.intp)
+    rep: FeasibilityReport | None = None
+    bad: list[int] = []
+    i = 0
+    while i < len(n):
+        j = i + 1
+        while j < len(n) and n[i:j + 1].sum() <= _CHUNK:
+            j += 1
+        if j == i + 1 and n[i] > _CHUNK:  # one long segment: checked in chunks
+            c = check_segment(env, a[i], b[i], s0, e0, h, tol).report
+            rep = _merge(rep, c)
+            if not c.feasible:
+                bad.append(i)
+            i = j
+            continue
+        seg = np.repeat(np.arange(i, j), n[i:j] + 1)
+        t = np.concatenate([np.linspace(0.0, 1.0, k + 1) for k in n[i:j]])[:, None]
+        q = a[seg] + t * (b[seg] - a[seg])
+        rep = _merge(rep, _check_points(env, q, s0, e0, tol))
+        slack = env.clearance_of(q, s0, e0)
+        out = env.workspace.violation(q)
+        fail = (slack < -tol) | ~np.isfinite(slack) | (out > tol)
+        bad += sorted(set(seg[fail].tolist()))
+        i = j
     assert rep is not None
-    return rep, segs
+    return rep, np.asarray(bad, np.intp)
 
 
 @dataclass(frozen=True)
