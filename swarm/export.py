@@ -555,7 +555,7 @@ def _locator_route(m: Any, o: tuple, veh: VehicleSpec, opts: ExportOptions) -> R
     gap = (veh.accept_radius if opts.accept_radius is None else opts.accept_radius) / sc.scale
     legs = []
     for leg in m.legs:
-        fp = leg.flown(sc.environment)
+        fp = leg.flown_path(sc.environment)
         a, b = np.asarray(leg.start, float), np.asarray(leg.end, float)
         # the trajectory's speeds are used only where it follows the flown samples
         legs.append(_thin(sc, leg.target, fp.kind, fp.samples, a, b, opts, gap,

@@ -57,7 +57,7 @@ def dispatch_from_legs(d, speed=10.0, per_fire=2, stagger=12.5):
     (start -> F1, and start -> F1 -> F2) at ``speed`` m/s, departures ``stagger`` s apart."""
     m = MissionResult.from_dict(d)
     scale = m.scenario.scale
-    paths = [leg.flown_path(m.scenario.environment) for leg in m.legs[:2]]
+    paths = [leg.flown_path(m.scenario.environment).samples for leg in m.legs[:2]]
     routes = [paths[0], np.vstack([paths[0], paths[1][1:]])]
     out, uav = [], 0
     for fire, pos in zip(FIRES[:2], routes):
@@ -181,7 +181,7 @@ def test_speed_changes_follow_a_leg_trajectory(mission_dict):
     m = MissionResult.from_dict(d)
     t0 = 0.0
     for leg, ld in zip(m.legs, d["legs"]):
-        pos = leg.flown_path(m.scenario.environment)
+        pos = leg.flown_path(m.scenario.environment).samples
         s = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(pos, axis=0), axis=1))])
         v = np.where(s < s[-1] / 2, 4.0, 11.0)
         dt = np.diff(s) / v[1:]
@@ -236,7 +236,7 @@ def test_repair_makes_every_segment_clear_where_plain_rdp_cuts_the_margin(missio
     m = MissionResult.from_dict(mission_dict)
     cut = 0
     for leg in m.legs:
-        s = leg.flown_path(env)
+        s = leg.flown_path(env).samples
         plain = s[rdp(s, 5.0)]
         rep_plain, _ = check_polyline(env, plain, leg.start, leg.end)
         cut += not rep_plain.feasible
@@ -350,9 +350,10 @@ def test_flown_path_rule_rechecks_instead_of_trusting_the_file(mission_dict, pap
     leg["refined"] = {"method": "nlp", "status": "Solve_Succeeded", "feasible": True,
                       "length": 1.0, "samples": bad.tolist()}
     m = MissionResult.from_dict(d)
-    fp = m.legs[0].flown(paper.environment)
+    fp = m.legs[0].flown_path(paper.environment)
     assert fp.kind == "pso" and fp.refused is not None and not fp.refused.feasible
-    assert m.legs[0].flown().kind == "refined"  # the stored verdict alone would have flown it
+    # the stored verdict alone would have flown it
+    assert m.legs[0].flown_path().kind == "refined" and m.legs[0].flown == "refined"
     _, route = export_mission(d, "plan")
     assert route.feasible and route.legs[0].kind == "pso"
 
