@@ -156,7 +156,9 @@ def test_qgc_wpl_parses_in_pymavlink_with_expected_items_and_coordinates(mission
 
 def test_plan_json_states_vehicle_and_speeds(mission_dict):
     d = _copy(mission_dict)
-    d["scenario"].pop("vehicle", None)
+    d["scenario"].pop("vehicle", None)  # the defaults of [vehicle]
+    for ld in d["legs"]:  # untimed legs: the vehicle's cruise speed throughout
+        ld.pop("trajectory", None)
     text, route = export_mission(d, "plan", options=ExportOptions(firmware="ardupilot"))
     m = json.loads(text)["mission"]
     assert json.loads(text)["fileType"] == "Plan"

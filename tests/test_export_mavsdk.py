@@ -14,6 +14,7 @@ import json
 import math
 import socket
 import threading
+import time
 
 import numpy as np
 import pytest
@@ -34,7 +35,7 @@ from swarm.mission import plan_mission
 
 mavsdk = pytest.importorskip("mavsdk")
 from mavsdk import ComponentType, Configuration, Mavsdk  # noqa: E402
-from mavsdk.plugins.mission_raw import MissionRaw  # noqa: E402
+from mavsdk.plugins.mission_raw import MissionRaw, MissionRawError  # noqa: E402
 from mavsdk.plugins.mission_raw_server import MissionRawServer  # noqa: E402
 
 from test_export import ORIGIN, dispatch_from_legs  # noqa: E402
@@ -68,7 +69,16 @@ def upload_plan(plan_text: str, timeout: float = 20.0):
         client = MissionRaw(system)
         imported = client.import_qgroundcontrol_mission_from_string(plan_text).mission_items
         assert len(imported) > 0
-        client.upload_mission(imported)  # raises MissionRawError unless the vehicle ACKs
+        for attempt in range(20):  # raises MissionRawError unless the vehicle ACKs
+            try:
+                client.upload_mission(imported)
+                break
+            except MissionRawError as e:
+                # right after discovery the ground station may not yet have the autopilot's
+                # AUTOPILOT_VERSION (its MISSION_INT capability): wait for it, then retry
+                if "INT_MESSAGES_NOT_SUPPORTED" not in str(e) or attempt == 19:
+                    raise
+                time.sleep(0.25)
         assert done.wait(timeout), "the autopilot side received no mission"
         result, received = got[-1]
         assert int(result) == 1  # MissionRawServerResult.SUCCESS
