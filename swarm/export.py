@@ -124,6 +124,8 @@ SPEED_FLOOR = 1.0
 ACCEPT_RADIUS = 2.0
 #: Lowest take-off altitude above home (m).
 MIN_TAKEOFF_M = 1.0
+#: Minimum take-off pitch (deg) a fixed wing is given (param 1 of MAV_CMD_NAV_TAKEOFF).
+TAKEOFF_PITCH = 15.0
 NAN = float("nan")
 
 
@@ -477,7 +479,9 @@ def _build(name: str, sc: Scenario, origin: tuple[float, float, float], veh: Veh
     zt = max(float(w1[2]), float(home[2]) + max(env.clearance, MIN_TAKEOFF_M / sc.scale))
     top = np.array([home[0], home[1], zt])
     legs[0] = _recheck(sc, first, np.vstack([home, top, first.waypoints[1:]]))
-    nav(MAV_CMD_NAV_TAKEOFF, top, tag="takeoff")
+    # param 1: minimum pitch (deg), used by fixed wings only (ArduPlane / PX4 take-off)
+    nav(MAV_CMD_NAV_TAKEOFF, top, TAKEOFF_PITCH if veh.kind == "fixed_wing" else 0.0,
+        tag="takeoff")
     for leg in legs:
         wps = leg.waypoints
         start = 2 if leg is legs[0] else 1  # leg 0: home, take-off top, then waypoints

@@ -506,3 +506,20 @@ def test_all_uavs_unsafe_member_writes_nothing(mission_dict, tmp_path):
     assert main(["-q", "export", str(f), "--all-uavs", str(tmp_path / "fleet")]) == 3
     assert not (tmp_path / "fleet").exists()
     assert math.isfinite(pos.sum())
+
+
+def test_fixed_wing_plan_type_radius_and_airspeed(mission_dict):
+    d = _copy(mission_dict)
+    d["scenario"]["vehicle"] = {"kind": "fixed_wing", "min_speed": 12.0, "cruise_speed": 16.0,
+                                "max_speed": 22.0, "min_turn_radius": 25.0}
+    for ld in d["legs"]:
+        ld.pop("trajectory", None)
+    text, route = export_mission(d, "plan")
+    m = json.loads(text)["mission"]
+    assert m["vehicleType"] == 1 and m["cruiseSpeed"] == 16.0
+    assert route.accept_radius == 25.0  # a fixed wing cannot meet waypoints closer than its turn
+    wps = [it for it in route.items if it.command == MAV_CMD_NAV_WAYPOINT]
+    assert all(it.params[1] == 25.0 for it in wps)
+    assert route.items[0].command == MAV_CMD_NAV_TAKEOFF and route.items[0].params[0] == 15.0
+    sp = [it for it in route.items if it.command == MAV_CMD_DO_CHANGE_SPEED]
+    assert sp[0].params[:2] == (0.0, 16.0)  # airspeed, cruise
