@@ -385,6 +385,10 @@ def _speeds_from(timed: Any, dense: Array, idx: NDArray[np.intp], scale: float
     s_traj = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(pos, axis=0), axis=1))])
     if s_traj[-1] <= 0 or s_dense[-1] <= 0:
         return None
+    # a wait before departure or after arrival (the vehicle still): times of the motion only
+    i0 = int(np.searchsorted(s_traj, 0.0, side="right")) - 1
+    i1 = int(np.searchsorted(s_traj, s_traj[-1], side="left")) + 1
+    s_traj, t = s_traj[i0:i1], t[i0:i1]
     tw = np.interp(s_dense[idx] / s_dense[-1] * s_traj[-1], s_traj, t)
     wp = dense[idx]
     chord = np.linalg.norm(np.diff(wp, axis=0), axis=1) * scale
@@ -575,13 +579,13 @@ def fleet_routes(mission: Any, options: ExportOptions | None = None,
     station if asked, end. The locator's route comes first."""
     opts = options or ExportOptions()
     m, o, veh = _load(mission, origin)
-    if not m.dispatch:
+    if not m.flights:
         raise ExportError("dispatch: the mission has no member UAV flights to export (no "
                           "'dispatch' entries in mission.json)")
     sc = m.scenario
     gap = (veh.accept_radius if opts.accept_radius is None else opts.accept_radius) / sc.scale
     routes = [_locator_route(m, o, veh, opts)]
-    for e in sorted(m.dispatch, key=lambda e: e.uav):
+    for e in sorted(m.flights, key=lambda e: e.uav):
         tr = e.trajectory
         a, b = np.asarray(e.base, float), np.asarray(e.station, float)
         leg = _thin(sc, e.fire, "dispatch", np.asarray(tr.position, float), a, b, opts, gap,

@@ -180,7 +180,8 @@ class MissionResult:
         the legs' flight times (the locator does not hover between legs; a multirotor
         stops at each fire, the time spent there is not counted)."""
         return float(sum(leg.duration for leg in self.legs))
-    dispatch: tuple[Any, ...] = ()  # member UAV flights (swarm.missionfile.DispatchRecord)
+    flights: tuple[Any, ...] = ()  # read back: mission.json's dispatch entries
+    #                                (swarm.missionfile.DispatchRecord)
     schema: int = SCHEMA  # the schema it was written in (read back: 1 or 2)
 
     @classmethod

@@ -319,4 +319,4 @@ def mission_from_dict(d: Any, source: str = "mission.json") -> Any:
         None, uavs if isinstance(uavs, int) and not isinstance(uavs, bool) else 20,
         str(d.get("preset", "paper")), str(d.get("refine", "none")),
         float(d["time_s"]) if isinstance(d.get("time_s"), (int, float)) else 0.0,
-        dispatch=tuple(dispatch), schema=int(schema))
+        flights=tuple(dispatch), schema=int(schema))

@@ -64,10 +64,12 @@ def dispatch_from_legs(d, speed=10.0, per_fire=2, stagger=12.5):
         s = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(pos, axis=0), axis=1))])
         for j in range(per_fire):
             dep = stagger * uav
-            t = dep + s * scale / speed
+            t, p = dep + s * scale / speed, pos
+            if j % 2:  # this one's trajectory also holds its wait on the ground from t = 0
+                t, p = np.concatenate([[0.0], t]), np.vstack([pos[:1], pos])
             out.append({"uav": uav, "fire": fire, "base": pos[0].tolist(),
                         "station": pos[-1].tolist(), "depart": dep, "arrive": float(t[-1]),
-                        "trajectory": {"t": t.tolist(), "position": pos.tolist()}})
+                        "trajectory": {"t": t.tolist(), "position": p.tolist()}})
             uav += 1
     return out
 
@@ -470,6 +472,9 @@ def test_all_uavs_files_delays_and_manifest(mission_dict, tmp_path, capsys):
             assert cmds[0] == MAV_CMD_NAV_DELAY and r.items[0].params[0] == e["depart"]
             cmds = cmds[1:]
         assert cmds[0] == MAV_CMD_NAV_TAKEOFF and cmds[-1] == MAV_CMD_NAV_RETURN_TO_LAUNCH
+        # the planned 10 m/s (chord over planned time, a little under on curved stretches)
+        sp = [it.params[1] for it in r.items if it.command == MAV_CMD_DO_CHANGE_SPEED]
+        assert sp and all(9.0 <= v <= 10.0 + 1e-9 for v in sp), sp
         st_item = next(it for it in r.items if it.tag == e["fire"])
         assert st_item.command == MAV_CMD_NAV_LOITER_TIME
         np.testing.assert_allclose(st_item.local, e["station"], atol=1e-9)
