@@ -528,3 +528,25 @@ def test_fixed_wing_plan_type_radius_and_airspeed(mission_dict):
     assert route.items[0].command == MAV_CMD_NAV_TAKEOFF and route.items[0].params[0] == 15.0
     sp = [it for it in route.items if it.command == MAV_CMD_DO_CHANGE_SPEED]
     assert sp[0].params[:2] == (0.0, 16.0)  # airspeed, cruise
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("scenario", ["yan2024", "random"])
+def test_default_flow_mission_then_export_plan_exits_0(scenario, tmp_path, capsys):
+    """`fireswarm mission && fireswarm export out/mission.json --format plan` (the README's
+    flow, default refinement) exits 0 with a clear route."""
+    spec = "yan2024"
+    if scenario == "random":
+        spec = str(tmp_path / "r.toml")
+        (tmp_path / "r.toml").write_text(random_scenario(5, n_hills=(4, 6), n_fires=2).to_toml())
+    out = tmp_path / "out"
+    rc = main(["-q", "mission", "--scenario", spec, "--out", str(out), "--no-figures"])
+    assert rc == 0
+    capsys.readouterr()
+    rc = main(["export", str(out / "mission.json"), "--format", "plan", "--origin",
+               "46.25,7.10,900"])
+    captured = capsys.readouterr()
+    assert rc == 0, captured.err
+    assert "clear" in captured.out and "NOT CLEAR" not in captured.err
+    plan = json.loads((out / "mission.plan").read_text())
+    assert plan["mission"]["items"][0]["command"] == MAV_CMD_NAV_TAKEOFF
