@@ -282,12 +282,13 @@ def _cmd_export(args: argparse.Namespace) -> int:
         out_dir = FilePath(args.all_uavs)
         if out_dir.exists() and not out_dir.is_dir():
             raise ValueError(f"--all-uavs: {args.all_uavs!r} exists and is not a folder")
-        files, routes = export_fleet(mission, args.format, opts, args.origin, str(src))
+        files, routes = export_fleet(mission, args.format, opts, args.origin, str(src),
+                                     src.parent)
         targets = [out_dir / name for name in files]
         if any(_same_file(t, src) for t in targets):
             raise ValueError(f"--all-uavs: would overwrite the input mission {str(src)!r}")
     else:
-        route = mission_route(mission, opts, args.origin)
+        route = mission_route(mission, opts, args.origin, src.name, src.parent)
         routes = [route]
         out = FilePath(args.out) if args.out else src.with_suffix(SUFFIX[args.format])
         if _same_file(out, src):

@@ -527,12 +527,13 @@ def _build(name: str, sc: Scenario, origin: tuple[float, float, float], veh: Veh
                  tuple(items), float(accept), ret_alt, float(delay))
 
 
-def _load(mission: Any, origin: Sequence[float] | str | None) -> tuple[Any, tuple, VehicleSpec]:
+def _load(mission: Any, origin: Sequence[float] | str | None, source: str = "mission.json",
+          base_dir: Any = None) -> tuple[Any, tuple, VehicleSpec]:
     from .mission import MissionResult
 
     # one way in: a planned MissionResult goes through its mission.json form as well
     raw = mission.to_dict() if isinstance(mission, MissionResult) else mission
-    m = MissionResult.from_dict(raw)
+    m = MissionResult.from_dict(raw, source, base_dir)
     sc = m.scenario
     if origin is not None:
         o = parse_origin(origin) if isinstance(origin, str) else parse_origin(list(origin))
@@ -551,10 +552,12 @@ def _load(mission: Any, origin: Sequence[float] | str | None) -> tuple[Any, tupl
 
 
 def mission_route(mission: Any, options: ExportOptions | None = None,
-                  origin: Sequence[float] | str | None = None) -> Route:
-    """The locating UAV's route from a ``mission.json`` object (or a MissionResult)."""
+                  origin: Sequence[float] | str | None = None, source: str = "mission.json",
+                  base_dir: Any = None) -> Route:
+    """The locating UAV's route from a ``mission.json`` object (or a MissionResult);
+    ``source`` names it in errors, ``base_dir`` is its folder (for a DEM named relatively)."""
     opts = options or ExportOptions()
-    m, o, veh = _load(mission, origin)
+    m, o, veh = _load(mission, origin, source, base_dir)
     return _locator_route(m, o, veh, opts)
 
 
@@ -572,13 +575,14 @@ def _locator_route(m: Any, o: tuple, veh: VehicleSpec, opts: ExportOptions) -> R
 
 
 def fleet_routes(mission: Any, options: ExportOptions | None = None,
-                 origin: Sequence[float] | str | None = None) -> list[Route]:
+                 origin: Sequence[float] | str | None = None, source: str = "mission.json",
+                 base_dir: Any = None) -> list[Route]:
     """One route per member UAV of ``mission.json``'s ``dispatch`` (docs/exports.md): wait on
     the ground until ``depart`` (MAV_CMD_NAV_DELAY), take off at its base, fly its
     trajectory's positions thinned with repair at the trajectory's speeds, loiter at its
     station if asked, end. The locator's route comes first."""
     opts = options or ExportOptions()
-    m, o, veh = _load(mission, origin)
+    m, o, veh = _load(mission, origin, source, base_dir)
     if not m.flights:
         raise ExportError("dispatch: the mission has no member UAV flights to export (no "
                           "'dispatch' entries in mission.json)")
@@ -749,11 +753,14 @@ def fleet_manifest(routes: Sequence[Route], files: Sequence[str], fmt: str,
 
 
 def export_fleet(mission: Any, fmt: str, options: ExportOptions | None = None,
-                 origin: Sequence[float] | str | None = None, mission_file: str = ""
-                 ) -> tuple[dict[str, str], list[Route]]:
+                 origin: Sequence[float] | str | None = None, mission_file: str = "",
+                 base_dir: Any = None) -> tuple[dict[str, str], list[Route]]:
     """Texts of every route of the fleet (``{file name: text}``, the manifest
     ``fleet.json`` last) and the routes."""
-    routes = fleet_routes(mission, options, origin)
+    if fmt not in WRITERS:
+        raise ExportError(f"format: unknown format {fmt!r} (choose from {', '.join(FORMATS)})")
+    name = FilePath(mission_file).name if mission_file else "mission.json"
+    routes = fleet_routes(mission, options, origin, name, base_dir)
     files = {f"{r.name}{SUFFIX[fmt]}": render(r, fmt) for r in routes}
     man = fleet_manifest(routes, list(files), fmt, mission_file)
     files["fleet.json"] = json.dumps(man, indent=1, allow_nan=False) + "\n"

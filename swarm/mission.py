@@ -185,15 +185,17 @@ class MissionResult:
     schema: int = SCHEMA  # the schema it was written in (read back: 1 or 2)
 
     @classmethod
-    def from_dict(cls, d: Any, source: str = "mission.json") -> MissionResult:
+    def from_dict(cls, d: Any, source: str = "mission.json",
+                  base_dir: Any = None) -> MissionResult:
         """A mission from ``mission.json``'s object (schema 1 or 2), every field it uses
         validated: :class:`swarm.missionfile.MissionFormatError` (a ValueError) names the
         field path and value otherwise. Loaded legs hold
         :class:`swarm.missionfile.PathRecord` paths (samples and stored verdicts); ask
-        :meth:`Leg.flown_path` for the flown path. ``table`` is not rebuilt (None)."""
+        :meth:`Leg.flown_path` for the flown path. ``table`` is not rebuilt (None);
+        ``base_dir`` (the file's folder) resolves a DEM file the scenario names relatively."""
         from .missionfile import mission_from_dict
 
-        return mission_from_dict(d, source)
+        return mission_from_dict(d, source, base_dir)
 
     def flown_paths(self) -> list[FlownPath]:
         """Every leg's :meth:`Leg.flown_path`, judged again on this mission's scenario."""

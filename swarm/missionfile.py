@@ -156,8 +156,8 @@ class _R:
                     or len(p) != 3 or any(isinstance(c, bool) or not isinstance(c, (int, float))
                                           for c in p)), None)
         if bad is not None:
-            raise self.fail(f"{path}[{bad}]", "expected [x, y, z] (samples are a list of [x, y, z])",
-                            v[bad])
+            raise self.fail(f"{path}[{bad}]",
+                            "expected [x, y, z] (samples are a list of [x, y, z])", v[bad])
         a = np.asarray(v, dtype=float)
         fin = np.isfinite(a).all(axis=1)
         if not fin.all():
@@ -212,16 +212,17 @@ def _path(r: _R, d: Any, path: str, lo: Array, hi: Array, method: str) -> PathRe
                       st if isinstance(st, str) else "")
 
 
-def _scenario(r: _R, d: Any) -> tuple[Any, Mapping[str, Any]]:
+def _scenario(r: _R, d: Any, base_dir: Any = None) -> tuple[Any, Mapping[str, Any]]:
     """The mission's scenario, validated by the scenario loader; keys this version's
     :class:`Scenario` does not hold yet (``vehicle``, ``fleet``) are set aside."""
-    from .scenario import Scenario, ScenarioError, load_scenario
+    from .scenario import Scenario, ScenarioError
 
     sd = r.table(d, "scenario")
     known = {f.name for f in fields(Scenario)}
     aside = {k: sd[k] for k in ("vehicle", "fleet") if k in sd and k not in known}
     try:
-        sc = load_scenario({k: v for k, v in sd.items() if k not in aside})
+        sc = Scenario.from_dict({k: v for k, v in sd.items() if k not in aside}, "scenario",
+                                base_dir)
     except ScenarioError as e:
         msg = str(e)
         raise MissionFormatError(f"{r.source}: scenario: "
@@ -229,9 +230,10 @@ def _scenario(r: _R, d: Any) -> tuple[Any, Mapping[str, Any]]:
     return sc, aside
 
 
-def mission_from_dict(d: Any, source: str = "mission.json") -> Any:
+def mission_from_dict(d: Any, source: str = "mission.json", base_dir: Any = None) -> Any:
     """A :class:`swarm.mission.MissionResult` from a ``mission.json`` object (schema 1 or 2),
-    every used field validated (:class:`MissionFormatError` naming its path otherwise)."""
+    every used field validated (:class:`MissionFormatError` naming its path otherwise).
+    ``base_dir`` (the mission file's folder) resolves a DEM file named relatively."""
     from .mission import Leg, MissionResult
 
     r = _R(source)
@@ -240,7 +242,7 @@ def mission_from_dict(d: Any, source: str = "mission.json") -> Any:
     if isinstance(schema, bool) or schema not in SCHEMAS:
         raise r.fail("schema", f"unsupported version (this fireswarm reads "
                      f"{', '.join(map(str, SCHEMAS))})", schema)
-    sc, _ = _scenario(r, d["scenario"])
+    sc, _ = _scenario(r, d["scenario"], base_dir)
     ws = sc.workspace
     lo, hi = np.asarray(ws.lower, float), np.asarray(ws.upper, float)
     tol = POINT_TOL * max(1.0, float(np.max(hi - lo)))
