@@ -34,7 +34,8 @@ from swarm.export import (
 from swarm.mission import MissionResult, plan_mission
 from swarm.missionfile import MissionFormatError
 from swarm.scenario import random_scenario
-from trajopt.route import check_polyline, segment_spacing, thin_with_repair
+from trajopt import check_samples
+from trajopt.route import check_polyline, segment_spacing, slope_bound, thin_with_repair
 
 ORIGIN = (46.55, 7.98, 1500.0)
 FIRES = ["F1", "F2", "F3", "F4", "F5"]
@@ -266,8 +267,34 @@ def test_needle_peak_is_caught_by_the_terrain_following_spacing():
     a, b = np.array([10.0, 50, 5]), np.array([90.0, 50, 5])
     rep, _ = check_polyline(env, [a, b])
     assert not rep.feasible and rep.n_under_terrain > 0
+    # what a fixed 0.05 spacing sees: every check point clear (the peak falls between two)
+    pts = a + np.linspace(0, 1, 1601)[:, None] * (b - a)
+    assert check_samples(env, pts, a, b).feasible
+    # and even at that spacing the Lipschitz bound between check points finds the peak
     coarse, _ = check_polyline(env, [a, b], spacing=0.05)
-    assert coarse.feasible  # what a fixed spacing would have said
+    assert not coarse.feasible and coarse.n_under_terrain > 0
+
+
+def test_lipschitz_bound_closes_the_gaps_between_check_points(paper):
+    """slope_bound is a true bound of the slack's rate of change (random segments), and a
+    verdict of clear holds at 50x the check's density."""
+    env = paper.environment
+    L = slope_bound(env)
+    rng = np.random.default_rng(0)
+    for _ in range(200):
+        p = rng.uniform([0, 0, 0], [100, 100, 100], (2, 3))
+        q = p[0] + np.linspace(0, 1, 2001)[:, None] * (p[1] - p[0])
+        s = env.clearance_of(q, [0, 0, 0], [74, 73, 44])
+        rate = np.abs(np.diff(s)) / np.linalg.norm(np.diff(q, axis=0), axis=1)
+        assert rate.max() <= L
+    m = plan_mission(paper, seed=1, preset="constriction")
+    for leg in m.legs:
+        s = leg.pso.path.dense()
+        rep, _ = check_polyline(env, s, leg.start, leg.end)
+        if rep.feasible:
+            fine = np.vstack([a + np.linspace(0, 1, 51)[:, None] * (b - a)
+                              for a, b in zip(s[:-1], s[1:])])
+            assert check_samples(env, fine, leg.start, leg.end).feasible
 
 
 @pytest.mark.parametrize("seed", [3, 11])

@@ -10,7 +10,9 @@ handed out must itself keep the clearance margin, not only the dense path it cam
   a spacing that follows the terrain (:func:`segment_spacing`: a fraction of the narrowest
   relief feature, never a fixed number), each point judged against the leg's endpoint-ramped
   margin (:meth:`trajopt.environment.Environment.margin`) exactly as
-  :func:`trajopt.check_samples` judges a path.
+  :func:`trajopt.check_samples` judges a path; on Gaussian hills the gaps between check
+  points are closed by a Lipschitz bound of the slack (:func:`slope_bound`), bisecting where
+  the bound does not yet prove the margin, so the verdict holds between the points too.
 * :func:`thin_with_repair` - RDP, then every segment whose straight line cuts the margin is
   split at the path sample nearest to its worst violation, until every segment is clear. If
   the polyline through the samples themselves is clear, this always ends clear (at worst it
@@ -28,8 +30,8 @@ from numpy.typing import ArrayLike, NDArray
 from .constraints import CHECK_SPACING, TOL, FeasibilityReport, check_samples
 from .environment import Environment
 
-__all__ = ["SegmentCheck", "check_polyline", "rdp", "segment_spacing", "thin_with_repair",
-           "SPACING_PER_FEATURE"]
+__all__ = ["SegmentCheck", "check_polyline", "rdp", "segment_spacing", "slope_bound",
+           "thin_with_repair", "SPACING_PER_FEATURE", "CERTIFY_MAX_POINTS"]
 
 Array = NDArray[np.float64]
 
@@ -39,6 +41,10 @@ Array = NDArray[np.float64]
 SPACING_PER_FEATURE = 20
 #: Points handled per batch by :func:`check_polyline` (bounds memory on very fine spacings).
 _CHUNK = 200_000
+#: Most extra points the Lipschitz certification (:func:`_certify`) evaluates per batch; a
+#: route that needs more (one that runs along the margin within ~1e-6 for a long way) is
+#: not certified, so not called clear.
+CERTIFY_MAX_POINTS = 4_000_000
 
 
 def segment_spacing(env: Environment) -> float:
@@ -47,6 +53,60 @@ def segment_spacing(env: Environment) -> float:
     if not math.isfinite(fs) or fs <= 0:
         return CHECK_SPACING
     return min(CHECK_SPACING, fs / SPACING_PER_FEATURE)
+
+
+def slope_bound(env: Environment) -> float | None:
+    """An upper bound on how fast the clearance slack ``z - Z(x, y) - margin`` changes per
+    unit of 3-D distance, or None when the terrain gives no analytic bound (a heightmap).
+
+    For Gaussian hills (Eq. 1) a term ``h exp(-(u/a)^2 - (v/b)^2)`` has a gradient of norm at
+    most ``|h| sqrt(2/e) / min(a, b)``, so ``|grad Z| <= G``, the sum over the hills; along a
+    unit direction ``(dxy, dz)`` the slack then changes by at most ``sqrt(1 + G^2)``, plus
+    ``clearance / ramp`` for the ramped margin.
+    """
+    hills = getattr(env.terrain, "hills", None)
+    if hills is None:
+        return None
+    g = sum(abs(float(h.height)) * math.sqrt(2.0 / math.e) / min(map(float, h.spread))
+            for h in hills)
+    return math.sqrt(1.0 + g * g) + env.clearance / env.ramp
+
+
+def _certify(env: Environment, q: Array, slack: Array, pair: NDArray[np.bool_], s0: Array,
+             e0: Array, tol: float, rounds: int = 64) -> tuple[Array, bool]:
+    """Close the gaps between check points with the Lipschitz bound of :func:`slope_bound`.
+
+    Between consecutive check points ``q[k], q[k + 1]`` (where ``pair[k]``: the same
+    segment) at distance ``h``, the slack is at least ``(s_k + s_k+1 - L h) / 2``. Intervals
+    where that bound is below ``-tol`` are bisected (vectorised, ``rounds`` times at most)
+    until each is certified or a point below the margin is found. Returns the points found
+    below the margin ``(V, 3)`` and whether every interval was settled."""
+    L = slope_bound(env)
+    if L is None or len(q) < 2:
+        return np.empty((0, 3)), True
+    a, b = q[:-1][pair], q[1:][pair]
+    sa, sb = slack[:-1][pair], slack[1:][pair]
+    found = []
+    spent = 0
+    for _ in range(rounds):
+        h = np.linalg.norm(b - a, axis=1)
+        open_ = (sa >= -tol) & (sb >= -tol) & ((sa + sb - L * h) / 2.0 < -tol)
+        if not open_.any():
+            return (np.vstack(found) if found else np.empty((0, 3))), True
+        spent += int(open_.sum())
+        if spent > CERTIFY_MAX_POINTS:
+            break
+        a, b, sa, sb = a[open_], b[open_], sa[open_], sb[open_]
+        m = 0.5 * (a + b)
+        sm = env.clearance_of(m, s0, e0)
+        bad = ~(sm >= -tol)
+        if bad.any():
+            found.append(m[bad])
+        keep = ~bad
+        a, b, sa, sb, m, sm = a[keep], b[keep], sa[keep], sb[keep], m[keep], sm[keep]
+        a, b = np.vstack([a, m]), np.vstack([m, b])
+        sa, sb = np.concatenate([sa, sm]), np.concatenate([sm, sb])
+    return (np.vstack(found) if found else np.empty((0, 3))), False
 
 
 def rdp(points: ArrayLike, tolerance: float) -> NDArray[np.intp]:
@@ -141,11 +201,21 @@ def _merge(best: FeasibilityReport | None, other: FeasibilityReport) -> Feasibil
     )
 
 
-def _check_points(env: Environment, q: Array, s0: Array, e0: Array, tol: float
-                  ) -> FeasibilityReport:
+def _check_points(env: Environment, q: Array, s0: Array, e0: Array, tol: float,
+                  pair: NDArray[np.bool_] | None = None) -> FeasibilityReport:
     """:func:`check_samples` of points ``q`` of the leg ``s0 -> e0``, with ``min_clearance``
-    over the points a full clearance ramp from both endpoints only (+inf if none)."""
+    over the points a full clearance ramp from both endpoints only (+inf if none), and the
+    gaps between consecutive points (``pair[k]``: ``q[k]`` and ``q[k + 1]`` are on one
+    straight segment; default all) closed by the Lipschitz bound (:func:`_certify`)."""
+    if pair is None:
+        pair = np.ones(max(len(q) - 1, 0), bool)
+    slack = env.clearance_of(q, s0, e0)
+    found, settled = _certify(env, q, slack, pair, s0, e0, tol)
+    if len(found):
+        q = np.vstack([q, found])
     rep = check_samples(env, q, s0, e0, tol)
+    if not settled:
+        rep = replace(rep, feasible=False)
     d_end = np.minimum(np.linalg.norm(q - s0, axis=1), np.linalg.norm(q - e0, axis=1))
     full = d_end >= env.ramp
     above = q[:, 2] - env.terrain.height(q[:, 0], q[:, 1])
@@ -186,11 +256,12 @@ def check_polyline(env: Environment, points: ArrayLike, start: ArrayLike | None 
         seg = np.repeat(np.arange(i, j), n[i:j] + 1)
         t = np.concatenate([np.linspace(0.0, 1.0, k + 1) for k in n[i:j]])[:, None]
         q = a[seg] + t * (b[seg] - a[seg])
-        rep = _merge(rep, _check_points(env, q, s0, e0, tol))
-        slack = env.clearance_of(q, s0, e0)
-        out = env.workspace.violation(q)
-        fail = (slack < -tol) | ~np.isfinite(slack) | (out > tol)
-        bad += sorted(set(seg[fail].tolist()))
+        pair = seg[:-1] == seg[1:]
+        r = _check_points(env, q, s0, e0, tol, pair)
+        rep = _merge(rep, r)
+        if not r.feasible:  # which segments: checked one by one (rare: a failing route)
+            bad += [k for k in range(i, j)
+                    if not check_segment(env, a[k], b[k], s0, e0, h, tol).clear]
         i = j
     assert rep is not None
     return rep, np.asarray(bad, np.intp)
