@@ -96,26 +96,27 @@ def _build_parser() -> argparse.ArgumentParser:
                        "speed changes, waypoints, optional loiter at each fire, then return "
                        "or land, as QGC WPL 110, a QGroundControl .plan, GeoJSON or CSV. "
                        "Exit status: 0 written and clear; 2 bad input; 3 the route is not "
-                       "clear (nothing written unless --force). See docs/exports.md.",
-                       formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+                       "clear (nothing written unless --force). See docs/exports.md.")
     x.add_argument("mission", help="a mission.json written by 'fireswarm mission'")
-    x.add_argument("--format", choices=("qgc-wpl", "plan", "geojson", "csv"), default="qgc-wpl")
+    x.add_argument("--format", choices=("qgc-wpl", "plan", "geojson", "csv"), default="qgc-wpl",
+                   help="default: qgc-wpl")
     x.add_argument("--out", default=None,
                    help="file to write (default: next to the mission, by format)")
     x.add_argument("--tolerance", type=float, default=0.25,
-                   help="thinning (RDP) tolerance in scenario units")
+                   help="thinning (RDP) tolerance in scenario units (default: 0.25)")
     x.add_argument("--origin", default=None, metavar="LAT,LON,ALT",
                    help="geodetic origin of the local (0, 0, 0) if the scenario has none")
     x.add_argument("--end", choices=("rtl", "land", "none"), default="rtl",
                    help="after the last fire: climb to a terrain-clear return altitude and "
-                   "return to launch, land there, or stop")
+                   "return to launch, land there, or stop (default: rtl)")
     x.add_argument("--loiter", type=float, default=0.0, metavar="SECONDS",
-                   help="loiter this long at each fire (MAV_CMD_NAV_LOITER_TIME); 0 flies on")
+                   help="loiter this long at each fire (MAV_CMD_NAV_LOITER_TIME; default 0: "
+                   "fly on)")
     x.add_argument("--accept-radius", type=float, default=None, metavar="M",
                    help="waypoint acceptance radius in metres; closer waypoints are merged "
                    "(default: 2 m, a fixed wing's min_turn_radius if larger)")
     x.add_argument("--firmware", choices=("px4", "ardupilot", "generic"), default="px4",
-                   help=".plan firmwareType")
+                   help=".plan firmwareType (default: px4)")
     x.add_argument("--all-uavs", default=None, metavar="DIR",
                    help="write one file per UAV of the mission's dispatch (and the locator) "
                    "into DIR, plus DIR/fleet.json")
