@@ -31,7 +31,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 __all__ = ["DispatchRecord", "MISSION_SCHEMA", "SCHEMAS", "MissionFormatError", "PathRecord",
-           "TimedPath", "mission_from_dict"]
+           "SampledPath", "StoredVerdict", "TimedPath", "mission_from_dict"]
 
 Array = NDArray[np.float64]
 
@@ -47,10 +47,45 @@ class MissionFormatError(ValueError):
 
 
 @dataclass(frozen=True, eq=False)
+class SampledPath:
+    """A path known by its samples only ``(K, 3)``: what :attr:`PathRecord.path` gives, so
+    that code written for planned paths (``leg.best_path.length``, ``.dense()``) reads a
+    loaded mission too."""
+
+    samples: Array
+
+    @property
+    def start(self) -> Array:
+        return self.samples[0]
+
+    @property
+    def end(self) -> Array:
+        return self.samples[-1]
+
+    @property
+    def length(self) -> float:
+        """Arc length of the polyline through the samples."""
+        return float(np.linalg.norm(np.diff(self.samples, axis=0), axis=1).sum())
+
+    def dense(self, *_args: Any, **_kw: Any) -> Array:
+        """The stored samples (they are the path's dense form)."""
+        return self.samples
+
+
+@dataclass(frozen=True)
+class StoredVerdict:
+    """The check verdict as written in ``mission.json`` (``feasible``, ``min_clearance``)."""
+
+    feasible: bool
+    min_clearance: float
+
+
+@dataclass(frozen=True, eq=False)
 class PathRecord:
     """A path as ``mission.json`` holds it: ``samples (K, 3)`` (scenario units), the stored
     ``length``, ``feasible`` verdict and ``min_clearance`` (as written; not trusted by the
-    export), ``method`` ("pso", "nlp", "scp") and ``status``."""
+    export), ``method`` ("pso", "nlp", "scp") and ``status``. ``path`` and ``report`` give
+    the planned-path interface (:class:`SampledPath`, the stored verdict)."""
 
     samples: Array
     method: str = "pso"
@@ -58,6 +93,14 @@ class PathRecord:
     feasible: bool = False
     min_clearance: float = float("nan")
     status: str = ""
+
+    @property
+    def path(self) -> SampledPath:
+        return SampledPath(self.samples)
+
+    @property
+    def report(self) -> StoredVerdict:
+        return StoredVerdict(self.feasible, self.min_clearance)
 
 
 @dataclass(frozen=True, eq=False)

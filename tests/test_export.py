@@ -367,6 +367,11 @@ def test_schema_1_files_still_load(mission_dict):
     m = MissionResult.from_dict(d)
     assert m.schema == 1 and len(m.legs) == 5
     assert MissionResult.from_dict(mission_dict).schema == 2
+    # a loaded mission answers like a planned one: length, verdicts, best paths
+    assert m.length == pytest.approx(mission_dict["length"], rel=1e-3)
+    assert m.feasible == mission_dict["feasible"]
+    assert [leg.flown for leg in m.legs] == ["pso"] * 5  # this mission was not refined
+    assert m.legs[0].best_path.dense().shape[1] == 3
 
 
 def test_flown_path_rule_rechecks_instead_of_trusting_the_file(mission_dict, paper):
