@@ -246,9 +246,16 @@ def parse_origin(text: str | Sequence[float], key: str = "--origin"
 # geodesy
 
 
-def to_geodetic(scenario: Scenario, points: ArrayLike, origin: Sequence[float]) -> Array:
-    """Local ``points (..., 3)`` -> ``(..., 3)`` of (latitude deg, longitude deg, alt m AMSL)."""
+def to_geodetic(scenario: Scenario, points: ArrayLike,
+                origin: Sequence[float] | None = None) -> Array:
+    """Local ``points (..., 3)`` -> ``(..., 3)`` of (latitude deg, longitude deg, alt m AMSL),
+    about ``origin`` (default: the scenario's ``[geo] origin``)."""
     import pymap3d
+
+    if origin is None:
+        if scenario.geo_origin is None:
+            raise ExportError(f"origin: scenario {scenario.name!r} has no [geo] origin")
+        origin = scenario.geo_origin
 
     p = np.asarray(points, float) * scenario.scale
     lat, lon, alt = pymap3d.enu2geodetic(p[..., 0], p[..., 1], p[..., 2], origin[0], origin[1],
