@@ -9,7 +9,9 @@ The mission is read only through :meth:`swarm.mission.MissionResult.from_dict` (
 **The route.** Each leg's flown samples are thinned with repair
 (:func:`trajopt.route.thin_with_repair`: Ramer-Douglas-Peucker within ``tolerance``, waypoints
 closer than the acceptance radius merged, then every straight segment that cuts the clearance
-margin split at the sample nearest its worst violation until all are clear). Every straight
+margin split at the sample nearest its worst violation until all are clear; a segment that is
+clear but gives away more than half of the reserve the planned path had above the margin, up
+to the vehicle's tracking margin, is split too). Every straight
 segment the vehicle is told to fly (take-off climb, waypoints, the return) is then verified by
 the segment check at a spacing that follows the terrain
 (:func:`trajopt.route.check_polyline`). The items, in order:
@@ -416,7 +418,8 @@ def _clamp_speeds(v: Array | None, n: int, veh: VehicleSpec) -> tuple[Array, boo
 def _thin(sc: Scenario, name: str, kind: str, dense: Array, a: Array, b: Array,
           opts: ExportOptions, gap: float, timed: Any, veh: VehicleSpec,
           refused: FeasibilityReport | None = None) -> RouteLeg:
-    th = thin_with_repair(sc.environment, dense, opts.tolerance, a, b, min_gap=gap)
+    th = thin_with_repair(sc.environment, dense, opts.tolerance, a, b, min_gap=gap,
+                          keep=veh.tracking_margin / sc.scale)
     v = _speeds_from(timed, dense, th.indices, sc.scale) if timed is not None else None
     speeds, used = _clamp_speeds(v, len(th.waypoints) - 1, veh)
     return RouteLeg(name, kind, a, b, dense, th.waypoints, th.report, speeds, th.splits,

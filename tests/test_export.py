@@ -251,6 +251,26 @@ def test_repair_makes_every_segment_clear_where_plain_rdp_cuts_the_margin(missio
     assert cut >= 1  # the repair had something to do
 
 
+def test_repair_keeps_half_the_planned_reserve(paper):
+    """A path 1 unit above the margin everywhere but its ends: a coarse RDP route cuts into
+    that reserve; with ``keep`` every segment keeps at least half of what its samples had."""
+    env = paper.environment
+    m = plan_mission(paper, seed=0, preset="constriction")
+    leg = m.legs[0]
+    s = leg.pso.path.dense()
+    s = s + np.array([0, 0, 1.0]) * np.minimum(
+        1.0, np.minimum(np.linalg.norm(s - s[0], axis=1), np.linalg.norm(s - s[-1], axis=1)))[:, None]
+    s[0], s[-1] = leg.start, leg.end
+    plain = thin_with_repair(env, s, 2.0, leg.start, leg.end)
+    kept = thin_with_repair(env, s, 2.0, leg.start, leg.end, keep=1.0)
+    assert plain.clear and kept.clear
+    own = env.clearance_of(s, leg.start, leg.end)
+    for i, j, c in zip(kept.indices[:-1], kept.indices[1:], kept.segments):
+        if j > i + 1:
+            assert c.report.min_slack >= 0.5 * min(1.0, own[i:j + 1].min()) - 1e-6
+    assert kept.report.min_slack >= plain.report.min_slack
+
+
 def test_needle_peak_is_caught_by_the_terrain_following_spacing():
     """A straight segment under a needle hill (spread 0.01) that a fixed 0.05 spacing steps
     over is found not clear: the spacing follows the narrowest feature."""

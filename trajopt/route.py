@@ -41,6 +41,9 @@ Array = NDArray[np.float64]
 SPACING_PER_FEATURE = 20
 #: Points handled per batch by :func:`check_polyline` (bounds memory on very fine spacings).
 _CHUNK = 200_000
+#: Share of the planned path's reserve above the margin (up to ``keep``) that
+#: :func:`thin_with_repair` keeps on the straight segments.
+KEEP_FRACTION = 0.5
 #: Most extra points the Lipschitz certification (:func:`_certify`) evaluates per batch; a
 #: route that needs more (one that runs along the margin within ~1e-6 for a long way) is
 #: not certified, so not called clear.
@@ -302,7 +305,7 @@ def _merge_close(p: Array, idx: list[int], min_gap: float) -> list[int]:
 def thin_with_repair(env: Environment, samples: ArrayLike, tolerance: float,
                      start: ArrayLike | None = None, end: ArrayLike | None = None,
                      min_gap: float = 0.0, spacing: float | None = None,
-                     tol: float = TOL) -> Thinned:
+                     tol: float = TOL, keep: float = 0.0) -> Thinned:
     """Thin ``samples (K, 3)`` of a leg to waypoints whose straight segments keep the margin.
 
     RDP within ``tolerance``; waypoints closer than ``min_gap`` merged; then each segment
@@ -310,12 +313,33 @@ def thin_with_repair(env: Environment, samples: ArrayLike, tolerance: float,
     sample nearest to its point of worst slack, and the new segments checked again, until
     every segment is clear or a failing segment joins two consecutive samples (the samples'
     own polyline is not clear: the result says so, ``clear = False``).
+
+    ``keep`` (length units, e.g. the vehicle's tracking margin) also splits a segment that
+    is clear but keeps less than ``KEEP_FRACTION`` of ``min(keep, s)`` above the margin,
+    ``s`` the least slack of the samples it replaces: the route then gives up at most that
+    share of the reserve the planned path had (never required of a segment between two
+    consecutive samples, nor where it would put waypoints closer than ``min_gap``; the
+    clearance check itself stays as it is).
     """
     p = np.asarray(samples, float)
     s = p[0] if start is None else np.asarray(start, float)
     e = p[-1] if end is None else np.asarray(end, float)
     h = segment_spacing(env) if spacing is None else float(spacing)
     idx = _merge_close(p, [int(i) for i in rdp(p, tolerance)], min_gap)
+    own = env.clearance_of(p, s, e) if keep > 0 else None
+
+    def short(i: int, j: int, c: SegmentCheck) -> bool:
+        """A clear segment that gives away more of the planned reserve than allowed."""
+        if own is None or j <= i + 1:
+            return False
+        want = KEEP_FRACTION * min(keep, float(own[i:j + 1].min()))
+        if c.report.min_slack >= want - tol:
+            return False
+        if min_gap > 0:  # the reserve never puts waypoints closer than min_gap (clearance may)
+            q = p[i + 1:j]
+            return bool(((np.linalg.norm(q - p[i], axis=1) >= min_gap)
+                         & (np.linalg.norm(q - p[j], axis=1) >= min_gap)).any())
+        return True
     cache: dict[tuple[int, int], SegmentCheck] = {}
 
     def seg(i: int, j: int) -> SegmentCheck:
@@ -329,7 +353,7 @@ def thin_with_repair(env: Environment, samples: ArrayLike, tolerance: float,
         changed = False
         for i, j in zip(idx[:-1], idx[1:]):
             c = seg(i, j)
-            if not c.clear and j > i + 1:
+            if (not c.clear or short(i, j, c)) and j > i + 1:
                 w = np.asarray(c.report.where)
                 d = np.linalg.norm(p[i + 1:j] - w, axis=1)
                 if min_gap > 0:  # prefer samples at least min_gap from both ends
