@@ -26,8 +26,8 @@ from .allocation import fire_table
 from .planner import LegPlan, plan_leg
 from .scenario import Scenario
 
-__all__ = ["Leg", "MissionResult", "plan_mission", "planning_environment", "REFINE_METHODS",
-           "SCHEMA"]
+__all__ = ["FlownPath", "Leg", "MissionResult", "plan_mission", "planning_environment",
+           "REFINE_METHODS", "SCHEMA"]
 
 log = logging.getLogger(__name__)
 
@@ -45,6 +45,28 @@ SCHEMA = 2
 
 
 @dataclass(frozen=True, eq=False)
+class FlownPath:
+    """A leg's flown path (:meth:`Leg.flown_path`): ``samples (K, 3)`` (scenario units), which path
+    they are (``kind``: "refined" or "pso"), and, when the refined path was passed over, the
+    check that refused it (``refused``: a :class:`trajopt.FeasibilityReport`, else None)."""
+
+    kind: str
+    samples: np.ndarray
+    refused: Any = None
+
+
+def _samples_of(p: Any) -> np.ndarray:
+    """Dense samples of a planned path (LegPlan / RefineResult) or a loaded PathRecord."""
+    s = getattr(p, "samples", None)
+    return np.asarray(s if s is not None else p.path.dense(), float)
+
+
+def _stored_verdict(p: Any) -> bool:
+    rep = getattr(p, "report", None)
+    return bool(rep.feasible if rep is not None else getattr(p, "feasible", False))
+
+
+@dataclass(frozen=True, eq=False)
 class Leg:
     """One leg: from ``source`` at ``start`` to fire ``target`` at ``end``; its PSO plan and,
     when refinement was asked, the refiner's result (a :class:`trajopt.refine.RefineResult`):
@@ -58,20 +80,46 @@ class Leg:
     refined: Any = None
     refined_from: str = "pso"
     attempts: tuple[Any, ...] = ()
-    trajectory: Any = None  # trajopt.Trajectory of the flown path (best_path)
+    trajectory: Any = None  # trajopt.Trajectory of the flown path (best_path); or, read
+    #                         back from mission.json, a swarm.missionfile.TimedPath
     limits: Any = None      # trajopt.LimitReport: the finite-difference check of it
 
     @property
     def flown(self) -> str:
-        """Which path is flown: ``"refined"`` when refinement succeeded and is clear, else
-        ``"pso"`` (the rule of :attr:`best_path`)."""
+        """Which path is flown by the verdicts stored with the paths: ``"refined"`` when
+        refinement succeeded and is clear, else ``"pso"`` (the rule of :attr:`best_path`).
+        :meth:`flown_path` applies the same rule and judges "clear" again."""
         r = self.refined
-        return "refined" if r is not None and r.report.feasible else "pso"
+        return "refined" if r is not None and _stored_verdict(r) else "pso"
 
     @property
     def duration(self) -> float:
         """Seconds to fly the leg (0 when it was not timed)."""
         return 0.0 if self.trajectory is None else self.trajectory.duration
+
+    def flown_path(self, env: Any = None) -> FlownPath:
+        """The flown path: the refined path when there is one and it is clear, else the PSO
+        path (docs/exports.md, "The flown path").
+
+        With ``env`` (an :class:`trajopt.Environment`) "clear" is judged here, by the dense
+        check of the straight segments between the samples
+        (:func:`trajopt.route.check_polyline`, spacing following the terrain), never by the
+        verdict stored with the path; without it, by the stored verdict (:attr:`flown`).
+        """
+        r = self.refined
+        if r is None:
+            return FlownPath("pso", _samples_of(self.pso))
+        s = _samples_of(r)
+        if env is None:
+            if _stored_verdict(r):
+                return FlownPath("refined", s)
+            return FlownPath("pso", _samples_of(self.pso))
+        from trajopt.route import check_polyline
+
+        rep, _ = check_polyline(env, s, self.start, self.end)
+        if rep.feasible:
+            return FlownPath("refined", s)
+        return FlownPath("pso", _samples_of(self.pso), rep)
 
     @property
     def straight(self) -> float:
@@ -132,6 +180,27 @@ class MissionResult:
         the legs' flight times (the locator does not hover between legs; a multirotor
         stops at each fire, the time spent there is not counted)."""
         return float(sum(leg.duration for leg in self.legs))
+    flights: tuple[Any, ...] = ()  # read back: mission.json's dispatch entries
+    #                                (swarm.missionfile.DispatchRecord)
+    schema: int = SCHEMA  # the schema it was written in (read back: 1 or 2)
+
+    @classmethod
+    def from_dict(cls, d: Any, source: str = "mission.json",
+                  base_dir: Any = None) -> MissionResult:
+        """A mission from ``mission.json``'s object (schema 1 or 2), every field it uses
+        validated: :class:`swarm.missionfile.MissionFormatError` (a ValueError) names the
+        field path and value otherwise. Loaded legs hold
+        :class:`swarm.missionfile.PathRecord` paths (samples and stored verdicts); ask
+        :meth:`Leg.flown_path` for the flown path. ``table`` is not rebuilt (None);
+        ``base_dir`` (the file's folder) resolves a DEM file the scenario names relatively."""
+        from .missionfile import mission_from_dict
+
+        return mission_from_dict(d, source, base_dir)
+
+    def flown_paths(self) -> list[FlownPath]:
+        """Every leg's :meth:`Leg.flown_path`, judged again on this mission's scenario."""
+        env = self.scenario.environment
+        return [leg.flown_path(env) for leg in self.legs]
 
     @property
     def fires(self) -> list[dict[str, Any]]:
