@@ -13,7 +13,7 @@ Three definitions of Z and R are offered (``method=``):
     Eq. 1 and R the workspace's grid with spacing ``step`` (1 unit: the integer grid
     0..100 x 0..100 of the paper). ``A_f = round(step^2 * sum)``, ``S_f`` = the grid maximum
     (= h_i when the centre is a grid node), ``F = A_f * S_f``. This reproduces Table 3 exactly
-    for ``yan2024`` (see DESIGN.md). The mountain is the fire's ``hill`` when the scenario
+    for ``yan2024`` (``docs/architecture.md``). The mountain is the fire's ``hill`` when the scenario
     names it, else the hill whose term is largest at the fire's (x, y).
 ``"integral"``
     The continuum limit of ``"grid"``: A_f is the exact integral of the mountain term over
@@ -26,6 +26,17 @@ Three definitions of Z and R are offered (``method=``):
     and within ``radius`` of the fire's (x, y) (a disc, or a square of half-side ``radius``),
     with Z the terrain height above a ``datum`` (by default the lowest ground in R, so a DEM's
     elevation above sea level does not count as fire). ``A_f = step^2 * sum``, not rounded.
+    The grid is coarsened (by a whole factor, so it stays anchored) when R would hold more
+    than :data:`MAX_REGION_NODES` nodes (a 6 km disc on a 1 m DEM), and refined when it would
+    hold none (a workspace a few units wide); the step used is recorded.
+
+Ground shared by several fires is counted once (``split=True``, the default; see
+``docs/architecture.md``, "Fire assessment"). Several fires on one mountain share its A_f
+equally: each gets ``A_f / k`` for the k fires tied to that hill (``shared = k``), so the
+hill weighs in the allocation of Eq. 12 as much as it would with one fire, and S_f stays the
+mountain's maximum. With the region method a grid node inside the regions of k fires counts
+``Z / k`` to each. Table 3 (one fire per hill) is unchanged. ``split=False`` gives every
+fire the whole of its hill or region.
 
 :func:`identify` is the paper's ABC mechanism made concrete: member UAVs (onlooker bees)
 sample the fire's height field with the bee colony of :mod:`swarm.abc` to find S_f (its
@@ -55,6 +66,7 @@ __all__ = [
     "FireAssessment",
     "FireError",
     "FireIdentification",
+    "MAX_REGION_NODES",
     "METHODS",
     "Region",
     "assess",
@@ -68,6 +80,8 @@ Array = NDArray[np.float64]
 
 #: The assessment methods of :func:`assess` (``"auto"`` picks one of them).
 METHODS = ("grid", "integral", "region")
+#: Most grid nodes one fire's region R is sampled at (the step is coarsened beyond).
+MAX_REGION_NODES = 250_000
 
 
 class FireError(ValueError):
@@ -127,7 +141,9 @@ class FireAssessment:
     ``method`` one of :data:`METHODS`; ``area_raw`` the unrounded sum (or integral);
     ``nodes`` the number of grid nodes summed (0 for the integral); ``step`` the grid
     spacing; ``region`` the :class:`Region` used (region method only); ``peak`` the (x, y)
-    where the severity is reached.
+    where the severity is reached; ``shared`` how many fires share this fire's hill (grid
+    and integral methods: A_f is the hill's divided by it; 1 for the region method, whose
+    overlaps are split node by node).
     """
 
     name: str
@@ -142,9 +158,11 @@ class FireAssessment:
     step: float
     peak: tuple[float, float]
     region: Region | None = None
+    shared: int = 1
 
     def to_dict(self) -> dict[str, Any]:
-        """The fire's entry of ``mission.json`` (DESIGN.md), plus how it was measured."""
+        """The fire's entry of ``mission.json`` (``docs/mission-json.md``), plus how it was
+        measured."""
         return {
             "name": self.name,
             "hill": self.hill,
@@ -158,6 +176,7 @@ class FireAssessment:
             "step": self.step,
             "peak": list(self.peak),
             "region": None if self.region is None else self.region.to_dict(),
+            "shared": self.shared,
         }
 
     @classmethod
@@ -176,6 +195,7 @@ class FireAssessment:
             step=float(d.get("step", 1.0)),
             peak=tuple(float(v) for v in d.get("peak", d["position"][:2])),  # type: ignore
             region=None if reg is None else Region.from_dict(reg),
+            shared=int(d.get("shared", 1)),
         )
 
 
@@ -280,6 +300,16 @@ def _check_step(step: float) -> float:
 # Eqs. 14-16
 
 
+def _hill_counts(scenario: Scenario) -> dict[int, int]:
+    """How many of the scenario's fires are tied to each hill (:func:`fire_hill`)."""
+    counts: dict[int, int] = {}
+    for g in scenario.fires:
+        k = fire_hill(scenario, g)
+        if k is not None:
+            counts[k] = counts.get(k, 0) + 1
+    return counts
+
+
 def assess(
     scenario: Scenario,
     fire: Fire | str | int,
@@ -288,6 +318,7 @@ def assess(
     region: Region | float | None = None,
     step: float = 1.0,
     rounded: bool = True,
+    split: bool = True,
 ) -> FireAssessment:
     """Eqs. 14-16 for one fire of ``scenario`` (a :class:`Fire`, its name or its index).
 
@@ -295,15 +326,27 @@ def assess(
     ``"auto"`` takes ``"region"`` when a ``region`` is given or the terrain has no hills,
     else ``"grid"``. ``region``: a :class:`Region`, a radius, or ``None`` (defaults).
     ``step``: grid spacing of the grid method (1: the paper's integer grid). ``rounded``:
-    the grid method rounds A_f to an integer as Table 3 does.
+    the grid method rounds A_f to an integer as Table 3 does. ``split``: ground shared with
+    the scenario's other fires counts once (the module text); ``False``: the whole of it.
     """
     f = _get_fire(scenario, fire)
+    return _assess(scenario, f, method, region, step, rounded, split, None)
+
+
+def _assess(scenario: Scenario, f: Fire, method: str, region: Region | float | None,
+            step: float, rounded: bool, split: bool, counts: dict[int, int] | None
+            ) -> FireAssessment:
     m = _resolve_method(scenario, method, region)
     if m == "region":
-        return _assess_region(scenario, f, _as_region(region))
+        return _assess_region(scenario, f, _as_region(region), split)
     step = _check_step(step)
     k = fire_hill(scenario, f)
     assert k is not None
+    shared = 1
+    if split:
+        if counts is None:
+            counts = _hill_counts(scenario)
+        shared = max(1, counts.get(k, 0) + (0 if f in scenario.fires else 1))
     hill = _hills(scenario)[k]
     lo, hi = scenario.workspace.lo, scenario.workspace.hi
     if m == "integral":
@@ -316,23 +359,36 @@ def assess(
             erf((hi[1] - hill.center[1]) / hill.spread[1])
             - erf((lo[1] - hill.center[1]) / hill.spread[1])
         )
-        area = float(hill.height * ix * iy)
+        area = float(hill.height * ix * iy) / shared
         px, py = np.clip(hill.center[0], lo[0], hi[0]), np.clip(hill.center[1], lo[1], hi[1])
         sev = float(hill.term(px, py))
         return FireAssessment(f.name, f.position, k, area, sev, area * sev, m, area, 0, 0.0,
-                              (float(px), float(py)))
+                              (float(px), float(py)), None, shared)
     xs, ys = _axes(scenario, step)
     z = hill.term(xs[None, :], ys[:, None])  # (ny, nx)
-    raw = float(z.sum() * step * step)
+    raw = float(z.sum() * step * step) / shared
     area = float(round(raw)) if rounded else raw
     j = np.unravel_index(int(np.argmax(z)), z.shape)
     sev = float(z[j])
     return FireAssessment(f.name, f.position, k, area, sev, area * sev, m, raw, int(z.size),
-                          step, (float(xs[j[1]]), float(ys[j[0]])))
+                          step, (float(xs[j[1]]), float(ys[j[0]])), None, shared)
+
+
+def _region_step(scenario: Scenario, f: Fire, reg: Region) -> float:
+    """The grid step for R: ``reg.step``, coarsened by a whole factor when R would hold more
+    than :data:`MAX_REGION_NODES` nodes, refined when it would hold no node at all."""
+    r = reg.resolved_radius(scenario)
+    est = (math.pi if reg.shape == "disc" else 4.0) * r * r / reg.step**2
+    if est > MAX_REGION_NODES:
+        factor = math.ceil(math.sqrt(est / MAX_REGION_NODES))
+        log.info("fire %s: region of radius %g holds ~%.3g nodes at step %g; step %g used",
+                 f.name, r, est, reg.step, reg.step * factor)
+        return reg.step * factor
+    return reg.step
 
 
 def _region_nodes(scenario: Scenario, f: Fire, reg: Region) -> tuple[Array, Array]:
-    """The grid nodes (x, y), each ``(n,)``, of region R around the fire."""
+    """The grid nodes (x, y), each ``(n,)``, of region R around the fire (``reg.step``)."""
     r = reg.resolved_radius(scenario)
     xs, ys = _axes(scenario, reg.step)
     cx, cy = f.position[0], f.position[1]
@@ -343,12 +399,38 @@ def _region_nodes(scenario: Scenario, f: Fire, reg: Region) -> tuple[Array, Arra
     if reg.shape == "disc":
         inside = (gx - cx) ** 2 + (gy - cy) ** 2 <= r * r * (1 + 1e-12)
         gx, gy = gx[inside], gy[inside]
-    if gx.size == 0:
-        raise FireError(
-            f"region.radius: {r} around {f.name} at ({cx}, {cy}) holds no node of the "
-            f"step-{reg.step} grid; use a larger radius or a smaller step"
-        )
     return gx, gy
+
+
+def _resolved(scenario: Scenario, f: Fire, reg: Region) -> Region:
+    """``reg`` with its radius resolved and the step :func:`_region_step` picks; a region
+    that holds no node of that grid gets a step of radius / 4 (a small workspace)."""
+    r = reg.resolved_radius(scenario)
+    res = Region(r, reg.shape, _region_step(scenario, f, reg), reg.datum)
+    if _region_nodes(scenario, f, res)[0].size == 0:
+        fine = Region(r, reg.shape, r / 4.0, reg.datum)
+        if _region_nodes(scenario, f, fine)[0].size:
+            log.info("fire %s: region of radius %g holds no node at step %g; step %g used",
+                     f.name, r, res.step, fine.step)
+            return fine
+        raise FireError(
+            f"region.radius: {r} around {f.name} at ({f.position[0]}, {f.position[1]}) holds "
+            f"no node of the step-{res.step} grid; use a larger radius or a smaller step")
+    return res
+
+
+def _share_weights(scenario: Scenario, reg: Region, x: Array, y: Array) -> Array:
+    """``1 / k`` at each point (x, y), k the number of the scenario's fires whose region R
+    (radius and shape of ``reg``) holds it (at least 1)."""
+    from scipy.spatial import cKDTree
+
+    centres = np.array([g.position[:2] for g in scenario.fires], float)
+    tree = cKDTree(centres)
+    pts = np.column_stack([x, y])
+    r = float(reg.resolved_radius(scenario))
+    k = tree.query_ball_point(pts, r * (1 + 1e-12) + 1e-9,
+                              p=2.0 if reg.shape == "disc" else np.inf, return_length=True)
+    return 1.0 / np.maximum(np.asarray(k, float), 1.0)
 
 
 def _region_field(scenario: Scenario, f: Fire, reg: Region) -> tuple[Array, Array, Array]:
@@ -360,20 +442,30 @@ def _region_field(scenario: Scenario, f: Fire, reg: Region) -> tuple[Array, Arra
     return gx, gy, z - datum
 
 
-def _assess_region(scenario: Scenario, f: Fire, reg: Region) -> FireAssessment:
+def _assess_region(scenario: Scenario, f: Fire, reg: Region, split: bool = True
+                   ) -> FireAssessment:
     """Eqs. 14-16 literally, over region R around the fire."""
-    gx, gy, z = _region_field(scenario, f, reg)
-    area = float(z.sum() * reg.step * reg.step)
+    resolved = _resolved(scenario, f, reg)
+    gx, gy, z = _region_field(scenario, f, resolved)
+    w = _share_weights(scenario, resolved, gx, gy) if split else 1.0
+    area = float((z * w).sum() * resolved.step * resolved.step)
     i = int(np.argmax(z))
     sev = float(z[i])
-    resolved = Region(reg.resolved_radius(scenario), reg.shape, reg.step, reg.datum)
     return FireAssessment(f.name, f.position, None, area, sev, area * sev, "region", area,
-                          int(z.size), reg.step, (float(gx[i]), float(gy[i])), resolved)
+                          int(z.size), resolved.step, (float(gx[i]), float(gy[i])), resolved)
 
 
 def assess_all(scenario: Scenario, **kwargs: Any) -> tuple[FireAssessment, ...]:
     """:func:`assess` for every fire of the scenario, in mission order (same keywords)."""
-    return tuple(assess(scenario, f, **kwargs) for f in scenario.fires)
+    opts = {"method": "auto", "region": None, "step": 1.0, "rounded": True, "split": True}
+    bad = set(kwargs) - set(opts)
+    if bad:
+        raise FireError(f"{sorted(bad)[0]}: unknown keyword of assess (use "
+                        f"{', '.join(opts)})")
+    opts.update(kwargs)
+    counts = _hill_counts(scenario) if opts["split"] and _hills(scenario) else None
+    return tuple(_assess(scenario, f, opts["method"], opts["region"], opts["step"],
+                         opts["rounded"], opts["split"], counts) for f in scenario.fires)
 
 
 # --------------------------------------------------------------------------------------------
@@ -486,6 +578,7 @@ def identify(
 
         grid = np.column_stack([gx, gy])
         cell = reg.step**2
+        share = _share_weights(scenario, reg, gx, gy)  # ground shared with fires counts once
     else:
         hill = _hills(scenario)[exact.hill]  # type: ignore[index]
 
@@ -496,6 +589,7 @@ def identify(
         gx, gy = np.meshgrid(xs, ys)
         grid = np.column_stack([gx.ravel(), gy.ravel()])
         cell = _check_step(step) ** 2
+        share = 1.0 / exact.shared  # the hill's A_f split among its fires
 
     seen: list[Array] = []
     vals: list[Array] = []
@@ -520,7 +614,7 @@ def identify(
     hole = np.isnan(est)
     if hole.any():
         est[hole] = griddata(pts, z, grid[hole], method="nearest")
-    area = float(est.sum() * cell)
+    area = float((est * share).sum() * cell)
     ctrl = area * sev
 
     def rel(a: float, b: float) -> float:

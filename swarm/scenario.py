@@ -51,10 +51,34 @@ __all__ = [
     "load_scenario",
     "random_scenario",
     "GROUND_TOL",
+    "GROUND_RTOL",
+    "LIMITS",
+    "UNIT_METRES",
 ]
 
-#: How far below the terrain a start or fire may sit (numerical slack for "on the ground").
+#: How far below the terrain a start or fire may sit and still be "on the ground": the
+#: larger of GROUND_TOL (absolute, length units) and GROUND_RTOL x the workspace's height
+#: (1 mm in the paper's 100 m box). A point that low is placed on the ground (its z lifted
+#: to the terrain), so that the leg's own clearance check sees it on the surface; a
+#: Gaussian hill's tail (1e-4 at a corner of an 8-hill scenario) is then no error.
 GROUND_TOL = 1e-6
+GROUND_RTOL = 1e-5
+
+#: Sane bounds of the settings, named in the error when exceeded (memory and run time grow
+#: with them: one PSO iteration holds particles x samples x 3 floats per leg).
+LIMITS = {
+    "coordinate": 1e9,          # |any length| in the file (workspace, positions, terrain)
+    "fires": 1000,              # fires per scenario (one leg each)
+    "planner.waypoints": 50,
+    "planner.particles": 10_000,
+    "planner.iterations": 100_000,
+    "planner.samples": 100_000,
+    "particles x samples": 10_000_000,  # floats x 3 in one swarm evaluation (240 MB)
+}
+
+#: Metres per unit of the unit names that mean a fixed length; ``scale`` must agree with
+#: them (any other ``units`` name is a free label and ``scale`` says what it is).
+UNIT_METRES = {"m": 1.0, "km": 1000.0, "ft": 0.3048}
 
 
 class ScenarioError(ValueError):
@@ -105,7 +129,10 @@ class Scenario:
     """A complete problem: the world (:class:`Environment`), the start, the fires, settings.
 
     ``start`` and fire positions are 3-tuples in the scenario's length ``units``; ``scale``
-    is metres per unit (for exports). ``geo_origin`` = (latitude, longitude, altitude) in
+    is metres per unit. Every length the library returns (path lengths, clearances,
+    mission.json's coordinates) is in scenario units; :meth:`to_metres` converts, and
+    :attr:`length_unit` is the label to show beside such a number (``docs/scenario-format.md``,
+    "Units"). ``geo_origin`` = (latitude, longitude, altitude) in
     WGS84 degrees and metres of the local point (0, 0, 0), with x east, y north, z up.
     """
 
@@ -125,6 +152,19 @@ class Scenario:
     @property
     def workspace(self) -> Workspace:
         return self.environment.workspace
+
+    @property
+    def length_unit(self) -> str:
+        """The label of a length in scenario units: ``"m"`` when a unit is a metre, else the
+        unit's name with its size, e.g. ``"unit (= 20 m)"`` for ``scale = 20``."""
+        if self.units == "m" and self.scale == 1.0:
+            return "m"
+        return f"{self.units} (= {self.scale:g} m)"
+
+    def to_metres(self, length: Any) -> Any:
+        """A length (a number or an array) in scenario units converted to metres (x ``scale``)."""
+        return np.asarray(length, float) * self.scale if not np.isscalar(length) else float(
+            length) * self.scale
 
     def fire(self, name: str) -> Fire:
         for f in self.fires:
@@ -187,6 +227,9 @@ def load_scenario(spec: str | FilePath | Mapping[str, Any] = "yan2024") -> Scena
     if isinstance(spec, Mapping):
         return _parse(spec, "scenario")
     s = str(spec)
+    if not s.strip():
+        raise ScenarioError("scenario: empty name (give a built-in name such as 'yan2024' or "
+                            "a .toml/.json file)")
     if s in builtin_names():
         text = resources.files("swarm").joinpath("data", f"{s}.toml").read_text()
         return _parse(_loads(text, "toml", s), s)
@@ -196,8 +239,10 @@ def load_scenario(spec: str | FilePath | Mapping[str, Any] = "yan2024") -> Scena
             f"scenario: no file {s!r} and no built-in of that name (built-ins: "
             f"{', '.join(builtin_names())})"
         )
+    if p.is_dir():
+        raise ScenarioError(f"scenario: {s!r} is a folder, not a scenario file")
     try:
-        text = p.read_text()
+        text = p.read_text(encoding="utf-8")
     except (OSError, UnicodeDecodeError) as e:
         raise ScenarioError(f"{p.name}: cannot read: {e}") from None
     kind = "json" if p.suffix.lower() == ".json" else "toml"
@@ -251,17 +296,21 @@ class _V:
         x = float(v)
         if not math.isfinite(x):
             raise self.fail(key, "must be finite", v)
+        if abs(x) > LIMITS["coordinate"]:
+            raise self.fail(key, f"must be at most {LIMITS['coordinate']:g} in magnitude", v)
         if positive and x <= 0:
             raise self.fail(key, "must be positive", v)
         if nonneg and x < 0:
             raise self.fail(key, "must be >= 0", v)
         return x
 
-    def integer(self, v: Any, key: str, lo: int | None = None) -> int:
+    def integer(self, v: Any, key: str, lo: int | None = None, hi: int | None = None) -> int:
         if isinstance(v, bool) or not isinstance(v, int):
             raise self.fail(key, "must be an integer", v)
         if lo is not None and v < lo:
             raise self.fail(key, f"must be >= {lo}", v)
+        if hi is not None and v > hi:
+            raise self.fail(key, f"must be <= {hi}", v)
         return int(v)
 
     def string(self, v: Any, key: str) -> str:
@@ -275,6 +324,14 @@ class _V:
         return tuple(self.number(x, f"{key}[{i}]", **kw) for i, x in enumerate(v))
 
     def array(self, v: Any, key: str, ndim: int) -> np.ndarray:
+        # numbers only: numpy would turn "1.5" into 1.5 and True into 1.0
+        if isinstance(v, np.ndarray):
+            if v.dtype.kind not in "iuf":
+                raise self.fail(key, f"must be a {ndim}-D array of numbers (dtype {v.dtype})")
+        else:
+            bad = _non_number(v)
+            if bad is not None:
+                raise self.fail(key + bad[0], "must be a number", bad[1])
         try:
             a = np.asarray(v, dtype=float)
         except (TypeError, ValueError):
@@ -283,7 +340,26 @@ class _V:
             raise self.fail(key, f"must be a {ndim}-D array of numbers (got {a.ndim}-D)")
         if not np.all(np.isfinite(a)):
             raise self.fail(key, "must hold finite numbers only (NaN/inf found)")
+        if a.size and float(np.abs(a).max()) > LIMITS["coordinate"]:
+            raise self.fail(key, f"values must be at most {LIMITS['coordinate']:g} in "
+                            "magnitude", float(np.abs(a).max()))
         return a
+
+
+def _non_number(v: Any, where: str = "") -> tuple[str, Any] | None:
+    """The first leaf of nested lists that is not an int/float (bools refused), or None."""
+    if isinstance(v, (list, tuple)):
+        for i, e in enumerate(v):
+            if isinstance(e, (list, tuple)):
+                bad = _non_number(e, f"{where}[{i}]")
+                if bad is not None:
+                    return bad
+            elif isinstance(e, bool) or not isinstance(e, (int, float, np.integer, np.floating)):
+                return f"{where}[{i}]", e
+        return None
+    if isinstance(v, bool) or not isinstance(v, (int, float, np.integer, np.floating)):
+        return where, v
+    return None
 
 
 def _show(v: Any) -> str:
@@ -299,8 +375,18 @@ def _parse(d: Mapping[str, Any], source: str, base_dir: str | FilePath | None = 
     v = _V(source)
     v.table(d, "", _TOP, ("workspace", "terrain", "start", "fires"))
     name = v.string(d.get("name", source), "name")
-    units = v.string(d.get("units", "m"), "units")
     scale = v.number(d.get("scale", 1.0), "scale", positive=True)
+    if "units" in d:
+        units = v.string(d["units"], "units")
+        metres = UNIT_METRES.get(units)
+        if metres is not None and "scale" not in d:
+            scale = metres
+        elif metres is not None and abs(scale - metres) > 1e-9 * metres:
+            raise v.fail("units", f"{units!r} is {metres:g} m, but scale says 1 unit = "
+                         f"{scale:g} m (name the unit another way, e.g. units = \"unit\", "
+                         "or drop scale)", units)
+    else:  # no name: metres when scale is 1, else an abstract unit of `scale` metres
+        units = "m" if scale == 1.0 else "unit"
 
     ws_d = v.table(d["workspace"], "workspace", ("lower", "upper"), ("lower", "upper"))
     lo = v.vector(ws_d["lower"], "workspace.lower", 3)
@@ -320,14 +406,22 @@ def _parse(d: Mapping[str, Any], source: str, base_dir: str | FilePath | None = 
             None if "clearance_ramp" not in pl_d
             else v.number(pl_d["clearance_ramp"], "planner.clearance_ramp", positive=True)
         ),
-        waypoints=v.integer(pl_d.get("waypoints", 3), "planner.waypoints", 1),
+        waypoints=v.integer(pl_d.get("waypoints", 3), "planner.waypoints", 1,
+                            LIMITS["planner.waypoints"]),
         preset=v.string(pl_d.get("preset", "paper"), "planner.preset"),
         particles=(None if "particles" not in pl_d
-                   else v.integer(pl_d["particles"], "planner.particles", 2)),
+                   else v.integer(pl_d["particles"], "planner.particles", 2,
+                                  LIMITS["planner.particles"])),
         iterations=(None if "iterations" not in pl_d
-                    else v.integer(pl_d["iterations"], "planner.iterations", 1)),
-        samples=v.integer(pl_d.get("samples", 100), "planner.samples", 10),
+                    else v.integer(pl_d["iterations"], "planner.iterations", 1,
+                                   LIMITS["planner.iterations"])),
+        samples=v.integer(pl_d.get("samples", 100), "planner.samples", 10,
+                          LIMITS["planner.samples"]),
     )
+    if (pl.particles or 0) * pl.samples > LIMITS["particles x samples"]:
+        raise v.fail("planner.particles", f"x planner.samples = {pl.particles * pl.samples} "
+                     f"exceeds {LIMITS['particles x samples']} (the swarm's points in memory)",
+                     pl.particles)
     from .pso import PRESETS
 
     if pl.preset not in PRESETS:
@@ -337,13 +431,16 @@ def _parse(d: Mapping[str, Any], source: str, base_dir: str | FilePath | None = 
 
     st_d = v.table(d["start"], "start", ("position",), ("position",))
     start = v.vector(st_d["position"], "start.position", 3)
-    _check_point(v, env, start, "start.position")
+    start = _check_point(v, env, start, "start.position")
 
     fires_d = d["fires"]
     if not isinstance(fires_d, list):
         raise v.fail("fires", "must be a list of tables ([[fires]])", fires_d)
     if not fires_d:
         raise v.fail("fires", "needs at least one fire")
+    if len(fires_d) > LIMITS["fires"]:
+        raise v.fail("fires", f"at most {LIMITS['fires']} fires per scenario (one leg each)",
+                     f"{len(fires_d)} fires")
     n_hills = len(terrain.hills) if isinstance(terrain, GaussianHills) else 0
     fires = []
     seen = set()
@@ -355,7 +452,7 @@ def _parse(d: Mapping[str, Any], source: str, base_dir: str | FilePath | None = 
             raise v.fail(f"{key}.name", "duplicate fire name", fname)
         seen.add(fname)
         pos = v.vector(f["position"], f"{key}.position", 3)
-        _check_point(v, env, pos, f"{key}.position")
+        pos = _check_point(v, env, pos, f"{key}.position")
         hill = None
         if "hill" in f:
             hill = v.integer(f["hill"], f"{key}.hill", 0)
@@ -423,14 +520,28 @@ def _parse_terrain(v: _V, t: Any, base_dir: str | FilePath | None = None
                  kind)
 
 
-def _check_point(v: _V, env: Environment, p: tuple[float, ...], key: str) -> None:
+def ground_tolerance(workspace: Workspace) -> float:
+    """How far below the ground an endpoint may be given and count as on it (length units):
+    ``max(GROUND_TOL, GROUND_RTOL * workspace height)``."""
+    return max(GROUND_TOL, GROUND_RTOL * float(workspace.span[2]))
+
+
+def _check_point(v: _V, env: Environment, p: tuple[float, ...], key: str
+                 ) -> tuple[float, float, float]:
+    """``p`` checked (inside the workspace, not under the terrain); a point on the ground
+    within :func:`ground_tolerance` is returned on it (z lifted to the terrain)."""
     ws = env.workspace
     if not ws.contains(np.asarray(p)):
         raise v.fail(key, f"must lie inside the workspace {list(ws.lower)}..{list(ws.upper)}",
                      list(p))
     ground = float(env.terrain.height(p[0], p[1]))
-    if p[2] < ground - GROUND_TOL:
-        raise v.fail(key, f"is under the terrain (ground there is {ground:.6g})", list(p))
+    tol = ground_tolerance(ws)
+    if p[2] < ground - tol:
+        raise v.fail(key, f"is under the terrain by {ground - p[2]:.6g} (ground there is "
+                     f"{ground:.6g}; on the ground means within {tol:.3g})", list(p))
+    if p[2] < ground - GROUND_TOL:  # on the ground, given a little low: put it there
+        return (float(p[0]), float(p[1]), min(ground, float(ws.upper[2])))
+    return (float(p[0]), float(p[1]), float(p[2]))
 
 
 # --------------------------------------------------------------------------------------------
@@ -446,7 +557,9 @@ def _toml_value(x: Any) -> str:
         x = float(x)
         return str(int(x)) if x.is_integer() and abs(x) < 1e15 else repr(x)
     if isinstance(x, str):
-        return json.dumps(x)
+        # a TOML basic string: UTF-8 as is (json's surrogate-pair escapes of an emoji are not
+        # TOML), control characters and DEL escaped
+        return json.dumps(x, ensure_ascii=False).replace("\x7f", "\\u007f")
     if isinstance(x, (list, tuple)):
         return "[" + ", ".join(_toml_value(e) for e in x) + "]"
     if isinstance(x, Mapping):

@@ -13,6 +13,7 @@ from hypothesis import strategies as st
 from swarm.fire import (
     FireAssessment,
     FireError,
+    MAX_REGION_NODES,
     Region,
     assess,
     assess_all,
@@ -62,7 +63,7 @@ def test_table3_in_json_as_integers():
 
 
 def test_table3_rule_is_the_rounded_grid_sum_of_the_own_term():
-    # DESIGN.md: A_f = round(sum of Mi's own term over the integer grid 0..100 x 0..100)
+    # docs/architecture.md (Fire assessment): A_f = round(sum of Mi's own term over the integer grid 0..100 x 0..100)
     g = np.arange(101.0)
     for a in assess_all(YAN):
         hill = YAN.terrain.hills[a.hill]
@@ -140,9 +141,15 @@ def test_region_on_a_cone_measures_height_above_the_lowest_ground():
 
 def test_region_sum_over_everything_is_the_sum_of_all_hill_sums():
     # linearity of Eq. 1: the literal Eq. 14 over the whole grid (base 0) = sum of own terms
-    whole = assess(YAN, "F1", region=Region(radius=100, shape="square", datum="zero"))
+    whole = assess(YAN, "F1", region=Region(radius=100, shape="square", datum="zero"),
+                   split=False)
     own = sum(a.area_raw for a in assess_all(YAN, rounded=False))
     assert whole.nodes == 101 * 101 and whole.area == pytest.approx(own, rel=1e-12)
+    # split (the default): every node lies in all five regions, so the fires share the
+    # ground and their A_f add up to it once, not five times
+    shares = assess_all(YAN, region=Region(radius=100, shape="square", datum="zero"))
+    assert sum(a.area for a in shares) == pytest.approx(own, rel=1e-12)
+    assert all(a.area == pytest.approx(own / 5, rel=1e-12) for a in shares)
 
 
 def test_region_radius_defaults_to_a_tenth_of_the_workspace():
@@ -196,9 +203,53 @@ def test_bad_region_is_refused(kw, word):
         Region(**kw)
 
 
-def test_region_without_grid_nodes_is_refused():
-    with pytest.raises(FireError, match="holds no node"):
-        assess(YAN, "F1", region=Region(radius=0.1, step=5.0))
+def test_region_without_grid_nodes_gets_a_finer_grid():
+    # issue 8: "region.radius ... use a larger radius" named a setting a scenario cannot set;
+    # a region holding no node of its grid is sampled at radius / 4 instead
+    a = assess(YAN, "F1", region=Region(radius=0.1, step=5.0))
+    assert a.step == pytest.approx(0.025) and a.nodes > 40 and a.region.step == a.step
+
+
+def test_small_workspace_heightmap_is_assessed_without_naming_region():
+    # a 4 x 4 workspace: the default radius 0.4 holds no node of the 1-unit grid
+    x = np.linspace(0, 4, 9)
+    h = (2.0 + np.exp(-((x[None, :] - 2.5) ** 2 + (x[:, None] - 2.5) ** 2))).tolist()
+    s = load_scenario({"workspace": {"lower": [0, 0, 0], "upper": [4, 4, 10]},
+                       "terrain": {"kind": "heightmap", "x": x.tolist(), "y": x.tolist(),
+                                   "heights": h},
+                       "start": {"position": [0, 0, 3]}, "fires": [{"position": [2.5, 2.5, 4]}]})
+    a = assess(s, 0)
+    assert a.method == "region" and a.nodes > 0 and a.area > 0 and a.severity > 0
+
+
+def test_region_on_a_big_dem_is_capped_in_nodes():
+    # issue 8: a 6 km disc on a 1 m grid was 1.1e8 nodes per fire; the step is coarsened
+    s = _heightmap_scenario(lambda x, y: 50.0 - np.hypot(x - 50, y - 50))
+    a = assess(s, "A", region=Region(radius=45, step=0.05))
+    assert a.nodes <= MAX_REGION_NODES and a.step > 0.05
+    assert abs(a.step / 0.05 - round(a.step / 0.05)) < 1e-9  # a whole multiple: anchored
+    fine = assess(s, "A", region=Region(radius=45, step=0.2))
+    assert a.area == pytest.approx(fine.area, rel=0.02)
+
+
+def test_fires_on_one_hill_share_its_area():
+    # issue 8: F1, F5 and F10 on M1 each got M1's whole A_f: the hill counted three times
+    d = YAN.to_dict()
+    d["fires"].append({"name": "F6", "position": [25, 45, 67], "hill": 0})
+    d["fires"].append({"name": "F7", "position": [30, 45, 60]})  # M1 by position
+    s = load_scenario(d)
+    rows = {a.name: a for a in assess_all(s)}
+    m1 = 11787.2542  # M1's own term over the integer grid (Table 3: round -> 11787)
+    for name in ("F1", "F6", "F7"):
+        assert rows[name].hill == 0 and rows[name].shared == 3
+        assert rows[name].area == round(rows[name].area_raw)
+        assert rows[name].area_raw == pytest.approx(m1 / 3, abs=1e-3)
+        assert rows[name].severity == 67
+    assert assess(s, "F6").area == rows["F6"].area  # one fire alone sees the same split
+    assert assess(s, "F6", split=False).area == 11787  # the hill whole, if asked
+    # the other hills keep Table 3, and so does the paper scenario itself
+    assert [rows[f].area for f in ("F2", "F3", "F4", "F5")] == [6692, 7323, 2121, 20207]
+    assert [a.shared for a in assess_all(YAN)] == [1] * 5
 
 
 # -- identification by the bee colony --------------------------------------------------------

@@ -1,4 +1,4 @@
-"""swarm.scenario: the file contract of DESIGN.md, validation, built-ins, random scenarios."""
+"""swarm.scenario: the file contract of docs/scenario-format.md, validation, built-ins, random scenarios."""
 
 import json
 
@@ -82,6 +82,17 @@ BAD = [
     (lambda d: d["terrain"].update(kind="fractal"), "terrain.kind: unknown kind"),
     (lambda d: d.pop("start"), "start: is required"),
     (lambda d: d.update(scale=0), "scale: must be positive"),
+    # issue 8: bounds named in the error instead of OverflowError / out of memory
+    (lambda d: d["workspace"].update(upper=[1e308, 1e308, 1e308]), r"workspace.upper\[0\]: must be at most 1e\+09"),
+    (lambda d: d["planner"].update(samples=20_000_000), "planner.samples: must be <= 100000"),
+    (lambda d: d["planner"].update(particles=1_000_000_000), "planner.particles: must be <= 10000"),
+    (lambda d: d["planner"].update(iterations=10**9), "planner.iterations: must be <= 100000"),
+    (lambda d: d["planner"].update(waypoints=5000), "planner.waypoints: must be <= 50"),
+    (lambda d: d["planner"].update(particles=10_000, samples=100_000), "planner.particles: x planner.samples"),
+    (lambda d: d.update(fires=[{"position": [50, 50, 99]}] * 10_000), "fires: at most 1000 fires"),
+    # units and scale tell one story
+    (lambda d: d.update(units="m", scale=20), "units: 'm' is 1 m, but scale says 1 unit = 20 m"),
+    (lambda d: d.update(units="km", scale=20), "units: 'km' is 1000 m"),
 ]
 
 
@@ -100,9 +111,96 @@ def test_start_on_the_ground_is_accepted_and_slightly_below_refused(paper):
     z = float(paper.terrain.height(25, 50))
     d["fires"][0]["position"] = [25, 50, z - 1e-7]
     load_scenario(d)  # within the 1e-6 tolerance
-    d["fires"][0]["position"] = [25, 50, z - 1e-3]
-    with pytest.raises(ScenarioError, match="under the terrain"):
+    d["fires"][0]["position"] = [25, 50, z - 1e-2]
+    with pytest.raises(ScenarioError, match="under the terrain by 0.01"):
         load_scenario(d)
+
+
+def test_ground_tolerance_is_relative_and_the_point_is_put_on_the_ground():
+    # issue 8: a start at z = 0 in a corner was "under the terrain (ground there is
+    # 0.0001118)": a Gaussian tail, refused by an absolute 1e-6
+    d = {"workspace": {"lower": [0, 0, 0], "upper": [100, 100, 100]},
+         "terrain": {"hills": [{"center": [50, 50], "height": 80, "spread": [20, 20]}]},
+         "start": {"position": [0, 0, 0]}, "fires": [{"position": [50, 50, 80]}]}
+    s = load_scenario(d)
+    ground = float(s.terrain.height(0, 0))
+    assert 1e-4 < ground < 1e-3  # the tail is above the old 1e-6 slack ...
+    assert s.start == (0.0, 0.0, ground)  # ... and the start is put on the ground
+    from swarm.scenario import ground_tolerance
+
+    assert ground_tolerance(s.workspace) == pytest.approx(1e-3)  # 1e-5 x the 100 height
+    d["workspace"]["upper"] = [100, 100, 1]  # a flat 1-unit box: the floor of 1e-6 holds
+    d["terrain"]["hills"][0]["height"] = 0.5
+    d["fires"][0]["position"] = [50, 50, 0.5]
+    d["start"]["position"] = [0, 0, 0]
+    assert ground_tolerance(load_scenario(d).workspace) == pytest.approx(1e-5)
+
+
+def test_a_planned_leg_from_a_start_given_a_little_low_is_clear():
+    from swarm.planner import plan_leg
+
+    d = {"workspace": {"lower": [0, 0, 0], "upper": [100, 100, 100]},
+         "terrain": {"hills": [{"center": [50, 50], "height": 80, "spread": [20, 20]}]},
+         "start": {"position": [0, 0, 0]}, "fires": [{"position": [20, 5, 3]}]}
+    s = load_scenario(d)
+    leg = plan_leg(s.environment, s.start, s.fires[0].position, "paper", seed=0)
+    assert leg.feasible
+
+
+def test_units_default_from_scale_and_lengths_in_metres():
+    d = _base(load_scenario("yan2024"))
+    d.pop("units")
+    d["scale"] = 20.0
+    s = load_scenario(d)
+    assert s.units == "unit" and s.length_unit == "unit (= 20 m)"
+    assert s.to_metres(289.83) == pytest.approx(5796.6)
+    assert np.allclose(s.to_metres([1.0, 2.0]), [20.0, 40.0])
+    d["units"] = "km"
+    d.pop("scale")
+    k = load_scenario(d)
+    assert k.scale == 1000.0 and k.length_unit == "km (= 1000 m)"
+    p = load_scenario("yan2024")
+    assert p.units == "m" and p.length_unit == "m" and p.to_metres(3) == 3.0
+    assert load_scenario(s.to_dict()).to_dict() == s.to_dict()
+
+
+@pytest.mark.parametrize("bad, where", [
+    ("2.0", r"terrain.heights\[1\]\[2\]: must be a number, got '2.0'"),
+    (True, r"terrain.heights\[1\]\[2\]: must be a number, got True"),
+])
+def test_heightmap_numbers_are_numbers(bad, where):
+    # issue 8: numpy turned "2.0" into 2.0 and True into 1.0
+    x = [0.0, 50.0, 100.0]
+    h = [[0.0, 0.0, 0.0], [0.0, 1.0, 2.0], [0.0, 0.0, 0.0]]
+    h[1][2] = bad
+    d = {"workspace": {"lower": [0, 0, 0], "upper": [100, 100, 100]},
+         "terrain": {"kind": "heightmap", "x": x, "y": x, "heights": h},
+         "start": {"position": [0, 0, 5]}, "fires": [{"position": [50, 50, 5]}]}
+    with pytest.raises(ScenarioError, match=where):
+        load_scenario(d)
+    d["terrain"]["x"] = [0.0, "50", 100.0]
+    d["terrain"]["heights"] = [[0.0] * 3] * 3
+    with pytest.raises(ScenarioError, match=r"terrain.x\[1\]: must be a number"):
+        load_scenario(d)
+
+
+def test_toml_with_emoji_and_control_characters_round_trips(paper, tmp_path):
+    d = _base(paper)
+    d["name"] = "feu 🔥 de forêt"
+    d["fires"][0]["name"] = "F1 🚨	DEL \"quoted\""
+    s = load_scenario(d)
+    f = tmp_path / "emoji.toml"
+    f.write_text(s.to_toml(), encoding="utf-8")
+    back = load_scenario(f)
+    assert back.name == d["name"] and back.fires[0].name == d["fires"][0]["name"]
+    assert back.to_dict() == s.to_dict()
+
+
+def test_empty_spec_and_folders_are_refused(tmp_path):
+    with pytest.raises(ScenarioError, match="scenario: empty name"):
+        load_scenario("")
+    with pytest.raises(ScenarioError, match="is a folder"):
+        load_scenario(tmp_path)
 
 
 def test_bad_files(tmp_path):
