@@ -716,7 +716,7 @@ class FireTable:
         return out
 
     def to_dict(self) -> list[dict[str, Any]]:
-        """``mission.json``'s ``fires`` list (DESIGN.md): per fire ``name, hill, area,
+        """``mission.json``'s ``fires`` list (``docs/mission-json.md``): per fire ``name, hill, area,
         severity, control, probability, uavs: {proportional, milp}`` plus ``method``."""
         out = []
         for a, r in zip(self.assessments, self.rows()):
@@ -755,6 +755,22 @@ class FireTable:
         return "\n".join(lines)
 
 
+def _check_controls(scenario: Scenario, assessments: Sequence[FireAssessment]) -> None:
+    """Refuse, naming the fire, F_contrl values that Eq. 12 cannot use (NaN/inf, or all 0)."""
+    from .fire import FireError
+
+    for i, a in enumerate(assessments):
+        if not math.isfinite(a.control):
+            raise FireError(f"fires[{i}] ({a.name}): F_contrl = A_f x S_f is {a.control} "
+                            f"(A_f {a.area}, S_f {a.severity}); check the terrain around it")
+    if assessments and not any(a.control > 0 for a in assessments):
+        hills = getattr(scenario.terrain, "hills", None)
+        why = ("terrain.hills is empty" if hills is not None and not hills
+               else "no ground rises above the lowest ground around any fire")
+        raise FireError(f"fires: F_contrl = A_f x S_f is 0 for all {len(assessments)} fires "
+                        f"({why}); the allocation of Eq. 12 needs a fire with F > 0")
+
+
 def fire_table(
     scenario: Scenario,
     n_uavs: int = 20,
@@ -770,6 +786,7 @@ def fire_table(
     ``.to_dict()`` ``mission.json``'s ``fires`` list, ``.to_text()`` the printed table.
     """
     assessments = assess_all(scenario, **assess_kwargs)
+    _check_controls(scenario, assessments)
     return FireTable(
         _int(n_uavs, "n_uavs", 1),
         assessments,

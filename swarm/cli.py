@@ -1,21 +1,55 @@
 """The ``fireswarm`` command: plan missions, show and export scenarios, assess fires.
 
-Errors in what the user gave (a bad scenario file, a bad option) are printed as one line on
-stderr and exit with status 2; no traceback.
+Exit status: 0 success; 1 ``export`` wrote a route that is not clear; 2 an error in what the
+user gave (a bad scenario file, a bad option: one line on stderr, no traceback); 3
+``mission`` planned and wrote everything but some leg is not clear; 130 interrupted
+(Ctrl-C: nothing of that run is written, earlier outputs are left as they were). See
+``docs/architecture.md`` ("The command").
 """
 
 from __future__ import annotations
 
 import argparse
 import logging
+import os
+import shutil
 import sys
+import tempfile
+import textwrap
 import time
 from collections.abc import Sequence
 from pathlib import Path as FilePath
 
-__all__ = ["main"]
+__all__ = ["main", "EXIT_USAGE", "EXIT_NOT_CLEAR", "EXIT_INTERRUPTED"]
 
 EXIT_USAGE = 2
+#: ``fireswarm mission`` wrote its outputs, but at least one leg is not clear.
+EXIT_NOT_CLEAR = 3
+#: Interrupted by Ctrl-C (128 + SIGINT, the shell's convention).
+EXIT_INTERRUPTED = 130
+
+_EPILOG = """\
+examples:
+  fireswarm mission                       the paper's mission -> ./out
+  fireswarm mission --refine scp --seed 3 --out run3
+  fireswarm assess --uavs 30
+  fireswarm scenario export yan2024 --out mine.toml
+  fireswarm export out/mission.json --format plan --origin 46.25,7.10,900
+
+the mission table (lengths in scenario units; 'scenario show' gives the unit):
+  length     the PSO path's length        straight  the straight line start -> end
+  feasible   the dense check's verdict    min clear lowest height above the terrain
+  settled    PSO iteration at which the best stopped improving
+  saved %    (PSO length - refined length) / PSO length: what refinement took off
+  from       where the kept refinement started: pso = the PSO's best path, pso#k = the
+             swarm's k-th other distinct personal best, line+0.10 = the straight line
+             lifted over the terrain and bowed 0.10 x the leg's horizontal length to the
+             left (line-0.10: to the right; line+0.00: straight)
+  (the docs' "gap" is another number: a length above the best known for the leg)
+
+exit status: 0 done; 1 export's route not clear; 2 bad input (one line on stderr);
+3 mission written but some leg not clear; 130 interrupted (nothing written).
+docs: docs/architecture.md, docs/scenario-format.md, docs/mission-json.md"""
 
 
 class _Parser(argparse.ArgumentParser):
@@ -31,27 +65,36 @@ def _build_parser() -> argparse.ArgumentParser:
         description="UAV-swarm forest-fire missions after Yan & Chen (2024): PSO paths over "
         "Gaussian-hill terrain, refined by CasADi/IPOPT or convex SCP; fire assessment and "
         "UAV allocation.",
-        epilog="examples:\n  fireswarm mission                       the paper's mission -> "
-        "./out\n  fireswarm mission --refine scp --seed 3 --out run3\n  fireswarm assess "
-        "--uavs 30\n  fireswarm scenario export yan2024 --out mine.toml\n  fireswarm export "
-        "out/mission.json --format plan --origin 46.25,7.10,900",
+        epilog=_EPILOG,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     p.add_argument("-q", "--quiet", action="store_true", help="print nothing but errors")
-    p.add_argument("-v", "--verbose", action="store_true", help="log what the library does")
+    p.add_argument("-v", "--verbose", action="store_true",
+                   help="progress per leg and the library's log on stderr")
     sub = p.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
     # -q/-v also after the sub-command (fireswarm mission -q); SUPPRESS keeps the global value
     common = argparse.ArgumentParser(add_help=False)
     common.add_argument("-q", "--quiet", action="store_true", default=argparse.SUPPRESS,
                         help="print nothing but errors")
     common.add_argument("-v", "--verbose", action="store_true", default=argparse.SUPPRESS,
-                        help="log what the library does")
+                        help="progress per leg and the library's log on stderr")
+    # the fleet to allocate, shared by `mission` and `assess`
+    alloc = argparse.ArgumentParser(add_help=False)
+    alloc.add_argument("--uavs", type=int, default=20, help="fleet size to allocate (default: 20)")
+    alloc.add_argument("--min-per-fire", type=int, default=0, metavar="M",
+                       help="UAVs every fire gets at least (default: 0, so a small fire may "
+                       "get none)")
 
-    m = sub.add_parser("mission", parents=[common],
+    m = sub.add_parser("mission", parents=[common, alloc],
                        help="plan the whole strategy (Fig. 6) and write mission.json",
-                       description="Plan start -> F1 -> ... -> Fn with PSO (and refinement), "
-                       "assess every fire and allocate the fleet; write DIR/mission.json and "
-                       "the paper's figures as PNG, and print a table.")
+                       description=textwrap.fill(
+                           "Assess every fire and allocate the fleet, then plan start -> F1 -> "
+                           "... -> Fn with PSO (and refinement); write DIR/mission.json and "
+                           "the paper's figures as PNG, and print a table. Progress per leg "
+                           "goes to stderr when it is a terminal (or with -v). Exit status 3 "
+                           "when a leg is not clear; 130 when interrupted (nothing is "
+                           "written).", 88),
+                       epilog=_EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
     m.add_argument("--scenario", default="yan2024",
                    help="built-in name or .toml/.json file (default: yan2024)")
     m.add_argument("--out", default="out", help="output folder (default: ./out)")
@@ -59,7 +102,6 @@ def _build_parser() -> argparse.ArgumentParser:
     m.add_argument("--refine", choices=("nlp", "scp", "none"), default="nlp",
                    help="refine the PSO seeds by CasADi/IPOPT (nlp), the convex SCP (scp) "
                    "or not at all (default: nlp)")
-    m.add_argument("--uavs", type=int, default=20, help="fleet size to allocate (default: 20)")
     m.add_argument("--preset", default=None,
                    help="PSO preset: paper, constriction or inertia (default: the scenario's)")
     m.add_argument("--no-figures", action="store_true", help="write mission.json only")
@@ -67,24 +109,25 @@ def _build_parser() -> argparse.ArgumentParser:
     s = sub.add_parser("scenario", parents=[common], help="show or export a scenario")
     ssub = s.add_subparsers(dest="action", metavar="ACTION", parser_class=_Parser)
     show = ssub.add_parser("show", parents=[common], help="print a scenario's summary")
-    show.add_argument("spec", nargs="?", default="yan2024", help="built-in name or file")
+    show.add_argument("spec", nargs="?", default="yan2024",
+                      help="built-in name or file (default: yan2024)")
     exp = ssub.add_parser("export", parents=[common],
                        help="write a scenario as TOML (or JSON)")
-    exp.add_argument("spec", nargs="?", default="yan2024", help="built-in name or file")
+    exp.add_argument("spec", nargs="?", default="yan2024",
+                     help="built-in name or file (default: yan2024)")
     exp.add_argument("--out", default=None, help="file to write (default: stdout)")
     exp.add_argument("--format", choices=("toml", "json"), default=None,
                      help="default: from --out's suffix, else toml")
     ssub.add_parser("list", help="list the built-in scenarios")
 
-    a = sub.add_parser("assess", parents=[common],
+    a = sub.add_parser("assess", parents=[common, alloc],
                        help="assess the fires and allocate the fleet (Table 3)",
                        description="Fire area A_f, severity S_f and F_contrl = A_f x S_f "
                        "(Eqs. 14-16) for every fire, the probability F_i / sum F (Eq. 12) and "
                        "the UAV counts by largest remainder and by the exact integer "
                        "programme.")
-    a.add_argument("--scenario", default="yan2024", help="built-in name or file")
-    a.add_argument("--uavs", type=int, default=20, help="fleet size (default: 20)")
-    a.add_argument("--min-per-fire", type=int, default=0, help="UAVs every fire gets at least")
+    a.add_argument("--scenario", default="yan2024",
+                   help="built-in name or .toml/.json file (default: yan2024)")
     a.add_argument("--json", action="store_true", help="print mission.json's fires list")
 
     x = sub.add_parser("export", parents=[common],
@@ -95,7 +138,8 @@ def _build_parser() -> argparse.ArgumentParser:
                        "CSV. Geodetic coordinates come from the scenario's [geo] origin (or "
                        "--origin) and scale.")
     x.add_argument("mission", help="a mission.json written by 'fireswarm mission'")
-    x.add_argument("--format", choices=("qgc-wpl", "plan", "geojson", "csv"), default="qgc-wpl")
+    x.add_argument("--format", choices=("qgc-wpl", "plan", "geojson", "csv"), default="qgc-wpl",
+                   help="default: qgc-wpl")
     x.add_argument("--out", default=None, help="file to write (default: next to the mission)")
     x.add_argument("--tolerance", type=float, default=0.25,
                    help="thinning tolerance in scenario units (default: 0.25)")
@@ -111,6 +155,7 @@ def _say(args: argparse.Namespace, *lines: str) -> None:
     if not args.quiet:
         for line in lines:
             print(line)
+        sys.stdout.flush()  # in order with the progress on stderr, also through a pipe
 
 
 def _fmt(v: float, nd: int = 2) -> str:
@@ -121,7 +166,7 @@ def _mission_table(mission) -> list[str]:
     refined = mission.refine != "none"
     head = ["leg", "length", "straight", "feasible", "min clear", "settled", "time ms"]
     if refined:
-        head += [f"{mission.refine} length", "gap %", f"{mission.refine} feasible", "from",
+        head += [f"{mission.refine} length", "saved %", f"{mission.refine} feasible", "from",
                  f"{mission.refine} ms (all starts)"]
     rows = []
     for i, leg in enumerate(mission.legs):
@@ -131,8 +176,8 @@ def _mission_table(mission) -> list[str]:
                str(p.result.converged_at), _fmt(p.time_s * 1e3, 1)]
         if refined:
             r = leg.refined
-            gap = 100.0 * (p.length - r.length) / p.length if p.length > 0 else 0.0
-            row += [_fmt(r.length), _fmt(gap, 2), "yes" if r.report.feasible else "NO",
+            saved = 100.0 * (p.length - r.length) / p.length if p.length > 0 else 0.0
+            row += [_fmt(r.length), _fmt(saved, 2), "yes" if r.report.feasible else "NO",
                     leg.refined_from, _fmt(sum(a.time_s for _, a in leg.attempts) * 1e3, 1)]
         rows.append(row)
     widths = [max(len(h), *(len(r[j]) for r in rows)) for j, h in enumerate(head)]
@@ -141,36 +186,108 @@ def _mission_table(mission) -> list[str]:
     return [line(head), line(["-" * w for w in widths])] + [line(r) for r in rows]
 
 
+def _progress(args: argparse.Namespace):
+    """The per-leg progress printer: on stderr when it is a terminal or with -v; never -q."""
+    if args.quiet or not (args.verbose or sys.stderr.isatty()):
+        return None
+
+    def show(message: str) -> None:
+        print(f"fireswarm: {message}", file=sys.stderr, flush=True)
+
+    return show
+
+
+def _prepare_out(out: str) -> FilePath:
+    """``--out`` checked before any planning: a folder that exists or can be made, that we
+    can write in. Returns a new, empty staging folder inside it (removed by the caller)."""
+    if not out.strip():
+        raise ValueError("--out: empty folder name")
+    d = FilePath(out)
+    if d.exists() and not d.is_dir():
+        raise ValueError(f"--out: {out} is a file, not a folder")
+    try:
+        d.mkdir(parents=True, exist_ok=True)
+        return FilePath(tempfile.mkdtemp(prefix=".fireswarm-", dir=d))
+    except OSError as e:
+        raise ValueError(f"--out: cannot write in {out}: {e.strerror or e}") from None
+
+
+def _publish(stage: FilePath, out: FilePath) -> list[FilePath]:
+    """Move every file of ``stage`` into ``out`` (one ``os.replace`` each, Ctrl-C held back
+    meanwhile so a run is published whole), then remove ``stage``. mission.json goes last:
+    a reader that sees the new mission.json sees the new figures."""
+    from .interrupt import sigint_deferred
+
+    names = sorted(p.name for p in stage.iterdir())
+    names.sort(key=lambda n: n == "mission.json")
+    with sigint_deferred():
+        for n in names:
+            os.replace(stage / n, out / n)
+        stage.rmdir()
+    return [out / n for n in names]
+
+
 def _cmd_mission(args: argparse.Namespace) -> int:
-    from .mission import plan_mission
     from .scenario import load_scenario
 
     t0 = time.perf_counter()
-    scenario = load_scenario(args.scenario)
     if args.uavs < 1:
         raise ValueError(f"--uavs: need a whole number >= 1, got {args.uavs}")
     if args.seed < 0:
         raise ValueError(f"--seed: need a whole number >= 0, got {args.seed}")
-    mission = plan_mission(scenario, seed=args.seed, preset=args.preset,
-                           refine=None if args.refine == "none" else args.refine,
-                           n_uavs=args.uavs)
-    path = mission.save(args.out)
-    written = []
-    if not args.no_figures:
-        import matplotlib
+    if args.min_per_fire < 0:
+        raise ValueError(f"--min-per-fire: need a whole number >= 0, got {args.min_per_fire}")
+    scenario = load_scenario(args.scenario)
+    n = len(scenario.fires)
+    if args.min_per_fire * n > args.uavs:
+        raise ValueError(f"--min-per-fire: {n} fires x {args.min_per_fire} = "
+                         f"{n * args.min_per_fire} UAVs, more than --uavs {args.uavs}")
+    from .mission import plan_mission  # after the cheap checks: it loads the solvers
 
-        matplotlib.use("Agg")
-        from .figures import save_all
+    stage = _prepare_out(args.out)
+    try:
+        preset = args.preset or scenario.planner.preset
+        _say(args, f"fireswarm mission: {scenario.name}, seed {args.seed}, PSO preset "
+                   f"'{preset}', refine {args.refine}, {n} fires, {args.uavs} UAVs")
+        mission = plan_mission(scenario, seed=args.seed, preset=args.preset,
+                               refine=None if args.refine == "none" else args.refine,
+                               n_uavs=args.uavs, min_per_fire=args.min_per_fire,
+                               progress=_progress(args))
+        mission.save(stage)
+        n_fig = 0
+        if not args.no_figures:
+            import matplotlib
 
-        written = save_all(mission, args.out)
-    _say(args, f"fireswarm mission: {scenario.name}, seed {args.seed}, PSO preset "
-               f"'{mission.preset}', refine {mission.refine}", "", *_mission_table(mission), "")
+            matplotlib.use("Agg")
+            from .figures import save_all
+
+            n_fig = len(save_all(mission, stage))
+        _publish(stage, FilePath(args.out))
+    finally:
+        if stage.exists():
+            shutil.rmtree(stage, ignore_errors=True)
+    path = FilePath(args.out) / "mission.json"
+    _say(args, "", f"lengths in {scenario.length_unit}", *_mission_table(mission), "")
     if mission.table is not None:
         _say(args, mission.table.to_text(), "")
+        idle = [r["name"] for r in mission.table.rows() if r["proportional"] == 0]
+        if idle:
+            _say(args, f"note: {', '.join(idle)} get{'s' if len(idle) == 1 else ''} no UAV "
+                       "(--min-per-fire 1 gives every fire one)", "")
     ok = "all legs clear" if mission.feasible else "SOME LEGS ARE NOT CLEAR"
-    _say(args, f"total length {mission.length:.2f} {scenario.units}; {ok}; planned in "
+    total = f"{mission.length:.2f} {scenario.length_unit}"
+    if scenario.length_unit != "m":
+        total += f" = {scenario.to_metres(mission.length):.1f} m"
+    _say(args, f"total length {total}; {ok}; planned in "
                f"{mission.time_s:.2f} s, {time.perf_counter() - t0:.2f} s with output",
-         f"wrote {path}" + (f" and {len(written)} figures" if written else ""))
+         f"wrote {path}" + (f" and {n_fig} figures" if n_fig else ""))
+    if not mission.feasible:
+        bad = [f"{leg.source}->{leg.target}" for leg in mission.legs
+               if not ((leg.refined is not None and leg.refined.report.feasible)
+                       or leg.pso.report.feasible)]
+        print(f"fireswarm: not clear: {', '.join(bad)} (exit status {EXIT_NOT_CLEAR})",
+              file=sys.stderr)
+        return EXIT_NOT_CLEAR
     return 0
 
 
@@ -202,7 +319,9 @@ def _cmd_scenario(args: argparse.Namespace) -> int:
     fmt = args.format or ("json" if args.out and args.out.endswith(".json") else "toml")
     text = sc.to_json() + "\n" if fmt == "json" else sc.to_toml()
     if args.out:
-        FilePath(args.out).write_text(text)
+        from .mission import write_atomic
+
+        write_atomic(args.out, text)
         _say(args, f"wrote {args.out}")
     else:
         sys.stdout.write(text)
@@ -215,14 +334,24 @@ def _cmd_assess(args: argparse.Namespace) -> int:
     from .allocation import fire_table
     from .scenario import load_scenario
 
+    if args.uavs < 1:
+        raise ValueError(f"--uavs: need a whole number >= 1, got {args.uavs}")
+    if args.min_per_fire < 0:
+        raise ValueError(f"--min-per-fire: need a whole number >= 0, got {args.min_per_fire}")
     sc = load_scenario(args.scenario)
+    n = len(sc.fires)
+    if args.min_per_fire * n > args.uavs:
+        raise ValueError(f"--min-per-fire: {n} fires x {args.min_per_fire} = "
+                         f"{n * args.min_per_fire} UAVs, more than --uavs {args.uavs}")
     table = fire_table(sc, args.uavs, args.min_per_fire)
     if args.json:
         _say(args, json.dumps(table.to_dict(), indent=1))
     else:
         _say(args, f"fireswarm assess: {sc.name}, {args.uavs} UAVs", "", table.to_text())
-    ok = table.proportional.success and table.milp.success
-    return 0 if ok else 1
+    for alloc in (table.proportional, table.milp):
+        if not alloc.success:
+            raise ValueError(f"{alloc.method} allocation: {alloc.message}")
+    return 0
 
 
 def _cmd_export(args: argparse.Namespace) -> int:
@@ -256,8 +385,17 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``fireswarm`` console script."""
     parser = _build_parser()
     args = parser.parse_args(argv)
-    logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING,
-                        format="%(levelname)s %(name)s: %(message)s")
+    if args.quiet and args.verbose:
+        parser.error("-q/--quiet and -v/--verbose exclude each other")
+    logging.basicConfig(level=logging.WARNING, format="fireswarm: %(name)s: %(message)s")
+    verbose = None
+    if args.verbose:  # the library's INFO log on stderr, for this call only
+        verbose = logging.StreamHandler(sys.stderr)
+        verbose.setFormatter(logging.Formatter("fireswarm: %(name)s: %(message)s"))
+        for name in ("swarm", "trajopt"):
+            logging.getLogger(name).addHandler(verbose)
+            logging.getLogger(name).setLevel(logging.INFO)
+            logging.getLogger(name).propagate = False
     handlers = {"mission": _cmd_mission, "scenario": _cmd_scenario, "assess": _cmd_assess,
                 "export": _cmd_export}
     if args.command is None:
@@ -268,10 +406,19 @@ def main(argv: Sequence[str] | None = None) -> int:
     except BrokenPipeError:  # `fireswarm ... | head`: the reader left; not an error of ours
         sys.stderr.close()
         return 0
+    except KeyboardInterrupt:
+        print("fireswarm: interrupted; nothing of this run was written", file=sys.stderr)
+        return EXIT_INTERRUPTED
     except (ValueError, OSError, KeyError) as e:
         msg = str(e).splitlines()[0] if str(e) else type(e).__name__
         print(f"fireswarm: error: {msg}", file=sys.stderr)
         return EXIT_USAGE
+    finally:
+        if verbose is not None:
+            for name in ("swarm", "trajopt"):
+                logging.getLogger(name).removeHandler(verbose)
+                logging.getLogger(name).setLevel(logging.NOTSET)
+                logging.getLogger(name).propagate = True
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -5,13 +5,16 @@ planned by PSO (Eqs. 2-10, :func:`swarm.planner.plan_leg`) and, if asked, refine
 CasADi/IPOPT NLP or the convex SCP (:mod:`trajopt.refine`); every path is judged by the
 independent dense check. At each fire the member UAVs assess it (Eqs. 14-16) and the fleet
 is allocated in proportion to F_contrl (Eq. 12), cross-checked by an exact integer
-programme. The :class:`MissionResult` writes ``mission.json`` (DESIGN.md).
+programme. The :class:`MissionResult` writes ``mission.json`` (``docs/mission-json.md``).
 """
 
 from __future__ import annotations
 
+import contextlib
 import json
 import logging
+import os
+import tempfile
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, replace
@@ -21,6 +24,7 @@ from typing import Any
 import numpy as np
 
 from .allocation import fire_table
+from .interrupt import sigint_deferred
 from .planner import LegPlan, plan_leg
 from .scenario import Scenario
 
@@ -99,6 +103,7 @@ class MissionResult:
     preset: str = "paper"
     refine: str = "none"
     time_s: float = 0.0
+    min_per_fire: int = 0
 
     @property
     def fires(self) -> list[dict[str, Any]]:
@@ -117,13 +122,15 @@ class MissionResult:
         return float(sum(leg.best_path.length for leg in self.legs))
 
     def to_dict(self, samples: bool = True) -> dict[str, Any]:
-        """``mission.json`` per DESIGN.md (scenario, seed, legs, fires, uavs) plus settings."""
+        """``mission.json`` (``docs/mission-json.md``: scenario, seed, legs, fires, uavs) plus
+        settings."""
         return {
             "scenario": self.scenario.to_dict(),
             "seed": self.seed,
             "preset": self.preset,
             "refine": self.refine,
             "uavs": self.uavs,
+            "min_per_fire": self.min_per_fire,
             "feasible": self.feasible,
             "length": self.length,
             "time_s": self.time_s,
@@ -135,14 +142,43 @@ class MissionResult:
         return json.dumps(self.to_dict(samples), indent=1)
 
     def save(self, out_dir: str | FilePath, name: str = "mission.json") -> FilePath:
-        """Write ``out_dir/mission.json`` atomically; returns its path."""
+        """Write ``out_dir/mission.json`` atomically; returns its path.
+
+        The text goes to a temporary file of a unique name in the same folder, which then
+        replaces the target in one step (``os.replace``): a reader sees the old file or the
+        new one, never half of one; two runs writing at once each replace it whole; an
+        interrupt leaves the old file and no temporary behind."""
         out = FilePath(out_dir)
         out.mkdir(parents=True, exist_ok=True)
         target = out / name
-        tmp = target.with_suffix(".json.tmp")
-        tmp.write_text(self.to_json())
-        tmp.replace(target)
+        write_atomic(target, self.to_json())
         return target
+
+
+def write_atomic(target: str | FilePath, text: str) -> FilePath:
+    """Write ``text`` (UTF-8) to ``target`` through a uniquely named temporary file in the
+    same folder and one ``os.replace``; the temporary is removed if anything fails."""
+    target = FilePath(target)
+    fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent)
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8") as fh:
+            fh.write(text)
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(tmp, 0o666 & ~umask)  # as a plain open() would (mkstemp makes it 0600)
+        os.replace(tmp, target)
+    except BaseException:
+        with contextlib.suppress(OSError):
+            os.unlink(tmp)
+        raise
+    return target
+
+
+def _solve(refiner: Any, seed: Any) -> Any:
+    # IPOPT swallows a Ctrl-C during its solve; hold SIGINT back and raise it after
+    # (swarm.interrupt)
+    with sigint_deferred():
+        return refiner.solve(seed)
 
 
 def _refine(leg: Leg, refiner: Any, env: Any, a: np.ndarray, b: np.ndarray,
@@ -157,7 +193,7 @@ def _refine(leg: Leg, refiner: Any, env: Any, a: np.ndarray, b: np.ndarray,
                 # the best path is refined even if not clear (a repair attempt); further
                 # seeds only when clear, for the same reason as the lines below
                 if i == 0 or check(env, seed).feasible:
-                    attempts.append(("pso" if i == 0 else f"pso#{i}", refiner.solve(seed)))
+                    attempts.append(("pso" if i == 0 else f"pso#{i}", _solve(refiner, seed)))
         else:
             for off in LINE_OFFSETS:
                 line = lifted_line(env, a, b, refiner.n_points, lateral=off)
@@ -165,7 +201,7 @@ def _refine(leg: Leg, refiner: Any, env: Any, a: np.ndarray, b: np.ndarray,
                 # IPOPT from it grinds to its iteration limit (measured: minutes on a
                 # 31-peak wall), and the PSO seeds are what finds the way round
                 if check(env, line).feasible:
-                    attempts.append((f"line{off:+.2f}", refiner.solve(line)))
+                    attempts.append((f"line{off:+.2f}", _solve(refiner, line)))
     k = 0  # the PSO-seeded result, unless another start is clear and shorter by > 1e-7
     for i, (_, r) in enumerate(attempts):
         best = attempts[k][1]
@@ -174,6 +210,18 @@ def _refine(leg: Leg, refiner: Any, env: Any, a: np.ndarray, b: np.ndarray,
             k = i
     return replace(leg, refined=attempts[k][1], refined_from=attempts[k][0],
                    attempts=tuple(attempts))
+
+
+def _leg_summary(leg: Leg, i: int, n: int, method: str) -> str:
+    """One line on a planned leg, for the log and the command's progress."""
+    p = leg.pso
+    text = f"leg {i}/{n} {leg.source} -> {leg.target}: PSO {p.length:.2f}"
+    if leg.refined is not None:
+        r = leg.refined
+        text += (f", {method} {r.length:.2f} (from {leg.refined_from}, "
+                 f"{len(leg.attempts)} starts)")
+    clear = (leg.refined is not None and leg.refined.report.feasible) or p.report.feasible
+    return text + (", clear" if clear else ", NOT CLEAR")
 
 
 def _leg_seeds(seed: int, n: int) -> list[np.random.Generator]:
@@ -190,6 +238,7 @@ def plan_mission(
     refine_starts: tuple[str, ...] = REFINE_STARTS,
     pso_seeds: int = PSO_SEEDS,
     progress: Callable[[str], None] | None = None,
+    min_per_fire: int = 0,
     **pso_overrides: Any,
 ) -> MissionResult:
     """Plan the whole mission of Fig. 6 on ``scenario``.
@@ -205,7 +254,11 @@ def plan_mission(
     PSO's best path) and records every attempt. ``experiments/pso_vs_refined.py`` measures
     what each kind of start contributes. ``n_uavs`` is the fleet to allocate. Each leg gets its own
     random stream spawned from ``seed``: the same seed gives a bit-identical mission.
-    ``progress(message)`` is called as each leg finishes (the command shows it).
+    ``progress(message)`` is called once the fires are assessed and as each leg finishes,
+    with a one-line summary (``"leg 2/5 F1 -> F2: PSO 43.63, nlp 39.37 (from pso), clear"``;
+    the command shows it). ``min_per_fire`` is the allocation's minimum of UAVs per fire.
+    The fires are assessed and the fleet allocated before any leg is planned, so a
+    scenario whose fires cannot be allocated fails at once (:class:`swarm.fire.FireError`).
     Never raises for an optimiser failure: a leg that cannot be made clear says so
     (``feasible = False``) and a refiner that fails keeps the seed with ``success = False``.
     """
@@ -234,7 +287,15 @@ def plan_mission(
         if bad or not refine_starts or refine_starts[0] != "pso":
             raise ValueError(f"refine_starts: need 'pso' first, then any of {REFINE_STARTS}, "
                              f"got {refine_starts!r}")
+    # Eqs. 12, 14-16 at every fire: assessment, probability, both allocations (first: an
+    # assessment that cannot be allocated is an input error, found before the planning)
+    table = fire_table(scenario, int(n_uavs), min_per_fire)
+    if not (table.proportional.success and table.milp.success):
+        log.warning("allocation: %s / %s", table.proportional.message, table.milp.message)
+    if progress is not None:
+        progress(f"assessed {len(scenario.fires)} fires, allocated {int(n_uavs)} UAVs")
     legs = []
+    n_legs = len(seq) - 1
     for (src, a), (dst, b), rng in zip(seq[:-1], seq[1:], rngs):
         plan = plan_leg(env, a, b, prm_name, n_waypoints=pl.waypoints, samples=pl.samples,
                         seed=rng, **overrides)
@@ -242,11 +303,9 @@ def plan_mission(
         if refiner is not None:
             leg = _refine(leg, refiner, env, a, b, refine_starts, pso_seeds)
         legs.append(leg)
+        msg = _leg_summary(leg, len(legs), n_legs, method)
+        log.debug("%s", msg)
         if progress is not None:
-            progress(f"{src} -> {dst}")
-    # Eqs. 12, 14-16 at every fire: assessment, probability, both allocations
-    table = fire_table(scenario, int(n_uavs))
-    if not (table.proportional.success and table.milp.success):
-        log.warning("allocation: %s / %s", table.proportional.message, table.milp.message)
+            progress(msg)
     return MissionResult(scenario, int(seed), tuple(legs), table, int(n_uavs), prm_name, method,
-                         time.perf_counter() - t0)
+                         time.perf_counter() - t0, int(min_per_fire))

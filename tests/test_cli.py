@@ -32,8 +32,8 @@ def test_assess_prints_table_3_with_both_allocations(capsys):
     out = capsys.readouterr().out
     for row in ("F1      M1  11787   67    789729", "F5      M5  20207   80   1616560"):
         assert row in out
-    assert main(["assess", "--uavs", "3", "--min-per-fire", "1"]) == 1
-    assert "infeasible" in capsys.readouterr().out
+    assert main(["assess", "--uavs", "3", "--min-per-fire", "1"]) == 2  # issue 8: not 1
+    assert "more than --uavs 3" in capsys.readouterr().err
     assert main(["assess", "--json"]) == 0
     rows = json.loads(capsys.readouterr().out)
     assert [r["uavs"]["milp"] for r in rows] == [5, 3, 1, 1, 10]
@@ -82,3 +82,223 @@ def test_console_script_exit_status_and_usage_errors(tmp_path):
     r = subprocess.run([sys.executable, "-m", "swarm.cli", "mission", "--seed", "-1",
                         "--out", str(tmp_path)], capture_output=True, text=True)
     assert r.returncode == 2 and "--seed" in r.stderr and "Traceback" not in r.stderr
+
+
+# -- issue 8: what a new user hits ---------------------------------------------------------
+
+import os  # noqa: E402
+import signal  # noqa: E402
+import time  # noqa: E402
+
+import swarm.mission  # noqa: E402
+
+FAST = ["--refine", "none", "--no-figures"]
+
+
+def _no_planning(monkeypatch):
+    def boom(*a, **k):
+        raise AssertionError("planning started before the input was checked")
+
+    monkeypatch.setattr(swarm.mission, "plan_leg", boom)
+
+
+@pytest.mark.parametrize("where", ["before", "after"])
+def test_verbose_shows_a_progress_line_per_leg(tmp_path, capsys, where):
+    argv = ["mission", "--out", str(tmp_path), *FAST]
+    argv = ["-v", *argv] if where == "before" else [*argv, "-v"]
+    assert main(argv) == 0
+    err = capsys.readouterr().err
+    assert "fireswarm: assessed 5 fires, allocated 20 UAVs" in err
+    for i, leg in enumerate(["start -> F1", "F1 -> F2", "F2 -> F3", "F3 -> F4", "F4 -> F5"]):
+        assert f"leg {i + 1}/5 {leg}: PSO " in err
+    assert main(["mission", "--out", str(tmp_path), *FAST]) == 0  # not a terminal: quiet
+    assert capsys.readouterr().err == ""
+    assert main(["-q", "mission", "--out", str(tmp_path), *FAST]) == 0
+    assert capsys.readouterr() == ("", "")
+
+
+def test_quiet_and_verbose_together_are_refused(capsys):
+    with pytest.raises(SystemExit) as e:
+        main(["-q", "-v", "mission"])
+    assert e.value.code == 2 and "exclude each other" in capsys.readouterr().err
+
+
+def test_header_comes_before_the_planning(tmp_path):
+    r = subprocess.run([sys.executable, "-m", "swarm.cli", "-v", "mission", "--out",
+                        str(tmp_path), *FAST], stdout=subprocess.PIPE,
+                       stderr=subprocess.STDOUT, text=True)
+    lines = r.stdout.splitlines()
+    assert r.returncode == 0
+    head = next(i for i, x in enumerate(lines) if x.startswith("fireswarm mission: yan2024"))
+    first = next(i for i, x in enumerate(lines) if "leg 1/5" in x)
+    assert head < first
+
+
+def test_mission_shares_min_per_fire_with_assess(tmp_path, capsys):
+    assert main(["mission", "--out", str(tmp_path), *FAST, "--min-per-fire", "2"]) == 0
+    d = json.loads((tmp_path / "mission.json").read_text())
+    assert d["min_per_fire"] == 2 and all(f["uavs"]["milp"] >= 2 for f in d["fires"])
+    assert "get no UAV" not in capsys.readouterr().out
+    assert main(["mission", "--out", str(tmp_path / "x"), *FAST, "--uavs", "6"]) == 0
+    assert "note: F4 gets no UAV (--min-per-fire 1" in capsys.readouterr().out
+    # infeasible: refused before planning, nothing written
+    assert main(["mission", "--out", str(tmp_path / "new"), *FAST, "--min-per-fire", "5"]) == 2
+    out, err = capsys.readouterr()
+    assert out == "" and err.startswith("fireswarm: error: --min-per-fire: 5 fires x 5 = 25")
+    assert not (tmp_path / "new").exists()
+
+
+def test_help_states_the_defaults_and_the_from_values(capsys):
+    for cmd in ("mission", "assess"):
+        with pytest.raises(SystemExit):
+            main([cmd, "--help"])
+        text = capsys.readouterr().out
+        for opt in ("--uavs", "--min-per-fire", "--scenario"):
+            block = text[text.index("\n  " + opt + " ") + 1:]
+            block = block[:block.index("\n  -") if "\n  -" in block else len(block)]
+            assert "(default:" in block.replace("\n", " ").replace("  ", " "), (cmd, opt)
+    with pytest.raises(SystemExit):
+        main(["mission", "--help"])
+    text = capsys.readouterr().out
+    assert "pso#k" in text and "line+0.10" in text and "saved %" in text
+    assert "exit status" in text and "3 mission written but some leg not clear" in text
+
+
+def test_assess_infeasible_minimum_is_exit_2_on_stderr(capsys):
+    assert main(["assess", "--min-per-fire", "5"]) == 2
+    out, err = capsys.readouterr()
+    assert out == "" and err.count("\n") == 1
+    assert err.startswith("fireswarm: error: --min-per-fire: 5 fires x 5 = 25 UAVs, more than "
+                          "--uavs 20")
+
+
+def test_mission_not_clear_exits_3_after_writing(tmp_path, capsys, monkeypatch):
+    from swarm.planner import plan_leg as real
+
+    def unclear(*a, **k):  # the dense check refuses every PSO leg (as on a wall of peaks)
+        import dataclasses
+
+        p = real(*a, **k)
+        return dataclasses.replace(p, report=dataclasses.replace(p.report, feasible=False))
+
+    monkeypatch.setattr(swarm.mission, "plan_leg", unclear)
+    assert main(["mission", "--out", str(tmp_path), *FAST]) == 3
+    out, err = capsys.readouterr()
+    assert "SOME LEGS ARE NOT CLEAR" in out and "not clear: start->F1" in err
+    assert json.loads((tmp_path / "mission.json").read_text())["feasible"] is False
+
+
+@pytest.mark.parametrize("make, word", [
+    (lambda p: (p / "f").write_text("x") and p / "f", "is a file, not a folder"),
+    (lambda p: (p / "g").write_text("x") and p / "g" / "sub", "cannot write in"),
+])
+def test_bad_out_is_refused_before_planning(tmp_path, capsys, monkeypatch, make, word):
+    _no_planning(monkeypatch)
+    out = make(tmp_path)
+    assert main(["mission", "--out", str(out), *FAST]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("fireswarm: error: --out: ") and word in err
+
+
+def test_empty_scenario_name_is_an_error_not_the_current_folder(capsys):
+    assert main(["mission", "--scenario", "", *FAST]) == 2
+    assert "scenario: empty name" in capsys.readouterr().err
+
+
+def test_fires_that_cannot_be_allocated_fail_before_planning(tmp_path, capsys, monkeypatch):
+    _no_planning(monkeypatch)
+    f = tmp_path / "flat.toml"
+    f.write_text("[workspace]\nlower=[0,0,0]\nupper=[100,100,100]\n[terrain]\nhills=[]\n"
+                 "[start]\nposition=[0,0,0]\n[[fires]]\nposition=[50,50,0]\n")
+    assert main(["mission", "--scenario", str(f), "--out", str(tmp_path / "o"), *FAST]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("fireswarm: error: fires: F_contrl = A_f x S_f is 0 for all 1 fires "
+                          "(terrain.hills is empty)")
+
+
+def test_total_length_is_shown_in_metres_with_scale(tmp_path, capsys, paper):
+    d = paper.to_dict()
+    d.pop("units")
+    d["scale"] = 20.0
+    f = tmp_path / "s20.json"
+    f.write_text(json.dumps(d))
+    assert main(["mission", "--scenario", str(f), "--out", str(tmp_path), *FAST]) == 0
+    out = capsys.readouterr().out
+    assert "lengths in unit (= 20 m)" in out
+    line = next(x for x in out.splitlines() if x.startswith("total length"))
+    units, metres = line.split()[2], line.split("= 20 m) = ")[1].split()[0]
+    assert float(metres) == pytest.approx(20 * float(units), rel=1e-3)
+    assert "saved %" not in out and "gap %" not in out  # no refinement: no such column
+
+
+def test_refined_table_names_the_saving_not_a_gap(tmp_path, capsys):
+    assert main(["mission", "--out", str(tmp_path), "--no-figures"]) == 0
+    out = capsys.readouterr().out
+    assert "saved %" in out and "gap %" not in out
+
+
+def test_scenario_export_with_emoji_reads_back(tmp_path, capsys, paper):
+    d = paper.to_dict()
+    d["fires"][0]["name"] = "F1 \U0001f525"
+    src = tmp_path / "e.json"
+    src.write_text(json.dumps(d))
+    out = tmp_path / "e.toml"
+    assert main(["scenario", "export", str(src), "--out", str(out)]) == 0
+    assert main(["scenario", "show", str(out)]) == 0
+    assert "F1 \U0001f525" in capsys.readouterr().out
+
+
+def test_save_uses_a_unique_temporary_and_leaves_none(tmp_path, monkeypatch, paper):
+    from swarm.mission import MissionResult
+
+    m = MissionResult(paper, 0, ())
+    (tmp_path / "mission.json.tmp").mkdir()  # the old fixed name, taken (another run)
+    m.save(tmp_path)
+    assert json.loads((tmp_path / "mission.json").read_text())["seed"] == 0
+    before = (tmp_path / "mission.json").read_text()
+
+    def interrupted(self, samples=True):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(MissionResult, "to_json", interrupted)
+    with pytest.raises(KeyboardInterrupt):
+        m.save(tmp_path)
+    assert (tmp_path / "mission.json").read_text() == before
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["mission.json", "mission.json.tmp"]
+    assert oct((tmp_path / "mission.json").stat().st_mode & 0o777) != "0o600"
+
+
+def test_ctrl_c_during_refinement_exits_130_and_keeps_the_previous_output(tmp_path):
+    out = tmp_path / "out"
+    assert main(["mission", "--out", str(out), "--refine", "none"]) == 0
+    before = {p.name: p.read_bytes() for p in out.iterdir()}
+    proc = subprocess.Popen([sys.executable, "-m", "swarm.cli", "-v", "mission", "--out",
+                             str(out)], stderr=subprocess.PIPE, stdout=subprocess.DEVNULL,
+                            text=True)
+    for line in proc.stderr:  # interrupt while the refiner works on leg 2
+        if "leg 1/5" in line:
+            break
+    time.sleep(0.3)
+    proc.send_signal(signal.SIGINT)
+    rest = proc.stderr.read()
+    assert proc.wait(timeout=120) == 130, rest
+    assert "interrupted" in rest and "Traceback" not in rest
+    after = {p.name: p.read_bytes() for p in out.iterdir()}
+    assert after == before  # nothing of the interrupted run, no temporary left behind
+
+
+def test_two_runs_into_one_folder_both_leave_a_whole_mission(tmp_path):
+    cmd = [sys.executable, "-m", "swarm.cli", "-q", "mission", "--out", str(tmp_path), *FAST]
+    procs = [subprocess.Popen(cmd + ["--seed", str(s)]) for s in (1, 2)]
+    assert [p.wait(timeout=120) for p in procs] == [0, 0]
+    assert json.loads((tmp_path / "mission.json").read_text())["seed"] in (1, 2)
+    assert [p.name for p in tmp_path.iterdir()] == ["mission.json"]
+
+
+def test_help_loads_no_solver_or_plotting_library():
+    code = ("import sys, contextlib, io\nfrom swarm.cli import main\n"
+            "with contextlib.redirect_stdout(io.StringIO()):\n"
+            "    try: main(['--help'])\n    except SystemExit: pass\n"
+            "print(sorted(m for m in ('casadi', 'cvxpy', 'matplotlib') if m in sys.modules))")
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert r.stdout.strip() == "[]", r.stderr
