@@ -35,7 +35,12 @@ import time
 from pathlib import Path
 
 import numpy as np
-from tqdm import tqdm
+
+try:
+    from tqdm import tqdm
+except ImportError:  # tqdm is in the experiments extra; without it, no progress bars
+    def tqdm(x, **_):
+        return x
 
 import swarm
 from swarm.allocation import (

@@ -156,8 +156,32 @@ def _write_atomic(path: FilePath, text: str) -> None:
     tmp.replace(path)
 
 
+class _Bar:
+    """The few calls of a tqdm bar, as a line per update (tqdm is in the experiments extra)."""
+
+    def __init__(self, total: int, **_: Any) -> None:
+        self.n, self.total = 0, total
+
+    def update(self, k: int = 1) -> None:
+        self.n += k
+        print(f"scenarios {self.n}/{self.total}", file=sys.stderr, flush=True)
+
+    def close(self) -> None:
+        pass
+
+
 def _run_all(names: list[str], cases: FilePath, jobs: int, dask: str | None) -> None:
-    from tqdm import tqdm
+    try:
+        from tqdm import tqdm
+    except ImportError:
+        tqdm = _Bar
+    if jobs > 1 and not dask:
+        try:
+            import joblib  # noqa: F401
+        except ImportError:
+            print("joblib is not installed (pip install -e '.[experiments]'): running the "
+                  "scenarios one after another", file=sys.stderr)
+            jobs = 1
 
     todo = [n for n in names if not (cases / f"{n}.json").exists()]
     if len(todo) < len(names):

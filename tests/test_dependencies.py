@@ -1,0 +1,81 @@
+"""The base install runs every sub-command: each library the packages import unguarded is a
+core dependency in pyproject.toml (issue 8: ``fireswarm export`` died on pymap3d), and the
+experiment scripts run without their optional extras."""
+
+import ast
+import re
+import subprocess
+import sys
+import tomllib
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+# distribution name -> import name, where they differ
+IMPORT_NAME = {"tomli": "tomli", "dask[distributed]": "dask"}
+
+
+def _core() -> set[str]:
+    deps = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]["dependencies"]
+    names = set()
+    for d in deps:
+        name = re.split(r"[<>=;\[ ]", d, maxsplit=1)[0].strip().lower()
+        names.add(IMPORT_NAME.get(name, name).replace("-", "_"))
+    return names
+
+
+def _guarded(tree: ast.AST) -> set[int]:
+    """Line numbers of imports inside ``try: ... except ImportError`` (optional extras)."""
+    lines = set()
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Try) and any(
+                h.type is not None and any(n in ast.unparse(h.type) for n in
+                                           ("ImportError", "ModuleNotFoundError"))
+                for h in node.handlers):
+            for sub in node.body:
+                for n in ast.walk(sub):
+                    if isinstance(n, (ast.Import, ast.ImportFrom)):
+                        lines.add(n.lineno)
+    return lines
+
+
+def test_every_unguarded_import_of_the_packages_is_a_core_dependency():
+    core = _core() | {"swarm", "trajopt"}
+    missing = []
+    for f in sorted([*ROOT.glob("swarm/*.py"), *ROOT.glob("trajopt/*.py")]):
+        tree = ast.parse(f.read_text())
+        guarded = _guarded(tree)
+        for node in ast.walk(tree):
+            if isinstance(node, ast.Import):
+                mods = [a.name for a in node.names]
+            elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
+                mods = [node.module]
+            else:
+                continue
+            for m in mods:
+                top = m.split(".")[0]
+                if top in sys.stdlib_module_names or top in core or node.lineno in guarded:
+                    continue
+                missing.append(f"{f.relative_to(ROOT)}:{node.lineno} imports {top}")
+    assert not missing, missing
+    assert "pymap3d" in _core()
+
+
+BLOCK = "import sys\nfor m in ('tqdm', 'joblib'):\n    sys.modules[m] = None\n"
+
+
+def test_allocation_crosscheck_runs_without_tqdm(tmp_path):
+    code = BLOCK + ("import runpy\nsys.argv = ['allocation_crosscheck.py', '--quick', '--only', "
+                    f"'table3,agreement', '--cases', '20', '--out', {str(tmp_path)!r}]\n"
+                    "runpy.run_path('experiments/allocation_crosscheck.py', run_name='__main__')")
+    r = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True)
+    assert "No module named" not in r.stderr and r.returncode == 0, r.stderr[-2000:]
+    assert (tmp_path / "summary.md").exists()
+
+
+def test_pso_vs_refined_runs_without_tqdm_and_joblib(tmp_path):
+    code = BLOCK + ("import runpy\nsys.argv = ['pso_vs_refined.py', '--scenarios', '0', "
+                    f"'--jobs', '2', '--no-examples', '--out', {str(tmp_path)!r}]\n"
+                    "runpy.run_path('experiments/pso_vs_refined.py', run_name='__main__')")
+    r = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr[-2000:]
+    assert "one after another" in r.stderr and (tmp_path / "summary.md").exists()
