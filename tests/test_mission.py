@@ -1,4 +1,4 @@
-"""swarm.mission: the Fig. 6 strategy and the mission.json contract of DESIGN.md."""
+"""swarm.mission: the Fig. 6 strategy and the mission.json contract of docs/mission-json.md."""
 
 import json
 
@@ -148,3 +148,67 @@ def test_long_detour_round_a_wall_above_the_ceiling():
     assert leg.refined.path.dense()[:, 1].max() > 80  # round the open end of the ridge
     assert all(name.startswith("pso") for name, _ in leg.attempts)
     assert check_samples(sc.environment, leg.refined.path.dense(0.05)).feasible
+
+
+# -- issue 8: progress, min_per_fire, the assessment first, Ctrl-C ---------------------------
+
+
+def test_progress_reports_the_assessment_then_every_leg(paper):
+    seen = []
+    m = plan_mission(paper, seed=1, progress=seen.append, min_per_fire=2)
+    assert seen[0] == "assessed 5 fires, allocated 20 UAVs"
+    assert [s.split(":")[0] for s in seen[1:]] == [
+        "leg 1/5 start -> F1", "leg 2/5 F1 -> F2", "leg 3/5 F2 -> F3", "leg 4/5 F3 -> F4",
+        "leg 5/5 F4 -> F5"]
+    assert all(s.endswith(", clear") for s in seen[1:])
+    assert m.min_per_fire == 2 and min(m.table.milp.counts) >= 2
+    assert m.to_dict()["min_per_fire"] == 2
+
+
+def test_unallocatable_fires_fail_before_any_leg_is_planned(monkeypatch):
+    import swarm.mission
+    from swarm import load_scenario
+    from swarm.fire import FireError
+
+    def boom(*a, **k):
+        raise AssertionError("a leg was planned")
+
+    monkeypatch.setattr(swarm.mission, "plan_leg", boom)
+    flat = load_scenario({"workspace": {"lower": [0, 0, 0], "upper": [100, 100, 100]},
+                          "terrain": {"hills": []}, "start": {"position": [0, 0, 0]},
+                          "fires": [{"position": [50, 50, 0]}, {"position": [20, 70, 0]}]})
+    with pytest.raises(FireError, match=r"fires: F_contrl = A_f x S_f is 0 for all 2 fires"):
+        plan_mission(flat)
+
+
+def test_sigint_during_a_deferred_block_is_raised_after_it():
+    import os
+    import signal
+
+    from swarm.interrupt import sigint_deferred
+
+    steps = []
+    with pytest.raises(KeyboardInterrupt):
+        with sigint_deferred():
+            os.kill(os.getpid(), signal.SIGINT)
+            os.kill(os.getpid(), signal.SIGINT)  # several Ctrl-C are one interrupt
+            steps.append("the solve went on")
+    assert steps == ["the solve went on"]
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+    with sigint_deferred():  # no signal: nothing raised
+        steps.append("quiet")
+    assert steps[-1] == "quiet"
+
+
+def test_sigint_polled_by_a_native_solver_is_not_lost():
+    # CasADi polls Python's signal handlers during an IPOPT solve (PyErr_CheckSignals); a
+    # handler that raised there was turned into a failed solve and forgotten
+    import signal
+
+    from swarm.interrupt import sigint_deferred
+
+    with pytest.raises(KeyboardInterrupt):
+        with sigint_deferred():
+            signal.raise_signal(signal.SIGINT)  # blocked: stays pending ...
+            handler = signal.getsignal(signal.SIGINT)
+            handler(signal.SIGINT, None)  # ... or run by the solver's polling: recorded
