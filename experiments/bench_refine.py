@@ -1,9 +1,11 @@
 """Benchmark of the refiners (trajopt.nlp, trajopt.scp) on the paper's five legs.
 
-Prints, and returns from :func:`run` as a dict, the figures of issue 3:
+Prints, and returns from :func:`run` as a dict, the refiners' figures against the reference
+lengths of the paper's legs (``docs/architecture.md``, "Reference lengths"):
 
-* per leg: PSO seed length, NLP and SCP refined lengths, their gap to the best-known length,
-  the SCP-NLP gap, the dense-check verdicts;
+* per leg: PSO seed length, NLP and SCP refined lengths, their gap to the best-known length
+  (length / best - 1, the one meaning of "gap", docs/architecture.md), the SCP - NLP length
+  difference, the dense-check verdicts;
 * refinement time per leg after the first build (median over ``repeat`` solves of each
   leg, then the median over legs), and the first-call (build) times;
 * the NLP's symbolic variants measured side by side: SX, MX, MX with ``expand=True``.
@@ -28,7 +30,7 @@ from trajopt import check
 from trajopt.nlp import NLPRefiner
 from trajopt.scp import SCPRefiner
 
-#: Best-known lengths of the paper's legs (issue 3; F2 -> F3 is 52.62-52.64).
+#: Best-known lengths of the paper's legs (docs/architecture.md; F2 -> F3 is 52.62-52.64).
 BEST_KNOWN = {("start", "F1"): 79.53, ("F1", "F2"): 39.37, ("F2", "F3"): 52.62,
               ("F3", "F4"): 62.49, ("F4", "F5"): 54.28}
 
@@ -96,7 +98,7 @@ def run(report: Callable[[str], Any] = print, repeat: int = 5, pso_seed: int = 0
     report(f"NLP: median {out['nlp_median_ms']:.1f} ms per leg (target <= 30), worst gap to "
            f"best known {out['nlp_max_gap_pct']:+.3f} % (target <= 0.05 %)")
     report(f"SCP: median {out['scp_median_ms']:.1f} ms per leg (target <= 150), worst gap "
-           f"to best known {out['scp_max_gap_pct']:+.3f} %, to the NLP "
+           f"to best known {out['scp_max_gap_pct']:+.3f} %, length above the NLP's "
            f"{out['scp_nlp_max_gap_pct']:+.4f} % (target <= 0.1 %)")
 
     # the NLP's symbolic variants, fresh refiners (build included in 'first')

@@ -86,7 +86,7 @@ class LegPlan:
         return out
 
     def to_dict(self, samples: bool = True) -> dict[str, Any]:
-        """The ``pso`` block of a ``mission.json`` leg (DESIGN.md), plus details."""
+        """The ``pso`` block of a ``mission.json`` leg (``docs/mission-json.md``), plus details."""
         d: dict[str, Any] = {
             "waypoints": self.path.waypoints.tolist(),
             "length": self.length,

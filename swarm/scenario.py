@@ -1,6 +1,7 @@
 """Scenarios: an Environment, the start, the fires and planner settings; TOML/JSON files, built-ins.
 
-The file format is the contract of DESIGN.md (TOML; JSON with the same keys also loads)::
+The file format is described in ``docs/scenario-format.md`` (TOML; JSON with the same keys
+also loads)::
 
     name = "yan2024"
     units = "m"                 # optional
@@ -179,7 +180,7 @@ class Scenario:
         ]
 
     def to_dict(self) -> dict[str, Any]:
-        """The scenario in file form (the keys of DESIGN.md)."""
+        """The scenario in file form (the keys of ``docs/scenario-format.md``)."""
         d = {
             "name": self.name,
             "units": self.units,

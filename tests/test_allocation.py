@@ -51,7 +51,7 @@ def test_table3_fires_with_20_uavs():
     assert [r["proportional"] for r in rows] == [5, 3, 1, 1, 10] == [r["milp"] for r in rows]
     total = 789729 + 475132 + 270951 + 159075 + 1616560
     assert rows[4]["probability"] == pytest.approx(1616560 / total)
-    fires = t.to_dict()  # mission.json's "fires" list (DESIGN.md)
+    fires = t.to_dict()  # mission.json's "fires" list (docs/mission-json.md)
     assert set(fires[0]) >= {"name", "hill", "area", "severity", "control", "probability",
                              "uavs"}
     assert fires[0]["uavs"] == {"proportional": 5, "milp": 5}

@@ -20,7 +20,7 @@ PAPER_SEEDS = {
     ("F3", "F4"): [[61.5, 46.37, 45.24], [55.4, 46.68, 48.36], [46.58, 48.06, 48.24]],
     ("F4", "F5"): [[43.27, 63.71, 49.24], [46.81, 66.46, 48.54], [60.26, 68.12, 45.25]],
 }
-# best known lengths (issue 3; F2 -> F3 is 52.62-52.64: the lower end is used)
+# best known lengths (docs/architecture.md, "Reference lengths"; F2 -> F3 is 52.62-52.64: the lower end is used)
 BEST_KNOWN = {("start", "F1"): 79.53, ("F1", "F2"): 39.37, ("F2", "F3"): 52.62,
               ("F3", "F4"): 62.49, ("F4", "F5"): 54.28}
 

@@ -79,7 +79,7 @@ class Environment:
         z >= Z(x, y) + margin(p),   margin(p) = clearance * min(1, min(|p - a|, |p - b|) / ramp)
 
     The margin ramps linearly from zero at the two endpoints (take-off from and arrival on
-    the ground are allowed, see DESIGN.md) to ``clearance`` at 3-D distance ``ramp`` from
+    the ground are allowed, see docs/architecture.md) to ``clearance`` at 3-D distance ``ramp`` from
     them. ``ramp`` defaults to ``max(4 * clearance, 1)`` units (2 for the paper's 0.5): a
     climb out of flat ground then meets the margin at any angle steeper than
     ``atan(clearance / ramp)`` (14 degrees), so a near-straight take-off is clear, while the

@@ -162,7 +162,7 @@ class RefineResult(SolverResult):
         return (self.length - self.seed_length) / self.seed_length if self.seed_length else 0.0
 
     def to_dict(self, samples: bool = True) -> dict[str, Any]:
-        """The ``refined`` block of a ``mission.json`` leg (DESIGN.md), plus details.
+        """The ``refined`` block of a ``mission.json`` leg (``docs/mission-json.md``), plus details.
 
         ``samples`` (when asked) are :meth:`Path.dense` of :attr:`path`: at least 1,000 points,
         spacing <= 0.2 units; ``length`` is the arc length of that same path.

@@ -1,0 +1,58 @@
+"""The project's own docs (docs/): cited by the code, never a file outside the repository,
+and numbers that agree between the README and the notebooks (issue 8, items 9-10)."""
+
+import json
+import re
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+SOURCES = [p for d in ("swarm", "trajopt", "tests", "experiments", "notebooks")
+           for p in (ROOT / d).rglob("*") if p.suffix in (".py", ".ipynb", ".toml")
+           and p.name != "test_docs.py"]
+
+
+def test_nothing_cites_files_outside_the_repository():
+    bad = [f"{p.relative_to(ROOT)}: {m.group(0)}" for p in SOURCES
+           for m in re.finditer(r"DESIGN\.md|issue 3\b", p.read_text(encoding="utf-8"))]
+    assert not bad, bad
+
+
+def test_every_cited_doc_exists_and_the_three_formats_are_written():
+    cited = {m for p in SOURCES for m in re.findall(r"docs/([\w.-]+\.md)",
+                                                     p.read_text(encoding="utf-8"))}
+    assert {"architecture.md", "scenario-format.md", "mission-json.md"} <= cited
+    for name in cited:
+        assert (ROOT / "docs" / name).stat().st_size > 1000, name
+
+
+def test_scenario_doc_lists_every_planner_key_and_default():
+    from swarm.scenario import LIMITS, PlannerSettings
+
+    text = (ROOT / "docs" / "scenario-format.md").read_text()
+    for key in PlannerSettings.__dataclass_fields__:
+        assert f"| `{key}` |" in text, key
+    assert f"{LIMITS['fires']:,}" in text and "1e9" in text
+
+
+def test_mission_doc_lists_every_top_level_key():
+    from swarm.mission import MissionResult
+    from swarm.scenario import load_scenario
+
+    keys = MissionResult(load_scenario("yan2024"), 0, ()).to_dict().keys()
+    text = (ROOT / "docs" / "mission-json.md").read_text()
+    for k in keys:
+        assert f"| `{k}` |" in text, k
+
+
+def _notebook_text(name):
+    nb = json.loads((ROOT / "notebooks" / name).read_text())
+    return "".join("".join(c["source"]) for c in nb["cells"])
+
+
+def test_notebook_02_and_readme_agree_on_the_missions_legs_within_half_a_percent():
+    # issue 8: README 138/143 (the current rule), notebook 02 said 142/143 (an older run)
+    readme = (ROOT / "README.md").read_text()
+    row = re.search(r"the mission's refinement.*?\*\*(\d+)/(\d+)\*\*", readme)
+    note = re.search(r"multi-start best on (\d+) of (\d+) legs", _notebook_text(
+        "02_pso_vs_refined.ipynb"))
+    assert row and note and row.groups() == note.groups()
