@@ -82,6 +82,9 @@ Array = NDArray[np.float64]
 METHODS = ("grid", "integral", "region")
 #: Most grid nodes one fire's region R is sampled at (the step is coarsened beyond).
 MAX_REGION_NODES = 250_000
+#: Most nodes of the grid method's workspace grid; beyond, the sum is taken over the hill's
+#: window (centre +- 8 spreads), coarsened if even that is larger.
+MAX_GRID_NODES = 4_000_000
 
 
 class FireError(ValueError):
@@ -365,6 +368,8 @@ def _assess(scenario: Scenario, f: Fire, method: str, region: Region | float | N
         return FireAssessment(f.name, f.position, k, area, sev, area * sev, m, area, 0, 0.0,
                               (float(px), float(py)), None, shared)
     xs, ys = _axes(scenario, step)
+    if xs.size * ys.size > MAX_GRID_NODES:  # a big workspace: the hill's window, then coarser
+        xs, ys, step = _hill_window(xs, ys, step, hill)
     z = hill.term(xs[None, :], ys[:, None])  # (ny, nx)
     raw = float(z.sum() * step * step) / shared
     area = float(round(raw)) if rounded else raw
@@ -372,6 +377,22 @@ def _assess(scenario: Scenario, f: Fire, method: str, region: Region | float | N
     sev = float(z[j])
     return FireAssessment(f.name, f.position, k, area, sev, area * sev, m, raw, int(z.size),
                           step, (float(xs[j[1]]), float(ys[j[0]])), None, shared)
+
+
+def _hill_window(xs: Array, ys: Array, step: float, hill: Any) -> tuple[Array, Array, float]:
+    """The workspace grid ``xs, ys`` cut to the hill's centre +- 8 spreads (outside it the
+    term is below ``exp(-64)`` of the peak: nothing a sum can see) and, if that still holds
+    more than :data:`MAX_GRID_NODES` nodes, coarsened by a whole factor of ``step``."""
+    cx, cy = hill.center
+    sx, sy = hill.spread
+    xs = xs[np.abs(xs - cx) <= 8 * sx + step]
+    ys = ys[np.abs(ys - cy) <= 8 * sy + step]
+    n = xs.size * ys.size
+    if n > MAX_GRID_NODES:
+        k = math.ceil(math.sqrt(n / MAX_GRID_NODES))
+        log.info("grid of %d nodes around a hill: step %g -> %g", n, step, step * k)
+        xs, ys, step = xs[::k], ys[::k], step * k
+    return xs, ys, step
 
 
 def _region_step(scenario: Scenario, f: Fire, reg: Region) -> float:

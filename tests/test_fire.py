@@ -282,3 +282,14 @@ def test_identify_is_reproducible_and_region_aware():
         identify(YAN, "F1", 2)
     with pytest.raises(FireError, match="survey"):
         identify(YAN, "F1", 100, survey=1.0)
+
+
+def test_grid_method_on_a_huge_workspace_sums_the_hills_window():
+    # a 1e6-unit workspace would be 1e12 grid nodes; the window of the hill holds the sum
+    d = {"workspace": {"lower": [0, 0, 0], "upper": [1e6, 1e6, 100]},
+         "terrain": {"hills": [{"center": [5e5, 5e5], "height": 50, "spread": [20, 30]}]},
+         "start": {"position": [0, 0, 0]}, "fires": [{"position": [5e5, 5e5, 50]}]}
+    s = load_scenario(d)
+    a = assess(s, 0, rounded=False)
+    assert a.nodes < 2e5 and a.severity == 50
+    assert a.area == pytest.approx(50 * math.pi * 20 * 30, rel=1e-9)  # the Gaussian's integral
