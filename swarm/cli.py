@@ -300,7 +300,7 @@ def _cmd_scenario(args: argparse.Namespace) -> int:
     sc = load_scenario(args.spec)
     if args.action == "show":
         ws = sc.workspace
-        lines = [f"scenario {sc.name} (units {sc.units}, scale {sc.scale} m/unit)",
+        lines = [f"scenario {sc.name} (lengths in {sc.length_unit})",
                  f"workspace {list(ws.lower)} .. {list(ws.upper)}",
                  f"terrain   {sc.terrain.to_dict()['kind']}"]
         hills = getattr(sc.terrain, "hills", ())

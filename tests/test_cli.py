@@ -302,3 +302,24 @@ def test_help_loads_no_solver_or_plotting_library():
             "print(sorted(m for m in ('casadi', 'cvxpy', 'matplotlib') if m in sys.modules))")
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
     assert r.stdout.strip() == "[]", r.stderr
+
+
+def test_progress_goes_to_a_terminal_without_asking(tmp_path):
+    import pty
+
+    master, slave = pty.openpty()
+    r = subprocess.run([sys.executable, "-m", "swarm.cli", "mission", "--out", str(tmp_path),
+                        *FAST], stdout=subprocess.DEVNULL, stderr=slave, timeout=120)
+    os.close(slave)
+    chunks = []
+    while True:
+        try:
+            data = os.read(master, 65536)
+        except OSError:
+            break
+        if not data:
+            break
+        chunks.append(data)
+    os.close(master)
+    err = b"".join(chunks).decode()
+    assert r.returncode == 0 and "leg 5/5 F4 -> F5" in err
