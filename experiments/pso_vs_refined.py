@@ -195,7 +195,11 @@ def _run_all(names: list[str], cases: FilePath, jobs: int, dask: str | None) -> 
         bar.update(1)
 
     if dask:
-        from dask.distributed import Client, as_completed
+        try:
+            from dask.distributed import Client, as_completed
+        except ImportError:
+            raise SystemExit("--dask needs dask.distributed: pip install 'dask[distributed]'"
+                             ) from None
 
         with Client(dask) as client:
             futures = client.map(run_scenario, todo, pure=False)

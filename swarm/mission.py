@@ -221,7 +221,8 @@ def _leg_summary(leg: Leg, i: int, n: int, method: str) -> str:
         text += (f", {method} {r.length:.2f} (from {leg.refined_from}, "
                  f"{len(leg.attempts)} starts)")
     clear = (leg.refined is not None and leg.refined.report.feasible) or p.report.feasible
-    return text + (", clear" if clear else ", NOT CLEAR")
+    t = p.time_s + sum(r.time_s for _, r in leg.attempts)
+    return text + (", clear" if clear else ", NOT CLEAR") + f" ({t:.2f} s)"
 
 
 def _leg_seeds(seed: int, n: int) -> list[np.random.Generator]:

@@ -1,6 +1,7 @@
 """swarm.mission: the Fig. 6 strategy and the mission.json contract of docs/mission-json.md."""
 
 import json
+import re
 
 import numpy as np
 import pytest
@@ -160,7 +161,7 @@ def test_progress_reports_the_assessment_then_every_leg(paper):
     assert [s.split(":")[0] for s in seen[1:]] == [
         "leg 1/5 start -> F1", "leg 2/5 F1 -> F2", "leg 3/5 F2 -> F3", "leg 4/5 F3 -> F4",
         "leg 5/5 F4 -> F5"]
-    assert all(s.endswith(", clear") for s in seen[1:])
+    assert all(re.search(r", clear \(\d+\.\d\d s\)$", s) for s in seen[1:]), seen
     assert m.min_per_fire == 2 and min(m.table.milp.counts) >= 2
     assert m.to_dict()["min_per_fire"] == 2
 
