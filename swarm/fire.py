@@ -372,7 +372,7 @@ def _assess(scenario: Scenario, f: Fire, method: str, region: Region | float | N
         xs, ys, step = _hill_window(xs, ys, step, hill)
     z = hill.term(xs[None, :], ys[:, None])  # (ny, nx)
     raw = float(z.sum() * step * step) / shared
-    area = float(round(raw)) if rounded else raw
+    area = float(round(raw)) if rounded and math.isfinite(raw) else raw
     j = np.unravel_index(int(np.argmax(z)), z.shape)
     sev = float(z[j])
     return FireAssessment(f.name, f.position, k, area, sev, area * sev, m, raw, int(z.size),

@@ -302,3 +302,18 @@ def test_assignment_property_every_uav_once_counts_are_targets(u, f, seed):
     assume(w.sum() > 0)
     a = assign(c, w)
     assert a.success and sum(a.counts) == u and a.counts == a.targets
+
+
+def test_fire_table_names_the_fire_whose_control_is_not_finite():
+    # issue 8: "control: values must be finite, got nan" named no fire (and came after the
+    # planning); a scenario built past the loader's bounds overflows A_f
+    from dataclasses import replace
+
+    from swarm.fire import FireError
+    from trajopt import GaussianHills, Hill
+    from trajopt.environment import Environment
+
+    t = GaussianHills((Hill((50, 50), 1e308, (40, 40)),), 0.0)
+    s = replace(YAN, environment=Environment(t, YAN.workspace, 0.5), fires=YAN.fires[:1])
+    with pytest.raises(FireError, match=r"fires\[0\] \(F1\): F_contrl = A_f x S_f is inf"):
+        fire_table(s)
