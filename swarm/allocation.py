@@ -716,8 +716,8 @@ class FireTable:
         return out
 
     def to_dict(self) -> list[dict[str, Any]]:
-        """``mission.json``'s ``fires`` list (``docs/mission-json.md``): per fire ``name, hill, area,
-        severity, control, probability, uavs: {proportional, milp}`` plus ``method``."""
+        """``mission.json``'s ``fires`` list (``docs/mission-json.md``): per fire ``name, hill,
+        area, severity, control, probability, uavs: {proportional, milp}`` plus ``method``."""
         out = []
         for a, r in zip(self.assessments, self.rows()):
             out.append({

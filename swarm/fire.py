@@ -13,8 +13,8 @@ Three definitions of Z and R are offered (``method=``):
     Eq. 1 and R the workspace's grid with spacing ``step`` (1 unit: the integer grid
     0..100 x 0..100 of the paper). ``A_f = round(step^2 * sum)``, ``S_f`` = the grid maximum
     (= h_i when the centre is a grid node), ``F = A_f * S_f``. This reproduces Table 3 exactly
-    for ``yan2024`` (``docs/architecture.md``). The mountain is the fire's ``hill`` when the scenario
-    names it, else the hill whose term is largest at the fire's (x, y).
+    for ``yan2024`` (``docs/architecture.md``). The mountain is the fire's ``hill`` when the
+    scenario names it, else the hill whose term is largest at the fire's (x, y).
 ``"integral"``
     The continuum limit of ``"grid"``: A_f is the exact integral of the mountain term over
     the workspace rectangle (a product of two erf differences), S_f the term's maximum over
