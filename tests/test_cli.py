@@ -323,3 +323,17 @@ def test_progress_goes_to_a_terminal_without_asking(tmp_path):
     os.close(master)
     err = b"".join(chunks).decode()
     assert r.returncode == 0 and "leg 5/5 F4 -> F5" in err
+
+
+def test_read_only_out_is_refused_before_planning(tmp_path, capsys, monkeypatch):
+    # (the tests may run as root, who can write anywhere: the refusal is simulated)
+    import swarm.cli
+
+    def denied(*a, **k):
+        raise PermissionError(13, "Permission denied")
+
+    _no_planning(monkeypatch)
+    monkeypatch.setattr(swarm.cli.tempfile, "mkdtemp", denied)
+    assert main(["mission", "--out", str(tmp_path), *FAST]) == 2
+    err = capsys.readouterr().err
+    assert err == f"fireswarm: error: --out: cannot write in {tmp_path}: Permission denied\n"
