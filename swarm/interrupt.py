@@ -31,6 +31,9 @@ def sigint_deferred() -> Iterator[None]:
     if threading.current_thread() is not threading.main_thread():
         yield
         return
+    if signal.getsignal(signal.SIGINT) in (signal.SIG_IGN, None):
+        yield  # SIGINT ignored (e.g. a background job of a shell): leave it so
+        return
     hits: list[int] = []
 
     def record(signum: int, frame: object) -> None:

@@ -213,3 +213,18 @@ def test_sigint_polled_by_a_native_solver_is_not_lost():
             signal.raise_signal(signal.SIGINT)  # blocked: stays pending ...
             handler = signal.getsignal(signal.SIGINT)
             handler(signal.SIGINT, None)  # ... or run by the solver's polling: recorded
+
+
+def test_an_ignored_sigint_stays_ignored():
+    import os
+    import signal
+
+    from swarm.interrupt import sigint_deferred
+
+    old = signal.signal(signal.SIGINT, signal.SIG_IGN)  # as for a shell's background job
+    try:
+        with sigint_deferred():
+            os.kill(os.getpid(), signal.SIGINT)
+        assert signal.getsignal(signal.SIGINT) is signal.SIG_IGN
+    finally:
+        signal.signal(signal.SIGINT, old)
