@@ -242,7 +242,12 @@ def _cmd_mission(args: argparse.Namespace) -> int:
     if args.min_per_fire * n > args.uavs:
         raise ValueError(f"--min-per-fire: {n} fires x {args.min_per_fire} = "
                          f"{n * args.min_per_fire} UAVs, more than --uavs {args.uavs}")
-    from .mission import plan_mission  # after the cheap checks: it loads the solvers
+    from .mission import plan_mission
+    from .pso import PRESETS
+
+    if args.preset is not None and args.preset not in PRESETS:
+        raise ValueError(f"--preset: unknown preset {args.preset!r} (choose from "
+                         f"{', '.join(PRESETS)})")
 
     stage = _prepare_out(args.out)
     try:

@@ -337,3 +337,10 @@ def test_read_only_out_is_refused_before_planning(tmp_path, capsys, monkeypatch)
     assert main(["mission", "--out", str(tmp_path), *FAST]) == 2
     err = capsys.readouterr().err
     assert err == f"fireswarm: error: --out: cannot write in {tmp_path}: Permission denied\n"
+
+
+def test_unknown_preset_is_refused_before_planning(tmp_path, capsys, monkeypatch):
+    _no_planning(monkeypatch)
+    assert main(["mission", "--out", str(tmp_path / "o"), *FAST, "--preset", "magic"]) == 2
+    assert "--preset: unknown preset 'magic' (choose from paper" in capsys.readouterr().err
+    assert not (tmp_path / "o").exists()
