@@ -350,7 +350,8 @@ class Route:
         below the margin (or out of the workspace)."""
         out = []
         sc = self.scenario
-        for leg in self.legs:
+        u = sc.units
+        for k, leg in enumerate(self.legs, start=1):
             rep = leg.report
             if rep.feasible:
                 continue
@@ -360,13 +361,19 @@ class Route:
                 ll = f"lat {g[0]:.7f}, lon {g[1]:.7f}, {g[2]:.1f} m AMSL"
             except ExportError:
                 ll = "lat/lon not finite"
-            ground = float(sc.terrain.height(w[0], w[1])) if np.all(np.isfinite(w)) else NAN
-            how = (f"{-rep.min_slack:.4g} {sc.units} ({-rep.min_slack * sc.scale:.3g} m) below "
-                   f"the {sc.environment.clearance:g}-unit margin, {w[2] - ground:.4g} above "
-                   "ground") if math.isfinite(rep.min_slack) else "not finite"
+            if math.isfinite(rep.min_slack) and np.all(np.isfinite(w)):
+                depth = -rep.min_slack
+                agl = w[2] - float(sc.terrain.height(w[0], w[1]))
+                metres = f" ({depth * sc.scale:.3g} m)" if (sc.scale != 1 or u != "m") else ""
+                how = (f"{depth:.3g} {u}{metres} below the {sc.environment.clearance:g} {u} "
+                       f"clearance margin, " + (f"{-agl:.3g} {u} under the ground" if agl < 0
+                                                 else f"{agl:.3g} {u} above the ground"))
+            else:
+                how = "not finite"
             oob = (f"; {rep.n_out_of_bounds} check points out of the workspace by up to "
-                   f"{rep.max_bound_violation:.3g}") if rep.n_out_of_bounds else ""
-            out.append(f"{self.name} leg {leg.name} ({leg.kind}): NOT CLEAR at "
+                   f"{rep.max_bound_violation:.3g} {u}") if rep.n_out_of_bounds else ""
+            what = leg.name if leg.kind in ("rtl", "land") else f"to {leg.name}"
+            out.append(f"{self.name} leg {k} ({what}, {leg.kind} path): NOT CLEAR at "
                        f"({w[0]:.3f}, {w[1]:.3f}, {w[2]:.3f}) [{ll}]: {how}{oob}")
         return out
 

@@ -438,7 +438,8 @@ def test_not_clear_writes_nothing_says_where_exit_3(mission_dict, tmp_path, caps
     assert main(["-q", "export", str(f), "--out", str(out)]) == 3
     err = capsys.readouterr().err
     assert not out.exists() and not list(tmp_path.glob("*.tmp"))
-    assert "leg F2" in err and "NOT CLEAR at (" in err and "lat " in err and "below the" in err
+    assert "leg 2 (to F2" in err and "NOT CLEAR at (" in err and "lat " in err
+    assert "below the 0.5 m clearance margin" in err and "under the ground" in err
     assert "nothing written" in err
     assert main(["-q", "export", str(f), "--out", str(out), "--force"]) == 3
     assert out.read_text().startswith("QGC WPL 110")
