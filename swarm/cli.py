@@ -326,7 +326,12 @@ def _cmd_scenario(args: argparse.Namespace) -> int:
     if args.out:
         from .mission import write_atomic
 
-        write_atomic(args.out, text)
+        if FilePath(args.out).is_dir():
+            raise ValueError(f"--out: {args.out} is a folder; give the file to write")
+        try:
+            write_atomic(args.out, text)
+        except OSError as e:
+            raise ValueError(f"--out: cannot write {args.out}: {e.strerror or e}") from None
         _say(args, f"wrote {args.out}")
     else:
         sys.stdout.write(text)

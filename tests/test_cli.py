@@ -191,6 +191,7 @@ def test_mission_not_clear_exits_3_after_writing(tmp_path, capsys, monkeypatch):
 @pytest.mark.parametrize("make, word", [
     (lambda p: (p / "f").write_text("x") and p / "f", "is a file, not a folder"),
     (lambda p: (p / "g").write_text("x") and p / "g" / "sub", "cannot write in"),
+    (lambda p: "  ", "empty folder name"),
 ])
 def test_bad_out_is_refused_before_planning(tmp_path, capsys, monkeypatch, make, word):
     _no_planning(monkeypatch)
@@ -344,3 +345,10 @@ def test_unknown_preset_is_refused_before_planning(tmp_path, capsys, monkeypatch
     assert main(["mission", "--out", str(tmp_path / "o"), *FAST, "--preset", "magic"]) == 2
     assert "--preset: unknown preset 'magic' (choose from paper" in capsys.readouterr().err
     assert not (tmp_path / "o").exists()
+
+
+def test_scenario_export_into_a_folder_names_the_option(tmp_path, capsys):
+    assert main(["scenario", "export", "yan2024", "--out", str(tmp_path)]) == 2
+    assert "--out: " in capsys.readouterr().err
+    assert main(["scenario", "export", "yan2024", "--out", str(tmp_path / "no" / "x.toml")]) == 2
+    assert "--out: cannot write" in capsys.readouterr().err
