@@ -63,6 +63,12 @@ def _build_parser() -> argparse.ArgumentParser:
     m.add_argument("--preset", default=None,
                    help="PSO preset: paper, constriction or inertia (default: the scenario's)")
     m.add_argument("--no-figures", action="store_true", help="write mission.json only")
+    m.add_argument("--format", dest="fig_format", choices=("png", "pdf", "svg"), default="png",
+                   help="figure file format (default: png)")
+    m.add_argument("--dpi", type=float, default=150,
+                   help="figure resolution in dots per inch (default: 150)")
+    m.add_argument("--view", action="store_true",
+                   help="also write DIR/mission.html: the interactive 3-D view (and map)")
 
     s = sub.add_parser("scenario", parents=[common], help="show or export a scenario")
     ssub = s.add_subparsers(dest="action", metavar="ACTION", parser_class=_Parser)
@@ -101,6 +107,23 @@ def _build_parser() -> argparse.ArgumentParser:
                    help="thinning tolerance in scenario units (default: 0.25)")
     x.add_argument("--origin", default=None, metavar="LAT,LON,ALT",
                    help="geodetic origin of the local (0, 0, 0) if the scenario has none")
+
+    w = sub.add_parser("view", parents=[common],
+                       help="write an interactive HTML view of a mission.json",
+                       description="One self-contained HTML file (plotly, its JavaScript "
+                       "inlined: opens offline): the terrain, fires sized by F_contrl, start "
+                       "and bases, every leg's PSO and refined paths (click the legend to "
+                       "hide), the UAVs animated over mission time when the mission is timed, "
+                       "and for a georeferenced mission a lat/lon map over the DEM's "
+                       "hillshade.")
+    w.add_argument("mission", help="a mission.json written by 'fireswarm mission'")
+    w.add_argument("--out", default=None, help="HTML file (default: beside the mission)")
+    w.add_argument("--tiles", default=None, metavar="URL",
+                   help="add a map tab over web tiles, e.g. "
+                   "https://tile.openstreetmap.org/{z}/{x}/{y}.png (shown only when online)")
+    w.add_argument("--exaggeration", type=float, default=None,
+                   help="vertical exaggeration of the 3-D scene (default: 1 on analytic "
+                   "terrain, a stated round number on a DEM)")
     return p
 
 
@@ -151,6 +174,8 @@ def _cmd_mission(args: argparse.Namespace) -> int:
         raise ValueError(f"--uavs: need a whole number >= 1, got {args.uavs}")
     if args.seed < 0:
         raise ValueError(f"--seed: need a whole number >= 0, got {args.seed}")
+    if not args.dpi > 0:
+        raise ValueError(f"--dpi: need a positive number, got {args.dpi:g}")
     mission = plan_mission(scenario, seed=args.seed, preset=args.preset,
                            refine=None if args.refine == "none" else args.refine,
                            n_uavs=args.uavs)
@@ -162,7 +187,11 @@ def _cmd_mission(args: argparse.Namespace) -> int:
         matplotlib.use("Agg")
         from .figures import save_all
 
-        written = save_all(mission, args.out)
+        written = save_all(mission, args.out, dpi=args.dpi, fmt=args.fig_format)
+    if args.view:
+        from .view import write_view
+
+        written.append(write_view(path))
     _say(args, f"fireswarm mission: {scenario.name}, seed {args.seed}, PSO preset "
                f"'{mission.preset}', refine {mission.refine}", "", *_mission_table(mission), "")
     if mission.table is not None:
@@ -170,7 +199,20 @@ def _cmd_mission(args: argparse.Namespace) -> int:
     ok = "all legs clear" if mission.feasible else "SOME LEGS ARE NOT CLEAR"
     _say(args, f"total length {mission.length:.2f} {scenario.units}; {ok}; planned in "
                f"{mission.time_s:.2f} s, {time.perf_counter() - t0:.2f} s with output",
-         f"wrote {path}" + (f" and {len(written)} figures" if written else ""))
+         f"wrote {path}" + (f" and {len(written)} files beside it" if written else ""))
+    return 0
+
+
+def _cmd_view(args: argparse.Namespace) -> int:
+    from .view import write_view
+
+    if args.exaggeration is not None and not args.exaggeration > 0:
+        raise ValueError(f"--exaggeration: need a positive number, got {args.exaggeration:g}")
+    src = FilePath(args.mission)
+    if not src.exists():
+        raise ValueError(f"mission: no file {args.mission!r}")
+    out = write_view(src, args.out, tiles=args.tiles, exaggeration=args.exaggeration)
+    _say(args, f"wrote {out}")
     return 0
 
 
@@ -259,7 +301,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING,
                         format="%(levelname)s %(name)s: %(message)s")
     handlers = {"mission": _cmd_mission, "scenario": _cmd_scenario, "assess": _cmd_assess,
-                "export": _cmd_export}
+                "export": _cmd_export, "view": _cmd_view}
     if args.command is None:
         parser.print_help()
         return EXIT_USAGE

@@ -1,0 +1,817 @@
+"""The mission in a browser: one self-contained HTML file with an interactive 3-D scene and,
+for georeferenced missions, a lat/lon map (plotly; its JavaScript is inlined, so the file
+opens offline).
+
+Built from a ``mission.json`` dict alone (docs/view.md), tolerant of the optional keys of
+format 2 that a mission may or may not carry:
+
+* the terrain surface (the analytic Eq. 1 on a grid, or the DEM's own cells draped with a
+  colour scale), with a stated vertical exaggeration on a DEM;
+* the fires, sized by F_contrl (Eq. 16), the start and the fleet's bases
+  (``scenario.fleet.base``);
+* every leg's PSO and refined path, one legend group per leg (click to hide);
+  hover gives leg, length, clearance and, when the leg carries a ``trajectory``, time and
+  speed along it;
+* with a ``dispatch`` list (or timed legs), every UAV's track and its position animated
+  over mission time: a slider and a play button (plotly frames);
+* with a georeference (``geo.origin`` in the mission or its scenario), a second tab: the
+  route in latitude/longitude over the DEM's hillshade (computed here, no tiles; local
+  points go through :func:`swarm.export.to_geodetic`), and optionally a third tab with a
+  web tile layer (``tiles=URL``) that only shows when online.
+"""
+
+from __future__ import annotations
+
+import base64
+import html
+import io
+import json
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path as FilePath
+from types import SimpleNamespace
+from typing import Any
+
+import numpy as np
+
+from trajopt import GaussianHills, Heightmap, Workspace, terrain_from_dict
+
+from .figures import (
+    CMAP,
+    DEM_CMAP,
+    LengthUnit,
+    hillshade,
+    leg_colours,
+    length_unit,
+    vertical_exaggeration,
+)
+
+__all__ = [
+    "ViewError",
+    "MAX_TRACE_POINTS",
+    "load_mission",
+    "scene_figure",
+    "map_figure",
+    "tiles_figure",
+    "view_html",
+    "write_view",
+]
+
+#: Points kept per path trace (dense samples are thinned evenly, the ends kept).
+MAX_TRACE_POINTS = 1500
+#: Frames of the time animation.
+FRAMES = 120
+#: Grid of the analytic surface, and the most DEM cells a side drawn.
+SURFACE_GRID = 121
+DEM_CELLS = 220
+
+
+class ViewError(ValueError):
+    """A mission that cannot be viewed (the message names what is missing)."""
+
+
+# --------------------------------------------------------------------------------------------
+# reading a mission.json dict
+
+
+@dataclass
+class _Scene:
+    """What the view needs from a mission.json, with the optional parts filled or empty."""
+
+    name: str
+    units: str
+    scale: float
+    terrain: Any
+    workspace: Workspace
+    start: np.ndarray
+    fires: list[dict[str, Any]]
+    bases: list[np.ndarray]
+    legs: list[Mapping[str, Any]]
+    refine: str
+    dispatch: list[Mapping[str, Any]]
+    geo_origin: tuple[float, float, float] | None
+    crs: str | None
+    scenario: Any = None  # a swarm.Scenario when the scenario dict loads, else None
+    colours: list[str] = field(default_factory=list)
+
+    @property
+    def dem(self) -> bool:
+        return isinstance(self.terrain, Heightmap)
+
+    def fire_colour(self, name: str) -> str:
+        for i, leg in enumerate(self.legs):
+            if leg.get("target") == name:
+                return self.colours[i]
+        return "#444444"
+
+
+def load_mission(path: str | FilePath) -> dict[str, Any]:
+    """Read a ``mission.json`` (one-line :class:`ViewError` if it is not one)."""
+    p = FilePath(path)
+    try:
+        d = json.loads(p.read_text())
+    except json.JSONDecodeError as e:
+        raise ViewError(f"{p.name}: not valid JSON: {e}") from None
+    if not isinstance(d, dict) or "legs" not in d or "scenario" not in d:
+        raise ViewError(f"{p.name}: not a fireswarm mission.json (needs 'scenario' and 'legs')")
+    return d
+
+
+def _vec3(v: Any) -> np.ndarray | None:
+    try:
+        a = np.asarray(v, float)
+    except (TypeError, ValueError):
+        return None
+    return a if a.shape == (3,) and np.all(np.isfinite(a)) else None
+
+
+def _scene(mission: Mapping[str, Any], base_dir: str | FilePath | None = None) -> _Scene:
+    try:
+        sd = mission["scenario"]
+        legs = list(mission["legs"])
+    except (KeyError, TypeError) as e:
+        raise ViewError(f"mission: not a fireswarm mission.json (missing {e})") from None
+    sc = None
+    try:  # the full scenario, when this version of the loader knows all its keys
+        from .scenario import Scenario
+
+        sc = Scenario.from_dict(sd, str(sd.get("name", "mission")), base_dir)
+        terrain, ws = sc.terrain, sc.workspace
+    except Exception:  # noqa: BLE001 - a newer or partial scenario: read what the view needs
+        try:
+            terrain = terrain_from_dict(sd["terrain"])
+            w = sd["workspace"]
+            ws = Workspace(tuple(w["lower"]), tuple(w["upper"]))
+        except (KeyError, TypeError, ValueError) as e:
+            raise ViewError(f"mission: scenario.terrain/workspace unreadable: {e}") from None
+    start = _vec3(sd.get("start", {}).get("position")) if isinstance(sd.get("start"), Mapping) \
+        else None
+    if start is None:
+        start = _vec3(legs[0].get("from")) if legs else np.zeros(3)
+    # fires: the scenario's positions, else where the legs arrive; F_contrl from "fires"
+    rows = {r.get("name"): r for r in mission.get("fires") or [] if isinstance(r, Mapping)}
+    arrive = {leg.get("target"): _vec3(leg.get("to")) for leg in legs}
+    fires = []
+    for i, f in enumerate(sd.get("fires") or []):
+        name = f.get("name", f"F{i + 1}")
+        pos = _vec3(f.get("position"))
+        if pos is None:
+            pos = arrive.get(name)
+        if pos is not None:
+            fires.append({"name": name, "position": pos, "row": rows.get(name, {})})
+    fleet = sd.get("fleet") if isinstance(sd.get("fleet"), Mapping) else {}
+    bases = [b for b in (_vec3(v) for v in fleet.get("base") or []) if b is not None]
+    geo = mission.get("geo") if isinstance(mission.get("geo"), Mapping) else None
+    if geo is None and isinstance(sd.get("geo"), Mapping):
+        geo = sd["geo"]
+    origin = _vec3(geo.get("origin")) if geo else None
+    return _Scene(
+        name=str(sd.get("name", "mission")), units=str(sd.get("units", "m")),
+        scale=float(sd.get("scale", 1.0)), terrain=terrain, workspace=ws, start=start,
+        fires=fires, bases=bases, legs=legs, refine=str(mission.get("refine", "refined")),
+        dispatch=[d for d in mission.get("dispatch") or [] if isinstance(d, Mapping)],
+        geo_origin=None if origin is None else tuple(map(float, origin)),
+        crs=None if not geo else geo.get("crs"), scenario=sc, colours=leg_colours(len(legs)))
+
+
+def _thin(a: np.ndarray, n: int = MAX_TRACE_POINTS) -> np.ndarray:
+    """Indices of at most ``n`` evenly spread rows of ``a``, first and last kept."""
+    if len(a) <= n:
+        return np.arange(len(a))
+    return np.unique(np.round(np.linspace(0, len(a) - 1, n)).astype(int))
+
+
+def _path(part: Mapping[str, Any] | None, leg: Mapping[str, Any]) -> np.ndarray | None:
+    """A leg part's dense samples ``(K, 3)``, else its waypoints between the leg's ends."""
+    if not part:
+        return None
+    s = part.get("samples")
+    if s:
+        return np.asarray(s, float)
+    wp = part.get("waypoints") or part.get("control_points")
+    a, b = _vec3(leg.get("from")), _vec3(leg.get("to"))
+    if wp and a is not None and b is not None:
+        return np.vstack([a, np.asarray(wp, float).reshape(-1, 3), b])
+    return None
+
+
+def _flown_key(leg: Mapping[str, Any]) -> str:
+    r = leg.get("refined")
+    return "refined" if r and r.get("feasible") and (r.get("samples") or r.get("waypoints")) \
+        else "pso"
+
+
+def _trajectory(d: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray | None] | None:
+    """``(t (K,), position (K, 3), velocity (K, 3) or None)`` of a DESIGN trajectory dict."""
+    if not isinstance(d, Mapping) or not d.get("t") or not d.get("position"):
+        return None
+    t = np.asarray(d["t"], float)
+    p = np.asarray(d["position"], float)
+    if p.ndim != 2 or p.shape[1] != 3 or len(t) != len(p) or len(t) < 2:
+        return None
+    v = d.get("velocity")
+    v = np.asarray(v, float) if v is not None else None
+    if v is not None and v.shape != p.shape:
+        v = None
+    return t, p, v
+
+
+def _speeds(t: np.ndarray, p: np.ndarray, v: np.ndarray | None, scale: float) -> np.ndarray:
+    """Speed (m/s): |velocity| when given (SI), else finite differences of positions."""
+    if v is not None:
+        return np.linalg.norm(v, axis=1)
+    return np.linalg.norm(np.gradient(p * scale, t, axis=0), axis=1)
+
+
+def _locator_track(s: _Scene) -> tuple[np.ndarray, np.ndarray] | None:
+    """The locator's (t, position) over the whole mission, from the legs' trajectories
+    (leg-local clocks are chained end to end; mission clocks are kept)."""
+    parts = [_trajectory(leg.get("trajectory")) for leg in s.legs]
+    if not parts or any(p is None for p in parts):
+        return None
+    ts, ps, offset = [], [], 0.0
+    for t, p, _ in parts:
+        if ts and t[0] < ts[-1][-1] - 1e-9:  # this leg's clock restarts: chain it
+            offset = ts[-1][-1] - t[0]
+        else:
+            offset = 0.0
+        ts.append(t + offset)
+        ps.append(p)
+    return np.concatenate(ts), np.vstack(ps)
+
+
+# --------------------------------------------------------------------------------------------
+# the 3-D scene
+
+
+def _units(s: _Scene) -> tuple[LengthUnit, LengthUnit]:
+    ws = s.workspace
+    ext = float(max(ws.upper[0] - ws.lower[0], ws.upper[1] - ws.lower[1]))
+    return length_unit(s.units, s.scale, ext), length_unit(s.units, s.scale, km=False)
+
+
+def _surface_grid(s: _Scene) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    ws, t = s.workspace, s.terrain
+    if isinstance(t, Heightmap):
+        kx = max(1, math.ceil(len(t.x) / DEM_CELLS))
+        ky = max(1, math.ceil(len(t.y) / DEM_CELLS))
+        return t.x[::kx], t.y[::ky], t.heights[::ky, ::kx]
+    x = np.linspace(ws.lower[0], ws.upper[0], SURFACE_GRID)
+    y = np.linspace(ws.lower[1], ws.upper[1], SURFACE_GRID)
+    return x, y, t.height(*np.meshgrid(x, y))
+
+
+def _colourscale(name: str, n: int = 11) -> list[list[Any]]:
+    """A matplotlib colour map as a plotly colour scale (the figures' and the view's agree)."""
+    from matplotlib import colormaps
+    from matplotlib.colors import to_hex
+
+    cm = colormaps[name]
+    return [[float(v), to_hex(cm(float(v)))] for v in np.linspace(0.0, 1.0, n)]
+
+
+def _fire_sizes(fires: Sequence[Mapping[str, Any]]) -> list[float]:
+    """Marker sizes (px) growing with sqrt(F_contrl); a fire not assessed gets the smallest."""
+    c = [f["row"].get("control") for f in fires]
+    vals = [float(v) for v in c if isinstance(v, (int, float)) and v > 0]
+    top = max(vals) if vals else 1.0
+    return [10.0 + 18.0 * math.sqrt(float(v) / top) if isinstance(v, (int, float)) and v > 0
+            else 9.0 for v in c]
+
+
+def _fmt(v: Any, nd: int = 2) -> str:
+    return "-" if not isinstance(v, (int, float)) else f"{v:,.{nd}f}"
+
+
+def scene_figure(mission: Mapping[str, Any], exaggeration: float | None = None,
+                 base_dir: str | FilePath | None = None) -> Any:
+    """The interactive 3-D scene of ``mission`` (a mission.json dict) as a plotly Figure.
+
+    Traces, in order: terrain surface; fires; start; bases (if the fleet has any); per leg
+    its PSO path and refined path (if any); per dispatched UAV its track, and then one
+    marker trace of every UAV's position at the animation time (if anything is timed).
+    ``exaggeration`` overrides the vertical exaggeration (default: 1 on analytic terrain,
+    :func:`swarm.figures.vertical_exaggeration` on a DEM), stated in the title.
+    """
+    return _scene_figure(_scene(mission, base_dir), mission, exaggeration)
+
+
+def _scene_figure(s: _Scene, mission: Mapping[str, Any], exaggeration: float | None) -> Any:
+    import plotly.graph_objects as go
+
+    hu, vu = _units(s)
+    ws = s.workspace
+    disp = lambda p: (hu(p[:, 0]), hu(p[:, 1]), vu(p[:, 2]))  # noqa: E731
+    traces = []
+    # terrain
+    gx, gy, gz = _surface_grid(s)
+    traces.append(go.Surface(
+        x=hu(gx), y=hu(gy), z=vu(gz), name="terrain",
+        colorscale=_colourscale(DEM_CMAP if s.dem else CMAP), showscale=True, opacity=1.0 if s.dem else 0.92,
+        colorbar=dict(title=dict(text=f"ground ({vu.label})"), len=0.6, x=1.0, y=0.35),
+        hovertemplate=f"x %{{x:.1f}} {hu.label}<br>y %{{y:.1f}} {hu.label}<br>"
+        f"ground %{{z:.1f}} {vu.label}<extra>terrain</extra>",
+        lighting=dict(ambient=0.55, diffuse=0.8, roughness=0.9, specular=0.05),
+        contours=dict(z=dict(show=True, usecolormap=True, width=1, project=dict(z=False)))
+        if not s.dem else None))
+    # fires, start, bases
+    if s.fires:
+        fp = np.array([f["position"] for f in s.fires])
+        text = []
+        for f in s.fires:
+            r = f["row"]
+            u = r.get("uavs") or {}
+            text.append(
+                f"<b>{html.escape(str(f['name']))}</b><br>A_f {_fmt(r.get('area'), 0)}<br>"
+                f"S_f {_fmt(r.get('severity'), 0)}<br>F_contrl {_fmt(r.get('control'), 0)}"
+                + (f"<br>UAVs {u.get('milp', u.get('proportional', '-'))}" if u else "")
+                + ("" if r.get("control") is not None else "<br>(not assessed)"))
+        traces.append(go.Scatter3d(
+            x=hu(fp[:, 0]), y=hu(fp[:, 1]), z=vu(fp[:, 2]), mode="markers+text",
+            name="fires (size: F_contrl)", text=[f["name"] for f in s.fires],
+            textposition="top center", hovertext=text, hoverinfo="text",
+            marker=dict(size=_fire_sizes(s.fires), color="red", symbol="diamond",
+                        line=dict(color="black", width=1))))
+    st = s.start
+    traces.append(go.Scatter3d(
+        x=[hu(st[0])], y=[hu(st[1])], z=[vu(st[2])], mode="markers", name="start",
+        marker=dict(size=7, color="white", symbol="square", line=dict(color="black", width=2)),
+        hovertemplate=f"start<br>{_fmt(hu(st[0]))}, {_fmt(hu(st[1]))} {hu.label}<br>"
+        f"z {_fmt(vu(st[2]))} {vu.label}<extra></extra>"))
+    if s.bases:
+        b = np.array(s.bases)
+        traces.append(go.Scatter3d(
+            x=hu(b[:, 0]), y=hu(b[:, 1]), z=vu(b[:, 2]), mode="markers", name="bases",
+            marker=dict(size=6, color="black", symbol="cross"),
+            hovertemplate="base<br>%{x:.1f}, %{y:.1f}<extra></extra>"))
+    # legs
+    paths_z = []
+    for i, leg in enumerate(s.legs):
+        c = s.colours[i]
+        label = f"P{i + 1} {leg.get('source', '?')}→{leg.get('target', '?')}"
+        flown = _flown_key(leg)
+        for key, dash, width in (("pso", "dash", 3), ("refined", "solid", 6)):
+            part = leg.get(key)
+            p = _path(part, leg)
+            if p is None:
+                continue
+            paths_z.append(p[:, 2])
+            method = "PSO" if key == "pso" else str(part.get("method", s.refine))
+            head = (f"<b>{label}</b> {method}{' (flown)' if key == flown else ''}<br>"
+                    f"length {_fmt(hu(part.get('length', np.nan)))} {hu.label}<br>"
+                    f"min clearance {_fmt(vu(part.get('min_clearance', np.nan)))} {vu.label}"
+                    f"<br>clear {'yes' if part.get('feasible') else 'NO'}")
+            custom = None
+            tj = _trajectory(leg.get("trajectory")) if key == flown else None
+            if tj is not None:  # the flown path at its times: hover gives t and speed
+                t, p, v = tj
+                k = _thin(p)
+                custom = np.column_stack([t[k], _speeds(t, p, v, s.scale)[k]])
+                p = p[k]
+                head += ("<br>t %{customdata[0]:.1f} s<br>speed %{customdata[1]:.1f} m/s")
+            else:
+                p = p[_thin(p)]
+            x, y, z = disp(p)
+            traces.append(go.Scatter3d(
+                x=x, y=y, z=z, mode="lines", name=f"{label} {method}", legendgroup=f"leg{i}",
+                line=dict(color=c, width=width, dash=dash), customdata=custom,
+                hovertemplate=head + f"<br>x %{{x:.1f}}, y %{{y:.1f}} {hu.label}, "
+                f"z %{{z:.1f}} {vu.label}<extra></extra>"))
+    # timed tracks: the dispatched UAVs (and the locator when its legs are timed)
+    tracks = []
+    loc = _locator_track(s)
+    if loc is not None:
+        tracks.append(("locator", loc[0], loc[1], "black", "locator"))
+    for k, d in enumerate(s.dispatch):
+        tj = _trajectory(d.get("trajectory"))
+        if tj is None:
+            continue
+        t, p, _ = tj
+        uav, fire = d.get("uav", k), d.get("fire", "?")
+        c = s.fire_colour(fire)
+        tracks.append((f"UAV {uav}→{fire}", t, p, c, "dispatch"))
+        pk = p[_thin(p, 400)]
+        x, y, z = disp(pk)
+        traces.append(go.Scatter3d(
+            x=x, y=y, z=z, mode="lines", name=f"dispatch tracks ({len(s.dispatch)} UAVs)",
+            legendgroup="dispatch", showlegend=not any(
+                getattr(tr, "legendgroup", None) == "dispatch" for tr in traces),
+            line=dict(color=c, width=2, dash="dot"),
+            hovertemplate=f"<b>UAV {uav}</b> → {html.escape(str(fire))}<br>depart "
+            f"{_fmt(d.get('depart'), 1)} s, arrive {_fmt(d.get('arrive'), 1)} s<extra></extra>"))
+    frames, sliders, menus = [], [], []
+    if tracks:
+        t0 = min(float(tr[1][0]) for tr in tracks)
+        t1 = max(float(tr[1][-1]) for tr in tracks)
+        times = np.linspace(t0, t1, FRAMES) if t1 > t0 else np.array([t0])
+
+        def at(t: float) -> np.ndarray:
+            return np.array([[np.interp(t, tt, pp[:, j]) for j in range(3)]
+                             for _, tt, pp, _, _ in tracks])
+
+        names = [tr[0] for tr in tracks]
+        cols = [tr[3] for tr in tracks]
+        p0 = at(times[0])
+        marker_index = len(traces)
+        traces.append(go.Scatter3d(
+            x=hu(p0[:, 0]), y=hu(p0[:, 1]), z=vu(p0[:, 2]), mode="markers",
+            name="UAVs at time t", text=names,
+            marker=dict(size=5, color=cols, line=dict(color="white", width=1)),
+            hovertemplate="%{text}<extra></extra>"))
+        for t in times:
+            p = at(float(t))
+            frames.append(go.Frame(name=f"{t:.1f}", traces=[marker_index], data=[go.Scatter3d(
+                x=hu(p[:, 0]), y=hu(p[:, 1]), z=vu(p[:, 2]))]))
+        anim = dict(mode="immediate", frame=dict(duration=0, redraw=True),
+                    transition=dict(duration=0))
+        sliders = [dict(
+            active=0, x=0.08, y=0.02, len=0.85, pad=dict(t=10),
+            currentvalue=dict(prefix="mission time ", suffix=" s"),
+            steps=[dict(method="animate", label=f"{t:.0f}", args=[[f"{t:.1f}"], anim])
+                   for t in times])]
+        menus = [dict(type="buttons", direction="left", x=0.0, y=0.02, xanchor="left",
+                      yanchor="top", pad=dict(t=10, r=10), showactive=False, buttons=[
+                          dict(label="▶ play", method="animate", args=[None, dict(
+                              frame=dict(duration=60, redraw=True), fromcurrent=True,
+                              transition=dict(duration=0))]),
+                          dict(label="❚❚ pause", method="animate", args=[[None], anim])])]
+    # proportions: true in metres, heights stretched by the stated exaggeration
+    ve = float(exaggeration) if exaggeration is not None else vertical_exaggeration(
+        s.terrain, ws, s.scale)
+    if not ve > 0:
+        raise ViewError(f"exaggeration: need a positive number, got {exaggeration!r}")
+    if s.dem:
+        zs = [gz.ravel()] + paths_z
+        z0 = float(min(np.min(z) for z in zs))
+        z1 = float(max(np.max(z) for z in zs))
+        pad = 0.05 * (z1 - z0 or 1.0)
+        z0, z1 = z0 - pad, z1 + pad
+    else:
+        z0, z1 = float(ws.lower[2]), float(ws.upper[2])
+    ex = (ws.upper[0] - ws.lower[0]) * s.scale
+    ey = (ws.upper[1] - ws.lower[1]) * s.scale
+    ez = (z1 - z0) * s.scale * ve
+    m = max(ex, ey)
+    n_clear = sum(1 for leg in s.legs if (leg.get(_flown_key(leg)) or {}).get("feasible"))
+    title = (f"{html.escape(s.name)}: {len(s.legs)} legs, {n_clear} clear"
+             + (f", length {_fmt(hu(mission['length']))} {hu.label}"
+                if isinstance(mission.get("length"), (int, float)) else "")
+             + f" — vertical exaggeration ×{ve:g}")
+    fig = go.Figure(data=traces, frames=frames)
+    fig.update_layout(
+        title=dict(text=title, x=0.01, font=dict(size=15)),
+        scene=dict(
+            xaxis=dict(title=dict(text=f"x east ({hu.label})"),
+                       range=[hu(ws.lower[0]), hu(ws.upper[0])]),
+            yaxis=dict(title=dict(text=f"y north ({hu.label})"),
+                       range=[hu(ws.lower[1]), hu(ws.upper[1])]),
+            zaxis=dict(title=dict(text=f"z ({vu.label})"), range=[vu(z0), vu(z1)]),
+            aspectmode="manual", aspectratio=dict(x=ex / m, y=ey / m, z=ez / m),
+            camera=dict(eye=dict(x=-1.1, y=-1.35, z=0.8) if s.dem
+                        else dict(x=-1.5, y=-1.75, z=1.05))),
+        legend=dict(groupclick="togglegroup", itemsizing="constant", font=dict(size=11),
+                    x=0.0, y=1.0, bgcolor="rgba(255,255,255,0.75)"),
+        margin=dict(l=0, r=0, t=40, b=0), height=760, sliders=sliders, updatemenus=menus,
+        uirevision="scene")
+    return fig
+
+
+# --------------------------------------------------------------------------------------------
+# the map (lat/lon)
+
+
+def _geodetic(s: _Scene, points: np.ndarray) -> np.ndarray:
+    """Local ``(..., 3)`` -> (lat, lon, alt) through :func:`swarm.export.to_geodetic`."""
+    from .export import to_geodetic
+
+    sc = s.scenario
+    if sc is None:  # a scenario this loader could not build: what to_geodetic reads of it
+        sc = SimpleNamespace(name=s.name, scale=s.scale, geo_origin=s.geo_origin,
+                             crs=s.crs, terrain=s.terrain, workspace=s.workspace)
+    origin = None if getattr(sc, "geo_origin", None) is not None else s.geo_origin
+    return to_geodetic(sc, points, origin)
+
+
+def _hillshade_lonlat(s: _Scene, cells: int = 360) -> tuple[str, tuple[float, ...]]:
+    """The terrain's hillshade resampled onto a regular lon/lat grid: a PNG data URI and its
+    bounds (lon0, lon1, lat0, lat1). Each pixel takes the shade of the local point that
+    :func:`to_geodetic` maps there (piecewise-linear inverse over the grid's triangulation),
+    so the image sits where the terrain is, in any local frame."""
+    from matplotlib.image import imsave
+    from scipy.interpolate import LinearNDInterpolator
+    from scipy.ndimage import map_coordinates
+
+    ws, t = s.workspace, s.terrain
+    if isinstance(t, Heightmap):
+        kx = max(1, math.ceil(len(t.x) / cells))
+        ky = max(1, math.ceil(len(t.y) / cells))
+        x, y, z = t.x[::kx], t.y[::ky], t.heights[::ky, ::kx]
+    else:
+        x = np.linspace(ws.lower[0], ws.upper[0], 241)
+        y = np.linspace(ws.lower[1], ws.upper[1], 241)
+        z = t.height(*np.meshgrid(x, y))
+    dx, dy = float(np.diff(x).mean()), float(np.diff(y).mean())
+    ve = vertical_exaggeration(t, ws, s.scale)
+    rgba = hillshade(z * s.scale, dx * s.scale, dy * s.scale, ve)  # north row first
+    # geodetic of a coarser lattice of nodes (the map is smooth): lon/lat -> (i, j) pixel
+    xi = np.linspace(0, len(x) - 1, min(len(x), 60))
+    yj = np.linspace(0, len(y) - 1, min(len(y), 60))
+    II, JJ = np.meshgrid(xi, yj)
+    X, Y = np.interp(II, np.arange(len(x)), x), np.interp(JJ, np.arange(len(y)), y)
+    Z = t.height(X, Y)
+    g = _geodetic(s, np.stack([X, Y, Z], axis=-1))
+    lat, lon = g[..., 0].ravel(), g[..., 1].ravel()
+    inv = LinearNDInterpolator(np.column_stack([lon, lat]), np.column_stack(
+        [II.ravel(), JJ.ravel()]))
+    W = len(x)
+    H = max(2, int(round(W * (lat.max() - lat.min()) /
+                         ((lon.max() - lon.min()) * math.cos(math.radians(lat.mean()))))))
+    H = min(H, 4 * W)
+    glon = np.linspace(lon.min(), lon.max(), W)
+    glat = np.linspace(lat.max(), lat.min(), H)  # image rows north first
+    LO, LA = np.meshgrid(glon, glat)
+    ij = inv(LO, LA)  # (H, W, 2): fractional (i, j) with j counted from the south
+    ok = np.isfinite(ij[..., 0])
+    rows = (len(y) - 1) - np.nan_to_num(ij[..., 1])  # rgba is north first
+    cols = np.nan_to_num(ij[..., 0])
+    out = np.zeros((H, W, 4))
+    for c in range(3):
+        out[..., c] = map_coordinates(rgba[..., c], [rows, cols], order=1, mode="nearest")
+    out[..., 3] = ok.astype(float)
+    buf = io.BytesIO()
+    imsave(buf, np.clip(out, 0, 1), format="png")
+    uri = "data:image/png;base64," + base64.b64encode(buf.getvalue()).decode()
+    return uri, (float(lon.min()), float(lon.max()), float(lat.min()), float(lat.max()))
+
+
+def _map_points(s: _Scene) -> dict[str, Any]:
+    """Everything the map shows, in (lat, lon, alt): legs' flown paths, fires, start, bases,
+    dispatch tracks."""
+    legs = []
+    for leg in s.legs:
+        p = _path(leg.get(_flown_key(leg)), leg)
+        legs.append(None if p is None else _geodetic(s, p[_thin(p, 800)]))
+    fires = [_geodetic(s, f["position"]) for f in s.fires]
+    tracks = []
+    for d in s.dispatch:
+        tj = _trajectory(d.get("trajectory"))
+        if tj is not None:
+            tracks.append((d, _geodetic(s, tj[1][_thin(tj[1], 300)])))
+    return dict(legs=legs, fires=fires, start=_geodetic(s, s.start),
+                bases=[_geodetic(s, b) for b in s.bases], tracks=tracks)
+
+
+def _leg_hover(s: _Scene, i: int, leg: Mapping[str, Any]) -> str:
+    hu, vu = _units(s)
+    part = leg.get(_flown_key(leg)) or {}
+    return (f"<b>P{i + 1} {leg.get('source', '?')}→{leg.get('target', '?')}</b><br>"
+            f"length {_fmt(hu(part.get('length', np.nan)))} {hu.label}<br>min clearance "
+            f"{_fmt(vu(part.get('min_clearance', np.nan)))} {vu.label}")
+
+
+def map_figure(mission: Mapping[str, Any], base_dir: str | FilePath | None = None) -> Any:
+    """The route on a 2-D latitude/longitude map over the terrain's hillshade (an image
+    computed here: nothing is fetched), or ``None`` if the mission has no georeference.
+
+    Traces, in order: per leg its flown path; fires; start; bases (if any); per dispatched
+    UAV its track. Arrows give each leg's direction. The axes keep true ground proportions
+    at the scene's latitude (1 deg of longitude drawn cos(lat) as long as 1 deg of latitude).
+    """
+    s = _scene(mission, base_dir)
+    return None if s.geo_origin is None else _map_figure(s)
+
+
+def _map_figure(s: _Scene) -> Any:
+    import plotly.graph_objects as go
+
+    g = _map_points(s)
+    uri, (lon0, lon1, lat0, lat1) = _hillshade_lonlat(s)
+    traces, arrows = [], []
+    for i, (leg, p) in enumerate(zip(s.legs, g["legs"])):
+        if p is None:
+            continue
+        c = s.colours[i]
+        traces.append(go.Scatter(
+            x=p[:, 1], y=p[:, 0], mode="lines", line=dict(color=c, width=3),
+            name=f"P{i + 1} {leg.get('source', '?')}→{leg.get('target', '?')}",
+            legendgroup=f"leg{i}", customdata=p[:, 2],
+            hovertemplate=_leg_hover(s, i, leg) + "<br>lat %{y:.5f}, lon %{x:.5f}<br>"
+            "alt %{customdata:.0f} m<extra></extra>"))
+        for f in (0.35, 0.7):
+            k = int(f * (len(p) - 1))
+            j = min(len(p) - 1, k + max(1, len(p) // 50))
+            if j > k:
+                arrows.append(dict(x=p[j, 1], y=p[j, 0], ax=p[k, 1], ay=p[k, 0], xref="x",
+                                   yref="y", axref="x", ayref="y", showarrow=True,
+                                   arrowhead=3, arrowsize=1.4, arrowwidth=2.2, arrowcolor=c,
+                                   text=""))
+    if g["fires"]:
+        fp = np.array(g["fires"])
+        traces.append(go.Scatter(
+            x=fp[:, 1], y=fp[:, 0], mode="markers+text", name="fires (size: F_contrl)",
+            text=[f["name"] for f in s.fires], textposition="top right",
+            textfont=dict(color="white", size=13),
+            marker=dict(size=_fire_sizes(s.fires), color="red", symbol="star",
+                        line=dict(color="black", width=1)),
+            hovertemplate="%{text}<br>lat %{y:.5f}, lon %{x:.5f}<extra></extra>"))
+    st = g["start"]
+    traces.append(go.Scatter(
+        x=[st[1]], y=[st[0]], mode="markers", name="start",
+        marker=dict(size=11, color="white", symbol="square", line=dict(color="black", width=2)),
+        hovertemplate="start<br>lat %{y:.5f}, lon %{x:.5f}<extra></extra>"))
+    if g["bases"]:
+        b = np.array(g["bases"])
+        traces.append(go.Scatter(
+            x=b[:, 1], y=b[:, 0], mode="markers", name="bases",
+            marker=dict(size=10, color="black", symbol="cross"),
+            hovertemplate="base<br>lat %{y:.5f}, lon %{x:.5f}<extra></extra>"))
+    for k, (d, p) in enumerate(g["tracks"]):
+        traces.append(go.Scatter(
+            x=p[:, 1], y=p[:, 0], mode="lines", legendgroup="dispatch", showlegend=k == 0,
+            name=f"dispatch tracks ({len(g['tracks'])} UAVs)",
+            line=dict(color=s.fire_colour(d.get("fire")), width=1.5, dash="dot"),
+            hovertemplate=f"UAV {d.get('uav', k)} → {html.escape(str(d.get('fire', '?')))}"
+            "<extra></extra>"))
+    lat_mid = 0.5 * (lat0 + lat1)
+    fig = go.Figure(data=traces)
+    fig.update_layout(
+        title=dict(text=f"{html.escape(s.name)}: route in WGS84 over the terrain's hillshade "
+                   f"(origin {s.geo_origin[0]:.5f}, {s.geo_origin[1]:.5f}"
+                   + (f", {html.escape(str(s.crs))}" if s.crs else "") + ")",
+                   x=0.01, font=dict(size=15)),
+        images=[dict(source=uri, xref="x", yref="y", x=lon0, y=lat1, sizex=lon1 - lon0,
+                     sizey=lat1 - lat0, sizing="stretch", layer="below", opacity=1.0)],
+        xaxis=dict(title=dict(text="longitude (° E)"), range=[lon0, lon1], showgrid=False,
+                   tickformat=".3f", constrain="domain"),
+        yaxis=dict(title=dict(text="latitude (° N)"), range=[lat0, lat1], showgrid=False,
+                   tickformat=".3f", scaleanchor="x",
+                   scaleratio=1.0 / math.cos(math.radians(lat_mid)), constrain="domain"),
+        annotations=arrows, plot_bgcolor="white", height=760,
+        legend=dict(groupclick="togglegroup", bgcolor="rgba(255,255,255,0.8)"),
+        margin=dict(l=70, r=10, t=40, b=60))
+    return fig
+
+
+def tiles_figure(mission: Mapping[str, Any], tiles: str,
+                 base_dir: str | FilePath | None = None) -> Any:
+    """The route over a web tile layer (``tiles``: an XYZ URL template such as
+    ``https://tile.openstreetmap.org/{z}/{x}/{y}.png``), with the hillshade on top at half
+    opacity: plotly's MapLibre map. Shows tiles only when the browser is online; ``None``
+    without a georeference. Traces: per leg its flown path, then the fires and the start."""
+    s = _scene(mission, base_dir)
+    return None if s.geo_origin is None else _tiles_figure(s, tiles)
+
+
+def _tiles_figure(s: _Scene, tiles: str) -> Any:
+    import plotly.graph_objects as go
+
+    g = _map_points(s)
+    uri, (lon0, lon1, lat0, lat1) = _hillshade_lonlat(s)
+    traces = []
+    for i, (leg, p) in enumerate(zip(s.legs, g["legs"])):
+        if p is not None:
+            traces.append(go.Scattermap(
+                lon=p[:, 1], lat=p[:, 0], mode="lines", line=dict(color=s.colours[i], width=3),
+                name=f"P{i + 1} {leg.get('source', '?')}→{leg.get('target', '?')}",
+                hovertemplate=_leg_hover(s, i, leg) + "<extra></extra>"))
+    fp = np.array(g["fires"]) if g["fires"] else np.zeros((0, 3))
+    traces.append(go.Scattermap(lon=fp[:, 1], lat=fp[:, 0], mode="markers", name="fires",
+                                marker=dict(size=_fire_sizes(s.fires), color="red"),
+                                hovertext=[f["name"] for f in s.fires], hoverinfo="text"))
+    st = g["start"]
+    traces.append(go.Scattermap(lon=[st[1]], lat=[st[0]], mode="markers", name="start",
+                                marker=dict(size=11, color="white")))
+    fig = go.Figure(data=traces)
+    fig.update_layout(
+        map=dict(style="white-bg", center=dict(lon=0.5 * (lon0 + lon1), lat=0.5 * (lat0 + lat1)),
+                 zoom=max(1.0, math.log2(360.0 / max(lon1 - lon0, 1e-6)) - 1.5),
+                 layers=[dict(sourcetype="raster", source=[tiles], below="traces"),
+                         dict(sourcetype="image", source=uri, opacity=0.5, below="traces",
+                              coordinates=[[lon0, lat1], [lon1, lat1], [lon1, lat0],
+                                           [lon0, lat0]])]),
+        title=dict(text=f"{html.escape(s.name)}: route over web tiles (online only)", x=0.01),
+        height=760, margin=dict(l=0, r=0, t=40, b=0))
+    return fig
+
+
+# --------------------------------------------------------------------------------------------
+# the page
+
+
+_CSS = """
+body{font-family:system-ui,-apple-system,'Segoe UI',sans-serif;margin:0;color:#222}
+header{padding:8px 14px;background:#1f2d3d;color:#fff}
+header h1{font-size:17px;margin:0;font-weight:600}
+header p{margin:2px 0 0;font-size:12px;opacity:.85}
+nav.tabs{display:flex;gap:2px;padding:6px 10px 0;background:#eef1f4;border-bottom:1px solid #ccd}
+nav.tabs button{border:1px solid #ccd;border-bottom:none;background:#dde3ea;padding:6px 14px;
+ font-size:14px;cursor:pointer;border-radius:5px 5px 0 0}
+nav.tabs button.active{background:#fff;font-weight:600}
+section.panel{display:none;padding:4px 8px}
+section.panel.active{display:block}
+table.legs{border-collapse:collapse;margin:8px 12px 16px;font-size:13px}
+table.legs th,table.legs td{border:1px solid #ccd;padding:3px 8px;text-align:right}
+table.legs th:first-child,table.legs td:first-child{text-align:left}
+td.bad{color:#b00;font-weight:600}
+"""
+
+_JS = """
+document.querySelectorAll('nav.tabs button').forEach(function(b){
+  b.addEventListener('click', function(){
+    document.querySelectorAll('nav.tabs button').forEach(function(x){
+      x.classList.toggle('active', x === b);});
+    document.querySelectorAll('section.panel').forEach(function(p){
+      p.classList.toggle('active', p.id === b.dataset.tab);});
+    var el = document.getElementById(b.dataset.tab);
+    el.querySelectorAll('.js-plotly-plot').forEach(function(g){ Plotly.Plots.resize(g); });
+  });
+});
+"""
+
+
+def _legs_table(s: _Scene) -> str:
+    hu, vu = _units(s)
+    rows = []
+    for i, leg in enumerate(s.legs):
+        k = _flown_key(leg)
+        part = leg.get(k) or {}
+        tj = _trajectory(leg.get("trajectory"))
+        dur = leg.get("trajectory", {}).get("duration") if tj is not None else None
+        ok = bool(part.get("feasible"))
+        rows.append(
+            f"<tr><td>P{i + 1} {html.escape(str(leg.get('source', '?')))}→"
+            f"{html.escape(str(leg.get('target', '?')))}</td>"
+            f"<td>{'PSO' if k == 'pso' else html.escape(str(part.get('method', s.refine)))}</td>"
+            f"<td>{_fmt(hu(part.get('length', np.nan)))}</td>"
+            f"<td>{_fmt(hu(leg.get('straight', np.nan)))}</td>"
+            f"<td>{_fmt(vu(part.get('min_clearance', np.nan)), 3)}</td>"
+            f"<td class='{'' if ok else 'bad'}'>{'yes' if ok else 'NO'}</td>"
+            f"<td>{_fmt(dur, 1)}</td></tr>")
+    return ("<table class='legs'><tr><th>leg</th><th>flown</th>"
+            f"<th>length ({hu.label})</th><th>straight ({hu.label})</th>"
+            f"<th>min clearance ({vu.label})</th><th>clear</th><th>duration (s)</th></tr>"
+            + "".join(rows) + "</table>")
+
+
+def view_html(mission: Mapping[str, Any], tiles: str | None = None,
+              exaggeration: float | None = None,
+              base_dir: str | FilePath | None = None) -> str:
+    """The whole page: tabs "3-D scene" and (georeferenced) "map", (with ``tiles``) "tiles";
+    plotly's JavaScript inlined once, so the file needs no network."""
+    from plotly.offline import get_plotlyjs
+
+    s = _scene(mission, base_dir)
+    config = dict(displaylogo=False, responsive=True,
+                  toImageButtonOptions=dict(format="png", scale=2))
+    tabs = [("scene", "3-D scene", _scene_figure(s, mission, exaggeration))]
+    if s.geo_origin is not None:
+        tabs.append(("map", "map (lat/lon)", _map_figure(s)))
+        if tiles:
+            tabs.append(("tiles", "map over web tiles", _tiles_figure(s, tiles)))
+    buttons = "".join(
+        f"<button data-tab='tab-{k}' class='{'active' if i == 0 else ''}'>{label}</button>"
+        for i, (k, label, _) in enumerate(tabs))
+    panels = "".join(
+        f"<section id='tab-{k}' class='panel{' active' if i == 0 else ''}'>"
+        + fig.to_html(full_html=False, include_plotlyjs=False, div_id=f"plot-{k}",
+                      config=config, auto_play=False)
+        + "</section>" for i, (k, _, fig) in enumerate(tabs))
+    feasible = mission.get("feasible")
+    summary = (f"{len(s.legs)} legs, {len(s.fires)} fires"
+               + (f", {len(s.dispatch)} UAVs dispatched" if s.dispatch else "")
+               + ("" if feasible is None else
+                  ("; all legs clear" if feasible else "; SOME LEGS ARE NOT CLEAR"))
+               + (f"; seed {mission['seed']}" if "seed" in mission else "")
+               + (f"; refine {html.escape(str(mission['refine']))}" if "refine" in mission
+                  else ""))
+    return (
+        "<!DOCTYPE html><html lang='en'><head><meta charset='utf-8'>"
+        f"<title>fireswarm: {html.escape(s.name)}</title><style>{_CSS}</style>"
+        f"<script type='text/javascript'>{get_plotlyjs()}</script></head><body>"
+        f"<header><h1>fireswarm mission: {html.escape(s.name)}</h1><p>{summary}. Drag to turn"
+        " the scene, click a legend entry to hide it (a leg's PSO and refined paths go "
+        "together).</p></header>"
+        f"<nav class='tabs'>{buttons}</nav>{panels}{_legs_table(s)}"
+        f"<script>{_JS}</script></body></html>")
+
+
+def write_view(mission: Mapping[str, Any] | str | FilePath, out: str | FilePath | None = None,
+               tiles: str | None = None, exaggeration: float | None = None) -> FilePath:
+    """Write the view of ``mission`` (a mission.json dict or its path) to ``out`` (default:
+    ``mission.html`` beside the mission file); returns the path."""
+    base_dir = None
+    if not isinstance(mission, Mapping):
+        src = FilePath(mission)
+        base_dir = src.parent
+        mission = load_mission(src)
+        if out is None:
+            out = src.with_suffix(".html")
+    if out is None:
+        raise ViewError("out: give the HTML file to write")
+    path = FilePath(out)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_suffix(path.suffix + ".tmp")
+    tmp.write_text(view_html(mission, tiles, exaggeration, base_dir), encoding="utf-8")
+    tmp.replace(path)
+    return path

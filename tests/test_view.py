@@ -1,0 +1,268 @@
+"""swarm.view and `fireswarm view` / `mission --view`, opened in a real browser: Debian's
+chromium driven headless by playwright (docs/view.md). The HTML must load from file://
+with no JavaScript error, hold the expected traces, animate the UAVs of a timed mission,
+show a non-blank scene (pixel variance of the screenshot) and, for a georeferenced DEM
+mission, a map tab."""
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from dem_scene import add_timing, write_dem_scenario
+from swarm.cli import main
+from swarm.view import FRAMES, ViewError, map_figure, scene_figure, view_html, write_view
+
+CHROMIUM = "/usr/bin/chromium"
+ARGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
+        "--disable-background-networking", "--disable-component-update", "--disable-sync"]
+
+
+# --------------------------------------------------------------------------------------------
+# missions, written by the command itself
+
+
+@pytest.fixture(scope="module")
+def paper_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("paper")
+    assert main(["-q", "mission", "--out", str(out), "--view"]) == 0
+    return out
+
+
+@pytest.fixture(scope="module")
+def dem_run(tmp_path_factory):
+    pytest.importorskip("rasterio")
+    folder = tmp_path_factory.mktemp("dem")
+    toml = write_dem_scenario(folder)
+    out = folder / "out"
+    assert main(["-q", "mission", "--scenario", str(toml), "--out", str(out), "--view"]) == 0
+    return out
+
+
+def expected_scene_traces(m):
+    """Surface, fires, start, bases?, each leg's PSO and refined, dispatch tracks, marker."""
+    sc = m["scenario"]
+    n = 1 + 1 + 1 + (1 if (sc.get("fleet") or {}).get("base") else 0)
+    n += sum(1 + (1 if leg.get("refined", {}).get("samples") else 0) for leg in m["legs"])
+    n += len(m.get("dispatch", []))
+    timed = m.get("dispatch") or all("trajectory" in leg for leg in m["legs"])
+    return n + (1 if timed else 0)
+
+
+def expected_map_traces(m):
+    """Each leg's flown path, fires, start, bases?, dispatch tracks."""
+    bases = 1 if (m["scenario"].get("fleet") or {}).get("base") else 0
+    return len(m["legs"]) + 2 + bases + len(m.get("dispatch", []))
+
+
+# --------------------------------------------------------------------------------------------
+# the browser
+
+
+@pytest.fixture(scope="module")
+def browser():
+    if not Path(CHROMIUM).exists():
+        pytest.skip(f"chromium not installed at {CHROMIUM} (CI installs it: apt-get install "
+                    "chromium)")
+    sync_api = pytest.importorskip("playwright.sync_api")
+    with sync_api.sync_playwright() as p:
+        b = p.chromium.launch(executable_path=CHROMIUM, args=ARGS)
+        yield b
+        b.close()
+
+
+class Page:
+    """One HTML file opened in the browser, with every JS error and console error kept."""
+
+    def __init__(self, browser, html: Path):
+        self.errors = []
+        self.page = browser.new_page(viewport={"width": 1400, "height": 1000})
+        self.page.on("pageerror", lambda e: self.errors.append(f"pageerror: {e}"))
+        self.page.on("console", lambda m: self.errors.append(f"console: {m.text}")
+                     if m.type == "error" else None)
+        self.page.goto(html.resolve().as_uri())
+        self.page.wait_for_function(
+            "() => { const g = document.querySelector('.js-plotly-plot');"
+            " return g && g._fullLayout && g.data; }", timeout=60_000)
+        self.page.wait_for_timeout(800)  # WebGL draws the scene after newPlot resolves
+
+    def js(self, code):
+        return self.page.evaluate(code)
+
+    def traces(self):
+        return self.js("Array.from(document.querySelectorAll('.js-plotly-plot'))"
+                       ".map(g => g.data.length)")
+
+    def shot(self, path: Path):
+        self.page.screenshot(path=str(path))
+        return path
+
+    def close(self):
+        self.page.close()
+
+
+def not_blank(png: Path, min_var: float = 200.0, min_colours: int = 200):
+    """The screenshot shows something: pixel variance and distinct colours well above a page
+    that is white but for a header."""
+    from PIL import Image, ImageStat
+
+    img = Image.open(png).convert("RGB")
+    var = ImageStat.Stat(img).var
+    colours = len(img.getcolors(maxcolors=1 << 20) or ())
+    assert min(var) > min_var and colours > min_colours, (png, var, colours)
+    return var, colours
+
+
+def plot_region(png: Path, out: Path, box=(0, 120, 1400, 860)):
+    """The part of the screenshot with the plot (the scene itself, without the table)."""
+    from PIL import Image
+
+    Image.open(png).crop(box).save(out)
+    return out
+
+
+# --------------------------------------------------------------------------------------------
+# tests
+
+
+@pytest.mark.slow
+def test_paper_mission_view_opens_without_errors(paper_run, browser, tmp_path):
+    html = paper_run / "mission.html"
+    assert html.exists() and html.stat().st_size > 3_000_000  # plotly.js is inlined
+    assert "cdn.plot.ly" not in html.read_text()[:2000]
+    m = json.loads((paper_run / "mission.json").read_text())
+    page = Page(browser, html)
+    try:
+        assert page.errors == []
+        assert page.js("document.querySelector('.js-plotly-plot').data.length") == \
+            expected_scene_traces(m) == 13
+        assert page.traces() == [13]  # not georeferenced: no map tab
+        names = page.js("document.querySelector('.js-plotly-plot').data.map(t => t.name)")
+        assert "P1 start→F1 PSO" in names and "P5 F4→F5 nlp" in names
+        groups = page.js("document.querySelector('.js-plotly-plot').data"
+                         ".map(t => t.legendgroup || '')")
+        assert groups.count("leg0") == 2  # PSO and refined toggle together
+        shot = page.shot(tmp_path / "paper.png")
+        not_blank(plot_region(shot, tmp_path / "paper_plot.png"))
+    finally:
+        page.close()
+
+
+@pytest.mark.slow
+def test_dem_mission_view_and_map(dem_run, browser, tmp_path):
+    html = dem_run / "mission.html"
+    m = json.loads((dem_run / "mission.json").read_text())
+    page = Page(browser, html)
+    try:
+        assert page.errors == []
+        assert page.traces() == [expected_scene_traces(m), expected_map_traces(m)]
+        title = page.js("document.querySelector('.js-plotly-plot')._fullLayout.title.text")
+        assert "vertical exaggeration ×" in title
+        aspect = page.js("document.querySelector('.js-plotly-plot')._fullLayout.scene"
+                         ".aspectratio")
+        ws = m["scenario"]["workspace"]
+        ex = ws["upper"][0] - ws["lower"][0]
+        ey = ws["upper"][1] - ws["lower"][1]
+        assert aspect["y"] / aspect["x"] == pytest.approx(ey / ex, rel=1e-6)
+        not_blank(plot_region(page.shot(tmp_path / "dem_scene.png"), tmp_path / "dem_3d.png"))
+        page.page.click("button[data-tab='tab-map']")
+        page.page.wait_for_timeout(800)
+        assert page.js("document.getElementById('tab-map').offsetWidth") > 1000
+        # the hillshade is an image under the axes, placed in lon/lat
+        img = page.js("document.getElementById('plot-map')._fullLayout.images[0]")
+        assert img["source"].startswith("data:image/png;base64,") and img["layer"] == "below"
+        x = page.js("Array.from(document.getElementById('plot-map')._fullData[0].x)")
+        assert all(-84.33 < v < -84.26 for v in x)  # the legs' longitudes (Tennessee)
+        not_blank(plot_region(page.shot(tmp_path / "dem_map.png"), tmp_path / "dem_map2.png"))
+        assert page.errors == []
+    finally:
+        page.close()
+
+
+@pytest.mark.slow
+def test_timed_mission_animates_every_uav(dem_run, browser, tmp_path):
+    """Tomorrow's mission.json (legs with trajectories, a fleet base, a dispatch list):
+    `fireswarm view` draws the tracks and a marker per UAV that moves with the slider."""
+    m = add_timing(json.loads((dem_run / "mission.json").read_text()), n_uavs=4)
+    src = tmp_path / "timed.json"
+    src.write_text(json.dumps(m))
+    out = tmp_path / "timed.html"
+    assert main(["-q", "view", str(src), "--out", str(out)]) == 0
+    page = Page(browser, out)
+    try:
+        assert page.errors == []
+        n = expected_scene_traces(m)
+        assert page.traces() == [n, expected_map_traces(m)]
+        gd = "document.querySelector('.js-plotly-plot')"
+        assert page.js(f"{gd}._transitionData._frames.length") == FRAMES
+        assert page.js(f"{gd}.layout.sliders[0].steps.length") == FRAMES
+        assert page.js(f"{gd}.layout.updatemenus[0].buttons[0].label").endswith("play")
+        assert page.js(f"{gd}.data[{n - 1}].name") == "UAVs at time t"
+        assert page.js(f"{gd}._fullData[{n - 1}].x.length") == 1 + 4  # and the locator
+        # the flown paths carry time and speed in their hover
+        flown = page.js(f"{gd}.data.filter(t => (t.hovertemplate || '').includes('speed'))"
+                        ".length")
+        assert flown == len(m["legs"])
+        # jump to the last frame: every UAV has reached its station, the locator its last fire
+        last = page.js(f"{gd}._transitionData._frames[{FRAMES - 1}].name")
+        moved = page.page.evaluate(
+            "([gd, name, k]) => { const g = document.querySelector(gd); return Plotly.animate("
+            "g, [name], {mode: 'immediate', frame: {duration: 0, redraw: true}, transition: "
+            "{duration: 0}}).then(() => ['x', 'y', 'z'].map(a => Array.from(g._fullData[k][a]))); }",
+            [".js-plotly-plot", last, n - 1])
+        end = np.array(moved).T
+        stations = np.array([d["station"] for d in m["dispatch"]])
+        np.testing.assert_allclose(end[1:], stations, atol=1e-6)  # metres (scale 1)
+        np.testing.assert_allclose(end[0], m["legs"][-1]["to"], atol=1e-6)
+        page.page.wait_for_timeout(500)
+        not_blank(plot_region(page.shot(tmp_path / "timed.png"), tmp_path / "timed_plot.png"))
+        assert page.errors == []
+    finally:
+        page.close()
+
+
+def test_view_tolerates_a_minimal_mission():
+    """Only the keys of the first mission.json format: no fires list, no refinement, no
+    samples (waypoints only), no geo."""
+    m = {"scenario": {"name": "tiny", "workspace": {"lower": [0, 0, 0], "upper": [10, 10, 10]},
+                      "terrain": {"kind": "gaussian_hills",
+                                  "hills": [{"center": [5, 5], "height": 3, "spread": [2, 2]}]},
+                      "start": {"position": [0, 0, 0]},
+                      "fires": [{"name": "F1", "position": [9, 9, 1]}]},
+         "legs": [{"from": [0, 0, 0], "to": [9, 9, 1], "target": "F1",
+                   "pso": {"waypoints": [[3, 3, 5], [6, 6, 5]], "length": 14.0,
+                           "feasible": True}}]}
+    fig = scene_figure(m)
+    assert [t.type for t in fig.data] == ["surface", "scatter3d", "scatter3d", "scatter3d"]
+    assert len(fig.data[3].x) == 4  # from, two waypoints, to
+    assert map_figure(m) is None
+    assert "<!DOCTYPE html>" in view_html(m)
+
+
+def test_scenario_units_and_scale_label_the_axes():
+    m = {"scenario": {"name": "grid", "units": "cell", "scale": 30.0,
+                      "workspace": {"lower": [0, 0, 0], "upper": [400, 400, 60]},
+                      "terrain": {"kind": "gaussian_hills",
+                                  "hills": [{"center": [200, 200], "height": 30,
+                                             "spread": [50, 50]}]},
+                      "start": {"position": [0, 0, 0]}, "fires": []},
+         "legs": []}
+    fig = scene_figure(m)
+    assert fig.layout.scene.xaxis.title.text == "x east (km)"  # 400 cells of 30 m = 12 km
+    assert fig.layout.scene.zaxis.title.text == "z (m)"
+    assert fig.layout.scene.xaxis.range == (0.0, 12.0)
+
+
+def test_bad_input_is_one_line(tmp_path, capsys):
+    bad = tmp_path / "bad.json"
+    bad.write_text("{not json")
+    assert main(["view", str(bad)]) == 2
+    assert "not valid JSON" in capsys.readouterr().err
+    bad.write_text('{"legs": []}')
+    with pytest.raises(ViewError, match="needs 'scenario' and 'legs'"):
+        write_view(bad)
+    assert main(["view", str(tmp_path / "none.json")]) == 2
+    assert main(["view", str(bad), "--exaggeration", "0"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 2 and all(e.startswith("fireswarm: error:") for e in err)
