@@ -224,7 +224,11 @@ def _surface(ax: Any, sc: Scenario, alpha: float = 1.0, n: int = 121,
     ey = (ws.upper[1] - ws.lower[1]) * sc.scale
     ez = (z1 - z0) * sc.scale * ve
     m = max(ex, ey, ez)
-    ax.set_box_aspect((ex / m, ey / m, ez / m), zoom=0.9)
+    ax.set_box_aspect((ex / m, ey / m, ez / m), zoom=0.88)
+    from matplotlib.ticker import MaxNLocator
+
+    for axis in (ax.xaxis, ax.yaxis, ax.zaxis):  # a flat DEM box has little room for ticks
+        axis.set_major_locator(MaxNLocator(5 if dem else 6))
     ax.set_xlabel(f"x east ({hu.label})")
     ax.set_ylabel(f"y north ({hu.label})")
     ax.set_zlabel(f"z ({vu.label})")
@@ -330,12 +334,14 @@ def terrain_figure(terrain: Any, workspace: Workspace, scenario: Scenario | None
     (Fig. 3 for one mountain, Fig. 7 for the five); a DEM's top view is hillshaded."""
     sc = scenario if scenario is not None else _bare(terrain, workspace)
     plt = _plt()
-    fig = plt.figure(figsize=(12.5, 5.2), layout="constrained")
-    ax = fig.add_subplot(1, 2, 1, projection="3d")
+    fig = plt.figure(figsize=(13, 6), layout="constrained")
+    fig.get_layout_engine().set(wspace=0.08)  # room for the 3-D z label beside the map
+    gs = fig.add_gridspec(1, 2, width_ratios=(1.1, 1))
+    ax = fig.add_subplot(gs[0], projection="3d")
     ve = _surface(ax, sc)
     ax.view_init(elev=22 if _dem(sc) else 18, azim=-60)
     ax.set_title("(a) front view" + (f" ({_ve_text(ve)})" if _dem(sc) else ""))
-    ax2 = fig.add_subplot(1, 2, 2)
+    ax2 = fig.add_subplot(gs[1])
     _top(ax2, sc, fig)
     ax2.set_title("(b) top view" + (" (hillshade)" if _dem(sc) else ""))
     if scenario is not None:

@@ -417,7 +417,7 @@ def _scene_figure(s: _Scene, mission: Mapping[str, Any], exaggeration: float | N
         traces.append(go.Scatter3d(
             x=hu(p0[:, 0]), y=hu(p0[:, 1]), z=vu(p0[:, 2]), mode="markers",
             name="UAVs at time t", text=names,
-            marker=dict(size=5, color=cols, line=dict(color="white", width=1)),
+            marker=dict(size=7, color=cols, line=dict(color="white", width=1)),
             hovertemplate="%{text}<extra></extra>"))
         for t in times:
             p = at(float(t))
@@ -425,12 +425,14 @@ def _scene_figure(s: _Scene, mission: Mapping[str, Any], exaggeration: float | N
                 x=hu(p[:, 0]), y=hu(p[:, 1]), z=vu(p[:, 2]))]))
         anim = dict(mode="immediate", frame=dict(duration=0, redraw=True),
                     transition=dict(duration=0))
-        sliders = [dict(
-            active=0, x=0.08, y=0.02, len=0.85, pad=dict(t=10),
-            currentvalue=dict(prefix="mission time ", suffix=" s"),
+        sliders = [dict(  # the step labels crowd: hidden, the current time is shown above
+            active=0, x=0.12, y=0.04, len=0.82, pad=dict(t=0), ticklen=3, minorticklen=0,
+            font=dict(color="rgba(0,0,0,0)", size=8),
+            currentvalue=dict(prefix="mission time ", suffix=" s", xanchor="left",
+                              font=dict(color="#222", size=13)),
             steps=[dict(method="animate", label=f"{t:.0f}", args=[[f"{t:.1f}"], anim])
                    for t in times])]
-        menus = [dict(type="buttons", direction="left", x=0.0, y=0.02, xanchor="left",
+        menus = [dict(type="buttons", direction="left", x=0.0, y=0.04, xanchor="left",
                       yanchor="top", pad=dict(t=10, r=10), showactive=False, buttons=[
                           dict(label="▶ play", method="animate", args=[None, dict(
                               frame=dict(duration=60, redraw=True), fromcurrent=True,
@@ -472,7 +474,8 @@ def _scene_figure(s: _Scene, mission: Mapping[str, Any], exaggeration: float | N
                         else dict(x=-1.5, y=-1.75, z=1.05))),
         legend=dict(groupclick="togglegroup", itemsizing="constant", font=dict(size=11),
                     x=0.0, y=1.0, bgcolor="rgba(255,255,255,0.75)"),
-        margin=dict(l=0, r=0, t=40, b=0), height=760, sliders=sliders, updatemenus=menus,
+        margin=dict(l=0, r=0, t=40, b=60 if frames else 0), height=800 if frames else 760,
+        sliders=sliders, updatemenus=menus,
         uirevision="scene")
     return fig
 
