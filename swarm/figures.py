@@ -172,14 +172,14 @@ def hillshade(z: np.ndarray, dx: float, dy: float, vert_exag: float = 1.0,
               cmap: str = DEM_CMAP) -> np.ndarray:
     """RGBA hillshade of heights ``z[j, i]`` (row j along +y, i.e. south first) with cell
     sizes ``dx``, ``dy`` in the heights' unit: matplotlib's ``LightSource`` (sun from the
-    north-west at 45 degrees) blending the hypsometric colours ``cmap`` ('soft' mode).
+    north-west at 45 degrees) blending the hypsometric colours ``cmap`` ('overlay' mode).
     Returned north row first, as an image is drawn."""
     from matplotlib import colormaps
     from matplotlib.colors import LightSource
 
     ls = LightSource(azdeg=315, altdeg=45)
     zn = np.asarray(z, float)[::-1]  # LightSource expects image order (north first)
-    return ls.shade(zn, cmap=colormaps[cmap], blend_mode="soft", vert_exag=vert_exag,
+    return ls.shade(zn, cmap=colormaps[cmap], blend_mode="overlay", vert_exag=vert_exag,
                     dx=dx, dy=dy)
 
 
@@ -335,14 +335,14 @@ def terrain_figure(terrain: Any, workspace: Workspace, scenario: Scenario | None
     sc = scenario if scenario is not None else _bare(terrain, workspace)
     plt = _plt()
     fig = plt.figure(figsize=(13, 6), layout="constrained")
-    fig.get_layout_engine().set(wspace=0.08)  # room for the 3-D z label beside the map
-    gs = fig.add_gridspec(1, 2, width_ratios=(1.1, 1))
-    ax = fig.add_subplot(gs[0], projection="3d")
+    # one sub-figure each: the 3-D box's layout then does not set the map's margins
+    left, right = fig.subfigures(1, 2, width_ratios=(1.1, 1), wspace=0.02)
+    ax = left.add_subplot(projection="3d")
     ve = _surface(ax, sc)
     ax.view_init(elev=22 if _dem(sc) else 18, azim=-60)
     ax.set_title("(a) front view" + (f" ({_ve_text(ve)})" if _dem(sc) else ""))
-    ax2 = fig.add_subplot(gs[1])
-    _top(ax2, sc, fig)
+    ax2 = right.add_subplot()
+    _top(ax2, sc, right)
     ax2.set_title("(b) top view" + (" (hillshade)" if _dem(sc) else ""))
     if scenario is not None:
         _mark_fires(ax, sc, True)

@@ -312,7 +312,7 @@ def _scene_figure(s: _Scene, mission: Mapping[str, Any], exaggeration: float | N
         colorbar=dict(title=dict(text=f"ground ({vu.label})"), len=0.6, x=1.0, y=0.35),
         hovertemplate=f"x %{{x:.1f}} {hu.label}<br>y %{{y:.1f}} {hu.label}<br>"
         f"ground %{{z:.1f}} {vu.label}<extra>terrain</extra>",
-        lighting=dict(ambient=0.55, diffuse=0.8, roughness=0.9, specular=0.05),
+        lighting=dict(ambient=0.8, diffuse=0.55, roughness=0.9, specular=0.05),
         contours=dict(z=dict(show=True, usecolormap=True, width=1, project=dict(z=False)))
         if not s.dem else None))
     # fires, start, bases
