@@ -266,3 +266,34 @@ def test_bad_input_is_one_line(tmp_path, capsys):
     assert main(["view", str(bad), "--exaggeration", "0"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 2 and all(e.startswith("fireswarm: error:") for e in err)
+
+
+def test_georeferenced_analytic_mission_gets_a_map_and_optional_tiles():
+    """A Gaussian-hill mission with a [geo] origin: the map tab places the route through
+    swarm.export.to_geodetic; --tiles adds a MapLibre tab with the tile layer (never fetched
+    unless the page is opened online)."""
+    from swarm.view import tiles_figure
+
+    m = {"scenario": {"name": "alps", "scale": 10.0,
+                      "workspace": {"lower": [0, 0, 0], "upper": [100, 100, 100]},
+                      "terrain": {"kind": "gaussian_hills",
+                                  "hills": [{"center": [50, 50], "height": 40,
+                                             "spread": [10, 10]}]},
+                      "start": {"position": [0, 0, 0]},
+                      "fires": [{"name": "F1", "position": [90, 90, 5]}],
+                      "geo": {"origin": [46.25, 7.10, 900.0]}},
+         "legs": [{"from": [0, 0, 0], "to": [90, 90, 5], "source": "start", "target": "F1",
+                   "pso": {"samples": [[0, 0, 0], [45, 45, 60], [90, 90, 5]], "length": 140.0,
+                           "feasible": True}}]}
+    fig = map_figure(m)
+    lat, lon = np.array(fig.data[0].y), np.array(fig.data[0].x)
+    assert lat[0] == pytest.approx(46.25) and lon[0] == pytest.approx(7.10)
+    # 900 m east and north of the origin (90 units of 10 m)
+    assert (lat[-1] - 46.25) * 111_200 == pytest.approx(900, rel=0.01)
+    assert (lon[-1] - 7.10) * 111_320 * np.cos(np.radians(46.25)) == pytest.approx(900, rel=0.01)
+    assert fig.layout.xaxis.title.text == "longitude (° E)"
+    url = "https://tile.openstreetmap.org/{z}/{x}/{y}.png"
+    t = tiles_figure(m, url)
+    assert t.layout.map.layers[0].source == (url,) and t.layout.map.style == "white-bg"
+    page = view_html(m, tiles=url)
+    assert page.count("data-tab='tab-") == 3 and "tile.openstreetmap.org" in page
