@@ -484,30 +484,44 @@ def convergence_figure(mission: MissionResult) -> Figure:
     return fig
 
 
-def allocation_figure(rows: Sequence[dict[str, Any]], n_uavs: int) -> Figure:
+#: Assessment methods whose A_f sums heights over cells (Eq. 14 read literally: a volume).
+HEIGHT_SUM_METHODS = ("grid", "integral", "region")
+
+
+def allocation_figure(rows: Sequence[dict[str, Any]], n_uavs: int, unit: str = "m") -> Figure:
     """Fig. 11: each fire's A_f, S_f, F_contrl (Eqs. 14-16) and its UAV count (Eq. 12).
 
     ``rows`` are the ``fires`` entries of ``mission.json`` (name, area, severity, control,
-    probability, uavs.proportional, uavs.milp). A fire assessed by the paper's grid rule
-    (``method = "grid"``) has A_f as the grid sum of its hill's term and S_f its peak height;
-    one assessed from an outline has A_f in m^2 and a given severity.
+    probability, uavs.proportional, uavs.milp, method); ``unit`` the scenario's length unit
+    the values are in. A fire assessed by summing heights over cells (``method`` grid,
+    integral or region: the paper's Eq. 14) has A_f in unit^3 (height times cell area) and
+    S_f a height; one assessed from its outline has A_f in m^2 and a given severity. A fire
+    not assessed (no value) shows "n/a".
     """
     plt = _plt()
     names = [r["name"] for r in rows]
     x = np.arange(len(rows))
-    grid = all(r.get("method", "grid") == "grid" for r in rows)
+    summed = [r.get("method", "grid") in HEIGHT_SUM_METHODS for r in rows]
+    if all(summed):
+        a_lab, s_lab = f"A_f: height sum ({unit}$^3$)", f"S_f: peak height ({unit})"
+    elif not any(summed):
+        a_lab, s_lab = "A_f: outline area (m$^2$)", "S_f: given severity"
+    else:
+        a_lab, s_lab = f"A_f ({unit}$^3$ height sum or m$^2$ outline)", f"S_f ({unit} or given)"
     fig, axes = plt.subplots(1, 4, figsize=(15, 4.4), layout="constrained")
-    ylabels = (("A_f (grid sum of the hill term)" if grid else "A_f (m$^2$)"),
-               ("S_f (peak height, m)" if grid else "S_f (given severity)"),
-               "F_contrl = A_f x S_f")
+    ylabels = (a_lab, s_lab, "F_contrl = A_f x S_f")
     for ax, key, label, ylab in zip(axes[:3], ("area", "severity", "control"),
                                     ("fire area A_f (Eq. 14)", "severity S_f (Eq. 15)",
                                      "F_contrl = A_f x S_f (Eq. 16)"), ylabels):
         vals = [np.nan if r.get(key) is None else float(r[key]) for r in rows]
         bars = ax.bar(x, vals, color="#e4572e")
-        ax.bar_label(bars, labels=["n/a" if np.isnan(v) else f"{v:,.0f}" for v in vals],
+        ax.bar_label(bars, labels=["" if np.isnan(v) else f"{v:,.0f}" for v in vals],
                      fontsize=7)
+        for xi in x[np.isnan(vals)]:  # a bar of no height: say why
+            ax.annotate("not\nassessed", (xi, 0), xytext=(0, 3), textcoords="offset points",
+                        ha="center", va="bottom", fontsize=7, color="#555")
         ax.set_xticks(x, names)
+        ax.set_xlim(-0.6, len(rows) - 0.4)  # a fire with no bar keeps its place
         ax.set_xlabel("fire")
         ax.set_ylabel(ylab)
         ax.set_title(label, fontsize=10)
@@ -561,7 +575,8 @@ def save_all(mission: MissionResult, out_dir: str | FilePath, dpi: int = 150,
         "fig10_convergence": lambda: convergence_figure(mission),
     })
     if mission.fires:
-        figs["fig11_allocation"] = lambda: allocation_figure(mission.fires, mission.uavs)
+        figs["fig11_allocation"] = lambda: allocation_figure(mission.fires, mission.uavs,
+                                                             sc.units)
     written = []
     for name, make in figs.items():
         fig = make()

@@ -35,7 +35,7 @@ from typing import Any
 
 import numpy as np
 
-from trajopt import GaussianHills, Heightmap, Workspace, terrain_from_dict
+from trajopt import Heightmap, Workspace, terrain_from_dict
 
 from .figures import (
     CMAP,

@@ -181,3 +181,22 @@ def test_command_format_and_dpi(tmp_path, capsys):
     assert len(list(tmp_path.glob("fig*.svg"))) == 6 and not list(tmp_path.glob("*.png"))
     assert main(["mission", "--out", str(tmp_path), "--dpi", "0"]) == 2
     assert "--dpi" in capsys.readouterr().err
+
+
+def test_allocation_axes_say_what_a_f_is():
+    rows = [{"name": "F1", "area": 11787, "severity": 67, "control": 789729, "method": "grid",
+             "uavs": {"proportional": 5, "milp": 5}},
+            {"name": "F2", "area": 6692, "severity": 71, "control": 475132, "method": "grid",
+             "uavs": {"proportional": 3, "milp": 3}}]
+    fig = figures.allocation_figure(rows, 8)
+    assert fig.axes[0].get_ylabel() == "A_f: height sum (m$^3$)"
+    assert fig.axes[1].get_ylabel() == "S_f: peak height (m)"
+    assert [ax.get_xlabel() for ax in fig.axes] == ["fire"] * 4
+    assert fig.axes[3].get_ylabel() == "UAVs" and clipped_texts(fig) == []
+    outline = [dict(r, method="outline") for r in rows]
+    outline[1]["control"] = None  # a fire not assessed keeps its place and says so
+    fig = figures.allocation_figure(outline, 8)
+    assert fig.axes[0].get_ylabel() == "A_f: outline area (m$^2$)"
+    assert any(t.get_text() == "not\nassessed" for t in fig.axes[2].texts)
+    assert fig.axes[2].get_xlim() == pytest.approx((-0.6, 1.6))
+    plt.close("all")
