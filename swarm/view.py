@@ -126,27 +126,47 @@ def _vec3(v: Any) -> np.ndarray | None:
     return a if a.shape == (3,) and np.all(np.isfinite(a)) else None
 
 
+#: The scenario keys of the first file format (a loader that does not know a newer key is
+#: retried with these alone).
+_BASE_KEYS = ("name", "units", "scale", "workspace", "terrain", "start", "fires", "planner",
+              "geo")
+
+
+def _load_scenario(sd: Any, base_dir: str | FilePath | None) -> Any:
+    """The mission's scenario as a :class:`swarm.Scenario` (for :func:`to_geodetic`), or
+    ``None``: tried as written, then with only the first format's keys (a mission written
+    by a newer fireswarm), never raising."""
+    from .scenario import Scenario
+
+    if not isinstance(sd, Mapping):
+        return None
+    name = str(sd.get("name", "mission"))
+    for d in (sd, {k: sd[k] for k in _BASE_KEYS if k in sd}):
+        try:
+            return Scenario.from_dict(d, name, base_dir)
+        except Exception:  # noqa: BLE001, S112 - any refusal: try the next reading
+            continue
+    return None
+
+
 def _scene(mission: Mapping[str, Any], base_dir: str | FilePath | None = None) -> _Scene:
     try:
         sd = mission["scenario"]
         legs = list(mission["legs"])
     except (KeyError, TypeError) as e:
         raise ViewError(f"mission: not a fireswarm mission.json (missing {e})") from None
-    sc = None
-    try:  # the full scenario, when this version of the loader knows all its keys
-        from .scenario import Scenario
-
-        sc = Scenario.from_dict(sd, str(sd.get("name", "mission")), base_dir)
+    sc = _load_scenario(sd, base_dir)
+    if sc is not None:
         terrain, ws = sc.terrain, sc.workspace
-    except Exception:  # noqa: BLE001 - a newer or partial scenario: read what the view needs
+    else:  # a newer or partial scenario: read what the view needs
         try:
             terrain = terrain_from_dict(sd["terrain"])
             w = sd["workspace"]
             ws = Workspace(tuple(w["lower"]), tuple(w["upper"]))
         except (KeyError, TypeError, ValueError) as e:
             raise ViewError(f"mission: scenario.terrain/workspace unreadable: {e}") from None
-    start = _vec3(sd.get("start", {}).get("position")) if isinstance(sd.get("start"), Mapping) \
-        else None
+    st_d = sd.get("start")
+    start = _vec3(st_d.get("position")) if isinstance(st_d, Mapping) else None
     if start is None:
         start = _vec3(legs[0].get("from")) if legs else np.zeros(3)
     # fires: the scenario's positions, else where the legs arrive; F_contrl from "fires"
@@ -308,7 +328,8 @@ def _scene_figure(s: _Scene, mission: Mapping[str, Any], exaggeration: float | N
     gx, gy, gz = _surface_grid(s)
     traces.append(go.Surface(
         x=hu(gx), y=hu(gy), z=vu(gz), name="terrain",
-        colorscale=_colourscale(DEM_CMAP if s.dem else CMAP), showscale=True, opacity=1.0 if s.dem else 0.92,
+        colorscale=_colourscale(DEM_CMAP if s.dem else CMAP), showscale=True,
+        opacity=1.0 if s.dem else 0.92,
         colorbar=dict(title=dict(text=f"ground ({vu.label})"), len=0.6, x=1.0, y=0.35),
         hovertemplate=f"x %{{x:.1f}} {hu.label}<br>y %{{y:.1f}} {hu.label}<br>"
         f"ground %{{z:.1f}} {vu.label}<extra>terrain</extra>",
