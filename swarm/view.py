@@ -372,7 +372,9 @@ def _scene_figure(s: _Scene, mission: Mapping[str, Any], exaggeration: float | N
         c = s.colours[i]
         label = f"P{i + 1} {leg.get('source', '?')}→{leg.get('target', '?')}"
         flown = _flown_key(leg)
-        for key, dash, width in (("pso", "dash", 3), ("refined", "solid", 6)):
+        refined = _path(leg.get("refined"), leg) is not None  # else the PSO path is flown
+        for key, dash, width in (("pso", "dash" if refined else "solid", 3 if refined else 5),
+                                 ("refined", "solid", 6)):
             part = leg.get(key)
             p = _path(part, leg)
             if p is None:
