@@ -26,6 +26,7 @@ import base64
 import html
 import io
 import json
+import logging
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
@@ -57,6 +58,8 @@ __all__ = [
     "view_html",
     "write_view",
 ]
+
+log = logging.getLogger(__name__)
 
 #: Points kept per path trace (dense samples are thinned evenly, the ends kept).
 MAX_TRACE_POINTS = 1500
@@ -519,13 +522,17 @@ def _geodetic(s: _Scene, points: np.ndarray) -> np.ndarray:
     return to_geodetic(sc, points, origin)
 
 
+def _cubic_terms(u: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """The monomials u^a v^b, a + b <= 3, as columns ``(N, 10)``."""
+    return np.column_stack([u ** a * v ** b for a in range(4) for b in range(4 - a)])
+
+
 def _hillshade_lonlat(s: _Scene, cells: int = 360) -> tuple[str, tuple[float, ...]]:
     """The terrain's hillshade resampled onto a regular lon/lat grid: a PNG data URI and its
     bounds (lon0, lon1, lat0, lat1). Each pixel takes the shade of the local point that
-    :func:`to_geodetic` maps there (piecewise-linear inverse over the grid's triangulation),
+    :func:`to_geodetic` maps there (a cubic least-squares inverse of it over the grid),
     so the image sits where the terrain is, in any local frame."""
     from matplotlib.image import imsave
-    from scipy.interpolate import LinearNDInterpolator
     from scipy.ndimage import map_coordinates
 
     ws, t = s.workspace, s.terrain
@@ -548,8 +555,16 @@ def _hillshade_lonlat(s: _Scene, cells: int = 360) -> tuple[str, tuple[float, ..
     Z = t.height(X, Y)
     g = _geodetic(s, np.stack([X, Y, Z], axis=-1))
     lat, lon = g[..., 0].ravel(), g[..., 1].ravel()
-    inv = LinearNDInterpolator(np.column_stack([lon, lat]), np.column_stack(
-        [II.ravel(), JJ.ravel()]))
+    # the inverse map (lon, lat) -> (i, j): a cubic least-squares fit over the lattice, in
+    # centred, unit-scaled coordinates (the map is smooth and nearly affine over a DEM;
+    # its residual is logged: 2e-3 pixel on the test DEMs of 4 and 12 km)
+    c0, c1 = (lon.min() + lon.max()) / 2, (lat.min() + lat.max()) / 2
+    k0, k1 = max(float(np.ptp(lon)), 1e-12), max(float(np.ptp(lat)), 1e-12)
+    A = _cubic_terms((lon - c0) / k0, (lat - c1) / k1)
+    nodes = np.column_stack([II.ravel(), JJ.ravel()])
+    coef = np.linalg.lstsq(A, nodes, rcond=None)[0]
+    log.debug("hillshade lon/lat inverse: max residual %.2e px",
+              float(np.abs(A @ coef - nodes).max()))
     W = len(x)
     H = max(2, int(round(W * (lat.max() - lat.min()) /
                          ((lon.max() - lon.min()) * math.cos(math.radians(lat.mean()))))))
@@ -557,8 +572,10 @@ def _hillshade_lonlat(s: _Scene, cells: int = 360) -> tuple[str, tuple[float, ..
     glon = np.linspace(lon.min(), lon.max(), W)
     glat = np.linspace(lat.max(), lat.min(), H)  # image rows north first
     LO, LA = np.meshgrid(glon, glat)
-    ij = inv(LO, LA)  # (H, W, 2): fractional (i, j) with j counted from the south
-    ok = np.isfinite(ij[..., 0])
+    ij = (_cubic_terms(((LO - c0) / k0).ravel(), ((LA - c1) / k1).ravel()) @ coef)
+    ij = ij.reshape(H, W, 2)  # (H, W, 2): fractional (i, j) with j counted from the south
+    ok = ((ij[..., 0] >= -0.5) & (ij[..., 0] <= len(x) - 0.5)
+          & (ij[..., 1] >= -0.5) & (ij[..., 1] <= len(y) - 0.5))
     rows = (len(y) - 1) - np.nan_to_num(ij[..., 1])  # rgba is north first
     cols = np.nan_to_num(ij[..., 0])
     out = np.zeros((H, W, 4))
