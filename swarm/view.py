@@ -16,8 +16,8 @@ format 2 that a mission may or may not carry:
   over mission time: a slider and a play button (plotly frames);
 * with a georeference (``geo.origin`` in the mission or its scenario), a second tab: the
   route in latitude/longitude over the DEM's hillshade (computed here, no tiles; local
-  points go through :func:`swarm.export.to_geodetic`), and optionally a third tab with a
-  web tile layer (``tiles=URL``) that only shows when online.
+  points go through :func:`swarm.export.to_geodetic`), and optionally a web tile layer
+  (``tiles=URL``) behind a button, fetched only when pressed (and shown only online).
 """
 
 from __future__ import annotations
@@ -54,7 +54,6 @@ __all__ = [
     "load_mission",
     "scene_figure",
     "map_figure",
-    "tiles_figure",
     "view_html",
     "write_view",
 ]
@@ -304,7 +303,12 @@ def _fire_sizes(fires: Sequence[Mapping[str, Any]]) -> list[float]:
 
 
 def _fmt(v: Any, nd: int = 2) -> str:
-    return "-" if not isinstance(v, (int, float)) else f"{v:,.{nd}f}"
+    """A number with thousands separators, ``-`` for a missing or non-finite one."""
+    try:
+        f = float(v)
+    except (TypeError, ValueError):
+        return "-"
+    return f"{f:,.{nd}f}" if math.isfinite(f) else "-"
 
 
 def scene_figure(mission: Mapping[str, Any], exaggeration: float | None = None,
@@ -613,7 +617,8 @@ def _leg_hover(s: _Scene, i: int, leg: Mapping[str, Any]) -> str:
             f"{_fmt(vu(part.get('min_clearance', np.nan)))} {vu.label}")
 
 
-def map_figure(mission: Mapping[str, Any], base_dir: str | FilePath | None = None) -> Any:
+def map_figure(mission: Mapping[str, Any], base_dir: str | FilePath | None = None,
+               tiles: str | None = None) -> Any:
     """The route on a 2-D latitude/longitude map over the terrain's hillshade (an image
     computed here: nothing is fetched), or ``None`` if the mission has no georeference.
 
@@ -622,10 +627,10 @@ def map_figure(mission: Mapping[str, Any], base_dir: str | FilePath | None = Non
     at the scene's latitude (1 deg of longitude drawn cos(lat) as long as 1 deg of latitude).
     """
     s = _scene(mission, base_dir)
-    return None if s.geo_origin is None else _map_figure(s)
+    return None if s.geo_origin is None else _map_figure(s, tiles)
 
 
-def _map_figure(s: _Scene) -> Any:
+def _map_figure(s: _Scene, tiles: str | None = None) -> Any:
     import plotly.graph_objects as go
 
     g = _map_points(s)
@@ -677,14 +682,33 @@ def _map_figure(s: _Scene) -> Any:
             hovertemplate=f"UAV {d.get('uav', k)} → {html.escape(str(d.get('fire', '?')))}"
             "<extra></extra>"))
     lat_mid = 0.5 * (lat0 + lat1)
+    shade = dict(source=uri, xref="x", yref="y", x=lon0, y=lat1, sizex=lon1 - lon0,
+                 sizey=lat1 - lat0, sizing="stretch", layer="below", opacity=1.0,
+                 name="hillshade")
+    tile_imgs = _tile_images(tiles, lon0, lon1, lat0, lat1) if tiles else []
+    images = tile_imgs + [shade]  # drawn in order: tiles under the hillshade
+    menus = []
+    if tile_imgs:  # relayout of every image: tiles shown (fetched) only on request
+        n = len(tile_imgs)
+
+        def state(on: bool) -> dict[str, Any]:
+            d = {f"images[{k}].visible": on for k in range(n)}
+            d[f"images[{n}].opacity"] = 0.45 if on else 1.0
+            return d
+
+        menus = [dict(type="buttons", direction="left", x=1.0, y=1.0, xanchor="right",
+                      yanchor="bottom", pad=dict(b=4), showactive=True, active=0, buttons=[
+                          dict(label="hillshade (offline)", method="relayout",
+                               args=[state(False)]),
+                          dict(label="web tiles (online)", method="relayout",
+                               args=[state(True)])])]
     fig = go.Figure(data=traces)
     fig.update_layout(
         title=dict(text=f"{html.escape(s.name)}: route in WGS84 over the terrain's hillshade "
                    f"(origin {s.geo_origin[0]:.5f}, {s.geo_origin[1]:.5f}"
                    + (f", {html.escape(str(s.crs))}" if s.crs else "") + ")",
                    x=0.01, font=dict(size=15)),
-        images=[dict(source=uri, xref="x", yref="y", x=lon0, y=lat1, sizex=lon1 - lon0,
-                     sizey=lat1 - lat0, sizing="stretch", layer="below", opacity=1.0)],
+        images=images, updatemenus=menus,
         xaxis=dict(title=dict(text="longitude (° E)"), range=[lon0, lon1], showgrid=False,
                    tickformat=".3f", constrain="domain"),
         yaxis=dict(title=dict(text="latitude (° N)"), range=[lat0, lat1], showgrid=False,
@@ -696,46 +720,41 @@ def _map_figure(s: _Scene) -> Any:
     return fig
 
 
-def tiles_figure(mission: Mapping[str, Any], tiles: str,
-                 base_dir: str | FilePath | None = None) -> Any:
-    """The route over a web tile layer (``tiles``: an XYZ URL template such as
-    ``https://tile.openstreetmap.org/{z}/{x}/{y}.png``), with the hillshade on top at half
-    opacity: plotly's MapLibre map. Shows tiles only when the browser is online; ``None``
-    without a georeference. Traces: per leg its flown path, then the fires and the start."""
-    s = _scene(mission, base_dir)
-    return None if s.geo_origin is None else _tiles_figure(s, tiles)
+def _tile_images(tiles: str, lon0: float, lon1: float, lat0: float, lat1: float,
+                 max_tiles: int = 6) -> list[dict[str, Any]]:
+    """Layout images of the XYZ web tiles (``tiles``: a URL template with ``{z}``, ``{x}``,
+    ``{y}``, e.g. ``https://tile.openstreetmap.org/{z}/{x}/{y}.png``) covering the box, at
+    the largest zoom that needs at most ``max_tiles`` tiles across. Each tile is stretched
+    onto its own lon/lat bounds (its Web-Mercator rows are close to linear in latitude over
+    one tile at these zooms). Hidden until the "web tiles" button is pressed, so nothing is
+    fetched before."""
+    def tx(lon: float, z: int) -> int:
+        return int((lon + 180.0) / 360.0 * 2 ** z)
 
+    def ty(lat: float, z: int) -> int:
+        r = math.radians(lat)
+        return int((1.0 - math.asinh(math.tan(r)) / math.pi) / 2.0 * 2 ** z)
 
-def _tiles_figure(s: _Scene, tiles: str) -> Any:
-    import plotly.graph_objects as go
+    def lon_of(x: int, z: int) -> float:
+        return x / 2 ** z * 360.0 - 180.0
 
-    g = _map_points(s)
-    uri, (lon0, lon1, lat0, lat1) = _hillshade_lonlat(s)
-    traces = []
-    for i, (leg, p) in enumerate(zip(s.legs, g["legs"])):
-        if p is not None:
-            traces.append(go.Scattermap(
-                lon=p[:, 1], lat=p[:, 0], mode="lines", line=dict(color=s.colours[i], width=3),
-                name=f"P{i + 1} {leg.get('source', '?')}→{leg.get('target', '?')}",
-                hovertemplate=_leg_hover(s, i, leg) + "<extra></extra>"))
-    fp = np.array(g["fires"]) if g["fires"] else np.zeros((0, 3))
-    traces.append(go.Scattermap(lon=fp[:, 1], lat=fp[:, 0], mode="markers", name="fires",
-                                marker=dict(size=_fire_sizes(s.fires), color="red"),
-                                hovertext=[f["name"] for f in s.fires], hoverinfo="text"))
-    st = g["start"]
-    traces.append(go.Scattermap(lon=[st[1]], lat=[st[0]], mode="markers", name="start",
-                                marker=dict(size=11, color="white")))
-    fig = go.Figure(data=traces)
-    fig.update_layout(
-        map=dict(style="white-bg", center=dict(lon=0.5 * (lon0 + lon1), lat=0.5 * (lat0 + lat1)),
-                 zoom=max(1.0, math.log2(360.0 / max(lon1 - lon0, 1e-6)) - 1.5),
-                 layers=[dict(sourcetype="raster", source=[tiles], below="traces"),
-                         dict(sourcetype="image", source=uri, opacity=0.5, below="traces",
-                              coordinates=[[lon0, lat1], [lon1, lat1], [lon1, lat0],
-                                           [lon0, lat0]])]),
-        title=dict(text=f"{html.escape(s.name)}: route over web tiles (online only)", x=0.01),
-        height=760, margin=dict(l=0, r=0, t=40, b=0))
-    return fig
+    def lat_of(y: int, z: int) -> float:
+        return math.degrees(math.atan(math.sinh(math.pi * (1.0 - 2.0 * y / 2 ** z))))
+
+    z = 1
+    for zz in range(1, 20):
+        if tx(lon1, zz) - tx(lon0, zz) + 1 > max_tiles or ty(lat0, zz) - ty(lat1, zz) + 1 > \
+                max_tiles:
+            break
+        z = zz
+    out = []
+    for x in range(tx(lon0, z), tx(lon1, z) + 1):
+        for y in range(ty(lat1, z), ty(lat0, z) + 1):
+            url = tiles.replace("{z}", str(z)).replace("{x}", str(x)).replace("{y}", str(y))
+            w, e, n, so = lon_of(x, z), lon_of(x + 1, z), lat_of(y, z), lat_of(y + 1, z)
+            out.append(dict(source=url, xref="x", yref="y", x=w, y=n, sizex=e - w, sizey=n - so,
+                            sizing="stretch", layer="below", visible=False, name="tile"))
+    return out
 
 
 # --------------------------------------------------------------------------------------------
@@ -800,7 +819,8 @@ def _legs_table(s: _Scene) -> str:
 def view_html(mission: Mapping[str, Any], tiles: str | None = None,
               exaggeration: float | None = None,
               base_dir: str | FilePath | None = None) -> str:
-    """The whole page: tabs "3-D scene" and (georeferenced) "map", (with ``tiles``) "tiles";
+    """The whole page: tabs "3-D scene" and (georeferenced) "map" (with ``tiles``, its web
+    tile layer behind a button);
     plotly's JavaScript inlined once, so the file needs no network."""
     from plotly.offline import get_plotlyjs
 
@@ -809,17 +829,17 @@ def view_html(mission: Mapping[str, Any], tiles: str | None = None,
                   toImageButtonOptions=dict(format="png", scale=2))
     tabs = [("scene", "3-D scene", _scene_figure(s, mission, exaggeration))]
     if s.geo_origin is not None:
-        tabs.append(("map", "map (lat/lon)", _map_figure(s)))
-        if tiles:
-            tabs.append(("tiles", "map over web tiles", _tiles_figure(s, tiles)))
+        tabs.append(("map", "map (lat/lon)", _map_figure(s, tiles)))
     buttons = "".join(
         f"<button data-tab='tab-{k}' class='{'active' if i == 0 else ''}'>{label}</button>"
         for i, (k, label, _) in enumerate(tabs))
+    def panel(k: str, fig: Any) -> str:
+        return fig.to_html(full_html=False, include_plotlyjs=False, div_id=f"plot-{k}",
+                           config=config, auto_play=False)
+
     panels = "".join(
-        f"<section id='tab-{k}' class='panel{' active' if i == 0 else ''}'>"
-        + fig.to_html(full_html=False, include_plotlyjs=False, div_id=f"plot-{k}",
-                      config=config, auto_play=False)
-        + "</section>" for i, (k, _, fig) in enumerate(tabs))
+        f"<section id='tab-{k}' class='panel{' active' if i == 0 else ''}'>{panel(k, fig)}"
+        "</section>" for i, (k, _, fig) in enumerate(tabs))
     feasible = mission.get("feasible")
     summary = (f"{len(s.legs)} legs, {len(s.fires)} fires"
                + (f", {len(s.dispatch)} UAVs dispatched" if s.dispatch else "")

@@ -268,23 +268,24 @@ def test_bad_input_is_one_line(tmp_path, capsys):
     assert len(err) == 2 and all(e.startswith("fireswarm: error:") for e in err)
 
 
-def test_georeferenced_analytic_mission_gets_a_map_and_optional_tiles():
-    """A Gaussian-hill mission with a [geo] origin: the map tab places the route through
-    swarm.export.to_geodetic; --tiles adds a MapLibre tab with the tile layer (never fetched
-    unless the page is opened online)."""
-    from swarm.view import tiles_figure
+def _geo_mission():
+    return {"scenario": {"name": "alps", "scale": 10.0,
+                         "workspace": {"lower": [0, 0, 0], "upper": [100, 100, 100]},
+                         "terrain": {"kind": "gaussian_hills",
+                                     "hills": [{"center": [50, 50], "height": 40,
+                                                "spread": [10, 10]}]},
+                         "start": {"position": [0, 0, 0]},
+                         "fires": [{"name": "F1", "position": [90, 90, 5]}],
+                         "geo": {"origin": [46.25, 7.10, 900.0]}},
+            "legs": [{"from": [0, 0, 0], "to": [90, 90, 5], "source": "start", "target": "F1",
+                      "pso": {"samples": [[0, 0, 0], [45, 45, 60], [90, 90, 5]],
+                              "length": 140.0, "feasible": True}}]}
 
-    m = {"scenario": {"name": "alps", "scale": 10.0,
-                      "workspace": {"lower": [0, 0, 0], "upper": [100, 100, 100]},
-                      "terrain": {"kind": "gaussian_hills",
-                                  "hills": [{"center": [50, 50], "height": 40,
-                                             "spread": [10, 10]}]},
-                      "start": {"position": [0, 0, 0]},
-                      "fires": [{"name": "F1", "position": [90, 90, 5]}],
-                      "geo": {"origin": [46.25, 7.10, 900.0]}},
-         "legs": [{"from": [0, 0, 0], "to": [90, 90, 5], "source": "start", "target": "F1",
-                   "pso": {"samples": [[0, 0, 0], [45, 45, 60], [90, 90, 5]], "length": 140.0,
-                           "feasible": True}}]}
+
+def test_georeferenced_analytic_mission_gets_a_map():
+    """A Gaussian-hill mission with a [geo] origin: the map tab places the route through
+    swarm.export.to_geodetic (ENU about the origin today)."""
+    m = _geo_mission()
     fig = map_figure(m)
     lat, lon = np.array(fig.data[0].y), np.array(fig.data[0].x)
     assert lat[0] == pytest.approx(46.25) and lon[0] == pytest.approx(7.10)
@@ -292,8 +293,61 @@ def test_georeferenced_analytic_mission_gets_a_map_and_optional_tiles():
     assert (lat[-1] - 46.25) * 111_200 == pytest.approx(900, rel=0.01)
     assert (lon[-1] - 7.10) * 111_320 * np.cos(np.radians(46.25)) == pytest.approx(900, rel=0.01)
     assert fig.layout.xaxis.title.text == "longitude (° E)"
-    url = "https://tile.openstreetmap.org/{z}/{x}/{y}.png"
-    t = tiles_figure(m, url)
-    assert t.layout.map.layers[0].source == (url,) and t.layout.map.style == "white-bg"
-    page = view_html(m, tiles=url)
-    assert page.count("data-tab='tab-") == 3 and "tile.openstreetmap.org" in page
+    assert [im.name for im in fig.layout.images] == ["hillshade"] and not fig.layout.updatemenus
+
+
+@pytest.fixture()
+def tile_server():
+    """A local XYZ tile server (every tile one flat PNG) standing in for the web."""
+    import http.server
+    import io
+    import threading
+
+    from PIL import Image
+
+    buf = io.BytesIO()
+    Image.new("RGB", (256, 256), (210, 225, 255)).save(buf, "PNG")
+    png, hits = buf.getvalue(), []
+
+    class Tiles(http.server.BaseHTTPRequestHandler):
+        def do_GET(self):  # noqa: N802 (http.server's name)
+            hits.append(self.path)
+            self.send_response(200)
+            self.send_header("Content-Type", "image/png")
+            self.send_header("Access-Control-Allow-Origin", "*")
+            self.end_headers()
+            self.wfile.write(png)
+
+        def log_message(self, *args):
+            pass
+
+    srv = http.server.ThreadingHTTPServer(("127.0.0.1", 0), Tiles)
+    threading.Thread(target=srv.serve_forever, daemon=True).start()
+    yield f"http://127.0.0.1:{srv.server_address[1]}/{{z}}/{{x}}/{{y}}.png", hits
+    srv.shutdown()
+    srv.server_close()
+
+
+def test_web_tiles_are_fetched_only_when_asked(browser, tile_server, tmp_path):
+    url, hits = tile_server
+    m = _geo_mission()
+    fig = map_figure(m, tiles=url)
+    tiles = [im for im in fig.layout.images if im.name == "tile"]
+    assert 1 <= len(tiles) <= 36 and not any(t.visible for t in tiles)
+    # the tiles cover the map's box
+    lon0, lon1 = fig.layout.xaxis.range
+    assert min(t.x for t in tiles) <= lon0 and max(t.x + t.sizex for t in tiles) >= lon1
+    out = tmp_path / "tiles.html"
+    write_view(m, out, tiles=url)
+    page = Page(browser, out)
+    try:
+        page.page.click("button[data-tab='tab-map']")
+        page.page.wait_for_timeout(800)
+        assert hits == [] and page.errors == []  # offline by default
+        page.js("Plotly.relayout('plot-map', document.getElementById('plot-map').layout"
+                ".updatemenus[0].buttons[1].args[0])")
+        page.page.wait_for_timeout(1500)
+        assert len(hits) == len(tiles) and page.errors == []
+        not_blank(plot_region(page.shot(tmp_path / "tiles.png"), tmp_path / "tiles_plot.png"))
+    finally:
+        page.close()
