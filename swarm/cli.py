@@ -119,8 +119,9 @@ def _build_parser() -> argparse.ArgumentParser:
     w.add_argument("mission", help="a mission.json written by 'fireswarm mission'")
     w.add_argument("--out", default=None, help="HTML file (default: beside the mission)")
     w.add_argument("--tiles", default=None, metavar="URL",
-                   help="add a map tab over web tiles, e.g. "
-                   "https://tile.openstreetmap.org/{z}/{x}/{y}.png (shown only when online)")
+                   help="offer web tiles under the map, e.g. "
+                   "https://tile.openstreetmap.org/{z}/{x}/{y}.png (behind a button: fetched "
+                   "only when pressed, shown only online)")
     w.add_argument("--exaggeration", type=float, default=None,
                    help="vertical exaggeration of the 3-D scene (default: 1 on analytic "
                    "terrain, a stated round number on a DEM)")
