@@ -105,6 +105,12 @@ def _build_parser() -> argparse.ArgumentParser:
     m.add_argument("--preset", default=None,
                    help="PSO preset: paper, constriction or inertia (default: the scenario's)")
     m.add_argument("--no-figures", action="store_true", help="write mission.json only")
+    m.add_argument("--format", dest="fig_format", choices=("png", "pdf", "svg"), default="png",
+                   help="figure file format (default: png)")
+    m.add_argument("--dpi", type=float, default=150,
+                   help="figure resolution in dots per inch (default: 150)")
+    m.add_argument("--view", action="store_true",
+                   help="also write DIR/mission.html: the interactive 3-D view (and map)")
 
     s = sub.add_parser("scenario", parents=[common], help="show or export a scenario")
     ssub = s.add_subparsers(dest="action", metavar="ACTION", parser_class=_Parser)
@@ -165,6 +171,24 @@ def _build_parser() -> argparse.ArgumentParser:
                    "into DIR, plus DIR/fleet.json")
     x.add_argument("--force", action="store_true",
                    help="write the files even if the route is NOT clear (exit status stays 3)")
+
+    w = sub.add_parser("view", parents=[common],
+                       help="write an interactive HTML view of a mission.json",
+                       description="One self-contained HTML file (plotly, its JavaScript "
+                       "inlined: opens offline): the terrain, fires sized by F_contrl, start "
+                       "and bases, every leg's PSO and refined paths (click the legend to "
+                       "hide), the UAVs animated over mission time when the mission is timed, "
+                       "and for a georeferenced mission a lat/lon map over the DEM's "
+                       "hillshade.")
+    w.add_argument("mission", help="a mission.json written by 'fireswarm mission'")
+    w.add_argument("--out", default=None, help="HTML file (default: beside the mission)")
+    w.add_argument("--tiles", default=None, metavar="URL",
+                   help="offer web tiles under the map, e.g. "
+                   "https://tile.openstreetmap.org/{z}/{x}/{y}.png (behind a button: fetched "
+                   "only when pressed, shown only online)")
+    w.add_argument("--exaggeration", type=float, default=None,
+                   help="vertical exaggeration of the 3-D scene (default: 1 on analytic "
+                   "terrain, a stated round number on a DEM)")
     return p
 
 
@@ -266,6 +290,8 @@ def _cmd_mission(args: argparse.Namespace) -> int:
     if args.min_per_fire * n > args.uavs:
         raise ValueError(f"--min-per-fire: {n} fires x {args.min_per_fire} = "
                          f"{n * args.min_per_fire} UAVs, more than --uavs {args.uavs}")
+    if not args.dpi > 0:
+        raise ValueError(f"--dpi: need a positive number, got {args.dpi:g}")
     from .mission import plan_mission
     from .pso import PRESETS
 
@@ -290,7 +316,12 @@ def _cmd_mission(args: argparse.Namespace) -> int:
             matplotlib.use("Agg")
             from .figures import save_all
 
-            n_fig = len(save_all(mission, stage))
+            n_fig = len(save_all(mission, stage, dpi=args.dpi, fmt=args.fig_format))
+        if args.view:
+            from .view import write_view
+
+            write_view(stage / "mission.json")
+            n_fig += 1
         _publish(stage, FilePath(args.out))
     finally:
         if stage.exists():
@@ -311,7 +342,7 @@ def _cmd_mission(args: argparse.Namespace) -> int:
                                                         for leg in mission.legs) else "")
     _say(args, f"total length {total}{flight}; {ok}; planned in "
                f"{mission.time_s:.2f} s, {time.perf_counter() - t0:.2f} s with output",
-         f"wrote {path}" + (f" and {n_fig} figures" if n_fig else ""))
+         f"wrote {path}" + (f" and {n_fig} files beside it" if n_fig else ""))
     if not mission.feasible:
         bad = [f"{leg.source}->{leg.target}" for leg in mission.legs
                if not ((leg.refined is not None and leg.refined.report.feasible)
@@ -319,6 +350,19 @@ def _cmd_mission(args: argparse.Namespace) -> int:
         print(f"fireswarm: not clear: {', '.join(bad)} (exit status {EXIT_NOT_CLEAR})",
               file=sys.stderr)
         return EXIT_NOT_CLEAR
+    return 0
+
+
+def _cmd_view(args: argparse.Namespace) -> int:
+    from .view import write_view
+
+    if args.exaggeration is not None and not args.exaggeration > 0:
+        raise ValueError(f"--exaggeration: need a positive number, got {args.exaggeration:g}")
+    src = FilePath(args.mission)
+    if not src.exists():
+        raise ValueError(f"mission: no file {args.mission!r}")
+    out = write_view(src, args.out, tiles=args.tiles, exaggeration=args.exaggeration)
+    _say(args, f"wrote {out}")
     return 0
 
 
@@ -483,7 +527,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             logging.getLogger(name).setLevel(logging.INFO)
             logging.getLogger(name).propagate = False
     handlers = {"mission": _cmd_mission, "scenario": _cmd_scenario, "assess": _cmd_assess,
-                "export": _cmd_export}
+                "export": _cmd_export, "view": _cmd_view}
     if args.command is None:
         parser.print_help()
         return EXIT_USAGE
