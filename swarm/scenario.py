@@ -67,16 +67,31 @@ class ScenarioError(ValueError):
 
 @dataclass(frozen=True)
 class Fire:
-    """A fire point ``position = (x, y, z)``; ``hill`` indexes the terrain's hills (Table 3)."""
+    """A fire point ``position = (x, y, z)``; ``hill`` indexes the terrain's hills (Table 3).
+
+    A real fire may carry its outline, ``perimeter`` (local ``(x, y)`` vertices) or
+    ``perimeter_latlon`` (WGS84 ``(lat, lon)``), or its ``area`` (m^2), and its ``severity``
+    S_f: the assessment then uses them (:mod:`swarm.fire`, docs/real-terrain.md).
+    """
 
     name: str
     position: tuple[float, float, float]
     hill: int | None = None
+    perimeter: tuple[tuple[float, float], ...] | None = None
+    perimeter_latlon: tuple[tuple[float, float], ...] | None = None
+    area: float | None = None
+    severity: float | None = None
 
     def to_dict(self) -> dict[str, Any]:
         d: dict[str, Any] = {"name": self.name, "position": list(self.position)}
         if self.hill is not None:
             d["hill"] = self.hill
+        for k in ("perimeter", "perimeter_latlon"):
+            if getattr(self, k) is not None:
+                d[k] = [list(p) for p in getattr(self, k)]
+        for k in ("area", "severity"):
+            if getattr(self, k) is not None:
+                d[k] = getattr(self, k)
         return d
 
 
@@ -126,6 +141,14 @@ class Scenario:
     def workspace(self) -> Workspace:
         return self.environment.workspace
 
+    @property
+    def frame(self):
+        """The :class:`trajopt.geo.LocalFrame` of the scenario (a DEM's own, else the ENU
+        frame of ``[geo] origin``), or None without a georeference."""
+        from .georef import scenario_frame
+
+        return scenario_frame(self)
+
     def fire(self, name: str) -> Fire:
         for f in self.fires:
             if f.name == name:
@@ -151,7 +174,8 @@ class Scenario:
             "planner": self.planner.to_dict(),
         }
         if self.geo_origin is not None:
-            d["geo"] = {"origin": list(self.geo_origin)}
+            frame = self.frame
+            d["geo"] = {"origin": list(self.geo_origin)} if frame is None else frame.to_dict()
         return d
 
     @classmethod
@@ -188,8 +212,9 @@ def load_scenario(spec: str | FilePath | Mapping[str, Any] = "yan2024") -> Scena
         return _parse(spec, "scenario")
     s = str(spec)
     if s in builtin_names():
-        text = resources.files("swarm").joinpath("data", f"{s}.toml").read_text()
-        return _parse(_loads(text, "toml", s), s)
+        data = resources.files("swarm").joinpath("data")
+        text = data.joinpath(f"{s}.toml").read_text()
+        return _parse(_loads(text, "toml", s), s, FilePath(str(data)))
     p = FilePath(s)
     if not p.exists():
         raise ScenarioError(
@@ -296,11 +321,18 @@ _PLANNER = tuple(f.name for f in fields(PlannerSettings))
 
 
 def _parse(d: Mapping[str, Any], source: str, base_dir: str | FilePath | None = None) -> Scenario:
+    from . import georef
+
     v = _V(source)
-    v.table(d, "", _TOP, ("workspace", "terrain", "start", "fires"))
+    dem = isinstance(d, Mapping) and isinstance(d.get("terrain"), Mapping) and (
+        d["terrain"].get("kind") == "geotiff")
+    v.table(d, "", _TOP, ("terrain", "start", "fires") if dem else
+            ("workspace", "terrain", "start", "fires"))
     name = v.string(d.get("name", source), "name")
     units = v.string(d.get("units", "m"), "units")
     scale = v.number(d.get("scale", 1.0), "scale", positive=True)
+    if dem:  # the DEM, its frame, the crop; lat/lon points become positions
+        dem_terrain, d = georef.load_dem_scenario(v, d, base_dir)
 
     ws_d = v.table(d["workspace"], "workspace", ("lower", "upper"), ("lower", "upper"))
     lo = v.vector(ws_d["lower"], "workspace.lower", 3)
@@ -311,7 +343,26 @@ def _parse(d: Mapping[str, Any], source: str, base_dir: str | FilePath | None = 
                          hi[i])
     workspace = Workspace(lo, hi)
 
-    terrain = _parse_terrain(v, d["terrain"], base_dir)
+    if dem:
+        terrain = dem_terrain
+    else:
+        terrain = _parse_terrain(v, d["terrain"], base_dir)
+        origin = None
+        if isinstance(d.get("geo"), Mapping) and "origin" in d["geo"]:
+            origin = v.vector(d["geo"]["origin"], "geo.origin", 3)
+            if not (-90 <= origin[0] <= 90 and -180 <= origin[1] <= 180):
+                origin = None  # refused below with its own message
+        d = georef.resolve_latlon(v, d, terrain, None if origin is None else
+                                  georef.LocalFrame(origin, "enu"), scale)
+    if isinstance(terrain, Heightmap):  # the grid must cover the workspace: no extrapolation
+        gx, gy = terrain.x, terrain.y
+        tol = 1e-9 * max(1.0, float(np.abs([gx[0], gx[-1], gy[0], gy[-1]]).max()))
+        if (lo[0] < gx[0] - tol or lo[1] < gy[0] - tol or hi[0] > gx[-1] + tol
+                or hi[1] > gy[-1] + tol):
+            raise v.fail("workspace", f"extends beyond the heightmap's grid [{gx[0]:g}, "
+                         f"{gx[-1]:g}] x [{gy[0]:g}, {gy[-1]:g}] (it would be extrapolated); "
+                         "shrink the workspace or give a larger DEM",
+                         [lo[0], lo[1], hi[0], hi[1]])
 
     pl_d = v.table(d.get("planner", {}), "planner", _PLANNER)
     pl = PlannerSettings(
@@ -335,7 +386,7 @@ def _parse(d: Mapping[str, Any], source: str, base_dir: str | FilePath | None = 
                      pl.preset)
     env = Environment(terrain, workspace, pl.clearance, pl.clearance_ramp)
 
-    st_d = v.table(d["start"], "start", ("position",), ("position",))
+    st_d = v.table(d["start"], "start", ("position", "latlon", "agl"), ("position",))
     start = v.vector(st_d["position"], "start.position", 3)
     _check_point(v, env, start, "start.position")
 
@@ -349,7 +400,8 @@ def _parse(d: Mapping[str, Any], source: str, base_dir: str | FilePath | None = 
     seen = set()
     for i, f in enumerate(fires_d):
         key = f"fires[{i}]"
-        v.table(f, key, ("name", "position", "hill"), ("position",))
+        v.table(f, key, ("name", "position", "hill", "latlon", "agl", "perimeter",
+                         "perimeter_latlon", "area", "severity"), ("position",))
         fname = v.string(f.get("name", f"F{i + 1}"), f"{key}.name")
         if fname in seen:
             raise v.fail(f"{key}.name", "duplicate fire name", fname)
@@ -361,16 +413,50 @@ def _parse(d: Mapping[str, Any], source: str, base_dir: str | FilePath | None = 
             hill = v.integer(f["hill"], f"{key}.hill", 0)
             if hill >= n_hills:
                 raise v.fail(f"{key}.hill", f"must index terrain.hills (0..{n_hills - 1})", hill)
-        fires.append(Fire(fname, pos, hill))
+        fires.append(Fire(fname, pos, hill, *_outline(v, f, key)))
     geo = None
     if "geo" in d:
-        g = v.table(d["geo"], "geo", ("origin",), ("origin",))
+        g = v.table(d["geo"], "geo", ("origin", "frame", "crs"), ("origin",))
         geo = v.vector(g["origin"], "geo.origin", 3)
         if not -90 <= geo[0] <= 90:
             raise v.fail("geo.origin[0]", "latitude must be in [-90, 90]", geo[0])
         if not -180 <= geo[1] <= 180:
             raise v.fail("geo.origin[1]", "longitude must be in [-180, 180]", geo[1])
+    frame = getattr(terrain, "frame", None)
+    if frame is not None:  # a DEM fixes the georeference
+        geo = frame.origin
     return Scenario(name, env, start, tuple(fires), pl, units, scale, geo)
+
+
+def _outline(v: _V, f: Mapping[str, Any], key: str) -> tuple[Any, Any, Any, Any]:
+    """A fire's ``perimeter``, ``perimeter_latlon``, ``area`` and ``severity`` (validated)."""
+    out: list[Any] = []
+    for k in ("perimeter", "perimeter_latlon"):
+        if k not in f:
+            out.append(None)
+            continue
+        pts = f[k]
+        if not isinstance(pts, list) or len(pts) < 3:
+            raise v.fail(f"{key}.{k}", "must be a list of at least 3 [a, b] vertices", pts)
+        poly = tuple(v.vector(p, f"{key}.{k}[{i}]", 2) for i, p in enumerate(pts))
+        if k == "perimeter_latlon":
+            for i, (la, lo) in enumerate(poly):
+                if not (-90 <= la <= 90 and -180 <= lo <= 180):
+                    raise v.fail(f"{key}.{k}[{i}]", "need [lat, lon] in degrees", [la, lo])
+        from shapely.geometry import Polygon
+
+        shape = Polygon(poly)
+        if not shape.is_valid or shape.area <= 0:
+            raise v.fail(f"{key}.{k}", "is not a simple polygon with an inside (self-crossing "
+                         "or degenerate)", pts)
+        out.append(poly)
+    if out[0] is not None and out[1] is not None:
+        raise v.fail(f"{key}.perimeter_latlon", "give `perimeter` or `perimeter_latlon`, not "
+                     "both")
+    out.append(None if "area" not in f else v.number(f["area"], f"{key}.area", positive=True))
+    out.append(None if "severity" not in f
+               else v.number(f["severity"], f"{key}.severity", positive=True))
+    return tuple(out)  # type: ignore[return-value]
 
 
 def _parse_terrain(v: _V, t: Any, base_dir: str | FilePath | None = None
@@ -403,22 +489,6 @@ def _parse_terrain(v: _V, t: Any, base_dir: str | FilePath | None = None
             return Heightmap(x, y, z)
         except ValueError as e:
             raise ScenarioError(f"{v.source}: {e}") from None
-    if kind == "geotiff":
-        v.table(t, "terrain", ("kind", "file", "band", "nodata"), ("file",))
-        f = FilePath(v.string(t["file"], "terrain.file"))
-        if not f.is_absolute() and base_dir is not None:
-            f = FilePath(base_dir) / f
-        if not f.exists():
-            raise v.fail("terrain.file", "no such file", str(f))
-        band = v.integer(t.get("band", 1), "terrain.band", 1)
-        nodata = v.string(t.get("nodata", "fill"), "terrain.nodata")
-        try:
-            return Heightmap.from_geotiff(str(f), band=band, nodata=nodata)
-        except ImportError as e:
-            raise ScenarioError(f"{v.source}: terrain.kind: {e}") from None
-        except Exception as e:  # rasterio's own errors: unreadable file, bad band, ...
-            msg = str(e).splitlines()[0] if str(e) else type(e).__name__
-            raise ScenarioError(f"{v.source}: terrain.file: cannot read {f.name}: {msg}") from None
     raise v.fail("terrain.kind", "unknown kind (use 'gaussian_hills', 'heightmap' or 'geotiff')",
                  kind)
 

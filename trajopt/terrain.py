@@ -234,6 +234,8 @@ class Heightmap:
     x: Array
     y: Array
     heights: Array
+    frame: Any = None  # trajopt.geo.LocalFrame of a georeferenced DEM
+    source: Mapping[str, Any] | None = None  # the file reference to_dict writes instead
 
     def __post_init__(self) -> None:
         from scipy.interpolate import RectBivariateSpline
@@ -312,6 +314,10 @@ class Heightmap:
         return self.casadi_function()(ca.vertcat(xc, yc))
 
     def to_dict(self) -> dict[str, Any]:
+        """The grid itself, or for a DEM read from a file the reference to it (path, sha256,
+        band, cell, origin, bounds): ``mission.json`` stays small and reloads the same grid."""
+        if self.source is not None:
+            return dict(self.source)
         return {
             "kind": "heightmap",
             "x": self.x.tolist(),
@@ -325,7 +331,7 @@ class Heightmap:
 
     @classmethod
     def from_geotiff(cls, path: str, band: int = 1, nodata: str = "fill",
-                     local: bool = True) -> Heightmap:
+                     local: bool = True, nodata_value: float | None = None) -> Heightmap:
         """A heightmap from a GeoTIFF DEM (needs the ``geo`` extra: rasterio).
 
         Cell centres become the grid; rows are flipped so that y increases (rasters store
@@ -336,6 +342,11 @@ class Heightmap:
         ``nodata``: cells equal to the raster's nodata value or NaN are ``"fill"``-ed with
         the value of the nearest valid cell (scipy's Euclidean distance transform), or
         refused with ``"error"``; a raster with no valid cell is always refused.
+        ``nodata_value`` marks cells of that value as nodata too.
+
+        This reads the raster's own grid and CRS units as they are (no georeference); a DEM
+        with a CRS is better read by :func:`trajopt.geo.load_dem`, which warps it into a
+        local metric frame with an exact lat/lon conversion.
         """
         try:
             import rasterio
@@ -350,7 +361,9 @@ class Heightmap:
         if tr.b != 0 or tr.d != 0:
             raise ValueError(f"{path}: rotated rasters are not supported (transform {tr})")
         bad = np.ma.getmaskarray(z) | ~np.isfinite(z.filled(np.nan))
-        z = np.asarray(z.filled(np.nan), float)
+        if nodata_value is not None:
+            bad |= np.ma.getdata(z) == nodata_value
+        z = np.where(bad, np.nan, np.asarray(z.filled(np.nan), float))
         if bad.all():
             raise ValueError(f"{path}: band {band} has no valid height")
         if bad.any():
@@ -387,4 +400,8 @@ def terrain_from_dict(d: Mapping[str, Any]) -> GaussianHills | Heightmap:
         return GaussianHills.from_dict(d)
     if kind == "heightmap":
         return Heightmap.from_dict(d)
+    if kind == "geotiff":
+        from .geo import dem_from_dict
+
+        return dem_from_dict(d)
     raise ValueError(f"terrain.kind: unknown kind {kind!r} (use 'gaussian_hills' or 'heightmap')")

@@ -1,0 +1,358 @@
+"""Georeference: the one place where local coordinates meet latitude and longitude.
+
+A :class:`LocalFrame` maps local metres ``(x east, y north, z up)`` of an origin
+``(lat, lon, alt)`` to WGS84 and back, with pyproj (PROJ) doing every conversion; there is
+no degree arithmetic anywhere in fireswarm. Two kinds of frame exist:
+
+``"aeqd"`` (every georeferenced DEM)
+    x, y are the azimuthal equidistant projection centred on the origin
+    (``+proj=aeqd +lat_0 +lon_0 +datum=WGS84``): distances and bearings from the origin are
+    true, and the scale error stays below 1e-5 within 50 km of it (it grows as
+    ``(d / R)^2 / 6``). z is the altitude above mean sea level of the DEM's vertical datum
+    minus the origin's altitude (the loader sets the origin's altitude to 0, so z is the
+    DEM's own height). A DEM in any CRS is warped into this frame (:func:`load_dem`).
+``"enu"`` (a Gaussian-hill scenario with a hand-given ``[geo] origin``)
+    The local east-north-up tangent plane of the origin (PROJ's ``topocentric``
+    conversion on the WGS84 ellipsoid, exact, the same as ``pymap3d.enu2geodetic``); z is
+    along the origin's vertical.
+
+:func:`load_dem` reads a GeoTIFF with rasterio, refuses what it cannot place (no CRS,
+rotated rasters, no valid cell), crops it to a local box and warps it into the frame with
+``rasterio.warp.reproject`` (bilinear), rows of either order.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from functools import cached_property
+from pathlib import Path as FilePath
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+__all__ = ["GeoError", "LocalFrame", "DemFile", "load_dem", "sha256_of"]
+
+Array = NDArray[np.float64]
+
+#: Frames :class:`LocalFrame` knows.
+FRAMES = ("aeqd", "enu")
+
+
+class GeoError(ValueError):
+    """A georeference or DEM that cannot be used; the message names the key and the value."""
+
+
+def _check_origin(origin: Sequence[float], key: str = "geo.origin") -> tuple[float, float, float]:
+    try:
+        o = tuple(float(v) for v in origin)
+    except (TypeError, ValueError):
+        raise GeoError(f"{key}: need [lat, lon, alt], got {origin!r}") from None
+    if len(o) != 3 or not all(math.isfinite(v) for v in o):
+        raise GeoError(f"{key}: need three finite numbers [lat, lon, alt], got {list(origin)}")
+    if not -90.0 <= o[0] <= 90.0:
+        raise GeoError(f"{key}[0]: latitude must be in [-90, 90], got {o[0]}")
+    if not -180.0 <= o[1] <= 180.0:
+        raise GeoError(f"{key}[1]: longitude must be in [-180, 180], got {o[1]}")
+    return o  # type: ignore[return-value]
+
+
+@dataclass(frozen=True, eq=False)
+class LocalFrame:
+    """Local metres about ``origin = (lat deg, lon deg, alt m)``; ``kind`` "aeqd" or "enu".
+
+    ``to_latlon`` / ``from_latlon`` are the only conversions fireswarm uses (see the module
+    text for what each kind means).
+    """
+
+    origin: tuple[float, float, float]
+    kind: str = "aeqd"
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "origin", _check_origin(self.origin))
+        if self.kind not in FRAMES:
+            raise GeoError(f"geo.frame: must be one of {', '.join(FRAMES)}, got {self.kind!r}")
+
+    @property
+    def crs(self) -> str:
+        """The PROJ definition of the local frame."""
+        lat, lon, alt = self.origin
+        if self.kind == "aeqd":
+            return (f"+proj=aeqd +lat_0={lat!r} +lon_0={lon!r} +x_0=0 +y_0=0 +datum=WGS84 "
+                    "+units=m +no_defs")
+        return (f"+proj=topocentric +lat_0={lat!r} +lon_0={lon!r} +h_0={alt!r} "
+                "+ellps=WGS84")
+
+    @cached_property
+    def _transformer(self) -> Any:
+        """lon, lat (deg), h -> local x, y, z (aeqd: h passes through)."""
+        from pyproj import Transformer
+
+        if self.kind == "aeqd":
+            return Transformer.from_crs("EPSG:4326", self.crs, always_xy=True)
+        lat, lon, alt = self.origin
+        return Transformer.from_pipeline(
+            "+proj=pipeline +step +proj=unitconvert +xy_in=deg +xy_out=rad "
+            "+step +proj=cart +ellps=WGS84 "
+            f"+step +proj=topocentric +lat_0={lat!r} +lon_0={lon!r} +h_0={alt!r} "
+            "+ellps=WGS84")
+
+    def to_latlon(self, points: ArrayLike) -> Array:
+        """Local ``points (..., 3)`` in metres -> ``(..., 3)`` of (lat deg, lon deg, alt m)."""
+        p = np.asarray(points, float)
+        if p.shape[-1:] != (3,):
+            raise GeoError(f"points: need (..., 3) local coordinates, got shape {p.shape}")
+        shape = p.shape[:-1]
+        x, y, z = (np.ascontiguousarray(p[..., k]).ravel() for k in range(3))
+        if self.kind == "aeqd":
+            lon, lat = self._transformer.transform(x, y, direction="INVERSE")
+            alt = z + self.origin[2]
+        else:
+            lon, lat, alt = self._transformer.transform(x, y, z, direction="INVERSE")
+        out = np.stack([np.asarray(lat, float), np.asarray(lon, float),
+                        np.asarray(alt, float)], axis=-1)
+        return out.reshape(*shape, 3)
+
+    def from_latlon(self, lat: ArrayLike, lon: ArrayLike, alt: ArrayLike = 0.0) -> Array:
+        """(lat, lon, alt) -> local ``(..., 3)`` metres (broadcast over the inputs)."""
+        la, lo, al = np.broadcast_arrays(np.asarray(lat, float), np.asarray(lon, float),
+                                         np.asarray(alt, float))
+        shape = la.shape
+        la, lo, al = (np.ascontiguousarray(a).ravel() for a in (la, lo, al))
+        if self.kind == "aeqd":
+            x, y = self._transformer.transform(lo, la)
+            z = al - self.origin[2]
+        else:
+            x, y, z = self._transformer.transform(lo, la, al)
+        out = np.stack([np.asarray(x, float), np.asarray(y, float), np.asarray(z, float)],
+                       axis=-1)
+        return out.reshape(*shape, 3)
+
+    def to_dict(self) -> dict[str, Any]:
+        """``mission.json``'s ``geo`` block: origin, frame kind and its PROJ definition."""
+        return {"origin": list(self.origin), "frame": self.kind, "crs": self.crs}
+
+
+def sha256_of(path: str | FilePath) -> str:
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for chunk in iter(lambda: f.read(1 << 20), b""):
+            h.update(chunk)
+    return h.hexdigest()
+
+
+# --------------------------------------------------------------------------------------------
+# DEM files
+
+
+@dataclass(frozen=True, eq=False)
+class DemFile:
+    """An open look at a GeoTIFF DEM: CRS, affine transform, size, nodata (no pixels read).
+
+    Refuses (:class:`GeoError`) a rotated or sheared raster, and a raster without a CRS
+    unless ``allow_no_crs`` (a scenario that states its own ``units``).
+    """
+
+    path: str
+    band: int = 1
+    allow_no_crs: bool = False
+    crs: Any = field(init=False)
+    transform: Any = field(init=False)
+    width: int = field(init=False)
+    height: int = field(init=False)
+    nodata: float | None = field(init=False)
+
+    def __post_init__(self) -> None:
+        import rasterio
+
+        try:
+            with rasterio.open(self.path) as src:
+                if not 1 <= self.band <= src.count:
+                    raise GeoError(f"terrain.band: {self.path} has bands 1..{src.count}, got "
+                                   f"{self.band}")
+                crs, tr = src.crs, src.transform
+                w, h, nd = src.width, src.height, src.nodatavals[self.band - 1]
+        except rasterio.errors.RasterioIOError as e:
+            msg = str(e).splitlines()[0] if str(e) else type(e).__name__
+            raise GeoError(f"terrain.file: cannot read {FilePath(self.path).name}: {msg}") from None
+        name = FilePath(self.path).name
+        if tr.b != 0 or tr.d != 0:
+            raise GeoError(f"terrain.file: {name} is a rotated raster (transform terms b={tr.b}"
+                           f", d={tr.d}); warp it north-up first (gdalwarp)")
+        if tr.a == 0 or tr.e == 0:
+            raise GeoError(f"terrain.file: {name} has a degenerate transform {tuple(tr)[:6]}")
+        if crs is None and not self.allow_no_crs:
+            raise GeoError(f"terrain.file: {name} has no CRS; give the raster one (gdal_edit.py"
+                           " -a_srs) or state the scenario's `units` to use its pixel grid as is")
+        object.__setattr__(self, "crs", crs)
+        object.__setattr__(self, "transform", tr)
+        object.__setattr__(self, "width", int(w))
+        object.__setattr__(self, "height", int(h))
+        object.__setattr__(self, "nodata", None if nd is None else float(nd))
+
+    @property
+    def name(self) -> str:
+        return FilePath(self.path).name
+
+    @cached_property
+    def _to_latlon(self) -> Any:
+        from pyproj import Transformer
+
+        return Transformer.from_crs(self.crs, "EPSG:4326", always_xy=True)
+
+    def _edge_points(self, n: int = 64) -> tuple[Array, Array]:
+        """Source-CRS coordinates of the outline of the cell-centre grid, ``n`` per side."""
+        tr = self.transform
+        c = np.linspace(0.5, self.width - 0.5, n)
+        r = np.linspace(0.5, self.height - 0.5, n)
+        cols = np.concatenate([c, np.full(n, self.width - 0.5), c[::-1], np.full(n, 0.5)])
+        rows = np.concatenate([np.full(n, 0.5), r, np.full(n, self.height - 0.5), r[::-1]])
+        return tr.c + tr.a * cols, tr.f + tr.e * rows
+
+    def center_latlon(self) -> tuple[float, float]:
+        tr = self.transform
+        x, y = tr.c + tr.a * self.width / 2, tr.f + tr.e * self.height / 2
+        lon, lat = self._to_latlon.transform(x, y)
+        return float(lat), float(lon)
+
+    def footprint(self, frame: LocalFrame) -> tuple[float, float, float, float]:
+        """The largest local box ``(xmin, ymin, xmax, ymax)`` inside the raster's cell centres
+        (their outline, mapped into ``frame``, shrunk to an axis-aligned inscribed box)."""
+        ex, ey = self._edge_points()
+        lon, lat = self._to_latlon.transform(ex, ey)
+        p = frame.from_latlon(lat, lon)
+        n = len(ex) // 4
+        top, right, bottom, left = (p[k * n:(k + 1) * n] for k in range(4))
+        ys = sorted([top[:, 1].min(), bottom[:, 1].max()])  # rows of either order
+        xs = sorted([left[:, 0].max(), right[:, 0].min()])
+        if self.transform.a < 0:
+            xs = sorted([right[:, 0].max(), left[:, 0].min()])
+        if self.transform.e > 0:
+            ys = sorted([bottom[:, 1].min(), top[:, 1].max()])
+        return float(xs[0]), float(ys[0]), float(xs[1]), float(ys[1])
+
+    def contains(self, frame: LocalFrame, x: float, y: float) -> bool:
+        x0, y0, x1, y1 = self.footprint(frame)
+        return bool(x0 <= x <= x1 and y0 <= y <= y1)
+
+    def native_cell(self, frame: LocalFrame) -> float:
+        """The raster's finer cell side in metres, measured in ``frame`` at the raster centre."""
+        tr = self.transform
+        cx, cy = tr.c + tr.a * self.width / 2, tr.f + tr.e * self.height / 2
+        xs = np.array([cx, cx + tr.a, cx])
+        ys = np.array([cy, cy, cy + tr.e])
+        lon, lat = self._to_latlon.transform(xs, ys)
+        p = frame.from_latlon(lat, lon)
+        return float(min(np.linalg.norm(p[1, :2] - p[0, :2]), np.linalg.norm(p[2, :2] - p[0, :2])))
+
+
+def grid_axes(box: Sequence[float], cell: float) -> tuple[Array, Array]:
+    """Cell-centre axes on multiples of ``cell`` covering ``box = (xmin, ymin, xmax, ymax)``
+    (one cell beyond each side, so that the box lies inside the interpolated grid)."""
+    x0, y0, x1, y1 = (float(v) for v in box)
+    i0, i1 = math.floor(x0 / cell) - 1, math.ceil(x1 / cell) + 1
+    j0, j1 = math.floor(y0 / cell) - 1, math.ceil(y1 / cell) + 1
+    return cell * np.arange(i0, i1 + 1, dtype=float), cell * np.arange(j0, j1 + 1, dtype=float)
+
+
+def read_dem(dem: DemFile, frame: LocalFrame, box: Sequence[float], cell: float,
+             nodata: str = "fill", nodata_value: float | None = None) -> tuple[Array, Array, Array]:
+    """Warp the part of ``dem`` under local ``box`` into ``frame`` on a ``cell`` grid.
+
+    Returns axes ``x (nx,)``, ``y (ny,)`` (increasing) and ``heights (ny, nx)`` (metres minus
+    the origin's altitude). Source cells equal to the raster's nodata (or ``nodata_value``)
+    or NaN are ``"fill"``-ed from the nearest valid cell after the warp, or refused with
+    ``"error"``; a window without a valid cell is refused either way.
+    """
+    import rasterio
+    from rasterio.crs import CRS
+    from rasterio.transform import Affine
+    from rasterio.warp import Resampling, reproject, transform_bounds
+    from rasterio.windows import Window, from_bounds
+
+    xs, ys = grid_axes(box, cell)
+    nx, ny = len(xs), len(ys)
+    dst_tr = Affine(cell, 0.0, xs[0] - cell / 2, 0.0, -cell, ys[-1] + cell / 2)
+    dst_crs = CRS.from_proj4(frame.crs)
+    with rasterio.open(dem.path) as src:
+        # the source window under the box (with a few cells of margin for the resampling)
+        left, bottom = xs[0] - cell, ys[0] - cell
+        right, top = xs[-1] + cell, ys[-1] + cell
+        sb = transform_bounds(dst_crs, src.crs, left, bottom, right, top, densify_pts=51)
+        win = from_bounds(*sb, transform=src.transform)
+        c0 = max(math.floor(win.col_off) - 2, 0)
+        r0 = max(math.floor(win.row_off) - 2, 0)
+        c1 = min(math.ceil(win.col_off + win.width) + 2, src.width)
+        r1 = min(math.ceil(win.row_off + win.height) + 2, src.height)
+        if c1 <= c0 or r1 <= r0:
+            raise GeoError(f"terrain.file: {dem.name} does not cover the workspace")
+        w = Window(c0, r0, c1 - c0, r1 - r0)
+        z = src.read(dem.band, window=w, masked=True).astype(np.float64)
+        src_tr = src.window_transform(w)
+        src_crs = src.crs
+    bad = np.ma.getmaskarray(z) | ~np.isfinite(z.filled(np.nan))
+    if nodata_value is not None:
+        bad |= np.ma.getdata(z) == nodata_value
+    z = np.where(bad, np.nan, np.ma.getdata(z))
+    if bad.all():
+        raise GeoError(f"terrain.file: {dem.name} band {dem.band} has no valid height "
+                       "(all nodata) under the workspace")
+    if bad.any() and nodata == "error":
+        raise GeoError(f"terrain.nodata: {dem.name} has {int(bad.sum())} nodata cells under "
+                       "the workspace (use nodata = \"fill\")")
+    out = np.full((ny, nx), np.nan)
+    reproject(z, out, src_transform=src_tr, src_crs=src_crs, src_nodata=np.nan,
+              dst_transform=dst_tr, dst_crs=dst_crs, dst_nodata=np.nan,
+              resampling=Resampling.bilinear)
+    hole = ~np.isfinite(out)
+    if hole.all():
+        raise GeoError(f"terrain.file: {dem.name} has no valid height under the workspace")
+    if hole.any():
+        from scipy.ndimage import distance_transform_edt
+
+        idx = distance_transform_edt(hole, return_distances=False, return_indices=True)
+        out = out[tuple(idx)]
+    out = out[::-1] - frame.origin[2]  # north-first rows -> y increasing
+    return xs, ys, out
+
+
+def load_dem(path: str | FilePath, frame: LocalFrame, box: Sequence[float],
+             cell: float | None = None, band: int = 1, nodata: str = "fill",
+             nodata_value: float | None = None, sha256: str | None = None):
+    """A :class:`trajopt.Heightmap` of the GeoTIFF ``path`` under local ``box``, in ``frame``.
+
+    ``cell`` (metres) defaults to the raster's finer native cell side; ``sha256`` (when
+    given) must match the file. The heightmap remembers its frame and its file
+    (``Heightmap.source``), so ``to_dict`` writes a reference, not the grid.
+    """
+    from .terrain import Heightmap
+
+    path = str(FilePath(path).resolve())
+    digest = sha256_of(path)
+    if sha256 is not None and sha256 != digest:
+        raise GeoError(f"terrain.sha256: {FilePath(path).name} has changed since the scenario "
+                       f"was written (sha256 {digest[:12]}..., expected {sha256[:12]}...)")
+    dem = DemFile(path, band)
+    c = dem.native_cell(frame) if cell is None else float(cell)
+    if not (math.isfinite(c) and c > 0):
+        raise GeoError(f"terrain.cell: must be a positive number of metres, got {cell}")
+    x, y, z = read_dem(dem, frame, box, c, nodata, nodata_value)
+    source = {"kind": "geotiff", "file": path, "sha256": digest, "band": int(band),
+              "nodata": nodata, "cell": c, "origin": list(frame.origin),
+              "bounds": [float(v) for v in box]}
+    if nodata_value is not None:
+        source["nodata_value"] = float(nodata_value)
+    return Heightmap(x, y, z, frame=frame, source=source)
+
+
+def dem_from_dict(d: Mapping[str, Any]):
+    """Reload a DEM heightmap from the reference ``Heightmap.to_dict`` wrote."""
+    for k in ("file", "origin", "bounds"):
+        if k not in d:
+            raise GeoError(f"terrain.{k}: a geotiff reference needs it")
+    frame = LocalFrame(tuple(d["origin"]), "aeqd")
+    return load_dem(d["file"], frame, d["bounds"], d.get("cell"), int(d.get("band", 1)),
+                    str(d.get("nodata", "fill")), d.get("nodata_value"), d.get("sha256"))
