@@ -247,6 +247,11 @@ def _resolve_method(scenario: Scenario, method: str, region: Region | float | No
     if method not in ("auto", *METHODS):
         raise FireError(f"method: must be one of auto, {', '.join(METHODS)}; got {method!r}")
     if method == "auto":
+        if region is None and getattr(scenario.terrain, "frame", None) is not None:
+            raise FireError(
+                "fire: a fire on a georeferenced DEM needs its outline: give it "
+                "`perimeter_latlon`, `perimeter` or `area` (and `severity`); an elevation "
+                "sum is not an area (docs/real-terrain.md)")
         return "region" if region is not None or not _hills(scenario) else "grid"
     if method in ("grid", "integral") and not _hills(scenario):
         raise FireError(
@@ -298,6 +303,8 @@ def assess(
     the grid method rounds A_f to an integer as Table 3 does.
     """
     f = _get_fire(scenario, fire)
+    if method == "auto" and region is None and _has_outline(f):
+        return _assess_outline(scenario, f)
     m = _resolve_method(scenario, method, region)
     if m == "region":
         return _assess_region(scenario, f, _as_region(region))
@@ -329,6 +336,49 @@ def assess(
     sev = float(z[j])
     return FireAssessment(f.name, f.position, k, area, sev, area * sev, m, raw, int(z.size),
                           step, (float(xs[j[1]]), float(ys[j[0]])))
+
+
+def _has_outline(f: Fire) -> bool:
+    return any(getattr(f, k, None) is not None for k in ("perimeter", "perimeter_latlon", "area"))
+
+
+def _assess_outline(scenario: Scenario, f: Fire) -> FireAssessment:
+    """A real fire's A_f and S_f from what was observed (docs/real-terrain.md).
+
+    ``A_f`` is the outline's area in square metres: the geodesic area of
+    ``perimeter_latlon`` on the WGS84 ellipsoid (``pyproj.Geod``), or the planar area of
+    ``perimeter`` (shapely) times ``scale^2``, or the given ``area``. ``S_f`` is the given
+    ``severity`` (1 when not given: the fires are then weighed by their area alone).
+    ``F = A_f * S_f`` as Eq. 16; ``method = "outline"``, ``peak`` the outline's centroid.
+    """
+    from shapely.geometry import Polygon
+
+    if f.perimeter_latlon is not None:
+        from pyproj import Geod
+
+        latlon = np.asarray(f.perimeter_latlon, float)
+        poly = Polygon(latlon[:, ::-1])  # shapely (x, y) = (lon, lat)
+        area, _ = Geod(ellps="WGS84").geometry_area_perimeter(poly)
+        area = abs(float(area))
+        frame = scenario.frame
+        if frame is not None:
+            c = frame.from_latlon(poly.centroid.y, poly.centroid.x, frame.origin[2])
+            peak = (float(c[0]) / scenario.scale, float(c[1]) / scenario.scale)
+        else:
+            peak = (float(f.position[0]), float(f.position[1]))
+        nodes = len(latlon)
+    elif f.perimeter is not None:
+        poly = Polygon(f.perimeter)
+        area = float(poly.area) * scenario.scale**2
+        peak = (float(poly.centroid.x), float(poly.centroid.y))
+        nodes = len(f.perimeter)
+    else:
+        area = float(f.area)  # type: ignore[arg-type]
+        peak = (float(f.position[0]), float(f.position[1]))
+        nodes = 0
+    sev = 1.0 if f.severity is None else float(f.severity)
+    return FireAssessment(f.name, f.position, None, area, sev, area * sev, "outline", area,
+                          nodes, 0.0, peak)
 
 
 def _region_nodes(scenario: Scenario, f: Fire, reg: Region) -> tuple[Array, Array]:
@@ -464,6 +514,9 @@ def identify(
     t0 = time.perf_counter()
     f = _get_fire(scenario, fire)
     exact = assess(scenario, f, method=method, region=region, step=step, rounded=False)
+    if exact.method == "outline":
+        raise FireError(f"fire: {f.name} is assessed from its observed outline; there is no "
+                        "height field for the UAVs to sample")
     lo, hi = scenario.workspace.lo[:2], scenario.workspace.hi[:2]
     if exact.method == "region":
         assert exact.region is not None

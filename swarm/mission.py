@@ -67,17 +67,26 @@ class Leg:
             return r.path
         return self.pso.path
 
-    def to_dict(self, samples: bool = True) -> dict[str, Any]:
+    def to_dict(self, samples: bool = True, spacing: float | None = None) -> dict[str, Any]:
+        """``spacing``: the samples' spacing (a heightmap's quarter cell, via
+        :func:`trajopt.path.export_samples`); None keeps each path's own default."""
+        from trajopt.path import export_samples
+
+        own = samples and spacing is None
         d: dict[str, Any] = {
             "from": list(self.start),
             "to": list(self.end),
             "source": self.source,
             "target": self.target,
             "straight": self.straight,
-            "pso": self.pso.to_dict(samples),
+            "pso": self.pso.to_dict(own),
         }
+        if samples and not own:
+            d["pso"]["samples"] = export_samples(self.pso.path, spacing).tolist()
         if self.refined is not None:
-            d["refined"] = self.refined.to_dict(samples)
+            d["refined"] = self.refined.to_dict(own)
+            if samples and not own:
+                d["refined"]["samples"] = export_samples(self.refined.path, spacing).tolist()
             d["refined"]["start"] = self.refined_from
             d["refined"]["attempts"] = [
                 {"start": name, "status": r.status, "success": r.success, "length": r.length,
@@ -99,10 +108,16 @@ class MissionResult:
     preset: str = "paper"
     refine: str = "none"
     time_s: float = 0.0
+    not_assessed: str | None = None  # why the fires could not be assessed (a DEM fire
+    # without outline): mission.json then marks every fire "assessed": false
+
 
     @property
     def fires(self) -> list[dict[str, Any]]:
         """``mission.json``'s ``fires`` list: A_f, S_f, F, probability, both UAV counts."""
+        if self.table is None and self.not_assessed is not None:
+            return [{"name": f.name, "assessed": False, "reason": self.not_assessed}
+                    for f in self.scenario.fires]
         return [] if self.table is None else self.table.to_dict()
 
     @property
@@ -118,8 +133,10 @@ class MissionResult:
 
     def to_dict(self, samples: bool = True) -> dict[str, Any]:
         """``mission.json`` per DESIGN.md (scenario, seed, legs, fires, uavs) plus settings."""
+        frame = self.scenario.frame
         return {
             "scenario": self.scenario.to_dict(),
+            **({} if frame is None else {"geo": frame.to_dict()}),
             "seed": self.seed,
             "preset": self.preset,
             "refine": self.refine,
@@ -127,7 +144,8 @@ class MissionResult:
             "feasible": self.feasible,
             "length": self.length,
             "time_s": self.time_s,
-            "legs": [leg.to_dict(samples) for leg in self.legs],
+            "legs": [leg.to_dict(samples, getattr(self.scenario.terrain, "check_spacing", None))
+                     for leg in self.legs],
             "fires": self.fires,
         }
 
@@ -245,8 +263,15 @@ def plan_mission(
         if progress is not None:
             progress(f"{src} -> {dst}")
     # Eqs. 12, 14-16 at every fire: assessment, probability, both allocations
-    table = fire_table(scenario, int(n_uavs))
-    if not (table.proportional.success and table.milp.success):
+    from .fire import FireError
+
+    not_assessed = None
+    try:
+        table = fire_table(scenario, int(n_uavs))
+    except FireError as e:  # a DEM fire without outline: planned, but not assessed
+        table, not_assessed = None, str(e)
+        log.warning("fires not assessed: %s", e)
+    if table is not None and not (table.proportional.success and table.milp.success):
         log.warning("allocation: %s / %s", table.proportional.message, table.milp.message)
     return MissionResult(scenario, int(seed), tuple(legs), table, int(n_uavs), prm_name, method,
-                         time.perf_counter() - t0)
+                         time.perf_counter() - t0, not_assessed)

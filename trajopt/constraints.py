@@ -125,14 +125,18 @@ def check_samples(
 
 
 def check(
-    env: Environment, path: Path, spacing: float = CHECK_SPACING,
+    env: Environment, path: Path, spacing: float | None = None,
     min_points: int = CHECK_MIN_POINTS, tol: float = TOL,
 ) -> FeasibilityReport:
     """The independent dense check of a smoothed path (Eqs. 5-7 with the clearance margin).
 
     Samples the spline at uniform arc length, ``spacing`` apart (default 0.05 units, at
     least 2,000 samples), and tests every sample. ``feasible`` is this check's answer only.
+    On a heightmap the default spacing is the terrain's ``check_spacing``, a quarter of a
+    grid cell (docs/real-terrain.md): 0.05 units would be 260,000 samples on a 13 km leg.
     """
+    if spacing is None:
+        spacing = getattr(env.terrain, "check_spacing", CHECK_SPACING)
     if not (np.all(np.isfinite(path.points))):
         nan = float("nan")
         return FeasibilityReport(False, nan, nan, (nan, nan, nan), 0, 0, 0, 0, nan)

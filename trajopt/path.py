@@ -18,13 +18,17 @@ from numpy.typing import ArrayLike, NDArray
 
 from .spline import SplineBasis, SplineKind, basis
 
-__all__ = ["Path", "polyline_length", "DENSE_SPACING", "DENSE_MIN_POINTS"]
+__all__ = ["Path", "polyline_length", "export_samples", "DENSE_SPACING", "DENSE_MIN_POINTS",
+           "EXPORT_MIN_POINTS", "EXPORT_MAX_POINTS"]
 
 Array = NDArray[np.float64]
 
 #: Default spacing of :meth:`Path.dense` samples (length units) and their minimum count.
 DENSE_SPACING = 0.2
 DENSE_MIN_POINTS = 1000
+#: Bounds on the samples a leg exports to mission.json (:func:`export_samples`).
+EXPORT_MIN_POINTS = 200
+EXPORT_MAX_POINTS = 50_000
 _FINE = 4001  # parameter samples used to invert s(t) before resampling at uniform arc length
 
 
@@ -51,6 +55,15 @@ def polyline_length(samples: ArrayLike) -> Array:
     p = np.asarray(samples, float)
     d = np.diff(p, axis=-2)
     return np.sqrt((d * d).sum(axis=-1)).sum(axis=-1)
+
+
+def export_samples(path: Path, spacing: float) -> Array:
+    """A leg's samples for ``mission.json`` at most ``spacing`` apart (the terrain's
+    ``sample_spacing``: a quarter grid cell on a heightmap), but never fewer than
+    :data:`EXPORT_MIN_POINTS` nor more than :data:`EXPORT_MAX_POINTS`."""
+    n = int(math.ceil(path.length / spacing)) + 1 if path.length > 0 else 2
+    n = min(max(n, EXPORT_MIN_POINTS), EXPORT_MAX_POINTS)
+    return path.dense(path.length / (n - 1) if path.length > 0 else 1.0, n)
 
 
 @dataclass(frozen=True, eq=False)

@@ -18,6 +18,8 @@ from typing import Any, Protocol, runtime_checkable
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from ._bicubic import HAVE_NUMBA, bicubic_eval
+
 __all__ = ["Hill", "GaussianHills", "Heightmap", "Terrain", "terrain_from_dict"]
 
 Array = NDArray[np.float64]
@@ -160,6 +162,11 @@ class GaussianHills:
         Samplers use it to space their points finely enough not to step over a peak."""
         return float(self._s.min()) if len(self.hills) else math.inf
 
+    @property
+    def sample_spacing(self) -> float:
+        """Spacing of exported samples on analytic terrain: 0.25 units (docs/real-terrain.md)."""
+        return 0.25
+
     def evaluator(self, n: int) -> Callable[[Array, Array], Array]:
         """A height function for flat ``(n,)`` inputs that reuses preallocated buffers.
 
@@ -259,23 +266,38 @@ class Heightmap:
         object.__setattr__(self, "x", x)
         object.__setattr__(self, "y", y)
         object.__setattr__(self, "heights", z)
-        object.__setattr__(self, "_spline", RectBivariateSpline(x, y, z.T, kx=3, ky=3, s=0))
+        spline = RectBivariateSpline(x, y, z.T, kx=3, ky=3, s=0)
+        object.__setattr__(self, "_spline", spline)
+        tx, ty, c = spline.tck
+        object.__setattr__(self, "_tck", tuple(np.ascontiguousarray(a, dtype=float)
+                                               for a in (tx, ty, c)))
 
     def _clip(self, x: ArrayLike, y: ArrayLike) -> tuple[Array, Array]:
         x, y = np.broadcast_arrays(np.asarray(x, float), np.asarray(y, float))
         return np.clip(x, self.x[0], self.x[-1]), np.clip(y, self.y[0], self.y[-1])
 
     def height(self, x: ArrayLike, y: ArrayLike) -> Array:
-        """Bicubic-interpolated height; output shape = broadcast shape of x and y."""
+        """Bicubic-interpolated height; output shape = broadcast shape of x and y.
+
+        Evaluated by :mod:`trajopt._bicubic` (the same spline as FITPACK's, compiled with
+        numba, ~10x faster) when numba is installed."""
         xc, yc = self._clip(x, y)
+        if HAVE_NUMBA:
+            return bicubic_eval(self._tck, np.ascontiguousarray(xc).ravel(),
+                                np.ascontiguousarray(yc).ravel()).reshape(xc.shape)
         return self._spline.ev(xc.ravel(), yc.ravel()).reshape(xc.shape)
 
     def gradient(self, x: ArrayLike, y: ArrayLike) -> tuple[Array, Array]:
         """(dZ/dx, dZ/dy) of the bicubic spline (zero across the clamped edges)."""
         x0, y0 = np.broadcast_arrays(np.asarray(x, float), np.asarray(y, float))
         xc, yc = self._clip(x0, y0)
-        gx = self._spline.ev(xc.ravel(), yc.ravel(), dx=1).reshape(xc.shape)
-        gy = self._spline.ev(xc.ravel(), yc.ravel(), dy=1).reshape(xc.shape)
+        if HAVE_NUMBA:
+            _, gx, gy = bicubic_eval(self._tck, np.ascontiguousarray(xc).ravel(),
+                                     np.ascontiguousarray(yc).ravel(), gradient=True)
+            gx, gy = gx.reshape(xc.shape), gy.reshape(xc.shape)
+        else:
+            gx = self._spline.ev(xc.ravel(), yc.ravel(), dx=1).reshape(xc.shape)
+            gy = self._spline.ev(xc.ravel(), yc.ravel(), dy=1).reshape(xc.shape)
         gx = np.where((x0 < self.x[0]) | (x0 > self.x[-1]), 0.0, gx)
         gy = np.where((y0 < self.y[0]) | (y0 > self.y[-1]), 0.0, gy)
         return gx, gy
@@ -285,23 +307,67 @@ class Heightmap:
         """The smallest horizontal scale the grid resolves: twice its finest step."""
         return 2.0 * float(min(np.diff(self.x).min(), np.diff(self.y).min()))
 
+    @property
+    def cell(self) -> float:
+        """The grid's finest step (length units)."""
+        return float(min(np.diff(self.x).min(), np.diff(self.y).min()))
+
+    @property
+    def sample_spacing(self) -> float:
+        """Spacing of exported samples and of the dense check: a quarter of a grid cell
+        (docs/real-terrain.md); the interpolant cannot hold a feature narrower than a cell."""
+        return 0.25 * self.cell
+
+    @property
+    def check_spacing(self) -> float:
+        """Spacing of the independent dense check on this grid (= :attr:`sample_spacing`)."""
+        return self.sample_spacing
+
+    def hillshade(self, azdeg: float = 315.0, altdeg: float = 45.0,
+                  vert_exag: float = 1.0) -> Array:
+        """Hillshade ``(ny, nx)`` in [0, 1] of the grid, rows as ``heights`` (y increasing),
+        by matplotlib's ``LightSource`` (illumination from ``azdeg`` clockwise from north)."""
+        from matplotlib.colors import LightSource
+
+        # LightSource expects image rows (north first): flip in and out
+        ls = LightSource(azdeg=azdeg, altdeg=altdeg)
+        dx, dy = float(np.diff(self.x).mean()), float(np.diff(self.y).mean())
+        return ls.hillshade(self.heights[::-1], vert_exag=vert_exag, dx=dx, dy=dy)[::-1]
+
     def evaluator(self, n: int) -> Callable[[Array, Array], Array]:
         """A height function for flat ``(n,)`` inputs (same interface as GaussianHills')."""
-        return self.height
+        if not HAVE_NUMBA:
+            return self.height
+        x0, x1, y0, y1 = self.x[0], self.x[-1], self.y[0], self.y[-1]
+        tck = self._tck
+        bx, by = np.empty(int(n)), np.empty(int(n))
+
+        def ev(x: Array, y: Array) -> Array:
+            np.clip(np.reshape(x, -1), x0, x1, out=bx)
+            np.clip(np.reshape(y, -1), y0, y1, out=by)
+            return bicubic_eval(tck, bx, by)
+
+        return ev
 
     def casadi_function(self) -> Any:
-        """A CasADi ``bspline`` interpolant ``Z([x, y])`` over the grid (built once, cached).
+        """A CasADi function ``Z([x, y])``: the very spline of :meth:`height` (built once).
 
-        Note: CasADi's bspline interpolant cannot be used inside ``expand=True`` (SX) graphs.
+        CasADi's ``bspline`` node with FITPACK's knots and coefficients, so the NLP sees
+        the surface the dense check sees, to round-off (measured 6e-13 m on the Jacksboro
+        DEM); built in milliseconds, where ``ca.interpolant(..., "bspline")`` re-fitted the
+        grid in 4-9 s. Not usable inside ``expand=True`` (SX) graphs.
         """
         cached = self.__dict__.get("_casadi_fn")
         if cached is None:
             import casadi as ca
 
-            # CasADi wants values with the first axis (x) varying fastest.
-            cached = ca.interpolant(
-                "Z", "bspline", [self.x, self.y], self.heights.T.ravel(order="F")
-            )
+            tx, ty, c = self._tck
+            nxc, nyc = len(tx) - 4, len(ty) - 4
+            xy = ca.MX.sym("xy", 2)
+            # CasADi wants coefficients with the first axis (x) varying fastest
+            z = ca.bspline(xy, ca.DM(c.reshape(nxc, nyc).ravel(order="F")),
+                           [list(tx), list(ty)], [3, 3], 1, {})
+            cached = ca.Function("Z", [xy], [z])
             object.__setattr__(self, "_casadi_fn", cached)
         return cached
 
