@@ -176,6 +176,10 @@ def _refine(leg: Leg, refiner: Any, env: Any, a: np.ndarray, b: np.ndarray,
                 # seeds only when clear, for the same reason as the lines below
                 if i == 0 or check(env, seed).feasible:
                     attempts.append(("pso" if i == 0 else f"pso#{i}", refiner.solve(seed)))
+        elif _dem(env) and any(r.report.feasible for _, r in attempts):
+            # on a heightmap the lifted lines are the fallback for a leg whose PSO seeds
+            # did not refine clear: each costs a full NLP on rough ground (docs/real-terrain.md)
+            continue
         else:
             for off in LINE_OFFSETS:
                 line = lifted_line(env, a, b, refiner.n_points, lateral=off)
@@ -192,6 +196,10 @@ def _refine(leg: Leg, refiner: Any, env: Any, a: np.ndarray, b: np.ndarray,
             k = i
     return replace(leg, refined=attempts[k][1], refined_from=attempts[k][0],
                    attempts=tuple(attempts))
+
+
+def _dem(env: Any) -> bool:
+    return hasattr(env.terrain, "cell")
 
 
 def _leg_seeds(seed: int, n: int) -> list[np.random.Generator]:

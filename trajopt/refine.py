@@ -311,6 +311,14 @@ class Refiner:
         if int(max_rounds) < 1:
             raise ValueError(f"max_rounds: need at least 1, got {max_rounds!r}")
         scale = float(np.max(env.workspace.span)) / 100.0
+        # a heightmap resolves nothing finer than its cell: constraint samples at most two
+        # cells apart, verification at the dense check's quarter cell (docs/real-terrain.md)
+        cell = getattr(env.terrain, "cell", None)
+        if cell is not None:
+            if constraint_spacing is None:
+                constraint_spacing = min(0.75 * scale, 2.0 * float(cell))
+            if fine_spacing is None:
+                fine_spacing = 0.25 * float(cell)
         self.env = env
         self.n_points = m
         self.n_samples = None if n_samples is None else int(n_samples)
