@@ -137,17 +137,24 @@ def thin_leg(scenario: Scenario, samples: ArrayLike, tolerance: float = 0.25,
 
 def to_geodetic(scenario: Scenario, points: ArrayLike,
                 origin: Sequence[float] | None = None) -> Array:
-    """Local ``points (..., 3)`` -> ``(..., 3)`` of (latitude deg, longitude deg, alt m AMSL)."""
-    import pymap3d
+    """Local ``points (..., 3)`` -> ``(..., 3)`` of (latitude deg, longitude deg, alt m AMSL).
 
-    o = origin if origin is not None else scenario.geo_origin
-    if o is None:
+    Through the scenario's :class:`trajopt.geo.LocalFrame` (pyproj): a DEM's own frame (its
+    origin fixed; an ``origin`` that differs is refused), else the east-north-up frame of
+    ``origin`` or of the scenario's ``[geo] origin``."""
+    from trajopt.geo import GeoError
+
+    from .georef import scenario_frame
+
+    try:
+        frame = scenario_frame(scenario, origin)
+    except GeoError as e:
+        raise ExportError(str(e)) from None
+    if frame is None:
         raise ExportError(
             f"scenario {scenario.name!r} has no [geo] origin: add `[geo] origin = [lat, lon, "
             "alt]` to it or pass --origin LAT,LON,ALT")
-    p = np.asarray(points, float) * scenario.scale
-    lat, lon, alt = pymap3d.enu2geodetic(p[..., 0], p[..., 1], p[..., 2], o[0], o[1], o[2])
-    return np.stack([np.asarray(lat), np.asarray(lon), np.asarray(alt)], axis=-1)
+    return frame.to_latlon(np.asarray(points, float) * scenario.scale)
 
 
 @dataclass(frozen=True)

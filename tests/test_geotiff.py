@@ -58,26 +58,29 @@ def test_nodata_filled_or_refused(tmp_path):
 
 
 def test_geotiff_scenario_plans_a_clear_leg(hill_dem, tmp_path):
-    path, _ = hill_dem
+    """A projected (UTM) DEM is read into the local frame of its centre: metres east/north
+    (azimuthal equidistant), so the hill's centre cell is at about (0, 0)."""
+    path, g = hill_dem
     (tmp_path / "s.toml").write_text(f"""
 name = "dem"
-[workspace]
-lower = [0, 0, 0]
-upper = [78, 58, 60]
 [terrain]
 kind = "geotiff"
 file = "{path.name}"
 [start]
-position = [2, 2, 3]
+position = [-36, -26, 3]
 [[fires]]
-position = [70, 50, 3.5]
+position = [31, 21, 3.5]
 """)
     sc = swarm.load_scenario(tmp_path / "s.toml")
-    assert isinstance(sc.terrain, Heightmap)
+    assert isinstance(sc.terrain, Heightmap) and sc.frame.kind == "aeqd"
+    # the hill's top, (40, 30) of the original grid, is the raster's centre: local (0, 0)
+    assert float(sc.terrain.height(0.0, 0.0)) == pytest.approx(float(g.height(40, 30)), abs=0.3)
+    ws = sc.workspace
+    assert ws.lower[0] >= sc.terrain.x[0] and ws.upper[0] <= sc.terrain.x[-1]
     plan = plan_leg(sc.environment, sc.start, sc.fires[0].position, "constriction", seed=0)
     assert plan.feasible == check(sc.environment, plan.path).feasible
     assert plan.feasible, plan.report.summary()
-    # and the refinement works on it (CasADi bspline interpolant of the DEM)
+    # and the refinement works on it (CasADi bspline of the same spline)
     from trajopt import make_refiner
 
     ref = make_refiner("nlp", sc.environment).solve(plan.path)
@@ -96,3 +99,23 @@ def test_bad_geotiff_scenarios(tmp_path):
     (tmp_path / "b.toml").write_text(base + '[terrain]\nkind="geotiff"\nfile="junk.tif"\n')
     with pytest.raises(swarm.ScenarioError, match="terrain.file: cannot read junk.tif"):
         swarm.load_scenario(tmp_path / "b.toml")
+
+
+def test_bad_nodata_is_named_as_such(hill_dem, tmp_path):
+    """issue 8: a bad terrain.nodata was reported as "terrain.file: cannot read"."""
+    path, _ = hill_dem
+    (tmp_path / "c.toml").write_text(f"""[terrain]\nkind = "geotiff"\nfile = "{path.name}"
+nodata = "nan"\n[start]\nposition = [0, 0, 30]\n[[fires]]\nposition = [5, 5, 30]\n""")
+    with pytest.raises(swarm.ScenarioError, match=r"terrain.nodata: must be \"fill\" or "
+                                                  r"\"error\".*got 'nan'"):
+        swarm.load_scenario(tmp_path / "c.toml")
+
+
+def test_workspace_larger_than_the_dem_is_refused(hill_dem, tmp_path):
+    """issue 8: a DEM smaller than the workspace was silently extrapolated from its edges."""
+    path, _ = hill_dem
+    (tmp_path / "d.toml").write_text(f"""[workspace]\nlower = [-60, -40, 0]\nupper = [60, 40, 60]
+[terrain]\nkind = "geotiff"\nfile = "{path.name}"\n[start]\nposition = [0, 0, 30]
+[[fires]]\nposition = [5, 5, 30]\n""")
+    with pytest.raises(swarm.ScenarioError, match="workspace: extends beyond the DEM hill.tif"):
+        swarm.load_scenario(tmp_path / "d.toml")

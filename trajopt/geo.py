@@ -271,7 +271,7 @@ def read_dem(dem: DemFile, frame: LocalFrame, box: Sequence[float], cell: float,
     from rasterio.crs import CRS
     from rasterio.transform import Affine
     from rasterio.warp import Resampling, reproject, transform_bounds
-    from rasterio.windows import Window, from_bounds
+    from rasterio.windows import Window
 
     xs, ys = grid_axes(box, cell)
     nx, ny = len(xs), len(ys)
@@ -282,11 +282,12 @@ def read_dem(dem: DemFile, frame: LocalFrame, box: Sequence[float], cell: float,
         left, bottom = xs[0] - cell, ys[0] - cell
         right, top = xs[-1] + cell, ys[-1] + cell
         sb = transform_bounds(dst_crs, src.crs, left, bottom, right, top, densify_pts=51)
-        win = from_bounds(*sb, transform=src.transform)
-        c0 = max(math.floor(win.col_off) - 2, 0)
-        r0 = max(math.floor(win.row_off) - 2, 0)
-        c1 = min(math.ceil(win.col_off + win.width) + 2, src.width)
-        r1 = min(math.ceil(win.row_off + win.height) + 2, src.height)
+        inv = ~src.transform  # rows of either order: the window from the box's corners
+        cols, rows = zip(*(inv * (px, py) for px in (sb[0], sb[2]) for py in (sb[1], sb[3])))
+        c0 = max(math.floor(min(cols)) - 2, 0)
+        r0 = max(math.floor(min(rows)) - 2, 0)
+        c1 = min(math.ceil(max(cols)) + 2, src.width)
+        r1 = min(math.ceil(max(rows)) + 2, src.height)
         if c1 <= c0 or r1 <= r0:
             raise GeoError(f"terrain.file: {dem.name} does not cover the workspace")
         w = Window(c0, r0, c1 - c0, r1 - r0)
