@@ -73,8 +73,9 @@ position = [31, 21, 3.5]
 """)
     sc = swarm.load_scenario(tmp_path / "s.toml")
     assert isinstance(sc.terrain, Heightmap) and sc.frame.kind == "aeqd"
-    # the hill's top, (40, 30) of the original grid, is the raster's centre: local (0, 0)
-    assert float(sc.terrain.height(0.0, 0.0)) == pytest.approx(float(g.height(40, 30)), abs=0.3)
+    # the hill's top, (40, 30) of the original grid, is the raster's centre: local (0, 0),
+    # a corner of the four cells (39..41, 29..31) the bilinear warp averages there
+    assert float(sc.terrain.height(0.0, 0.0)) == pytest.approx(float(g.height(39, 29)), abs=0.05)
     ws = sc.workspace
     assert ws.lower[0] >= sc.terrain.x[0] and ws.upper[0] <= sc.terrain.x[-1]
     plan = plan_leg(sc.environment, sc.start, sc.fires[0].position, "constriction", seed=0)
