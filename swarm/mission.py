@@ -260,12 +260,21 @@ def plan_mission(
         if bad or not refine_starts or refine_starts[0] != "pso":
             raise ValueError(f"refine_starts: need 'pso' first, then any of {REFINE_STARTS}, "
                              f"got {refine_starts!r}")
+    from . import coarse  # large DEMs: PSO on a decimated grid, refinement in a corridor
+
     legs = []
     for (src, a), (dst, b), rng in zip(seq[:-1], seq[1:], rngs):
-        plan = plan_leg(env, a, b, prm_name, n_waypoints=pl.waypoints, samples=pl.samples,
-                        seed=rng, **overrides)
+        plan = plan_leg(coarse.pso_environment(env), a, b, prm_name, n_waypoints=pl.waypoints,
+                        samples=pl.samples, seed=rng, **overrides)
+        if coarse.is_large(env):
+            plan = coarse.recheck(env, plan)
         leg = Leg(src, dst, tuple(map(float, a)), tuple(map(float, b)), plan)
-        if refiner is not None:
+        if refiner is not None and coarse.is_large(env):
+            cenv = coarse.corridor_environment(env, plan.seeds(pso_seeds))
+            leg = _refine(leg, make_refiner(method, cenv, **(refine_options or {})), cenv,
+                          a, b, refine_starts, pso_seeds)
+            leg = replace(leg, refined=coarse.recheck(env, leg.refined))
+        elif refiner is not None:
             leg = _refine(leg, refiner, env, a, b, refine_starts, pso_seeds)
         legs.append(leg)
         if progress is not None:

@@ -318,6 +318,34 @@ class Heightmap:
         (docs/real-terrain.md); the interpolant cannot hold a feature narrower than a cell."""
         return 0.25 * self.cell
 
+    def decimated(self, k: int) -> Heightmap:
+        """A coarser grid for planning (coarse-to-fine): every k-th node, each holding the
+        highest height within k/2 nodes of it (a block maximum, so the coarse ground is an
+        upper envelope of the fine one, up to the interpolant's overshoot). No file reference:
+        it is a working copy, never written."""
+        from scipy.ndimage import maximum_filter
+
+        k = int(k)
+        if k <= 1:
+            return self
+        z = maximum_filter(self.heights, size=k + 1, mode="nearest")
+        xi = np.unique(np.r_[np.arange(0, len(self.x), k), len(self.x) - 1])
+        yi = np.unique(np.r_[np.arange(0, len(self.y), k), len(self.y) - 1])
+        return Heightmap(self.x[xi], self.y[yi], z[np.ix_(yi, xi)], frame=self.frame)
+
+    def cropped(self, box: Sequence[float], pad: int = 8) -> Heightmap:
+        """The grid under ``box = (xmin, ymin, xmax, ymax)`` plus ``pad`` nodes each side
+        (the interpolating spline's dependence on far nodes decays ~0.27x per node, so
+        inside the box the surface is the full one's to ~1e-5 of the relief)."""
+        i0 = max(int(np.searchsorted(self.x, box[0])) - pad, 0)
+        i1 = min(int(np.searchsorted(self.x, box[2])) + pad, len(self.x) - 1)
+        j0 = max(int(np.searchsorted(self.y, box[1])) - pad, 0)
+        j1 = min(int(np.searchsorted(self.y, box[3])) + pad, len(self.y) - 1)
+        if i0 == 0 and j0 == 0 and i1 == len(self.x) - 1 and j1 == len(self.y) - 1:
+            return self
+        return Heightmap(self.x[i0:i1 + 1], self.y[j0:j1 + 1],
+                         self.heights[j0:j1 + 1, i0:i1 + 1], frame=self.frame)
+
     @property
     def check_spacing(self) -> float:
         """Spacing of the independent dense check on this grid (= :attr:`sample_spacing`)."""

@@ -1,0 +1,80 @@
+"""Coarse-to-fine planning on large DEMs (docs/real-terrain.md).
+
+On a grid of more than :data:`LARGE` nodes (a 1-arc-second SRTM tile cropped to a mission
+spanning tens of km holds ~10^7), planning as on a small grid costs minutes: the PSO samples
+every leg at 4 points per feature (two cells), and CasADi builds the derivatives of a spline
+with 10^7 coefficients. So:
+
+* the PSO plans on a decimated grid (:meth:`trajopt.Heightmap.decimated`: every k-th node,
+  holding the block maximum, an upper envelope), with k chosen so that the coarse grid has
+  at most :data:`COARSE_SIDE` nodes along its longer side; its path is then judged by the
+  dense check on the full grid;
+* the refiner works on the full-resolution grid cropped to the leg's corridor (the seeds'
+  box plus a margin, :meth:`trajopt.Heightmap.cropped`); the workspace of the corridor bounds
+  the control points, so the path stays where the cropped surface is the full one. The
+  verdict is again the dense check on the full grid.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+from typing import Any
+
+import numpy as np
+
+from trajopt import Environment, Workspace, check
+
+__all__ = ["LARGE", "COARSE_SIDE", "is_large", "pso_environment", "corridor_environment",
+           "recheck"]
+
+#: Grids with more nodes than this are planned coarse-to-fine.
+LARGE = 1_000_000
+#: Longest side (nodes) of the decimated grid the PSO plans on.
+COARSE_SIDE = 600
+
+
+def is_large(env: Environment) -> bool:
+    h = getattr(env.terrain, "heights", None)
+    return h is not None and h.size > LARGE
+
+
+def pso_environment(env: Environment) -> Environment:
+    """The environment the PSO plans in: ``env`` itself, or on a large grid the same
+    workspace and margin over the decimated grid."""
+    if not is_large(env):
+        return env
+    t = env.terrain
+    k = max(1, math.ceil(max(len(t.x), len(t.y)) / COARSE_SIDE))
+    cached = getattr(env, "_coarse", None)
+    if cached is None or cached[0] != k:
+        cached = (k, Environment(t.decimated(k), env.workspace, env.clearance, env.ramp))
+        object.__setattr__(env, "_coarse", cached)
+    return cached[1]
+
+
+def corridor_environment(env: Environment, paths: list[Any], margin: float | None = None
+                         ) -> Environment:
+    """The full-resolution environment cropped to the corridor of ``paths`` (their box
+    plus ``margin``, default max(2 km-equivalent of 2.5 % of the workspace, 20 cells))."""
+    if not is_large(env):
+        return env
+    t = env.terrain
+    pts = np.vstack([p.sample(256) for p in paths])
+    lo, hi = pts.min(axis=0), pts.max(axis=0)
+    m = margin if margin is not None else max(0.025 * float(env.workspace.span[:2].max()),
+                                              20.0 * t.cell, 0.1 * float(np.linalg.norm(
+                                                  hi[:2] - lo[:2])))
+    wlo, whi = env.workspace.lo, env.workspace.hi
+    box_lo = np.maximum(lo[:2] - m, wlo[:2])
+    box_hi = np.minimum(hi[:2] + m, whi[:2])
+    ws = Workspace((box_lo[0], box_lo[1], wlo[2]), (box_hi[0], box_hi[1], whi[2]))
+    return Environment(t.cropped((box_lo[0], box_lo[1], box_hi[0], box_hi[1])), ws,
+                       env.clearance, env.ramp)
+
+
+def recheck(env: Environment, result: Any) -> Any:
+    """``result`` (a LegPlan or RefineResult) with its report from the dense check on the
+    full grid ``env`` (the only verdict)."""
+    rep = check(env, result.path)
+    return replace(result, report=rep)
