@@ -5,10 +5,10 @@ spanning tens of km holds ~10^7), planning as on a small grid costs minutes: the
 every leg at 4 points per feature (two cells), and CasADi builds the derivatives of a spline
 with 10^7 coefficients. So:
 
-* the PSO plans on a decimated grid (:meth:`trajopt.Heightmap.decimated`: every k-th node,
-  holding the block maximum, an upper envelope), with k chosen so that the coarse grid has
-  at most :data:`COARSE_SIDE` nodes along its longer side; its path is then judged by the
-  dense check on the full grid;
+* the PSO plans on a decimated grid (:meth:`trajopt.Heightmap.decimated`: every k-th node),
+  with k chosen so that the coarse grid has at most :data:`COARSE_SIDE` nodes along its
+  longer side; its path is then judged by the dense check on the full grid (the refinement
+  repairs what the coarse grid did not see);
 * the refiner works on the full-resolution grid cropped to the leg's corridor (the seeds'
   box plus a margin, :meth:`trajopt.Heightmap.cropped`); the workspace of the corridor bounds
   the control points, so the path stays where the cropped surface is the full one. The
@@ -56,15 +56,14 @@ def pso_environment(env: Environment) -> Environment:
 def corridor_environment(env: Environment, paths: list[Any], margin: float | None = None
                          ) -> Environment:
     """The full-resolution environment cropped to the corridor of ``paths`` (their box
-    plus ``margin``, default max(2 km-equivalent of 2.5 % of the workspace, 20 cells))."""
+    plus ``margin``, default max(20 cells, 5 % of the box's diagonal))."""
     if not is_large(env):
         return env
     t = env.terrain
     pts = np.vstack([p.sample(256) for p in paths])
     lo, hi = pts.min(axis=0), pts.max(axis=0)
-    m = margin if margin is not None else max(0.025 * float(env.workspace.span[:2].max()),
-                                              20.0 * t.cell, 0.1 * float(np.linalg.norm(
-                                                  hi[:2] - lo[:2])))
+    m = margin if margin is not None else max(20.0 * t.cell, 0.05 * float(np.linalg.norm(
+        hi[:2] - lo[:2])))
     wlo, whi = env.workspace.lo, env.workspace.hi
     box_lo = np.maximum(lo[:2] - m, wlo[:2])
     box_hi = np.minimum(hi[:2] + m, whi[:2])

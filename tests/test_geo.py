@@ -448,8 +448,8 @@ def test_decimated_grid_is_an_envelope_and_crop_keeps_the_surface():
     rng = np.random.default_rng(5)
     x, y = np.arange(0.0, 400.0, 4.0), np.arange(0.0, 300.0, 4.0)
     hm = Heightmap(x, y, rng.normal(0, 5, (len(y), len(x))).cumsum(axis=1))
-    c = hm.decimated(5)
-    assert len(c.x) <= len(x) // 5 + 2 and c.x[-1] == x[-1]
+    c = hm.decimated(5, envelope=True)
+    assert len(c.x) == len(x[::5]) and np.allclose(np.diff(c.x), 20.0)
     # every coarse node holds the block maximum around it: never below the fine ground there
     assert np.all(c.heights >= hm.height(*np.meshgrid(c.x, c.y)) - 1e-9)
     box = (100.0, 80.0, 260.0, 200.0)

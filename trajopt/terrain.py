@@ -318,19 +318,22 @@ class Heightmap:
         (docs/real-terrain.md); the interpolant cannot hold a feature narrower than a cell."""
         return 0.25 * self.cell
 
-    def decimated(self, k: int) -> Heightmap:
-        """A coarser grid for planning (coarse-to-fine): every k-th node, each holding the
-        highest height within k/2 nodes of it (a block maximum, so the coarse ground is an
-        upper envelope of the fine one, up to the interpolant's overshoot). No file reference:
-        it is a working copy, never written."""
+    def decimated(self, k: int, envelope: bool = False) -> Heightmap:
+        """A coarser grid for planning (coarse-to-fine): every k-th node from the first, its
+        height as it is, or with ``envelope`` the highest height within k/2 nodes of it (a
+        block maximum: an upper envelope of the fine ground, up to the interpolant's
+        overshoot; it can lift the ground above an endpoint that sits on it). No file
+        reference: a working copy, never written."""
         from scipy.ndimage import maximum_filter
 
         k = int(k)
         if k <= 1:
             return self
-        z = maximum_filter(self.heights, size=k + 1, mode="nearest")
-        xi = np.unique(np.r_[np.arange(0, len(self.x), k), len(self.x) - 1])
-        yi = np.unique(np.r_[np.arange(0, len(self.y), k), len(self.y) - 1])
+        z = maximum_filter(self.heights, size=k + 1, mode="nearest") if envelope else (
+            self.heights)
+        # a uniform coarse grid (it may end up to k - 1 nodes short of the fine grid's last
+        # node: beyond it, heights are clamped as outside any grid)
+        xi, yi = np.arange(0, len(self.x), k), np.arange(0, len(self.y), k)
         return Heightmap(self.x[xi], self.y[yi], z[np.ix_(yi, xi)], frame=self.frame)
 
     def cropped(self, box: Sequence[float], pad: int = 8) -> Heightmap:
