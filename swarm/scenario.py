@@ -10,10 +10,13 @@ The file format is the contract of DESIGN.md (TOML; JSON with the same keys also
                  hills = [{ center = [25, 45], height = 67, spread = [7, 8] }, ...]
                  # or kind = "heightmap" with x = [...], y = [...], heights = [[...], ...]
                  # (heights[j][i] at (x[i], y[j])), or kind = "geotiff" with
-                 # file = "dem.tif" (relative to the scenario file; needs rasterio),
-                 # optional band = 1, nodata = "fill" | "error"
-    [start]      position = [0, 0, 0]
+                 # file = "dem.tif" (relative to the scenario file), optional band = 1,
+                 # nodata = "fill" | "error", nodata_value, cell; a DEM with a CRS is warped
+                 # into metres east/north of an origin and [workspace] becomes optional
+                 # (docs/real-terrain.md, swarm/georef.py)
+    [start]      position = [0, 0, 0]    # or latlon = [lat, lon] + agl = metres (georeferenced)
     [[fires]]    name = "F1"  position = [44, 59, 30]  hill = 0   # hill optional
+                 # or latlon/agl; optional perimeter_latlon | perimeter | area, severity
     [planner]    clearance = 0.5   # optional, and the other PlannerSettings keys
     [geo]        origin = [lat, lon, alt]   # optional: WGS84 degrees and metres of (0, 0, 0)
 

@@ -245,6 +245,12 @@ def test_no_crs_is_refused_unless_units_are_stated(tmp_path):
     p.write_text('units = "px"\n' + base + "[workspace]\nlower = [0, 0, 0]\nupper = [19, 19, 30]\n")
     sc = swarm.load_scenario(p)
     assert sc.frame is None and sc.terrain.x[0] == 0.0
+    d = sc.to_dict()  # a reference to the file, read back the same
+    assert d["terrain"]["kind"] == "geotiff" and "heights" not in d["terrain"]
+    np.testing.assert_array_equal(swarm.load_scenario(d).terrain.heights, sc.terrain.heights)
+    from trajopt import terrain_from_dict
+
+    np.testing.assert_array_equal(terrain_from_dict(d["terrain"]).heights, sc.terrain.heights)
     p.write_text('units = "px"\n' + base.replace("position = [10, 10, 6]",
                                                   "latlon = [46.5, 7.5]"))
     with pytest.raises(swarm.ScenarioError, match=r"fires\[0\].latlon: needs a georeference"):

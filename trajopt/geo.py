@@ -351,6 +351,16 @@ def load_dem(path: str | FilePath, frame: LocalFrame, box: Sequence[float],
 
 def dem_from_dict(d: Mapping[str, Any]):
     """Reload a DEM heightmap from the reference ``Heightmap.to_dict`` wrote."""
+    if "file" in d and "origin" not in d:  # a raster without CRS, read as it is
+        from .terrain import Heightmap
+
+        digest = sha256_of(d["file"])
+        if d.get("sha256") not in (None, digest):
+            raise GeoError(f"terrain.sha256: {FilePath(d['file']).name} has changed")
+        hm = Heightmap.from_geotiff(d["file"], int(d.get("band", 1)),
+                                    str(d.get("nodata", "fill")),
+                                    nodata_value=d.get("nodata_value"))
+        return Heightmap(hm.x, hm.y, hm.heights, source=dict(d))
     for k in ("file", "origin", "bounds"):
         if k not in d:
             raise GeoError(f"terrain.{k}: a geotiff reference needs it")
