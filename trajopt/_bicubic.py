@@ -17,121 +17,120 @@ from __future__ import annotations
 
 import numpy as np
 
-try:  # pragma: no cover - depends on the environment
-    import numba
+import importlib.util
 
-    HAVE_NUMBA = True
-except ImportError:  # pragma: no cover
-    numba = None
-    HAVE_NUMBA = False
+#: numba is there (imported and compiled on the first evaluation, cached on disk).
+HAVE_NUMBA = importlib.util.find_spec("numba") is not None
 
 __all__ = ["HAVE_NUMBA", "bicubic_eval"]
 
 
-def _kernels():
-    nb = numba
+def span(t, n, x):
+    # the index i with t[i] <= x < t[i + 1], among i in 3 .. n - 1 (n = len(t) - 4)
+    if x >= t[n]:
+        return n - 1
+    lo, hi = 3, n
+    while hi - lo > 1:
+        mid = (lo + hi) // 2
+        if x < t[mid]:
+            hi = mid
+        else:
+            lo = mid
+    return lo
 
-    @nb.njit(cache=True, inline="always")
-    def span(t, n, x):
-        # the index i with t[i] <= x < t[i + 1], among i in 3 .. n - 1 (n = len(t) - 4)
-        if x >= t[n]:
-            return n - 1
-        lo, hi = 3, n
-        while hi - lo > 1:
-            mid = (lo + hi) // 2
-            if x < t[mid]:
-                hi = mid
+def basis(t, i, u):
+    # cubic basis N0..N3 of span i and their derivatives (A2.2 unrolled; A2.3)
+    left1 = u - t[i]
+    left2 = u - t[i - 1]
+    left3 = u - t[i - 2]
+    right1 = t[i + 1] - u
+    right2 = t[i + 2] - u
+    right3 = t[i + 3] - u
+    # degree 1
+    tmp = 1.0 / (right1 + left1)
+    n0 = right1 * tmp
+    n1 = left1 * tmp
+    # degree 2
+    tmp = n0 / (right1 + left2)
+    m0 = right1 * tmp
+    saved = left2 * tmp
+    tmp = n1 / (right2 + left1)
+    m1 = saved + right2 * tmp
+    m2 = left1 * tmp
+    # degree 3
+    tmp = m0 / (right1 + left3)
+    b0 = right1 * tmp
+    saved = left3 * tmp
+    tmp = m1 / (right2 + left2)
+    b1 = saved + right2 * tmp
+    saved = left2 * tmp
+    tmp = m2 / (right3 + left1)
+    b2 = saved + right3 * tmp
+    b3 = left1 * tmp
+    # derivatives: N'_{k,3} = 3 (N_{k,2} / (t_{k+3} - t_k) - N_{k+1,2} / (t_{k+4} - t_{k+1}))
+    e0 = m0 / (t[i + 1] - t[i - 2])
+    e1 = m1 / (t[i + 2] - t[i - 1])
+    e2 = m2 / (t[i + 3] - t[i])
+    return b0, b1, b2, b3, -3.0 * e0, 3.0 * (e0 - e1), 3.0 * (e1 - e2), 3.0 * e2
+
+def ev(tx, ty, c, x, y, out, dx, dy, want):
+    nx = len(tx) - 4
+    ny = len(ty) - 4
+    for p in range(len(x)):
+        i = span(tx, nx, x[p])
+        j = span(ty, ny, y[p])
+        bx0, bx1, bx2, bx3, dx0, dx1, dx2, dx3 = basis(tx, i, x[p])
+        by0, by1, by2, by3, dy0, dy1, dy2, dy3 = basis(ty, j, y[p])
+        z = 0.0
+        gx = 0.0
+        gy = 0.0
+        for a in range(4):
+            row = (i - 3 + a) * ny + (j - 3)
+            c0, c1, c2, c3 = c[row], c[row + 1], c[row + 2], c[row + 3]
+            s = by0 * c0 + by1 * c1 + by2 * c2 + by3 * c3
+            if a == 0:
+                wa, da = bx0, dx0
+            elif a == 1:
+                wa, da = bx1, dx1
+            elif a == 2:
+                wa, da = bx2, dx2
             else:
-                lo = mid
-        return lo
-
-    @nb.njit(cache=True, inline="always")
-    def basis(t, i, u):
-        # cubic basis N0..N3 of span i and their derivatives (A2.2 unrolled; A2.3)
-        left1 = u - t[i]
-        left2 = u - t[i - 1]
-        left3 = u - t[i - 2]
-        right1 = t[i + 1] - u
-        right2 = t[i + 2] - u
-        right3 = t[i + 3] - u
-        # degree 1
-        tmp = 1.0 / (right1 + left1)
-        n0 = right1 * tmp
-        n1 = left1 * tmp
-        # degree 2
-        tmp = n0 / (right1 + left2)
-        m0 = right1 * tmp
-        saved = left2 * tmp
-        tmp = n1 / (right2 + left1)
-        m1 = saved + right2 * tmp
-        m2 = left1 * tmp
-        # degree 3
-        tmp = m0 / (right1 + left3)
-        b0 = right1 * tmp
-        saved = left3 * tmp
-        tmp = m1 / (right2 + left2)
-        b1 = saved + right2 * tmp
-        saved = left2 * tmp
-        tmp = m2 / (right3 + left1)
-        b2 = saved + right3 * tmp
-        b3 = left1 * tmp
-        # derivatives: N'_{k,3} = 3 (N_{k,2} / (t_{k+3} - t_k) - N_{k+1,2} / (t_{k+4} - t_{k+1}))
-        e0 = m0 / (t[i + 1] - t[i - 2])
-        e1 = m1 / (t[i + 2] - t[i - 1])
-        e2 = m2 / (t[i + 3] - t[i])
-        return b0, b1, b2, b3, -3.0 * e0, 3.0 * (e0 - e1), 3.0 * (e1 - e2), 3.0 * e2
-
-    @nb.njit(cache=True)
-    def ev(tx, ty, c, x, y, out, dx, dy, want):
-        nx = len(tx) - 4
-        ny = len(ty) - 4
-        for p in range(len(x)):
-            i = span(tx, nx, x[p])
-            j = span(ty, ny, y[p])
-            bx0, bx1, bx2, bx3, dx0, dx1, dx2, dx3 = basis(tx, i, x[p])
-            by0, by1, by2, by3, dy0, dy1, dy2, dy3 = basis(ty, j, y[p])
-            z = 0.0
-            gx = 0.0
-            gy = 0.0
-            for a in range(4):
-                row = (i - 3 + a) * ny + (j - 3)
-                c0, c1, c2, c3 = c[row], c[row + 1], c[row + 2], c[row + 3]
-                s = by0 * c0 + by1 * c1 + by2 * c2 + by3 * c3
-                if a == 0:
-                    wa, da = bx0, dx0
-                elif a == 1:
-                    wa, da = bx1, dx1
-                elif a == 2:
-                    wa, da = bx2, dx2
-                else:
-                    wa, da = bx3, dx3
-                z += wa * s
-                if want:
-                    gx += da * s
-                    gy += wa * (dy0 * c0 + dy1 * c1 + dy2 * c2 + dy3 * c3)
-            out[p] = z
+                wa, da = bx3, dx3
+            z += wa * s
             if want:
-                dx[p] = gx
-                dy[p] = gy
+                gx += da * s
+                gy += wa * (dy0 * c0 + dy1 * c1 + dy2 * c2 + dy3 * c3)
+        out[p] = z
+        if want:
+            dx[p] = gx
+            dy[p] = gy
 
-    return ev
+
+_COMPILED = False
 
 
-_EV = None
+def _compile() -> None:
+    """Compile the kernels with numba (module-level functions, so its disk cache works)."""
+    global span, basis, ev, _COMPILED
+    import numba
+
+    span = numba.njit(cache=True, inline="always")(span)
+    basis = numba.njit(cache=True, inline="always")(basis)
+    ev = numba.njit(cache=True)(ev)
+    _COMPILED = True
 
 
 def bicubic_eval(tck, x: np.ndarray, y: np.ndarray, gradient: bool = False):
     """The spline ``tck = (tx, ty, c)`` at flat float64 ``x, y`` (already clamped):
     values ``(n,)``, or ``(values, d/dx, d/dy)`` with ``gradient=True``."""
-    global _EV
-    if _EV is None:
-        _EV = _kernels()
+    if not _COMPILED:
+        _compile()
     tx, ty, c = tck
     n = len(x)
     out = np.empty(n)
     if gradient:
         dx, dy = np.empty(n), np.empty(n)
-        _EV(tx, ty, c, x, y, out, dx, dy, True)
+        ev(tx, ty, c, x, y, out, dx, dy, True)
         return out, dx, dy
-    _EV(tx, ty, c, x, y, out, out, out, False)
+    ev(tx, ty, c, x, y, out, out, out, False)
     return out
