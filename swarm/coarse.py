@@ -9,10 +9,11 @@ with 10^7 coefficients. So:
   with k chosen so that the coarse grid has at most :data:`COARSE_SIDE` nodes along its
   longer side; its path is then judged by the dense check on the full grid (the refinement
   repairs what the coarse grid did not see);
-* the refiner works on the full-resolution grid cropped to the leg's corridor (the seeds'
-  box plus a margin, :meth:`trajopt.Heightmap.cropped`); the workspace of the corridor bounds
-  the control points, so the path stays where the cropped surface is the full one. The
-  verdict is again the dense check on the full grid.
+* the refiner works on the full-resolution grid cropped to the leg's corridor (the PSO
+  path's box plus a margin, :meth:`trajopt.Heightmap.cropped`), from the PSO's best path
+  only; the workspace of the corridor bounds the control points, so the path stays where
+  the cropped surface is the full one. The verdict is again the dense check on the full
+  grid.
 """
 
 from __future__ import annotations

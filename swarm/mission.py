@@ -270,9 +270,11 @@ def plan_mission(
             plan = coarse.recheck(env, plan)
         leg = Leg(src, dst, tuple(map(float, a)), tuple(map(float, b)), plan)
         if refiner is not None and coarse.is_large(env):
-            cenv = coarse.corridor_environment(env, plan.seeds(pso_seeds))
+            # one start (the PSO's best path): each NLP in a corridor of ~10^6 nodes costs
+            # 5-15 s here; the other starts never won on the measured tile
+            cenv = coarse.corridor_environment(env, plan.seeds(1))
             leg = _refine(leg, make_refiner(method, cenv, **(refine_options or {})), cenv,
-                          a, b, refine_starts, pso_seeds)
+                          a, b, refine_starts, 1)
             leg = replace(leg, refined=coarse.recheck(env, leg.refined))
         elif refiner is not None:
             leg = _refine(leg, refiner, env, a, b, refine_starts, pso_seeds)
