@@ -178,6 +178,10 @@ def load_dem_scenario(v: Any, d: Mapping[str, Any], base_dir: str | FilePath | N
         raise _err(v, e) from None
     foot = dem.footprint(frame)
     tol = 1e-6 * max(1.0, *map(abs, foot))
+    # a default box stays two cells inside the raster, so that the grid (one cell beyond the
+    # box) reads no cell outside it
+    c2 = 2.0 * (cell if cell is not None else dem.native_cell(frame))
+    inner = (foot[0] + c2, foot[1] + c2, foot[2] - c2, foot[3] - c2)
     # the box to read
     xy = []
     for (key, p), ll in zip(pts, lls):
@@ -198,13 +202,13 @@ def load_dem_scenario(v: Any, d: Mapping[str, Any], base_dir: str | FilePath | N
         box = (lo[0], lo[1], hi[0], hi[1])
     else:
         if not xy:
-            box = foot
+            box = inner
         else:
             a = np.array(xy, float)
             lo, hi = a.min(axis=0), a.max(axis=0)
             m = max(0.25 * float(np.linalg.norm(hi - lo)), MIN_MARGIN)
-            box = (max(lo[0] - m, foot[0]), max(lo[1] - m, foot[1]),
-                   min(hi[0] + m, foot[2]), min(hi[1] + m, foot[3]))
+            box = (max(lo[0] - m, min(inner[0], lo[0])), max(lo[1] - m, min(inner[1], lo[1])),
+                   min(hi[0] + m, max(inner[2], hi[0])), min(hi[1] + m, max(inner[3], hi[1])))
     if (box[0] < foot[0] - tol or box[1] < foot[1] - tol or box[2] > foot[2] + tol
             or box[3] > foot[3] + tol):
         raise v.fail("workspace", f"extends beyond the DEM {dem.name}: x, y must lie in "
