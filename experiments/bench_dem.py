@@ -192,12 +192,14 @@ def bench_tile(report=print) -> dict:
         wall = time.perf_counter() - t0
         rss = re.search(r"Maximum resident set size \(kbytes\): (\d+)", r.stderr)
         peak = int(rss.group(1)) / 1024 ** 2 if rss else float("nan")
+        cpu = sum(float(m) for m in re.findall(r"(?:User|System) time \(seconds\): ([\d.]+)",
+                                                 r.stderr)) or float("nan")
         mission = json.loads((out / "mission.json").read_text()) if r.returncode == 0 else {}
         size = (out / "mission.json").stat().st_size / 1e6 if mission else float("nan")
     report(f"\n== one SRTM tile: 3601 x 3601 cells (1\"), made in {t_make:.1f} s ==")
     report(" ".join(["$", "fireswarm", *cmd[3:]]))
-    report(f"exit {r.returncode}; {wall:.1f} s wall (target 30 s), peak memory {peak:.2f} GiB "
-           f"(target 2 GiB); mission.json {size:.2f} MB")
+    report(f"exit {r.returncode}; {wall:.1f} s wall (target 30 s), {cpu:.1f} s CPU (user + "
+           f"system), peak memory {peak:.2f} GiB (target 2 GiB); mission.json {size:.2f} MB")
     if mission:
         for leg in mission["legs"]:
             ref = leg.get("refined", {})
@@ -207,7 +209,8 @@ def bench_tile(report=print) -> dict:
         report(f"  planning {mission['time_s']:.1f} s of it; all clear: {mission['feasible']}")
     else:
         report(r.stderr[-2000:])
-    return {"exit": r.returncode, "wall_s": wall, "peak_gib": peak, "mission_mb": size,
+    return {"exit": r.returncode, "wall_s": wall, "cpu_s": cpu, "peak_gib": peak,
+            "mission_mb": size,
             "planning_s": mission.get("time_s"), "feasible": mission.get("feasible")}
 
 
