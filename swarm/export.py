@@ -250,22 +250,27 @@ def parse_origin(text: str | Sequence[float], key: str = "--origin"
 
 def to_geodetic(scenario: Scenario, points: ArrayLike,
                 origin: Sequence[float] | None = None) -> Array:
-    """Local ``points (..., 3)`` -> ``(..., 3)`` of (latitude deg, longitude deg, alt m AMSL),
-    about ``origin`` (default: the scenario's ``[geo] origin``)."""
-    import pymap3d
+    """Local ``points (..., 3)`` -> ``(..., 3)`` of (latitude deg, longitude deg, alt m AMSL).
 
-    if origin is None:
-        if scenario.geo_origin is None:
-            raise ExportError(f"origin: scenario {scenario.name!r} has no [geo] origin")
-        origin = scenario.geo_origin
+    Through the scenario's :class:`trajopt.geo.LocalFrame` (pyproj): a DEM's own frame (its
+    origin fixed; an ``origin`` that differs is refused), else the east-north-up frame of
+    ``origin`` or of the scenario's ``[geo] origin``."""
+    from trajopt.geo import GeoError
 
-    p = np.asarray(points, float) * scenario.scale
-    lat, lon, alt = pymap3d.enu2geodetic(p[..., 0], p[..., 1], p[..., 2], origin[0], origin[1],
-                                         origin[2])
-    out = np.stack([np.asarray(lat), np.asarray(lon), np.asarray(alt)], axis=-1)
+    from .georef import scenario_frame
+
+    try:
+        frame = scenario_frame(scenario, origin)
+    except GeoError as e:
+        raise ExportError(str(e)) from None
+    if frame is None:
+        raise ExportError(
+            f"scenario {scenario.name!r} has no [geo] origin: add `[geo] origin = [lat, lon, "
+            "alt]` to it or pass --origin LAT,LON,ALT")
+    out = frame.to_latlon(np.asarray(points, float) * scenario.scale)
     if not np.all(np.isfinite(out)):
         raise ExportError(f"origin: geodetic coordinates are not finite for origin "
-                          f"{list(origin)}")
+                          f"{list(frame.origin) if hasattr(frame, 'origin') else origin}")
     return out
 
 

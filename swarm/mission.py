@@ -138,17 +138,26 @@ class Leg:
             return r.path
         return self.pso.path
 
-    def to_dict(self, samples: bool = True) -> dict[str, Any]:
+    def to_dict(self, samples: bool = True, spacing: float | None = None) -> dict[str, Any]:
+        """``spacing``: the samples' spacing (a heightmap's quarter cell, via
+        :func:`trajopt.path.export_samples`); None keeps each path's own default."""
+        from trajopt.path import export_samples
+
+        own = samples and spacing is None
         d: dict[str, Any] = {
             "from": list(self.start),
             "to": list(self.end),
             "source": self.source,
             "target": self.target,
             "straight": self.straight,
-            "pso": self.pso.to_dict(samples),
+            "pso": self.pso.to_dict(own),
         }
+        if samples and not own:
+            d["pso"]["samples"] = export_samples(self.pso.path, spacing).tolist()
         if self.refined is not None:
-            d["refined"] = self.refined.to_dict(samples)
+            d["refined"] = self.refined.to_dict(own)
+            if samples and not own:
+                d["refined"]["samples"] = export_samples(self.refined.path, spacing).tolist()
             d["refined"]["start"] = self.refined_from
             d["refined"]["attempts"] = [
                 {"start": name, "status": r.status, "success": r.success, "length": r.length,
@@ -206,10 +215,16 @@ class MissionResult:
         """Every leg's :meth:`Leg.flown_path`, judged again on this mission's scenario."""
         env = self.scenario.environment
         return [leg.flown_path(env) for leg in self.legs]
+    not_assessed: str | None = None  # why the fires could not be assessed (a DEM fire
+    # without outline): mission.json then marks every fire "assessed": false
+
 
     @property
     def fires(self) -> list[dict[str, Any]]:
         """``mission.json``'s ``fires`` list: A_f, S_f, F, probability, both UAV counts."""
+        if self.table is None and self.not_assessed is not None:
+            return [{"name": f.name, "assessed": False, "reason": self.not_assessed}
+                    for f in self.scenario.fires]
         return [] if self.table is None else self.table.to_dict()
 
     @property
@@ -226,9 +241,11 @@ class MissionResult:
     def to_dict(self, samples: bool = True) -> dict[str, Any]:
         """``mission.json`` (``docs/mission-json.md``: scenario, seed, legs, fires, uavs) plus
         settings."""
+        frame = self.scenario.frame
         d = {
             "schema": SCHEMA,
             "scenario": self.scenario.to_dict(),
+            **({} if frame is None else {"geo": frame.to_dict()}),
             "seed": self.seed,
             "preset": self.preset,
             "refine": self.refine,
@@ -237,7 +254,8 @@ class MissionResult:
             "feasible": self.feasible,
             "length": self.length,
             "time_s": self.time_s,
-            "legs": [leg.to_dict(samples) for leg in self.legs],
+            "legs": [leg.to_dict(samples, getattr(self.scenario.terrain, "check_spacing", None))
+                     for leg in self.legs],
             "fires": self.fires,
         }
         if any(leg.trajectory is not None for leg in self.legs):
@@ -304,6 +322,10 @@ def _refine(leg: Leg, refiner: Any, env: Any, a: np.ndarray, b: np.ndarray,
                 # seeds only when clear, for the same reason as the lines below
                 if i == 0 or check(env, seed).feasible:
                     attempts.append(("pso" if i == 0 else f"pso#{i}", _solve(refiner, seed)))
+        elif _dem(env) and any(r.report.feasible for _, r in attempts):
+            # on a heightmap the lifted lines are the fallback for a leg whose PSO seeds
+            # did not refine clear: each costs a full NLP on rough ground (docs/real-terrain.md)
+            continue
         else:
             for off in LINE_OFFSETS:
                 line = lifted_line(env, a, b, refiner.n_points, lateral=off)
@@ -320,6 +342,10 @@ def _refine(leg: Leg, refiner: Any, env: Any, a: np.ndarray, b: np.ndarray,
             k = i
     return replace(leg, refined=attempts[k][1], refined_from=attempts[k][0],
                    attempts=tuple(attempts))
+
+
+def _dem(env: Any) -> bool:
+    return hasattr(env.terrain, "cell")
 
 
 def planning_environment(scenario: Scenario, tracking_margin: bool = True):
@@ -345,6 +371,8 @@ def _timed(leg: Leg, scenario: Scenario) -> Leg:
     if not traj.solver.success:
         log.warning("leg %s -> %s: %s", leg.source, leg.target, traj.solver.message)
     return replace(leg, trajectory=traj, limits=traj.check(scenario.vehicle))
+
+
 def _leg_summary(leg: Leg, i: int, n: int, method: str) -> str:
     """One line on a planned leg, for the log and the command's progress."""
     p = leg.pso
@@ -431,18 +459,39 @@ def plan_mission(
                              f"got {refine_starts!r}")
     # Eqs. 12, 14-16 at every fire: assessment, probability, both allocations (first: an
     # assessment that cannot be allocated is an input error, found before the planning)
-    table = fire_table(scenario, int(n_uavs), min_per_fire)
-    if not (table.proportional.success and table.milp.success):
+    table, not_assessed = None, None
+    dem_fires = [f.name for f in scenario.fires if getattr(scenario.terrain, "frame", None)
+                 is not None and not any(getattr(f, k, None) is not None
+                                         for k in ("perimeter", "perimeter_latlon", "area"))]
+    if dem_fires:  # a DEM fire without outline: planned, but not assessed (never a height sum)
+        not_assessed = (f"fires {', '.join(dem_fires)} on a georeferenced DEM have no outline: "
+                        "give them `perimeter_latlon`, `perimeter` or `area` "
+                        "(docs/real-terrain.md)")
+        log.warning("fires not assessed: %s", not_assessed)
+    else:
+        table = fire_table(scenario, int(n_uavs), min_per_fire)
+    if table is not None and not (table.proportional.success and table.milp.success):
         log.warning("allocation: %s / %s", table.proportional.message, table.milp.message)
     if progress is not None:
         progress(f"assessed {len(scenario.fires)} fires, allocated {int(n_uavs)} UAVs")
+    from . import coarse  # large DEMs: PSO on a decimated grid, refinement in a corridor
+
     legs = []
     n_legs = len(seq) - 1
     for (src, a), (dst, b), rng in zip(seq[:-1], seq[1:], rngs):
-        plan = plan_leg(env, a, b, prm_name, n_waypoints=pl.waypoints, samples=pl.samples,
-                        seed=rng, **overrides)
+        plan = plan_leg(coarse.pso_environment(env), a, b, prm_name, n_waypoints=pl.waypoints,
+                        samples=pl.samples, seed=rng, **overrides)
+        if coarse.is_large(env):
+            plan = coarse.recheck(env, plan)
         leg = Leg(src, dst, tuple(map(float, a)), tuple(map(float, b)), plan)
-        if refiner is not None:
+        if refiner is not None and coarse.is_large(env):
+            # one start (the PSO's best path): each NLP in a corridor of ~10^6 nodes costs
+            # 5-15 s here; the other starts never won on the measured tile
+            cenv = coarse.corridor_environment(env, plan.seeds(1))
+            leg = _refine(leg, make_refiner(method, cenv, **(refine_options or {})), cenv,
+                          a, b, refine_starts, 1)
+            leg = replace(leg, refined=coarse.recheck(env, leg.refined))
+        elif refiner is not None:
             leg = _refine(leg, refiner, env, a, b, refine_starts, pso_seeds)
         if timing:
             leg = _timed(leg, scenario)
@@ -452,4 +501,5 @@ def plan_mission(
         if progress is not None:
             progress(msg)
     return MissionResult(scenario, int(seed), tuple(legs), table, int(n_uavs), prm_name, method,
-                         time.perf_counter() - t0, env.clearance, min_per_fire=int(min_per_fire))
+                         time.perf_counter() - t0, env.clearance, min_per_fire=int(min_per_fire),
+                         not_assessed=not_assessed)
