@@ -304,6 +304,7 @@ def test_assignment_property_every_uav_once_counts_are_targets(u, f, seed):
     assert a.success and sum(a.counts) == u and a.counts == a.targets
 
 
+@pytest.mark.filterwarnings("ignore:overflow encountered:RuntimeWarning")
 def test_fire_table_names_the_fire_whose_control_is_not_finite():
     # issue 8: "control: values must be finite, got nan" named no fire (and came after the
     # planning); a scenario built past the loader's bounds overflows A_f
