@@ -22,7 +22,7 @@ import signal
 import threading
 from collections.abc import Iterator
 
-__all__ = ["sigint_deferred"]
+__all__ = ["sigint_deferred", "deferring_solves"]
 
 
 @contextlib.contextmanager
@@ -52,3 +52,19 @@ def sigint_deferred() -> Iterator[None]:
         signal.signal(signal.SIGINT, previous)
     if hits:
         raise KeyboardInterrupt
+
+
+class deferring_solves:  # noqa: N801 - a thin wrapper, named for what it does
+    """``refiner`` with every ``solve(...)`` call run inside :func:`sigint_deferred`; all
+    other attributes are the refiner's own. The mission wraps its refiner in it once, so
+    whichever code drives the solves, a Ctrl-C during one is raised after it."""
+
+    def __init__(self, refiner: object) -> None:
+        self._refiner = refiner
+
+    def solve(self, *args: object, **kwargs: object) -> object:
+        with sigint_deferred():
+            return self._refiner.solve(*args, **kwargs)  # type: ignore[attr-defined]
+
+    def __getattr__(self, name: str) -> object:
+        return getattr(self._refiner, name)

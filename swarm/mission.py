@@ -24,7 +24,7 @@ from typing import Any
 import numpy as np
 
 from .allocation import fire_table
-from .interrupt import sigint_deferred
+from .interrupt import deferring_solves
 from .planner import LegPlan, plan_leg
 from .scenario import Scenario
 
@@ -174,13 +174,6 @@ def write_atomic(target: str | FilePath, text: str) -> FilePath:
     return target
 
 
-def _solve(refiner: Any, seed: Any) -> Any:
-    # IPOPT swallows a Ctrl-C during its solve; hold SIGINT back and raise it after
-    # (swarm.interrupt)
-    with sigint_deferred():
-        return refiner.solve(seed)
-
-
 def _refine(leg: Leg, refiner: Any, env: Any, a: np.ndarray, b: np.ndarray,
             starts: tuple[str, ...], pso_seeds: int) -> Leg:
     from trajopt import check
@@ -193,7 +186,7 @@ def _refine(leg: Leg, refiner: Any, env: Any, a: np.ndarray, b: np.ndarray,
                 # the best path is refined even if not clear (a repair attempt); further
                 # seeds only when clear, for the same reason as the lines below
                 if i == 0 or check(env, seed).feasible:
-                    attempts.append(("pso" if i == 0 else f"pso#{i}", _solve(refiner, seed)))
+                    attempts.append(("pso" if i == 0 else f"pso#{i}", refiner.solve(seed)))
         else:
             for off in LINE_OFFSETS:
                 line = lifted_line(env, a, b, refiner.n_points, lateral=off)
@@ -201,7 +194,7 @@ def _refine(leg: Leg, refiner: Any, env: Any, a: np.ndarray, b: np.ndarray,
                 # IPOPT from it grinds to its iteration limit (measured: minutes on a
                 # 31-peak wall), and the PSO seeds are what finds the way round
                 if check(env, line).feasible:
-                    attempts.append((f"line{off:+.2f}", _solve(refiner, line)))
+                    attempts.append((f"line{off:+.2f}", refiner.solve(line)))
     k = 0  # the PSO-seeded result, unless another start is clear and shorter by > 1e-7
     for i, (_, r) in enumerate(attempts):
         best = attempts[k][1]
@@ -283,7 +276,8 @@ def plan_mission(
     if method != "none":
         from trajopt.refine import make_refiner
 
-        refiner = make_refiner(method, env, **(refine_options or {}))
+        # a Ctrl-C during a solve is raised after it, not swallowed by IPOPT (swarm.interrupt)
+        refiner = deferring_solves(make_refiner(method, env, **(refine_options or {})))
         bad = [s for s in refine_starts if s not in REFINE_STARTS]
         if bad or not refine_starts or refine_starts[0] != "pso":
             raise ValueError(f"refine_starts: need 'pso' first, then any of {REFINE_STARTS}, "

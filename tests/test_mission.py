@@ -228,3 +228,22 @@ def test_an_ignored_sigint_stays_ignored():
         assert signal.getsignal(signal.SIGINT) is signal.SIG_IGN
     finally:
         signal.signal(signal.SIGINT, old)
+
+
+def test_the_missions_refiner_defers_sigint_around_each_solve():
+    import os
+    import signal
+
+    from swarm.interrupt import deferring_solves
+
+    class Slow:
+        n_points = 24
+
+        def solve(self, seed):
+            os.kill(os.getpid(), signal.SIGINT)  # arrives during the solve ...
+            return seed * 2  # ... which still finishes
+
+    r = deferring_solves(Slow())
+    assert r.n_points == 24
+    with pytest.raises(KeyboardInterrupt):
+        r.solve(3)
