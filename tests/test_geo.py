@@ -14,7 +14,7 @@ from rasterio.transform import Affine, from_origin  # noqa: E402
 from rasterio.warp import Resampling, calculate_default_transform, reproject  # noqa: E402
 
 import swarm  # noqa: E402
-from swarm.export import route_from_mission, to_geodetic  # noqa: E402
+from swarm.export import mission_route, to_geodetic  # noqa: E402
 from swarm.fire import FireError, assess  # noqa: E402
 from swarm.mission import plan_mission  # noqa: E402
 from trajopt import Heightmap, check  # noqa: E402
@@ -190,9 +190,10 @@ def test_exported_fire_waypoints_land_on_the_given_latlon(tmp_path):
     m = plan_mission(sc, seed=0, refine="none")
     d = json.loads(m.to_json())
     assert d["geo"]["origin"] == [LAT0, LON0, 0.0] and "aeqd" in d["geo"]["crs"]
-    route = route_from_mission(d)  # no origin given: the DEM's frame
-    pts, tags = route.waypoints()
-    got = to_geodetic(route.scenario, pts[[tags.index(f"F{i + 1}") for i in range(2)]])
+    route = mission_route(d)  # no origin given: the DEM's frame
+    ends = {leg.name: leg.waypoints[-1] for leg in route.legs}
+    pts = np.array([ends[f"F{i + 1}"] for i in range(2)])
+    got = to_geodetic(route.scenario, pts)
     for (la, lo), g in zip(FIRES, got):
         assert _dist_m(la, lo, g[0], g[1]) < 5.0
         ground = float(sc.terrain.height(*sc.frame.from_latlon(la, lo)[:2]))
