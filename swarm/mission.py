@@ -192,6 +192,14 @@ def _refine(leg: Leg, refiner: Any, env: Any, a: np.ndarray, b: np.ndarray,
     from trajopt.refine import lifted_line
 
     attempts = []
+    if getattr(env, "envelope", None) is not None:
+        # a fixed wing: the straight chord keeps any turn and climb limit, so the NLP starts
+        # inside the envelope and only has to lift the path clear (measured: from the
+        # lifted lines, which climb steeply, IPOPT often ends at its iteration limit)
+        from trajopt.path import Path
+
+        chord = Path.straight(a, b, refiner.n_points - 2, kind="bspline")
+        attempts.append(("straight", refiner.solve(chord)))
     for name in starts:
         if name == "pso":
             for i, seed in enumerate(leg.pso.seeds(pso_seeds)):
@@ -221,15 +229,19 @@ def planning_environment(scenario: Scenario, tracking_margin: bool = True):
     """The environment legs are planned in: the scenario's, with the clearance raised by the
     vehicle's ``tracking_margin`` (metres, / ``scale`` in units) when ``tracking_margin``, so
     that the flown vehicle, off the plan by up to that much, still keeps the nominal
-    clearance. The ramp at the endpoints follows the scenario's ``clearance_ramp`` rule."""
+    clearance. The ramp at the endpoints follows the scenario's ``clearance_ramp`` rule.
+    A fixed wing's turn radius and climb angle come with it (:mod:`trajopt.envelope`): the
+    NLP refinement keeps them and the dense check reports them."""
+    from trajopt.envelope import FlightEnvelope
     from trajopt.environment import Environment
 
     env = scenario.environment
     extra = scenario.vehicle.tracking_margin / scenario.scale if tracking_margin else 0.0
-    if extra == 0.0:
+    envelope = FlightEnvelope.from_vehicle(scenario.vehicle, scenario.scale)
+    if extra == 0.0 and envelope is None:
         return env
-    return Environment(env.terrain, env.workspace, env.clearance + extra,
-                       scenario.planner.clearance_ramp)
+    ramp = scenario.planner.clearance_ramp if extra else env.ramp
+    return Environment(env.terrain, env.workspace, env.clearance + extra, ramp, envelope)
 
 
 def _timed(leg: Leg, scenario: Scenario) -> Leg:

@@ -31,6 +31,10 @@ CHECK_MIN_POINTS = 2000
 TOL = 1e-6
 
 
+_ENVELOPE_FIELDS = ("max_curvature", "max_climb_slope", "max_descent_slope",
+                    "n_turn_violations", "n_climb_violations")
+
+
 @dataclass(frozen=True)
 class FeasibilityReport:
     """Verdict of the dense check on one path.
@@ -42,6 +46,12 @@ class FeasibilityReport:
     ``where``           the sample (x, y, z) at which ``min_slack`` occurs;
     ``n_below_margin``  samples with ``z < Z + margin - tol``; ``n_under_terrain`` with ``z < Z``;
     ``n_out_of_bounds`` samples outside the workspace; ``max_bound_violation`` how far out.
+
+    With a fixed wing's envelope on the environment (:mod:`trajopt.envelope`) also:
+    ``max_curvature`` (1/units), ``max_climb_slope`` / ``max_descent_slope`` (tan of the
+    flight-path angle) measured on the samples, and ``n_turn_violations`` /
+    ``n_climb_violations``, the samples beyond the limits (any makes ``feasible`` False).
+    Without an envelope these are NaN and 0.
     """
 
     feasible: bool
@@ -53,10 +63,18 @@ class FeasibilityReport:
     n_under_terrain: int
     n_out_of_bounds: int
     max_bound_violation: float
+    max_curvature: float = float("nan")
+    max_climb_slope: float = float("nan")
+    max_descent_slope: float = float("nan")
+    n_turn_violations: int = 0
+    n_climb_violations: int = 0
 
     def to_dict(self) -> dict[str, Any]:
         d = dict(self.__dict__)
         d["where"] = list(self.where)
+        if not np.isfinite(self.max_curvature):  # no envelope: the fields say nothing
+            for k in _ENVELOPE_FIELDS:
+                d.pop(k)
         return d
 
     @classmethod
@@ -66,6 +84,12 @@ class FeasibilityReport:
     def summary(self) -> str:
         if self.feasible:
             return f"clear (min clearance {self.min_clearance:.3f})"
+        if self.n_turn_violations or self.n_climb_violations:
+            return (f"NOT flyable: {self.n_turn_violations} samples turn tighter than the "
+                    f"envelope (max curvature {self.max_curvature:.4g}), "
+                    f"{self.n_climb_violations} climb or sink too steeply (slopes "
+                    f"{self.max_climb_slope:.3f} / {self.max_descent_slope:.3f}); "
+                    f"{self.n_below_margin} samples below the margin")
         return (
             f"NOT clear: {self.n_below_margin} samples below the margin "
             f"({self.n_under_terrain} under the terrain), {self.n_out_of_bounds} out of bounds; "
@@ -111,8 +135,18 @@ def check_samples(
     n_below = int(((slack < -tol) | ~np.isfinite(slack)).sum())
     n_out = int((out > tol).sum())
     finite = bool(np.all(np.isfinite(p)) and np.all(np.isfinite(slack)))
+    extra: dict = {}
+    if getattr(env, "envelope", None) is not None and finite:
+        from .envelope import measure
+
+        er = measure(p, env.envelope)
+        extra = dict(max_curvature=er.max_curvature, max_climb_slope=er.max_climb_slope,
+                     max_descent_slope=er.max_descent_slope,
+                     n_turn_violations=er.n_turn_violations,
+                     n_climb_violations=er.n_climb_violations)
+    flyable = not extra or (extra["n_turn_violations"] == 0 and extra["n_climb_violations"] == 0)
     return FeasibilityReport(
-        feasible=bool(n_below == 0 and n_out == 0 and finite),
+        feasible=bool(n_below == 0 and n_out == 0 and finite and flyable),
         min_clearance=min_clear,
         min_slack=float(slack[i]),
         where=tuple(float(v) for v in p[i]),
@@ -121,6 +155,7 @@ def check_samples(
         n_under_terrain=int((above < -tol).sum()),
         n_out_of_bounds=n_out,
         max_bound_violation=float(out.max()),
+        **extra,
     )
 
 

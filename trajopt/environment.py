@@ -91,6 +91,9 @@ class Environment:
     workspace: Workspace = Workspace()
     clearance: float = 0.5
     ramp: float | None = None
+    #: a fixed wing's turn / climb limits (trajopt.envelope.FlightEnvelope) that refinement
+    #: keeps and the dense check reports; None (a multirotor) for none
+    envelope: Any = None
 
     def __post_init__(self) -> None:
         c = float(self.clearance)
@@ -140,7 +143,7 @@ class Environment:
         )
 
     def with_clearance(self, clearance: float, ramp: float | None = None) -> Environment:
-        return Environment(self.terrain, self.workspace, clearance, ramp)
+        return Environment(self.terrain, self.workspace, clearance, ramp, self.envelope)
 
 
 def as_point(p: Sequence[float] | Array, name: str = "point") -> Array:

@@ -156,6 +156,10 @@ class NLPRefiner(Refiner):
         margin = env.clearance * (w + (1.0 - w) * dist / env.ramp)
 
         g = z - ground - margin  # Eq. 7: z >= Z(x, y) + margin  (as g >= beta)
+        if env.envelope is not None:  # a fixed wing's turn and climb limits (trajopt.envelope)
+            from .envelope import casadi_constraints
+
+            g = ca.vertcat(g, casadi_constraints(P, self.n_points, disc.t, env.envelope))
         J = ca.sum1(ca.sum2(P * ca.mtimes(ca.DM(disc.Q), P)))  # energy, same minimiser as Eq. 4
 
         nlp = {"x": ca.vec(X), "p": ca.vertcat(a, b, w, s), "f": s * J, "g": g}
@@ -206,6 +210,8 @@ class NLPRefiner(Refiner):
         scale = 1.0 / max(chord2, 1e-6 * float(np.max(self.env.workspace.span)) ** 2)
         p = np.concatenate([a, b, w, [scale]])
         x0 = points[1:-1].ravel(order="F")
+        if self.env.envelope is not None:  # the envelope rows (3 per sample) are >= 0
+            beta = np.concatenate([beta, np.zeros(3 * disc.n_samples)])
         args = {"x0": x0, "p": p, "lbx": self._lbx, "ubx": self._ubx, "lbg": beta,
                 "ubg": np.inf}
         solver = built.solver
