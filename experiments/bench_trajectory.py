@@ -53,11 +53,17 @@ def _sample_minsnap(ms: Any, dt: float = 0.02) -> tuple[np.ndarray, np.ndarray, 
 
 def minsnap_at_limits(points_m: np.ndarray, vehicle: Any, iters: int = 10) -> dict[str, Any]:
     """rotorpy's MinSnap through ``points_m (W, 3)`` (metres): at ``v_avg = cruise`` and at the
-    largest ``v_avg`` that meets ``vehicle``'s limits by the finite-difference check."""
+    largest ``v_avg`` that meets ``vehicle``'s limits by the finite-difference check (its own
+    midpoint speed bound at ``max_speed``; a QP it cannot solve counts as not meeting them)."""
     cruise = vehicle.cruise_speed
 
     def evaluate(v_avg: float) -> dict[str, Any]:
-        ms = _minsnap(points_m, v_avg, cruise)
+        try:
+            ms = _minsnap(points_m, v_avg, vehicle.max_speed)
+        except (TypeError, ValueError, ArithmeticError):  # its QP found no solution
+            nan = float("nan")
+            return {"v_avg": v_avg, "duration": nan, "peak_accel": nan, "peak_speed": nan,
+                    "ok": False}
         t, x, a = _sample_minsnap(ms)
         rep = check_limits(t, x, vehicle, 1.0, speed=cruise)
         return {"v_avg": v_avg, "duration": float(t[-1]), "peak_accel": rep.max_accel,

@@ -137,8 +137,8 @@ class FlightResult:
         return {"name": self.name, "max_error_m": self.max_error, "rms_error_m": self.rms_error,
                 "min_height": self.min_height, "min_height_all": self.min_height_all,
                 "n_below": self.n_below, "min_slack": self.min_slack, "exit": self.exit,
-                "params": self.params, "controller": self.controller, "duration": float(self.t[-1]) if len(self.t) else 0.0,
-                "time_s": self.time_s}
+                "params": self.params, "controller": self.controller,
+                "duration": float(self.t[-1]) if len(self.t) else 0.0, "time_s": self.time_s}
 
 
 def _quad_params(name: str) -> dict[str, Any]:
