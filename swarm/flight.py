@@ -75,7 +75,10 @@ def _drag_compensated(qp: dict[str, Any]):
     a steady position error. This subclass adds the predicted drag at the measured state to
     the desired acceleration (model-based compensation, as Faessler et al. do); the
     controller law is otherwise rotorpy's own."""
-    from rotorpy.controllers.quadrotor_control import SE3Control
+    try:
+        from rotorpy.controllers.quadrotor_control import SE3Control
+    except ImportError as e:
+        raise _no_rotorpy(e) from None
     from scipy.spatial.transform import Rotation
 
     C = np.diag([qp["c_Dx"], qp["c_Dy"], qp["c_Dz"]])
@@ -142,14 +145,23 @@ class FlightResult:
 
 
 def _quad_params(name: str) -> dict[str, Any]:
-    if name == "hummingbird":
-        from rotorpy.vehicles.hummingbird_params import quad_params
-    elif name == "crazyflie":
-        from rotorpy.vehicles.crazyflie_params import quad_params
-    else:
+    if name not in ("hummingbird", "crazyflie"):
         raise ValueError(f"params: unknown rotorpy parameter set {name!r} "
                          f"(use {', '.join(PARAMETER_SETS)})")
+    try:
+        if name == "hummingbird":
+            from rotorpy.vehicles.hummingbird_params import quad_params
+        else:
+            from rotorpy.vehicles.crazyflie_params import quad_params
+    except ImportError as e:
+        raise _no_rotorpy(e) from None
     return dict(quad_params)
+
+
+def _no_rotorpy(e: ImportError) -> ImportError:
+    """The one-line error when the optional simulator is missing."""
+    return ImportError(f"swarm.flight needs rotorpy, which is not installed ({e}): "
+                       "pip install rotorpy, or the test extra: pip install -e '.[test]'")
 
 
 def fly(
@@ -175,11 +187,14 @@ def fly(
     :class:`FlightResult` for the touchdown zones of ``ground_zone`` metres). Positions are
     flown in metres (``trajectory.scale`` per unit).
     """
-    from rotorpy.controllers.quadrotor_control import SE3Control
-    from rotorpy.environments import Environment as RotorpyEnvironment
-    from rotorpy.vehicles.multirotor import Multirotor
-    from rotorpy.wind.default_winds import ConstantWind, NoWind
-    from rotorpy.world import World
+    try:
+        from rotorpy.controllers.quadrotor_control import SE3Control
+        from rotorpy.environments import Environment as RotorpyEnvironment
+        from rotorpy.vehicles.multirotor import Multirotor
+        from rotorpy.wind.default_winds import ConstantWind, NoWind
+        from rotorpy.world import World
+    except ImportError as e:
+        raise _no_rotorpy(e) from None
 
     qp = _quad_params(params)
     scale = trajectory.scale

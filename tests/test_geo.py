@@ -323,7 +323,7 @@ def test_dem_smaller_than_the_workspace_is_refused(tmp_path):
 
 def test_latlon_with_a_hand_given_origin_and_scale():
     d = swarm.load_scenario("yan2024").to_dict()
-    d["scale"] = 20.0
+    d["scale"], d["units"] = 20.0, "unit"
     d["geo"] = {"origin": [46.25, 7.1, 900.0]}
     f = LocalFrame((46.25, 7.1, 900.0), "enu")
     ll = f.to_latlon([20.0 * 40.0, 20.0 * 60.0, 0.0])
