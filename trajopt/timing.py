@@ -343,7 +343,7 @@ def _solve(spl: Any, L: float, un: Array, veh: Vehicle, vcap: float, f: float,
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")  # "solution may be inaccurate": in the status
-            prob.solve(solver="CLARABEL", **CLARABEL_OPTIONS)
+            prob.solve(solver="CLARABEL", warm_start=False, **CLARABEL_OPTIONS)
         status = str(prob.status)
         st = prob.solver_stats
         stats = (int(st.num_iters or 0), float(st.solve_time or 0.0))
