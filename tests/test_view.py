@@ -5,6 +5,7 @@ show a non-blank scene (pixel variance of the screenshot) and, for a georeferenc
 mission, a map tab."""
 
 import json
+import os
 from pathlib import Path
 
 import numpy as np
@@ -63,6 +64,8 @@ def expected_map_traces(m):
 @pytest.fixture(scope="module")
 def browser():
     if not Path(CHROMIUM).exists():
+        if os.environ.get("CI") == "true":  # .ci/run installs it: a CI run never skips
+            pytest.fail(f"chromium not installed at {CHROMIUM} under CI")
         pytest.skip(f"chromium not installed at {CHROMIUM} (CI installs it: apt-get install "
                     "chromium)")
     sync_api = pytest.importorskip("playwright.sync_api")
