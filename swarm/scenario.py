@@ -16,6 +16,8 @@ The file format is the contract of DESIGN.md (TOML; JSON with the same keys also
     [[fires]]    name = "F1"  position = [44, 59, 30]  hill = 0   # hill optional
     [planner]    clearance = 0.5   # optional, and the other PlannerSettings keys
     [geo]        origin = [lat, lon, alt]   # optional: WGS84 degrees and metres of (0, 0, 0)
+    [fleet]      size = 20  base = [[0, 0, 0]]  separation = 3.0  assess_time = 30.0
+                 # optional (docs/swarm.md); base_latlon = [[lat, lon], ...] instead of base
 
 Everything is validated when loaded; a bad file raises :class:`ScenarioError` (a
 ``ValueError``) whose one-line message names the key and the value.
@@ -44,6 +46,7 @@ else:  # pragma: no cover
 
 __all__ = [
     "Fire",
+    "Fleet",
     "PlannerSettings",
     "Scenario",
     "ScenarioError",
@@ -100,6 +103,47 @@ class PlannerSettings:
         return {k: v for k, v in self.__dict__.items() if v is not None}
 
 
+@dataclass(frozen=True)
+class Fleet:
+    """The ``[fleet]`` table (docs/swarm.md): the member UAVs that answer the fires.
+
+    ``size`` is the fleet allocated over the fires (the ``--uavs`` default; the locating UAV
+    flies besides them); ``base`` the points ``((x, y, z), ...)`` where members wait (empty:
+    the scenario's start); ``separation`` the distance (scenario units) any two UAVs keep at
+    every instant; ``assess_time`` the seconds the locator spends assessing a fire before
+    its members are dispatched.
+    """
+
+    size: int = 20
+    base: tuple[tuple[float, float, float], ...] = ()
+    separation: float = 3.0
+    assess_time: float = 30.0
+
+    def __post_init__(self) -> None:
+        if isinstance(self.size, bool) or not isinstance(self.size, (int, np.integer)) \
+                or self.size < 1:
+            raise ScenarioError(f"fleet.size: must be an integer >= 1, got {self.size!r}")
+        sep = self.separation
+        if isinstance(sep, bool) or not isinstance(sep, (int, float)) or not (
+                math.isfinite(sep) and sep > 0):
+            raise ScenarioError(f"fleet.separation: must be a positive number, got {sep!r}")
+        at = self.assess_time
+        if isinstance(at, bool) or not isinstance(at, (int, float)) or not (
+                math.isfinite(at) and at >= 0):
+            raise ScenarioError(f"fleet.assess_time: must be a number >= 0, got {at!r}")
+        base = tuple(tuple(float(c) for c in b) for b in self.base)
+        if any(len(b) != 3 or not all(math.isfinite(c) for c in b) for b in base):
+            raise ScenarioError(f"fleet.base: need finite [x, y, z] points, got {self.base!r}")
+        object.__setattr__(self, "size", int(self.size))
+        object.__setattr__(self, "separation", float(sep))
+        object.__setattr__(self, "assess_time", float(at))
+        object.__setattr__(self, "base", base)
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"size": self.size, "base": [list(b) for b in self.base],
+                "separation": self.separation, "assess_time": self.assess_time}
+
+
 @dataclass(frozen=True, eq=False)
 class Scenario:
     """A complete problem: the world (:class:`Environment`), the start, the fires, settings.
@@ -117,6 +161,7 @@ class Scenario:
     units: str = "m"
     scale: float = 1.0
     geo_origin: tuple[float, float, float] | None = None
+    fleet: Fleet = field(default_factory=Fleet)
 
     @property
     def terrain(self) -> GaussianHills | Heightmap:
@@ -152,6 +197,7 @@ class Scenario:
         }
         if self.geo_origin is not None:
             d["geo"] = {"origin": list(self.geo_origin)}
+        d["fleet"] = self.fleet.to_dict()
         return d
 
     @classmethod
@@ -291,7 +337,9 @@ def _show(v: Any) -> str:
     return s if len(s) <= 60 else s[:57] + "..."
 
 
-_TOP = ("name", "units", "scale", "workspace", "terrain", "start", "fires", "planner", "geo")
+_TOP = ("name", "units", "scale", "workspace", "terrain", "start", "fires", "planner", "geo",
+        "fleet")
+_FLEET = ("size", "base", "base_latlon", "separation", "assess_time")
 _PLANNER = tuple(f.name for f in fields(PlannerSettings))
 
 
@@ -370,7 +418,59 @@ def _parse(d: Mapping[str, Any], source: str, base_dir: str | FilePath | None = 
             raise v.fail("geo.origin[0]", "latitude must be in [-90, 90]", geo[0])
         if not -180 <= geo[1] <= 180:
             raise v.fail("geo.origin[1]", "longitude must be in [-180, 180]", geo[1])
-    return Scenario(name, env, start, tuple(fires), pl, units, scale, geo)
+    fleet = _parse_fleet(v, d.get("fleet", {}), env, start, geo, scale)
+    return Scenario(name, env, start, tuple(fires), pl, units, scale, geo, fleet)
+
+
+def _latlon_to_local(lat: float, lon: float, origin: tuple[float, float, float],
+                     scale: float) -> tuple[float, float]:
+    """WGS84 degrees -> local (x east, y north) in scenario units about ``origin``."""
+    import pymap3d
+
+    e, n, _ = pymap3d.geodetic2enu(lat, lon, origin[2], origin[0], origin[1], origin[2])
+    return float(e) / scale, float(n) / scale
+
+
+def _parse_fleet(v: _V, f: Any, env: Environment, start: tuple[float, ...],
+                 geo: tuple[float, float, float] | None, scale: float = 1.0) -> Fleet:
+    """The ``[fleet]`` table, defaults filled (base: the start); bases checked like the start."""
+    v.table(f, "fleet", _FLEET)
+    if "base" in f and "base_latlon" in f:
+        raise v.fail("fleet.base_latlon", "give either fleet.base or fleet.base_latlon, not both")
+    size = v.integer(f.get("size", 20), "fleet.size", 1)
+    sep = v.number(f.get("separation", 3.0), "fleet.separation", positive=True)
+    at = v.number(f.get("assess_time", 30.0), "fleet.assess_time", nonneg=True)
+    bases: list[tuple[float, ...]] = []
+    if "base" in f:
+        raw = f["base"]
+        if not isinstance(raw, list) or not raw:
+            raise v.fail("fleet.base", "must be a non-empty list of [x, y, z] points", raw)
+        bases = [v.vector(b, f"fleet.base[{i}]", 3) for i, b in enumerate(raw)]
+    elif "base_latlon" in f:
+        raw = f["base_latlon"]
+        if geo is None:
+            raise v.fail("fleet.base_latlon", "needs a georeferenced scenario ([geo] origin); "
+                         "give fleet.base in local units instead")
+        if not isinstance(raw, list) or not raw:
+            raise v.fail("fleet.base_latlon", "must be a non-empty list of [lat, lon] pairs", raw)
+        for i, b in enumerate(raw):
+            lat, lon = v.vector(b, f"fleet.base_latlon[{i}]", 2)
+            if not -90 <= lat <= 90 or not -180 <= lon <= 180:
+                raise v.fail(f"fleet.base_latlon[{i}]", "need latitude in [-90, 90] and "
+                             "longitude in [-180, 180]", list(b))
+            x, y = _latlon_to_local(lat, lon, geo, scale)
+            bases.append((x, y, float(env.terrain.height(x, y))))  # on the ground
+    else:
+        bases = [tuple(start)]
+    for i, b in enumerate(bases):
+        key = f"fleet.base[{i}]" if "base_latlon" not in f else f"fleet.base_latlon[{i}]"
+        _check_point(v, env, b, key)
+    for i in range(len(bases)):
+        for j in range(i):
+            if math.dist(bases[i], bases[j]) < sep:
+                raise v.fail(f"fleet.base[{i}]", f"is closer than fleet.separation={sep:g} to "
+                             f"fleet.base[{j}]", list(bases[i]))
+    return Fleet(size, tuple(bases), sep, at)
 
 
 def _parse_terrain(v: _V, t: Any, base_dir: str | FilePath | None = None
@@ -456,7 +556,7 @@ def _toml_value(x: Any) -> str:
 
 def _to_toml(d: Mapping[str, Any]) -> str:
     lines = [f"{k} = {_toml_value(d[k])}" for k in ("name", "units", "scale") if k in d]
-    for table in ("workspace", "terrain", "start", "planner", "geo"):
+    for table in ("workspace", "terrain", "start", "planner", "geo", "fleet"):
         if table not in d or not d[table]:
             continue
         lines += ["", f"[{table}]"]
