@@ -24,7 +24,7 @@ from .allocation import fire_table
 from .planner import LegPlan, plan_leg
 from .scenario import Scenario
 
-__all__ = ["Leg", "MissionResult", "plan_mission", "REFINE_METHODS"]
+__all__ = ["Leg", "MissionResult", "plan_mission", "plan_one_leg", "REFINE_METHODS"]
 
 log = logging.getLogger(__name__)
 
@@ -99,6 +99,8 @@ class MissionResult:
     preset: str = "paper"
     refine: str = "none"
     time_s: float = 0.0
+    order: Any = None  # swarm.order.Order: the locator's visiting order
+    dispatch: Any = None  # swarm.dispatch.Dispatch: the members' flights, deconflicted
 
     @property
     def fires(self) -> list[dict[str, Any]]:
@@ -129,7 +131,19 @@ class MissionResult:
             "time_s": self.time_s,
             "legs": [leg.to_dict(samples) for leg in self.legs],
             "fires": self.fires,
+            **self._swarm_dict(),
         }
+
+    def _swarm_dict(self) -> dict[str, Any]:
+        """``order``, ``order_detail`` and, when dispatched, ``dispatch``, ``covered``,
+        ``locator``, ``separation`` (docs/swarm.md)."""
+        names = [leg.target for leg in self.legs]
+        d: dict[str, Any] = {"order": names}
+        if self.order is not None:
+            d["order_detail"] = self.order.to_dict()
+        if self.dispatch is not None:
+            d.update(self.dispatch.to_dict())
+        return d
 
     def to_json(self, samples: bool = True) -> str:
         return json.dumps(self.to_dict(samples), indent=1)
@@ -180,16 +194,62 @@ def _leg_seeds(seed: int, n: int) -> list[np.random.Generator]:
     return [np.random.default_rng(s) for s in np.random.SeedSequence(seed).spawn(n)]
 
 
+def plan_one_leg(
+    scenario: Scenario,
+    source: str,
+    start: Any,
+    target: str,
+    end: Any,
+    seed: int | np.random.Generator | np.random.SeedSequence = 0,
+    preset: str | None = None,
+    refine: str | None = None,
+    refine_options: dict[str, Any] | None = None,
+    refine_starts: tuple[str, ...] = REFINE_STARTS,
+    pso_seeds: int = PSO_SEEDS,
+    env: Any = None,
+    **pso_overrides: Any,
+) -> Leg:
+    """One leg ``start -> end`` planned exactly as :func:`plan_mission` plans each of its legs
+    (PSO by :func:`swarm.planner.plan_leg` with the scenario's ``[planner]`` settings, then the
+    same refinement from the same starts); for callers that need legs the mission does not
+    fly (the visiting order's leg matrix, the members' dispatch). ``env`` replaces the
+    scenario's environment (e.g. a larger clearance margin)."""
+    method = "none" if refine in (None, "none") else str(refine)
+    if method not in REFINE_METHODS:
+        raise ValueError(f"refine: unknown method {refine!r} (use nlp, scp or none)")
+    pl = scenario.planner
+    overrides = {k: v for k, v in (("particles", pl.particles), ("iterations", pl.iterations))
+                 if v is not None}
+    overrides.update(pso_overrides)
+    env = scenario.environment if env is None else env
+    a = np.asarray(start, float)
+    b = np.asarray(end, float)
+    rng = np.random.default_rng(seed)
+    plan = plan_leg(env, a, b, preset or pl.preset, n_waypoints=pl.waypoints,
+                    samples=pl.samples, seed=rng, **overrides)
+    leg = Leg(source, target, tuple(map(float, a)), tuple(map(float, b)), plan)
+    if method != "none":
+        from trajopt.refine import make_refiner
+
+        refiner = make_refiner(method, env, **(refine_options or {}))
+        leg = _refine(leg, refiner, env, a, b, refine_starts, pso_seeds)
+    return leg
+
+
 def plan_mission(
     scenario: Scenario,
     seed: int = 0,
     preset: str | None = None,
     refine: str | None = None,
-    n_uavs: int = 20,
+    n_uavs: int | None = None,
     refine_options: dict[str, Any] | None = None,
     refine_starts: tuple[str, ...] = REFINE_STARTS,
     pso_seeds: int = PSO_SEEDS,
     progress: Callable[[str], None] | None = None,
+    order: str = "given",
+    dispatch: bool = False,
+    n_jobs: int = -1,
+    dask: str | None = None,
     **pso_overrides: Any,
 ) -> MissionResult:
     """Plan the whole mission of Fig. 6 on ``scenario``.
@@ -208,7 +268,17 @@ def plan_mission(
     ``progress(message)`` is called as each leg finishes (the command shows it).
     Never raises for an optimiser failure: a leg that cannot be made clear says so
     (``feasible = False``) and a refiner that fails keeps the seed with ``success = False``.
+
+    ``n_uavs`` defaults to the scenario's ``[fleet] size``. ``order`` is the locator's
+    visiting order (:mod:`swarm.order`): ``"given"`` (file order, the paper's) or
+    ``"shortest"`` (the open TSP path over the planned leg lengths; its legs are the ones
+    flown). ``dispatch=True`` then plans every member's timed, deconflicted flight from its
+    base to its station (:func:`swarm.dispatch.dispatch`, docs/swarm.md). ``n_jobs`` /
+    ``dask`` parallelise the leg matrix and the dispatch's plans (joblib; a dask scheduler
+    address).
     """
+    if n_uavs is None:
+        n_uavs = scenario.fleet.size
     method = "none" if refine in (None, "none") else str(refine)
     if method not in REFINE_METHODS:
         raise ValueError(f"refine: unknown method {refine!r} (use nlp, scp or none)")
@@ -234,6 +304,16 @@ def plan_mission(
         if bad or not refine_starts or refine_starts[0] != "pso":
             raise ValueError(f"refine_starts: need 'pso' first, then any of {REFINE_STARTS}, "
                              f"got {refine_starts!r}")
+    from .order import ORDERS, plan_order
+
+    if order not in ORDERS:
+        raise ValueError(f"order: unknown order {order!r} (use given or shortest)")
+    visit, matrix = plan_order(scenario, order, int(seed), n_jobs=n_jobs, dask=dask,
+                               preset=prm_name, refine=method, refine_options=refine_options,
+                               refine_starts=refine_starts, pso_seeds=pso_seeds,
+                               **pso_overrides)
+    if matrix is not None:  # the legs were planned for the order: fly those (below)
+        seq, rngs = [], []
     legs = []
     for (src, a), (dst, b), rng in zip(seq[:-1], seq[1:], rngs):
         plan = plan_leg(env, a, b, prm_name, n_waypoints=pl.waypoints, samples=pl.samples,
@@ -244,9 +324,19 @@ def plan_mission(
         legs.append(leg)
         if progress is not None:
             progress(f"{src} -> {dst}")
+    if matrix is not None:
+        idx = {name: i for i, name in enumerate(matrix.names)}
+        names = ["start", *visit.names]
+        legs = [matrix.legs[(idx[a], idx[b])] for a, b in zip(names[:-1], names[1:])]
     # Eqs. 12, 14-16 at every fire: assessment, probability, both allocations
     table = fire_table(scenario, int(n_uavs))
     if not (table.proportional.success and table.milp.success):
         log.warning("allocation: %s / %s", table.proportional.message, table.milp.message)
-    return MissionResult(scenario, int(seed), tuple(legs), table, int(n_uavs), prm_name, method,
-                         time.perf_counter() - t0)
+    result = MissionResult(scenario, int(seed), tuple(legs), table, int(n_uavs), prm_name,
+                           method, time.perf_counter() - t0, visit)
+    if dispatch:
+        from .dispatch import dispatch as plan_dispatch
+
+        fleet = plan_dispatch(result, n_jobs=n_jobs, dask=dask, refine_options=refine_options)
+        result = replace(result, dispatch=fleet, time_s=time.perf_counter() - t0)
+    return result
