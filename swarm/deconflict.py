@@ -1,0 +1,689 @@
+"""Keeping every pair of UAVs ``separation`` apart at every instant: tracks, the independent
+separation check, sequential convex programming and the prioritised scheme.
+
+*Tracks.* A :class:`Track` is one UAV's motion over mission time (seconds from the
+locator's take-off): it rests where its first piece starts, flies its timed pieces
+(:class:`trajopt.trajectory.Trajectory`) in turn, holds each piece's end in between and
+after, and may carry *overrides*, pieces that replace the motion over their own span (what
+the deconfliction writes). :class:`SampledTrack` is the same read back from ``mission.json``
+samples (linear interpolation).
+
+*The independent check* (:func:`separation_check`) knows nothing of how the tracks were
+made. It evaluates every track on one common grid of spacing ``dt`` over the whole mission
+and measures every pair's distance. Between grid instants two UAVs close at most at their
+relative speed, ``<= 2 v`` for a speed bound ``v``, and every instant lies within ``dt / 2``
+of a grid point, so the true minimum over continuous time is at least the sampled minimum
+minus ``bound = v dt``. The default ``dt`` makes that bound 1 % of the separation. Pairs
+are screened per time chunk by their bounding boxes (inflated by the separation) so only
+pairs that come near are measured at every instant; the screen can only drop pairs that
+are farther apart than the separation throughout the chunk.
+
+*Sequential convex programming* (:func:`scp_separate`), after Augugliaro, Schoellig &
+D'Andrea, "Generation of collision-free trajectories for a quadrocopter fleet: a sequential
+convex programming approach", IROS 2012: the positions of the free UAVs at the instants
+``t_k = t_a + k h`` of a window are the variables; the non-convex separation
+``||p_i(t_k) - p_j(t_k)|| >= d`` is replaced by its linearisation about the previous iterate
+``q``, ``n^T (p_i - p_j) >= d`` with ``n = (q_i - q_j) / ||q_i - q_j||`` (a half-space that
+lies inside the feasible set: the linearised constraint is conservative), against other
+free UAVs and against fixed ones (moving obstacles); the terrain clearance
+``z >= Z(x, y) + c`` is linearised the same way, the workspace is a box, and the dynamics
+are convex: speed ``||p_{k+1} - p_k|| <= v h`` and acceleration
+``||p_{k+1} - 2 p_k + p_{k-1}|| <= a h^2`` (second-order cones), climb and descent rates
+linear. The objective is the paper's acceleration energy ``sum ||p_{k+1} - 2 p_k +
+p_{k-1}||^2`` plus a pull toward the nominal plan; the first and last two positions are
+fixed (position and velocity continue the nominal motion at both ends of the window). Each
+convex step is a second-order cone programme in cvxpy (Clarabel), in a trust region that
+shrinks when a step does not help; iterations stop when the step's own dense sampling meets
+the separation.
+
+*The prioritised scheme* (:func:`prioritise`; Augugliaro et al.'s decoupled variant for
+large fleets): UAVs are taken one by one in priority order (the locator first, then by
+departure time); the UAVs already placed are moving obstacles. For each, the cheapest lever
+is tried first, a *departure delay* (the smallest multiple of ``delay_step`` that clears
+every placed track), and only if no delay up to ``max_delay`` does, the SCP reshapes the
+flight inside windows around what is left. The planner's own test uses a grid of spacing
+``plan_dt`` with the distance required raised by the same Lipschitz bound (``2 v plan_dt /
+2``), so what it accepts is separated in continuous time; the verdict reported is still the
+independent check's.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field, replace
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+__all__ = ["Conflict", "SampledTrack", "SeparationReport", "Track", "ScpResult",
+           "DeconflictError", "prioritise", "scp_separate", "separation_check"]
+
+log = logging.getLogger(__name__)
+Array = NDArray[np.float64]
+
+
+class DeconflictError(ValueError):
+    """Bad input to the separation tools; the one-line message names the argument."""
+
+
+# --------------------------------------------------------------------------------------------
+# tracks
+
+
+@dataclass(frozen=True, eq=False)
+class Track:
+    """One UAV's motion over mission time (module text).
+
+    ``pieces``: ``((t0, trajectory), ...)`` in time order, each trajectory flown over
+    ``[t0, t0 + duration]`` (positions in scenario units, velocities SI);
+    ``overrides``: ``((t0, trajectory), ...)`` that replace the motion over their spans,
+    later ones winning. ``name`` labels the UAV in reports.
+    """
+
+    name: str
+    pieces: tuple[tuple[float, Any], ...]
+    overrides: tuple[tuple[float, Any], ...] = ()
+
+    def __post_init__(self) -> None:
+        if not self.pieces:
+            raise DeconflictError(f"track {self.name}: needs at least one piece")
+
+    @property
+    def start_time(self) -> float:
+        return float(self.pieces[0][0])
+
+    @property
+    def end_time(self) -> float:
+        """When the last motion (piece or override) ends; the UAV holds still after it."""
+        return max(t0 + tr.duration for t0, tr in (*self.pieces, *self.overrides))
+
+    @property
+    def first(self) -> Array:
+        return np.asarray(self.pieces[0][1].position(0.0), float)
+
+    @property
+    def last(self) -> Array:
+        t0, tr = self.pieces[-1]
+        return np.asarray(tr.position(tr.duration), float)
+
+    def _eval(self, t: ArrayLike, what: str) -> Array:
+        tt = np.atleast_1d(np.asarray(t, float))
+        flat = tt.reshape(-1)
+        if what == "position":
+            out = np.broadcast_to(self.first, (flat.size, 3)).copy()
+        else:
+            out = np.zeros((flat.size, 3))
+        for t0, tr in self.pieces:
+            m = flat >= t0 if what == "position" else (flat >= t0) & (flat <= t0 + tr.duration)
+            if m.any():
+                out[m] = getattr(tr, what)(flat[m] - t0)
+        for t0, tr in self.overrides:
+            m = (flat >= t0) & (flat <= t0 + tr.duration)
+            if m.any():
+                out[m] = getattr(tr, what)(flat[m] - t0)
+        return out.reshape(np.shape(t) + (3,))
+
+    def position(self, t: ArrayLike) -> Array:
+        """Positions (scenario units) at mission times ``t``: ``(..., 3)``."""
+        return self._eval(t, "position")
+
+    def velocity(self, t: ArrayLike) -> Array:
+        """Velocities (m/s) at mission times ``t``: ``(..., 3)`` (zero while holding)."""
+        return self._eval(t, "velocity")
+
+    def acceleration(self, t: ArrayLike) -> Array:
+        """Accelerations (m/s^2) at mission times ``t``: ``(..., 3)``."""
+        return self._eval(t, "acceleration")
+
+    def shifted(self, dt: float) -> Track:
+        """The same motion ``dt`` seconds later."""
+        return replace(self, pieces=tuple((t0 + dt, tr) for t0, tr in self.pieces),
+                       overrides=tuple((t0 + dt, tr) for t0, tr in self.overrides))
+
+    def with_override(self, t0: float, trajectory: Any) -> Track:
+        return replace(self, overrides=(*self.overrides, (float(t0), trajectory)))
+
+
+@dataclass(frozen=True, eq=False)
+class SampledTrack:
+    """A track given by samples ``t (K,)``, ``positions (K, 3)`` (e.g. from ``mission.json``),
+    linearly interpolated, holding the first position before ``t[0]`` and the last after."""
+
+    name: str
+    t: Array
+    positions: Array
+
+    def position(self, t: ArrayLike) -> Array:
+        tt = np.asarray(t, float)
+        p = np.asarray(self.positions, float)
+        ts = np.asarray(self.t, float)
+        return np.stack([np.interp(tt, ts, p[:, k]) for k in range(3)], axis=-1)
+
+    @property
+    def start_time(self) -> float:
+        return float(self.t[0])
+
+    @property
+    def end_time(self) -> float:
+        return float(self.t[-1])
+
+    def max_speed(self) -> float:
+        """Largest chord speed of the samples (units/s): the interpolant's speed bound."""
+        dt = np.diff(np.asarray(self.t, float))
+        d = np.linalg.norm(np.diff(np.asarray(self.positions, float), axis=0), axis=1)
+        ok = dt > 0
+        return float((d[ok] / dt[ok]).max()) if ok.any() else 0.0
+
+
+# --------------------------------------------------------------------------------------------
+# the independent check
+
+
+@dataclass(frozen=True)
+class Conflict:
+    """Two UAVs closer than the separation: over ``[t_first, t_last]`` (grid instants), at
+    least ``min_distance`` apart at ``t_min``."""
+
+    a: str
+    b: str
+    t_first: float
+    t_last: float
+    t_min: float
+    min_distance: float
+
+    def to_dict(self) -> dict[str, Any]:
+        return dict(self.__dict__)
+
+
+@dataclass(frozen=True)
+class SeparationReport:
+    """The independent check's verdict: ``required`` separation, the sampled ``min`` pairwise
+    distance (``pair`` and ``t_min`` where), the grid ``dt`` and the continuous-time
+    ``bound`` (true minimum >= min - bound), ``conflicts`` (pairs ever closer than
+    ``required`` on the grid) with ``details``; ``uavs`` tracks over ``[t_start, t_end]``."""
+
+    required: float
+    min: float
+    pair: tuple[str, str]
+    t_min: float
+    conflicts: int
+    details: tuple[Conflict, ...]
+    dt: float
+    bound: float
+    speed_bound: float
+    t_start: float
+    t_end: float
+    uavs: int
+    instants: int
+    time_s: float
+
+    @property
+    def ok(self) -> bool:
+        return self.conflicts == 0
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "required": self.required, "min": self.min, "conflicts": self.conflicts,
+            "pair": list(self.pair), "t_min": self.t_min,
+            "where": [c.to_dict() for c in self.details[:50]],
+            "dt": self.dt, "bound": self.bound, "speed_bound": self.speed_bound,
+            "t_start": self.t_start, "t_end": self.t_end, "uavs": self.uavs,
+            "instants": self.instants, "time_s": self.time_s,
+            "method": "dense common time grid; true minimum >= min - bound "
+                      "(bound = speed_bound * dt)",
+        }
+
+    def summary(self) -> str:
+        if self.ok:
+            return (f"separation {self.required:g} kept: min {self.min:.3f} ({self.pair[0]}-"
+                    f"{self.pair[1]} at {self.t_min:.2f} s), {self.uavs} UAVs, grid "
+                    f"{self.dt * 1e3:.1f} ms (bound {self.bound:.3f})")
+        worst = self.details[0]
+        return (f"separation {self.required:g} BROKEN: {self.conflicts} pairs, worst "
+                f"{worst.a}-{worst.b} {worst.min_distance:.3f} at {worst.t_min:.2f} s")
+
+
+def separation_check(
+    tracks: Sequence[Any],
+    separation: float,
+    speed_bound: float,
+    t_start: float | None = None,
+    t_end: float | None = None,
+    dt: float | None = None,
+    chunk: int = 400,
+) -> SeparationReport:
+    """Minimum pairwise distance of ``tracks`` over a dense common time grid (module text).
+
+    ``tracks``: objects with ``name``, ``position(t) -> (..., 3)``, ``start_time``,
+    ``end_time`` (:class:`Track`, :class:`SampledTrack`). ``speed_bound``: the largest speed
+    any track reaches (scenario units per second). ``dt`` defaults to
+    ``0.01 * separation / speed_bound`` (at most 0.05 s): bound = 1 % of the separation.
+    """
+    t0 = time.perf_counter()
+    if not (math.isfinite(separation) and separation > 0):
+        raise DeconflictError(f"separation: must be a positive number, got {separation!r}")
+    if not (math.isfinite(speed_bound) and speed_bound >= 0):
+        raise DeconflictError(f"speed_bound: must be a number >= 0, got {speed_bound!r}")
+    n = len(tracks)
+    names = [str(getattr(tr, "name", i)) for i, tr in enumerate(tracks)]
+    ts = min(tr.start_time for tr in tracks) if t_start is None else float(t_start)
+    te = max(tr.end_time for tr in tracks) if t_end is None else float(t_end)
+    te = max(te, ts)
+    if dt is None:
+        dt = min(0.05, 0.01 * separation / speed_bound) if speed_bound > 0 else 0.05
+    k = max(int(math.ceil((te - ts) / dt)), 1)
+    grid = np.linspace(ts, te, k + 1)
+    dt_eff = (te - ts) / k if te > ts else 0.0
+    best = (math.inf, ("-", "-"), ts)
+    found: dict[tuple[int, int], list[float]] = {}
+    iu, ju = np.triu_indices(n, 1)
+    for c0 in range(0, grid.size, chunk):
+        tc = grid[c0:c0 + chunk]
+        pos = np.stack([np.asarray(tr.position(tc), float).reshape(tc.size, 3)
+                        for tr in tracks])  # (n, T, 3)
+        lo, hi = pos.min(axis=1), pos.max(axis=1)
+        gap = np.maximum(lo[iu] - hi[ju], lo[ju] - hi[iu]).max(axis=1)
+        # pairs whose boxes stay apart by more than the separation cannot conflict; the
+        # nearest of them still bounds the reported minimum from above
+        near = gap <= max(separation, best[0])
+        for a, b in zip(iu[near], ju[near]):
+            d = np.linalg.norm(pos[a] - pos[b], axis=1)
+            m = int(np.argmin(d))
+            if d[m] < best[0]:
+                best = (float(d[m]), (names[a], names[b]), float(tc[m]))
+            bad = d < separation
+            if bad.any():
+                w = found.setdefault((int(a), int(b)), [math.inf, -math.inf, 0.0, math.inf])
+                tb = tc[bad]
+                w[0] = min(w[0], float(tb[0]))
+                w[1] = max(w[1], float(tb[-1]))
+                if d[m] < w[3]:
+                    w[2], w[3] = float(tc[m]), float(d[m])
+    details = sorted((Conflict(names[a], names[b], w[0], w[1], w[2], w[3])
+                      for (a, b), w in found.items()), key=lambda c: c.min_distance)
+    return SeparationReport(float(separation), best[0], best[1], best[2], len(details),
+                            tuple(details), float(dt_eff), float(speed_bound * dt_eff),
+                            float(speed_bound), ts, te, n, int(grid.size),
+                            time.perf_counter() - t0)
+
+
+# --------------------------------------------------------------------------------------------
+# sequential convex programming (Augugliaro et al. 2012)
+
+
+@dataclass(frozen=True)
+class ScpResult:
+    """Outcome of :func:`scp_separate`: ``positions (F, K, 3)`` of the free UAVs at the window
+    instants, ``success`` (every sampled pair at least ``d`` apart, dynamics and bounds met
+    within tolerance), ``iterations``, the sampled ``min_distance``, ``status`` and
+    ``time_s``."""
+
+    success: bool
+    status: str
+    message: str
+    iterations: int
+    time_s: float
+    positions: Array
+    min_distance: float
+
+
+def _min_dist(free: Array, obstacles: Array) -> float:
+    best = math.inf
+    f = free.shape[0]
+    for i in range(f):
+        for j in range(i + 1, f):
+            best = min(best, float(np.linalg.norm(free[i] - free[j], axis=1).min()))
+        if obstacles.size:
+            best = min(best, float(np.linalg.norm(obstacles - free[i][None], axis=2).min()))
+    return best
+
+
+def _normal(q: Array, o: Array, rel_v: Array) -> Array:
+    """Unit normals (K, 3) of the linearised separation of ``q`` from ``o`` over one
+    encounter (selected instants). Moving apart along the relative velocity ``rel_v`` the
+    plain direction ``q - o`` would flip as the two pass, making the linearised constraints
+    before and after the pass contradictory; so, while the relative motion is significant,
+    the normal is the component of ``q - o`` across the relative velocity (the miss
+    vector, which keeps one side through the encounter), and where the pair meets head-on
+    (no miss vector) a fixed side: horizontal, across the relative motion. The constraint
+    ``n^T (q - o) >= d`` stays conservative (``|q - o| >= n^T (q - o)``)."""
+    d = q - o
+    rv = rel_v.mean(axis=0)
+    speed = float(np.linalg.norm(rv))
+    if speed < 1e-6:
+        n = np.linalg.norm(d, axis=1, keepdims=True)
+        out = d / np.maximum(n, 1e-12)
+        out[n[:, 0] < 1e-9] = (0.0, 0.0, 1.0)
+        return out
+    u = rv / speed
+    perp = d - (d @ u)[:, None] * u[None]
+    miss = perp.mean(axis=0)
+    if np.linalg.norm(miss) < 1e-6:
+        side = np.array([-u[1], u[0], 0.0])
+        miss = side if np.linalg.norm(side) > 1e-6 else np.array([1.0, 0.0, 0.0])
+    miss = miss / np.linalg.norm(miss)
+    pn = np.linalg.norm(perp, axis=1, keepdims=True)
+    out = np.where((pn > 1e-6) & ((perp @ miss)[:, None] > 0), perp / np.maximum(pn, 1e-12),
+                   miss[None])
+    return out
+
+
+def scp_separate(
+    nominal: ArrayLike,
+    obstacles: ArrayLike,
+    h: float,
+    separation: float,
+    *,
+    max_speed: float,
+    max_accel: float,
+    max_climb: float | None = None,
+    max_descent: float | None = None,
+    lower: ArrayLike | None = None,
+    upper: ArrayLike | None = None,
+    ground: Callable[[Array, Array], Array] | None = None,
+    ground_gradient: Callable[[Array, Array], tuple[Array, Array]] | None = None,
+    clearance: float = 0.0,
+    pull: float = 1e-2,
+    max_iter: int = 20,
+    trust: float | None = None,
+    solver: str = "CLARABEL",
+) -> ScpResult:
+    """Separate ``F`` free UAVs from each other and from ``M`` moving obstacles (module text).
+
+    ``nominal (F, K, 3)``: the free UAVs' planned positions at instants ``h`` seconds apart
+    (scenario units); ``obstacles (M, K, 3)`` the fixed UAVs at the same instants. Speeds
+    and accelerations are in units/s and units/s^2 (convert SI with the scale first). The
+    first two and last two positions of every free UAV are kept (the window joins the
+    nominal motion with the same position and velocity). ``ground(x, y)`` and its
+    ``ground_gradient`` give the terrain for the clearance ``z >= Z + clearance``.
+    Returns a :class:`ScpResult`; never raises on solver trouble.
+    """
+    import cvxpy as cp
+
+    t0 = time.perf_counter()
+    q = np.array(nominal, float)
+    if q.ndim == 2:
+        q = q[None]
+    obs = np.asarray(obstacles, float).reshape(-1, q.shape[1], 3) if np.size(obstacles) \
+        else np.zeros((0, q.shape[1], 3))
+    f, k, _ = q.shape
+    if k < 5:
+        raise DeconflictError(f"nominal: need at least 5 instants per UAV, got {k}")
+    if not (h > 0 and math.isfinite(h)):
+        raise DeconflictError(f"h: must be a positive number of seconds, got {h!r}")
+    nom = q.copy()
+    d_need = float(separation)
+    rho = float(trust) if trust is not None else max(2.0 * d_need, max_speed * h * 4)
+    lo = None if lower is None else np.asarray(lower, float)
+    hi = None if upper is None else np.asarray(upper, float)
+    status, msg = "max_iter", f"no separated solution in {max_iter} iterations"
+    best_md = _min_dist(q, obs)
+    it = 0
+    influence = 3.0 * d_need + 2.0 * max_speed * h
+    need_clear = np.zeros((f, k))
+    if ground is not None:  # never ask more clearance than the nominal has (take-off, landing)
+        for i in range(f):
+            have = nom[i, :, 2] - ground(nom[i, :, 0], nom[i, :, 1])
+            need_clear[i] = np.minimum(clearance, np.maximum(have, 0.0))
+    for it in range(1, max_iter + 1):
+        p = cp.Variable((f * k, 3))
+        parts = [p[i * k:(i + 1) * k] for i in range(f)]
+        cons = []
+        obj = 0
+        for i, pi in enumerate(parts):
+            cons += [pi[:2] == q[i, :2], pi[-2:] == q[i, -2:]]
+            acc = pi[2:] - 2 * pi[1:-1] + pi[:-2]
+            vel = pi[1:] - pi[:-1]
+            obj = obj + cp.sum_squares(acc) / h**4 + pull * cp.sum_squares(pi - nom[i])
+            cons += [cp.norm(vel, 2, axis=1) <= max_speed * h,
+                     cp.norm(acc, 2, axis=1) <= max_accel * h * h,
+                     cp.abs(pi - q[i]) <= rho]
+            if max_climb is not None:
+                cons.append(vel[:, 2] <= max_climb * h)
+            if max_descent is not None:
+                cons.append(vel[:, 2] >= -max_descent * h)
+            if lo is not None:
+                cons.append(pi >= lo)
+            if hi is not None:
+                cons.append(pi <= hi)
+            if ground is not None and ground_gradient is not None:
+                zx, zy = ground_gradient(q[i, :, 0], q[i, :, 1])
+                z0 = ground(q[i, :, 0], q[i, :, 1])
+                lin = z0 + cp.multiply(zx, pi[:, 0] - q[i, :, 0]) \
+                    + cp.multiply(zy, pi[:, 1] - q[i, :, 1])
+                cons.append(pi[2:-2, 2] >= lin[2:-2] + need_clear[i, 2:-2])
+            vi = np.gradient(q[i], axis=0)
+            for m in range(obs.shape[0]):
+                dist = np.linalg.norm(q[i] - obs[m], axis=1)
+                sel = np.nonzero(dist[2:-2] < influence)[0] + 2
+                if sel.size:
+                    nv = _normal(q[i, sel], obs[m, sel], vi[sel] - np.gradient(obs[m], axis=0)[sel])
+                    cons.append(cp.sum(cp.multiply(nv, p[i * k + sel] - obs[m, sel]), axis=1)
+                                >= d_need)
+            for j in range(i + 1, f):
+                dist = np.linalg.norm(q[i] - q[j], axis=1)
+                sel = np.nonzero(dist[2:-2] < influence)[0] + 2
+                if sel.size:
+                    nv = _normal(q[i, sel], q[j, sel], vi[sel] - np.gradient(q[j], axis=0)[sel])
+                    cons.append(cp.sum(cp.multiply(nv, p[i * k + sel] - p[j * k + sel]),
+                                       axis=1) >= d_need)
+        prob = cp.Problem(cp.Minimize(obj), cons)
+        try:
+            prob.solve(solver=solver)
+        except cp.SolverError as e:
+            status, msg = "solver_error", str(e).splitlines()[0]
+            break
+        if p.value is None or prob.status not in ("optimal", "optimal_inaccurate"):
+            rho *= 0.5  # the linearisation may be too far from the iterate: shrink and retry
+            status, msg = str(prob.status), f"convex step {prob.status}"
+            if rho < 1e-3 * d_need:
+                break
+            continue
+        new = np.asarray(p.value).reshape(f, k, 3)
+        md = _min_dist(new, obs)
+        step = float(np.abs(new - q).max())
+        q = new
+        best_md = md
+        if md >= d_need * (1 - 1e-6):
+            status, msg = "separated", f"separated after {it} convex steps"
+            break
+        if step < 1e-6:
+            status, msg = "stalled", f"steps stopped moving at min distance {md:.4g}"
+            break
+    ok = status == "separated"
+    return ScpResult(ok, status, msg, it, time.perf_counter() - t0, q, float(best_md))
+
+
+# --------------------------------------------------------------------------------------------
+# the prioritised scheme
+
+
+@dataclass
+class _Grid:
+    """The planner's own view: every placed track on a common grid, with chunk boxes."""
+
+    t: Array
+    chunk: int
+    pos: list[Array] = field(default_factory=list)
+    lo: list[Array] = field(default_factory=list)
+    hi: list[Array] = field(default_factory=list)
+    names: list[str] = field(default_factory=list)
+
+    def boxes(self, p: Array) -> tuple[Array, Array]:
+        k = p.shape[0]
+        pad = (-k) % self.chunk
+        pp = np.concatenate([p, np.repeat(p[-1:], pad, axis=0)]) if pad else p
+        c = pp.reshape(-1, self.chunk, 3)
+        return c.min(axis=1), c.max(axis=1)
+
+    def add(self, name: str, p: Array) -> None:
+        lo, hi = self.boxes(p)
+        self.pos.append(p)
+        self.lo.append(lo)
+        self.hi.append(hi)
+        self.names.append(name)
+
+    def conflicts(self, p: Array, need: float) -> tuple[float, Array, list[int]]:
+        """(min distance, bool (K,) instants closer than ``need``, indices of tracks hit)."""
+        bad = np.zeros(p.shape[0], dtype=bool)
+        if not self.pos:
+            return math.inf, bad, []
+        lo, hi = self.boxes(p)
+        LO, HI = np.stack(self.lo), np.stack(self.hi)  # (n, C, 3)
+        gap = np.maximum(LO - hi[None], lo[None] - HI).max(axis=2)  # (n, C)
+        hit_tracks: set[int] = set()
+        md = math.inf
+        for j, c in zip(*np.nonzero(gap < need)):
+            s = slice(c * self.chunk, min((c + 1) * self.chunk, p.shape[0]))
+            d = np.linalg.norm(self.pos[j][s] - p[s], axis=1)
+            md = min(md, float(d.min()))
+            b = d < need
+            if b.any():
+                bad[s] |= b
+                hit_tracks.add(int(j))
+        return md, bad, sorted(hit_tracks)
+
+
+@dataclass(frozen=True)
+class Placement:
+    """How the prioritised scheme placed one UAV: its final ``track``, the departure
+    ``delay`` it was given (s), ``scp`` windows reshaped (their :class:`ScpResult` s),
+    ``min_distance`` to the tracks placed before it on the planner's grid, ``resolved``."""
+
+    name: str
+    track: Any
+    delay: float
+    scp: tuple[ScpResult, ...]
+    min_distance: float
+    resolved: bool
+
+
+def _windows(bad: Array, t: Array, pad: float, lo_t: float) -> list[tuple[float, float]]:
+    """Time windows around runs of conflicting instants, widened by ``pad``, merged."""
+    idx = np.nonzero(bad)[0]
+    if idx.size == 0:
+        return []
+    runs = np.split(idx, np.nonzero(np.diff(idx) > 1)[0] + 1)
+    out: list[list[float]] = []
+    for r in runs:
+        a, b = max(float(t[r[0]]) - pad, lo_t), float(t[r[-1]]) + pad
+        if out and a <= out[-1][1]:
+            out[-1][1] = max(out[-1][1], b)
+        else:
+            out.append([a, b])
+    return [(a, b) for a, b in out]
+
+
+def prioritise(
+    fixed: Sequence[Track],
+    movers: Sequence[Track],
+    separation: float,
+    *,
+    speed: float,
+    max_accel: float,
+    max_climb: float | None = None,
+    max_descent: float | None = None,
+    t_end: float,
+    make_trajectory: Callable[[Array, Array, Array, Array], Any],
+    lower: ArrayLike | None = None,
+    upper: ArrayLike | None = None,
+    ground: Callable[[Array, Array], Array] | None = None,
+    ground_gradient: Callable[[Array, Array], tuple[Array, Array]] | None = None,
+    clearance: float = 0.0,
+    plan_dt: float | None = None,
+    delay_step: float = 1.0,
+    max_delay: float = 60.0,
+    scp_h: float = 0.1,
+    scp_pad: float = 3.0,
+    margin: float = 0.02,
+) -> list[Placement]:
+    """Place ``movers`` one by one (in the given priority order) among the ``fixed`` tracks
+    and the movers placed before them (module text). Speeds/accelerations in units/s(^2).
+
+    ``make_trajectory(times, positions, velocities, accelerations)`` builds a timed piece
+    from SCP knots (times from 0; velocities/accelerations in units/s, units/s^2).
+    ``t_end``: the mission time the check runs to (movers hold still after their motion).
+    Returns one :class:`Placement` per mover, in the same order.
+    """
+    if plan_dt is None:
+        plan_dt = min(0.05, 0.1 * separation / max(speed, 1e-9))
+    need = separation * (1 + margin) + speed * plan_dt  # Lipschitz: 2 v * dt / 2
+    n = int(math.ceil(t_end / plan_dt)) + 1
+    grid = _Grid(np.linspace(0.0, (n - 1) * plan_dt, n), chunk=40)
+    for tr in fixed:
+        grid.add(tr.name, tr.position(grid.t))
+    steps = max(1, int(round(delay_step / plan_dt)))
+    out = []
+    for tr in movers:
+        p0 = tr.position(grid.t)
+        chosen, md, bad = None, math.inf, None
+        best_try = (math.inf, 0, None, None)
+        for s in range(0, int(max_delay / plan_dt) + 1, steps):
+            p = p0 if s == 0 else np.concatenate([np.repeat(p0[:1], s, axis=0), p0[:-s]])
+            md, bad, hits = grid.conflicts(p, need)
+            if not bad.any():
+                chosen = (s, p)
+                break
+            if bad.sum() < best_try[0]:
+                best_try = (int(bad.sum()), s, p, bad)
+        scps: list[ScpResult] = []
+        if chosen is not None:
+            s, p = chosen
+            track = tr.shifted(s * plan_dt) if s else tr
+            resolved = True
+        else:
+            # no delay clears it: keep the delay with the fewest conflicting instants and
+            # reshape the flight around them by SCP, windows against the placed tracks
+            _, s, p, bad = best_try
+            track = tr.shifted(s * plan_dt) if s else tr
+            for a, b in _windows(bad, grid.t, scp_pad, 0.0):
+                ia = int(np.searchsorted(grid.t, a))
+                ib = min(int(np.searchsorted(grid.t, b)), n - 1)
+                ta, tb = float(grid.t[ia]), float(grid.t[ib])
+                kk = max(int(math.ceil((tb - ta) / scp_h)), 5)
+                tw = np.linspace(ta, tb, kk + 1)
+                hw = (tb - ta) / kk
+                nomw = track.position(tw)
+                md_w, _, hits = grid.conflicts(track.position(grid.t), need)
+                obs = np.stack([np.stack([np.interp(tw, grid.t, grid.pos[j][:, c])
+                                          for c in range(3)], axis=1) for j in hits]) \
+                    if hits else np.zeros((0, tw.size, 3))
+                # the SCP works on its own grid: require the Lipschitz margin of that grid
+                res = scp_separate(nomw, obs, hw, separation * (1 + margin) + speed * hw,
+                                   max_speed=speed, max_accel=max_accel, max_climb=max_climb,
+                                   max_descent=max_descent, lower=lower, upper=upper,
+                                   ground=ground, ground_gradient=ground_gradient,
+                                   clearance=clearance)
+                scps.append(res)
+                if res.success:
+                    pw = res.positions[0]
+                    vw = np.gradient(pw, hw, axis=0)
+                    aw = np.gradient(vw, hw, axis=0)
+                    vw[0], aw[0] = _vel(track, ta), _acc(track, ta)
+                    vw[-1], aw[-1] = _vel(track, tb), _acc(track, tb)
+                    track = track.with_override(ta, make_trajectory(tw - ta, pw, vw, aw))
+            p = track.position(grid.t)
+            md, bad, _ = grid.conflicts(p, separation * (1 + margin))
+            resolved = not bad.any()
+            if not resolved:
+                log.warning("deconfliction: %s still within %.3g of a placed UAV (min %.3g)",
+                            tr.name, separation, md)
+        grid.add(track.name, p)
+        out.append(Placement(track.name, track, s * plan_dt, tuple(scps), md, resolved))
+    return out
+
+
+def _vel(track: Track, t: float) -> Array:
+    """Velocity in units/s at ``t`` (the track's are SI: the caller's make_trajectory and
+    the SCP work in units/s, so the knots use finite differences of positions)."""
+    e = 1e-3
+    return (track.position(t + e) - track.position(t - e)) / (2 * e)
+
+
+def _acc(track: Track, t: float) -> Array:
+    e = 1e-2
+    return (track.position(t + e) - 2 * track.position(t) + track.position(t - e)) / (e * e)
