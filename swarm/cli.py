@@ -59,7 +59,18 @@ def _build_parser() -> argparse.ArgumentParser:
     m.add_argument("--refine", choices=("nlp", "scp", "none"), default="nlp",
                    help="refine the PSO seeds by CasADi/IPOPT (nlp), the convex SCP (scp) "
                    "or not at all (default: nlp)")
-    m.add_argument("--uavs", type=int, default=20, help="fleet size to allocate (default: 20)")
+    m.add_argument("--uavs", type=int, default=None,
+                   help="fleet size to allocate (default: the scenario's [fleet] size, 20)")
+    m.add_argument("--order", choices=("given", "shortest"), default="given",
+                   help="the locator's visiting order: the fires in file order (the paper's) "
+                   "or the shortest open path over the planned legs (default: given)")
+    m.add_argument("--no-dispatch", action="store_true",
+                   help="skip the members' dispatch (timed, deconflicted flights)")
+    m.add_argument("--jobs", type=int, default=-1,
+                   help="joblib workers for the leg matrix and the dispatch (default: all "
+                   "cores)")
+    m.add_argument("--dask", default=None, metavar="ADDRESS",
+                   help="run the parallel planning on a dask.distributed scheduler")
     m.add_argument("--preset", default=None,
                    help="PSO preset: paper, constriction or inertia (default: the scenario's)")
     m.add_argument("--no-figures", action="store_true", help="write mission.json only")
@@ -147,13 +158,14 @@ def _cmd_mission(args: argparse.Namespace) -> int:
 
     t0 = time.perf_counter()
     scenario = load_scenario(args.scenario)
-    if args.uavs < 1:
+    if args.uavs is not None and args.uavs < 1:
         raise ValueError(f"--uavs: need a whole number >= 1, got {args.uavs}")
     if args.seed < 0:
         raise ValueError(f"--seed: need a whole number >= 0, got {args.seed}")
     mission = plan_mission(scenario, seed=args.seed, preset=args.preset,
                            refine=None if args.refine == "none" else args.refine,
-                           n_uavs=args.uavs)
+                           n_uavs=args.uavs, order=args.order,
+                           dispatch=not args.no_dispatch, n_jobs=args.jobs, dask=args.dask)
     path = mission.save(args.out)
     written = []
     if not args.no_figures:
@@ -163,14 +175,30 @@ def _cmd_mission(args: argparse.Namespace) -> int:
         from .figures import save_all
 
         written = save_all(mission, args.out)
+        if mission.dispatch is not None:
+            from .timeline import save_timeline
+
+            written += save_timeline(mission, args.out)
     _say(args, f"fireswarm mission: {scenario.name}, seed {args.seed}, PSO preset "
                f"'{mission.preset}', refine {mission.refine}", "", *_mission_table(mission), "")
     if mission.table is not None:
         _say(args, mission.table.to_text(), "")
+    if mission.order is not None and mission.order.how == "shortest":
+        o = mission.order
+        _say(args, f"order shortest ({o.solver}{', optimal' if o.optimal else ''}): "
+                   f"{' -> '.join(['start', *o.names])}: {o.length:.2f} {scenario.units} "
+                   f"against {o.given_length:.2f} in file order (saves {o.saving:.2f}, "
+                   f"{100 * o.saving / o.given_length:.1f} %)", "")
+    if mission.dispatch is not None:
+        from .timeline import timeline_text
+
+        _say(args, *timeline_text(mission), "")
     ok = "all legs clear" if mission.feasible else "SOME LEGS ARE NOT CLEAR"
     _say(args, f"total length {mission.length:.2f} {scenario.units}; {ok}; planned in "
                f"{mission.time_s:.2f} s, {time.perf_counter() - t0:.2f} s with output",
          f"wrote {path}" + (f" and {len(written)} figures" if written else ""))
+    if mission.dispatch is not None and mission.dispatch.conflicts:
+        return 1  # written, but the separation is not kept: say so by the status
     return 0
 
 

@@ -254,7 +254,7 @@ def separation_check(
     t_start: float | None = None,
     t_end: float | None = None,
     dt: float | None = None,
-    chunk: int = 400,
+    chunk: int = 2000,
 ) -> SeparationReport:
     """Minimum pairwise distance of ``tracks`` over a dense common time grid (module text).
 
@@ -342,33 +342,41 @@ def _min_dist(free: Array, obstacles: Array) -> float:
     return best
 
 
-def _normal(q: Array, o: Array, rel_v: Array) -> Array:
+def _normal(q: Array, o: Array, rel_v: Array, reach: float) -> Array:
     """Unit normals (K, 3) of the linearised separation of ``q`` from ``o`` over one
-    encounter (selected instants). Moving apart along the relative velocity ``rel_v`` the
-    plain direction ``q - o`` would flip as the two pass, making the linearised constraints
-    before and after the pass contradictory; so, while the relative motion is significant,
-    the normal is the component of ``q - o`` across the relative velocity (the miss
-    vector, which keeps one side through the encounter), and where the pair meets head-on
-    (no miss vector) a fixed side: horizontal, across the relative motion. The constraint
-    ``n^T (q - o) >= d`` stays conservative (``|q - o| >= n^T (q - o)``)."""
+    encounter (its selected instants).
+
+    Normally the direction ``q - o`` (the exact linearisation). But where the nominal
+    passes *through* the other (the component of ``q - o`` along the mean relative velocity
+    changes sign) that direction flips during the pass and the half-spaces before and after
+    contradict each other; there, for the instants within ``reach`` of the crossing (along
+    the relative motion), the normal is the miss vector: the component of ``q - o`` across
+    the relative velocity, which keeps one side through the encounter, or, head-on (no miss
+    vector), a fixed side, horizontal and across the relative motion. Every normal is a unit
+    vector, so ``n^T (q - o) >= d`` implies ``|q - o| >= d``: conservative."""
     d = q - o
+    n = np.linalg.norm(d, axis=1, keepdims=True)
+    out = d / np.maximum(n, 1e-12)
+    out[n[:, 0] < 1e-9] = (0.0, 0.0, 1.0)
     rv = rel_v.mean(axis=0)
     speed = float(np.linalg.norm(rv))
     if speed < 1e-6:
-        n = np.linalg.norm(d, axis=1, keepdims=True)
-        out = d / np.maximum(n, 1e-12)
-        out[n[:, 0] < 1e-9] = (0.0, 0.0, 1.0)
         return out
     u = rv / speed
-    perp = d - (d @ u)[:, None] * u[None]
-    miss = perp.mean(axis=0)
+    along = d @ u
+    if not (along.min() < 0 < along.max()):
+        return out
+    perp = d - along[:, None] * u[None]
+    near = np.abs(along) < reach
+    miss = perp[near].mean(axis=0) if near.any() else perp.mean(axis=0)
     if np.linalg.norm(miss) < 1e-6:
         side = np.array([-u[1], u[0], 0.0])
         miss = side if np.linalg.norm(side) > 1e-6 else np.array([1.0, 0.0, 0.0])
     miss = miss / np.linalg.norm(miss)
     pn = np.linalg.norm(perp, axis=1, keepdims=True)
-    out = np.where((pn > 1e-6) & ((perp @ miss)[:, None] > 0), perp / np.maximum(pn, 1e-12),
-                   miss[None])
+    across = np.where((pn > 1e-6) & ((perp @ miss)[:, None] > 0),
+                      perp / np.maximum(pn, 1e-12), miss[None])
+    out[near] = across[near]
     return out
 
 
@@ -461,14 +469,16 @@ def scp_separate(
                 dist = np.linalg.norm(q[i] - obs[m], axis=1)
                 sel = np.nonzero(dist[2:-2] < influence)[0] + 2
                 if sel.size:
-                    nv = _normal(q[i, sel], obs[m, sel], vi[sel] - np.gradient(obs[m], axis=0)[sel])
+                    nv = _normal(q[i, sel], obs[m, sel], vi[sel] - np.gradient(obs[m], axis=0)[sel],
+                                 2 * d_need)
                     cons.append(cp.sum(cp.multiply(nv, p[i * k + sel] - obs[m, sel]), axis=1)
                                 >= d_need)
             for j in range(i + 1, f):
                 dist = np.linalg.norm(q[i] - q[j], axis=1)
                 sel = np.nonzero(dist[2:-2] < influence)[0] + 2
                 if sel.size:
-                    nv = _normal(q[i, sel], q[j, sel], vi[sel] - np.gradient(q[j], axis=0)[sel])
+                    nv = _normal(q[i, sel], q[j, sel], vi[sel] - np.gradient(q[j], axis=0)[sel],
+                                 2 * d_need)
                     cons.append(cp.sum(cp.multiply(nv, p[i * k + sel] - p[j * k + sel]),
                                        axis=1) >= d_need)
         prob = cp.Problem(cp.Minimize(obj), cons)
@@ -509,43 +519,51 @@ class _Grid:
     t: Array
     chunk: int
     pos: list[Array] = field(default_factory=list)
-    lo: list[Array] = field(default_factory=list)
-    hi: list[Array] = field(default_factory=list)
     names: list[str] = field(default_factory=list)
+    _lo: Array | None = None
+    _hi: Array | None = None
+    _pos: Array | None = None
 
     def boxes(self, p: Array) -> tuple[Array, Array]:
-        k = p.shape[0]
-        pad = (-k) % self.chunk
-        pp = np.concatenate([p, np.repeat(p[-1:], pad, axis=0)]) if pad else p
-        c = pp.reshape(-1, self.chunk, 3)
-        return c.min(axis=1), c.max(axis=1)
+        """Per-chunk bounding boxes ``(C, 3)`` of positions ``p (K, 3)``."""
+        starts = np.arange(0, p.shape[0], self.chunk)
+        return np.minimum.reduceat(p, starts, axis=0), np.maximum.reduceat(p, starts, axis=0)
 
     def add(self, name: str, p: Array) -> None:
         lo, hi = self.boxes(p)
-        self.pos.append(p)
-        self.lo.append(lo)
-        self.hi.append(hi)
+        n = len(self.names)
+        if self._lo is None or n >= self._lo.shape[0]:  # grow the stores geometrically
+            cap = max(16, 2 * n)
+            nlo, nhi = np.empty((cap,) + lo.shape), np.empty((cap,) + hi.shape)
+            npos = np.empty((cap,) + p.shape)
+            if n:
+                nlo[:n], nhi[:n], npos[:n] = self._lo[:n], self._hi[:n], self._pos[:n]
+            self._lo, self._hi, self._pos = nlo, nhi, npos
+        self._lo[n], self._hi[n], self._pos[n] = lo, hi, p
+        self.pos.append(self._pos[n])
         self.names.append(name)
 
     def conflicts(self, p: Array, need: float) -> tuple[float, Array, list[int]]:
         """(min distance, bool (K,) instants closer than ``need``, indices of tracks hit)."""
-        bad = np.zeros(p.shape[0], dtype=bool)
-        if not self.pos:
+        k = p.shape[0]
+        bad = np.zeros(k, dtype=bool)
+        n = len(self.names)
+        if not n:
             return math.inf, bad, []
         lo, hi = self.boxes(p)
-        LO, HI = np.stack(self.lo), np.stack(self.hi)  # (n, C, 3)
-        gap = np.maximum(LO - hi[None], lo[None] - HI).max(axis=2)  # (n, C)
-        hit_tracks: set[int] = set()
-        md = math.inf
-        for j, c in zip(*np.nonzero(gap < need)):
-            s = slice(c * self.chunk, min((c + 1) * self.chunk, p.shape[0]))
-            d = np.linalg.norm(self.pos[j][s] - p[s], axis=1)
-            md = min(md, float(d.min()))
-            b = d < need
-            if b.any():
-                bad[s] |= b
-                hit_tracks.add(int(j))
-        return md, bad, sorted(hit_tracks)
+        gap = np.maximum(self._lo[:n] - hi[None], lo[None] - self._hi[:n]).max(axis=2)
+        jj, cc = np.nonzero(gap < need)
+        if jj.size == 0:
+            return math.inf, bad, []
+        off = np.arange(self.chunk)
+        J = np.repeat(jj, self.chunk)
+        S = (cc[:, None] * self.chunk + off[None]).ravel()
+        keep = S < k
+        J, S = J[keep], S[keep]
+        d = np.linalg.norm(self._pos[J, S] - p[S], axis=1)
+        b = d < need
+        bad[S[b]] = True
+        return float(d.min()), bad, sorted(set(int(j) for j in np.unique(J[b])))
 
 
 @dataclass(frozen=True)
@@ -622,7 +640,7 @@ def prioritise(
         p0 = tr.position(grid.t)
         chosen, md, bad = None, math.inf, None
         best_try = (math.inf, 0, None, None)
-        for s in range(0, int(max_delay / plan_dt) + 1, steps):
+        for s in _delay_steps(steps, int(max_delay / plan_dt)):
             p = p0 if s == 0 else np.concatenate([np.repeat(p0[:1], s, axis=0), p0[:-s]])
             md, bad, hits = grid.conflicts(p, need)
             if not bad.any():
@@ -641,31 +659,18 @@ def prioritise(
             _, s, p, bad = best_try
             track = tr.shifted(s * plan_dt) if s else tr
             for a, b in _windows(bad, grid.t, scp_pad, 0.0):
-                ia = int(np.searchsorted(grid.t, a))
-                ib = min(int(np.searchsorted(grid.t, b)), n - 1)
-                ta, tb = float(grid.t[ia]), float(grid.t[ib])
-                kk = max(int(math.ceil((tb - ta) / scp_h)), 5)
-                tw = np.linspace(ta, tb, kk + 1)
-                hw = (tb - ta) / kk
-                nomw = track.position(tw)
-                md_w, _, hits = grid.conflicts(track.position(grid.t), need)
-                obs = np.stack([np.stack([np.interp(tw, grid.t, grid.pos[j][:, c])
-                                          for c in range(3)], axis=1) for j in hits]) \
-                    if hits else np.zeros((0, tw.size, 3))
-                # the SCP works on its own grid: require the Lipschitz margin of that grid
-                res = scp_separate(nomw, obs, hw, separation * (1 + margin) + speed * hw,
-                                   max_speed=speed, max_accel=max_accel, max_climb=max_climb,
-                                   max_descent=max_descent, lower=lower, upper=upper,
-                                   ground=ground, ground_gradient=ground_gradient,
-                                   clearance=clearance)
-                scps.append(res)
-                if res.success:
-                    pw = res.positions[0]
-                    vw = np.gradient(pw, hw, axis=0)
-                    aw = np.gradient(vw, hw, axis=0)
-                    vw[0], aw[0] = _vel(track, ta), _acc(track, ta)
-                    vw[-1], aw[-1] = _vel(track, tb), _acc(track, tb)
-                    track = track.with_override(ta, make_trajectory(tw - ta, pw, vw, aw))
+                # a window too short leaves no room (a member braking at its acceleration
+                # limit cannot also swerve): widen it, mostly forward in time, on failure
+                for widen in (0.0, 1.0, 3.0, 7.0):
+                    ok, track, res = _scp_window(
+                        track, grid, need, max(a - widen * scp_pad / 2, 0.0),
+                        b + widen * scp_pad, scp_h, n, make_trajectory, separation,
+                        dict(max_speed=speed, max_accel=max_accel, max_climb=max_climb,
+                             max_descent=max_descent, lower=lower, upper=upper, ground=ground,
+                             ground_gradient=ground_gradient, clearance=clearance))
+                    scps.append(res)
+                    if ok:
+                        break
             p = track.position(grid.t)
             md, bad, _ = grid.conflicts(p, separation * (1 + margin))
             resolved = not bad.any()
@@ -674,6 +679,55 @@ def prioritise(
                             tr.name, separation, md)
         grid.add(track.name, p)
         out.append(Placement(track.name, track, s * plan_dt, tuple(scps), md, resolved))
+    return out
+
+
+def _scp_window(track: Track, grid: _Grid, need: float, a: float, b: float, h: float, n: int,
+                make_trajectory: Callable[..., Any], separation: float,
+                limits: dict[str, Any]) -> tuple[bool, Track, ScpResult]:
+    """Reshape ``track`` over ``[a, b]`` by :func:`scp_separate` against the placed tracks it
+    comes near; the SCP separates its own instants, the planner's grid judges between them
+    and a shortfall there raises the distance asked (back-off, at most four solves)."""
+    ia = int(np.searchsorted(grid.t, a))
+    ib = min(int(np.searchsorted(grid.t, b)), n - 1)
+    ta, tb = float(grid.t[ia]), float(grid.t[ib])
+    kk = max(int(math.ceil((tb - ta) / h)), 5)
+    tw = np.linspace(ta, tb, kk + 1)
+    hw = (tb - ta) / kk
+    nomw = track.position(tw)
+    _, _, hits = grid.conflicts(track.position(grid.t), need)
+    obs = np.stack([np.stack([np.interp(tw, grid.t, grid.pos[j][:, c]) for c in range(3)],
+                             axis=1) for j in hits]) if hits else np.zeros((0, tw.size, 3))
+    ask = need
+    res = None
+    for _ in range(4):
+        res = scp_separate(nomw, obs, hw, ask, **limits)
+        if not res.success:
+            break
+        pw = res.positions[0]
+        vw = np.gradient(pw, hw, axis=0)
+        aw = np.gradient(vw, hw, axis=0)
+        vw[0], aw[0] = _vel(track, ta), _acc(track, ta)
+        vw[-1], aw[-1] = _vel(track, tb), _acc(track, tb)
+        cand = track.with_override(ta, make_trajectory(tw - ta, pw, vw, aw))
+        md_c, bad_c, _ = grid.conflicts(cand.position(grid.t), need)
+        inside = (grid.t >= ta) & (grid.t <= tb)
+        if not (bad_c & inside).any():
+            return True, cand, res
+        ask += need - md_c
+    assert res is not None
+    return False, track, replace(res, success=False, status="not_separated_between",
+                                 message="separated at the SCP instants, not between them")
+
+
+def _delay_steps(step: int, last: int) -> list[int]:
+    """Delays tried, in grid steps: every ``step`` for the first 40, then ever coarser."""
+    out, s, k = [], 0, step
+    while s <= last:
+        out.append(s)
+        if len(out) % 40 == 0:
+            k *= 2
+        s += k
     return out
 
 

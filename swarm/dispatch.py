@@ -1,0 +1,761 @@
+"""Dispatch: every member UAV flies from its base to a station at its fire, timed and deconflicted.
+
+Fig. 6 of the paper: the locating UAV reaches a fire, the fire is assessed, and the member
+UAVs allocated to it (Eq. 12) set off. Here that becomes a plan per member
+(docs/swarm.md):
+
+1. **The locator's timeline.** Each leg's flown path (refined if clear, else PSO) is
+   time-parametrised under ``[vehicle]`` (:func:`trajopt.timing.time_parametrize`); at each
+   fire the locator hovers ``[fleet] assess_time`` seconds. A fire is *assessed* at the
+   locator's arrival + assess_time, and that is when its members take off.
+2. **Pads.** Members wait on pads around their base (a square grid ``PAD_SPACING``
+   separations apart, nearest first, inside the workspace, clear of the locator's flown
+   path), spread over the bases in turn.
+3. **Shared plans.** For every (base, fire) the route from above the base to the centre of
+   the fire's station ring is planned once, by the mission's own leg planner
+   (:func:`swarm.mission.plan_one_leg`: PSO + refinement, the dense check) and timed: its
+   planned flight time is the cost fed to :func:`swarm.allocation.assign`, which picks which
+   UAV goes where (Eq. 12's counts as the goal, travel time as the cost).
+4. **Stations.** The members of a fire get distinct stations on a ring around it (radius:
+   the fire's extent + ``STANDOFF`` separations, evenly spaced, at least
+   ``STATION_SPACING`` separations apart; one separation above the fire, and at least the
+   clearance + the tracking margin above the ground); more rings when one does not hold them.
+5. **Members' flights.** Vertical take-off ``TAKEOFF`` separations above the pad, then the
+   shared route with its ends moved to the member's pad and station (a blend of the two
+   offsets along the route), verified by the independent dense check (else the member's own
+   leg is planned), time-parametrised; members of a fire leave one after another,
+   ``STREAM`` separations of track apart at cruise speed, the far-side stations first.
+6. **Deconfliction** (:mod:`swarm.deconflict`): the prioritised scheme (locator first, then
+   by departure): departure delays, then SCP; the independent separation check gives the
+   verdict reported in ``mission.json``'s ``separation``.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from trajopt import check_samples
+
+from .deconflict import Placement, SeparationReport, Track, prioritise, separation_check
+from .scenario import Scenario
+
+__all__ = ["Dispatch", "Flight", "DispatchError", "dispatch", "moved", "pads", "stations",
+           "STANDOFF", "PAD_SPACING", "TAKEOFF", "STATION_SPACING", "STREAM", "HOLD"]
+
+log = logging.getLogger(__name__)
+Array = NDArray[np.float64]
+
+#: Ring radius beyond the fire's extent, in separations.
+STANDOFF = 2.0
+#: Pad grid spacing, in separations.
+PAD_SPACING = 1.5
+#: Vertical take-off height above the pad before the transit, in separations.
+TAKEOFF = 2.0
+#: Least distance between two stations (and from a station to any fire point), separations.
+STATION_SPACING = 1.25
+#: Along-track spacing of the members of one fire as they leave, in separations.
+STREAM = 1.5
+#: Seconds the check keeps watching after the last member's motion ends (all hovering).
+HOLD = 5.0
+#: Samples of the vertical take-off path.
+_CLIMB_SAMPLES = 25
+
+
+class DispatchError(ValueError):
+    """A dispatch that cannot be planned as asked; the message names the cause."""
+
+
+# --------------------------------------------------------------------------------------------
+# timing: the flyable machinery (trajopt.timing), with the vehicle of the scenario
+
+
+def _vehicle(scenario: Scenario) -> Any:
+    from trajopt.vehicle import Vehicle
+
+    v = getattr(scenario, "vehicle", None)
+    return v if v is not None else Vehicle()
+
+
+def _timed(samples: Array, vehicle: Any, scale: float) -> Any:
+    """:func:`trajopt.timing.time_parametrize` of a sampled path (scenario units), slowed
+    uniformly (:func:`slowed`) if the finite-difference check finds a limit exceeded."""
+    from trajopt.timing import time_parametrize
+
+    tr = time_parametrize(np.asarray(samples, float), vehicle, scale)
+    return within_limits(tr, vehicle)
+
+
+def slowed(tr: Any, k: float) -> Any:
+    """The same path flown ``k >= 1`` times slower: times x k, velocities / k,
+    accelerations / k^2 (a uniform time scaling keeps the curve and its smoothness)."""
+    from trajopt.trajectory import Trajectory
+
+    return Trajectory(tr.times * k, tr.positions, tr.velocities / k, tr.accelerations / k**2,
+                      tr.scale)
+
+
+def within_limits(tr: Any, vehicle: Any) -> Any:
+    """``tr`` if its finite-difference check (:meth:`Trajectory.check`) passes, else slowed
+    by the smallest uniform factor that brings every measured excess under its limit."""
+    rep = tr.check(vehicle)
+    if rep.ok:
+        return tr
+    k = max(1.0, rep.max_speed / vehicle.max_speed,
+            math.sqrt(rep.max_accel / vehicle.max_accel),
+            rep.max_climb / vehicle.max_climb_rate, rep.max_descent / vehicle.max_descent_rate)
+    return slowed(tr, k * 1.002)
+
+
+def _trajectory(times: Array, positions: Array, vel_units: Array, acc_units: Array,
+                scale: float) -> Any:
+    from trajopt.trajectory import Trajectory
+
+    return Trajectory(times, positions, vel_units * scale, acc_units * scale, scale)
+
+
+# --------------------------------------------------------------------------------------------
+# geometry: pads and stations
+
+
+def _ground(scenario: Scenario, xy: Array) -> Array:
+    xy = np.asarray(xy, float).reshape(-1, 2)
+    return np.asarray(scenario.terrain.height(xy[:, 0], xy[:, 1]), float)
+
+
+def _required_clearance(scenario: Scenario) -> float:
+    """Height above ground a hovering member keeps: the planner's clearance plus the
+    vehicle's tracking margin (in scenario units)."""
+    tm = float(getattr(_vehicle(scenario), "tracking_margin", 0.0)) / scenario.scale
+    return float(scenario.environment.clearance) + tm
+
+
+def pads(scenario: Scenario, n: int, avoid: Array | None = None, keep: float | None = None
+         ) -> tuple[Array, Array]:
+    """``(pads (n, 3), base_of (n,))``: where each of ``n`` members waits (module text).
+
+    Bases take turns; each takes its nearest free grid point (spacing ``PAD_SPACING``
+    separations), inside the workspace, at the base's height above the ground, not within
+    ``keep`` (default: the pad spacing) of any point of ``avoid (K, 3)`` (the locator's
+    flown path) or of another pad. Raises :class:`DispatchError` if the workspace has no
+    room for ``n`` pads.
+    """
+    fl = scenario.fleet
+    sep = fl.separation
+    g = PAD_SPACING * sep
+    keep = g if keep is None else float(keep)
+    ws = scenario.workspace
+    bases = np.asarray(fl.base or (scenario.start,), float)
+    av = np.zeros((0, 3)) if avoid is None else np.asarray(avoid, float).reshape(-1, 3)
+    cands = []
+    reach = int(math.ceil(math.sqrt(n) + 2)) + 1
+    for b in bases:
+        agl = b[2] - float(_ground(scenario, b[:2])[0])
+        while True:
+            ij = np.arange(-reach, reach + 1)
+            gx, gy = np.meshgrid(ij, ij, indexing="ij")
+            xy = b[:2] + g * np.stack([gx.ravel(), gy.ravel()], axis=1)
+            inside = np.all((xy >= ws.lo[:2]) & (xy <= ws.hi[:2]), axis=1)
+            xy = xy[inside]
+            z = _ground(scenario, xy) + agl
+            pts = np.column_stack([xy, z])
+            ok = pts[:, 2] <= ws.hi[2] - TAKEOFF * sep
+            pts = pts[ok]
+            if av.size:
+                near = np.array([np.min(np.linalg.norm(av - p, axis=1)) for p in pts])
+                pts = pts[near >= keep]
+            order = np.argsort(np.linalg.norm(pts - b, axis=1), kind="stable")
+            if len(pts) >= n or reach > 4 * math.sqrt(n) + 10:
+                cands.append(pts[order])
+                break
+            reach *= 2
+    chosen: list[Array] = []
+    base_of: list[int] = []
+    ptr = [0] * len(bases)
+    while len(chosen) < n:
+        progressed = False
+        for k in range(len(bases)):
+            if len(chosen) >= n:
+                break
+            c = cands[k]
+            while ptr[k] < len(c):
+                p = c[ptr[k]]
+                ptr[k] += 1
+                if all(np.linalg.norm(p - q) >= g * (1 - 1e-9) for q in chosen):
+                    chosen.append(p)
+                    base_of.append(k)
+                    progressed = True
+                    break
+        if not progressed:
+            raise DispatchError(f"fleet: room for only {len(chosen)} pads of {n} around the "
+                                f"bases (pad spacing {g:g} inside the workspace)")
+    return np.asarray(chosen), np.asarray(base_of, dtype=np.int64)
+
+
+def _fire_radius(fire: Any) -> float:
+    """The fire's extent about its point: the farthest perimeter vertex, else 0."""
+    per = getattr(fire, "perimeter", None)
+    if per is None or len(per) == 0:
+        return 0.0
+    xy = np.asarray(per, float).reshape(-1, 2)
+    return float(np.linalg.norm(xy - np.asarray(fire.position[:2]), axis=1).max())
+
+
+def ring_height(scenario: Scenario, fire: Any) -> float:
+    """Height of a fire's station ring centre: one separation above the fire point (capped
+    under the ceiling)."""
+    sep = scenario.fleet.separation
+    return float(min(fire.position[2] + sep, scenario.workspace.hi[2] - 1e-6))
+
+
+def stations(scenario: Scenario, fire: Any, n: int, occupied: Array | None = None,
+             approach: Array | None = None) -> Array:
+    """``(n, 3)`` distinct stations for ``n`` members at ``fire`` (module text), at least
+    ``STATION_SPACING`` separations from each other, from ``occupied (M, 3)`` (other fires'
+    stations and fire points) and inside the workspace above the ground. Sorted far side
+    first along ``approach`` (the horizontal direction the members arrive from), the order
+    in which they should arrive. Raises :class:`DispatchError` if no room is found."""
+    if n <= 0:
+        return np.zeros((0, 3))
+    sep = scenario.fleet.separation
+    spacing = STATION_SPACING * sep
+    ws = scenario.workspace
+    c = np.asarray(fire.position, float)
+    z0 = ring_height(scenario, fire)
+    clear = _required_clearance(scenario)
+    occ = np.zeros((0, 3)) if occupied is None else np.asarray(occupied, float).reshape(-1, 3)
+    r0 = _fire_radius(fire) + STANDOFF * sep
+    r0 = max(r0, spacing / (2 * math.sin(math.pi / n)) if n > 1 else 0.0)
+
+    def ring(r: float, m: int, phase: float) -> Array:
+        a = phase + 2 * math.pi * np.arange(m) / m
+        xy = c[:2] + r * np.stack([np.cos(a), np.sin(a)], axis=1)
+        z = np.maximum(z0, _ground(scenario, xy) + clear)
+        return np.column_stack([xy, z])
+
+    def usable(p: Array, taken: list[Array]) -> bool:
+        if not (np.all(p[:2] >= ws.lo[:2]) and np.all(p[:2] <= ws.hi[:2])):
+            return False
+        if p[2] > ws.hi[2] - 1e-6:
+            return False
+        others = np.vstack([occ, *taken]) if (taken or occ.size) else np.zeros((0, 3))
+        return not others.size or float(np.linalg.norm(others - p, axis=1).min()) >= spacing
+
+    out: list[Array] = []
+    # a station far above the ring (on a hillside) makes long climbs: first look for stations
+    # within two separations of the ring height, then anywhere above the ground
+    for high in (2.0 * sep, math.inf):
+        # evenly spaced on the first ring when the whole group fits (a few phases tried)
+        for phase in np.linspace(0, 2 * math.pi / max(n, 1), 8, endpoint=False):
+            taken: list[Array] = []
+            for p in ring(r0, n, float(phase)):
+                if p[2] - z0 <= high and usable(p, taken):
+                    taken.append(p)
+            if len(taken) == n:
+                out = taken
+                break
+        if out:
+            break
+        r = r0  # rings outward, greedy, densest spacing
+        for _ in range(60):
+            m = max(int(2 * math.pi * r / spacing), 1)
+            for p in ring(r, m, 0.5 * (r - r0) / max(r, 1e-9)):
+                if len(out) < n and p[2] - z0 <= high and usable(p, out):
+                    out.append(p)
+            if len(out) >= n:
+                break
+            r += 1.5 * sep
+        if len(out) >= n:
+            break
+        out = []
+    if len(out) < n:
+        raise DispatchError(f"fleet: no room for {n} stations at fire {fire.name} (spacing "
+                            f"{spacing:g} inside the workspace)")
+    st = np.asarray(out)
+    if approach is not None and np.linalg.norm(approach[:2]) > 1e-9:
+        u = np.asarray(approach[:2], float) / np.linalg.norm(approach[:2])
+        st = st[np.argsort(-((st[:, :2] - c[:2]) @ u), kind="stable")]
+    return st
+
+
+# --------------------------------------------------------------------------------------------
+# results
+
+
+@dataclass(frozen=True, eq=False)
+class Flight:
+    """One member's plan: ``uav`` id, its ``fire``, ``base`` index, ``pad`` (where it waits),
+    ``station``; ``depart``/``arrive`` (s, mission time) after deconfliction; ``delay`` the
+    departure delay the deconfliction added; the :class:`swarm.deconflict.Track` flown;
+    ``route`` "shared" (the (base, fire) plan moved to its ends) or "own" (its own leg);
+    ``length`` of the flown route (units); ``scp`` windows reshaped."""
+
+    uav: int
+    fire: str
+    base: int
+    pad: tuple[float, float, float]
+    station: tuple[float, float, float]
+    depart: float
+    arrive: float
+    delay: float
+    track: Track
+    route: str
+    length: float
+    scp: int = 0
+
+    def samples(self, dt: float = 0.1) -> tuple[Array, Array]:
+        """``(t, positions)`` from take-off to the end of its last motion, ``dt`` apart."""
+        t1 = max(self.arrive, self.track.end_time)
+        k = max(int(math.ceil((t1 - self.depart) / dt)), 1)
+        t = np.linspace(self.depart, t1, k + 1)
+        return t, self.track.position(t)
+
+    def to_dict(self, dt: float = 0.1) -> dict[str, Any]:
+        t, p = self.samples(dt)
+        return {"uav": self.uav, "fire": self.fire, "base": list(self.pad),
+                "base_index": self.base, "station": list(self.station),
+                "depart": self.depart, "arrive": self.arrive, "delay": self.delay,
+                "route": self.route, "length": self.length, "scp_windows": self.scp,
+                "trajectory": {"t": t.tolist(), "position": p.tolist()}}
+
+
+@dataclass(frozen=True, eq=False)
+class Dispatch:
+    """The members' dispatch: ``flights`` (by uav id), the locator's :class:`Track` and per
+    fire (visiting order) its ``arrivals``, ``assessed`` and ``covered`` times (the last
+    member on station); ``separation`` the independent check's
+    :class:`swarm.deconflict.SeparationReport`; ``assignment`` (the
+    :class:`swarm.allocation.Assignment`); ``shared`` per (base, fire) route length and
+    duration; ``timings`` wall time per step (s)."""
+
+    flights: tuple[Flight, ...]
+    locator: Track
+    arrivals: dict[str, float]
+    assessed: dict[str, float]
+    covered: dict[str, float]
+    separation: SeparationReport
+    assignment: Any
+    shared: tuple[dict[str, Any], ...]
+    timings: dict[str, float]
+    t_end: float
+
+    @property
+    def conflicts(self) -> int:
+        return self.separation.conflicts
+
+    def locator_samples(self, dt: float = 0.1) -> tuple[Array, Array]:
+        k = max(int(math.ceil(self.t_end / dt)), 1)
+        t = np.linspace(0.0, self.t_end, k + 1)
+        return t, self.locator.position(t)
+
+    def to_dict(self) -> dict[str, Any]:
+        """``mission.json``'s ``dispatch``, ``covered``, ``locator``, ``separation`` and
+        ``dispatch_summary`` (docs/swarm.md)."""
+        t, p = self.locator_samples()
+        a = self.assignment
+        return {
+            "dispatch": [f.to_dict() for f in self.flights],
+            "covered": dict(self.covered),
+            "locator": {"arrive": dict(self.arrivals), "assessed": dict(self.assessed),
+                        "trajectory": {"t": t.tolist(), "position": p.tolist()}},
+            "separation": self.separation.to_dict(),
+            "dispatch_summary": {
+                "uavs": len(self.flights),
+                "assignment": None if a is None else {
+                    "success": a.success, "message": a.message, "counts": list(a.counts),
+                    "targets": list(a.targets), "travel_s": a.travel, "notes": list(a.notes)},
+                "shared_routes": list(self.shared),
+                "own_routes": sum(f.route == "own" for f in self.flights),
+                "delayed": sum(f.delay > 0 for f in self.flights),
+                "scp_windows": sum(f.scp for f in self.flights),
+                "max_delay": max((f.delay for f in self.flights), default=0.0),
+                "end": self.t_end,
+                "timings_s": dict(self.timings),
+            },
+        }
+
+
+# --------------------------------------------------------------------------------------------
+# the steps
+
+
+def locator_track(mission: Any, vehicle: Any) -> tuple[Track, dict[str, float], dict[str, float]]:
+    """The locator's :class:`Track` over the mission's legs (each flown path timed, a hover of
+    ``assess_time`` at every fire) and the arrival / assessed time per fire."""
+    sc = mission.scenario
+    at = sc.fleet.assess_time
+    pieces = []
+    arrivals, assessed = {}, {}
+    t = 0.0
+    for leg in mission.legs:
+        tr = getattr(leg, "trajectory", None)
+        if tr is None:
+            tr = _timed(leg.best_path.dense(), vehicle, sc.scale)
+        pieces.append((t, tr))
+        t += tr.duration
+        arrivals[leg.target] = t
+        t += at
+        assessed[leg.target] = t
+    return Track("locator", tuple(pieces)), arrivals, assessed
+
+
+def _plan_shared(scenario: Scenario, jobs: list[tuple[int, int, Array, Array, str]],
+                 seed: int, refine: str, refine_options: dict[str, Any] | None,
+                 starts: tuple[str, ...], pso_seeds: int) -> list[tuple[int, int, Any, Any]]:
+    """Plan and time the (base, fire) routes of ``jobs`` (one worker's share)."""
+    from .mission import plan_one_leg
+
+    veh = _vehicle(scenario)
+    out = []
+    for b, f, a, z, name in jobs:
+        leg = plan_one_leg(scenario, f"base{b}", a, name, z,
+                           seed=np.random.SeedSequence([int(seed), 104729, b, f]),
+                           refine=refine, refine_options=refine_options,
+                           refine_starts=starts, pso_seeds=pso_seeds)
+        out.append((b, f, leg, _timed(leg.best_path.dense(), veh, scenario.scale)))
+    return out
+
+
+def _arc_fraction(tr: Any, t: Array) -> tuple[Array, Array, Array]:
+    """Arc-length fraction ``w(t)`` of a trajectory and its first two time derivatives at
+    ``t`` (units: 1, 1/s, 1/s^2): ``w' = |v| / L``, ``w'' = (v . a / |v|) / L``."""
+    fine = np.linspace(0.0, tr.duration, max(20 * len(tr.times), 200))
+    p = tr.position(fine)
+    cum = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(p, axis=0), axis=1))])
+    L = float(cum[-1])
+    if L <= 0:
+        z = np.zeros_like(t)
+        return z, z, z
+    w = np.interp(t, fine, cum / L)
+    v = tr.velocity(t) / tr.scale
+    acc = tr.acceleration(t) / tr.scale
+    sp = np.linalg.norm(v, axis=1)
+    at = np.where(sp > 1e-9, (v * acc).sum(axis=1) / np.maximum(sp, 1e-12),
+                  np.linalg.norm(acc, axis=1) * np.where(t < tr.duration / 2, 1.0, -1.0))
+    return w, sp / L, at / L
+
+
+def moved(tr: Any, d0: Array, d1: Array, vehicle: Any) -> Any:
+    """The shared trajectory ``tr`` with its ends moved by ``d0`` (start) and ``d1`` (end):
+    ``P(t) = P_s(t / k) + (1 - w) d0 + w d1`` with ``w`` the shared route's arc-length
+    fraction at ``t / k``; velocity and acceleration follow by the chain rule. The time
+    factor ``k >= 1`` slows the profile by the largest stretch of the moved route over the
+    shared one (and ``sqrt(1 + |d1 - d0| / L)`` for the acceleration), so speed and
+    acceleration stay within the shared profile's; the caller verifies by finite
+    differences (:func:`trajopt.trajectory.check_limits`)."""
+    from trajopt.trajectory import Trajectory
+
+    t = np.asarray(tr.times, float)
+    w, w1, w2 = _arc_fraction(tr, t)
+    dd = np.asarray(d1, float) - np.asarray(d0, float)
+    v = tr.velocity(t) / tr.scale
+    sp = np.linalg.norm(v, axis=1)
+    vm = v + dd[None] * w1[:, None]
+    ok = sp > 1e-9
+    stretch = float((np.linalg.norm(vm[ok], axis=1) / sp[ok]).max()) if ok.any() else 1.0
+    L = float(tr.length()) or 1.0
+    k = max(1.0, stretch, math.sqrt(1.0 + float(np.linalg.norm(dd)) / L)) * 1.001
+    pos = tr.positions + (1 - w)[:, None] * d0 + w[:, None] * d1
+    vel = vm / k * tr.scale
+    acc = (tr.acceleration(t) / tr.scale + dd[None] * w2[:, None]) / (k * k) * tr.scale
+    return Trajectory(t * k, pos, vel, acc, tr.scale)
+
+
+def _translated(tr: Any, d: Array) -> Any:
+    from trajopt.trajectory import Trajectory
+
+    return Trajectory(tr.times, tr.positions + d, tr.velocities, tr.accelerations, tr.scale)
+
+
+def _verify(tr: Any, env: Any, vehicle: Any, dt: float = 0.02) -> tuple[bool, str]:
+    """Limits (finite differences) and terrain/bounds (the dense check) of a trajectory."""
+    from trajopt.trajectory import check_limits
+
+    t = tr.sample(min(dt, max(tr.duration / 200, 1e-3)))
+    p = tr.position(t)
+    lim = check_limits(t, p, vehicle, tr.scale)
+    rep = check_samples(env, p)
+    if lim.ok and rep.feasible:
+        return True, "ok"
+    return False, ("; ".join(lim.violations) if not lim.ok else rep.summary())
+
+
+def lift_clear(env: Any, samples: Array, margin: float, width: float) -> Array | None:
+    """The route ``samples (K, 3)`` lifted where it is not clear of the terrain: the deficit
+    ``margin - slack`` (slack of the dense check, endpoint ramp included) is spread by a
+    running maximum over ``2 width`` units of arc either side and smoothed by a Gaussian of
+    standard deviation ``width / 2`` (so the lift is smooth, for the speed profile, and at
+    least 0.9999 of the deficit everywhere), then tapered to zero at both ends over
+    ``width`` (the endpoints stay). None if the lifted route is still not clear (e.g.
+    under the ceiling)."""
+    from scipy.ndimage import gaussian_filter1d, maximum_filter1d
+
+    p = np.asarray(samples, float)
+    slack = env.clearance_of(p, p[0], p[-1])
+    if np.all(slack >= 0):
+        return p
+    deficit = np.where(slack < margin, margin - slack, 0.0)
+    seg = np.linalg.norm(np.diff(p, axis=0), axis=1)
+    ds = float(np.median(seg)) if seg.size else 1.0
+    w = max(int(width / max(ds, 1e-9)), 1)
+    lift = gaussian_filter1d(maximum_filter1d(deficit, 4 * w + 1, mode="nearest"), w / 2,
+                             mode="nearest")
+    cum = np.concatenate([[0.0], np.cumsum(seg)])
+    x = np.clip(np.minimum(cum, cum[-1] - cum) / max(width, 1e-9), 0.0, 1.0)
+    taper = x * x * (3 - 2 * x)
+    q = p.copy()
+    q[:, 2] += lift * taper
+    return q if check_samples(env, q).feasible else None
+
+
+def _plan_members(scenario: Scenario, members: list[dict[str, Any]], seed: int,
+                  refine: str, refine_options: dict[str, Any] | None,
+                  starts: tuple[str, ...], pso_seeds: int) -> list[dict[str, Any]]:
+    """Routes and timed pieces for the members of one fire (one worker's share): the shared
+    (base, fire) trajectory moved to the member's ends, verified; else re-timed on the moved
+    route; else the member's own leg planned and timed."""
+    from .mission import plan_one_leg
+
+    veh = _vehicle(scenario)
+    env = scenario.environment
+    out = []
+    for m in members:
+        pad, top, st = m["pad"], m["top"], m["station"]
+        climb = _translated(m["climb"], pad)
+        tr = moved(m["shared_traj"], top - m["from"], st - m["to"], veh)
+        route = "shared"
+        ok, why = _verify(tr, env, veh)
+        if not ok:  # lift the moved route clear of the terrain where it clips, re-time it
+            samples = tr.position(tr.sample(max(tr.duration / 600, 0.01)))
+            lifted = lift_clear(env, samples, 0.02 * scenario.fleet.separation,
+                                2.0 * scenario.fleet.separation)
+            why = why if lifted is not None else why + "; lifting it did not clear it"
+            if lifted is not None:
+                tr = _timed(lifted, veh, scenario.scale)
+                route = "shared-lifted"
+                ok, why2 = _verify(tr, env, veh)
+                why = f"{why}; lifted: {why2}"
+        if not ok:  # the moved route clips the terrain: the member's own leg
+            log.info("dispatch: uav %d to %s: moved route refused (%s); own leg", m["uav"],
+                     m["fire"], why)
+            leg = plan_one_leg(scenario, f"pad{m['uav']}", top, m["fire"], st,
+                               seed=np.random.SeedSequence([int(seed), 15485863, m["uav"]]),
+                               refine=refine, refine_options=refine_options,
+                               refine_starts=starts, pso_seeds=pso_seeds)
+            tr = _timed(leg.best_path.dense(), veh, scenario.scale)
+            route = "own"
+            ok, why = _verify(tr, env, veh)
+            if not ok:
+                log.warning("dispatch: uav %d route to %s: %s", m["uav"], m["fire"], why)
+        out.append({**m, "climb": climb, "transit": tr, "route": route,
+                    "length": float(tr.length() + np.linalg.norm(top - pad)), "clear": ok})
+    return out
+
+
+def _run(fn: Any, batches: list[Any], n_jobs: int, dask: str | None) -> list[Any]:
+    """``fn(batch)`` for every batch: in this process, on joblib workers, or on dask."""
+    batches = [b for b in batches if b]
+    if not batches:
+        return []
+    if dask:
+        from dask.distributed import Client
+
+        with Client(dask) as client:
+            return [r for f in [client.submit(fn, b, pure=False) for b in batches]
+                    for r in f.result()]
+    from joblib import Parallel, cpu_count, delayed
+
+    workers = cpu_count() if n_jobs in (None, -1) else max(1, int(n_jobs))
+    if workers == 1 or len(batches) == 1:
+        return [r for b in batches for r in fn(b)]
+    return [r for res in Parallel(n_jobs=min(workers, len(batches)))(
+        delayed(fn)(b) for b in batches) for r in res]
+
+
+class _Call:
+    """A picklable ``fn(scenario, batch, *args)`` closure for the workers."""
+
+    def __init__(self, fn: Any, scenario: Scenario, *args: Any) -> None:
+        self.fn, self.scenario, self.args = fn, scenario, args
+
+    def __call__(self, batch: Any) -> Any:
+        return self.fn(self.scenario, batch, *self.args)
+
+
+def dispatch(
+    mission: Any,
+    *,
+    n_jobs: int = -1,
+    dask: str | None = None,
+    refine: str | None = None,
+    refine_options: dict[str, Any] | None = None,
+    refine_starts: tuple[str, ...] = ("pso",),
+    pso_seeds: int = 1,
+    max_delay: float = 120.0,
+) -> Dispatch:
+    """Plan every member's flight for a planned ``mission`` (a :class:`MissionResult`;
+    module text). ``refine`` defaults to the mission's method (``"none"`` keeps the PSO
+    routes); the shared routes are refined from ``refine_starts`` (default the PSO seed
+    only, the mission's refinement run on fewer starts: every route is still judged by the
+    dense check). Work is split across fires on joblib (``n_jobs``) or on a dask scheduler
+    (``dask``). Raises :class:`DispatchError` when the fleet cannot be placed (no room for
+    pads or stations); conflicts the deconfliction could not remove are reported in
+    ``separation``, not raised.
+    """
+    from .allocation import assign
+
+    timings: dict[str, float] = {}
+    t_all = time.perf_counter()
+    sc = mission.scenario
+    fl = sc.fleet
+    sep = fl.separation
+    veh = _vehicle(sc)
+    scale = sc.scale
+    method = mission.refine if refine is None else refine
+    seed = int(mission.seed)
+    n = int(mission.uavs)
+
+    t0 = time.perf_counter()
+    loc, arrivals, assessed = locator_track(mission, veh)
+    loc_pts = np.vstack([leg.best_path.dense() for leg in mission.legs])
+    timings["locator"] = time.perf_counter() - t0
+
+    t0 = time.perf_counter()
+    pad_pts, base_of = pads(sc, n, avoid=loc_pts, keep=2.0 * sep)
+    bases = np.asarray(fl.base or (sc.start,), float)
+    top_h = TAKEOFF * sep
+    lift = np.array([0.0, 0.0, top_h])
+    tops = pad_pts + lift
+    btops = bases + lift
+    # one vertical take-off, timed once, moved to every pad
+    climb = _timed(np.linspace(np.zeros(3), lift, _CLIMB_SAMPLES), veh, scale)
+    timings["pads"] = time.perf_counter() - t0
+
+    # shared (base, fire) routes, in parallel across fires
+    t0 = time.perf_counter()
+    fires = list(sc.fires)
+    hubs = np.array([[f.position[0], f.position[1], ring_height(sc, f)] for f in fires])
+    used_bases = sorted(set(int(b) for b in base_of))
+    jobs = [[(b, fi, btops[b], hubs[fi], fires[fi].name) for b in used_bases]
+            for fi in range(len(fires))]
+    res = _run(_Call(_plan_shared, sc, seed, method, refine_options, refine_starts, pso_seeds),
+               jobs, n_jobs, dask)
+    shared = {(b, f): (leg, tr) for b, f, leg, tr in res}
+    timings["shared_routes"] = time.perf_counter() - t0
+
+    # which UAV goes where: planned flight time as the cost, Eq. 12's counts as the goal
+    t0 = time.perf_counter()
+    cost = np.full((n, len(fires)), np.inf)
+    for u in range(n):
+        b = int(base_of[u])
+        for fi in range(len(fires)):
+            leg, tr = shared[(b, fi)]
+            clear = leg.refined is not None and leg.refined.report.feasible \
+                or leg.pso.report.feasible
+            if clear:
+                extra = (np.linalg.norm(tops[u] - btops[b]) * scale / veh.cruise_speed
+                         + top_h * scale / veh.max_climb_rate)
+                cost[u, fi] = tr.duration + extra
+    control = [a.control for a in mission.table.assessments]
+    asg = assign(cost, control)
+    if not asg.success:
+        raise DispatchError(f"assignment: {asg.message}")
+    timings["assign"] = time.perf_counter() - t0
+
+    # stations per fire (distinct over all fires) and the members' order of departure
+    t0 = time.perf_counter()
+    order = [leg.target for leg in mission.legs]
+    fire_idx = {f.name: i for i, f in enumerate(fires)}
+    occupied = [np.asarray(f.position, float) for f in fires]
+    members_of: dict[int, list[dict[str, Any]]] = {}
+    tau = STREAM * sep * scale / veh.cruise_speed
+    for name in order:
+        fi = fire_idx[name]
+        us = [u for u in range(n) if asg.fire_of[u] == fi]
+        if not us:
+            continue
+        # arrival direction: the mean last tenth of the shared routes to this fire
+        ends = [shared[(int(base_of[u]), fi)][0].best_path.dense() for u in us[:1]]
+        e = ends[0]
+        approach = e[-1] - e[int(0.9 * (len(e) - 1))]
+        st = stations(sc, fires[fi], len(us), np.asarray(occupied), approach)
+        occupied.extend(st)
+        # the member whose pad is nearest the route's first stretch leaves first
+        us = sorted(us, key=lambda u: (float(np.linalg.norm(pad_pts[u] - bases[base_of[u]])),
+                                       u))
+        rows = []
+        for j, u in enumerate(us):
+            b = int(base_of[u])
+            leg, _ = shared[(b, fi)]
+            rows.append({"uav": u, "fire": name, "base": b, "pad": pad_pts[u], "top": tops[u],
+                         "station": st[j], "from": btops[b], "to": hubs[fi],
+                         "shared_traj": shared[(b, fi)][1], "climb": climb,
+                         "depart": assessed[name] + j * tau})
+        members_of[fi] = rows
+    timings["stations"] = time.perf_counter() - t0
+
+    t0 = time.perf_counter()
+    planned = _run(_Call(_plan_members, sc, seed, method, refine_options, refine_starts,
+                         pso_seeds), list(members_of.values()), n_jobs, dask)
+    timings["member_routes"] = time.perf_counter() - t0
+
+    # deconfliction: locator first, then members by departure
+    t0 = time.perf_counter()
+    planned.sort(key=lambda m: (m["depart"], m["uav"]))
+    movers = [Track(f"uav{m['uav']}", ((m["depart"], m["climb"]),
+                                       (m["depart"] + m["climb"].duration, m["transit"])))
+              for m in planned]
+    horizon = max([loc.end_time] + [tr.end_time for tr in movers]) + max_delay + HOLD
+    ws = sc.workspace
+    terrain = sc.terrain
+    placements: list[Placement] = prioritise(
+        [loc], movers, sep, speed=veh.max_speed / scale, max_accel=veh.max_accel / scale,
+        max_climb=veh.max_climb_rate / scale, max_descent=veh.max_descent_rate / scale,
+        t_end=horizon, make_trajectory=lambda t, p, v, a: _trajectory(t, p, v, a, scale),
+        lower=ws.lo, upper=ws.hi, ground=terrain.height, ground_gradient=terrain.gradient,
+        clearance=_required_clearance(sc), delay_step=max(tau / 2, 0.25),
+        max_delay=max_delay)
+    timings["deconflict"] = time.perf_counter() - t0
+
+    flights = []
+    for m, pl in zip(planned, placements):
+        dep = m["depart"] + pl.delay
+        arr = dep + m["climb"].duration + m["transit"].duration
+        flights.append(Flight(int(m["uav"]), m["fire"], int(m["base"]),
+                              tuple(map(float, m["pad"])), tuple(map(float, m["station"])),
+                              float(dep), float(arr), float(pl.delay), pl.track, m["route"],
+                              float(m["length"]), sum(r.success for r in pl.scp)))
+    flights.sort(key=lambda f: f.uav)
+    t_end = max([loc.end_time] + [f.track.end_time for f in flights]) + HOLD
+
+    # the independent check: every pair, locator included, on a dense common grid
+    t0 = time.perf_counter()
+    report = separation_check([loc] + [f.track for f in flights], sep,
+                              speed_bound=veh.max_speed / scale, t_start=0.0, t_end=t_end)
+    timings["check"] = time.perf_counter() - t0
+    covered = {}
+    for name in order:
+        arr = [f.arrive for f in flights if f.fire == name]
+        if arr:
+            covered[name] = max(arr)
+    shared_info = tuple({"base": int(b), "fire": fires[f].name,
+                         "length": float(leg.best_path.length), "duration": float(tr.duration),
+                         "clear": bool(leg.refined is not None and leg.refined.report.feasible
+                                       or leg.pso.report.feasible)}
+                        for (b, f), (leg, tr) in sorted(shared.items()))
+    timings["total"] = time.perf_counter() - t_all
+    log.info("dispatch: %d UAVs, %s", len(flights), report.summary())
+    return Dispatch(tuple(flights), loc, arrivals, assessed, covered, report, asg,
+                    shared_info, timings, float(t_end))
+
+
+def fleet_tracks(d: Dispatch) -> Sequence[Track]:
+    """The locator's and every member's track, locator first."""
+    return [d.locator] + [f.track for f in d.flights]
