@@ -347,10 +347,10 @@ def _normal(q: Array, o: Array, rel_v: Array, reach: float) -> Array:
     encounter (its selected instants).
 
     Normally the direction ``q - o`` (the exact linearisation). But where the nominal
-    passes *through* the other (the component of ``q - o`` along the mean relative velocity
-    changes sign) that direction flips during the pass and the half-spaces before and after
-    contradict each other; there, for the instants within ``reach`` of the crossing (along
-    the relative motion), the normal is the miss vector: the component of ``q - o`` across
+    passes *through* the other (closer than ``reach / 2`` while the component of ``q - o``
+    along the mean relative velocity changes sign) that direction flips during the pass and
+    the half-spaces before and after contradict each other; there, for the instants within
+    ``reach`` of the crossing (along the relative motion), the normal is the miss vector: the component of ``q - o`` across
     the relative velocity, which keeps one side through the encounter, or, head-on (no miss
     vector), a fixed side, horizontal and across the relative motion. Every normal is a unit
     vector, so ``n^T (q - o) >= d`` implies ``|q - o| >= d``: conservative."""
@@ -364,8 +364,8 @@ def _normal(q: Array, o: Array, rel_v: Array, reach: float) -> Array:
         return out
     u = rv / speed
     along = d @ u
-    if not (along.min() < 0 < along.max()):
-        return out
+    if not (along.min() < 0 < along.max()) or float(n.min()) > 0.5 * reach:
+        return out  # not a pass through the other: the plain normals turn smoothly
     perp = d - along[:, None] * u[None]
     near = np.abs(along) < reach
     miss = perp[near].mean(axis=0) if near.any() else perp.mean(axis=0)
@@ -399,6 +399,7 @@ def scp_separate(
     max_iter: int = 20,
     trust: float | None = None,
     solver: str = "CLARABEL",
+    start: ArrayLike | None = None,
 ) -> ScpResult:
     """Separate ``F`` free UAVs from each other and from ``M`` moving obstacles (module text).
 
@@ -408,7 +409,9 @@ def scp_separate(
     first two and last two positions of every free UAV are kept (the window joins the
     nominal motion with the same position and velocity). ``ground(x, y)`` and its
     ``ground_gradient`` give the terrain for the clearance ``z >= Z + clearance``.
-    Returns a :class:`ScpResult`; never raises on solver trouble.
+    ``start`` (same shape as ``nominal``) is the first iterate to linearise about (default:
+    the nominal; the pull is always toward the nominal). Returns a :class:`ScpResult`;
+    never raises on solver trouble.
     """
     import cvxpy as cp
 
@@ -424,6 +427,9 @@ def scp_separate(
     if not (h > 0 and math.isfinite(h)):
         raise DeconflictError(f"h: must be a positive number of seconds, got {h!r}")
     nom = q.copy()
+    if start is not None:
+        q = np.array(start, float).reshape(q.shape)
+        q[:, :2], q[:, -2:] = nom[:, :2], nom[:, -2:]
     d_need = float(separation)
     rho = float(trust) if trust is not None else max(2.0 * d_need, max_speed * h * 4)
     lo = None if lower is None else np.asarray(lower, float)
@@ -432,6 +438,7 @@ def scp_separate(
     best_md = _min_dist(q, obs)
     it = 0
     influence = 3.0 * d_need + 2.0 * max_speed * h
+    failed = 0
     need_clear = np.zeros((f, k))
     if ground is not None:  # never ask more clearance than the nominal has (take-off, landing)
         for i in range(f):
@@ -470,7 +477,7 @@ def scp_separate(
                 sel = np.nonzero(dist[2:-2] < influence)[0] + 2
                 if sel.size:
                     nv = _normal(q[i, sel], obs[m, sel], vi[sel] - np.gradient(obs[m], axis=0)[sel],
-                                 2 * d_need)
+                                 d_need)
                     cons.append(cp.sum(cp.multiply(nv, p[i * k + sel] - obs[m, sel]), axis=1)
                                 >= d_need)
             for j in range(i + 1, f):
@@ -478,7 +485,7 @@ def scp_separate(
                 sel = np.nonzero(dist[2:-2] < influence)[0] + 2
                 if sel.size:
                     nv = _normal(q[i, sel], q[j, sel], vi[sel] - np.gradient(q[j], axis=0)[sel],
-                                 2 * d_need)
+                                 d_need)
                     cons.append(cp.sum(cp.multiply(nv, p[i * k + sel] - p[j * k + sel]),
                                        axis=1) >= d_need)
         prob = cp.Problem(cp.Minimize(obj), cons)
@@ -490,7 +497,8 @@ def scp_separate(
         if p.value is None or prob.status not in ("optimal", "optimal_inaccurate"):
             rho *= 0.5  # the linearisation may be too far from the iterate: shrink and retry
             status, msg = str(prob.status), f"convex step {prob.status}"
-            if rho < 1e-3 * d_need:
+            failed += 1
+            if failed >= 3:
                 break
             continue
         new = np.asarray(p.value).reshape(f, k, 3)
@@ -648,6 +656,9 @@ def prioritise(
                 break
             if bad.sum() < best_try[0]:
                 best_try = (int(bad.sum()), s, p, bad)
+            if s == 0 and not _moving(grid, hits, bad):
+                break  # only UAVs holding still are in the way: no delay moves them
+
         scps: list[ScpResult] = []
         if chosen is not None:
             s, p = chosen
@@ -678,6 +689,9 @@ def prioritise(
                 log.warning("deconfliction: %s still within %.3g of a placed UAV (min %.3g)",
                             tr.name, separation, md)
         grid.add(track.name, p)
+        log.debug("placed %s: delay %.2f s, %d SCP windows (%s), min distance %.3g%s",
+                  track.name, s * plan_dt, len(scps), ", ".join(r.status for r in scps), md,
+                  "" if resolved else " UNRESOLVED")
         out.append(Placement(track.name, track, s * plan_dt, tuple(scps), md, resolved))
     return out
 
@@ -695,13 +709,28 @@ def _scp_window(track: Track, grid: _Grid, need: float, a: float, b: float, h: f
     tw = np.linspace(ta, tb, kk + 1)
     hw = (tb - ta) / kk
     nomw = track.position(tw)
-    _, _, hits = grid.conflicts(track.position(grid.t), need)
+    # obstacles: every placed track that comes within reach of the window (not only those
+    # in conflict now: a swerve must not run into a neighbour)
+    inside = (grid.t >= ta) & (grid.t <= tb)
+    pw_grid = track.position(grid.t[inside])
+    reach = 3.0 * need + limits["max_speed"] * 1.0
+    n_t = len(grid.names)
+    near = []
+    for j in range(n_t):
+        d = np.linalg.norm(grid.pos[j][inside] - pw_grid, axis=1)
+        if d.size and float(d.min()) < reach:
+            near.append(j)
     obs = np.stack([np.stack([np.interp(tw, grid.t, grid.pos[j][:, c]) for c in range(3)],
-                             axis=1) for j in hits]) if hits else np.zeros((0, tw.size, 3))
+                             axis=1) for j in near]) if near else np.zeros((0, tw.size, 3))
     ask = need
     res = None
     for _ in range(4):
         res = scp_separate(nomw, obs, hw, ask, **limits)
+        if not res.success and obs.size:
+            # a crowd of UAVs on station at this height has no gap to slip through: start
+            # the SCP from a hop over them (its linearisation then points up, consistently)
+            res = scp_separate(nomw, obs, hw, ask, start=_hop(nomw, obs, ask, hw, limits),
+                               **limits)
         if not res.success:
             break
         pw = res.positions[0]
@@ -710,14 +739,54 @@ def _scp_window(track: Track, grid: _Grid, need: float, a: float, b: float, h: f
         vw[0], aw[0] = _vel(track, ta), _acc(track, ta)
         vw[-1], aw[-1] = _vel(track, tb), _acc(track, tb)
         cand = track.with_override(ta, make_trajectory(tw - ta, pw, vw, aw))
-        md_c, bad_c, _ = grid.conflicts(cand.position(grid.t), need)
-        inside = (grid.t >= ta) & (grid.t <= tb)
-        if not (bad_c & inside).any():
+        pc = cand.position(grid.t[inside])
+        md_in = min((float(np.linalg.norm(grid.pos[j][inside] - pc, axis=1).min())
+                     for j in range(n_t)), default=math.inf)
+        if md_in >= need:
             return True, cand, res
-        ask += need - md_c
+        ask += need - md_in + 0.01 * separation
     assert res is not None
-    return False, track, replace(res, success=False, status="not_separated_between",
-                                 message="separated at the SCP instants, not between them")
+    if res.success:
+        res = replace(res, success=False, status="not_separated_between",
+                      message="separated at the SCP instants, not between them")
+    return False, track, res
+
+
+def _hop(nom: Array, obs: Array, need: float, h: float, limits: dict[str, Any]) -> Array:
+    """A start for the SCP that climbs over the obstacles it passes beneath or beside:
+    at each instant the lift that puts it ``need`` (x 1.05) from every obstacle within
+    ``need`` horizontally, spread over the time a climb at the climb rate needs (running
+    maximum, then a Gaussian), tapered to nothing at the window's ends."""
+    from scipy.ndimage import gaussian_filter1d, maximum_filter1d
+
+    dh = np.linalg.norm(obs[:, :, :2] - nom[None, :, :2], axis=2)  # (M, K)
+    above = obs[:, :, 2] + np.sqrt(np.maximum(need * need - dh * dh, 0.0)) * 1.05
+    lift = np.where(dh < need, above - nom[None, :, 2], 0.0).max(axis=0)
+    lift = np.maximum(lift, 0.0)
+    if not lift.any():
+        return nom
+    climb = limits.get("max_climb") or limits["max_speed"]
+    w = max(int(float(lift.max()) / max(climb, 1e-9) / h), 2)
+    smooth = gaussian_filter1d(maximum_filter1d(lift, 4 * w + 1, mode="nearest"), w,
+                               mode="nearest")
+    k = nom.shape[0]
+    x = np.clip(np.minimum(np.arange(k), k - 1 - np.arange(k)) / max(2 * w, 1), 0.0, 1.0)
+    out = nom.copy()
+    out[:, 2] += smooth * x * x * (3 - 2 * x)
+    if "upper" in limits and limits["upper"] is not None:
+        out[:, 2] = np.minimum(out[:, 2], np.asarray(limits["upper"])[2])
+    return out
+
+
+def _moving(grid: _Grid, hits: list[int], bad: Array, tol: float = 0.05) -> bool:
+    """Whether any of the placed tracks ``hits`` moves (by more than ``tol``) over the
+    conflicting instants ``bad``."""
+    idx = np.nonzero(bad)[0]
+    for j in hits:
+        q = grid.pos[j][idx[0]:idx[-1] + 1]
+        if float(np.ptp(q, axis=0).max()) > tol:
+            return True
+    return False
 
 
 def _delay_steps(step: int, last: int) -> list[int]:

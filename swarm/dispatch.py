@@ -598,7 +598,7 @@ def dispatch(
     refine_options: dict[str, Any] | None = None,
     refine_starts: tuple[str, ...] = ("pso",),
     pso_seeds: int = 1,
-    max_delay: float = 120.0,
+    max_delay: float = 60.0,
 ) -> Dispatch:
     """Plan every member's flight for a planned ``mission`` (a :class:`MissionResult`;
     module text). ``refine`` defaults to the mission's method (``"none"`` keeps the PSO
