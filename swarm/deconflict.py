@@ -440,10 +440,10 @@ def scp_separate(
     influence = 3.0 * d_need + 2.0 * max_speed * h
     failed = 0
     need_clear = np.zeros((f, k))
-    if ground is not None:  # never ask more clearance than the nominal has (take-off, landing)
+    if ground is not None:  # near the ground (take-off) ask at most half the height it has
         for i in range(f):
             have = nom[i, :, 2] - ground(nom[i, :, 0], nom[i, :, 1])
-            need_clear[i] = np.minimum(clearance, np.maximum(have, 0.0))
+            need_clear[i] = np.minimum(clearance, 0.5 * np.maximum(have, 0.0))
     for it in range(1, max_iter + 1):
         p = cp.Variable((f * k, 3))
         parts = [p[i * k:(i + 1) * k] for i in range(f)]
@@ -551,8 +551,11 @@ class _Grid:
         self.pos.append(self._pos[n])
         self.names.append(name)
 
-    def conflicts(self, p: Array, need: float) -> tuple[float, Array, list[int]]:
-        """(min distance, bool (K,) instants closer than ``need``, indices of tracks hit)."""
+    def conflicts(self, p: Array, need: float, stride: int = 1
+                  ) -> tuple[float, Array, list[int]]:
+        """(min distance, bool (K,) instants closer than ``need``, indices of tracks hit);
+        ``stride > 1`` measures every ``stride``-th instant only (a quick screen: what it
+        finds is a real conflict, what it passes still needs ``stride = 1``)."""
         k = p.shape[0]
         bad = np.zeros(k, dtype=bool)
         n = len(self.names)
@@ -563,8 +566,8 @@ class _Grid:
         jj, cc = np.nonzero(gap < need)
         if jj.size == 0:
             return math.inf, bad, []
-        off = np.arange(self.chunk)
-        J = np.repeat(jj, self.chunk)
+        off = np.arange(0, self.chunk, stride)
+        J = np.repeat(jj, off.size)
         S = (cc[:, None] * self.chunk + off[None]).ravel()
         keep = S < k
         J, S = J[keep], S[keep]
@@ -650,6 +653,8 @@ def prioritise(
         best_try = (math.inf, 0, None, None)
         for s in _delay_steps(steps, int(max_delay / plan_dt)):
             p = p0 if s == 0 else np.concatenate([np.repeat(p0[:1], s, axis=0), p0[:-s]])
+            if s and grid.conflicts(p, need, stride=5)[1].any():
+                continue  # a conflict already on the coarse screen
             md, bad, hits = grid.conflicts(p, need)
             if not bad.any():
                 chosen = (s, p)
@@ -669,15 +674,19 @@ def prioritise(
             # reshape the flight around them by SCP, windows against the placed tracks
             _, s, p, bad = best_try
             track = tr.shifted(s * plan_dt) if s else tr
-            for a, b in _windows(bad, grid.t, scp_pad, 0.0):
+            # the SCP reshapes the flight from take-off on, never the wait on the pad
+            for a, b in _windows(bad, grid.t, scp_pad, track.start_time):
                 # a window too short leaves no room (a member braking at its acceleration
                 # limit cannot also swerve): widen it, mostly forward in time, on failure
                 for widen in (0.0, 1.0, 3.0, 7.0):
                     ok, track, res = _scp_window(
-                        track, grid, need, max(a - widen * scp_pad / 2, 0.0),
+                        track, grid, need, max(a - widen * scp_pad / 2, track.start_time),
                         b + widen * scp_pad, scp_h, n, make_trajectory, separation,
-                        dict(max_speed=speed, max_accel=max_accel, max_climb=max_climb,
-                             max_descent=max_descent, lower=lower, upper=upper, ground=ground,
+                        # limits with a margin for the interpolation between instants
+                        dict(max_speed=0.95 * speed, max_accel=0.92 * max_accel,
+                             max_climb=None if max_climb is None else 0.95 * max_climb,
+                             max_descent=None if max_descent is None else 0.95 * max_descent,
+                             lower=lower, upper=upper, ground=ground,
                              ground_gradient=ground_gradient, clearance=clearance))
                     scps.append(res)
                     if ok:

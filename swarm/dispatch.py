@@ -65,6 +65,8 @@ STATION_SPACING = 1.25
 STREAM = 1.5
 #: Seconds the check keeps watching after the last member's motion ends (all hovering).
 HOLD = 5.0
+#: Members planned per worker task (a large fire is split over the workers).
+MEMBER_BATCH = 12
 #: Samples of the vertical take-off path.
 _CLIMB_SAMPLES = 25
 
@@ -559,6 +561,15 @@ def _plan_members(scenario: Scenario, members: list[dict[str, Any]], seed: int,
     return out
 
 
+def _arrival(track: Track, station: Array, depart: float, tol: float = 1e-6) -> float:
+    """When ``track`` reaches ``station`` for good (after the deconfliction's reshaping)."""
+    t1 = track.end_time
+    t = np.linspace(depart, t1, max(int((t1 - depart) / 0.01), 2) + 1)
+    away = np.linalg.norm(track.position(t) - station, axis=1) > tol
+    return float(t[np.nonzero(away)[0][-1] + 1]) if away.any() and away[-1] == 0 \
+        else float(t1)
+
+
 def _run(fn: Any, batches: list[Any], n_jobs: int, dask: str | None) -> list[Any]:
     """``fn(batch)`` for every batch: in this process, on joblib workers, or on dask."""
     batches = [b for b in batches if b]
@@ -702,8 +713,11 @@ def dispatch(
     timings["stations"] = time.perf_counter() - t0
 
     t0 = time.perf_counter()
+    # batches of at most MEMBER_BATCH members, so a large fire spreads over the workers
+    batches = [rows[k:k + MEMBER_BATCH] for rows in members_of.values()
+               for k in range(0, len(rows), MEMBER_BATCH)]
     planned = _run(_Call(_plan_members, sc, seed, method, refine_options, refine_starts,
-                         pso_seeds), list(members_of.values()), n_jobs, dask)
+                         pso_seeds), batches, n_jobs, dask)
     timings["member_routes"] = time.perf_counter() - t0
 
     # deconfliction: locator first, then members by departure
@@ -727,7 +741,7 @@ def dispatch(
     flights = []
     for m, pl in zip(planned, placements):
         dep = m["depart"] + pl.delay
-        arr = dep + m["climb"].duration + m["transit"].duration
+        arr = _arrival(pl.track, m["station"], dep)
         flights.append(Flight(int(m["uav"]), m["fire"], int(m["base"]),
                               tuple(map(float, m["pad"])), tuple(map(float, m["station"])),
                               float(dep), float(arr), float(pl.delay), pl.track, m["route"],

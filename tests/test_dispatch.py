@@ -1,0 +1,162 @@
+"""Dispatch of every member UAV (swarm/dispatch.py) and the [fleet] table (swarm/scenario.py)."""
+
+import json
+
+import numpy as np
+import pytest
+
+from swarm.deconflict import SampledTrack, separation_check
+from swarm.dispatch import STATION_SPACING, pads, stations
+from swarm.mission import plan_mission
+from swarm.scenario import Fleet, ScenarioError, load_scenario
+from trajopt.trajectory import check_limits
+
+
+# -- [fleet] ----------------------------------------------------------------------------------
+
+
+def test_fleet_defaults_are_the_documented_ones(paper):
+    f = paper.fleet
+    assert f == Fleet(20, ((0.0, 0.0, 0.0),), 3.0, 30.0)
+    assert paper.to_dict()["fleet"] == {"size": 20, "base": [[0.0, 0.0, 0.0]],
+                                        "separation": 3.0, "assess_time": 30.0}
+    again = load_scenario(paper.to_dict())
+    assert again.fleet == f
+
+
+def _with_fleet(paper, fleet, geo=None):
+    d = paper.to_dict()
+    d["fleet"] = fleet
+    d.pop("geo", None)
+    if geo is not None:
+        d["geo"] = {"origin": geo}
+    return d
+
+
+@pytest.mark.parametrize("fleet, message", [
+    ({"size": 0}, "fleet.size: must be >= 1, got 0"),
+    ({"size": 2.5}, "fleet.size: must be an integer"),
+    ({"separation": -1}, "fleet.separation: must be positive, got -1"),
+    ({"separation": "3"}, "fleet.separation: must be a number"),
+    ({"assess_time": float("nan")}, "fleet.assess_time: must be finite"),
+    ({"assess_time": -5}, "fleet.assess_time: must be >= 0"),
+    ({"base": []}, "fleet.base: must be a non-empty list"),
+    ({"base": [[1, 2]]}, "fleet.base[0]: must be a list of 3 numbers"),
+    ({"base": [[200, 0, 0]]}, "fleet.base[0]: must lie inside the workspace"),
+    ({"base": [[25, 45, 1]]}, "fleet.base[0]: is under the terrain"),
+    ({"base": [[0, 0, 0], [1, 0, 0]]}, "fleet.base[1]: is closer than fleet.separation"),
+    ({"base_latlon": [[46.2, 7.1]]}, "fleet.base_latlon: needs a georeferenced scenario"),
+    ({"base": [[0, 0, 0]], "base_latlon": [[46.2, 7.1]]}, "either fleet.base or"),
+    ({"wings": 4}, "fleet.wings: unknown key"),
+])
+def test_bad_fleet_tables_are_refused_in_one_line(paper, fleet, message):
+    with pytest.raises(ScenarioError) as e:
+        load_scenario(_with_fleet(paper, fleet))
+    assert message in str(e.value) and "\n" not in str(e.value)
+
+
+def test_base_latlon_uses_the_georeference(paper):
+    sc = load_scenario(_with_fleet(paper, {"base_latlon": [[46.25009, 7.10013]]},
+                                   geo=[46.25, 7.10, 900.0]))
+    (x, y, z), = sc.fleet.base
+    assert x == pytest.approx(10.0, abs=0.2) and y == pytest.approx(10.0, abs=0.2)
+    assert z == pytest.approx(float(sc.terrain.height(x, y)))  # on the ground
+    with pytest.raises(ScenarioError, match=r"fleet.base_latlon\[0\]: need latitude"):
+        load_scenario(_with_fleet(paper, {"base_latlon": [[95.0, 7.1]]},
+                                  geo=[46.25, 7.10, 900.0]))
+
+
+def test_uavs_default_to_the_fleet_size(paper):
+    d = _with_fleet(paper, {"size": 7})
+    m = plan_mission(load_scenario(d), refine="none", iterations=5, particles=8)
+    assert m.uavs == 7 and sum(r["uavs"]["proportional"] for r in m.fires) == 7
+
+
+# -- geometry ---------------------------------------------------------------------------------
+
+
+def test_pads_are_distinct_inside_and_clear_of_the_locator(paper):
+    avoid = np.linspace([0, 0, 0], [44, 59, 30], 200)
+    p, base_of = pads(paper, 60, avoid=avoid, keep=6.0)
+    sep = paper.fleet.separation
+    d = np.linalg.norm(p[:, None] - p[None], axis=2) + np.eye(60) * 1e9
+    assert d.min() >= 1.5 * sep - 1e-9
+    assert np.all(paper.workspace.contains(p))
+    assert np.all(np.linalg.norm(avoid[None] - p[:, None], axis=2).min(axis=1) >= 6.0)
+    assert np.allclose(p[:, 2], paper.terrain.height(p[:, 0], p[:, 1]))
+    assert set(base_of) == {0}
+
+
+@pytest.mark.parametrize("n", [1, 5, 10, 40])
+def test_stations_are_distinct_and_clear(paper, n):
+    sep = paper.fleet.separation
+    fire = paper.fire("F5")  # beside the narrow peak M4
+    others = np.array([f.position for f in paper.fires])
+    st = stations(paper, fire, n, others, approach=np.array([1.0, 1.0, 0.0]))
+    assert st.shape == (n, 3)
+    if n > 1:
+        d = np.linalg.norm(st[:, None] - st[None], axis=2) + np.eye(n) * 1e9
+        assert d.min() >= STATION_SPACING * sep - 1e-9
+    assert np.linalg.norm(others[None] - st[:, None], axis=2).min() >= STATION_SPACING * sep
+    ground = paper.terrain.height(st[:, 0], st[:, 1])
+    assert np.all(st[:, 2] >= ground + paper.environment.clearance)
+    assert np.all(paper.workspace.contains(st))
+    proj = (st[:, :2] - np.asarray(fire.position[:2])) @ np.array([1.0, 1.0])
+    assert np.all(np.diff(proj) <= 1e-9)  # far side first
+
+
+# -- the paper's mission, dispatched ------------------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def dispatched(paper):
+    return plan_mission(paper, refine="nlp", dispatch=True, n_jobs=1)
+
+
+@pytest.mark.slow
+def test_yan2024_dispatches_all_20_uavs_without_conflict(dispatched):
+    m = dispatched
+    d = m.dispatch
+    assert len(d.flights) == 20 and sorted(f.uav for f in d.flights) == list(range(20))
+    assert d.separation.conflicts == 0 and d.separation.min >= 3.0
+    counts = {r["name"]: r["uavs"]["proportional"] for r in m.fires}
+    for name, c in counts.items():
+        assert sum(f.fire == name for f in d.flights) == c
+    for f in d.flights:
+        assert f.depart >= d.assessed[f.fire] - 1e-9  # after the locator assessed it
+        assert f.arrive > f.depart
+        assert np.allclose(f.track.position(d.t_end), f.station, atol=1e-6)
+        assert np.allclose(f.track.position(0.0), f.pad)
+    assert d.covered == {name: max(f.arrive for f in d.flights if f.fire == name)
+                         for name in counts}
+
+
+@pytest.mark.slow
+def test_mission_json_carries_the_timeline_and_an_independent_check_agrees(dispatched, tmp_path):
+    path = dispatched.save(tmp_path)
+    j = json.loads(path.read_text())
+    assert j["order"] == ["F1", "F2", "F3", "F4", "F5"]
+    assert j["scenario"]["fleet"]["separation"] == 3.0
+    assert j["separation"]["required"] == 3.0 and j["separation"]["conflicts"] == 0
+    assert set(j["covered"]) == {"F1", "F2", "F3", "F4", "F5"}
+    assert len(j["dispatch"]) == 20
+    # re-check from the file alone: samples, linear interpolation, holds at pad and station
+    tracks = [SampledTrack("locator", np.asarray(j["locator"]["trajectory"]["t"]),
+                           np.asarray(j["locator"]["trajectory"]["position"]))]
+    from trajopt.vehicle import Vehicle
+
+    veh = Vehicle(**{k: v for k, v in j["scenario"].get("vehicle", {}).items()})
+    for e in j["dispatch"]:
+        t = np.asarray(e["trajectory"]["t"])
+        p = np.asarray(e["trajectory"]["position"])
+        assert np.all(np.diff(t) <= 0.5 + 1e-9) and t[0] == pytest.approx(e["depart"])
+        assert np.allclose(p[0], e["base"]) and np.allclose(p[-1], e["station"], atol=1e-6)
+        lim = check_limits(t, p, veh, j["scenario"]["scale"], rtol=0.02)
+        assert lim.ok, lim.summary()
+        tracks.append(SampledTrack(f"uav{e['uav']}", np.concatenate([[0.0], t]),
+                                   np.vstack([p[:1], p])))
+    speed = max(tr.max_speed() for tr in tracks)
+    rep = separation_check(tracks, 3.0, speed_bound=speed, t_start=0.0,
+                           t_end=j["dispatch_summary"]["end"])
+    assert rep.conflicts == 0, rep.summary()
+    assert rep.min >= 3.0
