@@ -31,7 +31,8 @@ are convex: speed ``||p_{k+1} - p_k|| <= v h`` and acceleration
 ``||p_{k+1} - 2 p_k + p_{k-1}|| <= a h^2`` (second-order cones), climb and descent rates
 linear. The objective is the paper's acceleration energy ``sum ||p_{k+1} - 2 p_k +
 p_{k-1}||^2`` plus a pull toward the nominal plan; the first and last two positions are
-fixed (position and velocity continue the nominal motion at both ends of the window). Each
+fixed (position, velocity and acceleration continue the nominal motion at both ends of the
+window); a jerk bound keeps the acceleration smooth between the instants. Each
 convex step is a second-order cone programme in cvxpy (Clarabel), in a trust region that
 shrinks when a step does not help; iterations stop when the step's own dense sampling meets
 the separation.
@@ -81,12 +82,15 @@ class Track:
     ``pieces``: ``((t0, trajectory), ...)`` in time order, each trajectory flown over
     ``[t0, t0 + duration]`` (positions in scenario units, velocities SI);
     ``overrides``: ``((t0, trajectory), ...)`` that replace the motion over their spans,
-    later ones winning. ``name`` labels the UAV in reports.
+    later ones winning; ``deltas``: smooth corrections added to the motion over their spans
+    (the SCP's swerves: the planned motion is kept exactly and only the swerve is added).
+    ``name`` labels the UAV in reports.
     """
 
     name: str
     pieces: tuple[tuple[float, Any], ...]
     overrides: tuple[tuple[float, Any], ...] = ()
+    deltas: tuple[tuple[float, Any], ...] = ()
 
     def __post_init__(self) -> None:
         if not self.pieces:
@@ -99,7 +103,8 @@ class Track:
     @property
     def end_time(self) -> float:
         """When the last motion (piece or override) ends; the UAV holds still after it."""
-        return max(t0 + tr.duration for t0, tr in (*self.pieces, *self.overrides))
+        return max(t0 + tr.duration for t0, tr in (*self.pieces, *self.overrides,
+                                                   *self.deltas))
 
     @property
     def first(self) -> Array:
@@ -125,6 +130,10 @@ class Track:
             m = (flat >= t0) & (flat <= t0 + tr.duration)
             if m.any():
                 out[m] = getattr(tr, what)(flat[m] - t0)
+        for t0, tr in self.deltas:  # smooth corrections added to the motion (the SCP's)
+            m = (flat >= t0) & (flat <= t0 + tr.duration)
+            if m.any():
+                out[m] += getattr(tr, what)(flat[m] - t0)
         return out.reshape(np.shape(t) + (3,))
 
     def position(self, t: ArrayLike) -> Array:
@@ -142,10 +151,15 @@ class Track:
     def shifted(self, dt: float) -> Track:
         """The same motion ``dt`` seconds later."""
         return replace(self, pieces=tuple((t0 + dt, tr) for t0, tr in self.pieces),
-                       overrides=tuple((t0 + dt, tr) for t0, tr in self.overrides))
+                       overrides=tuple((t0 + dt, tr) for t0, tr in self.overrides),
+                       deltas=tuple((t0 + dt, tr) for t0, tr in self.deltas))
 
     def with_override(self, t0: float, trajectory: Any) -> Track:
         return replace(self, overrides=(*self.overrides, (float(t0), trajectory)))
+
+    def with_delta(self, t0: float, trajectory: Any) -> Track:
+        """This motion plus the correction ``trajectory`` (zero at its ends) from ``t0``."""
+        return replace(self, deltas=(*self.deltas, (float(t0), trajectory)))
 
 
 @dataclass(frozen=True, eq=False)
@@ -400,14 +414,15 @@ def scp_separate(
     trust: float | None = None,
     solver: str = "CLARABEL",
     start: ArrayLike | None = None,
+    max_jerk: float | None = None,
 ) -> ScpResult:
     """Separate ``F`` free UAVs from each other and from ``M`` moving obstacles (module text).
 
     ``nominal (F, K, 3)``: the free UAVs' planned positions at instants ``h`` seconds apart
     (scenario units); ``obstacles (M, K, 3)`` the fixed UAVs at the same instants. Speeds
     and accelerations are in units/s and units/s^2 (convert SI with the scale first). The
-    first two and last two positions of every free UAV are kept (the window joins the
-    nominal motion with the same position and velocity). ``ground(x, y)`` and its
+    first three and last three positions of every free UAV are kept (the window joins the
+    nominal motion with the same position, velocity and acceleration). ``ground(x, y)`` and its
     ``ground_gradient`` give the terrain for the clearance ``z >= Z + clearance``.
     ``start`` (same shape as ``nominal``) is the first iterate to linearise about (default:
     the nominal; the pull is always toward the nominal). Returns a :class:`ScpResult`;
@@ -429,7 +444,7 @@ def scp_separate(
     nom = q.copy()
     if start is not None:
         q = np.array(start, float).reshape(q.shape)
-        q[:, :2], q[:, -2:] = nom[:, :2], nom[:, -2:]
+        q[:, :3], q[:, -3:] = nom[:, :3], nom[:, -3:]
     d_need = float(separation)
     rho = float(trust) if trust is not None else max(2.0 * d_need, max_speed * h * 4)
     lo = None if lower is None else np.asarray(lower, float)
@@ -438,6 +453,10 @@ def scp_separate(
     best_md = _min_dist(q, obs)
     it = 0
     influence = 3.0 * d_need + 2.0 * max_speed * h
+    # jerk bound (units/s^3): keeps the acceleration smooth between the instants (default
+    # 10 x max_accel per second, about what the time-optimal profiles of trajopt.timing
+    # show), so the interpolated trajectory keeps the acceleration limit
+    jerk_max = 30.0 * max_accel if max_jerk is None else float(max_jerk)
     failed = 0
     need_clear = np.zeros((f, k))
     if ground is not None:  # near the ground (take-off) ask at most half the height it has
@@ -450,17 +469,24 @@ def scp_separate(
         cons = []
         obj = 0
         for i, pi in enumerate(parts):
-            cons += [pi[:2] == q[i, :2], pi[-2:] == q[i, -2:]]
+            cons += [pi[:3] == nom[i, :3], pi[-3:] == nom[i, -3:]]
             acc = pi[2:] - 2 * pi[1:-1] + pi[:-2]
             vel = pi[1:] - pi[:-1]
             obj = obj + cp.sum_squares(acc) / h**4 + pull * cp.sum_squares(pi - nom[i])
-            cons += [cp.norm(vel, 2, axis=1) <= max_speed * h,
-                     cp.norm(acc, 2, axis=1) <= max_accel * h * h,
+            jerk = acc[1:] - acc[:-1]
+            # each bound at least what the nominal itself does there (its take-off step in
+            # acceleration, say), so the nominal motion is always feasible but for separation
+            nv_ = np.linalg.norm(np.diff(nom[i], axis=0), axis=1)
+            na_ = np.linalg.norm(np.diff(nom[i], 2, axis=0), axis=1)
+            nj_ = np.linalg.norm(np.diff(nom[i], 3, axis=0), axis=1)
+            cons += [cp.norm(vel, 2, axis=1) <= np.maximum(max_speed * h, nv_),
+                     cp.norm(acc, 2, axis=1) <= np.maximum(max_accel * h * h, na_),
+                     cp.norm(jerk, 2, axis=1) <= np.maximum(jerk_max * h**3, nj_),
                      cp.abs(pi - q[i]) <= rho]
             if max_climb is not None:
-                cons.append(vel[:, 2] <= max_climb * h)
+                cons.append(vel[:, 2] <= np.maximum(max_climb * h, np.diff(nom[i, :, 2])))
             if max_descent is not None:
-                cons.append(vel[:, 2] >= -max_descent * h)
+                cons.append(vel[:, 2] >= np.minimum(-max_descent * h, np.diff(nom[i, :, 2])))
             if lo is not None:
                 cons.append(pi >= lo)
             if hi is not None:
@@ -470,11 +496,11 @@ def scp_separate(
                 z0 = ground(q[i, :, 0], q[i, :, 1])
                 lin = z0 + cp.multiply(zx, pi[:, 0] - q[i, :, 0]) \
                     + cp.multiply(zy, pi[:, 1] - q[i, :, 1])
-                cons.append(pi[2:-2, 2] >= lin[2:-2] + need_clear[i, 2:-2])
+                cons.append(pi[3:-3, 2] >= lin[3:-3] + need_clear[i, 3:-3])
             vi = np.gradient(q[i], axis=0)
             for m in range(obs.shape[0]):
                 dist = np.linalg.norm(q[i] - obs[m], axis=1)
-                sel = np.nonzero(dist[2:-2] < influence)[0] + 2
+                sel = np.nonzero(dist[3:-3] < influence)[0] + 3
                 if sel.size:
                     nv = _normal(q[i, sel], obs[m, sel], vi[sel] - np.gradient(obs[m], axis=0)[sel],
                                  d_need)
@@ -482,7 +508,7 @@ def scp_separate(
                                 >= d_need)
             for j in range(i + 1, f):
                 dist = np.linalg.norm(q[i] - q[j], axis=1)
-                sel = np.nonzero(dist[2:-2] < influence)[0] + 2
+                sel = np.nonzero(dist[3:-3] < influence)[0] + 3
                 if sel.size:
                     nv = _normal(q[i, sel], q[j, sel], vi[sel] - np.gradient(q[j], axis=0)[sel],
                                  d_need)
@@ -687,7 +713,8 @@ def prioritise(
                              max_climb=None if max_climb is None else 0.95 * max_climb,
                              max_descent=None if max_descent is None else 0.95 * max_descent,
                              lower=lower, upper=upper, ground=ground,
-                             ground_gradient=ground_gradient, clearance=clearance))
+                             ground_gradient=ground_gradient, clearance=clearance),
+                        speed, max_accel)
                     scps.append(res)
                     if ok:
                         break
@@ -707,7 +734,8 @@ def prioritise(
 
 def _scp_window(track: Track, grid: _Grid, need: float, a: float, b: float, h: float, n: int,
                 make_trajectory: Callable[..., Any], separation: float,
-                limits: dict[str, Any]) -> tuple[bool, Track, ScpResult]:
+                limits: dict[str, Any], speed_limit: float, accel_limit: float
+                ) -> tuple[bool, Track, ScpResult]:
     """Reshape ``track`` over ``[a, b]`` by :func:`scp_separate` against the placed tracks it
     comes near; the SCP separates its own instants, the planner's grid judges between them
     and a shortfall there raises the distance asked (back-off, at most four solves)."""
@@ -732,32 +760,62 @@ def _scp_window(track: Track, grid: _Grid, need: float, a: float, b: float, h: f
     obs = np.stack([np.stack([np.interp(tw, grid.t, grid.pos[j][:, c]) for c in range(3)],
                              axis=1) for j in near]) if near else np.zeros((0, tw.size, 3))
     ask = need
+    lim = dict(limits)
     res = None
-    for _ in range(4):
-        res = scp_separate(nomw, obs, hw, ask, **limits)
+    fallback: tuple[Track, ScpResult] | None = None
+    for _ in range(5):
+        res = scp_separate(nomw, obs, hw, ask, **lim)
         if not res.success and obs.size:
             # a crowd of UAVs on station at this height has no gap to slip through: start
             # the SCP from a hop over them (its linearisation then points up, consistently)
-            res = scp_separate(nomw, obs, hw, ask, start=_hop(nomw, obs, ask, hw, limits),
-                               **limits)
+            res = scp_separate(nomw, obs, hw, ask, start=_hop(nomw, obs, ask, hw, lim), **lim)
         if not res.success:
             break
-        pw = res.positions[0]
-        vw = np.gradient(pw, hw, axis=0)
-        aw = np.gradient(vw, hw, axis=0)
-        vw[0], aw[0] = _vel(track, ta), _acc(track, ta)
-        vw[-1], aw[-1] = _vel(track, tb), _acc(track, tb)
-        cand = track.with_override(ta, make_trajectory(tw - ta, pw, vw, aw))
+        # the swerve: SCP positions minus the nominal, zero (with its first derivatives) at
+        # both ends; added to the planned motion, which is kept exactly
+        dw = res.positions[0] - nomw
+        dw[:3] = 0.0
+        dw[-3:] = 0.0
+        vw = np.gradient(dw, hw, axis=0, edge_order=2)
+        aw = np.gradient(vw, hw, axis=0, edge_order=2)
+        vw[[0, -1]] = 0.0
+        aw[[0, -1]] = 0.0
+        piece = make_trajectory(tw - ta, dw, vw, aw)
+        cand = track.with_delta(ta, piece)
+        # the corrected motion between the SCP's instants: its own finite-difference check
+        tf = np.linspace(ta, tb, max(int((tb - ta) / 0.01), 4) + 1)
+        pf = cand.position(tf)
+        dtf = tf[1] - tf[0]
+        acc_f = float(np.linalg.norm(np.diff(pf, 2, axis=0), axis=1).max()) / dtf**2
+        spd_f = float(np.linalg.norm(np.diff(pf, axis=0), axis=1).max()) / dtf
+        log.debug("SCP piece: acc %.3g (limit %.3g), speed %.3g (limit %.3g)", acc_f,
+                  accel_limit, spd_f, speed_limit)
+        # over the limit by more than the planned motion itself already is: tighten
+        base_f = track.position(tf)
+        acc_0 = float(np.linalg.norm(np.diff(base_f, 2, axis=0), axis=1).max()) / dtf**2
+        over = acc_f > max(accel_limit, acc_0) * 1.02 or spd_f > speed_limit * (1 + 1e-3)
         pc = cand.position(grid.t[inside])
         md_in = min((float(np.linalg.norm(grid.pos[j][inside] - pc, axis=1).min())
                      for j in range(n_t)), default=math.inf)
-        if md_in >= need:
+        if md_in >= need and not over:
             return True, cand, res
+        if md_in >= need:  # separated, but the swerve asks more than the limits: tighten
+            fallback = fallback or (cand, replace(
+                res, status="separated_over_limits",
+                message=f"separated; the swerve reaches {acc_f:.3g} units/s^2 against "
+                        f"{accel_limit:.3g}"))
+            lim["max_accel"] *= min(accel_limit / acc_f, 1.0) * 0.97
+            lim["max_speed"] *= min(speed_limit / max(spd_f, 1e-9), 1.0) * 0.99
+            continue
         ask += need - md_in + 0.01 * separation
+    if fallback is not None:  # separation first: keep the separated swerve, say so
+        log.info("SCP window %.1f-%.1f s: %s", ta, tb, fallback[1].message)
+        return True, fallback[0], fallback[1]
     assert res is not None
     if res.success:
         res = replace(res, success=False, status="not_separated_between",
-                      message="separated at the SCP instants, not between them")
+                      message="separated at the SCP instants, not between them (or over "
+                              "the limits there)")
     return False, track, res
 
 
@@ -809,13 +867,13 @@ def _delay_steps(step: int, last: int) -> list[int]:
     return out
 
 
-def _vel(track: Track, t: float) -> Array:
-    """Velocity in units/s at ``t`` (the track's are SI: the caller's make_trajectory and
-    the SCP work in units/s, so the knots use finite differences of positions)."""
-    e = 1e-3
-    return (track.position(t + e) - track.position(t - e)) / (2 * e)
+def _vel(track: Track, t: float, side: int) -> Array:
+    """Velocity in units/s at ``t`` by a one-sided difference (``side`` +1: after ``t``,
+    -1: before), so a step in acceleration at ``t`` (a take-off) is not averaged."""
+    e = 1e-4 * side
+    return (track.position(t + e) - track.position(t)) / e
 
 
-def _acc(track: Track, t: float) -> Array:
-    e = 1e-2
-    return (track.position(t + e) - 2 * track.position(t) + track.position(t - e)) / (e * e)
+def _acc(track: Track, t: float, side: int) -> Array:
+    e = 1e-3 * side
+    return (track.position(t + 2 * e) - 2 * track.position(t + e) + track.position(t)) / (e * e)

@@ -311,6 +311,7 @@ class Flight:
     route: str
     length: float
     scp: int = 0
+    limits: Any = None  # trajopt.trajectory.LimitReport of the flown track (0.01 s samples)
 
     def samples(self, dt: float = 0.1) -> tuple[Array, Array]:
         """``(t, positions)`` from take-off to the end of its last motion, ``dt`` apart."""
@@ -325,6 +326,7 @@ class Flight:
                 "base_index": self.base, "station": list(self.station),
                 "depart": self.depart, "arrive": self.arrive, "delay": self.delay,
                 "route": self.route, "length": self.length, "scp_windows": self.scp,
+                "limits": None if self.limits is None else self.limits.to_dict(),
                 "trajectory": {"t": t.tolist(), "position": p.tolist()}}
 
 
@@ -377,6 +379,8 @@ class Dispatch:
                 "own_routes": sum(f.route == "own" for f in self.flights),
                 "delayed": sum(f.delay > 0 for f in self.flights),
                 "scp_windows": sum(f.scp for f in self.flights),
+                "over_limits": [f.uav for f in self.flights
+                                if f.limits is not None and not f.limits.ok],
                 "max_delay": max((f.delay for f in self.flights), default=0.0),
                 "end": self.t_end,
                 "timings_s": dict(self.timings),
@@ -525,8 +529,10 @@ def _plan_members(scenario: Scenario, members: list[dict[str, Any]], seed: int,
     route; else the member's own leg planned and timed."""
     from .mission import plan_one_leg
 
+    from .mission import planning_environment
+
     veh = _vehicle(scenario)
-    env = scenario.environment
+    env = planning_environment(scenario)  # the mission's rule: clearance + tracking margin
     out = []
     for m in members:
         pad, top, st = m["pad"], m["top"], m["station"]
@@ -559,6 +565,14 @@ def _plan_members(scenario: Scenario, members: list[dict[str, Any]], seed: int,
         out.append({**m, "climb": climb, "transit": tr, "route": route,
                     "length": float(tr.length() + np.linalg.norm(top - pad)), "clear": ok})
     return out
+
+
+def _limits(track: Track, depart: float, vehicle: Any, scale: float) -> Any:
+    """The finite-difference limit check of a member's flown track, take-off to rest."""
+    from trajopt.trajectory import check_limits
+
+    t = np.arange(depart, track.end_time + 0.01, 0.01)
+    return check_limits(t, track.position(t), vehicle, scale)
 
 
 def _arrival(track: Track, station: Array, depart: float, tol: float = 1e-6) -> float:
@@ -745,7 +759,8 @@ def dispatch(
         flights.append(Flight(int(m["uav"]), m["fire"], int(m["base"]),
                               tuple(map(float, m["pad"])), tuple(map(float, m["station"])),
                               float(dep), float(arr), float(pl.delay), pl.track, m["route"],
-                              float(m["length"]), sum(r.success for r in pl.scp)))
+                              float(m["length"]), sum(r.success for r in pl.scp),
+                              _limits(pl.track, dep, veh, scale)))
     flights.sort(key=lambda f: f.uav)
     t_end = max([loc.end_time] + [f.track.end_time for f in flights]) + HOLD
 

@@ -16,6 +16,8 @@ The file format is the contract of DESIGN.md (TOML; JSON with the same keys also
     [[fires]]    name = "F1"  position = [44, 59, 30]  hill = 0   # hill optional
     [planner]    clearance = 0.5   # optional, and the other PlannerSettings keys
     [geo]        origin = [lat, lon, alt]   # optional: WGS84 degrees and metres of (0, 0, 0)
+    [vehicle]    kind = "multirotor"  max_speed = 12.0 ...   # optional, SI units
+                 (trajopt.vehicle.Vehicle; docs/vehicle-and-trajectories.md)
     [fleet]      size = 20  base = [[0, 0, 0]]  separation = 3.0  assess_time = 30.0
                  # optional (docs/swarm.md); base_latlon = [[lat, lon], ...] instead of base
 
@@ -38,6 +40,7 @@ import numpy as np
 
 from trajopt.environment import Environment, Workspace
 from trajopt.terrain import GaussianHills, Heightmap, Hill
+from trajopt.vehicle import Vehicle, VehicleError
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -161,6 +164,7 @@ class Scenario:
     units: str = "m"
     scale: float = 1.0
     geo_origin: tuple[float, float, float] | None = None
+    vehicle: Vehicle = field(default_factory=Vehicle)
     fleet: Fleet = field(default_factory=Fleet)
 
     @property
@@ -197,6 +201,7 @@ class Scenario:
         }
         if self.geo_origin is not None:
             d["geo"] = {"origin": list(self.geo_origin)}
+        d["vehicle"] = self.vehicle.to_dict()
         d["fleet"] = self.fleet.to_dict()
         return d
 
@@ -338,7 +343,7 @@ def _show(v: Any) -> str:
 
 
 _TOP = ("name", "units", "scale", "workspace", "terrain", "start", "fires", "planner", "geo",
-        "fleet")
+        "vehicle", "fleet")
 _FLEET = ("size", "base", "base_latlon", "separation", "assess_time")
 _PLANNER = tuple(f.name for f in fields(PlannerSettings))
 
@@ -418,8 +423,12 @@ def _parse(d: Mapping[str, Any], source: str, base_dir: str | FilePath | None = 
             raise v.fail("geo.origin[0]", "latitude must be in [-90, 90]", geo[0])
         if not -180 <= geo[1] <= 180:
             raise v.fail("geo.origin[1]", "longitude must be in [-180, 180]", geo[1])
+    try:
+        vehicle = Vehicle.from_dict(d.get("vehicle"))
+    except VehicleError as e:
+        raise ScenarioError(f"{source}: {e}") from None
     fleet = _parse_fleet(v, d.get("fleet", {}), env, start, geo, scale)
-    return Scenario(name, env, start, tuple(fires), pl, units, scale, geo, fleet)
+    return Scenario(name, env, start, tuple(fires), pl, units, scale, geo, vehicle, fleet)
 
 
 def _latlon_to_local(lat: float, lon: float, origin: tuple[float, float, float],
@@ -556,7 +565,7 @@ def _toml_value(x: Any) -> str:
 
 def _to_toml(d: Mapping[str, Any]) -> str:
     lines = [f"{k} = {_toml_value(d[k])}" for k in ("name", "units", "scale") if k in d]
-    for table in ("workspace", "terrain", "start", "planner", "geo", "fleet"):
+    for table in ("workspace", "terrain", "start", "planner", "geo", "vehicle", "fleet"):
         if table not in d or not d[table]:
             continue
         lines += ["", f"[{table}]"]

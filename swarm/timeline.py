@@ -51,6 +51,11 @@ def timeline_text(mission: Any) -> list[str]:
                  f"{max((f.delay for f in delayed), default=0.0):.2f} s), "
                  f"{sum(f.scp for f in d.flights)} SCP windows; planned in "
                  f"{d.timings['total']:.2f} s")
+    over = [f for f in d.flights if f.limits is not None and not f.limits.ok]
+    if over:
+        lines.append(f"limits: {len(over)} swerved flights exceed the vehicle's limits: "
+                     + "; ".join(f"uav{f.uav} {', '.join(f.limits.violations)}"
+                                 for f in over[:5]))
     lines.append(d.separation.summary())
     return lines
 
