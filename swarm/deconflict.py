@@ -516,7 +516,7 @@ def scp_separate(
                                        axis=1) >= d_need)
         prob = cp.Problem(cp.Minimize(obj), cons)
         try:
-            prob.solve(solver=solver)
+            prob.solve(solver=solver, canon_backend=cp.SCIPY_CANON_BACKEND)
         except cp.SolverError as e:
             status, msg = "solver_error", str(e).splitlines()[0]
             break
