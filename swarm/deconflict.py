@@ -768,7 +768,11 @@ def _scp_window(track: Track, grid: _Grid, need: float, a: float, b: float, h: f
         if not res.success and obs.size:
             # a crowd of UAVs on station at this height has no gap to slip through: start
             # the SCP from a hop over them (its linearisation then points up, consistently)
-            res = scp_separate(nomw, obs, hw, ask, start=_hop(nomw, obs, ask, hw, lim), **lim)
+            hop = _hop(nomw, obs, ask, hw, lim)
+            res = scp_separate(nomw, obs, hw, ask, start=hop, **lim)
+            if not res.success:  # last resort: climb and sink as needed, flagged if over
+                res = scp_separate(nomw, obs, hw, ask, start=hop,
+                                   **{**lim, "max_climb": None, "max_descent": None})
         if not res.success:
             break
         # the swerve: SCP positions minus the nominal, zero (with its first derivatives) at
