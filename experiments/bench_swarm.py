@@ -86,7 +86,8 @@ def main() -> None:
     base = next((r for r in rows if r["uavs"] == 20 and r["fires"] == 5), rows[0])
     print("\nfleet  fires  time s  x of 20-UAV  conflicts  min dist  delayed  SCP windows")
     for r in rows:
-        print(f"{r['uavs']:5d}  {r['fires']:5d}  {r['time_s']:6.1f}  {r['time_s'] / base['time_s']:11.2f}"
+        ratio = r["time_s"] / base["time_s"]
+        print(f"{r['uavs']:5d}  {r['fires']:5d}  {r['time_s']:6.1f}  {ratio:11.2f}"
               f"  {r['conflicts']:9d}  {r['min']:8.3f}  {r['delayed']:7d}  {r['scp_windows']:11d}")
     if args.json:
         with open(args.json, "w") as f:

@@ -364,9 +364,10 @@ def _normal(q: Array, o: Array, rel_v: Array, reach: float) -> Array:
     passes *through* the other (closer than ``reach / 2`` while the component of ``q - o``
     along the mean relative velocity changes sign) that direction flips during the pass and
     the half-spaces before and after contradict each other; there, for the instants within
-    ``reach`` of the crossing (along the relative motion), the normal is the miss vector: the component of ``q - o`` across
-    the relative velocity, which keeps one side through the encounter, or, head-on (no miss
-    vector), a fixed side, horizontal and across the relative motion. Every normal is a unit
+    ``reach`` of the crossing (along the relative motion), the normal is the miss vector:
+    the component of ``q - o`` across the relative velocity, which keeps one side through
+    the encounter, or, head-on (no miss vector), a fixed side, horizontal and across the
+    relative motion. Every normal is a unit
     vector, so ``n^T (q - o) >= d`` implies ``|q - o| >= d``: conservative."""
     d = q - o
     n = np.linalg.norm(d, axis=1, keepdims=True)

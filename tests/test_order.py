@@ -107,3 +107,20 @@ def test_unknown_order_is_refused(paper):
         plan_order(paper, "longest")
     with pytest.raises(ValueError, match="order"):
         plan_mission(paper, order="random")
+
+
+def test_command_takes_the_order(tmp_path, capsys):
+    import json
+
+    from swarm.cli import main
+
+    sc = random_scenario(5, n_hills=3, n_fires=3, narrow=0.0)
+    f = tmp_path / "three.toml"
+    f.write_text(sc.to_toml())
+    assert main(["mission", "--scenario", str(f), "--out", str(tmp_path), "--refine", "none",
+                 "--order", "shortest", "--no-dispatch", "--no-figures", "--jobs", "1"]) == 0
+    out = capsys.readouterr().out
+    assert "order shortest (held-karp, optimal)" in out
+    d = json.loads((tmp_path / "mission.json").read_text())
+    assert d["order_detail"]["length"] <= d["order_detail"]["given_length"] + 1e-9
+    assert "dispatch" not in d
