@@ -740,9 +740,13 @@ def _scp_window(track: Track, grid: _Grid, need: float, a: float, b: float, h: f
     """Reshape ``track`` over ``[a, b]`` by :func:`scp_separate` against the placed tracks it
     comes near; the SCP separates its own instants, the planner's grid judges between them
     and a shortfall there raises the distance asked (back-off, at most four solves)."""
-    ia = int(np.searchsorted(grid.t, a))
+    ia = min(int(np.searchsorted(grid.t, a)), n - 1)
     ib = min(int(np.searchsorted(grid.t, b)), n - 1)
     ta, tb = float(grid.t[ia]), float(grid.t[ib])
+    if tb - ta < 6 * h:  # no room inside the planning horizon
+        return False, track, ScpResult(False, "no_window", f"window {a:.2f}-{b:.2f} s has no "
+                                       "room inside the planning horizon", 0, 0.0,
+                                       np.zeros((1, 0, 3)), math.nan)
     kk = max(int(math.ceil((tb - ta) / h)), 5)
     tw = np.linspace(ta, tb, kk + 1)
     hw = (tb - ta) / kk
