@@ -65,6 +65,8 @@ STATION_SPACING = 1.25
 STREAM = 1.5
 #: Seconds the check keeps watching after the last member's motion ends (all hovering).
 HOLD = 5.0
+#: A lifted route longer than this factor x the moved one is replaced by the member's own leg.
+LIFT_DETOUR = 1.2
 #: Members planned per worker task (a large fire is split over the workers).
 MEMBER_BATCH = 12
 #: Samples of the vertical take-off path.
@@ -521,6 +523,10 @@ def lift_clear(env: Any, samples: Array, margin: float, width: float) -> Array |
     return q if check_samples(env, q).feasible else None
 
 
+def _chord(p: Array) -> float:
+    return float(np.linalg.norm(np.diff(np.asarray(p, float), axis=0), axis=1).sum())
+
+
 def _plan_members(scenario: Scenario, members: list[dict[str, Any]], seed: int,
                   refine: str, refine_options: dict[str, Any] | None,
                   starts: tuple[str, ...], pso_seeds: int) -> list[dict[str, Any]]:
@@ -545,6 +551,9 @@ def _plan_members(scenario: Scenario, members: list[dict[str, Any]], seed: int,
             lifted = lift_clear(env, samples, 0.02 * scenario.fleet.separation,
                                 2.0 * scenario.fleet.separation)
             why = why if lifted is not None else why + "; lifting it did not clear it"
+            if lifted is not None and _chord(lifted) > LIFT_DETOUR * _chord(samples):
+                why += f"; lifting it makes it over {LIFT_DETOUR:g} x longer"
+                lifted = None
             if lifted is not None:
                 tr = _timed(lifted, veh, scenario.scale)
                 route = "shared-lifted"
