@@ -578,7 +578,14 @@ class _Grid:
         self.pos.append(self._pos[n])
         self.names.append(name)
 
-    def conflicts(self, p: Array, need: float, stride: int = 1
+    def set(self, j: int, name: str, p: Array) -> None:
+        """Replace track ``j`` (a reservation) by the placed motion ``p``."""
+        lo, hi = self.boxes(p)
+        self._lo[j], self._hi[j], self._pos[j] = lo, hi, p
+        self.pos[j] = self._pos[j]
+        self.names[j] = name
+
+    def conflicts(self, p: Array, need: float, stride: int = 1, skip: int = -1
                   ) -> tuple[float, Array, list[int]]:
         """(min distance, bool (K,) instants closer than ``need``, indices of tracks hit);
         ``stride > 1`` measures every ``stride``-th instant only (a quick screen: what it
@@ -590,6 +597,8 @@ class _Grid:
             return math.inf, bad, []
         lo, hi = self.boxes(p)
         gap = np.maximum(self._lo[:n] - hi[None], lo[None] - self._hi[:n]).max(axis=2)
+        if 0 <= skip < n:
+            gap[skip] = np.inf  # the mover's own reservation
         jj, cc = np.nonzero(gap < need)
         if jj.size == 0:
             return math.inf, bad, []
@@ -672,17 +681,24 @@ def prioritise(
     grid = _Grid(np.linspace(0.0, (n - 1) * plan_dt, n), chunk=40)
     for tr in fixed:
         grid.add(tr.name, tr.position(grid.t))
+    # every mover's pad is reserved until the mover itself is placed: a UAV placed earlier
+    # must not fly through one that is still waiting on the ground
+    slot = {}
+    for tr in movers:
+        slot[tr.name] = len(grid.names)
+        grid.add(f"{tr.name} (waiting)", np.broadcast_to(tr.first, grid.t.shape + (3,)).copy())
     steps = max(1, int(round(delay_step / plan_dt)))
     out = []
     for tr in movers:
+        own = slot[tr.name]
         p0 = tr.position(grid.t)
         chosen, md, bad = None, math.inf, None
         best_try = (math.inf, 0, None, None)
         for s in _delay_steps(steps, int(max_delay / plan_dt)):
             p = p0 if s == 0 else np.concatenate([np.repeat(p0[:1], s, axis=0), p0[:-s]])
-            if s and grid.conflicts(p, need, stride=5)[1].any():
+            if s and grid.conflicts(p, need, stride=5, skip=own)[1].any():
                 continue  # a conflict already on the coarse screen
-            md, bad, hits = grid.conflicts(p, need)
+            md, bad, hits = grid.conflicts(p, need, skip=own)
             if not bad.any():
                 chosen = (s, p)
                 break
@@ -715,17 +731,17 @@ def prioritise(
                              max_descent=None if max_descent is None else 0.95 * max_descent,
                              lower=lower, upper=upper, ground=ground,
                              ground_gradient=ground_gradient, clearance=clearance),
-                        speed, max_accel)
+                        speed, max_accel, own)
                     scps.append(res)
                     if ok:
                         break
             p = track.position(grid.t)
-            md, bad, _ = grid.conflicts(p, separation * (1 + margin))
+            md, bad, _ = grid.conflicts(p, separation * (1 + margin), skip=own)
             resolved = not bad.any()
             if not resolved:
                 log.warning("deconfliction: %s still within %.3g of a placed UAV (min %.3g)",
                             tr.name, separation, md)
-        grid.add(track.name, p)
+        grid.set(own, track.name, p)
         log.debug("placed %s: delay %.2f s, %d SCP windows (%s), min distance %.3g%s",
                   track.name, s * plan_dt, len(scps), ", ".join(r.status for r in scps), md,
                   "" if resolved else " UNRESOLVED")
@@ -735,8 +751,8 @@ def prioritise(
 
 def _scp_window(track: Track, grid: _Grid, need: float, a: float, b: float, h: float, n: int,
                 make_trajectory: Callable[..., Any], separation: float,
-                limits: dict[str, Any], speed_limit: float, accel_limit: float
-                ) -> tuple[bool, Track, ScpResult]:
+                limits: dict[str, Any], speed_limit: float, accel_limit: float,
+                own: int = -1) -> tuple[bool, Track, ScpResult]:
     """Reshape ``track`` over ``[a, b]`` by :func:`scp_separate` against the placed tracks it
     comes near; the SCP separates its own instants, the planner's grid judges between them
     and a shortfall there raises the distance asked (back-off, at most four solves)."""
@@ -758,7 +774,8 @@ def _scp_window(track: Track, grid: _Grid, need: float, a: float, b: float, h: f
     reach = 3.0 * need + limits["max_speed"] * 1.0
     n_t = len(grid.names)
     near = []
-    for j in range(n_t):
+    others = [j for j in range(n_t) if j != own]
+    for j in others:
         d = np.linalg.norm(grid.pos[j][inside] - pw_grid, axis=1)
         if d.size and float(d.min()) < reach:
             near.append(j)
@@ -805,7 +822,7 @@ def _scp_window(track: Track, grid: _Grid, need: float, a: float, b: float, h: f
         over = acc_f > max(accel_limit, acc_0) * 1.02 or spd_f > speed_limit * (1 + 1e-3)
         pc = cand.position(grid.t[inside])
         md_in = min((float(np.linalg.norm(grid.pos[j][inside] - pc, axis=1).min())
-                     for j in range(n_t)), default=math.inf)
+                     for j in others), default=math.inf)
         if md_in >= need and not over:
             return True, cand, res
         if md_in >= need:  # separated, but the swerve asks more than the limits: tighten

@@ -65,8 +65,8 @@ STATION_SPACING = 1.25
 STREAM = 1.5
 #: Seconds the check keeps watching after the last member's motion ends (all hovering).
 HOLD = 5.0
-#: A lifted route longer than this factor x the moved one is replaced by the member's own leg.
-LIFT_DETOUR = 1.2
+#: A lifted route longer than this factor x the moved one gives way to the member's own leg.
+LIFT_DETOUR = 1.5
 #: Members planned per worker task (a large fire is split over the workers).
 MEMBER_BATCH = 12
 #: Samples of the vertical take-off path.
