@@ -80,7 +80,8 @@ def _build_parser() -> argparse.ArgumentParser:
                         help="progress per leg and the library's log on stderr")
     # the fleet to allocate, shared by `mission` and `assess`
     alloc = argparse.ArgumentParser(add_help=False)
-    alloc.add_argument("--uavs", type=int, default=20, help="fleet size to allocate (default: 20)")
+    alloc.add_argument("--uavs", type=int, default=None,
+                       help="fleet size to allocate (default: the scenario's [fleet] size, 20)")
     alloc.add_argument("--min-per-fire", type=int, default=0, metavar="M",
                        help="UAVs every fire gets at least (default: 0, so a small fire may "
                        "get none)")
@@ -102,6 +103,16 @@ def _build_parser() -> argparse.ArgumentParser:
     m.add_argument("--refine", choices=("nlp", "scp", "none"), default="nlp",
                    help="refine the PSO seeds by CasADi/IPOPT (nlp), the convex SCP (scp) "
                    "or not at all (default: nlp)")
+    m.add_argument("--order", choices=("given", "shortest"), default="given",
+                   help="the locator's visiting order: the fires in file order (the paper's) "
+                   "or the shortest open path over the planned legs (default: given)")
+    m.add_argument("--no-dispatch", action="store_true",
+                   help="skip the members' dispatch (timed, deconflicted flights)")
+    m.add_argument("--jobs", type=int, default=-1,
+                   help="joblib workers for the leg matrix and the dispatch (default: all "
+                   "cores)")
+    m.add_argument("--dask", default=None, metavar="ADDRESS",
+                   help="run the parallel planning on a dask.distributed scheduler")
     m.add_argument("--preset", default=None,
                    help="PSO preset: paper, constriction or inertia (default: the scenario's)")
     m.add_argument("--no-figures", action="store_true", help="write mission.json only")
@@ -279,13 +290,17 @@ def _cmd_mission(args: argparse.Namespace) -> int:
     from .scenario import load_scenario
 
     t0 = time.perf_counter()
-    if args.uavs < 1:
+    if args.uavs is not None and args.uavs < 1:
         raise ValueError(f"--uavs: need a whole number >= 1, got {args.uavs}")
     if args.seed < 0:
         raise ValueError(f"--seed: need a whole number >= 0, got {args.seed}")
     if args.min_per_fire < 0:
         raise ValueError(f"--min-per-fire: need a whole number >= 0, got {args.min_per_fire}")
+    if args.jobs == 0:
+        raise ValueError("--jobs: need a whole number other than 0 (-1: all cores), got 0")
     scenario = load_scenario(args.scenario)
+    if args.uavs is None:
+        args.uavs = scenario.fleet.size
     n = len(scenario.fires)
     if args.min_per_fire * n > args.uavs:
         raise ValueError(f"--min-per-fire: {n} fires x {args.min_per_fire} = "
@@ -307,7 +322,9 @@ def _cmd_mission(args: argparse.Namespace) -> int:
         mission = plan_mission(scenario, seed=args.seed, preset=args.preset,
                                refine=None if args.refine == "none" else args.refine,
                                n_uavs=args.uavs, min_per_fire=args.min_per_fire,
-                               progress=_progress(args))
+                               progress=_progress(args), order=args.order,
+                               dispatch=not args.no_dispatch, n_jobs=args.jobs,
+                               dask=args.dask)
         mission.save(stage)
         n_fig = 0
         if not args.no_figures:
@@ -317,6 +334,10 @@ def _cmd_mission(args: argparse.Namespace) -> int:
             from .figures import save_all
 
             n_fig = len(save_all(mission, stage, dpi=args.dpi, fmt=args.fig_format))
+            if mission.dispatch is not None:
+                from .timeline import save_timeline
+
+                n_fig += len(save_timeline(mission, stage))
         if args.view:
             from .view import write_view
 
@@ -334,6 +355,16 @@ def _cmd_mission(args: argparse.Namespace) -> int:
         if idle:
             _say(args, f"note: {', '.join(idle)} get{'s' if len(idle) == 1 else ''} no UAV "
                        "(--min-per-fire 1 gives every fire one)", "")
+    if mission.order is not None and mission.order.how == "shortest":
+        o = mission.order
+        _say(args, f"order shortest ({o.solver}{', optimal' if o.optimal else ''}): "
+                   f"{' -> '.join(['start', *o.names])}: {o.length:.2f} {scenario.length_unit} "
+                   f"against {o.given_length:.2f} in file order (saves {o.saving:.2f}, "
+                   f"{100 * o.saving / o.given_length:.1f} %)", "")
+    if mission.dispatch is not None:
+        from .timeline import timeline_text
+
+        _say(args, *timeline_text(mission), "")
     ok = "all legs clear" if mission.feasible else "SOME LEGS ARE NOT CLEAR"
     total = f"{mission.length:.2f} {scenario.length_unit}"
     if scenario.length_unit != "m":
@@ -349,6 +380,10 @@ def _cmd_mission(args: argparse.Namespace) -> int:
                        or leg.pso.report.feasible)]
         print(f"fireswarm: not clear: {', '.join(bad)} (exit status {EXIT_NOT_CLEAR})",
               file=sys.stderr)
+        return EXIT_NOT_CLEAR
+    if mission.dispatch is not None and mission.dispatch.conflicts:
+        print(f"fireswarm: {len(mission.dispatch.conflicts)} separation conflicts (see the "
+              f"timeline above; exit status {EXIT_NOT_CLEAR})", file=sys.stderr)
         return EXIT_NOT_CLEAR
     return 0
 
@@ -414,11 +449,13 @@ def _cmd_assess(args: argparse.Namespace) -> int:
     from .allocation import fire_table
     from .scenario import load_scenario
 
-    if args.uavs < 1:
+    if args.uavs is not None and args.uavs < 1:
         raise ValueError(f"--uavs: need a whole number >= 1, got {args.uavs}")
     if args.min_per_fire < 0:
         raise ValueError(f"--min-per-fire: need a whole number >= 0, got {args.min_per_fire}")
     sc = load_scenario(args.scenario)
+    if args.uavs is None:
+        args.uavs = sc.fleet.size
     n = len(sc.fires)
     if args.min_per_fire * n > args.uavs:
         raise ValueError(f"--min-per-fire: {n} fires x {args.min_per_fire} = "
@@ -434,7 +471,6 @@ def _cmd_assess(args: argparse.Namespace) -> int:
     return 0
 
 
-EXIT_NOT_CLEAR = 3
 
 
 def _same_file(a: FilePath, b: FilePath) -> bool:

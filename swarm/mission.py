@@ -30,7 +30,8 @@ from .interrupt import deferring_solves
 from .planner import LegPlan, plan_leg
 from .scenario import Scenario
 
-__all__ = ["FlownPath", "Leg", "MissionResult", "plan_mission", "planning_environment",
+__all__ = ["FlownPath", "Leg", "MissionResult", "plan_mission", "plan_one_leg",
+           "planning_environment",
            "REFINE_METHODS", "SCHEMA"]
 
 log = logging.getLogger(__name__)
@@ -190,6 +191,8 @@ class MissionResult:
     #                                (swarm.missionfile.DispatchRecord)
     schema: int = SCHEMA  # the schema it was written in (read back: 1 or 2)
     min_per_fire: int = 0
+    order: Any = None  # swarm.order.Order: the locator's visiting order
+    dispatch: Any = None  # swarm.dispatch.Dispatch: the members' flights, deconflicted
 
     @property
     def duration(self) -> float:
@@ -257,6 +260,7 @@ class MissionResult:
             "legs": [leg.to_dict(samples, getattr(self.scenario.terrain, "check_spacing", None))
                      for leg in self.legs],
             "fires": self.fires,
+            **self._swarm_dict(),
         }
         if any(leg.trajectory is not None for leg in self.legs):
             d["duration"] = self.duration
@@ -264,6 +268,17 @@ class MissionResult:
             d["planning"] = {"clearance": self.planning_clearance,
                              "nominal_clearance": self.scenario.environment.clearance,
                              "tracking_margin_m": self.scenario.vehicle.tracking_margin}
+        return d
+
+    def _swarm_dict(self) -> dict[str, Any]:
+        """``order``, ``order_detail`` and, when dispatched, ``dispatch``, ``covered``,
+        ``locator``, ``separation`` (docs/swarm.md)."""
+        names = [leg.target for leg in self.legs]
+        d: dict[str, Any] = {"order": names}
+        if self.order is not None:
+            d["order_detail"] = self.order.to_dict()
+        if self.dispatch is not None:
+            d.update(self.dispatch.to_dict())
         return d
 
     def to_json(self, samples: bool = True) -> str:
@@ -401,12 +416,56 @@ def _leg_seeds(seed: int, n: int) -> list[np.random.Generator]:
     return [np.random.default_rng(s) for s in np.random.SeedSequence(seed).spawn(n)]
 
 
+def plan_one_leg(
+    scenario: Scenario,
+    source: str,
+    start: Any,
+    target: str,
+    end: Any,
+    seed: int | np.random.Generator | np.random.SeedSequence = 0,
+    preset: str | None = None,
+    refine: str | None = None,
+    refine_options: dict[str, Any] | None = None,
+    refine_starts: tuple[str, ...] = REFINE_STARTS,
+    pso_seeds: int = PSO_SEEDS,
+    env: Any = None,
+    tracking_margin: bool = True,
+    **pso_overrides: Any,
+) -> Leg:
+    """One leg ``start -> end`` planned exactly as :func:`plan_mission` plans each of its legs
+    (PSO by :func:`swarm.planner.plan_leg` with the scenario's ``[planner]`` settings, then the
+    same refinement from the same starts); for callers that need legs the mission does not
+    fly (the visiting order's leg matrix, the members' dispatch). The environment is the
+    mission's, :func:`planning_environment` (``tracking_margin`` as there), unless ``env``
+    is given. The leg is not timed (:func:`plan_mission` times the legs it flies)."""
+    method = "none" if refine in (None, "none") else str(refine)
+    if method not in REFINE_METHODS:
+        raise ValueError(f"refine: unknown method {refine!r} (use nlp, scp or none)")
+    pl = scenario.planner
+    overrides = {k: v for k, v in (("particles", pl.particles), ("iterations", pl.iterations))
+                 if v is not None}
+    overrides.update(pso_overrides)
+    env = planning_environment(scenario, tracking_margin) if env is None else env
+    a = np.asarray(start, float)
+    b = np.asarray(end, float)
+    rng = np.random.default_rng(seed)
+    plan = plan_leg(env, a, b, preset or pl.preset, n_waypoints=pl.waypoints,
+                    samples=pl.samples, seed=rng, **overrides)
+    leg = Leg(source, target, tuple(map(float, a)), tuple(map(float, b)), plan)
+    if method != "none":
+        from trajopt.refine import make_refiner
+
+        refiner = make_refiner(method, env, **(refine_options or {}))
+        leg = _refine(leg, refiner, env, a, b, refine_starts, pso_seeds)
+    return leg
+
+
 def plan_mission(
     scenario: Scenario,
     seed: int = 0,
     preset: str | None = None,
     refine: str | None = None,
-    n_uavs: int = 20,
+    n_uavs: int | None = None,
     refine_options: dict[str, Any] | None = None,
     refine_starts: tuple[str, ...] = REFINE_STARTS,
     pso_seeds: int = PSO_SEEDS,
@@ -414,6 +473,10 @@ def plan_mission(
     tracking_margin: bool = True,
     timing: bool = True,
     min_per_fire: int = 0,
+    order: str = "given",
+    dispatch: bool = False,
+    n_jobs: int = -1,
+    dask: str | None = None,
     **pso_overrides: Any,
 ) -> MissionResult:
     """Plan the whole mission of Fig. 6 on ``scenario``.
@@ -442,7 +505,17 @@ def plan_mission(
     scenario whose fires cannot be allocated fails at once (:class:`swarm.fire.FireError`).
     Never raises for an optimiser failure: a leg that cannot be made clear says so
     (``feasible = False``) and a refiner that fails keeps the seed with ``success = False``.
+
+    ``n_uavs`` defaults to the scenario's ``[fleet] size``. ``order`` is the locator's
+    visiting order (:mod:`swarm.order`): ``"given"`` (file order, the paper's) or
+    ``"shortest"`` (the open TSP path over the planned leg lengths; its legs are the ones
+    flown). ``dispatch=True`` then plans every member's timed, deconflicted flight from its
+    base to its station (:func:`swarm.dispatch.dispatch`, docs/swarm.md). ``n_jobs`` /
+    ``dask`` parallelise the leg matrix and the dispatch's plans (joblib; a dask scheduler
+    address).
     """
+    if n_uavs is None:
+        n_uavs = scenario.fleet.size
     method = "none" if refine in (None, "none") else str(refine)
     if method not in REFINE_METHODS:
         raise ValueError(f"refine: unknown method {refine!r} (use nlp, scp or none)")
@@ -488,6 +561,16 @@ def plan_mission(
         progress(f"assessed {len(scenario.fires)} fires, allocated {int(n_uavs)} UAVs")
     from . import coarse  # large DEMs: PSO on a decimated grid, refinement in a corridor
 
+    from .order import ORDERS, plan_order
+
+    if order not in ORDERS:
+        raise ValueError(f"order: unknown order {order!r} (use given or shortest)")
+    visit, matrix = plan_order(scenario, order, int(seed), n_jobs=n_jobs, dask=dask,
+                               preset=prm_name, refine=method, refine_options=refine_options,
+                               refine_starts=refine_starts, pso_seeds=pso_seeds,
+                               tracking_margin=tracking_margin, **pso_overrides)
+    if matrix is not None:  # the legs were planned for the order: fly those (below)
+        seq, rngs = [], []
     legs = []
     n_legs = len(seq) - 1
     for (src, a), (dst, b), rng in zip(seq[:-1], seq[1:], rngs):
@@ -512,6 +595,23 @@ def plan_mission(
         log.debug("%s", msg)
         if progress is not None:
             progress(msg)
-    return MissionResult(scenario, int(seed), tuple(legs), table, int(n_uavs), prm_name, method,
-                         time.perf_counter() - t0, env.clearance, min_per_fire=int(min_per_fire),
-                         not_assessed=not_assessed)
+    if matrix is not None:  # the order's legs, planned in its matrix
+        idx = {name: i for i, name in enumerate(matrix.names)}
+        names = ["start", *visit.names]
+        legs = [matrix.legs[(idx[a], idx[b])] for a, b in zip(names[:-1], names[1:])]
+        if timing:
+            legs = [_timed(leg, scenario) for leg in legs]
+    result = MissionResult(scenario, int(seed), tuple(legs), table, int(n_uavs), prm_name,
+                           method, time.perf_counter() - t0, env.clearance,
+                           min_per_fire=int(min_per_fire), not_assessed=not_assessed,
+                           order=visit)
+    if dispatch and table is None:
+        log.warning("dispatch skipped: the fires are not assessed (%s)", not_assessed)
+    elif dispatch:
+        from .dispatch import dispatch as plan_dispatch
+
+        if progress is not None:
+            progress(f"dispatching {int(n_uavs)} UAVs")
+        fleet = plan_dispatch(result, n_jobs=n_jobs, dask=dask, refine_options=refine_options)
+        result = replace(result, dispatch=fleet, time_s=time.perf_counter() - t0)
+    return result
