@@ -45,6 +45,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from trajopt.result import SolverResult
+from trajopt.status import Status
 
 from .pso import settled_at
 
@@ -288,7 +289,7 @@ class ABC:
         ok = math.isfinite(self.best_f)
         return ABCResult(
             success=ok,
-            status=(status or "max_iterations") if ok else "no_finite_value",
+            status=(status or Status.MAX_ITERATIONS) if ok else Status.NO_FINITE_VALUE,
             message=message
             or (
                 f"{self.k} cycles of {self.sources} sources, {self.scouts} scouts"
@@ -334,9 +335,9 @@ def minimize(
         k = abc.k
         abc.tell(f(abc.ask()))
         if max_nfev is not None and abc.nfev >= max_nfev:
-            stopped, status = f"evaluation budget of {max_nfev} reached", "max_nfev"
+            stopped, status = f"evaluation budget of {max_nfev} reached", Status.MAX_NFEV
             break
         if abc.k > k and callback is not None and callback(abc):
-            stopped, status = f"stopped by callback after {abc.k} cycles", "callback"
+            stopped, status = f"stopped by callback after {abc.k} cycles", Status.CALLBACK
             break
     return abc.result(t0, stopped, status)

@@ -20,6 +20,8 @@ from typing import Any
 
 import numpy as np
 
+from trajopt.defaults import LINE_OFFSETS, N_UAVS, PSO_SEEDS
+
 from .allocation import fire_table
 from .planner import LegPlan, plan_leg
 from .scenario import Scenario
@@ -32,11 +34,11 @@ log = logging.getLogger(__name__)
 REFINE_METHODS = ("nlp", "scp", "none")
 #: Where refinement starts from: the PSO seeds, and a fan of lines lifted over the terrain.
 REFINE_STARTS = ("pso", "lines")
-#: How many distinct PSO seeds (the best path and distinct personal bests) are refined.
-PSO_SEEDS = 4
-#: Lateral offsets of the lifted lines (fractions of the leg's horizontal length; 0 is the
-#: straight line, the others bow out to either side), see :func:`trajopt.lifted_line`.
-LINE_OFFSETS = (0.0, 0.1, -0.1, 0.2, -0.2, 0.35, -0.35)
+#: How many distinct PSO seeds (the best path and distinct personal bests) are refined, and
+#: the lateral offsets of the lifted lines (fractions of the leg's horizontal length; 0 is
+#: the straight line, the others bow out to either side), see :func:`trajopt.lifted_line`.
+#: Defined once in :mod:`trajopt.defaults`; re-exported here.
+__all__ += ["LINE_OFFSETS", "PSO_SEEDS"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -95,7 +97,7 @@ class MissionResult:
     seed: int
     legs: tuple[Leg, ...]
     table: Any = None  # swarm.allocation.FireTable: assessments and both allocations
-    uavs: int = 20
+    uavs: int = N_UAVS
     preset: str = "paper"
     refine: str = "none"
     time_s: float = 0.0
@@ -147,33 +149,20 @@ class MissionResult:
 
 def _refine(leg: Leg, refiner: Any, env: Any, a: np.ndarray, b: np.ndarray,
             starts: tuple[str, ...], pso_seeds: int) -> Leg:
-    from trajopt import check
-    from trajopt.refine import lifted_line
+    """Refine the leg from its starts by the one multi-start driver's rules
+    (:func:`trajopt.restarts.refine_starts`: the PSO's best path always, further starts
+    only when clear, the PSO's result kept unless another is clear and shorter)."""
+    from trajopt.restarts import line_starts, refine_starts
 
-    attempts = []
+    labelled = []
     for name in starts:
         if name == "pso":
-            for i, seed in enumerate(leg.pso.seeds(pso_seeds)):
-                # the best path is refined even if not clear (a repair attempt); further
-                # seeds only when clear, for the same reason as the lines below
-                if i == 0 or check(env, seed).feasible:
-                    attempts.append(("pso" if i == 0 else f"pso#{i}", refiner.solve(seed)))
+            labelled += [("pso" if i == 0 else f"pso#{i}", seed)
+                         for i, seed in enumerate(leg.pso.seeds(pso_seeds))]
         else:
-            for off in LINE_OFFSETS:
-                line = lifted_line(env, a, b, refiner.n_points, lateral=off)
-                # a lifted line that is still not clear hit the ceiling (a ridge above zmax):
-                # IPOPT from it grinds to its iteration limit (measured: minutes on a
-                # 31-peak wall), and the PSO seeds are what finds the way round
-                if check(env, line).feasible:
-                    attempts.append((f"line{off:+.2f}", refiner.solve(line)))
-    k = 0  # the PSO-seeded result, unless another start is clear and shorter by > 1e-7
-    for i, (_, r) in enumerate(attempts):
-        best = attempts[k][1]
-        if r.report.feasible and (not best.report.feasible
-                                  or r.length < best.length * (1 - 1e-7)):
-            k = i
-    return replace(leg, refined=attempts[k][1], refined_from=attempts[k][0],
-                   attempts=tuple(attempts))
+            labelled += line_starts(env, a, b, refiner.n_points, LINE_OFFSETS)
+    ms = refine_starts(refiner, labelled)
+    return replace(leg, refined=ms.best, refined_from=ms.best_label, attempts=ms.attempts)
 
 
 def _leg_seeds(seed: int, n: int) -> list[np.random.Generator]:
@@ -185,7 +174,7 @@ def plan_mission(
     seed: int = 0,
     preset: str | None = None,
     refine: str | None = None,
-    n_uavs: int = 20,
+    n_uavs: int = N_UAVS,
     refine_options: dict[str, Any] | None = None,
     refine_starts: tuple[str, ...] = REFINE_STARTS,
     pso_seeds: int = PSO_SEEDS,

@@ -28,6 +28,8 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from trajopt import Environment, FeasibilityReport, LegObjective, Path, check
+from trajopt.defaults import N_WAYPOINTS, PSO_SAMPLES
+from trajopt.status import Status
 
 from .pso import PSOParams, PSOResult, minimize, preset
 
@@ -97,7 +99,7 @@ class LegPlan:
             "feasible": self.report.feasible,
             "min_clearance": self.report.min_clearance,
             "success": self.success,
-            "status": self.result.status if self.report.feasible else "infeasible",
+            "status": self.result.status if self.report.feasible else Status.INFEASIBLE,
             "message": self.result.message if self.report.feasible else self.report.summary(),
             "preset": self.preset,
             "fitness": self.result.fun,
@@ -130,8 +132,8 @@ def plan_leg(
     start: ArrayLike,
     end: ArrayLike,
     params: str | PSOParams | None = "paper",
-    n_waypoints: int = 3,
-    samples: int = 100,
+    n_waypoints: int = N_WAYPOINTS,
+    samples: int = PSO_SAMPLES,
     seed: int | np.random.Generator | None = None,
     max_rounds: int = 3,
     **overrides: Any,
@@ -150,7 +152,7 @@ def plan_leg(
         path = Path.straight(s, e, n_waypoints)
         obj = LegObjective(env, s, e, n_waypoints, int(samples))
         f = float(obj(path.waypoints.reshape(1, -1))[0])
-        res = PSOResult(True, "trivial", "start and end coincide: the leg has length 0", 0,
+        res = PSOResult(True, Status.TRIVIAL_LEG, "start and end coincide: the leg has length 0", 0,
                         0.0, path.waypoints.ravel().copy(), f, 1, np.array([f]), 0)
         return LegPlan(path, res, check(env, path), 0.0, time.perf_counter() - t0, 0,
                        int(samples), prm.name)

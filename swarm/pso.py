@@ -29,6 +29,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from trajopt.result import SolverResult
+from trajopt.status import Status
 
 __all__ = ["PSOParams", "PRESETS", "PSO", "PSOResult", "minimize", "preset", "settled_at"]
 
@@ -214,7 +215,7 @@ class PSO:
         ok = math.isfinite(self.gbest_f)
         return PSOResult(
             success=ok,
-            status="max_iterations" if ok else "no_finite_value",
+            status=Status.MAX_ITERATIONS if ok else Status.NO_FINITE_VALUE,
             message=message
             or (
                 f"{self.k} iterations of {self.params.particles} particles"

@@ -6,12 +6,27 @@ endpoint-ramped margin of :class:`trajopt.environment.Environment`.
 
 The optimisers see the constraints on a few samples (cheap, and cheatable: a path can tunnel
 through a narrow peak between samples). What a method reports as ``feasible`` is only ever
-the verdict of :func:`check`, which re-samples the smoothed path densely at uniform arc
-length and knows nothing of how the path was made.
+the verdict of :func:`check`, which knows nothing of how the path was made and is *certain*
+for any terrain:
+
+1. it samples the smoothed path at uniform arc length, at most ``spacing`` apart, where the
+   spacing follows the terrain: ``min(0.05 units per 100 of workspace, feature_size / 8)``
+   (an eighth of the narrowest hill's spread; a quarter of a heightmap's cell);
+2. between two samples it proves the constraint with a Lipschitz bound: along arc length
+   the slack ``f = z - Z - margin`` changes at most at ``lam = sqrt(1 + L^2) + c / r`` per
+   unit (``L`` = :attr:`Terrain.slope_bound`, ``c / r`` the margin's slope), so on an
+   interval of arc length at most ``l`` (bounded through the spline's derivative control
+   points, :meth:`Path.speed_bounds`) with end values ``f0, f1`` the slack is at least
+   ``(f0 + f1 - lam * l) / 2``; likewise the distance to the workspace walls (slope 1);
+3. an interval that the bound does not prove is split (as finely as the bound asks) and
+   checked again, up to a budget; one that is still not proven counts as *not clear*
+   (``n_uncertain``). So "clear" is a proof, never a sampling accident.
 """
 
 from __future__ import annotations
 
+import logging
+import math
 from dataclasses import dataclass
 from typing import Any
 
@@ -21,13 +36,22 @@ from numpy.typing import ArrayLike, NDArray
 from .environment import Environment
 from .path import Path
 
-__all__ = ["FeasibilityReport", "check", "check_samples", "violations", "CHECK_SPACING"]
+__all__ = ["FeasibilityReport", "check", "check_samples", "check_spacing", "violations",
+           "CHECK_SPACING"]
 
+log = logging.getLogger(__name__)
 Array = NDArray[np.float64]
 
-#: Spacing (length units) of the independent dense check, and the tolerance it allows.
+#: Largest spacing of the dense check per 100 units of workspace (length units); the
+#: terrain's feature size makes it finer (:func:`check_spacing`). And the tolerance it allows.
 CHECK_SPACING = 0.05
 CHECK_MIN_POINTS = 2000
+#: Samples per terrain feature size (8: a quarter of a heightmap cell, whose feature size is
+#: two cells) and the cap on the first pass (the certificate covers what the cap leaves out).
+CHECK_PER_FEATURE = 8.0
+CHECK_MAX_POINTS = 400_000
+#: Extra evaluations the certificate may spend splitting unproven intervals.
+CERTIFY_BUDGET = 2_000_000
 TOL = 1e-6
 
 
@@ -41,7 +65,9 @@ class FeasibilityReport:
     ``min_slack``       lowest ``z - Z - margin`` over all samples (>= -tol iff clear);
     ``where``           the sample (x, y, z) at which ``min_slack`` occurs;
     ``n_below_margin``  samples with ``z < Z + margin - tol``; ``n_under_terrain`` with ``z < Z``;
-    ``n_out_of_bounds`` samples outside the workspace; ``max_bound_violation`` how far out.
+    ``n_out_of_bounds`` samples outside the workspace; ``max_bound_violation`` how far out;
+    ``n_uncertain``     intervals between samples that the Lipschitz bound could not prove
+                        within the budget (each makes the path *not* clear).
     """
 
     feasible: bool
@@ -53,6 +79,7 @@ class FeasibilityReport:
     n_under_terrain: int
     n_out_of_bounds: int
     max_bound_violation: float
+    n_uncertain: int = 0
 
     def to_dict(self) -> dict[str, Any]:
         d = dict(self.__dict__)
@@ -66,6 +93,9 @@ class FeasibilityReport:
     def summary(self) -> str:
         if self.feasible:
             return f"clear (min clearance {self.min_clearance:.3f})"
+        if self.n_uncertain and not (self.n_below_margin or self.n_out_of_bounds):
+            return (f"NOT clear: {self.n_uncertain} stretches could not be proven clear "
+                    f"(worst slack {self.min_slack:.3g} at {np.round(self.where, 2).tolist()})")
         return (
             f"NOT clear: {self.n_below_margin} samples below the margin "
             f"({self.n_under_terrain} under the terrain), {self.n_out_of_bounds} out of bounds; "
@@ -102,8 +132,8 @@ def check_samples(
     above = p[:, 2] - ground
     slack = above - env.margin(p, s, e)
     out = env.workspace.violation(p)
-    d_end = np.minimum(np.linalg.norm(p - s, axis=1), np.linalg.norm(p - e, axis=1))
-    full = d_end >= env.ramp
+    d_end = env.margin_model.distance(p, s, e)
+    full = d_end >= env.ramp_length(s, e) * (1 - 1e-12)
     if not full.any():
         full = d_end > tol
     min_clear = float(above[full].min()) if full.any() else float(above.min())
@@ -124,16 +154,148 @@ def check_samples(
     )
 
 
+def check_spacing(env: Environment) -> float:
+    """The dense check's first-pass spacing: ``min(0.05 per 100 units of workspace,
+    feature_size / 8)`` (see the module docstring)."""
+    base = CHECK_SPACING * float(np.max(env.workspace.span)) / 100.0
+    fs = float(getattr(env.terrain, "feature_size", math.inf))
+    if math.isfinite(fs) and fs > 0:
+        base = min(base, fs / CHECK_PER_FEATURE)
+    return base
+
+
+def _slope_bound(terrain: object) -> float:
+    b = getattr(terrain, "slope_bound", None)
+    if b is None:
+        log.warning("check: %s has no slope_bound; the check cannot be proven clear",
+                    type(terrain).__name__)
+        return math.inf
+    return float(b)
+
+
 def check(
-    env: Environment, path: Path, spacing: float = CHECK_SPACING,
+    env: Environment, path: Path, spacing: float | None = None,
     min_points: int = CHECK_MIN_POINTS, tol: float = TOL,
+    budget: int = CERTIFY_BUDGET,
 ) -> FeasibilityReport:
     """The independent dense check of a smoothed path (Eqs. 5-7 with the clearance margin).
 
-    Samples the spline at uniform arc length, ``spacing`` apart (default 0.05 units, at
-    least 2,000 samples), and tests every sample. ``feasible`` is this check's answer only.
+    Samples the spline at uniform arc length, ``spacing`` apart (default
+    :func:`check_spacing`: it follows the terrain's narrowest feature; at least 2,000
+    samples), tests every sample, and proves the stretches between samples with the
+    Lipschitz bound of the module docstring, splitting those it cannot yet prove (at most
+    ``budget`` more evaluations). ``feasible`` is this check's answer only, and it is
+    certain: a path reported clear is clear everywhere, up to ``tol``.
     """
     if not (np.all(np.isfinite(path.points))):
         nan = float("nan")
         return FeasibilityReport(False, nan, nan, (nan, nan, nan), 0, 0, 0, 0, nan)
-    return check_samples(env, path.dense(spacing, min_points), path.start, path.end, tol)
+    h = check_spacing(env) if spacing is None else float(spacing)
+    tt = path.dense_params(h, min_points, CHECK_MAX_POINTS)
+    s, e = path.start, path.end
+    pts = path.at(tt)
+    rep = check_samples(env, pts, s, e, tol)
+    if not rep.feasible:
+        return rep
+    # -- the certificate between samples ----------------------------------------------------
+    r = env.ramp_length(s, e)
+    mslope = env.margin_model.lipschitz(r)
+    lam_global = math.hypot(1.0, _slope_bound(env.terrain)) + mslope
+    near = getattr(env.terrain, "slope_bound_near", None)
+
+    def lipschitz(t0: Array, ell: Array) -> Array:
+        """Per-interval bound on the slack's slope: local where the terrain offers one."""
+        if near is None:
+            return np.full(t0.shape, lam_global)
+        q = path.at(t0)
+        loc = np.asarray(near(q[:, 0], q[:, 1], ell), float)
+        return np.minimum(np.hypot(1.0, loc) + mslope, lam_global)
+
+    knots, vmax = path.speed_bounds()
+    lo, hi = env.workspace.lo, env.workspace.hi
+
+    def slacks(p: Array) -> tuple[Array, Array]:
+        f = env.clearance_of(p, s, e)
+        box = np.minimum(p - lo, hi - p).min(axis=1)
+        return f, box
+
+    def arc_bound(t0: Array, t1: Array) -> Array:
+        j0 = np.clip(np.searchsorted(knots, t0, side="right") - 1, 0, len(vmax) - 1)
+        j1 = np.clip(np.searchsorted(knots, t1, side="left") - 1, 0, len(vmax) - 1)
+        v = np.maximum(vmax[j0], vmax[j1])
+        wide = j1 - j0 > 1
+        if wide.any():
+            v[wide] = vmax.max()
+        return v * (t1 - t0)
+
+    f, box = slacks(pts)
+    t0, t1, f0, f1, b0, b1 = tt[:-1], tt[1:], f[:-1], f[1:], box[:-1], box[1:]
+    spent = 0
+    extra: list[tuple[Array, Array, Array]] = []
+    n_uncertain = 0
+    while True:
+        ell = arc_bound(t0, t1)
+        need_f = lam_global * ell - (f0 + f1) - 2 * tol  # > 0: not proven
+        if (need_f > 0).any():
+            lam = np.full(t0.shape, lam_global)
+            hard = need_f > 0
+            lam[hard] = lipschitz(t0[hard], ell[hard])
+            need_f = lam * ell - (f0 + f1) - 2 * tol
+        else:
+            lam = np.full(t0.shape, lam_global)
+        need_b = ell - (b0 + b1) - 2 * tol
+        open_ = (need_f > 0) | (need_b > 0)
+        if not open_.any():
+            break
+        t0, t1, f0, f1, b0, b1, ell, lam = (
+            a[open_] for a in (t0, t1, f0, f1, b0, b1, ell, lam))
+        # split each open interval as finely as a constant slack of its mean would need
+        margin_f = np.maximum(0.5 * (f0 + f1) + tol, 1e-300)
+        margin_b = np.maximum(0.5 * (b0 + b1) + tol, 1e-300)
+        pieces = np.maximum(lam * ell / (2 * margin_f), ell / (2 * margin_b))
+        n = np.clip(np.ceil(1.25 * pieces), 2, 4096).astype(int)
+        total = int(n.sum())
+        if spent + total > budget or not np.all(np.isfinite(pieces)):
+            n_uncertain = int(len(t0))
+            break
+        spent += total
+        # new parameters: n - 1 interior points per interval
+        reps = np.repeat(np.arange(len(t0)), n - 1)
+        frac = np.concatenate([np.arange(1, k) / k for k in n]) if len(n) else np.zeros(0)
+        tn = t0[reps] + frac * (t1 - t0)[reps]
+        pn = path.at(tn)
+        fn, bn = slacks(pn)
+        extra.append((pn, fn, bn))
+        bad = (fn < -tol) | (bn < -tol) | ~np.isfinite(fn)
+        if bad.any():
+            break
+        # the sub-intervals: interval i becomes n_i pieces [t0_i, new..., t1_i]
+        first = np.concatenate([[0], np.cumsum(n)[:-1]])
+        last = first + n - 1
+        m = int(n.sum())
+        is_first = np.zeros(m, bool)
+        is_first[first] = True
+        is_last = np.zeros(m, bool)
+        is_last[last] = True
+
+        def split(lo_v: Array, hi_v: Array, mid: Array) -> tuple[Array, Array]:
+            left, right = np.empty(m), np.empty(m)
+            left[is_first], left[~is_first] = lo_v, mid
+            right[is_last], right[~is_last] = hi_v, mid
+            return left, right
+
+        t0, t1 = split(t0, t1, tn)
+        f0, f1 = split(f0, f1, fn)
+        b0, b1 = split(b0, b1, bn)
+    if not extra and not n_uncertain:
+        return rep
+    allp = np.concatenate([pts] + [x[0] for x in extra]) if extra else pts
+    full = check_samples(env, allp, s, e, tol)
+    if n_uncertain:
+        log.info("check: %d stretches not proven clear within the budget", n_uncertain)
+    return FeasibilityReport(
+        feasible=full.feasible and n_uncertain == 0,
+        min_clearance=full.min_clearance, min_slack=full.min_slack, where=full.where,
+        n_samples=full.n_samples, n_below_margin=full.n_below_margin,
+        n_under_terrain=full.n_under_terrain, n_out_of_bounds=full.n_out_of_bounds,
+        max_bound_violation=full.max_bound_violation, n_uncertain=n_uncertain)

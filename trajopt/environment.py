@@ -10,6 +10,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from .margin import ClearanceMargin, default_ramp
 from .terrain import GaussianHills, Heightmap, terrain_from_dict
 
 __all__ = ["Workspace", "Environment"]
@@ -76,15 +77,21 @@ class Environment:
 
     A point ``p`` of a leg from ``a`` to ``b`` is clear when (Eq. 7, with a margin)::
 
-        z >= Z(x, y) + margin(p),   margin(p) = clearance * min(1, min(|p - a|, |p - b|) / ramp)
+        z >= Z(x, y) + margin(p),   margin(p) = clearance * min(1, d_h(p) / r)
+        d_h(p) = min(|p - a|_h, |p - b|_h),   r = min(ramp, 0.25 * |b - a|_h)
 
-    The margin ramps linearly from zero at the two endpoints (take-off from and arrival on
-    the ground are allowed, see DESIGN.md) to ``clearance`` at 3-D distance ``ramp`` from
-    them. ``ramp`` defaults to ``max(4 * clearance, 1)`` units (2 for the paper's 0.5): a
-    climb out of flat ground then meets the margin at any angle steeper than
-    ``atan(clearance / ramp)`` (14 degrees), so a near-straight take-off is clear, while the
-    full margin holds from 2 units out. (A 1-unit ramp makes the paper's start -> F1 leg
-    0.015 % longer; 2 and 5 give the same lengths on all five legs.)
+    (``|.|_h`` horizontal distance). The margin, :class:`trajopt.margin.ClearanceMargin` (its
+    one definition), ramps linearly from zero over the endpoints (take-off from and arrival
+    on the ground are allowed, docs/model.md) to ``clearance`` at horizontal distance ``r``
+    from them. ``ramp`` defaults to ``max(4 * clearance, 1)`` units (2 for the paper's 0.5):
+    a climb out of flat ground meets the margin at any angle steeper than
+    ``atan(clearance / ramp)`` (14 degrees). The ramp is bounded by a quarter of the leg's
+    horizontal chord, so it models take-off and arrival only: a short leg still asks the
+    full clearance over its middle, and can always meet it by climbing first.
+
+    A clearance that leaves no room under the ceiling anywhere (lowest ground of the
+    workspace + clearance above ``upper[2]``) is refused with a ``ValueError`` naming
+    ``planner.clearance``.
     """
 
     terrain: GaussianHills | Heightmap
@@ -97,22 +104,46 @@ class Environment:
         if not math.isfinite(c) or c < 0:
             raise ValueError(f"planner.clearance: must be a finite number >= 0, got {c}")
         object.__setattr__(self, "clearance", c)
-        r = max(4.0 * c, 1.0) if self.ramp is None else float(self.ramp)
+        r = default_ramp(c) if self.ramp is None else float(self.ramp)
         if not math.isfinite(r) or r <= 0:
             raise ValueError(f"planner.clearance_ramp: must be a finite number > 0, got {r}")
         object.__setattr__(self, "ramp", r)
+        object.__setattr__(self, "_margin", ClearanceMargin(c, r))
+        if c > 0:
+            lo, hi = self.workspace.lower, self.workspace.upper
+            room = hi[2] - lo[2]
+            if c >= room:
+                raise ValueError(f"planner.clearance: {c:g} does not fit under the ceiling "
+                                 f"(the workspace is {room:g} high)")
+            ground = self.lowest_ground()
+            if math.isfinite(ground) and max(ground, lo[2]) + c > hi[2]:
+                raise ValueError(f"planner.clearance: {c:g} does not fit under the ceiling "
+                                 f"z = {hi[2]:g} (the lowest ground is at {ground:.6g})")
+
+    @property
+    def margin_model(self) -> ClearanceMargin:
+        """The one definition of the margin (numpy and CasADi forms)."""
+        return self._margin  # type: ignore[attr-defined]
+
+    def lowest_ground(self, n: int = 65) -> float:
+        """Lowest terrain height over the workspace's (x, y) on an ``n x n`` grid."""
+        lo, hi = self.workspace.lower, self.workspace.upper
+        xx, yy = np.meshgrid(np.linspace(lo[0], hi[0], n), np.linspace(lo[1], hi[1], n))
+        with np.errstate(invalid="ignore", over="ignore"):
+            z = np.asarray(self.terrain.height(xx, yy), float)
+        return float(np.nanmin(z)) if np.isfinite(z).any() else math.nan
 
     def height(self, x: ArrayLike, y: ArrayLike) -> Array:
         return self.terrain.height(x, y)
 
+    def ramp_length(self, start: ArrayLike, end: ArrayLike) -> float:
+        """The leg's ramp length ``r = min(ramp, |end - start|_h / 4)`` (horizontal)."""
+        return self.margin_model.ramp_length(np.asarray(start, float), np.asarray(end, float))
+
     def margin(self, points: ArrayLike, start: ArrayLike, end: ArrayLike) -> Array:
         """Required clearance above terrain at ``points (..., 3)`` of the leg start -> end."""
-        p = np.asarray(points, float)
-        d = np.minimum(
-            np.linalg.norm(p - np.asarray(start, float), axis=-1),
-            np.linalg.norm(p - np.asarray(end, float), axis=-1),
-        )
-        return self.clearance * np.minimum(1.0, d / self.ramp)
+        return self.margin_model.exact(np.asarray(points, float), np.asarray(start, float),
+                                       np.asarray(end, float))
 
     def clearance_of(self, points: ArrayLike, start: ArrayLike, end: ArrayLike) -> Array:
         """Signed slack ``z - Z(x, y) - margin`` per point ``(..., 3)`` -> ``(...)``.

@@ -31,27 +31,28 @@ from __future__ import annotations
 
 import logging
 import time
-from collections.abc import Iterable, Sequence
-from dataclasses import dataclass, field
+from collections.abc import Sequence
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
-from scipy import sparse
+from numpy.typing import NDArray
 
-from .environment import Environment, as_point
-from .path import Path
-from .refine import Discretisation, Refiner, RefineResult, RoundOutcome, lifted_line, make_refiner
-from .result import SolverResult
+from .casadi_model import sampled_constraint
+from .defaults import N_POINTS
+from .discretisation import Discretisation, discretisation, objective_scale
+from .environment import Environment
+from .refiner import PathConstraint, Refiner, RoundOutcome
+from .status import Status
 
-__all__ = ["NLPRefiner", "MultiStartResult", "refine", "multistart", "SYMBOLICS"]
+__all__ = ["NLPRefiner", "MultiStartResult", "refine", "multistart", "SYMBOLICS",
+           "DEFAULT_OFFSETS"]
 
 log = logging.getLogger(__name__)
 Array = NDArray[np.float64]
 
 SYMBOLICS = ("auto", "SX", "MX", "MX-expand")
-_IPOPT_OK = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
-_EPS2 = 1e-12  # smoothing of |p - e| at p = e (length units squared; keeps the margin >= exact)
+_IPOPT_OK = (Status.SOLVE_SUCCEEDED, Status.SOLVED_TO_ACCEPTABLE_LEVEL)
 
 
 @dataclass
@@ -62,6 +63,8 @@ class _Built:
     symbolic: str
     build_s: float
     warm: Any = None  # warm start from the previous round's primal-dual point (lazy)
+    lbg_extra: Any = None  # bounds of the extra path constraints (after the K clearances)
+    ubg_extra: Any = None
 
 
 class NLPRefiner(Refiner):
@@ -74,7 +77,10 @@ class NLPRefiner(Refiner):
     primal-dual point with a small barrier parameter, through a second solver built lazily
     for that. Measured: fewer iterations per extra round, and no jump to another local
     optimum, which a cold restart's large initial barrier can cause; the price is a second
-    build per K).
+    build per K); ``path_constraints`` (a sequence of builders
+    ``builder(env, P, disc) -> (g, lower, upper)`` adding ``lower <= g <= upper`` to the
+    graph, see :mod:`trajopt.refiner`: the place for vehicle constraints such as a
+    fixed-wing curvature bound).
     IPOPT is silenced (``print_level 0``, ``sb yes``, no timing prints).
     """
 
@@ -83,9 +89,10 @@ class NLPRefiner(Refiner):
     def __init__(
         self,
         env: Environment,
-        n_points: int = 24,
+        n_points: int = N_POINTS,
         *,
         symbolic: str = "auto",
+        path_constraints: Sequence[PathConstraint] = (),
         max_iter: int = 300,
         tol: float = 1e-9,
         ipopt: dict[str, Any] | None = None,
@@ -102,6 +109,10 @@ class NLPRefiner(Refiner):
         self.tol = float(tol)
         self.ipopt_options = dict(ipopt or {})
         self.warm_start = bool(warm_start)
+        self.path_constraints = tuple(path_constraints)
+        for i, c in enumerate(self.path_constraints):
+            if not callable(c):
+                raise ValueError(f"path_constraints[{i}]: need a callable builder, got {c!r}")
         self._built: dict[int, _Built] = {}
         nf = self.n_points - 2
         self._lbx = np.repeat(self._lo, nf)  # vec(X) is column-major: all x, then y, then z
@@ -110,8 +121,6 @@ class NLPRefiner(Refiner):
     # -- the graph --------------------------------------------------------------------------
     def build(self, n_samples: int) -> _Built:
         """The IPOPT solver for K = ``n_samples`` constraint samples (built once, cached)."""
-        from .refine import discretisation
-
         b = self._built.get(n_samples)
         if b is None:
             disc = discretisation(self.n_points, n_samples, self.objective_samples)
@@ -134,33 +143,24 @@ class NLPRefiner(Refiner):
         import casadi as ca
 
         t0 = time.perf_counter()
-        env = self.env
-        Sym = ca.SX if kind == "SX" else ca.MX
-        nf, K = self.n_points - 2, disc.n_samples
-        X = Sym.sym("X", nf, 3)  # free control points T_1..T_{m-2}
-        a = Sym.sym("a", 3)  # leg start S
-        b = Sym.sym("b", 3)  # leg end E
-        w = Sym.sym("w", K)  # margin branch per sample: 1 full clearance, 0 ramp
-        s = Sym.sym("s")  # objective scale (conditioning only; same minimiser)
-        P = ca.vertcat(a.T, X, b.T)  # (m, 3) all control points
-
-        # Eqs. 8-10: samples are a fixed sparse linear map of the control points
-        pts = ca.mtimes(ca.DM(sparse.csc_matrix(disc.B)), P)  # (K, 3)
-        x, y, z = pts[:, 0], pts[:, 1], pts[:, 2]
-        ground = env.terrain.casadi(x.T, y.T).T  # Eq. 1 (or the heightmap interpolant), (K, 1)
-
-        # the endpoint-ramped margin, smooth and conservative (trajopt.refine docstring)
-        side = disc.side.astype(float)[:, None]
-        e = ca.mtimes(ca.DM(side), a.T) + ca.mtimes(ca.DM(1.0 - side), b.T)  # (K, 3)
-        dist = ca.sqrt(ca.sum2((pts - e) ** 2) + _EPS2)
-        margin = env.clearance * (w + (1.0 - w) * dist / env.ramp)
-
-        g = z - ground - margin  # Eq. 7: z >= Z(x, y) + margin  (as g >= beta)
+        sc = sampled_constraint(self.env, disc, kind)  # Eqs. 7-10, the margin (one source)
+        P = sc.P
+        s = (ca.SX if kind == "SX" else ca.MX).sym("s")  # objective scale (conditioning only)
         J = ca.sum1(ca.sum2(P * ca.mtimes(ca.DM(disc.Q), P)))  # energy, same minimiser as Eq. 4
-
-        nlp = {"x": ca.vec(X), "p": ca.vertcat(a, b, w, s), "f": s * J, "g": g}
-        solver = self._nlpsol(nlp, kind, K, warm=False)
-        return _Built(nlp, solver, nf, kind, time.perf_counter() - t0)
+        g, lbg, ubg = [sc.g], [np.full(disc.n_samples, np.nan)], [np.full(disc.n_samples, np.inf)]
+        for builder in self.path_constraints:  # extra path constraints (e.g. the vehicle's)
+            gi, lo, hi = builder(self.env, P, disc)
+            n = int(gi.numel())
+            g.append(ca.vec(gi))
+            lbg.append(np.broadcast_to(np.asarray(lo, float), (n,)).copy())
+            ubg.append(np.broadcast_to(np.asarray(hi, float), (n,)).copy())
+        X, a, b, w = sc.X, sc.a, sc.b, sc.w
+        nf = self.n_points - 2
+        nlp = {"x": ca.vec(X), "p": ca.vertcat(a, b, w, s), "f": s * J, "g": ca.vertcat(*g)}
+        solver = self._nlpsol(nlp, kind, disc.n_samples, warm=False)
+        return _Built(nlp, solver, nf, kind, time.perf_counter() - t0,
+                      lbg_extra=np.concatenate(lbg[1:]) if len(lbg) > 1 else np.zeros(0),
+                      ubg_extra=np.concatenate(ubg[1:]) if len(ubg) > 1 else np.zeros(0))
 
     def _nlpsol(self, nlp: dict[str, Any], kind: str, K: int, warm: bool) -> Any:
         import casadi as ca
@@ -202,12 +202,15 @@ class NLPRefiner(Refiner):
     ) -> RoundOutcome:
         built = self.build(disc.n_samples)
         a, b = points[0], points[-1]
-        chord2 = float(np.sum((b - a) ** 2))
-        scale = 1.0 / max(chord2, 1e-6 * float(np.max(self.env.workspace.span)) ** 2)
+        scale = objective_scale(a, b, float(np.max(self.env.workspace.span)))
         p = np.concatenate([a, b, w, [scale]])
         x0 = points[1:-1].ravel(order="F")
-        args = {"x0": x0, "p": p, "lbx": self._lbx, "ubx": self._ubx, "lbg": beta,
-                "ubg": np.inf}
+        lbg, ubg = beta, np.inf
+        if built.lbg_extra is not None and built.lbg_extra.size:
+            lbg = np.concatenate([beta, built.lbg_extra])
+            ubg = np.concatenate([np.full(beta.size, np.inf), built.ubg_extra])
+        args = {"x0": x0, "p": p, "lbx": self._lbx, "ubx": self._ubx, "lbg": lbg,
+                "ubg": ubg}
         solver = built.solver
         if self.warm_start and previous is not None and previous.state is not None:
             if built.warm is None:
@@ -216,7 +219,7 @@ class NLPRefiner(Refiner):
             args["lam_x0"], args["lam_g0"] = previous.state
         sol = solver(**args)
         stats = solver.stats()
-        status = str(stats.get("return_status", "unknown"))
+        status = Status.of(stats.get("return_status", "unknown"))
         its = stats.get("iterations", {})
         history = [float(v) / scale for v in its.get("obj", [])]
         xs = np.asarray(sol["x"], float).ravel()
@@ -239,104 +242,20 @@ class NLPRefiner(Refiner):
         return {"symbolic": built.symbolic if built is not None else None}
 
 
-def refine(env: Environment, seed: Path, **options: Any) -> RefineResult:
-    """Refine ``seed`` with CasADi/IPOPT (a cached :class:`NLPRefiner` for ``env``/options)."""
-    return make_refiner("nlp", env, **options).solve(seed)
+def __getattr__(name: str) -> Any:
+    """Names that moved above the methods (kept importable from here, loaded lazily so
+    that this module never imports the registry): ``refine``, ``multistart``,
+    ``MultiStartResult`` (:mod:`trajopt.restarts`)."""
+    if name == "refine":
+        from .registry import refine
+
+        return lambda env, seed, **options: refine(env, seed, "nlp", **options)
+    if name in ("multistart", "MultiStartResult"):
+        import importlib
+
+        return getattr(importlib.import_module("trajopt.restarts"), name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
-# --------------------------------------------------------------------------------------------
-# multi-start: the best-known reference
-
-
-@dataclass(frozen=True, eq=False)
-class MultiStartResult(SolverResult):
-    """Best of several NLP refinements of one leg.
-
-    ``best`` is the shortest result whose path passes the dense check (None if none does);
-    ``results`` every refinement, in the order of ``starts`` (the initial paths used).
-    ``success`` = some start gave a feasible path.
-    """
-
-    best: RefineResult | None
-    results: tuple[RefineResult, ...]
-    starts: tuple[Path, ...]
-    labels: tuple[str, ...] = field(default=())
-
-    @property
-    def path(self) -> Path | None:
-        return self.best.path if self.best is not None else None
-
-    @property
-    def length(self) -> float:
-        return self.best.length if self.best is not None else float("inf")
-
-    @property
-    def feasible(self) -> bool:
-        return self.best is not None
-
-    def to_dict(self, samples: bool = False) -> dict[str, Any]:
-        return {
-            "success": self.success,
-            "status": self.status,
-            "message": self.message,
-            "time_s": self.time_s,
-            "length": self.length,
-            "best": None if self.best is None else self.best.to_dict(samples),
-            "starts": [
-                {"label": lab, "length": r.length, "feasible": r.feasible, "status": r.status}
-                for lab, r in zip(self.labels, self.results)
-            ],
-        }
-
-
-#: Default lateral offsets (fractions of the leg's horizontal length) of the lifted lines.
-DEFAULT_OFFSETS = (0.0, 0.1, -0.1, 0.2, -0.2, 0.35, -0.35, 0.5, -0.5)
-
-
-def multistart(
-    env: Environment,
-    start: ArrayLike,
-    end: ArrayLike,
-    seeds: Iterable[Path] = (),
-    offsets: Sequence[float] = DEFAULT_OFFSETS,
-    **options: Any,
-) -> MultiStartResult:
-    """Refine the leg ``start -> end`` from many initial paths and keep the shortest feasible.
-
-    Initial paths: every path in ``seeds`` (e.g. PSO plans from several random seeds), then
-    :func:`trajopt.refine.lifted_line` with each lateral ``offset`` (fraction of the leg's
-    horizontal length; 0 is the straight line lifted over the terrain, others detour to
-    either side). All are solved by one cached :class:`NLPRefiner` (``options`` are its).
-    Deterministic: no random numbers are drawn.
-    """
-    t0 = time.perf_counter()
-    s = as_point(start, "start")
-    e = as_point(end, "end")
-    ref = make_refiner("nlp", env, **options)
-    starts: list[Path] = []
-    labels: list[str] = []
-    for i, sd in enumerate(seeds):
-        if not isinstance(sd, Path):
-            raise ValueError(f"seeds[{i}]: need a trajopt.Path, got {type(sd).__name__}")
-        if not (np.allclose(sd.start, s) and np.allclose(sd.end, e)):
-            raise ValueError(f"seeds[{i}]: its endpoints differ from start/end")
-        starts.append(sd)
-        labels.append(f"seed[{i}]")
-    for off in offsets:
-        starts.append(lifted_line(env, s, e, ref.n_points, lateral=float(off)))
-        labels.append(f"lifted[{float(off):+.2f}]")
-    results = tuple(ref.solve(p) for p in starts)
-    ok = [r for r in results if r.feasible]
-    best = min(ok, key=lambda r: r.length) if ok else None
-    iters = sum(r.iterations for r in results)
-    if best is None:
-        status, msg = "No_Feasible_Start", f"none of {len(starts)} starts gave a feasible path"
-    else:
-        status = "Solve_Succeeded"
-        k = results.index(best)
-        msg = f"best of {len(starts)} starts: {labels[k]} with length {best.length:.6g}"
-    return MultiStartResult(
-        success=best is not None, status=status, message=msg, iterations=iters,
-        time_s=time.perf_counter() - t0, best=best, results=results, starts=tuple(starts),
-        labels=tuple(labels),
-    )
+#: Default lateral offsets of the lifted lines of :func:`trajopt.restarts.multistart`.
+from .defaults import MULTISTART_OFFSETS as DEFAULT_OFFSETS  # noqa: E402

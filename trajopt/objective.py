@@ -53,6 +53,7 @@ class LegObjective:
     _offset: Array = field(init=False, repr=False)
     _lo: tuple[float, ...] = field(init=False, repr=False)
     _hi: tuple[float, ...] = field(init=False, repr=False)
+    _ramp: float = field(init=False, repr=False)
     _cache: dict[int, _Work] = field(init=False, repr=False, default_factory=dict)
 
     def __post_init__(self) -> None:
@@ -65,6 +66,7 @@ class LegObjective:
         object.__setattr__(self, "_offset", np.outer(b[:, 0], s) + np.outer(b[:, -1], e))
         object.__setattr__(self, "_lo", self.env.workspace.lower)
         object.__setattr__(self, "_hi", self.env.workspace.upper)
+        object.__setattr__(self, "_ramp", self.env.ramp_length(s, e))
 
     @property
     def dim(self) -> int:
@@ -112,7 +114,7 @@ class LegObjective:
         np.sqrt(acc, out=acc)
         length = acc.sum(axis=0)
         # depth below the margin (Eq. 7): max(Z + margin - z, 0), with the endpoint-ramped
-        # margin of Environment.margin. The ramp only lowers the margin, so it is computed
+        # margin of trajopt.margin (Environment.margin). The ramp only lowers the margin, so it is computed
         # only where the full margin is violated (usually a small fraction of the samples).
         c = env.clearance * (1.0 + self.safety)
         below = wk.below
@@ -121,10 +123,11 @@ class LegObjective:
         hit = np.greater(below, 0.0, out=wk.bad)
         if c > 0 and hit.any():
             idx = np.nonzero(hit)
-            px, py, pz = x[idx], y[idx], z[idx]
-            ds = (px - self.start[0]) ** 2 + (py - self.start[1]) ** 2 + (pz - self.start[2]) ** 2
-            de = (px - self.end[0]) ** 2 + (py - self.end[1]) ** 2 + (pz - self.end[2]) ** 2
-            ramp = np.minimum(np.sqrt(np.minimum(ds, de)) * (c / env.ramp), c)
+            px, py = x[idx], y[idx]
+            ds = (px - self.start[0]) ** 2 + (py - self.start[1]) ** 2  # horizontal distances
+            de = (px - self.end[0]) ** 2 + (py - self.end[1]) ** 2
+            ramp = (1.0 + self.safety) * env.margin_model.of_distance(
+                np.sqrt(np.minimum(ds, de)), self._ramp)
             below[idx] -= c - ramp
         np.maximum(below, 0.0, out=below)
         # ... plus distance out of the box (Eqs. 5-7); most populations are inside it, and two

@@ -156,18 +156,50 @@ class Path:
         ``K = max(min_points, ceil(length / spacing) + 1)``; these are what ``mission.json``
         exports and what the independent feasibility check reads.
         """
+        return self.at(self.dense_params(spacing, min_points))
+
+    def dense_params(self, spacing: float = DENSE_SPACING,
+                     min_points: int = DENSE_MIN_POINTS, max_points: int | None = None) -> Array:
+        """The parameters ``t (K,)`` of :meth:`dense` (increasing, from 0 to 1); ``max_points``
+        caps ``K``."""
         if spacing <= 0 or not math.isfinite(spacing):
             raise ValueError(f"spacing: must be a positive number, got {spacing}")
         t, cum = self._fine()
         total = cum[-1]
         k = max(int(min_points), int(math.ceil(total / spacing)) + 1, 2)
+        if max_points is not None:
+            k = min(k, max(int(max_points), 2))
         if total <= 0:
-            return np.repeat(self.start[None, :], k, axis=0)
+            return np.linspace(0.0, 1.0, k)
         # invert s(t) piecewise-linearly; strictly increasing cum is needed by np.interp
         keep = np.concatenate([[True], np.diff(cum) > 0])
         tt = np.interp(np.linspace(0.0, total, k), cum[keep], t[keep])
         tt[0], tt[-1] = 0.0, 1.0
-        return self.at(tt)
+        return tt
+
+    def speed_bounds(self) -> tuple[Array, Array]:
+        """Upper bounds of the speed ``|dr/dt|`` per knot span: ``(knots (J + 1,), bound (J,))``.
+
+        The derivative of a B-spline is a B-spline of one degree less whose control points
+        are ``k (c_{i+1} - c_i) / (t_{i+k+1} - t_{i+1})``; on each knot span the curve's
+        derivative lies in the convex hull of the ``k`` of them that act there, so the
+        largest of their norms bounds the speed (used to bound arc length between samples).
+        """
+        spl = self.basis._spline
+        T, k = np.asarray(spl.t, float), int(spl.k)
+        ctrl = np.asarray(spl.c, float) @ self.points  # (n_coef, 3)
+        n = ctrl.shape[0]
+        den = T[k + 1:n + k] - T[1:n]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            d = k * np.diff(ctrl, axis=0) / den[:, None]
+        dn = np.where(den > 0, np.linalg.norm(np.nan_to_num(d, nan=0.0, posinf=0.0), axis=1),
+                      0.0)
+        if not np.all(np.isfinite(ctrl)):
+            dn = np.full_like(dn, np.inf)
+        # span [T[j], T[j+1]) for j = k..n-1 uses derivative control points j-k..j-1
+        spans = np.arange(k, n)
+        bound = np.array([dn[j - k:j].max() if j > k - 1 else 0.0 for j in spans])
+        return T[k:n + 1].copy(), bound
 
     def turn_angles(self, n: int = 400) -> Array:
         """Turning angle (rad) between successive chords of ``n`` samples: ``(n - 2,)``."""

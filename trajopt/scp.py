@@ -62,17 +62,12 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from .casadi_model import evaluate, sample_function
+from .defaults import N_POINTS
+from .discretisation import Discretisation, discretisation, energy, objective_scale
 from .environment import Environment
-from .path import Path
-from .refine import (
-    Discretisation,
-    Refiner,
-    RefineResult,
-    RoundOutcome,
-    discretisation,
-    energy,
-    make_refiner,
-)
+from .refiner import Refiner, RoundOutcome
+from .status import Status
 
 __all__ = ["SCPRefiner", "refine"]
 
@@ -114,7 +109,7 @@ class SCPRefiner(Refiner):
     def __init__(
         self,
         env: Environment,
-        n_points: int = 24,
+        n_points: int = N_POINTS,
         *,
         max_iter: int = 60,
         tol: float = 1e-8,
@@ -144,6 +139,7 @@ class SCPRefiner(Refiner):
         self.osqp_options = {"eps_abs": 1e-5, "eps_rel": 1e-5, "max_iter": 20000,
                              "polishing": True, **(osqp or {})}
         self._qps: dict[int, _QP] = {}
+        self._gfun: dict[int, Any] = {}  # CasADi g and its Jacobian, per K
 
     # -- the convex subproblem ----------------------------------------------------------------
     def build(self, n_samples: int) -> _QP:
@@ -213,21 +209,17 @@ class SCPRefiner(Refiner):
     def _g_and_grad(
         self, disc: Discretisation, P: Array, w: Array
     ) -> tuple[Array, Array, Array]:
-        """Samples ``(K, 3)``, ``g (K,)`` and its gradient in ``p_j (K, 3)`` at ``P (m, 3)``."""
-        env = self.env
+        """Samples ``(K, 3)``, ``g (K,)`` and its gradient in ``p_j (K, 3)`` at ``P (m, 3)``.
+
+        Evaluated by CasADi from the same graph as the NLP's constraint
+        (:func:`trajopt.casadi_model.sample_function`): one definition of the margin, and
+        algorithmic differentiation instead of a hand-written gradient.
+        """
+        fn = self._gfun.get(disc.n_samples)
+        if fn is None:
+            fn = self._gfun[disc.n_samples] = sample_function(self.env, disc)
         p = disc.B @ P
-        e = np.where(disc.side[:, None], P[0], P[-1])
-        diff = p - e
-        dist = np.sqrt((diff * diff).sum(axis=1) + 1e-12)
-        ramp = (1.0 - w) * env.clearance / env.ramp
-        margin = env.clearance * w + ramp * dist
-        zx, zy = env.terrain.gradient(p[:, 0], p[:, 1])
-        g = p[:, 2] - env.terrain.height(p[:, 0], p[:, 1]) - margin
-        grad = np.empty_like(p)
-        u = diff / dist[:, None]
-        grad[:, 0] = -zx - ramp * u[:, 0]
-        grad[:, 1] = -zy - ramp * u[:, 1]
-        grad[:, 2] = 1.0 - ramp * u[:, 2]
+        g, grad = evaluate(fn, p, P[0], P[-1], w)
         return p, g, grad
 
     def _terrain_curvature(self, p: Array) -> tuple[Array, Array]:
@@ -273,8 +265,7 @@ class SCPRefiner(Refiner):
         par = qp.params
         P = points.copy()
         a, b = P[0], P[-1]
-        chord2 = float(np.sum((b - a) ** 2))
-        scale = 1.0 / max(chord2, 1e-6 * float(np.max(self.env.workspace.span)) ** 2)
+        scale = objective_scale(a, b, float(np.max(self.env.workspace.span)))
         Q = disc.Q
         C = Q[1:-1, 0:1] @ a[None, :] + Q[1:-1, -1:] @ b[None, :]  # J's linear term
         Qff = Q[1:-1, 1:-1]
@@ -287,7 +278,7 @@ class SCPRefiner(Refiner):
             float(previous.state[0]))
         phi, viol = self._merit(disc, P, beta, w, lam)
         history = [energy(Q, P)]
-        status, message = "Max_Iterations", f"SCP stopped after {self.max_iter} iterations"
+        status, message = Status.SCP_MAX_ITERATIONS, f"SCP stopped after {self.max_iter} iterations"
         converged = False
         warm = False
         it = 0
@@ -304,7 +295,7 @@ class SCPRefiner(Refiner):
         for it in range(1, self.max_iter + 1):
             p, g, grad = self._g_and_grad(disc, P, w)
             if not (np.all(np.isfinite(g)) and np.all(np.isfinite(grad))):
-                return RoundOutcome(None, False, "Invalid_Number",
+                return RoundOutcome(None, False, Status.INVALID_NUMBER,
                                     "non-finite terrain height or gradient at the samples",
                                     it, history)
             par["gx"].value = grad[:, 0]
@@ -340,7 +331,7 @@ class SCPRefiner(Refiner):
             if qstat not in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE) or Xn is None:
                 qp_fail += 1
                 if qp_fail >= 3:
-                    return RoundOutcome(P, False, "QP_Failed", f"OSQP: {qstat}", it, history)
+                    return RoundOutcome(P, False, Status.QP_FAILED, f"OSQP: {qstat}", it, history)
                 delta *= 0.5
                 continue
             Pn = np.vstack([a, np.clip(Xn, self._lo, self._hi), b])
@@ -357,7 +348,7 @@ class SCPRefiner(Refiner):
             if pred <= self.tol * max(abs(phi), 1e-12 / scale):
                 if self._max_violation(disc, P, beta, w) <= 0.1 * self.safety:
                     converged = True
-                    status, message = "Converged", f"SCP converged in {it} iterations"
+                    status, message = Status.CONVERGED, f"SCP converged in {it} iterations"
                     break
                 if pen >= self.penalty_max:
                     converged = True  # a stationary point of the penalised problem only
@@ -393,14 +384,14 @@ class SCPRefiner(Refiner):
                 elif rho > _RHO2:
                     delta = min(2.0 * delta, self.trust_max)
             if delta < self.trust_min:
-                status, message = ("Trust_Region_Collapsed",
+                status, message = (Status.TRUST_REGION_COLLAPSED,
                                    f"trust radius below {self.trust_min:.2g} after {it} "
                                    "iterations")
                 break
         worst = self._max_violation(disc, P, beta, w)
         ok = converged and worst <= 0.1 * self.safety
         if converged and not ok:
-            status, message = "Infeasible_Point", (
+            status, message = Status.INFEASIBLE_POINT, (
                 f"SCP stopped at a point violating a sampled constraint by {worst:.3g} "
                 f"(penalty {pen:.3g})")
         return RoundOutcome(P, ok, status, message, it, history, objective=energy(Q, P),
@@ -413,6 +404,11 @@ class SCPRefiner(Refiner):
         return {"trust_radius": float(last.state[0]), "penalty": float(last.state[1])}
 
 
-def refine(env: Environment, seed: Path, **options: Any) -> RefineResult:
-    """Refine ``seed`` by SCP (a cached :class:`SCPRefiner` for ``env``/options)."""
-    return make_refiner("scp", env, **options).solve(seed)
+def __getattr__(name: str) -> Any:
+    """``refine`` moved above the methods (:func:`trajopt.registry.refine`); kept importable
+    from here, loaded lazily so that this module never imports the registry."""
+    if name == "refine":
+        from .registry import refine
+
+        return lambda env, seed, **options: refine(env, seed, "scp", **options)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

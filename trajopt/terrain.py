@@ -38,6 +38,9 @@ class Terrain(Protocol):
     @property
     def feature_size(self) -> float: ...
 
+    @property
+    def slope_bound(self) -> float: ...
+
     def to_dict(self) -> dict[str, Any]: ...
 
 
@@ -159,6 +162,38 @@ class GaussianHills:
 
         Samplers use it to space their points finely enough not to step over a peak."""
         return float(self._s.min()) if len(self.hills) else math.inf
+
+    @property
+    def slope_bound(self) -> float:
+        """An upper bound on |grad Z| everywhere (a Lipschitz constant of Eq. 1).
+
+        Hill i's gradient has norm ``2 |h_i| r exp(-r^2) / s`` at most, with ``r^2 = u^2 + v^2``
+        and ``s`` its narrower spread; ``2 r exp(-r^2) <= sqrt(2 / e)``. The sum over hills
+        bounds the whole. The dense check uses it to certify the path between its samples.
+        """
+        return float((np.abs(self._h) * math.sqrt(2.0 / math.e) / self._s.min(axis=1)).sum())
+
+    def slope_bound_near(self, x: ArrayLike, y: ArrayLike, radius: ArrayLike) -> Array:
+        """An upper bound on |grad Z| within ``radius`` (horizontal) of each point (x, y).
+
+        Hill i contributes at most ``|h_i| / s_i * max 2 r exp(-r^2)`` over the normalised
+        distances ``r`` the disc can reach (``r_q +- radius / s_i``, ``s_i`` its narrower
+        spread); far hills contribute almost nothing, so this is much tighter than
+        :attr:`slope_bound` away from the steepest hill. Shape: broadcast of the inputs.
+        """
+        xf, yf, shape = self._flat(x, y)
+        rad = np.broadcast_to(np.asarray(radius, float), shape).ravel()
+        out = np.zeros(xf.shape)
+        peak = 1.0 / math.sqrt(2.0)
+        for k in range(len(self.hills)):
+            _, u, v = self._term(k, xf, yf)
+            smin = float(self._s[k].min())
+            rq = np.sqrt(u * u + v * v)
+            lo = np.maximum(rq - rad / smin, 0.0)
+            hi = rq + rad / smin
+            r = np.where(hi < peak, hi, np.where(lo > peak, lo, peak))
+            out += abs(self._h[k]) / smin * 2.0 * r * np.exp(-np.minimum(r * r, 700.0))
+        return out.reshape(shape)
 
     def evaluator(self, n: int) -> Callable[[Array, Array], Array]:
         """A height function for flat ``(n,)`` inputs that reuses preallocated buffers.
@@ -282,6 +317,23 @@ class Heightmap:
     def feature_size(self) -> float:
         """The smallest horizontal scale the grid resolves: twice its finest step."""
         return 2.0 * float(min(np.diff(self.x).min(), np.diff(self.y).min()))
+
+    @property
+    def slope_bound(self) -> float:
+        """An upper bound on |grad Z| everywhere: the partial derivatives of a tensor B-spline
+        are B-splines whose coefficients are the scaled differences of its own, so their
+        largest magnitudes bound them (convex hull property); the norm of the pair bounds
+        the gradient. Zero slope outside the grid (the edges are clamped)."""
+        cached = self.__dict__.get("_slope_bound")
+        if cached is None:
+            tx, ty, c = self._spline.tck
+            kx, ky = self._spline.degrees
+            c = np.asarray(c).reshape(len(tx) - kx - 1, len(ty) - ky - 1)
+            dx = kx * np.diff(c, axis=0) / (tx[kx + 1:-1] - tx[1:-kx - 1])[:, None]
+            dy = ky * np.diff(c, axis=1) / (ty[ky + 1:-1] - ty[1:-ky - 1])[None, :]
+            cached = float(math.hypot(np.abs(dx).max(), np.abs(dy).max()))
+            object.__setattr__(self, "_slope_bound", cached)
+        return cached
 
     def evaluator(self, n: int) -> Callable[[Array, Array], Array]:
         """A height function for flat ``(n,)`` inputs (same interface as GaussianHills')."""

@@ -1,0 +1,177 @@
+"""One multi-start driver: refine a leg from several initial paths and keep the best clear one.
+
+Both users of multi-start go through :func:`refine_starts`:
+
+* the mission (:func:`swarm.mission.plan_mission`) with the PSO's seeds and a few lifted
+  lines, preferring the PSO's own path unless another start is clear and shorter by more
+  than ``prefer_first`` (relative, default 1e-7: a tie is not worth a different route);
+* :func:`multistart`, the best-known reference of the experiments, with more lines and no
+  preference (the shortest clear result wins).
+
+The rules, written once:
+
+1. the first start is always refined, even when not clear (a repair attempt);
+2. any other start is refined only when the dense check finds it clear: a start that cannot
+   clear the terrain under the ceiling (a ridge above ``zmax``) sends IPOPT grinding to its
+   iteration limit (measured: minutes on a 31-peak wall), and the clear starts are what
+   find the ways round;
+3. the kept result is the first start's, replaced by another's only when that one is clear
+   and (the kept one is not clear, or it is shorter by more than ``prefer_first``).
+
+Deterministic: no random numbers are drawn; the same starts give the same result.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from .constraints import check
+from .defaults import MULTISTART_OFFSETS
+from .environment import Environment, as_point
+from .path import Path
+from .refine_result import RefineResult
+from .refiner import Refiner
+from .registry import make_refiner
+from .result import SolverResult
+from .starts import lifted_line
+from .status import Status
+
+__all__ = ["MultiStartResult", "multistart", "refine_starts", "line_starts"]
+
+#: Relative length gain under which the mission keeps the first (PSO) start's result.
+PREFER_FIRST = 1e-7
+
+
+@dataclass(frozen=True, eq=False)
+class MultiStartResult(SolverResult):
+    """Best of several refinements of one leg.
+
+    ``best`` is the kept result (rule 3 of the module docstring; None if nothing was
+    refined); ``results`` every refinement, in the order of ``starts`` (the initial paths
+    refined) with their ``labels``; ``skipped`` the labels of starts not refined (rule 2).
+    ``success`` = the kept result's path passes the dense check.
+    """
+
+    best: RefineResult | None
+    results: tuple[RefineResult, ...]
+    starts: tuple[Path, ...]
+    labels: tuple[str, ...] = field(default=())
+    skipped: tuple[str, ...] = field(default=())
+
+    @property
+    def best_label(self) -> str | None:
+        if self.best is None:
+            return None
+        return self.labels[self.results.index(self.best)]
+
+    @property
+    def path(self) -> Path | None:
+        return self.best.path if self.feasible else None
+
+    @property
+    def length(self) -> float:
+        return self.best.length if self.feasible else float("inf")
+
+    @property
+    def feasible(self) -> bool:
+        return self.best is not None and self.best.feasible
+
+    @property
+    def attempts(self) -> tuple[tuple[str, RefineResult], ...]:
+        return tuple(zip(self.labels, self.results))
+
+    def to_dict(self, samples: bool = False) -> dict[str, Any]:
+        return {
+            "success": self.success,
+            "status": self.status,
+            "message": self.message,
+            "time_s": self.time_s,
+            "length": self.length,
+            "best": None if self.best is None else self.best.to_dict(samples),
+            "starts": [
+                {"label": lab, "length": r.length, "feasible": r.feasible, "status": r.status}
+                for lab, r in zip(self.labels, self.results)
+            ],
+            "skipped": list(self.skipped),
+        }
+
+
+def line_starts(env: Environment, start: ArrayLike, end: ArrayLike, n_points: int,
+                offsets: Sequence[float]) -> list[tuple[str, Path]]:
+    """Lifted lines (:func:`trajopt.starts.lifted_line`) with labels ``line+0.10`` etc."""
+    return [(f"line{float(off):+.2f}", lifted_line(env, start, end, n_points,
+                                                   lateral=float(off)))
+            for off in offsets]
+
+
+def refine_starts(
+    refiner: Refiner,
+    starts: Iterable[tuple[str, Path]],
+    prefer_first: float = PREFER_FIRST,
+) -> MultiStartResult:
+    """Refine labelled ``starts`` by the module docstring's rules and keep the best."""
+    t0 = time.perf_counter()
+    env = refiner.env
+    results: list[RefineResult] = []
+    paths: list[Path] = []
+    labels: list[str] = []
+    skipped: list[str] = []
+    for i, (label, p) in enumerate(starts):
+        if i > 0 and not check(env, p).feasible:
+            skipped.append(label)
+            continue
+        results.append(refiner.solve(p))
+        paths.append(p)
+        labels.append(label)
+    k = 0
+    for i, r in enumerate(results):
+        kept = results[k]
+        if r.report.feasible and (not kept.report.feasible
+                                  or r.length < kept.length * (1 - prefer_first)):
+            k = i
+    best = results[k] if results else None
+    iters = sum(r.iterations for r in results)
+    if best is None or not best.feasible:
+        status = Status.NO_FEASIBLE_START
+        msg = f"none of {len(results)} refined starts gave a clear path"
+    else:
+        status = Status.SOLVE_SUCCEEDED
+        msg = (f"best of {len(results)} starts ({len(skipped)} not clear, skipped): "
+               f"{labels[k]} with length {best.length:.6g}")
+    return MultiStartResult(
+        success=best is not None and best.feasible, status=status, message=msg,
+        iterations=iters, time_s=time.perf_counter() - t0, best=best, results=tuple(results),
+        starts=tuple(paths), labels=tuple(labels), skipped=tuple(skipped))
+
+
+def multistart(
+    env: Environment,
+    start: ArrayLike,
+    end: ArrayLike,
+    seeds: Iterable[Path] = (),
+    offsets: Sequence[float] = MULTISTART_OFFSETS,
+    method: str = "nlp",
+    **options: Any,
+) -> MultiStartResult:
+    """The best-known reference of a leg: refine every path in ``seeds`` (e.g. PSO plans from
+    several random seeds) and lifted lines at each lateral ``offset`` (fractions of the
+    leg's horizontal length), keep the shortest clear result (:func:`refine_starts` with no
+    preference). One cached refiner (``options`` are its) solves them all."""
+    s = as_point(start, "start")
+    e = as_point(end, "end")
+    ref = make_refiner(method, env, **options)
+    labelled: list[tuple[str, Path]] = []
+    for i, sd in enumerate(seeds):
+        if not isinstance(sd, Path):
+            raise ValueError(f"seeds[{i}]: need a trajopt.Path, got {type(sd).__name__}")
+        if not (np.allclose(sd.start, s) and np.allclose(sd.end, e)):
+            raise ValueError(f"seeds[{i}]: its endpoints differ from start/end")
+        labelled.append((f"seed[{i}]", sd))
+    labelled += line_starts(env, s, e, ref.n_points, offsets)
+    return refine_starts(ref, labelled, prefer_first=0.0)
