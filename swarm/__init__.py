@@ -19,18 +19,36 @@ Modules, in the order of the paper:
 Imports :mod:`trajopt`, never the reverse.
 """
 
-from .mission import Leg, MissionResult, plan_mission
-from .planner import LegPlan, plan_leg
-from .pso import PRESETS, PSO, PSOParams, PSOResult, minimize
-from .scenario import (
-    Fire,
-    PlannerSettings,
-    Scenario,
-    ScenarioError,
-    builtin_names,
-    load_scenario,
-    random_scenario,
-)
+from __future__ import annotations
+
+import importlib
+from typing import Any
+
+#: Public names and the module defining each: loaded on first use, so that
+#: ``import swarm`` (and ``fireswarm --help``) costs nothing until something is planned.
+_LAZY = {
+    "Leg": "mission", "MissionResult": "mission", "plan_mission": "mission",
+    "LegPlan": "planner", "plan_leg": "planner",
+    "PRESETS": "pso", "PSO": "pso", "PSOParams": "pso", "PSOResult": "pso",
+    "minimize": "pso",
+    "Fire": "scenario", "PlannerSettings": "scenario", "Scenario": "scenario",
+    "ScenarioError": "scenario", "builtin_names": "scenario", "load_scenario": "scenario",
+    "random_scenario": "scenario",
+}
+
+
+def __getattr__(name: str) -> Any:
+    mod = _LAZY.get(name)
+    if mod is None:
+        raise AttributeError(f"module 'swarm' has no attribute {name!r}")
+    value = getattr(importlib.import_module(f".{mod}", __name__), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(_LAZY))
+
 
 __all__ = [
     "PRESETS",

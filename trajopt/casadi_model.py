@@ -42,16 +42,18 @@ class SampledConstraint:
 
 def _samples_and_slack(env: Environment, disc: Discretisation, pts: Any, a: Any, b: Any,
                        w: Any) -> Any:
-    """``g (K, 1)`` at samples ``pts (K, 3)``: the one expression both refiners use."""
+    """``g (K, 1)`` at samples ``pts (K, 3)``: the one expression both refiners use, the
+    point function mapped over the K samples (one compact graph whatever K and the number
+    of hills)."""
     import casadi as ca
 
-    x, y, z = pts[:, 0], pts[:, 1], pts[:, 2]
-    ground = env.terrain.casadi(x.T, y.T).T  # Eq. 1 (or the heightmap interpolant), (K, 1)
     side = disc.side.astype(float)[:, None]
-    e = ca.mtimes(ca.DM(side), a.T) + ca.mtimes(ca.DM(1.0 - side), b.T)  # (K, 3)
-    model = env.margin_model
-    r = model.ramp_length(a, b, CA)
-    return z - ground - model.branch(pts, e, w, r, CA)
+    e = ca.mtimes(ca.DM(side), ca.reshape(a, 1, 3)) + ca.mtimes(
+        ca.DM(1.0 - side), ca.reshape(b, 1, 3))  # (K, 3): each sample's endpoint
+    r = env.margin_model.ramp_length(a, b, CA)
+    ground = env.terrain.casadi(pts[:, 0].T, pts[:, 1].T).T  # (K, 1)
+    return pts[:, 2] - ground - env.margin_model.branch(pts, e, w, r, CA)
+
 
 
 def sampled_constraint(env: Environment, disc: Discretisation, kind: str = "MX"

@@ -196,6 +196,10 @@ class ClearanceMargin:
 
     def distance(self, p: Any, a: Any, b: Any, ops: Any = NP) -> Any:
         """Horizontal distance from points ``p`` to the nearer endpoint."""
+        if ops is NP:  # the same expression, without temporaries of the z column
+            p = np.asarray(p, float)
+            x, y = p[..., 0], p[..., 1]
+            return np.minimum(np.hypot(x - a[0], y - a[1]), np.hypot(x - b[0], y - b[1]))
         return ops.fmin(ops.hnorm(ops.sub_point(p, a)), ops.hnorm(ops.sub_point(p, b)))
 
     # -- the exact margin ------------------------------------------------------------------

@@ -17,6 +17,7 @@ from .constraints import TOL
 from .environment import Environment
 from .path import Path
 from .spline import SplineKind, basis
+from .terrain import GaussianHills
 
 __all__ = ["LegObjective"]
 
@@ -36,6 +37,11 @@ class LegObjective:
     sits on the margin at its samples, stays clear between them too (the dense check asks
     the plain margin).
 
+    ``engine``: ``"numba"`` evaluates everything in one compiled pass
+    (:mod:`trajopt.objective_kernel`, Gaussian-hill terrains), ``"numpy"`` in buffered array
+    passes; ``"auto"`` (default) picks numba where it applies. Both give the same numbers
+    (to round-off; a test holds them equal).
+
     An instance reuses work buffers between calls (one set per population size): it is
     not thread-safe; make one per thread or process.
     """
@@ -49,6 +55,7 @@ class LegObjective:
     depth_weight: float = 100.0
     count_weight: float = 10.0
     safety: float = 0.05
+    engine: str = "auto"
     _b_free: Array = field(init=False, repr=False)
     _offset: Array = field(init=False, repr=False)
     _lo: tuple[float, ...] = field(init=False, repr=False)
@@ -67,6 +74,15 @@ class LegObjective:
         object.__setattr__(self, "_lo", self.env.workspace.lower)
         object.__setattr__(self, "_hi", self.env.workspace.upper)
         object.__setattr__(self, "_ramp", self.env.ramp_length(s, e))
+        if self.engine not in ("auto", "numpy", "numba"):
+            raise ValueError(f"engine: use 'auto', 'numpy' or 'numba', got {self.engine!r}")
+        hills = isinstance(self.env.terrain, GaussianHills)
+        if self.engine == "numba" and not hills:
+            raise ValueError("engine: 'numba' needs a GaussianHills terrain")
+        from .objective_kernel import available
+
+        fused = self.engine == "numba" or (self.engine == "auto" and hills and available())
+        object.__setattr__(self, "_fused", bool(fused))
 
     @property
     def dim(self) -> int:
@@ -97,6 +113,10 @@ class LegObjective:
         inner loop, so nothing is allocated per call beyond the three results.
         """
         w = np.asarray(w, float).reshape(-1, self.n_waypoints, 3)
+        if self._fused:  # type: ignore[attr-defined]
+            from .objective_kernel import fused_parts
+
+            return fused_parts(self, w)
         wk = self._work(w.shape[0])
         env = self.env
         x, y, z = wk.xyz

@@ -119,10 +119,12 @@ class Path:
     def n_waypoints(self) -> int:
         return int(self.waypoints.shape[0])
 
-    @property
+    @cached_property
     def points(self) -> Array:
-        """``{S, T1..Tn, E}`` stacked: ``(n + 2, 3)``."""
-        return np.vstack([self.start, self.waypoints, self.end])
+        """``{S, T1..Tn, E}`` stacked: ``(n + 2, 3)`` (read-only)."""
+        p = np.vstack([self.start, self.waypoints, self.end])
+        p.setflags(write=False)
+        return p
 
     @property
     def basis(self) -> SplineBasis:

@@ -21,11 +21,10 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from functools import lru_cache
-from typing import Literal
+from typing import Any, Literal
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from scipy.interpolate import BSpline, make_interp_spline
 
 __all__ = ["SplineKind", "SplineBasis", "basis"]
 
@@ -43,9 +42,11 @@ class SplineBasis:
 
     n_points: int
     kind: SplineKind = "interp"
-    _spline: BSpline = field(init=False, repr=False)
+    _spline: Any = field(init=False, repr=False)  # scipy.interpolate.BSpline
 
     def __post_init__(self) -> None:
+        from scipy.interpolate import BSpline, make_interp_spline  # loaded on first use
+
         m = int(self.n_points)
         if m < 2:
             raise ValueError(f"spline: need at least 2 points (start and end), got {m}")

@@ -12,7 +12,7 @@ from .environment import Environment
 from .margin import ClearanceMargin
 from .path import Path
 
-__all__ = ["lifted_line"]
+__all__ = ["lifted_line", "homotopy_signature"]
 
 Array = NDArray[np.float64]
 
@@ -74,3 +74,35 @@ def lifted_line(
         pts[:, 2] += raise_by
         pts[1:-1] = np.clip(pts[1:-1], lo, hi)
     return Path(s, e, pts[1:-1], "bspline")
+
+
+def homotopy_signature(env: Environment, path: Path, reach: float = 3.0) -> tuple[str, ...]:
+    """Which way ``path`` goes round each hill: a cheap homotopy-class label (one character
+    per hill of a :class:`trajopt.GaussianHills` terrain).
+
+    For hill ``i`` with centre ``c_i`` the path's closest horizontal approach ``q`` (over 128
+    samples) decides: ``"-"`` when the path stays farther than ``reach`` spreads from the
+    centre (the hill does not matter), ``"O"`` when the path is above the hill's peak there
+    (it goes over), else ``"L"``/``"R"``, the side of the path the centre lies on. Two paths
+    with one label go the same way round every hill that matters; a local refiner from
+    either lands, as a rule, in the same basin, so one start per label suffices. Terrains
+    without hills (heightmaps) give every path the empty label.
+    """
+    hills = getattr(env.terrain, "hills", None)
+    if not hills:
+        return ()
+    p = path.sample(128)
+    d = np.diff(p[:, :2], axis=0)
+    mid = 0.5 * (p[1:, :2] + p[:-1, :2])
+    out = []
+    for h in hills:
+        c = np.asarray(h.center)
+        k = int(np.argmin(((mid - c) ** 2).sum(axis=1)))
+        off = c - mid[k]
+        if np.linalg.norm(off / np.asarray(h.spread)) > reach:
+            out.append("-")
+        elif p[k:k + 2, 2].min() > env.terrain.height(c[0], c[1]):
+            out.append("O")
+        else:
+            out.append("L" if d[k, 0] * off[1] - d[k, 1] * off[0] > 0 else "R")
+    return tuple(out)
