@@ -1,14 +1,17 @@
 """Speed benchmarks, measured side by side in one run and printed as ratios.
 
-    python experiments/benchmark.py            # everything available
-    python experiments/benchmark.py --quick    # fewer repeats
-    python experiments/benchmark.py --only pso,mission
+    python experiments/benchmark.py            # issue 12's table, side by side (minutes)
+    python experiments/benchmark.py --only table,pso,mission,refine,ompl   # plus details
+    python experiments/benchmark.py --only pso --quick
 
-Sections:
-  pso      one PSO leg with the ``paper`` preset (target: median <= 25 ms) and, when the
+Sections (``table`` first: issue 12's table, ours against pyswarms and OMPL, with the
+targets and a verdict per row; the others give the details):
+  table    every figure of issue 12's table measured in this run, and the correctness rows
+           (zero false-feasible paths, same seed bit-identical, paper-leg lengths);
+  pso      one PSO leg with the ``paper`` preset (target: median <= 6 ms) and, when the
            ``bench`` extra is installed, pyswarms ``GlobalBestPSO`` on the identical
            objective and settings (``bh_strategy="nearest"``, the same velocity clamp):
-           time ratio and median lengths (target: >= 5x faster at equal or better length).
+           time ratio and median lengths (target: pyswarms >= 3x slower at equal or better length).
   mission  ``fireswarm mission`` on ``yan2024`` as a user runs it: a fresh process,
            imports, planning and figures.
   refine   the refiners (experiments/bench_refine.py): NLP and SCP time per leg, gaps.
@@ -109,12 +112,12 @@ def bench_pso(repeats: int, report=print) -> dict:
     if have_pyswarms:
         out["pyswarms_overhead_ms"] = _median_ms(
             [_pyswarms_run(cheap, lo, hi, prm, k)[0] for k in range(repeats)])
-    report(f"median over all legs: ours {out['ours_median_ms']:.1f} ms (target <= 25 ms)")
+    report(f"median over all legs: ours {out['ours_median_ms']:.1f} ms (target <= 6 ms)")
     if have_pyswarms:
         out["pyswarms_median_ms"] = _median_ms(theirs_all)
         out["speedup"] = out["pyswarms_median_ms"] / out["ours_median_ms"]
         report(f"                      pyswarms {out['pyswarms_median_ms']:.1f} ms -> "
-               f"{out['speedup']:.1f}x faster (target >= 5x)")
+               f"{out['speedup']:.1f}x faster (target >= 3x)")
         report(f"swarm bookkeeping alone (trivial objective): ours {out['ours_overhead_ms']:.1f} "
                f"ms, pyswarms {out['pyswarms_overhead_ms']:.1f} ms -> "
                f"{out['pyswarms_overhead_ms'] / out['ours_overhead_ms']:.1f}x; the shared "
@@ -192,7 +195,7 @@ def _ompl_plan(env, a, b, planner: str, budget: float):
     return pts, time.perf_counter() - t0 if solved else None
 
 
-def bench_ompl(repeats: int, report=print) -> dict | None:
+def bench_ompl(repeats: int, report=print, legs: int = 10) -> dict | None:
     """OMPL's BIT* and RRT* (0.1 s and 1 s, simplified) against the mission's refinement,
     on the paper's legs and the first leg of five random scenarios; gaps to the best of all."""
     if importlib.util.find_spec("ompl") is None:
@@ -200,11 +203,12 @@ def bench_ompl(repeats: int, report=print) -> dict | None:
         return None
     from swarm.mission import plan_mission
     from trajopt import check_samples
-    from trajopt.constraints import CHECK_SPACING
+    from trajopt.constraints import check_spacing
 
     sc = swarm.load_scenario("yan2024")
     cases = [(sc, i) for i in range(len(sc.fires))]
     cases += [(swarm.random_scenario(2000 + k, n_fires=(2, 2)), 0) for k in range(5)]
+    cases = cases[:max(1, int(legs))]
     configs = [(p, t) for p in ("BITstar", "RRTstar") for t in (0.1, 1.0)]
     rows = []
     for scen, i in cases:
@@ -222,7 +226,8 @@ def bench_ompl(repeats: int, report=print) -> dict | None:
             pts, t = _ompl_plan(env, a, b, planner, budget)
             L = np.nan
             if pts is not None:
-                seg = [np.linspace(p, q, max(2, int(np.linalg.norm(q - p) / CHECK_SPACING)))
+                h = check_spacing(env) / 2
+                seg = [np.linspace(p, q, max(2, int(np.linalg.norm(q - p) / h)))
                        for p, q in zip(pts[:-1], pts[1:])]
                 dense = np.vstack(seg)
                 if check_samples(env, dense, a, b).feasible:
@@ -246,6 +251,7 @@ def bench_ompl(repeats: int, report=print) -> dict | None:
                   "median_time_s": float(np.median(times))}
         g = "-" if not gaps else f"{np.median(gaps):.3f}"
         report(f"{k:<14}{solved:>5}/{len(rows)}{g:>14}{np.median(times):>15.3f}")
+    out["n"] = len(rows)
     report("OMPL paths are polylines (not smooth); 'solved' counts paths that also pass our "
            "dense check on the polyline")
     return out
@@ -261,23 +267,158 @@ def bench_refine(repeats: int, report=print) -> dict | None:
     return mod.run(report=report, repeat=repeats)
 
 
-SECTIONS = {"pso": bench_pso, "mission": bench_mission, "refine": bench_refine,
+#: Refined lengths of the paper's legs before issue 12 (unchanged or shorter is required).
+PAPER_REFINED = (79.526, 39.370, 52.640, 62.490, 54.277)
+
+
+def _verdict(ok: bool | None, why: str = "") -> str:
+    if ok is None:
+        return "not measured" + (f" ({why})" if why else "")
+    return "met" if ok else "NOT met" + (f": {why}" if why else "")
+
+
+def _false_feasible(env, path) -> bool:
+    """A path the check calls clear but a 20x finer brute-force sampling finds not clear."""
+    from trajopt import check_samples
+    from trajopt.constraints import check_spacing
+
+    if not check(env, path).feasible:
+        return False
+    fine = path.dense(check_spacing(env) / 20, 20_000)
+    return not check_samples(env, fine, path.start, path.end).feasible
+
+
+def bench_table(repeats: int, report=print, scenarios: int = 3, ompl_legs: int = 5) -> dict:
+    """Issue 12's table, side by side in one run, with a verdict per target."""
+    from swarm.mission import plan_mission
+    from trajopt import multistart
+    from trajopt.constraints import check_spacing  # noqa: F401
+
+    rows: list[tuple[str, str, str, str, str]] = []
+    out: dict = {}
+    # 1. the paper mission, planning only (a fresh scenario each time: graph builds included)
+    ts, lengths, dumps = [], None, []
+    for _ in range(max(1, repeats)):
+        sc = swarm.load_scenario("yan2024")
+        m = plan_mission(sc, seed=0, refine="nlp")
+        ts.append(m.time_s)
+        lengths = [leg.refined.length for leg in m.legs]
+        dumps.append(json.dumps([leg.to_dict(samples=False)["pso"]["waypoints"]
+                                 for leg in m.legs]) + json.dumps(lengths))
+    t_plan = statistics.median(ts)
+    n_starts = sum(len(leg.attempts) for leg in m.legs)
+    rows.append(("yan2024 mission + refinement, planning", f"{t_plan:.2f} s ({n_starts} starts)",
+                 "3.4 s (55 starts)", "<= 0.5 s", _verdict(t_plan <= 0.5, "IPOPT solves and "
+                 "graph builds; see 'refine' for the per-solve times")))
+    same = len(set(dumps)) == 1 if len(dumps) > 1 else None
+    shorter = all(L <= ref * (1 + 1e-5) for L, ref in zip(lengths, PAPER_REFINED))
+    rows.append(("paper refined lengths", " ".join(f"{L:.3f}" for L in lengths),
+                 " ".join(f"{v:.3f}" for v in PAPER_REFINED), "unchanged or shorter",
+                 _verdict(shorter)))
+    rows.append(("same seed, bit-identical", "yes" if same else ("no" if same is False else "-"),
+                 "", "identical", _verdict(same, "needs repeats >= 2")))
+    # 2. the whole command in a fresh process
+    tf = []
+    with tempfile.TemporaryDirectory() as d:
+        for _ in range(max(1, repeats)):
+            t0 = time.perf_counter()
+            subprocess.run([sys.executable, "-m", "swarm.cli", "-q", "mission", "--no-figures",
+                            "--out", d], check=False)
+            tf.append(time.perf_counter() - t0)
+    t_fresh = statistics.median(tf)
+    rows.append(("fireswarm mission --no-figures (fresh)", f"{t_fresh:.2f} s", "4-5 s",
+                 "<= 2 s", _verdict(t_fresh <= 2.0, "imports (casadi, cvxpy for the MILP) "
+                                    "plus the planning above")))
+    # 3. refined legs on new random scenarios, against the multistart best
+    leg_t, gaps, false_ok, n_legs = [], [], 0, 0
+    for k in range(scenarios):
+        sc = swarm.random_scenario(7000 + k)
+        env = sc.environment
+        m = plan_mission(sc, seed=0, refine="nlp")
+        for leg in m.legs:
+            n_legs += 1
+            leg_t.append(leg.pso.time_s + sum(r.time_s for _, r in leg.attempts))
+            flown = leg.best_path
+            false_ok += _false_feasible(env, flown)
+            if leg.pso.path is not flown:
+                false_ok += _false_feasible(env, leg.pso.path)
+            ms = multistart(env, leg.start, leg.end, seeds=leg.pso.seeds(4))
+            mine = leg.refined.length if leg.refined.feasible else np.inf
+            best = min(ms.length, mine)
+            if np.isfinite(best):
+                gaps.append(mine / best - 1)
+    within = float(np.mean(np.asarray(gaps) <= 5e-3)) if gaps else float("nan")
+    t_leg = statistics.median(leg_t) if leg_t else float("nan")
+    rows.append((f"refined leg, new random scenario ({n_legs} legs)", f"{t_leg:.2f} s median",
+                 "0.6-2.0 s", "<= 0.1 s", _verdict(t_leg <= 0.1, "IPOPT time per start and "
+                 "one graph build per sample count on each new terrain")))
+    rows.append(("  ... within 0.5 % of the multistart best", f"{100 * within:.1f} % of legs",
+                 "96.5 %", ">= 99 %", _verdict(within >= 0.99, f"{sum(g > 5e-3 for g in gaps)} "
+                                                             "legs whose best basin no start "
+                                                             "reached")))
+    rows.append(("false-feasible paths (20x finer re-check)", str(false_ok), "", "0",
+                 _verdict(false_ok == 0)))
+    # 4. PSO and pyswarms
+    pso = bench_pso(max(3, repeats), report=lambda *_: None)
+    rows.append(("PSO leg, paper preset", f"{pso['ours_median_ms']:.1f} ms", "22-26 ms",
+                 "<= 6 ms", _verdict(pso["ours_median_ms"] <= 6.0, "swarm bookkeeping "
+                 f"{pso['ours_overhead_ms']:.1f} ms of numpy per run on this machine")))
+    if "speedup" in pso:
+        rows.append(("pyswarms GlobalBestPSO, identical objective",
+                     f"{pso['pyswarms_median_ms']:.1f} ms", f"{pso['speedup']:.1f}x slower",
+                     ">= 3x slower", _verdict(pso["speedup"] >= 3.0, "pyswarms' own "
+                     f"bookkeeping is {pso['pyswarms_overhead_ms']:.1f} ms, ours "
+                     f"{pso['ours_overhead_ms']:.1f} ms")))
+    # 5. OMPL BIT* (0.1 s per leg)
+    om = bench_ompl(1, report=lambda *_: None, legs=ompl_legs)
+    if om is not None:
+        ours, bit = om["ours"], om["BITstar 0.1s"]
+        rows.append(("vs OMPL BIT* 0.1 s per leg", f"{ours['solved']}/{om['n']} solved, gap "
+                     f"{ours['median_gap_pct']:.3f} %, {ours['median_time_s']:.2f} s",
+                     f"{bit['solved']}/{om['n']}, gap {bit['median_gap_pct'] or float('nan'):.3f}"
+                     f" %", "all solved, <= 0.05 %, < 0.1 s",
+                     _verdict(ours["solved"] == om["n"] and (ours["median_gap_pct"] or 0) <= 0.05
+                              and ours["median_time_s"] < 0.1,
+                              "time per leg, as above")))
+    report("
+== issue 12: the table, measured side by side in this run ==")
+    w = [max(len(r[i]) for r in rows + [("what", "ours", "before / baseline", "target",
+                                          "verdict")]) for i in range(5)]
+    head = ("what", "ours", "before / baseline", "target", "verdict")
+    report("| " + " | ".join(h.ljust(w[i]) for i, h in enumerate(head)) + " |")
+    report("|" + "|".join("-" * (x + 2) for x in w) + "|")
+    for r in rows:
+        report("| " + " | ".join(c.ljust(w[i]) for i, c in enumerate(r)) + " |")
+    out["rows"] = rows
+    return out
+
+
+SECTIONS = {"table": bench_table, "pso": bench_pso, "mission": bench_mission, "refine": bench_refine,
             "ompl": bench_ompl}
 
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="fewer repeats")
-    ap.add_argument("--only", default=",".join(SECTIONS), help="comma-separated sections")
+    ap.add_argument("--only", default="table",
+                    help=f"comma-separated sections of {', '.join(SECTIONS)} (default: table)")
     ap.add_argument("--json", default=None, help="also write the figures to this JSON file")
+    ap.add_argument("--scenarios", type=int, default=3,
+                    help="random scenarios of the table's refined-leg rows (default: 3)")
+    ap.add_argument("--ompl-legs", type=int, default=10,
+                    help="legs of the table's OMPL row (default: 10: the paper's and 5 random)")
     args = ap.parse_args(argv)
     results = {}
     for name in args.only.split(","):
         if name not in SECTIONS:
             ap.error(f"unknown section {name!r} (choose from {', '.join(SECTIONS)})")
-        reps = {"pso": 5 if args.quick else 15, "mission": 1 if args.quick else 3,
+        reps = {"table": 2, "pso": 5 if args.quick else 15, "mission": 1 if args.quick else 3,
                 "refine": 3 if args.quick else 5, "ompl": 1}[name]
-        results[name] = SECTIONS[name](reps)
+        if name == "table":
+            results[name] = bench_table(reps, scenarios=args.scenarios,
+                                        ompl_legs=args.ompl_legs)
+        else:
+            results[name] = SECTIONS[name](reps)
     if args.json:
         Path(args.json).write_text(json.dumps(results, indent=1, default=float))
     return 0

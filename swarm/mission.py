@@ -151,7 +151,9 @@ def _refine(leg: Leg, refiner: Any, env: Any, a: np.ndarray, b: np.ndarray,
             starts: tuple[str, ...], pso_seeds: int) -> Leg:
     """Refine the leg from its starts by the one multi-start driver's rules
     (:func:`trajopt.restarts.refine_starts`: the PSO's best path always, further starts
-    only when clear, the PSO's result kept unless another is clear and shorter)."""
+    only when clear and going round the hills another way than every start refined so far
+    (one start per homotopy class), the PSO's result kept unless another is clear and
+    shorter)."""
     from trajopt.restarts import line_starts, refine_starts
 
     labelled = []
@@ -161,7 +163,7 @@ def _refine(leg: Leg, refiner: Any, env: Any, a: np.ndarray, b: np.ndarray,
                          for i, seed in enumerate(leg.pso.seeds(pso_seeds))]
         else:
             labelled += line_starts(env, a, b, refiner.n_points, LINE_OFFSETS)
-    ms = refine_starts(refiner, labelled)
+    ms = refine_starts(refiner, labelled, distinct=True)
     return replace(leg, refined=ms.best, refined_from=ms.best_label, attempts=ms.attempts)
 
 
@@ -190,7 +192,8 @@ def plan_mission(
     straight line lifted over the terrain and lines bowed to either side of it
     (:data:`LINE_OFFSETS`, :func:`trajopt.lifted_line`): cheap deterministic starts in the
     other basins a leg may have (a line that cannot clear the terrain under the ceiling is
-    not tried). The leg keeps the shortest clear result (ties go to the
+    not tried, nor a start that goes round the hills the same way as one already refined:
+    :func:`trajopt.restarts.refine_starts`). The leg keeps the shortest clear result (ties go to the
     PSO's best path) and records every attempt. ``experiments/pso_vs_refined.py`` measures
     what each kind of start contributes. ``n_uavs`` is the fleet to allocate. Each leg gets its own
     random stream spawned from ``seed``: the same seed gives a bit-identical mission.

@@ -15,7 +15,12 @@ The rules, written once:
    clear the terrain under the ceiling (a ridge above ``zmax``) sends IPOPT grinding to its
    iteration limit (measured: minutes on a 31-peak wall), and the clear starts are what
    find the ways round;
-3. the kept result is the first start's, replaced by another's only when that one is clear
+3. with ``distinct=True`` (the mission's default), a start is also skipped when it goes the
+   same way round every hill as a start already refined, or as the path a refinement
+   returned (:func:`trajopt.starts.homotopy_signature`): a local refiner from it would, as a
+   rule, land in a basin already searched. This is the "one refinement per homotopy class"
+   front end of issue 12; experiments/benchmark.py measures what it costs in quality;
+4. the kept result is the first start's, replaced by another's only when that one is clear
    and (the kept one is not clear, or it is shorter by more than ``prefer_first``).
 
 Deterministic: no random numbers are drawn; the same starts give the same result.
@@ -39,7 +44,7 @@ from .refine_result import RefineResult
 from .refiner import Refiner
 from .registry import make_refiner
 from .result import SolverResult
-from .starts import lifted_line
+from .starts import homotopy_signature, lifted_line
 from .status import Status
 
 __all__ = ["MultiStartResult", "multistart", "refine_starts", "line_starts"]
@@ -114,6 +119,7 @@ def refine_starts(
     refiner: Refiner,
     starts: Iterable[tuple[str, Path]],
     prefer_first: float = PREFER_FIRST,
+    distinct: bool = False,
 ) -> MultiStartResult:
     """Refine labelled ``starts`` by the module docstring's rules and keep the best."""
     t0 = time.perf_counter()
@@ -122,13 +128,23 @@ def refine_starts(
     paths: list[Path] = []
     labels: list[str] = []
     skipped: list[str] = []
+    seen: set[tuple[str, ...]] = set()
     for i, (label, p) in enumerate(starts):
+        if distinct and i > 0:
+            sig = homotopy_signature(env, p)
+            if sig in seen:
+                skipped.append(label)
+                continue
         if i > 0 and not check(env, p).feasible:
             skipped.append(label)
             continue
-        results.append(refiner.solve(p))
+        r = refiner.solve(p)
+        results.append(r)
         paths.append(p)
         labels.append(label)
+        if distinct:
+            seen.add(homotopy_signature(env, p))
+            seen.add(homotopy_signature(env, r.path))
     k = 0
     for i, r in enumerate(results):
         kept = results[k]
@@ -144,6 +160,8 @@ def refine_starts(
         status = Status.SOLVE_SUCCEEDED
         msg = (f"best of {len(results)} starts ({len(skipped)} not clear, skipped): "
                f"{labels[k]} with length {best.length:.6g}")
+        msg = msg.replace("not clear, skipped", "not clear or already searched, skipped"
+                          if distinct else "not clear, skipped")
     return MultiStartResult(
         success=best is not None and best.feasible, status=status, message=msg,
         iterations=iters, time_s=time.perf_counter() - t0, best=best, results=tuple(results),
