@@ -412,7 +412,7 @@ def main(argv=None) -> int:
     for name in args.only.split(","):
         if name not in SECTIONS:
             ap.error(f"unknown section {name!r} (choose from {', '.join(SECTIONS)})")
-        reps = {"table": 2, "pso": 5 if args.quick else 15, "mission": 1 if args.quick else 3,
+        reps = {"table": 1 if args.quick else 2, "pso": 5 if args.quick else 15, "mission": 1 if args.quick else 3,
                 "refine": 3 if args.quick else 5, "ompl": 1}[name]
         if name == "table":
             results[name] = bench_table(reps, scenarios=args.scenarios,

@@ -54,3 +54,15 @@ def test_benchmark_quick_pso_section(capsys):
     bench = _load("benchmark")
     assert bench.main(["--only", "pso", "--quick"]) == 0
     assert "median over all legs" in capsys.readouterr().out
+
+
+@pytest.mark.slow
+def test_benchmark_prints_issue_12s_table_with_verdicts(capsys):
+    bench = _load("benchmark")
+    assert bench.main(["--only", "table", "--quick", "--scenarios", "1", "--ompl-legs", "1"]) == 0
+    out = capsys.readouterr().out
+    assert "issue 12: the table" in out and "| what" in out
+    rows = [line for line in out.splitlines() if line.startswith("| ") and "what" not in line]
+    assert len(rows) >= 8
+    assert all(("met" in r) or ("not measured" in r) for r in rows)
+    assert any("false-feasible" in r and "| 0 " in r for r in rows)

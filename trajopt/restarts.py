@@ -16,10 +16,13 @@ The rules, written once:
    iteration limit (measured: minutes on a 31-peak wall), and the clear starts are what
    find the ways round;
 3. with ``distinct=True`` (the mission's default), a start is also skipped when it goes the
-   same way round every hill as a start already refined, or as the path a refinement
-   returned (:func:`trajopt.starts.homotopy_signature`): a local refiner from it would, as a
-   rule, land in a basin already searched. This is the "one refinement per homotopy class"
-   front end of issue 12; experiments/benchmark.py measures what it costs in quality;
+   same way round every hill (:func:`trajopt.starts.homotopy_signature`) as a path that an
+   earlier refinement *successfully* returned: a local refiner from it would, as a rule,
+   land in that basin again. A failed refinement, or one that drifted into another class,
+   leaves its start's class open. This is the "one refinement per homotopy class" front end
+   of issue 12. Measured on the paper's legs and 26 legs of random scenarios (0-6): 201
+   refinements instead of 304, every leg within 0.5 % of refining every start (worst gap
+   8e-6); marking the starts' own classes as well saved 50 more but missed one leg by 9.7 %;
 4. the kept result is the first start's, replaced by another's only when that one is clear
    and (the kept one is not clear, or it is shorter by more than ``prefer_first``).
 
@@ -142,8 +145,9 @@ def refine_starts(
         results.append(r)
         paths.append(p)
         labels.append(label)
-        if distinct:
-            seen.add(homotopy_signature(env, p))
+        if distinct and r.success and not r.kept_seed:
+            # the class where a successful refinement ended has been searched; a start's own
+            # class has not, when its refinement failed or drifted into another class
             seen.add(homotopy_signature(env, r.path))
     k = 0
     for i, r in enumerate(results):
