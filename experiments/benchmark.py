@@ -380,8 +380,7 @@ def bench_table(repeats: int, report=print, scenarios: int = 3, ompl_legs: int =
                      _verdict(ours["solved"] == om["n"] and (ours["median_gap_pct"] or 0) <= 0.05
                               and ours["median_time_s"] < 0.1,
                               "time per leg, as above")))
-    report("
-== issue 12: the table, measured side by side in this run ==")
+    report("\n== issue 12: the table, measured side by side in this run ==")
     w = [max(len(r[i]) for r in rows + [("what", "ours", "before / baseline", "target",
                                           "verdict")]) for i in range(5)]
     head = ("what", "ours", "before / baseline", "target", "verdict")

@@ -121,3 +121,13 @@ def test_planned_short_leg_is_clear_with_its_full_clearance():
     plan = plan_leg(env, [10, 10, 0], [60, 10, 0], seed=1)
     assert plan.feasible, plan.report.summary()
     assert plan.report.min_clearance >= 40 - 1e-6
+
+
+def test_a_path_along_a_workspace_wall_is_proven_by_the_convex_hull():
+    # refined control points are clipped onto the box: the curve may run along a wall
+    env = Environment(GaussianHills((Hill((50, 50), 30, (8, 8)),)), Workspace(), 0.5)
+    p = Path([0, 0, 0], [0, 60, 0], [[0, 5, 3], [0, 30, 3], [0, 55, 3]], "bspline")
+    rep = check(env, p)
+    assert rep.feasible and rep.n_uncertain == 0, rep.summary()
+    q = Path([0, 0, 0], [0, 60, 0], [[-1, 5, 3], [0, 30, 3], [0, 55, 3]], "bspline")
+    assert not check(env, q).feasible  # a wall crossed is still caught

@@ -17,7 +17,9 @@ for any terrain:
    unit (``L`` = :attr:`Terrain.slope_bound`, ``c / r`` the margin's slope), so on an
    interval of arc length at most ``l`` (bounded through the spline's derivative control
    points, :meth:`Path.speed_bounds`) with end values ``f0, f1`` the slack is at least
-   ``(f0 + f1 - lam * l) / 2``; likewise the distance to the workspace walls (slope 1);
+   ``(f0 + f1 - lam * l) / 2``. The workspace box is proven per knot span by the convex
+   hull of the span's control points (a path may run along a wall), else by the same
+   bound on the distance to the walls (slope 1);
 3. an interval that the bound does not prove is split (as finely as the bound asks) and
    checked again, up to a budget; one that is still not proven counts as *not clear*
    (``n_uncertain``). So "clear" is a proof, never a sampling accident.
@@ -213,20 +215,31 @@ def check(
 
     knots, vmax = path.speed_bounds()
     lo, hi = env.workspace.lo, env.workspace.hi
+    _, span_in = path.spans_inside(lo, hi, tol)  # convex hull: these spans need no bound
 
     def slacks(p: Array) -> tuple[Array, Array]:
         f = env.clearance_of(p, s, e)
         box = np.minimum(p - lo, hi - p).min(axis=1)
         return f, box
 
-    def arc_bound(t0: Array, t1: Array) -> Array:
+    def spans(t0: Array, t1: Array) -> tuple[Array, Array, Array]:
         j0 = np.clip(np.searchsorted(knots, t0, side="right") - 1, 0, len(vmax) - 1)
         j1 = np.clip(np.searchsorted(knots, t1, side="left") - 1, 0, len(vmax) - 1)
+        return j0, j1, j1 - j0 > 1
+
+    def arc_bound(t0: Array, t1: Array) -> Array:
+        j0, j1, wide = spans(t0, t1)
         v = np.maximum(vmax[j0], vmax[j1])
-        wide = j1 - j0 > 1
         if wide.any():
             v[wide] = vmax.max()
         return v * (t1 - t0)
+
+    def box_proven(t0: Array, t1: Array) -> Array:
+        j0, j1, wide = spans(t0, t1)
+        ok = span_in[j0] & span_in[j1]
+        if wide.any():
+            ok[wide] = bool(span_in.all())
+        return ok
 
     f, box = slacks(pts)
     t0, t1, f0, f1, b0, b1 = tt[:-1], tt[1:], f[:-1], f[1:], box[:-1], box[1:]
@@ -243,7 +256,7 @@ def check(
             need_f = lam * ell - (f0 + f1) - 2 * tol
         else:
             lam = np.full(t0.shape, lam_global)
-        need_b = ell - (b0 + b1) - 2 * tol
+        need_b = np.where(box_proven(t0, t1), -np.inf, ell - (b0 + b1) - 2 * tol)
         open_ = (need_f > 0) | (need_b > 0)
         if not open_.any():
             break
@@ -252,7 +265,8 @@ def check(
         # split each open interval as finely as a constant slack of its mean would need
         margin_f = np.maximum(0.5 * (f0 + f1) + tol, 1e-300)
         margin_b = np.maximum(0.5 * (b0 + b1) + tol, 1e-300)
-        pieces = np.maximum(lam * ell / (2 * margin_f), ell / (2 * margin_b))
+        pieces = np.maximum(lam * ell / (2 * margin_f),
+                            np.where(box_proven(t0, t1), 0.0, ell / (2 * margin_b)))
         n = np.clip(np.ceil(1.25 * pieces), 2, 4096).astype(int)
         total = int(n.sum())
         if spent + total > budget or not np.all(np.isfinite(pieces)):

@@ -179,6 +179,18 @@ class Path:
         tt[0], tt[-1] = 0.0, 1.0
         return tt
 
+    def spans_inside(self, lower: Array, upper: Array, tol: float = 0.0) -> tuple[Array, Array]:
+        """Whether each knot span of the curve provably lies in the box ``lower..upper``:
+        ``(knots (J + 1,), inside (J,))``. A B-spline piece lies in the convex hull of the
+        ``k + 1`` control points acting on its span, so the span is inside when they are."""
+        spl = self.basis._spline
+        T, k = np.asarray(spl.t, float), int(spl.k)
+        ctrl = np.asarray(spl.c, float) @ self.points
+        n = ctrl.shape[0]
+        ok = np.all((ctrl >= np.asarray(lower) - tol) & (ctrl <= np.asarray(upper) + tol), axis=1)
+        inside = np.array([bool(ok[j - k:j + 1].all()) for j in range(k, n)])
+        return T[k:n + 1].copy(), inside
+
     def speed_bounds(self) -> tuple[Array, Array]:
         """Upper bounds of the speed ``|dr/dt|`` per knot span: ``(knots (J + 1,), bound (J,))``.
 
