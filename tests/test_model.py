@@ -108,6 +108,7 @@ def test_defaults_are_defined_once():
 
 @pytest.mark.parametrize("seed", range(4))
 def test_fused_objective_equals_the_numpy_one(seed):
+    pytest.importorskip("numba")
     rng = np.random.default_rng(seed)
     hills = GaussianHills(tuple(Hill(tuple(rng.uniform(0, 100, 2)), rng.uniform(10, 80),
                                      tuple(rng.uniform(1, 12, 2))) for _ in range(5)))

@@ -37,10 +37,12 @@ class LegObjective:
     sits on the margin at its samples, stays clear between them too (the dense check asks
     the plain margin).
 
-    ``engine``: ``"numba"`` evaluates everything in one compiled pass
-    (:mod:`trajopt.objective_kernel`, Gaussian-hill terrains), ``"numpy"`` in buffered array
-    passes; ``"auto"`` (default) picks numba where it applies. Both give the same numbers
-    (to round-off; a test holds them equal).
+    ``engine``: ``"numpy"`` (default) evaluates in buffered array passes; ``"numba"`` in one
+    compiled pass (:mod:`trajopt.objective_kernel`, Gaussian-hill terrains, needs the
+    ``fast`` extra); ``"auto"`` picks numba where it applies. Both give the same numbers (to
+    round-off; a test holds them equal). Measured on the paper's legs: the fused pass is
+    only ~10 % faster, because numpy's exponential is SIMD-vectorised and the scalar loop's
+    is not, while numba costs an import and a first compile; hence numpy by default.
 
     An instance reuses work buffers between calls (one set per population size): it is
     not thread-safe; make one per thread or process.
@@ -55,7 +57,7 @@ class LegObjective:
     depth_weight: float = 100.0
     count_weight: float = 10.0
     safety: float = 0.05
-    engine: str = "auto"
+    engine: str = "numpy"
     _b_free: Array = field(init=False, repr=False)
     _offset: Array = field(init=False, repr=False)
     _lo: tuple[float, ...] = field(init=False, repr=False)
