@@ -388,6 +388,9 @@ def bench_table(repeats: int, report=print, scenarios: int = 3, ompl_legs: int =
     report("|" + "|".join("-" * (x + 2) for x in w) + "|")
     for r in rows:
         report("| " + " | ".join(c.ljust(w[i]) for i, c in enumerate(r)) + " |")
+    report("'before' times are issue 12's figures (measured on a quieter machine); the "
+           "pyswarms and OMPL columns are measured in this run. On a loaded machine compare "
+           "ratios, not seconds.")
     out["rows"] = rows
     return out
 
