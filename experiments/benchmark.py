@@ -365,8 +365,8 @@ def bench_table(repeats: int, report=print, scenarios: int = 3, ompl_legs: int =
                  f"{pso['ours_overhead_ms']:.1f} ms of numpy per run on this machine")))
     if "speedup" in pso:
         rows.append(("pyswarms GlobalBestPSO, identical objective",
-                     f"{pso['pyswarms_median_ms']:.1f} ms", f"{pso['speedup']:.1f}x slower",
-                     ">= 3x slower", _verdict(pso["speedup"] >= 3.0, "pyswarms' own "
+                     f"{pso['speedup']:.2f}x slower ({pso['pyswarms_median_ms']:.1f} ms)",
+                     "1.2-1.3x slower", ">= 3x slower", _verdict(pso["speedup"] >= 3.0, "pyswarms' own "
                      f"bookkeeping is {pso['pyswarms_overhead_ms']:.1f} ms, ours "
                      f"{pso['ours_overhead_ms']:.1f} ms")))
     # 5. OMPL BIT* (0.1 s per leg)
