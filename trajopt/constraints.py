@@ -127,13 +127,23 @@ def check_samples(
     end: ArrayLike | None = None, tol: float = TOL,
 ) -> FeasibilityReport:
     """Check given samples ``(K, 3)`` of a leg (first and last are its endpoints by default)."""
+    return _check_samples(env, samples, start, end, tol)[0]
+
+
+def _check_samples(
+    env: Environment, samples: ArrayLike, start: ArrayLike | None, end: ArrayLike | None,
+    tol: float,
+) -> tuple[FeasibilityReport, Array, Array]:
+    """:func:`check_samples` and the per-sample slack and distance inside the box."""
     p = np.asarray(samples, float)
     s = p[0] if start is None else np.asarray(start, float)
     e = p[-1] if end is None else np.asarray(end, float)
     ground = env.terrain.height(p[:, 0], p[:, 1])
     above = p[:, 2] - ground
     slack = above - env.margin(p, s, e)
-    out = env.workspace.violation(p)
+    lo, hi = env.workspace.lo, env.workspace.hi
+    inside = np.minimum(p - lo, hi - p)
+    out = np.maximum(-inside, 0.0).sum(axis=1)
     d_end = env.margin_model.distance(p, s, e)
     full = d_end >= env.ramp_length(s, e) * (1 - 1e-12)
     if not full.any():
@@ -143,7 +153,7 @@ def check_samples(
     n_below = int(((slack < -tol) | ~np.isfinite(slack)).sum())
     n_out = int((out > tol).sum())
     finite = bool(np.all(np.isfinite(p)) and np.all(np.isfinite(slack)))
-    return FeasibilityReport(
+    rep = FeasibilityReport(
         feasible=bool(n_below == 0 and n_out == 0 and finite),
         min_clearance=min_clear,
         min_slack=float(slack[i]),
@@ -154,6 +164,7 @@ def check_samples(
         n_out_of_bounds=n_out,
         max_bound_violation=float(out.max()),
     )
+    return rep, slack, inside.min(axis=1)
 
 
 def check_spacing(env: Environment) -> float:
@@ -196,7 +207,7 @@ def check(
     tt = path.dense_params(h, min_points, CHECK_MAX_POINTS)
     s, e = path.start, path.end
     pts = path.at(tt)
-    rep = check_samples(env, pts, s, e, tol)
+    rep, f, box = _check_samples(env, pts, s, e, tol)
     if not rep.feasible:
         return rep
     # -- the certificate between samples ----------------------------------------------------
@@ -241,7 +252,6 @@ def check(
             ok[wide] = bool(span_in.all())
         return ok
 
-    f, box = slacks(pts)
     t0, t1, f0, f1, b0, b1 = tt[:-1], tt[1:], f[:-1], f[1:], box[:-1], box[1:]
     spent = 0
     extra: list[tuple[Array, Array, Array]] = []
