@@ -25,6 +25,8 @@ from typing import Any
 
 import numpy as np
 
+from trajopt.defaults import LINE_OFFSETS, N_UAVS, PSO_SEEDS
+
 from .allocation import fire_table
 from .interrupt import deferring_solves
 from .planner import LegPlan, plan_leg
@@ -40,11 +42,11 @@ log = logging.getLogger(__name__)
 REFINE_METHODS = ("nlp", "scp", "none")
 #: Where refinement starts from: the PSO seeds, and a fan of lines lifted over the terrain.
 REFINE_STARTS = ("pso", "lines")
-#: How many distinct PSO seeds (the best path and distinct personal bests) are refined.
-PSO_SEEDS = 4
-#: Lateral offsets of the lifted lines (fractions of the leg's horizontal length; 0 is the
-#: straight line, the others bow out to either side), see :func:`trajopt.lifted_line`.
-LINE_OFFSETS = (0.0, 0.1, -0.1, 0.2, -0.2, 0.35, -0.35)
+#: How many distinct PSO seeds (the best path and distinct personal bests) are refined, and
+#: the lateral offsets of the lifted lines (fractions of the leg's horizontal length; 0 is
+#: the straight line, the others bow out to either side), see :func:`trajopt.lifted_line`.
+#: Defined once in :mod:`trajopt.defaults`; re-exported here.
+__all__ += ["LINE_OFFSETS", "PSO_SEEDS"]
 #: ``mission.json``'s ``schema``: 2 adds the timed trajectories and the mission duration.
 SCHEMA = 2
 
@@ -182,7 +184,7 @@ class MissionResult:
     seed: int
     legs: tuple[Leg, ...]
     table: Any = None  # swarm.allocation.FireTable: assessments and both allocations
-    uavs: int = 20
+    uavs: int = N_UAVS
     preset: str = "paper"
     refine: str = "none"
     time_s: float = 0.0
@@ -319,45 +321,41 @@ def write_atomic(target: str | FilePath, text: str) -> FilePath:
 
 def _refine(leg: Leg, refiner: Any, env: Any, a: np.ndarray, b: np.ndarray,
             starts: tuple[str, ...], pso_seeds: int) -> Leg:
-    from trajopt import check
-    from trajopt.refine import lifted_line
+    """Refine the leg from its starts by the one multi-start driver's rules
+    (:func:`trajopt.restarts.refine_starts`: the PSO's best path always, further starts
+    only when clear and going round the hills another way than every start refined so far
+    (one start per homotopy class), the PSO's result kept unless another is clear and
+    shorter)."""
+    from trajopt.restarts import line_starts, refine_starts
 
-    attempts = []
+    seeds, lines = [], []
+    for name in starts:
+        if name == "pso":
+            seeds += [("pso" if i == 0 else f"pso#{i}", seed)
+                      for i, seed in enumerate(leg.pso.seeds(pso_seeds))]
+        else:
+            lines += line_starts(env, a, b, refiner.n_points, LINE_OFFSETS)
+    if _dem(env) and lines:
+        # on a heightmap the lifted lines are the fallback for a leg whose PSO seeds did not
+        # refine clear: each costs a full NLP on rough ground (docs/real-terrain.md)
+        ms = refine_starts(refiner, seeds, distinct=True)
+        if not ms.success:
+            ms = refine_starts(refiner, seeds + lines, distinct=True)
+    else:
+        ms = refine_starts(refiner, seeds + lines, distinct=True)
+    best, label, attempts = ms.best, ms.best_label, tuple(ms.attempts)
     if getattr(env, "envelope", None) is not None:
         # a fixed wing: the straight chord keeps any turn and climb limit, so the NLP starts
         # inside the envelope and only has to lift the path clear (measured: from the
         # lifted lines, which climb steeply, IPOPT often ends at its iteration limit)
         from trajopt.path import Path
 
-        chord = Path.straight(a, b, refiner.n_points - 2, kind="bspline")
-        attempts.append(("straight", refiner.solve(chord)))
-    for name in starts:
-        if name == "pso":
-            for i, seed in enumerate(leg.pso.seeds(pso_seeds)):
-                # the best path is refined even if not clear (a repair attempt); further
-                # seeds only when clear, for the same reason as the lines below
-                if i == 0 or check(env, seed).feasible:
-                    attempts.append(("pso" if i == 0 else f"pso#{i}", refiner.solve(seed)))
-        elif _dem(env) and any(r.report.feasible for _, r in attempts):
-            # on a heightmap the lifted lines are the fallback for a leg whose PSO seeds
-            # did not refine clear: each costs a full NLP on rough ground (docs/real-terrain.md)
-            continue
-        else:
-            for off in LINE_OFFSETS:
-                line = lifted_line(env, a, b, refiner.n_points, lateral=off)
-                # a lifted line that is still not clear hit the ceiling (a ridge above zmax):
-                # IPOPT from it grinds to its iteration limit (measured: minutes on a
-                # 31-peak wall), and the PSO seeds are what finds the way round
-                if check(env, line).feasible:
-                    attempts.append((f"line{off:+.2f}", refiner.solve(line)))
-    k = 0  # the PSO-seeded result, unless another start is clear and shorter by > 1e-7
-    for i, (_, r) in enumerate(attempts):
-        best = attempts[k][1]
-        if r.report.feasible and (not best.report.feasible
+        r = refiner.solve(Path.straight(a, b, refiner.n_points - 2, kind="bspline"))
+        attempts = (("straight", r), *attempts)
+        if r.report.feasible and (best is None or not best.report.feasible
                                   or r.length < best.length * (1 - 1e-7)):
-            k = i
-    return replace(leg, refined=attempts[k][1], refined_from=attempts[k][0],
-                   attempts=tuple(attempts))
+            best, label = r, "straight"
+    return replace(leg, refined=best, refined_from=label, attempts=attempts)
 
 
 def _dem(env: Any) -> bool:
@@ -488,7 +486,8 @@ def plan_mission(
     straight line lifted over the terrain and lines bowed to either side of it
     (:data:`LINE_OFFSETS`, :func:`trajopt.lifted_line`): cheap deterministic starts in the
     other basins a leg may have (a line that cannot clear the terrain under the ceiling is
-    not tried). The leg keeps the shortest clear result (ties go to the
+    not tried, nor a start that goes round the hills the same way as one already refined:
+    :func:`trajopt.restarts.refine_starts`). The leg keeps the shortest clear result (ties go to the
     PSO's best path) and records every attempt. ``experiments/pso_vs_refined.py`` measures
     what each kind of start contributes. ``n_uavs`` is the fleet to allocate. Each leg gets its own
     random stream spawned from ``seed``: the same seed gives a bit-identical mission.

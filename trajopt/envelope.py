@@ -120,3 +120,9 @@ def casadi_constraints(P: Any, n_points: int, t: ArrayLike, envelope: FlightEnve
     climb = (NLP_BACKOFF * envelope.max_climb_slope * hxy - d1[:, 2]) / ca.sqrt(chord2)
     descent = (NLP_BACKOFF * envelope.max_descent_slope * hxy + d1[:, 2]) / ca.sqrt(chord2)
     return ca.vertcat(turn, climb, descent)
+
+
+def nlp_rows(env: Any, P: Any, disc: Any) -> tuple[Any, float, float]:
+    """The envelope as a :class:`trajopt.nlp.NLPRefiner` path-constraint builder: the rows
+    of :func:`casadi_constraints` at the discretisation's parameters, each ``>= 0``."""
+    return casadi_constraints(P, int(P.size1()), disc.t, env.envelope), 0.0, np.inf

@@ -17,6 +17,7 @@ from .constraints import TOL
 from .environment import Environment
 from .path import Path
 from .spline import SplineKind, basis
+from .terrain import GaussianHills
 
 __all__ = ["LegObjective"]
 
@@ -36,6 +37,13 @@ class LegObjective:
     sits on the margin at its samples, stays clear between them too (the dense check asks
     the plain margin).
 
+    ``engine``: ``"numpy"`` (default) evaluates in buffered array passes; ``"numba"`` in one
+    compiled pass (:mod:`trajopt.objective_kernel`, Gaussian-hill terrains, needs the
+    ``fast`` extra); ``"auto"`` picks numba where it applies. Both give the same numbers (to
+    round-off; a test holds them equal). Measured on the paper's legs: the fused pass is
+    only ~10 % faster, because numpy's exponential is SIMD-vectorised and the scalar loop's
+    is not, while numba costs an import and a first compile; hence numpy by default.
+
     An instance reuses work buffers between calls (one set per population size): it is
     not thread-safe; make one per thread or process.
     """
@@ -49,10 +57,12 @@ class LegObjective:
     depth_weight: float = 100.0
     count_weight: float = 10.0
     safety: float = 0.05
+    engine: str = "numpy"
     _b_free: Array = field(init=False, repr=False)
     _offset: Array = field(init=False, repr=False)
     _lo: tuple[float, ...] = field(init=False, repr=False)
     _hi: tuple[float, ...] = field(init=False, repr=False)
+    _ramp: float = field(init=False, repr=False)
     _cache: dict[int, _Work] = field(init=False, repr=False, default_factory=dict)
 
     def __post_init__(self) -> None:
@@ -65,6 +75,16 @@ class LegObjective:
         object.__setattr__(self, "_offset", np.outer(b[:, 0], s) + np.outer(b[:, -1], e))
         object.__setattr__(self, "_lo", self.env.workspace.lower)
         object.__setattr__(self, "_hi", self.env.workspace.upper)
+        object.__setattr__(self, "_ramp", self.env.ramp_length(s, e))
+        if self.engine not in ("auto", "numpy", "numba"):
+            raise ValueError(f"engine: use 'auto', 'numpy' or 'numba', got {self.engine!r}")
+        hills = isinstance(self.env.terrain, GaussianHills)
+        if self.engine == "numba" and not hills:
+            raise ValueError("engine: 'numba' needs a GaussianHills terrain")
+        from .objective_kernel import available
+
+        fused = self.engine == "numba" or (self.engine == "auto" and hills and available())
+        object.__setattr__(self, "_fused", bool(fused))
 
     @property
     def dim(self) -> int:
@@ -95,6 +115,10 @@ class LegObjective:
         inner loop, so nothing is allocated per call beyond the three results.
         """
         w = np.asarray(w, float).reshape(-1, self.n_waypoints, 3)
+        if self._fused:  # type: ignore[attr-defined]
+            from .objective_kernel import fused_parts
+
+            return fused_parts(self, w)
         wk = self._work(w.shape[0])
         env = self.env
         x, y, z = wk.xyz
@@ -112,7 +136,7 @@ class LegObjective:
         np.sqrt(acc, out=acc)
         length = acc.sum(axis=0)
         # depth below the margin (Eq. 7): max(Z + margin - z, 0), with the endpoint-ramped
-        # margin of Environment.margin. The ramp only lowers the margin, so it is computed
+        # margin of trajopt.margin (Environment.margin). The ramp only lowers the margin, so it is computed
         # only where the full margin is violated (usually a small fraction of the samples).
         c = env.clearance * (1.0 + self.safety)
         below = wk.below
@@ -121,10 +145,11 @@ class LegObjective:
         hit = np.greater(below, 0.0, out=wk.bad)
         if c > 0 and hit.any():
             idx = np.nonzero(hit)
-            px, py, pz = x[idx], y[idx], z[idx]
-            ds = (px - self.start[0]) ** 2 + (py - self.start[1]) ** 2 + (pz - self.start[2]) ** 2
-            de = (px - self.end[0]) ** 2 + (py - self.end[1]) ** 2 + (pz - self.end[2]) ** 2
-            ramp = np.minimum(np.sqrt(np.minimum(ds, de)) * (c / env.ramp), c)
+            px, py = x[idx], y[idx]
+            ds = (px - self.start[0]) ** 2 + (py - self.start[1]) ** 2  # horizontal distances
+            de = (px - self.end[0]) ** 2 + (py - self.end[1]) ** 2
+            ramp = (1.0 + self.safety) * env.margin_model.of_distance(
+                np.sqrt(np.minimum(ds, de)), self._ramp)
             below[idx] -= c - ramp
         np.maximum(below, 0.0, out=below)
         # ... plus distance out of the box (Eqs. 5-7); most populations are inside it, and two
