@@ -599,7 +599,11 @@ def _run(fn: Any, batches: list[Any], n_jobs: int, dask: str | None) -> list[Any
     if not batches:
         return []
     if dask:
-        from dask.distributed import Client
+        try:
+            from dask.distributed import Client
+        except ImportError:
+            raise ValueError("--dask: needs dask.distributed (pip install 'dask[distributed]')"
+                             ) from None
 
         with Client(dask) as client:
             return [r for f in [client.submit(fn, b, pure=False) for b in batches]

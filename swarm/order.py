@@ -239,7 +239,11 @@ def leg_matrix(scenario: Scenario, seed: int = 0, *, n_jobs: int = -1,
     n = len(seq) - 1
     jobs = [(i, j) for i in range(n + 1) for j in range(1, n + 1) if i != j]
     if dask:
-        from dask.distributed import Client
+        try:
+            from dask.distributed import Client
+        except ImportError:
+            raise ValueError("--dask: needs dask.distributed (pip install 'dask[distributed]')"
+                             ) from None
 
         with Client(dask) as client:
             workers = max(1, len(client.scheduler_info().get("workers", {})))

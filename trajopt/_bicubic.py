@@ -112,7 +112,11 @@ _COMPILED = False
 def _compile() -> None:
     """Compile the kernels with numba (module-level functions, so its disk cache works)."""
     global span, basis, ev, _COMPILED
-    import numba
+    try:
+        import numba
+    except ImportError:  # callers check HAVE_NUMBA first; without it the kernels run as Python
+        _COMPILED = True
+        return
 
     span = numba.njit(cache=True, inline="always")(span)
     basis = numba.njit(cache=True, inline="always")(basis)
