@@ -434,7 +434,11 @@ def _parse(d: Mapping[str, Any], source: str, base_dir: str | FilePath | None = 
 def _latlon_to_local(lat: float, lon: float, origin: tuple[float, float, float],
                      scale: float) -> tuple[float, float]:
     """WGS84 degrees -> local (x east, y north) in scenario units about ``origin``."""
-    import pymap3d
+    try:
+        import pymap3d
+    except ImportError:
+        raise ScenarioError("fleet.base_latlon: needs pymap3d (pip install fireswarm[geo])"
+                            ) from None
 
     e, n, _ = pymap3d.geodetic2enu(lat, lon, origin[2], origin[0], origin[1], origin[2])
     return float(e) / scale, float(n) / scale
