@@ -54,6 +54,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from trajopt.defaults import N_UAVS
 from trajopt.result import SolverResult
 
 from .abc import selection_probabilities
@@ -773,7 +774,7 @@ def _check_controls(scenario: Scenario, assessments: Sequence[FireAssessment]) -
 
 def fire_table(
     scenario: Scenario,
-    n_uavs: int = 20,
+    n_uavs: int = N_UAVS,
     min_per_fire: int = 0,
     *,
     solver: str = "HIGHS",

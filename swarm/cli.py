@@ -1,8 +1,9 @@
 """The ``fireswarm`` command: plan missions, show and export scenarios, assess fires.
 
-Exit status: 0 success; 1 ``export`` wrote a route that is not clear; 2 an error in what the
-user gave (a bad scenario file, a bad option: one line on stderr, no traceback); 3
-``mission`` planned and wrote everything but some leg is not clear; 130 interrupted
+Exit status: 0 success; 2 an error in what the user gave (a bad scenario file, a bad option:
+one line on stderr, no traceback); 3 not safe: ``mission`` planned and wrote everything but
+some leg is not clear or two UAVs come closer than the separation, or ``export``'s route is
+not clear (nothing written unless ``--force``); 130 interrupted
 (Ctrl-C: nothing of that run is written, earlier outputs are left as they were). See
 ``docs/architecture.md`` ("The command").
 """
@@ -47,8 +48,9 @@ the mission table (lengths in scenario units; 'scenario show' gives the unit):
              left (line-0.10: to the right; line+0.00: straight)
   (the docs' "gap" is another number: a length above the best known for the leg)
 
-exit status: 0 done; 1 export's route not clear; 2 bad input (one line on stderr);
-3 mission written but some leg not clear; 130 interrupted (nothing written).
+exit status: 0 done; 2 bad input (one line on stderr); 3 not safe: mission written but a
+leg not clear or a separation conflict, or export's route not clear (nothing written);
+130 interrupted (nothing written).
 docs: docs/architecture.md, docs/scenario-format.md, docs/mission-json.md"""
 
 
@@ -337,7 +339,7 @@ def _cmd_mission(args: argparse.Namespace) -> int:
             if mission.dispatch is not None:
                 from .timeline import save_timeline
 
-                n_fig += len(save_timeline(mission, stage))
+                n_fig += len(save_timeline(mission, stage, dpi=args.dpi, fmt=args.fig_format))
         if args.view:
             from .view import write_view
 
@@ -382,7 +384,7 @@ def _cmd_mission(args: argparse.Namespace) -> int:
               file=sys.stderr)
         return EXIT_NOT_CLEAR
     if mission.dispatch is not None and mission.dispatch.conflicts:
-        print(f"fireswarm: {len(mission.dispatch.conflicts)} separation conflicts (see the "
+        print(f"fireswarm: {mission.dispatch.conflicts} separation conflicts (see the "
               f"timeline above; exit status {EXIT_NOT_CLEAR})", file=sys.stderr)
         return EXIT_NOT_CLEAR
     return 0

@@ -51,6 +51,11 @@ __all__ = ["Dispatch", "Flight", "DispatchError", "dispatch", "moved", "pads", "
            "STANDOFF", "PAD_SPACING", "TAKEOFF", "STATION_SPACING", "STREAM", "HOLD"]
 
 log = logging.getLogger(__name__)
+
+#: Time step (s) of the tracks written to mission.json: at most 0.5 s apart, dense enough to
+#: check speed, acceleration and separation by finite differences (docs/mission-json.md);
+#: a denser grid (0.1 s) made the jacksboro mission.json 30 MB.
+EXPORT_DT = 0.5
 Array = NDArray[np.float64]
 
 #: Ring radius beyond the fire's extent, in separations.
@@ -322,8 +327,11 @@ class Flight:
         t = np.linspace(self.depart, t1, k + 1)
         return t, self.track.position(t)
 
-    def to_dict(self, dt: float = 0.1) -> dict[str, Any]:
-        t, p = self.samples(dt)
+    def to_dict(self, dt: float | None = None) -> dict[str, Any]:
+        """``mission.json``'s ``dispatch[i]``: the track sampled every :data:`EXPORT_DT` s
+        (DESIGN's bound for finite-difference checks), positions to 1e-4 units."""
+        t, p = self.samples(EXPORT_DT if dt is None else dt)
+        t, p = np.round(t, 6), np.round(p, 4)
         return {"uav": self.uav, "fire": self.fire, "base": list(self.pad),
                 "base_index": self.base, "station": list(self.station),
                 "depart": self.depart, "arrive": self.arrive, "delay": self.delay,
@@ -364,7 +372,8 @@ class Dispatch:
     def to_dict(self) -> dict[str, Any]:
         """``mission.json``'s ``dispatch``, ``covered``, ``locator``, ``separation`` and
         ``dispatch_summary`` (docs/swarm.md)."""
-        t, p = self.locator_samples()
+        t, p = self.locator_samples(EXPORT_DT)
+        t, p = np.round(t, 6), np.round(p, 4)
         a = self.assignment
         return {
             "dispatch": [f.to_dict() for f in self.flights],

@@ -382,15 +382,15 @@ def planning_environment(scenario: Scenario, tracking_margin: bool = True):
 
 
 def _timed(leg: Leg, scenario: Scenario) -> Leg:
+    from trajopt.path import export_samples
     from trajopt.timing import time_parametrize
 
-    from trajopt.path import export_samples
-
-    # the flown path at the terrain's sample spacing (0.25 units, a quarter DEM cell): the
-    # spacing of mission.json's samples, not path.dense()'s absolute 0.2 units (31,000 knots
-    # on a 6 km DEM leg, 58 MB of mission.json)
+    # the flown path at the spacing of mission.json's own samples (MissionResult.to_dict):
+    # path.dense() on analytic terrain, a quarter cell on a DEM (path.dense()'s absolute
+    # 0.2 units there gave 31,000 knots on a 6 km leg, 58 MB of mission.json)
     path = leg.best_path
-    samples = export_samples(path, scenario.terrain.sample_spacing)
+    spacing = getattr(scenario.terrain, "check_spacing", None)
+    samples = path.dense() if spacing is None else export_samples(path, spacing)
     traj = time_parametrize(samples, scenario.vehicle, scenario.scale)
     if not traj.solver.success:
         log.warning("leg %s -> %s: %s", leg.source, leg.target, traj.solver.message)

@@ -42,6 +42,7 @@ from typing import Any
 
 import numpy as np
 
+from trajopt.defaults import N_UAVS
 from trajopt.environment import Environment, Workspace
 from trajopt.terrain import GaussianHills, Heightmap, Hill
 from trajopt.vehicle import Vehicle, VehicleError
@@ -160,7 +161,7 @@ class Fleet:
     its members are dispatched.
     """
 
-    size: int = 20
+    size: int = N_UAVS
     base: tuple[tuple[float, float, float], ...] = ()
     separation: float = 3.0
     assess_time: float = 30.0
@@ -616,7 +617,7 @@ def _parse_fleet(v: _V, f: Any, env: Environment, start: tuple[float, ...],
     v.table(f, "fleet", _FLEET)
     if "base" in f and "base_latlon" in f:
         raise v.fail("fleet.base_latlon", "give either fleet.base or fleet.base_latlon, not both")
-    size = v.integer(f.get("size", 20), "fleet.size", 1)
+    size = v.integer(f.get("size", N_UAVS), "fleet.size", 1)
     sep = v.number(f.get("separation", 3.0), "fleet.separation", positive=True)
     at = v.number(f.get("assess_time", 30.0), "fleet.assess_time", nonneg=True)
     bases: list[tuple[float, ...]] = []

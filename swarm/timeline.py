@@ -205,20 +205,23 @@ def separation_plot(mission: Any, ax: Any = None, dt: float = 0.05) -> Any:
     return ax
 
 
-def save_timeline(mission: Any, out_dir: str | FilePath) -> list[FilePath]:
-    """Write ``timeline_gantt.png``, ``timeline_tracks.png`` and ``timeline_separation.png``
-    to ``out_dir``; returns their paths."""
+def save_timeline(mission: Any, out_dir: str | FilePath, dpi: float = 150,
+                  fmt: str = "png") -> list[FilePath]:
+    """Write ``timeline_gantt``, ``timeline_tracks`` and ``timeline_separation`` (``fmt``:
+    png, pdf or svg, at ``dpi``, as the paper's figures) to ``out_dir``; returns their
+    paths."""
     import matplotlib.pyplot as plt
 
     out = FilePath(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     written = []
-    for name, fn in (("timeline_gantt.png", gantt), ("timeline_tracks.png", top_view),
-                     ("timeline_separation.png", separation_plot)):
+    for name, fn in (("timeline_gantt", gantt), ("timeline_tracks", top_view),
+                     ("timeline_separation", separation_plot)):
         ax = fn(mission)
         fig = ax.figure
         fig.tight_layout()
-        fig.savefig(out / name, dpi=120)
+        path = out / f"{name}.{fmt}"
+        fig.savefig(path, dpi=dpi)
         plt.close(fig)
-        written.append(out / name)
+        written.append(path)
     return written

@@ -28,26 +28,28 @@ def write_dem_scenario(folder: Path) -> Path:
     from pyproj import Transformer
     from rasterio.transform import from_origin
 
-    from trajopt import Heightmap
-
     folder = Path(folder)
     z = dem_heights()
     with rasterio.open(folder / "dem.tif", "w", driver="GTiff", height=NY, width=NX, count=1,
                        dtype="float32", crs="EPSG:32616",
                        transform=from_origin(E0, N0 + NY * CELL, CELL, CELL)) as dst:
         dst.write(z[::-1].astype("float32"), 1)  # north row first, as rasters are stored
-    lon, lat = Transformer.from_crs("EPSG:32616", "EPSG:4326", always_xy=True).transform(
-        E0 + CELL / 2, N0 + CELL / 2)
-    hm = Heightmap.from_geotiff(str(folder / "dem.tif"))
-    ground = lambda x, y: float(hm.height(x, y))  # noqa: E731
+    to_ll = Transformer.from_crs("EPSG:32616", "EPSG:4326", always_xy=True).transform
+    lon, lat = to_ll(E0 + CELL / 2, N0 + CELL / 2)
+
+    def latlon(x: float, y: float) -> str:  # metres east/north of the raster's SW corner
+        lo, la = to_ll(E0 + x, N0 + y)
+        return f"[{la:.9f}, {lo:.9f}]"
+
     fires = {"F1": (2050, 900), "F2": (800, 2300), "F3": (3600, 700)}
-    text = [f'name = "ridges"\nunits = "m"\n[workspace]\nlower = [0, 0, 0]\n'
-            f"upper = [{hm.x[-1]}, {hm.y[-1]}, 1500]\n"
+    # points in lat/lon (the loader puts them into its local frame); the workspace is the
+    # raster's footprint, which the loader works out
+    text = ['name = "ridges"\nunits = "m"\n'
             '[terrain]\nkind = "geotiff"\nfile = "dem.tif"\n'
-            f"[start]\nposition = [250, 300, {ground(250, 300) + 0.01:.3f}]\n"]
+            f"[start]\nlatlon = {latlon(250, 300)}\nagl = 0.0\n"]
     for name, (x, y) in fires.items():
-        text.append(f'[[fires]]\nname = "{name}"\nposition = [{x}, {y}, '
-                    f"{ground(x, y) + 40:.2f}]\n")
+        text.append(f'[[fires]]\nname = "{name}"\nlatlon = {latlon(x, y)}\nagl = 40.0\n'
+                    "area = 20000.0\nseverity = 3.0\n")
     text.append(f"[planner]\nclearance = 30.0\n[geo]\norigin = [{lat:.9f}, {lon:.9f}, 0.0]\n")
     path = folder / "ridges.toml"
     path.write_text("".join(text))

@@ -38,6 +38,7 @@ def _heightmap_scenario(z_of_xy, fires=None):
     x = np.linspace(0, 100, 51)
     xx, yy = np.meshgrid(x, x)
     d = YAN.to_dict()
+    d.pop("fleet")  # its base (the paper's start) is under this ground
     d["terrain"] = {"kind": "heightmap", "x": x.tolist(), "y": x.tolist(),
                     "heights": z_of_xy(xx, yy).tolist()}
     d["start"] = {"position": [0, 0, 99]}

@@ -101,7 +101,10 @@ def test_defaults_are_defined_once():
     from trajopt.nlp import NLPRefiner
     from trajopt.starts import lifted_line
 
-    assert inspect.signature(plan_mission).parameters["n_uavs"].default == defaults.N_UAVS
+    # n_uavs=None: the scenario's [fleet] size, whose default is the one N_UAVS
+    assert inspect.signature(plan_mission).parameters["n_uavs"].default is None
+    from swarm.scenario import Fleet
+    assert Fleet().size == defaults.N_UAVS
     assert inspect.signature(NLPRefiner).parameters["n_points"].default == defaults.N_POINTS
     assert inspect.signature(lifted_line).parameters["n_points"].default == defaults.N_POINTS
 

@@ -138,9 +138,10 @@ def test_paper_mission_view_opens_without_errors(paper_run, browser, tmp_path):
     page = Page(browser, html)
     try:
         assert page.errors == []
-        assert page.js("document.querySelector('.js-plotly-plot').data.length") == \
-            expected_scene_traces(m) == 14  # + the locator marker: the legs are timed
-        assert page.traces() == [14]  # not georeferenced: no map tab
+        n = expected_scene_traces(m)  # the paper's mission is timed and dispatched now
+        assert len(m["dispatch"]) == 20 and n == 13 + 20 + 1  # + every track + the markers
+        assert page.js("document.querySelector('.js-plotly-plot').data.length") == n
+        assert page.traces() == [n]  # not georeferenced: no map tab
         names = page.js("document.querySelector('.js-plotly-plot').data.map(t => t.name)")
         assert "P1 start→F1 PSO" in names and "P5 F4→F5 nlp" in names
         groups = page.js("document.querySelector('.js-plotly-plot').data"

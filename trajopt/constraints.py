@@ -29,7 +29,7 @@ from __future__ import annotations
 
 import logging
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
@@ -357,12 +357,14 @@ def check(
     if not extra and not n_uncertain:
         return rep
     allp = np.concatenate([pts] + [x[0] for x in extra]) if extra else pts
-    full = check_samples(env, allp, s, e, tol)
+    # the clearance of every point, in no particular order: the envelope (a fixed wing's
+    # curvature and slopes, measured along the path) was judged on the ordered first pass
+    plain = env if getattr(env, "envelope", None) is None else replace(env, envelope=None)
+    full = check_samples(plain, allp, s, e, tol)
     if n_uncertain:
         log.info("check: %d stretches not proven clear within the budget", n_uncertain)
-    return FeasibilityReport(
-        feasible=full.feasible and n_uncertain == 0,
-        min_clearance=full.min_clearance, min_slack=full.min_slack, where=full.where,
-        n_samples=full.n_samples, n_below_margin=full.n_below_margin,
-        n_under_terrain=full.n_under_terrain, n_out_of_bounds=full.n_out_of_bounds,
-        max_bound_violation=full.max_bound_violation, n_uncertain=n_uncertain)
+    return replace(
+        full, feasible=full.feasible and n_uncertain == 0, n_uncertain=n_uncertain,
+        max_curvature=rep.max_curvature, max_climb_slope=rep.max_climb_slope,
+        max_descent_slope=rep.max_descent_slope, n_turn_violations=rep.n_turn_violations,
+        n_climb_violations=rep.n_climb_violations)

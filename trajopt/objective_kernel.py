@@ -27,13 +27,17 @@ def available() -> bool:
     """Whether numba can be imported (the fused kernel is used only then)."""
     try:
         import numba  # noqa: F401
-    except ImportError:  # pragma: no cover - numba is a core dependency
+    except ImportError:  # numba is optional (the `fast` extra)
         return False
     return True
 
 
 def _build() -> Any:
-    import numba
+    try:
+        import numba
+    except ImportError:
+        raise ImportError("engine='numba' needs numba: pip install numba (the `fast` extra)"
+                          ) from None
 
     @numba.njit(cache=True, nogil=True)
     def kernel(w, bf, off, hc, hinv, hh, base, c, cm, ramp, sx, sy, ex, ey, lo, hi, tol,
