@@ -371,8 +371,8 @@ def _cmd_mission(args: argparse.Namespace) -> int:
     total = f"{mission.length:.2f} {scenario.length_unit}"
     if scenario.length_unit != "m":
         total += f" = {scenario.to_metres(mission.length):.1f} m"
-    flight = (f"; flight {mission.duration:.1f} s" if any(leg.trajectory is not None
-                                                        for leg in mission.legs) else "")
+    timed = any(leg.trajectory is not None for leg in mission.legs)
+    flight = f"; last fire reached at {mission.duration:.1f} s" if timed else ""
     _say(args, f"total length {total}{flight}; {ok}; planned in "
                f"{mission.time_s:.2f} s, {time.perf_counter() - t0:.2f} s with output",
          f"wrote {path}" + (f" and {n_fig} files beside it" if n_fig else ""))

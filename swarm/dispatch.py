@@ -54,8 +54,19 @@ log = logging.getLogger(__name__)
 
 #: Time step (s) of the tracks written to mission.json: at most 0.5 s apart, dense enough to
 #: check speed, acceleration and separation by finite differences (docs/mission-json.md);
-#: a denser grid (0.1 s) made the jacksboro mission.json 30 MB.
+#: a denser grid (0.1 s) made the jacksboro mission.json 30 MB. On a DEM the step may be
+#: longer, as long as no UAV moves more than one sample spacing (a quarter cell) in it:
+#: :func:`export_dt`.
 EXPORT_DT = 0.5
+
+
+def export_dt(scenario: Any) -> float:
+    """The tracks' time step in mission.json: :data:`EXPORT_DT`, or on a DEM the time the
+    vehicle takes at full speed to cross one sample spacing (a quarter cell), if longer."""
+    spacing = getattr(scenario.terrain, "check_spacing", None)
+    if spacing is None:
+        return EXPORT_DT
+    return max(EXPORT_DT, float(spacing) * scenario.scale / scenario.vehicle.max_speed)
 Array = NDArray[np.float64]
 
 #: Ring radius beyond the fire's extent, in separations.
@@ -329,9 +340,8 @@ class Flight:
 
     def to_dict(self, dt: float | None = None) -> dict[str, Any]:
         """``mission.json``'s ``dispatch[i]``: the track sampled every :data:`EXPORT_DT` s
-        (DESIGN's bound for finite-difference checks), positions to 1e-4 units."""
+        (the bound for finite-difference checks, docs/mission-json.md)."""
         t, p = self.samples(EXPORT_DT if dt is None else dt)
-        t, p = np.round(t, 6), np.round(p, 4)
         return {"uav": self.uav, "fire": self.fire, "base": list(self.pad),
                 "base_index": self.base, "station": list(self.station),
                 "depart": self.depart, "arrive": self.arrive, "delay": self.delay,
@@ -369,14 +379,13 @@ class Dispatch:
         t = np.linspace(0.0, self.t_end, k + 1)
         return t, self.locator.position(t)
 
-    def to_dict(self) -> dict[str, Any]:
+    def to_dict(self, dt: float = EXPORT_DT) -> dict[str, Any]:
         """``mission.json``'s ``dispatch``, ``covered``, ``locator``, ``separation`` and
-        ``dispatch_summary`` (docs/swarm.md)."""
-        t, p = self.locator_samples(EXPORT_DT)
-        t, p = np.round(t, 6), np.round(p, 4)
+        ``dispatch_summary`` (docs/swarm.md); the tracks ``dt`` seconds apart."""
+        t, p = self.locator_samples(dt)
         a = self.assignment
         return {
-            "dispatch": [f.to_dict() for f in self.flights],
+            "dispatch": [f.to_dict(dt) for f in self.flights],
             "covered": dict(self.covered),
             "locator": {"arrive": dict(self.arrivals), "assessed": dict(self.assessed),
                         "trajectory": {"t": t.tolist(), "position": p.tolist()}},

@@ -158,6 +158,9 @@ def load_dem_scenario(v: Any, d: Mapping[str, Any], base_dir: str | FilePath | N
     scale = d.get("scale", 1.0)
     if scale != 1.0:
         raise v.fail("scale", "a georeferenced DEM's frame is in metres; use scale = 1", scale)
+    if d.get("units", "m") != "m":  # a named unit would set scale (km: 1000) over metres
+        raise v.fail("units", "a georeferenced DEM's frame is in metres; use units = \"m\" "
+                     "or leave it out", d["units"])
     # the origin
     g = d.get("geo") or {}
     if not isinstance(g, Mapping):
@@ -256,4 +259,7 @@ def _pixel_dem(v: Any, d: Mapping[str, Any], dem: DemFile, nodata: str,
     if nodata_value is not None:
         src["nodata_value"] = nodata_value
     hm = Heightmap(hm.x, hm.y, hm.heights, source=src)
+    if "workspace" not in d:  # no georeference to crop by: the scenario must say its box
+        raise v.fail("workspace", f"is required: {dem.name} has no CRS, so the loader cannot "
+                     "work out the region the mission needs")
     return hm, resolve_latlon(v, d, hm, None, 1.0)

@@ -198,10 +198,12 @@ class MissionResult:
 
     @property
     def duration(self) -> float:
-        """Seconds from the locator's take-off to its arrival at the last fire: the sum of
-        the legs' flight times (the locator does not hover between legs; a multirotor
-        stops at each fire, the time spent there is not counted)."""
-        return float(sum(leg.duration for leg in self.legs))
+        """Seconds from the locator's take-off to its arrival at the last fire (Fig. 6): its
+        legs' flight times plus, at every fire before the last, the ``[fleet] assess_time``
+        it spends assessing that fire before it flies on (the dispatch's locator timeline
+        is the same clock; docs/swarm.md)."""
+        hover = self.scenario.fleet.assess_time * max(len(self.legs) - 1, 0)
+        return float(sum(leg.duration for leg in self.legs)) + hover
 
     @classmethod
     def from_dict(cls, d: Any, source: str = "mission.json",
@@ -280,7 +282,9 @@ class MissionResult:
         if self.order is not None:
             d["order_detail"] = self.order.to_dict()
         if self.dispatch is not None:
-            d.update(self.dispatch.to_dict())
+            from .dispatch import export_dt
+
+            d.update(self.dispatch.to_dict(export_dt(self.scenario)))
         return d
 
     def to_json(self, samples: bool = True) -> str:
@@ -389,9 +393,14 @@ def _timed(leg: Leg, scenario: Scenario) -> Leg:
     # path.dense() on analytic terrain, a quarter cell on a DEM (path.dense()'s absolute
     # 0.2 units there gave 31,000 knots on a 6 km leg, 58 MB of mission.json)
     path = leg.best_path
+    from .dispatch import export_dt
+
     spacing = getattr(scenario.terrain, "check_spacing", None)
     samples = path.dense() if spacing is None else export_samples(path, spacing)
-    traj = time_parametrize(samples, scenario.vehicle, scenario.scale)
+    # knots at most 0.5 s apart, or on a DEM at most one sample spacing (the same rule as
+    # the dispatch's tracks)
+    traj = time_parametrize(samples, scenario.vehicle, scenario.scale,
+                            max_dt=export_dt(scenario))
     if not traj.solver.success:
         log.warning("leg %s -> %s: %s", leg.source, leg.target, traj.solver.message)
     return replace(leg, trajectory=traj, limits=traj.check(scenario.vehicle))

@@ -550,7 +550,10 @@ def _parse(d: Mapping[str, Any], source: str, base_dir: str | FilePath | None = 
     if pl.preset not in PRESETS:
         raise v.fail("planner.preset", f"unknown preset (choose from {', '.join(PRESETS)})",
                      pl.preset)
-    env = Environment(terrain, workspace, pl.clearance, pl.clearance_ramp)
+    try:  # e.g. a clearance that does not fit under the ceiling (names planner.clearance)
+        env = Environment(terrain, workspace, pl.clearance, pl.clearance_ramp)
+    except ValueError as e:
+        raise ScenarioError(f"{source}: {e}") from None
 
     st_d = v.table(d["start"], "start", ("position", "latlon", "agl"), ("position",))
     start = v.vector(st_d["position"], "start.position", 3)

@@ -217,7 +217,9 @@ def test_mission_json_trajectories_pass_an_independent_finite_difference_check(m
         assert np.linalg.norm(tr["acceleration"], axis=1).max() <= vehicle.max_accel * 1.001
         assert leg["duration"] == tr["duration"]
         total += tr["duration"]
-    assert d["duration"] == pytest.approx(total)
+    # take-off to the last fire: the flights plus the assessment hover at each earlier fire
+    hover = d["scenario"]["fleet"]["assess_time"] * (len(d["legs"]) - 1)
+    assert d["duration"] == pytest.approx(total + hover)
 
 
 def test_mission_plans_with_the_tracking_margin(paper, mission_json):
