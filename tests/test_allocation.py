@@ -314,8 +314,8 @@ def test_fire_table_names_the_fire_whose_control_is_not_finite():
     from trajopt import GaussianHills, Hill
     from trajopt.environment import Environment
 
-    # a narrow hill: the ground at the box's edge stays 0 (the clearance fits under the ceiling)
-    t = GaussianHills((Hill((50, 50), 1e308, (1, 1)),), 0.0)
-    s = replace(YAN, environment=Environment(t, YAN.workspace, 0.5), fires=YAN.fires[:1])
+    t = GaussianHills((Hill((50, 50), 1e308, (40, 40)),), 0.0)
+    # clearance 0: no path is planned here, and no clearance fits under such a mountain
+    s = replace(YAN, environment=Environment(t, YAN.workspace, 0.0), fires=YAN.fires[:1])
     with pytest.raises(FireError, match=r"fires\[0\] \(F1\): F_contrl = A_f x S_f is inf"):
         fire_table(s)
