@@ -56,7 +56,7 @@ def run(mission, n: int, jobs: int, dask: str | None) -> dict:
             "steps_s": {k: round(v, 2) for k, v in d.timings.items()}}
 
 
-def main() -> None:
+def main(argv: list[str] | None = None) -> list:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--sizes", type=int, nargs="+", default=[10, 20, 50, 100, 200])
     ap.add_argument("--ten-fires", type=int, nargs="*", default=[100],
@@ -66,7 +66,7 @@ def main() -> None:
                     help="run the parallel planning on a dask.distributed scheduler")
     ap.add_argument("--refine", default="nlp", choices=("nlp", "scp", "none"))
     ap.add_argument("--json", default=None, help="also write the rows to this file")
-    args = ap.parse_args()
+    args = ap.parse_args(argv)
     rows = []
     todo = [(load_scenario("yan2024"), args.sizes)]
     if args.ten_fires:
@@ -92,6 +92,7 @@ def main() -> None:
     if args.json:
         with open(args.json, "w") as f:
             json.dump(rows, f, indent=1)
+    return rows
 
 
 if __name__ == "__main__":

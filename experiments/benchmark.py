@@ -17,6 +17,11 @@ targets and a verdict per row; the others give the details):
   refine   the refiners (experiments/bench_refine.py): NLP and SCP time per leg, gaps.
   ompl     when ``ompl`` is installed: BIT* and RRT* (0.1 s, 1 s, simplified) with the same
            validity rule against the mission's refinement, median gap and time.
+  trajectory  the minimum-time speed profile against toppra (time, duration ratio) and
+           rotorpy's MinSnap on the same waypoints (experiments/bench_trajectory.py).
+  dem      the built-in DEM mission, leg by leg, against OMPL BIT* with 1 s per leg
+           (experiments/bench_dem.py).
+  swarm    dispatch time and conflicts for 10-200 UAVs (experiments/bench_swarm.py).
 
 Figures are wall-clock medians on this machine; nothing here is asserted by the tests.
 """
@@ -395,8 +400,35 @@ def bench_table(repeats: int, report=print, scenarios: int = 3, ompl_legs: int =
     return out
 
 
+def _script(name: str):
+    """Another benchmark script of experiments/ (they run alone too), loaded by path."""
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location(name, Path(__file__).with_name(f"{name}.py"))
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def bench_trajectory(reps: int) -> object:
+    """The speed profile against toppra, and rotorpy's MinSnap (experiments/bench_trajectory.py)."""
+    return _script("bench_trajectory").main(["--random", "1", "--repeat", str(reps)])
+
+
+def bench_dem(reps: int) -> object:
+    """The built-in DEM mission against OMPL BIT* at 1 s per leg (experiments/bench_dem.py;
+    its ``--only tile`` runs the 3601 x 3601 tile, minutes)."""
+    return _script("bench_dem").main(["--only", "jacksboro"])
+
+
+def bench_swarm(reps: int) -> object:
+    """Dispatch time against fleet size (experiments/bench_swarm.py; 10-200 UAVs, minutes)."""
+    return _script("bench_swarm").main(["--jobs", "2"])
+
+
 SECTIONS = {"table": bench_table, "pso": bench_pso, "mission": bench_mission, "refine": bench_refine,
-            "ompl": bench_ompl}
+            "ompl": bench_ompl, "trajectory": bench_trajectory, "dem": bench_dem,
+            "swarm": bench_swarm}
 
 
 def main(argv=None) -> int:
@@ -415,7 +447,8 @@ def main(argv=None) -> int:
         if name not in SECTIONS:
             ap.error(f"unknown section {name!r} (choose from {', '.join(SECTIONS)})")
         reps = {"table": 1 if args.quick else 2, "pso": 5 if args.quick else 15, "mission": 1 if args.quick else 3,
-                "refine": 3 if args.quick else 5, "ompl": 1}[name]
+                "refine": 3 if args.quick else 5, "ompl": 1, "trajectory": 1 if args.quick else 3,
+                "dem": 1, "swarm": 1}[name]
         if name == "table":
             results[name] = bench_table(reps, scenarios=args.scenarios,
                                         ompl_legs=args.ompl_legs)

@@ -259,7 +259,8 @@ def _pixel_dem(v: Any, d: Mapping[str, Any], dem: DemFile, nodata: str,
     if nodata_value is not None:
         src["nodata_value"] = nodata_value
     hm = Heightmap(hm.x, hm.y, hm.heights, source=src)
-    if "workspace" not in d:  # no georeference to crop by: the scenario must say its box
+    out = resolve_latlon(v, d, hm, None, 1.0)
+    if "workspace" not in out:  # no georeference to crop by: the scenario must say its box
         raise v.fail("workspace", f"is required: {dem.name} has no CRS, so the loader cannot "
                      "work out the region the mission needs")
-    return hm, resolve_latlon(v, d, hm, None, 1.0)
+    return hm, out

@@ -139,7 +139,8 @@ def test_paper_mission_view_opens_without_errors(paper_run, browser, tmp_path):
     try:
         assert page.errors == []
         n = expected_scene_traces(m)  # the paper's mission is timed and dispatched now
-        assert len(m["dispatch"]) == 20 and n == 13 + 20 + 1  # + every track + the markers
+        # + the bases, every member's track and the animated markers
+        assert len(m["dispatch"]) == 20 and n == 13 + 1 + 20 + 1
         assert page.js("document.querySelector('.js-plotly-plot').data.length") == n
         assert page.traces() == [n]  # not georeferenced: no map tab
         names = page.js("document.querySelector('.js-plotly-plot').data.map(t => t.name)")
