@@ -288,18 +288,15 @@ def _publish(stage: FilePath, out: FilePath) -> list[FilePath]:
     return [out / n for n in names]
 
 
-def _cmd_mission(args: argparse.Namespace) -> int:
+def _allocation_scenario(args: argparse.Namespace):
+    """The options ``mission`` and ``assess`` share (``--uavs``, ``--min-per-fire``) checked,
+    the scenario loaded, ``--uavs`` defaulted to its ``[fleet] size``: the scenario."""
     from .scenario import load_scenario
 
-    t0 = time.perf_counter()
     if args.uavs is not None and args.uavs < 1:
         raise ValueError(f"--uavs: need a whole number >= 1, got {args.uavs}")
-    if args.seed < 0:
-        raise ValueError(f"--seed: need a whole number >= 0, got {args.seed}")
     if args.min_per_fire < 0:
         raise ValueError(f"--min-per-fire: need a whole number >= 0, got {args.min_per_fire}")
-    if args.jobs == 0:
-        raise ValueError("--jobs: need a whole number other than 0 (-1: all cores), got 0")
     scenario = load_scenario(args.scenario)
     if args.uavs is None:
         args.uavs = scenario.fleet.size
@@ -307,6 +304,17 @@ def _cmd_mission(args: argparse.Namespace) -> int:
     if args.min_per_fire * n > args.uavs:
         raise ValueError(f"--min-per-fire: {n} fires x {args.min_per_fire} = "
                          f"{n * args.min_per_fire} UAVs, more than --uavs {args.uavs}")
+    return scenario
+
+
+def _cmd_mission(args: argparse.Namespace) -> int:
+    t0 = time.perf_counter()
+    if args.seed < 0:
+        raise ValueError(f"--seed: need a whole number >= 0, got {args.seed}")
+    if args.jobs == 0:
+        raise ValueError("--jobs: need a whole number other than 0 (-1: all cores), got 0")
+    scenario = _allocation_scenario(args)
+    n = len(scenario.fires)
     if not args.dpi > 0:
         raise ValueError(f"--dpi: need a positive number, got {args.dpi:g}")
     from .mission import plan_mission
@@ -449,19 +457,8 @@ def _cmd_assess(args: argparse.Namespace) -> int:
     import json
 
     from .allocation import fire_table
-    from .scenario import load_scenario
 
-    if args.uavs is not None and args.uavs < 1:
-        raise ValueError(f"--uavs: need a whole number >= 1, got {args.uavs}")
-    if args.min_per_fire < 0:
-        raise ValueError(f"--min-per-fire: need a whole number >= 0, got {args.min_per_fire}")
-    sc = load_scenario(args.scenario)
-    if args.uavs is None:
-        args.uavs = sc.fleet.size
-    n = len(sc.fires)
-    if args.min_per_fire * n > args.uavs:
-        raise ValueError(f"--min-per-fire: {n} fires x {args.min_per_fire} = "
-                         f"{n * args.min_per_fire} UAVs, more than --uavs {args.uavs}")
+    sc = _allocation_scenario(args)
     table = fire_table(sc, args.uavs, args.min_per_fire)
     if args.json:
         _say(args, json.dumps(table.to_dict(), indent=1))
