@@ -371,7 +371,8 @@ def bench_table(repeats: int, report=print, scenarios: int = 3, ompl_legs: int =
     if "speedup" in pso:
         rows.append(("pyswarms GlobalBestPSO, identical objective",
                      f"{pso['speedup']:.2f}x slower ({pso['pyswarms_median_ms']:.1f} ms)",
-                     "1.2-1.3x slower", ">= 3x slower", _verdict(pso["speedup"] >= 3.0, "pyswarms' own "
+                     "1.2-1.3x slower", ">= 3x slower",
+                     _verdict(pso["speedup"] >= 3.0, "pyswarms' own "
                      f"bookkeeping is {pso['pyswarms_overhead_ms']:.1f} ms, ours "
                      f"{pso['ours_overhead_ms']:.1f} ms")))
     # 5. OMPL BIT* (0.1 s per leg)
@@ -426,9 +427,9 @@ def bench_swarm(reps: int) -> object:
     return _script("bench_swarm").main(["--jobs", "2"])
 
 
-SECTIONS = {"table": bench_table, "pso": bench_pso, "mission": bench_mission, "refine": bench_refine,
-            "ompl": bench_ompl, "trajectory": bench_trajectory, "dem": bench_dem,
-            "swarm": bench_swarm}
+SECTIONS = {"table": bench_table, "pso": bench_pso, "mission": bench_mission,
+            "refine": bench_refine, "ompl": bench_ompl, "trajectory": bench_trajectory,
+            "dem": bench_dem, "swarm": bench_swarm}
 
 
 def main(argv=None) -> int:
@@ -446,7 +447,8 @@ def main(argv=None) -> int:
     for name in args.only.split(","):
         if name not in SECTIONS:
             ap.error(f"unknown section {name!r} (choose from {', '.join(SECTIONS)})")
-        reps = {"table": 1 if args.quick else 2, "pso": 5 if args.quick else 15, "mission": 1 if args.quick else 3,
+        reps = {"table": 1 if args.quick else 2, "pso": 5 if args.quick else 15,
+                "mission": 1 if args.quick else 3,
                 "refine": 3 if args.quick else 5, "ompl": 1, "trajectory": 1 if args.quick else 3,
                 "dem": 1, "swarm": 1}[name]
         if name == "table":

@@ -516,8 +516,8 @@ def _cmd_export(args: argparse.Namespace) -> int:
     for line in bad:
         print(f"fireswarm: {line}", file=sys.stderr)
     if bad and not args.force:
-        print(f"fireswarm: error: route NOT CLEAR; nothing written (--force writes it "
-              f"anyway)", file=sys.stderr)
+        print("fireswarm: error: route NOT CLEAR; nothing written (--force writes it "
+              "anyway)", file=sys.stderr)
         return EXIT_NOT_CLEAR
     if args.all_uavs:
         out_dir.mkdir(parents=True, exist_ok=True)

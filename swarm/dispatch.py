@@ -551,9 +551,7 @@ def _plan_members(scenario: Scenario, members: list[dict[str, Any]], seed: int,
     """Routes and timed pieces for the members of one fire (one worker's share): the shared
     (base, fire) trajectory moved to the member's ends, verified; else re-timed on the moved
     route; else the member's own leg planned and timed."""
-    from .mission import plan_one_leg
-
-    from .mission import planning_environment
+    from .mission import plan_one_leg, planning_environment
 
     veh = _vehicle(scenario)
     env = planning_environment(scenario)  # the mission's rule: clearance + tracking margin

@@ -166,7 +166,7 @@ class VehicleSpec:
         if not isinstance(raw, Mapping):
             raise ExportError(f"scenario.vehicle: expected a table, got {raw!r}")
         out = {}
-        for k, default in cls().__dict__.items():
+        for k in cls().__dict__:
             if k not in raw:
                 continue
             x = raw[k]

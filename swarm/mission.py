@@ -568,7 +568,6 @@ def plan_mission(
     if progress is not None:
         progress(f"assessed {len(scenario.fires)} fires, allocated {int(n_uavs)} UAVs")
     from . import coarse  # large DEMs: PSO on a decimated grid, refinement in a corridor
-
     from .order import ORDERS, plan_order
 
     if order not in ORDERS:

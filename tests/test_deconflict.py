@@ -5,8 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from swarm.deconflict import (SampledTrack, Track, prioritise, scp_separate,
-                              separation_check)
+from swarm.deconflict import SampledTrack, Track, prioritise, scp_separate, separation_check
 from trajopt.trajectory import Trajectory
 
 

@@ -11,7 +11,6 @@ from swarm.mission import plan_mission
 from swarm.scenario import Fleet, ScenarioError, load_scenario
 from trajopt.trajectory import check_limits
 
-
 # -- [fleet] ----------------------------------------------------------------------------------
 
 

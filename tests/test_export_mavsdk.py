@@ -37,7 +37,6 @@ mavsdk = pytest.importorskip("mavsdk")
 from mavsdk import ComponentType, Configuration, Mavsdk  # noqa: E402
 from mavsdk.plugins.mission_raw import MissionRaw, MissionRawError  # noqa: E402
 from mavsdk.plugins.mission_raw_server import MissionRawServer  # noqa: E402
-
 from test_export import ORIGIN, dispatch_from_legs  # noqa: E402
 
 

@@ -10,12 +10,12 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import pytest  # noqa: E402
+from dem_scene import write_dem_scenario  # noqa: E402
 from matplotlib.image import AxesImage  # noqa: E402
 from matplotlib.patches import FancyArrowPatch  # noqa: E402
 from mpl_toolkits.mplot3d.art3d import Line3DCollection, Text3D  # noqa: E402
 
 import swarm  # noqa: E402
-from dem_scene import write_dem_scenario  # noqa: E402
 from swarm import figures  # noqa: E402
 from swarm.cli import main  # noqa: E402
 

@@ -11,9 +11,9 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from swarm.fire import (
+    MAX_REGION_NODES,
     FireAssessment,
     FireError,
-    MAX_REGION_NODES,
     Region,
     assess,
     assess_all,

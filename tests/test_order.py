@@ -8,8 +8,16 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from swarm.mission import plan_mission
-from swarm.order import (EXACT_MAX, OrderError, brute_force, held_karp, lkh, path_length,
-                         plan_order, shortest_path)
+from swarm.order import (
+    EXACT_MAX,
+    OrderError,
+    brute_force,
+    held_karp,
+    lkh,
+    path_length,
+    plan_order,
+    shortest_path,
+)
 from swarm.scenario import random_scenario
 
 

@@ -10,8 +10,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-
 from dem_scene import add_timing, write_dem_scenario
+
 from swarm.cli import main
 from swarm.view import FRAMES, ViewError, map_figure, scene_figure, view_html, write_view
 

@@ -15,9 +15,9 @@ Without numba the FITPACK spline itself is used.
 
 from __future__ import annotations
 
-import numpy as np
-
 import importlib.util
+
+import numpy as np
 
 #: numba is there (imported and compiled on the first evaluation, cached on disk).
 HAVE_NUMBA = importlib.util.find_spec("numba") is not None

@@ -345,7 +345,8 @@ def check(
         is_last = np.zeros(m, bool)
         is_last[last] = True
 
-        def split(lo_v: Array, hi_v: Array, mid: Array) -> tuple[Array, Array]:
+        def split(lo_v: Array, hi_v: Array, mid: Array, m: int = m, is_first: Array = is_first,
+                  is_last: Array = is_last) -> tuple[Array, Array]:
             left, right = np.empty(m), np.empty(m)
             left[is_first], left[~is_first] = lo_v, mid
             right[is_last], right[~is_last] = hi_v, mid

@@ -45,8 +45,8 @@ from .environment import Environment
 from .refiner import PathConstraint, Refiner, RoundOutcome
 from .status import Status
 
-__all__ = ["NLPRefiner", "MultiStartResult", "refine", "multistart", "SYMBOLICS",
-           "DEFAULT_OFFSETS"]
+__all__ = ["NLPRefiner", "MultiStartResult", "refine", "multistart", "SYMBOLICS",  # noqa: F822
+           "DEFAULT_OFFSETS"]  # (MultiStartResult, refine, multistart: lazy, see __getattr__)
 
 log = logging.getLogger(__name__)
 Array = NDArray[np.float64]

@@ -136,8 +136,9 @@ class LegObjective:
         np.sqrt(acc, out=acc)
         length = acc.sum(axis=0)
         # depth below the margin (Eq. 7): max(Z + margin - z, 0), with the endpoint-ramped
-        # margin of trajopt.margin (Environment.margin). The ramp only lowers the margin, so it is computed
-        # only where the full margin is violated (usually a small fraction of the samples).
+        # margin of trajopt.margin (Environment.margin). The ramp only lowers the margin, so
+        # it is computed only where the full margin is violated (usually a small fraction of
+        # the samples).
         c = env.clearance * (1.0 + self.safety)
         below = wk.below
         np.add(wk.height(x, y).reshape(below.shape), c, out=below)

@@ -69,7 +69,7 @@ from .environment import Environment
 from .refiner import Refiner, RoundOutcome
 from .status import Status
 
-__all__ = ["SCPRefiner", "refine"]
+__all__ = ["SCPRefiner", "refine"]  # noqa: F822 (refine: lazy, see __getattr__)
 
 log = logging.getLogger(__name__)
 Array = NDArray[np.float64]
