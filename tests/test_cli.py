@@ -161,7 +161,7 @@ def test_help_states_the_defaults_and_the_from_values(capsys):
         main(["mission", "--help"])
     text = capsys.readouterr().out
     assert "pso#k" in text and "line+0.10" in text and "saved %" in text
-    assert "exit status" in text and "3 mission written but some leg not clear" in text
+    assert "exit status" in text and "3 not safe: mission written but a" in text
 
 
 def test_assess_infeasible_minimum_is_exit_2_on_stderr(capsys):
