@@ -221,7 +221,7 @@ def bench_ompl(repeats: int, report=print, legs: int = 10) -> dict | None:
         seq = scen.waypoints_sequence()
         a, b = seq[i][1], seq[i + 1][1]
         one = scen.replace(start=tuple(a), fires=(scen.fires[i],))
-        m = plan_mission(one, seed=0, refine="nlp")
+        m = plan_mission(one, seed=0, refine="nlp", tracking_margin=False)
         leg = m.legs[0]  # PSO plus every refinement start, graph builds included
         t_ours = leg.pso.time_s + sum(r.time_s for _, r in leg.attempts)
         ours = leg.refined
@@ -294,7 +294,12 @@ def _false_feasible(env, path) -> bool:
 
 
 def bench_table(repeats: int, report=print, scenarios: int = 3, ompl_legs: int = 5) -> dict:
-    """Issue 12's table, side by side in one run, with a verdict per target."""
+    """Issue 12's table, side by side in one run, with a verdict per target.
+
+    Like for like with the issue's figures: legs planned at the scenario's own clearance
+    (``tracking_margin=False``: the paper's lengths, and the multi-start reference's
+    environment), and the fresh command without the members' dispatch (``--no-dispatch``),
+    which the issue's 4-5 s did not include."""
     from swarm.mission import plan_mission
     from trajopt import multistart
     from trajopt.constraints import check_spacing  # noqa: F401
@@ -305,7 +310,7 @@ def bench_table(repeats: int, report=print, scenarios: int = 3, ompl_legs: int =
     ts, lengths, dumps = [], None, []
     for _ in range(max(1, repeats)):
         sc = swarm.load_scenario("yan2024")
-        m = plan_mission(sc, seed=0, refine="nlp")
+        m = plan_mission(sc, seed=0, refine="nlp", tracking_margin=False)
         ts.append(m.time_s)
         lengths = [leg.refined.length for leg in m.legs]
         dumps.append(json.dumps([leg.to_dict(samples=False)["pso"]["waypoints"]
@@ -328,10 +333,11 @@ def bench_table(repeats: int, report=print, scenarios: int = 3, ompl_legs: int =
         for _ in range(max(1, repeats)):
             t0 = time.perf_counter()
             subprocess.run([sys.executable, "-m", "swarm.cli", "-q", "mission", "--no-figures",
-                            "--out", d], check=False)
+                            "--no-dispatch", "--out", d], check=False)
             tf.append(time.perf_counter() - t0)
     t_fresh = statistics.median(tf)
-    rows.append(("fireswarm mission --no-figures (fresh)", f"{t_fresh:.2f} s", "4-5 s",
+    rows.append(("fireswarm mission --no-figures --no-dispatch (fresh)", f"{t_fresh:.2f} s",
+                 "4-5 s",
                  "<= 2 s", _verdict(t_fresh <= 2.0, "imports (casadi, cvxpy for the MILP) "
                                     "plus the planning above")))
     # 3. refined legs on new random scenarios, against the multistart best
@@ -339,7 +345,7 @@ def bench_table(repeats: int, report=print, scenarios: int = 3, ompl_legs: int =
     for k in range(scenarios):
         sc = swarm.random_scenario(7000 + k)
         env = sc.environment
-        m = plan_mission(sc, seed=0, refine="nlp")
+        m = plan_mission(sc, seed=0, refine="nlp", tracking_margin=False)
         for leg in m.legs:
             n_legs += 1
             leg_t.append(leg.pso.time_s + sum(r.time_s for _, r in leg.attempts))
