@@ -52,31 +52,18 @@ def bitstar(env, a, b, budget: float = 1.0, spacing: float | None = None, seed: 
 
     Returns ``(raw_length, simplified_length, time_s)``; lengths are NaN when BIT* found no
     exact solution or its polyline fails our dense check."""
-    from ompl import base as ob
-    from ompl import geometric as og
+    import importlib.util
+
     from ompl import util as ou
 
-    ou.setLogLevel(ou.LOG_ERROR)
     ou.RNG.setSeed(seed)
     a, b = np.asarray(a, float), np.asarray(b, float)
-    sp = ob.RealVectorStateSpace(3)
-    bounds = ob.RealVectorBounds(3)
-    for i in range(3):
-        bounds.setLow(i, env.workspace.lower[i])
-        bounds.setHigh(i, env.workspace.upper[i])
-    sp.setBounds(bounds)
-    ss = og.SimpleSetup(sp)
-    ss.setStateValidityChecker(
-        lambda st: bool(env.clearance_of(np.array([st[0], st[1], st[2]]), a, b) >= -1e-6))
-    si = ss.getSpaceInformation()
     spacing = spacing or getattr(env.terrain, "check_spacing", 0.05)
-    si.setStateValidityCheckingResolution(spacing / sp.getMaximumExtent())
-    st, gl = si.allocState(), si.allocState()
-    for i in range(3):
-        st[i], gl[i] = float(a[i]), float(b[i])
-    ss.setStartAndGoalStates(st, gl)
-    ss.setOptimizationObjective(ob.PathLengthOptimizationObjective(si))
-    ss.setPlanner(og.BITstar(si))
+    spec = importlib.util.spec_from_file_location(
+        "benchmark", Path(__file__).with_name("benchmark.py"))
+    bench = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(bench)  # its OMPL setup: one validity rule for both benchmarks
+    ss = bench.ompl_setup(env, a, b, "BITstar", spacing)
     t0 = time.perf_counter()
     ss.solve(budget)
     t = time.perf_counter() - t0

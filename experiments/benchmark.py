@@ -166,14 +166,17 @@ def bench_mission(repeats: int, report=print) -> dict:
     return out
 
 
-def _ompl_plan(env, a, b, planner: str, budget: float):
-    """One OMPL plan (``BITstar`` / ``RRTstar``, ``budget`` s, then path simplification) on
-    the same validity rule as ours: a state is valid when it clears the ramped margin."""
+def ompl_setup(env, a, b, planner: str, spacing: float | None = None):
+    """An OMPL ``SimpleSetup`` for leg a -> b on the same validity rule as ours (a state is
+    valid when it clears the ramped margin), path-length objective, ``planner`` (``BITstar``,
+    ``RRTstar``, ...). Motions are checked every ``spacing`` units (default: 0.002 of the
+    space's extent, 0.35 units on the paper's box). Also used by experiments/bench_dem.py."""
     from ompl import base as ob
     from ompl import geometric as og
     from ompl import util as ou
 
     ou.setLogLevel(ou.LOG_ERROR)
+    a, b = np.asarray(a, float), np.asarray(b, float)
     sp = ob.RealVectorStateSpace(3)
     bounds = ob.RealVectorBounds(3)
     for i in range(3):
@@ -184,13 +187,21 @@ def _ompl_plan(env, a, b, planner: str, budget: float):
     ss.setStateValidityChecker(
         lambda st: bool(env.clearance_of(np.array([st[0], st[1], st[2]]), a, b) >= -1e-6))
     si = ss.getSpaceInformation()
-    si.setStateValidityCheckingResolution(0.002)  # of the space's extent: 0.35 units here
+    si.setStateValidityCheckingResolution(
+        0.002 if spacing is None else spacing / sp.getMaximumExtent())
     st, gl = si.allocState(), si.allocState()
     for i in range(3):
         st[i], gl[i] = float(a[i]), float(b[i])
     ss.setStartAndGoalStates(st, gl)
     ss.setOptimizationObjective(ob.PathLengthOptimizationObjective(si))
     ss.setPlanner(getattr(og, planner)(si))
+    return ss
+
+
+def _ompl_plan(env, a, b, planner: str, budget: float):
+    """One OMPL plan (``BITstar`` / ``RRTstar``, ``budget`` s, then path simplification) on
+    the same validity rule as ours (:func:`ompl_setup`)."""
+    ss = ompl_setup(env, a, b, planner)
     t0 = time.perf_counter()
     solved = ss.solve(budget)
     if not ss.haveExactSolutionPath():
