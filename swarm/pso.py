@@ -9,6 +9,12 @@ Each iteration (Eqs. 2-3, with ``p_g`` where the paper's Eq. 2 misprints ``x_g``
     v <- clip(v, -vmax, vmax)                          vmax = vmax_fraction * (upper - lower)
     x <- x + v ;  x outside the box is put back on it and that velocity component zeroed
 
+Two engines give the same bits: ``numpy`` (array expressions, in :meth:`PSO.tell`) and
+``numba`` (the same update compiled, one call per iteration; :func:`minimize` also takes an
+objective's compiled ``kernel`` attribute, ``f(X, out)``, so that a whole run makes no numpy
+call of its own). ``auto`` (default) picks numba where it is installed. The random numbers
+come from the same ``numpy.random.Generator`` in the same order either way.
+
 The velocity clamp is what keeps the paper's ``w = 1.2 > 1`` from diverging: with ``w > 1``
 plain PSO's velocities grow geometrically. The ``paper`` preset keeps Table 2's numbers
 (M = 50, k = 100, w = 1.2, c1 = c2 = 2) with ``vmax = 0.2 * span``, a common choice in the
@@ -19,6 +25,7 @@ chi = 0.7298, c1 = c2 = 1.49618, the convergent standard) and ``inertia`` (Shi &
 
 from __future__ import annotations
 
+import importlib.util
 import math
 import time
 from collections.abc import Callable
@@ -31,10 +38,65 @@ from numpy.typing import ArrayLike, NDArray
 from trajopt.result import SolverResult
 from trajopt.status import Status
 
-__all__ = ["PSOParams", "PRESETS", "PSO", "PSOResult", "minimize", "preset", "settled_at"]
+__all__ = ["ENGINES", "PSOParams", "PRESETS", "PSO", "PSOResult", "minimize", "preset",
+           "settled_at"]
 
 Array = NDArray[np.float64]
 Objective = Callable[[Array], ArrayLike]
+
+
+ENGINES = ("auto", "numpy", "numba")
+#: numba is there: the compiled engine is used by default (imported on the first run).
+HAVE_NUMBA = importlib.util.find_spec("numba") is not None
+
+
+def _step(x, v, f, pbest, pbest_f, gbest, g, r1, r2, w, c1, c2, vmax, lo,
+          hi):  # pragma: no cover - compiled
+    # PSO.tell + PSO._move, element by element in the order numpy evaluates them
+    n_p, n_d = x.shape
+    for p in range(n_p):
+        fp = f[p]
+        if np.isnan(fp):
+            fp = np.inf
+        if fp < pbest_f[p]:
+            pbest_f[p] = fp
+            for d in range(n_d):
+                pbest[p, d] = x[p, d]
+    i = np.argmin(pbest_f)
+    if pbest_f[i] < g[0]:
+        g[0] = pbest_f[i]
+        for d in range(n_d):
+            gbest[d] = pbest[i, d]
+    clamp = vmax.shape[0] > 0
+    for p in range(n_p):
+        for d in range(n_d):
+            xv = x[p, d]
+            u = w * v[p, d]
+            u = u + c1 * r1[p, d] * (pbest[p, d] - xv)
+            u = u + c2 * r2[p, d] * (gbest[d] - xv)
+            if clamp:
+                u = min(max(u, -vmax[d]), vmax[d])
+            xn = xv + u
+            if xn < lo[d] or xn > hi[d]:
+                xn = min(max(xn, lo[d]), hi[d])
+                u = 0.0
+            x[p, d] = xn
+            v[p, d] = u
+
+
+_STEP: Any = None
+
+
+def _kernels() -> Any:
+    """The compiled swarm step (numba, cached on disk; imported on first use)."""
+    global _STEP
+    if _STEP is None:
+        try:
+            import numba
+        except ImportError:  # PSO() refuses engine='numba' without it
+            raise ImportError("pso.engine 'numba' needs numba") from None
+        _STEP = numba.njit(cache=True, nogil=True, error_model="numpy")(_step)
+    return _STEP
 
 
 @dataclass(frozen=True)
@@ -141,8 +203,14 @@ class PSO:
     params: PSOParams = field(default_factory=lambda: PRESETS["paper"])
     seed: int | np.random.Generator | None = None
     x0: ArrayLike | None = None
+    engine: str = "auto"
 
     def __post_init__(self) -> None:
+        if self.engine not in ENGINES:
+            raise ValueError(f"pso.engine: use one of {ENGINES}, got {self.engine!r}")
+        if self.engine == "numba" and not HAVE_NUMBA:
+            raise ValueError("pso.engine: 'numba' needs numba installed")
+        self.compiled = self.engine == "numba" or (self.engine == "auto" and HAVE_NUMBA)
         lo = np.asarray(self.lower, float).ravel()
         hi = np.asarray(self.upper, float).ravel()
         if lo.shape != hi.shape or not np.all(np.isfinite(lo)) or not np.all(np.isfinite(hi)):
@@ -164,6 +232,7 @@ class PSO:
         self.pbest_f = np.full(p, np.inf)
         self.gbest = self.x[0].copy()
         self.gbest_f = math.inf
+        self.x = np.ascontiguousarray(self.x)
         self.k = 0
         self.nfev = 0
         self.history: list[float] = []
@@ -181,6 +250,9 @@ class PSO:
         f = np.asarray(f, float).reshape(-1)
         if f.shape[0] != self.x.shape[0]:
             raise ValueError(f"pso.tell: expected {self.x.shape[0]} values, got {f.shape[0]}")
+        if self.compiled:
+            self._tell_compiled(np.array(f, dtype=float), self.rng.random((2, *self.x.shape)))
+            return
         f = np.where(np.isnan(f), np.inf, f)
         self.nfev += f.size
         better = f < self.pbest_f
@@ -209,6 +281,44 @@ class PSO:
         np.clip(x, self.lower, self.upper, out=x)
         v[out] = 0.0
         self.x, self.v = x, v
+
+    def _tell_compiled(self, f: Array, r: Array) -> None:
+        """:meth:`tell` and :meth:`_move` in one compiled call (the same arithmetic), with
+        the iteration's random numbers ``r (2, P, D)`` drawn by the caller."""
+        step = _kernels()
+        g = np.array([self.gbest_f])
+        vmax = self.vmax if self.vmax is not None else np.empty(0)
+        step(self.x, self.v, f, self.pbest, self.pbest_f, self.gbest, g, r[0], r[1],
+             float(self.params.inertia(self.k)), float(self.params.c1), float(self.params.c2),
+             vmax, self.lower, self.upper)
+        self.gbest_f = float(g[0])
+        self.nfev += f.size
+        self.history.append(self.gbest_f)
+        self.k += 1
+
+    def run(self, f: Objective, iterations: int | None = None) -> None:
+        """``iterations`` (default: the preset's) rounds of ask, evaluate, tell, with the
+        least Python in between: with the compiled engine the random numbers of the whole
+        run are drawn at once (the same stream as one draw per iteration), and an objective
+        with a compiled ``kernel`` attribute (``f(X, out)``) is called without numpy."""
+        n = self.params.iterations if iterations is None else int(iterations)
+        if not self.compiled:
+            for _ in range(n):
+                self.tell(f(self.x))
+            return
+        kern = getattr(f, "kernel", None)
+        p = self.x.shape[0]
+        r = self.rng.random((n, 2, *self.x.shape))
+        fb = np.empty(p)
+        for it in range(n):
+            if kern is not None:
+                kern(self.x, fb)
+            else:
+                v = np.asarray(f(self.x), float).reshape(-1)
+                if v.shape[0] != p:
+                    raise ValueError(f"pso.tell: expected {p} values, got {v.shape[0]}")
+                fb[:] = v
+            self._tell_compiled(fb, r[it])
 
     def result(self, t0: float | None = None, message: str | None = None) -> PSOResult:
         h = np.asarray(self.history, float)
@@ -242,16 +352,21 @@ def minimize(
     seed: int | np.random.Generator | None = None,
     x0: ArrayLike | None = None,
     callback: Callable[[PSO], Any] | None = None,
+    engine: str = "auto",
 ) -> PSOResult:
     """Minimise the vectorised ``f(X (P, D)) -> (P,)`` over the box (Eqs. 2-3).
 
     ``x0`` (``(D,)`` or ``(K, D)``) replaces the first K random particles. ``callback(pso)``
     runs after every iteration; returning True stops early. Never raises for a bad objective
     value: NaN counts as +inf and a run without any finite value has ``success=False``.
+    ``engine``: ``"numpy"``, ``"numba"`` or ``"auto"`` (module docstring; the same bits).
     """
     t0 = time.perf_counter()
-    pso = PSO(lower, upper, preset(params), seed, x0)
+    pso = PSO(lower, upper, preset(params), seed, x0, engine)
     stopped = None
+    if callback is None:
+        pso.run(f)
+        return pso.result(t0)
     for _ in range(pso.params.iterations):
         pso.tell(f(pso.x))
         if callback is not None and callback(pso):

@@ -9,6 +9,7 @@ one ``matmul``), measure each polyline (Eq. 4), and add the penalty of
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -37,12 +38,13 @@ class LegObjective:
     sits on the margin at its samples, stays clear between them too (the dense check asks
     the plain margin).
 
-    ``engine``: ``"numpy"`` (default) evaluates in buffered array passes; ``"numba"`` in one
-    compiled pass (:mod:`trajopt.objective_kernel`, Gaussian-hill terrains, needs the
-    ``fast`` extra); ``"auto"`` picks numba where it applies. Both give the same numbers (to
-    round-off; a test holds them equal). Measured on the paper's legs: the fused pass is
-    only ~10 % faster, because numpy's exponential is SIMD-vectorised and the scalar loop's
-    is not, while numba costs an import and a first compile; hence numpy by default.
+    ``engine``: ``"numpy"`` evaluates in buffered array passes; ``"numba"`` in one compiled
+    pass (:mod:`trajopt.objective_kernel`, Gaussian-hill terrains: a ceiling grid on the
+    terrain skips the exponentials wherever a sample is clear of it, exactly), which also
+    exposes :attr:`kernel` for the PSO's compiled loop; ``"auto"`` (default) picks numba
+    where it applies. Both give the same numbers to round-off (tests hold them to 1e-12);
+    a plan is bit-identical for a seed within one engine. Measured on the paper's legs
+    (experiments/benchmark.py, PSO section): one PSO leg ~4x faster with numba.
 
     An instance reuses work buffers between calls (one set per population size): it is
     not thread-safe; make one per thread or process.
@@ -57,13 +59,14 @@ class LegObjective:
     depth_weight: float = 100.0
     count_weight: float = 10.0
     safety: float = 0.05
-    engine: str = "numpy"
+    engine: str = "auto"
     _b_free: Array = field(init=False, repr=False)
     _offset: Array = field(init=False, repr=False)
     _lo: tuple[float, ...] = field(init=False, repr=False)
     _hi: tuple[float, ...] = field(init=False, repr=False)
     _ramp: float = field(init=False, repr=False)
     _cache: dict[int, _Work] = field(init=False, repr=False, default_factory=dict)
+    _fast: dict[str, Any] = field(init=False, repr=False, default_factory=dict)
 
     def __post_init__(self) -> None:
         s = np.asarray(self.start, float).reshape(3)
@@ -168,6 +171,20 @@ class LegObjective:
         np.greater(below, TOL, out=wk.bad)
         count = wk.bad.sum(axis=0, dtype=float)
         return length, below.sum(axis=0), count
+
+    @property
+    def kernel(self) -> Any:
+        """The compiled fitness ``f(X (P, 3n), out (P,)) -> None`` (C-contiguous float64;
+        writes the same values as ``self(X)`` into ``out``), or ``None`` where the numpy
+        engine is in use. :func:`swarm.pso.minimize` takes it as its fast path."""
+        if not self._fused:  # type: ignore[attr-defined]
+            return None
+        k = self._fast.get("kernel")
+        if k is None:
+            from .objective_kernel import fitness_kernel
+
+            k = self._fast["kernel"] = fitness_kernel(self)
+        return k
 
     def __call__(self, w: ArrayLike) -> Array:
         """Fitness of each row of ``w``: ``(P,)``."""
