@@ -6,7 +6,7 @@ The paper sends member UAVs (onlooker bees) to fire i with the probability of Eq
 * :func:`proportional` - the deterministic reading: quotas ``q_i = N p_i`` rounded by
   Hamilton's largest-remainder method (each fire gets ``floor(q_i)``, the UAVs left over go
   to the largest fractional parts), extended to a minimum per fire;
-* :func:`milp` - the same allocation as an exact integer programme in cvxpy on HiGHS:
+* :func:`milp` - the same allocation as an exact integer programme on HiGHS (highspy):
   integers ``n_i >= m``, ``sum n_i = N``, minimise ``sum |n_i - q_i|``. Hamilton's method is
   an exact minimiser of that objective, so the two agree on every instance up to ties;
 * :func:`simulate_following` - the stochastic reading: every member UAV picks fire i with
@@ -246,7 +246,7 @@ def proportional(
 
 
 # --------------------------------------------------------------------------------------------
-# the integer programme (cvxpy + HiGHS)
+# the integer programme (HiGHS directly; cvxpy for the other solvers)
 
 _HIGHS_QUIET = False
 _CACHE_LOCK = threading.Lock()
@@ -275,7 +275,80 @@ def _quiet_highs() -> None:
             os.close(fd)
 
 
+def _highs_counts(q: Array, n: int, m: int, tight: bool, time_limit: float | None
+                  ) -> tuple[str, Array | None, int]:
+    """The counts MILP of :class:`_CountsMILP` posed to HiGHS directly (highspy), without
+    cvxpy's import and canonicalisation: columns ``n (k,)`` integer in ``[m, inf)`` and
+    ``t (k,)``; rows ``sum n = N``, ``t - n >= -q``, ``t + n >= q`` and, when ``tight``, the
+    chord ``t - (1 - 2 r) n >= r - (1 - 2 r) floor q``. Returns ``(status, n, iterations)``
+    in cvxpy's status words."""
+    import highspy
+
+    k = q.size
+    fl = np.floor(q)
+    r = q - fl
+    a = 1.0 - 2.0 * r
+    rows = [(np.ones(k), np.zeros(k), float(n), float(n)),  # sum n = N
+            (-np.ones(k), np.ones(k), -q, np.inf),          # t - n >= -q
+            (np.ones(k), np.ones(k), q, np.inf)]            # t + n >= q
+    if tight:
+        rows.append((-a, np.ones(k), r - a * fl, np.inf))
+    # column-wise: column j < k is n_j, column k + j is t_j; row 0 is the sum, row 1 + i*k + j
+    # the i-th family's row of fire j
+    idx, val, start = [], [], [0]
+    nfam = len(rows) - 1
+    for j in range(k):  # n_j
+        idx.append(0)
+        val.append(1.0)
+        for i in range(nfam):
+            idx.append(1 + i * k + j)
+            val.append(float(rows[1 + i][0][j]))
+        start.append(len(idx))
+    for j in range(k):  # t_j
+        for i in range(nfam):
+            idx.append(1 + i * k + j)
+            val.append(1.0)
+        start.append(len(idx))
+    lp = highspy.HighsLp()
+    lp.num_col_ = 2 * k
+    lp.num_row_ = 1 + nfam * k
+    lp.col_cost_ = np.r_[np.zeros(k), np.ones(k)]
+    lp.col_lower_ = np.r_[np.full(k, float(m)), np.full(k, -np.inf)]
+    lp.col_upper_ = np.full(2 * k, np.inf)
+    lp.row_lower_ = np.concatenate([[float(n)], *[np.broadcast_to(rw[2], k) for rw in rows[1:]]])
+    lp.row_upper_ = np.concatenate([[float(n)], *[np.broadcast_to(rw[3], k) for rw in rows[1:]]])
+    lp.a_matrix_.format_ = highspy.MatrixFormat.kColwise
+    lp.a_matrix_.start_ = np.asarray(start, np.int32)
+    lp.a_matrix_.index_ = np.asarray(idx, np.int32)
+    lp.a_matrix_.value_ = np.asarray(val, float)
+    lp.a_matrix_.num_col_ = 2 * k
+    lp.a_matrix_.num_row_ = 1 + nfam * k
+    lp.integrality_ = [highspy.HighsVarType.kInteger] * k + [highspy.HighsVarType.kContinuous] * k
+    h = highspy.Highs()
+    h.setOptionValue("output_flag", False)
+    h.setOptionValue("mip_rel_gap", 0.0)
+    h.setOptionValue("mip_abs_gap", 1e-9)
+    h.setOptionValue("threads", 1)
+    if time_limit is not None:
+        h.setOptionValue("time_limit", float(time_limit))
+    h.passModel(lp)
+    h.run()
+    ms = h.getModelStatus()
+    info = h.getInfo()
+    iters = int(max(getattr(info, "simplex_iteration_count", 0), 0))
+    S = highspy.HighsModelStatus
+    if ms == S.kOptimal:
+        return "optimal", np.asarray(h.getSolution().col_value[:k], float), iters
+    if ms == S.kInfeasible:
+        return "infeasible", None, iters
+    if ms == S.kUnboundedOrInfeasible:
+        return "infeasible_or_unbounded", None, iters
+    return h.modelStatusToString(ms).lower().replace(" ", "_"), None, iters
+
+
 def _mi_solver(solver: Any) -> str:
+    if isinstance(solver, str) and solver.upper() == "HIGHS":
+        return "HIGHS"  # posed to highspy directly (a core dependency): no cvxpy needed
     import cvxpy as cp
     from cvxpy.reductions.solvers.defines import INSTALLED_MI_SOLVERS
 
@@ -362,21 +435,21 @@ def milp(
     tight: bool = True,
     time_limit: float | None = None,
 ) -> Allocation:
-    """The allocation as an exact integer programme (cvxpy on HiGHS by default)::
+    """The allocation as an exact integer programme (HiGHS by default, else cvxpy)::
 
         minimise  sum_i |n_i - q_i|      q_i = N F_i / sum F   (Eq. 12 quotas)
         s.t.      sum_i n_i = N,  n_i >= min_per_fire,  n_i integer
 
     linearised with ``t_i >= +-(n_i - q_i)`` (HiGHS takes no MIQP); ``tight`` adds the valid
-    chord cut of :class:`_CountsMILP`. The problem is built once per fire count and
+    chord cut of :class:`_CountsMILP`. ``solver="HIGHS"`` poses it to highspy directly
+    (:func:`_highs_counts`: no cvxpy import, ~0.5 s less at start-up); any other
+    mixed-integer solver cvxpy knows gets the cvxpy problem, built once per fire count and
     re-solved with new parameters. ``iterations`` is the solver's simplex iteration count.
     An infeasible instance, a solver error or limit, or a returned point that is not an
     integral allocation summing to N is a result with ``success=False``, never an answer.
     ``tied`` is the instance's tie flag (as in :func:`proportional`): only then may the two
     differ, and always with equal ``objective``.
     """
-    import cvxpy as cp
-
     t0 = time.perf_counter()
     f = _control(control)
     n = _int(n_uavs, "n_uavs", 1)
@@ -393,11 +466,17 @@ def milp(
             options["time_limit"] = float(time_limit)
     elif time_limit is not None:
         options = {"scipy_options": {"time_limit": float(time_limit)}}
-    try:
-        status, val, stats = _counts_milp(f.size, bool(tight)).solve(q, n, m, name, options)
-    except cp.SolverError as e:
-        return _failure("milp", "solver_error", f"{name}: {e}".splitlines()[0], p, q, n, m, t0)
-    iters = int(getattr(stats, "num_iters", 0) or 0)
+    if name == "HIGHS":
+        status, val, iters = _highs_counts(q, n, m, bool(tight), time_limit)
+    else:
+        import cvxpy as cp
+
+        try:
+            status, val, stats = _counts_milp(f.size, bool(tight)).solve(q, n, m, name, options)
+        except cp.SolverError as e:
+            return _failure("milp", "solver_error", f"{name}: {e}".splitlines()[0], p, q, n, m,
+                            t0)
+        iters = int(getattr(stats, "num_iters", 0) or 0)
     if status in ("infeasible", "infeasible_inaccurate"):
         msg = (_infeasible_message(f.size, n, m) if n < m * f.size
                else f"infeasible: {name} found no allocation")

@@ -319,3 +319,27 @@ def test_fire_table_names_the_fire_whose_control_is_not_finite():
     s = replace(YAN, environment=Environment(t, YAN.workspace, 0.0), fires=YAN.fires[:1])
     with pytest.raises(FireError, match=r"fires\[0\] \(F1\): F_contrl = A_f x S_f is inf"):
         fire_table(s)
+
+
+@settings(max_examples=30, deadline=None)
+@given(f=controls, n=st.integers(1, 300), m=st.integers(0, 3), tight=st.booleans())
+def test_direct_highs_equals_the_cvxpy_programme(f, n, m, tight):
+    """HIGHS is posed to highspy directly; the cvxpy form (on SciPy's HiGHS) is the same
+    programme: the same status and optimum, and the same counts unless the instance ties."""
+    a, b = milp(f, n, m, tight=tight), milp(f, n, m, solver="SCIPY", tight=tight)
+    assert a.success == b.success and (a.status == b.status or not a.success)
+    if a.success:
+        assert a.objective == pytest.approx(b.objective, abs=1e-7)
+        assert a.tied or a.counts == b.counts
+
+
+def test_milp_on_highs_needs_no_cvxpy():
+    import subprocess
+    import sys
+
+    code = ("import sys; from swarm.allocation import milp; "
+            "a = milp([3.0, 1.0, 2.0], 7); "
+            "print(a.counts, 'cvxpy' in sys.modules)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True).stdout.strip()
+    assert out == "(4, 1, 2) False"
