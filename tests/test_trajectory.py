@@ -234,3 +234,69 @@ def test_mission_plans_with_the_tracking_margin(paper, mission_json):
     assert off.planning_clearance == paper.planner.clearance
     assert all(leg.trajectory is None for leg in off.legs)
     assert "duration" not in off.to_dict(samples=False)
+
+
+def _cvxpy_programme(K):
+    """The speed-profile programme as it was posed through cvxpy (DPP, before the direct
+    conic form): the independent reference for trajopt.timing._Programme."""
+    import cvxpy as cp
+    import scipy.sparse as sp
+
+    M = 2 * K + 1
+    b, a, c, B = cp.Variable(K + 1), cp.Variable(K + 1), cp.Variable(M), cp.Variable(M)
+    du = cp.Parameter(K, nonneg=True)
+    P1, P2 = cp.Parameter((M, 3)), cp.Parameter((M, 3))
+    ub, lb, amax = (cp.Parameter(M, nonneg=True) for _ in range(3))
+    b0, bK = cp.Parameter(nonneg=True), cp.Parameter(nonneg=True)
+    ev, od, ks = np.arange(K + 1) * 2, np.arange(K) * 2 + 1, np.arange(K)
+    Sb = sp.csr_matrix((np.ones(M), (np.r_[ev, od], np.r_[np.arange(K + 1), ks])), (M, K + 1))
+    Sa = sp.csr_matrix((np.r_[np.ones(K + 1), np.full(2 * K, 0.5)],
+                        (np.r_[ev, od, od], np.r_[np.arange(K + 1), ks, ks + 1])), (M, K + 1))
+    Od = sp.csr_matrix((np.ones(K), (od, ks)), shape=(M, K))
+    acc = (cp.multiply(P1, cp.reshape(Sa @ a, (M, 1), order="C"))
+           + cp.multiply(P2, cp.reshape(B, (M, 1), order="C")))
+    cons = [b[1:] == b[:-1] + cp.multiply(du, a[:-1] + a[1:]),
+            B == Sb @ b + Od @ cp.multiply(du, 0.75 * a[:-1] + 0.25 * a[1:]),
+            b[0] == b0, b[K] == bK, B <= ub, B >= lb, cp.norm(acc, 2, axis=1) <= amax,
+            cp.square(c) <= B, c >= 0]
+    half = cp.hstack([cp.multiply(0.5, du), cp.multiply(0.5, du)])
+    order = np.r_[np.arange(K) * 2, np.arange(K) * 2 + 1]
+    prob = cp.Problem(cp.Minimize(2.0 * (half @ cp.inv_pos(c[:-1] + c[1:])[order])), cons)
+    return prob, dict(du=du, P1=P1, P2=P2, ub=ub, lb=lb, amax=amax, b0=b0, bK=bK), b, a
+
+
+@pytest.mark.parametrize("seed", range(3))
+@pytest.mark.parametrize("fixed_wing", [False, True])
+def test_conic_programme_equals_the_cvxpy_one(seed, fixed_wing):
+    """The programme posed to Clarabel directly has the cvxpy formulation's optimum: the
+    same travel time (to 1e-4; Clarabel stops at a 1e-6 gap) and b(s) within 2e-3 (the
+    optimum is flat in a few directions: a = b'/2 there differs more, at the same time)."""
+    pytest.importorskip("cvxpy")
+    from trajopt.timing import CLARABEL_OPTIONS, _programme
+
+    rng = np.random.default_rng(seed)
+    K = 24
+    M = 2 * K + 1
+    u = np.linspace(0, 1, M)
+    P1 = np.c_[np.ones(M), 0.3 * np.sin(6 * u + seed), 0.1 * np.cos(4 * u)]
+    P2 = np.c_[np.zeros(M), 1.8 * np.cos(6 * u + seed), -0.4 * np.sin(4 * u)]
+    du = np.diff(np.sort(np.r_[0, rng.uniform(0, 1, K - 1), 1]))
+    ub = rng.uniform(0.6, 1.0, M)
+    lb = np.full(M, 0.3) if fixed_wing else np.zeros(M)
+    b0 = bK = 0.5 if fixed_wing else 0.0
+    amax = rng.uniform(2.0, 4.0, M)
+    status, bn, an, iters, _ = _programme(K).solve(du, P1, P2, ub, lb, amax, b0, bK)
+    prob, prm, b, a = _cvxpy_programme(K)
+    for key, val in dict(du=du, P1=P1, P2=P2, ub=ub, lb=lb, amax=amax, b0=b0, bK=bK).items():
+        prm[key].value = val
+    prob.solve(solver="CLARABEL", **CLARABEL_OPTIONS)
+    assert status == prob.status == "optimal" and iters > 0
+    a_ref = a.value
+    np.testing.assert_allclose(bn, b.value, atol=2e-3)  # b is flat near the optimum
+
+    def travel_time(bn, an):
+        mid = bn[:-1] + du * (0.75 * an[:-1] + 0.25 * an[1:])
+        pts = np.sqrt(np.maximum(np.c_[bn[:-1], mid, bn[1:]], 1e-12))
+        return float((du * (1 / (pts[:, 0] + pts[:, 1]) + 1 / (pts[:, 1] + pts[:, 2]))).sum())
+
+    assert travel_time(bn, an) == pytest.approx(travel_time(b.value, a_ref), rel=1e-4)

@@ -24,8 +24,9 @@ b_{k+1})`` (second-order cones for ``c_k <= sqrt b_k`` and ``d_k >= 1 / (c_k + c
 A continuous ``a`` makes ``s(t)`` C^2 and so the trajectory C^2 in position, unlike the
 piecewise-constant ``a`` of the classical discretisation.
 
-The problem is built once per ``K`` as a DPP-parametrised cvxpy problem (the path enters
-only as parameters) and solved by Clarabel; ``experiments/bench_trajectory.py`` measures it
+The problem is posed to Clarabel directly in its conic form (:class:`_Programme`: the
+sparsity built once per ``K``, the path entering only as values; no cvxpy import or
+canonicalisation per solve); ``experiments/bench_trajectory.py`` measures it
 against toppra (Pham & Pham, IEEE T-RO 34(3), 2018) on the same path.
 
 Boundary conditions: a multirotor starts and ends at rest (``b = 0``; the acceleration may
@@ -39,7 +40,6 @@ from __future__ import annotations
 import logging
 import math
 import time
-import warnings
 from dataclasses import dataclass
 from functools import lru_cache
 from typing import Any
@@ -125,57 +125,182 @@ def path_spline(samples: ArrayLike, scale: float = 1.0):
     return spl, float(s[-1])
 
 
-@lru_cache(maxsize=16)
-def _programme(K: int):
-    """The DPP-parametrised cvxpy problem with ``K`` spans (built once per K)."""
-    import cvxpy as cp
-    import scipy.sparse as sp
+class _Programme:
+    """The programme with ``K`` spans in Clarabel's conic form ``min q'x  s.t.  A x + s = h,
+    s in Z x R+ x SOC...``, its sparsity fixed per ``K`` (built once; only values change).
 
-    M = 2 * K + 1  # collocation points: nodes 0..K and the K midpoints (interleaved)
-    b = cp.Variable(K + 1)
-    a = cp.Variable(K + 1)
-    c = cp.Variable(M)     # c <= sqrt(b) at the points
-    du = cp.Parameter(K, nonneg=True, name="du")  # span lengths in u (sum 1)
-    P1 = cp.Parameter((M, 3), name="P1")      # dP/du (normalised) at the points
-    P2 = cp.Parameter((M, 3), name="P2")      # d2P/du2 (normalised)
-    ub = cp.Parameter(M, nonneg=True, name="ub")
-    lb = cp.Parameter(M, nonneg=True, name="lb")
-    amax = cp.Parameter(M, nonneg=True, name="amax")
-    b0 = cp.Parameter(nonneg=True, name="b0")
-    bK = cp.Parameter(nonneg=True, name="bK")
-    # values at the collocation points as linear maps of the node values:
-    # node 2k: b_k, a_k; midpoint 2k+1: b_k + du_k (3 a_k + a_{k+1}) / 4, (a_k + a_{k+1}) / 2
-    ev, od = np.arange(K + 1) * 2, np.arange(K) * 2 + 1
-    ks = np.arange(K)
-    Sb = sp.csr_matrix((np.ones(2 * K + 1), (np.concatenate([ev, od]),
-                                             np.concatenate([np.arange(K + 1), ks]))),
-                       shape=(M, K + 1))
-    Sa = sp.csr_matrix((np.concatenate([np.ones(K + 1), np.full(2 * K, 0.5)]),
-                        (np.concatenate([ev, od, od]),
-                         np.concatenate([np.arange(K + 1), ks, ks + 1]))), shape=(M, K + 1))
-    Od = sp.csr_matrix((np.ones(K), (od, ks)), shape=(M, K))  # spans -> midpoint rows
-    mid_a = cp.multiply(du, 0.75 * a[:-1] + 0.25 * a[1:])
-    B = cp.Variable(M)     # b at the points (a variable, so that P2 * B stays DPP)
-    A = Sa @ a             # a at the points
-    acc = cp.multiply(P1, cp.reshape(A, (M, 1), order="C")) + \
-        cp.multiply(P2, cp.reshape(B, (M, 1), order="C"))
-    cons = [
-        b[1:] == b[:-1] + cp.multiply(du, a[:-1] + a[1:]),
-        B == Sb @ b + Od @ mid_a,
-        b[0] == b0, b[K] == bK,
-        B <= ub, B >= lb,
-        cp.norm(acc, 2, axis=1) <= amax,
-        cp.square(c) <= B, c >= 0,
-    ]
-    # time: Verscheure's 2 h / (sqrt b_j + sqrt b_{j+1}) over the 2K half-spans
-    half = cp.hstack([cp.multiply(0.5, du), cp.multiply(0.5, du)])
-    order = np.r_[np.arange(K) * 2, np.arange(K) * 2 + 1]  # half-span j of span k
-    inv = cp.inv_pos(c[:-1] + c[1:])
-    obj = cp.Minimize(2.0 * (half @ inv[order]))
-    prob = cp.Problem(obj, cons)
-    assert prob.is_dpp()
-    params = dict(du=du, P1=P1, P2=P2, ub=ub, lb=lb, amax=amax, b0=b0, bK=bK)
-    return prob, params, (a, b)
+    Variables ``x = [b (K+1), a (K+1), c (M), B (M), d (2K)]`` with ``M = 2K + 1``
+    collocation points (nodes 2k, midpoints 2k+1), ``B`` = b at the points and ``d_j >=
+    1 / (c_j + c_{j+1})`` the time of half-span j (Verscheure's discretisation, module
+    docstring). Rows, in cone order:
+
+    - zero: ``b_{k+1} - b_k - du_k (a_k + a_{k+1})``; ``B_2k - b_k``; ``B_{2k+1} - b_k - du_k
+      (3 a_k + a_{k+1}) / 4``; ``b_0 - b0``; ``b_K - bK``;
+    - non-negative: ``ub - B``, ``B - lb``, ``c``;
+    - second-order, per point: ``||P1 A + P2 B|| <= amax`` (``A`` = a at the point),
+      ``||(2 c, B - 1)|| <= B + 1`` (``c^2 <= B``); per half-span ``||(2, d - y)|| <= d + y``
+      with ``y = c_j + c_{j+1}`` (``d y >= 1``);
+
+    and ``q`` puts ``du_k`` on ``d_2k`` and ``d_{2k+1}`` (``T = sum 2 du/2 / (sqrt b + sqrt
+    b')``). Posed directly, without cvxpy's canonicalisation on every solve.
+    """
+
+    def __init__(self, K: int) -> None:
+        self.K = K
+        M = self.M = 2 * K + 1
+        k = np.arange(K)
+        m = np.arange(M)
+        ib, ia = np.arange(K + 1), K + 1 + np.arange(K + 1)
+        ic, iB = 2 * (K + 1) + m, 2 * (K + 1) + M + m
+        idd = 2 * (K + 1) + 2 * M + np.arange(2 * K)
+        self.n = int(idd[-1] + 1)
+        self.ib, self.ia = ib, ia
+        r, c, tag = [], [], []  # COO rows, columns and what each value is (see values())
+        row = 0
+
+        def put(rows, cols, what):
+            r.append(np.broadcast_to(rows, np.shape(cols)).ravel())
+            c.append(np.asarray(cols).ravel())
+            tag.append(np.broadcast_to(what, np.shape(cols)).ravel())
+
+        ONE, MONE, MDU, MDU34, MDU14 = 0, 1, 3, 4, 5
+        # zero cone: continuity of b, B at the points, the boundary values
+        put(row + k, ib[k + 1], ONE)
+        put(row + k, ib[k], MONE)
+        put(row + k, ia[k], MDU)
+        put(row + k, ia[k + 1], MDU)
+        row += K
+        ev, od = 2 * np.arange(K + 1), 2 * k + 1
+        put(row + ev, iB[ev], ONE)
+        put(row + ev, ib, MONE)
+        put(row + od, iB[od], ONE)
+        put(row + od, ib[k], MONE)
+        put(row + od, ia[k], MDU34)
+        put(row + od, ia[k + 1], MDU14)
+        row += M
+        put(row, ib[0], ONE)
+        put(row + 1, ib[K], ONE)
+        row += 2
+        self.n_zero = row
+        # non-negative: ub - B, B - lb, c
+        put(row + m, iB, ONE)
+        put(row + M + m, iB, MONE)
+        put(row + 2 * M + m, ic, MONE)
+        row += 3 * M
+        self.n_nonneg = row - self.n_zero
+        # SOC (4) per point: (amax, P1 A + P2 B); A_2k = a_k, A_2k+1 = (a_k + a_k+1) / 2
+        self.r_acc = row + 4 * m  # the amax rows
+        P1, P2, HALF1 = 6, 7, 8
+        for j in range(3):
+            rr = row + 4 * m + 1 + j
+            put(rr[ev], ia, P1 + 10 * j)                  # -P1_j a_k at nodes
+            put(rr[od], ia[k], HALF1 + 10 * j)            # -P1_j a_k / 2 at midpoints
+            put(rr[od], ia[k + 1], HALF1 + 10 * j)
+            put(rr, iB, P2 + 10 * j)                      # -P2_j B
+        row += 4 * M
+        # SOC (3) per point: (B + 1, B - 1, 2 c)
+        self.r_sq = row + 3 * m
+        put(row + 3 * m, iB, MONE)
+        put(row + 3 * m + 1, iB, MONE)
+        put(row + 3 * m + 2, ic, 9)  # -2
+        row += 3 * M
+        # SOC (3) per half-span: (d + y, d - y, 2), y = c_j + c_j+1
+        h = np.arange(2 * K)
+        self.r_inv = row + 3 * h
+        put(row + 3 * h, idd, MONE)
+        put(row + 3 * h, ic[h], MONE)
+        put(row + 3 * h, ic[h + 1], MONE)
+        put(row + 3 * h + 1, idd, MONE)
+        put(row + 3 * h + 1, ic[h], ONE)
+        put(row + 3 * h + 1, ic[h + 1], ONE)
+        row += 6 * K
+        self.m_rows = row
+        self.rows = np.concatenate(r)
+        self.cols = np.concatenate(c)
+        self.tag = np.concatenate(tag)
+        # the entries' positions after the COO -> CSC sort (the pattern is fixed per K)
+        order = np.lexsort((self.rows, self.cols))
+        self.order = order
+        self.indices = self.rows[order].astype(np.int64)
+        self.indptr = np.searchsorted(self.cols[order], np.arange(self.n + 1)).astype(np.int64)
+        self.cones = None
+
+    def matrix(self, du: Array, P1: Array, P2: Array):
+        """``A`` (CSC) for span lengths ``du (K,)`` and derivatives ``P1, P2 (M, 3)``."""
+        import scipy.sparse as sp
+
+        K = self.K
+        k = np.arange(K)
+        v = np.empty(self.tag.size)
+        t = self.tag
+        v[t == 0] = 1.0
+        v[t == 1] = -1.0
+        v[t == 9] = -2.0
+        # MDU entries: the b-continuity rows (row k, two per row, a_k then a_k+1)
+        v[t == 3] = -np.concatenate([du, du])
+        v[t == 4] = -0.75 * du
+        v[t == 5] = -0.25 * du
+        ev, od = 2 * np.arange(K + 1), 2 * k + 1
+        for j in range(3):
+            v[t == 6 + 10 * j] = -P1[ev, j]
+            v[t == 8 + 10 * j] = -0.5 * np.concatenate([P1[od, j], P1[od, j]])
+            v[t == 7 + 10 * j] = -P2[:, j]
+        return sp.csc_matrix((v[self.order], self.indices, self.indptr),
+                             shape=(self.m_rows, self.n))
+
+    def solve(self, du: Array, P1: Array, P2: Array, ub: Array, lb: Array, amax: Array,
+              b0: float, bK: float) -> tuple[str, Array | None, Array | None, int, float]:
+        """One solve: ``(status, b, a, iterations, solve_time_s)`` in cvxpy's status words
+        (``optimal``, ``optimal_inaccurate``, ``infeasible``, ..., ``solver_error``)."""
+        import clarabel
+        import scipy.sparse as sp
+
+        K, M = self.K, self.M
+        if self.cones is None:
+            self.cones = ([clarabel.ZeroConeT(self.n_zero), clarabel.NonnegativeConeT(3 * M)]
+                          + [clarabel.SecondOrderConeT(4)] * M
+                          + [clarabel.SecondOrderConeT(3)] * (M + 2 * K))
+        h = np.zeros(self.m_rows)
+        h[K + M] = b0
+        h[K + M + 1] = bK
+        z = self.n_zero
+        h[z:z + M] = ub
+        h[z + M:z + 2 * M] = -lb
+        h[self.r_acc] = amax
+        h[self.r_sq] = 1.0
+        h[self.r_sq + 1] = -1.0
+        h[self.r_inv + 2] = 2.0
+        q = np.zeros(self.n)
+        d0 = 2 * (K + 1) + 2 * M
+        q[d0:d0 + 2 * K:2] = du
+        q[d0 + 1:d0 + 2 * K:2] = du
+        st = clarabel.DefaultSettings()
+        st.verbose = False
+        for key, val in CLARABEL_OPTIONS.items():
+            setattr(st, key, val)
+        solver = clarabel.DefaultSolver(sp.csc_matrix((self.n, self.n)), q,
+                                        self.matrix(du, P1, P2), h, self.cones, st)
+        sol = solver.solve()
+        status = _CLARABEL_STATUS.get(str(sol.status), "solver_error")
+        x = np.asarray(sol.x, float)
+        b = x[self.ib] if status in ("optimal", "optimal_inaccurate") else None
+        a = x[self.ia] if b is not None else None
+        return status, b, a, int(sol.iterations), float(sol.solve_time)
+
+
+#: Clarabel's statuses in cvxpy's words (as cvxpy's Clarabel interface maps them).
+_CLARABEL_STATUS = {
+    "Solved": "optimal", "AlmostSolved": "optimal_inaccurate",
+    "PrimalInfeasible": "infeasible", "AlmostPrimalInfeasible": "infeasible_inaccurate",
+    "DualInfeasible": "unbounded", "AlmostDualInfeasible": "unbounded_inaccurate",
+    "MaxIterations": "user_limit", "MaxTime": "user_limit",
+}
+
+
+@lru_cache(maxsize=16)
+def _programme(K: int) -> _Programme:
+    """The programme with ``K`` spans (its sparsity built once per K)."""
+    return _Programme(K)
 
 
 def _ub(P1: Array, vmax: float, climb: float, descent: float) -> Array:
@@ -312,7 +437,7 @@ def _solve(spl: Any, L: float, un: Array, veh: Vehicle, vcap: float, f: float,
     """One solve of the programme on nodes ``un``: ``(b, a, status, message, (iters, s))``.
     ``tight`` (2K + 1,) scales the limits at each point (repairs), default 1."""
     K = len(un) - 1
-    prob, prm, (a_var, b_var) = _programme(K)
+    prog = _programme(K)
     u = np.empty(2 * K + 1)
     u[0::2] = un
     u[1::2] = 0.5 * (un[:-1] + un[1:])
@@ -329,30 +454,23 @@ def _solve(spl: Any, L: float, un: Array, veh: Vehicle, vcap: float, f: float,
     else:
         lb = np.zeros_like(ub)
         b0 = bK = 0.0
-    prm["du"].value = np.diff(un)
-    prm["P1"].value = P1
-    prm["P2"].value = P2
-    prm["ub"].value = ub
-    prm["lb"].value = lb
+    ub_prog = ub
     g = np.ones(2 * K + 1) if tight is None else np.asarray(tight, float)
     ub = np.maximum(ub * g * g, lb)
-    prm["amax"].value = g * (f * veh.max_accel * L / vcap**2)
-    prm["b0"].value = min(b0, ub[0])
-    prm["bK"].value = min(bK, ub[-1])
+    amax = g * (f * veh.max_accel * L / vcap**2)
+    b0, bK = min(b0, ub[0]), min(bK, ub[-1])
     status, message, stats = "optimal", "minimum-time profile found", (0, 0.0)
+    bn = an = None
     try:
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")  # "solution may be inaccurate": in the status
-            prob.solve(solver="CLARABEL", warm_start=False, **CLARABEL_OPTIONS)
-        status = str(prob.status)
-        st = prob.solver_stats
-        stats = (int(st.num_iters or 0), float(st.solve_time or 0.0))
-    except Exception as e:  # cvxpy.SolverError and friends: data in the result
+        status, bn, an, it, st = prog.solve(np.diff(un), P1, P2, ub_prog, lb, amax, b0, bK)
+        stats = (it, st)
+        if status == "solver_error":
+            message = "Clarabel stopped on a numerical error"
+    except Exception as e:  # a solver failure is data in the result
         status, message = "solver_error", f"{type(e).__name__}: {e}".splitlines()[0]
-    if status in ("optimal", "optimal_inaccurate") and b_var.value is not None:
-        bn = np.maximum(np.asarray(b_var.value, float), 0.0)
-        an = np.asarray(a_var.value, float)
-        bn[0], bn[-1] = prm["b0"].value, prm["bK"].value
+    if status in ("optimal", "optimal_inaccurate") and bn is not None:
+        bn = np.maximum(bn, 0.0)
+        bn[0], bn[-1] = b0, bK
         if status != "optimal":
             message = "solved to reduced accuracy"
     else:
