@@ -104,3 +104,45 @@ def test_settled_at():
     assert settled_at([5, 4, 3, 3, 3]) == 3
     assert settled_at([5, 5, 5]) == 1
     assert settled_at([9, 8, 7, 6]) == 4
+
+
+@pytest.mark.parametrize("name", sorted(PRESETS))
+def test_compiled_engine_gives_the_numpy_engines_bits(name):
+    """The compiled swarm step is Eqs. 2-3 in numpy's order of operations, on the same
+    random stream: every position, best and history entry is bit-identical."""
+    pytest.importorskip("numba")
+    lo, hi = -5.12 * np.ones(6), 5.12 * np.ones(6)
+    x0 = np.full((2, 6), 0.5)
+    runs = [minimize(rastrigin, lo, hi, name, seed=4, x0=x0, engine=e) for e in ("numba", "numpy")]
+    for key in ("x", "history", "pbest", "pbest_f"):
+        np.testing.assert_array_equal(getattr(runs[0], key), getattr(runs[1], key))
+    assert runs[0].fun == runs[1].fun and runs[0].nfev == runs[1].nfev
+    # ask/tell with the compiled engine, one draw per iteration, lands on the same bits
+    pso = PSO(lo, hi, PRESETS[name], seed=4, x0=x0, engine="numba")
+    for _ in range(PRESETS[name].iterations):
+        pso.tell(rastrigin(pso.ask()))
+    np.testing.assert_array_equal(pso.result().x, runs[1].x)
+
+
+def test_compiled_objective_fast_path_and_the_generator_state():
+    """minimize() calls an objective's compiled ``kernel`` when it has one; the result and
+    the generator's state afterwards are those of the plain numpy loop."""
+    pytest.importorskip("numba")
+    import swarm
+    from trajopt import LegObjective
+
+    sc = swarm.load_scenario("yan2024")
+    (_, a), (_, b) = sc.waypoints_sequence()[:2]
+    obj = LegObjective(sc.environment, a, b, engine="numba")
+    lo, hi = obj.bounds()
+    g1, g2 = np.random.default_rng(9), np.random.default_rng(9)
+    fast = minimize(obj, lo, hi, "paper", seed=g1, engine="numba")
+    plain = minimize(lambda x: obj(x), lo, hi, "paper", seed=g2, engine="numpy")
+    np.testing.assert_array_equal(fast.x, plain.x)
+    np.testing.assert_array_equal(fast.history, plain.history)
+    assert g1.random() == g2.random()
+
+
+def test_engine_is_validated():
+    with pytest.raises(ValueError, match="pso.engine"):
+        minimize(sphere, -np.ones(2), np.ones(2), engine="fortran")
