@@ -76,23 +76,20 @@ def _parts(W, bt, off, hinv, hoff, hh, gtop, g0x, g0y, gsx, gsy, base, c, ramp, 
         count[p] = 0.0
     for s in range(n_s):
         # Eqs. 8-10: the sample of every path at parameter s
+        b = bt[0, s]
+        ox = off[0, s]
+        oy = off[1, s]
+        oz = off[2, s]
         for p in range(n_p):
-            x[p] = 0.0
-            y[p] = 0.0
-            z[p] = 0.0
-        for k in range(n_w):
+            x[p] = ox + b * W[0, p]
+            y[p] = oy + b * W[1, p]
+            z[p] = oz + b * W[2, p]
+        for k in range(1, n_w):
             b = bt[k, s]
             for p in range(n_p):
                 x[p] += b * W[3 * k, p]
                 y[p] += b * W[3 * k + 1, p]
                 z[p] += b * W[3 * k + 2, p]
-        ox = off[0, s]
-        oy = off[1, s]
-        oz = off[2, s]
-        for p in range(n_p):
-            x[p] += ox
-            y[p] += oy
-            z[p] += oz
         # Eq. 4: polyline length
         if s > 0:
             for p in range(n_p):
@@ -100,6 +97,14 @@ def _parts(W, bt, off, hinv, hoff, hh, gtop, g0x, g0y, gsx, gsy, base, c, ramp, 
                 dy = y[p] - py[p]
                 dz = z[p] - pz[p]
                 length[p] += np.sqrt(dx * dx + dy * dy + dz * dz)
+                px[p] = x[p]
+                py[p] = y[p]
+                pz[p] = z[p]
+        else:
+            for p in range(n_p):
+                px[p] = x[p]
+                py[p] = y[p]
+                pz[p] = z[p]
         # the upper bound on the terrain (module docstring): its cell's ceiling, no exp
         for p in range(n_p):
             terr[p] = 0.0
@@ -155,10 +160,6 @@ def _parts(W, bt, off, hinv, hoff, hh, gtop, g0x, g0y, gsx, gsy, base, c, ramp, 
             below += max(z[p] - hz, 0.0)
             depth[p] += below
             count[p] += 1.0 if below > tol else 0.0
-        for p in range(n_p):
-            px[p] = x[p]
-            py[p] = y[p]
-            pz[p] = z[p]
 
 
 def _fitness(X, W, bt, off, hinv, hoff, hh, gtop, g0x, g0y, gsx, gsy, base, c, ramp, sx, sy, ex,
