@@ -8,10 +8,12 @@ Sections (``table`` first: issue 12's table, ours against pyswarms and OMPL, wit
 targets and a verdict per row; the others give the details):
   table    every figure of issue 12's table measured in this run, and the correctness rows
            (zero false-feasible paths, same seed bit-identical, paper-leg lengths);
-  pso      one PSO leg with the ``paper`` preset (target: median <= 6 ms) and, when the
-           ``bench`` extra is installed, pyswarms ``GlobalBestPSO`` on the identical
-           objective and settings (``bh_strategy="nearest"``, the same velocity clamp):
-           time ratio and median lengths (target: pyswarms >= 3x slower at equal or better length).
+  pso      one PSO leg with the ``paper`` preset (target: median <= 6 ms), side by side
+           per seed: ours as the mission runs it (compiled swarm step + fused leg kernel),
+           ours on the numpy engine, and, when the ``bench`` extra is installed, pyswarms
+           ``GlobalBestPSO`` handed the same objective object with the same settings
+           (``bh_strategy="nearest"``, the same velocity clamp): time ratio and median
+           lengths (target: pyswarms >= 3x slower at equal or better length).
   mission  ``fireswarm mission`` on ``yan2024`` as a user runs it: a fresh process,
            imports, planning and figures.
   refine   the refiners (experiments/bench_refine.py): NLP and SCP time per leg, gaps.
@@ -59,6 +61,9 @@ def _leg_length(env, obj: LegObjective, x: np.ndarray) -> float:
 
 
 def bench_pso(repeats: int, report=print) -> dict:
+    """One PSO leg, side by side per seed: ours as the mission runs it (the compiled swarm
+    step calling the fused leg kernel), ours on the numpy engine (array expressions, the
+    objective in numpy), and pyswarms handed our objective object itself."""
     sc = swarm.load_scenario("yan2024")
     env = sc.environment
     seq = sc.waypoints_sequence()
@@ -66,24 +71,36 @@ def bench_pso(repeats: int, report=print) -> dict:
     legs = [(f"{a}->{b}", pa, pb) for (a, pa), (b, pb) in zip(seq[:-1], seq[1:])]
     have_pyswarms = importlib.util.find_spec("pyswarms") is not None
     rows = []
-    ours_all, theirs_all = [], []
+    ours_all, numpy_all, theirs_all, exact = [], [], [], []
+    cpu: dict[str, list[float]] = {"ours": [], "numpy": [], "pyswarms": []}
     for name, pa, pb in legs:
         obj = LegObjective(env, pa, pb, 3, 100)
+        ref = LegObjective(env, pa, pb, 3, 100, engine="numpy")
         lo, hi = obj.bounds()
-        obj(np.tile(lo, (prm.particles, 1)))  # allocate the work buffers once
-        t_ours, l_ours, t_ps, l_ps = [], [], [], []
+        for o in (obj, ref):  # work buffers, kernels loaded, outside the clock
+            minimize(o, lo, hi, preset(prm, iterations=1), seed=0)
+        t_ours, l_ours, t_np, t_ps, l_ps = [], [], [], [], []
         for k in range(repeats):
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), time.process_time()
             r = minimize(obj, lo, hi, prm, seed=k)
             t_ours.append(time.perf_counter() - t0)
+            cpu["ours"].append(time.process_time() - c0)
             l_ours.append(_leg_length(env, obj, r.x))
+            t0, c0 = time.perf_counter(), time.process_time()
+            minimize(ref, lo, hi, prm, seed=k, engine="numpy")
+            t_np.append(time.perf_counter() - t0)
+            cpu["numpy"].append(time.process_time() - c0)
             if have_pyswarms:
+                c0 = time.process_time()
                 t, x = _pyswarms_run(obj, lo, hi, prm, seed=k)
+                cpu["pyswarms"].append(time.process_time() - c0)
                 t_ps.append(t)
                 l_ps.append(_leg_length(env, obj, x))
+        exact.append(_exact_share(obj, lo, hi, prm))
         ours_all += t_ours
+        numpy_all += t_np
         theirs_all += t_ps
-        row = {"leg": name, "ours_ms": _median_ms(t_ours),
+        row = {"leg": name, "ours_ms": _median_ms(t_ours), "numpy_ms": _median_ms(t_np),
                "ours_length": float(np.nanmedian(l_ours)),
                "ours_clear": int(np.isfinite(l_ours).sum())}
         if have_pyswarms:
@@ -91,46 +108,73 @@ def bench_pso(repeats: int, report=print) -> dict:
                        pyswarms_clear=int(np.isfinite(l_ps).sum()))
         rows.append(row)
     report(f"\n== PSO leg, 'paper' preset (M=50, k=100, w=1.2, c1=c2=2, vmax=10% span), "
-           f"{repeats} seeds per leg ==")
-    head = f"{'leg':<10}{'ours ms':>9}{'length':>9}{'clear':>7}"
+           f"{repeats} seeds per leg, side by side ==")
+    head = f"{'leg':<10}{'ours ms':>9}{'numpy eng.':>11}{'length':>9}{'clear':>7}"
     if have_pyswarms:
-        head += f"{'pyswarms ms':>13}{'length':>9}{'clear':>7}{'speed-up':>10}"
+        head += f"{'pyswarms ms':>13}{'length':>9}{'clear':>7}{'ratio':>8}"
     report(head)
     for r in rows:
-        line = (f"{r['leg']:<10}{r['ours_ms']:>9.1f}{r['ours_length']:>9.2f}"
-                f"{r['ours_clear']:>5}/{repeats}")
+        line = (f"{r['leg']:<10}{r['ours_ms']:>9.1f}{r['numpy_ms']:>11.1f}"
+                f"{r['ours_length']:>9.2f}{r['ours_clear']:>5}/{repeats}")
         if have_pyswarms:
             line += (f"{r['pyswarms_ms']:>13.1f}{r['pyswarms_length']:>9.2f}"
                      f"{r['pyswarms_clear']:>5}/{repeats}"
-                     f"{r['pyswarms_ms'] / r['ours_ms']:>9.1f}x")
+                     f"{r['pyswarms_ms'] / r['ours_ms']:>7.1f}x")
         report(line)
-    out = {"legs": rows, "ours_median_ms": _median_ms(ours_all)}
-    # the swarm's own bookkeeping, with a trivial objective: what the two codes differ in
+    out = {"legs": rows, "ours_median_ms": _median_ms(ours_all),
+           "numpy_median_ms": _median_ms(numpy_all), "exact_share": float(np.mean(exact)),
+           "cpu_median_ms": {k: _median_ms(v) for k, v in cpu.items() if v}}
+    # the swarm's own bookkeeping, with a trivial objective: what the codes differ in
     cheap = lambda x: (x * x).sum(axis=1)  # noqa: E731
     lo, hi = np.zeros(9), np.full(9, 100.0)
-    t_own = []
+    t_own, t_own_np, t_theirs = [], [], []
     for k in range(repeats):
-        t0 = time.perf_counter()
-        minimize(cheap, lo, hi, prm, seed=k)
-        t_own.append(time.perf_counter() - t0)
+        for eng, ts in (("auto", t_own), ("numpy", t_own_np)):
+            t0 = time.perf_counter()
+            minimize(cheap, lo, hi, prm, seed=k, engine=eng)
+            ts.append(time.perf_counter() - t0)
+        if have_pyswarms:
+            t_theirs.append(_pyswarms_run(cheap, lo, hi, prm, k)[0])
     out["ours_overhead_ms"] = _median_ms(t_own)
+    out["numpy_overhead_ms"] = _median_ms(t_own_np)
+    report(f"median over all legs: ours {out['ours_median_ms']:.1f} ms (target <= 6 ms); "
+           f"numpy engine {out['numpy_median_ms']:.1f} ms "
+           f"({out['numpy_median_ms'] / out['ours_median_ms']:.1f}x ours)")
+    report("CPU time medians (process_time): " + ", ".join(
+        f"{k} {v:.1f} ms" for k, v in out["cpu_median_ms"].items()))
+    report(f"exponentials evaluated at {100 * out['exact_share']:.1f} % of the samples the "
+           "swarm visits (the rest are above the terrain's ceiling grid)")
     if have_pyswarms:
-        out["pyswarms_overhead_ms"] = _median_ms(
-            [_pyswarms_run(cheap, lo, hi, prm, k)[0] for k in range(repeats)])
-    report(f"median over all legs: ours {out['ours_median_ms']:.1f} ms (target <= 6 ms)")
-    if have_pyswarms:
+        out["pyswarms_overhead_ms"] = _median_ms(t_theirs)
         out["pyswarms_median_ms"] = _median_ms(theirs_all)
         out["speedup"] = out["pyswarms_median_ms"] / out["ours_median_ms"]
-        report(f"                      pyswarms {out['pyswarms_median_ms']:.1f} ms -> "
-               f"{out['speedup']:.1f}x faster (target >= 3x)")
-        report(f"swarm bookkeeping alone (trivial objective): ours {out['ours_overhead_ms']:.1f} "
-               f"ms, pyswarms {out['pyswarms_overhead_ms']:.1f} ms -> "
-               f"{out['pyswarms_overhead_ms'] / out['ours_overhead_ms']:.1f}x; the shared "
-               f"objective is {100 * (1 - out['ours_overhead_ms'] / out['ours_median_ms']):.0f}%"
-               " of our leg time, which bounds the ratio on the identical objective")
+        report(f"pyswarms on the identical objective: {out['pyswarms_median_ms']:.1f} ms -> "
+               f"ours {out['speedup']:.1f}x faster (target >= 3x)")
+        report(f"swarm bookkeeping alone (trivial objective): ours {out['ours_overhead_ms']:.2f}"
+               f" ms compiled, {out['numpy_overhead_ms']:.2f} ms numpy; pyswarms "
+               f"{out['pyswarms_overhead_ms']:.2f} ms. With an objective of c ms per run the "
+               f"ratio is ({out['pyswarms_overhead_ms']:.1f} + c') / "
+               f"({out['ours_overhead_ms']:.1f} + c), c' >= c the objective behind a Python call")
     else:
         report("pyswarms not installed (pip install -e '.[bench]'): no side-by-side baseline")
     return out
+
+
+def _exact_share(obj, lo, hi, prm) -> float:
+    """The share of the samples of one run's populations below the kernel's terrain ceiling
+    (where the fused kernel evaluates Eq. 1's exponentials)."""
+    from trajopt.objective_kernel import GRID, _ceiling
+
+    pops = []
+    minimize(lambda x: (pops.append(x.copy()), obj(x))[1], lo, hi, prm, seed=0,
+             engine="numpy")
+    pts = obj.samples(np.concatenate(pops)).reshape(-1, 3)
+    top, x0, y0, sx, sy = _ceiling(obj.env.terrain, obj.env.workspace)
+    gx, gy = (pts[:, 0] - x0) * sx, (pts[:, 1] - y0) * sy
+    inside = (gx >= 0) & (gx < GRID) & (gy >= 0) & (gy < GRID)
+    t = top[np.clip(gx, 0, GRID - 0.5).astype(int) * GRID + np.clip(gy, 0, GRID - 0.5).astype(int)]
+    c = obj.env.clearance * (1.0 + obj.safety)
+    return float(np.mean(~inside | (pts[:, 2] - c <= t)))
 
 
 def _pyswarms_run(obj, lo, hi, prm, seed: int) -> tuple[float, np.ndarray]:
@@ -382,16 +426,18 @@ def bench_table(repeats: int, report=print, scenarios: int = 3, ompl_legs: int =
                  _verdict(false_ok == 0)))
     # 4. PSO and pyswarms
     pso = bench_pso(max(3, repeats), report=lambda *_: None)
-    rows.append(("PSO leg, paper preset", f"{pso['ours_median_ms']:.1f} ms", "22-26 ms",
-                 "<= 6 ms", _verdict(pso["ours_median_ms"] <= 6.0, "swarm bookkeeping "
-                 f"{pso['ours_overhead_ms']:.1f} ms of numpy per run on this machine")))
+    rows.append(("PSO leg, paper preset", f"{pso['ours_median_ms']:.1f} ms",
+                 f"22-26 ms (numpy engine now {pso['numpy_median_ms']:.1f} ms)", "<= 6 ms",
+                 _verdict(pso["ours_median_ms"] <= 6.0, "the fused objective: scalar "
+                 f"exponentials at {100 * pso['exact_share']:.0f} % of the samples")))
     if "speedup" in pso:
         rows.append(("pyswarms GlobalBestPSO, identical objective",
                      f"{pso['speedup']:.2f}x slower ({pso['pyswarms_median_ms']:.1f} ms)",
                      "1.2-1.3x slower", ">= 3x slower",
                      _verdict(pso["speedup"] >= 3.0, "pyswarms' own "
                      f"bookkeeping is {pso['pyswarms_overhead_ms']:.1f} ms, ours "
-                     f"{pso['ours_overhead_ms']:.1f} ms")))
+                     f"{pso['ours_overhead_ms']:.2f} ms; the shared objective bounds the "
+                     "ratio")))
     # 5. OMPL BIT* (0.1 s per leg)
     om = bench_ompl(1, report=lambda *_: None, legs=ompl_legs)
     if om is not None:
