@@ -71,7 +71,10 @@ REPAIR_ABOVE = 1.003
 #: Clarabel's tolerances: 1e-6 is ample for a speed profile whose discretisation error is
 #: ~1e-3 (measured on yan2024: the same durations to 1e-4 as at 1e-7, about 10 % fewer
 #: interior-point iterations; the 1e-8 default takes more still).
-CLARABEL_OPTIONS = {"tol_gap_abs": 1e-6, "tol_gap_rel": 1e-6, "tol_feas": 1e-6}
+#: Iterative refinement of the KKT solves off: the same iterations and durations (to 1e-5 on
+#: yan2024's legs) in ~35 % less time; a solve that ends inaccurate is in the status.
+CLARABEL_OPTIONS = {"tol_gap_abs": 1e-6, "tol_gap_rel": 1e-6, "tol_feas": 1e-6,
+                    "iterative_refinement_enable": False}
 #: The programme plans at this fraction of each limit, so the limits hold also between the
 #: points where they are imposed (measured by :func:`trajopt.trajectory.check_limits`).
 PLAN_FACTOR = 0.998
