@@ -285,12 +285,12 @@ class PSO:
     def _tell_compiled(self, f: Array, r: Array) -> None:
         """:meth:`tell` and :meth:`_move` in one compiled call (the same arithmetic), with
         the iteration's random numbers ``r (2, P, D)`` drawn by the caller."""
-        step = _kernels()
         g = np.array([self.gbest_f])
         vmax = self.vmax if self.vmax is not None else np.empty(0)
-        step(self.x, self.v, f, self.pbest, self.pbest_f, self.gbest, g, r[0], r[1],
-             float(self.params.inertia(self.k)), float(self.params.c1), float(self.params.c2),
-             vmax, self.lower, self.upper)
+        prm = self.params
+        _kernels()(self.x, self.v, f, self.pbest, self.pbest_f, self.gbest, g, r[0], r[1],
+                   float(prm.inertia(self.k)), float(prm.c1), float(prm.c2), vmax,
+                   self.lower, self.upper)
         self.gbest_f = float(g[0])
         self.nfev += f.size
         self.history.append(self.gbest_f)
@@ -310,15 +310,28 @@ class PSO:
         p = self.x.shape[0]
         r = self.rng.random((n, 2, *self.x.shape))
         fb = np.empty(p)
+        g = np.array([self.gbest_f])
+        vmax = self.vmax if self.vmax is not None else np.empty(0)
+        prm = self.params
+        w = [float(prm.inertia(self.k + it)) for it in range(n)]
+        c1, c2 = float(prm.c1), float(prm.c2)
+        step = _kernels()
+        x, v, pb, pf, gb, lo, hi = (self.x, self.v, self.pbest, self.pbest_f, self.gbest,
+                                    self.lower, self.upper)
+        hist = self.history
         for it in range(n):
             if kern is not None:
-                kern(self.x, fb)
+                kern(x, fb)
             else:
-                v = np.asarray(f(self.x), float).reshape(-1)
-                if v.shape[0] != p:
-                    raise ValueError(f"pso.tell: expected {p} values, got {v.shape[0]}")
-                fb[:] = v
-            self._tell_compiled(fb, r[it])
+                val = np.asarray(f(x), float).reshape(-1)
+                if val.shape[0] != p:
+                    raise ValueError(f"pso.tell: expected {p} values, got {val.shape[0]}")
+                fb[:] = val
+            step(x, v, fb, pb, pf, gb, g, r[it, 0], r[it, 1], w[it], c1, c2, vmax, lo, hi)
+            hist.append(float(g[0]))
+        self.gbest_f = float(g[0])
+        self.nfev += n * p
+        self.k += n
 
     def result(self, t0: float | None = None, message: str | None = None) -> PSOResult:
         h = np.asarray(self.history, float)
