@@ -393,8 +393,8 @@ def bench_table(repeats: int, report=print, scenarios: int = 3, ompl_legs: int =
     t_fresh = statistics.median(tf)
     rows.append(("fireswarm mission --no-figures --no-dispatch (fresh)", f"{t_fresh:.2f} s",
                  "4-5 s",
-                 "<= 2 s", _verdict(t_fresh <= 2.0, "imports (casadi, cvxpy for the MILP) "
-                                    "plus the planning above")))
+                 "<= 2 s", _verdict(t_fresh <= 2.0, "imports (scipy, casadi; numba's import "
+                                    "and first dispatch ~0.3 s) plus the planning above")))
     # 3. refined legs on new random scenarios, against the multistart best
     leg_t, gaps, false_ok, n_legs = [], [], 0, 0
     for k in range(scenarios):

@@ -12,7 +12,8 @@ Each iteration (Eqs. 2-3, with ``p_g`` where the paper's Eq. 2 misprints ``x_g``
 Two engines give the same bits: ``numpy`` (array expressions, in :meth:`PSO.tell`) and
 ``numba`` (the same update compiled, one call per iteration; :func:`minimize` also takes an
 objective's compiled ``kernel`` attribute, ``f(X, out)``, so that a whole run makes no numpy
-call of its own). ``auto`` (default) picks numba where it is installed. The random numbers
+call of its own). ``auto`` picks numba where it is installed (the default,
+:data:`trajopt.defaults.PSO_ENGINE`). The random numbers
 come from the same ``numpy.random.Generator`` in the same order either way.
 
 The velocity clamp is what keeps the paper's ``w = 1.2 > 1`` from diverging: with ``w > 1``
@@ -35,6 +36,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from trajopt.defaults import PSO_ENGINE
 from trajopt.result import SolverResult
 from trajopt.status import Status
 
@@ -203,7 +205,7 @@ class PSO:
     params: PSOParams = field(default_factory=lambda: PRESETS["paper"])
     seed: int | np.random.Generator | None = None
     x0: ArrayLike | None = None
-    engine: str = "auto"
+    engine: str = PSO_ENGINE
 
     def __post_init__(self) -> None:
         if self.engine not in ENGINES:
@@ -365,7 +367,7 @@ def minimize(
     seed: int | np.random.Generator | None = None,
     x0: ArrayLike | None = None,
     callback: Callable[[PSO], Any] | None = None,
-    engine: str = "auto",
+    engine: str = PSO_ENGINE,
 ) -> PSOResult:
     """Minimise the vectorised ``f(X (P, D)) -> (P,)`` over the box (Eqs. 2-3).
 

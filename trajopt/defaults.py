@@ -7,7 +7,7 @@ from __future__ import annotations
 
 __all__ = [
     "N_POINTS", "N_UAVS", "N_WAYPOINTS", "PSO_SAMPLES", "PSO_SEEDS", "LINE_OFFSETS",
-    "MULTISTART_OFFSETS", "CLEARANCE", "PRESET",
+    "MULTISTART_OFFSETS", "CLEARANCE", "PRESET", "PSO_ENGINE",
 ]
 
 #: Control points of the refiners' clamped cubic B-spline (incl. both endpoints).
@@ -27,3 +27,9 @@ PSO_SEEDS = 4
 #: the mission may refine, and the wider fan of the best-known reference (multistart).
 LINE_OFFSETS = (0.0, 0.1, -0.1, 0.2, -0.2, 0.35, -0.35)
 MULTISTART_OFFSETS = (0.0, 0.1, -0.1, 0.2, -0.2, 0.35, -0.35, 0.5, -0.5)
+#: The PSO's engine (swarm.pso and trajopt.LegObjective): "auto" runs compiled (numba) where
+#: it is installed, "numpy" in array expressions. The compiled PSO leg is ~4.5x faster; numba
+#: costs each fresh process ~0.3 s of import and first dispatch (docs/model.md, Speed). The
+#: engines' objectives differ in the last bits, so a plan is bit-identical per seed within
+#: one engine.
+PSO_ENGINE = "auto"

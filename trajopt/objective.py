@@ -15,6 +15,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from .constraints import TOL
+from .defaults import PSO_ENGINE
 from .environment import Environment
 from .path import Path
 from .spline import SplineKind, basis
@@ -41,10 +42,11 @@ class LegObjective:
     ``engine``: ``"numpy"`` evaluates in buffered array passes; ``"numba"`` in one compiled
     pass (:mod:`trajopt.objective_kernel`, Gaussian-hill terrains: a ceiling grid on the
     terrain skips the exponentials wherever a sample is clear of it, exactly), which also
-    exposes :attr:`kernel` for the PSO's compiled loop; ``"auto"`` (default) picks numba
-    where it applies. Both give the same numbers to round-off (tests hold them to 1e-12);
-    a plan is bit-identical for a seed within one engine. Measured on the paper's legs
-    (experiments/benchmark.py, PSO section): one PSO leg ~4x faster with numba.
+    exposes :attr:`kernel` for the PSO's compiled loop; ``"auto"`` picks numba where it
+    applies (the default, :data:`trajopt.defaults.PSO_ENGINE`). Both give the same numbers
+    to round-off (tests hold them to 1e-12); a plan is bit-identical for a seed within one
+    engine. Measured on the paper's legs (experiments/benchmark.py, PSO section): one PSO
+    leg ~4.5x faster with numba.
 
     An instance reuses work buffers between calls (one set per population size): it is
     not thread-safe; make one per thread or process.
@@ -59,7 +61,7 @@ class LegObjective:
     depth_weight: float = 100.0
     count_weight: float = 10.0
     safety: float = 0.05
-    engine: str = "auto"
+    engine: str = PSO_ENGINE
     _b_free: Array = field(init=False, repr=False)
     _offset: Array = field(init=False, repr=False)
     _lo: tuple[float, ...] = field(init=False, repr=False)
