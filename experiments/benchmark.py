@@ -426,15 +426,18 @@ def bench_table(repeats: int, report=print, scenarios: int = 3, ompl_legs: int =
                  _verdict(false_ok == 0)))
     # 4. PSO and pyswarms
     pso = bench_pso(max(3, repeats), report=lambda *_: None)
-    rows.append(("PSO leg, paper preset", f"{pso['ours_median_ms']:.1f} ms",
-                 f"22-26 ms (numpy engine now {pso['numpy_median_ms']:.1f} ms)", "<= 6 ms",
-                 _verdict(pso["ours_median_ms"] <= 6.0, "the fused objective: scalar "
+    cpu = pso["cpu_median_ms"]  # one thread: CPU time is the work, wall adds the machine's load
+    rows.append(("PSO leg, paper preset",
+                 f"{pso['ours_median_ms']:.1f} ms wall, {cpu['ours']:.1f} ms CPU",
+                 f"22-26 ms (numpy engine now {cpu['numpy']:.1f} ms CPU)", "<= 6 ms",
+                 _verdict(cpu["ours"] <= 6.0, "the fused objective: scalar "
                  f"exponentials at {100 * pso['exact_share']:.0f} % of the samples")))
     if "speedup" in pso:
+        ratio = cpu["pyswarms"] / cpu["ours"]
         rows.append(("pyswarms GlobalBestPSO, identical objective",
-                     f"{pso['speedup']:.2f}x slower ({pso['pyswarms_median_ms']:.1f} ms)",
-                     "1.2-1.3x slower", ">= 3x slower",
-                     _verdict(pso["speedup"] >= 3.0, "pyswarms' own "
+                     f"{ratio:.2f}x slower ({cpu['pyswarms']:.1f} ms CPU; wall "
+                     f"{pso['speedup']:.2f}x)", "1.2-1.3x slower", ">= 3x slower",
+                     _verdict(ratio >= 3.0, "pyswarms' own "
                      f"bookkeeping is {pso['pyswarms_overhead_ms']:.1f} ms, ours "
                      f"{pso['ours_overhead_ms']:.2f} ms; the shared objective bounds the "
                      "ratio")))
