@@ -3,8 +3,8 @@ as QGC WPL 110, QGroundControl ``.plan``, GeoJSON or CSV (docs/exports.md).
 
 The mission is read only through :meth:`swarm.mission.MissionResult.from_dict` (the versioned
 ``mission.json`` schema, every field validated) and the one flown-path rule,
-:meth:`swarm.mission.Leg.flown`: the refined path when it is clear, else the PSO path, where
-*clear* is judged again here against the scenario's terrain, never read from the file.
+:meth:`swarm.mission.Leg.flown_path`: the refined path when it is clear, else the PSO path,
+where *clear* is judged again here against the scenario's terrain, never read from the file.
 
 **The route.** Each leg's flown samples are thinned with repair
 (:func:`trajopt.route.thin_with_repair`: Ramer-Douglas-Peucker within ``tolerance``, waypoints
@@ -32,7 +32,8 @@ the segment check at a spacing that follows the terrain
    current altitude); ``land`` is ``MAV_CMD_NAV_LAND`` at the last fire; ``none`` stops.
 
 Geodetic coordinates: local x east, y north, z up (scenario units) times ``scale`` (metres
-per unit), through pymap3d's exact ENU -> WGS84 conversion about the origin (``--origin``, the
+per unit), through the scenario's :class:`trajopt.geo.LocalFrame` (pyproj, exact): a DEM's own
+azimuthal-equidistant frame, else the east-north-up frame of the origin (``--origin``, the
 scenario's ``[geo] origin``, or ``mission.json``'s ``geo.origin``; the origin's altitude is
 metres above mean sea level). Waypoint altitudes are ``MAV_FRAME_GLOBAL_RELATIVE_ALT``
 (metres above home); a WPL file's line 0 and a ``.plan``'s ``plannedHomePosition`` are AMSL.

@@ -16,8 +16,8 @@ Schema versions (the ``"schema"`` key; docs/exports.md, "Reading mission.json"):
 Beyond types, what makes a mission one route is checked too: the first leg starts at the
 scenario's start, each leg starts where the previous one ended and ends at its fire, and its
 samples run from its ``from`` to its ``to`` (a truncated or reordered leg is refused). Whether
-a path is *clear* is never read from the file: :meth:`swarm.mission.Leg.flown` judges it again
-against the scenario's terrain.
+a path is *clear* is never read from the file: :meth:`swarm.mission.Leg.flown_path` judges it
+again against the scenario's terrain.
 """
 
 from __future__ import annotations

@@ -586,37 +586,43 @@ def _parse(d: Mapping[str, Any], source: str, base_dir: str | FilePath | None = 
             if hill >= n_hills:
                 raise v.fail(f"{key}.hill", f"must index terrain.hills (0..{n_hills - 1})", hill)
         fires.append(Fire(fname, pos, hill, *_outline(v, f, key)))
-    geo = None
+    geo, g = None, {}
     if "geo" in d:
         g = v.table(d["geo"], "geo", ("origin", "frame", "crs"), ("origin",))
         geo = check_geo_origin(g["origin"], "geo.origin", source)
     frame = getattr(terrain, "frame", None)
     if frame is not None:  # a DEM fixes the georeference
         geo = frame.origin
+    elif geo is not None:
+        frame = georef.LocalFrame(geo, "enu")
+    _check_frame(v, g, frame)
     try:
         vehicle = Vehicle.from_dict(d.get("vehicle"))
     except VehicleError as e:
         raise ScenarioError(f"{source}: {e}") from None
-    fleet = _parse_fleet(v, d.get("fleet", {}), env, start, geo, scale)
+    fleet = _parse_fleet(v, d.get("fleet", {}), env, start, frame, scale)
     return Scenario(name, env, start, tuple(fires), pl, units, scale, geo, vehicle, fleet)
 
 
-def _latlon_to_local(lat: float, lon: float, origin: tuple[float, float, float],
-                     scale: float) -> tuple[float, float]:
-    """WGS84 degrees -> local (x east, y north) in scenario units about ``origin``."""
-    try:
-        import pymap3d
-    except ImportError:
-        raise ScenarioError("fleet.base_latlon: needs pymap3d (pip install fireswarm[geo])"
-                            ) from None
-
-    e, n, _ = pymap3d.geodetic2enu(lat, lon, origin[2], origin[0], origin[1], origin[2])
-    return float(e) / scale, float(n) / scale
+def _check_frame(v: _V, g: Mapping[str, Any], frame: Any) -> None:
+    """``[geo] frame`` and ``crs`` (written by fireswarm into mission.json) must name the frame
+    the scenario has: the DEM's azimuthal-equidistant one, else the ENU frame of the origin."""
+    if frame is None:
+        return
+    if "frame" in g and g["frame"] != frame.kind:
+        why = "from its DEM" if frame.kind == "aeqd" else "the east-north-up frame of geo.origin"
+        raise v.fail("geo.frame", f"the scenario's frame is {frame.kind!r} ({why}); drop the key "
+                     "or give that", g["frame"])
+    if "crs" in g and g["crs"] != frame.crs:
+        raise v.fail("geo.crs", f"is not the scenario's frame {frame.crs!r}; drop the key",
+                     g["crs"])
 
 
 def _parse_fleet(v: _V, f: Any, env: Environment, start: tuple[float, ...],
-                 geo: tuple[float, float, float] | None, scale: float = 1.0) -> Fleet:
-    """The ``[fleet]`` table, defaults filled (base: the start); bases checked like the start."""
+                 frame: Any = None, scale: float = 1.0) -> Fleet:
+    """The ``[fleet]`` table, defaults filled (base: the start); bases checked like the start.
+    ``base_latlon`` goes through the scenario's :class:`trajopt.geo.LocalFrame` ``frame`` (the
+    one conversion the start and the fires use too)."""
     v.table(f, "fleet", _FLEET)
     if "base" in f and "base_latlon" in f:
         raise v.fail("fleet.base_latlon", "give either fleet.base or fleet.base_latlon, not both")
@@ -631,7 +637,7 @@ def _parse_fleet(v: _V, f: Any, env: Environment, start: tuple[float, ...],
         bases = [v.vector(b, f"fleet.base[{i}]", 3) for i, b in enumerate(raw)]
     elif "base_latlon" in f:
         raw = f["base_latlon"]
-        if geo is None:
+        if frame is None:
             raise v.fail("fleet.base_latlon", "needs a georeferenced scenario ([geo] origin); "
                          "give fleet.base in local units instead")
         if not isinstance(raw, list) or not raw:
@@ -641,7 +647,7 @@ def _parse_fleet(v: _V, f: Any, env: Environment, start: tuple[float, ...],
             if not -90 <= lat <= 90 or not -180 <= lon <= 180:
                 raise v.fail(f"fleet.base_latlon[{i}]", "need latitude in [-90, 90] and "
                              "longitude in [-180, 180]", list(b))
-            x, y = _latlon_to_local(lat, lon, geo, scale)
+            x, y = (float(c) / scale for c in frame.from_latlon(lat, lon, frame.origin[2])[:2])
             bases.append((x, y, float(env.terrain.height(x, y))))  # on the ground
     else:
         bases = [tuple(start)]

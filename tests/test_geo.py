@@ -338,6 +338,44 @@ def test_latlon_with_a_hand_given_origin_and_scale():
         swarm.load_scenario(d)
 
 
+def test_geo_frame_and_crs_must_name_the_scenarios_frame(tmp_path):
+    """``[geo] frame``/``crs`` (mission.json writes them) round-trip, and a frame other than
+    the scenario's is refused in one line, not ignored."""
+    sc = swarm.load_scenario(_scenario(tmp_path, _latlon_dem(tmp_path)))
+    d = sc.to_dict()
+    assert d["geo"]["frame"] == "aeqd"
+    again = swarm.load_scenario(d)  # frame and crs as written: accepted
+    assert again.frame.crs == sc.frame.crs
+    bad = {**d, "geo": {**d["geo"], "frame": "enu"}}
+    with pytest.raises(swarm.ScenarioError, match=r"geo.frame: the scenario's frame is 'aeqd' "
+                                                  r"\(from its DEM\)") as e:
+        swarm.load_scenario(bad)
+    assert "\n" not in str(e.value)
+    bad = {**d, "geo": {**d["geo"], "crs": "EPSG:32632"}}
+    with pytest.raises(swarm.ScenarioError, match="geo.crs: is not the scenario's frame"):
+        swarm.load_scenario(bad)
+    h = swarm.load_scenario("yan2024").to_dict()
+    h["geo"] = {"origin": [46.25, 7.1, 900.0], "frame": "aeqd"}
+    with pytest.raises(swarm.ScenarioError, match="geo.frame: the scenario's frame is 'enu'"):
+        swarm.load_scenario(h)
+    h["geo"]["frame"] = "enu"
+    assert swarm.load_scenario(h).frame.kind == "enu"
+
+
+def test_fleet_base_latlon_goes_through_the_dems_frame(tmp_path):
+    """On a DEM, ``fleet.base_latlon`` lands where the same lat/lon as ``start.latlon`` lands
+    (one conversion: the DEM's azimuthal-equidistant frame, not an ENU tangent plane)."""
+    p = _scenario(tmp_path, _latlon_dem(tmp_path))
+    p.write_text(p.read_text() + f"\n[fleet]\nbase_latlon = [[{START[0]}, {START[1]}], "
+                 f"[{FIRES[1][0]}, {FIRES[1][1]}]]\n")
+    sc = swarm.load_scenario(p)
+    np.testing.assert_allclose(sc.fleet.base[0], sc.start, atol=1e-9)
+    fx, fy = sc.frame.from_latlon(*FIRES[1])[:2]
+    bx, by, bz = sc.fleet.base[1]
+    assert (bx, by) == pytest.approx((fx, fy), abs=1e-9)
+    assert bz == pytest.approx(float(sc.terrain.height(bx, by)))
+
+
 # --------------------------------------------------------------------------------------------
 # fire assessment of real fires
 
