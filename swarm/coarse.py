@@ -9,11 +9,9 @@ with 10^7 coefficients. So:
   with k chosen so that the coarse grid has at most :data:`COARSE_SIDE` nodes along its
   longer side; its path is then judged by the dense check on the full grid (the refinement
   repairs what the coarse grid did not see);
-* the refiner works on the full-resolution grid cropped to the leg's corridor (the PSO
-  path's box plus a margin, :meth:`trajopt.Heightmap.cropped`), from the PSO's best path
-  only; the workspace of the corridor bounds the control points, so the path stays where
-  the cropped surface is the full one. The verdict is again the dense check on the full
-  grid.
+* the refiner works on the full-resolution grid with the workspace cut to the leg's
+  corridor (the PSO path's box plus a margin), from the PSO's best path only; the corridor
+  bounds the control points. The verdict is again the dense check on the full grid.
 """
 
 from __future__ import annotations
@@ -56,8 +54,10 @@ def pso_environment(env: Environment) -> Environment:
 
 def corridor_environment(env: Environment, paths: list[Any], margin: float | None = None
                          ) -> Environment:
-    """The full-resolution environment cropped to the corridor of ``paths`` (their box
-    plus ``margin``, default max(20 cells, 5 % of the box's diagonal))."""
+    """The full-resolution environment with its workspace cut to the corridor of ``paths``
+    (their box plus ``margin``, default max(20 cells, 5 % of the box's diagonal)): the same
+    grid and surface (the NLP's CasADi form costs nothing per grid node,
+    :meth:`trajopt.Heightmap.casadi`), the control points bounded to the corridor."""
     if not is_large(env):
         return env
     t = env.terrain
@@ -69,8 +69,7 @@ def corridor_environment(env: Environment, paths: list[Any], margin: float | Non
     box_lo = np.maximum(lo[:2] - m, wlo[:2])
     box_hi = np.minimum(hi[:2] + m, whi[:2])
     ws = Workspace((box_lo[0], box_lo[1], wlo[2]), (box_hi[0], box_hi[1], whi[2]))
-    return Environment(t.cropped((box_lo[0], box_lo[1], box_hi[0], box_hi[1])), ws,
-                       env.clearance, env.ramp)
+    return Environment(t, ws, env.clearance, env.ramp)
 
 
 def recheck(env: Environment, result: Any) -> Any:

@@ -449,9 +449,28 @@ def test_fast_bicubic_and_casadi_see_the_fitpack_spline():
     gx, gy = hm.gradient(xc, yc)
     np.testing.assert_allclose(gx, hm._spline.ev(xc, yc, dx=1), atol=1e-9)
     np.testing.assert_allclose(gy, hm._spline.ev(xc, yc, dy=1), atol=1e-9)
-    f = hm.casadi_function()
-    got = np.array(f(casadi.DM(np.vstack([xc, yc])))).ravel()
-    np.testing.assert_allclose(got, hm._spline.ev(xc, yc), atol=1e-8)
+    # CasADi's form: values, exact first and second derivatives (what IPOPT's Hessian uses)
+    X, Y = casadi.MX.sym("x", 1, 500), casadi.MX.sym("y", 1, 500)
+    z = hm.casadi(X, Y)
+    v = casadi.vertcat(casadi.vec(X), casadi.vec(Y))
+    lam = casadi.MX.sym("l", 500)
+    J = casadi.jacobian(casadi.vec(z), v)
+    H = casadi.hessian(casadi.dot(lam, casadi.vec(z)), v)[0]
+    got, jac, hess = casadi.Function("f", [X, Y, lam], [z, J, H])(px[None], py[None],
+                                                                np.ones(500))
+    np.testing.assert_allclose(np.asarray(got).ravel(), hm._spline.ev(xc, yc), atol=1e-8)
+    jac, hess = np.asarray(jac), np.asarray(hess)
+    k = np.arange(500)
+    inside = (px == xc) & (py == yc)
+    for (row, col), (a, b) in [((k, k), (1, 0)), ((k, 500 + k), (0, 1))]:
+        np.testing.assert_allclose(jac[row, col][inside], hm._spline.ev(xc, yc, dx=a, dy=b)[
+            inside], atol=1e-8)
+    for (row, col), (a, b) in [((k, k), (2, 0)), ((k, 500 + k), (1, 1)),
+                               ((500 + k, 500 + k), (0, 2))]:
+        np.testing.assert_allclose(hess[row, col][inside], hm._spline.ev(
+            xc, yc, dx=a, dy=b)[inside], atol=1e-7)
+    assert np.count_nonzero(jac) <= 1000  # one x and one y entry per point: diagonal blocks
+    np.testing.assert_array_equal(jac[k, k][px != xc], 0.0)  # clamped: flat across the edge
     ev = hm.evaluator(500)
     np.testing.assert_allclose(ev(px, py), hm.height(px, py))
     assert hm.hillshade().shape == hm.heights.shape

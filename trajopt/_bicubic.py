@@ -8,7 +8,9 @@ evaluates ~10^5 points per swarm step). This module evaluates the *same* spline 
 span by binary search and the four non-zero cubic basis functions per axis by the Cox-de Boor
 recursion (Piegl & Tiller, The NURBS Book, Algorithm A2.2), then the 4 x 4 weighted sum.
 Values agree with FITPACK to round-off; first derivatives use the derivative of the basis
-(degree-2 functions, A2.3). Inputs outside the knot range are clamped by the caller.
+(degree-2 functions, A2.3), second derivatives the derivative of those (for the NLP's exact
+Hessian, :class:`trajopt.terrain.Heightmap`'s CasADi form). Inputs outside the knot range are
+clamped by the caller.
 
 Without numba the FITPACK spline itself is used.
 """
@@ -106,12 +108,79 @@ def ev(tx, ty, c, x, y, out, dx, dy, want):
             dy[p] = gy
 
 
+def basis2(t, i, u):
+    # second derivatives of the cubic basis N0..N3 of span i: N''_{k,3} from the degree-2
+    # derivatives N'_{k,2} = 2 (N_{k,1} / (t_{k+2} - t_k) - N_{k+1,1} / (t_{k+3} - t_{k+1}))
+    # (Piegl & Tiller A2.3 to the second order); the degree-1 functions of span i
+    left1 = u - t[i]
+    right1 = t[i + 1] - u
+    tmp = 1.0 / (right1 + left1)
+    n0 = right1 * tmp
+    n1 = left1 * tmp
+    f0 = n0 / (t[i + 1] - t[i - 1])
+    f1 = n1 / (t[i + 2] - t[i])
+    dm0 = -2.0 * f0
+    dm1 = 2.0 * (f0 - f1)
+    dm2 = 2.0 * f1
+    g0 = dm0 / (t[i + 1] - t[i - 2])
+    g1 = dm1 / (t[i + 2] - t[i - 1])
+    g2 = dm2 / (t[i + 3] - t[i])
+    return -3.0 * g0, 3.0 * (g0 - g1), 3.0 * (g1 - g2), 3.0 * g2
+
+
+def ev2(tx, ty, c, x, y, out):
+    # value, first and second derivatives: out (6, n) = z, zx, zy, zxx, zxy, zyy
+    nx = len(tx) - 4
+    ny = len(ty) - 4
+    bx = np.empty(4)
+    dx = np.empty(4)
+    hx = np.empty(4)
+    by = np.empty(4)
+    dy = np.empty(4)
+    hy = np.empty(4)
+    for p in range(len(x)):
+        i = span(tx, nx, x[p])
+        j = span(ty, ny, y[p])
+        bx[0], bx[1], bx[2], bx[3], dx[0], dx[1], dx[2], dx[3] = basis(tx, i, x[p])
+        by[0], by[1], by[2], by[3], dy[0], dy[1], dy[2], dy[3] = basis(ty, j, y[p])
+        hx[0], hx[1], hx[2], hx[3] = basis2(tx, i, x[p])
+        hy[0], hy[1], hy[2], hy[3] = basis2(ty, j, y[p])
+        z = 0.0
+        zx = 0.0
+        zy = 0.0
+        zxx = 0.0
+        zxy = 0.0
+        zyy = 0.0
+        for a in range(4):
+            row = (i - 3 + a) * ny + (j - 3)
+            s0 = 0.0
+            s1 = 0.0
+            s2 = 0.0
+            for q in range(4):
+                cq = c[row + q]
+                s0 += by[q] * cq
+                s1 += dy[q] * cq
+                s2 += hy[q] * cq
+            z += bx[a] * s0
+            zx += dx[a] * s0
+            zy += bx[a] * s1
+            zxx += hx[a] * s0
+            zxy += dx[a] * s1
+            zyy += bx[a] * s2
+        out[0, p] = z
+        out[1, p] = zx
+        out[2, p] = zy
+        out[3, p] = zxx
+        out[4, p] = zxy
+        out[5, p] = zyy
+
+
 _COMPILED = False
 
 
 def _compile() -> None:
     """Compile the kernels with numba (module-level functions, so its disk cache works)."""
-    global span, basis, ev, _COMPILED
+    global span, basis, basis2, ev, ev2, _COMPILED
     try:
         import numba
     except ImportError:  # callers check HAVE_NUMBA first; without it the kernels run as Python
@@ -120,17 +189,25 @@ def _compile() -> None:
 
     span = numba.njit(cache=True, inline="always")(span)
     basis = numba.njit(cache=True, inline="always")(basis)
+    basis2 = numba.njit(cache=True, inline="always")(basis2)
     ev = numba.njit(cache=True)(ev)
+    ev2 = numba.njit(cache=True)(ev2)
     _COMPILED = True
 
 
-def bicubic_eval(tck, x: np.ndarray, y: np.ndarray, gradient: bool = False):
+def bicubic_eval(tck, x: np.ndarray, y: np.ndarray, gradient: bool = False,
+                 hessian: bool = False):
     """The spline ``tck = (tx, ty, c)`` at flat float64 ``x, y`` (already clamped):
-    values ``(n,)``, or ``(values, d/dx, d/dy)`` with ``gradient=True``."""
+    values ``(n,)``, or ``(values, d/dx, d/dy)`` with ``gradient=True``, or with
+    ``hessian=True`` one ``(6, n)`` array of z, z_x, z_y, z_xx, z_xy, z_yy."""
     if not _COMPILED:
         _compile()
     tx, ty, c = tck
     n = len(x)
+    if hessian:
+        out6 = np.empty((6, n))
+        ev2(tx, ty, c, x, y, out6)
+        return out6
     out = np.empty(n)
     if gradient:
         dx, dy = np.empty(n), np.empty(n)

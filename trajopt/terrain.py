@@ -25,6 +25,7 @@ __all__ = ["Hill", "GaussianHills", "Heightmap", "Terrain", "terrain_from_dict"]
 Array = NDArray[np.float64]
 
 
+
 @runtime_checkable
 class Terrain(Protocol):
     """What path optimisation needs of the ground."""
@@ -270,7 +271,7 @@ class Heightmap:
     ``(len(y), len(x))``, as a DEM raster is read). Both axes must be strictly increasing
     with at least 4 points (cubic). Outside the grid the height of the nearest edge is used.
     The same bicubic spline (scipy ``RectBivariateSpline``, kx = ky = 3, no smoothing) is
-    offered to CasADi as a ``bspline`` interpolant, so every method sees one surface.
+    what CasADi sees (:meth:`casadi`), so every method sees one surface.
     """
 
     x: Array
@@ -432,35 +433,72 @@ class Heightmap:
 
         return ev
 
-    def casadi_function(self) -> Any:
-        """A CasADi function ``Z([x, y])``: the very spline of :meth:`height` (built once).
-
-        CasADi's ``bspline`` node with FITPACK's knots and coefficients, so the NLP sees
-        the surface the dense check sees, to round-off (measured 6e-13 m on the Jacksboro
-        DEM); built in milliseconds, where ``ca.interpolant(..., "bspline")`` re-fitted the
-        grid in 4-9 s. Not usable inside ``expand=True`` (SX) graphs.
-        """
-        cached = self.__dict__.get("_casadi_fn")
-        if cached is None:
-            import casadi as ca
-
-            tx, ty, c = self._tck
-            nxc, nyc = len(tx) - 4, len(ty) - 4
-            xy = ca.MX.sym("xy", 2)
-            # CasADi wants coefficients with the first axis (x) varying fastest
-            z = ca.bspline(xy, ca.DM(c.reshape(nxc, nyc).ravel(order="F")),
-                           [list(tx), list(ty)], [3, 3], 1, {})
-            cached = ca.Function("Z", [xy], [z])
-            object.__setattr__(self, "_casadi_fn", cached)
-        return cached
+    def derivatives(self, x: ArrayLike, y: ArrayLike) -> Array:
+        """``(6, n)``: Z, Z_x, Z_y, Z_xx, Z_xy, Z_yy of the spline at the flat points (x, y),
+        clamped like :meth:`height` (derivatives across a clamped edge are zero, as in
+        :meth:`gradient`)."""
+        x0 = np.ascontiguousarray(np.asarray(x, float).ravel())
+        y0 = np.ascontiguousarray(np.asarray(y, float).ravel())
+        xc, yc = np.clip(x0, self.x[0], self.x[-1]), np.clip(y0, self.y[0], self.y[-1])
+        if HAVE_NUMBA:
+            out = bicubic_eval(self._tck, xc, yc, hessian=True)
+        else:
+            out = np.stack([self._spline.ev(xc, yc, dx=a, dy=b) for a, b in _ORDERS])
+        outx = (x0 < self.x[0]) | (x0 > self.x[-1])
+        outy = (y0 < self.y[0]) | (y0 > self.y[-1])
+        for k, (a, b) in enumerate(_ORDERS):
+            if a and outx.any():
+                out[k, outx] = 0.0
+            if b and outy.any():
+                out[k, outy] = 0.0
+        return out
 
     def casadi(self, x: Any, y: Any) -> Any:
-        """Z as a CasADi expression (inputs clamped to the grid like ``height``)."""
+        """Z as a CasADi (MX) expression of ``x``, ``y`` (same shape, or one a scalar): the
+        very spline of :meth:`height`, evaluated by :meth:`derivatives` (the compiled
+        bicubic) through ``casadi.Callback`` functions with exact first and second
+        derivatives, so the NLP sees the surface the dense check sees, to round-off.
+
+        Why not CasADi's own ``bspline`` node with FITPACK's coefficients (what this was):
+        differentiating it computes derivative coefficients over the whole grid (1.3 s per
+        10^6 coefficients for the Hessian, per leg, on a 1-arc-second tile's corridor), and
+        evaluating it cost 5-11 us per point for the constraint Jacobian and the Hessian of
+        the Lagrangian, 5x the rest of an IPOPT iteration at K = 1024 samples. Here nothing
+        is built per grid, and one call evaluates all K points (measured in
+        ``experiments/bench_dem.py``). MX only: an SX graph cannot call back into Python (the
+        callers fall back to MX).
+        """
         import casadi as ca
 
-        xc = ca.fmin(ca.fmax(x, self.x[0]), self.x[-1])
-        yc = ca.fmin(ca.fmax(y, self.y[0]), self.y[-1])
-        return self.casadi_function()(ca.vertcat(xc, yc))
+        x, y = ca.MX(x), ca.MX(y)
+        if x.shape != y.shape:
+            if x.is_scalar():
+                x = ca.repmat(x, *y.shape)
+            elif y.is_scalar():
+                y = ca.repmat(y, *x.shape)
+            else:
+                raise ValueError(f"casadi: x and y need the same shape, got {x.shape}, {y.shape}")
+        shape, n = x.shape, int(x.numel())
+        z = self._callback(n, (0, 0))(ca.reshape(x, 1, n), ca.reshape(y, 1, n))
+        return ca.reshape(z, *shape)
+
+    def _callback(self, n: int, order: tuple[int, int]) -> Any:
+        """The CasADi function of the spline's derivative ``order`` at n points (cached: the
+        Python objects must outlive every graph that calls them)."""
+        cache = self.__dict__.get("_callbacks")
+        if cache is None:
+            cache = {}
+            object.__setattr__(self, "_callbacks", cache)
+        key = (int(n), order)
+        f = cache.get(key)
+        if f is None:
+            f = _spline_callback()(self, int(n), order)
+            cache[key] = f
+        return f
+
+    def __getstate__(self) -> dict[str, Any]:
+        # CasADi callbacks (Python objects behind C++ functions) are rebuilt, not pickled
+        return {k: v for k, v in self.__dict__.items() if k != "_callbacks"}
 
     def to_dict(self) -> dict[str, Any]:
         """The grid itself, or for a DEM read from a file the reference to it (path, sha256,
@@ -540,6 +578,75 @@ class Heightmap:
         """Sample another terrain on the grid ``x`` by ``y`` (e.g. to test against Eq. 1)."""
         xx, yy = np.meshgrid(np.asarray(x, float), np.asarray(y, float))
         return cls(x=np.asarray(x, float), y=np.asarray(y, float), heights=terrain.height(xx, yy))
+
+
+#: Derivative orders (d/dx, d/dy) of :meth:`Heightmap.derivatives`' rows.
+_ORDERS = ((0, 0), (1, 0), (0, 1), (2, 0), (1, 1), (0, 2))
+_CALLBACK: Any = None
+
+
+def _spline_callback() -> Any:
+    """The ``casadi.Callback`` class of :meth:`Heightmap.casadi` (made on first use, so
+    that importing trajopt does not import casadi)."""
+    global _CALLBACK
+    if _CALLBACK is not None:
+        return _CALLBACK
+    import casadi as ca
+
+    class SplineCallback(ca.Callback):
+        """One derivative ``order`` of a heightmap's spline at n points: ``f(x (1, n), y (1, n))
+        -> (1, n)``. Point j depends on (x_j, y_j) only, so each Jacobian block is diagonal:
+        the Jacobian is built from the next derivatives' callbacks (up to the second, what
+        IPOPT's exact Hessian needs)."""
+
+        def __init__(self, hm: Heightmap, n: int, order: tuple[int, int]) -> None:
+            ca.Callback.__init__(self)
+            self.hm, self.n, self.order = hm, n, order
+            self.row = _ORDERS.index(order)
+            self.construct(f"Z{order[0]}{order[1]}_{n}_{id(self):x}", {"enable_fd": False})
+
+        def get_n_in(self) -> int:
+            return 2
+
+        def get_n_out(self) -> int:
+            return 1
+
+        def get_sparsity_in(self, i: int) -> Any:
+            return ca.Sparsity.dense(1, self.n)
+
+        def get_sparsity_out(self, i: int) -> Any:
+            return ca.Sparsity.dense(1, self.n)
+
+        def has_eval_buffer(self) -> bool:
+            return True
+
+        def eval_buffer(self, arg: Any, res: Any) -> int:
+            x = np.frombuffer(arg[0], dtype=np.float64)
+            y = np.frombuffer(arg[1], dtype=np.float64)
+            np.frombuffer(res[0], dtype=np.float64)[:] = self.hm.derivatives(x, y)[self.row]
+            return 0
+
+        def has_jac_sparsity(self, oind: int, iind: int) -> bool:
+            return True
+
+        def get_jac_sparsity(self, oind: int, iind: int, symmetric: bool) -> Any:
+            return ca.Sparsity.diag(self.n)
+
+        def has_jacobian(self) -> bool:
+            return sum(self.order) < 2
+
+        def get_jacobian(self, name: str, inames: Any, onames: Any, opts: Any) -> Any:
+            a, b = self.order
+            fx = self.hm._callback(self.n, (a + 1, b))
+            fy = self.hm._callback(self.n, (a, b + 1))
+            x, y = ca.MX.sym("x", 1, self.n), ca.MX.sym("y", 1, self.n)
+            out = ca.MX.sym("out", 1, self.n)
+            return ca.Function(name, [x, y, out], [ca.diag(ca.vec(fx(x, y))),
+                                                   ca.diag(ca.vec(fy(x, y)))],
+                               inames, onames, opts)
+
+    _CALLBACK = SplineCallback
+    return _CALLBACK
 
 
 def terrain_from_dict(d: Mapping[str, Any]) -> GaussianHills | Heightmap:
