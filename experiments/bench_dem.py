@@ -16,9 +16,9 @@ Sections (called by experiments/benchmark.py as well):
              re-checked by our dense check on the polyline.
   tile       a 3601 x 3601 one-arc-second GeoTIFF (one SRTM tile, 1 deg x 1 deg) made in a
              temporary folder by mirror-tiling the Jacksboro DEM and resampling it (never
-             committed), and a 5-fire scenario with legs of 7-34 km on it: ``fireswarm
-             mission --refine nlp --no-figures`` in a fresh process under ``/usr/bin/time -v``
-             (wall time and peak memory, targets 30 s and 2 GiB).
+             committed), and a 5-fire scenario with legs of 19-32 km on it: ``fireswarm
+             mission --refine nlp --no-figures --no-dispatch`` in a fresh process under
+             ``/usr/bin/time -v`` (wall and CPU time, peak memory; targets 30 s and 2 GiB).
 
 Figures are wall-clock on this (shared) machine; nothing here is asserted by the tests.
 """
@@ -99,21 +99,28 @@ def bench_jacksboro(budget: float = 1.0, report=print) -> dict:
     report(f"load {t_load:.2f} s; plan_mission(refine='nlp') {wall:.2f} s wall, {cpu:.2f} s CPU "
            f"(second run; target 5 s); all clear: {m.feasible}")
     report(f"{'leg':<14}{'straight m':>11}{'ours m':>11}{'ours s':>8}{'BIT* m':>11}"
-           f"{'BIT*+simp m':>12}{'BIT* s':>8}{'ours/BIT*':>10}")
+           f"{'BIT*+simp m':>12}{'BIT* s':>8}{'ours/BIT*':>10}  {'won':<10}{'PSO-seeded NLP'}")
     rows = []
     for leg in m.legs:
         ours = leg.best_path.length
         t_ours = leg.pso.time_s + sum(r.time_s for _, r in leg.attempts)
         raw, simp, t_b = bitstar(sc.environment, leg.start, leg.end, budget)
         best_b = np.nanmin([raw, simp]) if np.isfinite([raw, simp]).any() else np.nan
+        pso = [r for label, r in leg.attempts if label == "pso"]
+        pso_ok = bool(pso and pso[0].success and pso[0].report.feasible)
+        pso_txt = (f"{'succeeded' if pso_ok else 'failed'} ({pso[0].status})" if pso
+                   else "not run")
         rows.append({"leg": f"{leg.source}->{leg.target}", "straight": leg.straight,
                      "ours": ours, "ours_s": t_ours, "ours_clear": bool(leg.refined.feasible),
-                     "refined_success": bool(leg.refined.success),
+                     "refined_success": bool(leg.refined.success), "won": leg.refined_from,
+                     "pso_seeded_success": pso_ok, "attempts": [a for a, _ in leg.attempts],
                      "bitstar": raw, "bitstar_simplified": simp, "bitstar_s": t_b})
         report(f"{leg.source + '->' + leg.target:<14}{leg.straight:>11.1f}{ours:>11.1f}"
-               f"{t_ours:>8.2f}{raw:>11.1f}{simp:>12.1f}{t_b:>8.2f}{ours / best_b:>10.4f}")
+               f"{t_ours:>8.2f}{raw:>11.1f}{simp:>12.1f}{t_b:>8.2f}{ours / best_b:>10.4f}  "
+               f"{leg.refined_from:<10}{pso_txt}")
     report("ours = PSO + IPOPT from the PSO seeds (smooth cubic B-spline, dense-checked at a "
-           "quarter cell); BIT* polylines re-checked by the same dense check")
+           "quarter cell); BIT* polylines re-checked by the same dense check; won = the start "
+           "whose refinement was kept (pso = the PSO's best path)")
     return {"load_s": t_load, "wall_s": wall, "cpu_s": cpu, "feasible": m.feasible,
             "legs": rows}
 
@@ -171,8 +178,10 @@ def bench_tile(report=print) -> dict:
         t_make = time.perf_counter() - t0
         scen = tile_scenario(tmp, dem)
         out = tmp / "out"
+        # the members' dispatch (issue 11, experiments/bench_swarm.py) is not part of this
+        # target: the locator's mission, loaded, assessed, planned and refined, written out
         cmd = [sys.executable, "-m", "swarm.cli", "mission", "--scenario", str(scen), "--out",
-               str(out), "--refine", "nlp", "--no-figures"]
+               str(out), "--refine", "nlp", "--no-figures", "--no-dispatch"]
         timed = ["/usr/bin/time", "-v", *cmd] if Path("/usr/bin/time").exists() else cmd
         t0 = time.perf_counter()
         r = subprocess.run(timed, capture_output=True, text=True, cwd=ROOT)
@@ -190,9 +199,12 @@ def bench_tile(report=print) -> dict:
     if mission:
         for leg in mission["legs"]:
             ref = leg.get("refined", {})
+            pso_ok = ref.get("start") == "pso" and ref.get("success")
             report(f"  {leg['source']}->{leg['target']}: straight {leg['straight']:.0f} m, "
                    f"PSO {leg['pso']['length']:.0f} m, refined {ref.get('length', 0):.0f} m "
-                   f"({ref.get('status')}), clear {ref.get('feasible')}")
+                   f"({ref.get('status')}), clear {ref.get('feasible')}, won: "
+                   f"{ref.get('start')} ({ref.get('attempts')} start(s) refined; the PSO-seeded "
+                   f"NLP {'succeeded' if pso_ok else 'failed'})")
         report(f"  planning {mission['time_s']:.1f} s of it; all clear: {mission['feasible']}")
     else:
         report(r.stderr[-2000:])

@@ -508,7 +508,7 @@ def test_jacksboro_mission_plans_clear_with_refinement(tmp_path):
     assert all(f["method"] == "outline" for f in m.fires)
 
 
-def test_decimated_grid_is_an_envelope_and_crop_keeps_the_surface():
+def test_decimated_grid_is_an_envelope():
     rng = np.random.default_rng(5)
     x, y = np.arange(0.0, 400.0, 4.0), np.arange(0.0, 300.0, 4.0)
     hm = Heightmap(x, y, rng.normal(0, 5, (len(y), len(x))).cumsum(axis=1))
@@ -516,7 +516,3 @@ def test_decimated_grid_is_an_envelope_and_crop_keeps_the_surface():
     assert len(c.x) == len(x[::5]) and np.allclose(np.diff(c.x), 20.0)
     # every coarse node holds the block maximum around it: never below the fine ground there
     assert np.all(c.heights >= hm.height(*np.meshgrid(c.x, c.y)) - 1e-9)
-    box = (100.0, 80.0, 260.0, 200.0)
-    k = hm.cropped(box)
-    g = np.meshgrid(np.linspace(box[0], box[2], 40), np.linspace(box[1], box[3], 30))
-    np.testing.assert_allclose(k.height(*g), hm.height(*g), atol=1e-3 * np.ptp(hm.heights))

@@ -372,19 +372,6 @@ class Heightmap:
         xi, yi = np.arange(0, len(self.x), k), np.arange(0, len(self.y), k)
         return Heightmap(self.x[xi], self.y[yi], z[np.ix_(yi, xi)], frame=self.frame)
 
-    def cropped(self, box: Sequence[float], pad: int = 8) -> Heightmap:
-        """The grid under ``box = (xmin, ymin, xmax, ymax)`` plus ``pad`` nodes each side
-        (the interpolating spline's dependence on far nodes decays ~0.27x per node, so
-        inside the box the surface is the full one's to ~1e-5 of the relief)."""
-        i0 = max(int(np.searchsorted(self.x, box[0])) - pad, 0)
-        i1 = min(int(np.searchsorted(self.x, box[2])) + pad, len(self.x) - 1)
-        j0 = max(int(np.searchsorted(self.y, box[1])) - pad, 0)
-        j1 = min(int(np.searchsorted(self.y, box[3])) + pad, len(self.y) - 1)
-        if i0 == 0 and j0 == 0 and i1 == len(self.x) - 1 and j1 == len(self.y) - 1:
-            return self
-        return Heightmap(self.x[i0:i1 + 1], self.y[j0:j1 + 1],
-                         self.heights[j0:j1 + 1, i0:i1 + 1], frame=self.frame)
-
     @property
     def check_spacing(self) -> float:
         """Spacing of the independent dense check on this grid (= :attr:`sample_spacing`)."""
@@ -496,9 +483,23 @@ class Heightmap:
             cache[key] = f
         return f
 
+    def _memo(self) -> dict[int, Any]:
+        """This thread's last evaluation of :meth:`derivatives` per point count (for the
+        callbacks of :meth:`casadi`)."""
+        local = self.__dict__.get("_local")
+        if local is None:
+            import threading
+
+            local = threading.local()
+            object.__setattr__(self, "_local", local)
+        if not hasattr(local, "memo"):
+            local.memo = {}
+        return local.memo
+
     def __getstate__(self) -> dict[str, Any]:
-        # CasADi callbacks (Python objects behind C++ functions) are rebuilt, not pickled
-        return {k: v for k, v in self.__dict__.items() if k != "_callbacks"}
+        # CasADi callbacks (Python objects behind C++ functions) and the per-thread memo are
+        # rebuilt, not pickled
+        return {k: v for k, v in self.__dict__.items() if k not in ("_callbacks", "_local")}
 
     def to_dict(self) -> dict[str, Any]:
         """The grid itself, or for a DEM read from a file the reference to it (path, sha256,
@@ -623,7 +624,14 @@ def _spline_callback() -> Any:
         def eval_buffer(self, arg: Any, res: Any) -> int:
             x = np.frombuffer(arg[0], dtype=np.float64)
             y = np.frombuffer(arg[1], dtype=np.float64)
-            np.frombuffer(res[0], dtype=np.float64)[:] = self.hm.derivatives(x, y)[self.row]
+            # one evaluation gives all six rows; IPOPT's Hessian asks for five of them at the
+            # same points in a row: keep the last points' rows (per thread)
+            memo = self.hm._memo()
+            last = memo.get(self.n)
+            if last is None or not (np.array_equal(last[0], x) and np.array_equal(last[1], y)):
+                last = (x.copy(), y.copy(), self.hm.derivatives(x, y))
+                memo[self.n] = last
+            np.frombuffer(res[0], dtype=np.float64)[:] = last[2][self.row]
             return 0
 
         def has_jac_sparsity(self, oind: int, iind: int) -> bool:
