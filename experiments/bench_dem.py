@@ -203,8 +203,8 @@ def bench_tile(report=print) -> dict:
             report(f"  {leg['source']}->{leg['target']}: straight {leg['straight']:.0f} m, "
                    f"PSO {leg['pso']['length']:.0f} m, refined {ref.get('length', 0):.0f} m "
                    f"({ref.get('status')}), clear {ref.get('feasible')}, won: "
-                   f"{ref.get('start')} ({ref.get('attempts')} start(s) refined; the PSO-seeded "
-                   f"NLP {'succeeded' if pso_ok else 'failed'})")
+                   f"{ref.get('start')} ({len(ref.get('attempts') or [])} start(s) refined; "
+                   f"the PSO-seeded NLP {'succeeded' if pso_ok else 'failed'})")
         report(f"  planning {mission['time_s']:.1f} s of it; all clear: {mission['feasible']}")
     else:
         report(r.stderr[-2000:])

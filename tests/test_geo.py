@@ -295,6 +295,13 @@ def test_points_off_the_raster_or_given_twice(tmp_path):
     dem = _latlon_dem(tmp_path)
     with pytest.raises(swarm.ScenarioError, match=r"fires\[1\].latlon: lies off the DEM"):
         swarm.load_scenario(_scenario(tmp_path, dem, fires=(FIRES[0], (46.6, 7.5))))
+    with pytest.raises(swarm.ScenarioError, match=r"start.latlon: lies off the DEM") as e:
+        swarm.load_scenario(_scenario(tmp_path, dem, start=(46.4, 7.5)))
+    assert "\n" not in str(e.value)
+    p = _scenario(tmp_path, dem)
+    p.write_text(p.read_text().replace("[start]\n", "[start]\nposition = [0, 0, 900]\n", 1))
+    with pytest.raises(swarm.ScenarioError, match=r"start.latlon: give `position` or `latlon`"):
+        swarm.load_scenario(p)
     p = _scenario(tmp_path, dem)
     p.write_text(p.read_text().replace("agl = 30.0", "agl = 30.0\nposition = [0, 0, 900]", 1))
     with pytest.raises(swarm.ScenarioError, match=r"fires\[0\].latlon: give `position` or "
@@ -474,6 +481,14 @@ def test_fast_bicubic_and_casadi_see_the_fitpack_spline():
     ev = hm.evaluator(500)
     np.testing.assert_allclose(ev(px, py), hm.height(px, py))
     assert hm.hillshade().shape == hm.heights.shape
+    # the CasADi callbacks stay behind when the heightmap goes to a worker process
+    import pickle
+
+    again = pickle.loads(pickle.dumps(hm))
+    assert "_callbacks" in hm.__dict__ and "_callbacks" not in again.__dict__
+    f2 = casadi.Function("f2", [X, Y], [again.casadi(X, Y)])
+    np.testing.assert_allclose(np.asarray(f2(px[None], py[None])).ravel(),
+                               np.asarray(got).ravel(), atol=1e-12)
 
 
 # --------------------------------------------------------------------------------------------
