@@ -445,6 +445,22 @@ def test_bad_fire_outlines_are_refused(tmp_path):
 # the heightmap's evaluators agree
 
 
+def test_heightmap_derivatives_are_fitpacks_to_second_order():
+    """Z and its first and second derivatives on a non-uniform grid (the compiled kernel's
+    Cox-de Boor derivatives against FITPACK), zero across a clamped edge."""
+    rng = np.random.default_rng(8)
+    x, y = np.cumsum(rng.uniform(0.5, 2.0, 30)), np.cumsum(rng.uniform(0.5, 2.0, 22))
+    hm = Heightmap(x, y, rng.normal(0, 10, (22, 30)))
+    px, py = rng.uniform(x[0], x[-1], 400), rng.uniform(y[0], y[-1], 400)
+    d = hm.derivatives(px, py)
+    for row, (a, b) in enumerate([(0, 0), (1, 0), (0, 1), (2, 0), (1, 1), (0, 2)]):
+        np.testing.assert_allclose(d[row], hm._spline.ev(px, py, dx=a, dy=b), atol=1e-8)
+    edge = hm.derivatives([x[0] - 1.0], [y[5]])
+    assert edge[0, 0] == pytest.approx(float(hm.height(x[0], y[5])))
+    assert edge[1, 0] == 0.0 and edge[3, 0] == 0.0 and edge[4, 0] == 0.0  # d/dx across it
+    assert edge[2, 0] == pytest.approx(float(hm._spline.ev(x[0], y[5], dy=1)))
+
+
 def test_fast_bicubic_and_casadi_see_the_fitpack_spline():
     casadi = pytest.importorskip("casadi")
     rng = np.random.default_rng(3)
