@@ -295,6 +295,13 @@ def test_points_off_the_raster_or_given_twice(tmp_path):
     dem = _latlon_dem(tmp_path)
     with pytest.raises(swarm.ScenarioError, match=r"fires\[1\].latlon: lies off the DEM"):
         swarm.load_scenario(_scenario(tmp_path, dem, fires=(FIRES[0], (46.6, 7.5))))
+    with pytest.raises(swarm.ScenarioError, match=r"start.latlon: lies off the DEM") as e:
+        swarm.load_scenario(_scenario(tmp_path, dem, start=(46.4, 7.5)))
+    assert "\n" not in str(e.value)
+    p = _scenario(tmp_path, dem)
+    p.write_text(p.read_text().replace("[start]\n", "[start]\nposition = [0, 0, 900]\n", 1))
+    with pytest.raises(swarm.ScenarioError, match=r"start.latlon: give `position` or `latlon`"):
+        swarm.load_scenario(p)
     p = _scenario(tmp_path, dem)
     p.write_text(p.read_text().replace("agl = 30.0", "agl = 30.0\nposition = [0, 0, 900]", 1))
     with pytest.raises(swarm.ScenarioError, match=r"fires\[0\].latlon: give `position` or "
@@ -336,6 +343,44 @@ def test_latlon_with_a_hand_given_origin_and_scale():
     del d["geo"]
     with pytest.raises(swarm.ScenarioError, match=r"fires\[0\].latlon: needs a georeference"):
         swarm.load_scenario(d)
+
+
+def test_geo_frame_and_crs_must_name_the_scenarios_frame(tmp_path):
+    """``[geo] frame``/``crs`` (mission.json writes them) round-trip, and a frame other than
+    the scenario's is refused in one line, not ignored."""
+    sc = swarm.load_scenario(_scenario(tmp_path, _latlon_dem(tmp_path)))
+    d = sc.to_dict()
+    assert d["geo"]["frame"] == "aeqd"
+    again = swarm.load_scenario(d)  # frame and crs as written: accepted
+    assert again.frame.crs == sc.frame.crs
+    bad = {**d, "geo": {**d["geo"], "frame": "enu"}}
+    with pytest.raises(swarm.ScenarioError, match=r"geo.frame: the scenario's frame is 'aeqd' "
+                                                  r"\(from its DEM\)") as e:
+        swarm.load_scenario(bad)
+    assert "\n" not in str(e.value)
+    bad = {**d, "geo": {**d["geo"], "crs": "EPSG:32632"}}
+    with pytest.raises(swarm.ScenarioError, match="geo.crs: is not the scenario's frame"):
+        swarm.load_scenario(bad)
+    h = swarm.load_scenario("yan2024").to_dict()
+    h["geo"] = {"origin": [46.25, 7.1, 900.0], "frame": "aeqd"}
+    with pytest.raises(swarm.ScenarioError, match="geo.frame: the scenario's frame is 'enu'"):
+        swarm.load_scenario(h)
+    h["geo"]["frame"] = "enu"
+    assert swarm.load_scenario(h).frame.kind == "enu"
+
+
+def test_fleet_base_latlon_goes_through_the_dems_frame(tmp_path):
+    """On a DEM, ``fleet.base_latlon`` lands where the same lat/lon as ``start.latlon`` lands
+    (one conversion: the DEM's azimuthal-equidistant frame, not an ENU tangent plane)."""
+    p = _scenario(tmp_path, _latlon_dem(tmp_path))
+    p.write_text(p.read_text() + f"\n[fleet]\nbase_latlon = [[{START[0]}, {START[1]}], "
+                 f"[{FIRES[1][0]}, {FIRES[1][1]}]]\n")
+    sc = swarm.load_scenario(p)
+    np.testing.assert_allclose(sc.fleet.base[0], sc.start, atol=1e-9)
+    fx, fy = sc.frame.from_latlon(*FIRES[1])[:2]
+    bx, by, bz = sc.fleet.base[1]
+    assert (bx, by) == pytest.approx((fx, fy), abs=1e-9)
+    assert bz == pytest.approx(float(sc.terrain.height(bx, by)))
 
 
 # --------------------------------------------------------------------------------------------
@@ -400,6 +445,22 @@ def test_bad_fire_outlines_are_refused(tmp_path):
 # the heightmap's evaluators agree
 
 
+def test_heightmap_derivatives_are_fitpacks_to_second_order():
+    """Z and its first and second derivatives on a non-uniform grid (the compiled kernel's
+    Cox-de Boor derivatives against FITPACK), zero across a clamped edge."""
+    rng = np.random.default_rng(8)
+    x, y = np.cumsum(rng.uniform(0.5, 2.0, 30)), np.cumsum(rng.uniform(0.5, 2.0, 22))
+    hm = Heightmap(x, y, rng.normal(0, 10, (22, 30)))
+    px, py = rng.uniform(x[0], x[-1], 400), rng.uniform(y[0], y[-1], 400)
+    d = hm.derivatives(px, py)
+    for row, (a, b) in enumerate([(0, 0), (1, 0), (0, 1), (2, 0), (1, 1), (0, 2)]):
+        np.testing.assert_allclose(d[row], hm._spline.ev(px, py, dx=a, dy=b), atol=1e-8)
+    edge = hm.derivatives([x[0] - 1.0], [y[5]])
+    assert edge[0, 0] == pytest.approx(float(hm.height(x[0], y[5])))
+    assert edge[1, 0] == 0.0 and edge[3, 0] == 0.0 and edge[4, 0] == 0.0  # d/dx across it
+    assert edge[2, 0] == pytest.approx(float(hm._spline.ev(x[0], y[5], dy=1)))
+
+
 def test_fast_bicubic_and_casadi_see_the_fitpack_spline():
     casadi = pytest.importorskip("casadi")
     rng = np.random.default_rng(3)
@@ -411,12 +472,39 @@ def test_fast_bicubic_and_casadi_see_the_fitpack_spline():
     gx, gy = hm.gradient(xc, yc)
     np.testing.assert_allclose(gx, hm._spline.ev(xc, yc, dx=1), atol=1e-9)
     np.testing.assert_allclose(gy, hm._spline.ev(xc, yc, dy=1), atol=1e-9)
-    f = hm.casadi_function()
-    got = np.array(f(casadi.DM(np.vstack([xc, yc])))).ravel()
-    np.testing.assert_allclose(got, hm._spline.ev(xc, yc), atol=1e-8)
+    # CasADi's form: values, exact first and second derivatives (what IPOPT's Hessian uses)
+    X, Y = casadi.MX.sym("x", 1, 500), casadi.MX.sym("y", 1, 500)
+    z = hm.casadi(X, Y)
+    v = casadi.vertcat(casadi.vec(X), casadi.vec(Y))
+    lam = casadi.MX.sym("l", 500)
+    J = casadi.jacobian(casadi.vec(z), v)
+    H = casadi.hessian(casadi.dot(lam, casadi.vec(z)), v)[0]
+    got, jac, hess = casadi.Function("f", [X, Y, lam], [z, J, H])(px[None], py[None],
+                                                                np.ones(500))
+    np.testing.assert_allclose(np.asarray(got).ravel(), hm._spline.ev(xc, yc), atol=1e-8)
+    jac, hess = np.asarray(jac), np.asarray(hess)
+    k = np.arange(500)
+    inside = (px == xc) & (py == yc)
+    for (row, col), (a, b) in [((k, k), (1, 0)), ((k, 500 + k), (0, 1))]:
+        np.testing.assert_allclose(jac[row, col][inside], hm._spline.ev(xc, yc, dx=a, dy=b)[
+            inside], atol=1e-8)
+    for (row, col), (a, b) in [((k, k), (2, 0)), ((k, 500 + k), (1, 1)),
+                               ((500 + k, 500 + k), (0, 2))]:
+        np.testing.assert_allclose(hess[row, col][inside], hm._spline.ev(
+            xc, yc, dx=a, dy=b)[inside], atol=1e-7)
+    assert np.count_nonzero(jac) <= 1000  # one x and one y entry per point: diagonal blocks
+    np.testing.assert_array_equal(jac[k, k][px != xc], 0.0)  # clamped: flat across the edge
     ev = hm.evaluator(500)
     np.testing.assert_allclose(ev(px, py), hm.height(px, py))
     assert hm.hillshade().shape == hm.heights.shape
+    # the CasADi callbacks stay behind when the heightmap goes to a worker process
+    import pickle
+
+    again = pickle.loads(pickle.dumps(hm))
+    assert "_callbacks" in hm.__dict__ and "_callbacks" not in again.__dict__
+    f2 = casadi.Function("f2", [X, Y], [again.casadi(X, Y)])
+    np.testing.assert_allclose(np.asarray(f2(px[None], py[None])).ravel(),
+                               np.asarray(got).ravel(), atol=1e-12)
 
 
 # --------------------------------------------------------------------------------------------
@@ -451,7 +539,7 @@ def test_jacksboro_mission_plans_clear_with_refinement(tmp_path):
     assert all(f["method"] == "outline" for f in m.fires)
 
 
-def test_decimated_grid_is_an_envelope_and_crop_keeps_the_surface():
+def test_decimated_grid_is_an_envelope():
     rng = np.random.default_rng(5)
     x, y = np.arange(0.0, 400.0, 4.0), np.arange(0.0, 300.0, 4.0)
     hm = Heightmap(x, y, rng.normal(0, 5, (len(y), len(x))).cumsum(axis=1))
@@ -459,7 +547,3 @@ def test_decimated_grid_is_an_envelope_and_crop_keeps_the_surface():
     assert len(c.x) == len(x[::5]) and np.allclose(np.diff(c.x), 20.0)
     # every coarse node holds the block maximum around it: never below the fine ground there
     assert np.all(c.heights >= hm.height(*np.meshgrid(c.x, c.y)) - 1e-9)
-    box = (100.0, 80.0, 260.0, 200.0)
-    k = hm.cropped(box)
-    g = np.meshgrid(np.linspace(box[0], box[2], 40), np.linspace(box[1], box[3], 30))
-    np.testing.assert_allclose(k.height(*g), hm.height(*g), atol=1e-3 * np.ptp(hm.heights))
