@@ -665,6 +665,8 @@ def prioritise(
     scp_h: float = 0.1,
     scp_pad: float = 3.0,
     margin: float = 0.02,
+    flyable: Callable[[Track], bool] | None = None,
+    retime: Callable[[Track], Track | None] | None = None,
 ) -> list[Placement]:
     """Place ``movers`` one by one (in the given priority order) among the ``fixed`` tracks
     and the movers placed before them (module text). Speeds/accelerations in units/s(^2).
@@ -672,6 +674,11 @@ def prioritise(
     ``make_trajectory(times, positions, velocities, accelerations)`` builds a timed piece
     from SCP knots (times from 0; velocities/accelerations in units/s, units/s^2).
     ``t_end``: the mission time the check runs to (movers hold still after their motion).
+    ``flyable(track)`` says whether a swerved track keeps the vehicle's limits;
+    ``retime(track)`` flies a swerved track's path again under them (a new time
+    parametrisation, None if it cannot). A swerve that is not flyable is never placed: its
+    path is re-timed and given the departure delay that clears it; if none does, the
+    re-timed flight is placed anyway and the conflict is left for the check to report.
     Returns one :class:`Placement` per mover, in the same order.
     """
     if plan_dt is None:
@@ -692,25 +699,13 @@ def prioritise(
     for tr in movers:
         own = slot[tr.name]
         p0 = tr.position(grid.t)
-        chosen, md, bad = None, math.inf, None
-        best_try = (math.inf, 0, None, None)
-        for s in _delay_steps(steps, int(max_delay / plan_dt)):
-            p = p0 if s == 0 else np.concatenate([np.repeat(p0[:1], s, axis=0), p0[:-s]])
-            if s and grid.conflicts(p, need, stride=5, skip=own)[1].any():
-                continue  # a conflict already on the coarse screen
-            md, bad, hits = grid.conflicts(p, need, skip=own)
-            if not bad.any():
-                chosen = (s, p)
-                break
-            if bad.sum() < best_try[0]:
-                best_try = (int(bad.sum()), s, p, bad)
-            if s == 0 and not _moving(grid, hits, bad):
-                break  # only UAVs holding still are in the way: no delay moves them
+        chosen, best_try = _delay(grid, p0, need, own, steps, int(max_delay / plan_dt))
 
         scps: list[ScpResult] = []
         if chosen is not None:
             s, p = chosen
             track = tr.shifted(s * plan_dt) if s else tr
+            md = grid.conflicts(p, need, skip=own)[0]
             resolved = True
         else:
             # no delay clears it: keep the delay with the fewest conflicting instants and
@@ -738,6 +733,23 @@ def prioritise(
             p = track.position(grid.t)
             md, bad, _ = grid.conflicts(p, separation * (1 + margin), skip=own)
             resolved = not bad.any()
+            if flyable is not None and not flyable(track):
+                # the swerve asks more than the vehicle can: fly its path at a pace it can,
+                # departing when that is clear of every placed UAV
+                again = retime(track) if retime is not None else None
+                if again is None:
+                    log.warning("deconfliction: %s: the swerve exceeds the limits and cannot "
+                                "be re-timed; its unswerved flight is kept", tr.name)
+                    again = tr.shifted(s * plan_dt) if s else tr
+                pr = again.position(grid.t)
+                got, best2 = _delay(grid, pr, need, own, steps, int(max_delay / plan_dt))
+                s2, p = got if got is not None else best2[1:3]
+                track = again.shifted(s2 * plan_dt) if s2 else again
+                s += s2
+                md, bad, _ = grid.conflicts(p, separation * (1 + margin), skip=own)
+                resolved = not bad.any()
+                log.debug("%s: swerve re-timed under the limits, delay %.2f s more%s",
+                          tr.name, s2 * plan_dt, "" if resolved else ", NOT clear")
             if not resolved:
                 log.warning("deconfliction: %s still within %.3g of a placed UAV (min %.3g)",
                             tr.name, separation, md)
@@ -747,6 +759,28 @@ def prioritise(
                   "" if resolved else " UNRESOLVED")
         out.append(Placement(track.name, track, s * plan_dt, tuple(scps), md, resolved))
     return out
+
+
+def _delay(grid: _Grid, p0: Array, need: float, own: int, step: int, last: int
+           ) -> tuple[tuple[int, Array] | None, tuple[float, int, Array | None, Array | None]]:
+    """The smallest departure delay (grid steps, :func:`_delay_steps`) that clears the
+    motion ``p0`` (its positions on the grid) of every placed track: ``((steps, positions),
+    best)``, or ``(None, best)`` with ``best = (conflicting instants, steps, positions,
+    bad instants)`` the delay with the fewest conflicting instants. Stops early when only
+    UAVs holding still are in the way (no delay moves them)."""
+    best: tuple[float, int, Array | None, Array | None] = (math.inf, 0, None, None)
+    for s in _delay_steps(step, last):
+        p = p0 if s == 0 else np.concatenate([np.repeat(p0[:1], s, axis=0), p0[:-s]])
+        if s and grid.conflicts(p, need, stride=5, skip=own)[1].any():
+            continue  # a conflict already on the coarse screen
+        _, bad, hits = grid.conflicts(p, need, skip=own)
+        if not bad.any():
+            return (s, p), best
+        if bad.sum() < best[0]:
+            best = (int(bad.sum()), s, p, bad)
+        if s == 0 and not _moving(grid, hits, bad):
+            break
+    return None, best
 
 
 def _scp_window(track: Track, grid: _Grid, need: float, a: float, b: float, h: float, n: int,

@@ -18,7 +18,7 @@ UAVs allocated to it (Eq. 12) set off. Here that becomes a plan per member
    UAV goes where (Eq. 12's counts as the goal, travel time as the cost).
 4. **Stations.** The members of a fire get distinct stations on a ring around it (radius:
    the fire's extent + ``STANDOFF`` separations, evenly spaced, at least
-   ``STATION_SPACING`` separations apart; one separation above the fire, and at least the
+   ``STATION_SPACING`` separations apart; ``RING_RISE`` separations above the fire, and at least the
    clearance + the tracking margin above the ground); more rings when one does not hold them.
 5. **Members' flights.** Vertical take-off ``TAKEOFF`` separations above the pad, then the
    shared route with its ends moved to the member's pad and station (a blend of the two
@@ -48,7 +48,7 @@ from .deconflict import Placement, SeparationReport, Track, prioritise, separati
 from .scenario import Scenario
 
 __all__ = ["Dispatch", "Flight", "DispatchError", "dispatch", "moved", "pads", "stations",
-           "STANDOFF", "PAD_SPACING", "TAKEOFF", "STATION_SPACING", "STREAM", "HOLD"]
+           "STANDOFF", "RING_RISE", "PAD_SPACING", "TAKEOFF", "STATION_SPACING", "STREAM", "HOLD"]
 
 log = logging.getLogger(__name__)
 
@@ -71,6 +71,8 @@ Array = NDArray[np.float64]
 
 #: Ring radius beyond the fire's extent, in separations.
 STANDOFF = 2.0
+#: Height of the station ring above the fire point, in separations.
+RING_RISE = 1.5
 #: Pad grid spacing, in separations.
 PAD_SPACING = 1.5
 #: Vertical take-off height above the pad before the transit, in separations.
@@ -85,6 +87,9 @@ HOLD = 5.0
 LIFT_DETOUR = 1.5
 #: Members planned per worker task (a large fire is split over the workers).
 MEMBER_BATCH = 12
+#: Distance a route keeps from UAVs holding still (on station, on a pad, the locator at a
+#: fire) when it is lifted over them (:func:`hop_over`), in separations.
+HOP = 1.25
 #: Samples of the vertical take-off path.
 _CLIMB_SAMPLES = 25
 
@@ -122,16 +127,18 @@ def slowed(tr: Any, k: float) -> Any:
                       tr.scale)
 
 
-def within_limits(tr: Any, vehicle: Any) -> Any:
-    """``tr`` if its finite-difference check (:meth:`Trajectory.check`) passes, else slowed
-    by the smallest uniform factor that brings every measured excess under its limit."""
-    rep = tr.check(vehicle)
+def within_limits(tr: Any, vehicle: Any, margin: float = 1.002, dt: float | None = None
+                  ) -> Any:
+    """``tr`` if its finite-difference check (:meth:`Trajectory.check`, samples ``dt``
+    apart) passes, else slowed by the smallest uniform factor that brings every measured
+    excess under its limit, times ``margin``."""
+    rep = tr.check(vehicle, dt=dt)
     if rep.ok:
         return tr
     k = max(1.0, rep.max_speed / vehicle.max_speed,
             math.sqrt(rep.max_accel / vehicle.max_accel),
             rep.max_climb / vehicle.max_climb_rate, rep.max_descent / vehicle.max_descent_rate)
-    return slowed(tr, k * 1.002)
+    return slowed(tr, k * margin)
 
 
 def _trajectory(times: Array, positions: Array, vel_units: Array, acc_units: Array,
@@ -229,10 +236,11 @@ def _fire_radius(fire: Any) -> float:
 
 
 def ring_height(scenario: Scenario, fire: Any) -> float:
-    """Height of a fire's station ring centre: one separation above the fire point (capped
-    under the ceiling)."""
+    """Height of a fire's station ring centre: :data:`RING_RISE` separations above the fire
+    point (capped under the ceiling), so that members crossing the ring's middle on their
+    way to the far side pass over the locator hovering at the fire, not through it."""
     sep = scenario.fleet.separation
-    return float(min(fire.position[2] + sep, scenario.workspace.hi[2] - 1e-6))
+    return float(min(fire.position[2] + RING_RISE * sep, scenario.workspace.hi[2] - 1e-6))
 
 
 def stations(scenario: Scenario, fire: Any, n: int, occupied: Array | None = None,
@@ -330,6 +338,7 @@ class Flight:
     length: float
     scp: int = 0
     limits: Any = None  # trajopt.trajectory.LimitReport of the flown track (0.01 s samples)
+    hop: bool = False  # lifted over UAVs holding still on its way (hop_over)
 
     def samples(self, dt: float = 0.1) -> tuple[Array, Array]:
         """``(t, positions)`` from take-off to the end of its last motion, ``dt`` apart."""
@@ -345,7 +354,8 @@ class Flight:
         return {"uav": self.uav, "fire": self.fire, "base": list(self.pad),
                 "base_index": self.base, "station": list(self.station),
                 "depart": self.depart, "arrive": self.arrive, "delay": self.delay,
-                "route": self.route, "length": self.length, "scp_windows": self.scp,
+                "route": self.route, "hop": self.hop, "length": self.length,
+                "scp_windows": self.scp,
                 "limits": None if self.limits is None else self.limits.to_dict(),
                 "trajectory": {"t": t.tolist(), "position": p.tolist()}}
 
@@ -541,6 +551,148 @@ def lift_clear(env: Any, samples: Array, margin: float, width: float) -> Array |
     return q if check_samples(env, q).feasible else None
 
 
+def _required_lift(q: Array, tree: Any, pts: Array, need: float) -> tuple[Array, Array]:
+    """Per position of ``q (K, 3)``: how much higher (``up``) or lower (``down``) it must be
+    to pass ``need`` over (under) every point of ``pts`` (a :class:`scipy.spatial.cKDTree`
+    ``tree``) it comes within ``need`` of; both 0 where it is clear of all."""
+    k = min(16, len(pts))
+    dist, idx = tree.query(q, k=k, distance_upper_bound=need)
+    dist, idx = dist.reshape(len(q), k), idx.reshape(len(q), k)
+    near = np.isfinite(dist)
+    if not near.any():
+        z = np.zeros(len(q))
+        return z, z
+    s = pts[np.where(near, idx, 0)]  # (K, k, 3)
+    dh2 = ((s[..., :2] - q[:, None, :2]) ** 2).sum(axis=2)
+    half = np.sqrt(np.maximum(need * need - dh2, 0.0))
+    up = np.where(near, np.maximum(s[..., 2] + half - q[:, None, 2], 0.0), 0.0).max(axis=1)
+    down = np.where(near, np.maximum(q[:, None, 2] - s[..., 2] + half, 0.0), 0.0).max(axis=1)
+    return up, down
+
+
+def _least_lift(up: Array, down: Array, h: float, rate: float, accel: float,
+                under: bool = True, penalty: float = 1e3) -> Array:
+    """The least vertical offset ``L`` on a grid ``h`` s apart that meets the requirement
+    of every stretch of conflict: at least ``up`` where it passes over, at most ``-down``
+    where it passes under (each stretch the smaller of the two; all over unless ``under``),
+    at rest at both ends
+    (``L = L' = 0``), climbing and sinking at most at ``rate`` and accelerating at most at
+    ``accel`` (finite differences). A linear programme (HiGHS): minimise ``sum |L|`` plus
+    ``penalty`` x the shortfall, so it always has a solution and the shortfall (what the
+    limits cannot reach, e.g. next to the station) is left to the deconfliction."""
+    from scipy.optimize import linprog
+    from scipy.sparse import diags, eye, hstack, vstack
+
+    n = up.size
+    want = np.zeros(n)
+    runs = np.split(np.arange(n), np.nonzero(np.diff(up > 0))[0] + 1)
+    for run in runs:
+        if up[run[0]] > 0:
+            if under and down[run].max() < up[run].max():
+                want[run] = -down[run]
+            else:
+                want[run] = up[run]
+    over, under = np.nonzero(want > 0)[0], np.nonzero(want < 0)[0]
+    # variables: L = P - M (P, M >= 0), shortfall S >= 0 at the constrained instants
+    c_idx = np.concatenate([over, under])
+    m = c_idx.size
+    I = eye(n, format="csr")
+    D1 = diags([-1.0, 1.0], [0, 1], shape=(n - 1, n), format="csr")
+    D2 = diags([1.0, -2.0, 1.0], [0, 1, 2], shape=(n - 2, n), format="csr")
+    LM = hstack([I, -I])  # L in terms of (P, M)
+    z1 = np.zeros((n - 1, m))
+    z2 = np.zeros((n - 2, m))
+    rows = [hstack([D1 @ LM, z1]), hstack([-D1 @ LM, z1]),
+            hstack([D2 @ LM, z2]), hstack([-D2 @ LM, z2])]
+    rhs = [np.full(n - 1, rate * h)] * 2 + [np.full(n - 2, accel * h * h)] * 2
+    sel = LM[c_idx]
+    sign = np.concatenate([np.ones(over.size), -np.ones(under.size)])
+    # over: L + S >= want  ->  -L - S <= -want ; under: L - S <= want
+    rows.append(hstack([-diags(sign) @ sel, -eye(m)]))
+    rhs.append(-sign * want[c_idx])
+    A = vstack(rows, format="csr")
+    ends = np.zeros((4, 2 * n + m))
+    for r_, k_ in enumerate((0, 1, n - 2, n - 1)):
+        ends[r_, k_], ends[r_, n + k_] = 1.0, -1.0
+    cost = np.concatenate([np.ones(2 * n), np.full(m, penalty)])
+    res = linprog(cost, A_ub=A, b_ub=np.concatenate(rhs), A_eq=ends, b_eq=np.zeros(4),
+                  bounds=(0, None), method="highs")
+    if res.x is None:
+        return np.zeros(n)
+    return res.x[:n] - res.x[n:2 * n]
+
+
+def hop_over(tr: Any, points: Array, need: float, vehicle: Any, env: Any = None,
+             dt: float = 0.02, coarse: float = 0.1, max_stretch: float = 1.5) -> Any | None:
+    """The timed route ``tr`` lifted over (or lowered under) the still UAVs at ``points
+    (M, 3)`` (members on station, members waiting on their pads, the locator hovering at a
+    fire), so that it passes at least ``need`` from every one of them: conflict-free by
+    construction for what a departure delay cannot clear (docs/swarm.md).
+
+    The offset is vertical, a function of time added to the motion: the height each
+    instant lacks (``obstacle z + sqrt(need^2 - horizontal distance^2) - z``, or what it
+    must sink to pass under) on a ``coarse`` grid, and the least offset that meets it
+    within the vehicle's climb rate and part of its acceleration, at rest at both ends
+    (:func:`_least_lift`, a linear programme). Velocity and acceleration follow by
+    differentiating its cubic spline; :func:`within_limits` then slows the whole flight
+    uniformly if the sum asks more than the vehicle can (the geometry, hence the
+    clearance of every point, is unchanged by the slow-down). Passing under must keep the
+    terrain clearance (``env``, the dense check), else everything passes over. None if the
+    route is clear of every point already, the offset clears no more of its instants, or
+    the slow-down exceeds ``max_stretch``."""
+    from scipy.interpolate import CubicSpline
+    from scipy.spatial import cKDTree
+
+    from trajopt.trajectory import Trajectory
+
+    pts = np.asarray(points, float).reshape(-1, 3)
+    if not len(pts) or tr.duration < 10 * coarse:
+        return None
+    k = max(int(math.ceil(tr.duration / dt)), 8)
+    tg = np.linspace(0.0, tr.duration, k + 1)
+    p = tr.position(tg)
+    tree = cKDTree(pts)
+    up0, down0 = _required_lift(p, tree, pts, need)
+    before = int((up0 > 0).sum())
+    if not before:
+        return None
+    kc = max(int(math.ceil(tr.duration / coarse)), 10)
+    tc = np.linspace(0.0, tr.duration, kc + 1)
+    # the requirement on the coarse grid: the largest within half a step either side
+    cell = np.clip(np.rint(tg / (tc[1] - tc[0])).astype(int), 0, kc)
+    rate = 0.8 * min(vehicle.max_climb_rate, vehicle.max_descent_rate) / tr.scale
+    accel = 0.5 * vehicle.max_accel / tr.scale
+    best: tuple[int, Any] | None = None
+    for mode in ("nearest", "over"):
+        uc, dc = np.zeros(kc + 1), np.zeros(kc + 1)
+        np.maximum.at(uc, cell, up0 * 1.02)
+        np.maximum.at(dc, cell, down0 * 1.02)
+        dc = np.where(uc > 0, dc, 0.0)
+        lift = CubicSpline(tc, _least_lift(uc, dc, tc[1] - tc[0], rate, accel,
+                                           under=mode == "nearest"), bc_type="clamped")
+        q = p.copy()
+        q[:, 2] += lift(tg)
+        left = int((_required_lift(q, tree, pts, need)[0] > 0).sum())
+        if left >= before or (env is not None and not check_samples(env, q).feasible):
+            continue
+        if best is None or left < best[0]:
+            best = (left, lift)
+        if not left:
+            break
+    if best is None:
+        return None
+    cs = best[1]
+    t = np.asarray(tr.times, float)
+    dz = np.zeros((len(t), 3))
+    pos, vel, acc = dz.copy(), dz.copy(), dz.copy()
+    pos[:, 2], vel[:, 2], acc[:, 2] = cs(t), cs(t, 1), cs(t, 2)
+    out = Trajectory(t, tr.positions + pos, tr.velocities + vel * tr.scale,
+                     tr.accelerations + acc * tr.scale, tr.scale)
+    # the lift's own rates, interpolated between the knots: measured finer, a wider margin
+    out = within_limits(out, vehicle, margin=1.02, dt=min(0.005, out.duration / 2000))
+    return out if out.duration <= max_stretch * tr.duration else None
+
+
 def _chord(p: Array) -> float:
     return float(np.linalg.norm(np.diff(np.asarray(p, float), axis=0), axis=1).sum())
 
@@ -587,7 +739,12 @@ def _plan_members(scenario: Scenario, members: list[dict[str, Any]], seed: int,
             ok, why = _verify(tr, env, veh)
             if not ok:
                 log.warning("dispatch: uav %d route to %s: %s", m["uav"], m["fire"], why)
-        out.append({**m, "climb": climb, "transit": tr, "route": route,
+        hopped = False
+        if ok and len(m.get("avoid", ())):  # over the UAVs holding still on its way
+            up = hop_over(tr, m["avoid"], HOP * scenario.fleet.separation, veh, env)
+            if up is not None and _verify(up, env, veh)[0]:
+                tr, hopped = up, True
+        out.append({**m, "climb": climb, "transit": tr, "route": route, "hop": hopped,
                     "length": float(tr.length() + np.linalg.norm(top - pad)), "clear": ok})
     return out
 
@@ -598,6 +755,61 @@ def _limits(track: Track, depart: float, vehicle: Any, scale: float) -> Any:
 
     t = np.arange(depart, track.end_time + 0.01, 0.01)
     return check_limits(t, track.position(t), vehicle, scale)
+
+
+def _flyable(track: Track, vehicle: Any, scale: float, env: Any) -> bool:
+    """Whether a member's (swerved) track keeps the vehicle's limits (finite differences,
+    0.01 s) and is clear of the terrain and inside the bounds (the dense check), take-off
+    to rest."""
+    t = np.arange(track.start_time, track.end_time + 0.01, 0.01)
+    p = track.position(t)
+    from trajopt.trajectory import check_limits
+
+    return check_limits(t, p, vehicle, scale).ok and check_samples(env, p).feasible
+
+
+def _path_of(track: Track, t0: float, t1: float, spacing: float) -> Array:
+    """The path ``track`` flies over ``[t0, t1]``: its positions resampled ``spacing``
+    units of arc apart (the instants it holds still dropped)."""
+    t = np.linspace(t0, t1, max(int((t1 - t0) / 0.01), 8) + 1)
+    p = track.position(t)
+    cum = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(p, axis=0), axis=1))])
+    keep = np.concatenate([[True], np.diff(cum) > 1e-9])
+    cum, p = cum[keep], p[keep]
+    m = max(int(math.ceil(cum[-1] / spacing)), 8)
+    s = np.linspace(0.0, cum[-1], m + 1)
+    return np.stack([np.interp(s, cum, p[:, k]) for k in range(3)], axis=1)
+
+
+def retimed(track: Track, scenario: Scenario, env: Any) -> Track | None:
+    """A member's swerved ``track`` (take-off, transit, the SCP's corrections) flown again
+    under the vehicle's limits: the path it flies after take-off (from take-off on, if a
+    correction reaches into the climb), lifted clear of the terrain where the SCP's
+    linearised clearance let it dip (:func:`lift_clear`), time-parametrised anew by
+    :func:`trajopt.timing.time_parametrize` and verified (limits, the dense terrain
+    check). None if that fails."""
+    veh = _vehicle(scenario)
+    (tc, climb), (ts, _transit) = track.pieces[:2]
+    first = min((t0 for t0, _ in track.deltas), default=ts)
+    whole = first < ts - 1e-9
+    a = tc if whole else ts
+    spacing = max(0.05 * scenario.fleet.separation, 1e-3)
+    path = _path_of(track, a, track.end_time, spacing)
+    if not check_samples(env, path).feasible:  # the linearised terrain let it dip: lift it
+        lifted = lift_clear(env, path, 0.02 * scenario.fleet.separation,
+                            2.0 * scenario.fleet.separation)
+        if lifted is None:
+            log.info("dispatch: %s: the swerve clips the terrain and lifting it does not "
+                     "clear it", track.name)
+            return None
+        path = lifted
+    tr = _timed(path, veh, scenario.scale)
+    ok, why = _verify(tr, env, veh)
+    if not ok:
+        log.info("dispatch: %s: the re-timed swerve is refused (%s)", track.name, why)
+        return None
+    pieces = ((tc, tr),) if whole else ((tc, climb), (ts, tr))
+    return Track(track.name, pieces)
 
 
 def _arrival(track: Track, station: Array, depart: float, tol: float = 1e-6) -> float:
@@ -753,6 +965,25 @@ def dispatch(
                          "shared_traj": shared[(b, fi)][1], "climb": climb,
                          "depart": assessed[name] + j * tau})
         members_of[fi] = rows
+    # what each member's route must pass clear of, holding still while it flies: the
+    # stations of the fires visited before its own and of its own fire's earlier members, the
+    # fires the locator is still to hover at and its last position, the pads of the members
+    # leaving after it
+    rank = {name: i for i, name in enumerate(order)}
+    every = [r for rows in members_of.values() for r in rows]
+    st_of = {fi: np.array([r["station"] for r in rows]) for fi, rows in members_of.items()}
+    for fi, rows in members_of.items():
+        i = rank[fires[fi].name]
+        before = [st_of[g] for g in st_of if rank[fires[g].name] < i]
+        later_fires = np.array([fires[g].position for g in range(len(fires))
+                                if rank.get(fires[g].name, -1) > i]
+                               + [loc.last]).reshape(-1, 3)  # where the locator stays
+        for r in rows:
+            waiting = np.array([q["pad"] for q in every if q["depart"] > r["depart"]
+                                ]).reshape(-1, 3)
+            # its own fire's members on station before it: those who left before it
+            own = st_of[fi][[q is not r and q["depart"] <= r["depart"] for q in rows]]
+            r["avoid"] = np.vstack([*before, own, later_fires, waiting])
     timings["stations"] = time.perf_counter() - t0
 
     t0 = time.perf_counter()
@@ -765,6 +996,9 @@ def dispatch(
 
     # deconfliction: locator first, then members by departure
     t0 = time.perf_counter()
+    from .mission import planning_environment
+
+    env = planning_environment(sc)
     planned.sort(key=lambda m: (m["depart"], m["uav"]))
     movers = [Track(f"uav{m['uav']}", ((m["depart"], m["climb"]),
                                        (m["depart"] + m["climb"].duration, m["transit"])))
@@ -778,7 +1012,9 @@ def dispatch(
         t_end=horizon, make_trajectory=lambda t, p, v, a: _trajectory(t, p, v, a, scale),
         lower=ws.lo, upper=ws.hi, ground=terrain.height, ground_gradient=terrain.gradient,
         clearance=_required_clearance(sc), delay_step=max(tau / 2, 0.25),
-        max_delay=max_delay)
+        max_delay=max_delay,
+        flyable=lambda tr: _flyable(tr, veh, scale, env),
+        retime=lambda tr: retimed(tr, sc, env))
     timings["deconflict"] = time.perf_counter() - t0
 
     flights = []
@@ -789,7 +1025,7 @@ def dispatch(
                               tuple(map(float, m["pad"])), tuple(map(float, m["station"])),
                               float(dep), float(arr), float(pl.delay), pl.track, m["route"],
                               float(m["length"]), sum(r.success for r in pl.scp),
-                              _limits(pl.track, dep, veh, scale)))
+                              _limits(pl.track, dep, veh, scale), bool(m["hop"])))
     flights.sort(key=lambda f: f.uav)
     t_end = max([loc.end_time] + [f.track.end_time for f in flights]) + HOLD
 
