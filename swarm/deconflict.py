@@ -711,6 +711,12 @@ def prioritise(
             # no delay clears it: keep the delay with the fewest conflicting instants and
             # reshape the flight around them by SCP, windows against the placed tracks
             _, s, p, bad = best_try
+            if log.isEnabledFor(logging.DEBUG):
+                hits = grid.conflicts(p, need, skip=own)[2]
+                log.debug("%s: no delay clears it (best %.2f s): in the way %s", tr.name,
+                          s * plan_dt, ", ".join(f"{grid.names[j]} at "
+                                                  f"{grid.t[np.nonzero(bad)[0][0]]:.1f} s"
+                                                  for j in hits))
             track = tr.shifted(s * plan_dt) if s else tr
             # the SCP reshapes the flight from take-off on, never the wait on the pad
             for a, b in _windows(bad, grid.t, scp_pad, track.start_time):

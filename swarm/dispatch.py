@@ -48,7 +48,8 @@ from .deconflict import Placement, SeparationReport, Track, prioritise, separati
 from .scenario import Scenario
 
 __all__ = ["Dispatch", "Flight", "DispatchError", "dispatch", "moved", "pads", "stations",
-           "STANDOFF", "RING_RISE", "PAD_SPACING", "TAKEOFF", "STATION_SPACING", "STREAM", "HOLD"]
+           "STANDOFF", "ARRIVE", "RING_RISE", "PAD_SPACING", "TAKEOFF", "STATION_SPACING",
+           "STREAM", "HOLD"]
 
 log = logging.getLogger(__name__)
 
@@ -71,6 +72,9 @@ Array = NDArray[np.float64]
 
 #: Ring radius beyond the fire's extent, in separations.
 STANDOFF = 2.0
+#: Members arrive this many separations above their station and descend onto it, so that
+#: on their way in they pass over the members already on station.
+ARRIVE = 1.25
 #: Height of the station ring above the fire point, in separations.
 RING_RISE = 1.5
 #: Pad grid spacing, in separations.
@@ -89,7 +93,7 @@ LIFT_DETOUR = 1.5
 MEMBER_BATCH = 12
 #: Distance a route keeps from UAVs holding still (on station, on a pad, the locator at a
 #: fire) when it is lifted over them (:func:`hop_over`), in separations.
-HOP = 1.25
+HOP = 1.2
 #: Samples of the vertical take-off path.
 _CLIMB_SAMPLES = 25
 
@@ -164,15 +168,16 @@ def _required_clearance(scenario: Scenario) -> float:
     return float(scenario.environment.clearance) + tm
 
 
-def pads(scenario: Scenario, n: int, avoid: Array | None = None, keep: float | None = None
-         ) -> tuple[Array, Array]:
+def pads(scenario: Scenario, n: int, avoid: Array | None = None, keep: float | None = None,
+         discs: Array | None = None) -> tuple[Array, Array]:
     """``(pads (n, 3), base_of (n,))``: where each of ``n`` members waits (module text).
 
     Bases take turns; each takes its nearest free grid point (spacing ``PAD_SPACING``
     separations), inside the workspace, at the base's height above the ground, not within
     ``keep`` (default: the pad spacing) of any point of ``avoid (K, 3)`` (the locator's
-    flown path) or of another pad. Raises :class:`DispatchError` if the workspace has no
-    room for ``n`` pads.
+    flown path) or of another pad, and outside the horizontal ``discs (F, 3)`` (x, y,
+    radius: the airspace of the fires' station rings). Raises :class:`DispatchError` if
+    the workspace has no room for ``n`` pads.
     """
     fl = scenario.fleet
     sep = fl.separation
@@ -198,6 +203,9 @@ def pads(scenario: Scenario, n: int, avoid: Array | None = None, keep: float | N
             if av.size:
                 near = np.array([np.min(np.linalg.norm(av - p, axis=1)) for p in pts])
                 pts = pts[near >= keep]
+            if discs is not None and len(discs):
+                dd = np.linalg.norm(pts[:, None, :2] - np.asarray(discs)[None, :, :2], axis=2)
+                pts = pts[np.all(dd >= np.asarray(discs)[None, :, 2], axis=1)]
             order = np.argsort(np.linalg.norm(pts - b, axis=1), kind="stable")
             if len(pts) >= n or reach > 4 * math.sqrt(n) + 10:
                 cands.append(pts[order])
@@ -243,6 +251,15 @@ def ring_height(scenario: Scenario, fire: Any) -> float:
     return float(min(fire.position[2] + RING_RISE * sep, scenario.workspace.hi[2] - 1e-6))
 
 
+def ring_radius(scenario: Scenario, fire: Any, n: int) -> float:
+    """Radius of a fire's first station ring for ``n`` members: the fire's extent +
+    ``STANDOFF`` separations, and at least what ``n`` stations ``STATION_SPACING``
+    separations apart need."""
+    sep = scenario.fleet.separation
+    r0 = _fire_radius(fire) + STANDOFF * sep
+    return max(r0, STATION_SPACING * sep / (2 * math.sin(math.pi / n)) if n > 1 else 0.0)
+
+
 def stations(scenario: Scenario, fire: Any, n: int, occupied: Array | None = None,
              approach: Array | None = None) -> Array:
     """``(n, 3)`` distinct stations for ``n`` members at ``fire`` (module text), at least
@@ -259,8 +276,7 @@ def stations(scenario: Scenario, fire: Any, n: int, occupied: Array | None = Non
     z0 = ring_height(scenario, fire)
     clear = _required_clearance(scenario)
     occ = np.zeros((0, 3)) if occupied is None else np.asarray(occupied, float).reshape(-1, 3)
-    r0 = _fire_radius(fire) + STANDOFF * sep
-    r0 = max(r0, spacing / (2 * math.sin(math.pi / n)) if n > 1 else 0.0)
+    r0 = ring_radius(scenario, fire, n)
 
     def ring(r: float, m: int, phase: float) -> Array:
         a = phase + 2 * math.pi * np.arange(m) / m
@@ -570,76 +586,66 @@ def _required_lift(q: Array, tree: Any, pts: Array, need: float) -> tuple[Array,
     return up, down
 
 
-def _least_lift(up: Array, down: Array, h: float, rate: float, accel: float,
-                under: bool = True, penalty: float = 1e3) -> Array:
-    """The least vertical offset ``L`` on a grid ``h`` s apart that meets the requirement
-    of every stretch of conflict: at least ``up`` where it passes over, at most ``-down``
-    where it passes under (each stretch the smaller of the two; all over unless ``under``),
-    at rest at both ends
-    (``L = L' = 0``), climbing and sinking at most at ``rate`` and accelerating at most at
-    ``accel`` (finite differences). A linear programme (HiGHS): minimise ``sum |L|`` plus
-    ``penalty`` x the shortfall, so it always has a solution and the shortfall (what the
-    limits cannot reach, e.g. next to the station) is left to the deconfliction."""
+def _least_lift(want: Array, h: float, rise: Array, sink: Array, accel: float,
+                penalty: float = 1e3) -> Array:
+    """The least vertical offset ``L`` on a grid ``h`` s apart with ``L >= want`` where
+    ``want > 0`` (passing over) and ``L <= want`` where ``want < 0`` (passing under), at
+    rest at both ends (``L = L' = 0``), climbing at most at ``rise (n - 1,)`` and sinking
+    at most at ``sink`` over each step (what the route's own climb leaves of the vehicle's
+    rates) and accelerating at most at ``accel`` (finite differences). A linear programme (HiGHS):
+    minimise ``sum |L|`` plus ``penalty`` x the shortfall, so it always has a solution and
+    the shortfall (what the limits cannot reach, e.g. next to the station) is left to the
+    deconfliction."""
     from scipy.optimize import linprog
     from scipy.sparse import diags, eye, hstack, vstack
 
-    n = up.size
-    want = np.zeros(n)
-    runs = np.split(np.arange(n), np.nonzero(np.diff(up > 0))[0] + 1)
-    for run in runs:
-        if up[run[0]] > 0:
-            if under and down[run].max() < up[run].max():
-                want[run] = -down[run]
-            else:
-                want[run] = up[run]
-    over, under = np.nonzero(want > 0)[0], np.nonzero(want < 0)[0]
-    # variables: L = P - M (P, M >= 0), shortfall S >= 0 at the constrained instants
-    c_idx = np.concatenate([over, under])
+    n = want.size
+    c_idx = np.nonzero(want != 0)[0]
     m = c_idx.size
-    I = eye(n, format="csr")
-    D1 = diags([-1.0, 1.0], [0, 1], shape=(n - 1, n), format="csr")
-    D2 = diags([1.0, -2.0, 1.0], [0, 1, 2], shape=(n - 2, n), format="csr")
-    LM = hstack([I, -I])  # L in terms of (P, M)
-    z1 = np.zeros((n - 1, m))
-    z2 = np.zeros((n - 2, m))
-    rows = [hstack([D1 @ LM, z1]), hstack([-D1 @ LM, z1]),
-            hstack([D2 @ LM, z2]), hstack([-D2 @ LM, z2])]
-    rhs = [np.full(n - 1, rate * h)] * 2 + [np.full(n - 2, accel * h * h)] * 2
-    sel = LM[c_idx]
-    sign = np.concatenate([np.ones(over.size), -np.ones(under.size)])
+    eye_n = eye(n, format="csr")
+    d1 = diags([-1.0, 1.0], [0, 1], shape=(n - 1, n), format="csr")
+    d2 = diags([1.0, -2.0, 1.0], [0, 1, 2], shape=(n - 2, n), format="csr")
+    lm = hstack([eye_n, -eye_n])  # variables: L = P - M (P, M >= 0), shortfalls S >= 0
+    z1, z2 = np.zeros((n - 1, m)), np.zeros((n - 2, m))
+    rows = [hstack([d1 @ lm, z1]), hstack([-d1 @ lm, z1]),
+            hstack([d2 @ lm, z2]), hstack([-d2 @ lm, z2])]
+    rhs = [np.maximum(rise, 0.0) * h, np.maximum(sink, 0.0) * h] \
+        + [np.full(n - 2, accel * h * h)] * 2
+    sign = np.sign(want[c_idx])
     # over: L + S >= want  ->  -L - S <= -want ; under: L - S <= want
-    rows.append(hstack([-diags(sign) @ sel, -eye(m)]))
+    rows.append(hstack([-diags(sign) @ lm[c_idx], -eye(m)]))
     rhs.append(-sign * want[c_idx])
-    A = vstack(rows, format="csr")
     ends = np.zeros((4, 2 * n + m))
     for r_, k_ in enumerate((0, 1, n - 2, n - 1)):
         ends[r_, k_], ends[r_, n + k_] = 1.0, -1.0
     cost = np.concatenate([np.ones(2 * n), np.full(m, penalty)])
-    res = linprog(cost, A_ub=A, b_ub=np.concatenate(rhs), A_eq=ends, b_eq=np.zeros(4),
-                  bounds=(0, None), method="highs")
+    res = linprog(cost, A_ub=vstack(rows, format="csr"), b_ub=np.concatenate(rhs),
+                  A_eq=ends, b_eq=np.zeros(4), bounds=(0, None), method="highs")
     if res.x is None:
         return np.zeros(n)
     return res.x[:n] - res.x[n:2 * n]
 
 
 def hop_over(tr: Any, points: Array, need: float, vehicle: Any, env: Any = None,
-             dt: float = 0.02, coarse: float = 0.1, max_stretch: float = 1.5) -> Any | None:
+             dt: float = 0.02, coarse: float = 0.1, max_stretch: float = 1.8) -> Any | None:
     """The timed route ``tr`` lifted over (or lowered under) the still UAVs at ``points
     (M, 3)`` (members on station, members waiting on their pads, the locator hovering at a
     fire), so that it passes at least ``need`` from every one of them: conflict-free by
     construction for what a departure delay cannot clear (docs/swarm.md).
 
-    The offset is vertical, a function of time added to the motion: the height each
-    instant lacks (``obstacle z + sqrt(need^2 - horizontal distance^2) - z``, or what it
-    must sink to pass under) on a ``coarse`` grid, and the least offset that meets it
-    within the vehicle's climb rate and part of its acceleration, at rest at both ends
-    (:func:`_least_lift`, a linear programme). Velocity and acceleration follow by
-    differentiating its cubic spline; :func:`within_limits` then slows the whole flight
-    uniformly if the sum asks more than the vehicle can (the geometry, hence the
-    clearance of every point, is unchanged by the slow-down). Passing under must keep the
-    terrain clearance (``env``, the dense check), else everything passes over. None if the
-    route is clear of every point already, the offset clears no more of its instants, or
-    the slow-down exceeds ``max_stretch``."""
+    The offset is vertical, a function of time added to the motion: on a ``coarse`` grid,
+    the height each instant lacks (``obstacle z + sqrt(need^2 - horizontal distance^2) -
+    z``) or must lose to pass under, each stretch of conflict the smaller of the two (or
+    all over), and the least offset that meets it within what the route's own climb leaves
+    of the vehicle's climb and descent rates and half its acceleration, at rest at both ends
+    (:func:`_least_lift`, a linear programme); what
+    the offset path then comes near is added to the requirement and the programme solved
+    again (at most four times). Velocity and acceleration follow by differentiating its
+    cubic spline; :func:`within_limits` then slows the whole flight uniformly if the sum
+    asks more than the vehicle can (the geometry, hence the clearance of every point, is
+    unchanged by the slow-down). The result must keep the terrain clearance (``env``, the
+    dense check). None if the route is clear of every point already, no offset clears
+    more of its instants, or the slow-down exceeds ``max_stretch``."""
     from scipy.interpolate import CubicSpline
     from scipy.spatial import cKDTree
 
@@ -648,49 +654,91 @@ def hop_over(tr: Any, points: Array, need: float, vehicle: Any, env: Any = None,
     pts = np.asarray(points, float).reshape(-1, 3)
     if not len(pts) or tr.duration < 10 * coarse:
         return None
-    k = max(int(math.ceil(tr.duration / dt)), 8)
-    tg = np.linspace(0.0, tr.duration, k + 1)
-    p = tr.position(tg)
     tree = cKDTree(pts)
-    up0, down0 = _required_lift(p, tree, pts, need)
-    before = int((up0 > 0).sum())
-    if not before:
-        return None
-    kc = max(int(math.ceil(tr.duration / coarse)), 10)
-    tc = np.linspace(0.0, tr.duration, kc + 1)
-    # the requirement on the coarse grid: the largest within half a step either side
-    cell = np.clip(np.rint(tg / (tc[1] - tc[0])).astype(int), 0, kc)
-    rate = 0.8 * min(vehicle.max_climb_rate, vehicle.max_descent_rate) / tr.scale
-    accel = 0.5 * vehicle.max_accel / tr.scale
-    best: tuple[int, Any] | None = None
-    for mode in ("nearest", "over"):
-        uc, dc = np.zeros(kc + 1), np.zeros(kc + 1)
-        np.maximum.at(uc, cell, up0 * 1.02)
-        np.maximum.at(dc, cell, down0 * 1.02)
-        dc = np.where(uc > 0, dc, 0.0)
-        lift = CubicSpline(tc, _least_lift(uc, dc, tc[1] - tc[0], rate, accel,
-                                           under=mode == "nearest"), bc_type="clamped")
-        q = p.copy()
-        q[:, 2] += lift(tg)
-        left = int((_required_lift(q, tree, pts, need)[0] > 0).sum())
-        if left >= before or (env is not None and not check_samples(env, q).feasible):
-            continue
-        if best is None or left < best[0]:
-            best = (left, lift)
-        if not left:
+
+    def attempt(tr: Any) -> tuple[int, Any] | None:
+        k = max(int(math.ceil(tr.duration / dt)), 8)
+        tg = np.linspace(0.0, tr.duration, k + 1)
+        p = tr.position(tg)
+        up0, down0 = _required_lift(p, tree, pts, need)
+        before = int((up0 > 0).sum())
+        if not before:
+            return None
+        kc = max(int(math.ceil(tr.duration / coarse)), 10)
+        tc = np.linspace(0.0, tr.duration, kc + 1)
+        hc = tc[1] - tc[0]
+        cell = np.clip(np.rint(tg / hc).astype(int), 0, kc)  # each fine instant's coarse one
+
+        def coarse_max(v: Array) -> Array:
+            out = np.zeros(kc + 1)
+            np.maximum.at(out, cell, v)
+            return out
+
+        # the route's own vertical speed over each coarse step leaves the rest of the rates
+        pz = tr.position(tc)[:, 2]
+        vz = np.diff(pz) / hc
+        rise = 0.9 * vehicle.max_climb_rate / tr.scale - np.maximum(vz, 0.0) - 0.1 * np.abs(vz)
+        sink = 0.9 * vehicle.max_descent_rate / tr.scale + np.minimum(vz, 0.0) - 0.1 * np.abs(vz)
+        accel = 0.5 * vehicle.max_accel / tr.scale
+        best: tuple[int, Any] | None = None
+        for mode in ("nearest", "over"):
+            uc, dc = coarse_max(up0 * 1.02), coarse_max(down0 * 1.02)
+            want = np.where(uc > 0, uc, 0.0)
+            if mode == "nearest":
+                runs = np.split(np.arange(kc + 1), np.nonzero(np.diff(uc > 0))[0] + 1)
+                for run in runs:
+                    if uc[run[0]] > 0 and dc[run].max() < uc[run].max():
+                        want[run] = -dc[run]
+            for _ in range(4):
+                lc = _least_lift(want, hc, rise, sink, accel)
+                lift = CubicSpline(tc, lc, bc_type="clamped")
+                q = p.copy()
+                q[:, 2] += lift(tg)
+                up, down = _required_lift(q, tree, pts, need)
+                if not (up > 0).any():
+                    break
+                # what the offset path comes near: more of the same side (a new stretch: over)
+                ua, da = coarse_max(up * 1.02), coarse_max(down * 1.02)
+                hit = ua > 0
+                below = hit & (want < 0)
+                want[below] = np.minimum(want[below], lc[below] - da[below])
+                above = hit & (want >= 0)
+                want[above] = np.maximum(want[above], lc[above] + ua[above])
+            left = int((up > 0).sum())
+            clear = env is None or check_samples(env, q).feasible
+            log.debug("hop %s: %d of %d instants left near a still UAV, terrain %s", mode, left,
+                      before, "clear" if clear else "NOT clear")
+            if left >= before or not clear:
+                continue
+            if best is None or left < best[0]:
+                best = (left, lift)
+            if not left:
+                break
+        if best is None:
+            return None
+        cs = best[1]
+        t = np.asarray(tr.times, float)
+        dz = np.zeros((len(t), 3))
+        pos, vel, acc = dz.copy(), dz.copy(), dz.copy()
+        pos[:, 2], vel[:, 2], acc[:, 2] = cs(t), cs(t, 1), cs(t, 2)
+        out = Trajectory(t, tr.positions + pos, tr.velocities + vel * tr.scale,
+                         tr.accelerations + acc * tr.scale, tr.scale)
+        # the offset's own rates interpolated between the knots: measured finer, wider margin
+        slow = within_limits(out, vehicle, margin=1.02, dt=min(0.005, out.duration / 2000))
+        log.debug("hop: %.1f s -> %.1f s", tr.duration, slow.duration)
+        return best[0], slow
+
+    # the route's own climb may leave no room for the offset: then slow it first (which
+    # leaves the rates k times more room)
+    found: tuple[int, Any] | None = None
+    for k in (1.0, 1.25, 1.5):
+        got = attempt(tr if k == 1.0 else slowed(tr, k))
+        if got is not None and got[1].duration <= max_stretch * tr.duration and (
+                found is None or got[0] < found[0]):
+            found = got
+        if found is not None and found[0] == 0:
             break
-    if best is None:
-        return None
-    cs = best[1]
-    t = np.asarray(tr.times, float)
-    dz = np.zeros((len(t), 3))
-    pos, vel, acc = dz.copy(), dz.copy(), dz.copy()
-    pos[:, 2], vel[:, 2], acc[:, 2] = cs(t), cs(t, 1), cs(t, 2)
-    out = Trajectory(t, tr.positions + pos, tr.velocities + vel * tr.scale,
-                     tr.accelerations + acc * tr.scale, tr.scale)
-    # the lift's own rates, interpolated between the knots: measured finer, a wider margin
-    out = within_limits(out, vehicle, margin=1.02, dt=min(0.005, out.duration / 2000))
-    return out if out.duration <= max_stretch * tr.duration else None
+    return None if found is None else found[1]
 
 
 def _chord(p: Array) -> float:
@@ -711,7 +759,11 @@ def _plan_members(scenario: Scenario, members: list[dict[str, Any]], seed: int,
     for m in members:
         pad, top, st = m["pad"], m["top"], m["station"]
         climb = _translated(m["climb"], pad)
-        tr = moved(m["shared_traj"], top - m["from"], st - m["to"], veh)
+        rise = m["rise"]
+        above = st + np.array([0.0, 0.0, rise])  # arrival from above, then straight down
+        descent = _translated(_timed(np.linspace([0.0, 0.0, rise], np.zeros(3), _CLIMB_SAMPLES),
+                                     veh, scenario.scale), st) if rise > 0 else None
+        tr = moved(m["shared_traj"], top - m["from"], above - m["to"], veh)
         route = "shared"
         ok, why = _verify(tr, env, veh)
         if not ok:  # lift the moved route clear of the terrain where it clips, re-time it
@@ -730,7 +782,7 @@ def _plan_members(scenario: Scenario, members: list[dict[str, Any]], seed: int,
         if not ok:  # the moved route clips the terrain: the member's own leg
             log.info("dispatch: uav %d to %s: moved route refused (%s); own leg", m["uav"],
                      m["fire"], why)
-            leg = plan_one_leg(scenario, f"pad{m['uav']}", top, m["fire"], st,
+            leg = plan_one_leg(scenario, f"pad{m['uav']}", top, m["fire"], above,
                                seed=np.random.SeedSequence([int(seed), 15485863, m["uav"]]),
                                refine=refine, refine_options=refine_options,
                                refine_starts=starts, pso_seeds=pso_seeds)
@@ -744,9 +796,20 @@ def _plan_members(scenario: Scenario, members: list[dict[str, Any]], seed: int,
             up = hop_over(tr, m["avoid"], HOP * scenario.fleet.separation, veh, env)
             if up is not None and _verify(up, env, veh)[0]:
                 tr, hopped = up, True
-        out.append({**m, "climb": climb, "transit": tr, "route": route, "hop": hopped,
-                    "length": float(tr.length() + np.linalg.norm(top - pad)), "clear": ok})
+        out.append({**m, "climb": climb, "transit": tr, "descent": descent, "route": route,
+                    "hop": hopped, "clear": ok,
+                    "length": float(tr.length() + np.linalg.norm(top - pad) + rise)})
     return out
+
+
+def _pieces(m: dict[str, Any]) -> tuple[tuple[float, Any], ...]:
+    """A planned member's timed pieces: take-off, transit, and the descent onto its
+    station (when it arrives from above)."""
+    t1 = m["depart"] + m["climb"].duration
+    out = [(m["depart"], m["climb"]), (t1, m["transit"])]
+    if m.get("descent") is not None:
+        out.append((t1 + m["transit"].duration, m["descent"]))
+    return tuple(out)
 
 
 def _limits(track: Track, depart: float, vehicle: Any, scale: float) -> Any:
@@ -789,7 +852,7 @@ def retimed(track: Track, scenario: Scenario, env: Any) -> Track | None:
     :func:`trajopt.timing.time_parametrize` and verified (limits, the dense terrain
     check). None if that fails."""
     veh = _vehicle(scenario)
-    (tc, climb), (ts, _transit) = track.pieces[:2]
+    (tc, climb), (ts, _transit) = track.pieces[:2]  # then the descent, flown as one path
     first = min((t0 for t0, _ in track.deltas), default=ts)
     whole = first < ts - 1e-9
     a = tc if whole else ts
@@ -894,7 +957,13 @@ def dispatch(
     timings["locator"] = time.perf_counter() - t0
 
     t0 = time.perf_counter()
-    pad_pts, base_of = pads(sc, n, avoid=loc_pts, keep=2.0 * sep)
+    # the fires' ring airspace (the ring for the fire's share of the fleet, the hop's
+    # distance and a take-off height beyond it) is no place for a pad
+    share = {r["name"]: int(r["uavs"]["proportional"]) for r in mission.fires}
+    discs = np.array([[f.position[0], f.position[1],
+                       ring_radius(sc, f, max(share.get(f.name, 1), 1))
+                       + (HOP + TAKEOFF) * sep] for f in sc.fires])
+    pad_pts, base_of = pads(sc, n, avoid=loc_pts, keep=2.0 * sep, discs=discs)
     bases = np.asarray(fl.base or (sc.start,), float)
     top_h = TAKEOFF * sep
     lift = np.array([0.0, 0.0, top_h])
@@ -963,10 +1032,12 @@ def dispatch(
             rows.append({"uav": u, "fire": name, "base": b, "pad": pad_pts[u], "top": tops[u],
                          "station": st[j], "from": btops[b], "to": hubs[fi],
                          "shared_traj": shared[(b, fi)][1], "climb": climb,
+                         "rise": float(max(0.0, min(ARRIVE * sep,
+                                                    sc.workspace.hi[2] - 1e-6 - st[j][2]))),
                          "depart": assessed[name] + j * tau})
         members_of[fi] = rows
     # what each member's route must pass clear of, holding still while it flies: the
-    # stations of the fires visited before its own and of its own fire's earlier members, the
+    # stations of the fires visited before its own and of its own fire's other members, the
     # fires the locator is still to hover at and its last position, the pads of the members
     # leaving after it
     rank = {name: i for i, name in enumerate(order)}
@@ -981,8 +1052,9 @@ def dispatch(
         for r in rows:
             waiting = np.array([q["pad"] for q in every if q["depart"] > r["depart"]
                                 ]).reshape(-1, 3)
-            # its own fire's members on station before it: those who left before it
-            own = st_of[fi][[q is not r and q["depart"] <= r["depart"] for q in rows]]
+            # its own fire's other stations: a member bound for a near station arrives
+            # early, whatever the order of departure
+            own = st_of[fi][[q is not r for q in rows]]
             r["avoid"] = np.vstack([*before, own, later_fires, waiting])
     timings["stations"] = time.perf_counter() - t0
 
@@ -1000,9 +1072,7 @@ def dispatch(
 
     env = planning_environment(sc)
     planned.sort(key=lambda m: (m["depart"], m["uav"]))
-    movers = [Track(f"uav{m['uav']}", ((m["depart"], m["climb"]),
-                                       (m["depart"] + m["climb"].duration, m["transit"])))
-              for m in planned]
+    movers = [Track(f"uav{m['uav']}", _pieces(m)) for m in planned]
     horizon = max([loc.end_time] + [tr.end_time for tr in movers]) + max_delay + HOLD
     ws = sc.workspace
     terrain = sc.terrain
