@@ -597,29 +597,42 @@ def _least_lift(want: Array, h: float, rise: Array, sink: Array, accel: float,
     the shortfall (what the limits cannot reach, e.g. next to the station) is left to the
     deconfliction."""
     from scipy.optimize import linprog
-    from scipy.sparse import diags, eye, hstack, vstack
+    from scipy.sparse import csr_matrix
 
     n = want.size
     c_idx = np.nonzero(want != 0)[0]
     m = c_idx.size
-    eye_n = eye(n, format="csr")
-    d1 = diags([-1.0, 1.0], [0, 1], shape=(n - 1, n), format="csr")
-    d2 = diags([1.0, -2.0, 1.0], [0, 1, 2], shape=(n - 2, n), format="csr")
-    lm = hstack([eye_n, -eye_n])  # variables: L = P - M (P, M >= 0), shortfalls S >= 0
-    z1, z2 = np.zeros((n - 1, m)), np.zeros((n - 2, m))
-    rows = [hstack([d1 @ lm, z1]), hstack([-d1 @ lm, z1]),
-            hstack([d2 @ lm, z2]), hstack([-d2 @ lm, z2])]
-    rhs = [np.maximum(rise, 0.0) * h, np.maximum(sink, 0.0) * h] \
-        + [np.full(n - 2, accel * h * h)] * 2
+    # variables x = (P, M, S): L = P - M (P, M >= 0), shortfalls S >= 0 at constrained
+    # instants; rows: +-(L_{i+1} - L_i), +-(L_i - 2 L_{i+1} + L_{i+2}), then the wants
+    i1, i2 = np.arange(n - 1), np.arange(n - 2)
+    d1c = np.stack([i1, i1 + 1], axis=1)
+    d1v = np.array([-1.0, 1.0])
+    d2c = np.stack([i2, i2 + 1, i2 + 2], axis=1)
+    d2v = np.array([1.0, -2.0, 1.0])
+    rows, cols, vals = [], [], []
+    r0 = 0
+    for cidx, v, sgn in ((d1c, d1v, 1.0), (d1c, d1v, -1.0), (d2c, d2v, 1.0), (d2c, d2v, -1.0)):
+        rr = np.repeat(np.arange(r0, r0 + len(cidx)), cidx.shape[1])
+        for off, sv in ((0, 1.0), (n, -1.0)):  # P and M columns
+            rows.append(rr)
+            cols.append(cidx.ravel() + off)
+            vals.append(np.tile(v * sgn * sv, len(cidx)))
+        r0 += len(cidx)
     sign = np.sign(want[c_idx])
     # over: L + S >= want  ->  -L - S <= -want ; under: L - S <= want
-    rows.append(hstack([-diags(sign) @ lm[c_idx], -eye(m)]))
-    rhs.append(-sign * want[c_idx])
+    rw = np.arange(r0, r0 + m)
+    rows += [rw, rw, rw]
+    cols += [c_idx, c_idx + n, 2 * n + np.arange(m)]
+    vals += [-sign, sign, -np.ones(m)]
+    a_ub = csr_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
+                      shape=(r0 + m, 2 * n + m))
+    rhs = [np.maximum(rise, 0.0) * h, np.maximum(sink, 0.0) * h,
+           np.full(n - 2, accel * h * h), np.full(n - 2, accel * h * h), -sign * want[c_idx]]
     ends = np.zeros((4, 2 * n + m))
     for r_, k_ in enumerate((0, 1, n - 2, n - 1)):
         ends[r_, k_], ends[r_, n + k_] = 1.0, -1.0
     cost = np.concatenate([np.ones(2 * n), np.full(m, penalty)])
-    res = linprog(cost, A_ub=vstack(rows, format="csr"), b_ub=np.concatenate(rhs),
+    res = linprog(cost, A_ub=a_ub, b_ub=np.concatenate(rhs),
                   A_eq=ends, b_eq=np.zeros(4), bounds=(0, None), method="highs")
     if res.x is None:
         return np.zeros(n)
@@ -756,13 +769,16 @@ def _plan_members(scenario: Scenario, members: list[dict[str, Any]], seed: int,
     veh = _vehicle(scenario)
     env = planning_environment(scenario)  # the mission's rule: clearance + tracking margin
     out = []
+    descents: dict[float, Any] = {}
     for m in members:
         pad, top, st = m["pad"], m["top"], m["station"]
         climb = _translated(m["climb"], pad)
         rise = m["rise"]
         above = st + np.array([0.0, 0.0, rise])  # arrival from above, then straight down
-        descent = _translated(_timed(np.linspace([0.0, 0.0, rise], np.zeros(3), _CLIMB_SAMPLES),
-                                     veh, scenario.scale), st) if rise > 0 else None
+        if rise > 0 and rise not in descents:  # timed once per height, moved to each station
+            descents[rise] = _timed(np.linspace([0.0, 0.0, rise], np.zeros(3), _CLIMB_SAMPLES),
+                                    veh, scenario.scale)
+        descent = _translated(descents[rise], st) if rise > 0 else None
         tr = moved(m["shared_traj"], top - m["from"], above - m["to"], veh)
         route = "shared"
         ok, why = _verify(tr, env, veh)
