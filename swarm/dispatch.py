@@ -973,13 +973,24 @@ def dispatch(
     timings["locator"] = time.perf_counter() - t0
 
     t0 = time.perf_counter()
-    # the fires' ring airspace (the ring for the fire's share of the fleet, the hop's
-    # distance and a take-off height beyond it) is no place for a pad
+    # the ring airspace of a fire low over the ground (the ring for the fire's share of the
+    # fleet, the hop's distance and a take-off height beyond it) is no place for a pad,
+    # unless the workspace has no other room
     share = {r["name"]: int(r["uavs"]["proportional"]) for r in mission.fires}
+    low = (TAKEOFF + ARRIVE + HOP + RING_RISE) * sep
     discs = np.array([[f.position[0], f.position[1],
                        ring_radius(sc, f, max(share.get(f.name, 1), 1))
-                       + (HOP + TAKEOFF) * sep] for f in sc.fires])
-    pad_pts, base_of = pads(sc, n, avoid=loc_pts, keep=2.0 * sep, discs=discs)
+                       + (HOP + TAKEOFF) * sep] for f in sc.fires
+                      if ring_height(sc, f) - float(_ground(sc, f.position[:2])[0]) < low
+                      ]).reshape(-1, 3)
+    try:
+        pad_pts, base_of = pads(sc, n, avoid=loc_pts, keep=2.0 * sep, discs=discs)
+    except DispatchError:
+        if not len(discs):
+            raise
+        log.info("dispatch: no room for %d pads outside the low fires' rings; pads under "
+                 "them too", n)
+        pad_pts, base_of = pads(sc, n, avoid=loc_pts, keep=2.0 * sep)
     bases = np.asarray(fl.base or (sc.start,), float)
     top_h = TAKEOFF * sep
     lift = np.array([0.0, 0.0, top_h])

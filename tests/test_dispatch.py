@@ -151,10 +151,8 @@ def test_mission_json_carries_the_timeline_and_an_independent_check_agrees(dispa
         assert np.all(np.diff(t) <= 0.5 + 1e-9) and t[0] == pytest.approx(e["depart"])
         assert np.allclose(p[0], e["base"]) and np.allclose(p[-1], e["station"], atol=1e-6)
         lim = check_limits(t, p, veh, j["scenario"]["scale"], rtol=0.02)
-        if e["scp_windows"] == 0:  # planned and timed by trajopt: within the limits
-            assert lim.ok, lim.summary()
-        else:  # an SCP swerve: the file says honestly whether it keeps the limits
-            assert e["limits"]["ok"] == (e["uav"] not in j["dispatch_summary"]["over_limits"])
+        assert lim.ok, lim.summary()  # every flight, swerved or not, within the limits
+        assert e["limits"]["ok"] and not j["dispatch_summary"]["over_limits"]
         tracks.append(SampledTrack(f"uav{e['uav']}", np.concatenate([[0.0], t]),
                                    np.vstack([p[:1], p])))
     speed = max(tr.max_speed() for tr in tracks)
@@ -162,3 +160,70 @@ def test_mission_json_carries_the_timeline_and_an_independent_check_agrees(dispa
                            t_end=j["dispatch_summary"]["end"])
     assert rep.conflicts == 0, rep.summary()
     assert rep.min >= 3.0
+
+
+# -- conflict-free by construction, flyable, deterministic --------------------------------------
+
+
+def test_hop_over_keeps_its_distance_from_still_uavs_within_the_limits(paper):
+    from swarm.dispatch import hop_over, within_limits
+    from swarm.mission import planning_environment
+    from trajopt.timing import time_parametrize
+
+    veh, env = paper.vehicle, planning_environment(paper)
+    path = np.linspace([5.0, 5.0, 20.0], [95.0, 5.0, 20.0], 200)  # a straight line over flat ground
+    tr = within_limits(time_parametrize(path, veh), veh)
+    still = np.array([[50.0, 5.0, 20.0], [50.0, 7.0, 21.0], [30.0, 4.0, 19.0]])
+    up = hop_over(tr, still, 3.6, veh, env)
+    assert up is not None
+    t = np.arange(0.0, up.duration, 0.005)
+    p = up.position(t)
+    assert np.linalg.norm(p[:, None] - still[None], axis=2).min() >= 3.6 - 1e-3
+    assert np.allclose(p[0], path[0]) and np.allclose(up.position(up.duration), path[-1])
+    assert check_limits(t, p, veh).ok
+    assert up.duration <= 1.8 * tr.duration
+
+
+def _ten_fires(paper):
+    d = paper.to_dict()
+    for i, (x, y, agl) in enumerate(((15, 80, 3), (85, 15, 2), (65, 55, 4), (30, 25, 2),
+                                     (90, 85, 3))):
+        d["fires"].append({"name": f"F{6 + i}",
+                           "position": [x, y, float(paper.terrain.height(x, y)) + agl]})
+    d["name"] = "yan2024-10fires"
+    return load_scenario(d)
+
+
+@pytest.mark.slow
+def test_a_crowded_fleet_on_ten_fires_is_separated_flyable_and_clear(paper):
+    # 60 members on ten fires, four of them inside the pad field's reach: the independent
+    # check finds no conflict, every flight keeps the vehicle's limits and the terrain
+    from swarm.mission import planning_environment
+
+    sc = _ten_fires(paper)
+    m = plan_mission(sc, refine="none", n_uavs=60, dispatch=True, n_jobs=1)
+    d = m.dispatch
+    assert len(d.flights) == 60
+    assert d.separation.conflicts == 0, d.separation.summary()
+    assert d.separation.min - d.separation.bound >= 3.0
+    env = planning_environment(sc)
+    from trajopt import check_samples
+
+    for f in d.flights:
+        assert f.limits.ok, (f.uav, f.limits.violations)
+        t, p = f.samples(0.01)
+        assert check_samples(env, p).feasible, f.uav
+        assert np.all(sc.workspace.contains(p))
+
+
+def test_the_dispatch_is_deterministic(paper):
+    a = plan_mission(paper, refine="none", n_uavs=12, dispatch=True, n_jobs=1).dispatch
+    b = plan_mission(paper, refine="none", n_uavs=12, dispatch=True, n_jobs=2).dispatch
+    assert [f.uav for f in a.flights] == [f.uav for f in b.flights]
+    for fa, fb in zip(a.flights, b.flights):
+        assert (fa.fire, fa.depart, fa.arrive, fa.station) == (fb.fire, fb.depart, fb.arrive,
+                                                               fb.station)
+        ta, pa = fa.samples(0.25)
+        tb, pb = fb.samples(0.25)
+        assert np.array_equal(ta, tb) and np.array_equal(pa, pb)
+    assert a.separation.min == b.separation.min
