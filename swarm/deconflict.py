@@ -14,9 +14,11 @@ and measures every pair's distance. Between grid instants two UAVs close at most
 relative speed, ``<= 2 v`` for a speed bound ``v``, and every instant lies within ``dt / 2``
 of a grid point, so the true minimum over continuous time is at least the sampled minimum
 minus ``bound = v dt``. The default ``dt`` makes that bound 1 % of the separation. Pairs
-are screened per time chunk by their bounding boxes (inflated by the separation) so only
-pairs that come near are measured at every instant; the screen can only drop pairs that
-are farther apart than the separation throughout the chunk.
+are screened per time chunk by their bounding boxes, from a coarse sampling inflated by
+the distance a UAV can fly between two coarse instants at the speed bound (so no track
+can leave its box), and only the pairs whose boxes come within the separation are
+evaluated and measured at every instant; the screen can only drop pairs that are farther
+apart than the separation throughout the chunk.
 
 *Sequential convex programming* (:func:`scp_separate`), after Augugliaro, Schoellig &
 D'Andrea, "Generation of collision-free trajectories for a quadrocopter fleet: a sequential
@@ -269,6 +271,7 @@ def separation_check(
     t_end: float | None = None,
     dt: float | None = None,
     chunk: int = 2000,
+    coarse: int = 10,
 ) -> SeparationReport:
     """Minimum pairwise distance of ``tracks`` over a dense common time grid (module text).
 
@@ -276,6 +279,11 @@ def separation_check(
     ``end_time`` (:class:`Track`, :class:`SampledTrack`). ``speed_bound``: the largest speed
     any track reaches (scenario units per second). ``dt`` defaults to
     ``0.01 * separation / speed_bound`` (at most 0.05 s): bound = 1 % of the separation.
+    The grid is taken in chunks of ``chunk`` instants; a pair is measured at every instant
+    of a chunk unless the tracks' boxes over it (from every ``coarse``-th instant, inflated
+    by 1.1 x what a track can fly at ``speed_bound`` from its nearest coarse instant, not
+    at all while it holds still before its first or after its last motion) stay more than
+    the separation apart.
     """
     t0 = time.perf_counter()
     if not (math.isfinite(separation) and separation > 0):
@@ -295,17 +303,39 @@ def separation_check(
     best = (math.inf, ("-", "-"), ts)
     found: dict[tuple[int, int], list[float]] = {}
     iu, ju = np.triu_indices(n, 1)
+    spans = [(float(tr.start_time), float(tr.end_time)) for tr in tracks]
+    coarse = max(int(coarse), 1)
+    step = coarse * dt_eff
+    block = chunk * 50
+    bpos, bidx = np.zeros((n, 0, 3)), np.zeros(0, dtype=np.int64)
     for c0 in range(0, grid.size, chunk):
         tc = grid[c0:c0 + chunk]
-        pos = np.stack([np.asarray(tr.position(tc), float).reshape(tc.size, 3)
-                        for tr in tracks])  # (n, T, 3)
-        lo, hi = pos.min(axis=1), pos.max(axis=1)
+        if c0 % block == 0:  # the coarse instants of the next chunks, every track at once
+            b1 = min(c0 + block, grid.size)
+            bidx = np.unique(np.concatenate([np.arange(c0, b1, coarse),
+                                             np.arange(c0 + chunk - 1, b1, chunk), [b1 - 1]]))
+            bpos = np.stack([np.asarray(tr.position(grid[bidx]), float).reshape(-1, 3)
+                             for tr in tracks])
+        # each track's box over the chunk from its coarse instants (every ``coarse``-th and
+        # the chunk's ends), inflated by 1.1 x what it can fly from the nearest of them at
+        # the speed bound; not at all if it holds still over the whole chunk (before its
+        # first motion, after its last): a box it cannot leave
+        sel = (bidx >= c0) & (bidx < c0 + tc.size)
+        cpos = bpos[:, sel]
+        room = np.array([0.0 if (t_s > tc[-1] or t_e < tc[0]) else 0.55 * speed_bound * step
+                         for t_s, t_e in spans])[:, None]
+        lo, hi = cpos.min(axis=1) - room, cpos.max(axis=1) + room
         gap = np.maximum(lo[iu] - hi[ju], lo[ju] - hi[iu]).max(axis=1)
         # pairs whose boxes stay apart by more than the separation cannot conflict; the
         # nearest of them still bounds the reported minimum from above
         near = gap <= max(separation, best[0])
+        if not near.any():
+            continue
+        need = sorted(set(iu[near].tolist()) | set(ju[near].tolist()))
+        dense = {j: np.asarray(tracks[j].position(tc), float).reshape(tc.size, 3)
+                 for j in need}  # the dense grid, for the tracks that come near only
         for a, b in zip(iu[near], ju[near]):
-            d = np.linalg.norm(pos[a] - pos[b], axis=1)
+            d = np.linalg.norm(dense[a] - dense[b], axis=1)
             m = int(np.argmin(d))
             if d[m] < best[0]:
                 best = (float(d[m]), (names[a], names[b]), float(tc[m]))

@@ -200,9 +200,11 @@ def pads(scenario: Scenario, n: int, avoid: Array | None = None, keep: float | N
             pts = np.column_stack([xy, z])
             ok = pts[:, 2] <= ws.hi[2] - TAKEOFF * sep
             pts = pts[ok]
-            if av.size:
-                near = np.array([np.min(np.linalg.norm(av - p, axis=1)) for p in pts])
-                pts = pts[near >= keep]
+            if av.size and len(pts):
+                from scipy.spatial import cKDTree
+
+                near = cKDTree(av).query(pts, distance_upper_bound=keep)[0]
+                pts = pts[~np.isfinite(near) | (near >= keep)]
             if discs is not None and len(discs):
                 dd = np.linalg.norm(pts[:, None, :2] - np.asarray(discs)[None, :, :2], axis=2)
                 pts = pts[np.all(dd >= np.asarray(discs)[None, :, 2], axis=1)]
@@ -478,7 +480,7 @@ def _plan_shared(scenario: Scenario, jobs: list[tuple[int, int, Array, Array, st
 def _arc_fraction(tr: Any, t: Array) -> tuple[Array, Array, Array]:
     """Arc-length fraction ``w(t)`` of a trajectory and its first two time derivatives at
     ``t`` (units: 1, 1/s, 1/s^2): ``w' = |v| / L``, ``w'' = (v . a / |v|) / L``."""
-    fine = np.linspace(0.0, tr.duration, max(20 * len(tr.times), 200))
+    fine = np.linspace(0.0, tr.duration, max(4 * len(tr.times), 200))
     p = tr.position(fine)
     cum = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(p, axis=0), axis=1))])
     L = float(cum[-1])
@@ -668,6 +670,11 @@ def hop_over(tr: Any, points: Array, need: float, vehicle: Any, env: Any = None,
     if not len(pts) or tr.duration < 10 * coarse:
         return None
     tree = cKDTree(pts)
+    # a quick screen: positions 0.5 s apart, each within half a step's flight of the route
+    ts = np.linspace(0.0, tr.duration, max(int(math.ceil(tr.duration / 0.5)), 2) + 1)
+    reach = need + 0.5 * (ts[1] - ts[0]) * vehicle.max_speed / tr.scale
+    if not np.isfinite(tree.query(tr.position(ts), distance_upper_bound=reach)[0]).any():
+        return None
 
     def attempt(tr: Any) -> tuple[int, Any] | None:
         k = max(int(math.ceil(tr.duration / dt)), 8)

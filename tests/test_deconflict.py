@@ -117,3 +117,19 @@ def test_bad_inputs_are_refused():
         separation_check([a, a], 1.0, speed_bound=math.nan)
     with pytest.raises(ValueError, match="at least one piece"):
         Track("x", ())
+
+
+def test_the_checks_coarse_screen_changes_nothing():
+    # a crowd of crossing, holding and passing tracks: the screened check (boxes from a
+    # coarse sampling, inflated by the speed bound) reports what measuring every pair does
+    rng = np.random.default_rng(3)
+    tracks = []
+    for i in range(12):
+        a, b = rng.uniform(0, 40, 3), rng.uniform(0, 40, 3)
+        tracks.append(Track(f"u{i}", ((float(rng.uniform(0, 5)), line(a, b, 0, 12.0)),)))  # at most 10.9 m/s
+    full = separation_check(tracks, 3.0, speed_bound=12.0, coarse=1, chunk=100000)
+    screened = separation_check(tracks, 3.0, speed_bound=12.0)
+    assert full.conflicts == screened.conflicts and full.conflicts > 0
+    assert screened.min == full.min and screened.pair == full.pair
+    assert [(c.a, c.b, c.t_first, c.t_last) for c in full.details] == \
+        [(c.a, c.b, c.t_first, c.t_last) for c in screened.details]
