@@ -41,12 +41,14 @@ def ten_fires():
 
 def run(mission, n: int, jobs: int, dask: str | None) -> dict:
     m = replace(mission, uavs=n, table=fire_table(mission.scenario, n))
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     d = dispatch(m, n_jobs=jobs, dask=dask)
-    wall = time.perf_counter() - t0
+    wall, cpu = time.perf_counter() - t0, time.process_time() - c0
     s = d.separation
     return {"scenario": mission.scenario.name, "fires": len(mission.legs), "uavs": n,
-            "time_s": wall, "conflicts": s.conflicts, "min": s.min, "required": s.required,
+            "time_s": wall, "cpu_s": cpu, "jobs": jobs,
+            "conflicts": s.conflicts, "min": s.min, "required": s.required,
+            "bound": s.bound, "hopped": sum(f.hop for f in d.flights),
             "delayed": sum(f.delay > 0 for f in d.flights),
             "max_delay_s": max(f.delay for f in d.flights),
             "scp_windows": sum(f.scp for f in d.flights),
@@ -79,16 +81,21 @@ def main(argv: list[str] | None = None) -> list:
         for n in sizes:
             r = run(mission, n, args.jobs, args.dask)
             rows.append(r)
-            print(f"  {n:4d} UAVs  {r['time_s']:7.1f} s  conflicts {r['conflicts']}  "
+            print(f"  {n:4d} UAVs  {r['time_s']:7.1f} s (CPU {r['cpu_s']:.1f} s)  "
+                  f"conflicts {r['conflicts']}  "
                   f"min {r['min']:.3f} (>= {r['required']:g})  delayed {r['delayed']}  "
                   f"SCP {r['scp_windows']}  over limits {r['over_limits']}  "
                   f"covered at {r['covered_s']:.0f} s", flush=True)
     base = next((r for r in rows if r["uavs"] == 20 and r["fires"] == 5), rows[0])
-    print("\nfleet  fires  time s  x of 20-UAV  conflicts  min dist  delayed  SCP windows")
+    print("\nfleet  fires  wall s  CPU s  x of 20-UAV (CPU)  conflicts  min dist  hopped  "
+          "delayed  SCP windows  over limits")
     for r in rows:
-        ratio = r["time_s"] / base["time_s"]
-        print(f"{r['uavs']:5d}  {r['fires']:5d}  {r['time_s']:6.1f}  {ratio:11.2f}"
-              f"  {r['conflicts']:9d}  {r['min']:8.3f}  {r['delayed']:7d}  {r['scp_windows']:11d}")
+        ratio = r["cpu_s"] / base["cpu_s"]
+        print(f"{r['uavs']:5d}  {r['fires']:5d}  {r['time_s']:6.1f}  {r['cpu_s']:5.1f}"
+              f"  {ratio:17.2f}  {r['conflicts']:9d}  {r['min']:8.3f}  {r['hopped']:6d}"
+              f"  {r['delayed']:7d}  {r['scp_windows']:11d}  {r['over_limits']:11d}")
+    print("CPU: this process only (the joblib workers' share is not counted; --jobs 1 "
+          "counts all)")
     if args.json:
         with open(args.json, "w") as f:
             json.dump(rows, f, indent=1)

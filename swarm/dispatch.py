@@ -425,6 +425,7 @@ class Dispatch:
                     "targets": list(a.targets), "travel_s": a.travel, "notes": list(a.notes)},
                 "shared_routes": list(self.shared),
                 "own_routes": sum(f.route == "own" for f in self.flights),
+                "hopped": sum(f.hop for f in self.flights),
                 "delayed": sum(f.delay > 0 for f in self.flights),
                 "scp_windows": sum(f.scp for f in self.flights),
                 "over_limits": [f.uav for f in self.flights

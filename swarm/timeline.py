@@ -47,6 +47,7 @@ def timeline_text(mission: Any) -> list[str]:
     lines = [fmt(head), fmt(["-" * x for x in w])] + [fmt(r) for r in rows]
     lines.append(f"dispatch: {len(d.flights)} UAVs, routes "
                  + ", ".join(f"{k} {v}" for k, v in sorted(routes.items()))
+                 + f"; {sum(f.hop for f in d.flights)} over/under UAVs holding still"
                  + f"; {len(delayed)} delayed (at most "
                  f"{max((f.delay for f in delayed), default=0.0):.2f} s), "
                  f"{sum(f.scp for f in d.flights)} SCP windows; planned in "
