@@ -14,9 +14,11 @@ and measures every pair's distance. Between grid instants two UAVs close at most
 relative speed, ``<= 2 v`` for a speed bound ``v``, and every instant lies within ``dt / 2``
 of a grid point, so the true minimum over continuous time is at least the sampled minimum
 minus ``bound = v dt``. The default ``dt`` makes that bound 1 % of the separation. Pairs
-are screened per time chunk by their bounding boxes (inflated by the separation) so only
-pairs that come near are measured at every instant; the screen can only drop pairs that
-are farther apart than the separation throughout the chunk.
+are screened per time chunk by their bounding boxes, from a coarse sampling inflated by
+the distance a UAV can fly between two coarse instants at the speed bound (so no track
+can leave its box), and only the pairs whose boxes come within the separation are
+evaluated and measured at every instant; the screen can only drop pairs that are farther
+apart than the separation throughout the chunk.
 
 *Sequential convex programming* (:func:`scp_separate`), after Augugliaro, Schoellig &
 D'Andrea, "Generation of collision-free trajectories for a quadrocopter fleet: a sequential
@@ -269,6 +271,7 @@ def separation_check(
     t_end: float | None = None,
     dt: float | None = None,
     chunk: int = 2000,
+    coarse: int = 10,
 ) -> SeparationReport:
     """Minimum pairwise distance of ``tracks`` over a dense common time grid (module text).
 
@@ -276,6 +279,11 @@ def separation_check(
     ``end_time`` (:class:`Track`, :class:`SampledTrack`). ``speed_bound``: the largest speed
     any track reaches (scenario units per second). ``dt`` defaults to
     ``0.01 * separation / speed_bound`` (at most 0.05 s): bound = 1 % of the separation.
+    The grid is taken in chunks of ``chunk`` instants; a pair is measured at every instant
+    of a chunk unless the tracks' boxes over it (from every ``coarse``-th instant, inflated
+    by 1.1 x what a track can fly at ``speed_bound`` from its nearest coarse instant, not
+    at all while it holds still before its first or after its last motion) stay more than
+    the separation apart.
     """
     t0 = time.perf_counter()
     if not (math.isfinite(separation) and separation > 0):
@@ -295,17 +303,39 @@ def separation_check(
     best = (math.inf, ("-", "-"), ts)
     found: dict[tuple[int, int], list[float]] = {}
     iu, ju = np.triu_indices(n, 1)
+    spans = [(float(tr.start_time), float(tr.end_time)) for tr in tracks]
+    coarse = max(int(coarse), 1)
+    step = coarse * dt_eff
+    block = chunk * 50
+    bpos, bidx = np.zeros((n, 0, 3)), np.zeros(0, dtype=np.int64)
     for c0 in range(0, grid.size, chunk):
         tc = grid[c0:c0 + chunk]
-        pos = np.stack([np.asarray(tr.position(tc), float).reshape(tc.size, 3)
-                        for tr in tracks])  # (n, T, 3)
-        lo, hi = pos.min(axis=1), pos.max(axis=1)
+        if c0 % block == 0:  # the coarse instants of the next chunks, every track at once
+            b1 = min(c0 + block, grid.size)
+            bidx = np.unique(np.concatenate([np.arange(c0, b1, coarse),
+                                             np.arange(c0 + chunk - 1, b1, chunk), [b1 - 1]]))
+            bpos = np.stack([np.asarray(tr.position(grid[bidx]), float).reshape(-1, 3)
+                             for tr in tracks])
+        # each track's box over the chunk from its coarse instants (every ``coarse``-th and
+        # the chunk's ends), inflated by 1.1 x what it can fly from the nearest of them at
+        # the speed bound; not at all if it holds still over the whole chunk (before its
+        # first motion, after its last): a box it cannot leave
+        sel = (bidx >= c0) & (bidx < c0 + tc.size)
+        cpos = bpos[:, sel]
+        room = np.array([0.0 if (t_s > tc[-1] or t_e < tc[0]) else 0.55 * speed_bound * step
+                         for t_s, t_e in spans])[:, None]
+        lo, hi = cpos.min(axis=1) - room, cpos.max(axis=1) + room
         gap = np.maximum(lo[iu] - hi[ju], lo[ju] - hi[iu]).max(axis=1)
         # pairs whose boxes stay apart by more than the separation cannot conflict; the
         # nearest of them still bounds the reported minimum from above
         near = gap <= max(separation, best[0])
+        if not near.any():
+            continue
+        need = sorted(set(iu[near].tolist()) | set(ju[near].tolist()))
+        dense = {j: np.asarray(tracks[j].position(tc), float).reshape(tc.size, 3)
+                 for j in need}  # the dense grid, for the tracks that come near only
         for a, b in zip(iu[near], ju[near]):
-            d = np.linalg.norm(pos[a] - pos[b], axis=1)
+            d = np.linalg.norm(dense[a] - dense[b], axis=1)
             m = int(np.argmin(d))
             if d[m] < best[0]:
                 best = (float(d[m]), (names[a], names[b]), float(tc[m]))
@@ -665,6 +695,8 @@ def prioritise(
     scp_h: float = 0.1,
     scp_pad: float = 3.0,
     margin: float = 0.02,
+    flyable: Callable[[Track], bool] | None = None,
+    retime: Callable[[Track], Track | None] | None = None,
 ) -> list[Placement]:
     """Place ``movers`` one by one (in the given priority order) among the ``fixed`` tracks
     and the movers placed before them (module text). Speeds/accelerations in units/s(^2).
@@ -672,6 +704,11 @@ def prioritise(
     ``make_trajectory(times, positions, velocities, accelerations)`` builds a timed piece
     from SCP knots (times from 0; velocities/accelerations in units/s, units/s^2).
     ``t_end``: the mission time the check runs to (movers hold still after their motion).
+    ``flyable(track)`` says whether a swerved track keeps the vehicle's limits;
+    ``retime(track)`` flies a swerved track's path again under them (a new time
+    parametrisation, None if it cannot). A swerve that is not flyable is never placed: its
+    path is re-timed and given the departure delay that clears it; if none does, the
+    re-timed flight is placed anyway and the conflict is left for the check to report.
     Returns one :class:`Placement` per mover, in the same order.
     """
     if plan_dt is None:
@@ -692,30 +729,24 @@ def prioritise(
     for tr in movers:
         own = slot[tr.name]
         p0 = tr.position(grid.t)
-        chosen, md, bad = None, math.inf, None
-        best_try = (math.inf, 0, None, None)
-        for s in _delay_steps(steps, int(max_delay / plan_dt)):
-            p = p0 if s == 0 else np.concatenate([np.repeat(p0[:1], s, axis=0), p0[:-s]])
-            if s and grid.conflicts(p, need, stride=5, skip=own)[1].any():
-                continue  # a conflict already on the coarse screen
-            md, bad, hits = grid.conflicts(p, need, skip=own)
-            if not bad.any():
-                chosen = (s, p)
-                break
-            if bad.sum() < best_try[0]:
-                best_try = (int(bad.sum()), s, p, bad)
-            if s == 0 and not _moving(grid, hits, bad):
-                break  # only UAVs holding still are in the way: no delay moves them
+        chosen, best_try = _delay(grid, p0, need, own, steps, int(max_delay / plan_dt))
 
         scps: list[ScpResult] = []
         if chosen is not None:
             s, p = chosen
             track = tr.shifted(s * plan_dt) if s else tr
+            md = grid.conflicts(p, need, skip=own)[0]
             resolved = True
         else:
             # no delay clears it: keep the delay with the fewest conflicting instants and
             # reshape the flight around them by SCP, windows against the placed tracks
             _, s, p, bad = best_try
+            if log.isEnabledFor(logging.DEBUG):
+                hits = grid.conflicts(p, need, skip=own)[2]
+                log.debug("%s: no delay clears it (best %.2f s): in the way %s", tr.name,
+                          s * plan_dt, ", ".join(f"{grid.names[j]} at "
+                                                  f"{grid.t[np.nonzero(bad)[0][0]]:.1f} s"
+                                                  for j in hits))
             track = tr.shifted(s * plan_dt) if s else tr
             # the SCP reshapes the flight from take-off on, never the wait on the pad
             for a, b in _windows(bad, grid.t, scp_pad, track.start_time):
@@ -738,6 +769,23 @@ def prioritise(
             p = track.position(grid.t)
             md, bad, _ = grid.conflicts(p, separation * (1 + margin), skip=own)
             resolved = not bad.any()
+            if flyable is not None and not flyable(track):
+                # the swerve asks more than the vehicle can: fly its path at a pace it can,
+                # departing when that is clear of every placed UAV
+                again = retime(track) if retime is not None else None
+                if again is None:
+                    log.warning("deconfliction: %s: the swerve exceeds the limits and cannot "
+                                "be re-timed; its unswerved flight is kept", tr.name)
+                    again = tr.shifted(s * plan_dt) if s else tr
+                pr = again.position(grid.t)
+                got, best2 = _delay(grid, pr, need, own, steps, int(max_delay / plan_dt))
+                s2, p = got if got is not None else best2[1:3]
+                track = again.shifted(s2 * plan_dt) if s2 else again
+                s += s2
+                md, bad, _ = grid.conflicts(p, separation * (1 + margin), skip=own)
+                resolved = not bad.any()
+                log.debug("%s: swerve re-timed under the limits, delay %.2f s more%s",
+                          tr.name, s2 * plan_dt, "" if resolved else ", NOT clear")
             if not resolved:
                 log.warning("deconfliction: %s still within %.3g of a placed UAV (min %.3g)",
                             tr.name, separation, md)
@@ -747,6 +795,28 @@ def prioritise(
                   "" if resolved else " UNRESOLVED")
         out.append(Placement(track.name, track, s * plan_dt, tuple(scps), md, resolved))
     return out
+
+
+def _delay(grid: _Grid, p0: Array, need: float, own: int, step: int, last: int
+           ) -> tuple[tuple[int, Array] | None, tuple[float, int, Array | None, Array | None]]:
+    """The smallest departure delay (grid steps, :func:`_delay_steps`) that clears the
+    motion ``p0`` (its positions on the grid) of every placed track: ``((steps, positions),
+    best)``, or ``(None, best)`` with ``best = (conflicting instants, steps, positions,
+    bad instants)`` the delay with the fewest conflicting instants. Stops early when only
+    UAVs holding still are in the way (no delay moves them)."""
+    best: tuple[float, int, Array | None, Array | None] = (math.inf, 0, None, None)
+    for s in _delay_steps(step, last):
+        p = p0 if s == 0 else np.concatenate([np.repeat(p0[:1], s, axis=0), p0[:-s]])
+        if s and grid.conflicts(p, need, stride=5, skip=own)[1].any():
+            continue  # a conflict already on the coarse screen
+        _, bad, hits = grid.conflicts(p, need, skip=own)
+        if not bad.any():
+            return (s, p), best
+        if bad.sum() < best[0]:
+            best = (int(bad.sum()), s, p, bad)
+        if s == 0 and not _moving(grid, hits, bad):
+            break
+    return None, best
 
 
 def _scp_window(track: Track, grid: _Grid, need: float, a: float, b: float, h: float, n: int,

@@ -18,7 +18,7 @@ UAVs allocated to it (Eq. 12) set off. Here that becomes a plan per member
    UAV goes where (Eq. 12's counts as the goal, travel time as the cost).
 4. **Stations.** The members of a fire get distinct stations on a ring around it (radius:
    the fire's extent + ``STANDOFF`` separations, evenly spaced, at least
-   ``STATION_SPACING`` separations apart; one separation above the fire, and at least the
+   ``STATION_SPACING`` separations apart; ``RING_RISE`` separations above the fire, and at least the
    clearance + the tracking margin above the ground); more rings when one does not hold them.
 5. **Members' flights.** Vertical take-off ``TAKEOFF`` separations above the pad, then the
    shared route with its ends moved to the member's pad and station (a blend of the two
@@ -48,7 +48,8 @@ from .deconflict import Placement, SeparationReport, Track, prioritise, separati
 from .scenario import Scenario
 
 __all__ = ["Dispatch", "Flight", "DispatchError", "dispatch", "moved", "pads", "stations",
-           "STANDOFF", "PAD_SPACING", "TAKEOFF", "STATION_SPACING", "STREAM", "HOLD"]
+           "STANDOFF", "ARRIVE", "RING_RISE", "PAD_SPACING", "TAKEOFF", "STATION_SPACING",
+           "STREAM", "HOLD"]
 
 log = logging.getLogger(__name__)
 
@@ -71,6 +72,11 @@ Array = NDArray[np.float64]
 
 #: Ring radius beyond the fire's extent, in separations.
 STANDOFF = 2.0
+#: Members arrive this many separations above their station and descend onto it, so that
+#: on their way in they pass over the members already on station.
+ARRIVE = 1.25
+#: Height of the station ring above the fire point, in separations.
+RING_RISE = 1.5
 #: Pad grid spacing, in separations.
 PAD_SPACING = 1.5
 #: Vertical take-off height above the pad before the transit, in separations.
@@ -85,6 +91,9 @@ HOLD = 5.0
 LIFT_DETOUR = 1.5
 #: Members planned per worker task (a large fire is split over the workers).
 MEMBER_BATCH = 12
+#: Distance a route keeps from UAVs holding still (on station, on a pad, the locator at a
+#: fire) when it is lifted over them (:func:`hop_over`), in separations.
+HOP = 1.2
 #: Samples of the vertical take-off path.
 _CLIMB_SAMPLES = 25
 
@@ -122,16 +131,18 @@ def slowed(tr: Any, k: float) -> Any:
                       tr.scale)
 
 
-def within_limits(tr: Any, vehicle: Any) -> Any:
-    """``tr`` if its finite-difference check (:meth:`Trajectory.check`) passes, else slowed
-    by the smallest uniform factor that brings every measured excess under its limit."""
-    rep = tr.check(vehicle)
+def within_limits(tr: Any, vehicle: Any, margin: float = 1.002, dt: float | None = None
+                  ) -> Any:
+    """``tr`` if its finite-difference check (:meth:`Trajectory.check`, samples ``dt``
+    apart) passes, else slowed by the smallest uniform factor that brings every measured
+    excess under its limit, times ``margin``."""
+    rep = tr.check(vehicle, dt=dt)
     if rep.ok:
         return tr
     k = max(1.0, rep.max_speed / vehicle.max_speed,
             math.sqrt(rep.max_accel / vehicle.max_accel),
             rep.max_climb / vehicle.max_climb_rate, rep.max_descent / vehicle.max_descent_rate)
-    return slowed(tr, k * 1.002)
+    return slowed(tr, k * margin)
 
 
 def _trajectory(times: Array, positions: Array, vel_units: Array, acc_units: Array,
@@ -157,15 +168,16 @@ def _required_clearance(scenario: Scenario) -> float:
     return float(scenario.environment.clearance) + tm
 
 
-def pads(scenario: Scenario, n: int, avoid: Array | None = None, keep: float | None = None
-         ) -> tuple[Array, Array]:
+def pads(scenario: Scenario, n: int, avoid: Array | None = None, keep: float | None = None,
+         discs: Array | None = None) -> tuple[Array, Array]:
     """``(pads (n, 3), base_of (n,))``: where each of ``n`` members waits (module text).
 
     Bases take turns; each takes its nearest free grid point (spacing ``PAD_SPACING``
     separations), inside the workspace, at the base's height above the ground, not within
     ``keep`` (default: the pad spacing) of any point of ``avoid (K, 3)`` (the locator's
-    flown path) or of another pad. Raises :class:`DispatchError` if the workspace has no
-    room for ``n`` pads.
+    flown path) or of another pad, and outside the horizontal ``discs (F, 3)`` (x, y,
+    radius: the airspace of the fires' station rings). Raises :class:`DispatchError` if
+    the workspace has no room for ``n`` pads.
     """
     fl = scenario.fleet
     sep = fl.separation
@@ -188,9 +200,14 @@ def pads(scenario: Scenario, n: int, avoid: Array | None = None, keep: float | N
             pts = np.column_stack([xy, z])
             ok = pts[:, 2] <= ws.hi[2] - TAKEOFF * sep
             pts = pts[ok]
-            if av.size:
-                near = np.array([np.min(np.linalg.norm(av - p, axis=1)) for p in pts])
-                pts = pts[near >= keep]
+            if av.size and len(pts):
+                from scipy.spatial import cKDTree
+
+                near = cKDTree(av).query(pts, distance_upper_bound=keep)[0]
+                pts = pts[~np.isfinite(near) | (near >= keep)]
+            if discs is not None and len(discs):
+                dd = np.linalg.norm(pts[:, None, :2] - np.asarray(discs)[None, :, :2], axis=2)
+                pts = pts[np.all(dd >= np.asarray(discs)[None, :, 2], axis=1)]
             order = np.argsort(np.linalg.norm(pts - b, axis=1), kind="stable")
             if len(pts) >= n or reach > 4 * math.sqrt(n) + 10:
                 cands.append(pts[order])
@@ -229,10 +246,20 @@ def _fire_radius(fire: Any) -> float:
 
 
 def ring_height(scenario: Scenario, fire: Any) -> float:
-    """Height of a fire's station ring centre: one separation above the fire point (capped
-    under the ceiling)."""
+    """Height of a fire's station ring centre: :data:`RING_RISE` separations above the fire
+    point (capped under the ceiling), so that members crossing the ring's middle on their
+    way to the far side pass over the locator hovering at the fire, not through it."""
     sep = scenario.fleet.separation
-    return float(min(fire.position[2] + sep, scenario.workspace.hi[2] - 1e-6))
+    return float(min(fire.position[2] + RING_RISE * sep, scenario.workspace.hi[2] - 1e-6))
+
+
+def ring_radius(scenario: Scenario, fire: Any, n: int) -> float:
+    """Radius of a fire's first station ring for ``n`` members: the fire's extent +
+    ``STANDOFF`` separations, and at least what ``n`` stations ``STATION_SPACING``
+    separations apart need."""
+    sep = scenario.fleet.separation
+    r0 = _fire_radius(fire) + STANDOFF * sep
+    return max(r0, STATION_SPACING * sep / (2 * math.sin(math.pi / n)) if n > 1 else 0.0)
 
 
 def stations(scenario: Scenario, fire: Any, n: int, occupied: Array | None = None,
@@ -251,8 +278,7 @@ def stations(scenario: Scenario, fire: Any, n: int, occupied: Array | None = Non
     z0 = ring_height(scenario, fire)
     clear = _required_clearance(scenario)
     occ = np.zeros((0, 3)) if occupied is None else np.asarray(occupied, float).reshape(-1, 3)
-    r0 = _fire_radius(fire) + STANDOFF * sep
-    r0 = max(r0, spacing / (2 * math.sin(math.pi / n)) if n > 1 else 0.0)
+    r0 = ring_radius(scenario, fire, n)
 
     def ring(r: float, m: int, phase: float) -> Array:
         a = phase + 2 * math.pi * np.arange(m) / m
@@ -330,6 +356,7 @@ class Flight:
     length: float
     scp: int = 0
     limits: Any = None  # trajopt.trajectory.LimitReport of the flown track (0.01 s samples)
+    hop: bool = False  # lifted over UAVs holding still on its way (hop_over)
 
     def samples(self, dt: float = 0.1) -> tuple[Array, Array]:
         """``(t, positions)`` from take-off to the end of its last motion, ``dt`` apart."""
@@ -345,7 +372,8 @@ class Flight:
         return {"uav": self.uav, "fire": self.fire, "base": list(self.pad),
                 "base_index": self.base, "station": list(self.station),
                 "depart": self.depart, "arrive": self.arrive, "delay": self.delay,
-                "route": self.route, "length": self.length, "scp_windows": self.scp,
+                "route": self.route, "hop": self.hop, "length": self.length,
+                "scp_windows": self.scp,
                 "limits": None if self.limits is None else self.limits.to_dict(),
                 "trajectory": {"t": t.tolist(), "position": p.tolist()}}
 
@@ -397,6 +425,7 @@ class Dispatch:
                     "targets": list(a.targets), "travel_s": a.travel, "notes": list(a.notes)},
                 "shared_routes": list(self.shared),
                 "own_routes": sum(f.route == "own" for f in self.flights),
+                "hopped": sum(f.hop for f in self.flights),
                 "delayed": sum(f.delay > 0 for f in self.flights),
                 "scp_windows": sum(f.scp for f in self.flights),
                 "over_limits": [f.uav for f in self.flights
@@ -452,7 +481,7 @@ def _plan_shared(scenario: Scenario, jobs: list[tuple[int, int, Array, Array, st
 def _arc_fraction(tr: Any, t: Array) -> tuple[Array, Array, Array]:
     """Arc-length fraction ``w(t)`` of a trajectory and its first two time derivatives at
     ``t`` (units: 1, 1/s, 1/s^2): ``w' = |v| / L``, ``w'' = (v . a / |v|) / L``."""
-    fine = np.linspace(0.0, tr.duration, max(20 * len(tr.times), 200))
+    fine = np.linspace(0.0, tr.duration, max(4 * len(tr.times), 200))
     p = tr.position(fine)
     cum = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(p, axis=0), axis=1))])
     L = float(cum[-1])
@@ -541,6 +570,198 @@ def lift_clear(env: Any, samples: Array, margin: float, width: float) -> Array |
     return q if check_samples(env, q).feasible else None
 
 
+def _required_lift(q: Array, tree: Any, pts: Array, need: float) -> tuple[Array, Array]:
+    """Per position of ``q (K, 3)``: how much higher (``up``) or lower (``down``) it must be
+    to pass ``need`` over (under) every point of ``pts`` (a :class:`scipy.spatial.cKDTree`
+    ``tree``) it comes within ``need`` of; both 0 where it is clear of all."""
+    k = min(16, len(pts))
+    dist, idx = tree.query(q, k=k, distance_upper_bound=need)
+    dist, idx = dist.reshape(len(q), k), idx.reshape(len(q), k)
+    near = np.isfinite(dist)
+    if not near.any():
+        z = np.zeros(len(q))
+        return z, z
+    s = pts[np.where(near, idx, 0)]  # (K, k, 3)
+    dh2 = ((s[..., :2] - q[:, None, :2]) ** 2).sum(axis=2)
+    half = np.sqrt(np.maximum(need * need - dh2, 0.0))
+    up = np.where(near, np.maximum(s[..., 2] + half - q[:, None, 2], 0.0), 0.0).max(axis=1)
+    down = np.where(near, np.maximum(q[:, None, 2] - s[..., 2] + half, 0.0), 0.0).max(axis=1)
+    return up, down
+
+
+def _least_lift(want: Array, h: float, rise: Array, sink: Array, accel: float,
+                penalty: float = 1e3) -> Array:
+    """The least vertical offset ``L`` on a grid ``h`` s apart with ``L >= want`` where
+    ``want > 0`` (passing over) and ``L <= want`` where ``want < 0`` (passing under), at
+    rest at both ends (``L = L' = 0``), climbing at most at ``rise (n - 1,)`` and sinking
+    at most at ``sink`` over each step (what the route's own climb leaves of the vehicle's
+    rates) and accelerating at most at ``accel`` (finite differences). A linear programme (HiGHS):
+    minimise ``sum |L|`` plus ``penalty`` x the shortfall, so it always has a solution and
+    the shortfall (what the limits cannot reach, e.g. next to the station) is left to the
+    deconfliction."""
+    from scipy.optimize import linprog
+    from scipy.sparse import csr_matrix
+
+    n = want.size
+    c_idx = np.nonzero(want != 0)[0]
+    m = c_idx.size
+    # variables x = (P, M, S): L = P - M (P, M >= 0), shortfalls S >= 0 at constrained
+    # instants; rows: +-(L_{i+1} - L_i), +-(L_i - 2 L_{i+1} + L_{i+2}), then the wants
+    i1, i2 = np.arange(n - 1), np.arange(n - 2)
+    d1c = np.stack([i1, i1 + 1], axis=1)
+    d1v = np.array([-1.0, 1.0])
+    d2c = np.stack([i2, i2 + 1, i2 + 2], axis=1)
+    d2v = np.array([1.0, -2.0, 1.0])
+    rows, cols, vals = [], [], []
+    r0 = 0
+    for cidx, v, sgn in ((d1c, d1v, 1.0), (d1c, d1v, -1.0), (d2c, d2v, 1.0), (d2c, d2v, -1.0)):
+        rr = np.repeat(np.arange(r0, r0 + len(cidx)), cidx.shape[1])
+        for off, sv in ((0, 1.0), (n, -1.0)):  # P and M columns
+            rows.append(rr)
+            cols.append(cidx.ravel() + off)
+            vals.append(np.tile(v * sgn * sv, len(cidx)))
+        r0 += len(cidx)
+    sign = np.sign(want[c_idx])
+    # over: L + S >= want  ->  -L - S <= -want ; under: L - S <= want
+    rw = np.arange(r0, r0 + m)
+    rows += [rw, rw, rw]
+    cols += [c_idx, c_idx + n, 2 * n + np.arange(m)]
+    vals += [-sign, sign, -np.ones(m)]
+    a_ub = csr_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
+                      shape=(r0 + m, 2 * n + m))
+    rhs = [np.maximum(rise, 0.0) * h, np.maximum(sink, 0.0) * h,
+           np.full(n - 2, accel * h * h), np.full(n - 2, accel * h * h), -sign * want[c_idx]]
+    ends = np.zeros((4, 2 * n + m))
+    for r_, k_ in enumerate((0, 1, n - 2, n - 1)):
+        ends[r_, k_], ends[r_, n + k_] = 1.0, -1.0
+    cost = np.concatenate([np.ones(2 * n), np.full(m, penalty)])
+    res = linprog(cost, A_ub=a_ub, b_ub=np.concatenate(rhs),
+                  A_eq=ends, b_eq=np.zeros(4), bounds=(0, None), method="highs")
+    if res.x is None:
+        return np.zeros(n)
+    return res.x[:n] - res.x[n:2 * n]
+
+
+def hop_over(tr: Any, points: Array, need: float, vehicle: Any, env: Any = None,
+             dt: float = 0.02, coarse: float = 0.1, max_stretch: float = 1.8) -> Any | None:
+    """The timed route ``tr`` lifted over (or lowered under) the still UAVs at ``points
+    (M, 3)`` (members on station, members waiting on their pads, the locator hovering at a
+    fire), so that it passes at least ``need`` from every one of them: conflict-free by
+    construction for what a departure delay cannot clear (docs/swarm.md).
+
+    The offset is vertical, a function of time added to the motion: on a ``coarse`` grid,
+    the height each instant lacks (``obstacle z + sqrt(need^2 - horizontal distance^2) -
+    z``) or must lose to pass under, each stretch of conflict the smaller of the two (or
+    all over), and the least offset that meets it within what the route's own climb leaves
+    of the vehicle's climb and descent rates and half its acceleration, at rest at both ends
+    (:func:`_least_lift`, a linear programme); what
+    the offset path then comes near is added to the requirement and the programme solved
+    again (at most four times). Velocity and acceleration follow by differentiating its
+    cubic spline; :func:`within_limits` then slows the whole flight uniformly if the sum
+    asks more than the vehicle can (the geometry, hence the clearance of every point, is
+    unchanged by the slow-down). The result must keep the terrain clearance (``env``, the
+    dense check). None if the route is clear of every point already, no offset clears
+    more of its instants, or the slow-down exceeds ``max_stretch``."""
+    from scipy.interpolate import CubicSpline
+    from scipy.spatial import cKDTree
+
+    from trajopt.trajectory import Trajectory
+
+    pts = np.asarray(points, float).reshape(-1, 3)
+    if not len(pts) or tr.duration < 10 * coarse:
+        return None
+    tree = cKDTree(pts)
+    # a quick screen: positions 0.5 s apart, each within half a step's flight of the route
+    ts = np.linspace(0.0, tr.duration, max(int(math.ceil(tr.duration / 0.5)), 2) + 1)
+    reach = need + 0.5 * (ts[1] - ts[0]) * vehicle.max_speed / tr.scale
+    if not np.isfinite(tree.query(tr.position(ts), distance_upper_bound=reach)[0]).any():
+        return None
+
+    def attempt(tr: Any) -> tuple[int, Any] | None:
+        k = max(int(math.ceil(tr.duration / dt)), 8)
+        tg = np.linspace(0.0, tr.duration, k + 1)
+        p = tr.position(tg)
+        up0, down0 = _required_lift(p, tree, pts, need)
+        before = int((up0 > 0).sum())
+        if not before:
+            return None
+        kc = max(int(math.ceil(tr.duration / coarse)), 10)
+        tc = np.linspace(0.0, tr.duration, kc + 1)
+        hc = tc[1] - tc[0]
+        cell = np.clip(np.rint(tg / hc).astype(int), 0, kc)  # each fine instant's coarse one
+
+        def coarse_max(v: Array) -> Array:
+            out = np.zeros(kc + 1)
+            np.maximum.at(out, cell, v)
+            return out
+
+        # the route's own vertical speed over each coarse step leaves the rest of the rates
+        pz = tr.position(tc)[:, 2]
+        vz = np.diff(pz) / hc
+        rise = 0.9 * vehicle.max_climb_rate / tr.scale - np.maximum(vz, 0.0) - 0.1 * np.abs(vz)
+        sink = 0.9 * vehicle.max_descent_rate / tr.scale + np.minimum(vz, 0.0) - 0.1 * np.abs(vz)
+        accel = 0.5 * vehicle.max_accel / tr.scale
+        best: tuple[int, Any] | None = None
+        for mode in ("nearest", "over"):
+            uc, dc = coarse_max(up0 * 1.02), coarse_max(down0 * 1.02)
+            want = np.where(uc > 0, uc, 0.0)
+            if mode == "nearest":
+                runs = np.split(np.arange(kc + 1), np.nonzero(np.diff(uc > 0))[0] + 1)
+                for run in runs:
+                    if uc[run[0]] > 0 and dc[run].max() < uc[run].max():
+                        want[run] = -dc[run]
+            for _ in range(4):
+                lc = _least_lift(want, hc, rise, sink, accel)
+                lift = CubicSpline(tc, lc, bc_type="clamped")
+                q = p.copy()
+                q[:, 2] += lift(tg)
+                up, down = _required_lift(q, tree, pts, need)
+                if not (up > 0).any():
+                    break
+                # what the offset path comes near: more of the same side (a new stretch: over)
+                ua, da = coarse_max(up * 1.02), coarse_max(down * 1.02)
+                hit = ua > 0
+                below = hit & (want < 0)
+                want[below] = np.minimum(want[below], lc[below] - da[below])
+                above = hit & (want >= 0)
+                want[above] = np.maximum(want[above], lc[above] + ua[above])
+            left = int((up > 0).sum())
+            clear = env is None or check_samples(env, q).feasible
+            log.debug("hop %s: %d of %d instants left near a still UAV, terrain %s", mode, left,
+                      before, "clear" if clear else "NOT clear")
+            if left >= before or not clear:
+                continue
+            if best is None or left < best[0]:
+                best = (left, lift)
+            if not left:
+                break
+        if best is None:
+            return None
+        cs = best[1]
+        t = np.asarray(tr.times, float)
+        dz = np.zeros((len(t), 3))
+        pos, vel, acc = dz.copy(), dz.copy(), dz.copy()
+        pos[:, 2], vel[:, 2], acc[:, 2] = cs(t), cs(t, 1), cs(t, 2)
+        out = Trajectory(t, tr.positions + pos, tr.velocities + vel * tr.scale,
+                         tr.accelerations + acc * tr.scale, tr.scale)
+        # the offset's own rates interpolated between the knots: measured finer, wider margin
+        slow = within_limits(out, vehicle, margin=1.02, dt=min(0.005, out.duration / 2000))
+        log.debug("hop: %.1f s -> %.1f s", tr.duration, slow.duration)
+        return best[0], slow
+
+    # the route's own climb may leave no room for the offset: then slow it first (which
+    # leaves the rates k times more room)
+    found: tuple[int, Any] | None = None
+    for k in (1.0, 1.25, 1.5):
+        got = attempt(tr if k == 1.0 else slowed(tr, k))
+        if got is not None and got[1].duration <= max_stretch * tr.duration and (
+                found is None or got[0] < found[0]):
+            found = got
+        if found is not None and found[0] == 0:
+            break
+    return None if found is None else found[1]
+
+
 def _chord(p: Array) -> float:
     return float(np.linalg.norm(np.diff(np.asarray(p, float), axis=0), axis=1).sum())
 
@@ -556,10 +777,17 @@ def _plan_members(scenario: Scenario, members: list[dict[str, Any]], seed: int,
     veh = _vehicle(scenario)
     env = planning_environment(scenario)  # the mission's rule: clearance + tracking margin
     out = []
+    descents: dict[float, Any] = {}
     for m in members:
         pad, top, st = m["pad"], m["top"], m["station"]
         climb = _translated(m["climb"], pad)
-        tr = moved(m["shared_traj"], top - m["from"], st - m["to"], veh)
+        rise = m["rise"]
+        above = st + np.array([0.0, 0.0, rise])  # arrival from above, then straight down
+        if rise > 0 and rise not in descents:  # timed once per height, moved to each station
+            descents[rise] = _timed(np.linspace([0.0, 0.0, rise], np.zeros(3), _CLIMB_SAMPLES),
+                                    veh, scenario.scale)
+        descent = _translated(descents[rise], st) if rise > 0 else None
+        tr = moved(m["shared_traj"], top - m["from"], above - m["to"], veh)
         route = "shared"
         ok, why = _verify(tr, env, veh)
         if not ok:  # lift the moved route clear of the terrain where it clips, re-time it
@@ -578,7 +806,7 @@ def _plan_members(scenario: Scenario, members: list[dict[str, Any]], seed: int,
         if not ok:  # the moved route clips the terrain: the member's own leg
             log.info("dispatch: uav %d to %s: moved route refused (%s); own leg", m["uav"],
                      m["fire"], why)
-            leg = plan_one_leg(scenario, f"pad{m['uav']}", top, m["fire"], st,
+            leg = plan_one_leg(scenario, f"pad{m['uav']}", top, m["fire"], above,
                                seed=np.random.SeedSequence([int(seed), 15485863, m["uav"]]),
                                refine=refine, refine_options=refine_options,
                                refine_starts=starts, pso_seeds=pso_seeds)
@@ -587,9 +815,25 @@ def _plan_members(scenario: Scenario, members: list[dict[str, Any]], seed: int,
             ok, why = _verify(tr, env, veh)
             if not ok:
                 log.warning("dispatch: uav %d route to %s: %s", m["uav"], m["fire"], why)
-        out.append({**m, "climb": climb, "transit": tr, "route": route,
-                    "length": float(tr.length() + np.linalg.norm(top - pad)), "clear": ok})
+        hopped = False
+        if ok and len(m.get("avoid", ())):  # over the UAVs holding still on its way
+            up = hop_over(tr, m["avoid"], HOP * scenario.fleet.separation, veh, env)
+            if up is not None and _verify(up, env, veh)[0]:
+                tr, hopped = up, True
+        out.append({**m, "climb": climb, "transit": tr, "descent": descent, "route": route,
+                    "hop": hopped, "clear": ok,
+                    "length": float(tr.length() + np.linalg.norm(top - pad) + rise)})
     return out
+
+
+def _pieces(m: dict[str, Any]) -> tuple[tuple[float, Any], ...]:
+    """A planned member's timed pieces: take-off, transit, and the descent onto its
+    station (when it arrives from above)."""
+    t1 = m["depart"] + m["climb"].duration
+    out = [(m["depart"], m["climb"]), (t1, m["transit"])]
+    if m.get("descent") is not None:
+        out.append((t1 + m["transit"].duration, m["descent"]))
+    return tuple(out)
 
 
 def _limits(track: Track, depart: float, vehicle: Any, scale: float) -> Any:
@@ -598,6 +842,61 @@ def _limits(track: Track, depart: float, vehicle: Any, scale: float) -> Any:
 
     t = np.arange(depart, track.end_time + 0.01, 0.01)
     return check_limits(t, track.position(t), vehicle, scale)
+
+
+def _flyable(track: Track, vehicle: Any, scale: float, env: Any) -> bool:
+    """Whether a member's (swerved) track keeps the vehicle's limits (finite differences,
+    0.01 s) and is clear of the terrain and inside the bounds (the dense check), take-off
+    to rest."""
+    t = np.arange(track.start_time, track.end_time + 0.01, 0.01)
+    p = track.position(t)
+    from trajopt.trajectory import check_limits
+
+    return check_limits(t, p, vehicle, scale).ok and check_samples(env, p).feasible
+
+
+def _path_of(track: Track, t0: float, t1: float, spacing: float) -> Array:
+    """The path ``track`` flies over ``[t0, t1]``: its positions resampled ``spacing``
+    units of arc apart (the instants it holds still dropped)."""
+    t = np.linspace(t0, t1, max(int((t1 - t0) / 0.01), 8) + 1)
+    p = track.position(t)
+    cum = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(p, axis=0), axis=1))])
+    keep = np.concatenate([[True], np.diff(cum) > 1e-9])
+    cum, p = cum[keep], p[keep]
+    m = max(int(math.ceil(cum[-1] / spacing)), 8)
+    s = np.linspace(0.0, cum[-1], m + 1)
+    return np.stack([np.interp(s, cum, p[:, k]) for k in range(3)], axis=1)
+
+
+def retimed(track: Track, scenario: Scenario, env: Any) -> Track | None:
+    """A member's swerved ``track`` (take-off, transit, the SCP's corrections) flown again
+    under the vehicle's limits: the path it flies after take-off (from take-off on, if a
+    correction reaches into the climb), lifted clear of the terrain where the SCP's
+    linearised clearance let it dip (:func:`lift_clear`), time-parametrised anew by
+    :func:`trajopt.timing.time_parametrize` and verified (limits, the dense terrain
+    check). None if that fails."""
+    veh = _vehicle(scenario)
+    (tc, climb), (ts, _transit) = track.pieces[:2]  # then the descent, flown as one path
+    first = min((t0 for t0, _ in track.deltas), default=ts)
+    whole = first < ts - 1e-9
+    a = tc if whole else ts
+    spacing = max(0.05 * scenario.fleet.separation, 1e-3)
+    path = _path_of(track, a, track.end_time, spacing)
+    if not check_samples(env, path).feasible:  # the linearised terrain let it dip: lift it
+        lifted = lift_clear(env, path, 0.02 * scenario.fleet.separation,
+                            2.0 * scenario.fleet.separation)
+        if lifted is None:
+            log.info("dispatch: %s: the swerve clips the terrain and lifting it does not "
+                     "clear it", track.name)
+            return None
+        path = lifted
+    tr = _timed(path, veh, scenario.scale)
+    ok, why = _verify(tr, env, veh)
+    if not ok:
+        log.info("dispatch: %s: the re-timed swerve is refused (%s)", track.name, why)
+        return None
+    pieces = ((tc, tr),) if whole else ((tc, climb), (ts, tr))
+    return Track(track.name, pieces)
 
 
 def _arrival(track: Track, station: Array, depart: float, tol: float = 1e-6) -> float:
@@ -682,7 +981,24 @@ def dispatch(
     timings["locator"] = time.perf_counter() - t0
 
     t0 = time.perf_counter()
-    pad_pts, base_of = pads(sc, n, avoid=loc_pts, keep=2.0 * sep)
+    # the ring airspace of a fire low over the ground (the ring for the fire's share of the
+    # fleet, the hop's distance and a take-off height beyond it) is no place for a pad,
+    # unless the workspace has no other room
+    share = {r["name"]: int(r["uavs"]["proportional"]) for r in mission.fires}
+    low = (TAKEOFF + ARRIVE + HOP + RING_RISE) * sep
+    discs = np.array([[f.position[0], f.position[1],
+                       ring_radius(sc, f, max(share.get(f.name, 1), 1))
+                       + (HOP + TAKEOFF) * sep] for f in sc.fires
+                      if ring_height(sc, f) - float(_ground(sc, f.position[:2])[0]) < low
+                      ]).reshape(-1, 3)
+    try:
+        pad_pts, base_of = pads(sc, n, avoid=loc_pts, keep=2.0 * sep, discs=discs)
+    except DispatchError:
+        if not len(discs):
+            raise
+        log.info("dispatch: no room for %d pads outside the low fires' rings; pads under "
+                 "them too", n)
+        pad_pts, base_of = pads(sc, n, avoid=loc_pts, keep=2.0 * sep)
     bases = np.asarray(fl.base or (sc.start,), float)
     top_h = TAKEOFF * sep
     lift = np.array([0.0, 0.0, top_h])
@@ -751,8 +1067,30 @@ def dispatch(
             rows.append({"uav": u, "fire": name, "base": b, "pad": pad_pts[u], "top": tops[u],
                          "station": st[j], "from": btops[b], "to": hubs[fi],
                          "shared_traj": shared[(b, fi)][1], "climb": climb,
+                         "rise": float(max(0.0, min(ARRIVE * sep,
+                                                    sc.workspace.hi[2] - 1e-6 - st[j][2]))),
                          "depart": assessed[name] + j * tau})
         members_of[fi] = rows
+    # what each member's route must pass clear of, holding still while it flies: the
+    # stations of the fires visited before its own and of its own fire's other members, the
+    # fires the locator is still to hover at and its last position, the pads of the members
+    # leaving after it
+    rank = {name: i for i, name in enumerate(order)}
+    every = [r for rows in members_of.values() for r in rows]
+    st_of = {fi: np.array([r["station"] for r in rows]) for fi, rows in members_of.items()}
+    for fi, rows in members_of.items():
+        i = rank[fires[fi].name]
+        before = [st_of[g] for g in st_of if rank[fires[g].name] < i]
+        later_fires = np.array([fires[g].position for g in range(len(fires))
+                                if rank.get(fires[g].name, -1) > i]
+                               + [loc.last]).reshape(-1, 3)  # where the locator stays
+        for r in rows:
+            waiting = np.array([q["pad"] for q in every if q["depart"] > r["depart"]
+                                ]).reshape(-1, 3)
+            # its own fire's other stations: a member bound for a near station arrives
+            # early, whatever the order of departure
+            own = st_of[fi][[q is not r for q in rows]]
+            r["avoid"] = np.vstack([*before, own, later_fires, waiting])
     timings["stations"] = time.perf_counter() - t0
 
     t0 = time.perf_counter()
@@ -765,10 +1103,11 @@ def dispatch(
 
     # deconfliction: locator first, then members by departure
     t0 = time.perf_counter()
+    from .mission import planning_environment
+
+    env = planning_environment(sc)
     planned.sort(key=lambda m: (m["depart"], m["uav"]))
-    movers = [Track(f"uav{m['uav']}", ((m["depart"], m["climb"]),
-                                       (m["depart"] + m["climb"].duration, m["transit"])))
-              for m in planned]
+    movers = [Track(f"uav{m['uav']}", _pieces(m)) for m in planned]
     horizon = max([loc.end_time] + [tr.end_time for tr in movers]) + max_delay + HOLD
     ws = sc.workspace
     terrain = sc.terrain
@@ -778,7 +1117,9 @@ def dispatch(
         t_end=horizon, make_trajectory=lambda t, p, v, a: _trajectory(t, p, v, a, scale),
         lower=ws.lo, upper=ws.hi, ground=terrain.height, ground_gradient=terrain.gradient,
         clearance=_required_clearance(sc), delay_step=max(tau / 2, 0.25),
-        max_delay=max_delay)
+        max_delay=max_delay,
+        flyable=lambda tr: _flyable(tr, veh, scale, env),
+        retime=lambda tr: retimed(tr, sc, env))
     timings["deconflict"] = time.perf_counter() - t0
 
     flights = []
@@ -789,7 +1130,7 @@ def dispatch(
                               tuple(map(float, m["pad"])), tuple(map(float, m["station"])),
                               float(dep), float(arr), float(pl.delay), pl.track, m["route"],
                               float(m["length"]), sum(r.success for r in pl.scp),
-                              _limits(pl.track, dep, veh, scale)))
+                              _limits(pl.track, dep, veh, scale), bool(m["hop"])))
     flights.sort(key=lambda f: f.uav)
     t_end = max([loc.end_time] + [f.track.end_time for f in flights]) + HOLD
 
