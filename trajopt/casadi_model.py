@@ -14,6 +14,9 @@ evaluates ``g`` and its Jacobian with respect to the samples through
 
 from __future__ import annotations
 
+import threading
+import time
+from collections import OrderedDict
 from dataclasses import dataclass
 from typing import Any
 
@@ -22,9 +25,10 @@ from scipy import sparse
 
 from .discretisation import Discretisation
 from .environment import Environment
-from .margin import CA
+from .margin import CA, ClearanceMargin
 
-__all__ = ["SampledConstraint", "sampled_constraint", "sample_function"]
+__all__ = ["SampledConstraint", "sampled_constraint", "sample_function", "ParametricNLP",
+           "parametric_nlp", "parametric_terrain", "parametric_values", "point_function"]
 
 
 @dataclass
@@ -101,3 +105,189 @@ def evaluate(fn: Any, pts: np.ndarray, a: np.ndarray, b: np.ndarray, w: np.ndarr
     """``(g (K,), grad (K, 3))`` of :func:`sample_function`'s ``fn`` at numpy inputs."""
     g, grad = fn(pts, a, b, w)
     return np.asarray(g, float).ravel(), np.asarray(grad, float).reshape(pts.shape)
+
+
+# -- the parametric NLP: one graph per terrain structure ------------------------------------
+#
+# The graph above bakes the terrain's numbers into an MX expression per environment: every
+# new scenario rebuilds it (0.2-0.4 s per sample count), and IPOPT then spends most of its
+# time in MX's algorithmic differentiation of that graph (measured: ~1 ms per Hessian of
+# the Lagrangian on the paper's legs at K = 128, against 0.1 ms for the rest of an
+# iteration's evaluations). The parametric form below uses the structure of the problem:
+#
+#   * g_j depends on the control points only through its sample p_j = B_j P (Eqs. 8-10),
+#     and on the terrain only through the numbers T of Eq. 1 (``casadi_parameters``);
+#   * so one SX *point function* ``g(p; e, w, r, c, T)`` with its gradient and Hessian in p
+#     (a few dozen scalar operations per hill, built in milliseconds) and the fixed sparse
+#     matrices of the discretisation give everything IPOPT asks for exactly:
+#
+#       jac_g     = [diag(dg/dx) Bf, diag(dg/dy) Bf, diag(dg/dz) Bf]
+#       hess_lag  = lam_f * 2 s (I3 kron Qff) + sum_(c,d) Bf' diag(lam_g * d2g/dcdd) Bf
+#
+#     (Bf, Qff: the free columns of B and Q), written as CasADi functions and handed to
+#     ``nlpsol`` (its ``grad_f`` / ``jac_g`` / ``hess_lag`` options) instead of letting it
+#     differentiate the graph.
+#
+# The terrain's numbers, the leg's endpoints, the margin's branches, clearance and ramp
+# length are all parameters, so one graph per (terrain kind, number of hills, m, K) serves
+# every leg of every scenario in the process (:func:`parametric_nlp`, cached).
+
+_PARAMETRIC_CACHE_SIZE = 64
+_local = threading.local()  # CasADi functions keep per-call memory and stats: one per thread
+
+
+def parametric_terrain(env: Environment) -> bool:
+    """Whether ``env``'s terrain has the parametric CasADi form (the Gaussian hills of
+    Eq. 1, with ``casadi`` not overridden by a subclass: then it could differ from the
+    parametric one)."""
+    from .terrain import GaussianHills
+
+    t = env.terrain
+    return isinstance(t, GaussianHills) and type(t).casadi is GaussianHills.casadi
+
+
+def point_function(n_terrain: int) -> tuple[Any, tuple[tuple[int, int], ...]]:
+    """``(F, pairs)``: ``F(p (3), e (3), w, r, c, T) -> (g, dg/dp (3), hess)`` with ``hess``
+    the upper entries ``pairs`` (row, column) of ``d2g/dp2`` that are not identically zero.
+
+    ``g = z - Z(x, y; T) - m(p)`` at one point (Eq. 7): ``Z`` Eq. 1 with the terrain
+    numbers ``T`` (``1 + 5 n`` values, :meth:`trajopt.terrain.GaussianHills.casadi_parameters`)
+    and ``m`` the margin's smooth branch (:meth:`trajopt.margin.ClearanceMargin.branch`) from
+    endpoint ``e`` with branch ``w``, ramp length ``r`` and clearance ``c``. SX, built once.
+    """
+    import casadi as ca
+
+    from .terrain import GaussianHills
+
+    p = ca.SX.sym("p", 3)
+    e = ca.SX.sym("e", 3)
+    w, r, c = ca.SX.sym("w"), ca.SX.sym("r"), ca.SX.sym("c")
+    T = ca.SX.sym("T", n_terrain)
+    row, erow = ca.reshape(p, 1, 3), ca.reshape(e, 1, 3)
+    # the margin's formula is the model's; its numbers (c, r) are parameters here
+    model = ClearanceMargin(1.0, 1.0)
+    g = p[2] - GaussianHills.casadi_parametric(p[0], p[1], T) - model.branch(
+        row, erow, w, r, CA, clearance=c)
+    H, grad = ca.hessian(g, p)
+    pairs = tuple((i, j) for i in range(3) for j in range(i, 3) if H[i, j].nnz()
+                  and not H[i, j].is_zero())  # z enters linearly: xz, yz, zz vanish
+    upper = ca.vertcat(*[H[i, j] for i, j in pairs])
+    return ca.Function("clearance_point", [p, e, w, r, c, T], [g, grad, upper],
+                       ["p", "e", "w", "r", "c", "T"], ["g", "grad", "hess"]), pairs
+
+
+_PIECES: dict[int, tuple[Any, Any, Any, tuple[tuple[int, int], ...]]] = {}
+
+
+def _point_pieces(n_terrain: int) -> tuple[Any, Any, Any, tuple[tuple[int, int], ...]]:
+    """:func:`point_function` split into ``(g)``, ``(g, grad)`` and ``(hess)`` functions,
+    each compiled to native code when a C compiler is available (:mod:`trajopt.casadi_jit`),
+    and the Hessian's ``pairs``; cached per process."""
+    hit = _PIECES.get(n_terrain)
+    if hit is None:
+        import casadi as ca
+
+        from .casadi_jit import compiled
+
+        F, pairs = point_function(n_terrain)
+        ins = F.sx_in()
+        g, grad, hess = F.call(ins)
+        tag = f"clearance_point_{n_terrain}"
+        hit = (compiled(ca.Function(f"{tag}_g", ins, [g]), derivatives=True),
+               compiled(ca.Function(f"{tag}_jac", ins, [g, grad])),
+               compiled(ca.Function(f"{tag}_hess", ins, [hess])), pairs)
+        _PIECES[n_terrain] = hit
+    return hit
+
+
+@dataclass
+class ParametricNLP:
+    """One parametric problem: ``nlp`` (``x = vec(X)``, ``p``, ``f``, ``g``) and the exact
+    derivative ``functions`` for ``nlpsol``'s options, for K samples and ``n_terrain``
+    terrain numbers. Parameters ``p = [a (3); b (3); w (K); s; r; c; T]``."""
+
+    nlp: dict[str, Any]
+    functions: dict[str, Any]
+    n_free: int
+    n_samples: int
+    n_terrain: int
+    build_s: float
+    solvers: dict[Any, Any]  # nlpsol objects by options key (filled by the NLP refiner)
+
+
+def parametric_values(env: Environment, a: np.ndarray, b: np.ndarray, w: np.ndarray,
+                      scale: float) -> np.ndarray:
+    """The parameter vector ``p`` of :class:`ParametricNLP` for the leg ``a -> b``."""
+    r = env.ramp_length(a, b)
+    T = env.terrain.casadi_parameters()
+    return np.concatenate([a, b, w, [scale, r, env.clearance], T])
+
+
+def parametric_nlp(disc: Discretisation, n_terrain: int) -> ParametricNLP:
+    """The cached :class:`ParametricNLP` for ``disc`` and ``n_terrain`` terrain numbers
+    (one per thread and process; the least recently used beyond 64 are dropped)."""
+    cache = getattr(_local, "cache", None)
+    if cache is None:
+        cache = _local.cache = OrderedDict()
+    key = (disc.n_points, disc.n_samples, n_terrain, disc.Q.shape, float(disc.Q[0, 0]))
+    hit = cache.get(key)
+    if hit is not None:
+        cache.move_to_end(key)
+        return hit
+    built = _build_parametric(disc, n_terrain)
+    cache[key] = built
+    while len(cache) > _PARAMETRIC_CACHE_SIZE:
+        cache.popitem(last=False)
+    return built
+
+
+def _build_parametric(disc: Discretisation, n_terrain: int) -> ParametricNLP:
+    import casadi as ca
+
+    t0 = time.perf_counter()
+    m, K = disc.n_points, disc.n_samples
+    nf = m - 2
+    Fg, Fjac, Fhess, pairs = _point_pieces(n_terrain)
+    x = ca.MX.sym("x", 3 * nf)
+    p = ca.MX.sym("p", 3 + 3 + K + 3 + n_terrain)
+    a, b, w = p[0:3], p[3:6], p[6:6 + K]
+    s, r, c, T = p[6 + K], p[7 + K], p[8 + K], p[9 + K:]
+    X = ca.reshape(x, nf, 3)  # vec(X) column-major: all x, then y, then z
+    B = sparse.csc_matrix(disc.B)
+    Bf = ca.DM(B[:, 1:-1])
+    BfT = ca.DM(B[:, 1:-1].T.tocsc())
+    ba, bb = ca.DM(disc.B[:, 0][None, :]), ca.DM(disc.B[:, -1][None, :])
+    side = disc.side.astype(float)[None, :]
+    ptsT = ca.mtimes(X.T, BfT) + ca.mtimes(a, ba) + ca.mtimes(b, bb)  # (3, K): Eqs. 8-10
+    eT = ca.mtimes(a, ca.DM(side)) + ca.mtimes(b, ca.DM(1.0 - side))  # each sample's endpoint
+    args = (ptsT, eT, w.T, r, c, T)
+    g = Fg.map(K)(*args).T  # IPOPT asks for g, its Jacobian and the Hessian separately:
+    g_jac, grad = Fjac.map(K)(*args)  # each evaluates only what it needs
+    hess = Fhess.map(K)(*args)
+    Qs = sparse.csc_matrix(np.where(np.abs(disc.Q) > 0, disc.Q, 0.0))
+    Q = ca.DM(Qs)
+    P = ca.vertcat(a.T, X, b.T)
+    QP = ca.mtimes(Q, P)
+    f = s * ca.sum1(ca.sum2(P * QP))  # energy (same minimiser as Eq. 4), scaled
+    grad_f = 2.0 * s * ca.vec(QP[1:-1, :])
+    jac = ca.horzcat(*[ca.mtimes(ca.diag(grad[k, :].T), Bf) for k in range(3)])
+    lam_f, lam_g = ca.MX.sym("lam_f"), ca.MX.sym("lam_g", K)
+    Qff = ca.DM(Qs[1:-1, 1:-1])
+    zero = ca.MX(nf, nf)
+    blocks = [[zero] * 3 for _ in range(3)]
+    for i in range(3):
+        blocks[i][i] = 2.0 * lam_f * s * Qff
+    for k, (i, j) in enumerate(pairs):
+        h = hess[k, :]
+        Mij = ca.mtimes(BfT, ca.mtimes(ca.diag(lam_g * h.T), Bf))
+        blocks[i][j] = blocks[i][j] + Mij
+    H = ca.triu(ca.blockcat(blocks))
+    nlp = {"x": x, "p": p, "f": f, "g": g}
+    functions = {
+        "grad_f": ca.Function("nlp_grad_f", [x, p], [f, grad_f], ["x", "p"], ["f", "grad_f_x"]),
+        "jac_g": ca.Function("nlp_jac_g", [x, p], [g_jac.T, jac], ["x", "p"],
+                             ["g", "jac_g_x"]),
+        "hess_lag": ca.Function("nlp_hess_l", [x, p, lam_f, lam_g], [H],
+                                ["x", "p", "lam_f", "lam_g"], ["triu_hess_gamma_x_x"]),
+    }
+    return ParametricNLP(nlp, functions, nf, K, n_terrain, time.perf_counter() - t0, {})

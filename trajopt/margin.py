@@ -215,11 +215,14 @@ class ClearanceMargin:
         return self.clearance * np.minimum(1.0, np.asarray(d, float) / r)
 
     # -- the refiners' smooth branch form ----------------------------------------------------
-    def branch(self, p: Any, e: Any, w: Any, r: Any, ops: Any = NP) -> Any:
+    def branch(self, p: Any, e: Any, w: Any, r: Any, ops: Any = NP, clearance: Any = None
+               ) -> Any:
         """``c * (w + (1 - w) * sqrt(|p - e|_h^2 + eps^2) / r)`` at samples ``p`` with the
-        endpoint on each one's side ``e`` (same shape as ``p``) and branches ``w``."""
+        endpoint on each one's side ``e`` (same shape as ``p``) and branches ``w``.
+        ``clearance`` replaces ``c`` (e.g. by a CasADi parameter: the parametric NLP)."""
         dist = ops.hnorm_smooth(p - e, EPS2)
-        return self.clearance * (w + (1.0 - w) * dist / r)
+        c = self.clearance if clearance is None else clearance
+        return c * (w + (1.0 - w) * dist / r)
 
     def branches(self, p: Any, e: Any, r: float) -> Any:
         """The exact branch at the current samples (numpy): 1.0 where the full margin

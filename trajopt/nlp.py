@@ -32,13 +32,13 @@ from __future__ import annotations
 import logging
 import time
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
-from .casadi_model import sampled_constraint
+from .casadi_model import parametric_nlp, parametric_terrain, parametric_values, sampled_constraint
 from .defaults import N_POINTS
 from .discretisation import Discretisation, discretisation, objective_scale
 from .environment import Environment
@@ -51,7 +51,7 @@ __all__ = ["NLPRefiner", "MultiStartResult", "refine", "multistart", "SYMBOLICS"
 log = logging.getLogger(__name__)
 Array = NDArray[np.float64]
 
-SYMBOLICS = ("auto", "SX", "MX", "MX-expand")
+SYMBOLICS = ("auto", "parametric", "SX", "MX", "MX-expand")
 _IPOPT_OK = (Status.SOLVE_SUCCEEDED, Status.SOLVED_TO_ACCEPTABLE_LEVEL)
 
 
@@ -65,6 +65,8 @@ class _Built:
     warm: Any = None  # warm start from the previous round's primal-dual point (lazy)
     lbg_extra: Any = None  # bounds of the extra path constraints (after the K clearances)
     ubg_extra: Any = None
+    functions: Any = None  # the parametric NLP's exact derivatives (nlpsol options)
+    solvers: Any = None  # the parametric NLP's solvers by options (shared by all refiners)
 
 
 class NLPRefiner(Refiner):
@@ -118,6 +120,15 @@ class NLPRefiner(Refiner):
             if not callable(c):
                 raise ValueError(f"path_constraints[{i}]: need a callable builder, got {c!r}")
         self._built: dict[int, _Built] = {}
+        self._parametric = (symbolic in ("auto", "parametric") and not self.path_constraints
+                            and parametric_terrain(env))
+        self._n_terrain = len(env.terrain.casadi_parameters()) if self._parametric else 0
+        try:  # the key under which the parametric NLP's solvers are shared
+            self._options_key: Any = (self.max_iter, self.tol,
+                                      tuple(sorted(self.ipopt_options.items())))
+            hash(self._options_key)
+        except TypeError:
+            self._options_key = None
         nf = self.n_points - 2
         self._lbx = np.repeat(self._lo, nf)  # vec(X) is column-major: all x, then y, then z
         self._ubx = np.repeat(self._hi, nf)
@@ -128,7 +139,10 @@ class NLPRefiner(Refiner):
         b = self._built.get(n_samples)
         if b is None:
             disc = discretisation(self.n_points, n_samples, self.objective_samples)
-            kinds = {"auto": ("MX",), "SX": ("SX", "MX")}.get(self.symbolic, (self.symbolic,))
+            kinds = {"auto": ("MX",), "parametric": ("MX",), "SX": ("SX", "MX")}.get(
+                self.symbolic, (self.symbolic,))
+            if self._parametric:
+                kinds = ("parametric", *kinds)
             err: Exception | None = None
             for kind in kinds:
                 try:
@@ -147,6 +161,13 @@ class NLPRefiner(Refiner):
         import casadi as ca
 
         t0 = time.perf_counter()
+        if kind == "parametric":  # one graph per (hills, m, K) in the process, reused
+            pn = parametric_nlp(disc, self._n_terrain)
+            built = _Built(pn.nlp, None, pn.n_free, kind, 0.0, functions=pn.functions,
+                           solvers=pn.solvers)
+            built.solver = self._nlpsol(built, disc.n_samples, warm=False)
+            built.build_s = time.perf_counter() - t0
+            return built
         sc = sampled_constraint(self.env, disc, kind)  # Eqs. 7-10, the margin (one source)
         P = sc.P
         s = (ca.SX if kind == "SX" else ca.MX).sym("s")  # objective scale (conditioning only)
@@ -161,13 +182,28 @@ class NLPRefiner(Refiner):
         X, a, b, w = sc.X, sc.a, sc.b, sc.w
         nf = self.n_points - 2
         nlp = {"x": ca.vec(X), "p": ca.vertcat(a, b, w, s), "f": s * J, "g": ca.vertcat(*g)}
-        solver = self._nlpsol(nlp, kind, disc.n_samples, warm=False)
-        return _Built(nlp, solver, nf, kind, time.perf_counter() - t0,
-                      lbg_extra=np.concatenate(lbg[1:]) if len(lbg) > 1 else np.zeros(0),
-                      ubg_extra=np.concatenate(ubg[1:]) if len(ubg) > 1 else np.zeros(0))
+        built = _Built(nlp, None, nf, kind, 0.0,
+                       lbg_extra=np.concatenate(lbg[1:]) if len(lbg) > 1 else np.zeros(0),
+                       ubg_extra=np.concatenate(ubg[1:]) if len(ubg) > 1 else np.zeros(0))
+        built.solver = self._nlpsol(built, disc.n_samples, warm=False)
+        built.build_s = time.perf_counter() - t0
+        return built
 
-    def _nlpsol(self, nlp: dict[str, Any], kind: str, K: int, warm: bool) -> Any:
+    def _nlpsol(self, built: _Built, K: int, warm: bool) -> Any:
+        """The IPOPT solver of ``built`` (cold or ``warm``); the parametric NLP's are
+        shared by every refiner with the same IPOPT options (built once per process)."""
+        key = (self._options_key, warm)
+        if built.solvers is not None and key[0] is not None and key in built.solvers:
+            return built.solvers[key]
+        solver = self._new_nlpsol(built, K, warm)
+        if built.solvers is not None and key[0] is not None:
+            built.solvers[key] = solver
+        return solver
+
+    def _new_nlpsol(self, built: _Built, K: int, warm: bool) -> Any:
         import casadi as ca
+
+        kind = built.symbolic
 
         ipopt: dict[str, Any] = {
             "print_level": 0,
@@ -196,8 +232,10 @@ class NLPRefiner(Refiner):
             "expand": kind == "MX-expand",
             "ipopt": ipopt,
         }
+        if built.functions is not None:
+            opts.update(built.functions)
         name = f"refine_{self.n_points}_{K}" + ("_warm" if warm else "")
-        return ca.nlpsol(name, "ipopt", nlp, opts)
+        return ca.nlpsol(name, "ipopt", built.nlp, opts)
 
     # -- one round --------------------------------------------------------------------------
     def _solve_round(
@@ -207,7 +245,10 @@ class NLPRefiner(Refiner):
         built = self.build(disc.n_samples)
         a, b = points[0], points[-1]
         scale = objective_scale(a, b, float(np.max(self.env.workspace.span)))
-        p = np.concatenate([a, b, w, [scale]])
+        if built.symbolic == "parametric":
+            p = parametric_values(self.env, a, b, w, scale)
+        else:
+            p = np.concatenate([a, b, w, [scale]])
         x0 = points[1:-1].ravel(order="F")
         lbg, ubg = beta, np.inf
         if built.lbg_extra is not None and built.lbg_extra.size:
@@ -218,7 +259,7 @@ class NLPRefiner(Refiner):
         solver = built.solver
         if self.warm_start and previous is not None and previous.state is not None:
             if built.warm is None:
-                built.warm = self._nlpsol(built.nlp, built.symbolic, disc.n_samples, warm=True)
+                built.warm = self._nlpsol(built, disc.n_samples, warm=True)
             solver = built.warm
             args["lam_x0"], args["lam_g0"] = previous.state
         sol = solver(**args)
@@ -240,6 +281,19 @@ class NLPRefiner(Refiner):
             if status in _IPOPT_OK else None,
         )
 
+
+    def _resampled(self, last: RoundOutcome, old: Discretisation, new: Discretisation
+                   ) -> RoundOutcome | None:
+        """Warm start after the samples are doubled: the clearance multipliers interpolated
+        onto the new samples and halved (twice the samples share the same force), the bound
+        multipliers kept. Measured on the paper's legs: 8-11 IPOPT iterations instead of
+        30-40 for the denser round."""
+        if not self.warm_start or last.state is None or self.path_constraints:
+            return None
+        lam_x, lam_g = last.state
+        K = old.n_samples
+        lam = 0.5 * np.interp(new.t, old.t, lam_g[:K])
+        return replace(last, state=(lam_x, lam))
 
     def _info(self, disc: Discretisation | None, last: RoundOutcome | None) -> dict[str, Any]:
         built = self._built.get(disc.n_samples) if disc is not None else None

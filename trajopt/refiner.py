@@ -206,6 +206,12 @@ class Refiner:
         """
         raise NotImplementedError
 
+    def _resampled(self, last: RoundOutcome, old: Discretisation, new: Discretisation
+                   ) -> RoundOutcome | None:
+        """``last`` carried over to the denser ``new`` discretisation as the next round's
+        ``previous`` (a warm start), or None (the next round starts cold; the default)."""
+        return None
+
     # -- helpers ----------------------------------------------------------------------------
     def initial_points(self, seed: Path) -> Array:
         """Least-squares fit of the m control points to the seed's dense samples: ``(m, 3)``.
@@ -268,16 +274,21 @@ class Refiner:
         return _Verdict(bool(excess.max() <= 0.0), deficits, worst, True)
 
     # -- the driver -------------------------------------------------------------------------
-    def solve(self, seed: Path) -> RefineResult:
+    def solve(self, seed: Path, seed_report: FeasibilityReport | None = None) -> RefineResult:
         """Refine ``seed`` (any :class:`Path` of the leg ``seed.start -> seed.end``).
 
         Returns a :class:`RefineResult`; never raises on solver trouble (see the module
-        docstring). The seed need not be feasible.
+        docstring). The seed need not be feasible. ``seed_report``: the seed's
+        :func:`trajopt.check` if the caller has it already (not checked again).
         """
         if not isinstance(seed, Path):
             raise ValueError(f"seed: need a trajopt.Path, got {type(seed).__name__}")
+        if seed_report is not None and not isinstance(seed_report, FeasibilityReport):
+            raise ValueError("seed_report: need a trajopt.FeasibilityReport, got "
+                             f"{type(seed_report).__name__}")
         t0 = time.perf_counter()
-        seed_report = check(self.env, seed)
+        if seed_report is None:
+            seed_report = check(self.env, seed)
         seed_length = float(seed.length) if np.all(np.isfinite(seed.points)) else float("inf")
         history: list[float] = []
         iterations = 0
@@ -329,7 +340,7 @@ class Refiner:
                     beta = np.interp(disc.t, old.t, beta)
                     beta = self.safety + 0.25 * (beta - self.safety)
                     w = self._branches(disc, points)
-                    previous = None
+                    previous = self._resampled(last, old, disc)
                     log.debug("%s: deficit %.3g between samples; K %d -> %d", self.method,
                               verdict.worst, old.n_samples, disc.n_samples)
                 else:

@@ -138,10 +138,11 @@ def refine_starts(
             if sig in seen:
                 skipped.append(label)
                 continue
-        if i > 0 and not check(env, p).feasible:
+        rep = check(env, p)
+        if i > 0 and not rep.feasible:
             skipped.append(label)
             continue
-        r = refiner.solve(p)
+        r = refiner.solve(p, seed_report=rep)  # checked once
         results.append(r)
         paths.append(p)
         labels.append(label)

@@ -212,14 +212,31 @@ class GaussianHills:
         return _HillsEvaluator(self, int(n))
 
     def casadi(self, x: Any, y: Any) -> Any:
-        """Eq. 1 as a CasADi expression of the (SX or MX) symbols x and y."""
+        """Eq. 1 as a CasADi expression of the (SX or MX) symbols x and y (the numbers of
+        :meth:`casadi_parameters` in :meth:`casadi_parametric`: one formula)."""
+        return self.casadi_parametric(x, y, self.casadi_parameters().tolist())
+
+    def casadi_parameters(self) -> Array:
+        """Eq. 1's numbers as one vector ``[z0, (x_i, y_i, 1/xs_i, 1/ys_i, h_i) per hill]``,
+        length ``1 + 5 n``: the values of :meth:`casadi_parametric`'s ``T``."""
+        per = np.column_stack([self._c, self._inv, self._h]).ravel()
+        return np.concatenate([[self.base], per])
+
+    @staticmethod
+    def casadi_parametric(x: Any, y: Any, T: Any) -> Any:
+        """Eq. 1 with the hills as data: ``T`` is :meth:`casadi_parameters`' layout, numbers
+        or a CasADi symbol of length ``1 + 5 n`` (then one graph serves every terrain of
+        ``n`` hills: the refiners' parametric NLP, :mod:`trajopt.casadi_model`)."""
         import casadi as ca
 
-        z = self.base
-        for h in self.hills:
-            u = (x - h.center[0]) / h.spread[0]
-            v = (y - h.center[1]) / h.spread[1]
-            z = z + h.height * ca.exp(-(u * u) - v * v)
+        n = (int(T.numel()) if hasattr(T, "numel") else len(T)) - 1
+        if n < 0 or n % 5:
+            raise ValueError(f"terrain parameters: need 1 + 5 n values, got {n + 1}")
+        z = T[0]
+        for i in range(1, n + 1, 5):
+            u = (x - T[i]) * T[i + 2]
+            v = (y - T[i + 1]) * T[i + 3]
+            z = z + T[i + 4] * ca.exp(-(u * u) - v * v)
         return z
 
     # -- serialisation ----------------------------------------------------------------------
