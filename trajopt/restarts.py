@@ -147,9 +147,10 @@ def refine_starts(
         paths.append(p)
         labels.append(label)
         if distinct and r.success and not r.kept_seed:
-            # the class where a successful refinement ended has been searched; a start's own
-            # class has not, when its refinement failed or drifted into another class
+            # the class where a successful refinement ended has been searched, and so has
+            # its start's: another start there would, as a rule, follow it
             seen.add(homotopy_signature(env, r.path))
+            seen.add(sig if i > 0 else homotopy_signature(env, p))
     k = 0
     for i, r in enumerate(results):
         kept = results[k]

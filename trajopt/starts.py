@@ -71,6 +71,8 @@ def lifted_line(
         support = B[bad] > 1e-9
         raise_by = np.max(np.where(support, scaled[:, None], 0.0), axis=0)
         raise_by[[0, -1]] = 0.0
+        if not raise_by.any():  # only the fixed endpoints' neighbourhood is short: no
+            break  # control point can help, further passes would change nothing
         pts[:, 2] += raise_by
         pts[1:-1] = np.clip(pts[1:-1], lo, hi)
     return Path(s, e, pts[1:-1], "bspline")
