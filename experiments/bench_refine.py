@@ -8,7 +8,9 @@ lengths of the paper's legs (``docs/architecture.md``, "Reference lengths"):
   difference, the dense-check verdicts;
 * refinement time per leg after the first build (median over ``repeat`` solves of each
   leg, then the median over legs), and the first-call (build) times;
-* the NLP's symbolic variants measured side by side: SX, MX, MX with ``expand=True``.
+* the NLP's symbolic variants measured side by side: the parametric graph (the default,
+  one graph per hill count and K in the process, its point functions compiled when a C
+  compiler is present), and the per-environment SX, MX, MX with ``expand=True``.
 
 Usage: ``python experiments/bench_refine.py [--repeat N]``; ``experiments/benchmark.py``
 calls :func:`run`. Timings are wall clock on whatever else the machine is doing: read
@@ -104,7 +106,7 @@ def run(report: Callable[[str], Any] = print, repeat: int = 5, pso_seed: int = 0
     # the NLP's symbolic variants, fresh refiners (build included in 'first')
     report("NLP graph variants (K = 128):  build s   median ms per leg")
     variants: dict[str, Any] = {}
-    for kind in ("SX", "MX", "MX-expand"):
+    for kind in ("parametric", "SX", "MX", "MX-expand"):
         ref = NLPRefiner(env, symbolic=kind, n_samples=128)
         t0 = time.perf_counter()
         ref.build(128)

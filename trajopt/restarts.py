@@ -16,13 +16,18 @@ The rules, written once:
    iteration limit (measured: minutes on a 31-peak wall), and the clear starts are what
    find the ways round;
 3. with ``distinct=True`` (the mission's default), a start is also skipped when it goes the
-   same way round every hill (:func:`trajopt.starts.homotopy_signature`) as a path that an
-   earlier refinement *successfully* returned: a local refiner from it would, as a rule,
-   land in that basin again. A failed refinement, or one that drifted into another class,
-   leaves its start's class open. This is the "one refinement per homotopy class" front end
-   of issue 12. Measured on the paper's legs and 26 legs of random scenarios (0-6): 201
-   refinements instead of 304, every leg within 0.5 % of refining every start (worst gap
-   8e-6); marking the starts' own classes as well saved 50 more but missed one leg by 9.7 %;
+   same way round every hill (:func:`trajopt.starts.homotopy_signature`) as a class already
+   searched: the class where an earlier refinement *successfully* ended, and that
+   refinement's start class when its result was competitive (within ``COMPETITIVE``, 1 %,
+   of the best clear length so far): a local refiner from there would, as a rule, land in
+   that basin again. A failed refinement leaves both classes open, and one that drifted
+   into a worse basin leaves its start's class open. This is the "one refinement per
+   homotopy class" front end of issue 12. Measured on 119 legs of random scenarios
+   7000-7029 against the multistart reference (``experiments/benchmark.py``'s gap): 4.9
+   refinements per leg instead of 6.1 (marking result classes only), 118 legs within
+   0.5 % (one at 2.6 %); marking every start's class regardless of its result saved 0.1
+   more refinements but missed two legs, one by 22.6 % (a start that drifted into a worse
+   basin closed the class holding the best path);
 4. the kept result is the first start's, replaced by another's only when that one is clear
    and (the kept one is not clear, or it is shorter by more than ``prefer_first``).
 
@@ -54,6 +59,9 @@ __all__ = ["MultiStartResult", "multistart", "refine_starts", "line_starts"]
 
 #: Relative length gain under which the mission keeps the first (PSO) start's result.
 PREFER_FIRST = 1e-7
+#: A refinement within this fraction of the best clear length so far also marks its
+#: start's homotopy class as searched (rule 3).
+COMPETITIVE = 0.01
 
 
 @dataclass(frozen=True, eq=False)
@@ -132,6 +140,7 @@ def refine_starts(
     labels: list[str] = []
     skipped: list[str] = []
     seen: set[tuple[str, ...]] = set()
+    best_len = float("inf")
     for i, (label, p) in enumerate(starts):
         if distinct and i > 0:
             sig = homotopy_signature(env, p)
@@ -146,11 +155,15 @@ def refine_starts(
         results.append(r)
         paths.append(p)
         labels.append(label)
+        if r.report.feasible:
+            best_len = min(best_len, r.length)
         if distinct and r.success and not r.kept_seed:
-            # the class where a successful refinement ended has been searched, and so has
-            # its start's: another start there would, as a rule, follow it
+            # the class where a successful refinement ended has been searched; so has its
+            # start's when the result is competitive (another start there would follow
+            # it); a start that drifted into a worse basin leaves its own class open
             seen.add(homotopy_signature(env, r.path))
-            seen.add(sig if i > 0 else homotopy_signature(env, p))
+            if r.length <= best_len * (1 + COMPETITIVE):
+                seen.add(sig if i > 0 else homotopy_signature(env, p))
     k = 0
     for i, r in enumerate(results):
         kept = results[k]
