@@ -10,6 +10,11 @@ interpolant) and ``m_j`` the smooth branch form of :class:`trajopt.margin.Cleara
 (the same source as the numpy margin). The NLP puts ``g >= beta`` into IPOPT; the SCP
 evaluates ``g`` and its Jacobian with respect to the samples through
 :func:`sample_function` (CasADi's algorithmic differentiation instead of a hand gradient).
+
+Two forms: :func:`sampled_constraint`, one graph per environment with the terrain's numbers
+inside (any terrain), and :func:`parametric_nlp`, one graph per terrain *structure* (the
+number of Gaussian hills) with the numbers as parameters and exact derivatives from a point
+function (see the section below); the NLP uses the second where it applies.
 """
 
 from __future__ import annotations
@@ -46,9 +51,8 @@ class SampledConstraint:
 
 def _samples_and_slack(env: Environment, disc: Discretisation, pts: Any, a: Any, b: Any,
                        w: Any) -> Any:
-    """``g (K, 1)`` at samples ``pts (K, 3)``: the one expression both refiners use, the
-    point function mapped over the K samples (one compact graph whatever K and the number
-    of hills)."""
+    """``g (K, 1)`` at samples ``pts (K, 3)`` with the terrain's numbers as constants (the
+    per-environment graph; :func:`point_function` is the parametric one)."""
     import casadi as ca
 
     side = disc.side.astype(float)[:, None]
@@ -229,7 +233,7 @@ def parametric_nlp(disc: Discretisation, n_terrain: int) -> ParametricNLP:
     cache = getattr(_local, "cache", None)
     if cache is None:
         cache = _local.cache = OrderedDict()
-    key = (disc.n_points, disc.n_samples, n_terrain, disc.Q.shape, float(disc.Q[0, 0]))
+    key = (disc.n_points, disc.n_samples, n_terrain, disc.Q.tobytes())
     hit = cache.get(key)
     if hit is not None:
         cache.move_to_end(key)

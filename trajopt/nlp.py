@@ -11,20 +11,29 @@ why each piece is what it is)::
                lower <= X <= upper                                     Eqs. 5-7 (convex hull)
 
 ``Z`` is the terrain's own CasADi expression (Eq. 1 for :class:`GaussianHills`, the bspline
-interpolant for :class:`Heightmap`). The graph is built once per (environment, m, K) and
-solved again and again through ``nlpsol`` parameters ``p = [a; b; w; s]`` (endpoints,
-margin branches, objective scale), bounds ``lbg = beta`` (back-offs) and the initial point:
-nothing is rebuilt per leg. We call ``nlpsol`` rather than ``Opti`` because the solver
-object's ``stats()`` (return status, iterations, objective history) and per-call bounds are
-what the rounds need; the expressions above read the same either way.
+interpolant for :class:`Heightmap`). The problem is solved again and again through
+``nlpsol`` parameters (endpoints, margin branches, objective scale), bounds ``lbg = beta``
+(back-offs) and the initial point: nothing is rebuilt per leg. We call ``nlpsol`` rather
+than ``Opti`` because the solver object's ``stats()`` (return status, iterations, objective
+history) and per-call bounds are what the rounds need; the expressions read the same
+either way.
 
-Symbolics: ``symbolic="auto"`` builds the graph in MX. SX (scalar expressions) solves
-about 10 % faster on the paper's legs (17.7 against 19.8 ms median, both measured with
-``experiments/bench_refine.py``) but its build grows with hills x constraint samples: 1.6-2.3 s
-per sample count on 15-hill scenarios against 0.25-0.4 s for MX, which dominates a mission
-on a new scenario. ``"SX"`` (falling back to MX if the terrain's expression cannot be built
-in SX) and ``"MX-expand"`` are offered for reuse-heavy work. CasADi 3.8 evaluates the
-Heightmap's bspline interpolant in SX graphs too.
+Symbolics. ``symbolic="auto"`` (the default) uses the *parametric* graph of
+:mod:`trajopt.casadi_model` on Gaussian hills: the hills' numbers, the clearance and the
+ramp length are parameters too, so one graph per (number of hills, m, K) serves every leg
+of every scenario in the process, and IPOPT gets exact derivatives assembled from an SX
+point function (compiled with the machine's C compiler when there is one,
+:mod:`trajopt.casadi_jit`) instead of CasADi's differentiation of an MX graph. Measured on
+the paper's leg start -> F1 (K = 128, 11 IPOPT iterations): 11 ms per solve against 16-21
+ms for the per-environment MX graph, whose Hessian alone cost 0.5-1 ms per iteration; a
+build is 10 ms against 0.2-0.4 s per sample count (and none at all for a second scenario
+with as many hills). Heightmaps, terrains whose ``casadi`` differs from Eq. 1 and extra path
+constraints (the fixed wing's envelope) use the per-environment graph: ``"MX"`` (what
+``"auto"`` falls back to), ``"SX"`` (falling back to MX if the terrain's expression cannot
+be built in SX) or ``"MX-expand"``. CasADi 3.8 evaluates the Heightmap's bspline
+interpolant in SX graphs too. IPOPT's own work (MUMPS factorisations, the adaptive barrier
+update) is now most of a solve: about 1 ms per iteration at K = 128 and 1.5-2 ms at K = 256
+on this machine.
 """
 
 from __future__ import annotations
@@ -51,6 +60,7 @@ __all__ = ["NLPRefiner", "MultiStartResult", "refine", "multistart", "SYMBOLICS"
 log = logging.getLogger(__name__)
 Array = NDArray[np.float64]
 
+#: ``"parametric"`` is ``"auto"`` (the name says what it asks for).
 SYMBOLICS = ("auto", "parametric", "SX", "MX", "MX-expand")
 _IPOPT_OK = (Status.SOLVE_SUCCEEDED, Status.SOLVED_TO_ACCEPTABLE_LEVEL)
 
@@ -70,7 +80,8 @@ class _Built:
 
 
 class NLPRefiner(Refiner):
-    """CasADi/IPOPT refiner; build once per environment, ``solve(seed)`` for every leg.
+    """CasADi/IPOPT refiner; build once (per process on Gaussian hills, else per
+    environment), ``solve(seed)`` for every leg.
 
     Options beyond :class:`trajopt.refine.Refiner`'s: ``symbolic`` (one of
     :data:`SYMBOLICS`), ``max_iter`` (IPOPT iterations per solve, default 300), ``tol``
