@@ -116,3 +116,38 @@ def test_refined_paths_are_verified_and_never_worse(scenario, leg):
         if not r.success:
             assert r.kept_seed and r.path is plan.path
         assert math.isfinite(r.time_s)
+
+
+def test_a_start_that_cannot_beat_the_best_stops_early(paper, seed):
+    """``solve(beat=...)``: a round already no shorter than the length to beat ends the
+    refinement (Not_Competitive: not a success, the seed kept, the round's path kept as the
+    unchecked candidate); a reachable length to beat changes nothing."""
+    ref = NLPRefiner(paper.environment)
+    full = ref.solve(seed)
+    assert full.success
+    lost = ref.solve(seed, beat=0.5 * full.length)
+    assert lost.status == "Not_Competitive" and not lost.success
+    assert lost.kept_seed and lost.path is seed and lost.candidate is not None
+    assert lost.candidate_report is None and lost.rounds == 1
+    assert lost.candidate.length >= 0.5 * full.length
+    same = ref.solve(seed, beat=2.0 * full.length)
+    assert same.success and same.length == full.length
+    with pytest.raises(ValueError, match="seed_report"):
+        ref.solve(seed, seed_report="clear")
+
+
+def test_pruning_keeps_the_multistart_best(paper):
+    """The mission's multi-start with and without pruning the losing starts: the same kept
+    path on every paper leg (pruning only skips work that could not win)."""
+    from trajopt.restarts import line_starts, refine_starts
+
+    env = paper.environment
+    ref = make_refiner("nlp", env)
+    seq = paper.waypoints_sequence()
+    for (_, a), (_, b) in zip(seq[:-1], seq[1:]):
+        starts = line_starts(env, a, b, ref.n_points, (0.0, 0.2, -0.2, 0.35))
+        pruned = refine_starts(ref, starts, distinct=True)
+        full = refine_starts(ref, starts, distinct=True, prune=False)
+        assert pruned.feasible and full.feasible
+        assert pruned.length == pytest.approx(full.length, rel=1e-9)
+        assert check(env, pruned.path).feasible

@@ -91,6 +91,9 @@ PathConstraint = Callable[[Environment, Any, Discretisation], tuple[Any, Any, An
 #: ``g >= (1 - _ACCEPT) * safety * ramp - tol``, which covers the dips between its points).
 _ACCEPT = 0.25
 
+#: A round's path at least ``beat * (1 - _NOT_SHORTER)`` long cannot win (``solve``'s beat).
+_NOT_SHORTER = 1e-7
+
 #: Relative (and absolute, in length units) tolerance under which a refined path "equals"
 #: its seed; the absolute part keeps a zero-length leg (start = end) from failing on round-off.
 _SAME_LENGTH = 1e-9
@@ -274,12 +277,21 @@ class Refiner:
         return _Verdict(bool(excess.max() <= 0.0), deficits, worst, True)
 
     # -- the driver -------------------------------------------------------------------------
-    def solve(self, seed: Path, seed_report: FeasibilityReport | None = None) -> RefineResult:
+    def solve(self, seed: Path, seed_report: FeasibilityReport | None = None,
+              beat: float | None = None) -> RefineResult:
         """Refine ``seed`` (any :class:`Path` of the leg ``seed.start -> seed.end``).
 
         Returns a :class:`RefineResult`; never raises on solver trouble (see the module
         docstring). The seed need not be feasible. ``seed_report``: the seed's
         :func:`trajopt.check` if the caller has it already (not checked again).
+
+        ``beat``: a length the result must beat to be of use (a multi-start's best so far).
+        When a solved round's path is already at least ``beat * (1 - 1e-7)`` long, the
+        refinement stops there with status ``Not_Competitive`` (``success=False``, the seed
+        kept, the round's path in ``candidate``, not dense-checked): later rounds only
+        tighten the constraints around it (back-offs, more samples), which lengthens a
+        local optimum, so it could not win. Measured: the rounds and dense checks of the
+        losing starts were a third of a mission's refinement time.
         """
         if not isinstance(seed, Path):
             raise ValueError(f"seed: need a trajopt.Path, got {type(seed).__name__}")
@@ -293,6 +305,7 @@ class Refiner:
         history: list[float] = []
         iterations = 0
         rounds = 0
+        pruned = False
         last: RoundOutcome | None = None
         disc: Discretisation | None = None
         beta = np.zeros(0)
@@ -318,7 +331,7 @@ class Refiner:
             beta = np.full(disc.n_samples, self.safety)
             w = self._branches(disc, points)
             previous: RoundOutcome | None = None
-            for rounds in range(1, self.max_rounds + 1):
+            for rounds in range(1, self.max_rounds + 1):  # noqa: B007 (used after the loop)
                 last = self._solve_round(disc, points, beta, w, previous)
                 previous = last
                 history += last.history
@@ -327,6 +340,11 @@ class Refiner:
                     break
                 points = last.points
                 points[1:-1] = np.clip(points[1:-1], self._lo, self._hi)
+                if beat is not None and last.ok and (
+                        Path(seed.start, seed.end, points[1:-1], "bspline").length
+                        >= float(beat) * (1.0 - _NOT_SHORTER)):
+                    pruned = True
+                    break
                 verdict = self._verify(disc, points)
                 if not verdict.finite:
                     break
@@ -355,12 +373,13 @@ class Refiner:
             last = RoundOutcome(None, False, Status.SOLVER_ERROR, f"{type(e).__name__}: {e}",
                                 iterations, [])
         return self._conclude(seed, seed_report, seed_length, last, verdict, disc, beta,
-                              history, iterations, rounds, t0)
+                              history, iterations, rounds, t0, pruned)
 
     def _conclude(
         self, seed: Path, seed_report: FeasibilityReport, seed_length: float,
         last: RoundOutcome | None, verdict: _Verdict | None, disc: Discretisation | None,
         beta: Array, history: list[float], iterations: int, rounds: int, t0: float,
+        pruned: bool = False,
     ) -> RefineResult:
         cand: Path | None = None
         cand_rep: FeasibilityReport | None = None
@@ -368,10 +387,16 @@ class Refiner:
         solver_msg = last.message if last is not None else "no solve was run"
         if last is not None and last.points is not None and np.all(np.isfinite(last.points)):
             cand = Path(seed.start, seed.end, last.points[1:-1], "bspline")
-            cand_rep = check(self.env, cand)
+            if not pruned:
+                cand_rep = check(self.env, cand)
         status, msg = solver_status, solver_msg
         ok = False
-        if last is None or not last.ok or cand is None:
+        if pruned:
+            assert cand is not None
+            status = Status.NOT_COMPETITIVE
+            msg = (f"{self.method}: round {rounds} already gives length {cand.length:.6g}, "
+                   "no shorter than the length to beat; stopped")
+        elif last is None or not last.ok or cand is None:
             msg = f"{self.method}: solver did not succeed ({solver_status}: {solver_msg})"
             if cand_rep is not None and verdict is not None and not verdict.finite:
                 status, msg = Status.INVALID_NUMBER, f"{self.method}: non-finite terrain or path"
@@ -393,7 +418,7 @@ class Refiner:
                    f"seed's {seed_length:.6g}")
         else:
             ok = True
-        assert cand is None or cand_rep is not None
+        assert pruned or cand is None or cand_rep is not None
         if ok:
             assert cand is not None and cand_rep is not None
             same = seed_report.feasible and cand.length > seed_length

@@ -29,7 +29,13 @@ The rules, written once:
    more refinements but missed two legs, one by 22.6 % (a start that drifted into a worse
    basin closed the class holding the best path);
 4. the kept result is the first start's, replaced by another's only when that one is clear
-   and (the kept one is not clear, or it is shorter by more than ``prefer_first``).
+   and (the kept one is not clear, or it is shorter by more than ``prefer_first``);
+5. (``prune=True``, the default) a start after the first is refined against the best clear
+   length so far (:meth:`trajopt.refiner.Refiner.solve`'s ``beat``): once a round's path is
+   no shorter, later rounds could only lengthen it, so it stops there (status
+   ``Not_Competitive``) without further rounds or its dense check. Its round's path counts
+   for rule 3 like a result. Measured on the paper mission: 0.76 s of CPU instead of 1.03
+   s, the same lengths; on 119 random legs the same quality (below).
 
 Deterministic: no random numbers are drawn; the same starts give the same result.
 """
@@ -131,8 +137,13 @@ def refine_starts(
     starts: Iterable[tuple[str, Path]],
     prefer_first: float = PREFER_FIRST,
     distinct: bool = False,
+    prune: bool = True,
 ) -> MultiStartResult:
-    """Refine labelled ``starts`` by the module docstring's rules and keep the best."""
+    """Refine labelled ``starts`` by the module docstring's rules and keep the best.
+
+    ``prune`` (rule 5): a start after the first stops as soon as a round shows it cannot
+    beat the best clear length so far (:meth:`trajopt.refiner.Refiner.solve`'s ``beat``).
+    """
     t0 = time.perf_counter()
     env = refiner.env
     results: list[RefineResult] = []
@@ -151,18 +162,21 @@ def refine_starts(
         if i > 0 and not rep.feasible:
             skipped.append(label)
             continue
-        r = refiner.solve(p, seed_report=rep)  # checked once
+        # checked once; a later start only has to beat the best clear length so far
+        r = refiner.solve(p, seed_report=rep, beat=best_len if i > 0 and prune else None)
         results.append(r)
         paths.append(p)
         labels.append(label)
         if r.report.feasible:
             best_len = min(best_len, r.length)
-        if distinct and r.success and not r.kept_seed:
+        ended = r.path if r.success and not r.kept_seed else (
+            r.candidate if r.status == Status.NOT_COMPETITIVE else None)
+        if distinct and ended is not None:
             # the class where a successful refinement ended has been searched; so has its
             # start's when the result is competitive (another start there would follow
             # it); a start that drifted into a worse basin leaves its own class open
-            seen.add(homotopy_signature(env, r.path))
-            if r.length <= best_len * (1 + COMPETITIVE):
+            seen.add(homotopy_signature(env, ended))
+            if ended.length <= best_len * (1 + COMPETITIVE):
                 seen.add(sig if i > 0 else homotopy_signature(env, p))
     k = 0
     for i, r in enumerate(results):

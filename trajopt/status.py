@@ -47,6 +47,7 @@ class Status(str, Enum):
     INVALID_SEED = "Invalid_Seed"
     NOT_RUN = "Not_Run"
     NO_FEASIBLE_START = "No_Feasible_Start"
+    NOT_COMPETITIVE = "Not_Competitive"  # a multi-start's refinement that could not win
     # convex / integer programmes (cvxpy words)
     OPTIMAL = "optimal"
     OPTIMAL_INACCURATE = "optimal_inaccurate"
