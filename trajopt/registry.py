@@ -29,7 +29,10 @@ def make_refiner(method: str, env: Environment, **options: Any) -> Refiner:
     :class:`trajopt.scp.SCPRefiner`) on ``env``; ``.solve(seed) -> RefineResult``.
 
     Refiners are cached per environment and options, so calling this once per leg reuses
-    the problems already built. Unknown method -> ``ValueError`` naming it.
+    the problems already built; on Gaussian hills the NLP's graphs and IPOPT solvers are
+    shared further, by every environment with as many hills (:mod:`trajopt.casadi_model`),
+    so a new scenario builds nothing its hill count has not built before. Unknown method ->
+    ``ValueError`` naming it.
     """
     factories: dict[str, Callable[..., Refiner]] = {}
     if method == "nlp":
