@@ -431,7 +431,8 @@ class Refiner:
                        f"{seed_length:.6g} -> {cand.length:.6g} in {rounds} round(s)")
         else:
             path, rep, kept = seed, seed_report, True
-            log.info("%s", msg)
+            # a pruned start is routine in a multi-start, not news
+            (log.debug if pruned else log.info)("%s", msg)
         length = float(path.length) if np.all(np.isfinite(path.points)) else float("inf")
         improved = (not kept) and (length < seed_length or not seed_report.feasible)
         return RefineResult(
