@@ -5,10 +5,12 @@
 folder and loads it with :func:`casadi.external`. The library's name carries a hash of the
 generated source, the CasADi version and the compiler flags (like numba's ``cache=True``):
 a second process, or a second terrain with the same structure, loads it in milliseconds;
-a changed function gets a new file. The refiners' point functions
-(:func:`trajopt.casadi_model.point_function`) are a few hundred scalar operations, evaluated
-K times per IPOPT iteration: compiled, they run about 3x faster than CasADi's SX virtual
-machine (measured: 0.18 against 0.54 ms per mapped call at K = 256, 15 hills).
+a changed function gets a new file (the hash also covers the operating system, the machine
+architecture and the compiler's path, so a home folder shared between machines is safe).
+The refiners' point functions (:func:`trajopt.casadi_model.point_function`) are a few
+hundred scalar operations, evaluated K times per IPOPT iteration: compiled, they run about
+3x faster than CasADi's SX virtual machine (measured: 0.18 against 0.54 ms per mapped call
+at K = 256, 15 hills).
 
 Without a compiler (``cc``/``gcc`` not on ``PATH``, or ``$CC`` unusable), when compilation
 fails, or when ``FIRESWARM_JIT=0``, the interpreted function is returned unchanged: the
@@ -22,6 +24,7 @@ from __future__ import annotations
 import hashlib
 import logging
 import os
+import platform
 import shutil
 import subprocess
 import tempfile
@@ -85,8 +88,8 @@ def compiled(fn: Any, derivatives: bool = False) -> Any:
     except Exception as e:  # pragma: no cover - a function CasADi cannot generate
         log.debug("casadi_jit: no C code for %s (%s); interpreted", name, e)
         return fn
-    digest = hashlib.sha256("\n".join([ca.__version__, " ".join(FLAGS), source]).encode()
-                            ).hexdigest()[:20]
+    tag = [ca.__version__, platform.system(), platform.machine(), cc, " ".join(FLAGS), source]
+    digest = hashlib.sha256("\n".join(tag).encode()).hexdigest()[:20]
     lib = cache_dir() / f"{name}_{digest}.so"
     key = str(lib)
     hit = _LOADED.get(key)
