@@ -91,6 +91,9 @@ PathConstraint = Callable[[Environment, Any, Discretisation], tuple[Any, Any, An
 #: ``g >= (1 - _ACCEPT) * safety * ramp - tol``, which covers the dips between its points).
 _ACCEPT = 0.25
 
+#: A round's path at least ``beat * (1 - _NOT_SHORTER)`` long cannot win (``solve``'s beat).
+_NOT_SHORTER = 1e-7
+
 #: Relative (and absolute, in length units) tolerance under which a refined path "equals"
 #: its seed; the absolute part keeps a zero-length leg (start = end) from failing on round-off.
 _SAME_LENGTH = 1e-9
@@ -206,6 +209,12 @@ class Refiner:
         """
         raise NotImplementedError
 
+    def _resampled(self, last: RoundOutcome, old: Discretisation, new: Discretisation
+                   ) -> RoundOutcome | None:
+        """``last`` carried over to the denser ``new`` discretisation as the next round's
+        ``previous`` (a warm start), or None (the next round starts cold; the default)."""
+        return None
+
     # -- helpers ----------------------------------------------------------------------------
     def initial_points(self, seed: Path) -> Array:
         """Least-squares fit of the m control points to the seed's dense samples: ``(m, 3)``.
@@ -268,20 +277,35 @@ class Refiner:
         return _Verdict(bool(excess.max() <= 0.0), deficits, worst, True)
 
     # -- the driver -------------------------------------------------------------------------
-    def solve(self, seed: Path) -> RefineResult:
+    def solve(self, seed: Path, seed_report: FeasibilityReport | None = None,
+              beat: float | None = None) -> RefineResult:
         """Refine ``seed`` (any :class:`Path` of the leg ``seed.start -> seed.end``).
 
         Returns a :class:`RefineResult`; never raises on solver trouble (see the module
-        docstring). The seed need not be feasible.
+        docstring). The seed need not be feasible. ``seed_report``: the seed's
+        :func:`trajopt.check` if the caller has it already (not checked again).
+
+        ``beat``: a length the result must beat to be of use (a multi-start's best so far).
+        When a solved round's path is already at least ``beat * (1 - 1e-7)`` long, the
+        refinement stops there with status ``Not_Competitive`` (``success=False``, the seed
+        kept, the round's path in ``candidate``, not dense-checked): later rounds only
+        tighten the constraints around it (back-offs, more samples), which lengthens a
+        local optimum, so it could not win. Measured: the rounds and dense checks of the
+        losing starts were a third of a mission's refinement time.
         """
         if not isinstance(seed, Path):
             raise ValueError(f"seed: need a trajopt.Path, got {type(seed).__name__}")
+        if seed_report is not None and not isinstance(seed_report, FeasibilityReport):
+            raise ValueError("seed_report: need a trajopt.FeasibilityReport, got "
+                             f"{type(seed_report).__name__}")
         t0 = time.perf_counter()
-        seed_report = check(self.env, seed)
+        if seed_report is None:
+            seed_report = check(self.env, seed)
         seed_length = float(seed.length) if np.all(np.isfinite(seed.points)) else float("inf")
         history: list[float] = []
         iterations = 0
         rounds = 0
+        pruned = False
         last: RoundOutcome | None = None
         disc: Discretisation | None = None
         beta = np.zeros(0)
@@ -307,7 +331,7 @@ class Refiner:
             beta = np.full(disc.n_samples, self.safety)
             w = self._branches(disc, points)
             previous: RoundOutcome | None = None
-            for rounds in range(1, self.max_rounds + 1):
+            for rounds in range(1, self.max_rounds + 1):  # noqa: B007 (used after the loop)
                 last = self._solve_round(disc, points, beta, w, previous)
                 previous = last
                 history += last.history
@@ -316,6 +340,11 @@ class Refiner:
                     break
                 points = last.points
                 points[1:-1] = np.clip(points[1:-1], self._lo, self._hi)
+                if beat is not None and last.ok and (
+                        Path(seed.start, seed.end, points[1:-1], "bspline").length
+                        >= float(beat) * (1.0 - _NOT_SHORTER)):
+                    pruned = True
+                    break
                 verdict = self._verify(disc, points)
                 if not verdict.finite:
                     break
@@ -329,7 +358,7 @@ class Refiner:
                     beta = np.interp(disc.t, old.t, beta)
                     beta = self.safety + 0.25 * (beta - self.safety)
                     w = self._branches(disc, points)
-                    previous = None
+                    previous = self._resampled(last, old, disc)
                     log.debug("%s: deficit %.3g between samples; K %d -> %d", self.method,
                               verdict.worst, old.n_samples, disc.n_samples)
                 else:
@@ -344,12 +373,13 @@ class Refiner:
             last = RoundOutcome(None, False, Status.SOLVER_ERROR, f"{type(e).__name__}: {e}",
                                 iterations, [])
         return self._conclude(seed, seed_report, seed_length, last, verdict, disc, beta,
-                              history, iterations, rounds, t0)
+                              history, iterations, rounds, t0, pruned)
 
     def _conclude(
         self, seed: Path, seed_report: FeasibilityReport, seed_length: float,
         last: RoundOutcome | None, verdict: _Verdict | None, disc: Discretisation | None,
         beta: Array, history: list[float], iterations: int, rounds: int, t0: float,
+        pruned: bool = False,
     ) -> RefineResult:
         cand: Path | None = None
         cand_rep: FeasibilityReport | None = None
@@ -357,10 +387,16 @@ class Refiner:
         solver_msg = last.message if last is not None else "no solve was run"
         if last is not None and last.points is not None and np.all(np.isfinite(last.points)):
             cand = Path(seed.start, seed.end, last.points[1:-1], "bspline")
-            cand_rep = check(self.env, cand)
+            if not pruned:
+                cand_rep = check(self.env, cand)
         status, msg = solver_status, solver_msg
         ok = False
-        if last is None or not last.ok or cand is None:
+        if pruned:
+            assert cand is not None
+            status = Status.NOT_COMPETITIVE
+            msg = (f"{self.method}: round {rounds} already gives length {cand.length:.6g}, "
+                   "no shorter than the length to beat; stopped")
+        elif last is None or not last.ok or cand is None:
             msg = f"{self.method}: solver did not succeed ({solver_status}: {solver_msg})"
             if cand_rep is not None and verdict is not None and not verdict.finite:
                 status, msg = Status.INVALID_NUMBER, f"{self.method}: non-finite terrain or path"
@@ -382,7 +418,7 @@ class Refiner:
                    f"seed's {seed_length:.6g}")
         else:
             ok = True
-        assert cand is None or cand_rep is not None
+        assert pruned or cand is None or cand_rep is not None
         if ok:
             assert cand is not None and cand_rep is not None
             same = seed_report.feasible and cand.length > seed_length
@@ -395,7 +431,8 @@ class Refiner:
                        f"{seed_length:.6g} -> {cand.length:.6g} in {rounds} round(s)")
         else:
             path, rep, kept = seed, seed_report, True
-            log.info("%s", msg)
+            # a pruned start is routine in a multi-start, not news
+            (log.debug if pruned else log.info)("%s", msg)
         length = float(path.length) if np.all(np.isfinite(path.points)) else float("inf")
         improved = (not kept) and (length < seed_length or not seed_report.feasible)
         return RefineResult(

@@ -16,15 +16,26 @@ The rules, written once:
    iteration limit (measured: minutes on a 31-peak wall), and the clear starts are what
    find the ways round;
 3. with ``distinct=True`` (the mission's default), a start is also skipped when it goes the
-   same way round every hill (:func:`trajopt.starts.homotopy_signature`) as a path that an
-   earlier refinement *successfully* returned: a local refiner from it would, as a rule,
-   land in that basin again. A failed refinement, or one that drifted into another class,
-   leaves its start's class open. This is the "one refinement per homotopy class" front end
-   of issue 12. Measured on the paper's legs and 26 legs of random scenarios (0-6): 201
-   refinements instead of 304, every leg within 0.5 % of refining every start (worst gap
-   8e-6); marking the starts' own classes as well saved 50 more but missed one leg by 9.7 %;
+   same way round every hill (:func:`trajopt.starts.homotopy_signature`) as a class already
+   searched: the class where an earlier refinement *successfully* ended, and that
+   refinement's start class when its result was competitive (within ``COMPETITIVE``, 1 %,
+   of the best clear length so far): a local refiner from there would, as a rule, land in
+   that basin again. A failed refinement leaves both classes open, and one that drifted
+   into a worse basin leaves its start's class open. This is the "one refinement per
+   homotopy class" front end of issue 12. Measured on 119 legs of random scenarios
+   7000-7029 against the multistart reference (``experiments/benchmark.py``'s gap): 4.9
+   refinements per leg instead of 6.1 (marking result classes only), 118 legs within
+   0.5 % (one at 2.6 %); marking every start's class regardless of its result saved 0.1
+   more refinements but missed two legs, one by 22.6 % (a start that drifted into a worse
+   basin closed the class holding the best path);
 4. the kept result is the first start's, replaced by another's only when that one is clear
-   and (the kept one is not clear, or it is shorter by more than ``prefer_first``).
+   and (the kept one is not clear, or it is shorter by more than ``prefer_first``);
+5. (``prune=True``, the default) a start after the first is refined against the best clear
+   length so far (:meth:`trajopt.refiner.Refiner.solve`'s ``beat``): once a round's path is
+   no shorter, later rounds could only lengthen it, so it stops there (status
+   ``Not_Competitive``) without further rounds or its dense check. Its round's path counts
+   for rule 3 like a result. Measured on the paper mission: 0.76 s of CPU instead of 1.03
+   s, the same lengths; on 119 random legs the same quality (below).
 
 Deterministic: no random numbers are drawn; the same starts give the same result.
 """
@@ -54,6 +65,9 @@ __all__ = ["MultiStartResult", "multistart", "refine_starts", "line_starts"]
 
 #: Relative length gain under which the mission keeps the first (PSO) start's result.
 PREFER_FIRST = 1e-7
+#: A refinement within this fraction of the best clear length so far also marks its
+#: start's homotopy class as searched (rule 3).
+COMPETITIVE = 0.01
 
 
 @dataclass(frozen=True, eq=False)
@@ -123,8 +137,13 @@ def refine_starts(
     starts: Iterable[tuple[str, Path]],
     prefer_first: float = PREFER_FIRST,
     distinct: bool = False,
+    prune: bool = True,
 ) -> MultiStartResult:
-    """Refine labelled ``starts`` by the module docstring's rules and keep the best."""
+    """Refine labelled ``starts`` by the module docstring's rules and keep the best.
+
+    ``prune`` (rule 5): a start after the first stops as soon as a round shows it cannot
+    beat the best clear length so far (:meth:`trajopt.refiner.Refiner.solve`'s ``beat``).
+    """
     t0 = time.perf_counter()
     env = refiner.env
     results: list[RefineResult] = []
@@ -132,23 +151,33 @@ def refine_starts(
     labels: list[str] = []
     skipped: list[str] = []
     seen: set[tuple[str, ...]] = set()
+    best_len = float("inf")
     for i, (label, p) in enumerate(starts):
         if distinct and i > 0:
             sig = homotopy_signature(env, p)
             if sig in seen:
                 skipped.append(label)
                 continue
-        if i > 0 and not check(env, p).feasible:
+        rep = check(env, p)
+        if i > 0 and not rep.feasible:
             skipped.append(label)
             continue
-        r = refiner.solve(p)
+        # checked once; a later start only has to beat the best clear length so far
+        r = refiner.solve(p, seed_report=rep, beat=best_len if i > 0 and prune else None)
         results.append(r)
         paths.append(p)
         labels.append(label)
-        if distinct and r.success and not r.kept_seed:
-            # the class where a successful refinement ended has been searched; a start's own
-            # class has not, when its refinement failed or drifted into another class
-            seen.add(homotopy_signature(env, r.path))
+        if r.report.feasible:
+            best_len = min(best_len, r.length)
+        ended = r.path if r.success and not r.kept_seed else (
+            r.candidate if r.status == Status.NOT_COMPETITIVE else None)
+        if distinct and ended is not None:
+            # the class where a successful refinement ended has been searched; so has its
+            # start's when the result is competitive (another start there would follow
+            # it); a start that drifted into a worse basin leaves its own class open
+            seen.add(homotopy_signature(env, ended))
+            if ended.length <= best_len * (1 + COMPETITIVE):
+                seen.add(sig if i > 0 else homotopy_signature(env, p))
     k = 0
     for i, r in enumerate(results):
         kept = results[k]
