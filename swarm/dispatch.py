@@ -113,13 +113,31 @@ def _vehicle(scenario: Scenario) -> Any:
     return v if v is not None else Vehicle()
 
 
-def _timed(samples: Array, vehicle: Any, scale: float) -> Any:
-    """:func:`trajopt.timing.time_parametrize` of a sampled path (scenario units), slowed
-    uniformly (:func:`slowed`) if the finite-difference check finds a limit exceeded."""
-    from trajopt.timing import time_parametrize
+def _timed(samples: Array, vehicle: Any, scale: float, max_dt: float | None = None) -> Any:
+    """:func:`trajopt.timing.time_parametrize` of a sampled path (scenario units; knots at
+    most ``max_dt`` s apart, default the timing's own), slowed uniformly (:func:`slowed`) if
+    the finite-difference check finds a limit exceeded."""
+    from trajopt.timing import MAX_DT, time_parametrize
 
-    tr = time_parametrize(np.asarray(samples, float), vehicle, scale)
+    tr = time_parametrize(np.asarray(samples, float), vehicle, scale,
+                          max_dt=MAX_DT if max_dt is None else max_dt)
     return within_limits(tr, vehicle)
+
+
+def _timed_path(path: Any, scenario: Any) -> Any:
+    """A planned path flown in time (:func:`_timed`), sampled as the locator's legs are
+    (``swarm.mission``): ``path.dense()`` on analytic terrain; on a DEM at the terrain's
+    check spacing (a quarter cell, :func:`trajopt.path.export_samples`) with knots at most
+    :func:`export_dt` apart. ``path.dense()``'s absolute spacing gave 144,000 knots on a
+    29 km leg of a one-arc-second tile: 10 s of timing and ~70 MB of polynomial pieces per
+    member flight (issue 11's long missions)."""
+    spacing = getattr(scenario.terrain, "check_spacing", None)
+    if spacing is None:
+        return _timed(path.dense(), _vehicle(scenario), scenario.scale)
+    from trajopt.path import export_samples
+
+    return _timed(export_samples(path, float(spacing)), _vehicle(scenario), scenario.scale,
+                  max_dt=export_dt(scenario))
 
 
 def slowed(tr: Any, k: float) -> Any:
@@ -452,7 +470,7 @@ def locator_track(mission: Any, vehicle: Any) -> tuple[Track, dict[str, float], 
     for leg in mission.legs:
         tr = getattr(leg, "trajectory", None)
         if tr is None:
-            tr = _timed(leg.best_path.dense(), vehicle, sc.scale)
+            tr = _timed_path(leg.best_path, sc)
         pieces.append((t, tr))
         t += tr.duration
         arrivals[leg.target] = t
@@ -467,14 +485,13 @@ def _plan_shared(scenario: Scenario, jobs: list[tuple[int, int, Array, Array, st
     """Plan and time the (base, fire) routes of ``jobs`` (one worker's share)."""
     from .mission import plan_one_leg
 
-    veh = _vehicle(scenario)
     out = []
     for b, f, a, z, name in jobs:
         leg = plan_one_leg(scenario, f"base{b}", a, name, z,
                            seed=np.random.SeedSequence([int(seed), 104729, b, f]),
                            refine=refine, refine_options=refine_options,
                            refine_starts=starts, pso_seeds=pso_seeds)
-        out.append((b, f, leg, _timed(leg.best_path.dense(), veh, scenario.scale)))
+        out.append((b, f, leg, _timed_path(leg.best_path, scenario)))
     return out
 
 
@@ -810,7 +827,7 @@ def _plan_members(scenario: Scenario, members: list[dict[str, Any]], seed: int,
                                seed=np.random.SeedSequence([int(seed), 15485863, m["uav"]]),
                                refine=refine, refine_options=refine_options,
                                refine_starts=starts, pso_seeds=pso_seeds)
-            tr = _timed(leg.best_path.dense(), veh, scenario.scale)
+            tr = _timed_path(leg.best_path, scenario)
             route = "own"
             ok, why = _verify(tr, env, veh)
             if not ok:
