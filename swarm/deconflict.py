@@ -125,9 +125,13 @@ class Track:
         else:
             out = np.zeros((flat.size, 3))
         for t0, tr in self.pieces:
-            m = flat >= t0 if what == "position" else (flat >= t0) & (flat <= t0 + tr.duration)
+            m = (flat >= t0) & (flat <= t0 + tr.duration)
             if m.any():
                 out[m] = getattr(tr, what)(flat[m] - t0)
+            if what == "position":  # it holds the piece's end after it (hours, on station)
+                after = flat > t0 + tr.duration
+                if after.any():
+                    out[after] = tr.position(tr.duration)
         for t0, tr in self.overrides:
             m = (flat >= t0) & (flat <= t0 + tr.duration)
             if m.any():
@@ -579,20 +583,54 @@ def scp_separate(
 
 @dataclass
 class _Grid:
-    """The planner's own view: every placed track on a common grid, with chunk boxes."""
+    """The planner's own view: every placed track on a common grid, with chunk boxes.
+
+    A track is stored as what it does: the samples over the span where it moves, and the
+    position it holds before and after (a UAV waiting on its pad, on station, the locator
+    after its last fire) as one constant each; lossless (the positions read back are the
+    ones given, bit for bit), and a long mission's hours of holding still cost nothing.
+    """
 
     t: Array
     chunk: int
-    pos: list[Array] = field(default_factory=list)
     names: list[str] = field(default_factory=list)
+    _seg: list[tuple[int, Array, Array, Array]] = field(default_factory=list)
     _lo: Array | None = None
     _hi: Array | None = None
-    _pos: Array | None = None
 
     def boxes(self, p: Array) -> tuple[Array, Array]:
         """Per-chunk bounding boxes ``(C, 3)`` of positions ``p (K, 3)``."""
         starts = np.arange(0, p.shape[0], self.chunk)
         return np.minimum.reduceat(p, starts, axis=0), np.maximum.reduceat(p, starts, axis=0)
+
+    @staticmethod
+    def _compact(p: Array) -> tuple[int, Array, Array, Array]:
+        """``(a, p[a:b], p[0], p[-1])``: the samples from the first that differs from
+        ``p[0]`` to the last that differs from ``p[-1]``; outside them ``p`` is constant."""
+        k = p.shape[0]
+        first = np.any(p != p[0], axis=1)
+        if not first.any():
+            return k, np.zeros((0, 3)), p[0].copy(), p[0].copy()
+        last = np.any(p != p[-1], axis=1)
+        a = int(np.argmax(first))
+        b = k - int(np.argmax(last[::-1]))
+        return a, p[a:b].copy(), p[0].copy(), p[-1].copy()
+
+    def gather(self, j: int, idx: Array) -> Array:
+        """Track ``j``'s positions ``(len(idx), 3)`` at the grid instants ``idx``."""
+        a, seg, p0, p1 = self._seg[j]
+        idx = np.asarray(idx, dtype=np.int64)
+        out = np.empty((idx.size, 3))
+        before, after = idx < a, idx >= a + seg.shape[0]
+        out[before] = p0
+        out[after] = p1
+        mid = ~(before | after)
+        out[mid] = seg[idx[mid] - a]
+        return out
+
+    def span(self, j: int, i0: int, i1: int) -> Array:
+        """Track ``j``'s positions at the grid instants ``i0 <= i < i1``."""
+        return self.gather(j, np.arange(i0, i1))
 
     def add(self, name: str, p: Array) -> None:
         lo, hi = self.boxes(p)
@@ -600,19 +638,18 @@ class _Grid:
         if self._lo is None or n >= self._lo.shape[0]:  # grow the stores geometrically
             cap = max(16, 2 * n)
             nlo, nhi = np.empty((cap,) + lo.shape), np.empty((cap,) + hi.shape)
-            npos = np.empty((cap,) + p.shape)
             if n:
-                nlo[:n], nhi[:n], npos[:n] = self._lo[:n], self._hi[:n], self._pos[:n]
-            self._lo, self._hi, self._pos = nlo, nhi, npos
-        self._lo[n], self._hi[n], self._pos[n] = lo, hi, p
-        self.pos.append(self._pos[n])
+                nlo[:n], nhi[:n] = self._lo[:n], self._hi[:n]
+            self._lo, self._hi = nlo, nhi
+        self._lo[n], self._hi[n] = lo, hi
+        self._seg.append(self._compact(p))
         self.names.append(name)
 
     def set(self, j: int, name: str, p: Array) -> None:
         """Replace track ``j`` (a reservation) by the placed motion ``p``."""
         lo, hi = self.boxes(p)
-        self._lo[j], self._hi[j], self._pos[j] = lo, hi, p
-        self.pos[j] = self._pos[j]
+        self._lo[j], self._hi[j] = lo, hi
+        self._seg[j] = self._compact(p)
         self.names[j] = name
 
     def conflicts(self, p: Array, need: float, stride: int = 1, skip: int = -1
@@ -637,7 +674,11 @@ class _Grid:
         S = (cc[:, None] * self.chunk + off[None]).ravel()
         keep = S < k
         J, S = J[keep], S[keep]
-        d = np.linalg.norm(self._pos[J, S] - p[S], axis=1)
+        q = np.empty((J.size, 3))
+        for j in np.unique(J):
+            m = J == j
+            q[m] = self.gather(int(j), S[m])
+        d = np.linalg.norm(q - p[S], axis=1)
         b = d < need
         bad[S[b]] = True
         return float(d.min()), bad, sorted(set(int(j) for j in np.unique(J[b])))
@@ -840,17 +881,21 @@ def _scp_window(track: Track, grid: _Grid, need: float, a: float, b: float, h: f
     # obstacles: every placed track that comes within reach of the window (not only those
     # in conflict now: a swerve must not run into a neighbour)
     inside = (grid.t >= ta) & (grid.t <= tb)
+    i0 = int(np.argmax(inside))
+    i1 = i0 + int(inside.sum())
     pw_grid = track.position(grid.t[inside])
     reach = 3.0 * need + limits["max_speed"] * 1.0
     n_t = len(grid.names)
     near = []
     others = [j for j in range(n_t) if j != own]
+    placed = {j: grid.span(j, i0, i1) for j in others}  # their positions over the window
     for j in others:
-        d = np.linalg.norm(grid.pos[j][inside] - pw_grid, axis=1)
+        d = np.linalg.norm(placed[j] - pw_grid, axis=1)
         if d.size and float(d.min()) < reach:
             near.append(j)
-    obs = np.stack([np.stack([np.interp(tw, grid.t, grid.pos[j][:, c]) for c in range(3)],
-                             axis=1) for j in near]) if near else np.zeros((0, tw.size, 3))
+    obs = np.stack([np.stack([np.interp(tw, grid.t[i0:i1], placed[j][:, c])
+                              for c in range(3)], axis=1) for j in near]) if near \
+        else np.zeros((0, tw.size, 3))
     ask = need
     lim = dict(limits)
     res = None
@@ -891,7 +936,7 @@ def _scp_window(track: Track, grid: _Grid, need: float, a: float, b: float, h: f
         acc_0 = float(np.linalg.norm(np.diff(base_f, 2, axis=0), axis=1).max()) / dtf**2
         over = acc_f > max(accel_limit, acc_0) * 1.02 or spd_f > speed_limit * (1 + 1e-3)
         pc = cand.position(grid.t[inside])
-        md_in = min((float(np.linalg.norm(grid.pos[j][inside] - pc, axis=1).min())
+        md_in = min((float(np.linalg.norm(placed[j] - pc, axis=1).min())
                      for j in others), default=math.inf)
         if md_in >= need and not over:
             return True, cand, res
@@ -946,7 +991,7 @@ def _moving(grid: _Grid, hits: list[int], bad: Array, tol: float = 0.05) -> bool
     conflicting instants ``bad``."""
     idx = np.nonzero(bad)[0]
     for j in hits:
-        q = grid.pos[j][idx[0]:idx[-1] + 1]
+        q = grid.span(j, int(idx[0]), int(idx[-1]) + 1)
         if float(np.ptp(q, axis=0).max()) > tol:
             return True
     return False

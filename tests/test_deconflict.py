@@ -133,3 +133,39 @@ def test_the_checks_coarse_screen_changes_nothing():
     assert screened.min == full.min and screened.pair == full.pair
     assert [(c.a, c.b, c.t_first, c.t_last) for c in full.details] == \
         [(c.a, c.b, c.t_first, c.t_last) for c in screened.details]
+
+
+def test_grid_stores_holding_still_as_constants_losslessly():
+    # the planner's grid keeps a track's samples only where it moves; what it reads back,
+    # and the conflicts it finds, are those of the full sampled arrays, bit for bit
+    from swarm.deconflict import _Grid
+
+    t = np.linspace(0.0, 60.0, 2401)
+    mover = Track("m", ((20.0, line([0, 0, 5], [30, 0, 5], 0, 10)),))
+    crosser = Track("c", ((24.0, line([15, -12, 5], [15, 12, 5], 0, 4)),))
+    waiting = np.broadcast_to(np.array([15.0, 0.5, 5.0]), t.shape + (3,)).copy()
+    full = [mover.position(t), crosser.position(t), waiting]
+    g = _Grid(t, chunk=40)
+    for i, p in enumerate(full):
+        g.add(f"t{i}", p)
+    assert g._seg[2][1].shape[0] == 0  # holding still throughout: no samples at all
+    a, seg, _, _ = g._seg[0]
+    assert seg.shape[0] < t.size // 4 and t[a] >= 20.0  # only the ten seconds it flies
+    for j, p in enumerate(full):
+        assert np.array_equal(g.span(j, 0, t.size), p)
+    probe = Track("p", ((22.0, line([15, 10, 5], [15, -10, 5], 0, 6)),)).position(t)
+    for need in (1.0, 3.0, 6.0):
+        md, bad, hits = g.conflicts(probe, need)
+        d = np.stack([np.linalg.norm(p - probe, axis=1) for p in full])
+        assert np.array_equal(bad, (d < need).any(axis=0))
+        assert hits == sorted(j for j in range(3) if (d[j] < need).any())
+        if bad.any():
+            assert md == float(d.min())
+
+
+def test_track_holds_a_pieces_end_exactly():
+    # after its last piece a track holds the piece's end: the same value the piece gives
+    tr = line([0, 0, 5], [30, 0, 5], 0, 10)
+    track = Track("a", ((3.0, tr),))
+    after = track.position(np.array([13.0, 14.0, 1e4]))
+    assert np.array_equal(after, np.broadcast_to(tr.position(np.array([1e4]))[0], (3, 3)))
