@@ -808,7 +808,13 @@ def _plan_members(scenario: Scenario, members: list[dict[str, Any]], seed: int,
         route = "shared"
         ok, why = _verify(tr, env, veh)
         if not ok:  # lift the moved route clear of the terrain where it clips, re-time it
-            samples = tr.position(tr.sample(max(tr.duration / 600, 0.01)))
+            # 600 samples; on a DEM at least one per export_dt (a quarter cell at full
+            # speed): 600 over a 25 km route are 40 m apart, and a lift measured only there
+            # leaves the ridge between them in the margin (the route is then refused)
+            dt = max(tr.duration / 600, 0.01)
+            if getattr(scenario.terrain, "check_spacing", None) is not None:
+                dt = min(dt, export_dt(scenario))
+            samples = tr.position(tr.sample(dt))
             lifted = lift_clear(env, samples, 0.02 * scenario.fleet.separation,
                                 2.0 * scenario.fleet.separation)
             why = why if lifted is not None else why + "; lifting it did not clear it"
