@@ -318,16 +318,15 @@ def separation_check(
             b1 = min(c0 + block, grid.size)
             bidx = np.unique(np.concatenate([np.arange(c0, b1, coarse),
                                              np.arange(c0 + chunk - 1, b1, chunk), [b1 - 1]]))
-            bpos = np.stack([np.asarray(tr.position(grid[bidx]), float).reshape(-1, 3)
-                             for tr in tracks])
+            bpos = np.stack([_held(tr, grid[bidx], sp) for tr, sp in zip(tracks, spans)])
         # each track's box over the chunk from its coarse instants (every ``coarse``-th and
         # the chunk's ends), inflated by 1.1 x what it can fly from the nearest of them at
         # the speed bound; not at all if it holds still over the whole chunk (before its
         # first motion, after its last): a box it cannot leave
         sel = (bidx >= c0) & (bidx < c0 + tc.size)
         cpos = bpos[:, sel]
-        room = np.array([0.0 if (t_s > tc[-1] or t_e < tc[0]) else 0.55 * speed_bound * step
-                         for t_s, t_e in spans])[:, None]
+        still = [t_s > tc[-1] or t_e < tc[0] for t_s, t_e in spans]
+        room = np.array([0.0 if h else 0.55 * speed_bound * step for h in still])[:, None]
         lo, hi = cpos.min(axis=1) - room, cpos.max(axis=1) + room
         gap = np.maximum(lo[iu] - hi[ju], lo[ju] - hi[iu]).max(axis=1)
         # pairs whose boxes stay apart by more than the separation cannot conflict; the
@@ -336,10 +335,14 @@ def separation_check(
         if not near.any():
             continue
         need = sorted(set(iu[near].tolist()) | set(ju[near].tolist()))
-        dense = {j: np.asarray(tracks[j].position(tc), float).reshape(tc.size, 3)
-                 for j in need}  # the dense grid, for the tracks that come near only
+        # the dense grid, for the tracks that come near only (one instant of a track that
+        # holds still over the whole chunk: the same position at every instant)
+        dense = {j: _held(tracks[j], tc, spans[j]) for j in need}
         for a, b in zip(iu[near], ju[near]):
-            d = np.linalg.norm(dense[a] - dense[b], axis=1)
+            if still[a] and still[b]:  # both hold still: one distance, at every instant
+                d = np.full(tc.size, np.linalg.norm(dense[a][:1] - dense[b][:1], axis=1)[0])
+            else:
+                d = np.linalg.norm(dense[a] - dense[b], axis=1)
             m = int(np.argmin(d))
             if d[m] < best[0]:
                 best = (float(d[m]), (names[a], names[b]), float(tc[m]))
@@ -357,6 +360,16 @@ def separation_check(
                             tuple(details), float(dt_eff), float(speed_bound * dt_eff),
                             float(speed_bound), ts, te, n, int(grid.size),
                             time.perf_counter() - t0)
+
+
+def _held(track: Any, t: Array, span: tuple[float, float]) -> Array:
+    """``track``'s positions ``(len(t), 3)`` at the times ``t``; when they all lie before its
+    first motion or after its last (``span``: its start and end times) it holds still
+    there, so it is evaluated at ``t[0]`` only and that position repeated (read-only)."""
+    if span[0] > t[-1] or span[1] < t[0]:
+        p = np.asarray(track.position(t[:1]), float).reshape(1, 3)
+        return np.broadcast_to(p, (t.size, 3))
+    return np.asarray(track.position(t), float).reshape(t.size, 3)
 
 
 # --------------------------------------------------------------------------------------------

@@ -169,3 +169,26 @@ def test_track_holds_a_pieces_end_exactly():
     track = Track("a", ((3.0, tr),))
     after = track.position(np.array([13.0, 14.0, 1e4]))
     assert np.array_equal(after, np.broadcast_to(tr.position(np.array([1e4]))[0], (3, 3)))
+
+
+def test_check_reads_a_track_holding_still_once_per_chunk_same_verdict():
+    # before its first motion and after its last a track holds still: the check reads it
+    # once per chunk there; told it moves all along, the verdict is the same, bit for bit
+    class Always:
+        def __init__(self, tr, t0, t1):
+            self.tr, self.name, self.start_time, self.end_time = tr, tr.name, t0, t1
+
+        def position(self, t):
+            return self.tr.position(t)
+
+    a = Track("a", ((30.0, line([0, 0, 10], [40, 0, 10], 0, 10)),))
+    b = Track("b", ((31.0, line([20, -20, 12], [20, 20, 12], 0, 10)),))
+    c = Track("c", ((0.0, line([21, 21, 12], [21, 21.5, 12], 0, 2)),))  # then holds
+    d = Track("d", ((90.0, line([22, 23.5, 12], [0, 0, 12], 0, 5)),))  # waits near c
+    tracks = [a, b, c, d]
+    fast = separation_check(tracks, 3.0, speed_bound=8.0, t_start=0.0, t_end=120.0)
+    slow = separation_check([Always(tr, 0.0, 120.0) for tr in tracks], 3.0, speed_bound=8.0,
+                            t_start=0.0, t_end=120.0)
+    assert fast.conflicts == slow.conflicts >= 2  # a-b crossing, c-d waiting 2.6 apart
+    assert (fast.min, fast.pair, fast.t_min) == (slow.min, slow.pair, slow.t_min)
+    assert fast.details == slow.details
