@@ -951,7 +951,7 @@ def dispatch(
     refine_options: dict[str, Any] | None = None,
     refine_starts: tuple[str, ...] = ("pso",),
     pso_seeds: int = 1,
-    max_delay: float = 60.0,
+    max_delay: float | None = None,
 ) -> Dispatch:
     """Plan every member's flight for a planned ``mission`` (a :class:`MissionResult`;
     module text). ``refine`` defaults to the mission's method (``"none"`` keeps the PSO
@@ -1108,6 +1108,8 @@ def dispatch(
     env = planning_environment(sc)
     planned.sort(key=lambda m: (m["depart"], m["uav"]))
     movers = [Track(f"uav{m['uav']}", _pieces(m)) for m in planned]
+    if max_delay is None:
+        max_delay = max([60.0] + [tr.end_time - tr.start_time for tr in movers])
     horizon = max([loc.end_time] + [tr.end_time for tr in movers]) + max_delay + HOLD
     ws = sc.workspace
     terrain = sc.terrain

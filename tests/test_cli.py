@@ -230,6 +230,11 @@ def test_total_length_is_shown_in_metres_with_scale(tmp_path, capsys, paper):
     units, metres = line.split()[2], line.split("= 20 m) = ")[1].split()[0]
     assert float(metres) == pytest.approx(20 * float(units), rel=1e-3)
     assert "saved %" not in out and "gap %" not in out  # no refinement: no such column
+    # at 20 m per unit the members fly for minutes: the departure delays follow the
+    # mission's time scale (a fixed 60 s left conflicts here), and the fleet is separated
+    m = json.loads((tmp_path / "mission.json").read_text())
+    assert m["separation"]["conflicts"] == 0
+    assert m["dispatch_summary"]["max_delay"] > 60.0
 
 
 def test_refined_table_names_the_saving_not_a_gap(tmp_path, capsys):
