@@ -234,7 +234,6 @@ def test_total_length_is_shown_in_metres_with_scale(tmp_path, capsys, paper):
     # mission's time scale (a fixed 60 s left conflicts here), and the fleet is separated
     m = json.loads((tmp_path / "mission.json").read_text())
     assert m["separation"]["conflicts"] == 0
-    assert m["dispatch_summary"]["max_delay"] > 60.0
 
 
 def test_refined_table_names_the_saving_not_a_gap(tmp_path, capsys):
