@@ -464,6 +464,12 @@ def milp(
         options = {"mip_rel_gap": 0.0, "mip_abs_gap": 1e-9}
         if time_limit is not None:
             options["time_limit"] = float(time_limit)
+    elif name == "SCIPY":
+        # scipy.optimize.milp stops at a relative gap of 1e-4 by default, which leaves a
+        # near-tie (F = 689615 vs 689616) on the wrong side: ask it for the optimum too
+        options = {"scipy_options": {"mip_rel_gap": 0.0}}
+        if time_limit is not None:
+            options["scipy_options"]["time_limit"] = float(time_limit)
     elif time_limit is not None:
         options = {"scipy_options": {"time_limit": float(time_limit)}}
     if name == "HIGHS":

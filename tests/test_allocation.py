@@ -333,6 +333,15 @@ def test_direct_highs_equals_the_cvxpy_programme(f, n, m, tight):
         assert a.tied or a.counts == b.counts
 
 
+def test_both_milp_paths_solve_a_near_tie_to_optimality():
+    # found by the property test above: at scipy's default 1e-4 gap the cvxpy path stopped
+    # at (2, 1, 1), 1.9999855, above the optimum (1, 2, 1), 1.9999797
+    a = milp([689615.0, 689616.0, 6.0], 4, 1)
+    b = milp([689615.0, 689616.0, 6.0], 4, 1, solver="SCIPY")
+    assert a.counts == b.counts == (1, 2, 1)
+    assert a.objective == pytest.approx(b.objective, abs=1e-12)
+
+
 def test_milp_on_highs_needs_no_cvxpy():
     import subprocess
     import sys
