@@ -45,6 +45,7 @@ from numpy.typing import NDArray
 from trajopt import check_samples
 
 from .deconflict import Placement, SeparationReport, Track, prioritise, separation_check
+from .parallel import Call, map_batches
 from .scenario import Scenario
 
 __all__ = ["Dispatch", "Flight", "DispatchError", "dispatch", "moved", "pads", "stations",
@@ -931,40 +932,6 @@ def _arrival(track: Track, station: Array, depart: float, tol: float = 1e-6) -> 
         else float(t1)
 
 
-def _run(fn: Any, batches: list[Any], n_jobs: int, dask: str | None) -> list[Any]:
-    """``fn(batch)`` for every batch: in this process, on joblib workers, or on dask."""
-    batches = [b for b in batches if b]
-    if not batches:
-        return []
-    if dask:
-        try:
-            from dask.distributed import Client
-        except ImportError:
-            raise ValueError("--dask: needs dask.distributed (pip install 'dask[distributed]')"
-                             ) from None
-
-        with Client(dask) as client:
-            return [r for f in [client.submit(fn, b, pure=False) for b in batches]
-                    for r in f.result()]
-    from joblib import Parallel, cpu_count, delayed
-
-    workers = cpu_count() if n_jobs in (None, -1) else max(1, int(n_jobs))
-    if workers == 1 or len(batches) == 1:
-        return [r for b in batches for r in fn(b)]
-    return [r for res in Parallel(n_jobs=min(workers, len(batches)))(
-        delayed(fn)(b) for b in batches) for r in res]
-
-
-class _Call:
-    """A picklable ``fn(scenario, batch, *args)`` closure for the workers."""
-
-    def __init__(self, fn: Any, scenario: Scenario, *args: Any) -> None:
-        self.fn, self.scenario, self.args = fn, scenario, args
-
-    def __call__(self, batch: Any) -> Any:
-        return self.fn(self.scenario, batch, *self.args)
-
-
 def dispatch(
     mission: Any,
     *,
@@ -1038,8 +1005,8 @@ def dispatch(
     used_bases = sorted(set(int(b) for b in base_of))
     jobs = [[(b, fi, btops[b], hubs[fi], fires[fi].name) for b in used_bases]
             for fi in range(len(fires))]
-    res = _run(_Call(_plan_shared, sc, seed, method, refine_options, refine_starts, pso_seeds),
-               jobs, n_jobs, dask)
+    res = map_batches(Call(_plan_shared, sc, seed, method, refine_options, refine_starts,
+                           pso_seeds), jobs, n_jobs, dask)
     shared = {(b, f): (leg, tr) for b, f, leg, tr in res}
     timings["shared_routes"] = time.perf_counter() - t0
 
@@ -1120,8 +1087,8 @@ def dispatch(
     # batches of at most MEMBER_BATCH members, so a large fire spreads over the workers
     batches = [rows[k:k + MEMBER_BATCH] for rows in members_of.values()
                for k in range(0, len(rows), MEMBER_BATCH)]
-    planned = _run(_Call(_plan_members, sc, seed, method, refine_options, refine_starts,
-                         pso_seeds), batches, n_jobs, dask)
+    planned = map_batches(Call(_plan_members, sc, seed, method, refine_options, refine_starts,
+                               pso_seeds), batches, n_jobs, dask)
     timings["member_routes"] = time.perf_counter() - t0
 
     # deconfliction: locator first, then members by departure

@@ -30,6 +30,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from .parallel import Call, map_batches, n_workers
 from .scenario import Scenario
 
 __all__ = ["ORDERS", "EXACT_MAX", "LegMatrix", "Order", "OrderError", "brute_force",
@@ -229,40 +230,21 @@ def leg_matrix(scenario: Scenario, seed: int = 0, *, n_jobs: int = -1,
                dask: str | None = None, **plan_kw: Any) -> LegMatrix:
     """Plan all n^2 directed legs (start -> Fi, Fi -> Fj) with
     :func:`swarm.mission.plan_one_leg` (``plan_kw``: ``preset``, ``refine``, ...), split
-    into one batch per worker (each worker builds its refiner once) on joblib, or on the
-    dask.distributed scheduler at address ``dask``. Leg (i, j) draws its own random stream
-    from ``seed``, so the matrix does not depend on the number of workers."""
+    into one batch per worker (``n_jobs``; each builds its refiner once) on joblib, or on
+    the dask.distributed scheduler at address ``dask`` (:func:`swarm.parallel.map_batches`).
+    Leg (i, j) draws its own random stream from ``seed``, so the matrix does not depend on
+    the number of workers."""
     t0 = time.perf_counter()
     seq = scenario.waypoints_sequence()
     names = tuple(n for n, _ in seq)
     points = [p for _, p in seq]
     n = len(seq) - 1
     jobs = [(i, j) for i in range(n + 1) for j in range(1, n + 1) if i != j]
-    if dask:
-        try:
-            from dask.distributed import Client
-        except ImportError:
-            raise ValueError("--dask: needs dask.distributed (pip install 'dask[distributed]')"
-                             ) from None
-
-        with Client(dask) as client:
-            workers = max(1, len(client.scheduler_info().get("workers", {})))
-            chunks = [jobs[k::workers] for k in range(workers) if jobs[k::workers]]
-            futs = [client.submit(_plan_batch, scenario, ch, points, names, seed, plan_kw,
-                                  pure=False) for ch in chunks]
-            results = [r for f in futs for r in f.result()]
-    else:
-        from joblib import Parallel, cpu_count, delayed
-
-        workers = cpu_count() if n_jobs in (None, -1) else max(1, int(n_jobs))
-        workers = max(1, min(workers, len(jobs)))
-        chunks = [jobs[k::workers] for k in range(workers) if jobs[k::workers]]
-        if workers == 1:
-            results = _plan_batch(scenario, jobs, points, names, seed, plan_kw)
-        else:
-            results = [r for batch in Parallel(n_jobs=workers)(
-                delayed(_plan_batch)(scenario, ch, points, names, seed, plan_kw)
-                for ch in chunks) for r in batch]
+    # one batch per worker, so each worker builds its refiner once
+    k = max(1, min(n_workers(n_jobs), len(jobs)))
+    chunks = [jobs[i::k] for i in range(k)]
+    results = map_batches(Call(_plan_batch, scenario, points, names, seed, plan_kw), chunks,
+                          n_jobs, dask)
     legs = dict(results)
     d = np.full((n + 1, n + 1), np.inf)
     for (i, j), leg in legs.items():
