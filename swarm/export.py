@@ -60,6 +60,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from trajopt import FeasibilityReport
 from trajopt.route import check_polyline, rdp, segment_spacing, thin_with_repair
+from trajopt.vehicle import Vehicle, VehicleError
 
 from .scenario import Scenario, ScenarioError, check_geo_origin
 
@@ -82,7 +83,8 @@ __all__ = [
     "MissionItem",
     "Route",
     "RouteLeg",
-    "VehicleSpec",
+    "export_vehicle",
+    "vehicle_accept_radius",
     "export_fleet",
     "export_mission",
     "fleet_routes",
@@ -140,58 +142,31 @@ class ExportError(ValueError):
 # the vehicle and the options
 
 
-@dataclass(frozen=True)
-class VehicleSpec:
-    """What the export needs of the scenario's ``[vehicle]`` (SI units, docs/exports.md):
-    ``kind``, ``cruise_speed``, ``max_speed``, ``min_speed`` (m/s), ``min_turn_radius`` and
-    ``tracking_margin`` (m). Defaults: the survey multirotor of the scenario format."""
+def export_vehicle(scenario: Scenario, raw: Mapping[str, Any] | None = None) -> Vehicle:
+    """The vehicle a route is exported for (SI units, docs/exports.md): ``scenario.vehicle``
+    when the scenario has one, else the raw ``[vehicle]`` table of the mission file,
+    validated by :meth:`trajopt.vehicle.Vehicle.from_dict` (one model, one set of defaults:
+    the survey multirotor of the scenario format)."""
+    v = getattr(scenario, "vehicle", None)
+    if v is not None:
+        return v
+    try:
+        return Vehicle.from_dict(raw)
+    except VehicleError as e:
+        raise ExportError(f"scenario.{e}") from None
 
-    kind: str = "multirotor"
-    cruise_speed: float = 10.0
-    max_speed: float = 12.0
-    min_speed: float = 0.0
-    min_turn_radius: float = 0.0
-    tracking_margin: float = 1.0
 
-    @classmethod
-    def of(cls, scenario: Scenario, raw: Mapping[str, Any] | None = None) -> VehicleSpec:
-        """From ``scenario.vehicle`` when the scenario has one, else from the raw
-        ``[vehicle]`` table of the mission file (validated), else the defaults."""
-        v = getattr(scenario, "vehicle", None)
-        if v is not None:
-            return cls(*(getattr(v, f, getattr(cls, f)) for f in
-                         ("kind", "cruise_speed", "max_speed", "min_speed", "min_turn_radius",
-                          "tracking_margin")))
-        if raw is None:
-            return cls()
-        if not isinstance(raw, Mapping):
-            raise ExportError(f"scenario.vehicle: expected a table, got {raw!r}")
-        out = {}
-        for k in cls().__dict__:
-            if k not in raw:
-                continue
-            x = raw[k]
-            if k == "kind":
-                if x not in VEHICLE_TYPES:
-                    raise ExportError(f"scenario.vehicle.kind: expected one of "
-                                      f"{', '.join(VEHICLE_TYPES)}, got {x!r}")
-            elif (isinstance(x, bool) or not isinstance(x, (int, float))
-                  or not math.isfinite(x) or x < 0):
-                raise ExportError(f"scenario.vehicle.{k}: expected a finite number >= 0, "
-                                  f"got {x!r}")
-            out[k] = x if k == "kind" else float(x)
-        spec = cls(**out)
-        if spec.cruise_speed <= 0 or spec.max_speed <= 0:
-            raise ExportError(f"scenario.vehicle.cruise_speed: must be > 0, got "
-                              f"{spec.cruise_speed}")
-        return spec
+def vehicle_accept_radius(veh: Vehicle) -> float:
+    """Default acceptance radius (m): :data:`ACCEPT_RADIUS`, or a fixed wing's turn radius."""
+    if veh.kind == "fixed_wing":
+        return max(ACCEPT_RADIUS, veh.min_turn_radius)
+    return ACCEPT_RADIUS
 
-    @property
-    def accept_radius(self) -> float:
-        """Default acceptance radius (m): :data:`ACCEPT_RADIUS`, or a fixed wing's turn radius."""
-        if self.kind == "fixed_wing":
-            return max(ACCEPT_RADIUS, self.min_turn_radius)
-        return ACCEPT_RADIUS
+
+def _accept(veh: Vehicle, opts: ExportOptions) -> float:
+    """The acceptance radius (m) a route is made with: the option, else the vehicle's."""
+    return vehicle_accept_radius(veh) if opts.accept_radius is None else float(
+        opts.accept_radius)
 
 
 @dataclass(frozen=True)
@@ -326,7 +301,7 @@ class Route:
     name: str
     scenario: Scenario
     origin: tuple[float, float, float]
-    vehicle: VehicleSpec
+    vehicle: Vehicle
     options: ExportOptions
     home: Array
     legs: tuple[RouteLeg, ...]
@@ -420,7 +395,7 @@ def _speeds_from(timed: Any, dense: Array, idx: NDArray[np.intp], scale: float
     return v
 
 
-def _clamp_speeds(v: Array | None, n: int, veh: VehicleSpec) -> tuple[Array, bool]:
+def _clamp_speeds(v: Array | None, n: int, veh: Vehicle) -> tuple[Array, bool]:
     lo = max(veh.min_speed, SPEED_FLOOR)
     if v is None or not np.any(np.isfinite(v)):
         return np.full(n, float(np.clip(veh.cruise_speed, lo, veh.max_speed))), False
@@ -429,7 +404,7 @@ def _clamp_speeds(v: Array | None, n: int, veh: VehicleSpec) -> tuple[Array, boo
 
 
 def _thin(sc: Scenario, name: str, kind: str, dense: Array, a: Array, b: Array,
-          opts: ExportOptions, gap: float, timed: Any, veh: VehicleSpec,
+          opts: ExportOptions, gap: float, timed: Any, veh: Vehicle,
           refused: FeasibilityReport | None = None) -> RouteLeg:
     th = thin_with_repair(sc.environment, dense, opts.tolerance, a, b, min_gap=gap,
                           keep=veh.tracking_margin / sc.scale)
@@ -446,7 +421,7 @@ def _recheck(sc: Scenario, leg: RouteLeg, waypoints: Array) -> RouteLeg:
                     leg.speeds, leg.splits, leg.close, leg.refused, leg.timed)
 
 
-def _return_altitude(sc: Scenario, a: Array, home: Array, veh: VehicleSpec) -> float:
+def _return_altitude(sc: Scenario, a: Array, home: Array, veh: Vehicle) -> float:
     """Lowest altitude (scenario units) at which the straight line from above ``a`` to above
     ``home`` keeps the clearance plus the tracking margin over the ground."""
     env = sc.environment
@@ -459,12 +434,12 @@ def _return_altitude(sc: Scenario, a: Array, home: Array, veh: VehicleSpec) -> f
                float(home[2]) + env.clearance)
 
 
-def _build(name: str, sc: Scenario, origin: tuple[float, float, float], veh: VehicleSpec,
+def _build(name: str, sc: Scenario, origin: tuple[float, float, float], veh: Vehicle,
            opts: ExportOptions, home: Array, legs: list[RouteLeg], delay: float,
            end_ok: bool = True) -> Route:
     """Take-off, speeds, waypoints / loiters, the end; every straight segment checked."""
     env = sc.environment
-    accept = veh.accept_radius if opts.accept_radius is None else float(opts.accept_radius)
+    accept = _accept(veh, opts)
     items: list[MissionItem] = []
     geo_cache: dict[tuple[float, float, float], Array] = {}
 
@@ -551,7 +526,7 @@ def _build(name: str, sc: Scenario, origin: tuple[float, float, float], veh: Veh
 
 
 def _load(mission: Any, origin: Sequence[float] | str | None, source: str = "mission.json",
-          base_dir: Any = None) -> tuple[Any, tuple, VehicleSpec]:
+          base_dir: Any = None) -> tuple[Any, tuple, Vehicle]:
     from .mission import MissionResult
 
     # one way in: a planned MissionResult goes through its mission.json form as well
@@ -570,7 +545,7 @@ def _load(mission: Any, origin: Sequence[float] | str | None, source: str = "mis
             f"origin: scenario {sc.name!r} has no [geo] origin: add `[geo] origin = [lat, lon, "
             "alt]` to it or pass --origin LAT,LON,ALT")
     sraw = raw.get("scenario", {}) if isinstance(raw, Mapping) else {}
-    veh = VehicleSpec.of(sc, sraw.get("vehicle") if isinstance(sraw, Mapping) else None)
+    veh = export_vehicle(sc, sraw.get("vehicle") if isinstance(sraw, Mapping) else None)
     return m, tuple(map(float, o)), veh
 
 
@@ -584,9 +559,9 @@ def mission_route(mission: Any, options: ExportOptions | None = None,
     return _locator_route(m, o, veh, opts)
 
 
-def _locator_route(m: Any, o: tuple, veh: VehicleSpec, opts: ExportOptions) -> Route:
+def _locator_route(m: Any, o: tuple, veh: Vehicle, opts: ExportOptions) -> Route:
     sc = m.scenario
-    gap = (veh.accept_radius if opts.accept_radius is None else opts.accept_radius) / sc.scale
+    gap = _accept(veh, opts) / sc.scale
     legs = []
     for leg in m.legs:
         fp = leg.flown_path(sc.environment)
@@ -610,7 +585,7 @@ def fleet_routes(mission: Any, options: ExportOptions | None = None,
         raise ExportError("dispatch: the mission has no member UAV flights to export (no "
                           "'dispatch' entries in mission.json)")
     sc = m.scenario
-    gap = (veh.accept_radius if opts.accept_radius is None else opts.accept_radius) / sc.scale
+    gap = _accept(veh, opts) / sc.scale
     routes = [_locator_route(m, o, veh, opts)]
     for e in sorted(m.flights, key=lambda e: e.uav):
         tr = e.trajectory
