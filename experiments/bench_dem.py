@@ -103,7 +103,7 @@ def bench_jacksboro(budget: float = 1.0, report=print) -> dict:
     rows = []
     for leg in m.legs:
         ours = leg.best_path.length
-        t_ours = leg.pso.time_s + sum(r.time_s for _, r in leg.attempts)
+        t_ours = leg.pso.time_s + leg.refine_seconds
         raw, simp, t_b = bitstar(sc.environment, leg.start, leg.end, budget)
         best_b = np.nanmin([raw, simp]) if np.isfinite([raw, simp]).any() else np.nan
         pso = [r for label, r in leg.attempts if label == "pso"]

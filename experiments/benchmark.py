@@ -278,7 +278,7 @@ def bench_ompl(repeats: int, report=print, legs: int = 10) -> dict | None:
         one = scen.replace(start=tuple(a), fires=(scen.fires[i],))
         m = plan_mission(one, seed=0, refine="nlp", tracking_margin=False)
         leg = m.legs[0]  # PSO plus every refinement start, graph builds included
-        t_ours = leg.pso.time_s + sum(r.time_s for _, r in leg.attempts)
+        t_ours = leg.pso.time_s + leg.refine_seconds
         ours = leg.refined
         row = {"case": f"{scen.name}:{i}", "ours": (ours.length if ours.feasible else np.nan,
                                                     t_ours)}
@@ -409,7 +409,7 @@ def bench_table(repeats: int, report=print, scenarios: int = 3, ompl_legs: int =
         m = plan_mission(sc, seed=0, refine="nlp", tracking_margin=False)
         for leg in m.legs:
             n_legs += 1
-            leg_t.append(leg.pso.time_s + sum(r.time_s for _, r in leg.attempts))
+            leg_t.append(leg.pso.time_s + leg.refine_seconds)
             flown = leg.best_path
             false_ok += _false_feasible(env, flown)
             if leg.pso.path is not flown:

@@ -25,7 +25,7 @@ from typing import Any
 
 import numpy as np
 
-from trajopt.defaults import LINE_OFFSETS, N_UAVS, PSO_SEEDS
+from trajopt.defaults import FALLBACK_LINE_OFFSETS, LINE_OFFSETS, N_UAVS, PSO_SEEDS
 
 from .allocation import fire_table
 from .interrupt import deferring_solves
@@ -46,7 +46,7 @@ REFINE_STARTS = ("pso", "lines")
 #: the lateral offsets of the lifted lines (fractions of the leg's horizontal length; 0 is
 #: the straight line, the others bow out to either side), see :func:`trajopt.lifted_line`.
 #: Defined once in :mod:`trajopt.defaults`; re-exported here.
-__all__ += ["LINE_OFFSETS", "PSO_SEEDS"]
+__all__ += ["LINE_OFFSETS", "FALLBACK_LINE_OFFSETS", "PSO_SEEDS"]
 #: ``mission.json``'s ``schema``: 2 adds the timed trajectories and the mission duration.
 SCHEMA = 2
 
@@ -90,6 +90,7 @@ class Leg:
     trajectory: Any = None  # trajopt.Trajectory of the flown path (best_path); or, read
     #                         back from mission.json, a swarm.missionfile.TimedPath
     limits: Any = None      # trajopt.LimitReport: the finite-difference check of it
+    refine_time_s: float | None = None  # the whole refinement: starts built, checked, refined
 
     @property
     def flown(self) -> str:
@@ -98,6 +99,14 @@ class Leg:
         :meth:`flown_path` applies the same rule and judges "clear" again."""
         r = self.refined
         return "refined" if r is not None and _stored_verdict(r) else "pso"
+
+    @property
+    def refine_seconds(self) -> float:
+        """Seconds the leg's refinement took: every start built, checked and refined (the
+        attempts' own times leave out the building and the first check of each start)."""
+        if self.refine_time_s is not None:
+            return float(self.refine_time_s)
+        return float(sum(r.time_s for _, r in self.attempts))
 
     @property
     def duration(self) -> float:
@@ -166,7 +175,7 @@ class Leg:
                 {"start": name, "status": r.status, "success": r.success, "length": r.length,
                  "feasible": r.report.feasible, "time_s": r.time_s}
                 for name, r in self.attempts]
-            d["refined"]["time_s"] = sum(r.time_s for _, r in self.attempts)
+            d["refined"]["time_s"] = self.refine_seconds
         if self.trajectory is not None:
             d["flown"] = self.flown
             d["duration"] = self.duration
@@ -332,21 +341,27 @@ def _refine(leg: Leg, refiner: Any, env: Any, a: np.ndarray, b: np.ndarray,
     shorter)."""
     from trajopt.restarts import line_starts, refine_starts
 
-    seeds, lines = [], []
+    t0 = time.perf_counter()
+    seeds: list[tuple[str, Any]] = []
+    near: tuple[float, ...] = ()
     for name in starts:
         if name == "pso":
             seeds += [("pso" if i == 0 else f"pso#{i}", seed)
                       for i, seed in enumerate(leg.pso.seeds(pso_seeds))]
         else:
-            lines += line_starts(env, a, b, refiner.n_points, LINE_OFFSETS)
-    if _dem(env) and lines:
-        # on a heightmap the lifted lines are the fallback for a leg whose PSO seeds did not
-        # refine clear: each costs a full NLP on rough ground (docs/real-terrain.md)
-        ms = refine_starts(refiner, seeds, distinct=True)
-        if not ms.success:
-            ms = refine_starts(refiner, seeds + lines, distinct=True)
-    else:
-        ms = refine_starts(refiner, seeds + lines, distinct=True)
+            near = LINE_OFFSETS
+    # the wider lines are the fallback for a leg whose earlier starts gave nothing clear;
+    # on a heightmap all lines are (each costs a full NLP on rough ground,
+    # docs/real-terrain.md). Built lazily: most legs never need them.
+    wide = FALLBACK_LINE_OFFSETS if near else ()
+    if _dem(env):
+        near, wide = (), near + wide
+
+    def fallback():
+        yield from line_starts(env, a, b, refiner.n_points, wide)
+
+    ms = refine_starts(refiner, seeds + line_starts(env, a, b, refiner.n_points, near),
+                       distinct=True, fallback=fallback())
     best, label, attempts = ms.best, ms.best_label, tuple(ms.attempts)
     if getattr(env, "envelope", None) is not None:
         # a fixed wing: the straight chord keeps any turn and climb limit, so the NLP starts
@@ -359,7 +374,8 @@ def _refine(leg: Leg, refiner: Any, env: Any, a: np.ndarray, b: np.ndarray,
         if r.report.feasible and (best is None or not best.report.feasible
                                   or r.length < best.length * (1 - 1e-7)):
             best, label = r, "straight"
-    return replace(leg, refined=best, refined_from=label, attempts=attempts)
+    return replace(leg, refined=best, refined_from=label, attempts=attempts,
+                   refine_time_s=time.perf_counter() - t0)
 
 
 def _dem(env: Any) -> bool:
@@ -415,7 +431,7 @@ def _leg_summary(leg: Leg, i: int, n: int, method: str) -> str:
         text += (f", {method} {r.length:.2f} (from {leg.refined_from}, "
                  f"{len(leg.attempts)} starts)")
     clear = (leg.refined is not None and leg.refined.report.feasible) or p.report.feasible
-    t = p.time_s + sum(r.time_s for _, r in leg.attempts)
+    t = p.time_s + leg.refine_seconds
     return text + (", clear" if clear else ", NOT CLEAR") + f" ({t:.2f} s)"
 
 

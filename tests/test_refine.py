@@ -151,3 +151,34 @@ def test_pruning_keeps_the_multistart_best(paper):
         assert pruned.feasible and full.feasible
         assert pruned.length == pytest.approx(full.length, rel=1e-9)
         assert check(env, pruned.path).feasible
+
+
+def test_fallback_starts_are_refined_only_when_nothing_before_them_is_clear(paper):
+    """refine_starts(fallback=...): after a clear result the fallback is never consumed (not
+    even built); when no start gives a clear path, the fallback starts are refined by the
+    same rules and the best of them is kept."""
+    from trajopt.restarts import line_starts, refine_starts
+
+    env = paper.environment
+    ref = make_refiner("nlp", env)
+    (_, a), (_, b) = paper.waypoints_sequence()[:2]
+    built = []
+
+    def lazy():
+        for lab, p in line_starts(env, a, b, ref.n_points, (0.2, -0.2)):
+            built.append(lab)
+            yield lab, p
+
+    clear = refine_starts(ref, line_starts(env, a, b, ref.n_points, (0.0,)), fallback=lazy())
+    assert clear.feasible and built == [] and clear.labels == ("line+0.00",)
+    # a first start that goes straight through the hills at ground level and cannot be
+    # repaired within one round: the fallback takes over
+    ground = Path.straight(np.asarray(a, float), np.asarray(b, float), ref.n_points - 2,
+                           kind="bspline")
+    weak = make_refiner("nlp", env, max_rounds=1, max_iter=1)
+    rescued = refine_starts(weak, [("flat", ground)], fallback=lazy())
+    assert not rescued.results[0].report.feasible
+    assert built == ["line+0.20", "line-0.20"]
+    assert rescued.labels[0] == "flat" and set(rescued.labels[1:]) <= {"line+0.20", "line-0.20"}
+    # a lifted line is clear to begin with: it is kept even when its own solve stops early
+    assert rescued.feasible and rescued.best_label in ("line+0.20", "line-0.20")

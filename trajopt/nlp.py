@@ -223,6 +223,10 @@ class NLPRefiner(Refiner):
             "tol": self.tol,
             "acceptable_tol": 1e-6,
             "mu_strategy": "adaptive",
+            # MUMPS's approximate minimum degree ordering instead of its automatic choice:
+            # the same iterations, ~20 % less time per solve on these small KKT systems
+            # (measured on 43 random legs, docs/model.md "Speed")
+            "mumps_pivot_order": 0,
         }
         if warm:  # re-solve after a small change of the back-offs: start near the optimum
             ipopt.update({

@@ -36,14 +36,20 @@ The rules, written once:
    ``Not_Competitive``) without further rounds or its dense check. Its round's path counts
    for rule 3 like a result. Measured on the paper mission: 0.76 s of CPU instead of 1.03
    s, the same lengths; on 119 random legs the same quality (below).
+6. ``fallback`` starts (the mission's wider lifted lines,
+   :data:`trajopt.defaults.FALLBACK_LINE_OFFSETS`) are refined only when no start before
+   them gave a clear path. Measured on 82 legs of random scenarios 7000-7011 and
+   7100-7111: refining the lines at lateral offsets +-0.20 and +-0.35 on every leg never
+   gave a leg's best path by more than 0.5 %, and cost 26-36 % of the refinement time.
 
 Deterministic: no random numbers are drawn; the same starts give the same result.
 """
 
 from __future__ import annotations
 
+import math
 import time
-from collections.abc import Iterable, Sequence
+from collections.abc import Iterable, Iterator, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -138,11 +144,15 @@ def refine_starts(
     prefer_first: float = PREFER_FIRST,
     distinct: bool = False,
     prune: bool = True,
+    fallback: Iterable[tuple[str, Path]] = (),
 ) -> MultiStartResult:
     """Refine labelled ``starts`` by the module docstring's rules and keep the best.
 
     ``prune`` (rule 5): a start after the first stops as soon as a round shows it cannot
     beat the best clear length so far (:meth:`trajopt.refiner.Refiner.solve`'s ``beat``).
+    ``fallback`` (rule 6): further labelled starts, refined after ``starts`` by the same
+    rules only when none of those gave a clear path (an iterable: it is not consumed
+    otherwise, so the caller can pass a generator that builds them lazily).
     """
     t0 = time.perf_counter()
     env = refiner.env
@@ -152,7 +162,13 @@ def refine_starts(
     skipped: list[str] = []
     seen: set[tuple[str, ...]] = set()
     best_len = float("inf")
-    for i, (label, p) in enumerate(starts):
+
+    def _then_fallback() -> Iterator[tuple[str, Path]]:
+        yield from starts
+        if not math.isfinite(best_len):  # rule 6: nothing clear yet
+            yield from fallback
+
+    for i, (label, p) in enumerate(_then_fallback()):
         if distinct and i > 0:
             sig = homotopy_signature(env, p)
             if sig in seen:
