@@ -291,7 +291,9 @@ class Refiner:
         kept, the round's path in ``candidate``, not dense-checked): later rounds only
         tighten the constraints around it (back-offs, more samples), which lengthens a
         local optimum, so it could not win. Measured: the rounds and dense checks of the
-        losing starts were a third of a mission's refinement time.
+        losing starts were a third of a mission's refinement time. The constraint samples
+        are then chosen for a path of length ``min(seed length, beat)`` (the longest result
+        that can win), not for a long seed.
         """
         if not isinstance(seed, Path):
             raise ValueError(f"seed: need a trajopt.Path, got {type(seed).__name__}")
@@ -326,7 +328,11 @@ class Refiner:
             if not np.all(np.isfinite(seed.points)):
                 raise _Abort(Status.INVALID_SEED, "the seed path has non-finite points")
             points = self.initial_points(seed)
-            disc = discretisation(self.n_points, self._pick_samples(seed_length),
+            # the samples resolve a path as long as the seed; with a length to beat, one
+            # as long as that: a longer result is not competitive anyway (a lifted line that
+            # climbs over the hills is long, the path it refines into, if it wins, is not)
+            sized = seed_length if beat is None else min(seed_length, float(beat))
+            disc = discretisation(self.n_points, self._pick_samples(sized),
                                   self.objective_samples)
             beta = np.full(disc.n_samples, self.safety)
             w = self._branches(disc, points)
