@@ -199,7 +199,7 @@ def bench_tile(report=print) -> dict:
     if mission:
         for leg in mission["legs"]:
             ref = leg.get("refined", {})
-            pso_ok = ref.get("start") == "pso" and ref.get("success")
+            pso_ok = str(ref.get("start", "")).split("/")[0] == "pso" and ref.get("success")
             report(f"  {leg['source']}->{leg['target']}: straight {leg['straight']:.0f} m, "
                    f"PSO {leg['pso']['length']:.0f} m, refined {ref.get('length', 0):.0f} m "
                    f"({ref.get('status')}), clear {ref.get('feasible')}, won: "

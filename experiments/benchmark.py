@@ -327,8 +327,9 @@ def bench_refine(repeats: int, report=print) -> dict | None:
     return mod.run(report=report, repeat=repeats)
 
 
-#: Refined lengths of the paper's legs before issue 12 (unchanged or shorter is required).
-PAPER_REFINED = (79.526, 39.370, 52.640, 62.490, 54.277)
+#: Refined lengths of the paper's legs before issue 12, to the printed 6 decimals
+#: (unchanged or shorter is required).
+PAPER_REFINED = (79.526410, 39.370039, 52.639542, 62.489999, 54.277067)
 
 
 def _verdict(ok: bool | None, why: str = "") -> str:
@@ -382,9 +383,9 @@ def bench_table(repeats: int, report=print, scenarios: int = 3, ompl_legs: int =
                  "work per iteration (MUMPS, barrier update), the certified checks and the "
                  "speed profiles; see 'refine' for the per-solve times")))
     same = len(set(dumps)) == 1 if len(dumps) > 1 else None
-    shorter = all(L <= ref * (1 + 1e-5) for L, ref in zip(lengths, PAPER_REFINED))
-    rows.append(("paper refined lengths", " ".join(f"{L:.3f}" for L in lengths),
-                 " ".join(f"{v:.3f}" for v in PAPER_REFINED), "unchanged or shorter",
+    shorter = all(L <= ref + 5e-7 for L, ref in zip(lengths, PAPER_REFINED))
+    rows.append(("paper refined lengths", " ".join(f"{L:.6f}" for L in lengths),
+                 " ".join(f"{v:.6f}" for v in PAPER_REFINED), "unchanged or shorter",
                  _verdict(shorter)))
     rows.append(("same seed, bit-identical", "yes" if same else ("no" if same is False else "-"),
                  "", "identical", _verdict(same, "needs repeats >= 2")))

@@ -235,7 +235,7 @@ def _mission_table(mission) -> list[str]:
             r = leg.refined
             saved = 100.0 * (p.length - r.length) / p.length if p.length > 0 else 0.0
             row += [_fmt(r.length), _fmt(saved, 2), "yes" if r.report.feasible else "NO",
-                    leg.refined_from, _fmt(sum(a.time_s for _, a in leg.attempts) * 1e3, 1)]
+                    leg.refined_from, _fmt(leg.refine_seconds * 1e3, 1)]
         if leg.trajectory is not None:
             row.append(_fmt(leg.trajectory.duration, 1))
         rows.append(row)

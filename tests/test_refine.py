@@ -13,7 +13,7 @@ from test_nlp import PAPER_SEEDS
 
 import swarm
 from swarm.planner import plan_leg
-from trajopt import Path, check
+from trajopt import Path, check, lifted_line
 from trajopt.nlp import NLPRefiner
 from trajopt.refine import METHODS, RefineResult, discretisation, energy, make_refiner
 from trajopt.scp import SCPRefiner
@@ -182,3 +182,30 @@ def test_fallback_starts_are_refined_only_when_nothing_before_them_is_clear(pape
     assert rescued.labels[0] == "flat" and set(rescued.labels[1:]) <= {"line+0.20", "line-0.20"}
     # a lifted line is clear to begin with: it is kept even when its own solve stops early
     assert rescued.feasible and rescued.best_label in ("line+0.20", "line-0.20")
+
+
+def test_a_verified_path_whose_back_offs_grew_is_polished_at_twice_the_samples(paper):
+    """The refiner's final round on the paper's F2 -> F3 from the lifted line, whose rounds
+    raise the constraints between samples: once more at twice the samples with the
+    back-offs cut to a quarter, kept because it verifies, passes the dense check and is
+    shorter; ``polish=False`` keeps the back-offs. Without grown back-offs (F1 -> F2) no
+    polish."""
+    env = paper.environment
+    seq = paper.waypoints_sequence()
+    (_, a), (_, b) = seq[2], seq[3]
+    start = lifted_line(env, a, b)
+    plain = NLPRefiner(env, polish=False).solve(start)
+    done = NLPRefiner(env).solve(start)
+    assert plain.success and done.success
+    assert plain.max_backoff > 2 * plain_safety(env) and not plain.info["polished"]
+    assert done.info["polished"] and done.n_samples == 2 * plain.n_samples
+    assert done.rounds == plain.rounds + 1 and done.max_backoff < plain.max_backoff
+    assert check(env, done.path).feasible and done.length < plain.length
+    (_, a), (_, b) = seq[1], seq[2]
+    flat = NLPRefiner(env).solve(lifted_line(env, a, b))
+    assert flat.success and not flat.info["polished"]
+    assert flat.max_backoff <= 2 * plain_safety(env)
+
+
+def plain_safety(env):
+    return NLPRefiner(env).safety
