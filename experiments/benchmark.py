@@ -255,9 +255,27 @@ def _ompl_plan(env, a, b, planner: str, budget: float):
     return pts, time.perf_counter() - t0 if solved else None
 
 
-def bench_ompl(repeats: int, report=print, legs: int = 10) -> dict | None:
+def detour_scenarios() -> list:
+    """Two legs that must go a long way round: a ridge of 150-high peaks under the 100
+    ceiling across the box, open only at its far end (the shortest way is about twice the
+    straight line), and one with a narrow gap off the straight line."""
+    def ridge(name: str, ys, start, end):
+        hills = [{"center": [50.0, float(y)], "height": 150.0, "spread": [3.0, 3.0]}
+                 for y in ys]
+        return swarm.load_scenario({
+            "name": name, "workspace": {"lower": [0, 0, 0], "upper": [100, 100, 100]},
+            "terrain": {"hills": hills}, "start": {"position": start},
+            "fires": [{"name": "F1", "position": end}]})
+
+    return [ridge("detour-end", np.arange(0, 76, 2.5), [10, 10, 0], [90, 10, 0]),
+            ridge("detour-gap", [*np.arange(0, 36, 2.5), *np.arange(57.5, 101, 2.5)],
+                  [10, 15, 0], [90, 20, 0])]
+
+
+def bench_ompl(repeats: int, report=print, legs: int = 12) -> dict | None:
     """OMPL's BIT* and RRT* (0.1 s and 1 s, simplified) against the mission's refinement,
-    on the paper's legs and the first leg of five random scenarios; gaps to the best of all."""
+    on the paper's legs, the first leg of five random scenarios and two detour legs
+    (:func:`detour_scenarios`); gaps to the best of all."""
     if importlib.util.find_spec("ompl") is None:
         report("\nompl not installed (pip install ompl): no OMPL comparison")
         return None
@@ -268,6 +286,7 @@ def bench_ompl(repeats: int, report=print, legs: int = 10) -> dict | None:
     sc = swarm.load_scenario("yan2024")
     cases = [(sc, i) for i in range(len(sc.fires))]
     cases += [(swarm.random_scenario(2000 + k, n_fires=(2, 2)), 0) for k in range(5)]
+    cases += [(d, 0) for d in detour_scenarios()]
     cases = cases[:max(1, int(legs))]
     configs = [(p, t) for p in ("BITstar", "RRTstar") for t in (0.1, 1.0)]
     rows = []
@@ -349,7 +368,7 @@ def _false_feasible(env, path) -> bool:
     return not check_samples(env, fine, path.start, path.end).feasible
 
 
-def bench_table(repeats: int, report=print, scenarios: int = 3, ompl_legs: int = 5) -> dict:
+def bench_table(repeats: int, report=print, scenarios: int = 3, ompl_legs: int = 12) -> dict:
     """Issue 12's table, side by side in one run, with a verdict per target.
 
     Like for like with the issue's figures: legs planned at the scenario's own clearance
@@ -514,8 +533,9 @@ def main(argv=None) -> int:
     ap.add_argument("--json", default=None, help="also write the figures to this JSON file")
     ap.add_argument("--scenarios", type=int, default=3,
                     help="random scenarios of the table's refined-leg rows (default: 3)")
-    ap.add_argument("--ompl-legs", type=int, default=10,
-                    help="legs of the table's OMPL row (default: 10: the paper's and 5 random)")
+    ap.add_argument("--ompl-legs", type=int, default=12,
+                    help="legs of the table's OMPL row (default: 12: the paper's, 5 random "
+                    "and 2 detours)")
     args = ap.parse_args(argv)
     results = {}
     for name in args.only.split(","):

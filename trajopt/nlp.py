@@ -244,6 +244,7 @@ class NLPRefiner(Refiner):
             "print_time": False,
             "show_eval_warnings": False,  # NaN from a terrain is reported in the result
             "error_on_fail": False,
+            "calc_lam_p": False,  # the parameters' multipliers are never used (0.3 ms a solve)
             "expand": kind == "MX-expand",
             "ipopt": ipopt,
         }

@@ -73,8 +73,11 @@ def lifted_line(
         raise_by[[0, -1]] = 0.0
         if not raise_by.any():  # only the fixed endpoints' neighbourhood is short: no
             break  # control point can help, further passes would change nothing
+        before = pts.copy()
         pts[:, 2] += raise_by
         pts[1:-1] = np.clip(pts[1:-1], lo, hi)
+        if np.array_equal(pts, before):  # pinned at the ceiling: no pass can raise it more
+            break
     return Path(s, e, pts[1:-1], "bspline")
 
 
