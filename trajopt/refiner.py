@@ -403,7 +403,8 @@ class Refiner:
                     break
                 w = self._branches(disc, points)
                 if verdict.ok:
-                    pol = self._polish(seed, disc, points, beta, last)
+                    pol = (self._polish(seed, disc, points, beta, last)
+                           if rounds < self.max_rounds else None)
                     if pol is not None:
                         its, hist, better = pol
                         iterations += its
