@@ -111,6 +111,8 @@ def test_refined_mission_meets_the_paper_target_and_the_contract(paper, method):
         assert polyline_length(s) == pytest.approx(r["length"], rel=1e-5)
         assert check_samples(paper.environment, s).feasible
         assert obj.best_path is obj.refined.path
+        # the refinement's time is the whole of it: every start built, checked and refined
+        assert r["time_s"] == obj.refine_seconds >= sum(a["time_s"] for a in r["attempts"])
     assert m.length < sum(leg.pso.length for leg in m.legs)
 
 
