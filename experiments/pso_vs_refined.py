@@ -17,8 +17,7 @@ Methods, per leg (every path judged by the same independent dense check, ``trajo
                     what global seeds are for)
   mission           what ``fireswarm mission`` does: the pso_nlp starts plus the fan of
                     lifted lines ``swarm.mission.LINE_OFFSETS``, those that are clear to
-                    begin with (and the PSO's best path always), the wider
-                    ``FALLBACK_LINE_OFFSETS`` only when none of those is clear; the best
+                    begin with (and the PSO's best path always), the best
   multistart        IPOPT from both PSOs' seeds and nine lifted/side-stepped lines
                     (``trajopt.nlp.DEFAULT_OFFSETS``), the best: the best-known reference
 
@@ -92,7 +91,7 @@ def _best(results: list[Any]) -> Any:
 
 def run_scenario(name: str) -> dict[str, Any]:
     """All methods on every leg of one scenario (runs in a worker process)."""
-    from swarm.mission import FALLBACK_LINE_OFFSETS, LINE_OFFSETS
+    from swarm.mission import LINE_OFFSETS
     from swarm.planner import plan_leg
     from trajopt.nlp import DEFAULT_OFFSETS
     from trajopt.refine import lifted_line, make_refiner
@@ -132,13 +131,9 @@ def run_scenario(name: str) -> dict[str, Any]:
         out["line_nlp"] = _refined_metrics(env, [r0], 0.0)
         out["line_nlp"]["time_s"] = t0_line
         # the mission's rule (swarm.mission._refine): the PSO's best path always, further
-        # seeds and lifted lines only when they are clear to begin with, the wider lines
-        # only when nothing before them gave a clear path
+        # seeds and lifted lines only when they are clear to begin with
         fan = [lines[o][0] for o in LINE_OFFSETS if lines[o][0].seed_report.feasible]
         mine = [r for i, r in enumerate(tries["pso_nlp"]) if i == 0 or r.seed_report.feasible]
-        if not any(r.report.feasible for r in mine + fan):
-            fan += [lines[o][0] for o in FALLBACK_LINE_OFFSETS
-                    if lines[o][0].seed_report.feasible]
         out["mission"] = _refined_metrics(env, mine + fan, out["pso_paper"]["time_s"])
         every = tries["pso_nlp"] + tries["pso_c_nlp"] + [r for r, _ in lines.values()]
         out["multistart"] = _refined_metrics(env, every, out["pso_paper"]["time_s"]

@@ -25,7 +25,7 @@ from typing import Any
 
 import numpy as np
 
-from trajopt.defaults import FALLBACK_LINE_OFFSETS, LINE_OFFSETS, N_UAVS, PSO_SEEDS
+from trajopt.defaults import LINE_OFFSETS, N_UAVS, PSO_SEEDS
 
 from .allocation import fire_table
 from .interrupt import deferring_solves
@@ -46,7 +46,7 @@ REFINE_STARTS = ("pso", "lines")
 #: the lateral offsets of the lifted lines (fractions of the leg's horizontal length; 0 is
 #: the straight line, the others bow out to either side), see :func:`trajopt.lifted_line`.
 #: Defined once in :mod:`trajopt.defaults`; re-exported here.
-__all__ += ["LINE_OFFSETS", "FALLBACK_LINE_OFFSETS", "PSO_SEEDS"]
+__all__ += ["LINE_OFFSETS", "PSO_SEEDS"]
 #: ``mission.json``'s ``schema``: 2 adds the timed trajectories and the mission duration.
 SCHEMA = 2
 
@@ -343,19 +343,17 @@ def _refine(leg: Leg, refiner: Any, env: Any, a: np.ndarray, b: np.ndarray,
 
     t0 = time.perf_counter()
     seeds: list[tuple[str, Any]] = []
-    near: tuple[float, ...] = ()
+    offsets: tuple[float, ...] = ()
     for name in starts:
         if name == "pso":
             seeds += [("pso" if i == 0 else f"pso#{i}", seed)
                       for i, seed in enumerate(leg.pso.seeds(pso_seeds))]
         else:
-            near = LINE_OFFSETS
-    # the wider lines are the fallback for a leg whose earlier starts gave nothing clear;
-    # on a heightmap all lines are (each costs a full NLP on rough ground,
-    # docs/real-terrain.md). Built lazily: most legs never need them.
-    wide = FALLBACK_LINE_OFFSETS if near else ()
-    if _dem(env):
-        near, wide = (), near + wide
+            offsets = LINE_OFFSETS
+    # on a heightmap the lifted lines are the fallback for a leg whose PSO seeds did not
+    # refine clear: each costs a full NLP on rough ground (docs/real-terrain.md). Built
+    # lazily: most legs never need them.
+    near, wide = ((), offsets) if _dem(env) else (offsets, ())
 
     def fallback():
         yield from line_starts(env, a, b, refiner.n_points, wide)

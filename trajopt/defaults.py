@@ -7,7 +7,7 @@ from __future__ import annotations
 
 __all__ = [
     "N_POINTS", "N_UAVS", "N_WAYPOINTS", "PSO_SAMPLES", "PSO_SEEDS", "LINE_OFFSETS",
-    "FALLBACK_LINE_OFFSETS", "MULTISTART_OFFSETS", "CLEARANCE", "PRESET", "PSO_ENGINE",
+    "MULTISTART_OFFSETS", "CLEARANCE", "PRESET", "PSO_ENGINE",
 ]
 
 #: Control points of the refiners' clamped cubic B-spline (incl. both endpoints).
@@ -24,12 +24,10 @@ PRESET = "paper"
 #: Distinct PSO seeds (best path + distinct personal bests) refined per leg by the mission.
 PSO_SEEDS = 4
 #: Lateral offsets (fractions of the leg's horizontal length) of the lifted-line starts
-#: the mission refines on every leg, of the wider lines it refines only when no start before
-#: them gave a clear path (measured on 82 legs of random scenarios: the wider lines never
-#: gave a leg's best path by more than 0.5 %, and cost a third of the refinement time;
-#: docs/model.md, "Multi-start rules"), and the fan of the best-known reference (multistart).
-LINE_OFFSETS = (0.0, 0.1, -0.1)
-FALLBACK_LINE_OFFSETS = (0.2, -0.2, 0.35, -0.35)
+#: the mission may refine, and the wider fan of the best-known reference (multistart).
+#: The wider lines (+-0.20, +-0.35) are needed: as a fallback only, 14 of the 143 legs of
+#: experiments/pso_vs_refined.py's suite came out 0.5-35 % longer (docs/model.md).
+LINE_OFFSETS = (0.0, 0.1, -0.1, 0.2, -0.2, 0.35, -0.35)
 MULTISTART_OFFSETS = (0.0, 0.1, -0.1, 0.2, -0.2, 0.35, -0.35, 0.5, -0.5)
 #: The PSO's engine (swarm.pso and trajopt.LegObjective): "auto" runs compiled (numba) where
 #: it is installed, "numpy" in array expressions. The compiled PSO leg is ~4.5x faster; numba

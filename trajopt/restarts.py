@@ -36,11 +36,9 @@ The rules, written once:
    ``Not_Competitive``) without further rounds or its dense check. Its round's path counts
    for rule 3 like a result. Measured on the paper mission: 0.76 s of CPU instead of 1.03
    s, the same lengths; on 119 random legs the same quality (below).
-6. ``fallback`` starts (the mission's wider lifted lines,
-   :data:`trajopt.defaults.FALLBACK_LINE_OFFSETS`) are refined only when no start before
-   them gave a clear path. Measured on 82 legs of random scenarios 7000-7011 and
-   7100-7111: refining the lines at lateral offsets +-0.20 and +-0.35 on every leg never
-   gave a leg's best path by more than 0.5 %, and cost 26-36 % of the refinement time.
+6. ``fallback`` starts (the mission's lifted lines on a heightmap, where each costs a
+   full NLP on rough ground) are refined only when no start before them gave a clear
+   path, after the others and by the same rules.
 
 Deterministic: no random numbers are drawn; the same starts give the same result.
 """
