@@ -19,6 +19,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from ._bicubic import HAVE_NUMBA, bicubic_eval
+from ._hills import hills_gradient, hills_height, hills_slope_near
 
 __all__ = ["Hill", "GaussianHills", "Heightmap", "Terrain", "terrain_from_dict"]
 
@@ -94,6 +95,7 @@ class GaussianHills:
     _h: Array = field(init=False, repr=False)
     _inv: Array = field(init=False, repr=False)
     _off: Array = field(init=False, repr=False)
+    _smin: Array = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
         hills = tuple(h if isinstance(h, Hill) else Hill(**h) for h in self.hills)
@@ -107,6 +109,7 @@ class GaussianHills:
         object.__setattr__(self, "_h", np.array([h.height for h in hills], float).reshape(n))
         object.__setattr__(self, "_inv", 1.0 / self._s)
         object.__setattr__(self, "_off", self._c / self._s)
+        object.__setattr__(self, "_smin", self._s.min(axis=1))
 
     # -- evaluation -------------------------------------------------------------------------
     # Evaluation loops over the hills on flat arrays of the points, in place. Measured: one
@@ -133,12 +136,12 @@ class GaussianHills:
         return e, u, v
 
     def height(self, x: ArrayLike, y: ArrayLike) -> Array:
-        """Z(x, y) of Eq. 1; output shape = broadcast shape of x and y."""
+        """Z(x, y) of Eq. 1; output shape = broadcast shape of x and y.
+
+        Compiled (:mod:`trajopt._hills`: one pass over the points; a hill with ``q > 40`` at
+        a point counts as 0 there, below the round-off of the sum)."""
         xf, yf, shape = self._flat(x, y)
-        z = np.full(xf.shape, self.base)
-        for k in range(len(self.hills)):
-            z += self._term(k, xf, yf)[0]
-        return z.reshape(shape)
+        return hills_height(xf, yf, self.base, self._inv, self._off, self._h).reshape(shape)
 
     def terms(self, x: ArrayLike, y: ArrayLike) -> Array:
         """Each hill's own term at (x, y): shape ``broadcast(x, y).shape + (n_hills,)``."""
@@ -149,14 +152,10 @@ class GaussianHills:
         return out.reshape(*shape, len(self.hills))
 
     def gradient(self, x: ArrayLike, y: ArrayLike) -> tuple[Array, Array]:
-        """Analytic (dZ/dx, dZ/dy) of Eq. 1; each shaped like the broadcast of x and y."""
+        """Analytic (dZ/dx, dZ/dy) of Eq. 1; each shaped like the broadcast of x and y
+        (compiled, as :meth:`height`)."""
         xf, yf, shape = self._flat(x, y)
-        gx = np.zeros(xf.shape)
-        gy = np.zeros(xf.shape)
-        for k in range(len(self.hills)):
-            e, u, v = self._term(k, xf, yf)
-            gx -= (2.0 * self._inv[k, 0]) * e * u
-            gy -= (2.0 * self._inv[k, 1]) * e * v
+        gx, gy = hills_gradient(xf, yf, self._inv, self._off, self._h)
         return gx.reshape(shape), gy.reshape(shape)
 
     @property
@@ -191,17 +190,8 @@ class GaussianHills:
         """
         xf, yf, shape = self._flat(x, y)
         rad = np.broadcast_to(np.asarray(radius, float), shape).ravel()
-        out = np.zeros(xf.shape)
-        peak = 1.0 / math.sqrt(2.0)
-        for k in range(len(self.hills)):
-            _, u, v = self._term(k, xf, yf)
-            smin = float(self._s[k].min())
-            rq = np.sqrt(u * u + v * v)
-            lo = np.maximum(rq - rad / smin, 0.0)
-            hi = rq + rad / smin
-            r = np.where(hi < peak, hi, np.where(lo > peak, lo, peak))
-            out += abs(self._h[k]) / smin * 2.0 * r * np.exp(-np.minimum(r * r, 700.0))
-        return out.reshape(shape)
+        return hills_slope_near(xf, yf, rad, self._inv, self._off, self._h,
+                                self._smin).reshape(shape)
 
     def evaluator(self, n: int) -> Callable[[Array, Array], Array]:
         """A height function for flat ``(n,)`` inputs that reuses preallocated buffers.
