@@ -29,12 +29,14 @@ from __future__ import annotations
 
 import logging
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from . import _certify
 from .environment import Environment
 from .path import Path
 
@@ -163,13 +165,49 @@ def _check_samples(
     p = np.asarray(samples, float)
     s = p[0] if start is None else np.asarray(start, float)
     e = p[-1] if end is None else np.asarray(end, float)
-    ground = env.terrain.height(p[:, 0], p[:, 1])
-    above = p[:, 2] - ground
-    slack = above - env.margin(p, s, e)
-    lo, hi = env.workspace.lo, env.workspace.hi
-    inside = np.minimum(p - lo, hi - p)
-    out = np.maximum(-inside, 0.0).sum(axis=1)
-    d_end = env.margin_model.distance(p, s, e)
+    ev = _Evaluated.at(env, p, s, e)
+    return _report(env, ev, s, e, tol, envelope=True), ev.slack, ev.inside
+
+
+@dataclass
+class _Evaluated:
+    """What the report needs of each sample: the points ``(K, 3)``, their height above the
+    terrain, slack ``z - Z - margin``, distance inside the box (negative: outside), distance
+    outside it summed over the axes, and horizontal distance to the nearer endpoint."""
+
+    p: Array
+    above: Array
+    slack: Array
+    inside: Array
+    out: Array
+    d_end: Array
+
+    @classmethod
+    def at(cls, env: Environment, p: Array, s: Array, e: Array) -> _Evaluated:
+        above = p[:, 2] - env.terrain.height(p[:, 0], p[:, 1])
+        mm = env.margin_model
+        d_end = mm.distance(p, s, e)
+        slack = above - mm.of_distance(d_end, mm.ramp_length(s, e))
+        lo, hi = env.workspace.lo, env.workspace.hi
+        ins = np.minimum(p - lo, hi - p)  # per axis
+        cols = ins.T  # (3, K): whole-row operations, not reductions over axis 1 of (K, 3)
+        inside = np.minimum(np.minimum(cols[0], cols[1]), cols[2])
+        o = np.maximum(-cols, 0.0)
+        return cls(p, above, slack, inside, o[0] + o[1] + o[2], d_end)
+
+    @classmethod
+    def concat(cls, parts: list[_Evaluated]) -> _Evaluated:
+        if len(parts) == 1:
+            return parts[0]
+        return cls(*(np.concatenate([getattr(x, f) for x in parts])
+                     for f in ("p", "above", "slack", "inside", "out", "d_end")))
+
+
+def _report(env: Environment, ev: _Evaluated, s: Array, e: Array, tol: float,
+            envelope: bool) -> FeasibilityReport:
+    """The report on evaluated samples (the envelope measured on them if ``envelope``:
+    they must then be the path's samples in order)."""
+    p, above, slack, out, d_end = ev.p, ev.above, ev.slack, ev.out, ev.d_end
     full = d_end >= env.ramp_length(s, e) * (1 - 1e-12)
     if not full.any():
         full = d_end > tol
@@ -179,7 +217,7 @@ def _check_samples(
     n_out = int((out > tol).sum())
     finite = bool(np.all(np.isfinite(p)) and np.all(np.isfinite(slack)))
     extra: dict = {}
-    if getattr(env, "envelope", None) is not None and finite:
+    if envelope and getattr(env, "envelope", None) is not None and finite:
         from .envelope import measure
 
         er = measure(p, env.envelope)
@@ -188,7 +226,7 @@ def _check_samples(
                      n_turn_violations=er.n_turn_violations,
                      n_climb_violations=er.n_climb_violations)
     flyable = not extra or (extra["n_turn_violations"] == 0 and extra["n_climb_violations"] == 0)
-    rep = FeasibilityReport(
+    return FeasibilityReport(
         feasible=bool(n_below == 0 and n_out == 0 and finite and flyable),
         min_clearance=min_clear,
         min_slack=float(slack[i]),
@@ -200,7 +238,6 @@ def _check_samples(
         max_bound_violation=float(out.max()),
         **extra,
     )
-    return rep, slack, inside.min(axis=1)
 
 
 def check_spacing(env: Environment) -> float:
@@ -249,8 +286,9 @@ def check(
     h = check_spacing(env) if spacing is None else float(spacing)
     tt = path.dense_params(h, min_points, CHECK_MAX_POINTS)
     s, e = path.start, path.end
-    pts = path.at(tt)
-    rep, f, box = _check_samples(env, pts, s, e, tol)
+    at = _curve(path)
+    first = _Evaluated.at(env, at(tt), s, e)
+    rep = _report(env, first, s, e, tol, envelope=True)
     if not rep.feasible:
         return rep
     # -- the certificate between samples ----------------------------------------------------
@@ -259,11 +297,11 @@ def check(
     lam_global = math.hypot(1.0, _slope_bound(env.terrain)) + mslope
     near = getattr(env.terrain, "slope_bound_near", None)
 
-    def lipschitz(t0: Array, ell: Array) -> Array:
-        """Per-interval bound on the slack's slope: local where the terrain offers one."""
+    def lipschitz(q: Array, ell: Array) -> Array:
+        """Per-interval bound on the slack's slope from the interval's first point ``q``:
+        local where the terrain offers one."""
         if near is None:
-            return np.full(t0.shape, lam_global)
-        q = path.at(t0)
+            return np.full(len(q), lam_global)
         loc = np.asarray(near(q[:, 0], q[:, 1], ell), float)
         return np.minimum(np.hypot(1.0, loc) + mslope, lam_global)
 
@@ -271,97 +309,43 @@ def check(
     lo, hi = env.workspace.lo, env.workspace.hi
     _, span_in = path.spans_inside(lo, hi, tol)  # convex hull: these spans need no bound
 
-    def slacks(p: Array) -> tuple[Array, Array]:
-        f = env.clearance_of(p, s, e)
-        box = np.minimum(p - lo, hi - p).min(axis=1)
-        return f, box
-
-    def spans(t0: Array, t1: Array) -> tuple[Array, Array, Array]:
-        j0 = np.clip(np.searchsorted(knots, t0, side="right") - 1, 0, len(vmax) - 1)
-        j1 = np.clip(np.searchsorted(knots, t1, side="left") - 1, 0, len(vmax) - 1)
-        return j0, j1, j1 - j0 > 1
-
-    def arc_bound(t0: Array, t1: Array) -> Array:
-        j0, j1, wide = spans(t0, t1)
-        v = np.maximum(vmax[j0], vmax[j1])
-        if wide.any():
-            v[wide] = vmax.max()
-        return v * (t1 - t0)
-
-    def box_proven(t0: Array, t1: Array) -> Array:
-        j0, j1, wide = spans(t0, t1)
-        ok = span_in[j0] & span_in[j1]
-        if wide.any():
-            ok[wide] = bool(span_in.all())
-        return ok
-
-    t0, t1, f0, f1, b0, b1 = tt[:-1], tt[1:], f[:-1], f[1:], box[:-1], box[1:]
+    # the intervals between samples: parameters, slacks and distances inside the box at both
+    # ends, and the first point (where the local slope bound is taken)
+    ends = (tt[:-1], tt[1:], first.slack[:-1], first.slack[1:], first.inside[:-1],
+            first.inside[1:], first.p[:-1])
     spent = 0
-    extra: list[tuple[Array, Array, Array]] = []
+    extra: list[_Evaluated] = []
     n_uncertain = 0
     while True:
-        ell = arc_bound(t0, t1)
-        need_f = lam_global * ell - (f0 + f1) - 2 * tol  # > 0: not proven
-        if (need_f > 0).any():
-            lam = np.full(t0.shape, lam_global)
-            hard = need_f > 0
-            lam[hard] = lipschitz(t0[hard], ell[hard])
-            need_f = lam * ell - (f0 + f1) - 2 * tol
-        else:
-            lam = np.full(t0.shape, lam_global)
-        need_b = np.where(box_proven(t0, t1), -np.inf, ell - (b0 + b1) - 2 * tol)
-        open_ = (need_f > 0) | (need_b > 0)
-        if not open_.any():
+        t0, t1, f0, f1, b0, b1, q0 = ends
+        # arc-length bound per interval, the box proven by the convex hull, and the
+        # intervals the global bound leaves open (their local bound is asked for)
+        ell, box_ok, hard, n_hard = _certify.arc_box(t0, t1, f0, f1, knots, vmax, span_in,
+                                                     lam_global, tol)
+        lam = np.full(t0.shape, lam_global)
+        if n_hard:
+            lam[hard] = lipschitz(q0[hard], ell[hard])
+        # open: not proven; each is split as finely as a constant slack of its mean needs
+        idx, n, finite = _certify.triage(f0, f1, b0, b1, ell, lam, box_ok, tol)
+        if not len(idx):
             break
-        t0, t1, f0, f1, b0, b1, ell, lam = (
-            a[open_] for a in (t0, t1, f0, f1, b0, b1, ell, lam))
-        # split each open interval as finely as a constant slack of its mean would need
-        margin_f = np.maximum(0.5 * (f0 + f1) + tol, 1e-300)
-        margin_b = np.maximum(0.5 * (b0 + b1) + tol, 1e-300)
-        pieces = np.maximum(lam * ell / (2 * margin_f),
-                            np.where(box_proven(t0, t1), 0.0, ell / (2 * margin_b)))
-        n = np.clip(np.ceil(1.25 * pieces), 2, 4096).astype(int)
         total = int(n.sum())
-        if spent + total > budget or not np.all(np.isfinite(pieces)):
-            n_uncertain = int(len(t0))
+        if spent + total > budget or not finite:
+            n_uncertain = int(len(idx))
             break
         spent += total
-        # new parameters: n - 1 interior points per interval
-        reps = np.repeat(np.arange(len(t0)), n - 1)
-        frac = np.concatenate([np.arange(1, k) / k for k in n]) if len(n) else np.zeros(0)
-        tn = t0[reps] + frac * (t1 - t0)[reps]
-        pn = path.at(tn)
-        fn, bn = slacks(pn)
-        extra.append((pn, fn, bn))
-        bad = (fn < -tol) | (bn < -tol) | ~np.isfinite(fn)
-        if bad.any():
+        tn = _certify.subdivide(idx, n, t0, t1)  # n - 1 interior points per interval
+        new = _Evaluated.at(env, at(tn), s, e)
+        extra.append(new)
+        if ((new.slack < -tol) | (new.inside < -tol) | ~np.isfinite(new.slack)).any():
             break
-        # the sub-intervals: interval i becomes n_i pieces [t0_i, new..., t1_i]
-        first = np.concatenate([[0], np.cumsum(n)[:-1]])
-        last = first + n - 1
-        m = int(n.sum())
-        is_first = np.zeros(m, bool)
-        is_first[first] = True
-        is_last = np.zeros(m, bool)
-        is_last[last] = True
-
-        def split(lo_v: Array, hi_v: Array, mid: Array, m: int = m, is_first: Array = is_first,
-                  is_last: Array = is_last) -> tuple[Array, Array]:
-            left, right = np.empty(m), np.empty(m)
-            left[is_first], left[~is_first] = lo_v, mid
-            right[is_last], right[~is_last] = hi_v, mid
-            return left, right
-
-        t0, t1 = split(t0, t1, tn)
-        f0, f1 = split(f0, f1, fn)
-        b0, b1 = split(b0, b1, bn)
+        # interval i becomes n_i pieces [t0_i, new..., t1_i]
+        ends = _certify.children(idx, n, ends, (tn, new.slack, new.inside, new.p))
     if not extra and not n_uncertain:
         return rep
-    allp = np.concatenate([pts] + [x[0] for x in extra]) if extra else pts
     # the clearance of every point, in no particular order: the envelope (a fixed wing's
     # curvature and slopes, measured along the path) was judged on the ordered first pass
-    plain = env if getattr(env, "envelope", None) is None else replace(env, envelope=None)
-    full = check_samples(plain, allp, s, e, tol)
+    full = _report(env, _Evaluated.concat([first, *extra]), s, e, tol, envelope=False)
     if n_uncertain:
         log.info("check: %d stretches not proven clear within the budget", n_uncertain)
     return replace(
@@ -369,3 +353,16 @@ def check(
         max_curvature=rep.max_curvature, max_climb_slope=rep.max_climb_slope,
         max_descent_slope=rep.max_descent_slope, n_turn_violations=rep.n_turn_violations,
         n_climb_violations=rep.n_climb_violations)
+
+
+def _curve(path: Path) -> Callable[[Array], Array]:
+    """The points of ``path`` at parameters ``t`` (clipped to [0, 1]), as :meth:`Path.at`
+    but with the basis folded into the curve: one B-spline with the ``(n_coef, 3)``
+    coefficients ``c @ points``, so each evaluation sums 3 columns instead of the basis' m
+    (equal to :meth:`Path.at` to round-off)."""
+    from scipy.interpolate import BSpline
+
+    spl = path.basis._spline
+    curve = BSpline(spl.t, np.asarray(spl.c, float) @ path.points, spl.k,
+                    extrapolate=spl.extrapolate)
+    return lambda t: curve(np.clip(t, 0.0, 1.0))

@@ -84,8 +84,8 @@ class Hill:
 class GaussianHills:
     """Eq. 1: ``Z(x, y) = z0 + sum_i h_i exp(-((x - x_i)/xs_i)^2 - ((y - y_i)/ys_i)^2)``.
 
-    Heights and gradients are vectorised over inputs of any shape and over the hills: for
-    inputs shaped ``S`` the work is one ``S + (n_hills,)`` array expression.
+    Heights, gradients and the local slope bound take inputs of any shape and are compiled
+    (:mod:`trajopt._hills`: one pass over the points, the loop over the hills inside it).
     """
 
     hills: tuple[Hill, ...]
@@ -112,7 +112,7 @@ class GaussianHills:
         object.__setattr__(self, "_smin", self._s.min(axis=1))
 
     # -- evaluation -------------------------------------------------------------------------
-    # Evaluation loops over the hills on flat arrays of the points, in place. Measured: one
+    # terms() loops over the hills on flat arrays of the points, in place. Measured: one
     # (n_hills, N) broadcast with temporaries is 2-4x slower here, because glibc hands the
     # large temporaries back to the OS and page-faults them in again on every call.
     def _flat(self, x: ArrayLike, y: ArrayLike) -> tuple[Array, Array, tuple[int, ...]]:

@@ -1,0 +1,204 @@
+"""The interval bookkeeping of the dense check's certificate, compiled (numba).
+
+:func:`trajopt.constraints.check` proves the slack between its samples interval by interval
+and splits the intervals it cannot yet prove (module docstring there). Each round is a few
+array expressions over the open intervals; on a path that grazes the margin there are ten
+rounds or more, some over a handful of intervals and one over tens of thousands, so the
+numpy form spent most of the check in call overhead and in boolean-mask scatters. These
+kernels do the same arithmetic, in the same floating-point order, one loop per step:
+
+- :func:`arc_box`: per interval, the bound on its arc length from the knot spans' speed
+  bounds, whether the convex hull of its spans proves it inside the box, and whether the
+  global Lipschitz bound leaves it unproven (``hard``: the caller asks the terrain for a
+  local bound there);
+- :func:`triage`: with the interval's Lipschitz bound, the open intervals (slack or box not
+  proven) and how many pieces each is split into;
+- :func:`subdivide`: the new parameters, ``n - 1`` interior points per open interval;
+- :func:`children`: the pieces as intervals, with the values at both ends and the first
+  point of each (where the next round's local slope bound is taken).
+
+numba compiles them on first use (``cache=True``).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = ["arc_box", "triage", "subdivide", "children"]
+
+#: Bounds on the pieces one open interval is split into per round.
+MIN_PIECES = 2
+MAX_PIECES = 4096
+
+
+def _bisect(a, v, right):  # pragma: no cover - compiled
+    # np.searchsorted(a, v, side="right" if right else "left")
+    lo, hi = 0, a.shape[0]
+    while lo < hi:
+        mid = (lo + hi) // 2
+        if a[mid] < v or (right and a[mid] == v):
+            lo = mid + 1
+        else:
+            hi = mid
+    return lo
+
+
+def _arc_box(t0, t1, f0, f1, knots, vmax, span_in, lam_global, tol, ell, ok, hard
+             ):  # pragma: no cover - compiled
+    last = vmax.shape[0] - 1
+    vtop = vmax.max()
+    all_in = True
+    for j in range(span_in.shape[0]):
+        all_in &= span_in[j]
+    n_hard = 0
+    for i in range(t0.shape[0]):
+        j0 = min(max(_bisect(knots, t0[i], True) - 1, 0), last)
+        j1 = min(max(_bisect(knots, t1[i], False) - 1, 0), last)
+        if j1 - j0 > 1:
+            v = vtop
+            b = all_in
+        else:
+            v = max(vmax[j0], vmax[j1])
+            b = span_in[j0] & span_in[j1]
+        e = v * (t1[i] - t0[i])
+        ell[i] = e
+        ok[i] = b
+        h = lam_global * e - (f0[i] + f1[i]) - 2 * tol > 0
+        hard[i] = h
+        n_hard += h
+    return n_hard
+
+
+def _triage(f0, f1, b0, b1, ell, lam, ok, tol, idx, n):  # pragma: no cover - compiled
+    # the open intervals' indices and pieces; returns (count, all pieces finite)
+    m = 0
+    finite = True
+    for i in range(f0.shape[0]):
+        need_f = lam[i] * ell[i] - (f0[i] + f1[i]) - 2 * tol
+        need_b = -np.inf if ok[i] else ell[i] - (b0[i] + b1[i]) - 2 * tol
+        if not (need_f > 0 or need_b > 0):
+            continue
+        # split each open interval as finely as a constant slack of its mean would need
+        margin_f = max(0.5 * (f0[i] + f1[i]) + tol, 1e-300)
+        pieces = lam[i] * ell[i] / (2 * margin_f)
+        if not ok[i]:
+            margin_b = max(0.5 * (b0[i] + b1[i]) + tol, 1e-300)
+            pb = ell[i] / (2 * margin_b)
+            pieces = pb if (pb > pieces or pb != pb) else pieces  # np.maximum: NaN wins
+        if not np.isfinite(pieces):
+            finite = False
+            pieces = MAX_PIECES
+        idx[m] = i
+        n[m] = int(min(max(np.ceil(1.25 * pieces), MIN_PIECES), MAX_PIECES))
+        m += 1
+    return m, finite
+
+
+def _subdivide(idx, n, t0, t1, tn):  # pragma: no cover - compiled
+    k = 0
+    for a in range(idx.shape[0]):
+        i = idx[a]
+        d = t1[i] - t0[i]
+        for j in range(1, n[a]):
+            tn[k] = t0[i] + (j / n[a]) * d
+            k += 1
+
+
+def _children(idx, n, t0, t1, f0, f1, b0, b1, q0, tn, fn, bn, pn,
+              T0, T1, F0, F1, B0, B1, Q0):  # pragma: no cover - compiled
+    # interval idx[a] becomes n[a] pieces [t0, new..., t1]
+    k = 0
+    m = 0
+    for a in range(idx.shape[0]):
+        i = idx[a]
+        na = n[a]
+        for j in range(na):
+            if j == 0:
+                T0[m] = t0[i]
+                F0[m] = f0[i]
+                B0[m] = b0[i]
+                for c in range(3):
+                    Q0[m, c] = q0[i, c]
+            else:
+                T0[m] = tn[k + j - 1]
+                F0[m] = fn[k + j - 1]
+                B0[m] = bn[k + j - 1]
+                for c in range(3):
+                    Q0[m, c] = pn[k + j - 1, c]
+            if j == na - 1:
+                T1[m] = t1[i]
+                F1[m] = f1[i]
+                B1[m] = b1[i]
+            else:
+                T1[m] = tn[k + j]
+                F1[m] = fn[k + j]
+                B1[m] = bn[k + j]
+            m += 1
+        k += na - 1
+
+
+_COMPILED = False
+
+
+def _compile() -> None:
+    """Compile the kernels with numba (module-level functions, so its disk cache works)."""
+    global _bisect, _arc_box, _triage, _subdivide, _children, _COMPILED
+    import numba
+
+    _bisect = numba.njit(cache=True, nogil=True, inline="always")(_bisect)
+    jit = numba.njit(cache=True, nogil=True, error_model="numpy")
+    _arc_box = jit(_arc_box)
+    _triage = jit(_triage)
+    _subdivide = jit(_subdivide)
+    _children = jit(_children)
+    _COMPILED = True
+
+
+def arc_box(t0: np.ndarray, t1: np.ndarray, f0: np.ndarray, f1: np.ndarray, knots: np.ndarray,
+            vmax: np.ndarray, span_in: np.ndarray, lam_global: float, tol: float
+            ) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
+    """``(ell, box_ok, hard, n_hard)`` per interval ``[t0, t1]`` with end slacks ``f0, f1``:
+    the arc-length bound, the convex-hull proof of the box, and ``lam_global * ell - (f0 +
+    f1) - 2 tol > 0`` (not proven by the global Lipschitz bound)."""
+    if not _COMPILED:
+        _compile()
+    k = t0.shape[0]
+    ell, ok, hard = np.empty(k), np.empty(k, np.bool_), np.empty(k, np.bool_)
+    n_hard = _arc_box(t0, t1, f0, f1, knots, vmax, span_in, float(lam_global), float(tol),
+                      ell, ok, hard)
+    return ell, ok, hard, int(n_hard)
+
+
+def triage(f0: np.ndarray, f1: np.ndarray, b0: np.ndarray, b1: np.ndarray, ell: np.ndarray,
+           lam: np.ndarray, box_ok: np.ndarray, tol: float
+           ) -> tuple[np.ndarray, np.ndarray, bool]:
+    """``(idx, n, finite)``: the open intervals (slack ``lam * ell > f0 + f1 - 2 tol`` or the
+    box not proven), the pieces each is split into, and whether every count was finite."""
+    if not _COMPILED:
+        _compile()
+    k = f0.shape[0]
+    idx, n = np.empty(k, np.intp), np.empty(k, np.intp)
+    m, finite = _triage(f0, f1, b0, b1, ell, lam, box_ok, float(tol), idx, n)
+    return idx[:m], n[:m], bool(finite)
+
+
+def subdivide(idx: np.ndarray, n: np.ndarray, t0: np.ndarray, t1: np.ndarray) -> np.ndarray:
+    """The ``sum(n - 1)`` new parameters ``t0 + (j / n) (t1 - t0)``, ``j = 1 .. n - 1``, of the
+    intervals ``idx`` in order."""
+    if not _COMPILED:
+        _compile()
+    tn = np.empty(int(n.sum()) - len(n))
+    _subdivide(idx, n, t0, t1, tn)
+    return tn
+
+
+def children(idx: np.ndarray, n: np.ndarray, ends: tuple, new: tuple) -> tuple:
+    """The pieces of the intervals ``idx``: ``ends = (t0, t1, f0, f1, b0, b1, q0)`` of every
+    interval, ``new = (tn, fn, bn, pn)`` at the new parameters -> the same seven arrays for
+    the ``sum(n)`` pieces."""
+    if not _COMPILED:
+        _compile()
+    m = int(n.sum())
+    out = tuple(np.empty(m) for _ in range(6)) + (np.empty((m, 3)),)
+    _children(idx, n, *ends, *new, *out)
+    return out
