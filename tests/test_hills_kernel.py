@@ -229,3 +229,17 @@ def test_triage_and_arc_bound_equal_the_numpy_form():
     assert finite and len(open_) > 10
     np.testing.assert_array_equal(idx, open_)
     np.testing.assert_array_equal(n, np.clip(np.ceil(1.25 * pieces), 2, 4096).astype(int))
+
+
+@pytest.mark.parametrize("kind", ["interp", "bspline"])
+@pytest.mark.parametrize("m", [2, 3, 4, 5, 12, 24])
+def test_the_checks_curve_equals_path_at(kind, m):
+    from trajopt import Path
+    from trajopt.constraints import _curve
+
+    rng = np.random.default_rng(m)
+    p = Path(rng.uniform(0, 100, 3), rng.uniform(0, 100, 3), rng.uniform(-5, 105, (m - 2, 3)),
+             kind)
+    t = np.concatenate([[0.0, 1.0, -0.5, 1.5], np.sort(rng.uniform(0, 1, 3000)),
+                        np.unique(p.basis._spline.t)])  # ends, outside (clipped), knots
+    np.testing.assert_allclose(_curve(p)(t), p.at(t), rtol=0, atol=1e-12)

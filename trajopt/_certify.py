@@ -15,7 +15,10 @@ kernels do the same arithmetic, in the same floating-point order, one loop per s
   proven) and how many pieces each is split into;
 - :func:`subdivide`: the new parameters, ``n - 1`` interior points per open interval;
 - :func:`children`: the pieces as intervals, with the values at both ends and the first
-  point of each (where the next round's local slope bound is taken).
+  point of each (where the next round's local slope bound is taken);
+- :func:`curve_at`: the path's points at parameters, by the Cox-de Boor recursion (Piegl &
+  Tiller, The NURBS Book, Algorithm A2.2) on the curve's own ``(n, 3)`` coefficients (the
+  basis of :meth:`trajopt.Path.at` folded into its points); equal to it to round-off.
 
 numba compiles them on first use (``cache=True``).
 """
@@ -24,7 +27,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["arc_box", "triage", "subdivide", "children"]
+__all__ = ["arc_box", "triage", "subdivide", "children", "curve_at"]
 
 #: Bounds on the pieces one open interval is split into per round.
 MIN_PIECES = 2
@@ -137,12 +140,44 @@ def _children(idx, n, t0, t1, f0, f1, b0, b1, q0, tn, fn, bn, pn,
         k += na - 1
 
 
+def _curve(T, C, k, t, out):  # pragma: no cover - compiled
+    # out[i] = sum_j N_{l-k+j,k}(u) C[l-k+j], u = t[i] clipped to [0, 1], T[l] <= u < T[l+1]
+    n = C.shape[0]
+    left = np.empty(k + 1)
+    right = np.empty(k + 1)
+    N = np.empty(k + 1)
+    for i in range(t.shape[0]):
+        u = min(max(t[i], 0.0), 1.0)
+        span = min(max(_bisect(T, u, True) - 1, k), n - 1)
+        N[0] = 1.0
+        for j in range(1, k + 1):
+            left[j] = u - T[span + 1 - j]
+            right[j] = T[span + j] - u
+            saved = 0.0
+            for r in range(j):
+                tmp = N[r] / (right[r + 1] + left[j - r])
+                N[r] = saved + right[r + 1] * tmp
+                saved = left[j - r] * tmp
+            N[j] = saved
+        x = 0.0
+        y = 0.0
+        z = 0.0
+        for j in range(k + 1):
+            w = N[j]
+            x += w * C[span - k + j, 0]
+            y += w * C[span - k + j, 1]
+            z += w * C[span - k + j, 2]
+        out[i, 0] = x
+        out[i, 1] = y
+        out[i, 2] = z
+
+
 _COMPILED = False
 
 
 def _compile() -> None:
     """Compile the kernels with numba (module-level functions, so its disk cache works)."""
-    global _bisect, _arc_box, _triage, _subdivide, _children, _COMPILED
+    global _bisect, _arc_box, _triage, _subdivide, _children, _curve, _COMPILED
     import numba
 
     _bisect = numba.njit(cache=True, nogil=True, inline="always")(_bisect)
@@ -151,6 +186,7 @@ def _compile() -> None:
     _triage = jit(_triage)
     _subdivide = jit(_subdivide)
     _children = jit(_children)
+    _curve = jit(_curve)
     _COMPILED = True
 
 
@@ -201,4 +237,14 @@ def children(idx: np.ndarray, n: np.ndarray, ends: tuple, new: tuple) -> tuple:
     m = int(n.sum())
     out = tuple(np.empty(m) for _ in range(6)) + (np.empty((m, 3)),)
     _children(idx, n, *ends, *new, *out)
+    return out
+
+
+def curve_at(knots: np.ndarray, coef: np.ndarray, k: int, t: np.ndarray) -> np.ndarray:
+    """The points ``(len(t), 3)`` at parameters ``t`` (clipped to [0, 1]) of the degree-``k``
+    B-spline curve with ``knots`` (clamped on [0, 1]) and coefficients ``coef (n, 3)``."""
+    if not _COMPILED:
+        _compile()
+    out = np.empty((t.shape[0], 3))
+    _curve(knots, coef, int(k), np.ascontiguousarray(t, dtype=np.float64), out)
     return out

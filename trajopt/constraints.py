@@ -357,12 +357,11 @@ def check(
 
 def _curve(path: Path) -> Callable[[Array], Array]:
     """The points of ``path`` at parameters ``t`` (clipped to [0, 1]), as :meth:`Path.at`
-    but with the basis folded into the curve: one B-spline with the ``(n_coef, 3)``
-    coefficients ``c @ points``, so each evaluation sums 3 columns instead of the basis' m
-    (equal to :meth:`Path.at` to round-off)."""
-    from scipy.interpolate import BSpline
-
+    but with the basis folded into the curve: the B-spline with the ``(n_coef, 3)``
+    coefficients ``c @ points`` (:func:`trajopt._certify.curve_at`; equal to :meth:`Path.at`
+    to round-off)."""
     spl = path.basis._spline
-    curve = BSpline(spl.t, np.asarray(spl.c, float) @ path.points, spl.k,
-                    extrapolate=spl.extrapolate)
-    return lambda t: curve(np.clip(t, 0.0, 1.0))
+    knots = np.ascontiguousarray(spl.t, dtype=float)
+    coef = np.ascontiguousarray(np.asarray(spl.c, float) @ path.points)
+    k = int(spl.k)
+    return lambda t: _certify.curve_at(knots, coef, k, t)

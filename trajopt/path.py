@@ -154,7 +154,8 @@ class Path:
     def _fine(self) -> tuple[Array, Array]:
         t = np.linspace(0.0, 1.0, _FINE)
         p = self.basis.matrix(_FINE) @ self.points
-        seg = np.sqrt((np.diff(p, axis=0) ** 2).sum(axis=1))
+        d = np.diff(p, axis=0).T  # whole columns: (x^2 + y^2) + z^2 in the order of .sum(axis=1)
+        seg = np.sqrt((d[0] * d[0] + d[1] * d[1]) + d[2] * d[2])
         return t, np.concatenate([[0.0], np.cumsum(seg)])
 
     @cached_property
@@ -201,7 +202,8 @@ class Path:
         ctrl = np.asarray(spl.c, float) @ self.points
         n = ctrl.shape[0]
         ok = np.all((ctrl >= np.asarray(lower) - tol) & (ctrl <= np.asarray(upper) + tol), axis=1)
-        inside = np.array([bool(ok[j - k:j + 1].all()) for j in range(k, n)])
+        # span j = k..n-1 uses control points j-k..j
+        inside = np.lib.stride_tricks.sliding_window_view(ok, k + 1).all(axis=1)
         return T[k:n + 1].copy(), inside
 
     def speed_bounds(self) -> tuple[Array, Array]:
@@ -224,8 +226,7 @@ class Path:
         if not np.all(np.isfinite(ctrl)):
             dn = np.full_like(dn, np.inf)
         # span [T[j], T[j+1]) for j = k..n-1 uses derivative control points j-k..j-1
-        spans = np.arange(k, n)
-        bound = np.array([dn[j - k:j].max() if j > k - 1 else 0.0 for j in spans])
+        bound = np.lib.stride_tricks.sliding_window_view(dn, k).max(axis=1)
         return T[k:n + 1].copy(), bound
 
     def turn_angles(self, n: int = 400) -> Array:
