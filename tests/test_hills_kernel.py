@@ -12,8 +12,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from trajopt import GaussianHills, Hill
-from trajopt import _certify
+from trajopt import GaussianHills, Hill, _certify
 from trajopt._hills import BLOCK, FAR_BOUND, R_FAR, exp_neg_array
 
 
@@ -243,3 +242,18 @@ def test_the_checks_curve_equals_path_at(kind, m):
     t = np.concatenate([[0.0, 1.0, -0.5, 1.5], np.sort(rng.uniform(0, 1, 3000)),
                         np.unique(p.basis._spline.t)])  # ends, outside (clipped), knots
     np.testing.assert_allclose(_curve(p)(t), p.at(t), rtol=0, atol=1e-12)
+
+
+def test_slack_box_equals_the_numpy_form():
+    rng = np.random.default_rng(5)
+    p = rng.uniform(-20, 120, (500, 3))
+    p[7, 1] = np.nan
+    ground, margin = rng.uniform(0, 50, 500), rng.uniform(0, 0.5, 500)
+    lo, hi = np.array([0.0, 0, 0]), np.array([100.0, 100, 100])
+    above, slack, inside, out = _certify.slack_box(p, ground, margin, lo, hi)
+    ins = np.minimum(p - lo, hi - p)
+    np.testing.assert_array_equal(above, p[:, 2] - ground)
+    np.testing.assert_array_equal(slack, p[:, 2] - ground - margin)
+    np.testing.assert_array_equal(inside, ins.min(axis=1))
+    np.testing.assert_array_equal(out, np.maximum(-ins, 0.0).sum(axis=1))
+    assert np.isnan(inside[7]) and np.isnan(out[7])

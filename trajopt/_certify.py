@@ -16,6 +16,9 @@ kernels do the same arithmetic, in the same floating-point order, one loop per s
 - :func:`subdivide`: the new parameters, ``n - 1`` interior points per open interval;
 - :func:`children`: the pieces as intervals, with the values at both ends and the first
   point of each (where the next round's local slope bound is taken);
+- :func:`slack_box`: per sample, the height above the terrain, the slack and the distances
+  inside and outside the workspace box, from the terrain's height and the margin (one pass
+  instead of a dozen array expressions);
 - :func:`curve_at`: the path's points at parameters, by the Cox-de Boor recursion (Piegl &
   Tiller, The NURBS Book, Algorithm A2.2) on the curve's own ``(n, 3)`` coefficients (the
   basis of :meth:`trajopt.Path.at` folded into its points); equal to it to round-off.
@@ -27,7 +30,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["arc_box", "triage", "subdivide", "children", "curve_at"]
+__all__ = ["arc_box", "triage", "subdivide", "children", "curve_at", "slack_box"]
 
 #: Bounds on the pieces one open interval is split into per round.
 MIN_PIECES = 2
@@ -172,12 +175,32 @@ def _curve(T, C, k, t, out):  # pragma: no cover - compiled
         out[i, 2] = z
 
 
+def _slack_box(p, ground, margin, lo, hi, above, slack, inside, out):  # pragma: no cover
+    # above = z - Z, slack = above - margin; inside = min over the axes of the distance to
+    # the nearer wall (negative outside), out = sum over the axes of the distance outside
+    for i in range(p.shape[0]):
+        a = p[i, 2] - ground[i]
+        above[i] = a
+        slack[i] = a - margin[i]
+        m = np.inf
+        o = 0.0
+        nan = False
+        for c in range(3):
+            d = min(p[i, c] - lo[c], hi[c] - p[i, c])
+            nan |= d != d
+            m = min(m, d)
+            o += max(-d, 0.0)
+        inside[i] = np.nan if nan else m  # NaN propagates, as in numpy
+        out[i] = np.nan if nan else o
+
+
 _COMPILED = False
 
 
 def _compile() -> None:
     """Compile the kernels with numba (module-level functions, so its disk cache works)."""
-    global _bisect, _arc_box, _triage, _subdivide, _children, _curve, _COMPILED
+    global _bisect, _arc_box, _triage, _subdivide, _children, _curve, _slack_box
+    global _COMPILED
     import numba
 
     _bisect = numba.njit(cache=True, nogil=True, inline="always")(_bisect)
@@ -187,6 +210,7 @@ def _compile() -> None:
     _subdivide = jit(_subdivide)
     _children = jit(_children)
     _curve = jit(_curve)
+    _slack_box = jit(_slack_box)
     _COMPILED = True
 
 
@@ -248,3 +272,19 @@ def curve_at(knots: np.ndarray, coef: np.ndarray, k: int, t: np.ndarray) -> np.n
     out = np.empty((t.shape[0], 3))
     _curve(knots, coef, int(k), np.ascontiguousarray(t, dtype=np.float64), out)
     return out
+
+
+def slack_box(p: np.ndarray, ground: np.ndarray, margin: np.ndarray, lo: np.ndarray,
+              hi: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """``(above, slack, inside, out)`` of the samples ``p (K, 3)`` with terrain heights
+    ``ground`` and margins ``margin``: ``z - Z``, ``z - Z - margin``, the least distance to a
+    wall of the box ``lo..hi`` (negative outside) and the summed distance outside it."""
+    if not _COMPILED:
+        _compile()
+    k = p.shape[0]
+    above, slack, inside, out = np.empty(k), np.empty(k), np.empty(k), np.empty(k)
+    _slack_box(np.ascontiguousarray(p, dtype=np.float64),
+               np.ascontiguousarray(ground, dtype=np.float64),
+               np.ascontiguousarray(margin, dtype=np.float64),
+               np.asarray(lo, np.float64), np.asarray(hi, np.float64), above, slack, inside, out)
+    return above, slack, inside, out

@@ -184,16 +184,13 @@ class _Evaluated:
 
     @classmethod
     def at(cls, env: Environment, p: Array, s: Array, e: Array) -> _Evaluated:
-        above = p[:, 2] - env.terrain.height(p[:, 0], p[:, 1])
+        ground = env.terrain.height(p[:, 0], p[:, 1])
         mm = env.margin_model
         d_end = mm.distance(p, s, e)
-        slack = above - mm.of_distance(d_end, mm.ramp_length(s, e))
-        lo, hi = env.workspace.lo, env.workspace.hi
-        ins = np.minimum(p - lo, hi - p)  # per axis
-        cols = ins.T  # (3, K): whole-row operations, not reductions over axis 1 of (K, 3)
-        inside = np.minimum(np.minimum(cols[0], cols[1]), cols[2])
-        o = np.maximum(-cols, 0.0)
-        return cls(p, above, slack, inside, o[0] + o[1] + o[2], d_end)
+        margin = mm.of_distance(d_end, mm.ramp_length(s, e))
+        ws = env.workspace
+        above, slack, inside, out = _certify.slack_box(p, ground, margin, ws.lo, ws.hi)
+        return cls(p, above, slack, inside, out, d_end)
 
     @classmethod
     def concat(cls, parts: list[_Evaluated]) -> _Evaluated:
