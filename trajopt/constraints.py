@@ -23,6 +23,10 @@ for any terrain:
 3. an interval that the bound does not prove is split (as finely as the bound asks) and
    checked again, up to a budget; one that is still not proven counts as *not clear*
    (``n_uncertain``). So "clear" is a proof, never a sampling accident.
+
+The arithmetic of steps 1-3 runs compiled (:mod:`trajopt._certify`; on Gaussian hills the
+terrain too, :mod:`trajopt._hills`), each sample's terrain is evaluated once, and the report
+is made from the values of every round (docs/model.md).
 """
 
 from __future__ import annotations
