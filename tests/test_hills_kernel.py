@@ -257,3 +257,34 @@ def test_slack_box_equals_the_numpy_form():
     np.testing.assert_array_equal(inside, ins.min(axis=1))
     np.testing.assert_array_equal(out, np.maximum(-ins, 0.0).sum(axis=1))
     assert np.isnan(inside[7]) and np.isnan(out[7])
+
+
+@pytest.mark.parametrize("case", ["plain", "nan", "inf", "no_full", "none_away"])
+def test_report_summary_equals_the_numpy_form(case):
+    rng = np.random.default_rng(13)
+    k = 300
+    p = rng.uniform(-5, 105, (k, 3))
+    above, slack = rng.normal(1, 2, k), rng.normal(0.5, 1, k)
+    out, d_end = np.maximum(rng.normal(-1, 1, k), 0.0), rng.uniform(0, 5, k)
+    thr, tol = 2.0, 1e-6
+    if case == "nan":
+        above[[3, 50]], slack[[4, 60]], out[5], p[6, 2] = np.nan, np.nan, np.nan, np.nan
+    if case == "inf":
+        slack[[7, 8]] = -np.inf, np.inf
+    if case == "no_full":
+        d_end = rng.uniform(0, 1.5, k)
+    if case == "none_away":
+        d_end = np.zeros(k)
+    st = _certify.summary(p, above, slack, out, d_end, thr, tol)
+    full = d_end >= thr
+    if not full.any():
+        full = d_end > tol
+    ref_clear = above[full].min() if full.any() else above.min()
+    ref_i = int(np.nanargmin(slack)) if np.isfinite(slack).any() else 0
+    np.testing.assert_equal(st["min_clearance"], ref_clear)
+    assert st["argmin"] == ref_i
+    assert st["n_below_margin"] == ((slack < -tol) | ~np.isfinite(slack)).sum()
+    assert st["n_out_of_bounds"] == (out > tol).sum()
+    assert st["n_under_terrain"] == (above < -tol).sum()
+    np.testing.assert_equal(st["max_bound_violation"], out.max())
+    assert st["finite"] == bool(np.all(np.isfinite(p)) and np.all(np.isfinite(slack)))

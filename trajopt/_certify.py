@@ -19,6 +19,7 @@ kernels do the same arithmetic, in the same floating-point order, one loop per s
 - :func:`slack_box`: per sample, the height above the terrain, the slack and the distances
   inside and outside the workspace box, from the terrain's height and the margin (one pass
   instead of a dozen array expressions);
+- :func:`summary`: the report's counts and extremes over all samples in one pass;
 - :func:`curve_at`: the path's points at parameters, by the Cox-de Boor recursion (Piegl &
   Tiller, The NURBS Book, Algorithm A2.2) on the curve's own ``(n, 3)`` coefficients (the
   basis of :meth:`trajopt.Path.at` folded into its points); equal to it to round-off.
@@ -30,7 +31,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["arc_box", "triage", "subdivide", "children", "curve_at", "slack_box"]
+__all__ = ["arc_box", "triage", "subdivide", "children", "curve_at", "slack_box", "summary"]
 
 #: Bounds on the pieces one open interval is split into per round.
 MIN_PIECES = 2
@@ -194,12 +195,77 @@ def _slack_box(p, ground, margin, lo, hi, above, slack, inside, out):  # pragma:
         out[i] = np.nan if nan else o
 
 
+def _summary(p, above, slack, out, d_end, thr, tol, mins, counts):  # pragma: no cover
+    # mins: least `above` where d_end >= thr, where d_end > tol, everywhere (NaN if a NaN is
+    # among them, as ndarray.min), and the largest `out` (NaN likewise); counts: samples in
+    # the first two sets, argmin of slack ignoring NaN (np.nanargmin; 0 if no slack is
+    # finite), below the margin (or not finite), out of bounds, under the terrain, and
+    # whether every point and slack is finite
+    m_full = np.inf
+    m_away = np.inf
+    m_all = np.inf
+    nan_full = False
+    nan_away = False
+    nan_all = False
+    o_max = -np.inf
+    nan_out = False
+    n_full = 0
+    n_away = 0
+    best = np.inf
+    i_best = -1
+    any_finite = False
+    n_below = 0
+    n_out = 0
+    n_under = 0
+    finite = True
+    for i in range(slack.shape[0]):
+        a = above[i]
+        f = slack[i]
+        o = out[i]
+        d = d_end[i]
+        isnan = a != a
+        if d >= thr:
+            n_full += 1
+            nan_full |= isnan
+            m_full = min(m_full, a)
+        if d > tol:
+            n_away += 1
+            nan_away |= isnan
+            m_away = min(m_away, a)
+        nan_all |= isnan
+        m_all = min(m_all, a)
+        if o != o:
+            nan_out = True
+        else:
+            o_max = max(o_max, o)
+        f_finite = np.isfinite(f)
+        any_finite |= f_finite
+        if f == f and (i_best < 0 or f < best):
+            best = f
+            i_best = i
+        n_below += (f < -tol) | (not f_finite)
+        n_out += o > tol
+        n_under += a < -tol
+        finite &= f_finite & np.isfinite(p[i, 0]) & np.isfinite(p[i, 1]) & np.isfinite(p[i, 2])
+    mins[0] = np.nan if nan_full else m_full
+    mins[1] = np.nan if nan_away else m_away
+    mins[2] = np.nan if nan_all else m_all
+    mins[3] = np.nan if nan_out else o_max
+    counts[0] = n_full
+    counts[1] = n_away
+    counts[2] = i_best if any_finite else 0
+    counts[3] = n_below
+    counts[4] = n_out
+    counts[5] = n_under
+    counts[6] = finite
+
+
 _COMPILED = False
 
 
 def _compile() -> None:
     """Compile the kernels with numba (module-level functions, so its disk cache works)."""
-    global _bisect, _arc_box, _triage, _subdivide, _children, _curve, _slack_box
+    global _bisect, _arc_box, _triage, _subdivide, _children, _curve, _slack_box, _summary
     global _COMPILED
     import numba
 
@@ -211,6 +277,7 @@ def _compile() -> None:
     _children = jit(_children)
     _curve = jit(_curve)
     _slack_box = jit(_slack_box)
+    _summary = jit(_summary)
     _COMPILED = True
 
 
@@ -288,3 +355,27 @@ def slack_box(p: np.ndarray, ground: np.ndarray, margin: np.ndarray, lo: np.ndar
                np.ascontiguousarray(margin, dtype=np.float64),
                np.asarray(lo, np.float64), np.asarray(hi, np.float64), above, slack, inside, out)
     return above, slack, inside, out
+
+
+def summary(p: np.ndarray, above: np.ndarray, slack: np.ndarray, out: np.ndarray,
+            d_end: np.ndarray, thr: float, tol: float) -> dict:
+    """The report's numbers over samples ``p (K, 3)`` (``K >= 1``) in one pass (see
+    :func:`trajopt.constraints._report`): the least height above the terrain where the full
+    margin applies (``d_end >= thr``; else where ``d_end > tol``; else anywhere), the sample
+    of the least slack, the counts below the margin, out of bounds and under the terrain, the
+    largest bound violation and whether everything is finite."""
+    if not _COMPILED:
+        _compile()
+    mins, counts = np.empty(4), np.empty(7, np.int64)
+    _summary(np.ascontiguousarray(p, dtype=np.float64), above, slack, out, d_end, float(thr),
+             float(tol), mins, counts)
+    if counts[0]:
+        min_clear = mins[0]
+    elif counts[1]:
+        min_clear = mins[1]
+    else:
+        min_clear = mins[2]
+    return dict(min_clearance=float(min_clear), argmin=int(counts[2]),
+                n_below_margin=int(counts[3]), n_out_of_bounds=int(counts[4]),
+                n_under_terrain=int(counts[5]), finite=bool(counts[6]),
+                max_bound_violation=float(mins[3]))

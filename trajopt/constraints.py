@@ -208,15 +208,11 @@ def _report(env: Environment, ev: _Evaluated, s: Array, e: Array, tol: float,
             envelope: bool) -> FeasibilityReport:
     """The report on evaluated samples (the envelope measured on them if ``envelope``:
     they must then be the path's samples in order)."""
-    p, above, slack, out, d_end = ev.p, ev.above, ev.slack, ev.out, ev.d_end
-    full = d_end >= env.ramp_length(s, e) * (1 - 1e-12)
-    if not full.any():
-        full = d_end > tol
-    min_clear = float(above[full].min()) if full.any() else float(above.min())
-    i = int(np.nanargmin(slack)) if np.isfinite(slack).any() else 0
-    n_below = int(((slack < -tol) | ~np.isfinite(slack)).sum())
-    n_out = int((out > tol).sum())
-    finite = bool(np.all(np.isfinite(p)) and np.all(np.isfinite(slack)))
+    p, slack = ev.p, ev.slack
+    st = _certify.summary(p, ev.above, slack, ev.out, ev.d_end,
+                          env.ramp_length(s, e) * (1 - 1e-12), tol)
+    i, n_below, n_out, finite = st["argmin"], st["n_below_margin"], st["n_out_of_bounds"], (
+        st["finite"])
     extra: dict = {}
     if envelope and getattr(env, "envelope", None) is not None and finite:
         from .envelope import measure
@@ -229,14 +225,14 @@ def _report(env: Environment, ev: _Evaluated, s: Array, e: Array, tol: float,
     flyable = not extra or (extra["n_turn_violations"] == 0 and extra["n_climb_violations"] == 0)
     return FeasibilityReport(
         feasible=bool(n_below == 0 and n_out == 0 and finite and flyable),
-        min_clearance=min_clear,
+        min_clearance=st["min_clearance"],
         min_slack=float(slack[i]),
         where=tuple(float(v) for v in p[i]),
         n_samples=int(len(p)),
         n_below_margin=n_below,
-        n_under_terrain=int((above < -tol).sum()),
+        n_under_terrain=st["n_under_terrain"],
         n_out_of_bounds=n_out,
-        max_bound_violation=float(out.max()),
+        max_bound_violation=st["max_bound_violation"],
         **extra,
     )
 
