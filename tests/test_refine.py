@@ -209,3 +209,21 @@ def test_a_verified_path_whose_back_offs_grew_is_polished_at_twice_the_samples(p
 
 def plain_safety(env):
     return NLPRefiner(env).safety
+
+
+def test_a_multistart_polishes_only_the_result_it_keeps(paper):
+    """refine_starts rule 7: every start is refined without the polish; the kept result is
+    polished afterwards (here it changes: F2 -> F3 from the lifted lines), and no result
+    keeps the refiner's resume state."""
+    from trajopt.restarts import line_starts, refine_starts
+
+    env = paper.environment
+    ref = make_refiner("nlp", env)
+    seq = paper.waypoints_sequence()
+    (_, a), (_, b) = seq[2], seq[3]
+    ms = refine_starts(ref, line_starts(env, a, b, ref.n_points, (0.0, -0.35)), prefer_first=0)
+    assert ms.feasible and ms.best.info["polished"]
+    assert all(not r.info["polished"] for r in ms.results if r is not ms.best)
+    assert all(r._resume is None for r in ms.results)
+    alone = NLPRefiner(env, polish=False).solve(line_starts(env, a, b, ref.n_points, (0.0,))[0][1])
+    assert ms.length < alone.length and check(env, ms.path).feasible

@@ -60,6 +60,9 @@ class RefineResult(SolverResult):
     candidate: Path | None = None
     candidate_report: FeasibilityReport | None = None
     info: dict[str, Any] = field(default_factory=dict)
+    #: the refiner's state after its last verified round, for :meth:`Refiner.polish` (not
+    #: part of the result's data: never compared, printed or written)
+    _resume: Any = field(default=None, repr=False, compare=False)
 
     @property
     def feasible(self) -> bool:

@@ -57,7 +57,7 @@ import logging
 import math
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
@@ -197,7 +197,7 @@ class Refiner:
             else float(densify_above)
         )
         self.objective_samples = int(objective_samples)
-        self.polish = bool(polish)
+        self.auto_polish = bool(polish)  # the option (``polish`` is the method)
         for name in ("constraint_spacing", "safety", "fine_spacing", "densify_above"):
             v = getattr(self, name)
             if not math.isfinite(v) or v <= 0:
@@ -299,7 +299,7 @@ class Refiner:
         ``(iterations, history, better)`` with ``better = (disc, points, beta, outcome,
         verdict)`` when the polished path verifies and is shorter, else None (the verified
         path stands)."""
-        if (not self.polish or float(beta.max()) <= POLISH_BACKOFF * self.safety
+        if (float(beta.max()) <= POLISH_BACKOFF * self.safety
                 or 2 * disc.n_samples > self.max_samples):
             return None
         new = discretisation(self.n_points, 2 * disc.n_samples, self.objective_samples)
@@ -318,7 +318,8 @@ class Refiner:
 
     # -- the driver -------------------------------------------------------------------------
     def solve(self, seed: Path, seed_report: FeasibilityReport | None = None,
-              beat: float | None = None, n_samples: int | None = None) -> RefineResult:
+              beat: float | None = None, n_samples: int | None = None,
+              polish: bool | None = None) -> RefineResult:
         """Refine ``seed`` (any :class:`Path` of the leg ``seed.start -> seed.end``).
 
         Returns a :class:`RefineResult`; never raises on solver trouble (see the module
@@ -336,8 +337,11 @@ class Refiner:
         that can win), not for a long seed.
 
         ``n_samples``: the constraint samples of the first round for this call (default:
-        the refiner's rule above); the polish of :func:`trajopt.restarts.refine_starts`
-        doubles the samples of the result it polishes.
+        the refiner's rule above).
+
+        ``polish``: polish a verified result (:meth:`polish`; default: the refiner's
+        ``polish`` option). A multi-start passes False and polishes only the result it
+        keeps.
         """
         if not isinstance(seed, Path):
             raise ValueError(f"seed: need a trajopt.Path, got {type(seed).__name__}")
@@ -354,7 +358,6 @@ class Refiner:
         iterations = 0
         rounds = 0
         pruned = False
-        polished = False
         last: RoundOutcome | None = None
         disc: Discretisation | None = None
         beta = np.zeros(0)
@@ -403,16 +406,6 @@ class Refiner:
                     break
                 w = self._branches(disc, points)
                 if verdict.ok:
-                    pol = (self._polish(seed, disc, points, beta, last)
-                           if rounds < self.max_rounds else None)
-                    if pol is not None:
-                        its, hist, better = pol
-                        iterations += its
-                        history += hist
-                        rounds += 1
-                        if better is not None:
-                            disc, points, beta, last, verdict = better
-                            polished = True
                     break
                 if rounds == self.max_rounds:
                     break
@@ -439,7 +432,54 @@ class Refiner:
                                 iterations, [])
         res = self._conclude(seed, seed_report, seed_length, last, verdict, disc, beta,
                              history, iterations, rounds, t0, pruned)
-        res.info["polished"] = polished
+        res.info["polished"] = False
+        if (res.success and not res.kept_seed and verdict is not None and verdict.ok
+                and disc is not None and last is not None and last.points is not None):
+            res = replace(res, _resume=(seed, seed_report, seed_length, last, verdict, disc,
+                                        beta, tuple(history), iterations, rounds))
+            if self.auto_polish if polish is None else polish:
+                res = self.polish(res)
+        return res
+
+    def polish(self, result: RefineResult) -> RefineResult:
+        """``result`` polished (:meth:`_polish`, one more round at twice the samples with
+        the back-offs cut to a quarter, warm-started) when it is a verified refinement of
+        this refiner whose back-offs grew above :data:`POLISH_BACKOFF` times the safety and
+        the rounds allow one more; else ``result`` itself. The polished result replaces the
+        path only when it verifies, passes the dense check and is shorter; its ``time_s``,
+        ``rounds`` and ``iterations`` include the polish (``info["polished"]`` says whether
+        the path changed). A multi-start polishes only the result it keeps
+        (:func:`trajopt.restarts.refine_starts`)."""
+        state = result._resume
+        if state is None or result.info.get("polished") is not False or not result.success:
+            return result
+        seed, seed_report, seed_length, last, verdict, disc, beta, history, its, rounds = state
+        if rounds >= self.max_rounds:
+            return result
+        t0 = time.perf_counter()
+        try:
+            pol = self._polish(seed, disc, last.points, beta, last)
+        except Exception as e:  # failure is data: the verified result stands
+            log.warning("%s polish failed: %s: %s", self.method, type(e).__name__, e)
+            pol = None
+        if pol is None:
+            return replace(result, _resume=None)
+        n_its, hist, better = pol
+        history = [*history, *hist]
+        if better is not None:
+            disc, _, beta, last, verdict = better
+        res = self._conclude(seed, seed_report, seed_length, last, verdict, disc, beta,
+                             history, its + n_its, rounds + 1,
+                             t0 - result.time_s, False)
+        if not (better is not None and res.success and res.report.feasible
+                and res.length < result.length):
+            # the polished path did not verify, failed the dense check or is not shorter:
+            # the verified result stands, with the polish's work counted
+            return replace(result, iterations=its + n_its, rounds=rounds + 1,
+                           history=np.asarray(history, float),
+                           time_s=result.time_s + time.perf_counter() - t0,
+                           info={**result.info, "polished": False}, _resume=None)
+        res.info["polished"] = True
         return res
 
     def _conclude(

@@ -38,7 +38,10 @@ The rules, written once:
    s, the same lengths; on 119 random legs the same quality (below).
 6. ``fallback`` starts (the mission's lifted lines on a heightmap, where each costs a
    full NLP on rough ground) are refined only when no start before them gave a clear
-   path, after the others and by the same rules.
+   path, after the others and by the same rules;
+7. the kept result is polished (:meth:`trajopt.refiner.Refiner.polish`: one more round at
+   twice its samples with the back-offs cut to a quarter, warm-started, where its back-offs
+   grew), the others are not: one polish per leg at most.
 
 Deterministic: no random numbers are drawn; the same starts give the same result.
 """
@@ -48,7 +51,7 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Iterable, Iterator, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
@@ -177,7 +180,8 @@ def refine_starts(
             skipped.append(label)
             continue
         # checked once; a later start only has to beat the best clear length so far
-        r = refiner.solve(p, seed_report=rep, beat=best_len if i > 0 and prune else None)
+        r = refiner.solve(p, seed_report=rep, beat=best_len if i > 0 and prune else None,
+                          polish=False)
         results.append(r)
         paths.append(p)
         labels.append(label)
@@ -198,6 +202,10 @@ def refine_starts(
         if r.report.feasible and (not kept.report.feasible
                                   or r.length < kept.length * (1 - prefer_first)):
             k = i
+    if results:
+        # rule 7: only the kept result is polished; the others' resume state is dropped
+        results = [refiner.polish(r) if j == k and refiner.auto_polish
+                   else replace(r, _resume=None) for j, r in enumerate(results)]
     best = results[k] if results else None
     iters = sum(r.iterations for r in results)
     if best is None or not best.feasible:
