@@ -252,3 +252,22 @@ def test_the_missions_refiner_defers_sigint_around_each_solve():
     assert r.n_points == 24
     with pytest.raises(KeyboardInterrupt):
         r.solve(3)
+
+
+def test_mission_json_text_is_json_with_one_line_arrays(mission):
+    """swarm.mission.json_text: the same values as json.dumps (floats by repr, NaN and
+    infinities as json writes them, non-string keys as strings), nested objects indented,
+    arrays of numbers and of points on one line."""
+    import json
+
+    from swarm.mission import json_text
+
+    d = mission.to_dict(True)
+    text = json_text(d)
+    assert json.loads(text) == json.loads(json.dumps(d))
+    odd = {"a": [1.5, float("inf"), None, True, "s"], 2: {"b": [[1, 2], [3, 4]]}, None: [],
+           "e": {}, "l": [{"x": 0.1 + 0.2}, [1, [2]]]}
+    assert json.dumps(json.loads(json_text(odd))) == json.dumps(json.loads(json.dumps(odd)))
+    assert '"b": [[1, 2], [3, 4]]' in json_text(odd) and "0.30000000000000004" in json_text(odd)
+    samples = text.split('"samples": [[', 1)[1]  # a leg's samples: one line of points
+    assert "\n" not in samples.split("]]", 1)[0]
