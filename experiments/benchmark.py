@@ -423,6 +423,7 @@ def bench_table(repeats: int, report=print, scenarios: int = 3, ompl_legs: int =
                                     "and first dispatch ~0.3 s) plus the planning above")))
     # 3. refined legs on new random scenarios, against the multistart best
     leg_t, gaps, false_ok, n_legs = [], [], 0, 0
+    n_starts, n_solves, n_iters, t_pso, t_solves = [], [], [], [], []
     for k in range(scenarios):
         sc = swarm.random_scenario(7000 + k)
         env = sc.environment
@@ -430,6 +431,11 @@ def bench_table(repeats: int, report=print, scenarios: int = 3, ompl_legs: int =
         for leg in m.legs:
             n_legs += 1
             leg_t.append(leg.pso.time_s + leg.refine_seconds)
+            n_starts.append(len(leg.attempts))
+            n_solves.append(sum(r.rounds for _, r in leg.attempts))
+            n_iters.append(sum(r.iterations for _, r in leg.attempts))
+            t_pso.append(leg.pso.time_s)
+            t_solves.append(sum(r.time_s for _, r in leg.attempts))
             flown = leg.best_path
             false_ok += _false_feasible(env, flown)
             if leg.pso.path is not flown:
@@ -441,10 +447,14 @@ def bench_table(repeats: int, report=print, scenarios: int = 3, ompl_legs: int =
                 gaps.append(mine / best - 1)
     within = float(np.mean(np.asarray(gaps) <= 5e-3)) if gaps else float("nan")
     t_leg = statistics.median(leg_t) if leg_t else float("nan")
+    med = statistics.median
+    per_it = 1e3 * sum(t_solves) / max(sum(n_iters), 1)
     rows.append((f"refined leg, new random scenario ({n_legs} legs)", f"{t_leg:.2f} s median",
-                 "0.6-2.0 s", "<= 0.1 s", _verdict(t_leg <= 0.1, "IPOPT time per start "
-                 "(~1-2 ms per iteration) times the ~5 starts a leg needs to stay within 0.5 % of "
-                 "the multistart best")))
+                 "0.6-2.0 s", "<= 0.1 s", _verdict(t_leg <= 0.1, (
+                     f"the local solves: a median leg refines {med(n_starts):.0f} starts in "
+                     f"{med(n_solves):.0f} IPOPT solves, {med(n_iters):.0f} iterations at "
+                     f"{per_it:.2f} ms each (with the checks); the PSO {1e3 * med(t_pso):.0f} "
+                     "ms. Fewer starts lose legs (docs/model.md)")) if leg_t else "-"))
     rows.append(("  ... within 0.5 % of the multistart best", f"{100 * within:.1f} % of legs",
                  "96.5 %", ">= 99 %", _verdict(within >= 0.99, f"{sum(g > 5e-3 for g in gaps)} "
                                                              "legs whose best basin no start "
