@@ -141,8 +141,8 @@ class Refiner:
     ``densify_above``       a deficit above this (default ``0.1 * clearance`` or 0.05) doubles
                             K instead of backing off;
     ``polish``              (default True) after a verified round whose back-offs grew, one
-                            more round at twice the samples with the back-offs reset, kept
-                            when it verifies and is shorter (:meth:`_polish`).
+                            more round at twice the samples with the back-offs cut to a
+                            quarter, kept when it verifies and is shorter (:meth:`polish`).
 
     A refiner keeps its built problems (one per K) and is reused across legs; the numerics
     of one ``solve`` never depend on earlier calls (same inputs, same result).
@@ -295,10 +295,9 @@ class Refiner:
         (1.5 times each deficit found), which lengthens the path; twice the samples need
         less of them. Measured: the paper's F2 -> F3 52.639673 -> 52.639494 (96 -> 192
         samples); on 43 random legs 17 shorter (by up to 7e-5), none longer, 9 % more CPU.
-        Returns None when not tried, else
-        ``(iterations, history, better)`` with ``better = (disc, points, beta, outcome,
-        verdict)`` when the polished path verifies and is shorter, else None (the verified
-        path stands)."""
+        Returns None when not tried, else ``(iterations, history, better)`` with ``better =
+        (disc, beta, outcome, verdict)`` when the polished path verifies and is shorter, else
+        None (the verified path stands)."""
         if (float(beta.max()) <= POLISH_BACKOFF * self.safety
                 or 2 * disc.n_samples > self.max_samples):
             return None
@@ -313,13 +312,12 @@ class Refiner:
             v = self._verify(new, pts)
             length = Path(seed.start, seed.end, pts[1:-1], "bspline").length
             if v.ok and length < Path(seed.start, seed.end, points[1:-1], "bspline").length:
-                better = (new, pts, beta2, out, v)
+                better = (new, beta2, out, v)
         return out.iterations, list(out.history), better
 
     # -- the driver -------------------------------------------------------------------------
     def solve(self, seed: Path, seed_report: FeasibilityReport | None = None,
-              beat: float | None = None, n_samples: int | None = None,
-              polish: bool | None = None) -> RefineResult:
+              beat: float | None = None, polish: bool | None = None) -> RefineResult:
         """Refine ``seed`` (any :class:`Path` of the leg ``seed.start -> seed.end``).
 
         Returns a :class:`RefineResult`; never raises on solver trouble (see the module
@@ -336,9 +334,6 @@ class Refiner:
         are then chosen for a path of length ``min(seed length, beat)`` (the longest result
         that can win), not for a long seed.
 
-        ``n_samples``: the constraint samples of the first round for this call (default:
-        the refiner's rule above).
-
         ``polish``: polish a verified result (:meth:`polish`; default: the refiner's
         ``polish`` option). A multi-start passes False and polishes only the result it
         keeps.
@@ -348,8 +343,6 @@ class Refiner:
         if seed_report is not None and not isinstance(seed_report, FeasibilityReport):
             raise ValueError("seed_report: need a trajopt.FeasibilityReport, got "
                              f"{type(seed_report).__name__}")
-        if n_samples is not None and int(n_samples) < 8:
-            raise ValueError(f"n_samples: need at least 8 constraint samples, got {n_samples!r}")
         t0 = time.perf_counter()
         if seed_report is None:
             seed_report = check(self.env, seed)
@@ -382,8 +375,8 @@ class Refiner:
             # as long as that: a longer result is not competitive anyway (a lifted line that
             # climbs over the hills is long, the path it refines into, if it wins, is not)
             sized = seed_length if beat is None else min(seed_length, float(beat))
-            k = self._pick_samples(sized) if n_samples is None else int(n_samples)
-            disc = discretisation(self.n_points, k, self.objective_samples)
+            disc = discretisation(self.n_points, self._pick_samples(sized),
+                                  self.objective_samples)
             beta = np.full(disc.n_samples, self.safety)
             w = self._branches(disc, points)
             previous: RoundOutcome | None = None
@@ -450,37 +443,33 @@ class Refiner:
         ``rounds`` and ``iterations`` include the polish (``info["polished"]`` says whether
         the path changed). A multi-start polishes only the result it keeps
         (:func:`trajopt.restarts.refine_starts`)."""
-        state = result._resume
-        if state is None or result.info.get("polished") is not False or not result.success:
+        state = result._resume  # set by solve on a verified success only, used once
+        if state is None:
             return result
         seed, seed_report, seed_length, last, verdict, disc, beta, history, its, rounds = state
-        if rounds >= self.max_rounds:
-            return result
         t0 = time.perf_counter()
-        try:
-            pol = self._polish(seed, disc, last.points, beta, last)
-        except Exception as e:  # failure is data: the verified result stands
-            log.warning("%s polish failed: %s: %s", self.method, type(e).__name__, e)
-            pol = None
+        pol = None
+        if rounds < self.max_rounds:
+            try:
+                pol = self._polish(seed, disc, last.points, beta, last)
+            except Exception as e:  # failure is data: the verified result stands
+                log.warning("%s polish failed: %s: %s", self.method, type(e).__name__, e)
         if pol is None:
             return replace(result, _resume=None)
         n_its, hist, better = pol
         history = [*history, *hist]
         if better is not None:
-            disc, _, beta, last, verdict = better
-        res = self._conclude(seed, seed_report, seed_length, last, verdict, disc, beta,
-                             history, its + n_its, rounds + 1,
-                             t0 - result.time_s, False)
-        if not (better is not None and res.success and res.report.feasible
-                and res.length < result.length):
-            # the polished path did not verify, failed the dense check or is not shorter:
-            # the verified result stands, with the polish's work counted
-            return replace(result, iterations=its + n_its, rounds=rounds + 1,
-                           history=np.asarray(history, float),
-                           time_s=result.time_s + time.perf_counter() - t0,
-                           info={**result.info, "polished": False}, _resume=None)
-        res.info["polished"] = True
-        return res
+            disc, beta, last, verdict = better
+            res = self._conclude(seed, seed_report, seed_length, last, verdict, disc, beta,
+                                 history, its + n_its, rounds + 1, t0 - result.time_s, False)
+            if res.success and res.report.feasible and res.length < result.length:
+                res.info["polished"] = True
+                return res
+        # the polished path did not verify, failed the dense check or is not shorter: the
+        # verified result stands, with the polish's work counted
+        return replace(result, iterations=its + n_its, rounds=rounds + 1,
+                       history=np.asarray(history, float),
+                       time_s=result.time_s + time.perf_counter() - t0, _resume=None)
 
     def _conclude(
         self, seed: Path, seed_report: FeasibilityReport, seed_length: float,
