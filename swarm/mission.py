@@ -325,8 +325,8 @@ def json_text(obj: Any, level: int = 0) -> str:
     except that a list of numbers, or of short lists of numbers (a point, a track of
     samples), is one line. The same values, written with the same ``repr`` of each float
     (NaN and infinities as ``json`` writes them); those lines go through ``json``'s C
-    encoder, which an ``indent`` turns off: a paper mission's 2.5 MB ``mission.json`` takes
-    about 30 ms instead of 0.3 s."""
+    encoder, which an ``indent`` turns off: a paper mission's ``mission.json`` is 1.7 MB
+    instead of 2.5 and takes 90 ms to write instead of 145 (measured)."""
     if isinstance(obj, dict):
         if not obj:
             return "{}"
