@@ -84,6 +84,7 @@ __all__ = [
     "Route",
     "RouteLeg",
     "export_vehicle",
+    "home_of",
     "vehicle_accept_radius",
     "export_fleet",
     "export_mission",
@@ -344,7 +345,7 @@ class Route:
                 ll = "lat/lon not finite"
             if math.isfinite(rep.min_slack) and np.all(np.isfinite(w)):
                 depth = -rep.min_slack
-                agl = w[2] - float(sc.terrain.height(w[0], w[1]))
+                agl = w[2] - float(sc.environment.checked_terrain.height(w[0], w[1]))
                 metres = f" ({depth * sc.scale:.3g} m)" if (sc.scale != 1 or u != "m") else ""
                 how = (f"{depth:.3g} {u}{metres} below the {sc.environment.clearance:g} {u} "
                        f"clearance margin, " + (f"{-agl:.3g} {u} under the ground" if agl < 0
@@ -423,15 +424,34 @@ def _recheck(sc: Scenario, leg: RouteLeg, waypoints: Array) -> RouteLeg:
 
 def _return_altitude(sc: Scenario, a: Array, home: Array, veh: Vehicle) -> float:
     """Lowest altitude (scenario units) at which the straight line from above ``a`` to above
-    ``home`` keeps the clearance plus the tracking margin over the ground."""
+    ``home`` keeps the clearance plus the tracking margin over the ground (on a DEM the
+    highest post of every cell the line can be over:
+    :meth:`trajopt.posts.PostEnvelope.segment_max`)."""
     env = sc.environment
     h = segment_spacing(env)
-    n = max(2, int(math.ceil(float(np.linalg.norm((home - a)[:2])) / h)) + 1)
-    t = np.linspace(0.0, 1.0, n)
-    xy = a[None, :2] + t[:, None] * (home - a)[None, :2]
-    ground = float(np.max(env.terrain.height(xy[:, 0], xy[:, 1])))
+    g = env.checked_terrain
+    if hasattr(g, "segment_max"):
+        ground = g.segment_max(a, home, h)
+    else:
+        n = max(2, int(math.ceil(float(np.linalg.norm((home - a)[:2])) / h)) + 1)
+        t = np.linspace(0.0, 1.0, n)
+        xy = a[None, :2] + t[:, None] * (home - a)[None, :2]
+        ground = float(np.max(g.height(xy[:, 0], xy[:, 1])))
     return max(ground + env.clearance + veh.tracking_margin / sc.scale, float(a[2]),
                float(home[2]) + env.clearance)
+
+
+def home_of(sc: Scenario, start: ArrayLike) -> Array:
+    """Where the vehicle stands before its take-off to the leg's ``start``: the start itself,
+    or on a DEM, when the start is above it, the lowest post of the cell under it
+    (:meth:`trajopt.posts.PostEnvelope.lowest`). A DEM's legs start on the planning surface,
+    above the ground; the route's altitudes are relative to home, so a home taken no
+    higher than the ground can be means they are never flown lower than planned."""
+    p = np.asarray(start, float)
+    posts = getattr(sc.terrain, "envelope", None)
+    if posts is None:
+        return p
+    return np.array([p[0], p[1], min(float(p[2]), float(posts.lowest(p[0], p[1])))])
 
 
 def _build(name: str, sc: Scenario, origin: tuple[float, float, float], veh: Vehicle,
@@ -477,10 +497,14 @@ def _build(name: str, sc: Scenario, origin: tuple[float, float, float], veh: Veh
     # take-off: straight up from home to the first waypoint's height (the first segment then
     # lies above the planned one at every (x, y), so it is no closer to the ground)
     first = legs[0]
+    lift, home = np.asarray(home, float), home_of(sc, home)  # the leg's start, and home
     w1 = first.waypoints[1] if len(first.waypoints) > 1 else first.end
-    zt = max(float(w1[2]), float(home[2]) + max(env.clearance, MIN_TAKEOFF_M / sc.scale))
+    zt = max(float(w1[2]), float(first.start[2]),
+             float(home[2]) + max(env.clearance, MIN_TAKEOFF_M / sc.scale))
     top = np.array([home[0], home[1], zt])
-    legs[0] = _recheck(sc, first, np.vstack([home, top, first.waypoints[1:]]))
+    # checked from the leg's start up: below it (a DEM's home under the planning surface)
+    # is the vertical take-off from the ground
+    legs[0] = _recheck(sc, first, np.vstack([first.start, top, first.waypoints[1:]]))
     # param 1: minimum pitch (deg), used by fixed wings only (ArduPlane / PX4 take-off)
     nav(MAV_CMD_NAV_TAKEOFF, top, TAKEOFF_PITCH if veh.kind == "fixed_wing" else 0.0,
         tag="takeoff")
@@ -500,12 +524,14 @@ def _build(name: str, sc: Scenario, origin: tuple[float, float, float], veh: Veh
     final = legs[-1].end
     ret_alt = None
     if opts.end == "rtl" and end_ok:
-        zr = _return_altitude(sc, final, home, veh)
+        zr = _return_altitude(sc, final, lift, veh)
         over, back = np.array([*final[:2], zr]), np.array([*home[:2], zr])
-        pts = [final] + ([over] if zr > final[2] + 1e-9 else []) + [back, home]
-        rep, _ = check_polyline(env, np.vstack(pts), final, home)
+        # checked down to the start (below it, a DEM's home under the planning surface: the
+        # vertical landing on the ground)
+        pts = [final] + ([over] if zr > final[2] + 1e-9 else []) + [back, lift]
+        rep, _ = check_polyline(env, np.vstack(pts), final, lift)
         ret = np.vstack(pts)
-        legs.append(RouteLeg("return", "rtl", final, home, ret, ret, rep,
+        legs.append(RouteLeg("return", "rtl", final, lift, ret, ret, rep,
                              np.full(len(ret) - 1, current[0] if current else veh.cruise_speed)))
         if zr > final[2] + 1e-9:
             nav(MAV_CMD_NAV_WAYPOINT, over, 0.0, float(accept), 0.0, NAN, "climb")

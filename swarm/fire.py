@@ -56,7 +56,7 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.special import erf
 
-from trajopt.terrain import GaussianHills
+from trajopt.terrain import GaussianHills, terrain_ground
 
 from .abc import ABCParams
 from .abc import minimize as abc_minimize
@@ -507,7 +507,7 @@ def _share_weights(scenario: Scenario, reg: Region, x: Array, y: Array) -> Array
 def _region_field(scenario: Scenario, f: Fire, reg: Region) -> tuple[Array, Array, Array]:
     """Nodes of R and Z above the datum there: x, y, z, each ``(n,)``."""
     gx, gy = _region_nodes(scenario, f, reg)
-    z = scenario.terrain.height(gx, gy)
+    z = terrain_ground(scenario.terrain, gx, gy)  # a DEM's posts, read bilinearly
     datum = 0.0 if reg.datum == "zero" else float(z.min()) if reg.datum == "min" else float(
         reg.datum)
     return gx, gy, z - datum
@@ -635,13 +635,13 @@ def identify(
         assert exact.region is not None
         reg = exact.region
         gx, gy, zr = _region_field(scenario, f, reg)
-        datum = float((scenario.terrain.height(gx, gy) - zr)[0])
+        datum = float((terrain_ground(scenario.terrain, gx, gy) - zr)[0])
         r = reg.resolved_radius(scenario)
         c = np.asarray(f.position[:2])
         lo, hi = np.maximum(lo, c - r), np.minimum(hi, c + r)
 
         def field_(p: Array) -> Array:
-            z = scenario.terrain.height(p[:, 0], p[:, 1]) - datum
+            z = terrain_ground(scenario.terrain, p[:, 0], p[:, 1]) - datum
             d = p - c
             inside = (
                 np.einsum("ij,ij->i", d, d) <= r * r

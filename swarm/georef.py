@@ -29,7 +29,8 @@ from typing import Any
 
 import numpy as np
 
-from trajopt.geo import DemFile, GeoError, LocalFrame, load_dem
+from trajopt.geo import DemFile, GeoError, LocalFrame, load_dem, lon_centre
+from trajopt.terrain import terrain_ground
 
 __all__ = ["CEILING", "MIN_MARGIN", "DEM_KEYS", "load_dem_scenario", "resolve_latlon",
            "scenario_frame"]
@@ -118,7 +119,9 @@ def resolve_latlon(v: Any, d: Mapping[str, Any], terrain: Any, frame: LocalFrame
         xs, ys = getattr(terrain, "x", None), getattr(terrain, "y", None)
         if xs is not None and not (xs[0] <= x <= xs[-1] and ys[0] <= y <= ys[-1]):
             raise v.fail(f"{key}.latlon", "lies off the DEM", list(ll))
-        z = float(terrain.height(x, y)) + agl / scale
+        # above the ground (on a DEM: the bilinear reading of its posts), and never under
+        # the surface the legs are planned on (a DEM's upper spline: lifted onto it)
+        z = max(float(terrain_ground(terrain, x, y)) + agl / scale, float(terrain.height(x, y)))
         target = out["start"] if key == "start" else out["fires"][int(key[6:-1])]
         target.pop("latlon")
         target.pop("agl", None)
@@ -171,8 +174,9 @@ def load_dem_scenario(v: Any, d: Mapping[str, Any], base_dir: str | FilePath | N
     if o is None:
         if lls and all(ll is not None for ll in lls):
             a = np.array(lls, float)
-            o = [0.5 * (a[:, 0].min() + a[:, 0].max()), 0.5 * (a[:, 1].min() + a[:, 1].max()),
-                 0.0]
+            # the centre of the points' box, longitudes on the shortest arc (one that
+            # crosses the antimeridian is centred near 180, not 0)
+            o = [0.5 * (a[:, 0].min() + a[:, 0].max()), lon_centre(a[:, 1]), 0.0]
         else:
             o = [*dem.center_latlon(), 0.0]
     try:
@@ -258,7 +262,7 @@ def _pixel_dem(v: Any, d: Mapping[str, Any], dem: DemFile, nodata: str,
            "band": dem.band, "nodata": nodata}
     if nodata_value is not None:
         src["nodata_value"] = nodata_value
-    hm = Heightmap(hm.x, hm.y, hm.heights, source=src)
+    hm = Heightmap(hm.x, hm.y, hm.heights, source=src, envelope=hm.envelope)
     out = resolve_latlon(v, d, hm, None, 1.0)
     if "workspace" not in out:  # no georeference to crop by: the scenario must say its box
         raise v.fail("workspace", f"is required: {dem.name} has no CRS, so the loader cannot "

@@ -44,7 +44,7 @@ import numpy as np
 
 from trajopt.defaults import N_UAVS
 from trajopt.environment import Environment, Workspace
-from trajopt.terrain import GaussianHills, Heightmap, Hill
+from trajopt.terrain import GaussianHills, Heightmap, Hill, terrain_ground
 from trajopt.vehicle import Vehicle, VehicleError
 
 if sys.version_info >= (3, 11):
@@ -648,12 +648,12 @@ def _parse_fleet(v: _V, f: Any, env: Environment, start: tuple[float, ...],
                 raise v.fail(f"fleet.base_latlon[{i}]", "need latitude in [-90, 90] and "
                              "longitude in [-180, 180]", list(b))
             x, y = (float(c) / scale for c in frame.from_latlon(lat, lon, frame.origin[2])[:2])
-            bases.append((x, y, float(env.terrain.height(x, y))))  # on the ground
+            bases.append((x, y, float(terrain_ground(env.terrain, x, y))))  # on the ground
     else:
         bases = [tuple(start)]
     for i, b in enumerate(bases):
         key = f"fleet.base[{i}]" if "base_latlon" not in f else f"fleet.base_latlon[{i}]"
-        _check_point(v, env, b, key)
+        bases[i] = _check_point(v, env, b, key)
     for i in range(len(bases)):
         for j in range(i):
             if math.dist(bases[i], bases[j]) < sep:
@@ -720,7 +720,7 @@ def _parse_terrain(v: _V, t: Any, base_dir: str | FilePath | None = None
         y = v.array(t["y"], "terrain.y", 1)
         z = v.array(t["heights"], "terrain.heights", 2)
         try:
-            return Heightmap(x, y, z)
+            return Heightmap.of_posts(x, y, z)
         except ValueError as e:
             raise ScenarioError(f"{v.source}: {e}") from None
     raise v.fail("terrain.kind", "unknown kind (use 'gaussian_hills', 'heightmap' or 'geotiff')",
@@ -735,19 +735,23 @@ def ground_tolerance(workspace: Workspace) -> float:
 
 def _check_point(v: _V, env: Environment, p: tuple[float, ...], key: str
                  ) -> tuple[float, float, float]:
-    """``p`` checked (inside the workspace, not under the terrain); a point on the ground
-    within :func:`ground_tolerance` is returned on it (z lifted to the terrain)."""
+    """``p`` checked (inside the workspace, not under the ground); a point on the ground
+    within :func:`ground_tolerance` is returned on it. On a DEM the ground is the bilinear
+    reading between its posts and the legs are planned on an upper surface above it
+    (:meth:`trajopt.Heightmap.ground`, docs/real-terrain.md): a point below that surface is
+    lifted onto it (its take-off or arrival column covers the rest)."""
     ws = env.workspace
     if not ws.contains(np.asarray(p)):
         raise v.fail(key, f"must lie inside the workspace {list(ws.lower)}..{list(ws.upper)}",
                      list(p))
-    ground = float(env.terrain.height(p[0], p[1]))
+    plan = float(env.terrain.height(p[0], p[1]))
+    ground = float(terrain_ground(env.terrain, p[0], p[1]))
     tol = ground_tolerance(ws)
     if p[2] < ground - tol:
         raise v.fail(key, f"is under the terrain by {ground - p[2]:.6g} (ground there is "
                      f"{ground:.6g}; on the ground means within {tol:.3g})", list(p))
-    if p[2] < ground - GROUND_TOL:  # on the ground, given a little low: put it there
-        return (float(p[0]), float(p[1]), min(ground, float(ws.upper[2])))
+    if p[2] < plan - GROUND_TOL:  # on the ground, given a little low, or under a DEM's
+        return (float(p[0]), float(p[1]), min(plan, float(ws.upper[2])))  # planning surface
     return (float(p[0]), float(p[1]), float(p[2]))
 
 

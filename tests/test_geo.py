@@ -131,23 +131,28 @@ def test_local_frame_enu_matches_pymap3d():
 # DEMs in any CRS, either row order
 
 
-def test_latlon_dem_is_warped_into_true_metres(tmp_path):
+def test_latlon_dem_is_read_in_true_metres(tmp_path):
     dem = _latlon_dem(tmp_path)
     sc = swarm.load_scenario(_scenario(tmp_path, dem))
     hm = sc.terrain
     assert isinstance(hm, Heightmap) and sc.frame.kind == "aeqd"
     assert sc.geo_origin == (LAT0, LON0, 0.0)
     assert 20.0 < hm.cell < 22.0  # 1" of longitude at 46.5 N is 21.3 m
-    # heights are the mountain's, at the right place (bilinear warp of a 1" grid)
+    # the ground is the mountain's, at the right place (the 1" posts read bilinearly
+    # through the frame's transform), and the planning surface is above their envelope
     pts = np.array([[300.0, 0.0], [-1500.0, 1500.0], [900.0, -900.0]])
     ll = sc.frame.to_latlon(np.column_stack([pts, np.zeros(3)]))
-    np.testing.assert_allclose(hm.height(pts[:, 0], pts[:, 1]),
+    np.testing.assert_allclose(hm.ground(pts[:, 0], pts[:, 1]),
                                _ground(sc.frame, ll[:, 0], ll[:, 1]), atol=1.0)
-    # the start and the fires: where their lat/lon says, on the ground (+ agl)
+    assert np.all(hm.height(pts[:, 0], pts[:, 1]) >= hm.envelope.height(pts[:, 0], pts[:, 1]))
+    # the start and the fires: where their lat/lon says, on the ground (+ agl), lifted onto
+    # the planning surface where that is higher
     for f, (la, lo) in zip(sc.fires, FIRES):
         g = sc.frame.to_latlon(f.position)
         assert _dist_m(la, lo, g[0], g[1]) < 1e-3
-        assert f.position[2] == pytest.approx(float(hm.height(*f.position[:2])) + 30.0)
+        x, y = f.position[:2]
+        assert f.position[2] == pytest.approx(max(float(hm.ground(x, y)) + 30.0,
+                                                  float(hm.height(x, y))))
     assert sc.start[2] == pytest.approx(float(hm.height(*sc.start[:2])))
     # the workspace is the mission's box plus a margin, inside the DEM, up to 1000 m above
     ws = sc.workspace
@@ -177,7 +182,7 @@ def test_latlon_and_utm_dems_give_the_same_mission(tmp_path):
                                                                       b.workspace.hi)
     lo, hi = 0.9 * lo + 0.1 * hi, 0.1 * lo + 0.9 * hi  # the UTM raster's corners are nodata
     g = np.meshgrid(np.linspace(lo[0], hi[0], 25), np.linspace(lo[1], hi[1], 25))
-    assert np.abs(a.terrain.height(*g) - b.terrain.height(*g)).max() < 0.5
+    assert np.abs(a.terrain.ground(*g) - b.terrain.ground(*g)).max() < 0.5
     ma = plan_mission(a, seed=1, refine="nlp")
     mb = plan_mission(b, seed=1, refine="nlp")
     assert ma.feasible and mb.feasible
@@ -196,8 +201,9 @@ def test_exported_fire_waypoints_land_on_the_given_latlon(tmp_path):
     got = to_geodetic(route.scenario, pts)
     for (la, lo), g in zip(FIRES, got):
         assert _dist_m(la, lo, g[0], g[1]) < 5.0
-        ground = float(sc.terrain.height(*sc.frame.from_latlon(la, lo)[:2]))
-        assert g[2] == pytest.approx(ground + 30.0, abs=0.5)
+        x, y = sc.frame.from_latlon(la, lo)[:2]
+        want = max(float(sc.terrain.ground(x, y)) + 30.0, float(sc.terrain.height(x, y)))
+        assert g[2] == pytest.approx(want, abs=0.5)
     with pytest.raises(ValueError, match="georeferenced by its DEM"):
         to_geodetic(sc, pts[:1], (46.0, 7.0, 0.0))
 
@@ -520,8 +526,10 @@ def test_jacksboro_builtin_is_georeferenced():
     assert sc.planner.clearance == 40.0
     g = sc.frame.to_latlon(np.array([f.position for f in sc.fires]))
     assert np.all((36.44 < g[:, 0]) & (g[:, 0] < 36.74) & (-84.42 < g[:, 1]) & (g[:, 1] < -84.07))
-    for f in sc.fires:  # assessed from 40 m above the ground
-        assert f.position[2] - float(hm.height(*f.position[:2])) == pytest.approx(40.0)
+    for f in sc.fires:  # assessed from 40 m above the ground, or from the planning surface
+        x, y = f.position[:2]
+        assert f.position[2] == pytest.approx(max(float(hm.ground(x, y)) + 40.0,
+                                                  float(hm.height(x, y))))
         assert f.perimeter_latlon is not None and f.severity is not None
     assert len(json.dumps(sc.to_dict())) < 20_000
 

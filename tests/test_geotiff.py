@@ -37,8 +37,12 @@ def test_geotiff_axes_orientation_and_heights(hill_dem):
     hm = Heightmap.from_geotiff(str(path))
     assert hm.heights.shape == (30, 40)
     np.testing.assert_allclose(hm.x[:2], [0, 2]) and np.testing.assert_allclose(hm.y[:2], [0, 2])
-    # local (0, 0) is the south-west cell centre (1, 1) of the original grid
-    assert float(hm.height(39.0, 29.0)) == pytest.approx(float(g.height(40.0, 30.0)), abs=0.05)
+    # local (0, 0) is the south-west cell centre (1, 1) of the original grid: the posts
+    assert float(hm.ground(38.0, 28.0)) == pytest.approx(float(g.height(39.0, 29.0)), abs=1e-4)
+    # the planning surface is above the highest of the 4 posts around each point
+    rng = np.random.default_rng(1)
+    x, y = rng.uniform(0, 78, 2000), rng.uniform(0, 58, 2000)
+    assert np.all(hm.height(x, y) >= hm.envelope.height(x, y) - 1e-9)
     crs = Heightmap.from_geotiff(str(path), local=False)
     assert crs.x[0] == pytest.approx(600001.0) and crs.y[0] == pytest.approx(5100001.0)
 
@@ -74,20 +78,24 @@ position = [31, 21, 3.5]
     sc = swarm.load_scenario(tmp_path / "s.toml")
     assert isinstance(sc.terrain, Heightmap) and sc.frame.kind == "aeqd"
     # the hill's top, (40, 30) of the original grid, is the raster's centre: local (0, 0),
-    # a corner of the four cells (39..41, 29..31) the bilinear warp averages there
-    assert float(sc.terrain.height(0.0, 0.0)) == pytest.approx(float(g.height(39, 29)), abs=0.05)
+    # a corner of the four cells (39..41, 29..31): the bilinear reading averages their posts
+    assert float(sc.terrain.ground(0.0, 0.0)) == pytest.approx(float(g.height(39, 29)), abs=0.05)
     ws = sc.workspace
     assert ws.lower[0] >= sc.terrain.x[0] and ws.upper[0] <= sc.terrain.x[-1]
     plan = plan_leg(sc.environment, sc.start, sc.fires[0].position, "constriction", seed=0)
     assert plan.feasible == check(sc.environment, plan.path).feasible
     assert plan.feasible, plan.report.summary()
-    # and the refinement works on it (CasADi bspline of the same spline)
-    from trajopt import make_refiner
+    # and the refinement works on it (CasADi sees the same upper spline); from the PSO's path
+    # it may keep that path (already shorter than the local optimum on the upper surface)
+    from trajopt import lifted_line, make_refiner
 
-    ref = make_refiner("nlp", sc.environment).solve(plan.path)
-    assert ref.success and ref.feasible, ref.message
+    refiner = make_refiner("nlp", sc.environment)
+    ref = refiner.solve(plan.path)
+    assert ref.feasible and (ref.success or ref.kept_seed), ref.message
     assert ref.length <= plan.length + 1e-9
-    assert check(sc.environment, ref.path, spacing=0.01).feasible
+    line = refiner.solve(lifted_line(sc.environment, sc.start, sc.fires[0].position))
+    assert line.success and line.feasible, line.message
+    assert check(sc.environment, line.path, spacing=0.01).feasible
 
 
 def test_bad_geotiff_scenarios(tmp_path):

@@ -188,7 +188,7 @@ class _Evaluated:
 
     @classmethod
     def at(cls, env: Environment, p: Array, s: Array, e: Array) -> _Evaluated:
-        ground = env.terrain.height(p[:, 0], p[:, 1])
+        ground = env.checked_terrain.height(p[:, 0], p[:, 1])
         mm = env.margin_model
         d_end = mm.distance(p, s, e)
         margin = mm.of_distance(d_end, mm.ramp_length(s, e))
@@ -290,13 +290,29 @@ def check(
         return rep
     # -- the certificate between samples ----------------------------------------------------
     r = env.ramp_length(s, e)
-    mslope = env.margin_model.lipschitz(r)
-    lam_global = math.hypot(1.0, _slope_bound(env.terrain)) + mslope
-    near = getattr(env.terrain, "slope_bound_near", None)
+    mm = env.margin_model
+    mslope = mm.lipschitz(r)
+    ground = env.checked_terrain
+    box_max = getattr(ground, "box_max", None)  # a DEM's posts: bounding boxes
+    if box_max is not None:
+        lam_global = math.inf  # every stretch is bounded by the posts under its box
+    else:
+        lam_global = math.hypot(1.0, _slope_bound(ground)) + mslope
+    near = getattr(ground, "slope_bound_near", None)
 
-    def lipschitz(q: Array, ell: Array) -> Array:
+    def lipschitz(t0: Array, t1: Array, f0: Array, f1: Array, q: Array, ell: Array) -> Array:
         """Per-interval bound on the slack's slope from the interval's first point ``q``:
-        local where the terrain offers one."""
+        local where the terrain offers one. On a DEM's posts, the slope that makes the
+        Lipschitz form give the stretch's bound from its bounding box
+        (:func:`stretch_lower`)."""
+        if box_max is not None:
+            q1 = at(t1)
+            m0 = mm.of_distance(mm.distance(q, s, e), r)
+            m1 = mm.of_distance(mm.distance(q1, s, e), r)
+            low = stretch_lower(box_max, q, q1, ell, m0, m1, mslope, env.clearance)
+            with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
+                lam = (f0 + f1 - 2.0 * low) / np.maximum(ell, 1e-300)
+            return np.where(np.isfinite(lam), lam, np.inf)
         if near is None:
             return np.full(len(q), lam_global)
         loc = np.asarray(near(q[:, 0], q[:, 1], ell), float)
@@ -321,7 +337,7 @@ def check(
                                                      lam_global, tol)
         lam = np.full(t0.shape, lam_global)
         if n_hard:
-            lam[hard] = lipschitz(q0[hard], ell[hard])
+            lam[hard] = lipschitz(t0[hard], t1[hard], f0[hard], f1[hard], q0[hard], ell[hard])
         # open: not proven; each is split as finely as a constant slack of its mean needs
         idx, n, finite = _certify.triage(f0, f1, b0, b1, ell, lam, box_ok, tol)
         if not len(idx):
@@ -350,6 +366,33 @@ def check(
         max_curvature=rep.max_curvature, max_climb_slope=rep.max_climb_slope,
         max_descent_slope=rep.max_descent_slope, n_turn_violations=rep.n_turn_violations,
         n_climb_violations=rep.n_climb_violations)
+
+
+def stretch_lower(box_max: Callable[..., Array], q0: Array, q1: Array, ell: Array, m0: Array,
+                  m1: Array, mslope: float, clearance: float) -> Array:
+    """A lower bound of the slack ``z - E - margin`` over each stretch of a curve from
+    ``q0`` to ``q1 (n, 3)`` of arc length at most ``ell``, against a ground known only
+    through ``box_max(xlo, ylo, xhi, yhi)`` (an upper bound over boxes: a DEM's posts).
+
+    Every point ``q`` of the stretch has ``|q - q0| + |q - q1| <= ell``: it lies in the
+    spheroid with foci ``q0, q1`` and major axis ``ell``, whose extent along each axis is
+    ``sqrt(a^2 u_k^2 + b^2 (1 - u_k^2))`` about the midpoint (``a = ell / 2``, ``b^2 = a^2 -
+    |q1 - q0|^2 / 4``, ``u`` the unit chord). So ``z >= z_mid - w_z``, the ground is at most
+    ``box_max`` of the horizontal extent, and the margin (``mslope``-Lipschitz, at most
+    ``clearance``) at most ``(m0 + m1) / 2 + mslope * a``."""
+    d = q1 - q0
+    dn = np.linalg.norm(d, axis=1)
+    a = 0.5 * np.maximum(ell, dn)
+    b2 = np.maximum(a * a - 0.25 * dn * dn, 0.0)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        u = np.where(dn[:, None] > 0, d / np.where(dn > 0, dn, 1.0)[:, None], 0.0)
+    u2 = u * u
+    w = np.sqrt(a[:, None] ** 2 * u2 + b2[:, None] * (1.0 - u2))
+    w = np.where(dn[:, None] > 0, w, a[:, None])
+    c = 0.5 * (q0 + q1)
+    top = box_max(c[:, 0] - w[:, 0], c[:, 1] - w[:, 1], c[:, 0] + w[:, 0], c[:, 1] + w[:, 1])
+    mmax = np.minimum(0.5 * (m0 + m1) + mslope * a, clearance)
+    return c[:, 2] - w[:, 2] - top - mmax
 
 
 def _curve(path: Path) -> Callable[[Array], Array]:

@@ -13,7 +13,7 @@ from numpy.typing import ArrayLike, NDArray
 from .margin import ClearanceMargin, default_ramp
 from .terrain import GaussianHills, Heightmap, terrain_from_dict
 
-__all__ = ["Workspace", "Environment"]
+__all__ = ["Workspace", "Environment", "checked_terrain"]
 
 Array = NDArray[np.float64]
 
@@ -149,12 +149,29 @@ class Environment:
                                        np.asarray(end, float))
 
     def clearance_of(self, points: ArrayLike, start: ArrayLike, end: ArrayLike) -> Array:
-        """Signed slack ``z - Z(x, y) - margin`` per point ``(..., 3)`` -> ``(...)``.
+        """Signed slack ``z - Z(x, y) - margin`` per point ``(..., 3)`` -> ``(...)``, against
+        the surface the optimisers plan on (``terrain.height``; on a DEM its upper spline,
+        which is never below :attr:`checked_terrain`).
 
         Negative means the point is too low (inside the margin or under the ground).
         """
         p = np.asarray(points, float)
         return p[..., 2] - self.terrain.height(p[..., 0], p[..., 1]) - self.margin(p, start, end)
+
+    @property
+    def checked_terrain(self) -> Any:
+        """What "clear" is judged against (:func:`trajopt.check` and every other verdict): a
+        DEM's post envelope (the highest of the 4 posts around a point,
+        :class:`trajopt.posts.PostEnvelope`), else the terrain itself."""
+        return checked_terrain(self.terrain)
+
+    def checked_slack(self, points: ArrayLike, start: ArrayLike, end: ArrayLike) -> Array:
+        """Signed slack ``z - E(x, y) - margin`` per point ``(..., 3)`` -> ``(...)`` against
+        :attr:`checked_terrain` (the verdicts' ground; :meth:`clearance_of` where the
+        terrain is its own)."""
+        p = np.asarray(points, float)
+        g = self.checked_terrain
+        return p[..., 2] - g.height(p[..., 0], p[..., 1]) - self.margin(p, start, end)
 
     def to_dict(self) -> dict[str, Any]:
         return {
@@ -175,6 +192,13 @@ class Environment:
 
     def with_clearance(self, clearance: float, ramp: float | None = None) -> Environment:
         return Environment(self.terrain, self.workspace, clearance, ramp, self.envelope)
+
+
+def checked_terrain(terrain: Any) -> Any:
+    """The ground a terrain's verdicts are judged against: its ``envelope`` (a DEM's posts)
+    when it has one, else the terrain itself."""
+    env = getattr(terrain, "envelope", None)
+    return terrain if env is None else env
 
 
 def as_point(p: Sequence[float] | Array, name: str = "point") -> Array:

@@ -34,7 +34,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-__all__ = ["GeoError", "LocalFrame", "DemFile", "load_dem", "sha256_of"]
+__all__ = ["GeoError", "LocalFrame", "DemFile", "load_dem", "read_posts", "sha256_of", "lon_centre",
+           "wrap_lon"]
 
 Array = NDArray[np.float64]
 
@@ -136,6 +137,24 @@ class LocalFrame:
         return {"origin": list(self.origin), "frame": self.kind, "crs": self.crs}
 
 
+def wrap_lon(lon: float) -> float:
+    """A longitude in degrees brought into [-180, 180)."""
+    return float((lon + 180.0) % 360.0 - 180.0)
+
+
+def lon_centre(lons: ArrayLike) -> float:
+    """The centre of the shortest arc of longitude holding every one of ``lons`` (degrees,
+    in [-180, 180)): 180 for points on both sides of the antimeridian, not 0."""
+    a = np.sort(np.mod(np.asarray(lons, float).ravel(), 360.0))
+    if a.size == 0:
+        raise ValueError("lon_centre: need at least one longitude")
+    gaps = np.diff(np.concatenate([a, a[:1] + 360.0]))
+    k = int(np.argmax(gaps))  # the arc runs from a[k + 1] round to a[k]
+    first = a[(k + 1) % a.size]
+    width = 360.0 - float(gaps[k])
+    return wrap_lon(first + 0.5 * width)
+
+
 def sha256_of(path: str | FilePath) -> str:
     h = hashlib.sha256()
     with open(path, "rb") as f:
@@ -216,7 +235,32 @@ class DemFile:
         tr = self.transform
         x, y = tr.c + tr.a * self.width / 2, tr.f + tr.e * self.height / 2
         lon, lat = self._to_latlon.transform(x, y)
-        return float(lat), float(lon)
+        return float(lat), wrap_lon(float(lon))
+
+    def index_transform(self, frame: LocalFrame) -> Any:
+        """``f(x, y) -> (u, v)``: local points of ``frame`` (flat arrays, metres) to the
+        raster's post index (u = column, v = row of the cell centres: the centre of pixel
+        ``(row, col)`` is ``(u, v) = (col, row)``), through pyproj and the inverse affine
+        transform. A geographic raster's longitudes are wrapped into its own range (one
+        that crosses the antimeridian may run past 180)."""
+        from pyproj import CRS, Transformer
+
+        tr = self.transform
+        t = Transformer.from_crs(CRS.from_proj4(frame.crs), self.crs, always_xy=True)
+        inv = ~tr
+        geographic = bool(CRS.from_user_input(self.crs).is_geographic)
+        west = min(tr.c, tr.c + tr.a * self.width)
+
+        def f(x: Array, y: Array) -> tuple[Array, Array]:
+            X, Y = t.transform(np.asarray(x, float), np.asarray(y, float))
+            X, Y = np.asarray(X, float), np.asarray(Y, float)
+            if geographic:
+                X = west + np.mod(X - west, 360.0)
+            col = inv.a * X + inv.b * Y + inv.c
+            row = inv.d * X + inv.e * Y + inv.f
+            return col - 0.5, row - 0.5
+
+        return f
 
     def footprint(self, frame: LocalFrame) -> tuple[float, float, float, float]:
         """The largest local box ``(xmin, ymin, xmax, ymax)`` inside the raster's cell centres
@@ -258,66 +302,51 @@ def grid_axes(box: Sequence[float], cell: float) -> tuple[Array, Array]:
     return cell * np.arange(i0, i1 + 1, dtype=float), cell * np.arange(j0, j1 + 1, dtype=float)
 
 
-def read_dem(dem: DemFile, frame: LocalFrame, box: Sequence[float], cell: float,
-             nodata: str = "fill", nodata_value: float | None = None) -> tuple[Array, Array, Array]:
-    """Warp the part of ``dem`` under local ``box`` into ``frame`` on a ``cell`` grid.
+def read_posts(dem: DemFile, frame: LocalFrame, box: Sequence[float], cell: float,
+               nodata: str = "fill", nodata_value: float | None = None):
+    """The posts of ``dem`` under local ``box``, seen from ``frame``, and the grid to plan on.
 
-    Returns axes ``x (nx,)``, ``y (ny,)`` (increasing) and ``heights (ny, nx)`` (metres minus
-    the origin's altitude). Source cells equal to the raster's nodata (or ``nodata_value``)
-    or NaN are ``"fill"``-ed from the nearest valid cell after the warp, or refused with
-    ``"error"``; a window without a valid cell is refused either way.
+    Returns axes ``x (nx,)``, ``y (ny,)`` (increasing, ``cell`` apart, covering ``box``) and
+    a :class:`trajopt.posts.PostEnvelope` of the raster window under them: nothing is
+    resampled; local points are mapped into the raster's grid through ``frame``'s pyproj
+    transform (:meth:`DemFile.index_transform`). Posts equal to the raster's nodata (or
+    ``nodata_value``) or NaN are voids: ``"fill"`` gives each void the highest valid post
+    around it plus :data:`trajopt.posts.VOID_MARGIN` metres, ``"error"`` refuses them; a
+    window without a valid post is refused either way.
     """
     import rasterio
-    from rasterio.crs import CRS
-    from rasterio.transform import Affine
-    from rasterio.warp import Resampling, reproject, transform_bounds
     from rasterio.windows import Window
 
+    from .posts import TRANSFORM_STEP, VOID_MARGIN, PostEnvelope, fill_voids, transform_grid
+
     xs, ys = grid_axes(box, cell)
-    nx, ny = len(xs), len(ys)
-    dst_tr = Affine(cell, 0.0, xs[0] - cell / 2, 0.0, -cell, ys[-1] + cell / 2)
-    dst_crs = CRS.from_proj4(frame.crs)
+    # the transform over the planning grid; its footprint in the raster gives the window
+    gx, gy, tu, tv, eps = transform_grid(dem.index_transform(frame),
+                                         (xs[0], ys[0], xs[-1], ys[-1]), TRANSFORM_STEP * cell)
+    pad = eps + 2.0
+    c0 = max(math.floor(tu.min() - pad), 0)
+    r0 = max(math.floor(tv.min() - pad), 0)
+    c1 = min(math.ceil(tu.max() + pad) + 1, dem.width)
+    r1 = min(math.ceil(tv.max() + pad) + 1, dem.height)
+    if c1 - c0 < 2 or r1 - r0 < 2:
+        raise GeoError(f"terrain.file: {dem.name} does not cover the workspace")
     with rasterio.open(dem.path) as src:
-        # the source window under the box (with a few cells of margin for the resampling)
-        left, bottom = xs[0] - cell, ys[0] - cell
-        right, top = xs[-1] + cell, ys[-1] + cell
-        sb = transform_bounds(dst_crs, src.crs, left, bottom, right, top, densify_pts=51)
-        inv = ~src.transform  # rows of either order: the window from the box's corners
-        cols, rows = zip(*(inv * (px, py) for px in (sb[0], sb[2]) for py in (sb[1], sb[3])))
-        c0 = max(math.floor(min(cols)) - 2, 0)
-        r0 = max(math.floor(min(rows)) - 2, 0)
-        c1 = min(math.ceil(max(cols)) + 2, src.width)
-        r1 = min(math.ceil(max(rows)) + 2, src.height)
-        if c1 <= c0 or r1 <= r0:
-            raise GeoError(f"terrain.file: {dem.name} does not cover the workspace")
-        w = Window(c0, r0, c1 - c0, r1 - r0)
-        z = src.read(dem.band, window=w, masked=True).astype(np.float64)
-        src_tr = src.window_transform(w)
-        src_crs = src.crs
+        z = src.read(dem.band, window=Window(c0, r0, c1 - c0, r1 - r0),
+                     masked=True).astype(np.float64)
     bad = np.ma.getmaskarray(z) | ~np.isfinite(z.filled(np.nan))
     if nodata_value is not None:
         bad |= np.ma.getdata(z) == nodata_value
-    z = np.where(bad, np.nan, np.ma.getdata(z))
+    z = np.where(bad, np.nan, np.ma.getdata(z)) - frame.origin[2]
     if bad.all():
         raise GeoError(f"terrain.file: {dem.name} band {dem.band} has no valid height "
                        "(all nodata) under the workspace")
     if bad.any() and nodata == "error":
         raise GeoError(f"terrain.nodata: {dem.name} has {int(bad.sum())} nodata cells under "
                        "the workspace (use nodata = \"fill\")")
-    out = np.full((ny, nx), np.nan)
-    reproject(z, out, src_transform=src_tr, src_crs=src_crs, src_nodata=np.nan,
-              dst_transform=dst_tr, dst_crs=dst_crs, dst_nodata=np.nan,
-              resampling=Resampling.bilinear)
-    hole = ~np.isfinite(out)
-    if hole.all():
-        raise GeoError(f"terrain.file: {dem.name} has no valid height under the workspace")
-    if hole.any():
-        from scipy.ndimage import distance_transform_edt
-
-        idx = distance_transform_edt(hole, return_distances=False, return_indices=True)
-        out = out[tuple(idx)]
-    out = out[::-1] - frame.origin[2]  # north-first rows -> y increasing
-    return xs, ys, out
+    if bad.any():
+        z = fill_voids(z, bad, VOID_MARGIN)
+    env = PostEnvelope.through(z, (gx, gy, tu - c0, tv - r0, eps), int(bad.sum()))
+    return xs, ys, env
 
 
 def load_dem(path: str | FilePath, frame: LocalFrame, box: Sequence[float],
@@ -340,13 +369,14 @@ def load_dem(path: str | FilePath, frame: LocalFrame, box: Sequence[float],
     c = dem.native_cell(frame) if cell is None else float(cell)
     if not (math.isfinite(c) and c > 0):
         raise GeoError(f"terrain.cell: must be a positive number of metres, got {cell}")
-    x, y, z = read_dem(dem, frame, box, c, nodata, nodata_value)
+    x, y, posts = read_posts(dem, frame, box, c, nodata, nodata_value)
     source = {"kind": "geotiff", "file": path, "sha256": digest, "band": int(band),
               "nodata": nodata, "cell": c, "origin": list(frame.origin),
               "bounds": [float(v) for v in box]}
     if nodata_value is not None:
         source["nodata_value"] = float(nodata_value)
-    return Heightmap(x, y, z, frame=frame, source=source)
+    ground = posts.ground(*np.meshgrid(x, y))
+    return Heightmap(x, y, ground, frame=frame, source=source, envelope=posts)
 
 
 def dem_from_dict(d: Mapping[str, Any]):
@@ -360,7 +390,7 @@ def dem_from_dict(d: Mapping[str, Any]):
         hm = Heightmap.from_geotiff(d["file"], int(d.get("band", 1)),
                                     str(d.get("nodata", "fill")),
                                     nodata_value=d.get("nodata_value"))
-        return Heightmap(hm.x, hm.y, hm.heights, source=dict(d))
+        return Heightmap(hm.x, hm.y, hm.heights, source=dict(d), envelope=hm.envelope)
     for k in ("file", "origin", "bounds"):
         if k not in d:
             raise GeoError(f"terrain.{k}: a geotiff reference needs it")

@@ -95,6 +95,9 @@ _ACCEPT = 0.25
 #: (:meth:`Refiner._polish`; the back-offs start at the safety).
 POLISH_BACKOFF = 2.0
 
+#: Lifts :meth:`Refiner._repair` tries on a solved path that misses by a little.
+REPAIR_ATTEMPTS = 4
+
 #: A round's path at least ``beat * (1 - _NOT_SHORTER)`` long cannot win (``solve``'s beat).
 _NOT_SHORTER = 1e-7
 
@@ -174,9 +177,10 @@ class Refiner:
         if int(max_rounds) < 1:
             raise ValueError(f"max_rounds: need at least 1, got {max_rounds!r}")
         scale = float(np.max(env.workspace.span)) / 100.0
-        # a heightmap resolves nothing finer than its cell: constraint samples at most two
-        # cells apart, verification at the dense check's quarter cell (docs/real-terrain.md)
-        cell = getattr(env.terrain, "cell", None)
+        # a heightmap's spline holds nothing finer than its knot cells (a grid cell, or a
+        # fraction of one on a DEM's upper spline): constraint samples at most two knot cells
+        # apart, verification at a quarter of one (docs/real-terrain.md)
+        cell = getattr(env.terrain, "knot_spacing", None)
         if cell is not None:
             if constraint_spacing is None:
                 constraint_spacing = min(0.75 * scale, 2.0 * float(cell))
@@ -285,6 +289,81 @@ class Refiner:
         worst = float(deficits.max())
         return _Verdict(bool(excess.max() <= 0.0), deficits, worst, True)
 
+    def _repair(self, seed: Path, points: Array, attempts: int = REPAIR_ATTEMPTS
+                ) -> tuple[Array, FeasibilityReport] | None:
+        """A solved path that misses the clearance by a little (between constraint samples,
+        or in the dense check), lifted until the dense check passes: the control points
+        that act where the path is short of ``need`` (the safety ramped like the margin,
+        doubled on every attempt; against :attr:`Environment.checked_terrain`, what the
+        verdict is about) are raised by the shortfall over the share of the interior
+        control points there, the most any short point asks of each; z only, so the
+        terrain and the margin under the path stay as they were and the slack grows by the
+        lift itself. Clipped to the workspace. Returns the points and their dense check, or
+        None when ``attempts`` lifts do not make it clear."""
+        env = self.env
+        m = self.n_points
+        bas = basis(m, "bspline")
+        a, b = points[0], points[-1]
+        r = env.ramp_length(a, b)
+        pts = np.array(points, float)
+        for k in range(int(attempts) + 1):
+            path = Path(seed.start, seed.end, pts[1:-1], "bspline")
+            rep = check(env, path)
+            if rep.feasible:
+                return pts, rep
+            if k == attempts:
+                break
+            t = path.dense_params(self.fine_spacing, 4 * m)
+            B = bas.at(t)
+            p = B @ pts
+            with np.errstate(invalid="ignore"):
+                slack = env.checked_slack(p, a, b)
+            d = env.margin_model.distance(p, a, b)
+            need = (2.0 ** k) * self.safety * np.minimum(1.0, d / r) if r > 0 else np.zeros(
+                len(p))
+            short = need - slack
+            if math.isfinite(rep.min_slack) and rep.min_slack < 0:  # the check's own worst
+                w = int(np.argmin(np.linalg.norm(p - np.asarray(rep.where), axis=1)))
+                short[w] = max(short[w], need[w] - rep.min_slack)
+            short[[0, -1]] = 0.0  # the endpoints are fixed
+            if not np.all(np.isfinite(short)):
+                return None
+            bad = short > 0
+            if not bad.any():
+                return None
+            inner = B[bad][:, 1:-1].sum(axis=1)
+            scaled = short[bad] / np.maximum(inner, 1e-3)
+            support = B[bad][:, 1:-1] > 1e-9
+            lift = np.max(np.where(support, scaled[:, None], 0.0), axis=0)
+            before = pts.copy()
+            pts[1:-1, 2] += lift
+            pts[1:-1] = np.clip(pts[1:-1], self._lo, self._hi)
+            if np.array_equal(pts, before):
+                return None
+        return None
+
+    def _back_off(self, disc: Discretisation, points: Array, beta: Array, hits: Array,
+                  deficits: Array) -> tuple[Array, Array]:
+        """The back-offs after a round whose path dips below the need between samples
+        (``deficits (K + 1,)`` per interval): a sample next to a deficit ``d`` backs off by
+        ``1.5 d`` (and a tenth of the safety) the first time; each further time, from where
+        the path is now (its slack there, when above the back-off: a constraint that is not
+        active does not lift the path until its back-off passes it) by ``1.5 * 2^(n - 1)``
+        times the deficit, ``n`` the sample's misses so far. So a miss that repeats is met by
+        a lift that grows until it is gone. Returns ``(beta, hits)``."""
+        dj = np.maximum(deficits[:-1], deficits[1:])
+        miss = dj > 0
+        hits = hits + miss
+        grow = 1.5 * np.exp2(np.maximum(hits - 1, 0))
+        base = beta
+        if (hits > 1).any():
+            p = disc.B @ points
+            with np.errstate(invalid="ignore"):
+                g = self.env.clearance_of(p, points[0], points[-1])
+            again = (hits > 1) & np.isfinite(g)
+            base = np.where(again, np.maximum(beta, g), beta)
+        return base + grow * dj + np.where(miss, 0.1 * self.safety, 0.0), hits
+
     def _polish(self, seed: Path, disc: Discretisation, points: Array, beta: Array,
                 last: RoundOutcome
                 ) -> tuple[int, list[float], tuple[Any, ...] | None] | None:
@@ -378,6 +457,7 @@ class Refiner:
             disc = discretisation(self.n_points, self._pick_samples(sized),
                                   self.objective_samples)
             beta = np.full(disc.n_samples, self.safety)
+            hits = np.zeros(disc.n_samples, int)
             w = self._branches(disc, points)
             previous: RoundOutcome | None = None
             for rounds in range(1, self.max_rounds + 1):  # noqa: B007 (used after the loop)
@@ -408,13 +488,13 @@ class Refiner:
                                           self.objective_samples)
                     beta = np.interp(disc.t, old.t, beta)
                     beta = self.safety + 0.25 * (beta - self.safety)
+                    hits = np.zeros(disc.n_samples, int)
                     w = self._branches(disc, points)
                     previous = self._resampled(last, old, disc)
                     log.debug("%s: deficit %.3g between samples; K %d -> %d", self.method,
                               verdict.worst, old.n_samples, disc.n_samples)
                 else:
-                    dj = np.maximum(verdict.deficits[:-1], verdict.deficits[1:])
-                    beta = beta + 1.5 * dj + np.where(dj > 0, 0.1 * self.safety, 0.0)
+                    beta, hits = self._back_off(disc, points, beta, hits, verdict.deficits)
                     log.debug("%s: back-off round, worst deficit %.3g", self.method,
                               verdict.worst)
         except _Abort as e:
@@ -423,9 +503,23 @@ class Refiner:
             log.warning("%s refinement failed: %s: %s", self.method, type(e).__name__, e)
             last = RoundOutcome(None, False, Status.SOLVER_ERROR, f"{type(e).__name__}: {e}",
                                 iterations, [])
+        cand_rep, repaired = None, False
+        if (not pruned and last is not None and last.ok and last.points is not None
+                and np.all(np.isfinite(last.points)) and verdict is not None and verdict.finite
+                and verdict.worst <= self.densify_above):
+            cand_rep = check(self.env, Path(seed.start, seed.end, last.points[1:-1], "bspline"))
+            if not (verdict.ok and cand_rep.feasible):
+                fixed = self._repair(seed, last.points)
+                if fixed is not None:
+                    last = replace(last, points=fixed[0])
+                    cand_rep, repaired = fixed[1], True
+                    verdict = replace(verdict, ok=True)
         res = self._conclude(seed, seed_report, seed_length, last, verdict, disc, beta,
-                             history, iterations, rounds, t0, pruned)
+                             history, iterations, rounds, t0, pruned, cand_rep)
+        if repaired and res.success and not res.kept_seed:
+            res = replace(res, message=res.message + "; lifted clear of a small miss")
         res.info["polished"] = False
+        res.info["repaired"] = repaired
         if (res.success and not res.kept_seed and verdict is not None and verdict.ok
                 and disc is not None and last is not None and last.points is not None):
             res = replace(res, _resume=(seed, seed_report, seed_length, last, verdict, disc,
@@ -475,8 +569,9 @@ class Refiner:
         self, seed: Path, seed_report: FeasibilityReport, seed_length: float,
         last: RoundOutcome | None, verdict: _Verdict | None, disc: Discretisation | None,
         beta: Array, history: list[float], iterations: int, rounds: int, t0: float,
-        pruned: bool = False,
+        pruned: bool = False, checked: FeasibilityReport | None = None,
     ) -> RefineResult:
+        """The result; ``checked``: the dense check of the candidate, when already made."""
         cand: Path | None = None
         cand_rep: FeasibilityReport | None = None
         solver_status = Status.of(last.status) if last is not None else Status.NOT_RUN
@@ -484,7 +579,7 @@ class Refiner:
         if last is not None and last.points is not None and np.all(np.isfinite(last.points)):
             cand = Path(seed.start, seed.end, last.points[1:-1], "bspline")
             if not pruned:
-                cand_rep = check(self.env, cand)
+                cand_rep = checked if checked is not None else check(self.env, cand)
         status, msg = solver_status, solver_msg
         ok = False
         if pruned:

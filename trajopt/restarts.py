@@ -37,8 +37,9 @@ The rules, written once:
    for rule 3 like a result. Measured on the paper mission: 0.76 s of CPU instead of 1.03
    s, the same lengths; on 119 random legs the same quality (below).
 6. ``fallback`` starts (the mission's lifted lines on a heightmap, where each costs a
-   full NLP on rough ground) are refined only when no start before them gave a clear
-   path, after the others and by the same rules;
+   full NLP on rough ground) are refined only when no start before them gave a verified
+   optimum (a refinement that succeeded and is clear: a clear seed kept because its
+   refinement failed is not one), after the others and by the same rules;
 7. the kept result is polished (:meth:`trajopt.refiner.Refiner.polish`: one more round at
    twice its samples with the back-offs cut to a quarter, warm-started, where its back-offs
    grew), the others are not: one polish per leg at most.
@@ -48,7 +49,6 @@ Deterministic: no random numbers are drawn; the same starts give the same result
 
 from __future__ import annotations
 
-import math
 import time
 from collections.abc import Iterable, Iterator, Sequence
 from dataclasses import dataclass, field, replace
@@ -152,7 +152,7 @@ def refine_starts(
     ``prune`` (rule 5): a start after the first stops as soon as a round shows it cannot
     beat the best clear length so far (:meth:`trajopt.refiner.Refiner.solve`'s ``beat``).
     ``fallback`` (rule 6): further labelled starts, refined after ``starts`` by the same
-    rules only when none of those gave a clear path (an iterable: it is not consumed
+    rules only when none of those gave a verified optimum (an iterable: it is not consumed
     otherwise, so the caller can pass a generator that builds them lazily).
     """
     t0 = time.perf_counter()
@@ -166,8 +166,8 @@ def refine_starts(
 
     def _then_fallback() -> Iterator[tuple[str, Path]]:
         yield from starts
-        if not math.isfinite(best_len):  # rule 6: nothing clear yet
-            yield from fallback
+        if not any(r.success and r.report.feasible for r in results):  # rule 6: no verified
+            yield from fallback                                           # optimum yet
 
     for i, (label, p) in enumerate(_then_fallback()):
         if distinct and i > 0:

@@ -10,9 +10,11 @@ handed out must itself keep the clearance margin, not only the dense path it cam
   a spacing that follows the terrain (:func:`segment_spacing`: a fraction of the narrowest
   relief feature, never a fixed number), each point judged against the leg's endpoint-ramped
   margin (:meth:`trajopt.environment.Environment.margin`) exactly as
-  :func:`trajopt.check_samples` judges a path; on Gaussian hills the gaps between check
-  points are closed by a Lipschitz bound of the slack (:func:`slope_bound`), bisecting where
-  the bound does not yet prove the margin, so the verdict holds between the points too.
+  :func:`trajopt.check_samples` judges a path, against the same ground (a DEM's posts,
+  :attr:`trajopt.Environment.checked_terrain`); the gaps between check points are closed by
+  a Lipschitz bound of the slack on Gaussian hills (:func:`slope_bound`) and by the posts
+  under each gap's box on a DEM, bisecting where the bound does not yet prove the margin, so
+  the verdict holds between the points too.
 * :func:`thin_with_repair` - RDP, then every segment whose straight line cuts the margin is
   split at the path sample nearest to its worst violation, until every segment is clear. If
   the polyline through the samples themselves is clear, this always ends clear (at worst it
@@ -77,23 +79,44 @@ def slope_bound(env: Environment) -> float | None:
 
 def _certify(env: Environment, q: Array, slack: Array, pair: NDArray[np.bool_], s0: Array,
              e0: Array, tol: float, rounds: int = 64) -> tuple[Array, bool]:
-    """Close the gaps between check points with the Lipschitz bound of :func:`slope_bound`.
+    """Close the gaps between check points: on Gaussian hills with the Lipschitz bound of
+    :func:`slope_bound`, on a DEM's posts with the posts under each gap.
 
     Between consecutive check points ``q[k], q[k + 1]`` (where ``pair[k]``: the same
-    segment) at distance ``h``, the slack is at least ``(s_k + s_k+1 - L h) / 2``. Intervals
-    where that bound is below ``-tol`` are bisected (vectorised, ``rounds`` times at most)
-    until each is certified or a point below the margin is found. Returns the points found
-    below the margin ``(V, 3)`` and whether every interval was settled."""
+    segment) at distance ``h``, the slack is at least ``(s_k + s_k+1 - L h) / 2`` (hills);
+    on a DEM (:attr:`Environment.checked_terrain` with ``box_max``) the straight gap lies in
+    the box of its ends, its z is at least the lower end's, its ground at most the highest
+    post of every cell that box can be over and its margin at most ``(m_k + m_k+1 + c h /
+    r) / 2``. Intervals where that bound is below ``-tol`` are bisected (vectorised,
+    ``rounds`` times at most) until each is certified or a point below the margin is found.
+    Returns the points found below the margin ``(V, 3)`` and whether every interval was
+    settled."""
     L = slope_bound(env)
-    if L is None or len(q) < 2:
+    box_max = getattr(env.checked_terrain, "box_max", None)
+    if (L is None and box_max is None) or len(q) < 2:
         return np.empty((0, 3)), True
+    mm = env.margin_model
+    r = env.ramp_length(s0, e0)
+    mslope = mm.lipschitz(r)
+
+    def lower(a: Array, b: Array, sa: Array, sb: Array) -> Array:
+        h = np.linalg.norm(b - a, axis=1)
+        if box_max is None:
+            return (sa + sb - L * h) / 2.0
+        lo, hi = np.minimum(a, b), np.maximum(a, b)
+        top = box_max(lo[:, 0], lo[:, 1], hi[:, 0], hi[:, 1])
+        ma = mm.of_distance(mm.distance(a, s0, e0), r)
+        mb = mm.of_distance(mm.distance(b, s0, e0), r)
+        return lo[:, 2] - top - np.minimum(0.5 * (ma + mb + mslope * h), env.clearance)
+
     a, b = q[:-1][pair], q[1:][pair]
     sa, sb = slack[:-1][pair], slack[1:][pair]
     found = []
     spent = 0
     for _ in range(rounds):
-        h = np.linalg.norm(b - a, axis=1)
-        open_ = (sa >= -tol) & (sb >= -tol) & ((sa + sb - L * h) / 2.0 < -tol)
+        open_ = (sa >= -tol) & (sb >= -tol)
+        if open_.any():
+            open_[open_] = lower(a[open_], b[open_], sa[open_], sb[open_]) < -tol
         if not open_.any():
             return (np.vstack(found) if found else np.empty((0, 3))), True
         spent += int(open_.sum())
@@ -101,7 +124,7 @@ def _certify(env: Environment, q: Array, slack: Array, pair: NDArray[np.bool_], 
             break
         a, b, sa, sb = a[open_], b[open_], sa[open_], sb[open_]
         m = 0.5 * (a + b)
-        sm = env.clearance_of(m, s0, e0)
+        sm = env.checked_slack(m, s0, e0)
         bad = ~(sm >= -tol)
         if bad.any():
             found.append(m[bad])
@@ -212,7 +235,7 @@ def _check_points(env: Environment, q: Array, s0: Array, e0: Array, tol: float,
     straight segment; default all) closed by the Lipschitz bound (:func:`_certify`)."""
     if pair is None:
         pair = np.ones(max(len(q) - 1, 0), bool)
-    slack = env.clearance_of(q, s0, e0)
+    slack = env.checked_slack(q, s0, e0)
     found, settled = _certify(env, q, slack, pair, s0, e0, tol)
     if len(found):
         q = np.vstack([q, found])
@@ -221,7 +244,7 @@ def _check_points(env: Environment, q: Array, s0: Array, e0: Array, tol: float,
         rep = replace(rep, feasible=False)
     d_end = np.minimum(np.linalg.norm(q - s0, axis=1), np.linalg.norm(q - e0, axis=1))
     full = d_end >= env.ramp
-    above = q[:, 2] - env.terrain.height(q[:, 0], q[:, 1])
+    above = q[:, 2] - env.checked_terrain.height(q[:, 0], q[:, 1])
     mc = float(above[full].min()) if full.any() else math.inf
     return replace(rep, min_clearance=mc)
 
@@ -326,7 +349,7 @@ def thin_with_repair(env: Environment, samples: ArrayLike, tolerance: float,
     e = p[-1] if end is None else np.asarray(end, float)
     h = segment_spacing(env) if spacing is None else float(spacing)
     idx = _merge_close(p, [int(i) for i in rdp(p, tolerance)], min_gap)
-    own = env.clearance_of(p, s, e) if keep > 0 else None
+    own = env.checked_slack(p, s, e) if keep > 0 else None
 
     def short(i: int, j: int, c: SegmentCheck) -> bool:
         """A clear segment that gives away more of the planned reserve than allowed."""

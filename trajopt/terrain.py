@@ -21,7 +21,7 @@ from numpy.typing import ArrayLike, NDArray
 from ._bicubic import HAVE_NUMBA, bicubic_eval
 from ._hills import hills_gradient, hills_height, hills_slope_near
 
-__all__ = ["Hill", "GaussianHills", "Heightmap", "Terrain", "terrain_from_dict"]
+__all__ = ["Hill", "GaussianHills", "Heightmap", "Terrain", "terrain_from_dict", "terrain_ground"]
 
 Array = NDArray[np.float64]
 
@@ -272,13 +272,24 @@ class _HillsEvaluator:
 
 @dataclass(frozen=True, eq=False)
 class Heightmap:
-    """Heights on a rectilinear grid, interpolated by a bicubic spline (scipy).
+    """Heights on a rectilinear grid and the bicubic spline every method plans on.
 
     ``heights[j, i]`` is the height at ``(x[i], y[j])`` (image/row-major layout, shape
     ``(len(y), len(x))``, as a DEM raster is read). Both axes must be strictly increasing
     with at least 4 points (cubic). Outside the grid the height of the nearest edge is used.
-    The same bicubic spline (scipy ``RectBivariateSpline``, kx = ky = 3, no smoothing) is
-    what CasADi sees (:meth:`casadi`), so every method sees one surface.
+    One bicubic spline is what :meth:`height`, :meth:`gradient` and CasADi
+    (:meth:`casadi`) see, so every method plans on one surface. Two kinds:
+
+    * a **DEM** (``envelope`` given: :meth:`of_posts`, :func:`trajopt.geo.load_dem`, every
+      scenario's ``heightmap`` and ``geotiff`` terrain): the ground is the DEM's posts and
+      a point is clear of it when it clears :attr:`envelope`, the highest of the 4 posts
+      around it (:mod:`trajopt.posts`); the spline is the upper surface
+      :func:`trajopt.posts.upper_spline` (at least that envelope everywhere, with
+      ``knots`` knot cells per grid cell), and ``heights`` is the ground read at the grid's
+      nodes (:meth:`ground`). The dense check proves against the envelope, never the spline;
+    * a **sampled field** (no ``envelope``, ``Heightmap(x, y, z)`` in code, e.g.
+      :meth:`from_function`): the interpolating spline of the nodes (scipy
+      ``RectBivariateSpline``, kx = ky = 3, s = 0) is the terrain itself.
     """
 
     x: Array
@@ -286,10 +297,10 @@ class Heightmap:
     heights: Array
     frame: Any = None  # trajopt.geo.LocalFrame of a georeferenced DEM
     source: Mapping[str, Any] | None = None  # the file reference to_dict writes instead
+    envelope: Any = None  # trajopt.posts.PostEnvelope: the DEM's posts
+    knots: int | None = None  # knot cells per grid cell of a DEM's upper spline
 
     def __post_init__(self) -> None:
-        from scipy.interpolate import RectBivariateSpline
-
         x = np.asarray(self.x, dtype=float).copy()
         y = np.asarray(self.y, dtype=float).copy()
         z = np.asarray(self.heights, dtype=float).copy()
@@ -309,11 +320,33 @@ class Heightmap:
         object.__setattr__(self, "x", x)
         object.__setattr__(self, "y", y)
         object.__setattr__(self, "heights", z)
-        spline = RectBivariateSpline(x, y, z.T, kx=3, ky=3, s=0)
-        object.__setattr__(self, "_spline", spline)
-        tx, ty, c = spline.tck
+        if self.envelope is not None:
+            from .posts import KNOTS_PER_CELL, upper_spline
+
+            k = KNOTS_PER_CELL if self.knots is None else int(self.knots)
+            if k < 1:
+                raise ValueError(f"knots: need at least 1 knot cell per grid cell, got {k}")
+            object.__setattr__(self, "knots", k)
+            tck = upper_spline(self.envelope, x, y, k)
+            if not np.all(np.isfinite(tck[2])):
+                raise ValueError("terrain: the DEM's posts do not cover the grid")
+        else:
+            from scipy.interpolate import RectBivariateSpline
+
+            tck = RectBivariateSpline(x, y, z.T, kx=3, ky=3, s=0).tck
         object.__setattr__(self, "_tck", tuple(np.ascontiguousarray(a, dtype=float)
-                                               for a in (tx, ty, c)))
+                                               for a in tck))
+
+    @property
+    def _spline(self) -> Any:
+        """The spline as a scipy object (FITPACK's evaluator; used without numba)."""
+        cached = self.__dict__.get("_fitpack")
+        if cached is None:
+            from scipy.interpolate import BivariateSpline
+
+            cached = BivariateSpline._from_tck((*self._tck, 3, 3))
+            object.__setattr__(self, "_fitpack", cached)
+        return cached
 
     def _clip(self, x: ArrayLike, y: ArrayLike) -> tuple[Array, Array]:
         x, y = np.broadcast_arrays(np.asarray(x, float), np.asarray(y, float))
@@ -345,6 +378,41 @@ class Heightmap:
         gy = np.where((y0 < self.y[0]) | (y0 > self.y[-1]), 0.0, gy)
         return gx, gy
 
+    @classmethod
+    def of_posts(cls, x: ArrayLike, y: ArrayLike, posts: ArrayLike, frame: Any = None,
+                 source: Mapping[str, Any] | None = None, knots: int | None = None
+                 ) -> Heightmap:
+        """A DEM whose posts are the grid's own nodes (``posts[j, i]`` at ``(x[i], y[j])``):
+        a scenario's ``heightmap`` terrain, a raster read as it is."""
+        from .posts import PostEnvelope
+
+        x, y, z = (np.asarray(a, float) for a in (x, y, posts))
+        if x.ndim == 1 and y.ndim == 1 and z.shape == (len(y), len(x)) and np.all(
+                np.isfinite(z)) and np.all(np.diff(x) > 0) and np.all(np.diff(y) > 0):
+            env = PostEnvelope.on_grid(x, y, z)
+        else:
+            env = None  # the constructor says what is wrong
+        return cls(x, y, z, frame=frame, source=source, envelope=env, knots=knots)
+
+    @property
+    def is_dem(self) -> bool:
+        """Whether the heights are a DEM's posts (module text of :class:`Heightmap`)."""
+        return self.envelope is not None
+
+    def ground(self, x: ArrayLike, y: ArrayLike) -> Array:
+        """The ground at points: on a DEM the bilinear reading between its posts (what a
+        ground station shows; at most the envelope, at most the planning spline); on a
+        sampled field the spline itself. Shape: broadcast of x and y."""
+        if self.envelope is None:
+            return self.height(x, y)
+        return self.envelope.ground(x, y)
+
+    @property
+    def knot_spacing(self) -> float:
+        """The finest knot cell of the spline (length units): a DEM's upper spline has
+        ``knots`` per grid cell; a sampled field's interpolant has its knots at the nodes."""
+        return self.cell / (self.knots or 1)
+
     @property
     def feature_size(self) -> float:
         """The smallest horizontal scale the grid resolves: twice its finest step."""
@@ -362,21 +430,25 @@ class Heightmap:
         return 0.25 * self.cell
 
     def decimated(self, k: int, envelope: bool = False) -> Heightmap:
-        """A coarser grid for planning (coarse-to-fine): every k-th node from the first, its
-        height as it is, or with ``envelope`` the highest height within k/2 nodes of it (a
-        block maximum: an upper envelope of the fine ground, up to the interpolant's
-        overshoot; it can lift the ground above an endpoint that sits on it). No file
-        reference: a working copy, never written."""
+        """A coarser grid for planning (coarse-to-fine): every k-th node from the first. On
+        a DEM the coarse grid keeps the posts, so its spline is again an upper surface of
+        their envelope (over the coarse cells: higher, never lower). On a sampled field
+        the node heights as they are, or with ``envelope`` the highest height within k/2
+        nodes of each (a block maximum: an upper envelope of the fine nodes, up to the
+        interpolant's overshoot). No file reference: a working copy, never written."""
         from scipy.ndimage import maximum_filter
 
         k = int(k)
         if k <= 1:
             return self
-        z = maximum_filter(self.heights, size=k + 1, mode="nearest") if envelope else (
-            self.heights)
         # a uniform coarse grid (it may end up to k - 1 nodes short of the fine grid's last
         # node: beyond it, heights are clamped as outside any grid)
         xi, yi = np.arange(0, len(self.x), k), np.arange(0, len(self.y), k)
+        if self.envelope is not None:
+            return Heightmap(self.x[xi], self.y[yi], self.heights[np.ix_(yi, xi)],
+                             frame=self.frame, envelope=self.envelope, knots=self.knots)
+        z = maximum_filter(self.heights, size=k + 1, mode="nearest") if envelope else (
+            self.heights)
         return Heightmap(self.x[xi], self.y[yi], z[np.ix_(yi, xi)], frame=self.frame)
 
     @property
@@ -403,8 +475,8 @@ class Heightmap:
         the gradient. Zero slope outside the grid (the edges are clamped)."""
         cached = self.__dict__.get("_slope_bound")
         if cached is None:
-            tx, ty, c = self._spline.tck
-            kx, ky = self._spline.degrees
+            tx, ty, c = self._tck
+            kx, ky = 3, 3
             c = np.asarray(c).reshape(len(tx) - kx - 1, len(ty) - ky - 1)
             dx = kx * np.diff(c, axis=0) / (tx[kx + 1:-1] - tx[1:-kx - 1])[:, None]
             dy = ky * np.diff(c, axis=1) / (ty[ky + 1:-1] - ty[1:-ky - 1])[None, :]
@@ -522,22 +594,26 @@ class Heightmap:
 
     @classmethod
     def from_dict(cls, d: Mapping[str, Any]) -> Heightmap:
-        return cls(x=np.asarray(d["x"]), y=np.asarray(d["y"]), heights=np.asarray(d["heights"]))
+        """A ``heightmap`` table: in a file, heights on a grid are always a DEM's posts."""
+        return cls.of_posts(np.asarray(d["x"]), np.asarray(d["y"]), np.asarray(d["heights"]))
 
     @classmethod
     def from_geotiff(cls, path: str, band: int = 1, nodata: str = "fill",
-                     local: bool = True, nodata_value: float | None = None) -> Heightmap:
-        """A heightmap from a GeoTIFF DEM (needs the ``geo`` extra: rasterio).
+                     local: bool = True, nodata_value: float | None = None,
+                     void_margin: float | None = None) -> Heightmap:
+        """A DEM heightmap of a GeoTIFF's own pixel grid (needs rasterio).
 
-        Cell centres become the grid; rows are flipped so that y increases (rasters store
-        north first). ``local=True`` shifts the axes so that the south-west cell centre is
-        (0, 0) (x east, y north, in the raster's CRS units, usually metres); ``False`` keeps
-        the CRS coordinates. Only axis-aligned rasters (no rotation terms) are accepted.
+        Cell centres become the grid's nodes, and the posts (:meth:`of_posts`); rows are
+        flipped so that y increases (rasters store north first). ``local=True`` shifts the
+        axes so that the south-west cell centre is (0, 0) (x east, y north, in the raster's
+        CRS units, usually metres); ``False`` keeps the CRS coordinates. Only axis-aligned
+        rasters (no rotation terms) are accepted.
 
-        ``nodata``: cells equal to the raster's nodata value or NaN are ``"fill"``-ed with
-        the value of the nearest valid cell (scipy's Euclidean distance transform), or
-        refused with ``"error"``; a raster with no valid cell is always refused.
-        ``nodata_value`` marks cells of that value as nodata too.
+        ``nodata``: cells equal to the raster's nodata value or NaN are unknown ground:
+        ``"fill"`` gives each void the highest valid post around it plus ``void_margin``
+        (default :data:`trajopt.posts.VOID_MARGIN`, in the raster's height units;
+        :func:`trajopt.posts.fill_voids`), ``"error"`` refuses them; a raster with no valid
+        cell is always refused. ``nodata_value`` marks cells of that value as nodata too.
 
         This reads the raster's own grid and CRS units as they are (no georeference); a DEM
         with a CRS is better read by :func:`trajopt.geo.load_dem`, which warps it into a
@@ -564,10 +640,9 @@ class Heightmap:
         if bad.any():
             if nodata == "error":
                 raise ValueError(f"{path}: {int(bad.sum())} nodata cells (use nodata='fill')")
-            from scipy.ndimage import distance_transform_edt
+            from .posts import VOID_MARGIN, fill_voids
 
-            idx = distance_transform_edt(bad, return_distances=False, return_indices=True)
-            z = z[tuple(idx)]
+            z = fill_voids(z, bad, VOID_MARGIN if void_margin is None else void_margin)
         ny, nx = z.shape
         x = tr.c + tr.a * (np.arange(nx) + 0.5)
         y = tr.f + tr.e * (np.arange(ny) + 0.5)
@@ -577,7 +652,7 @@ class Heightmap:
             y, z = y[::-1], z[::-1, :]
         if local:
             x, y = x - x[0], y - y[0]
-        return cls(x=x, y=y, heights=z)
+        return cls.of_posts(x, y, z)
 
     @classmethod
     def from_function(
@@ -662,6 +737,13 @@ def _spline_callback() -> Any:
 
     _CALLBACK = SplineCallback
     return _CALLBACK
+
+
+def terrain_ground(terrain: Any, x: ArrayLike, y: ArrayLike) -> Array:
+    """The ground under points: a DEM's bilinear reading between its posts
+    (:meth:`Heightmap.ground`), else the terrain's height."""
+    g = getattr(terrain, "ground", None)
+    return terrain.height(x, y) if g is None else g(x, y)
 
 
 def terrain_from_dict(d: Mapping[str, Any]) -> GaussianHills | Heightmap:
