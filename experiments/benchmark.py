@@ -212,7 +212,8 @@ def bench_mission(repeats: int, report=print) -> dict:
 
 def ompl_setup(env, a, b, planner: str, spacing: float | None = None):
     """An OMPL ``SimpleSetup`` for leg a -> b on the same validity rule as ours (a state is
-    valid when it clears the ramped margin), path-length objective, ``planner`` (``BITstar``,
+    valid when it clears the ramped margin above what our check proves against: the terrain,
+    or a DEM's posts), path-length objective, ``planner`` (``BITstar``,
     ``RRTstar``, ...). Motions are checked every ``spacing`` units (default: 0.002 of the
     space's extent, 0.35 units on the paper's box). Also used by experiments/bench_dem.py."""
     from ompl import base as ob
@@ -229,7 +230,7 @@ def ompl_setup(env, a, b, planner: str, spacing: float | None = None):
     sp.setBounds(bounds)
     ss = og.SimpleSetup(sp)
     ss.setStateValidityChecker(
-        lambda st: bool(env.clearance_of(np.array([st[0], st[1], st[2]]), a, b) >= -1e-6))
+        lambda st: bool(env.checked_slack(np.array([st[0], st[1], st[2]]), a, b) >= -1e-6))
     si = ss.getSpaceInformation()
     si.setStateValidityCheckingResolution(
         0.002 if spacing is None else spacing / sp.getMaximumExtent())

@@ -30,7 +30,7 @@ from typing import Any
 import numpy as np
 
 from trajopt.geo import DemFile, GeoError, LocalFrame, load_dem, lon_centre
-from trajopt.terrain import terrain_ground
+from trajopt.environment import checked_terrain
 
 __all__ = ["CEILING", "MIN_MARGIN", "DEM_KEYS", "load_dem_scenario", "resolve_latlon",
            "scenario_frame"]
@@ -119,9 +119,11 @@ def resolve_latlon(v: Any, d: Mapping[str, Any], terrain: Any, frame: LocalFrame
         xs, ys = getattr(terrain, "x", None), getattr(terrain, "y", None)
         if xs is not None and not (xs[0] <= x <= xs[-1] and ys[0] <= y <= ys[-1]):
             raise v.fail(f"{key}.latlon", "lies off the DEM", list(ll))
-        # above the ground (on a DEM: the bilinear reading of its posts), and never under
-        # the surface the legs are planned on (a DEM's upper spline: lifted onto it)
-        z = max(float(terrain_ground(terrain, x, y)) + agl / scale, float(terrain.height(x, y)))
+        # above the ground (on a DEM: above its posts, the highest of the 4 around the
+        # point, what "clear" is measured from), and never under the surface the legs are
+        # planned on (a DEM's upper spline: lifted onto it)
+        z = max(float(checked_terrain(terrain).height(x, y)) + agl / scale,
+                float(terrain.height(x, y)))
         target = out["start"] if key == "start" else out["fires"][int(key[6:-1])]
         target.pop("latlon")
         target.pop("agl", None)

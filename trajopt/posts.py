@@ -46,8 +46,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-__all__ = ["PostEnvelope", "upper_spline", "fill_voids", "transform_grid", "VOID_MARGIN",
-           "TRANSFORM_STEP", "KNOTS_PER_CELL"]
+__all__ = ["PostEnvelope", "upper_spline", "knots_per_cell", "fill_voids", "transform_grid",
+           "VOID_MARGIN", "TRANSFORM_STEP", "KNOT_SPACING"]
 
 Array = NDArray[np.float64]
 
@@ -55,9 +55,13 @@ Array = NDArray[np.float64]
 VOID_MARGIN = 100.0
 #: Transform-grid spacing, in planning cells (the pyproj transform is evaluated at its nodes).
 TRANSFORM_STEP = 8
-#: Knot cells of the planning surface per planning cell (per axis): the surface rises above
-#: a high cell within 4 knot cells of it (the support of a cubic B-spline).
-KNOTS_PER_CELL = 2
+#: The planning surface's knot cells are at most this long (metres; fewer knots on a grid
+#: already that fine): it rises above a high cell within 3 knot cells of it (a cubic
+#: B-spline's coefficient acts over 4), so this is how far it spills beyond the posts.
+KNOT_SPACING = 30.0
+#: At most this many knot cells per grid cell (per axis), and this many coefficients.
+MAX_KNOTS_PER_CELL = 8
+MAX_COEFFICIENTS = 8_000_000
 #: The measured curvature of the transform is doubled to bound it (see the module text).
 CURVATURE_SAFETY = 2.0
 #: Round-off allowance in index units added to every footprint.
@@ -378,16 +382,82 @@ def _window4(a: Array, axis: int) -> Array:
     return np.maximum(np.maximum(p[sl(0)], p[sl(1)]), np.maximum(p[sl(2)], p[sl(3)]))
 
 
-def upper_spline(env: PostEnvelope, x: ArrayLike, y: ArrayLike, k: int = KNOTS_PER_CELL
+def knots_per_cell(cell: float, n_cells: int, unit: float = 1.0) -> int:
+    """Knot cells per grid cell (per axis) for a grid of ``n_cells`` cells ``cell`` long
+    (``unit`` metres per length unit): knot cells of at most :data:`KNOT_SPACING` metres,
+    within :data:`MAX_KNOTS_PER_CELL` and :data:`MAX_COEFFICIENTS`."""
+    k = max(1, int(math.ceil(float(cell) * float(unit) / KNOT_SPACING - 1e-9)))
+    cap = max(1, int(math.sqrt(MAX_COEFFICIENTS / max(int(n_cells), 1))))
+    return int(min(k, MAX_KNOTS_PER_CELL, cap))
+
+
+#: Uniform cubic B-spline -> Bezier on one knot cell: the four Bezier ordinates of the piece
+#: from the four coefficients acting on it (rows: ordinates, columns: coefficients).
+_BEZIER = np.array([[1.0, 4.0, 1.0, 0.0], [0.0, 4.0, 2.0, 0.0], [0.0, 2.0, 4.0, 0.0],
+                    [0.0, 1.0, 4.0, 1.0]]) / 6.0
+
+
+def _window2(a: Array, axis: int) -> Array:
+    """Along ``axis``: out[i] = max(a[i - 2], a[i - 1]) over the valid indices (the two
+    knot cells in the middle of the support of coefficient i), i = 0 .. n + 2."""
+    n = a.shape[axis]
+    pad = [(0, 0)] * a.ndim
+    pad[axis] = (3, 3)
+    p = np.pad(a, pad, constant_values=-np.inf)
+    sl = lambda s: tuple(slice(s, s + n + 3) if d == axis else slice(None)  # noqa: E731
+                         for d in range(a.ndim))
+    out = np.maximum(p[sl(1)], p[sl(2)])
+    # the first and last coefficients act on one cell only: their support's middle is empty
+    return np.where(np.isfinite(out), out, np.maximum(np.maximum(p[sl(0)], p[sl(3)]), out))
+
+
+def bezier_floor(C: Array, rows: int = 256) -> Array:
+    """The least Bezier ordinate of each knot cell's piece of a uniform bicubic B-spline with
+    coefficients ``C (ny + 3, nx + 3)`` (rows y): ``(ny, nx)``, a lower bound of the
+    spline over the cell (Bernstein's convex hull; Piegl & Tiller, section 5.6)."""
+    from numpy.lib.stride_tricks import sliding_window_view
+
+    ny, nx = C.shape[0] - 3, C.shape[1] - 3
+    out = np.empty((ny, nx))
+    for j0 in range(0, ny, rows):
+        W = sliding_window_view(C[j0:j0 + rows + 3], (4, 4))  # (r, nx, 4, 4)
+        B = np.einsum("ab,jibc,dc->jiad", _BEZIER, W, _BEZIER, optimize=True)
+        out[j0:j0 + rows] = B.min(axis=(2, 3))
+    return out
+
+
+def _uniform(a: Array) -> bool:
+    d = np.diff(a)
+    return bool(np.allclose(d, d[0], rtol=1e-9, atol=0.0))
+
+
+def upper_spline(env: PostEnvelope, x: ArrayLike, y: ArrayLike, k: int
                  ) -> tuple[Array, Array, Array]:
     """The planning surface over the grid ``x (nx,) by y (ny,)``: the ``tck = (tx, ty, c)``
     of a bicubic B-spline (FITPACK's layout, ``c[a * n_y + b]``) with ``k`` knot cells per
-    grid cell and each axis, whose coefficient ``c[a, b]`` is the largest :meth:`box_max`
-    of the 4 x 4 knot cells it supports, so that the surface is at least E everywhere on the
-    grid (the convex-hull property, module text)."""
+    grid cell and each axis, at least E everywhere on the grid.
+
+    Each coefficient starts as the largest :meth:`PostEnvelope.box_max` of the 2 x 2 knot
+    cells in the middle of its support (a linear slope of E is then met one cell above it,
+    B-splines reproducing linear functions); on uniform knots every knot cell's piece is
+    then certified by its 16 Bezier ordinates, each at least the cell's bound of E, and where
+    one falls short by ``d`` the 16 coefficients acting there are raised by ``d`` (raising a
+    coefficient raises every ordinate, so one pass fixes every cell; checked again). On
+    knots that are not uniform, each coefficient is the largest bound of the 4 x 4 knot
+    cells it acts on, which the convex-hull property certifies alone (module text)."""
     kx, ky = _refined(np.asarray(x, float), int(k)), _refined(np.asarray(y, float), int(k))
     U = env.cell_max(kx, ky)  # (ny cells, nx cells)
-    C = _window4(_window4(U, 1), 0)  # (ny cells + 3, nx cells + 3): rows y
     tx, ty = _knots(kx), _knots(ky)
+    if _uniform(kx) and _uniform(ky):
+        C = _window2(_window2(U, 1), 0)
+        for _ in range(3):
+            short = U - bezier_floor(C) + 1e-9 * (1.0 + np.abs(U))
+            if not (short > 0).any():
+                break
+            C = C + _window4(_window4(np.maximum(short, 0.0), 1), 0)
+        else:
+            C = _window4(_window4(U, 1), 0)
+    else:
+        C = _window4(_window4(U, 1), 0)  # (ny cells + 3, nx cells + 3): rows y
     c = np.ascontiguousarray(C.T).ravel()
     return (np.ascontiguousarray(tx), np.ascontiguousarray(ty), c)

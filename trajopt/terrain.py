@@ -285,7 +285,8 @@ class Heightmap:
       a point is clear of it when it clears :attr:`envelope`, the highest of the 4 posts
       around it (:mod:`trajopt.posts`); the spline is the upper surface
       :func:`trajopt.posts.upper_spline` (at least that envelope everywhere, with
-      ``knots`` knot cells per grid cell), and ``heights`` is the ground read at the grid's
+      ``knots`` knot cells per grid cell, by default knot cells of at most 30 length units,
+      :func:`trajopt.posts.knots_per_cell`), and ``heights`` is the ground read at the grid's
       nodes (:meth:`ground`). The dense check proves against the envelope, never the spline;
     * a **sampled field** (no ``envelope``, ``Heightmap(x, y, z)`` in code, e.g.
       :meth:`from_function`): the interpolating spline of the nodes (scipy
@@ -321,9 +322,11 @@ class Heightmap:
         object.__setattr__(self, "y", y)
         object.__setattr__(self, "heights", z)
         if self.envelope is not None:
-            from .posts import KNOTS_PER_CELL, upper_spline
+            from .posts import knots_per_cell, upper_spline
 
-            k = KNOTS_PER_CELL if self.knots is None else int(self.knots)
+            cell = float(min(np.diff(x).min(), np.diff(y).min()))
+            k = (knots_per_cell(cell, (len(x) - 1) * (len(y) - 1)) if self.knots is None
+                 else int(self.knots))
             if k < 1:
                 raise ValueError(f"knots: need at least 1 knot cell per grid cell, got {k}")
             object.__setattr__(self, "knots", k)
