@@ -50,7 +50,7 @@ from pathlib import Path
 import numpy as np
 
 import swarm
-from trajopt import check_samples
+from trajopt.route import check_polyline
 
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent
@@ -66,7 +66,8 @@ def bitstar(env, a, b, budget: float = 1.0, spacing: float | None = None, seed: 
     check proves against).
 
     Returns ``(raw_length, simplified_length, time_s)``; lengths are NaN when BIT* found no
-    exact solution or its polyline fails our check."""
+    exact solution or its polyline fails our check (:func:`trajopt.route.check_polyline`,
+    the export's: proven between its check points, on a DEM against the posts)."""
     import importlib.util
 
     from ompl import util as ou
@@ -78,7 +79,7 @@ def bitstar(env, a, b, budget: float = 1.0, spacing: float | None = None, seed: 
         "benchmark", Path(__file__).with_name("benchmark.py"))
     bench = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(bench)  # its OMPL setup: one validity rule for both benchmarks
-    ss = bench.ompl_setup(env, a, b, "BITstar", spacing)
+    ss = bench.ompl_setup(env, a, b, "BITstar", spacing, proven=True)
     t0 = time.perf_counter()
     ss.solve(budget)
     t = time.perf_counter() - t0
@@ -87,10 +88,9 @@ def bitstar(env, a, b, budget: float = 1.0, spacing: float | None = None, seed: 
 
     def length() -> float:
         pts = np.array([[s[k] for k in range(3)] for s in ss.getSolutionPath().getStates()])
-        dense = np.vstack([np.linspace(p, q, max(2, int(np.ceil(np.linalg.norm(q - p)
-                                                                 / spacing)) + 1))
-                           for p, q in zip(pts[:-1], pts[1:])])
-        if not check_samples(env, dense, a, b).feasible:
+        # our check of its straight segments, proven between the check points (on a DEM
+        # against the posts under every gap): BIT* checks its motions at `spacing` only
+        if not check_polyline(env, pts, a, b)[0].feasible:
             return float("nan")
         return float(np.linalg.norm(np.diff(pts, axis=0), axis=1).sum())
 
@@ -168,7 +168,7 @@ def below_posts(sc_posts, leg) -> float:
 
 
 def _toml(path: Path):
-    import tomllib
+    from swarm.scenario import tomllib  # the standard library's, or tomli before 3.11
 
     return tomllib.loads(Path(path).read_text())
 

@@ -210,12 +210,15 @@ def bench_mission(repeats: int, report=print) -> dict:
     return out
 
 
-def ompl_setup(env, a, b, planner: str, spacing: float | None = None):
+def ompl_setup(env, a, b, planner: str, spacing: float | None = None, proven: bool = False):
     """An OMPL ``SimpleSetup`` for leg a -> b on the same validity rule as ours (a state is
     valid when it clears the ramped margin above what our check proves against: the terrain,
     or a DEM's posts), path-length objective, ``planner`` (``BITstar``,
     ``RRTstar``, ...). Motions are checked every ``spacing`` units (default: 0.002 of the
-    space's extent, 0.35 units on the paper's box). Also used by experiments/bench_dem.py."""
+    space's extent, 0.35 units on the paper's box); with ``proven`` by our own segment
+    check instead (:func:`trajopt.route.segment_clear`: check points every ``spacing``, the
+    gaps between them proven, as the export's route check), so that no motion it accepts
+    cuts the envelope between its checks. Also used by experiments/bench_dem.py."""
     from ompl import base as ob
     from ompl import geometric as og
     from ompl import util as ou
@@ -234,6 +237,16 @@ def ompl_setup(env, a, b, planner: str, spacing: float | None = None):
     si = ss.getSpaceInformation()
     si.setStateValidityCheckingResolution(
         0.002 if spacing is None else spacing / sp.getMaximumExtent())
+    if proven:
+        from trajopt.route import segment_clear
+
+        class Proven(ob.MotionValidator):
+            def checkMotion(self, s1, s2, *last):
+                return segment_clear(env, [s1[0], s1[1], s1[2]], [s2[0], s2[1], s2[2]], a, b,
+                                     spacing)
+
+        ss._motion = Proven(si)  # kept alive as long as the setup
+        si.setMotionValidator(ss._motion)
     st, gl = si.allocState(), si.allocState()
     for i in range(3):
         st[i], gl[i] = float(a[i]), float(b[i])

@@ -29,8 +29,8 @@ from typing import Any
 
 import numpy as np
 
-from trajopt.geo import DemFile, GeoError, LocalFrame, load_dem, lon_centre
 from trajopt.environment import checked_terrain
+from trajopt.geo import DemFile, GeoError, LocalFrame, load_dem, lon_centre
 
 __all__ = ["CEILING", "MIN_MARGIN", "DEM_KEYS", "load_dem_scenario", "resolve_latlon",
            "scenario_frame"]

@@ -395,6 +395,13 @@ def _refine(leg: Leg, refiner: Any, env: Any, a: np.ndarray, b: np.ndarray,
     ms = refine_starts(refiner, seeds + line_starts(env, a, b, refiner.n_points, near),
                        distinct=True, fallback=fallback())
     best, label, attempts = ms.best, ms.best_label, tuple(ms.attempts)
+    if best is not None and _dem(env):
+        # the kept path once more on a finer upper surface along the leg
+        # (trajopt.alongtrack; kept when proven clear here and shorter)
+        from trajopt.alongtrack import refine_along
+
+        best = refine_along(env, best, refiner.method, n_points=refiner.n_points)
+        attempts = tuple((lab, best if r is ms.best else r) for lab, r in attempts)
     if getattr(env, "envelope", None) is not None:
         # a fixed wing: the straight chord keeps any turn and climb limit, so the NLP starts
         # inside the envelope and only has to lift the path clear (measured: from the

@@ -59,6 +59,9 @@ TRANSFORM_STEP = 8
 #: already that fine): it rises above a high cell within 3 knot cells of it (a cubic
 #: B-spline's coefficient acts over 4), so this is how far it spills beyond the posts.
 KNOT_SPACING = 30.0
+#: Passes of :func:`upper_spline` that raise the middle coefficients of the knot cells its
+#: certificate finds short (then one that raises all of theirs).
+TIGHTEN_PASSES = 4
 #: At most this many knot cells per grid cell (per axis), and this many coefficients.
 MAX_KNOTS_PER_CELL = 8
 MAX_COEFFICIENTS = 8_000_000
@@ -168,17 +171,64 @@ def _readings(gx, gy, tu, tv, posts, x, y, bil, near):  # pragma: no cover - com
                                                                    nc - 1)]
 
 
+def _slide(a, first, last, out):  # pragma: no cover - compiled
+    # along the last axis: out[j, i] = max(a[j, q]) over q in [i - 3 + first, i - 3 + last]
+    # within 0 .. n - 1 (coefficient i of a cubic B-spline acts on knot cells i - 3 .. i);
+    # when that range holds no cell, over i - 3 .. i
+    n = a.shape[1]
+    for j in range(a.shape[0]):
+        for i in range(n + 3):
+            lo = max(i - 3 + first, 0)
+            hi = min(i - 3 + last, n - 1)
+            if lo > hi:
+                lo = max(i - 3, 0)
+                hi = min(i, n - 1)
+            m = -np.inf
+            for q in range(lo, hi + 1):
+                if a[j, q] > m:
+                    m = a[j, q]
+            out[j, i] = m
+
+
+def _bezier_short(C, U, out):  # pragma: no cover - compiled
+    # out[j, i] = U[j, i] - the least Bezier ordinate of knot cell (j, i)'s piece of the
+    # uniform bicubic B-spline with coefficients C (rows y), i.e. how far it falls short
+    t = np.empty((4, 4))
+    for j in range(U.shape[0]):
+        for i in range(U.shape[1]):
+            for r in range(4):
+                c0 = C[j + r, i]
+                c1 = C[j + r, i + 1]
+                c2 = C[j + r, i + 2]
+                c3 = C[j + r, i + 3]
+                t[r, 0] = (c0 + 4.0 * c1 + c2) / 6.0
+                t[r, 1] = (2.0 * c1 + c2) / 3.0
+                t[r, 2] = (c1 + 2.0 * c2) / 3.0
+                t[r, 3] = (c1 + 4.0 * c2 + c3) / 6.0
+            m = np.inf
+            for q in range(4):
+                d0 = t[0, q]
+                d1 = t[1, q]
+                d2 = t[2, q]
+                d3 = t[3, q]
+                m = min(m, (d0 + 4.0 * d1 + d2) / 6.0, (2.0 * d1 + d2) / 3.0,
+                        (d1 + 2.0 * d2) / 3.0, (d1 + 4.0 * d2 + d3) / 6.0)
+            out[j, i] = U[j, i] - m
+
+
 _COMPILED = False
 
 
 def _compile() -> None:
-    global _bisect_cell, _bilin, _box_reduce, _readings, _COMPILED
+    global _bisect_cell, _bilin, _box_reduce, _readings, _slide, _bezier_short, _COMPILED
     import numba
 
     _bisect_cell = numba.njit(cache=True, inline="always")(_bisect_cell)
     _bilin = numba.njit(cache=True, inline="always")(_bilin)
     _box_reduce = numba.njit(cache=True)(_box_reduce)
     _readings = numba.njit(cache=True)(_readings)
+    _slide = numba.njit(cache=True)(_slide)
+    _bezier_short = numba.njit(cache=True)(_bezier_short)
     _COMPILED = True
 
 
@@ -371,15 +421,30 @@ def _knots(kappa: Array) -> Array:
                            kappa[-1] + d1 * np.arange(1, 4)])
 
 
-def _window4(a: Array, axis: int) -> Array:
-    """Along ``axis``: out[i] = max(a[i - 3 .. i]) over the valid indices, i = 0 .. n + 2."""
-    n = a.shape[axis]
-    pad = [(0, 0)] * a.ndim
-    pad[axis] = (3, 3)
-    p = np.pad(a, pad, constant_values=-np.inf)
-    sl = lambda s: tuple(slice(s, s + n + 3) if d == axis else slice(None)  # noqa: E731
-                         for d in range(a.ndim))
-    return np.maximum(np.maximum(p[sl(0)], p[sl(1)]), np.maximum(p[sl(2)], p[sl(3)]))
+def _window(a: Array, first: int, last: int) -> Array:
+    """Coefficients from knot-cell values ``a (ny, nx)``: ``(ny + 3, nx + 3)``, each the
+    largest ``a`` over the knot cells ``first .. last`` (of 0 .. 3) of its support along
+    each axis (:func:`_slide`, compiled)."""
+    if not _COMPILED:
+        _compile()
+    a = np.ascontiguousarray(a, float)
+    rows = np.empty((a.shape[0], a.shape[1] + 3))
+    _slide(a, first, last, rows)
+    out = np.empty((a.shape[1] + 3, a.shape[0] + 3))
+    _slide(np.ascontiguousarray(rows.T), first, last, out)
+    return np.ascontiguousarray(out.T)
+
+
+def bezier_short(C: Array, U: Array) -> Array:
+    """How far each knot cell's piece of the uniform bicubic B-spline with coefficients
+    ``C (ny + 3, nx + 3)`` (rows y) falls short of ``U (ny, nx)`` at its least Bezier
+    ordinate, a lower bound of the piece (Bernstein's convex hull; Piegl & Tiller, The NURBS
+    Book, sections 5.6 and 6.1): ``(ny, nx)``, <= 0 where the piece is at least ``U``."""
+    if not _COMPILED:
+        _compile()
+    out = np.empty(U.shape)
+    _bezier_short(np.ascontiguousarray(C, float), np.ascontiguousarray(U, float), out)
+    return out
 
 
 def knots_per_cell(cell: float, n_cells: int, unit: float = 1.0) -> int:
@@ -389,41 +454,6 @@ def knots_per_cell(cell: float, n_cells: int, unit: float = 1.0) -> int:
     k = max(1, int(math.ceil(float(cell) * float(unit) / KNOT_SPACING - 1e-9)))
     cap = max(1, int(math.sqrt(MAX_COEFFICIENTS / max(int(n_cells), 1))))
     return int(min(k, MAX_KNOTS_PER_CELL, cap))
-
-
-#: Uniform cubic B-spline -> Bezier on one knot cell: the four Bezier ordinates of the piece
-#: from the four coefficients acting on it (rows: ordinates, columns: coefficients).
-_BEZIER = np.array([[1.0, 4.0, 1.0, 0.0], [0.0, 4.0, 2.0, 0.0], [0.0, 2.0, 4.0, 0.0],
-                    [0.0, 1.0, 4.0, 1.0]]) / 6.0
-
-
-def _window2(a: Array, axis: int) -> Array:
-    """Along ``axis``: out[i] = max(a[i - 2], a[i - 1]) over the valid indices (the two
-    knot cells in the middle of the support of coefficient i), i = 0 .. n + 2."""
-    n = a.shape[axis]
-    pad = [(0, 0)] * a.ndim
-    pad[axis] = (3, 3)
-    p = np.pad(a, pad, constant_values=-np.inf)
-    sl = lambda s: tuple(slice(s, s + n + 3) if d == axis else slice(None)  # noqa: E731
-                         for d in range(a.ndim))
-    out = np.maximum(p[sl(1)], p[sl(2)])
-    # the first and last coefficients act on one cell only: their support's middle is empty
-    return np.where(np.isfinite(out), out, np.maximum(np.maximum(p[sl(0)], p[sl(3)]), out))
-
-
-def bezier_floor(C: Array, rows: int = 256) -> Array:
-    """The least Bezier ordinate of each knot cell's piece of a uniform bicubic B-spline with
-    coefficients ``C (ny + 3, nx + 3)`` (rows y): ``(ny, nx)``, a lower bound of the
-    spline over the cell (Bernstein's convex hull; Piegl & Tiller, section 5.6)."""
-    from numpy.lib.stride_tricks import sliding_window_view
-
-    ny, nx = C.shape[0] - 3, C.shape[1] - 3
-    out = np.empty((ny, nx))
-    for j0 in range(0, ny, rows):
-        W = sliding_window_view(C[j0:j0 + rows + 3], (4, 4))  # (r, nx, 4, 4)
-        B = np.einsum("ab,jibc,dc->jiad", _BEZIER, W, _BEZIER, optimize=True)
-        out[j0:j0 + rows] = B.min(axis=(2, 3))
-    return out
 
 
 def _uniform(a: Array) -> bool:
@@ -437,27 +467,41 @@ def upper_spline(env: PostEnvelope, x: ArrayLike, y: ArrayLike, k: int
     of a bicubic B-spline (FITPACK's layout, ``c[a * n_y + b]``) with ``k`` knot cells per
     grid cell and each axis, at least E everywhere on the grid.
 
-    Each coefficient starts as the largest :meth:`PostEnvelope.box_max` of the 2 x 2 knot
-    cells in the middle of its support (a linear slope of E is then met one cell above it,
-    B-splines reproducing linear functions); on uniform knots every knot cell's piece is
-    then certified by its 16 Bezier ordinates, each at least the cell's bound of E, and where
-    one falls short by ``d`` the 16 coefficients acting there are raised by ``d`` (raising a
-    coefficient raises every ordinate, so one pass fixes every cell; checked again). On
-    knots that are not uniform, each coefficient is the largest bound of the 4 x 4 knot
-    cells it acts on, which the convex-hull property certifies alone (module text)."""
+    The safe rule: each coefficient is the largest :meth:`PostEnvelope.box_max` of the 4 x 4
+    knot cells it acts on, which the convex-hull property certifies alone (module text). On
+    uniform knots a tighter surface is tried: each coefficient starts as the largest bound
+    of the 2 x 2 knot cells in the middle of its support (a linear slope of E is then met one
+    cell above it: B-splines reproduce linear functions), every knot cell's piece is
+    certified by its 16 Bezier ordinates (:func:`bezier_short`: each at least the cell's
+    bound of E), and where one falls short by ``d`` the coefficients in the middle of that
+    cell's support are raised by ``36 d / 25``, never above the safe rule's value
+    (:data:`TIGHTEN_PASSES` times), then the 16 coefficients of each cell still short take
+    the safe rule's values (raising a coefficient raises every ordinate it enters: that pass
+    certifies every cell); the result is kept only when certified."""
     kx, ky = _refined(np.asarray(x, float), int(k)), _refined(np.asarray(y, float), int(k))
     U = env.cell_max(kx, ky)  # (ny cells, nx cells)
     tx, ty = _knots(kx), _knots(ky)
+    C = _window(U, 0, 3)  # (ny cells + 3, nx cells + 3), rows y: certified alone
     if _uniform(kx) and _uniform(ky):
-        C = _window2(_window2(U, 1), 0)
-        for _ in range(3):
-            short = U - bezier_floor(C) + 1e-9 * (1.0 + np.abs(U))
+        tol = 1e-9 * (1.0 + np.abs(U))  # round-off of the ordinates' arithmetic
+        T = _window(U, 1, 2)  # never above C
+        for p in range(TIGHTEN_PASSES + 1):
+            short = bezier_short(T, U) - tol
             if not (short > 0).any():
+                C = T
                 break
-            C = C + _window4(_window4(np.maximum(short, 0.0), 1), 0)
+            if p < TIGHTEN_PASSES:
+                # the coefficients in the middle of a short cell's support carry at least
+                # 25/36 of each of its ordinates: raise them by 36/25 of the shortfall, but
+                # never above the safe rule's
+                lift = np.where(short > 0, short + 2.0 * tol, 0.0) * (36.0 / 25.0)
+                T = np.minimum(T + _window(lift, 1, 2), C)
+            else:
+                # the 16 coefficients of every cell still short take the safe rule's value,
+                # each at least the cell's bound: those cells are certified, no other lost
+                T = np.where(_window((short > 0).astype(float), 0, 3) > 0, C, T)
         else:
-            C = _window4(_window4(U, 1), 0)
-    else:
-        C = _window4(_window4(U, 1), 0)  # (ny cells + 3, nx cells + 3): rows y
+            if not (bezier_short(T, U) - tol > 0).any():
+                C = T
     c = np.ascontiguousarray(C.T).ravel()
     return (np.ascontiguousarray(tx), np.ascontiguousarray(ty), c)

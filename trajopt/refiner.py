@@ -95,6 +95,9 @@ _ACCEPT = 0.25
 #: (:meth:`Refiner._polish`; the back-offs start at the safety).
 POLISH_BACKOFF = 2.0
 
+#: Constraint samples at most this many knot cells of a heightmap's spline apart.
+SAMPLES_PER_KNOT_SPACING = 2.0
+
 #: Lifts :meth:`Refiner._repair` tries on a solved path that misses by a little.
 REPAIR_ATTEMPTS = 4
 
@@ -141,7 +144,8 @@ class Refiner:
     ``max_rounds``          solves at most (default 6);
     ``max_samples``         cap on K when densifying (default 2048);
     ``safety``, ``fine_spacing``   of the verification (see the module docstring);
-    ``densify_above``       a deficit above this (default ``0.1 * clearance`` or 0.05) doubles
+    ``densify_above``       a deficit above this (default ``0.1 * clearance`` or 0.05 per 100
+                            units of workspace, the smaller) doubles
                             K instead of backing off;
     ``polish``              (default True) after a verified round whose back-offs grew, one
                             more round at twice the samples with the back-offs cut to a
@@ -183,7 +187,7 @@ class Refiner:
         cell = getattr(env.terrain, "knot_spacing", None)
         if cell is not None:
             if constraint_spacing is None:
-                constraint_spacing = min(0.75 * scale, 2.0 * float(cell))
+                constraint_spacing = min(0.75 * scale, SAMPLES_PER_KNOT_SPACING * float(cell))
             if fine_spacing is None:
                 fine_spacing = 0.25 * float(cell)
         self.env = env
@@ -197,7 +201,7 @@ class Refiner:
         self.safety = 1e-3 * scale if safety is None else float(safety)
         self.fine_spacing = 5e-3 * scale if fine_spacing is None else float(fine_spacing)
         self.densify_above = (
-            max(0.1 * env.clearance, 0.05 * scale) if densify_above is None
+            min(0.1 * env.clearance, 0.05 * scale) if densify_above is None
             else float(densify_above)
         )
         self.objective_samples = int(objective_samples)

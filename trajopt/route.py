@@ -32,7 +32,8 @@ from numpy.typing import ArrayLike, NDArray
 from .constraints import CHECK_SPACING, TOL, FeasibilityReport, check_samples
 from .environment import Environment
 
-__all__ = ["SegmentCheck", "check_polyline", "rdp", "segment_spacing", "slope_bound",
+__all__ = ["SegmentCheck", "check_polyline", "rdp", "segment_clear", "segment_spacing",
+           "slope_bound",
            "thin_with_repair", "SPACING_PER_FEATURE", "CERTIFY_MAX_POINTS"]
 
 Array = NDArray[np.float64]
@@ -204,6 +205,23 @@ def check_segment(env: Environment, a: ArrayLike, b: ArrayLike, start: ArrayLike
         worst = _merge(worst, _check_points(env, pts[i:i + _CHUNK + 1], s0, e0, tol))
     assert worst is not None
     return SegmentCheck(tuple(map(float, a)), tuple(map(float, b)), worst, h)
+
+
+def segment_clear(env: Environment, a: ArrayLike, b: ArrayLike, start: ArrayLike,
+                  end: ArrayLike, spacing: float | None = None, tol: float = TOL) -> bool:
+    """Whether the straight segment ``a -> b`` of the leg ``start -> end`` is clear: the
+    verdict of :func:`check_segment` (check points every ``spacing``, the gaps between them
+    proven), without its report; for a planner's motion checks."""
+    a, b = np.asarray(a, float), np.asarray(b, float)
+    s0, e0 = np.asarray(start, float), np.asarray(end, float)
+    q = _segment_points(a, b, segment_spacing(env) if spacing is None else float(spacing))
+    if not env.workspace.contains(q, tol).all():
+        return False
+    slack = env.checked_slack(q, s0, e0)
+    if not np.all(slack >= -tol):
+        return False
+    found, settled = _certify(env, q, slack, np.ones(len(q) - 1, bool), s0, e0, tol)
+    return bool(settled and not len(found))
 
 
 def _rank(rep: FeasibilityReport) -> float:
