@@ -392,12 +392,13 @@ def _refine(leg: Leg, refiner: Any, env: Any, a: np.ndarray, b: np.ndarray,
     def fallback():
         yield from line_starts(env, a, b, refiner.n_points, wide)
 
+    along = _dem(env) and getattr(env.terrain, "envelope", None) is not None
     ms = refine_starts(refiner, seeds + line_starts(env, a, b, refiner.n_points, near),
-                       distinct=True, fallback=fallback())
+                       distinct=True, fallback=fallback(), polish=not along)
     best, label, attempts = ms.best, ms.best_label, tuple(ms.attempts)
-    if best is not None and _dem(env):
-        # the kept path once more on a finer upper surface along the leg
-        # (trajopt.alongtrack; kept when proven clear here and shorter)
+    if best is not None and along:
+        # on a DEM the kept path is finished on a finer upper surface along the leg instead
+        # of the polish (trajopt.alongtrack; kept when proven clear here and shorter)
         from trajopt.alongtrack import refine_along
 
         best = refine_along(env, best, refiner.method, n_points=refiner.n_points)

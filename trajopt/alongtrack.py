@@ -40,8 +40,13 @@ KNOT_SPACING = 10.0
 #: clearance above the posts' envelope (elsewhere a finer surface could not lower it).
 TIGHT = 0.05
 MIN_GAP = 0.05
-#: The refiner's options for the step (a warm start from a path that is nearly there).
+#: A path within this share of its chord's length is not refined along its leg.
+STRAIGHT = 1e-4
+#: The refiner's options for the step (a path that is nearly there: three rounds, no
+#: polish, IPOPT to 1e-6) and its constraint samples, this many knot cells apart (measured
+#: on the Jacksboro legs: 2 -> 4 knot cells, the step's CPU 2.6 -> 2.0 s, the same gains).
 OPTIONS = {"max_rounds": 3, "polish": False, "tol": 1e-6}
+SAMPLES_EVERY = 4.0
 #: The corridor reaches this far beyond the path on every side (length units; at least two
 #: grid cells).
 CORRIDOR_MARGIN = 150.0
@@ -99,7 +104,7 @@ def _turn(p: Array, origin: Array, u: Array, inverse: bool = False) -> Array:
     return q
 
 
-def corridor_environment(env: Environment, path: Path, knot_spacing: float = KNOT_SPACING,
+def corridor_environment(env: Environment, path: Path, knot_spacing: float | None = None,
                          margin: float = CORRIDOR_MARGIN) -> tuple[Environment, Array, Array]:
     """The environment of ``path``'s leg in its own frame over the corridor the path sweeps
     (plus ``margin``): the DEM's posts seen through :class:`LocalView`, an upper surface with
@@ -119,7 +124,8 @@ def corridor_environment(env: Environment, path: Path, knot_spacing: float = KNO
     xs = np.linspace(x0, x1, max(4, int(math.ceil((x1 - x0) / cell)) + 1))
     ys = np.linspace(y0, y1, max(4, int(math.ceil((y1 - y0) / cell)) + 1))
     view = LocalView(hm.envelope, (float(o[0]), float(o[1])), (float(u[0]), float(u[1])))
-    k = max(1, int(math.ceil(float(np.diff(xs).max()) / float(knot_spacing) - 1e-9)))
+    ks = KNOT_SPACING if knot_spacing is None else float(knot_spacing)
+    k = max(1, int(math.ceil(float(np.diff(xs).max()) / ks - 1e-9)))
     local = Heightmap(xs, ys, view.ground(*np.meshgrid(xs, ys)), envelope=view, knots=k)
     ws = env.workspace
     cenv = Environment(local, Workspace((x0, y0, ws.lower[2]), (x1, y1, ws.upper[2])),
@@ -128,11 +134,15 @@ def corridor_environment(env: Environment, path: Path, knot_spacing: float = KNO
 
 
 def room(env: Environment, path: Path) -> bool:
-    """Whether a finer surface could lower ``path``: somewhere it is within :data:`TIGHT` of
-    the clearance of the planning surface where that surface is :data:`MIN_GAP` of the
-    clearance or more above the posts' envelope."""
-    p = path.dense(env.terrain.check_spacing)
+    """Whether a finer surface could shorten ``path``: it is longer than its chord by more
+    than :data:`STRAIGHT` of it, and somewhere within :data:`TIGHT` of the clearance of the
+    planning surface where that surface is :data:`MIN_GAP` of the clearance or more above
+    the posts' envelope."""
     a, b = path.start, path.end
+    chord = float(np.linalg.norm(b - a))
+    if path.length <= chord * (1.0 + STRAIGHT):
+        return False
+    p = path.dense(env.terrain.check_spacing)
     s = env.terrain.height(p[:, 0], p[:, 1])
     tight = p[:, 2] - s - env.margin(p, a, b) <= TIGHT * env.clearance
     if not tight.any():
@@ -142,7 +152,7 @@ def room(env: Environment, path: Path) -> bool:
 
 
 def refine_along(env: Environment, result: Any, method: str = "nlp",
-                 knot_spacing: float = KNOT_SPACING, **options: Any) -> Any:
+                 knot_spacing: float | None = None, **options: Any) -> Any:
     """``result`` (a :class:`trajopt.RefineResult` of a leg on ``env``, a DEM) refined once
     more along its leg (module text), or ``result`` itself when that is not shorter, not
     proven clear in ``env``, or does not apply (no DEM, a leg with no horizontal extent, a
@@ -164,7 +174,9 @@ def refine_along(env: Environment, result: Any, method: str = "nlp",
         cenv, o, u = corridor_environment(env, path, knot_spacing)
         seed = Path(*(_turn(p, o, u) for p in (path.start, path.end, path.waypoints)),
                     path.kind)
-        r = make_refiner(method, cenv, **{**OPTIONS, **options}).solve(seed)
+        opts = {"constraint_spacing": SAMPLES_EVERY * cenv.terrain.knot_spacing, **OPTIONS,
+                **options}
+        r = make_refiner(method, cenv, **opts).solve(seed)
     except Exception as e:  # failure is data: the kept result stands
         log.warning("refine_along failed: %s: %s", type(e).__name__, e)
         return replace(result, time_s=result.time_s + time.perf_counter() - t0)

@@ -146,6 +146,7 @@ def refine_starts(
     distinct: bool = False,
     prune: bool = True,
     fallback: Iterable[tuple[str, Path]] = (),
+    polish: bool = True,
 ) -> MultiStartResult:
     """Refine labelled ``starts`` by the module docstring's rules and keep the best.
 
@@ -154,6 +155,8 @@ def refine_starts(
     ``fallback`` (rule 6): further labelled starts, refined after ``starts`` by the same
     rules only when none of those gave a verified optimum (an iterable: it is not consumed
     otherwise, so the caller can pass a generator that builds them lazily).
+    ``polish`` (rule 7, with the refiner's ``polish`` option): polish the kept result; a
+    caller that refines it further passes False.
     """
     t0 = time.perf_counter()
     env = refiner.env
@@ -204,7 +207,7 @@ def refine_starts(
             k = i
     if results:
         # rule 7: only the kept result is polished; the others' resume state is dropped
-        results = [refiner.polish(r) if j == k and refiner.auto_polish
+        results = [refiner.polish(r) if j == k and refiner.auto_polish and polish
                    else replace(r, _resume=None) for j, r in enumerate(results)]
     best = results[k] if results else None
     iters = sum(r.iterations for r in results)
