@@ -2,11 +2,13 @@
 
 Called by the scenario loader (:mod:`swarm.scenario`); see ``docs/real-terrain.md``.
 
-*Frame.* A DEM with a CRS is warped into the azimuthal-equidistant frame of an origin
-(:class:`trajopt.geo.LocalFrame`): ``[geo] origin`` when the file gives one, else the centre
-of the lat/lon box of the start and the fires when all of them are given by ``latlon``,
-else the raster's centre; its altitude is 0 unless given, so local z is the DEM's height
-above mean sea level. Lengths are metres (``scale`` must be 1).
+*Frame.* A DEM with a CRS is read in the azimuthal-equidistant frame of an origin
+(:class:`trajopt.geo.LocalFrame`; its posts seen through the frame's transform, nothing
+warped): ``[geo] origin`` when the file gives one, else the centre of the lat/lon box of the
+start and the fires when all of them are given by ``latlon`` (longitudes on the shortest arc:
+across the antimeridian the centre is near 180, not 0), else the raster's centre; its
+altitude is 0 unless given, so local z is the DEM's height above mean sea level. Lengths are
+metres (``scale`` must be 1).
 
 *Crop.* The grid covers the ``[workspace]`` when the file gives one (it must lie inside
 the raster: a workspace larger than the DEM is an error, never an extrapolation); else the
@@ -17,7 +19,9 @@ lowest ground to :data:`CEILING` metres above the highest.
 *Points.* ``latlon = [lat, lon]`` (WGS84 degrees) with an optional ``agl`` (metres above
 ground, default 0) may replace ``position`` for the start and each fire in any scenario
 with a georeference (a DEM's frame, or a hand-given ``[geo] origin``: then the frame is the
-origin's east-north-up tangent plane and ``agl`` is divided by ``scale``).
+origin's east-north-up tangent plane and ``agl`` is divided by ``scale``). On a DEM ``agl``
+is above the highest of the 4 posts around the point (what "clear" is measured from), and a
+point under the surface the legs are planned on is lifted onto it (docs/real-terrain.md).
 """
 
 from __future__ import annotations

@@ -145,13 +145,13 @@ def test_latlon_dem_is_read_in_true_metres(tmp_path):
     np.testing.assert_allclose(hm.ground(pts[:, 0], pts[:, 1]),
                                _ground(sc.frame, ll[:, 0], ll[:, 1]), atol=1.0)
     assert np.all(hm.height(pts[:, 0], pts[:, 1]) >= hm.envelope.height(pts[:, 0], pts[:, 1]))
-    # the start and the fires: where their lat/lon says, on the ground (+ agl), lifted onto
-    # the planning surface where that is higher
+    # the start and the fires: where their lat/lon says, agl above the posts around them
+    # (what clear is measured from), lifted onto the planning surface where that is higher
     for f, (la, lo) in zip(sc.fires, FIRES):
         g = sc.frame.to_latlon(f.position)
         assert _dist_m(la, lo, g[0], g[1]) < 1e-3
         x, y = f.position[:2]
-        assert f.position[2] == pytest.approx(max(float(hm.ground(x, y)) + 30.0,
+        assert f.position[2] == pytest.approx(max(float(hm.envelope.height(x, y)) + 30.0,
                                                   float(hm.height(x, y))))
     assert sc.start[2] == pytest.approx(float(hm.height(*sc.start[:2])))
     # the workspace is the mission's box plus a margin, inside the DEM, up to 1000 m above
@@ -202,7 +202,8 @@ def test_exported_fire_waypoints_land_on_the_given_latlon(tmp_path):
     for (la, lo), g in zip(FIRES, got):
         assert _dist_m(la, lo, g[0], g[1]) < 5.0
         x, y = sc.frame.from_latlon(la, lo)[:2]
-        want = max(float(sc.terrain.ground(x, y)) + 30.0, float(sc.terrain.height(x, y)))
+        want = max(float(sc.terrain.envelope.height(x, y)) + 30.0,
+                   float(sc.terrain.height(x, y)))
         assert g[2] == pytest.approx(want, abs=0.5)
     with pytest.raises(ValueError, match="georeferenced by its DEM"):
         to_geodetic(sc, pts[:1], (46.0, 7.0, 0.0))
@@ -526,9 +527,9 @@ def test_jacksboro_builtin_is_georeferenced():
     assert sc.planner.clearance == 40.0
     g = sc.frame.to_latlon(np.array([f.position for f in sc.fires]))
     assert np.all((36.44 < g[:, 0]) & (g[:, 0] < 36.74) & (-84.42 < g[:, 1]) & (g[:, 1] < -84.07))
-    for f in sc.fires:  # assessed from 40 m above the ground, or from the planning surface
+    for f in sc.fires:  # assessed from 40 m above the posts, or from the planning surface
         x, y = f.position[:2]
-        assert f.position[2] == pytest.approx(max(float(hm.ground(x, y)) + 40.0,
+        assert f.position[2] == pytest.approx(max(float(hm.envelope.height(x, y)) + 40.0,
                                                   float(hm.height(x, y))))
         assert f.perimeter_latlon is not None and f.severity is not None
     assert len(json.dumps(sc.to_dict())) < 20_000

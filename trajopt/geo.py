@@ -10,15 +10,20 @@ no degree arithmetic anywhere in fireswarm. Two kinds of frame exist:
     true, and the scale error stays below 1e-5 within 50 km of it (it grows as
     ``(d / R)^2 / 6``). z is the altitude above mean sea level of the DEM's vertical datum
     minus the origin's altitude (the loader sets the origin's altitude to 0, so z is the
-    DEM's own height). A DEM in any CRS is warped into this frame (:func:`load_dem`).
+    DEM's own height). A DEM in any CRS is read in this frame without resampling: local
+    points are mapped into its grid (:func:`load_dem`, :mod:`trajopt.posts`).
 ``"enu"`` (a Gaussian-hill scenario with a hand-given ``[geo] origin``)
     The local east-north-up tangent plane of the origin (PROJ's ``topocentric``
     conversion on the WGS84 ellipsoid, exact, the same as ``pymap3d.enu2geodetic``); z is
     along the origin's vertical.
 
 :func:`load_dem` reads a GeoTIFF with rasterio, refuses what it cannot place (no CRS,
-rotated rasters, no valid cell), crops it to a local box and warps it into the frame with
-``rasterio.warp.reproject`` (bilinear), rows of either order.
+rotated rasters, no valid cell, a grid coarser than its cells), reads the window of posts
+under a local box and sees them through the frame's pyproj transform
+(:func:`read_posts`: nothing is warped or resampled, so no peak is lowered; longitudes are
+wrapped into the raster's own range, so a DEM across the antimeridian reads as one), rows of
+either order. The heightmap it returns plans on an upper spline of the posts and is judged
+against the posts themselves (docs/model.md, "Clear on a DEM").
 """
 
 from __future__ import annotations
@@ -352,11 +357,12 @@ def read_posts(dem: DemFile, frame: LocalFrame, box: Sequence[float], cell: floa
 def load_dem(path: str | FilePath, frame: LocalFrame, box: Sequence[float],
              cell: float | None = None, band: int = 1, nodata: str = "fill",
              nodata_value: float | None = None, sha256: str | None = None):
-    """A :class:`trajopt.Heightmap` of the GeoTIFF ``path`` under local ``box``, in ``frame``.
-
-    ``cell`` (metres) defaults to the raster's finer native cell side; ``sha256`` (when
-    given) must match the file. The heightmap remembers its frame and its file
-    (``Heightmap.source``), so ``to_dict`` writes a reference, not the grid.
+    """A :class:`trajopt.Heightmap` of the GeoTIFF ``path`` under local ``box``, in ``frame``:
+    its posts (:func:`read_posts`), the upper spline over a grid of ``cell`` metres (by
+    default, and at most, the raster's finer native cell side) and the bilinear reading of
+    the posts at the grid's nodes as ``heights``. ``sha256`` (when given) must match the
+    file. The heightmap remembers its frame and its file (``Heightmap.source``), so
+    ``to_dict`` writes a reference, not the grid.
     """
     from .terrain import Heightmap
 
@@ -366,9 +372,13 @@ def load_dem(path: str | FilePath, frame: LocalFrame, box: Sequence[float],
         raise GeoError(f"terrain.sha256: {FilePath(path).name} has changed since the scenario "
                        f"was written (sha256 {digest[:12]}..., expected {sha256[:12]}...)")
     dem = DemFile(path, band)
-    c = dem.native_cell(frame) if cell is None else float(cell)
+    native = dem.native_cell(frame)
+    c = native if cell is None else float(cell)
     if not (math.isfinite(c) and c > 0):
         raise GeoError(f"terrain.cell: must be a positive number of metres, got {cell}")
+    if c > native * (1.0 + 1e-6):  # the grid never coarser than the DEM's own cells
+        raise GeoError(f"terrain.cell: {c:g} m is coarser than the DEM's own cells "
+                       f"({native:.4g} m in the local frame); leave it out or give a finer one")
     x, y, posts = read_posts(dem, frame, box, c, nodata, nodata_value)
     source = {"kind": "geotiff", "file": path, "sha256": digest, "band": int(band),
               "nodata": nodata, "cell": c, "origin": list(frame.origin),
