@@ -32,6 +32,16 @@ def _max4(x, y, z, px, py):
     return np.maximum(np.maximum(z[j, i], z[j, i + 1]), np.maximum(z[j + 1, i], z[j + 1, i + 1]))
 
 
+def _same_off_the_edges(got, want, x, y, px, py, near=1e-3):
+    """trajopt's E is the numpy 4-post max, except within ``near`` of a cell edge, where it
+    may take the neighbouring cell's too (never less)."""
+    assert np.all(got >= want)
+    dx = np.min(np.abs(px[:, None] - np.asarray(x)[None, :]), axis=1)
+    dy = np.min(np.abs(py[:, None] - np.asarray(y)[None, :]), axis=1)
+    off = (dx > near) & (dy > near)
+    np.testing.assert_array_equal(got[off], want[off])
+
+
 @settings(max_examples=15, deadline=None)
 @given(st.integers(0, 10_000), st.integers(1, 4))
 def test_upper_spline_is_above_every_post_around(seed, k):
@@ -40,7 +50,7 @@ def test_upper_spline_is_above_every_post_around(seed, k):
     rng = np.random.default_rng(seed + 1)
     px, py = rng.uniform(x[0], x[-1], 20_000), rng.uniform(y[0], y[-1], 20_000)
     e = _max4(x, y, z, px, py)
-    np.testing.assert_array_equal(hm.envelope.height(px, py), e)  # off the cell edges
+    _same_off_the_edges(hm.envelope.height(px, py), e, x, y, px, py)
     assert np.all(hm.height(px, py) >= e - 1e-6)
     # and at the posts themselves (on cell edges E is the highest of the cells there)
     X, Y = np.meshgrid(x, y)
@@ -68,7 +78,7 @@ def test_upper_spline_through_a_turned_transform_is_above_the_posts():
     px, py = rng.uniform(40, 160, 20_000), rng.uniform(40, 160, 20_000)
     u, v = to_index(px, py)
     e = _max4(np.arange(30.0), np.arange(30.0), z, u, v)
-    np.testing.assert_array_equal(env.height(px, py), e)
+    _same_off_the_edges(env.height(px, py), e, np.arange(30.0), np.arange(30.0), u, v)
     assert np.all(bicubic_eval(tck, px, py) >= e - 1e-6)
 
 
@@ -137,7 +147,7 @@ def test_clear_means_clear_of_every_post_around(seed):
 
         lo, hi = 0.0, float(top - z.min()) + 100.0  # clear at lo, not at hi
         assert check(env, lowered(lo)).feasible and not check(env, lowered(hi)).feasible
-        for _ in range(14):
+        for _ in range(20):
             mid = 0.5 * (lo + hi)
             lo, hi = (mid, hi) if check(env, lowered(mid)).feasible else (lo, mid)
         p = lowered(lo)
