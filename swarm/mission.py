@@ -375,6 +375,8 @@ def _refine(leg: Leg, refiner: Any, env: Any, a: np.ndarray, b: np.ndarray,
     shorter)."""
     from trajopt.restarts import line_starts, refine_starts
 
+    from . import coarse
+
     t0 = time.perf_counter()
     seeds: list[tuple[str, Any]] = []
     offsets: tuple[float, ...] = ()
@@ -392,7 +394,10 @@ def _refine(leg: Leg, refiner: Any, env: Any, a: np.ndarray, b: np.ndarray,
     def fallback():
         yield from line_starts(env, a, b, refiner.n_points, wide)
 
-    along = _dem(env) and getattr(env.terrain, "envelope", None) is not None
+    # on a large DEM (swarm.coarse) the one corridor refinement is the leg's; elsewhere the
+    # kept path is finished along the leg
+    along = (_dem(env) and getattr(env.terrain, "envelope", None) is not None
+             and not coarse.is_large(env))
     ms = refine_starts(refiner, seeds + line_starts(env, a, b, refiner.n_points, near),
                        distinct=True, fallback=fallback(), polish=not along)
     best, label, attempts = ms.best, ms.best_label, tuple(ms.attempts)

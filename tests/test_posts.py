@@ -142,7 +142,7 @@ def test_clear_means_clear_of_every_post_around(seed):
         w = a + (b - a) * np.linspace(0.2, 0.8, 4)[:, None]
         w[:, 2] = top + rng.uniform(30, 90, 4)  # every control point 30 m over the top
 
-        def lowered(d):
+        def lowered(d, a=a, b=b, w=w):
             return Path(a, b, w - [0.0, 0.0, d], "bspline")
 
         lo, hi = 0.0, float(top - z.min()) + 100.0  # clear at lo, not at hi

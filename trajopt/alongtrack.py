@@ -44,9 +44,10 @@ MIN_GAP = 0.05
 STRAIGHT = 1e-4
 #: The refiner's options for the step (a path that is nearly there: three rounds, no
 #: polish, IPOPT to 1e-6) and its constraint samples, this many knot cells apart (measured
-#: on the Jacksboro legs: 2 -> 4 knot cells, the step's CPU 2.6 -> 2.0 s, the same gains).
+#: on the five Jacksboro legs in one run: 4, 6, 8 knot cells -> the step's CPU 2.9, 2.5,
+#: 2.1 s and F4 -> F5 3839.5, 3839.6, 3843.1 m; two rounds instead of three 3843.1 m)
 OPTIONS = {"max_rounds": 3, "polish": False, "tol": 1e-6}
-SAMPLES_EVERY = 4.0
+SAMPLES_EVERY = 6.0
 #: The corridor reaches this far beyond the path on every side (length units; at least two
 #: grid cells).
 CORRIDOR_MARGIN = 150.0

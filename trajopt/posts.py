@@ -62,6 +62,9 @@ KNOT_SPACING = 30.0
 #: Passes of :func:`upper_spline` that raise the middle coefficients of the knot cells its
 #: certificate finds short (then one that raises all of theirs).
 TIGHTEN_PASSES = 4
+#: The tighter set of :func:`upper_spline` is tried on at most this many knot cells (beyond,
+#: on a 1-arc-second tile, its passes cost seconds and gigabytes for a few metres).
+MAX_TIGHTEN = 4_000_000
 #: At most this many knot cells per grid cell (per axis), and this many coefficients.
 MAX_KNOTS_PER_CELL = 8
 MAX_COEFFICIENTS = 8_000_000
@@ -469,7 +472,8 @@ def upper_spline(env: PostEnvelope, x: ArrayLike, y: ArrayLike, k: int
 
     The safe rule: each coefficient is the largest :meth:`PostEnvelope.box_max` of the 4 x 4
     knot cells it acts on, which the convex-hull property certifies alone (module text). On
-    uniform knots a tighter surface is tried: each coefficient starts as the largest bound
+    uniform knots (and at most :data:`MAX_TIGHTEN` knot cells) a tighter surface is tried:
+    each coefficient starts as the largest bound
     of the 2 x 2 knot cells in the middle of its support (a linear slope of E is then met one
     cell above it: B-splines reproduce linear functions), every knot cell's piece is
     certified by its 16 Bezier ordinates (:func:`bezier_short`: each at least the cell's
@@ -482,7 +486,7 @@ def upper_spline(env: PostEnvelope, x: ArrayLike, y: ArrayLike, k: int
     U = env.cell_max(kx, ky)  # (ny cells, nx cells)
     tx, ty = _knots(kx), _knots(ky)
     C = _window(U, 0, 3)  # (ny cells + 3, nx cells + 3), rows y: certified alone
-    if _uniform(kx) and _uniform(ky):
+    if U.size <= MAX_TIGHTEN and _uniform(kx) and _uniform(ky):
         tol = 1e-9 * (1.0 + np.abs(U))  # round-off of the ordinates' arithmetic
         T = _window(U, 1, 2)  # never above C
         for p in range(TIGHTEN_PASSES + 1):
