@@ -289,6 +289,15 @@ def test_nodata_fill_error_and_bad_value(tmp_path):
         f.write(z, 1)
     sc = swarm.load_scenario(_scenario(tmp_path, dem, extra="nodata_value = -32768"))
     assert sc.terrain.heights.min() > 700  # filled from the neighbours
+    # a void is unknown ground: the highest valid post around it plus 100 m, everywhere its
+    # cells reach (read back here with rasterio, the void's centre through pyproj)
+    with rasterio.open(dem) as f:
+        z = f.read(1).astype(float)
+        lon, lat = f.xy(90, 90)
+    ring = np.concatenate([z[89:92, 89], z[89:92, 91], z[[89, 91], 90]])
+    x, y = sc.frame.from_latlon(lat, lon)[:2]
+    assert float(sc.terrain.envelope.height(x, y)) == pytest.approx(ring.max() + 100.0)
+    assert float(sc.terrain.height(x, y)) >= ring.max() + 100.0
     with pytest.raises(swarm.ScenarioError, match="terrain.nodata: ll.tif has 1 nodata"):
         swarm.load_scenario(_scenario(tmp_path, dem, extra='nodata_value = -32768\n'
                                                           'nodata = "error"'))
@@ -556,3 +565,12 @@ def test_decimated_grid_is_an_envelope():
     assert len(c.x) == len(x[::5]) and np.allclose(np.diff(c.x), 20.0)
     # every coarse node holds the block maximum around it: never below the fine ground there
     assert np.all(c.heights >= hm.height(*np.meshgrid(c.x, c.y)) - 1e-9)
+
+
+def test_a_grid_coarser_than_the_dems_cells_is_refused(tmp_path):
+    dem = _latlon_dem(tmp_path)
+    with pytest.raises(swarm.ScenarioError, match="terrain.cell: 60 m is coarser than the "
+                                                  "DEM's own cells"):
+        swarm.load_scenario(_scenario(tmp_path, dem, extra="cell = 60.0"))
+    finer = swarm.load_scenario(_scenario(tmp_path, dem, extra="cell = 15.0"))
+    assert finer.terrain.cell == pytest.approx(15.0)
