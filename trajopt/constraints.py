@@ -2,7 +2,8 @@
 
 Eqs. 5-7 ask ``x, y`` inside the flight area and ``Z(x, y) < z <= zmax``. Here a point of a leg
 is *clear* when it is inside the workspace box and ``z >= Z(x, y) + margin`` with the
-endpoint-ramped margin of :class:`trajopt.environment.Environment`.
+endpoint-ramped margin of :class:`trajopt.environment.Environment`; on a DEM ``Z`` is the
+highest of the 4 posts of the DEM around the point (docs/model.md, "Clear on a DEM").
 
 The optimisers see the constraints on a few samples (cheap, and cheatable: a path can tunnel
 through a narrow peak between samples). What a method reports as ``feasible`` is only ever
@@ -17,7 +18,10 @@ for any terrain:
    unit (``L`` = :attr:`Terrain.slope_bound`, ``c / r`` the margin's slope), so on an
    interval of arc length at most ``l`` (bounded through the spline's derivative control
    points, :meth:`Path.speed_bounds`) with end values ``f0, f1`` the slack is at least
-   ``(f0 + f1 - lam * l) / 2``. The workspace box is proven per knot span by the convex
+   ``(f0 + f1 - lam * l) / 2``. On a DEM the ground is its posts' envelope
+   (:attr:`Environment.checked_terrain`, the highest of the 4 posts around a point: not
+   smooth) and a stretch is bounded by the posts under its bounding box instead
+   (:func:`stretch_lower`). The workspace box is proven per knot span by the convex
    hull of the span's control points (a path may run along a wall), else by the same
    bound on the distance to the walls (slope 1);
 3. an interval that the bound does not prove is split (as finely as the bound asks) and
