@@ -429,7 +429,10 @@ def _cmd_scenario(args: argparse.Namespace) -> int:
                          f"spread {list(h.spread)}")
         lines.append(f"start     {list(sc.start)}")
         for f in sc.fires:
-            ground = float(sc.terrain.height(f.position[0], f.position[1]))
+            # the ground (on a DEM the bilinear reading of its posts, not the planning surface)
+            from trajopt.terrain import terrain_ground
+
+            ground = float(terrain_ground(sc.terrain, f.position[0], f.position[1]))
             hill = "" if f.hill is None else f", hill M{f.hill + 1}"
             lines.append(f"  {f.name}: {list(f.position)} ({f.position[2] - ground:.2f} above "
                          f"ground{hill})")
