@@ -2,11 +2,13 @@
 
 Called by the scenario loader (:mod:`swarm.scenario`); see ``docs/real-terrain.md``.
 
-*Frame.* A DEM with a CRS is warped into the azimuthal-equidistant frame of an origin
-(:class:`trajopt.geo.LocalFrame`): ``[geo] origin`` when the file gives one, else the centre
-of the lat/lon box of the start and the fires when all of them are given by ``latlon``,
-else the raster's centre; its altitude is 0 unless given, so local z is the DEM's height
-above mean sea level. Lengths are metres (``scale`` must be 1).
+*Frame.* A DEM with a CRS is read in the azimuthal-equidistant frame of an origin
+(:class:`trajopt.geo.LocalFrame`; its posts seen through the frame's transform, nothing
+warped): ``[geo] origin`` when the file gives one, else the centre of the lat/lon box of the
+start and the fires when all of them are given by ``latlon`` (longitudes on the shortest arc:
+across the antimeridian the centre is near 180, not 0), else the raster's centre; its
+altitude is 0 unless given, so local z is the DEM's height above mean sea level. Lengths are
+metres (``scale`` must be 1).
 
 *Crop.* The grid covers the ``[workspace]`` when the file gives one (it must lie inside
 the raster: a workspace larger than the DEM is an error, never an extrapolation); else the
@@ -17,7 +19,9 @@ lowest ground to :data:`CEILING` metres above the highest.
 *Points.* ``latlon = [lat, lon]`` (WGS84 degrees) with an optional ``agl`` (metres above
 ground, default 0) may replace ``position`` for the start and each fire in any scenario
 with a georeference (a DEM's frame, or a hand-given ``[geo] origin``: then the frame is the
-origin's east-north-up tangent plane and ``agl`` is divided by ``scale``).
+origin's east-north-up tangent plane and ``agl`` is divided by ``scale``). On a DEM ``agl``
+is above the highest of the 4 posts around the point (what "clear" is measured from), and a
+point under the surface the legs are planned on is lifted onto it (docs/real-terrain.md).
 """
 
 from __future__ import annotations
@@ -29,7 +33,8 @@ from typing import Any
 
 import numpy as np
 
-from trajopt.geo import DemFile, GeoError, LocalFrame, load_dem
+from trajopt.environment import checked_terrain
+from trajopt.geo import DemFile, GeoError, LocalFrame, load_dem, lon_centre
 
 __all__ = ["CEILING", "MIN_MARGIN", "DEM_KEYS", "load_dem_scenario", "resolve_latlon",
            "scenario_frame"]
@@ -118,7 +123,11 @@ def resolve_latlon(v: Any, d: Mapping[str, Any], terrain: Any, frame: LocalFrame
         xs, ys = getattr(terrain, "x", None), getattr(terrain, "y", None)
         if xs is not None and not (xs[0] <= x <= xs[-1] and ys[0] <= y <= ys[-1]):
             raise v.fail(f"{key}.latlon", "lies off the DEM", list(ll))
-        z = float(terrain.height(x, y)) + agl / scale
+        # above the ground (on a DEM: above its posts, the highest of the 4 around the
+        # point, what "clear" is measured from), and never under the surface the legs are
+        # planned on (a DEM's upper spline: lifted onto it)
+        z = max(float(checked_terrain(terrain).height(x, y)) + agl / scale,
+                float(terrain.height(x, y)))
         target = out["start"] if key == "start" else out["fires"][int(key[6:-1])]
         target.pop("latlon")
         target.pop("agl", None)
@@ -171,8 +180,9 @@ def load_dem_scenario(v: Any, d: Mapping[str, Any], base_dir: str | FilePath | N
     if o is None:
         if lls and all(ll is not None for ll in lls):
             a = np.array(lls, float)
-            o = [0.5 * (a[:, 0].min() + a[:, 0].max()), 0.5 * (a[:, 1].min() + a[:, 1].max()),
-                 0.0]
+            # the centre of the points' box, longitudes on the shortest arc (one that
+            # crosses the antimeridian is centred near 180, not 0)
+            o = [0.5 * (a[:, 0].min() + a[:, 0].max()), lon_centre(a[:, 1]), 0.0]
         else:
             o = [*dem.center_latlon(), 0.0]
     try:
@@ -258,7 +268,7 @@ def _pixel_dem(v: Any, d: Mapping[str, Any], dem: DemFile, nodata: str,
            "band": dem.band, "nodata": nodata}
     if nodata_value is not None:
         src["nodata_value"] = nodata_value
-    hm = Heightmap(hm.x, hm.y, hm.heights, source=src)
+    hm = Heightmap(hm.x, hm.y, hm.heights, source=src, envelope=hm.envelope)
     out = resolve_latlon(v, d, hm, None, 1.0)
     if "workspace" not in out:  # no georeference to crop by: the scenario must say its box
         raise v.fail("workspace", f"is required: {dem.name} has no CRS, so the loader cannot "

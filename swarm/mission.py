@@ -375,6 +375,8 @@ def _refine(leg: Leg, refiner: Any, env: Any, a: np.ndarray, b: np.ndarray,
     shorter)."""
     from trajopt.restarts import line_starts, refine_starts
 
+    from . import coarse
+
     t0 = time.perf_counter()
     seeds: list[tuple[str, Any]] = []
     offsets: tuple[float, ...] = ()
@@ -392,9 +394,20 @@ def _refine(leg: Leg, refiner: Any, env: Any, a: np.ndarray, b: np.ndarray,
     def fallback():
         yield from line_starts(env, a, b, refiner.n_points, wide)
 
+    # on a large DEM (swarm.coarse) the one corridor refinement is the leg's; elsewhere the
+    # kept path is finished along the leg
+    along = (_dem(env) and getattr(env.terrain, "envelope", None) is not None
+             and not coarse.is_large(env))
     ms = refine_starts(refiner, seeds + line_starts(env, a, b, refiner.n_points, near),
-                       distinct=True, fallback=fallback())
+                       distinct=True, fallback=fallback(), polish=not along)
     best, label, attempts = ms.best, ms.best_label, tuple(ms.attempts)
+    if best is not None and along:
+        # on a DEM the kept path is finished on a finer upper surface along the leg instead
+        # of the polish (trajopt.alongtrack; kept when proven clear here and shorter)
+        from trajopt.alongtrack import refine_along
+
+        best = refine_along(env, best, refiner.method, n_points=refiner.n_points)
+        attempts = tuple((lab, best if r is ms.best else r) for lab, r in attempts)
     if getattr(env, "envelope", None) is not None:
         # a fixed wing: the straight chord keeps any turn and climb limit, so the NLP starts
         # inside the envelope and only has to lift the path clear (measured: from the
