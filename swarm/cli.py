@@ -12,14 +12,13 @@ from __future__ import annotations
 
 import argparse
 import logging
-import os
-import shutil
 import sys
-import tempfile
 import textwrap
 import time
 from collections.abc import Sequence
 from pathlib import Path as FilePath
+
+from .fileio import OutputFolder, write_atomic
 
 __all__ = ["main", "EXIT_USAGE", "EXIT_NOT_CLEAR", "EXIT_INTERRUPTED"]
 
@@ -61,6 +60,17 @@ class _Parser(argparse.ArgumentParser):
         raise SystemExit(EXIT_USAGE)
 
 
+def _version() -> str:
+    """``fireswarm X.Y.Z (Python A.B.C)``: the installed distribution's version."""
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        v = version("fireswarm")
+    except PackageNotFoundError:  # run from a source tree that was never installed
+        v = "(not installed: pip install -e .)"
+    return f"fireswarm {v} (Python {sys.version.split()[0]})"
+
+
 def _build_parser() -> argparse.ArgumentParser:
     p = _Parser(
         prog="fireswarm",
@@ -70,6 +80,8 @@ def _build_parser() -> argparse.ArgumentParser:
         epilog=_EPILOG,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
+    p.add_argument("--version", action="version", version=_version(),
+                   help="print fireswarm's version and exit")
     p.add_argument("-q", "--quiet", action="store_true", help="print nothing but errors")
     p.add_argument("-v", "--verbose", action="store_true",
                    help="progress per leg and the library's log on stderr")
@@ -258,51 +270,61 @@ def _progress(args: argparse.Namespace):
     return show
 
 
-def _prepare_out(out: str) -> FilePath:
-    """``--out`` checked before any planning: a folder that exists or can be made, that we
-    can write in. Returns a new, empty staging folder inside it (removed by the caller)."""
-    if not out.strip():
-        raise ValueError("--out: empty folder name")
-    d = FilePath(out)
-    if d.exists() and not d.is_dir():
-        raise ValueError(f"--out: {out} is a file, not a folder")
-    try:
-        d.mkdir(parents=True, exist_ok=True)
-        return FilePath(tempfile.mkdtemp(prefix=".fireswarm-", dir=d))
-    except OSError as e:
-        raise ValueError(f"--out: cannot write in {out}: {e.strerror or e}") from None
+class UsageError(ValueError):
+    """A bad option of the command (the one-line message names it and the value)."""
 
 
-def _publish(stage: FilePath, out: FilePath) -> list[FilePath]:
-    """Move every file of ``stage`` into ``out`` (one ``os.replace`` each, Ctrl-C held back
-    meanwhile so a run is published whole), then remove ``stage``. mission.json goes last:
-    a reader that sees the new mission.json sees the new figures."""
-    from .interrupt import sigint_deferred
+def _mission_owns(name: str) -> bool:
+    """The files a ``fireswarm mission`` run writes into ``--out``: mission.json, mission.html
+    and the figures in any format (a run removes those of an earlier run it did not write)."""
+    from .figures import FIGURE_NAMES, FORMATS
 
-    names = sorted(p.name for p in stage.iterdir())
-    names.sort(key=lambda n: n == "mission.json")
-    with sigint_deferred():
-        for n in names:
-            os.replace(stage / n, out / n)
-        stage.rmdir()
-    return [out / n for n in names]
+    stem, _, ext = name.rpartition(".")
+    return name in ("mission.json", "mission.html") or (stem in FIGURE_NAMES
+                                                        and ext in FORMATS)
+
+
+def _fleet_owns(name: str) -> bool:
+    """The files ``fireswarm export --all-uavs DIR`` writes: fleet.json and one route file per
+    UAV (locator, uavNN) in any export format."""
+    import re
+
+    from .export import SUFFIX
+
+    exts = "|".join(re.escape(x) for x in SUFFIX.values())
+    return name == "fleet.json" or re.fullmatch(rf"(locator|uav\d+)({exts})", name) is not None
+
+
+def _check_jobs(args: argparse.Namespace) -> None:
+    """``--jobs``: -1 (every core) or a whole number >= 1, capped at the cores (said on
+    stderr): more workers than cores only multiply the memory."""
+    from .parallel import n_workers
+
+    if args.jobs == 0 or args.jobs < -1:
+        raise UsageError(f"--jobs: need -1 (all cores) or a whole number >= 1, got {args.jobs}")
+    cores = n_workers(-1)
+    if args.jobs > cores:
+        print(f"fireswarm: --jobs {args.jobs}: this machine has {cores} cores; using {cores} "
+              "workers", file=sys.stderr)
+        args.jobs = cores
 
 
 def _allocation_scenario(args: argparse.Namespace):
     """The options ``mission`` and ``assess`` share (``--uavs``, ``--min-per-fire``) checked,
     the scenario loaded, ``--uavs`` defaulted to its ``[fleet] size``: the scenario."""
+    from .preflight import LIMITS
     from .scenario import load_scenario
 
-    if args.uavs is not None and args.uavs < 1:
-        raise ValueError(f"--uavs: need a whole number >= 1, got {args.uavs}")
+    if args.uavs is not None and not 1 <= args.uavs <= LIMITS["uavs"]:
+        raise UsageError(f"--uavs: need a whole number in 1..{LIMITS['uavs']}, got {args.uavs}")
     if args.min_per_fire < 0:
-        raise ValueError(f"--min-per-fire: need a whole number >= 0, got {args.min_per_fire}")
+        raise UsageError(f"--min-per-fire: need a whole number >= 0, got {args.min_per_fire}")
     scenario = load_scenario(args.scenario)
     if args.uavs is None:
         args.uavs = scenario.fleet.size
     n = len(scenario.fires)
     if args.min_per_fire * n > args.uavs:
-        raise ValueError(f"--min-per-fire: {n} fires x {args.min_per_fire} = "
+        raise UsageError(f"--min-per-fire: {n} fires x {args.min_per_fire} = "
                          f"{n * args.min_per_fire} UAVs, more than --uavs {args.uavs}")
     return scenario
 
@@ -310,22 +332,34 @@ def _allocation_scenario(args: argparse.Namespace):
 def _cmd_mission(args: argparse.Namespace) -> int:
     t0 = time.perf_counter()
     if args.seed < 0:
-        raise ValueError(f"--seed: need a whole number >= 0, got {args.seed}")
-    if args.jobs == 0:
-        raise ValueError("--jobs: need a whole number other than 0 (-1: all cores), got 0")
+        raise UsageError(f"--seed: need a whole number >= 0, got {args.seed}")
+    _check_jobs(args)
+    if args.dask is not None:
+        if args.no_dispatch and args.order == "given":
+            raise UsageError("--dask: with --no-dispatch and --order given nothing runs on a "
+                             "scheduler (it runs the dispatch and the --order shortest leg "
+                             "matrix); drop --dask")
+        from .parallel import check_scheduler
+
+        args.dask = check_scheduler(args.dask)  # a scheduler that answers, within 5 s
     scenario = _allocation_scenario(args)
     n = len(scenario.fires)
-    if not args.dpi > 0:
-        raise ValueError(f"--dpi: need a positive number, got {args.dpi:g}")
+    if not args.no_figures:
+        from .figures import check_figure_options
+
+        check_figure_options(args.dpi, args.fig_format, args.uavs + 1)
     from .mission import plan_mission
+    from .preflight import check_mission
     from .pso import PRESETS
 
     if args.preset is not None and args.preset not in PRESETS:
-        raise ValueError(f"--preset: unknown preset {args.preset!r} (choose from "
+        raise UsageError(f"--preset: unknown preset {args.preset!r} (choose from "
                          f"{', '.join(PRESETS)})")
+    # what the mission will need, against the limits, before the output folder is made
+    check_mission(scenario, args.uavs, not args.no_dispatch, args.order)
 
-    stage = _prepare_out(args.out)
-    try:
+    with OutputFolder(args.out, "--out", _mission_owns) as folder:
+        stage = folder.stage
         preset = args.preset or scenario.planner.preset
         _say(args, f"fireswarm mission: {scenario.name}, seed {args.seed}, PSO preset "
                    f"'{preset}', refine {args.refine}, {n} fires, {args.uavs} UAVs")
@@ -353,10 +387,7 @@ def _cmd_mission(args: argparse.Namespace) -> int:
 
             write_view(stage / "mission.json")
             n_fig += 1
-        _publish(stage, FilePath(args.out))
-    finally:
-        if stage.exists():
-            shutil.rmtree(stage, ignore_errors=True)
+        folder.publish(last="mission.json")
     path = FilePath(args.out) / "mission.json"
     _say(args, "", f"lengths in {scenario.length_unit}", *_mission_table(mission), "")
     if mission.table is not None:
@@ -399,13 +430,12 @@ def _cmd_mission(args: argparse.Namespace) -> int:
 
 
 def _cmd_view(args: argparse.Namespace) -> int:
-    from .view import write_view
+    from .view import check_exaggeration, write_view
 
-    if args.exaggeration is not None and not args.exaggeration > 0:
-        raise ValueError(f"--exaggeration: need a positive number, got {args.exaggeration:g}")
+    check_exaggeration(args.exaggeration)
     src = FilePath(args.mission)
-    if not src.exists():
-        raise ValueError(f"mission: no file {args.mission!r}")
+    if not src.is_file():
+        raise UsageError(f"mission: no such file {args.mission!r}")
     out = write_view(src, args.out, tiles=args.tiles, exaggeration=args.exaggeration)
     _say(args, f"wrote {out}")
     return 0
@@ -439,14 +469,8 @@ def _cmd_scenario(args: argparse.Namespace) -> int:
     fmt = args.format or ("json" if args.out and args.out.endswith(".json") else "toml")
     text = sc.to_json() + "\n" if fmt == "json" else sc.to_toml()
     if args.out:
-        from .mission import write_atomic
-
-        if FilePath(args.out).is_dir():
-            raise ValueError(f"--out: {args.out} is a folder; give the file to write")
-        try:
-            write_atomic(args.out, text)
-        except OSError as e:
-            raise ValueError(f"--out: cannot write {args.out}: {e.strerror or e}") from None
+        src = FilePath(args.spec)
+        write_atomic(args.out, text, "--out", [src] if src.is_file() else [], "input scenario")
         _say(args, f"wrote {args.out}")
     else:
         sys.stdout.write(text)
@@ -472,46 +496,34 @@ def _cmd_assess(args: argparse.Namespace) -> int:
 
 
 
-def _same_file(a: FilePath, b: FilePath) -> bool:
-    try:
-        return a.resolve() == b.resolve() or (b.exists() and a.samefile(b))
-    except OSError:
-        return False
-
-
 def _cmd_export(args: argparse.Namespace) -> int:
-    import json
-
-    from .export import SUFFIX, ExportOptions, export_fleet, mission_route, render, write_atomic
+    from .export import SUFFIX, ExportOptions, export_fleet, mission_route, render
+    from .fileio import check_target, same_file
+    from .missionfile import read_mission_file
 
     src = FilePath(args.mission)
     if not src.is_file():
-        raise ValueError(f"mission: no such file {args.mission!r}")
-    try:
-        mission = json.loads(src.read_text())
-    except json.JSONDecodeError as e:
-        raise ValueError(f"{src.name}: not valid JSON: {e}") from None
-    except UnicodeDecodeError:
-        raise ValueError(f"{src.name}: not a JSON text file") from None
+        raise UsageError(f"mission: no such file {args.mission!r}")
     opts = ExportOptions(tolerance=args.tolerance, end=args.end, loiter=args.loiter,
                          accept_radius=args.accept_radius, firmware=args.firmware,
                          force=args.force)
     if args.all_uavs:
         out_dir = FilePath(args.all_uavs)
         if out_dir.exists() and not out_dir.is_dir():
-            raise ValueError(f"--all-uavs: {args.all_uavs!r} exists and is not a folder")
+            raise UsageError(f"--all-uavs: {args.all_uavs!r} exists and is not a folder")
+    else:  # the file to write, checked before the mission is read and its route built
+        out = check_target(args.out if args.out else src.with_suffix(SUFFIX[args.format]),
+                           "--out", [src], "input mission")
+    mission = read_mission_file(src)
+    if args.all_uavs:
         files, routes = export_fleet(mission, args.format, opts, args.origin, str(src),
                                      src.parent)
-        targets = [out_dir / name for name in files]
-        if any(_same_file(t, src) for t in targets):
-            raise ValueError(f"--all-uavs: would overwrite the input mission {str(src)!r}")
+        if any(same_file(out_dir / name, src) for name in files):
+            raise UsageError(f"--all-uavs: would overwrite the input mission {str(src)!r}")
     else:
         route = mission_route(mission, opts, args.origin, src.name, src.parent)
         routes = [route]
-        out = FilePath(args.out) if args.out else src.with_suffix(SUFFIX[args.format])
-        if _same_file(out, src):
-            raise ValueError(f"--out: {str(out)!r} is the input mission; choose another file")
-        files, targets = {out.name: render(route, args.format)}, [out]
+        files = {out.name: render(route, args.format)}
     bad = [line for r in routes for line in r.violations()]
     for line in bad:
         print(f"fireswarm: {line}", file=sys.stderr)
@@ -519,18 +531,17 @@ def _cmd_export(args: argparse.Namespace) -> int:
         print("fireswarm: error: route NOT CLEAR; nothing written (--force writes it "
               "anyway)", file=sys.stderr)
         return EXIT_NOT_CLEAR
-    if args.all_uavs:
-        out_dir.mkdir(parents=True, exist_ok=True)
-    for t, text in zip(targets, files.values()):
-        write_atomic(t, text)
+    if args.all_uavs:  # every file at once, and none of an earlier, larger fleet left beside
+        with OutputFolder(out_dir, "--all-uavs", _fleet_owns) as folder:
+            for name, text in files.items():
+                write_atomic(folder.stage / name, text, "--all-uavs")
+            folder.publish(last="fleet.json")
+        where = str(out_dir / "fleet.json")
+    else:
+        write_atomic(out, files[out.name], "--out", [src], "input mission")
+        where = str(out)
     for r in routes:
-        n = sum(it.local is not None for it in r.items)
-        kinds = ",".join(sorted({leg.kind for leg in r.legs}))
-        ret = (f", return at {r.return_alt_m:.1f} m above home" if r.return_alt_m is not None
-               else "")
-        _say(args, f"{r.name}: {len(r.items)} items ({n} positioned) over {len(r.legs)} legs "
-                   f"[{kinds}]{ret}; {'clear' if r.feasible else 'NOT CLEAR'}, "
-                   f"{r.reserve:.3f} m above the margin at least")
+        _say(args, _route_line(r))
         close = sum(leg.close for leg in r.legs)
         if close:
             print(f"fireswarm: warning: {r.name}: {close} waypoint(s) closer than the "
@@ -539,11 +550,23 @@ def _cmd_export(args: argparse.Namespace) -> int:
         if r.feasible and r.reserve < r.vehicle.tracking_margin:
             print(f"fireswarm: warning: {r.name} keeps the clearance margin but only "
                   f"{r.reserve:.3f} m of the vehicle's {r.vehicle.tracking_margin:g} m "
-                  f"tracking margin", file=sys.stderr)
-    where = str(out_dir / "fleet.json") if args.all_uavs else str(targets[0])
-    _say(args, f"wrote {where}" + (f" and {len(targets) - 1} route files" if args.all_uavs
+                  f"tracking margin above it", file=sys.stderr)
+    _say(args, f"wrote {where}" + (f" and {len(files) - 1} route files" if args.all_uavs
                                      else ""))
     return EXIT_NOT_CLEAR if bad else 0
+
+
+def _route_line(r) -> str:
+    """The command's line on an exported route: items, legs, the return altitude, the
+    verdict and the reserve above the clearance margin."""
+    n = sum(it.local is not None for it in r.items)
+    kinds = ",".join(sorted({leg.kind for leg in r.legs}))
+    ret = (f", return at {r.return_alt_m:.1f} m above home" if r.return_alt_m is not None
+           else "")
+    verdict = (f"clear, {r.reserve:.3f} m above the clearance margin at least" if r.feasible
+               else "NOT CLEAR")
+    return (f"{r.name}: {len(r.items)} items ({n} positioned) over {len(r.legs)} legs "
+            f"[{kinds}]{ret}; {verdict}")
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -48,8 +48,6 @@ import csv
 import io
 import json
 import math
-import os
-import tempfile
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path as FilePath
@@ -92,7 +90,6 @@ __all__ = [
     "rdp",
     "render",
     "to_geodetic",
-    "write_atomic",
 ]
 
 Array = NDArray[np.float64]
@@ -763,22 +760,3 @@ def export_fleet(mission: Any, fmt: str, options: ExportOptions | None = None,
     man = fleet_manifest(routes, list(files), fmt, mission_file)
     files["fleet.json"] = json.dumps(man, indent=1, allow_nan=False) + "\n"
     return files, routes
-
-
-def write_atomic(path: str | FilePath, text: str) -> FilePath:
-    """Write ``text`` to ``path`` through a unique temporary file in the same folder and an
-    atomic replace: a reader sees the old file or the new one, never half of one, and
-    concurrent writers never share a temporary file."""
-    p = FilePath(path)
-    fd, tmp = tempfile.mkstemp(prefix=f".{p.name}.", suffix=".tmp", dir=p.parent or ".")
-    try:
-        with os.fdopen(fd, "w") as f:
-            f.write(text)
-        os.replace(tmp, p)
-    except BaseException:
-        try:
-            os.unlink(tmp)
-        except OSError:
-            pass
-        raise
-    return p

@@ -31,6 +31,8 @@ import numpy as np
 
 from trajopt import GaussianHills, Heightmap, Hill, Workspace
 
+from .timeline import TIMELINE_FIGURES
+
 if TYPE_CHECKING:  # pragma: no cover
     from matplotlib.figure import Figure
 
@@ -57,6 +59,45 @@ CMAP = "viridis"  # blue -> yellow, like the paper's MATLAB parula
 DEM_CMAP = "gist_earth"  # the usual hypsometric tints for real terrain
 #: File formats :func:`save_all` writes (``fireswarm mission --format``).
 FORMATS = ("png", "pdf", "svg")
+#: Every figure file name a mission run writes (without the format's suffix): the paper's
+#: figures (:func:`save_all`) and the dispatch's timeline (:mod:`swarm.timeline`).
+FIGURE_NAMES = ("fig03_dem_hillshade", "fig03_one_mountain", "fig07_terrain_fires",
+                "fig08_paths_3d", "fig09_paths_top", "fig10_convergence", "fig11_allocation",
+                *TIMELINE_FIGURES)
+#: Highest figure resolution accepted (dots per inch; print needs 300-600).
+MAX_DPI = 1200.0
+#: Largest side of a raster figure (pixels): Agg's limit is just under 2^16.
+MAX_SIDE_PX = 2 ** 16 - 1
+
+
+class FigureOptionError(ValueError):
+    """A figure option (``--dpi``, ``--format``) that cannot be honoured; the message names it."""
+
+
+def check_figure_options(dpi: Any, fmt: str = "png", rows: int = 0) -> float:
+    """``dpi`` and ``fmt`` checked before anything is planned: a format of :data:`FORMATS`, a
+    finite resolution in (0, :data:`MAX_DPI`] at which the tallest raster figure (the
+    dispatch's Gantt chart has ``rows`` rows) stays within :data:`MAX_SIDE_PX`; returns the
+    resolution. :class:`FigureOptionError` naming the option otherwise."""
+    import math
+
+    from .timeline import gantt_size
+
+    if fmt not in FORMATS:
+        raise FigureOptionError(f"--format: unknown figure format {fmt!r} (use "
+                                f"{', '.join(FORMATS)})")
+    if isinstance(dpi, bool) or not isinstance(dpi, (int, float)) or not (
+            math.isfinite(dpi) and 0 < dpi <= MAX_DPI):
+        raise FigureOptionError(f"--dpi: need a number in (0, {MAX_DPI:g}], got {dpi!r}")
+    if fmt == "png":
+        side = max(15.0, *gantt_size(rows)) * dpi
+        if side > MAX_SIDE_PX:
+            most = math.floor(MAX_SIDE_PX / max(15.0, *gantt_size(rows)))
+            raise FigureOptionError(f"--dpi: {dpi:g} makes a figure {side:,.0f} px on a side "
+                                    f"(the Gantt chart of {rows} UAVs), more than "
+                                    f"{MAX_SIDE_PX:,}; use --dpi {most} or less, or --format "
+                                    "pdf")
+    return float(dpi)
 #: Extent (in metres) from which horizontal axes are labelled in km.
 KM_FROM = 5000.0
 _METRES = ("m", "metre", "metres", "meter", "meters")
@@ -554,10 +595,7 @@ def save_all(mission: MissionResult, out_dir: str | FilePath, dpi: int = 150,
     and SVG are vector, ``dpi`` then only sets the raster parts such as the surfaces);
     returns the paths. On a DEM scenario Fig. 3 is the DEM's hillshade
     (``fig03_dem_hillshade``), else the paper's one mountain (``fig03_one_mountain``)."""
-    if fmt not in FORMATS:
-        raise ValueError(f"format: unknown figure format {fmt!r} (use {', '.join(FORMATS)})")
-    if isinstance(dpi, bool) or not isinstance(dpi, (int, float)) or not dpi > 0:
-        raise ValueError(f"dpi: need a positive number, got {dpi!r}")
+    check_figure_options(dpi, fmt)
     plt = _plt()
     out = FilePath(out_dir)
     out.mkdir(parents=True, exist_ok=True)
@@ -579,6 +617,7 @@ def save_all(mission: MissionResult, out_dir: str | FilePath, dpi: int = 150,
                                                              sc.units)
     written = []
     for name, make in figs.items():
+        assert name in FIGURE_NAMES, name  # the command removes stale figures by these names
         fig = make()
         path = out / f"{name}.{fmt}"
         fig.savefig(path, dpi=dpi)

@@ -12,11 +12,8 @@ programme. Each leg's flown path is then timed under the scenario's ``[vehicle]`
 
 from __future__ import annotations
 
-import contextlib
 import json
 import logging
-import os
-import tempfile
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, replace
@@ -306,11 +303,11 @@ class MissionResult:
         replaces the target in one step (``os.replace``): a reader sees the old file or the
         new one, never half of one; two runs writing at once each replace it whole; an
         interrupt leaves the old file and no temporary behind."""
+        from .fileio import write_atomic
+
         out = FilePath(out_dir)
         out.mkdir(parents=True, exist_ok=True)
-        target = out / name
-        write_atomic(target, self.to_json())
-        return target
+        return write_atomic(out / name, self.to_json())
 
 
 def _leaf(x: Any) -> bool:
@@ -345,25 +342,6 @@ def json_text(obj: Any, level: int = 0) -> str:
         return "[" + pad + ("," + pad).join(json_text(v, level + 1) for v in obj) + "\n" + \
             " " * level + "]"
     return json.dumps(obj)
-
-
-def write_atomic(target: str | FilePath, text: str) -> FilePath:
-    """Write ``text`` (UTF-8) to ``target`` through a uniquely named temporary file in the
-    same folder and one ``os.replace``; the temporary is removed if anything fails."""
-    target = FilePath(target)
-    fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent)
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as fh:
-            fh.write(text)
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)  # as a plain open() would (mkstemp makes it 0600)
-        os.replace(tmp, target)
-    except BaseException:
-        with contextlib.suppress(OSError):
-            os.unlink(tmp)
-        raise
-    return target
 
 
 def _refine(leg: Leg, refiner: Any, env: Any, a: np.ndarray, b: np.ndarray,
@@ -579,6 +557,14 @@ def plan_mission(
         raise ValueError(f"uavs: need a whole number >= 1, got {n_uavs!r}")
     if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
         raise ValueError(f"seed: need a whole number >= 0, got {seed!r}")
+    from .order import ORDERS, plan_order
+    from .preflight import check_mission
+
+    if order not in ORDERS:
+        raise ValueError(f"order: unknown order {order!r} (use given or shortest)")
+
+    # what the mission will need, estimated before anything is allocated (swarm.preflight)
+    check_mission(scenario, int(n_uavs), dispatch, order, timing, tracking_margin)
     t0 = time.perf_counter()
     pl = scenario.planner
     prm_name = preset or pl.preset
@@ -616,10 +602,6 @@ def plan_mission(
     if progress is not None:
         progress(f"assessed {len(scenario.fires)} fires, allocated {int(n_uavs)} UAVs")
     from . import coarse  # large DEMs: PSO on a decimated grid, refinement in a corridor
-    from .order import ORDERS, plan_order
-
-    if order not in ORDERS:
-        raise ValueError(f"order: unknown order {order!r} (use given or shortest)")
     visit, matrix = plan_order(scenario, order, int(seed), n_jobs=n_jobs, dask=dask,
                                preset=prm_name, refine=method, refine_options=refine_options,
                                refine_starts=refine_starts, pso_seeds=pso_seeds,

@@ -31,7 +31,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 __all__ = ["DispatchRecord", "MISSION_SCHEMA", "SCHEMAS", "MissionFormatError", "PathRecord",
-           "SampledPath", "StoredVerdict", "TimedPath", "mission_from_dict"]
+           "SampledPath", "StoredVerdict", "TimedPath", "mission_from_dict",
+           "read_mission_file"]
 
 Array = NDArray[np.float64]
 
@@ -271,6 +272,22 @@ def _scenario(r: _R, d: Any, base_dir: Any = None) -> tuple[Any, Mapping[str, An
         raise MissionFormatError(f"{r.source}: scenario: "
                                  f"{msg.split(': ', 1)[1] if ': ' in msg else msg}") from None
     return sc, aside
+
+
+def read_mission_file(path: Any) -> Any:
+    """The JSON object of the ``mission.json`` file ``path``, read within bounds
+    (:func:`swarm.fileio.read_text`: at most :data:`swarm.fileio.MAX_MISSION_BYTES`, nesting
+    at most :data:`swarm.fileio.MAX_DEPTH` deep); :class:`MissionFormatError` naming the
+    file otherwise. Validate it with :func:`mission_from_dict`."""
+    from pathlib import Path
+
+    from .fileio import MAX_MISSION_BYTES, loads, read_text
+
+    p = Path(path)
+    if not p.is_file():
+        raise MissionFormatError(f"mission: no such file {str(p)!r}")
+    return loads(read_text(p, p.name, MAX_MISSION_BYTES, MissionFormatError), "json", p.name,
+                 MissionFormatError)
 
 
 def mission_from_dict(d: Any, source: str = "mission.json", base_dir: Any = None) -> Any:

@@ -33,7 +33,6 @@ from __future__ import annotations
 
 import json
 import math
-import sys
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field, fields, replace
 from importlib import resources
@@ -46,11 +45,6 @@ from trajopt.defaults import N_UAVS
 from trajopt.environment import Environment, Workspace
 from trajopt.terrain import GaussianHills, Heightmap, Hill
 from trajopt.vehicle import Vehicle, VehicleError
-
-if sys.version_info >= (3, 11):
-    import tomllib
-else:  # pragma: no cover
-    import tomli as tomllib
 
 __all__ = [
     "Fire",
@@ -304,7 +298,12 @@ def builtin_names() -> list[str]:
 
 def load_scenario(spec: str | FilePath | Mapping[str, Any] = "yan2024") -> Scenario:
     """A scenario from a built-in name, a ``.toml``/``.json`` file, or a mapping."""
+    from .fileio import MAX_DEPTH, MAX_SCENARIO_BYTES, nested_deeper_than, read_text
+
     if isinstance(spec, Mapping):
+        if nested_deeper_than(dict(spec), MAX_DEPTH):
+            raise ScenarioError(f"scenario: lists or tables nested deeper than {MAX_DEPTH} "
+                                "levels (a scenario is a few levels deep)")
         return _parse(spec, "scenario")
     s = str(spec)
     if not s.strip():
@@ -312,7 +311,7 @@ def load_scenario(spec: str | FilePath | Mapping[str, Any] = "yan2024") -> Scena
                             "a .toml/.json file)")
     if s in builtin_names():
         data = resources.files("swarm").joinpath("data")
-        text = data.joinpath(f"{s}.toml").read_text()
+        text = data.joinpath(f"{s}.toml").read_text(encoding="utf-8")
         return _parse(_loads(text, "toml", s), s, FilePath(str(data)))
     p = FilePath(s)
     if not p.exists():
@@ -322,24 +321,16 @@ def load_scenario(spec: str | FilePath | Mapping[str, Any] = "yan2024") -> Scena
         )
     if p.is_dir():
         raise ScenarioError(f"scenario: {s!r} is a folder, not a scenario file")
-    try:
-        text = p.read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError) as e:
-        raise ScenarioError(f"{p.name}: cannot read: {e}") from None
+    text = read_text(p, p.name, MAX_SCENARIO_BYTES, ScenarioError)
     kind = "json" if p.suffix.lower() == ".json" else "toml"
     return _parse(_loads(text, kind, p.name), p.name, p.parent)
 
 
 def _loads(text: str, kind: str, source: str) -> dict[str, Any]:
-    try:
-        if kind == "json":
-            d = json.loads(text)
-        else:
-            d = tomllib.loads(text)
-    except json.JSONDecodeError as e:
-        raise ScenarioError(f"{source}: not valid JSON: {e}") from None
-    except tomllib.TOMLDecodeError as e:
-        raise ScenarioError(f"{source}: not valid TOML: {e}") from None
+    """``text`` parsed (:func:`swarm.fileio.loads`: valid, not nested too deeply) as a table."""
+    from .fileio import loads
+
+    d = loads(text, kind, source, ScenarioError)
     if not isinstance(d, dict):
         raise ScenarioError(f"{source}: the top level must be a table")
     return d

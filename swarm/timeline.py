@@ -82,6 +82,15 @@ def _fire_colours(names: list[str]) -> dict[str, Any]:
     return {n: cmap(i % 10) for i, n in enumerate(names)}
 
 
+#: The timeline figures' file names (without the format's suffix), as written.
+TIMELINE_FIGURES = ("timeline_gantt", "timeline_tracks", "timeline_separation")
+
+
+def gantt_size(rows: int) -> tuple[float, float]:
+    """The Gantt chart's size in inches for ``rows`` (the members and the locator)."""
+    return 11.0, max(3.5, 0.22 * rows + 1.5)
+
+
 def gantt(mission: Any, ax: Any = None) -> Any:
     """Gantt chart: the locator's legs (grey) and assessments (hatched, per fire), then one
     row per member, sorted by fire and departure: waiting (thin), flying (fire's colour),
@@ -95,7 +104,7 @@ def gantt(mission: Any, ax: Any = None) -> Any:
     flights = sorted(d.flights, key=lambda f: (order.index(f.fire), f.depart, f.uav))
     n = len(flights) + 1
     if ax is None:
-        _, ax = plt.subplots(figsize=(11, max(3.5, 0.22 * n + 1.5)))
+        _, ax = plt.subplots(figsize=gantt_size(n))
     y0 = n - 1
     t = 0.0
     for (t0, tr), leg in zip(d.locator.pieces, mission.legs):
@@ -216,8 +225,7 @@ def save_timeline(mission: Any, out_dir: str | FilePath, dpi: float = 150,
     out = FilePath(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     written = []
-    for name, fn in (("timeline_gantt", gantt), ("timeline_tracks", top_view),
-                     ("timeline_separation", separation_plot)):
+    for name, fn in zip(TIMELINE_FIGURES, (gantt, top_view, separation_plot)):
         ax = fn(mission)
         fig = ax.figure
         fig.tight_layout()

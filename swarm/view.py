@@ -25,18 +25,16 @@ from __future__ import annotations
 import base64
 import html
 import io
-import json
 import logging
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path as FilePath
-from types import SimpleNamespace
 from typing import Any
 
 import numpy as np
 
-from trajopt import Heightmap, Workspace, terrain_from_dict
+from trajopt import Heightmap, Workspace
 
 from .figures import (
     CMAP,
@@ -50,6 +48,8 @@ from .figures import (
 
 __all__ = [
     "ViewError",
+    "MAX_EXAGGERATION",
+    "check_exaggeration",
     "MAX_TRACE_POINTS",
     "load_mission",
     "scene_figure",
@@ -73,29 +73,77 @@ class ViewError(ValueError):
     """A mission that cannot be viewed (the message names what is missing)."""
 
 
+#: Largest vertical exaggeration accepted (a flat DEM's relief needs tens at most).
+MAX_EXAGGERATION = 1000.0
+
+
+def check_exaggeration(x: float | None, key: str = "--exaggeration") -> float | None:
+    """``x`` (None: the default) checked: a finite number in (0, :data:`MAX_EXAGGERATION`];
+    :class:`ViewError` naming ``key`` otherwise."""
+    if x is None:
+        return None
+    if isinstance(x, bool) or not isinstance(x, (int, float)) or not (
+            0 < x <= MAX_EXAGGERATION):
+        raise ViewError(f"{key}: need a number in (0, {MAX_EXAGGERATION:g}], got {x!r}")
+    return float(x)
+
+
 # --------------------------------------------------------------------------------------------
-# reading a mission.json dict
+# reading a mission.json: through the versioned reader of swarm.missionfile
 
 
 @dataclass
 class _Scene:
-    """What the view needs from a mission.json, with the optional parts filled or empty."""
+    """What the view draws: the mission as the versioned reader validated it (``mission``, a
+    :class:`swarm.mission.MissionResult` whose legs hold the stored paths and verdicts) and
+    the display-only extras of the file (the fires table, the stated length)."""
 
-    name: str
-    units: str
-    scale: float
-    terrain: Any
-    workspace: Workspace
-    start: np.ndarray
+    mission: Any
     fires: list[dict[str, Any]]
     bases: list[np.ndarray]
-    legs: list[Mapping[str, Any]]
-    refine: str
-    dispatch: list[Mapping[str, Any]]
     geo_origin: tuple[float, float, float] | None
     crs: str | None
-    scenario: Any = None  # a swarm.Scenario when the scenario dict loads, else None
     colours: list[str] = field(default_factory=list)
+
+    @property
+    def scenario(self) -> Any:
+        return self.mission.scenario
+
+    @property
+    def name(self) -> str:
+        return self.scenario.name
+
+    @property
+    def units(self) -> str:
+        return self.scenario.units
+
+    @property
+    def scale(self) -> float:
+        return self.scenario.scale
+
+    @property
+    def terrain(self) -> Any:
+        return self.scenario.terrain
+
+    @property
+    def workspace(self) -> Workspace:
+        return self.scenario.workspace
+
+    @property
+    def start(self) -> np.ndarray:
+        return np.asarray(self.scenario.start, float)
+
+    @property
+    def legs(self) -> tuple[Any, ...]:
+        return self.mission.legs
+
+    @property
+    def dispatch(self) -> tuple[Any, ...]:
+        return self.mission.flights
+
+    @property
+    def refine(self) -> str:
+        return self.mission.refine
 
     @property
     def dem(self) -> bool:
@@ -103,98 +151,64 @@ class _Scene:
 
     def fire_colour(self, name: str) -> str:
         for i, leg in enumerate(self.legs):
-            if leg.get("target") == name:
+            if leg.target == name:
                 return self.colours[i]
         return "#444444"
 
 
 def load_mission(path: str | FilePath) -> dict[str, Any]:
-    """Read a ``mission.json`` (one-line :class:`ViewError` if it is not one)."""
-    p = FilePath(path)
-    try:
-        d = json.loads(p.read_text())
-    except json.JSONDecodeError as e:
-        raise ViewError(f"{p.name}: not valid JSON: {e}") from None
-    if not isinstance(d, dict) or "legs" not in d or "scenario" not in d:
-        raise ViewError(f"{p.name}: not a fireswarm mission.json (needs 'scenario' and 'legs')")
-    return d
+    """The JSON object of a ``mission.json`` file, read within bounds
+    (:func:`swarm.missionfile.read_mission_file`); validated when the view is built."""
+    from .missionfile import read_mission_file
+
+    return read_mission_file(path)
 
 
-def _vec3(v: Any) -> np.ndarray | None:
-    try:
-        a = np.asarray(v, float)
-    except (TypeError, ValueError):
-        return None
-    return a if a.shape == (3,) and np.all(np.isfinite(a)) else None
-
-
-#: The scenario keys of the first file format (a loader that does not know a newer key is
-#: retried with these alone).
-_BASE_KEYS = ("name", "units", "scale", "workspace", "terrain", "start", "fires", "planner",
-              "geo")
-
-
-def _load_scenario(sd: Any, base_dir: str | FilePath | None) -> Any:
-    """The mission's scenario as a :class:`swarm.Scenario` (for :func:`to_geodetic`), or
-    ``None``: tried as written, then with only the first format's keys (a mission written
-    by a newer fireswarm), never raising."""
-    from .scenario import Scenario
-
-    if not isinstance(sd, Mapping):
-        return None
-    name = str(sd.get("name", "mission"))
-    for d in (sd, {k: sd[k] for k in _BASE_KEYS if k in sd}):
-        try:
-            return Scenario.from_dict(d, name, base_dir)
-        except Exception:  # noqa: BLE001, S112 - any refusal: try the next reading
+def _fire_rows(mission: Mapping[str, Any]) -> dict[str, dict[str, Any]]:
+    """``mission.json``'s ``fires`` table by fire name, the numbers the view shows (A_f, S_f,
+    F_contrl, UAV counts); entries or values of another type are left out (display only)."""
+    rows: dict[str, dict[str, Any]] = {}
+    table = mission.get("fires")
+    for r in table if isinstance(table, list) else []:
+        if not isinstance(r, Mapping) or not isinstance(r.get("name"), str):
             continue
-    return None
+        row = {k: float(r[k]) for k in ("area", "severity", "control")
+               if isinstance(r.get(k), (int, float)) and not isinstance(r.get(k), bool)
+               and math.isfinite(r[k])}
+        u = r.get("uavs")
+        if isinstance(u, Mapping):
+            row["uavs"] = {k: int(v) for k, v in u.items() if k in ("proportional", "milp")
+                           and isinstance(v, int) and not isinstance(v, bool)}
+        rows[r["name"]] = row
+    return rows
 
 
-def _scene(mission: Mapping[str, Any], base_dir: str | FilePath | None = None) -> _Scene:
-    try:
-        sd = mission["scenario"]
-        legs = list(mission["legs"])
-    except (KeyError, TypeError) as e:
-        raise ViewError(f"mission: not a fireswarm mission.json (missing {e})") from None
-    sc = _load_scenario(sd, base_dir)
-    if sc is not None:
-        terrain, ws = sc.terrain, sc.workspace
-    else:  # a newer or partial scenario: read what the view needs
-        try:
-            terrain = terrain_from_dict(sd["terrain"])
-            w = sd["workspace"]
-            ws = Workspace(tuple(w["lower"]), tuple(w["upper"]))
-        except (KeyError, TypeError, ValueError) as e:
-            raise ViewError(f"mission: scenario.terrain/workspace unreadable: {e}") from None
-    st_d = sd.get("start")
-    start = _vec3(st_d.get("position")) if isinstance(st_d, Mapping) else None
-    if start is None:
-        start = _vec3(legs[0].get("from")) if legs else np.zeros(3)
-    # fires: the scenario's positions, else where the legs arrive; F_contrl from "fires"
-    rows = {r.get("name"): r for r in mission.get("fires") or [] if isinstance(r, Mapping)}
-    arrive = {leg.get("target"): _vec3(leg.get("to")) for leg in legs}
-    fires = []
-    for i, f in enumerate(sd.get("fires") or []):
-        name = f.get("name", f"F{i + 1}")
-        pos = _vec3(f.get("position"))
-        if pos is None:
-            pos = arrive.get(name)
-        if pos is not None:
-            fires.append({"name": name, "position": pos, "row": rows.get(name, {})})
-    fleet = sd.get("fleet") if isinstance(sd.get("fleet"), Mapping) else {}
-    bases = [b for b in (_vec3(v) for v in fleet.get("base") or []) if b is not None]
-    geo = mission.get("geo") if isinstance(mission.get("geo"), Mapping) else None
-    if geo is None and isinstance(sd.get("geo"), Mapping):
-        geo = sd["geo"]
-    origin = _vec3(geo.get("origin")) if geo else None
-    return _Scene(
-        name=str(sd.get("name", "mission")), units=str(sd.get("units", "m")),
-        scale=float(sd.get("scale", 1.0)), terrain=terrain, workspace=ws, start=start,
-        fires=fires, bases=bases, legs=legs, refine=str(mission.get("refine", "refined")),
-        dispatch=[d for d in mission.get("dispatch") or [] if isinstance(d, Mapping)],
-        geo_origin=None if origin is None else tuple(map(float, origin)),
-        crs=None if not geo else geo.get("crs"), scenario=sc, colours=leg_colours(len(legs)))
+def _scene(mission: Mapping[str, Any], base_dir: str | FilePath | None = None,
+           source: str = "mission.json") -> _Scene:
+    """The scene of a ``mission.json`` object, read by the same versioned reader as the
+    export (:func:`swarm.missionfile.mission_from_dict`): an unknown ``schema``, a field of
+    the wrong type or a leg that is not one route is refused in one line
+    (:class:`swarm.missionfile.MissionFormatError`)."""
+    from .export import parse_origin
+    from .missionfile import mission_from_dict
+
+    m = mission_from_dict(mission, source, base_dir)
+    sc = m.scenario
+    sd = mission["scenario"]
+    rows = _fire_rows(mission)
+    fires = [{"name": f.name, "position": np.asarray(f.position, float),
+              "row": rows.get(f.name, {})} for f in sc.fires]
+    given = isinstance(sd.get("fleet"), Mapping) and sd["fleet"].get("base")
+    bases = [np.asarray(b, float) for b in sc.fleet.base] if given else []
+    origin, crs = sc.geo_origin, None
+    frame = sc.frame
+    if frame is not None:
+        crs = frame.crs
+    elif isinstance(mission.get("geo"), Mapping) and mission["geo"].get("origin") is not None:
+        origin = parse_origin(mission["geo"]["origin"] if isinstance(
+            mission["geo"]["origin"], str) else list(mission["geo"]["origin"]), "geo.origin")
+    return _Scene(m, fires, bases, None if origin is None else tuple(map(float, origin)), crs,
+                  colours=leg_colours(len(m.legs)))
 
 
 def _thin(a: np.ndarray, n: int = MAX_TRACE_POINTS) -> np.ndarray:
@@ -204,52 +218,31 @@ def _thin(a: np.ndarray, n: int = MAX_TRACE_POINTS) -> np.ndarray:
     return np.unique(np.round(np.linspace(0, len(a) - 1, n)).astype(int))
 
 
-def _path(part: Mapping[str, Any] | None, leg: Mapping[str, Any]) -> np.ndarray | None:
-    """A leg part's dense samples ``(K, 3)``, else its waypoints between the leg's ends."""
-    if not part:
+def _part(leg: Any, key: str) -> Any:
+    """The leg's stored path ``key`` ("pso" or "refined"): a PathRecord, or None."""
+    return leg.pso if key == "pso" else leg.refined
+
+
+def _trajectory(tp: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray | None] | None:
+    """``(t (K,), position (K, 3), velocity (K, 3) or None)`` of a stored timed path."""
+    if tp is None:
         return None
-    s = part.get("samples")
-    if s:
-        return np.asarray(s, float)
-    wp = part.get("waypoints") or part.get("control_points")
-    a, b = _vec3(leg.get("from")), _vec3(leg.get("to"))
-    if wp and a is not None and b is not None:
-        return np.vstack([a, np.asarray(wp, float).reshape(-1, 3), b])
-    return None
-
-
-def _flown_key(leg: Mapping[str, Any]) -> str:
-    r = leg.get("refined")
-    return "refined" if r and r.get("feasible") and (r.get("samples") or r.get("waypoints")) \
-        else "pso"
-
-
-def _trajectory(d: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray | None] | None:
-    """``(t (K,), position (K, 3), velocity (K, 3) or None)`` of a DESIGN trajectory dict."""
-    if not isinstance(d, Mapping) or not d.get("t") or not d.get("position"):
-        return None
-    t = np.asarray(d["t"], float)
-    p = np.asarray(d["position"], float)
-    if p.ndim != 2 or p.shape[1] != 3 or len(t) != len(p) or len(t) < 2:
-        return None
-    v = d.get("velocity")
-    v = np.asarray(v, float) if v is not None else None
-    if v is not None and v.shape != p.shape:
-        v = None
-    return t, p, v
+    return np.asarray(tp.t, float), np.asarray(tp.position, float), (
+        None if tp.velocity is None else np.asarray(tp.velocity, float))
 
 
 def _speeds(t: np.ndarray, p: np.ndarray, v: np.ndarray | None, scale: float) -> np.ndarray:
     """Speed (m/s): |velocity| when given (SI), else finite differences of positions."""
     if v is not None:
         return np.linalg.norm(v, axis=1)
-    return np.linalg.norm(np.gradient(p * scale, t, axis=0), axis=1)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return np.nan_to_num(np.linalg.norm(np.gradient(p * scale, t, axis=0), axis=1))
 
 
 def _locator_track(s: _Scene) -> tuple[np.ndarray, np.ndarray] | None:
     """The locator's (t, position) over the whole mission, from the legs' trajectories
     (leg-local clocks are chained end to end; mission clocks are kept)."""
-    parts = [_trajectory(leg.get("trajectory")) for leg in s.legs]
+    parts = [_trajectory(leg.trajectory) for leg in s.legs]
     if not parts or any(p is None for p in parts):
         return None
     ts, ps, offset = [], [], 0.0
@@ -321,6 +314,7 @@ def scene_figure(mission: Mapping[str, Any], exaggeration: float | None = None,
     ``exaggeration`` overrides the vertical exaggeration (default: 1 on analytic terrain,
     :func:`swarm.figures.vertical_exaggeration` on a DEM), stated in the title.
     """
+    check_exaggeration(exaggeration)
     return _scene_figure(_scene(mission, base_dir), mission, exaggeration)
 
 
@@ -377,23 +371,23 @@ def _scene_figure(s: _Scene, mission: Mapping[str, Any], exaggeration: float | N
     paths_z = []
     for i, leg in enumerate(s.legs):
         c = s.colours[i]
-        label = f"P{i + 1} {leg.get('source', '?')}→{leg.get('target', '?')}"
-        flown = _flown_key(leg)
-        refined = _path(leg.get("refined"), leg) is not None  # else the PSO path is flown
+        label = f"P{i + 1} {leg.source}→{leg.target}"
+        flown = leg.flown  # by the stored verdicts: the view shows the file as written
+        refined = leg.refined is not None  # else the PSO path is flown
         for key, dash, width in (("pso", "dash" if refined else "solid", 3 if refined else 5),
                                  ("refined", "solid", 6)):
-            part = leg.get(key)
-            p = _path(part, leg)
-            if p is None:
+            part = _part(leg, key)
+            if part is None:
                 continue
+            p = np.asarray(part.samples, float)
             paths_z.append(p[:, 2])
-            method = "PSO" if key == "pso" else str(part.get("method", s.refine))
+            method = "PSO" if key == "pso" else str(part.method or s.refine)
             head = (f"<b>{label}</b> {method}{' (flown)' if key == flown else ''}<br>"
-                    f"length {_fmt(hu(part.get('length', np.nan)))} {hu.label}<br>"
-                    f"min clearance {_fmt(vu(part.get('min_clearance', np.nan)))} {vu.label}"
-                    f"<br>clear {'yes' if part.get('feasible') else 'NO'}")
+                    f"length {_fmt(hu(part.length))} {hu.label}<br>"
+                    f"min clearance {_fmt(vu(part.min_clearance))} {vu.label}"
+                    f"<br>clear {'yes' if part.feasible else 'NO'}")
             custom = None
-            tj = _trajectory(leg.get("trajectory")) if key == flown else None
+            tj = _trajectory(leg.trajectory) if key == flown else None
             if tj is not None:  # the flown path at its times: hover gives t and speed
                 t, p, v = tj
                 k = _thin(p)
@@ -413,12 +407,9 @@ def _scene_figure(s: _Scene, mission: Mapping[str, Any], exaggeration: float | N
     loc = _locator_track(s)
     if loc is not None:
         tracks.append(("locator", loc[0], loc[1], "black", "locator"))
-    for k, d in enumerate(s.dispatch):
-        tj = _trajectory(d.get("trajectory"))
-        if tj is None:
-            continue
-        t, p, _ = tj
-        uav, fire = d.get("uav", k), d.get("fire", "?")
+    for d in s.dispatch:
+        t, p, _ = _trajectory(d.trajectory)
+        uav, fire = d.uav, d.fire
         c = s.fire_colour(fire)
         tracks.append((f"UAV {uav}→{fire}", t, p, c, "dispatch"))
         pk = p[_thin(p, 400)]
@@ -429,7 +420,7 @@ def _scene_figure(s: _Scene, mission: Mapping[str, Any], exaggeration: float | N
                 getattr(tr, "legendgroup", None) == "dispatch" for tr in traces),
             line=dict(color=c, width=2, dash="dot"),
             hovertemplate=f"<b>UAV {uav}</b> → {html.escape(str(fire))}<br>depart "
-            f"{_fmt(d.get('depart'), 1)} s, arrive {_fmt(d.get('arrive'), 1)} s<extra></extra>"))
+            f"{_fmt(d.depart, 1)} s, arrive {_fmt(d.arrive, 1)} s<extra></extra>"))
     frames, sliders, menus = [], [], []
     if tracks:
         t0 = min(float(tr[1][0]) for tr in tracks)
@@ -469,10 +460,7 @@ def _scene_figure(s: _Scene, mission: Mapping[str, Any], exaggeration: float | N
                               transition=dict(duration=0))]),
                           dict(label="❚❚ pause", method="animate", args=[[None], anim])])]
     # proportions: true in metres, heights stretched by the stated exaggeration
-    ve = float(exaggeration) if exaggeration is not None else vertical_exaggeration(
-        s.terrain, ws, s.scale)
-    if not ve > 0:
-        raise ViewError(f"exaggeration: need a positive number, got {exaggeration!r}")
+    ve = check_exaggeration(exaggeration) or vertical_exaggeration(s.terrain, ws, s.scale)
     if s.dem:
         zs = [gz.ravel()] + paths_z
         z0 = float(min(np.min(z) for z in zs))
@@ -485,7 +473,7 @@ def _scene_figure(s: _Scene, mission: Mapping[str, Any], exaggeration: float | N
     ey = (ws.upper[1] - ws.lower[1]) * s.scale
     ez = (z1 - z0) * s.scale * ve
     m = max(ex, ey)
-    n_clear = sum(1 for leg in s.legs if (leg.get(_flown_key(leg)) or {}).get("feasible"))
+    n_clear = sum(1 for leg in s.legs if _part(leg, leg.flown).feasible)
     title = (f"{html.escape(s.name)}: {len(s.legs)} legs, {n_clear} clear"
              + (f", length {_fmt(hu(mission['length']))} {hu.label}"
                 if isinstance(mission.get("length"), (int, float)) else "")
@@ -519,10 +507,7 @@ def _geodetic(s: _Scene, points: np.ndarray) -> np.ndarray:
     from .export import to_geodetic
 
     sc = s.scenario
-    if sc is None:  # a scenario this loader could not build: what to_geodetic reads of it
-        sc = SimpleNamespace(name=s.name, scale=s.scale, geo_origin=s.geo_origin,
-                             crs=s.crs, terrain=s.terrain, workspace=s.workspace)
-    origin = None if getattr(sc, "geo_origin", None) is not None else s.geo_origin
+    origin = None if sc.geo_origin is not None else s.geo_origin
     return to_geodetic(sc, points, origin)
 
 
@@ -597,24 +582,23 @@ def _map_points(s: _Scene) -> dict[str, Any]:
     dispatch tracks."""
     legs = []
     for leg in s.legs:
-        p = _path(leg.get(_flown_key(leg)), leg)
-        legs.append(None if p is None else _geodetic(s, p[_thin(p, 800)]))
+        p = np.asarray(_part(leg, leg.flown).samples, float)
+        legs.append(_geodetic(s, p[_thin(p, 800)]))
     fires = [_geodetic(s, f["position"]) for f in s.fires]
     tracks = []
     for d in s.dispatch:
-        tj = _trajectory(d.get("trajectory"))
-        if tj is not None:
-            tracks.append((d, _geodetic(s, tj[1][_thin(tj[1], 300)])))
+        pos = np.asarray(d.trajectory.position, float)
+        tracks.append((d, _geodetic(s, pos[_thin(pos, 300)])))
     return dict(legs=legs, fires=fires, start=_geodetic(s, s.start),
                 bases=[_geodetic(s, b) for b in s.bases], tracks=tracks)
 
 
-def _leg_hover(s: _Scene, i: int, leg: Mapping[str, Any]) -> str:
+def _leg_hover(s: _Scene, i: int, leg: Any) -> str:
     hu, vu = _units(s)
-    part = leg.get(_flown_key(leg)) or {}
-    return (f"<b>P{i + 1} {leg.get('source', '?')}→{leg.get('target', '?')}</b><br>"
-            f"length {_fmt(hu(part.get('length', np.nan)))} {hu.label}<br>min clearance "
-            f"{_fmt(vu(part.get('min_clearance', np.nan)))} {vu.label}")
+    part = _part(leg, leg.flown)
+    return (f"<b>P{i + 1} {leg.source}→{leg.target}</b><br>"
+            f"length {_fmt(hu(part.length))} {hu.label}<br>min clearance "
+            f"{_fmt(vu(part.min_clearance))} {vu.label}")
 
 
 def map_figure(mission: Mapping[str, Any], base_dir: str | FilePath | None = None,
@@ -642,7 +626,7 @@ def _map_figure(s: _Scene, tiles: str | None = None) -> Any:
         c = s.colours[i]
         traces.append(go.Scatter(
             x=p[:, 1], y=p[:, 0], mode="lines", line=dict(color=c, width=3),
-            name=f"P{i + 1} {leg.get('source', '?')}→{leg.get('target', '?')}",
+            name=f"P{i + 1} {leg.source}→{leg.target}",
             legendgroup=f"leg{i}", customdata=p[:, 2],
             hovertemplate=_leg_hover(s, i, leg) + "<br>lat %{y:.5f}, lon %{x:.5f}<br>"
             "alt %{customdata:.0f} m<extra></extra>"))
@@ -678,8 +662,8 @@ def _map_figure(s: _Scene, tiles: str | None = None) -> Any:
         traces.append(go.Scatter(
             x=p[:, 1], y=p[:, 0], mode="lines", legendgroup="dispatch", showlegend=k == 0,
             name=f"dispatch tracks ({len(g['tracks'])} UAVs)",
-            line=dict(color=s.fire_colour(d.get("fire")), width=1.5, dash="dot"),
-            hovertemplate=f"UAV {d.get('uav', k)} → {html.escape(str(d.get('fire', '?')))}"
+            line=dict(color=s.fire_colour(d.fire), width=1.5, dash="dot"),
+            hovertemplate=f"UAV {d.uav} → {html.escape(str(d.fire))}"
             "<extra></extra>"))
     lat_mid = 0.5 * (lat0 + lat1)
     shade = dict(source=uri, xref="x", yref="y", x=lon0, y=lat1, sizex=lon1 - lon0,
@@ -796,18 +780,17 @@ def _legs_table(s: _Scene) -> str:
     hu, vu = _units(s)
     rows = []
     for i, leg in enumerate(s.legs):
-        k = _flown_key(leg)
-        part = leg.get(k) or {}
-        tj = _trajectory(leg.get("trajectory"))
-        dur = leg.get("trajectory", {}).get("duration") if tj is not None else None
-        ok = bool(part.get("feasible"))
+        k = leg.flown
+        part = _part(leg, k)
+        dur = None if leg.trajectory is None else leg.trajectory.duration
+        ok = bool(part.feasible)
         rows.append(
-            f"<tr><td>P{i + 1} {html.escape(str(leg.get('source', '?')))}→"
-            f"{html.escape(str(leg.get('target', '?')))}</td>"
-            f"<td>{'PSO' if k == 'pso' else html.escape(str(part.get('method', s.refine)))}</td>"
-            f"<td>{_fmt(hu(part.get('length', np.nan)))}</td>"
-            f"<td>{_fmt(hu(leg.get('straight', np.nan)))}</td>"
-            f"<td>{_fmt(vu(part.get('min_clearance', np.nan)), 3)}</td>"
+            f"<tr><td>P{i + 1} {html.escape(str(leg.source))}→"
+            f"{html.escape(str(leg.target))}</td>"
+            f"<td>{'PSO' if k == 'pso' else html.escape(str(part.method or s.refine))}</td>"
+            f"<td>{_fmt(hu(part.length))}</td>"
+            f"<td>{_fmt(hu(leg.straight))}</td>"
+            f"<td>{_fmt(vu(part.min_clearance), 3)}</td>"
             f"<td class='{'' if ok else 'bad'}'>{'yes' if ok else 'NO'}</td>"
             f"<td>{_fmt(dur, 1)}</td></tr>")
     return ("<table class='legs'><tr><th>leg</th><th>flown</th>"
@@ -818,13 +801,15 @@ def _legs_table(s: _Scene) -> str:
 
 def view_html(mission: Mapping[str, Any], tiles: str | None = None,
               exaggeration: float | None = None,
-              base_dir: str | FilePath | None = None) -> str:
+              base_dir: str | FilePath | None = None, source: str = "mission.json") -> str:
     """The whole page: tabs "3-D scene" and (georeferenced) "map" (with ``tiles``, its web
     tile layer behind a button);
-    plotly's JavaScript inlined once, so the file needs no network."""
+    plotly's JavaScript inlined once, so the file needs no network. ``source`` names the
+    mission in errors."""
     from plotly.offline import get_plotlyjs
 
-    s = _scene(mission, base_dir)
+    check_exaggeration(exaggeration)
+    s = _scene(mission, base_dir, source)
     config = dict(displaylogo=False, responsive=True,
                   toImageButtonOptions=dict(format="png", scale=2))
     tabs = [("scene", "3-D scene", _scene_figure(s, mission, exaggeration))]
@@ -845,9 +830,8 @@ def view_html(mission: Mapping[str, Any], tiles: str | None = None,
                + (f", {len(s.dispatch)} UAVs dispatched" if s.dispatch else "")
                + ("" if feasible is None else
                   ("; all legs clear" if feasible else "; SOME LEGS ARE NOT CLEAR"))
-               + (f"; seed {mission['seed']}" if "seed" in mission else "")
-               + (f"; refine {html.escape(str(mission['refine']))}" if "refine" in mission
-                  else ""))
+               + (f"; seed {s.mission.seed}" if "seed" in mission else "")
+               + (f"; refine {html.escape(s.refine)}" if "refine" in mission else ""))
     return (
         "<!DOCTYPE html><html lang='en'><head><meta charset='utf-8'>"
         f"<title>fireswarm: {html.escape(s.name)}</title><style>{_CSS}</style>"
@@ -862,19 +846,21 @@ def view_html(mission: Mapping[str, Any], tiles: str | None = None,
 def write_view(mission: Mapping[str, Any] | str | FilePath, out: str | FilePath | None = None,
                tiles: str | None = None, exaggeration: float | None = None) -> FilePath:
     """Write the view of ``mission`` (a mission.json dict or its path) to ``out`` (default:
-    ``mission.html`` beside the mission file); returns the path."""
-    base_dir = None
+    the mission file's name with ``.html``); returns the path. Written whole or not at all
+    (:func:`swarm.fileio.write_atomic`); ``out`` may not be the mission file itself, and its
+    folder must exist (:class:`swarm.fileio.OutputError` otherwise)."""
+    from .fileio import check_target, write_atomic
+
+    base_dir, inputs, source = None, [], "mission.json"
     if not isinstance(mission, Mapping):
         src = FilePath(mission)
-        base_dir = src.parent
-        mission = load_mission(src)
+        base_dir, inputs, source = src.parent, [src], src.name
         if out is None:
             out = src.with_suffix(".html")
+        check_target(out, "--out", inputs, "input mission")
+        mission = load_mission(src)
     if out is None:
         raise ViewError("out: give the HTML file to write")
-    path = FilePath(out)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_suffix(path.suffix + ".tmp")
-    tmp.write_text(view_html(mission, tiles, exaggeration, base_dir), encoding="utf-8")
-    tmp.replace(path)
-    return path
+    check_target(out, "--out", inputs, "input mission")  # before the page is built
+    return write_atomic(out, view_html(mission, tiles, exaggeration, base_dir, source),
+                        "--out", inputs, "input mission")

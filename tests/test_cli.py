@@ -332,13 +332,13 @@ def test_progress_goes_to_a_terminal_without_asking(tmp_path):
 
 def test_read_only_out_is_refused_before_planning(tmp_path, capsys, monkeypatch):
     # (the tests may run as root, who can write anywhere: the refusal is simulated)
-    import swarm.cli
+    import swarm.fileio
 
     def denied(*a, **k):
         raise PermissionError(13, "Permission denied")
 
     _no_planning(monkeypatch)
-    monkeypatch.setattr(swarm.cli.tempfile, "mkdtemp", denied)
+    monkeypatch.setattr(swarm.fileio.tempfile, "mkdtemp", denied)
     assert main(["mission", "--out", str(tmp_path), *FAST]) == 2
     err = capsys.readouterr().err
     assert err == f"fireswarm: error: --out: cannot write in {tmp_path}: Permission denied\n"
@@ -355,4 +355,4 @@ def test_scenario_export_into_a_folder_names_the_option(tmp_path, capsys):
     assert main(["scenario", "export", "yan2024", "--out", str(tmp_path)]) == 2
     assert "--out: " in capsys.readouterr().err
     assert main(["scenario", "export", "yan2024", "--out", str(tmp_path / "no" / "x.toml")]) == 2
-    assert "--out: cannot write" in capsys.readouterr().err
+    assert "--out: no folder" in capsys.readouterr().err

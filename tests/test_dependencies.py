@@ -1,27 +1,45 @@
 """The base install runs every sub-command: each library the packages import unguarded is a
-core dependency in pyproject.toml (issue 8: ``fireswarm export`` died on pymap3d), and the
-experiment scripts run without their optional extras."""
+core dependency in pyproject.toml (issue 8: ``fireswarm export`` died on pymap3d), no core
+dependency is one nothing imports (issue 20: pymap3d), the Python floor is one the code and
+its tests run on (tomllib: 3.11), and the experiment scripts run without their optional
+extras."""
 
 import ast
 import re
 import subprocess
 import sys
-from pathlib import Path
-
 import tomllib
+from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 # distribution name -> import name, where they differ
-IMPORT_NAME = {"tomli": "tomli", "dask[distributed]": "dask"}
+IMPORT_NAME = {"dask[distributed]": "dask"}
 
 
-def _core() -> set[str]:
-    deps = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]["dependencies"]
+def _names(deps: list[str]) -> set[str]:
     names = set()
     for d in deps:
         name = re.split(r"[<>=;\[ ]", d, maxsplit=1)[0].strip().lower()
         names.add(IMPORT_NAME.get(name, name).replace("-", "_"))
     return names
+
+
+PROJECT = tomllib.loads((ROOT / "pyproject.toml").read_text())
+
+
+def _core() -> set[str]:
+    return _names(PROJECT["project"]["dependencies"])
+
+
+def _imported_by_the_packages() -> set[str]:
+    tops = set()
+    for f in [*ROOT.glob("swarm/*.py"), *ROOT.glob("trajopt/*.py")]:
+        for node in ast.walk(ast.parse(f.read_text())):
+            if isinstance(node, ast.Import):
+                tops |= {a.name.split(".")[0] for a in node.names}
+            elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
+                tops.add(node.module.split(".")[0])
+    return tops
 
 
 def _guarded(tree: ast.AST) -> set[int]:
@@ -58,7 +76,29 @@ def test_every_unguarded_import_of_the_packages_is_a_core_dependency():
                     continue
                 missing.append(f"{f.relative_to(ROOT)}:{node.lineno} imports {top}")
     assert not missing, missing
-    assert "pymap3d" in _core()
+
+
+# import names of core dependencies that are used without an import statement of their own
+# name: solvers cvxpy/CasADi load by name (osqp, clarabel through cvxpy; highspy is imported)
+INDIRECT = {"osqp"}
+
+
+def test_every_core_dependency_is_imported_by_the_packages():
+    unused = _core() - _imported_by_the_packages() - INDIRECT
+    assert not unused, f"core dependencies nothing imports: {sorted(unused)}"
+    test = _names(PROJECT["project"]["optional-dependencies"]["test"])
+    assert "pymap3d" not in _core() and "pymap3d" in test  # the tests' independent geodesy
+    assert "nbconvert" in test  # the notebooks' outputs: jupyter nbconvert --execute
+
+
+def test_the_python_floor_is_the_one_the_code_needs():
+    # the code and tests use tomllib (3.11+): the floor says so, ruff targets it, and this
+    # machine (which runs the suite) is at or above it
+    floor = PROJECT["project"]["requires-python"]
+    assert floor == ">=3.11"
+    assert PROJECT["tool"]["ruff"]["target-version"] == "py311"
+    assert sys.version_info >= (3, 11)
+    assert not any("tomli" in d for d in PROJECT["project"]["dependencies"])
 
 
 BLOCK = "import sys\nfor m in ('tqdm', 'joblib'):\n    sys.modules[m] = None\n"

@@ -29,8 +29,8 @@ from swarm.export import (
     export_fleet,
     export_mission,
     rdp,
-    write_atomic,
 )
+from swarm.fileio import write_atomic
 from swarm.mission import MissionResult, plan_mission
 from swarm.missionfile import MissionFormatError
 from swarm.scenario import random_scenario

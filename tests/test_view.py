@@ -227,32 +227,63 @@ def test_timed_mission_animates_every_uav(dem_run, browser, tmp_path):
         page.close()
 
 
-def test_view_tolerates_a_minimal_mission():
-    """Only the keys of the first mission.json format: no fires list, no refinement, no
-    samples (waypoints only), no geo."""
-    m = {"scenario": {"name": "tiny", "workspace": {"lower": [0, 0, 0], "upper": [10, 10, 10]},
-                      "terrain": {"kind": "gaussian_hills",
-                                  "hills": [{"center": [5, 5], "height": 3, "spread": [2, 2]}]},
-                      "start": {"position": [0, 0, 0]},
-                      "fires": [{"name": "F1", "position": [9, 9, 1]}]},
-         "legs": [{"from": [0, 0, 0], "to": [9, 9, 1], "target": "F1",
-                   "pso": {"waypoints": [[3, 3, 5], [6, 6, 5]], "length": 14.0,
-                           "feasible": True}}]}
+def _tiny_mission(**scenario):
+    """A mission of the first format (no schema key): no fires table, no refinement, no
+    trajectories, no geo; the samples are what the reader requires."""
+    sc = {"name": "tiny", "workspace": {"lower": [0, 0, 0], "upper": [10, 10, 10]},
+          "terrain": {"kind": "gaussian_hills",
+                      "hills": [{"center": [5, 5], "height": 3, "spread": [2, 2]}]},
+          "start": {"position": [0, 0, 1]}, "fires": [{"name": "F1", "position": [9, 9, 1]}]}
+    sc.update(scenario)
+    return {"scenario": sc,
+            "legs": [{"from": [0, 0, 1], "to": [9, 9, 1], "target": "F1",
+                      "pso": {"samples": [[0, 0, 1], [3, 3, 5], [6, 6, 5], [9, 9, 1]],
+                              "length": 14.0, "feasible": True}}]}
+
+
+def test_view_reads_a_first_format_mission():
+    m = _tiny_mission()
     fig = scene_figure(m)
     assert [t.type for t in fig.data] == ["surface", "scatter3d", "scatter3d", "scatter3d"]
-    assert len(fig.data[3].x) == 4  # from, two waypoints, to
+    assert len(fig.data[3].x) == 4  # the samples
     assert map_figure(m) is None
     assert "<!DOCTYPE html>" in view_html(m)
 
 
+@pytest.mark.parametrize("change, match", [
+    # issue 20: the view read mission.json by itself and drew what it could; it now reads it
+    # through the export's versioned reader and refuses what that refuses
+    (lambda m: m.update(schema=99), r"schema: unsupported version .*got 99"),
+    (lambda m: m.update(legs="abc"), r"legs: expected a non-empty list of legs, got 'abc'"),
+    (lambda m: m["legs"][0]["pso"].pop("samples"), r"legs\[0\]\.pso\.samples: is required"),
+    (lambda m: m["legs"][0]["pso"]["samples"].__setitem__(1, [3, 3, 1e308]),
+     r"legs\[0\]\.pso\.samples\[1\]: lies far outside the workspace"),
+    (lambda m: m["legs"][0].update({"to": [1, 1, 1]}), r"legs\[0\]\.to: is not fire F1's"),
+    (lambda m: m["scenario"].update(fleet={"size": "many"}), r"fleet\.size: must be an integer"),
+])
+def test_view_refuses_what_the_export_refuses(change, match, tmp_path, capsys):
+    from swarm.missionfile import MissionFormatError
+
+    m = _tiny_mission()
+    change(m)
+    with pytest.raises(MissionFormatError, match=match):
+        view_html(m)
+    src = tmp_path / "m.json"
+    src.write_text(json.dumps(m))
+    assert main(["view", str(src)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and err.startswith("fireswarm: error: m.json: ")
+    assert main(["export", str(src), "--origin", "46,7,0"]) == 2  # the same line
+    assert capsys.readouterr().err == err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["m.json"]
+
+
 def test_scenario_units_and_scale_label_the_axes():
-    m = {"scenario": {"name": "grid", "units": "cell", "scale": 30.0,
-                      "workspace": {"lower": [0, 0, 0], "upper": [400, 400, 60]},
-                      "terrain": {"kind": "gaussian_hills",
-                                  "hills": [{"center": [200, 200], "height": 30,
-                                             "spread": [50, 50]}]},
-                      "start": {"position": [0, 0, 0]}, "fires": []},
-         "legs": []}
+    m = _tiny_mission(units="cell", scale=30.0,
+                      workspace={"lower": [0, 0, 0], "upper": [400, 400, 60]},
+                      terrain={"kind": "gaussian_hills",
+                               "hills": [{"center": [200, 200], "height": 30,
+                                          "spread": [50, 50]}]})
     fig = scene_figure(m)
     assert fig.layout.scene.xaxis.title.text == "x east (km)"  # 400 cells of 30 m = 12 km
     assert fig.layout.scene.zaxis.title.text == "z (m)"
@@ -260,17 +291,33 @@ def test_scenario_units_and_scale_label_the_axes():
 
 
 def test_bad_input_is_one_line(tmp_path, capsys):
+    from swarm.missionfile import MissionFormatError
+
     bad = tmp_path / "bad.json"
     bad.write_text("{not json")
     assert main(["view", str(bad)]) == 2
     assert "not valid JSON" in capsys.readouterr().err
     bad.write_text('{"legs": []}')
-    with pytest.raises(ViewError, match="needs 'scenario' and 'legs'"):
+    with pytest.raises(MissionFormatError, match="bad.json: scenario: is required"):
         write_view(bad)
     assert main(["view", str(tmp_path / "none.json")]) == 2
     assert main(["view", str(bad), "--exaggeration", "0"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 2 and all(e.startswith("fireswarm: error:") for e in err)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["bad.json"]
+
+
+@pytest.mark.parametrize("x", ["inf", "nan", "-1", "0", "1e308"])
+def test_exaggeration_must_be_a_finite_positive_number(tmp_path, capsys, x):
+    # issue 20: --exaggeration inf wrote a page titled "x inf" and exited 0
+    src = tmp_path / "m.json"
+    src.write_text(json.dumps(_tiny_mission()))
+    assert main(["view", str(src), "--exaggeration", x]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("fireswarm: error: --exaggeration: need a number in (0, 1000]")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["m.json"]
+    with pytest.raises(ViewError):
+        scene_figure(_tiny_mission(), exaggeration=float(x))
 
 
 def _geo_mission():

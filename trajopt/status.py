@@ -15,7 +15,7 @@ from enum import Enum
 __all__ = ["Status", "SUCCESS"]
 
 
-class Status(str, Enum):
+class Status(str, Enum):  # noqa: UP042 - StrEnum would change str(status)
     """Every ``status`` an optimiser result of this project can carry."""
 
     # population optimisers (PSO, ABC)
