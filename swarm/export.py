@@ -49,7 +49,7 @@ import io
 import json
 import math
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path as FilePath
 from typing import Any
 
@@ -418,6 +418,26 @@ def _recheck(sc: Scenario, leg: RouteLeg, waypoints: Array) -> RouteLeg:
                     leg.speeds, leg.splits, leg.close, leg.refused, leg.timed)
 
 
+def _takeoff(sc: Scenario, first: RouteLeg, home: Array) -> RouteLeg:
+    """``first`` (the route's first leg, waypoints from home) with the take-off inserted:
+    home, the point above home at the first waypoint's height (at least
+    :data:`MIN_TAKEOFF_M` above home), then the waypoints, without those of them lower than
+    the take-off height before the route climbs past it (the vehicle would climb, then sink
+    into the leg: the take-off dip) as long as the route stays clear without them."""
+    wps = first.waypoints
+    w1 = wps[1] if len(wps) > 1 else first.end
+    zt = max(float(w1[2]), float(home[2]) + MIN_TAKEOFF_M / sc.scale)
+    top = np.array([home[0], home[1], zt])
+    k = 1
+    while k < len(wps) - 1 and wps[k][2] < zt - 1e-9:
+        k += 1
+    while True:  # drop the low waypoints if that stays clear, else keep one more of them
+        leg = _recheck(sc, first, np.vstack([home, top, wps[k:]]))
+        if leg.clear or k == 1:  # the planned speeds of the segments kept, in order
+            return replace(leg, speeds=first.speeds[k - 1:])
+        k -= 1
+
+
 def _return_altitude(sc: Scenario, a: Array, home: Array, veh: Vehicle) -> float:
     """Lowest altitude (scenario units) at which the straight line from above ``a`` to above
     ``home`` keeps the clearance plus the tracking margin over the ground."""
@@ -471,13 +491,12 @@ def _build(name: str, sc: Scenario, origin: tuple[float, float, float], veh: Veh
         items.append(MissionItem(MAV_CMD_NAV_DELAY, MAV_FRAME_MISSION,
                                  (round(float(delay), 2), -1.0, -1.0, -1.0, 0.0, 0.0, 0.0),
                                  None, "delay"))
-    # take-off: straight up from home to the first waypoint's height (the first segment then
-    # lies above the planned one at every (x, y), so it is no closer to the ground)
-    first = legs[0]
-    w1 = first.waypoints[1] if len(first.waypoints) > 1 else first.end
-    zt = max(float(w1[2]), float(home[2]) + max(env.clearance, MIN_TAKEOFF_M / sc.scale))
-    top = np.array([home[0], home[1], zt])
-    legs[0] = _recheck(sc, first, np.vstack([home, top, first.waypoints[1:]]))
+    # take-off: straight up from home to the height the route needs there, the first
+    # waypoint's (at least MIN_TAKEOFF_M), and never into a descent: waypoints of the first
+    # leg lower than the take-off are passed over while the straight line from the top
+    # stays clear (the first segment then lies above the planned one at every (x, y))
+    legs[0] = _takeoff(sc, legs[0], home)
+    top = legs[0].waypoints[1]
     # param 1: minimum pitch (deg), used by fixed wings only (ArduPlane / PX4 take-off)
     nav(MAV_CMD_NAV_TAKEOFF, top, TAKEOFF_PITCH if veh.kind == "fixed_wing" else 0.0,
         tag="takeoff")

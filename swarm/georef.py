@@ -240,9 +240,19 @@ def load_dem_scenario(v: Any, d: Mapping[str, Any], base_dir: str | FilePath | N
 
 def _pixel_dem(v: Any, d: Mapping[str, Any], dem: DemFile, nodata: str,
                nodata_value: float | None, sha: str | None) -> tuple[Any, dict[str, Any]]:
-    """A DEM without CRS in a scenario that states its ``units``: the pixel grid as is."""
-    from trajopt.geo import sha256_of
+    """A DEM without CRS in a scenario that states its ``units``: the pixel grid as is (at
+    most :data:`trajopt.geo.MAX_CELLS` pixels: without a georeference it cannot be cropped
+    to the mission's window)."""
+    import rasterio
+
+    from trajopt.geo import MAX_CELLS, read_error, sha256_of
     from trajopt.terrain import Heightmap
+
+    if dem.width * dem.height > MAX_CELLS:
+        raise v.fail("terrain.file", f"{dem.name} has {dem.width:,} x {dem.height:,} pixels, "
+                     f"more than the {MAX_CELLS:,} a DEM without a CRS may have (it is read "
+                     "whole); give it a CRS (gdal_edit.py -a_srs), then only the mission's "
+                     "window is read, or crop it (gdal_translate -srcwin)")
 
     digest = sha256_of(dem.path)
     if sha is not None and sha != digest:
@@ -252,6 +262,8 @@ def _pixel_dem(v: Any, d: Mapping[str, Any], dem: DemFile, nodata: str,
         raise v.fail("geo", f"{dem.name} has no CRS, so a [geo] origin cannot place it")
     try:
         hm = Heightmap.from_geotiff(dem.path, dem.band, nodata, nodata_value=nodata_value)
+    except rasterio.errors.RasterioIOError as e:
+        raise _err(v, read_error(dem.name, e)) from None
     except ValueError as e:
         raise _err(v, f"terrain.file: {e}") from None
     src = {"kind": "geotiff", "file": str(FilePath(dem.path).resolve()), "sha256": digest,

@@ -12,6 +12,9 @@ __all__ = ["Call", "SchedulerError", "PROBE_TIMEOUT", "check_scheduler", "map_ba
 
 #: Seconds a dask scheduler has to answer :func:`check_scheduler` (and to accept the client).
 PROBE_TIMEOUT = 5.0
+#: Address schemes of dask.distributed other than tcp://, left to its client to connect to
+#: (within :data:`PROBE_TIMEOUT`); ``inproc://`` is a LocalCluster in this process.
+OTHER_SCHEMES = ("inproc", "tls", "ws", "wss", "ucx")
 #: Largest first message a scheduler sends (its handshake is a few hundred bytes).
 _HANDSHAKE_MAX = 1 << 20
 
@@ -47,16 +50,21 @@ def check_scheduler(address: str, timeout: float = PROBE_TIMEOUT, key: str = "--
     and ``python``); whatever does not (a closed port, a web server, a silent socket) is
     refused with :class:`SchedulerError` naming ``key`` before any work is sent. (Connected
     to directly, distributed would retry a closed port for 30 s and read a web server's
-    ``HTTP/1.1`` as a frame length of 3 EiB.)"""
+    ``HTTP/1.1`` as a frame length of 3 EiB.) The other schemes of :data:`OTHER_SCHEMES`
+    (``inproc://``, ``tls://``, ...) are returned as given: :func:`map_batches` connects to
+    them with the same timeout."""
     import socket
     import struct
     import time
 
     text = str(address).strip()
     rest = text[len("tcp://"):] if text.startswith("tcp://") else text
-    if "://" in rest:
-        raise SchedulerError(f"{key}: only tcp:// scheduler addresses are supported, got "
-                             f"{text!r}")
+    scheme = rest.split("://", 1)[0] if "://" in rest else ""
+    if scheme in OTHER_SCHEMES:  # probed by the client's own connection, within its timeout
+        return text
+    if scheme:
+        raise SchedulerError(f"{key}: unknown scheduler address scheme {scheme!r} (use "
+                             f"tcp://HOST:PORT), got {text!r}")
     host, sep, port = rest.rpartition(":")
     host = host.strip("[]")
     if not sep or not host or not port.isdigit() or not 0 < int(port) < 65536:
@@ -116,7 +124,14 @@ def map_batches(fn: Callable[[Any], Sequence[Any]], batches: Sequence[Any], n_jo
             raise ValueError("--dask: needs dask.distributed (pip install 'dask[distributed]')"
                              ) from None
 
-        with Client(check_scheduler(dask), timeout=PROBE_TIMEOUT) as client:
+        address = check_scheduler(dask)
+        try:
+            client = Client(address, timeout=PROBE_TIMEOUT)
+        except (OSError, TimeoutError) as e:  # the connection only: refused, timed out
+            raise SchedulerError(f"--dask: cannot connect to the scheduler at {address}: "
+                                 f"{str(e).splitlines()[0] if str(e) else type(e).__name__}"
+                                 ) from None
+        with client:
             return [r for f in [client.submit(fn, b, pure=False) for b in batches]
                     for r in f.result()]
     workers = n_workers(n_jobs)

@@ -73,12 +73,16 @@ GROUND_RTOL = 1e-5
 #: with them: one PSO iteration holds particles x samples x 3 floats per leg).
 LIMITS = {
     "coordinate": 1e9,          # |any length| in the file (workspace, positions, terrain)
-    "fires": 1000,              # fires per scenario (one leg each)
+    "fires": 100,               # fires per scenario (one leg each, and the dispatch's routes
+    #                             to each: 100 fires plan in 55 s on flat ground, measured)
     "planner.waypoints": 50,
     "planner.particles": 10_000,
     "planner.iterations": 100_000,
     "planner.samples": 100_000,
     "particles x samples": 10_000_000,  # floats x 3 in one swarm evaluation (240 MB)
+    # the PSO's path samples evaluated per leg (the paper's 50 x 100 x 100 = 500,000; up to
+    # 9 x more when the dense check makes it retry): its time
+    "particles x iterations x samples": 1_000_000_000,
 }
 
 #: Metres per unit of the unit names that mean a fixed length; ``scale`` must agree with
@@ -541,6 +545,13 @@ def _parse(d: Mapping[str, Any], source: str, base_dir: str | FilePath | None = 
     if pl.preset not in PRESETS:
         raise v.fail("planner.preset", f"unknown preset (choose from {', '.join(PRESETS)})",
                      pl.preset)
+    pre = PRESETS[pl.preset]
+    work = (pl.particles or pre.particles) * (pl.iterations or pre.iterations) * pl.samples
+    if work > LIMITS["particles x iterations x samples"]:
+        raise v.fail("planner.iterations", f"planner.particles x planner.iterations x "
+                     f"planner.samples = {work:,} path samples evaluated per leg, more than "
+                     f"{LIMITS['particles x iterations x samples']:,}",
+                     pl.iterations or pre.iterations)
     try:  # e.g. a clearance that does not fit under the ceiling (names planner.clearance)
         env = Environment(terrain, workspace, pl.clearance, pl.clearance_ramp)
     except ValueError as e:
@@ -707,8 +718,14 @@ def _parse_terrain(v: _V, t: Any, base_dir: str | FilePath | None = None
         return GaussianHills(tuple(hills), base)
     if kind == "heightmap":
         v.table(t, "terrain", ("kind", "x", "y", "heights"), ("x", "y", "heights"))
+        from trajopt.geo import MAX_CELLS
+
         x = v.array(t["x"], "terrain.x", 1)
         y = v.array(t["y"], "terrain.y", 1)
+        if len(x) * len(y) > MAX_CELLS:
+            raise v.fail("terrain.heights", f"at most {MAX_CELLS:,} cells (give a larger "
+                         "terrain as a GeoTIFF: kind = \"geotiff\")",
+                         f"{len(x):,} x {len(y):,}")
         z = v.array(t["heights"], "terrain.heights", 2)
         try:
             return Heightmap(x, y, z)

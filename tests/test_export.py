@@ -603,3 +603,58 @@ def test_default_flow_mission_then_export_plan_exits_0(scenario, tmp_path, capsy
     assert "clear" in captured.out and "NOT CLEAR" not in captured.err
     plan = json.loads((out / "mission.plan").read_text())
     assert plan["mission"]["items"][0]["command"] == MAV_CMD_NAV_TAKEOFF
+
+
+# --------------------------------------------------------------------------------------------
+# issue 20: what a new user trips on
+
+
+def test_takeoff_goes_to_the_routes_height_and_never_dips_into_the_first_leg():
+    """The .plan took off to the clearance (40 m on jacksboro), then flew down to the first
+    waypoint at 13-15 m above home, then climbed again. The take-off now goes to the height
+    the route needs there, and no waypoint of the first leg is below it before the climb."""
+    from swarm.export import MIN_TAKEOFF_M
+    from swarm.scenario import load_scenario
+
+    sc = load_scenario("jacksboro")  # clearance 40 m, ramped over 160 m from the start
+    m = plan_mission(sc, seed=0, refine=None, timing=False).to_dict()
+    _, route = export_mission(m, "plan")
+    assert route.feasible
+    nav = [it for it in route.items if it.local is not None]
+    top, first = nav[0], nav[1]
+    assert top.command == MAV_CMD_NAV_TAKEOFF and top.params[6] >= MIN_TAKEOFF_M
+    assert top.params[6] < sc.environment.clearance  # the route's own height there
+    assert first.local[2] >= top.local[2] - 1e-9 and first.params[6] >= top.params[6] - 1e-6
+    alts = [it.params[6] for it in nav[:6]]
+    assert alts == sorted(alts)  # it climbs on into the first leg
+    leg0 = route.legs[0]
+    assert len(leg0.speeds) == len(leg0.waypoints) - 2  # one per segment after the climb
+
+
+def test_a_clear_routes_reserve_is_never_negative():
+    """uav16 printed "clear, -0.274 m above the margin" and "keeps the clearance margin but
+    only -0.274 m of the tracking margin": the reserve was measured at points 3-D far from
+    an endpoint but horizontally on its ramp. It is measured where the full margin applies
+    (the dense check's own rule), so a clear route keeps it."""
+    from trajopt import Heightmap, Workspace
+    from trajopt.environment import Environment
+
+    x, y = np.linspace(0, 20, 41), np.linspace(0, 10, 21)
+    env = Environment(Heightmap(x, y, 2.1 * np.meshgrid(x, y)[0]),
+                      Workspace((0, 0, 0), (20, 10, 80)), 0.5, 2.0)
+    s, e = np.array([1.0, 5, 60]), np.array([10.0, 5, 21])  # e on a steep slope
+    # the last point before e: 1 unit from it horizontally (on the ramp), 2.06 in 3-D
+    rep, _ = check_polyline(env, np.vstack([s, [8, 5, 50], [9, 5, 19.2], e]), s, e)
+    assert rep.feasible and rep.min_clearance >= env.clearance
+
+
+def test_the_route_line_says_what_the_reserve_is(mission_dict, tmp_path, capsys):
+    f = tmp_path / "m.json"
+    f.write_text(json.dumps(mission_dict))
+    assert main(["export", str(f)]) == 0
+    out, err = capsys.readouterr()
+    line = next(x for x in out.splitlines() if x.startswith("locator:"))
+    reserve = float(line.split("clear, ")[1].split(" m above the clearance margin")[0])
+    assert reserve >= 0
+    for w in err.splitlines():
+        assert "only -" not in w

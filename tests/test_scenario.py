@@ -89,11 +89,26 @@ BAD = [
     (lambda d: d["planner"].update(iterations=10**9), "planner.iterations: must be <= 100000"),
     (lambda d: d["planner"].update(waypoints=5000), "planner.waypoints: must be <= 50"),
     (lambda d: d["planner"].update(particles=10_000, samples=100_000), "planner.particles: x planner.samples"),
-    (lambda d: d.update(fires=[{"position": [50, 50, 99]}] * 10_000), "fires: at most 1000 fires"),
+    (lambda d: d.update(fires=[{"position": [50, 50, 99]}] * 10_000), "fires: at most 100 fires"),
+    # issue 20: the documented maximum of 1,000 fires did not finish in 120 s; now 100
+    (lambda d: d.update(fires=[{"position": [50, 50, 99], "name": f"F{i}"} for i in range(101)]),
+     "fires: at most 100 fires"),
+    # issue 20: time, not memory: 1e12 path samples evaluated per leg
+    (lambda d: d["planner"].update(particles=10_000, iterations=100_000),
+     r"planner.iterations: planner.particles x planner.iterations x planner.samples = "),
+    # issue 20: deep nesting in a value (the scenario's own validators recursed)
+    (lambda d: d.update(name=_nested(200)), "nested deeper than 32 levels"),
     # units and scale tell one story
     (lambda d: d.update(units="m", scale=20), "units: 'm' is 1 m, but scale says 1 unit = 20 m"),
     (lambda d: d.update(units="km", scale=20), "units: 'km' is 1000 m"),
 ]
+
+
+def _nested(n):
+    v = []
+    for _ in range(n):
+        v = [v]
+    return v
 
 
 @pytest.mark.parametrize("mutate, match", BAD)

@@ -38,6 +38,14 @@ def test_defaults_are_the_documented_survey_quadrotor():
     ({"kind": "fixed_wing", "min_turn_radius": 30}, "vehicle.min_speed"),
     ({"kind": "fixed_wing", "min_speed": 8}, "vehicle.min_turn_radius"),
     ({"kind": "fixed_wing", "min_speed": 11, "min_turn_radius": 30}, "vehicle.cruise_speed"),
+    # issue 20: unit slips ran for minutes into an exhausted memory; refused on load
+    ({"max_speed": 1e9, "cruise_speed": 1e9}, "vehicle.max_speed: must lie in"),
+    ({"max_speed": 1e-9, "cruise_speed": 1e-9}, "vehicle.max_speed: must lie in"),
+    ({"cruise_speed": 1e-9}, "vehicle.cruise_speed: must lie in"),
+    ({"max_accel": 1e-6}, "vehicle.max_accel: must lie in"),
+    ({"max_climb_rate": 1e-9}, "vehicle.max_climb_rate: must lie in"),
+    ({"max_descent_rate": 0.01}, "vehicle.max_descent_rate: must lie in"),
+    ({"tracking_margin": 1e6}, "vehicle.tracking_margin: must lie in"),
 ])
 def test_bad_values_are_refused_in_one_line_naming_the_key(d, key):
     with pytest.raises(VehicleError, match=key.replace(".", r"\.")) as e:

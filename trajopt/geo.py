@@ -24,6 +24,7 @@ rotated rasters, no valid cell), crops it to a local box and warps it into the f
 from __future__ import annotations
 
 import hashlib
+import logging
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
@@ -34,12 +35,19 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-__all__ = ["GeoError", "LocalFrame", "DemFile", "load_dem", "sha256_of"]
+__all__ = ["GeoError", "LocalFrame", "DemFile", "MAX_CELLS", "load_dem", "read_error",
+           "sha256_of"]
 
 Array = NDArray[np.float64]
+log = logging.getLogger(__name__)
 
 #: Frames :class:`LocalFrame` knows.
 FRAMES = ("aeqd", "enu")
+#: Most cells of a DEM grid read for a mission (and most source pixels read at once): 4096^2
+#: (the measured 3601 x 3601 tile, 13 million cells, peaks at 1.4 GB with the dispatch).
+#: A default cell is made coarser to fit; a given ``terrain.cell`` that does not fit is
+#: refused (docs/real-terrain.md, "Limits").
+MAX_CELLS = 4096 * 4096
 
 
 class GeoError(ValueError):
@@ -258,6 +266,73 @@ def grid_axes(box: Sequence[float], cell: float) -> tuple[Array, Array]:
     return cell * np.arange(i0, i1 + 1, dtype=float), cell * np.arange(j0, j1 + 1, dtype=float)
 
 
+def grid_cells(box: Sequence[float], cell: float, key: str = "terrain.cell") -> int:
+    """Cells of the :func:`grid_axes` grid of ``box`` at ``cell``, computed without building
+    it; :class:`GeoError` naming ``key`` when more than :data:`MAX_CELLS`."""
+    x0, y0, x1, y1 = (float(v) for v in box)
+    nx = math.ceil(x1 / cell) - math.floor(x0 / cell) + 3
+    ny = math.ceil(y1 / cell) - math.floor(y0 / cell) + 3
+    if nx * ny > MAX_CELLS:
+        fit = fitting_cell(box)
+        raise GeoError(f"{key}: {cell:g} m makes a grid of {nx:,} x {ny:,} cells over the "
+                       f"mission's {x1 - x0:.0f} x {y1 - y0:.0f} m, more than the "
+                       f"{MAX_CELLS:,} a DEM may have; use a cell of at least {fit:.4g} m "
+                       "or a smaller workspace")
+    return nx * ny
+
+
+def fitting_cell(box: Sequence[float], cell: float = 0.0) -> float:
+    """The smallest cell (at least ``cell``) whose grid over ``box`` has at most
+    :data:`MAX_CELLS` cells."""
+    x0, y0, x1, y1 = (float(v) for v in box)
+    c = max(float(cell), math.sqrt((x1 - x0) * (y1 - y0) / MAX_CELLS), 1e-9)
+    while True:  # the sqrt bound, then up by 1 % for the grid's margin cells
+        nx = math.ceil(x1 / c) - math.floor(x0 / c) + 3
+        ny = math.ceil(y1 / c) - math.floor(y0 / c) + 3
+        if nx * ny <= MAX_CELLS:
+            return c
+        c *= 1.01
+
+
+def read_error(name: str, e: BaseException, where: str = "") -> GeoError:
+    """The one-line error for pixels rasterio could not read from ``name`` (GDAL's own
+    message, "Read failed. See previous exception for details.", names no file)."""
+    cause = e.__cause__ or e.__context__ or e
+    why = str(cause).splitlines()[0] if str(cause) else type(cause).__name__
+    at = f" ({where})" if where else ""
+    return GeoError(f"terrain.file: cannot read the heights of {name}{at}: the file is "
+                    f"truncated or damaged ({why}); write or download it again")
+
+
+def _read_block_max(src: Any, band: int, w: Any, k: int,
+                    nodata_value: float | None = None) -> np.ma.MaskedArray:
+    """Window ``w`` of ``band`` decimated by ``k``: each pixel the highest valid height of
+    its ``k x k`` block (the raster's nodata, ``nodata_value`` and NaN left out; masked
+    where the block has none), read in strips of ``k`` rows so that no more than
+    :data:`MAX_CELLS` source pixels are held at once."""
+    from rasterio.windows import Window
+
+    rows, cols = math.ceil(w.height / k), math.ceil(w.width / k)
+    kind = np.float64 if np.dtype(src.dtypes[band - 1]).itemsize > 4 else np.float32
+    out = np.full((rows, cols), -np.inf, kind)
+    nodata = [v for v in (src.nodatavals[band - 1], nodata_value) if v is not None]
+    strip = max(1, MAX_CELLS // max(w.width * k, 1))  # output rows per read
+    for i0 in range(0, rows, strip):
+        i1 = min(rows, i0 + strip)
+        r0 = w.row_off + i0 * k
+        h = min(w.row_off + w.height, w.row_off + i1 * k) - r0
+        a = src.read(band, window=Window(w.col_off, r0, w.width, h)).astype(kind, copy=False)
+        bad = ~np.isfinite(a)
+        for v in nodata:
+            bad |= a == v
+        a[bad] = -np.inf
+        pad = ((0, (i1 - i0) * k - a.shape[0]), (0, cols * k - a.shape[1]))
+        if pad[0][1] or pad[1][1]:
+            a = np.pad(a, pad, constant_values=-np.inf)
+        out[i0:i1] = a.reshape(i1 - i0, k, cols, k).max(axis=(1, 3))
+    return np.ma.masked_equal(out.astype(np.float64), -np.inf)
+
+
 def read_dem(dem: DemFile, frame: LocalFrame, box: Sequence[float], cell: float,
              nodata: str = "fill", nodata_value: float | None = None) -> tuple[Array, Array, Array]:
     """Warp the part of ``dem`` under local ``box`` into ``frame`` on a ``cell`` grid.
@@ -273,6 +348,7 @@ def read_dem(dem: DemFile, frame: LocalFrame, box: Sequence[float], cell: float,
     from rasterio.warp import Resampling, reproject, transform_bounds
     from rasterio.windows import Window
 
+    grid_cells(box, cell)  # refused before anything is allocated if it is too fine
     xs, ys = grid_axes(box, cell)
     nx, ny = len(xs), len(ys)
     dst_tr = Affine(cell, 0.0, xs[0] - cell / 2, 0.0, -cell, ys[-1] + cell / 2)
@@ -291,8 +367,18 @@ def read_dem(dem: DemFile, frame: LocalFrame, box: Sequence[float], cell: float,
         if c1 <= c0 or r1 <= r0:
             raise GeoError(f"terrain.file: {dem.name} does not cover the workspace")
         w = Window(c0, r0, c1 - c0, r1 - r0)
-        z = src.read(dem.band, window=w, masked=True).astype(np.float64)
-        src_tr = src.window_transform(w)
+        # only the window under the box is read, and a window of more than MAX_CELLS pixels
+        # (a fine raster under a coarse grid) at a whole-number decimation, each read pixel
+        # the highest of its block (never lower ground than the raster's)
+        k = max(1, math.ceil(math.sqrt(w.width * w.height / MAX_CELLS)))
+        try:
+            z = (src.read(dem.band, window=w, masked=True) if k == 1
+                 else _read_block_max(src, dem.band, w, k, nodata_value)).astype(np.float64)
+        except rasterio.errors.RasterioIOError as e:
+            raise read_error(dem.name, e, f"rows {r0}-{r1}, columns {c0}-{c1} of "
+                             f"{src.height} x {src.width}") from None
+        src_tr = src.window_transform(w) if k == 1 else (
+            src.window_transform(w) @ Affine.scale(k, k))
         src_crs = src.crs
     bad = np.ma.getmaskarray(z) | ~np.isfinite(z.filled(np.nan))
     if nodata_value is not None:
@@ -340,6 +426,12 @@ def load_dem(path: str | FilePath, frame: LocalFrame, box: Sequence[float],
     c = dem.native_cell(frame) if cell is None else float(cell)
     if not (math.isfinite(c) and c > 0):
         raise GeoError(f"terrain.cell: must be a positive number of metres, got {cell}")
+    if cell is None and fitting_cell(box, c) > c:  # a bounded grid: the native cell is too fine
+        coarse = fitting_cell(box, c)
+        log.warning("terrain.cell: the DEM's native %.4g m cells over the mission's %.0f x "
+                    "%.0f m would be more than %s cells; read at %.4g m (set terrain.cell "
+                    "to choose)", c, box[2] - box[0], box[3] - box[1], f"{MAX_CELLS:,}", coarse)
+        c = coarse
     x, y, z = read_dem(dem, frame, box, c, nodata, nodata_value)
     source = {"kind": "geotiff", "file": path, "sha256": digest, "band": int(band),
               "nodata": nodata, "cell": c, "origin": list(frame.origin),

@@ -149,8 +149,8 @@ def rdp(points: ArrayLike, tolerance: float) -> NDArray[np.intp]:
 @dataclass(frozen=True)
 class SegmentCheck:
     """The check of one straight segment ``a -> b``: its :class:`FeasibilityReport` (``where``
-    is the check point of least slack; ``min_clearance`` is over the points at least the
-    clearance ramp from the leg's endpoints, +inf if there are none) and the spacing used."""
+    is the check point of least slack; ``min_clearance`` is over the points where the full
+    margin applies, +inf if there are none) and the spacing used."""
 
     a: tuple[float, float, float]
     b: tuple[float, float, float]
@@ -207,7 +207,8 @@ def _merge(best: FeasibilityReport | None, other: FeasibilityReport) -> Feasibil
 def _check_points(env: Environment, q: Array, s0: Array, e0: Array, tol: float,
                   pair: NDArray[np.bool_] | None = None) -> FeasibilityReport:
     """:func:`check_samples` of points ``q`` of the leg ``s0 -> e0``, with ``min_clearance``
-    over the points a full clearance ramp from both endpoints only (+inf if none), and the
+    over the points where the full margin applies (as the dense check counts them: the
+    leg's ramp length from both endpoints, horizontally; +inf if none), and the
     gaps between consecutive points (``pair[k]``: ``q[k]`` and ``q[k + 1]`` are on one
     straight segment; default all) closed by the Lipschitz bound (:func:`_certify`)."""
     if pair is None:
@@ -219,8 +220,12 @@ def _check_points(env: Environment, q: Array, s0: Array, e0: Array, tol: float,
     rep = check_samples(env, q, s0, e0, tol)
     if not settled:
         rep = replace(rep, feasible=False)
-    d_end = np.minimum(np.linalg.norm(q - s0, axis=1), np.linalg.norm(q - e0, axis=1))
-    full = d_end >= env.ramp
+    # the full margin applies where the margin rule says so (horizontal distance from the
+    # nearer endpoint at least the leg's ramp length), not by a distance of its own: a point
+    # 3-D far from an endpoint but horizontally near it is on the ramp (issue 20: such points
+    # made a clear route's reserve negative)
+    c = env.clearance
+    full = env.margin(q, s0, e0) >= c * (1.0 - 1e-12) if c > 0 else np.ones(len(q), bool)
     above = q[:, 2] - env.terrain.height(q[:, 0], q[:, 1])
     mc = float(above[full].min()) if full.any() else math.inf
     return replace(rep, min_clearance=mc)

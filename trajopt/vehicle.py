@@ -21,12 +21,27 @@ from collections.abc import Mapping
 from dataclasses import dataclass, fields
 from typing import Any, Literal
 
-__all__ = ["Vehicle", "VehicleError", "VEHICLE_KINDS"]
+__all__ = ["RANGES", "Vehicle", "VehicleError", "VEHICLE_KINDS"]
 
 #: The kinds of vehicle ``[vehicle] kind`` accepts.
 VEHICLE_KINDS = ("multirotor", "fixed_wing")
 
 VehicleKind = Literal["multirotor", "fixed_wing"]
+
+#: The range (SI) each limit must lie in: wider than any aircraft this models (a survey
+#: multirotor to a fast fixed wing), narrow enough that a unit slip (a speed of 1e-9 or 1e9,
+#: an acceleration of 1e-6) is refused here, not met hours later as a flight of centuries or
+#: a time grid that does not fit in memory (docs/vehicle-and-trajectories.md).
+RANGES = {
+    "max_speed": (0.05, 343.0),        # m/s: up to the speed of sound
+    "cruise_speed": (0.05, 343.0),
+    "max_accel": (0.05, 100.0),        # m/s^2: about 10 g
+    "max_climb_rate": (0.1, 343.0),    # m/s (the speed profile's programme is measured sound
+    "max_descent_rate": (0.1, 343.0),  # down to 0.02 m/s of climb at 10 m/s of cruise)
+    "min_speed": (0.0, 343.0),
+    "min_turn_radius": (0.0, 100_000.0),   # m
+    "tracking_margin": (0.0, 1000.0),      # m
+}
 
 
 class VehicleError(ValueError):
@@ -88,6 +103,13 @@ class Vehicle:
         for key in ("min_speed", "min_turn_radius", "tracking_margin"):
             if getattr(self, key) < 0:
                 raise _fail(key, "must be >= 0", getattr(self, key))
+        for key, (lo, hi) in RANGES.items():
+            x = getattr(self, key)
+            if not lo <= x <= hi:
+                unit = {"max_accel": "m/s^2", "min_turn_radius": "m",
+                        "tracking_margin": "m"}.get(key, "m/s")
+                raise _fail(key, f"must lie in [{lo:g}, {hi:g}] {unit} (SI units; is it a "
+                            "unit slip?)", x)
         if self.cruise_speed > self.max_speed:
             raise _fail("cruise_speed", f"must not exceed max_speed ({self.max_speed:g})",
                         self.cruise_speed)
