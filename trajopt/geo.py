@@ -369,7 +369,8 @@ def read_dem(dem: DemFile, frame: LocalFrame, box: Sequence[float], cell: float,
         w = Window(c0, r0, c1 - c0, r1 - r0)
         # only the window under the box is read, and a window of more than MAX_CELLS pixels
         # (a fine raster under a coarse grid) at a whole-number decimation, each read pixel
-        # the highest of its block (never lower ground than the raster's)
+        # the highest of its block (the read never lowers the ground; the warp onto the grid
+        # below is bilinear, as for any window)
         k = max(1, math.ceil(math.sqrt(w.width * w.height / MAX_CELLS)))
         try:
             z = (src.read(dem.band, window=w, masked=True) if k == 1
@@ -424,6 +425,10 @@ def load_dem(path: str | FilePath, frame: LocalFrame, box: Sequence[float],
                        f"was written (sha256 {digest[:12]}..., expected {sha256[:12]}...)")
     dem = DemFile(path, band)
     c = dem.native_cell(frame) if cell is None else float(cell)
+    if cell is None and not (math.isfinite(c) and c > 0):
+        raise GeoError(f"terrain.file: {dem.name}: its cell size cannot be measured in metres "
+                       f"about the origin (got {c}); is its georeference (CRS, transform) "
+                       "right?")
     if not (math.isfinite(c) and c > 0):
         raise GeoError(f"terrain.cell: must be a positive number of metres, got {cell}")
     if cell is None and fitting_cell(box, c) > c:  # a bounded grid: the native cell is too fine
