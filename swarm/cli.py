@@ -356,7 +356,9 @@ def _cmd_mission(args: argparse.Namespace) -> int:
         raise UsageError(f"--preset: unknown preset {args.preset!r} (choose from "
                          f"{', '.join(PRESETS)})")
     # what the mission will need, against the limits, before the output folder is made
-    check_mission(scenario, args.uavs, not args.no_dispatch, args.order)
+    spec = FilePath(args.scenario)
+    check_mission(scenario, args.uavs, not args.no_dispatch, args.order,
+                  source=spec.name if spec.is_file() else None)
 
     with OutputFolder(args.out, "--out", _mission_owns) as folder:
         stage = folder.stage
@@ -434,7 +436,7 @@ def _cmd_view(args: argparse.Namespace) -> int:
 
     check_exaggeration(args.exaggeration)
     src = FilePath(args.mission)
-    if not src.is_file():
+    if not src.exists():
         raise UsageError(f"mission: no such file {args.mission!r}")
     out = write_view(src, args.out, tiles=args.tiles, exaggeration=args.exaggeration)
     _say(args, f"wrote {out}")
@@ -502,7 +504,7 @@ def _cmd_export(args: argparse.Namespace) -> int:
     from .missionfile import read_mission_file
 
     src = FilePath(args.mission)
-    if not src.is_file():
+    if not src.exists():
         raise UsageError(f"mission: no such file {args.mission!r}")
     opts = ExportOptions(tolerance=args.tolerance, end=args.end, loiter=args.loiter,
                          accept_radius=args.accept_radius, firmware=args.firmware,

@@ -255,6 +255,29 @@ def pads(scenario: Scenario, n: int, avoid: Array | None = None, keep: float | N
     return np.asarray(chosen), np.asarray(base_of, dtype=np.int64)
 
 
+def _no_route(sc: Scenario, shared: dict[tuple[int, int], Any], fires: Sequence[Any],
+              used: Sequence[int]) -> str:
+    """The one-line reason no member can reach any fire: every route from a base to a fire
+    is refused by the check; the shortest of them named, with why, and the ``[vehicle]``
+    keys that shape them (a fixed wing's turn radius and climb rate; there is no endurance
+    limit: a route that is clear is always flyable in time)."""
+    def length(leg: Any) -> float:
+        return min(leg.pso.length, leg.refined.length if leg.refined is not None else np.inf)
+
+    (b, fi), (leg, tr) = min(shared.items(), key=lambda kv: length(kv[1][0]))
+    rep = (leg.refined if leg.refined is not None else leg.pso).report
+    veh = sc.vehicle
+    keys = (f"vehicle.min_turn_radius {veh.min_turn_radius:g} m, vehicle.max_climb_rate "
+            f"{veh.max_climb_rate:g} m/s, vehicle.max_descent_rate "
+            f"{veh.max_descent_rate:g} m/s" if veh.fixed_wing
+            else f"planner.clearance {sc.environment.clearance:g}")
+    return (f"dispatch: no member UAV can reach any fire: none of the {len(shared)} routes "
+            f"from the {len(used)} base(s) to the {len(fires)} fires is clear (the shortest, "
+            f"base {b} -> {fires[fi].name}, {length(leg):.4g} {sc.units} in {tr.duration:.4g} "
+            f"s of flight: {rep.summary()}); with {keys}, give the fleet bases farther from "
+            "the fires or a more agile [vehicle]")
+
+
 def _fire_radius(fire: Any) -> float:
     """The fire's extent about its point: the farthest perimeter vertex, else 0."""
     per = getattr(fire, "perimeter", None)
@@ -1024,6 +1047,8 @@ def dispatch(
                          + top_h * scale / veh.max_climb_rate)
                 cost[u, fi] = tr.duration + extra
     control = [a.control for a in mission.table.assessments]
+    if not np.isfinite(cost).any():  # no member has a clear route: say which and why
+        raise DispatchError(_no_route(sc, shared, fires, used_bases))
     asg = assign(cost, control)
     if not asg.success:
         raise DispatchError(f"assignment: {asg.message}")

@@ -18,8 +18,9 @@ the segment check at a spacing that follows the terrain
 
 1. ``MAV_CMD_NAV_DELAY`` (member UAVs of ``--all-uavs`` only): wait on the ground until the
    UAV's departure time, counted from the moment all missions are started together;
-2. ``MAV_CMD_NAV_TAKEOFF`` straight up from home to the first waypoint's height (at least the
-   clearance; the climbed-out first segment is above the planned one, so never lower);
+2. ``MAV_CMD_NAV_TAKEOFF`` straight up from home to the height the route needs there, the
+   first waypoint's (at least :data:`MIN_TAKEOFF_M`), never sinking into the first leg after
+   it (the climbed-out first segment is above the planned one, so never lower);
 3. ``MAV_CMD_DO_CHANGE_SPEED`` to the first segment's planned speed, and again wherever the
    planned speed changes materially (by more than :data:`SPEED_STEP` and 0.5 m/s). Planned
    speeds come from the leg's timed ``trajectory`` when it follows the flown path (chord length
@@ -314,9 +315,11 @@ class Route:
 
     @property
     def reserve(self) -> float:
-        """Least height above the clearance margin over the route's full-margin points, in
-        metres (how much of the vehicle's tracking margin the route leaves; the final
-        descent of ``end = "land"`` is not counted: it ends on the ground)."""
+        """Least height above the clearance margin over the route's full-margin points (by
+        the margin's own rule: at least the leg's ramp length from both ends, horizontally),
+        in metres: how much of the vehicle's tracking margin the route leaves. Never below
+        zero (less the check's tolerance) for a clear route. The final descent of
+        ``end = "land"`` is not counted: it ends on the ground."""
         c = self.scenario.environment.clearance
         low = min(leg.report.min_clearance for leg in self.legs if leg.kind != "land")
         if not math.isfinite(low):  # no point of the route is a full ramp from its ends

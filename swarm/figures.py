@@ -64,8 +64,8 @@ FORMATS = ("png", "pdf", "svg")
 FIGURE_NAMES = ("fig03_dem_hillshade", "fig03_one_mountain", "fig07_terrain_fires",
                 "fig08_paths_3d", "fig09_paths_top", "fig10_convergence", "fig11_allocation",
                 *TIMELINE_FIGURES)
-#: Highest figure resolution accepted (dots per inch; print needs 300-600).
-MAX_DPI = 1200.0
+#: The figure resolutions accepted (dots per inch; screens 100-150, print 300-600).
+MIN_DPI, MAX_DPI = 10.0, 1200.0
 #: Largest side of a raster figure (pixels): Agg's limit is just under 2^16.
 MAX_SIDE_PX = 2 ** 16 - 1
 
@@ -76,7 +76,8 @@ class FigureOptionError(ValueError):
 
 def check_figure_options(dpi: Any, fmt: str = "png", rows: int = 0) -> float:
     """``dpi`` and ``fmt`` checked before anything is planned: a format of :data:`FORMATS`, a
-    finite resolution in (0, :data:`MAX_DPI`] at which the tallest raster figure (the
+    finite resolution in [:data:`MIN_DPI`, :data:`MAX_DPI`] at which the tallest raster
+    figure (the
     dispatch's Gantt chart has ``rows`` rows) stays within :data:`MAX_SIDE_PX`; returns the
     resolution. :class:`FigureOptionError` naming the option otherwise."""
     import math
@@ -87,8 +88,9 @@ def check_figure_options(dpi: Any, fmt: str = "png", rows: int = 0) -> float:
         raise FigureOptionError(f"--format: unknown figure format {fmt!r} (use "
                                 f"{', '.join(FORMATS)})")
     if isinstance(dpi, bool) or not isinstance(dpi, (int, float)) or not (
-            math.isfinite(dpi) and 0 < dpi <= MAX_DPI):
-        raise FigureOptionError(f"--dpi: need a number in (0, {MAX_DPI:g}], got {dpi!r}")
+            math.isfinite(dpi) and MIN_DPI <= dpi <= MAX_DPI):
+        raise FigureOptionError(f"--dpi: need a number in [{MIN_DPI:g}, {MAX_DPI:g}], got "
+                                f"{dpi!r}")
     if fmt == "png":
         side = max(15.0, *gantt_size(rows)) * dpi
         if side > MAX_SIDE_PX:
@@ -619,8 +621,18 @@ def save_all(mission: MissionResult, out_dir: str | FilePath, dpi: int = 150,
     for name, make in figs.items():
         assert name in FIGURE_NAMES, name  # the command removes stale figures by these names
         fig = make()
-        path = out / f"{name}.{fmt}"
-        fig.savefig(path, dpi=dpi)
+        written.append(save_figure(fig, out / f"{name}.{fmt}", dpi))
         plt.close(fig)
-        written.append(path)
     return written
+
+
+def save_figure(fig: Any, path: str | FilePath, dpi: float) -> FilePath:
+    """``fig`` written to ``path`` (its format from the suffix) whole or not at all, through
+    the one atomic writer (:func:`swarm.fileio.write_atomic`)."""
+    import io
+
+    from .fileio import write_atomic
+
+    buf = io.BytesIO()
+    fig.savefig(buf, dpi=dpi, format=FilePath(path).suffix[1:])
+    return write_atomic(path, buf.getvalue(), "--out")

@@ -328,8 +328,11 @@ class OutputFolder:
     def __enter__(self) -> OutputFolder:
         return self
 
-    def __exit__(self, *exc: Any) -> None:
+    def __exit__(self, kind: Any, exc: Any, tb: Any) -> None:
         self.close()
+        if isinstance(exc, OutputError) and str(self.stage) in str(exc):
+            # a write into the stage failed (a full disk): name the user's folder
+            raise OutputError(str(exc).replace(str(self.stage), str(self.out))) from None
 
     def _remove_created(self) -> None:
         for d in self.created:  # deepest first; only if still empty

@@ -148,7 +148,8 @@ class _R:
 
     def fail(self, path: str, problem: str, value: Any = ...) -> MissionFormatError:
         got = "" if value is ... else f", got {_show(value)}"
-        return MissionFormatError(f"{self.source}: {path}: {problem}{got}")
+        where = f"{path}: " if path else ""
+        return MissionFormatError(f"{self.source}: {where}{problem}{got}")
 
     def table(self, d: Any, path: str, required: Sequence[str] = ()) -> Mapping[str, Any]:
         if not isinstance(d, Mapping):
@@ -284,8 +285,10 @@ def read_mission_file(path: Any) -> Any:
     from .fileio import MAX_MISSION_BYTES, loads, read_text
 
     p = Path(path)
-    if not p.is_file():
+    if not p.exists():
         raise MissionFormatError(f"mission: no such file {str(p)!r}")
+    if p.is_dir():
+        raise MissionFormatError(f"mission: {str(p)!r} is a folder, not a mission.json")
     return loads(read_text(p, p.name, MAX_MISSION_BYTES, MissionFormatError), "json", p.name,
                  MissionFormatError)
 

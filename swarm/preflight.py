@@ -97,15 +97,16 @@ def _pads_bound(scenario: Any, spacing: float) -> int:
 
 def check_mission(scenario: Any, n_uavs: int | None = None, dispatch: bool = True,
                   order: str = "given", timing: bool = True,
-                  tracking_margin: bool = True) -> None:
+                  tracking_margin: bool = True, source: str | None = None) -> None:
     """Refuse (:class:`ScenarioError`, one line naming the key and the limit) a mission of
     ``scenario`` that cannot be planned within :data:`LIMITS`, or whose planning clearance
     (``clearance`` + the vehicle's ``tracking_margin`` when ``tracking_margin``) does not
-    fit under the ceiling. ``n_uavs`` defaults to ``[fleet] size``."""
+    fit under the ceiling. ``n_uavs`` defaults to ``[fleet] size``; ``source`` names the
+    scenario in the error (its file; default: its name)."""
     from .dispatch import PAD_SPACING, export_dt
     from .mission import planning_environment
 
-    src = scenario.name
+    src = scenario.name if source is None else source
     veh, fl, scale = scenario.vehicle, scenario.fleet, scenario.scale
     n = fl.size if n_uavs is None else int(n_uavs)
     who = "fleet.size" if n == fl.size else "uavs"

@@ -222,6 +222,8 @@ def save_timeline(mission: Any, out_dir: str | FilePath, dpi: float = 150,
     paths."""
     import matplotlib.pyplot as plt
 
+    from .figures import save_figure
+
     out = FilePath(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     written = []
@@ -229,8 +231,6 @@ def save_timeline(mission: Any, out_dir: str | FilePath, dpi: float = 150,
         ax = fn(mission)
         fig = ax.figure
         fig.tight_layout()
-        path = out / f"{name}.{fmt}"
-        fig.savefig(path, dpi=dpi)
+        written.append(save_figure(fig, out / f"{name}.{fmt}", dpi))
         plt.close(fig)
-        written.append(path)
     return written

@@ -2,8 +2,10 @@
 for georeferenced missions, a lat/lon map (plotly; its JavaScript is inlined, so the file
 opens offline).
 
-Built from a ``mission.json`` dict alone (docs/view.md), tolerant of the optional keys of
-format 2 that a mission may or may not carry:
+Built from a ``mission.json`` dict alone (docs/view.md), read through the same versioned
+reader as the export (:func:`swarm.missionfile.mission_from_dict`: an unknown schema or a
+field of the wrong type is refused in one line, never drawn as far as it goes), with the
+optional keys of format 2 drawn when the mission carries them:
 
 * the terrain surface (the analytic Eq. 1 on a grid, or the DEM's own cells draped with a
   colour scale), with a stated vertical exaggeration on a DEM;

@@ -57,7 +57,7 @@ def write_dem_scenario(folder: Path) -> Path:
 
 
 def add_timing(mission: dict, speed: float = 10.0, n_uavs: int = 3) -> dict:
-    """Add the format-2 keys a timed mission carries (DESIGN's shapes), computed plainly:
+    """Add the format-2 keys a timed mission carries (the shapes of docs/mission-json.md), computed plainly:
     each leg's ``trajectory`` at constant ``speed`` (m/s) along its flown samples (leg clocks
     chained), the fleet's base at the start, and ``n_uavs`` UAVs dispatched in a straight
     line from the base to a station 20 m above each fire in turn after the locator arrives."""

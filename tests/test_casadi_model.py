@@ -7,16 +7,15 @@ import os
 import subprocess
 import sys
 
+import casadi as ca
 import numpy as np
 import pytest
 
-ca = pytest.importorskip("casadi")
-
-import swarm  # noqa: E402
-from trajopt import casadi_jit, casadi_model  # noqa: E402
-from trajopt.discretisation import discretisation, objective_scale  # noqa: E402
-from trajopt.nlp import NLPRefiner  # noqa: E402
-from trajopt.starts import lifted_line  # noqa: E402
+import swarm
+from trajopt import casadi_jit, casadi_model
+from trajopt.discretisation import discretisation, objective_scale
+from trajopt.nlp import NLPRefiner
+from trajopt.starts import lifted_line
 
 
 def _point(env, disc, seed):

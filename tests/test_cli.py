@@ -1,6 +1,7 @@
 """The fireswarm command: mission, scenario show/export, errors as one line with status 2."""
 
 import json
+import re
 import subprocess
 import sys
 
@@ -277,9 +278,12 @@ def test_ctrl_c_during_refinement_exits_130_and_keeps_the_previous_output(tmp_pa
     out = tmp_path / "out"
     assert main(["mission", "--out", str(out), "--refine", "none"]) == 0
     before = {p.name: p.read_bytes() for p in out.iterdir()}
+    # the child takes SIGINT as from a terminal, whatever this suite was started with (under
+    # nohup, or as a background job, it is inherited ignored: the command rightly keeps that)
     proc = subprocess.Popen([sys.executable, "-m", "swarm.cli", "-v", "mission", "--out",
                              str(out)], stderr=subprocess.PIPE, stdout=subprocess.DEVNULL,
-                            text=True)
+                            text=True,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     for line in proc.stderr:  # interrupt while the refiner works on leg 2
         if "leg 1/5" in line:
             break
@@ -356,3 +360,90 @@ def test_scenario_export_into_a_folder_names_the_option(tmp_path, capsys):
     assert "--out: " in capsys.readouterr().err
     assert main(["scenario", "export", "yan2024", "--out", str(tmp_path / "no" / "x.toml")]) == 2
     assert "--out: no folder" in capsys.readouterr().err
+
+
+# -- issue 20 --------------------------------------------------------------------------------
+
+
+def test_version(capsys):
+    with pytest.raises(SystemExit) as e:
+        main(["--version"])
+    out = capsys.readouterr().out
+    assert e.value.code == 0 and re.match(r"fireswarm \d+\.\d+\.\d+ \(Python 3\.\d+", out)
+
+
+@pytest.mark.parametrize("args, words", [
+    (["--dpi", "100000"], "--dpi: need a number in [10, 1200], got 100000.0"),  # bad_alloc
+    (["--dpi", "inf"], "--dpi: need a number in [10, 1200], got inf"),  # "NaN to integer"
+    (["--dpi", "nan"], "--dpi: need a number in [10, 1200], got nan"),
+    (["--dpi", "1e-9"], "--dpi: need a number in [10, 1200]"),
+    (["--dpi", "1200", "--uavs", "1000"], "the Gantt chart of 1001 UAVs"),
+])
+def test_figure_options_are_checked_before_planning(tmp_path, capsys, monkeypatch, args, words):
+    # issue 20: --dpi 100000 died of std::bad_alloc after planning, --dpi inf of a NaN cast
+    _no_planning(monkeypatch)
+    out = tmp_path / "o"
+    assert main(["mission", "--out", str(out), "--refine", "none", *args]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("fireswarm: error: ") and words in err and err.count("\n") == 1
+    assert not out.exists()
+
+
+def test_scenario_files_are_read_within_bounds(tmp_path, capsys, monkeypatch):
+    # issue 20: --scenario /dev/zero grew past 3 GB in 4 s; nesting died of RecursionError
+    _no_planning(monkeypatch)
+    assert main(["mission", "--scenario", "/dev/zero", "--out", str(tmp_path / "o")]) == 2
+    assert capsys.readouterr().err == ("fireswarm: error: zero: larger than the 64 MiB a file "
+                                       "of this kind may be (is '/dev/zero' the right "
+                                       "file?)\n")
+    for name, text in (("deep.json", "[" * 100_000 + "]" * 100_000),
+                       ("deep.toml", "name = " + "[" * 100_000 + "]" * 100_000 + "\n"),
+                       ("name.json", '{"name": ' + "[" * 500 + "]" * 500 + "}")):
+        (tmp_path / name).write_text(text)
+        assert main(["mission", "--scenario", str(tmp_path / name), "--out",
+                     str(tmp_path / "o")]) == 2
+        err = capsys.readouterr().err
+        assert err == (f"fireswarm: error: {name}: lists or tables nested deeper than 32 "
+                       "levels (a fireswarm file is a few levels deep)\n")
+    assert not (tmp_path / "o").exists()
+
+
+@pytest.mark.parametrize("cmd", ["export", "view"])
+def test_mission_files_are_read_within_bounds(tmp_path, capsys, cmd):
+    f = tmp_path / "m.json"
+    extra = ["--origin", "46,7,0"] if cmd == "export" else []
+    for text in ("[" * 100_000 + "]" * 100_000,
+                 '{"schema": 2, "scenario": ' + "[" * 5000 + "]" * 5000 + ', "legs": []}'):
+        f.write_text(text)
+        assert main([cmd, str(f), *extra]) == 2
+        assert capsys.readouterr().err == ("fireswarm: error: m.json: lists or tables nested "
+                                           "deeper than 32 levels (a fireswarm file is a few "
+                                           "levels deep)\n")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["m.json"]
+
+
+def test_limits_are_refused_before_the_output_folder(tmp_path, capsys, monkeypatch, paper):
+    # issue 20: each of these grew past 3 GB or ran past 90 s (after making out/)
+    _no_planning(monkeypatch)
+    cases = [
+        (lambda d: d["fleet"].update(separation=1e-9),
+         "fleet.separation: 1e-09 with vehicle.max_speed 12 m/s: the separation check samples "
+         "every 8.33e-13 s"),
+        (lambda d: d["fleet"].update(size=1_000_000), "fleet.size: at most 1,000 UAVs"),
+        (lambda d: d["vehicle"].update(max_speed=1e9, cruise_speed=1e9),
+         "vehicle.max_speed: must lie in [0.05, 343] m/s"),
+        (lambda d: d["vehicle"].update(max_accel=1e-6), "vehicle.max_accel: must lie in"),
+        (lambda d: d["planner"].update(clearance=99.5),
+         "planner.clearance 99.5 + vehicle.tracking_margin 1 (planned with both): 100.5 does "
+         "not fit under the ceiling"),
+    ]
+    for change, words in cases:
+        d = paper.to_dict()
+        change(d)
+        f = tmp_path / "s.json"
+        f.write_text(json.dumps(d))
+        assert main(["mission", "--scenario", str(f), "--out", str(tmp_path / "o"),
+                     "--refine", "none", "--no-figures"]) == 2
+        err = capsys.readouterr().err
+        assert err.startswith("fireswarm: error: s.json: ") and words in err, err
+        assert err.count("\n") == 1 and not (tmp_path / "o").exists()

@@ -61,7 +61,7 @@ def test_a_cell_too_fine_is_refused_naming_the_key_and_the_limit(tmp_path):
         load_scenario(s)
 
 
-def test_a_default_cell_is_made_coarser_to_fit_and_the_peaks_are_kept(tmp_path, monkeypatch,
+def test_a_default_cell_is_made_coarser_to_fit(tmp_path, monkeypatch,
                                                                      caplog):
     z = _dem(tmp_path / "d.tif")
     s = _scenario(tmp_path, "d.tif")

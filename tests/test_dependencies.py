@@ -120,3 +120,13 @@ def test_pso_vs_refined_runs_without_tqdm_and_joblib(tmp_path):
     r = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True)
     assert r.returncode == 0, r.stderr[-2000:]
     assert "one after another" in r.stderr and (tmp_path / "summary.md").exists()
+
+
+def test_a_missing_core_dependency_fails_the_suite_not_skips_it():
+    # issue 20: about 10 tests skipped when casadi, cvxpy, numba, rasterio or pyproj was
+    # missing, so a broken install read as skips; importorskip is for the optional extras
+    core = _core()
+    skipped = [f"{f.name}: {m.group(1)}" for f in sorted((ROOT / "tests").glob("*.py"))
+               for m in re.finditer(r"importorskip\(\s*[\"']([\w.]+)[\"']", f.read_text())
+               if m.group(1).split(".")[0] in core]
+    assert not skipped, skipped

@@ -227,3 +227,27 @@ def test_the_dispatch_is_deterministic(paper):
         tb, pb = fb.samples(0.25)
         assert np.array_equal(ta, tb) and np.array_equal(pa, pb)
     assert a.separation.min == b.separation.min
+
+
+def test_a_fleet_that_cannot_reach_any_fire_says_why_and_leaves_nothing(tmp_path, capsys, paper):
+    """issue 20: a fixed wing whose routes are all unflyable ended with "assignment:
+    infeasible: no UAV can reach any fire within its endurance" (there is no endurance key:
+    every route was refused by the check) and an empty out/ left behind."""
+    import json
+
+    from swarm.cli import main
+
+    d = paper.to_dict()
+    d["vehicle"].update(kind="fixed_wing", min_speed=8.0, min_turn_radius=500.0)
+    d["fleet"]["size"] = 4
+    f = tmp_path / "fw.json"
+    f.write_text(json.dumps(d))
+    out = tmp_path / "out"
+    assert main(["-q", "mission", "--scenario", str(f), "--out", str(out), "--refine", "none",
+                 "--no-figures"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()[-1]
+    assert err.startswith("fireswarm: error: dispatch: no member UAV can reach any fire: none "
+                          "of the 5 routes from the 1 base(s) to the 5 fires is clear (the "
+                          "shortest, base 0 -> F")
+    assert "s of flight: NOT flyable" in err and "vehicle.min_turn_radius 500 m" in err
+    assert not out.exists()

@@ -53,7 +53,7 @@ def _copy(d):
 
 
 def dispatch_from_legs(d, speed=10.0, per_fire=2, stagger=12.5):
-    """A DESIGN-format ``dispatch`` built from a real mission's legs: ``per_fire`` members
+    """A ``dispatch`` in the format of docs/mission-json.md built from a real mission's legs: ``per_fire`` members
     for each of the first two fires, waiting at the start, flying the mission's flown paths
     (start -> F1, and start -> F1 -> F2) at ``speed`` m/s, departures ``stagger`` s apart."""
     m = MissionResult.from_dict(d)
@@ -180,7 +180,7 @@ def test_plan_json_states_vehicle_and_speeds(mission_dict):
 
 
 def test_speed_changes_follow_a_leg_trajectory(mission_dict):
-    """A leg trajectory (DESIGN format) that flies the first half of every leg at 4 m/s and
+    """A leg trajectory (the format of docs/mission-json.md) that flies the first half of every leg at 4 m/s and
     the rest at 11 m/s gives DO_CHANGE_SPEED items at those speeds where it changes."""
     d = _copy(mission_dict)
     m = MissionResult.from_dict(d)

@@ -28,7 +28,6 @@ def paper_mission():
 
 @pytest.fixture(scope="module")
 def dem_mission(tmp_path_factory):
-    pytest.importorskip("rasterio")
     toml = write_dem_scenario(tmp_path_factory.mktemp("dem"))
     return swarm.plan_mission(swarm.load_scenario(toml))
 

@@ -6,19 +6,18 @@ Every GeoTIFF is written here, in tmp_path, with rasterio."""
 import json
 
 import numpy as np
+import pyproj
 import pytest
+import rasterio
+from rasterio.transform import Affine, from_origin
+from rasterio.warp import Resampling, calculate_default_transform, reproject
 
-rasterio = pytest.importorskip("rasterio")
-pyproj = pytest.importorskip("pyproj")
-from rasterio.transform import Affine, from_origin  # noqa: E402
-from rasterio.warp import Resampling, calculate_default_transform, reproject  # noqa: E402
-
-import swarm  # noqa: E402
-from swarm.export import mission_route, to_geodetic  # noqa: E402
-from swarm.fire import FireError, assess  # noqa: E402
-from swarm.mission import plan_mission  # noqa: E402
-from trajopt import Heightmap, check  # noqa: E402
-from trajopt.geo import LocalFrame  # noqa: E402
+import swarm
+from swarm.export import mission_route, to_geodetic
+from swarm.fire import FireError, assess
+from swarm.mission import plan_mission
+from trajopt import Heightmap, check
+from trajopt.geo import LocalFrame
 
 LAT0, LON0 = 46.50, 7.50  # the synthetic DEM's centre (UTM zone 32N)
 ARCSEC = 1.0 / 3600.0
@@ -117,7 +116,7 @@ def test_local_frame_aeqd_is_true_metres_and_round_trips():
 
 
 def test_local_frame_enu_matches_pymap3d():
-    pymap3d = pytest.importorskip("pymap3d")
+    import pymap3d  # the test extra's independent geodesy
     f = LocalFrame((46.25, 7.1, 900.0), "enu")
     e, n, u = 1234.0, -567.0, 89.0
     want = pymap3d.enu2geodetic(e, n, u, 46.25, 7.1, 900.0)
@@ -462,7 +461,7 @@ def test_heightmap_derivatives_are_fitpacks_to_second_order():
 
 
 def test_fast_bicubic_and_casadi_see_the_fitpack_spline():
-    casadi = pytest.importorskip("casadi")
+    import casadi
     rng = np.random.default_rng(3)
     x, y = np.linspace(0, 70, 36), np.linspace(-5, 40, 24)
     hm = Heightmap(x, y, rng.normal(0, 10, (24, 36)))

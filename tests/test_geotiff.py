@@ -2,13 +2,12 @@
 
 import numpy as np
 import pytest
+import rasterio
+from rasterio.transform import from_origin
 
-rasterio = pytest.importorskip("rasterio")
-from rasterio.transform import from_origin  # noqa: E402
-
-import swarm  # noqa: E402
-from swarm.planner import plan_leg  # noqa: E402
-from trajopt import GaussianHills, Heightmap, Hill, check  # noqa: E402
+import swarm
+from swarm.planner import plan_leg
+from trajopt import GaussianHills, Heightmap, Hill, check
 
 
 def _write(path, z, nodata=None, cell=2.0):

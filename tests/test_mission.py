@@ -187,7 +187,19 @@ def test_unallocatable_fires_fail_before_any_leg_is_planned(monkeypatch):
         plan_mission(flat)
 
 
-def test_sigint_during_a_deferred_block_is_raised_after_it():
+@pytest.fixture()
+def sigint_default():
+    """SIGINT handled as Python does from a terminal (KeyboardInterrupt), whatever the suite
+    was started with: under nohup or as a shell's background job it is ignored (issue 20:
+    these tests then failed with "DID NOT RAISE KeyboardInterrupt")."""
+    import signal
+
+    old = signal.signal(signal.SIGINT, signal.default_int_handler)
+    yield
+    signal.signal(signal.SIGINT, old)
+
+
+def test_sigint_during_a_deferred_block_is_raised_after_it(sigint_default):
     import os
     import signal
 
@@ -206,7 +218,7 @@ def test_sigint_during_a_deferred_block_is_raised_after_it():
     assert steps[-1] == "quiet"
 
 
-def test_sigint_polled_by_a_native_solver_is_not_lost():
+def test_sigint_polled_by_a_native_solver_is_not_lost(sigint_default):
     # CasADi polls Python's signal handlers during an IPOPT solve (PyErr_CheckSignals); a
     # handler that raised there was turned into a failed solve and forgotten
     import signal
@@ -220,7 +232,7 @@ def test_sigint_polled_by_a_native_solver_is_not_lost():
             handler(signal.SIGINT, None)  # ... or run by the solver's polling: recorded
 
 
-def test_an_ignored_sigint_stays_ignored():
+def test_an_ignored_sigint_stays_ignored(sigint_default):
     import os
     import signal
 
@@ -235,7 +247,7 @@ def test_an_ignored_sigint_stays_ignored():
         signal.signal(signal.SIGINT, old)
 
 
-def test_the_missions_refiner_defers_sigint_around_each_solve():
+def test_the_missions_refiner_defers_sigint_around_each_solve(sigint_default):
     import os
     import signal
 

@@ -17,7 +17,7 @@ ENV = Environment(HILLS, Workspace((0, 0, 0), (100, 100, 100)), clearance=0.5)
 
 
 def test_margin_numpy_and_casadi_forms_are_one_definition():
-    ca = pytest.importorskip("casadi")
+    import casadi as ca
     rng = np.random.default_rng(3)
     m = ClearanceMargin(0.7, 2.5)
     p = rng.uniform(0, 10, (40, 3))
@@ -111,7 +111,6 @@ def test_defaults_are_defined_once():
 
 @pytest.mark.parametrize("seed", range(4))
 def test_fused_objective_equals_the_numpy_one(seed):
-    pytest.importorskip("numba")
     rng = np.random.default_rng(seed)
     hills = GaussianHills(tuple(Hill(tuple(rng.uniform(0, 100, 2)), rng.uniform(10, 80),
                                      tuple(rng.uniform(1, 12, 2))) for _ in range(5)))
@@ -126,7 +125,6 @@ def test_fused_objective_equals_the_numpy_one(seed):
 
 def test_extra_path_constraints_enter_the_nlp(paper):
     """The place for vehicle constraints: a builder's rows become NLP constraints."""
-    pytest.importorskip("casadi")
     from trajopt.nlp import NLPRefiner
     from trajopt.starts import lifted_line
 

@@ -3,13 +3,10 @@ numpy form on populations far from, near and on top of hills; its terrain ceilin
 upper bound; its compiled fitness equals the objective's value bit for bit."""
 
 import numpy as np
-import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from trajopt import Environment, GaussianHills, Hill, LegObjective, Workspace
-
-pytest.importorskip("numba")
 
 
 def _env(rng, negative=False, base=0.0, clearance=None):

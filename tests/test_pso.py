@@ -110,7 +110,6 @@ def test_settled_at():
 def test_compiled_engine_gives_the_numpy_engines_bits(name):
     """The compiled swarm step is Eqs. 2-3 in numpy's order of operations, on the same
     random stream: every position, best and history entry is bit-identical."""
-    pytest.importorskip("numba")
     lo, hi = -5.12 * np.ones(6), 5.12 * np.ones(6)
     x0 = np.full((2, 6), 0.5)
     runs = [minimize(rastrigin, lo, hi, name, seed=4, x0=x0, engine=e) for e in ("numba", "numpy")]
@@ -127,7 +126,6 @@ def test_compiled_engine_gives_the_numpy_engines_bits(name):
 def test_compiled_objective_fast_path_and_the_generator_state():
     """minimize() calls an objective's compiled ``kernel`` when it has one; the result and
     the generator's state afterwards are those of the plain numpy loop."""
-    pytest.importorskip("numba")
     import swarm
     from trajopt import LegObjective
 

@@ -271,7 +271,6 @@ def test_conic_programme_equals_the_cvxpy_one(seed, fixed_wing):
     """The programme posed to Clarabel directly has the cvxpy formulation's optimum: the
     same travel time (to 1e-4; Clarabel stops at a 1e-6 gap) and b(s) within 2e-3 (the
     optimum is flat in a few directions: a = b'/2 there differs more, at the same time)."""
-    pytest.importorskip("cvxpy")
     from trajopt.timing import CLARABEL_OPTIONS, _programme
 
     rng = np.random.default_rng(seed)

@@ -33,7 +33,6 @@ def paper_run(tmp_path_factory):
 
 @pytest.fixture(scope="module")
 def dem_run(tmp_path_factory):
-    pytest.importorskip("rasterio")
     folder = tmp_path_factory.mktemp("dem")
     toml = write_dem_scenario(folder)
     out = folder / "out"

@@ -78,7 +78,8 @@ CLARABEL_OPTIONS = {"tol_gap_abs": 1e-6, "tol_gap_rel": 1e-6, "tol_feas": 1e-6,
 #: The programme plans at this fraction of each limit, so the limits hold also between the
 #: points where they are imposed (measured by :func:`trajopt.trajectory.check_limits`).
 PLAN_FACTOR = 0.998
-#: Default largest time step between trajectory knots (s), DESIGN's 0.5 s.
+#: Default largest time step between trajectory knots (s): mission.json's 0.5 s
+#: (docs/mission-json.md).
 MAX_DT = 0.5
 #: Largest change of acceleration between knots, as a fraction of ``max_accel``.
 KNOT_DA = 0.05

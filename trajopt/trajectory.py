@@ -178,7 +178,7 @@ class Trajectory:
 
     # -- serialisation ----------------------------------------------------------------------
     def to_dict(self, scale: float | None = None) -> dict[str, Any]:
-        """``{"duration", "t", "position", "velocity", "acceleration"}`` (DESIGN's
+        """``{"duration", "t", "position", "velocity", "acceleration"}`` (docs/mission-json.md's
         ``legs[i].trajectory``): the knots, position in scenario units, the rest SI.
         ``scale``, if given, must be this trajectory's."""
         if scale is not None and not math.isclose(float(scale), self.scale):
