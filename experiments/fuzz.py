@@ -862,13 +862,14 @@ def disk_cases(a: Assets) -> list[Case]:
 def _fill(rel: str) -> Callable[[Path], None]:
     """Fill the (mounted) folder ``rel`` to the last byte with a file of its own."""
     def setup(d: Path) -> None:
-        with open(d / rel / "filler", "wb") as f:
-            try:
-                while True:
-                    f.write(b"\0" * 4096)
-                    f.flush()
-            except OSError:
+        fd = os.open(d / rel / "filler", os.O_WRONLY | os.O_CREAT, 0o644)
+        try:
+            while os.write(fd, b"\0" * 4096):
                 pass
+        except OSError:  # full
+            pass
+        finally:
+            os.close(fd)
     return setup
 
 

@@ -123,17 +123,18 @@ def _build_parser() -> argparse.ArgumentParser:
     m.add_argument("--no-dispatch", action="store_true",
                    help="skip the members' dispatch (timed, deconflicted flights)")
     m.add_argument("--jobs", type=int, default=-1,
-                   help="joblib workers for the leg matrix and the dispatch (default: all "
-                   "cores)")
+                   help="joblib workers for the leg matrix and the dispatch, at most the "
+                   "cores (default: -1, all cores)")
     m.add_argument("--dask", default=None, metavar="ADDRESS",
-                   help="run the parallel planning on a dask.distributed scheduler")
+                   help="run the parallel planning on a dask.distributed scheduler at "
+                   "tcp://HOST:PORT (probed within 5 s before any planning)")
     m.add_argument("--preset", default=None,
                    help="PSO preset: paper, constriction or inertia (default: the scenario's)")
     m.add_argument("--no-figures", action="store_true", help="write mission.json only")
     m.add_argument("--format", dest="fig_format", choices=("png", "pdf", "svg"), default="png",
                    help="figure file format (default: png)")
     m.add_argument("--dpi", type=float, default=150,
-                   help="figure resolution in dots per inch (default: 150)")
+                   help="figure resolution in dots per inch, 10 to 1200 (default: 150)")
     m.add_argument("--view", action="store_true",
                    help="also write DIR/mission.html: the interactive 3-D view (and map)")
 
@@ -212,8 +213,8 @@ def _build_parser() -> argparse.ArgumentParser:
                    "https://tile.openstreetmap.org/{z}/{x}/{y}.png (behind a button: fetched "
                    "only when pressed, shown only online)")
     w.add_argument("--exaggeration", type=float, default=None,
-                   help="vertical exaggeration of the 3-D scene (default: 1 on analytic "
-                   "terrain, a stated round number on a DEM)")
+                   help="vertical exaggeration of the 3-D scene, in (0, 1000] (default: 1 on "
+                   "analytic terrain, a stated round number on a DEM)")
     return p
 
 

@@ -60,9 +60,11 @@ def flight_time_bound(a: Sequence[float], b: Sequence[float], vehicle: Any,
     length = float(np.linalg.norm(d))
     v, acc = vehicle.cruise_speed, vehicle.max_accel
     bounds = {"cruise_speed": length / v}
-    if not vehicle.fixed_wing:  # starts and stops at rest
-        bounds["max_accel"] = (2.0 * math.sqrt(length / acc) if length < v * v / acc
-                               else length / v + v / acc)
+    if not vehicle.fixed_wing:  # starts and stops at rest: accelerates to cruise and back
+        if length < v * v / acc:  # never reaches cruise: the acceleration sets the time
+            bounds["max_accel"] = 2.0 * math.sqrt(length / acc)
+        else:
+            bounds["cruise_speed"] = length / v + v / acc
     dz = float(d[2])
     bounds["max_climb_rate" if dz > 0 else "max_descent_rate"] = abs(dz) / (
         vehicle.max_climb_rate if dz > 0 else vehicle.max_descent_rate)
@@ -86,13 +88,17 @@ def _legs(scenario: Any, order: str, dispatch: bool) -> list[tuple[str, str, Any
     return legs
 
 
-def _pads_bound(scenario: Any, spacing: float) -> int:
+def _pads_bound(scenario: Any, spacing: float) -> float:
     """Most points ``spacing`` apart that fit in the workspace's (x, y) box: the hexagonal
-    packing bound of discs of diameter ``spacing`` in the box grown by half of it."""
+    packing bound of discs of diameter ``spacing`` in the box grown by half of it (inf for a
+    spacing too small to count)."""
     lo, hi = np.asarray(scenario.workspace.lower, float), np.asarray(
         scenario.workspace.upper, float)
     wx, wy = (hi - lo)[:2]
-    return int(2.0 / math.sqrt(3.0) * (wx + spacing) * (wy + spacing) / spacing ** 2)
+    with np.errstate(over="ignore", divide="ignore"):
+        n = 2.0 / math.sqrt(3.0) * float(wx + spacing) * float(wy + spacing) / np.float64(
+            spacing) ** 2
+    return float(math.floor(n)) if math.isfinite(n) else math.inf
 
 
 def check_mission(scenario: Any, n_uavs: int | None = None, dispatch: bool = True,
@@ -149,7 +155,8 @@ def check_mission(scenario: Any, n_uavs: int | None = None, dispatch: bool = Tru
     if n > room:
         raise ScenarioError(f"{src}: {who}: {n:,} UAVs need pads {g:g} units apart "
                             f"({PAD_SPACING:g} x fleet.separation), but the workspace holds "
-                            f"at most {room:,}; fewer UAVs or a smaller fleet.separation")
+                            f"at most {int(room):,}; fewer UAVs or a smaller "
+                            "fleet.separation")
     # the locator's flight, a lower bound on the mission's duration
     if order == "shortest":
         t_loc = max(flight_time_bound(scenario.start, f.position, veh, scale)[0]
