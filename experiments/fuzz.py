@@ -443,6 +443,11 @@ def mission_cases(a: Assets) -> list[Case]:
                                                                            cruise_speed=1e9),
          r"scenario: vehicle\.max_speed: must lie in", False),
         ("order wrong", lambda d: d.update(order=["F2", "F1"]), r"order: does not match", False),
+        ("geo 'x'", lambda d: d.update(geo="x"), r"geo: expected an object", False),
+        ("geo.origin 5", lambda d: d.update(geo={"origin": 5}), r"geo\.origin: must be a list",
+         False),
+        ("geo.origin lat 91", lambda d: d.update(geo={"origin": [91, 0, 0]}),
+         r"geo\.origin\[0\]: latitude must be in", False),
     ]
     def mutated(mut: Callable[[dict[str, Any]], Any]) -> Callable[[], str]:
         def make() -> str:  # planned lazily: --list plans nothing

@@ -566,7 +566,8 @@ def _route_line(r) -> str:
     kinds = ",".join(sorted({leg.kind for leg in r.legs}))
     ret = (f", return at {r.return_alt_m:.1f} m above home" if r.return_alt_m is not None
            else "")
-    verdict = (f"clear, {r.reserve:.3f} m above the clearance margin at least" if r.feasible
+    reserve = 0.0 if -1e-6 < r.reserve < 0.0 else r.reserve  # within the check's tolerance
+    verdict = (f"clear, {reserve:.3f} m above the clearance margin at least" if r.feasible
                else "NOT CLEAR")
     return (f"{r.name}: {len(r.items)} items ({n} positioned) over {len(r.legs)} legs "
             f"[{kinds}]{ret}; {verdict}")

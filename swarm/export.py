@@ -554,11 +554,8 @@ def _load(mission: Any, origin: Sequence[float] | str | None, source: str = "mis
     sc = m.scenario
     if origin is not None:
         o = parse_origin(origin) if isinstance(origin, str) else parse_origin(list(origin))
-    elif sc.geo_origin is not None:
+    elif sc.geo_origin is not None:  # the scenario's, or the mission's geo.origin (read above)
         o = tuple(map(float, sc.geo_origin))
-    elif isinstance(raw.get("geo"), Mapping) and raw["geo"].get("origin") is not None:
-        o = parse_origin(list(raw["geo"]["origin"]) if isinstance(raw["geo"]["origin"], list)
-                         else raw["geo"]["origin"], "geo.origin")
     else:
         raise ExportError(
             f"origin: scenario {sc.name!r} has no [geo] origin: add `[geo] origin = [lat, lon, "

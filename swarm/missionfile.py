@@ -306,6 +306,18 @@ def mission_from_dict(d: Any, source: str = "mission.json", base_dir: Any = None
         raise r.fail("schema", f"unsupported version (this fireswarm reads "
                      f"{', '.join(map(str, SCHEMAS))})", schema)
     sc, _ = _scenario(r, d["scenario"], base_dir)
+    if d.get("geo") is not None and sc.geo_origin is None:
+        # the mission's own georeference (``geo.origin``) for a scenario without one
+        g = r.table(d["geo"], "geo")
+        if g.get("origin") is not None:
+            from dataclasses import replace
+
+            from .scenario import ScenarioError, check_geo_origin
+
+            try:
+                sc = replace(sc, geo_origin=check_geo_origin(g["origin"], "geo.origin"))
+            except ScenarioError as e:
+                raise MissionFormatError(f"{source}: {str(e).split(': ', 1)[1]}") from None
     ws = sc.workspace
     lo, hi = np.asarray(ws.lower, float), np.asarray(ws.upper, float)
     tol = POINT_TOL * max(1.0, float(np.max(hi - lo)))

@@ -115,7 +115,7 @@ def check_mission(scenario: Any, n_uavs: int | None = None, dispatch: bool = Tru
     src = scenario.name if source is None else source
     veh, fl, scale = scenario.vehicle, scenario.fleet, scenario.scale
     n = fl.size if n_uavs is None else int(n_uavs)
-    who = "fleet.size" if n == fl.size else "uavs"
+    who = "fleet.size" if n == fl.size else "--uavs"
     if n > LIMITS["uavs"]:
         raise ScenarioError(f"{src}: {who}: at most {LIMITS['uavs']:,} UAVs per mission (the "
                             f"dispatch deconflicts every pair), got {n:,}")

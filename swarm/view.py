@@ -191,7 +191,6 @@ def _scene(mission: Mapping[str, Any], base_dir: str | FilePath | None = None,
     export (:func:`swarm.missionfile.mission_from_dict`): an unknown ``schema``, a field of
     the wrong type or a leg that is not one route is refused in one line
     (:class:`swarm.missionfile.MissionFormatError`)."""
-    from .export import parse_origin
     from .missionfile import mission_from_dict
 
     m = mission_from_dict(mission, source, base_dir)
@@ -202,15 +201,9 @@ def _scene(mission: Mapping[str, Any], base_dir: str | FilePath | None = None,
               "row": rows.get(f.name, {})} for f in sc.fires]
     given = isinstance(sd.get("fleet"), Mapping) and sd["fleet"].get("base")
     bases = [np.asarray(b, float) for b in sc.fleet.base] if given else []
-    origin, crs = sc.geo_origin, None
-    frame = sc.frame
-    if frame is not None:
-        crs = frame.crs
-    elif isinstance(mission.get("geo"), Mapping) and mission["geo"].get("origin") is not None:
-        origin = parse_origin(mission["geo"]["origin"] if isinstance(
-            mission["geo"]["origin"], str) else list(mission["geo"]["origin"]), "geo.origin")
-    return _Scene(m, fires, bases, None if origin is None else tuple(map(float, origin)), crs,
-                  colours=leg_colours(len(m.legs)))
+    origin, frame = sc.geo_origin, sc.frame  # the mission's geo.origin is the scenario's now
+    return _Scene(m, fires, bases, None if origin is None else tuple(map(float, origin)),
+                  None if frame is None else frame.crs, colours=leg_colours(len(m.legs)))
 
 
 def _thin(a: np.ndarray, n: int = MAX_TRACE_POINTS) -> np.ndarray:
@@ -508,9 +501,7 @@ def _geodetic(s: _Scene, points: np.ndarray) -> np.ndarray:
     """Local ``(..., 3)`` -> (lat, lon, alt) through :func:`swarm.export.to_geodetic`."""
     from .export import to_geodetic
 
-    sc = s.scenario
-    origin = None if sc.geo_origin is not None else s.geo_origin
-    return to_geodetic(sc, points, origin)
+    return to_geodetic(s.scenario, points)
 
 
 def _cubic_terms(u: np.ndarray, v: np.ndarray) -> np.ndarray:
