@@ -12,8 +12,10 @@ SOURCES = [p for d in ("swarm", "trajopt", "tests", "experiments", "notebooks")
 
 
 def test_nothing_cites_files_outside_the_repository():
+    # issue 20: "DESIGN's" (a file outside the repository) was still cited in timing.py,
+    # trajectory.py and view.py
     bad = [f"{p.relative_to(ROOT)}: {m.group(0)}" for p in SOURCES
-           for m in re.finditer(r"DESIGN\.md|issue 3\b", p.read_text(encoding="utf-8"))]
+           for m in re.finditer(r"\bDESIGN\b|issue 3\b", p.read_text(encoding="utf-8"))]
     assert not bad, bad
 
 

@@ -283,3 +283,23 @@ def test_mission_json_text_is_json_with_one_line_arrays(mission):
     assert '"b": [[1, 2], [3, 4]]' in json_text(odd) and "0.30000000000000004" in json_text(odd)
     samples = text.split('"samples": [[', 1)[1]  # a leg's samples: one line of points
     assert "\n" not in samples.split("]]", 1)[0]
+
+
+@pytest.mark.slow
+def test_the_ctrl_c_tests_pass_when_the_suite_is_started_with_sigint_ignored():
+    """Under nohup, or as a shell's background job, the suite inherits SIGINT ignored: the
+    Ctrl-C tests failed then with "DID NOT RAISE KeyboardInterrupt" (issue 20). They set the
+    default handling themselves."""
+    import signal
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1]
+    r = subprocess.run([sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider",
+                        "tests/test_mission.py", "tests/test_cli.py", "-k",
+                        "(sigint or ctrl_c) and not started_with"], cwd=root,
+                       capture_output=True, text=True, timeout=600,
+                       preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_IGN))
+    assert r.returncode == 0, r.stdout[-3000:]
+    assert "5 passed" in r.stdout
