@@ -150,12 +150,6 @@ def run_scenario(name: str) -> dict[str, Any]:
     return {"scenario": name, "legs": legs}
 
 
-def _write_atomic(path: FilePath, text: str) -> None:
-    tmp = path.with_suffix(path.suffix + f".tmp{os.getpid()}")
-    tmp.write_text(text)
-    tmp.replace(path)
-
-
 class _Bar:
     """The few calls of a tqdm bar, as a line per update (tqdm is in the experiments extra)."""
 
@@ -190,8 +184,11 @@ def _run_all(names: list[str], cases: FilePath, jobs: int, dask: str | None) -> 
         return
     bar = tqdm(total=len(todo), desc="scenarios", unit="sc")
 
+    from swarm.fileio import write_atomic  # the package's one atomic writer
+
     def save(res: dict[str, Any]) -> None:
-        _write_atomic(cases / f"{res['scenario']}.json", json.dumps(res, default=float))
+        write_atomic(cases / f"{res['scenario']}.json", json.dumps(res, default=float),
+                     "--out")
         bar.update(1)
 
     if dask:
