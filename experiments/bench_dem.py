@@ -168,7 +168,7 @@ def below_posts(sc_posts, leg) -> float:
 
 
 def _toml(path: Path):
-    from swarm.scenario import tomllib  # the standard library's, or tomli before 3.11
+    import tomllib
 
     return tomllib.loads(Path(path).read_text())
 

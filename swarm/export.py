@@ -18,8 +18,9 @@ the segment check at a spacing that follows the terrain
 
 1. ``MAV_CMD_NAV_DELAY`` (member UAVs of ``--all-uavs`` only): wait on the ground until the
    UAV's departure time, counted from the moment all missions are started together;
-2. ``MAV_CMD_NAV_TAKEOFF`` straight up from home to the first waypoint's height (at least the
-   clearance; the climbed-out first segment is above the planned one, so never lower);
+2. ``MAV_CMD_NAV_TAKEOFF`` straight up from home to the height the route needs there, the
+   first waypoint's (at least :data:`MIN_TAKEOFF_M`), never sinking into the first leg after
+   it (the climbed-out first segment is above the planned one, so never lower);
 3. ``MAV_CMD_DO_CHANGE_SPEED`` to the first segment's planned speed, and again wherever the
    planned speed changes materially (by more than :data:`SPEED_STEP` and 0.5 m/s). Planned
    speeds come from the leg's timed ``trajectory`` when it follows the flown path (chord length
@@ -48,10 +49,8 @@ import csv
 import io
 import json
 import math
-import os
-import tempfile
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path as FilePath
 from typing import Any
 
@@ -93,7 +92,6 @@ __all__ = [
     "rdp",
     "render",
     "to_geodetic",
-    "write_atomic",
 ]
 
 Array = NDArray[np.float64]
@@ -318,9 +316,11 @@ class Route:
 
     @property
     def reserve(self) -> float:
-        """Least height above the clearance margin over the route's full-margin points, in
-        metres (how much of the vehicle's tracking margin the route leaves; the final
-        descent of ``end = "land"`` is not counted: it ends on the ground)."""
+        """Least height above the clearance margin over the route's full-margin points (by
+        the margin's own rule: at least the leg's ramp length from both ends, horizontally),
+        in metres: how much of the vehicle's tracking margin the route leaves. Never below
+        zero (less the check's tolerance) for a clear route. The final descent of
+        ``end = "land"`` is not counted: it ends on the ground."""
         c = self.scenario.environment.clearance
         low = min(leg.report.min_clearance for leg in self.legs if leg.kind != "land")
         if not math.isfinite(low):  # no point of the route is a full ramp from its ends
@@ -422,6 +422,28 @@ def _recheck(sc: Scenario, leg: RouteLeg, waypoints: Array) -> RouteLeg:
                     leg.speeds, leg.splits, leg.close, leg.refused, leg.timed)
 
 
+def _takeoff(sc: Scenario, first: RouteLeg, home: Array) -> RouteLeg:
+    """``first`` (the route's first leg, waypoints from its start) with the take-off
+    inserted: the leg's start, the point above ``home`` at the first waypoint's height (at
+    least :data:`MIN_TAKEOFF_M` above home, and the leg's start), then the waypoints, without
+    those of them lower than the take-off height before the route climbs past it (the
+    vehicle would climb, then sink into the leg: the take-off dip) as long as the route
+    stays clear without them."""
+    wps = first.waypoints
+    w1 = wps[1] if len(wps) > 1 else first.end
+    zt = max(float(w1[2]), float(first.start[2]),
+             float(home[2]) + MIN_TAKEOFF_M / sc.scale)
+    top = np.array([home[0], home[1], zt])
+    k = 1
+    while k < len(wps) - 1 and wps[k][2] < zt - 1e-9:
+        k += 1
+    while True:  # drop the low waypoints if that stays clear, else keep one more of them
+        leg = _recheck(sc, first, np.vstack([first.start, top, wps[k:]]))
+        if leg.clear or k == 1:  # the planned speeds of the segments kept, in order
+            return replace(leg, speeds=first.speeds[k - 1:])
+        k -= 1
+
+
 def _return_altitude(sc: Scenario, a: Array, home: Array, veh: Vehicle) -> float:
     """Lowest altitude (scenario units) at which the straight line from above ``a`` to above
     ``home`` keeps the clearance plus the tracking margin over the ground (on a DEM the
@@ -494,17 +516,13 @@ def _build(name: str, sc: Scenario, origin: tuple[float, float, float], veh: Veh
         items.append(MissionItem(MAV_CMD_NAV_DELAY, MAV_FRAME_MISSION,
                                  (round(float(delay), 2), -1.0, -1.0, -1.0, 0.0, 0.0, 0.0),
                                  None, "delay"))
-    # take-off: straight up from home to the first waypoint's height (the first segment then
-    # lies above the planned one at every (x, y), so it is no closer to the ground)
-    first = legs[0]
+    # take-off: straight up from home to the height the route needs there (on a DEM home
+    # is the lowest post under the leg's start: home_of), and never into a descent
+    # (_takeoff); checked from the leg's start up: below it (a DEM's home under the
+    # planning surface) is the vertical take-off from the ground
     lift, home = np.asarray(home, float), home_of(sc, home)  # the leg's start, and home
-    w1 = first.waypoints[1] if len(first.waypoints) > 1 else first.end
-    zt = max(float(w1[2]), float(first.start[2]),
-             float(home[2]) + max(env.clearance, MIN_TAKEOFF_M / sc.scale))
-    top = np.array([home[0], home[1], zt])
-    # checked from the leg's start up: below it (a DEM's home under the planning surface)
-    # is the vertical take-off from the ground
-    legs[0] = _recheck(sc, first, np.vstack([first.start, top, first.waypoints[1:]]))
+    legs[0] = _takeoff(sc, legs[0], home)
+    top = legs[0].waypoints[1]
     # param 1: minimum pitch (deg), used by fixed wings only (ArduPlane / PX4 take-off)
     nav(MAV_CMD_NAV_TAKEOFF, top, TAKEOFF_PITCH if veh.kind == "fixed_wing" else 0.0,
         tag="takeoff")
@@ -561,11 +579,8 @@ def _load(mission: Any, origin: Sequence[float] | str | None, source: str = "mis
     sc = m.scenario
     if origin is not None:
         o = parse_origin(origin) if isinstance(origin, str) else parse_origin(list(origin))
-    elif sc.geo_origin is not None:
+    elif sc.geo_origin is not None:  # the scenario's, or the mission's geo.origin (read above)
         o = tuple(map(float, sc.geo_origin))
-    elif isinstance(raw.get("geo"), Mapping) and raw["geo"].get("origin") is not None:
-        o = parse_origin(list(raw["geo"]["origin"]) if isinstance(raw["geo"]["origin"], list)
-                         else raw["geo"]["origin"], "geo.origin")
     else:
         raise ExportError(
             f"origin: scenario {sc.name!r} has no [geo] origin: add `[geo] origin = [lat, lon, "
@@ -789,22 +804,3 @@ def export_fleet(mission: Any, fmt: str, options: ExportOptions | None = None,
     man = fleet_manifest(routes, list(files), fmt, mission_file)
     files["fleet.json"] = json.dumps(man, indent=1, allow_nan=False) + "\n"
     return files, routes
-
-
-def write_atomic(path: str | FilePath, text: str) -> FilePath:
-    """Write ``text`` to ``path`` through a unique temporary file in the same folder and an
-    atomic replace: a reader sees the old file or the new one, never half of one, and
-    concurrent writers never share a temporary file."""
-    p = FilePath(path)
-    fd, tmp = tempfile.mkstemp(prefix=f".{p.name}.", suffix=".tmp", dir=p.parent or ".")
-    try:
-        with os.fdopen(fd, "w") as f:
-            f.write(text)
-        os.replace(tmp, p)
-    except BaseException:
-        try:
-            os.unlink(tmp)
-        except OSError:
-            pass
-        raise
-    return p

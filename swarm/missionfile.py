@@ -31,7 +31,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 __all__ = ["DispatchRecord", "MISSION_SCHEMA", "SCHEMAS", "MissionFormatError", "PathRecord",
-           "SampledPath", "StoredVerdict", "TimedPath", "mission_from_dict"]
+           "SampledPath", "StoredVerdict", "TimedPath", "mission_from_dict",
+           "read_mission_file"]
 
 Array = NDArray[np.float64]
 
@@ -147,7 +148,8 @@ class _R:
 
     def fail(self, path: str, problem: str, value: Any = ...) -> MissionFormatError:
         got = "" if value is ... else f", got {_show(value)}"
-        return MissionFormatError(f"{self.source}: {path}: {problem}{got}")
+        where = f"{path}: " if path else ""
+        return MissionFormatError(f"{self.source}: {where}{problem}{got}")
 
     def table(self, d: Any, path: str, required: Sequence[str] = ()) -> Mapping[str, Any]:
         if not isinstance(d, Mapping):
@@ -273,6 +275,24 @@ def _scenario(r: _R, d: Any, base_dir: Any = None) -> tuple[Any, Mapping[str, An
     return sc, aside
 
 
+def read_mission_file(path: Any) -> Any:
+    """The JSON object of the ``mission.json`` file ``path``, read within bounds
+    (:func:`swarm.fileio.read_text`: at most :data:`swarm.fileio.MAX_MISSION_BYTES`, nesting
+    at most :data:`swarm.fileio.MAX_DEPTH` deep); :class:`MissionFormatError` naming the
+    file otherwise. Validate it with :func:`mission_from_dict`."""
+    from pathlib import Path
+
+    from .fileio import MAX_MISSION_BYTES, loads, read_text
+
+    p = Path(path)
+    if not p.exists():
+        raise MissionFormatError(f"mission: no such file {str(p)!r}")
+    if p.is_dir():
+        raise MissionFormatError(f"mission: {str(p)!r} is a folder, not a mission.json")
+    return loads(read_text(p, p.name, MAX_MISSION_BYTES, MissionFormatError), "json", p.name,
+                 MissionFormatError)
+
+
 def mission_from_dict(d: Any, source: str = "mission.json", base_dir: Any = None) -> Any:
     """A :class:`swarm.mission.MissionResult` from a ``mission.json`` object (schema 1 or 2),
     every used field validated (:class:`MissionFormatError` naming its path otherwise).
@@ -286,6 +306,18 @@ def mission_from_dict(d: Any, source: str = "mission.json", base_dir: Any = None
         raise r.fail("schema", f"unsupported version (this fireswarm reads "
                      f"{', '.join(map(str, SCHEMAS))})", schema)
     sc, _ = _scenario(r, d["scenario"], base_dir)
+    if d.get("geo") is not None and sc.geo_origin is None:
+        # the mission's own georeference (``geo.origin``) for a scenario without one
+        g = r.table(d["geo"], "geo")
+        if g.get("origin") is not None:
+            from dataclasses import replace
+
+            from .scenario import ScenarioError, check_geo_origin
+
+            try:
+                sc = replace(sc, geo_origin=check_geo_origin(g["origin"], "geo.origin"))
+            except ScenarioError as e:
+                raise MissionFormatError(f"{source}: {str(e).split(': ', 1)[1]}") from None
     ws = sc.workspace
     lo, hi = np.asarray(ws.lower, float), np.asarray(ws.upper, float)
     tol = POINT_TOL * max(1.0, float(np.max(hi - lo)))

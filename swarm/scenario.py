@@ -33,7 +33,6 @@ from __future__ import annotations
 
 import json
 import math
-import sys
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field, fields, replace
 from importlib import resources
@@ -46,11 +45,6 @@ from trajopt.defaults import N_UAVS
 from trajopt.environment import Environment, Workspace
 from trajopt.terrain import GaussianHills, Heightmap, Hill, terrain_ground
 from trajopt.vehicle import Vehicle, VehicleError
-
-if sys.version_info >= (3, 11):
-    import tomllib
-else:  # pragma: no cover
-    import tomli as tomllib
 
 __all__ = [
     "Fire",
@@ -79,12 +73,16 @@ GROUND_RTOL = 1e-5
 #: with them: one PSO iteration holds particles x samples x 3 floats per leg).
 LIMITS = {
     "coordinate": 1e9,          # |any length| in the file (workspace, positions, terrain)
-    "fires": 1000,              # fires per scenario (one leg each)
+    "fires": 100,               # fires per scenario (one leg each, and the dispatch's routes
+    #                             to each: 100 fires plan in 55 s on flat ground, measured)
     "planner.waypoints": 50,
     "planner.particles": 10_000,
     "planner.iterations": 100_000,
     "planner.samples": 100_000,
     "particles x samples": 10_000_000,  # floats x 3 in one swarm evaluation (240 MB)
+    # the PSO's path samples evaluated per leg (the paper's 50 x 100 x 100 = 500,000; up to
+    # 9 x more when the dense check makes it retry): its time
+    "particles x iterations x samples": 1_000_000_000,
 }
 
 #: Metres per unit of the unit names that mean a fixed length; ``scale`` must agree with
@@ -304,7 +302,12 @@ def builtin_names() -> list[str]:
 
 def load_scenario(spec: str | FilePath | Mapping[str, Any] = "yan2024") -> Scenario:
     """A scenario from a built-in name, a ``.toml``/``.json`` file, or a mapping."""
+    from .fileio import MAX_DEPTH, MAX_SCENARIO_BYTES, nested_deeper_than, read_text
+
     if isinstance(spec, Mapping):
+        if nested_deeper_than(dict(spec), MAX_DEPTH):
+            raise ScenarioError(f"scenario: lists or tables nested deeper than {MAX_DEPTH} "
+                                "levels (a scenario is a few levels deep)")
         return _parse(spec, "scenario")
     s = str(spec)
     if not s.strip():
@@ -312,7 +315,7 @@ def load_scenario(spec: str | FilePath | Mapping[str, Any] = "yan2024") -> Scena
                             "a .toml/.json file)")
     if s in builtin_names():
         data = resources.files("swarm").joinpath("data")
-        text = data.joinpath(f"{s}.toml").read_text()
+        text = data.joinpath(f"{s}.toml").read_text(encoding="utf-8")
         return _parse(_loads(text, "toml", s), s, FilePath(str(data)))
     p = FilePath(s)
     if not p.exists():
@@ -322,24 +325,16 @@ def load_scenario(spec: str | FilePath | Mapping[str, Any] = "yan2024") -> Scena
         )
     if p.is_dir():
         raise ScenarioError(f"scenario: {s!r} is a folder, not a scenario file")
-    try:
-        text = p.read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError) as e:
-        raise ScenarioError(f"{p.name}: cannot read: {e}") from None
+    text = read_text(p, p.name, MAX_SCENARIO_BYTES, ScenarioError)
     kind = "json" if p.suffix.lower() == ".json" else "toml"
     return _parse(_loads(text, kind, p.name), p.name, p.parent)
 
 
 def _loads(text: str, kind: str, source: str) -> dict[str, Any]:
-    try:
-        if kind == "json":
-            d = json.loads(text)
-        else:
-            d = tomllib.loads(text)
-    except json.JSONDecodeError as e:
-        raise ScenarioError(f"{source}: not valid JSON: {e}") from None
-    except tomllib.TOMLDecodeError as e:
-        raise ScenarioError(f"{source}: not valid TOML: {e}") from None
+    """``text`` parsed (:func:`swarm.fileio.loads`: valid, not nested too deeply) as a table."""
+    from .fileio import loads
+
+    d = loads(text, kind, source, ScenarioError)
     if not isinstance(d, dict):
         raise ScenarioError(f"{source}: the top level must be a table")
     return d
@@ -550,6 +545,13 @@ def _parse(d: Mapping[str, Any], source: str, base_dir: str | FilePath | None = 
     if pl.preset not in PRESETS:
         raise v.fail("planner.preset", f"unknown preset (choose from {', '.join(PRESETS)})",
                      pl.preset)
+    pre = PRESETS[pl.preset]
+    work = (pl.particles or pre.particles) * (pl.iterations or pre.iterations) * pl.samples
+    if work > LIMITS["particles x iterations x samples"]:
+        raise v.fail("planner.iterations", f"planner.particles x planner.iterations x "
+                     f"planner.samples = {work:,} path samples evaluated per leg, more than "
+                     f"{LIMITS['particles x iterations x samples']:,}",
+                     pl.iterations or pre.iterations)
     try:  # e.g. a clearance that does not fit under the ceiling (names planner.clearance)
         env = Environment(terrain, workspace, pl.clearance, pl.clearance_ramp)
     except ValueError as e:
@@ -716,8 +718,14 @@ def _parse_terrain(v: _V, t: Any, base_dir: str | FilePath | None = None
         return GaussianHills(tuple(hills), base)
     if kind == "heightmap":
         v.table(t, "terrain", ("kind", "x", "y", "heights"), ("x", "y", "heights"))
+        from trajopt.geo import MAX_CELLS
+
         x = v.array(t["x"], "terrain.x", 1)
         y = v.array(t["y"], "terrain.y", 1)
+        if len(x) * len(y) > MAX_CELLS:
+            raise v.fail("terrain.heights", f"at most {MAX_CELLS:,} cells (give a larger "
+                         "terrain as a GeoTIFF: kind = \"geotiff\")",
+                         f"{len(x):,} x {len(y):,}")
         z = v.array(t["heights"], "terrain.heights", 2)
         try:
             return Heightmap.of_posts(x, y, z)

@@ -13,11 +13,10 @@ and the fires (lat, lon) from it.
 
 from __future__ import annotations
 
+import tomllib
 from pathlib import Path
 
 import numpy as np
-
-from swarm.scenario import tomllib  # the standard library's, or tomli before 3.11
 
 ROOT = Path(__file__).resolve().parent.parent
 JACKSBORO = ROOT / "swarm" / "data" / "jacksboro.toml"

@@ -12,16 +12,14 @@ fitted with a bicubic spline, proven against that copy) does not keep it on the 
 import json
 import math
 
+import dem_readings
+import dem_worlds
 import numpy as np
+import pyproj
 import pytest
+import rasterio
 
-rasterio = pytest.importorskip("rasterio")
-pyproj = pytest.importorskip("pyproj")
-
-import dem_readings  # noqa: E402
-import dem_worlds  # noqa: E402
-
-from swarm.cli import main  # noqa: E402
+from swarm.cli import main
 
 GEOD = pyproj.Geod(ellps="WGS84")
 SLACK = 0.5  # metres the readings may come short of the clearance (the rule)

@@ -187,7 +187,19 @@ def test_unallocatable_fires_fail_before_any_leg_is_planned(monkeypatch):
         plan_mission(flat)
 
 
-def test_sigint_during_a_deferred_block_is_raised_after_it():
+@pytest.fixture()
+def sigint_default():
+    """SIGINT handled as Python does from a terminal (KeyboardInterrupt), whatever the suite
+    was started with: under nohup or as a shell's background job it is ignored (issue 20:
+    these tests then failed with "DID NOT RAISE KeyboardInterrupt")."""
+    import signal
+
+    old = signal.signal(signal.SIGINT, signal.default_int_handler)
+    yield
+    signal.signal(signal.SIGINT, old)
+
+
+def test_sigint_during_a_deferred_block_is_raised_after_it(sigint_default):
     import os
     import signal
 
@@ -206,7 +218,7 @@ def test_sigint_during_a_deferred_block_is_raised_after_it():
     assert steps[-1] == "quiet"
 
 
-def test_sigint_polled_by_a_native_solver_is_not_lost():
+def test_sigint_polled_by_a_native_solver_is_not_lost(sigint_default):
     # CasADi polls Python's signal handlers during an IPOPT solve (PyErr_CheckSignals); a
     # handler that raised there was turned into a failed solve and forgotten
     import signal
@@ -220,7 +232,7 @@ def test_sigint_polled_by_a_native_solver_is_not_lost():
             handler(signal.SIGINT, None)  # ... or run by the solver's polling: recorded
 
 
-def test_an_ignored_sigint_stays_ignored():
+def test_an_ignored_sigint_stays_ignored(sigint_default):
     import os
     import signal
 
@@ -235,7 +247,7 @@ def test_an_ignored_sigint_stays_ignored():
         signal.signal(signal.SIGINT, old)
 
 
-def test_the_missions_refiner_defers_sigint_around_each_solve():
+def test_the_missions_refiner_defers_sigint_around_each_solve(sigint_default):
     import os
     import signal
 
@@ -271,3 +283,23 @@ def test_mission_json_text_is_json_with_one_line_arrays(mission):
     assert '"b": [[1, 2], [3, 4]]' in json_text(odd) and "0.30000000000000004" in json_text(odd)
     samples = text.split('"samples": [[', 1)[1]  # a leg's samples: one line of points
     assert "\n" not in samples.split("]]", 1)[0]
+
+
+@pytest.mark.slow
+def test_the_ctrl_c_tests_pass_when_the_suite_is_started_with_sigint_ignored():
+    """Under nohup, or as a shell's background job, the suite inherits SIGINT ignored: the
+    Ctrl-C tests failed then with "DID NOT RAISE KeyboardInterrupt" (issue 20). They set the
+    default handling themselves."""
+    import signal
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1]
+    r = subprocess.run([sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider",
+                        "tests/test_mission.py", "tests/test_cli.py", "-k",
+                        "(sigint or ctrl_c) and not started_with"], cwd=root,
+                       capture_output=True, text=True, timeout=600,
+                       preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_IGN))
+    assert r.returncode == 0, r.stdout[-3000:]
+    assert "5 passed" in r.stdout

@@ -29,6 +29,7 @@ against the posts themselves (docs/model.md, "Clear on a DEM").
 from __future__ import annotations
 
 import hashlib
+import logging
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
@@ -39,13 +40,19 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-__all__ = ["GeoError", "LocalFrame", "DemFile", "load_dem", "read_posts", "sha256_of", "lon_centre",
-           "wrap_lon"]
+__all__ = ["GeoError", "LocalFrame", "DemFile", "MAX_CELLS", "load_dem", "read_error",
+           "read_posts", "sha256_of", "lon_centre", "wrap_lon"]
 
 Array = NDArray[np.float64]
+log = logging.getLogger(__name__)
 
 #: Frames :class:`LocalFrame` knows.
 FRAMES = ("aeqd", "enu")
+#: Most cells of a DEM grid read for a mission (and most source pixels read at once): 4096^2
+#: (the measured 3601 x 3601 tile, 13 million cells, peaks at 1.4 GB with the dispatch).
+#: A default cell is made coarser to fit; a given ``terrain.cell`` that does not fit is
+#: refused (docs/real-terrain.md, "Limits").
+MAX_CELLS = 4096 * 4096
 
 
 class GeoError(ValueError):
@@ -307,6 +314,73 @@ def grid_axes(box: Sequence[float], cell: float) -> tuple[Array, Array]:
     return cell * np.arange(i0, i1 + 1, dtype=float), cell * np.arange(j0, j1 + 1, dtype=float)
 
 
+def grid_cells(box: Sequence[float], cell: float, key: str = "terrain.cell") -> int:
+    """Cells of the :func:`grid_axes` grid of ``box`` at ``cell``, computed without building
+    it; :class:`GeoError` naming ``key`` when more than :data:`MAX_CELLS`."""
+    x0, y0, x1, y1 = (float(v) for v in box)
+    nx = math.ceil(x1 / cell) - math.floor(x0 / cell) + 3
+    ny = math.ceil(y1 / cell) - math.floor(y0 / cell) + 3
+    if nx * ny > MAX_CELLS:
+        fit = fitting_cell(box)
+        raise GeoError(f"{key}: {cell:g} m makes a grid of {nx:,} x {ny:,} cells over the "
+                       f"mission's {x1 - x0:.0f} x {y1 - y0:.0f} m, more than the "
+                       f"{MAX_CELLS:,} a DEM may have; use a cell of at least {fit:.4g} m "
+                       "or a smaller workspace")
+    return nx * ny
+
+
+def fitting_cell(box: Sequence[float], cell: float = 0.0) -> float:
+    """The smallest cell (at least ``cell``) whose grid over ``box`` has at most
+    :data:`MAX_CELLS` cells."""
+    x0, y0, x1, y1 = (float(v) for v in box)
+    c = max(float(cell), math.sqrt((x1 - x0) * (y1 - y0) / MAX_CELLS), 1e-9)
+    while True:  # the sqrt bound, then up by 1 % for the grid's margin cells
+        nx = math.ceil(x1 / c) - math.floor(x0 / c) + 3
+        ny = math.ceil(y1 / c) - math.floor(y0 / c) + 3
+        if nx * ny <= MAX_CELLS:
+            return c
+        c *= 1.01
+
+
+def read_error(name: str, e: BaseException, where: str = "") -> GeoError:
+    """The one-line error for pixels rasterio could not read from ``name`` (GDAL's own
+    message, "Read failed. See previous exception for details.", names no file)."""
+    cause = e.__cause__ or e.__context__ or e
+    why = str(cause).splitlines()[0] if str(cause) else type(cause).__name__
+    at = f" ({where})" if where else ""
+    return GeoError(f"terrain.file: cannot read the heights of {name}{at}: the file is "
+                    f"truncated or damaged ({why}); write or download it again")
+
+
+def _read_block_max(src: Any, band: int, w: Any, k: int,
+                    nodata_value: float | None = None) -> np.ma.MaskedArray:
+    """Window ``w`` of ``band`` decimated by ``k``: each pixel the highest valid height of
+    its ``k x k`` block (the raster's nodata, ``nodata_value`` and NaN left out; masked
+    where the block has none), read in strips of ``k`` rows so that no more than
+    :data:`MAX_CELLS` source pixels are held at once."""
+    from rasterio.windows import Window
+
+    rows, cols = math.ceil(w.height / k), math.ceil(w.width / k)
+    kind = np.float64 if np.dtype(src.dtypes[band - 1]).itemsize > 4 else np.float32
+    out = np.full((rows, cols), -np.inf, kind)
+    nodata = [v for v in (src.nodatavals[band - 1], nodata_value) if v is not None]
+    strip = max(1, MAX_CELLS // max(w.width * k, 1))  # output rows per read
+    for i0 in range(0, rows, strip):
+        i1 = min(rows, i0 + strip)
+        r0 = w.row_off + i0 * k
+        h = min(w.row_off + w.height, w.row_off + i1 * k) - r0
+        a = src.read(band, window=Window(w.col_off, r0, w.width, h)).astype(kind, copy=False)
+        bad = ~np.isfinite(a)
+        for v in nodata:
+            bad |= a == v
+        a[bad] = -np.inf
+        pad = ((0, (i1 - i0) * k - a.shape[0]), (0, cols * k - a.shape[1]))
+        if pad[0][1] or pad[1][1]:
+            a = np.pad(a, pad, constant_values=-np.inf)
+        out[i0:i1] = a.reshape(i1 - i0, k, cols, k).max(axis=(1, 3))
+    return np.ma.masked_equal(out.astype(np.float64), -np.inf)
+
+
 def read_posts(dem: DemFile, frame: LocalFrame, box: Sequence[float], cell: float,
                nodata: str = "fill", nodata_value: float | None = None):
     """The posts of ``dem`` under local ``box``, seen from ``frame``, and the grid to plan on.
@@ -324,6 +398,7 @@ def read_posts(dem: DemFile, frame: LocalFrame, box: Sequence[float], cell: floa
 
     from .posts import TRANSFORM_STEP, VOID_MARGIN, PostEnvelope, fill_voids, transform_grid
 
+    grid_cells(box, cell)  # refused before anything is allocated if it is too fine
     xs, ys = grid_axes(box, cell)
     # the transform over the planning grid; its footprint in the raster gives the window
     gx, gy, tu, tv, eps = transform_grid(dem.index_transform(frame),
@@ -336,8 +411,19 @@ def read_posts(dem: DemFile, frame: LocalFrame, box: Sequence[float], cell: floa
     if c1 - c0 < 2 or r1 - r0 < 2:
         raise GeoError(f"terrain.file: {dem.name} does not cover the workspace")
     with rasterio.open(dem.path) as src:
-        z = src.read(dem.band, window=Window(c0, r0, c1 - c0, r1 - r0),
-                     masked=True).astype(np.float64)
+        w = Window(c0, r0, c1 - c0, r1 - r0)
+        # a window of more than MAX_CELLS posts (a fine raster under a wide workspace) is read
+        # at a whole-number decimation k, each read post the highest valid height of its
+        # k x k block: the 4-post maximum of the coarser grid bounds the fine one's at every
+        # point (the fine posts around a point lie in the two blocks around it on each axis),
+        # so the read never lowers the ground (docs/real-terrain.md)
+        k = max(1, math.ceil(math.sqrt(w.width * w.height / MAX_CELLS)))
+        try:
+            z = (src.read(dem.band, window=w, masked=True) if k == 1
+                 else _read_block_max(src, dem.band, w, k, nodata_value)).astype(np.float64)
+        except rasterio.errors.RasterioIOError as e:
+            raise read_error(dem.name, e, f"rows {r0}-{r1}, columns {c0}-{c1} of "
+                             f"{src.height} x {src.width}") from None
     bad = np.ma.getmaskarray(z) | ~np.isfinite(z.filled(np.nan))
     if nodata_value is not None:
         bad |= np.ma.getdata(z) == nodata_value
@@ -350,7 +436,11 @@ def read_posts(dem: DemFile, frame: LocalFrame, box: Sequence[float], cell: floa
                        "the workspace (use nodata = \"fill\")")
     if bad.any():
         z = fill_voids(z, bad, VOID_MARGIN)
-    env = PostEnvelope.through(z, (gx, gy, tu - c0, tv - r0, eps), int(bad.sum()))
+    # post indices of the window as read: pixel (i, j) of a k-decimated read is the block
+    # whose centre is fine index (c0 + j k + (k - 1) / 2, r0 + i k + (k - 1) / 2)
+    h = (k - 1) / 2.0
+    env = PostEnvelope.through(z, (gx, gy, (tu - c0 - h) / k, (tv - r0 - h) / k, eps / k),
+                               int(bad.sum()))
     return xs, ys, env
 
 
@@ -373,10 +463,20 @@ def load_dem(path: str | FilePath, frame: LocalFrame, box: Sequence[float],
                        f"was written (sha256 {digest[:12]}..., expected {sha256[:12]}...)")
     dem = DemFile(path, band)
     native = dem.native_cell(frame)
+    if not (math.isfinite(native) and native > 0):
+        raise GeoError(f"terrain.file: {dem.name}: its cell size cannot be measured in metres "
+                       f"about the origin (got {native}); is its georeference (CRS, transform) "
+                       "right?")
     c = native if cell is None else float(cell)
     if not (math.isfinite(c) and c > 0):
         raise GeoError(f"terrain.cell: must be a positive number of metres, got {cell}")
-    if c > native * (1.0 + 1e-6):  # the grid never coarser than the DEM's own cells
+    bounded = fitting_cell(box, native)  # the finest grid of at most MAX_CELLS over the box
+    if cell is None and bounded > c:
+        log.warning("terrain.cell: the DEM's native %.4g m cells over the mission's %.0f x "
+                    "%.0f m would be more than %s cells; read at %.4g m (set terrain.cell "
+                    "to choose)", c, box[2] - box[0], box[3] - box[1], f"{MAX_CELLS:,}", bounded)
+        c = bounded
+    if c > max(native, bounded) * (1.0 + 1e-6):  # never coarser than the DEM's own cells
         raise GeoError(f"terrain.cell: {c:g} m is coarser than the DEM's own cells "
                        f"({native:.4g} m in the local frame); leave it out or give a finer one")
     x, y, posts = read_posts(dem, frame, box, c, nodata, nodata_value)
