@@ -173,3 +173,31 @@ def test_a_huge_sparse_tiled_geotiff_is_read_by_window_within_3_gb(tmp_path):
     with rasterio.open(tmp_path / "big.tif") as src:  # the written hill's top, by rasterio
         peak = float(src.read(1, window=Window(48000 + 2047, 48000 + 2047, 2, 2)).max())
     assert top == pytest.approx(peak, abs=0.5)
+
+
+def test_a_decimated_read_is_still_above_every_source_post(tmp_path, monkeypatch):
+    """A window of more than MAX_CELLS posts is read as k x k block maxima. The envelope the
+    check proves against (the highest of the 4 read posts around a point) must stay at or
+    above the highest of the 4 *source* posts around it, read here with rasterio at full
+    resolution (tests/dem_readings.py), needle peak included."""
+    import dem_readings
+
+    z = _dem(tmp_path / "d.tif")
+    s = _scenario(tmp_path, "d.tif")
+    monkeypatch.setattr(trajopt.geo, "MAX_CELLS", 4000)  # forces k > 1 on this window
+    sc = load_scenario(s)
+    t = sc.terrain
+    env = t.envelope
+    assert env is not None and env.posts.size < z.size // 4  # decimated, not the file  # decimated, not the whole file
+    rng = np.random.default_rng(3)
+    x = rng.uniform(t.x[0], t.x[-1], 20000)
+    y = rng.uniform(t.y[0], t.y[-1], 20000)
+    ll = t.frame.to_latlon(np.column_stack([x, y, np.zeros_like(x)]))
+    lat, lon = ll[:, 0], ll[:, 1]
+    want = dem_readings.readings(tmp_path / "d.tif", lat, lon)["max4"] - t.frame.origin[2]
+    got = env.height(x, y)
+    ok = np.isfinite(want)
+    assert ok.sum() > 15000
+    assert np.all(got[ok] >= want[ok] - 1e-6), float(np.min(got[ok] - want[ok]))
+    peak = np.argmax(np.where(ok, want, -np.inf))
+    assert want[peak] > 500 and got[peak] >= want[peak] - 1e-6  # the needle is kept
