@@ -17,12 +17,15 @@ with 10^7 coefficients. So:
 from __future__ import annotations
 
 import math
+import weakref
 from dataclasses import replace
 from typing import Any
 
 import numpy as np
 
 from trajopt import Environment, Workspace, check
+from trajopt.result import SolverResult
+from trajopt.status import Status
 
 __all__ = ["LARGE", "COARSE_SIDE", "is_large", "pso_environment", "corridor_environment",
            "recheck"]
@@ -32,6 +35,11 @@ LARGE = 1_000_000
 #: Longest side (nodes) of the decimated grid the PSO plans on.
 COARSE_SIDE = 600
 
+#: The decimated environment of each large one, (k, env), kept while the environment lives
+#: (an Environment is frozen: the cache is not on it).
+_COARSE: weakref.WeakKeyDictionary[Environment, tuple[int, Environment]] = (
+    weakref.WeakKeyDictionary())
+
 
 def is_large(env: Environment) -> bool:
     h = getattr(env.terrain, "heights", None)
@@ -39,16 +47,16 @@ def is_large(env: Environment) -> bool:
 
 
 def pso_environment(env: Environment) -> Environment:
-    """The environment the PSO plans in: ``env`` itself, or on a large grid the same
-    workspace and margin over the decimated grid."""
+    """The environment the PSO plans in: ``env`` itself, or on a large grid ``env`` over the
+    decimated grid (the same workspace, margin and flight envelope)."""
     if not is_large(env):
         return env
     t = env.terrain
     k = max(1, math.ceil(max(len(t.x), len(t.y)) / COARSE_SIDE))
-    cached = getattr(env, "_coarse", None)
+    cached = _COARSE.get(env)
     if cached is None or cached[0] != k:
-        cached = (k, Environment(t.decimated(k), env.workspace, env.clearance, env.ramp))
-        object.__setattr__(env, "_coarse", cached)
+        cached = (k, env.replace(terrain=t.decimated(k)))
+        _COARSE[env] = cached
     return cached[1]
 
 
@@ -69,11 +77,19 @@ def corridor_environment(env: Environment, paths: list[Any], margin: float | Non
     box_lo = np.maximum(lo[:2] - m, wlo[:2])
     box_hi = np.minimum(hi[:2] + m, whi[:2])
     ws = Workspace((box_lo[0], box_lo[1], wlo[2]), (box_hi[0], box_hi[1], whi[2]))
-    return Environment(t, ws, env.clearance, env.ramp)
+    return env.replace(workspace=ws)
 
 
 def recheck(env: Environment, result: Any) -> Any:
     """``result`` (a LegPlan or RefineResult) with its report from the dense check on the
-    full grid ``env`` (the only verdict)."""
+    full grid ``env`` (the only verdict), and its verdict made to agree: a refinement that
+    succeeded on the coarse grid or in the corridor but fails this check is
+    ``success=False`` with status ``Dense_Check_Failed`` (a LegPlan's ``success`` follows
+    its report already)."""
     rep = check(env, result.path)
-    return replace(result, report=rep)
+    out = replace(result, report=rep)
+    if isinstance(result, SolverResult) and result.success and not rep.feasible:
+        out = replace(out, success=False, status=Status.DENSE_CHECK_FAILED,
+                      message=f"{result.message}; on the full grid the path fails the dense "
+                              f"check: {rep.summary()}")
+    return out

@@ -55,16 +55,26 @@ def sigint_deferred() -> Iterator[None]:
 
 
 class deferring_solves:  # noqa: N801 - a thin wrapper, named for what it does
-    """``refiner`` with every ``solve(...)`` call run inside :func:`sigint_deferred`; all
-    other attributes are the refiner's own. The mission wraps its refiner in it once, so
-    whichever code drives the solves, a Ctrl-C during one is raised after it."""
+    """``refiner`` with every call that runs a native solve (:data:`SOLVING`: ``solve`` and
+    ``polish``, one more round of it) inside :func:`sigint_deferred`; all other attributes
+    are the refiner's own. Every leg's refiner is wrapped in it
+    (:func:`swarm.mission.solving_refiner`), so whichever code drives the solves (the
+    mission, the order's leg matrix, the dispatch, the multi-start driver), a Ctrl-C during
+    one is raised after it."""
+
+    #: The refiner's methods that run a solver.
+    SOLVING = ("solve", "polish")
 
     def __init__(self, refiner: object) -> None:
         self._refiner = refiner
 
-    def solve(self, *args: object, **kwargs: object) -> object:
-        with sigint_deferred():
-            return self._refiner.solve(*args, **kwargs)  # type: ignore[attr-defined]
-
     def __getattr__(self, name: str) -> object:
-        return getattr(self._refiner, name)
+        attr = getattr(self._refiner, name)
+        if name not in self.SOLVING:
+            return attr
+
+        def deferred(*args: object, **kwargs: object) -> object:
+            with sigint_deferred():
+                return attr(*args, **kwargs)  # type: ignore[operator]
+
+        return deferred

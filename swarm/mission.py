@@ -24,8 +24,9 @@ import numpy as np
 
 from trajopt.defaults import LINE_OFFSETS, N_UAVS, PSO_SEEDS
 
+from . import coarse
 from .allocation import fire_table
-from .interrupt import deferring_solves
+from .interrupt import deferring_solves, sigint_deferred
 from .planner import LegPlan, plan_leg
 from .scenario import Scenario
 
@@ -353,8 +354,6 @@ def _refine(leg: Leg, refiner: Any, env: Any, a: np.ndarray, b: np.ndarray,
     shorter)."""
     from trajopt.restarts import line_starts, refine_starts
 
-    from . import coarse
-
     t0 = time.perf_counter()
     seeds: list[tuple[str, Any]] = []
     offsets: tuple[float, ...] = ()
@@ -384,7 +383,8 @@ def _refine(leg: Leg, refiner: Any, env: Any, a: np.ndarray, b: np.ndarray,
         # of the polish (trajopt.alongtrack; kept when proven clear here and shorter)
         from trajopt.alongtrack import refine_along
 
-        best = refine_along(env, best, refiner.method, n_points=refiner.n_points)
+        with sigint_deferred():  # its solves, like the refiner's (swarm.interrupt)
+            best = refine_along(env, best, refiner.method, n_points=refiner.n_points)
         attempts = tuple((lab, best if r is ms.best else r) for lab, r in attempts)
     if getattr(env, "envelope", None) is not None:
         # a fixed wing: the straight chord keeps any turn and climb limit, so the NLP starts
@@ -484,9 +484,8 @@ def plan_one_leg(
     fly (the visiting order's leg matrix, the members' dispatch). The environment is the
     mission's, :func:`planning_environment` (``tracking_margin`` as there), unless ``env``
     is given. The leg is not timed (:func:`plan_mission` times the legs it flies)."""
-    method = "none" if refine in (None, "none") else str(refine)
-    if method not in REFINE_METHODS:
-        raise ValueError(f"refine: unknown method {refine!r} (use nlp, scp or none)")
+    method = _method(refine)
+    _check_starts(refine_starts, method)
     pl = scenario.planner
     overrides = {k: v for k, v in (("particles", pl.particles), ("iterations", pl.iterations))
                  if v is not None}
@@ -495,15 +494,50 @@ def plan_one_leg(
     a = np.asarray(start, float)
     b = np.asarray(end, float)
     rng = np.random.default_rng(seed)
-    plan = plan_leg(env, a, b, preset or pl.preset, n_waypoints=pl.waypoints,
-                    samples=pl.samples, seed=rng, **overrides)
+    # large DEMs (swarm.coarse): PSO on a decimated grid, judged on the full one
+    large = coarse.is_large(env)
+    plan = plan_leg(coarse.pso_environment(env), a, b, preset or pl.preset,
+                    n_waypoints=pl.waypoints, samples=pl.samples, seed=rng, **overrides)
+    if large:
+        plan = coarse.recheck(env, plan)
     leg = Leg(source, target, tuple(map(float, a)), tuple(map(float, b)), plan)
-    if method != "none":
-        from trajopt.refine import make_refiner
+    if method == "none":
+        return leg
+    if large:
+        # one start (the PSO's best path), refined in the leg's corridor: each NLP in a
+        # corridor of ~10^6 nodes costs 5-15 s here; the other starts never won on the
+        # measured tile. The verdict is the dense check on the full grid again.
+        cenv = coarse.corridor_environment(env, plan.seeds(1))
+        leg = _refine(leg, solving_refiner(method, cenv, refine_options), cenv, a, b,
+                      refine_starts, 1)
+        return replace(leg, refined=coarse.recheck(env, leg.refined))
+    return _refine(leg, solving_refiner(method, env, refine_options), env, a, b,
+                   refine_starts, pso_seeds)
 
-        refiner = make_refiner(method, env, **(refine_options or {}))
-        leg = _refine(leg, refiner, env, a, b, refine_starts, pso_seeds)
-    return leg
+
+def _method(refine: str | None) -> str:
+    method = "none" if refine in (None, "none") else str(refine)
+    if method not in REFINE_METHODS:
+        raise ValueError(f"refine: unknown method {refine!r} (use nlp, scp or none)")
+    return method
+
+
+def _check_starts(refine_starts: tuple[str, ...], method: str) -> None:
+    bad = [s for s in refine_starts if s not in REFINE_STARTS]
+    if method != "none" and (bad or not refine_starts or refine_starts[0] != "pso"):
+        raise ValueError(f"refine_starts: need 'pso' first, then any of {REFINE_STARTS}, "
+                         f"got {refine_starts!r}")
+
+
+def solving_refiner(method: str, env: Any, refine_options: dict[str, Any] | None = None
+                    ) -> Any:
+    """The refiner every leg is refined with (:func:`trajopt.refine.make_refiner`, cached
+    per environment and options), each of its solves and polishes run with Ctrl-C deferred
+    (:class:`swarm.interrupt.deferring_solves`): the mission's legs, the order's leg matrix
+    and the dispatch's routes all come here through :func:`plan_one_leg`."""
+    from trajopt.refine import make_refiner
+
+    return deferring_solves(make_refiner(method, env, **(refine_options or {})))
 
 
 def plan_mission(
@@ -563,9 +597,7 @@ def plan_mission(
     """
     if n_uavs is None:
         n_uavs = scenario.fleet.size
-    method = "none" if refine in (None, "none") else str(refine)
-    if method not in REFINE_METHODS:
-        raise ValueError(f"refine: unknown method {refine!r} (use nlp, scp or none)")
+    method = _method(refine)
     if isinstance(n_uavs, bool) or not isinstance(n_uavs, (int, np.integer)) or n_uavs < 1:
         raise ValueError(f"uavs: need a whole number >= 1, got {n_uavs!r}")
     if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
@@ -578,25 +610,12 @@ def plan_mission(
 
     # what the mission will need, estimated before anything is allocated (swarm.preflight)
     check_mission(scenario, int(n_uavs), dispatch, order, timing, tracking_margin)
+    _check_starts(refine_starts, method)
     t0 = time.perf_counter()
-    pl = scenario.planner
-    prm_name = preset or pl.preset
-    overrides = {k: v for k, v in (("particles", pl.particles), ("iterations", pl.iterations))
-                 if v is not None}
-    overrides.update(pso_overrides)
+    prm_name = preset or scenario.planner.preset
     env = planning_environment(scenario, tracking_margin)
     seq = scenario.waypoints_sequence()
     rngs = _leg_seeds(int(seed), len(seq) - 1)
-    refiner = None
-    if method != "none":
-        from trajopt.refine import make_refiner
-
-        # a Ctrl-C during a solve is raised after it, not swallowed by IPOPT (swarm.interrupt)
-        refiner = deferring_solves(make_refiner(method, env, **(refine_options or {})))
-        bad = [s for s in refine_starts if s not in REFINE_STARTS]
-        if bad or not refine_starts or refine_starts[0] != "pso":
-            raise ValueError(f"refine_starts: need 'pso' first, then any of {REFINE_STARTS}, "
-                             f"got {refine_starts!r}")
     # Eqs. 12, 14-16 at every fire: assessment, probability, both allocations (first: an
     # assessment that cannot be allocated is an input error, found before the planning)
     table, not_assessed = None, None
@@ -614,7 +633,6 @@ def plan_mission(
         log.warning("allocation: %s / %s", table.proportional.message, table.milp.message)
     if progress is not None:
         progress(f"assessed {len(scenario.fires)} fires, allocated {int(n_uavs)} UAVs")
-    from . import coarse  # large DEMs: PSO on a decimated grid, refinement in a corridor
     visit, matrix = plan_order(scenario, order, int(seed), n_jobs=n_jobs, dask=dask,
                                preset=prm_name, refine=method, refine_options=refine_options,
                                refine_starts=refine_starts, pso_seeds=pso_seeds,
@@ -624,20 +642,9 @@ def plan_mission(
     legs = []
     n_legs = len(seq) - 1
     for (src, a), (dst, b), rng in zip(seq[:-1], seq[1:], rngs):
-        plan = plan_leg(coarse.pso_environment(env), a, b, prm_name, n_waypoints=pl.waypoints,
-                        samples=pl.samples, seed=rng, **overrides)
-        if coarse.is_large(env):
-            plan = coarse.recheck(env, plan)
-        leg = Leg(src, dst, tuple(map(float, a)), tuple(map(float, b)), plan)
-        if refiner is not None and coarse.is_large(env):
-            # one start (the PSO's best path): each NLP in a corridor of ~10^6 nodes costs
-            # 5-15 s here; the other starts never won on the measured tile
-            cenv = coarse.corridor_environment(env, plan.seeds(1))
-            leg = _refine(leg, make_refiner(method, cenv, **(refine_options or {})), cenv,
-                          a, b, refine_starts, 1)
-            leg = replace(leg, refined=coarse.recheck(env, leg.refined))
-        elif refiner is not None:
-            leg = _refine(leg, refiner, env, a, b, refine_starts, pso_seeds)
+        leg = plan_one_leg(scenario, src, a, dst, b, seed=rng, preset=prm_name, refine=method,
+                           refine_options=refine_options, refine_starts=refine_starts,
+                           pso_seeds=pso_seeds, env=env, **pso_overrides)
         if timing:
             leg = _timed(leg, scenario)
         legs.append(leg)

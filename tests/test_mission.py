@@ -266,6 +266,53 @@ def test_the_missions_refiner_defers_sigint_around_each_solve(sigint_default):
         r.solve(3)
 
 
+def test_a_polish_is_deferred_like_a_solve(sigint_default):
+    """Issue 21, defect 4: the multi-start driver polishes the kept result through the
+    wrapper (``refiner.polish``), which went to the bare refiner: not deferred."""
+    import os
+    import signal
+
+    from swarm.interrupt import deferring_solves
+
+    done = []
+
+    class Slow:
+        def polish(self, result):
+            os.kill(os.getpid(), signal.SIGINT)  # arrives during the polish's solve ...
+            done.append(result)                  # ... which still finishes
+            return result
+
+    with pytest.raises(KeyboardInterrupt):
+        deferring_solves(Slow()).polish(3)
+    assert done == [3]
+
+
+@pytest.mark.parametrize("large", [False, True])
+def test_every_legs_refiner_defers_its_solves(monkeypatch, paper, large):
+    """Issue 21, defect 4: the refiners :func:`plan_one_leg` built (for the order's leg
+    matrix and the dispatch), and the corridor refiner of a large DEM, were not wrapped."""
+    import swarm.mission as mission
+    from swarm import coarse
+    from swarm.interrupt import deferring_solves
+
+    used = []
+
+    def spy(leg, refiner, *a, **k):
+        used.append(refiner)
+        return leg
+
+    monkeypatch.setattr(mission, "_refine", spy)
+    if large:
+        monkeypatch.setattr(coarse, "is_large", lambda env: True)
+        monkeypatch.setattr(coarse, "pso_environment", lambda env: env)
+        monkeypatch.setattr(coarse, "corridor_environment", lambda env, paths: env)
+        monkeypatch.setattr(coarse, "recheck", lambda env, r: r)
+    seq = paper.waypoints_sequence()
+    mission.plan_one_leg(paper, "start", seq[0][1], "F1", seq[1][1], refine="nlp",
+                         particles=6, iterations=3)
+    assert len(used) == 1 and isinstance(used[0], deferring_solves)
+
+
 def test_mission_json_text_is_json_with_one_line_arrays(mission):
     """swarm.mission.json_text: the same values as json.dumps (floats by repr, NaN and
     infinities as json writes them, non-string keys as strings), nested objects indented,

@@ -4,7 +4,8 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
+from dataclasses import replace as _replace
 from typing import Any
 
 import numpy as np
@@ -190,8 +191,16 @@ class Environment:
             ramp=d.get("clearance_ramp"),
         )
 
-    def with_clearance(self, clearance: float, ramp: float | None = None) -> Environment:
-        return Environment(self.terrain, self.workspace, clearance, ramp, self.envelope)
+    def replace(self, **changes: Any) -> Environment:
+        """This environment with ``changes`` (field names: ``terrain``, ``workspace``,
+        ``clearance``, ``ramp``, ``envelope``); every other field, ``envelope`` included, is
+        kept. Validated like a new one. An unknown name -> ``TypeError`` naming it."""
+        known = {f.name for f in fields(self)}
+        bad = sorted(set(changes) - known)
+        if bad:
+            raise TypeError(f"Environment.replace: unknown field(s) {bad} "
+                            f"(use {sorted(known)})")
+        return _replace(self, **changes)
 
 
 def checked_terrain(terrain: Any) -> Any:
