@@ -49,6 +49,26 @@ def test_factory_caches_per_environment_and_options(paper):
     assert make_refiner("scp", env, n_points=12) is not a
 
 
+def test_the_cache_holds_refiners_with_dict_and_list_options(paper):
+    """Issue 21, defect 5: an ``ipopt`` dict or a ``path_constraints`` list made the key
+    unhashable and the refiner was silently rebuilt on every call (every leg)."""
+    env = paper.environment
+
+    def no_op(env, P, disc):
+        return P[0, 0], -1e9, 1e9
+
+    kw = {"ipopt": {"print_level": 0, "mu_strategy": "adaptive"}, "path_constraints": [no_op]}
+    a = make_refiner("nlp", env, **kw)
+    assert make_refiner("nlp", env, ipopt={"mu_strategy": "adaptive", "print_level": 0},
+                        path_constraints=[no_op]) is a
+    assert make_refiner("nlp", env, ipopt={"print_level": 1},
+                        path_constraints=[no_op]) is not a
+    assert make_refiner("scp", env, osqp={"eps_abs": 1e-6}) is make_refiner(
+        "scp", env, osqp={"eps_abs": 1e-6})
+    with pytest.raises(ValueError, match="refine option ipopt.x"):
+        make_refiner("nlp", env, ipopt={"x": bytearray(b"1")})
+
+
 @pytest.mark.parametrize("method", METHODS)
 def test_to_dict_is_the_mission_json_refined_block(paper, seed, method):
     r = make_refiner(method, paper.environment).solve(seed)
