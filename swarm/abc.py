@@ -44,6 +44,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from trajopt.errors import InputError
 from trajopt.result import SolverResult
 from trajopt.status import Status
 
@@ -81,7 +82,7 @@ def selection_probabilities(fit: ArrayLike) -> Array:
     """
     w = np.asarray(fit, float).reshape(-1)
     if w.size == 0 or np.any(~np.isfinite(w)) or np.any(w < 0):
-        raise ValueError(f"abc.fit: need finite weights >= 0, got {w.tolist()[:6]}")
+        raise InputError(f"abc.fit: need finite weights >= 0, got {w.tolist()[:6]}")
     s = w.sum()
     return np.full(w.size, 1.0 / w.size) if s <= 0 else w / s
 
@@ -103,13 +104,13 @@ class ABCParams:
 
     def __post_init__(self) -> None:
         if isinstance(self.sources, bool) or int(self.sources) < 2:
-            raise ValueError(f"abc.sources: need at least 2, got {self.sources}")
+            raise InputError(f"abc.sources: need at least 2, got {self.sources}")
         if int(self.iterations) < 1:
-            raise ValueError(f"abc.iterations: need at least 1, got {self.iterations}")
+            raise InputError(f"abc.iterations: need at least 1, got {self.iterations}")
         if self.limit is not None and int(self.limit) < 1:
-            raise ValueError(f"abc.limit: need at least 1, got {self.limit}")
+            raise InputError(f"abc.limit: need at least 1, got {self.limit}")
         if self.onlookers is not None and int(self.onlookers) < 1:
-            raise ValueError(f"abc.onlookers: need at least 1, got {self.onlookers}")
+            raise InputError(f"abc.onlookers: need at least 1, got {self.onlookers}")
 
     def to_dict(self) -> dict[str, Any]:
         return dict(self.__dict__)
@@ -152,9 +153,9 @@ class ABC:
         lo = np.asarray(self.lower, float).ravel()
         hi = np.asarray(self.upper, float).ravel()
         if lo.shape != hi.shape or not np.all(np.isfinite(lo)) or not np.all(np.isfinite(hi)):
-            raise ValueError("abc.bounds: lower and upper must be finite and of one shape")
+            raise InputError("abc.bounds: lower and upper must be finite and of one shape")
         if lo.size == 0 or np.any(hi <= lo):
-            raise ValueError("abc.bounds: need lower < upper in every dimension")
+            raise InputError("abc.bounds: need lower < upper in every dimension")
         if self.params is None:
             self.params = ABCParams()
         self.lower, self.upper = lo, hi
@@ -166,7 +167,7 @@ class ABC:
         if self.x0 is not None:
             seeds = np.atleast_2d(np.asarray(self.x0, float))[:sn]
             if seeds.shape[1] != d:
-                raise ValueError(f"abc.x0: need rows of {d} numbers, got shape {seeds.shape}")
+                raise InputError(f"abc.x0: need rows of {d} numbers, got shape {seeds.shape}")
             self.x[: len(seeds)] = np.clip(seeds, lo, hi)
         self.f = np.full(sn, np.inf)
         self.trials = np.zeros(sn, dtype=np.int64)
@@ -221,7 +222,7 @@ class ABC:
         f = np.asarray(f, float).reshape(-1)
         x = self._pending
         if f.shape[0] != x.shape[0]:
-            raise ValueError(f"abc.tell: expected {x.shape[0]} values, got {f.shape[0]}")
+            raise InputError(f"abc.tell: expected {x.shape[0]} values, got {f.shape[0]}")
         f = np.where(np.isnan(f), np.inf, f)
         self.nfev += f.size
         i = int(np.argmin(f))
@@ -329,7 +330,7 @@ def minimize(
     t0 = time.perf_counter()
     abc = ABC(lower, upper, params or ABCParams(), seed, x0)
     if max_nfev is not None and int(max_nfev) < 1:
-        raise ValueError(f"abc.max_nfev: need at least 1, got {max_nfev}")
+        raise InputError(f"abc.max_nfev: need at least 1, got {max_nfev}")
     stopped, status = None, None
     while abc.k < abc.params.iterations:
         k = abc.k

@@ -55,6 +55,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from trajopt.defaults import N_UAVS
+from trajopt.errors import InputError
 from trajopt.result import SolverResult
 
 from .abc import selection_probabilities
@@ -83,7 +84,7 @@ Array = NDArray[np.float64]
 TIE_TOL = 1e-9
 
 
-class AllocationError(ValueError):
+class AllocationError(InputError):
     """Bad input to an allocation; the one-line message names the argument and the value."""
 
 

@@ -15,13 +15,18 @@ import logging
 import sys
 import textwrap
 import time
+import traceback
 from collections.abc import Sequence
 from pathlib import Path as FilePath
 
+from trajopt.errors import InputError
+
 from .fileio import OutputFolder, write_atomic
 
-__all__ = ["main", "EXIT_USAGE", "EXIT_NOT_CLEAR", "EXIT_INTERRUPTED"]
+__all__ = ["main", "EXIT_INTERNAL", "EXIT_USAGE", "EXIT_NOT_CLEAR", "EXIT_INTERRUPTED"]
 
+#: An internal error (a bug of ours, never bad input): the traceback is shown.
+EXIT_INTERNAL = 1
 EXIT_USAGE = 2
 #: ``fireswarm mission`` wrote its outputs, but at least one leg is not clear.
 EXIT_NOT_CLEAR = 3
@@ -47,9 +52,9 @@ the mission table (lengths in scenario units; 'scenario show' gives the unit):
              left (line-0.10: to the right; line+0.00: straight)
   (the docs' "gap" is another number: a length above the best known for the leg)
 
-exit status: 0 done; 2 bad input (one line on stderr); 3 not safe: mission written but a
-leg not clear or a separation conflict, or export's route not clear (nothing written);
-130 interrupted (nothing written).
+exit status: 0 done; 1 internal error (a bug: traceback on stderr); 2 bad input (one line
+on stderr); 3 not safe: mission written but a leg not clear or a separation conflict, or
+export's route not clear (nothing written); 130 interrupted (nothing written).
 docs: docs/architecture.md, docs/scenario-format.md, docs/mission-json.md"""
 
 
@@ -271,7 +276,7 @@ def _progress(args: argparse.Namespace):
     return show
 
 
-class UsageError(ValueError):
+class UsageError(InputError):
     """A bad option of the command (the one-line message names it and the value)."""
 
 
@@ -496,7 +501,7 @@ def _cmd_assess(args: argparse.Namespace) -> int:
         _say(args, f"fireswarm assess: {sc.name}, {args.uavs} UAVs", "", table.to_text())
     for alloc in (table.proportional, table.milp):
         if not alloc.success:
-            raise ValueError(f"{alloc.method} allocation: {alloc.message}")
+            raise InputError(f"{alloc.method} allocation: {alloc.message}")
     return 0
 
 
@@ -576,6 +581,22 @@ def _route_line(r) -> str:
             f"[{kinds}]{ret}; {verdict}")
 
 
+def _user_errors() -> tuple[type[BaseException], ...]:
+    """What the command reports as bad input (one line, exit 2): every
+    :class:`trajopt.errors.InputError`, the error classes of the modules whose errors are
+    not based on it yet (each a ValueError naming the key), and an OS error on a file the
+    user named (missing, unreadable, a full disk). Anything else is a bug (exit 1)."""
+    from trajopt.timing import TimingError
+
+    from .deconflict import DeconflictError
+    from .dispatch import DispatchError
+    from .export import ExportError
+    from .parallel import SchedulerError
+
+    return (InputError, OSError, DeconflictError, DispatchError, ExportError, SchedulerError,
+            TimingError)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``fireswarm`` console script."""
     parser = _build_parser()
@@ -604,7 +625,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("fireswarm: interrupted; nothing of this run was written", file=sys.stderr)
         return EXIT_INTERRUPTED
-    except (ValueError, OSError, KeyError) as e:
+    except Exception as e:
+        if not isinstance(e, _user_errors()):
+            # a bug of ours, not bad input: the traceback, and exit 1
+            traceback.print_exc(file=sys.stderr)
+            print(f"fireswarm: internal error ({type(e).__name__}): this is a bug, not bad "
+                  "input; please report it with the traceback above", file=sys.stderr)
+            return EXIT_INTERNAL
         msg = str(e).splitlines()[0] if str(e) else type(e).__name__
         print(f"fireswarm: error: {msg}", file=sys.stderr)
         return EXIT_USAGE

@@ -30,6 +30,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from trajopt import GaussianHills, Heightmap, Hill, Workspace
+from trajopt.errors import InputError
 
 from .timeline import TIMELINE_FIGURES
 
@@ -70,7 +71,7 @@ MIN_DPI, MAX_DPI = 10.0, 1200.0
 MAX_SIDE_PX = 2 ** 16 - 1
 
 
-class FigureOptionError(ValueError):
+class FigureOptionError(InputError):
     """A figure option (``--dpi``, ``--format``) that cannot be honoured; the message names it."""
 
 

@@ -39,6 +39,8 @@ from collections.abc import Callable, Iterable, Iterator
 from pathlib import Path as FilePath
 from typing import Any
 
+from trajopt.errors import InputError
+
 __all__ = ["MAX_DEPTH", "MAX_MISSION_BYTES", "MAX_SCENARIO_BYTES", "OutputError",
            "OutputFolder", "loads", "read_text", "same_file", "write_atomic"]
 
@@ -56,7 +58,7 @@ STAGE_PREFIX = ".fireswarm-"
 LEGACY_STAGE_AGE_S = 24 * 3600.0
 
 
-class OutputError(ValueError):
+class OutputError(InputError):
     """An output the user named cannot be written: the message names the option and the path
     and says what to do."""
 

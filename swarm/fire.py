@@ -56,6 +56,7 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.special import erf
 
+from trajopt.errors import InputError
 from trajopt.terrain import GaussianHills, terrain_ground
 
 from .abc import ABCParams
@@ -87,7 +88,7 @@ MAX_REGION_NODES = 250_000
 MAX_GRID_NODES = 4_000_000
 
 
-class FireError(ValueError):
+class FireError(InputError):
     """Bad input to fire assessment; the message names the argument and the value."""
 
 

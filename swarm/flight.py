@@ -29,6 +29,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from trajopt.environment import Environment
+from trajopt.errors import InputError
 from trajopt.trajectory import Trajectory
 
 __all__ = ["FlatOutput", "FlightResult", "fly", "fly_mission", "plot_flight", "dryden_gusts",
@@ -148,7 +149,7 @@ class FlightResult:
 
 def _quad_params(name: str) -> dict[str, Any]:
     if name not in ("hummingbird", "crazyflie"):
-        raise ValueError(f"params: unknown rotorpy parameter set {name!r} "
+        raise InputError(f"params: unknown rotorpy parameter set {name!r} "
                          f"(use {', '.join(PARAMETER_SETS)})")
     try:
         if name == "hummingbird":
@@ -221,7 +222,7 @@ def fly(
     elif controller == "se3+drag":
         ctrl = _drag_compensated(qp)
     else:
-        raise ValueError(f"controller: unknown {controller!r} (use 'se3+drag' or 'se3')")
+        raise InputError(f"controller: unknown {controller!r} (use 'se3+drag' or 'se3')")
     sim = RotorpyEnvironment(vehicle=vehicle, controller=ctrl,
                              trajectory=FlatOutput(trajectory), wind_profile=wind_profile,
                              world=world, sim_rate=int(sim_rate))
@@ -342,7 +343,7 @@ def fly_mission(mission: Any, params: str = "hummingbird", **kw: Any) -> list[Fl
     out = []
     for leg in mission.legs:
         if leg.trajectory is None:
-            raise ValueError(f"leg {leg.source} -> {leg.target}: has no trajectory "
+            raise InputError(f"leg {leg.source} -> {leg.target}: has no trajectory "
                              "(plan the mission with timing=True)")
         out.append(fly(leg.trajectory, env, params=params,
                        name=f"{leg.source}->{leg.target}", **kw))

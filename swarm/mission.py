@@ -23,6 +23,7 @@ from typing import Any
 import numpy as np
 
 from trajopt.defaults import LINE_OFFSETS, N_UAVS, PSO_SEEDS
+from trajopt.errors import InputError
 
 from . import coarse
 from .allocation import fire_table
@@ -518,14 +519,14 @@ def plan_one_leg(
 def _method(refine: str | None) -> str:
     method = "none" if refine in (None, "none") else str(refine)
     if method not in REFINE_METHODS:
-        raise ValueError(f"refine: unknown method {refine!r} (use nlp, scp or none)")
+        raise InputError(f"refine: unknown method {refine!r} (use nlp, scp or none)")
     return method
 
 
 def _check_starts(refine_starts: tuple[str, ...], method: str) -> None:
     bad = [s for s in refine_starts if s not in REFINE_STARTS]
     if method != "none" and (bad or not refine_starts or refine_starts[0] != "pso"):
-        raise ValueError(f"refine_starts: need 'pso' first, then any of {REFINE_STARTS}, "
+        raise InputError(f"refine_starts: need 'pso' first, then any of {REFINE_STARTS}, "
                          f"got {refine_starts!r}")
 
 
@@ -599,14 +600,14 @@ def plan_mission(
         n_uavs = scenario.fleet.size
     method = _method(refine)
     if isinstance(n_uavs, bool) or not isinstance(n_uavs, (int, np.integer)) or n_uavs < 1:
-        raise ValueError(f"uavs: need a whole number >= 1, got {n_uavs!r}")
+        raise InputError(f"uavs: need a whole number >= 1, got {n_uavs!r}")
     if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
-        raise ValueError(f"seed: need a whole number >= 0, got {seed!r}")
+        raise InputError(f"seed: need a whole number >= 0, got {seed!r}")
     from .order import ORDERS, plan_order
     from .preflight import check_mission
 
     if order not in ORDERS:
-        raise ValueError(f"order: unknown order {order!r} (use given or shortest)")
+        raise InputError(f"order: unknown order {order!r} (use given or shortest)")
 
     # what the mission will need, estimated before anything is allocated (swarm.preflight)
     check_mission(scenario, int(n_uavs), dispatch, order, timing, tracking_margin)

@@ -30,6 +30,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from trajopt.errors import InputError
+
 __all__ = ["DispatchRecord", "MISSION_SCHEMA", "SCHEMAS", "MissionFormatError", "PathRecord",
            "SampledPath", "StoredVerdict", "TimedPath", "mission_from_dict",
            "read_mission_file"]
@@ -43,7 +45,7 @@ SCHEMAS = (1, 2)
 POINT_TOL = 1e-6
 
 
-class MissionFormatError(ValueError):
+class MissionFormatError(InputError):
     """A ``mission.json`` that cannot be read; the message names the field path and value."""
 
 

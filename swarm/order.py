@@ -30,6 +30,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from trajopt.errors import InputError
+
 from .parallel import Call, map_batches, n_workers
 from .scenario import Scenario
 
@@ -45,7 +47,7 @@ ORDERS = ("given", "shortest")
 EXACT_MAX = 12
 
 
-class OrderError(ValueError):
+class OrderError(InputError):
     """Bad input to the order solvers; the one-line message names the argument and value."""
 
 

@@ -37,6 +37,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from trajopt.defaults import PSO_ENGINE
+from trajopt.errors import InputError
 from trajopt.result import SolverResult
 from trajopt.status import Status
 
@@ -120,15 +121,15 @@ class PSOParams:
 
     def __post_init__(self) -> None:
         if int(self.particles) < 2:
-            raise ValueError(f"pso.particles: need at least 2, got {self.particles}")
+            raise InputError(f"pso.particles: need at least 2, got {self.particles}")
         if int(self.iterations) < 1:
-            raise ValueError(f"pso.iterations: need at least 1, got {self.iterations}")
+            raise InputError(f"pso.iterations: need at least 1, got {self.iterations}")
         for key in ("w", "c1", "c2"):
             v = getattr(self, key)
             if not math.isfinite(v) or v < 0:
-                raise ValueError(f"pso.{key}: must be a finite number >= 0, got {v}")
+                raise InputError(f"pso.{key}: must be a finite number >= 0, got {v}")
         if self.vmax_fraction is not None and not (0 < self.vmax_fraction <= 1):
-            raise ValueError(f"pso.vmax_fraction: must be in (0, 1], got {self.vmax_fraction}")
+            raise InputError(f"pso.vmax_fraction: must be in (0, 1], got {self.vmax_fraction}")
 
     def inertia(self, k: int) -> float:
         """Inertia weight at iteration ``k`` (0-based)."""
@@ -157,7 +158,7 @@ def preset(p: str | PSOParams | None, **overrides: Any) -> PSOParams:
         p = "paper"
     if isinstance(p, str):
         if p not in PRESETS:
-            raise ValueError(f"pso.preset: unknown preset {p!r} (choose from {sorted(PRESETS)})")
+            raise InputError(f"pso.preset: unknown preset {p!r} (choose from {sorted(PRESETS)})")
         p = PRESETS[p]
     return replace(p, **overrides) if overrides else p
 
@@ -209,16 +210,16 @@ class PSO:
 
     def __post_init__(self) -> None:
         if self.engine not in ENGINES:
-            raise ValueError(f"pso.engine: use one of {ENGINES}, got {self.engine!r}")
+            raise InputError(f"pso.engine: use one of {ENGINES}, got {self.engine!r}")
         if self.engine == "numba" and not HAVE_NUMBA:
-            raise ValueError("pso.engine: 'numba' needs numba installed")
+            raise InputError("pso.engine: 'numba' needs numba installed")
         self.compiled = self.engine == "numba" or (self.engine == "auto" and HAVE_NUMBA)
         lo = np.asarray(self.lower, float).ravel()
         hi = np.asarray(self.upper, float).ravel()
         if lo.shape != hi.shape or not np.all(np.isfinite(lo)) or not np.all(np.isfinite(hi)):
-            raise ValueError("pso.bounds: lower and upper must be finite and of one shape")
+            raise InputError("pso.bounds: lower and upper must be finite and of one shape")
         if np.any(hi <= lo):
-            raise ValueError("pso.bounds: need lower < upper in every dimension")
+            raise InputError("pso.bounds: need lower < upper in every dimension")
         self.lower, self.upper = lo, hi
         self.rng = np.random.default_rng(self.seed)
         p, d = int(self.params.particles), lo.size
@@ -251,7 +252,7 @@ class PSO:
         """Values ``(P,)`` of the last ``ask()``; NaN counts as +inf. Then Eqs. 2-3."""
         f = np.asarray(f, float).reshape(-1)
         if f.shape[0] != self.x.shape[0]:
-            raise ValueError(f"pso.tell: expected {self.x.shape[0]} values, got {f.shape[0]}")
+            raise InputError(f"pso.tell: expected {self.x.shape[0]} values, got {f.shape[0]}")
         if self.compiled:
             self._tell_compiled(np.array(f, dtype=float), self.rng.random((2, *self.x.shape)))
             return
@@ -327,7 +328,7 @@ class PSO:
             else:
                 val = np.asarray(f(x), float).reshape(-1)
                 if val.shape[0] != p:
-                    raise ValueError(f"pso.tell: expected {p} values, got {val.shape[0]}")
+                    raise InputError(f"pso.tell: expected {p} values, got {val.shape[0]}")
                 fb[:] = val
             step(x, v, fb, pb, pf, gb, g, r[it, 0], r[it, 1], w[it], c1, c2, vmax, lo, hi)
             hist.append(float(g[0]))

@@ -43,6 +43,7 @@ import numpy as np
 
 from trajopt.defaults import N_UAVS
 from trajopt.environment import Environment, Workspace
+from trajopt.errors import InputError
 from trajopt.terrain import GaussianHills, Heightmap, Hill, terrain_ground
 from trajopt.vehicle import Vehicle, VehicleError
 
@@ -90,7 +91,7 @@ LIMITS = {
 UNIT_METRES = {"m": 1.0, "km": 1000.0, "ft": 0.3048}
 
 
-class ScenarioError(ValueError):
+class ScenarioError(InputError):
     """A scenario that cannot be used; the message names the key and the value."""
 
 

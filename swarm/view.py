@@ -37,6 +37,7 @@ from typing import Any
 import numpy as np
 
 from trajopt import Heightmap, Workspace
+from trajopt.errors import InputError
 
 from .figures import (
     CMAP,
@@ -71,7 +72,7 @@ SURFACE_GRID = 121
 DEM_CELLS = 220
 
 
-class ViewError(ValueError):
+class ViewError(InputError):
     """A mission that cannot be viewed (the message names what is missing)."""
 
 

@@ -447,3 +447,31 @@ def test_limits_are_refused_before_the_output_folder(tmp_path, capsys, monkeypat
         err = capsys.readouterr().err
         assert err.startswith("fireswarm: error: s.json: ") and words in err, err
         assert err.count("\n") == 1 and not (tmp_path / "o").exists()
+
+
+def test_an_internal_bug_is_a_traceback_and_exit_1_not_bad_input(monkeypatch, capsys):
+    """Issue 21, defect 12: main mapped every ValueError/OSError/KeyError to "bad input"
+    (exit 2, one line), so a bug of ours looked like the user's mistake."""
+    import swarm.cli as cli
+    from swarm.cli import EXIT_INTERNAL, EXIT_USAGE
+    from swarm.scenario import ScenarioError
+
+    for bug in (KeyError("legs"), ValueError("operands could not be broadcast"),
+                TypeError("'NoneType' object is not subscriptable")):
+        def broken(args, bug=bug):
+            raise bug
+
+        monkeypatch.setattr(cli, "_cmd_scenario", broken)
+        assert main(["scenario", "show"]) == EXIT_INTERNAL == 1
+        err = capsys.readouterr().err
+        assert "Traceback" in err and f"internal error ({type(bug).__name__})" in err
+    for user in (ScenarioError("scenario: fires[0].position: need 3 numbers, got [1]"),
+                 FileNotFoundError("no file x.toml")):
+        def bad(args, user=user):
+            raise user
+
+        monkeypatch.setattr(cli, "_cmd_scenario", bad)
+        assert main(["scenario", "show"]) == EXIT_USAGE
+        err = capsys.readouterr().err
+        assert err.count("\n") == 1 and "Traceback" not in err and str(user) in err
+

@@ -247,3 +247,27 @@ def test_a_multistart_polishes_only_the_result_it_keeps(paper):
     assert all(r._resume is None for r in ms.results)
     alone = NLPRefiner(env, polish=False).solve(line_starts(env, a, b, ref.n_points, (0.0,))[0][1])
     assert ms.length < alone.length and check(env, ms.path).feasible
+
+
+@pytest.mark.parametrize("error, data", [(RuntimeError("Error in Function::call"), True),
+                                         (FloatingPointError("overflow"), True),
+                                         (TypeError("unsupported operand"), False),
+                                         (KeyError("n_samples"), False),
+                                         (NotImplementedError(), False)])
+def test_a_solver_failure_is_data_and_a_bug_propagates(paper, seed, error, data):
+    """Issue 21, defect 12: ``Refiner.solve`` caught every Exception, so a bug in a round
+    became a "failed solve" (status Solver_Error) and the mission went on with the seed."""
+    from trajopt.nlp import NLPRefiner
+
+    class Broken(NLPRefiner):
+        def _solve_round(self, *args, **kwargs):
+            raise error
+
+    ref = Broken(paper.environment)
+    if data:
+        r = ref.solve(seed)
+        assert not r.success and r.status == "Solver_Error" and r.kept_seed
+    else:
+        with pytest.raises(type(error)):
+            ref.solve(seed)
+

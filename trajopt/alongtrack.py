@@ -161,6 +161,7 @@ def refine_along(env: Environment, result: Any, method: str = "nlp",
     ``time_s`` includes this step; ``info["along"]`` says whether it changed the path."""
     import time
 
+    from .refiner import solver_failure
     from .registry import make_refiner
 
     t0 = time.perf_counter()
@@ -178,7 +179,9 @@ def refine_along(env: Environment, result: Any, method: str = "nlp",
         opts = {"constraint_spacing": SAMPLES_EVERY * cenv.terrain.knot_spacing, **OPTIONS,
                 **options}
         r = make_refiner(method, cenv, **opts).solve(seed)
-    except Exception as e:  # failure is data: the kept result stands
+    except Exception as e:  # a solver's failure is data: the kept result stands
+        if not solver_failure(e):
+            raise
         log.warning("refine_along failed: %s: %s", type(e).__name__, e)
         return replace(result, time_s=result.time_s + time.perf_counter() - t0)
     if r.success and not r.kept_seed and r.length < result.length:

@@ -49,6 +49,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.optimize import minimize_scalar
 
+from .errors import InputError
 from .trajectory import Trajectory
 from .vehicle import G, Vehicle
 
@@ -84,7 +85,7 @@ ZENG2019: dict[str, float] = {
 ZENG_ZHANG2017: dict[str, float] = {"c1": 9.26e-4, "c2": 2250.0}
 
 
-class EnergyError(ValueError):
+class EnergyError(InputError):
     """Input the energy model cannot use; the message names the argument and the value."""
 
 

@@ -11,6 +11,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from .errors import InputError
 from .margin import ClearanceMargin, default_ramp
 from .terrain import GaussianHills, Heightmap, terrain_from_dict
 
@@ -34,11 +35,11 @@ class Workspace:
         lo = tuple(float(v) for v in self.lower)
         hi = tuple(float(v) for v in self.upper)
         if len(lo) != 3 or len(hi) != 3:
-            raise ValueError("workspace.lower/upper: need three numbers each")
+            raise InputError("workspace.lower/upper: need three numbers each")
         if not all(math.isfinite(v) for v in lo + hi):
-            raise ValueError(f"workspace: bounds must be finite, got {list(lo)}, {list(hi)}")
+            raise InputError(f"workspace: bounds must be finite, got {list(lo)}, {list(hi)}")
         if any(a >= b for a, b in zip(lo, hi)):
-            raise ValueError(f"workspace: need lower < upper, got {list(lo)} and {list(hi)}")
+            raise InputError(f"workspace: need lower < upper, got {list(lo)} and {list(hi)}")
         object.__setattr__(self, "lower", lo)
         object.__setattr__(self, "upper", hi)
 
@@ -106,22 +107,22 @@ class Environment:
     def __post_init__(self) -> None:
         c = float(self.clearance)
         if not math.isfinite(c) or c < 0:
-            raise ValueError(f"planner.clearance: must be a finite number >= 0, got {c}")
+            raise InputError(f"planner.clearance: must be a finite number >= 0, got {c}")
         object.__setattr__(self, "clearance", c)
         r = default_ramp(c) if self.ramp is None else float(self.ramp)
         if not math.isfinite(r) or r <= 0:
-            raise ValueError(f"planner.clearance_ramp: must be a finite number > 0, got {r}")
+            raise InputError(f"planner.clearance_ramp: must be a finite number > 0, got {r}")
         object.__setattr__(self, "ramp", r)
         object.__setattr__(self, "_margin", ClearanceMargin(c, r))
         if c > 0:
             lo, hi = self.workspace.lower, self.workspace.upper
             room = hi[2] - lo[2]
             if c >= room:
-                raise ValueError(f"planner.clearance: {c:g} does not fit under the ceiling "
+                raise InputError(f"planner.clearance: {c:g} does not fit under the ceiling "
                                  f"(the workspace is {room:g} high)")
             ground = self.lowest_ground()
             if math.isfinite(ground) and max(ground, lo[2]) + c > hi[2]:
-                raise ValueError(f"planner.clearance: {c:g} does not fit under the ceiling "
+                raise InputError(f"planner.clearance: {c:g} does not fit under the ceiling "
                                  f"z = {hi[2]:g} (the lowest ground is at {ground:.6g})")
 
     @property
@@ -214,5 +215,5 @@ def as_point(p: Sequence[float] | Array, name: str = "point") -> Array:
     """A finite 3-vector, or a ValueError naming ``name``."""
     a = np.asarray(p, dtype=float)
     if a.shape != (3,) or not np.all(np.isfinite(a)):
-        raise ValueError(f"{name}: need three finite numbers, got {p!r}")
+        raise InputError(f"{name}: need three finite numbers, got {p!r}")
     return a

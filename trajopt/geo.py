@@ -40,6 +40,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from .errors import InputError
+
 __all__ = ["GeoError", "LocalFrame", "DemFile", "MAX_CELLS", "load_dem", "read_error",
            "read_posts", "sha256_of", "lon_centre", "wrap_lon"]
 
@@ -55,7 +57,7 @@ FRAMES = ("aeqd", "enu")
 MAX_CELLS = 4096 * 4096
 
 
-class GeoError(ValueError):
+class GeoError(InputError):
     """A georeference or DEM that cannot be used; the message names the key and the value."""
 
 
@@ -159,7 +161,7 @@ def lon_centre(lons: ArrayLike) -> float:
     in [-180, 180)): 180 for points on both sides of the antimeridian, not 0."""
     a = np.sort(np.mod(np.asarray(lons, float).ravel(), 360.0))
     if a.size == 0:
-        raise ValueError("lon_centre: need at least one longitude")
+        raise InputError("lon_centre: need at least one longitude")
     gaps = np.diff(np.concatenate([a, a[:1] + 360.0]))
     k = int(np.argmax(gaps))  # the arc runs from a[k + 1] round to a[k]
     first = a[(k + 1) % a.size]

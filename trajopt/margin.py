@@ -41,6 +41,8 @@ from typing import Any
 
 import numpy as np
 
+from .errors import InputError
+
 __all__ = ["ClearanceMargin", "LEG_FRACTION", "EPS2", "NP", "CA", "default_ramp"]
 
 #: The ramp is at most this fraction of the leg's horizontal chord |b - a|_h at each end.
@@ -173,11 +175,11 @@ class ClearanceMargin:
     def __post_init__(self) -> None:
         c, r, f = float(self.clearance), float(self.ramp), float(self.leg_fraction)
         if not math.isfinite(c) or c < 0:
-            raise ValueError(f"planner.clearance: must be a finite number >= 0, got {c}")
+            raise InputError(f"planner.clearance: must be a finite number >= 0, got {c}")
         if not math.isfinite(r) or r <= 0:
-            raise ValueError(f"planner.clearance_ramp: must be a finite number > 0, got {r}")
+            raise InputError(f"planner.clearance_ramp: must be a finite number > 0, got {r}")
         if not 0 < f <= 0.5:
-            raise ValueError(f"margin.leg_fraction: must be in (0, 0.5], got {f}")
+            raise InputError(f"margin.leg_fraction: must be in (0, 0.5], got {f}")
         object.__setattr__(self, "clearance", c)
         object.__setattr__(self, "ramp", r)
         object.__setattr__(self, "leg_fraction", f)

@@ -51,6 +51,7 @@ from .casadi_model import parametric_nlp, parametric_terrain, parametric_values,
 from .defaults import N_POINTS
 from .discretisation import Discretisation, discretisation, objective_scale
 from .environment import Environment
+from .errors import InputError
 from .refiner import PathConstraint, Refiner, RoundOutcome
 from .status import Status
 
@@ -114,9 +115,9 @@ class NLPRefiner(Refiner):
     ) -> None:
         super().__init__(env, n_points, **common)
         if symbolic not in SYMBOLICS:
-            raise ValueError(f"symbolic: unknown {symbolic!r} (use one of {SYMBOLICS})")
+            raise InputError(f"symbolic: unknown {symbolic!r} (use one of {SYMBOLICS})")
         if int(max_iter) < 1:
-            raise ValueError(f"max_iter: need at least 1, got {max_iter!r}")
+            raise InputError(f"max_iter: need at least 1, got {max_iter!r}")
         self.symbolic = symbolic
         self.max_iter = int(max_iter)
         self.tol = float(tol)
@@ -129,7 +130,7 @@ class NLPRefiner(Refiner):
             self.path_constraints += (nlp_rows,)
         for i, c in enumerate(self.path_constraints):
             if not callable(c):
-                raise ValueError(f"path_constraints[{i}]: need a callable builder, got {c!r}")
+                raise InputError(f"path_constraints[{i}]: need a callable builder, got {c!r}")
         self._built: dict[int, _Built] = {}
         self._parametric = (symbolic in ("auto", "parametric") and not self.path_constraints
                             and parametric_terrain(env))

@@ -17,6 +17,7 @@ from numpy.typing import ArrayLike, NDArray
 from .constraints import TOL
 from .defaults import PSO_ENGINE
 from .environment import Environment
+from .errors import InputError
 from .path import Path
 from .spline import SplineKind, basis
 from .terrain import GaussianHills
@@ -82,10 +83,10 @@ class LegObjective:
         object.__setattr__(self, "_hi", self.env.workspace.upper)
         object.__setattr__(self, "_ramp", self.env.ramp_length(s, e))
         if self.engine not in ("auto", "numpy", "numba"):
-            raise ValueError(f"engine: use 'auto', 'numpy' or 'numba', got {self.engine!r}")
+            raise InputError(f"engine: use 'auto', 'numpy' or 'numba', got {self.engine!r}")
         hills = isinstance(self.env.terrain, GaussianHills)
         if self.engine == "numba" and not hills:
-            raise ValueError("engine: 'numba' needs a GaussianHills terrain")
+            raise InputError("engine: 'numba' needs a GaussianHills terrain")
         from .objective_kernel import available
 
         fused = self.engine == "numba" or (self.engine == "auto" and hills and available())

@@ -16,6 +16,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from .errors import InputError
 from .spline import SplineBasis, SplineKind, basis
 
 __all__ = ["Path", "polyline_length", "export_samples", "DENSE_SPACING", "DENSE_MIN_POINTS",
@@ -179,7 +180,7 @@ class Path:
         """The parameters ``t (K,)`` of :meth:`dense` (increasing, from 0 to 1); ``max_points``
         caps ``K``."""
         if spacing <= 0 or not math.isfinite(spacing):
-            raise ValueError(f"spacing: must be a positive number, got {spacing}")
+            raise InputError(f"spacing: must be a positive number, got {spacing}")
         t, cum = self._fine()
         total = cum[-1]
         k = max(int(min_points), int(math.ceil(total / spacing)) + 1, 2)

@@ -46,6 +46,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from .errors import InputError
+
 __all__ = ["PostEnvelope", "upper_spline", "knots_per_cell", "fill_voids", "transform_grid",
            "VOID_MARGIN", "TRANSFORM_STEP", "KNOT_SPACING"]
 
@@ -263,7 +265,7 @@ def fill_voids(posts: Array, bad: NDArray[np.bool_], margin: float = VOID_MARGIN
         mine = lab[r0:r1, c0:c1] == k
         ring = ndimage.binary_dilation(mine, structure=eight) & ~bad[r0:r1, c0:c1]
         if not ring.any():
-            raise ValueError("a void has no valid post around it")
+            raise InputError("a void has no valid post around it")
         top = float(posts[r0:r1, c0:c1][ring].max())
         out[r0:r1, c0:c1][mine] = top + float(margin)
     return out
@@ -294,7 +296,7 @@ class PostEnvelope:
     def __post_init__(self) -> None:
         p = np.ascontiguousarray(self.posts, float)
         if p.ndim != 2 or min(p.shape) < 2 or not np.all(np.isfinite(p)):
-            raise ValueError(f"posts: need a finite grid of at least 2 x 2, got {p.shape}")
+            raise InputError(f"posts: need a finite grid of at least 2 x 2, got {p.shape}")
         object.__setattr__(self, "posts", p)
         for k in ("gx", "gy", "tu", "tv"):
             object.__setattr__(self, k, np.ascontiguousarray(getattr(self, k), float))
@@ -395,7 +397,7 @@ def transform_grid(to_index: Any, box: Sequence[float], step: float
     u, v = to_index(X.ravel(), Y.ravel())
     tu, tv = np.asarray(u, float).reshape(ny, nx), np.asarray(v, float).reshape(ny, nx)
     if not (np.all(np.isfinite(tu)) and np.all(np.isfinite(tv))):
-        raise ValueError("the transform into the DEM's grid is not finite over the box")
+        raise InputError("the transform into the DEM's grid is not finite over the box")
     hx, hy = gx[1] - gx[0], gy[1] - gy[0]
     dxx = max(np.abs(np.diff(t, 2, axis=1)).max() for t in (tu, tv)) / hx ** 2
     dyy = max(np.abs(np.diff(t, 2, axis=0)).max() for t in (tu, tv)) / hy ** 2

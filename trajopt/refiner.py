@@ -48,7 +48,9 @@ check :func:`trajopt.check` then gives the verdict; it is the only ``feasible`` 
 *Failure is data.* If the solver fails, or its path fails the verification or the dense
 check, or is longer than a feasible seed, the result has ``success=False``, a ``status``
 saying which, and keeps the seed path (the refined attempt stays in ``candidate``).
-``solve`` never raises on solver trouble or a NaN-producing terrain.
+``solve`` never raises on solver trouble or a NaN-producing terrain
+(:func:`solver_failure`: what CasADi/IPOPT, OSQP and the linear algebra raise); any other
+exception is a bug and propagates.
 """
 
 from __future__ import annotations
@@ -74,12 +76,13 @@ from .discretisation import (
     round_up,
 )
 from .environment import Environment
+from .errors import InputError
 from .path import Path
 from .refine_result import RefineResult
 from .spline import basis
 from .status import Status
 
-__all__ = ["Refiner", "RoundOutcome", "PathConstraint"]
+__all__ = ["Refiner", "RoundOutcome", "PathConstraint", "solver_failure"]
 
 log = logging.getLogger(__name__)
 Array = NDArray[np.float64]
@@ -108,6 +111,17 @@ _NOT_SHORTER = 1e-7
 #: its seed; the absolute part keeps a zero-length leg (start = end) from failing on round-off.
 _SAME_LENGTH = 1e-9
 _SAME_ABS = 1e-9
+
+
+def solver_failure(error: BaseException) -> bool:
+    """Whether ``error`` is a numerical solver's failure, which a refinement reports as
+    data (status ``Solver_Error``): CasADi/IPOPT's ``RuntimeError`` (an evaluation error, a
+    graph it cannot build), floating-point and linear-algebra errors. Anything else (a
+    ``TypeError``, ``KeyError``, ``AttributeError``, a plain ``ValueError``, a
+    ``NotImplementedError`` or ``RecursionError``) is a bug and must propagate."""
+    if isinstance(error, (NotImplementedError, RecursionError)):
+        return False
+    return isinstance(error, (RuntimeError, ArithmeticError, np.linalg.LinAlgError))
 
 
 @dataclass
@@ -172,14 +186,14 @@ class Refiner:
         polish: bool = True,
     ) -> None:
         if not isinstance(env, Environment):
-            raise ValueError(f"env: need a trajopt.Environment, got {type(env).__name__}")
+            raise InputError(f"env: need a trajopt.Environment, got {type(env).__name__}")
         m = int(n_points)
         if not 4 <= m <= 64:
-            raise ValueError(f"n_points: need 4..64 control points, got {n_points!r}")
+            raise InputError(f"n_points: need 4..64 control points, got {n_points!r}")
         if n_samples is not None and int(n_samples) < 8:
-            raise ValueError(f"n_samples: need at least 8 constraint samples, got {n_samples!r}")
+            raise InputError(f"n_samples: need at least 8 constraint samples, got {n_samples!r}")
         if int(max_rounds) < 1:
-            raise ValueError(f"max_rounds: need at least 1, got {max_rounds!r}")
+            raise InputError(f"max_rounds: need at least 1, got {max_rounds!r}")
         scale = float(np.max(env.workspace.span)) / 100.0
         # a heightmap's spline holds nothing finer than its knot cells (a grid cell, or a
         # fraction of one on a DEM's upper spline): constraint samples at most two knot cells
@@ -209,7 +223,7 @@ class Refiner:
         for name in ("constraint_spacing", "safety", "fine_spacing", "densify_above"):
             v = getattr(self, name)
             if not math.isfinite(v) or v <= 0:
-                raise ValueError(f"{name}: must be a positive number, got {v!r}")
+                raise InputError(f"{name}: must be a positive number, got {v!r}")
         ws = env.workspace
         self._lo = ws.lo
         self._hi = ws.hi
@@ -422,9 +436,9 @@ class Refiner:
         keeps.
         """
         if not isinstance(seed, Path):
-            raise ValueError(f"seed: need a trajopt.Path, got {type(seed).__name__}")
+            raise InputError(f"seed: need a trajopt.Path, got {type(seed).__name__}")
         if seed_report is not None and not isinstance(seed_report, FeasibilityReport):
-            raise ValueError("seed_report: need a trajopt.FeasibilityReport, got "
+            raise InputError("seed_report: need a trajopt.FeasibilityReport, got "
                              f"{type(seed_report).__name__}")
         t0 = time.perf_counter()
         if seed_report is None:
@@ -503,7 +517,9 @@ class Refiner:
                               verdict.worst)
         except _Abort as e:
             last = RoundOutcome(None, False, e.status, e.message, iterations, [])
-        except Exception as e:  # failure is data: a solver or terrain error must not escape
+        except Exception as e:
+            if not solver_failure(e):  # a bug of ours is not a failed solve
+                raise
             log.warning("%s refinement failed: %s: %s", self.method, type(e).__name__, e)
             last = RoundOutcome(None, False, Status.SOLVER_ERROR, f"{type(e).__name__}: {e}",
                                 iterations, [])
@@ -550,7 +566,9 @@ class Refiner:
         if rounds < self.max_rounds:
             try:
                 pol = self._polish(seed, disc, last.points, beta, last)
-            except Exception as e:  # failure is data: the verified result stands
+            except Exception as e:  # a solver failure is data: the verified result stands
+                if not solver_failure(e):
+                    raise
                 log.warning("%s polish failed: %s: %s", self.method, type(e).__name__, e)
         if pol is None:
             return replace(result, _resume=None)

@@ -9,6 +9,7 @@ from collections.abc import Callable
 from typing import Any
 
 from .environment import Environment
+from .errors import InputError
 from .path import Path
 from .refine_result import RefineResult
 from .refiner import Refiner
@@ -46,7 +47,7 @@ def make_refiner(method: str, env: Environment, **options: Any) -> Refiner:
 
         factories["scp"] = SCPRefiner
     else:
-        raise ValueError(f"refine method: unknown method {method!r} (use one of {METHODS})")
+        raise InputError(f"refine method: unknown method {method!r} (use one of {METHODS})")
     key = (method, tuple(sorted((k, frozen(v, f"refine option {k}"))
                                 for k, v in options.items())))
     per_env = _CACHE.setdefault(env, {})
@@ -77,7 +78,7 @@ def frozen(value: Any, name: str = "value") -> Any:
     try:
         hash(value)
     except TypeError:
-        raise ValueError(f"{name}: a {type(value).__name__} cannot be a refiner option "
+        raise InputError(f"{name}: a {type(value).__name__} cannot be a refiner option "
                          "(use numbers, strings, functions, or lists/dicts of them)") from None
     return value
 

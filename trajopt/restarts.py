@@ -60,6 +60,7 @@ from numpy.typing import ArrayLike
 from .constraints import check
 from .defaults import MULTISTART_OFFSETS
 from .environment import Environment, as_point
+from .errors import InputError
 from .path import Path
 from .refine_result import RefineResult
 from .refiner import Refiner
@@ -245,9 +246,9 @@ def multistart(
     labelled: list[tuple[str, Path]] = []
     for i, sd in enumerate(seeds):
         if not isinstance(sd, Path):
-            raise ValueError(f"seeds[{i}]: need a trajopt.Path, got {type(sd).__name__}")
+            raise InputError(f"seeds[{i}]: need a trajopt.Path, got {type(sd).__name__}")
         if not (np.allclose(sd.start, s) and np.allclose(sd.end, e)):
-            raise ValueError(f"seeds[{i}]: its endpoints differ from start/end")
+            raise InputError(f"seeds[{i}]: its endpoints differ from start/end")
         labelled.append((f"seed[{i}]", sd))
     labelled += line_starts(env, s, e, ref.n_points, offsets)
     return refine_starts(ref, labelled, prefer_first=0.0)

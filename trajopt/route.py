@@ -31,6 +31,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from .constraints import CHECK_SPACING, TOL, FeasibilityReport, check_samples
 from .environment import Environment
+from .errors import InputError
 
 __all__ = ["SegmentCheck", "check_polyline", "rdp", "segment_clear", "segment_spacing",
            "slope_bound",
@@ -282,7 +283,7 @@ def check_polyline(env: Environment, points: ArrayLike, start: ArrayLike | None 
     segments, in batches of about 200,000 check points."""
     p = np.asarray(points, float)
     if p.ndim != 2 or p.shape[1] != 3 or len(p) < 2:
-        raise ValueError(f"points: need an array (W >= 2, 3), got shape {p.shape}")
+        raise InputError(f"points: need an array (W >= 2, 3), got shape {p.shape}")
     s0 = p[0] if start is None else np.asarray(start, float)
     e0 = p[-1] if end is None else np.asarray(end, float)
     h = segment_spacing(env) if spacing is None else float(spacing)

@@ -66,6 +66,7 @@ from .casadi_model import evaluate, sample_function
 from .defaults import N_POINTS
 from .discretisation import Discretisation, discretisation, energy, objective_scale
 from .environment import Environment
+from .errors import InputError
 from .refiner import Refiner, RoundOutcome
 from .status import Status
 
@@ -122,7 +123,7 @@ class SCPRefiner(Refiner):
     ) -> None:
         super().__init__(env, n_points, **common)
         if int(max_iter) < 1:
-            raise ValueError(f"max_iter: need at least 1, got {max_iter!r}")
+            raise InputError(f"max_iter: need at least 1, got {max_iter!r}")
         span = float(np.max(env.workspace.span))
         self.max_iter = int(max_iter)
         self.tol = float(tol)
@@ -135,7 +136,7 @@ class SCPRefiner(Refiner):
         for name in ("tol", "trust_radius", "penalty"):
             v = getattr(self, name)
             if not np.isfinite(v) or v <= 0:
-                raise ValueError(f"{name}: must be a positive number, got {v!r}")
+                raise InputError(f"{name}: must be a positive number, got {v!r}")
         self.osqp_options = {"eps_abs": 1e-5, "eps_rel": 1e-5, "max_iter": 20000,
                              "polishing": True, **(osqp or {})}
         self._qps: dict[int, _QP] = {}

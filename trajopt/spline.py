@@ -26,6 +26,8 @@ from typing import Any, Literal
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from .errors import InputError
+
 __all__ = ["SplineKind", "SplineBasis", "basis"]
 
 Array = NDArray[np.float64]
@@ -49,7 +51,7 @@ class SplineBasis:
 
         m = int(self.n_points)
         if m < 2:
-            raise ValueError(f"spline: need at least 2 points (start and end), got {m}")
+            raise InputError(f"spline: need at least 2 points (start and end), got {m}")
         if self.kind == "interp":
             k = min(3, m - 1)
             t_nodes = np.linspace(0.0, 1.0, m)
@@ -60,7 +62,7 @@ class SplineBasis:
             knots = np.concatenate([np.zeros(k), inner, np.ones(k)])
             spl = BSpline(knots, np.eye(m), k, extrapolate=False)
         else:
-            raise ValueError(f"spline.kind: unknown kind {self.kind!r} (use 'interp' or 'bspline')")
+            raise InputError(f"spline.kind: unknown kind {self.kind!r} (use 'interp' or 'bspline')")
         object.__setattr__(self, "n_points", m)
         object.__setattr__(self, "_spline", spl)
 
@@ -97,7 +99,7 @@ def basis(n_points: int, kind: SplineKind = "interp") -> SplineBasis:
 @lru_cache(maxsize=256)
 def _uniform_matrix(b: SplineBasis, n_samples: int) -> Array:
     if n_samples < 2:
-        raise ValueError(f"spline: need at least 2 samples, got {n_samples}")
+        raise InputError(f"spline: need at least 2 samples, got {n_samples}")
     m = b.at(np.linspace(0.0, 1.0, n_samples))
     m.setflags(write=False)
     return m

@@ -20,6 +20,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from ._bicubic import HAVE_NUMBA, bicubic_eval
 from ._hills import hills_gradient, hills_height, hills_slope_near
+from .errors import InputError
 
 __all__ = ["Hill", "GaussianHills", "Heightmap", "Terrain", "terrain_from_dict", "terrain_ground"]
 
@@ -64,9 +65,9 @@ class Hill:
         object.__setattr__(self, "spread", (float(self.spread[0]), float(self.spread[1])))
         object.__setattr__(self, "height", float(self.height))
         if not all(math.isfinite(v) for v in (*self.center, *self.spread, self.height)):
-            raise ValueError(f"hill: values must be finite, got {self}")
+            raise InputError(f"hill: values must be finite, got {self}")
         if self.spread[0] <= 0 or self.spread[1] <= 0:
-            raise ValueError(f"hill: spread must be positive, got {list(self.spread)}")
+            raise InputError(f"hill: spread must be positive, got {list(self.spread)}")
 
     def term(self, x: ArrayLike, y: ArrayLike) -> Array:
         """This hill's own height term of Eq. 1 at (x, y) (any broadcastable shapes)."""
@@ -102,7 +103,7 @@ class GaussianHills:
         object.__setattr__(self, "hills", hills)
         object.__setattr__(self, "base", float(self.base))
         if not math.isfinite(self.base):
-            raise ValueError(f"terrain.base: must be finite, got {self.base}")
+            raise InputError(f"terrain.base: must be finite, got {self.base}")
         n = len(hills)
         object.__setattr__(self, "_c", np.array([h.center for h in hills], float).reshape(n, 2))
         object.__setattr__(self, "_s", np.array([h.spread for h in hills], float).reshape(n, 2))
@@ -222,7 +223,7 @@ class GaussianHills:
 
         n = (int(T.numel()) if hasattr(T, "numel") else len(T)) - 1
         if n < 0 or n % 5:
-            raise ValueError(f"terrain parameters: need 1 + 5 n values, got {n + 1}")
+            raise InputError(f"terrain parameters: need 1 + 5 n values, got {n + 1}")
         z = T[0]
         for i in range(1, n + 1, 5):
             u = (x - T[i]) * T[i + 2]
@@ -306,16 +307,16 @@ class Heightmap:
         y = np.asarray(self.y, dtype=float).copy()
         z = np.asarray(self.heights, dtype=float).copy()
         if x.ndim != 1 or y.ndim != 1 or len(x) < 4 or len(y) < 4:
-            raise ValueError("terrain.x/terrain.y: need 1-D axes of at least 4 points each")
+            raise InputError("terrain.x/terrain.y: need 1-D axes of at least 4 points each")
         if np.any(np.diff(x) <= 0) or np.any(np.diff(y) <= 0):
-            raise ValueError("terrain.x/terrain.y: axes must be strictly increasing")
+            raise InputError("terrain.x/terrain.y: axes must be strictly increasing")
         if z.shape != (len(y), len(x)):
-            raise ValueError(
+            raise InputError(
                 f"terrain.heights: shape {z.shape} does not match (len(y), len(x)) = "
                 f"({len(y)}, {len(x)})"
             )
         if not (np.all(np.isfinite(x)) and np.all(np.isfinite(y)) and np.all(np.isfinite(z))):
-            raise ValueError("terrain.heights: values must be finite (fill nodata cells first)")
+            raise InputError("terrain.heights: values must be finite (fill nodata cells first)")
         for a in (x, y, z):
             a.setflags(write=False)
         object.__setattr__(self, "x", x)
@@ -328,11 +329,11 @@ class Heightmap:
             k = (knots_per_cell(cell, (len(x) - 1) * (len(y) - 1)) if self.knots is None
                  else int(self.knots))
             if k < 1:
-                raise ValueError(f"knots: need at least 1 knot cell per grid cell, got {k}")
+                raise InputError(f"knots: need at least 1 knot cell per grid cell, got {k}")
             object.__setattr__(self, "knots", k)
             tck = upper_spline(self.envelope, x, y, k)
             if not np.all(np.isfinite(tck[2])):
-                raise ValueError("terrain: the DEM's posts do not cover the grid")
+                raise InputError("terrain: the DEM's posts do not cover the grid")
         else:
             from scipy.interpolate import RectBivariateSpline
 
@@ -546,7 +547,7 @@ class Heightmap:
             elif y.is_scalar():
                 y = ca.repmat(y, *x.shape)
             else:
-                raise ValueError(f"casadi: x and y need the same shape, got {x.shape}, {y.shape}")
+                raise InputError(f"casadi: x and y need the same shape, got {x.shape}, {y.shape}")
         shape, n = x.shape, int(x.numel())
         z = self._callback(n, (0, 0))(ca.reshape(x, 1, n), ca.reshape(y, 1, n))
         return ca.reshape(z, *shape)
@@ -628,21 +629,21 @@ class Heightmap:
             raise ImportError("Heightmap.from_geotiff needs rasterio: pip install "
                               "'fireswarm[geo]'") from None
         if nodata not in ("fill", "error"):
-            raise ValueError(f"nodata: use 'fill' or 'error', got {nodata!r}")
+            raise InputError(f"nodata: use 'fill' or 'error', got {nodata!r}")
         with rasterio.open(path) as src:
             z = src.read(band, masked=True).astype(float)
             tr = src.transform
         if tr.b != 0 or tr.d != 0:
-            raise ValueError(f"{path}: rotated rasters are not supported (transform {tr})")
+            raise InputError(f"{path}: rotated rasters are not supported (transform {tr})")
         bad = np.ma.getmaskarray(z) | ~np.isfinite(z.filled(np.nan))
         if nodata_value is not None:
             bad |= np.ma.getdata(z) == nodata_value
         z = np.where(bad, np.nan, np.asarray(z.filled(np.nan), float))
         if bad.all():
-            raise ValueError(f"{path}: band {band} has no valid height")
+            raise InputError(f"{path}: band {band} has no valid height")
         if bad.any():
             if nodata == "error":
-                raise ValueError(f"{path}: {int(bad.sum())} nodata cells (use nodata='fill')")
+                raise InputError(f"{path}: {int(bad.sum())} nodata cells (use nodata='fill')")
             from .posts import VOID_MARGIN, fill_voids
 
             z = fill_voids(z, bad, VOID_MARGIN if void_margin is None else void_margin)
@@ -760,4 +761,4 @@ def terrain_from_dict(d: Mapping[str, Any]) -> GaussianHills | Heightmap:
         from .geo import dem_from_dict
 
         return dem_from_dict(d)
-    raise ValueError(f"terrain.kind: unknown kind {kind!r} (use 'gaussian_hills' or 'heightmap')")
+    raise InputError(f"terrain.kind: unknown kind {kind!r} (use 'gaussian_hills' or 'heightmap')")

@@ -27,6 +27,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.interpolate import PPoly
 
+from .errors import InputError
 from .vehicle import Vehicle
 
 __all__ = ["Trajectory", "LimitReport", "check_limits", "TrajectoryError", "LIMIT_RTOL"]
@@ -37,7 +38,7 @@ Array = NDArray[np.float64]
 LIMIT_RTOL = 1e-3
 
 
-class TrajectoryError(ValueError):
+class TrajectoryError(InputError):
     """Knots that do not make a trajectory; the message names the field and the value."""
 
 

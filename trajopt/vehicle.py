@@ -34,6 +34,8 @@ from collections.abc import Mapping
 from dataclasses import dataclass, fields
 from typing import Any, Literal
 
+from .errors import InputError
+
 __all__ = ["RANGES", "Vehicle", "VehicleError", "VEHICLE_KINDS", "G", "ENERGY_KEYS"]
 
 #: Standard gravity (m/s^2), the weight of a vehicle is ``mass * G``.
@@ -66,7 +68,7 @@ RANGES = {
 }
 
 
-class VehicleError(ValueError):
+class VehicleError(InputError):
     """A vehicle that cannot fly; the one-line message names ``vehicle.<key>`` and the value."""
 
 

@@ -28,6 +28,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from .errors import InputError
+
 __all__ = ["Wind", "WindError", "WIND_PROFILES"]
 
 Array = NDArray[np.float64]
@@ -36,7 +38,7 @@ Array = NDArray[np.float64]
 WIND_PROFILES = ("constant", "power", "log")
 
 
-class WindError(ValueError):
+class WindError(InputError):
     """A wind table that cannot be used; the one-line message names ``wind.<key>`` and the
     value."""
 

@@ -30,6 +30,8 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from shapely.geometry import MultiPolygon, mapping
 
+from trajopt.errors import InputError
+
 from .base import FireModel
 
 __all__ = ["INTENSITY_ANCHORS", "SpreadAssessment", "assess_spread", "front_cells",
@@ -45,7 +47,7 @@ def severity_from_intensity(intensity: ArrayLike) -> float | NDArray[np.float64]
     docstring. NaN stays NaN; negative intensities are refused."""
     i = np.asarray(intensity, dtype=float)
     if np.any(i < 0):
-        raise ValueError(f"intensity: must be >= 0 kW/m, got {np.min(i)}")
+        raise InputError(f"intensity: must be >= 0 kW/m, got {np.min(i)}")
     xs, ys = zip(*INTENSITY_ANCHORS)
     s = np.interp(i, xs, ys)
     s = np.where(np.isnan(i), np.nan, s)

@@ -15,6 +15,8 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from trajopt.errors import InputError
+
 __all__ = ["FUEL_MODELS", "FuelModel", "fuel_grid", "fuel_number"]
 
 
@@ -118,10 +120,10 @@ def fuel_number(fuel: int | str) -> int:
         if key.isdigit():
             fuel = int(key)
         else:
-            raise ValueError(f"fuel: unknown fuel model {fuel!r} (a number such as 102 or a "
+            raise InputError(f"fuel: unknown fuel model {fuel!r} (a number such as 102 or a "
                              f"code such as 'GR2' or 'FM1')")
     if isinstance(fuel, (bool, np.bool_)) or int(fuel) != fuel or int(fuel) not in FUEL_MODELS:
-        raise ValueError(f"fuel: unknown fuel model {fuel!r} (Anderson 1-13, Scott & Burgan "
+        raise InputError(f"fuel: unknown fuel model {fuel!r} (Anderson 1-13, Scott & Burgan "
                          f"101-204, non-burnable 91-93, 98, 99)")
     return int(fuel)
 
@@ -133,12 +135,12 @@ def fuel_grid(fuel: int | str | ArrayLike, shape: tuple[int, int]) -> NDArray[np
         return np.full(shape, fuel_number(fuel), dtype=np.int32)
     arr = np.asarray(fuel)
     if arr.shape != shape:
-        raise ValueError(f"fuel: grid shape {arr.shape} does not match the elevation's {shape}")
+        raise InputError(f"fuel: grid shape {arr.shape} does not match the elevation's {shape}")
     if not np.issubdtype(arr.dtype, np.number) or not np.all(np.isfinite(arr)):
-        raise ValueError("fuel: a grid must hold finite fuel model numbers")
+        raise InputError("fuel: a grid must hold finite fuel model numbers")
     ints = arr.astype(np.int64)
     if np.any(ints != arr):
-        raise ValueError("fuel: a grid must hold whole fuel model numbers")
+        raise InputError("fuel: a grid must hold whole fuel model numbers")
     for v in np.unique(ints):
         fuel_number(int(v))
     return ints.astype(np.int32)

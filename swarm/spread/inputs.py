@@ -18,6 +18,8 @@ from functools import cached_property
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from trajopt.errors import InputError
+
 from .fuels import FUEL_MODELS, fuel_grid
 
 __all__ = ["EngineUnavailable", "Landscape", "Moisture", "SpreadError", "Weather", "midflame_wind",
@@ -30,7 +32,7 @@ Array = NDArray[np.float64]
 TEN_METRE_TO_20FT = 0.87
 
 
-class SpreadError(ValueError):
+class SpreadError(InputError):
     """Bad input to a spread model; the message names the field and the value."""
 
 
