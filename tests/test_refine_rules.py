@@ -150,3 +150,16 @@ def test_refining_along_the_leg_is_shorter_and_proven_on_the_posts():
     assert out.info["along"] and out.length < r.length
     np.testing.assert_array_equal(out.path.start, a)
     np.testing.assert_array_equal(out.path.end, b)
+
+
+def test_a_multistarts_status_is_its_own_word_for_every_method(paper):
+    """Issue 21, defect 11: refine_starts reported IPOPT's "Solve_Succeeded" for an SCP
+    multi-start too, and patched its message with str.replace."""
+    from trajopt.restarts import multistart
+    from trajopt.status import SUCCESS, Status
+
+    seq = dict(paper.waypoints_sequence())
+    ms = multistart(paper.environment, seq["F2"], seq["F3"], offsets=(0.0,), method="scp")
+    assert ms.success and ms.status is Status.BEST_OF_STARTS and ms.status in SUCCESS
+    assert ms.message.startswith("scp: best of 1 starts") and "Solve_Succeeded" not in ms.message
+    assert ms.to_dict()["status"] == "Best_Of_Starts"

@@ -216,11 +216,10 @@ def refine_starts(
         status = Status.NO_FEASIBLE_START
         msg = f"none of {len(results)} refined starts gave a clear path"
     else:
-        status = Status.SOLVE_SUCCEEDED
-        msg = (f"best of {len(results)} starts ({len(skipped)} not clear, skipped): "
-               f"{labels[k]} with length {best.length:.6g}")
-        msg = msg.replace("not clear, skipped", "not clear or already searched, skipped"
-                          if distinct else "not clear, skipped")
+        status = Status.BEST_OF_STARTS
+        why = "not clear or already searched" if distinct else "not clear"
+        msg = (f"{refiner.method}: best of {len(results)} starts ({len(skipped)} {why}, "
+               f"skipped): {labels[k]} with length {best.length:.6g}")
     return MultiStartResult(
         success=best is not None and best.feasible, status=status, message=msg,
         iterations=iters, time_s=time.perf_counter() - t0, best=best, results=tuple(results),

@@ -47,6 +47,7 @@ class Status(str, Enum):  # noqa: UP042 - StrEnum would change str(status)
     INVALID_SEED = "Invalid_Seed"
     NOT_RUN = "Not_Run"
     NO_FEASIBLE_START = "No_Feasible_Start"
+    BEST_OF_STARTS = "Best_Of_Starts"  # a multi-start kept a clear result (any method)
     NOT_COMPETITIVE = "Not_Competitive"  # a multi-start's refinement that could not win
     # convex / integer programmes (cvxpy words)
     OPTIMAL = "optimal"
@@ -71,4 +72,4 @@ class Status(str, Enum):  # noqa: UP042 - StrEnum would change str(status)
 SUCCESS = frozenset({Status.MAX_ITERATIONS, Status.MAX_NFEV, Status.CALLBACK,
                      Status.TRIVIAL_LEG, Status.SOLVE_SUCCEEDED,
                      Status.SOLVED_TO_ACCEPTABLE_LEVEL, Status.CONVERGED, Status.TRIVIAL,
-                     Status.OPTIMAL})
+                     Status.OPTIMAL, Status.BEST_OF_STARTS})
