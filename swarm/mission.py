@@ -1,13 +1,16 @@
 """The whole strategy of Fig. 6: locate each fire in turn, assess it, allocate UAVs, go on.
 
 :func:`plan_mission` flies start -> F1 -> ... -> Fn in the scenario's order. Each leg is
-planned by PSO (Eqs. 2-10, :func:`swarm.planner.plan_leg`) and, if asked, refined by the
-CasADi/IPOPT NLP or the convex SCP (:mod:`trajopt.refine`); every path is judged by the
-independent dense check. At each fire the member UAVs assess it (Eqs. 14-16) and the fleet
-is allocated in proportion to F_contrl (Eq. 12), cross-checked by an exact integer
-programme. Each leg's flown path is then timed under the scenario's ``[vehicle]`` limits
-(:func:`trajopt.timing.time_parametrize`; docs/vehicle-and-trajectories.md). The
-:class:`MissionResult` writes ``mission.json`` (schema 2; ``docs/mission-json.md``).
+planned by :func:`plan_one_leg`, the one leg pipeline the order and the dispatch also use:
+PSO (Eqs. 2-10, :func:`swarm.planner.plan_leg`; coarse-to-fine on a large DEM,
+:mod:`swarm.coarse`) and, if asked, refinement by the CasADi/IPOPT NLP or the convex SCP
+(:mod:`trajopt.nlp`, :mod:`trajopt.scp`, driven by :mod:`trajopt.refiner`); every path is
+judged by the independent dense check. At each fire the member UAVs assess it (Eqs.
+14-16) and the fleet is allocated in proportion to F_contrl (Eq. 12), cross-checked by an
+exact integer programme. Each leg's flown path is then timed under the scenario's
+``[vehicle]`` limits (:func:`trajopt.timing.time_parametrize`;
+docs/vehicle-and-trajectories.md). The :class:`MissionResult` writes ``mission.json``
+(schema 2; ``docs/mission-json.md``).
 """
 
 from __future__ import annotations
@@ -75,7 +78,7 @@ def _stored_verdict(p: Any) -> bool:
 @dataclass(frozen=True, eq=False)
 class Leg:
     """One leg: from ``source`` at ``start`` to fire ``target`` at ``end``; its PSO plan and,
-    when refinement was asked, the refiner's result (a :class:`trajopt.refine.RefineResult`):
+    when refinement was asked, the refiner's result (a :class:`trajopt.refine_result.RefineResult`):
     the best of ``attempts``, one per refinement start, ``refined_from`` naming its start."""
 
     source: str
@@ -226,10 +229,6 @@ class MissionResult:
 
         return mission_from_dict(d, source, base_dir)
 
-    def flown_paths(self) -> list[FlownPath]:
-        """Every leg's :meth:`Leg.flown_path`, judged again on this mission's scenario."""
-        env = self.scenario.environment
-        return [leg.flown_path(env) for leg in self.legs]
     not_assessed: str | None = None  # why the fires could not be assessed (a DEM fire
     # without outline): mission.json then marks every fire "assessed": false
 
@@ -532,11 +531,11 @@ def _check_starts(refine_starts: tuple[str, ...], method: str) -> None:
 
 def solving_refiner(method: str, env: Any, refine_options: dict[str, Any] | None = None
                     ) -> Any:
-    """The refiner every leg is refined with (:func:`trajopt.refine.make_refiner`, cached
+    """The refiner every leg is refined with (:func:`trajopt.registry.make_refiner`, cached
     per environment and options), each of its solves and polishes run with Ctrl-C deferred
     (:class:`swarm.interrupt.deferring_solves`): the mission's legs, the order's leg matrix
     and the dispatch's routes all come here through :func:`plan_one_leg`."""
-    from trajopt.refine import make_refiner
+    from trajopt.registry import make_refiner
 
     return deferring_solves(make_refiner(method, env, **(refine_options or {})))
 

@@ -30,6 +30,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from trajopt.defaults import N_UAVS, PRESET
 from trajopt.errors import InputError
 
 __all__ = ["DispatchRecord", "MISSION_SCHEMA", "SCHEMAS", "MissionFormatError", "PathRecord",
@@ -392,10 +393,10 @@ def mission_from_dict(d: Any, source: str = "mission.json", base_dir: Any = None
                    "does not end at station")
             dispatch.append(DispatchRecord(uav, fire, base, station, dep, arr, tr))
     seed = d.get("seed", 0)
-    uavs = d.get("uavs", 20)
+    uavs = d.get("uavs", N_UAVS)
     return MissionResult(
         sc, seed if isinstance(seed, int) and not isinstance(seed, bool) else 0, tuple(legs),
-        None, uavs if isinstance(uavs, int) and not isinstance(uavs, bool) else 20,
-        str(d.get("preset", "paper")), str(d.get("refine", "none")),
+        None, uavs if isinstance(uavs, int) and not isinstance(uavs, bool) else N_UAVS,
+        str(d.get("preset", PRESET)), str(d.get("refine", "none")),
         float(d["time_s"]) if isinstance(d.get("time_s"), (int, float)) else 0.0,
         flights=tuple(dispatch), schema=int(schema))

@@ -28,7 +28,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from trajopt import Environment, FeasibilityReport, LegObjective, Path, check
-from trajopt.defaults import N_WAYPOINTS, PSO_SAMPLES
+from trajopt.defaults import N_WAYPOINTS, PRESET, PSO_SAMPLES
 from trajopt.status import Status
 
 from .pso import PSOParams, PSOResult, minimize, preset
@@ -131,7 +131,7 @@ def plan_leg(
     env: Environment,
     start: ArrayLike,
     end: ArrayLike,
-    params: str | PSOParams | None = "paper",
+    params: str | PSOParams | None = PRESET,
     n_waypoints: int = N_WAYPOINTS,
     samples: int = PSO_SAMPLES,
     seed: int | np.random.Generator | None = None,

@@ -18,10 +18,11 @@ come from the same ``numpy.random.Generator`` in the same order either way.
 
 The velocity clamp is what keeps the paper's ``w = 1.2 > 1`` from diverging: with ``w > 1``
 plain PSO's velocities grow geometrically. The ``paper`` preset keeps Table 2's numbers
-(M = 50, k = 100, w = 1.2, c1 = c2 = 2) with ``vmax = 0.2 * span``, a common choice in the
-PSO literature (Eberhart & Shi 2000). Beside it: ``constriction`` (Clerc & Kennedy 2002,
-chi = 0.7298, c1 = c2 = 1.49618, the convergent standard) and ``inertia`` (Shi & Eberhart
-1998, w falling linearly from 0.9 to 0.4).
+(M = 50, k = 100, w = 1.2, c1 = c2 = 2) with ``vmax = 0.1 * span`` (:data:`PRESETS`; a
+velocity clamp of a fraction of the span is the common choice in the PSO literature,
+Eberhart & Shi 2000; the other presets keep the default 0.2). Beside it: ``constriction``
+(Clerc & Kennedy 2002, chi = 0.7298, c1 = c2 = 1.49618, the convergent standard) and
+``inertia`` (Shi & Eberhart 1998, w falling linearly from 0.9 to 0.4).
 """
 
 from __future__ import annotations
@@ -36,7 +37,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from trajopt.defaults import PSO_ENGINE
+from trajopt.defaults import PRESET, PSO_ENGINE
 from trajopt.errors import InputError
 from trajopt.result import SolverResult
 from trajopt.status import Status
@@ -155,7 +156,7 @@ PRESETS: dict[str, PSOParams] = {
 def preset(p: str | PSOParams | None, **overrides: Any) -> PSOParams:
     """A preset by name (``paper``, ``constriction``, ``inertia``) or the given params."""
     if p is None:
-        p = "paper"
+        p = PRESET
     if isinstance(p, str):
         if p not in PRESETS:
             raise InputError(f"pso.preset: unknown preset {p!r} (choose from {sorted(PRESETS)})")
@@ -203,7 +204,7 @@ class PSO:
 
     lower: ArrayLike
     upper: ArrayLike
-    params: PSOParams = field(default_factory=lambda: PRESETS["paper"])
+    params: PSOParams = field(default_factory=lambda: PRESETS[PRESET])
     seed: int | np.random.Generator | None = None
     x0: ArrayLike | None = None
     engine: str = PSO_ENGINE
@@ -364,7 +365,7 @@ def minimize(
     f: Objective,
     lower: ArrayLike,
     upper: ArrayLike,
-    params: str | PSOParams | None = "paper",
+    params: str | PSOParams | None = PRESET,
     seed: int | np.random.Generator | None = None,
     x0: ArrayLike | None = None,
     callback: Callable[[PSO], Any] | None = None,

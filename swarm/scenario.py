@@ -41,7 +41,7 @@ from typing import Any
 
 import numpy as np
 
-from trajopt.defaults import N_UAVS
+from trajopt.defaults import CLEARANCE, N_UAVS, N_WAYPOINTS, PRESET, PSO_SAMPLES
 from trajopt.environment import Environment, Workspace
 from trajopt.errors import InputError
 from trajopt.terrain import GaussianHills, Heightmap, Hill, terrain_ground
@@ -137,13 +137,13 @@ class PlannerSettings:
     ``preset`` the PSO preset; ``particles``/``iterations`` override the preset's;
     ``samples`` the penalty samples per path."""
 
-    clearance: float = 0.5
+    clearance: float = CLEARANCE
     clearance_ramp: float | None = None
-    waypoints: int = 3
-    preset: str = "paper"
+    waypoints: int = N_WAYPOINTS
+    preset: str = PRESET
     particles: int | None = None
     iterations: int | None = None
-    samples: int = 100
+    samples: int = PSO_SAMPLES
 
     def to_dict(self) -> dict[str, Any]:
         return {k: v for k, v in self.__dict__.items() if v is not None}
@@ -520,21 +520,21 @@ def _parse(d: Mapping[str, Any], source: str, base_dir: str | FilePath | None = 
 
     pl_d = v.table(d.get("planner", {}), "planner", _PLANNER)
     pl = PlannerSettings(
-        clearance=v.number(pl_d.get("clearance", 0.5), "planner.clearance", nonneg=True),
+        clearance=v.number(pl_d.get("clearance", CLEARANCE), "planner.clearance", nonneg=True),
         clearance_ramp=(
             None if "clearance_ramp" not in pl_d
             else v.number(pl_d["clearance_ramp"], "planner.clearance_ramp", positive=True)
         ),
-        waypoints=v.integer(pl_d.get("waypoints", 3), "planner.waypoints", 1,
+        waypoints=v.integer(pl_d.get("waypoints", N_WAYPOINTS), "planner.waypoints", 1,
                             LIMITS["planner.waypoints"]),
-        preset=v.string(pl_d.get("preset", "paper"), "planner.preset"),
+        preset=v.string(pl_d.get("preset", PRESET), "planner.preset"),
         particles=(None if "particles" not in pl_d
                    else v.integer(pl_d["particles"], "planner.particles", 2,
                                   LIMITS["planner.particles"])),
         iterations=(None if "iterations" not in pl_d
                     else v.integer(pl_d["iterations"], "planner.iterations", 1,
                                    LIMITS["planner.iterations"])),
-        samples=v.integer(pl_d.get("samples", 100), "planner.samples", 10,
+        samples=v.integer(pl_d.get("samples", PSO_SAMPLES), "planner.samples", 10,
                           LIMITS["planner.samples"]),
     )
     if (pl.particles or 0) * pl.samples > LIMITS["particles x samples"]:
@@ -820,7 +820,7 @@ def random_scenario(
     narrow: float = 0.3,
     blockers: float = 0.5,
     size: float = 100.0,
-    clearance: float = 0.5,
+    clearance: float = CLEARANCE,
     name: str | None = None,
 ) -> Scenario:
     """A varied, valid scenario on a ``size``-square workspace (height ``size``).

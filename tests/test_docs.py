@@ -58,3 +58,50 @@ def test_notebook_02_and_readme_agree_on_the_missions_legs_within_half_a_percent
     note = re.search(r"multi-start best on (\d+) of (\d+) legs", _notebook_text(
         "02_pso_vs_refined.ipynb"))
     assert row and note and row.groups() == note.groups()
+
+
+def test_docstring_references_point_at_the_definitions():
+    """Issue 21, defect 10: nlp.py and scp.py sent the reader to ``trajopt.refine``, a module
+    that only re-exports names. Every ``:mod:``/``:class:``/``:func:`` reference to a
+    ``swarm``/``trajopt`` name in the code resolves; a module referred to is not a re-export
+    module (it defines at least one of its callables); ``:class:``/``:func:`` through a
+    submodule (not the package's public root) names the module that defines the object."""
+    import importlib
+
+    pat = re.compile(r":(mod|class|func):`~?((?:swarm|trajopt)\.[\w.]*\w)`")
+    bad = []
+    for p in sorted([*(ROOT / "swarm").rglob("*.py"), *(ROOT / "trajopt").rglob("*.py")]):
+        for role, ref in pat.findall(p.read_text(encoding="utf-8")):
+            parts = ref.split(".")
+            for k in range(len(parts), 0, -1):
+                try:
+                    obj = importlib.import_module(".".join(parts[:k]))
+                    break
+                except ImportError:
+                    continue
+            where = f"{p.relative_to(ROOT)}: {ref}"
+            try:
+                for name in parts[k:]:
+                    obj = getattr(obj, name)
+            except AttributeError:
+                bad.append(f"{where} does not resolve")
+                continue
+            if role == "mod":
+                calls = [v for n, v in vars(obj).items() if not n.startswith("_")
+                         and callable(v) and hasattr(v, "__module__")]
+                if calls and not hasattr(obj, "__path__") and all(
+                        v.__module__ != obj.__name__ for v in calls):
+                    bad.append(f"{where} only re-exports names")
+            elif k == len(parts) - 1 and "." in ".".join(parts[:k]):
+                defined = getattr(obj, "__module__", None)
+                if defined not in (None, ".".join(parts[:k])):
+                    bad.append(f"{where} is defined in {defined}")
+    assert not bad, bad
+
+
+def test_the_pso_docstring_gives_the_paper_presets_velocity_clamp():
+    """Issue 21, defect 10: the module text said 0.2 x span where the paper preset uses 0.1."""
+    import swarm.pso as pso
+
+    said = re.search(r"``vmax = ([\d.]+) \* span``", pso.__doc__)
+    assert said and float(said.group(1)) == pso.PRESETS["paper"].vmax_fraction

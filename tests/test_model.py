@@ -109,6 +109,57 @@ def test_defaults_are_defined_once():
     assert inspect.signature(lifted_line).parameters["n_points"].default == defaults.N_POINTS
 
 
+def test_a_changed_default_reaches_every_reader():
+    """Issue 21, defect 9: ``defaults.CLEARANCE``/``PRESET`` were read by nothing while 0.5,
+    3, "paper" and 100 were written again in scenario.py, environment.py and missionfile.py.
+    With the defaults changed before anything imports them, every reader follows."""
+    from pathlib import Path
+
+    code = """
+import sys, types
+from pathlib import Path
+d = types.ModuleType("trajopt.defaults")  # the defaults file, changed, read before trajopt
+exec(Path("trajopt/defaults.py").read_text(), d.__dict__)
+d.CLEARANCE, d.PRESET, d.N_WAYPOINTS, d.PSO_SAMPLES, d.N_UAVS = 0.7, "inertia", 4, 120, 9
+sys.modules["trajopt.defaults"] = d
+from swarm.scenario import PlannerSettings, load_scenario
+from swarm.missionfile import mission_from_dict
+from swarm.pso import preset
+from trajopt import Environment, GaussianHills, Hill
+sc = load_scenario({"workspace": {"lower": [0, 0, 0], "upper": [100, 100, 100]},
+                    "terrain": {"hills": [{"center": [50, 50], "height": 20, "spread": [9, 9]}]},
+                    "start": {"position": [5, 5, 5]},
+                    "fires": [{"name": "F1", "position": [90, 90, 5]}]})
+pl = sc.planner
+assert (pl.clearance, pl.preset, pl.waypoints, pl.samples) == (0.7, "inertia", 4, 120), pl
+assert PlannerSettings() == pl, PlannerSettings()
+env = Environment(GaussianHills((Hill((50, 50), 20, (9, 9)),)))
+assert env.clearance == 0.7 and Environment.from_dict(
+    {k: v for k, v in env.to_dict().items() if k != "clearance"}).clearance == 0.7
+assert preset(None).name == "inertia"
+from swarm.mission import plan_mission
+md = plan_mission(sc, timing=False, tracking_margin=False, particles=6, iterations=3).to_dict()
+assert md["preset"] == "inertia"
+m = mission_from_dict({k: v for k, v in md.items() if k not in ("preset", "uavs")})
+assert (m.preset, m.uavs) == ("inertia", 9), (m.preset, m.uavs)
+print("ok")
+"""
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                       timeout=120, cwd=Path(__file__).resolve().parents[1])
+    assert r.returncode == 0 and r.stdout.strip() == "ok", r.stderr[-2000:]
+
+
+def test_the_dead_code_is_gone():
+    """Issue 21, defect 9 (the part outside dispatch/deconflict/export): nothing used these."""
+    from swarm.mission import MissionResult
+    from trajopt import Environment
+    from trajopt.refine_result import RefineResult
+
+    assert not hasattr(Environment, "with_clearance")
+    assert not hasattr(RefineResult, "gap_to_seed")
+    assert not hasattr(MissionResult, "flown_paths")
+
+
 @pytest.mark.parametrize("seed", range(4))
 def test_fused_objective_equals_the_numpy_one(seed):
     rng = np.random.default_rng(seed)

@@ -279,8 +279,6 @@ def check(
     On a heightmap the first pass is also at most the terrain's ``check_spacing``, a
     quarter of a grid cell (docs/real-terrain.md).
     """
-    if spacing is None:
-        spacing = check_spacing(env)
     if not (np.all(np.isfinite(path.points))):
         nan = float("nan")
         return FeasibilityReport(False, nan, nan, (nan, nan, nan), 0, 0, 0, 0, nan)

@@ -11,6 +11,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from .defaults import CLEARANCE
 from .errors import InputError
 from .margin import ClearanceMargin, default_ramp
 from .terrain import GaussianHills, Heightmap, terrain_from_dict
@@ -98,7 +99,7 @@ class Environment:
 
     terrain: GaussianHills | Heightmap
     workspace: Workspace = Workspace()
-    clearance: float = 0.5
+    clearance: float = CLEARANCE
     ramp: float | None = None
     #: a fixed wing's turn / climb limits (trajopt.envelope.FlightEnvelope) that refinement
     #: keeps and the dense check reports; None (a multirotor) for none
@@ -188,7 +189,7 @@ class Environment:
         return cls(
             terrain=terrain_from_dict(d["terrain"]),
             workspace=Workspace.from_dict(d["workspace"]),
-            clearance=d.get("clearance", 0.5),
+            clearance=d.get("clearance", CLEARANCE),
             ramp=d.get("clearance_ramp"),
         )
 

@@ -1,7 +1,7 @@
 """CasADi + IPOPT refinement of a seed path under the clearance and bound constraints (Eqs. 5-7).
 
 The nonlinear programme, over the free control points ``X (m - 2, 3)`` of a clamped cubic
-B-spline whose end rows are the leg's endpoints ``a``, ``b`` (see :mod:`trajopt.refine` for
+B-spline whose end rows are the leg's endpoints ``a``, ``b`` (see :mod:`trajopt.refiner` for
 why each piece is what it is)::
 
     P        = [a; X; b]                                      (m, 3)   Eqs. 8-10
@@ -84,7 +84,7 @@ class NLPRefiner(Refiner):
     """CasADi/IPOPT refiner; build once (per process on Gaussian hills, else per
     environment), ``solve(seed)`` for every leg.
 
-    Options beyond :class:`trajopt.refine.Refiner`'s: ``symbolic`` (one of
+    Options beyond :class:`trajopt.refiner.Refiner`'s: ``symbolic`` (one of
     :data:`SYMBOLICS`), ``max_iter`` (IPOPT iterations per solve, default 300), ``tol``
     (IPOPT's, default 1e-9 on the scaled problem), ``ipopt`` (extra IPOPT options, dict),
     ``warm_start`` (default True: rounds after the first start from the previous round's

@@ -73,11 +73,6 @@ class RefineResult(SolverResult):
     def min_clearance(self) -> float:
         return self.report.min_clearance
 
-    @property
-    def gap_to_seed(self) -> float:
-        """Relative length change ``(length - seed_length) / seed_length`` (negative = shorter)."""
-        return (self.length - self.seed_length) / self.seed_length if self.seed_length else 0.0
-
     def to_dict(self, samples: bool = True) -> dict[str, Any]:
         """The ``refined`` block of a ``mission.json`` leg (``docs/mission-json.md``), plus details.
 

@@ -1,6 +1,6 @@
 """Sequential convex programming (SCP) refinement: a convex QP per iteration, in cvxpy, by OSQP.
 
-Same variables, objective and constraints as :mod:`trajopt.nlp` (see :mod:`trajopt.refine`):
+Same variables, objective and constraints as :mod:`trajopt.nlp` (see :mod:`trajopt.refiner`):
 control points ``X (m - 2, 3)`` of a clamped cubic B-spline, energy ``J(P)`` (a convex
 quadratic with the same minimiser as length, Eq. 4), clearance ``g_j(P) >= beta_j`` at K
 samples (Eq. 7 with the margin) and the workspace box on the control points (Eqs. 5-7).
@@ -93,7 +93,7 @@ class _QP:
 class SCPRefiner(Refiner):
     """SCvx-style SCP refiner (module docstring); build once, ``solve(seed)`` for every leg.
 
-    Options beyond :class:`trajopt.refine.Refiner`'s: ``max_iter`` (SCP iterations per
+    Options beyond :class:`trajopt.refiner.Refiner`'s: ``max_iter`` (SCP iterations per
     round, default 60), ``tol`` (relative predicted decrease at convergence, 1e-8),
     ``trust_radius`` (initial ``Delta``; default 2 % of the workspace span), ``penalty``
     (initial ``lambda`` on the scaled objective ``J / |b - a|^2``, default 0.1 per length
