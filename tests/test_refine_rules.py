@@ -161,5 +161,5 @@ def test_a_multistarts_status_is_its_own_word_for_every_method(paper):
     seq = dict(paper.waypoints_sequence())
     ms = multistart(paper.environment, seq["F2"], seq["F3"], offsets=(0.0,), method="scp")
     assert ms.success and ms.status is Status.BEST_OF_STARTS and ms.status in SUCCESS
-    assert ms.message.startswith("scp: best of 1 starts") and "Solve_Succeeded" not in ms.message
+    assert ms.message.startswith("best of 1 starts (0 not clear, skipped): line+0.00")
     assert ms.to_dict()["status"] == "Best_Of_Starts"

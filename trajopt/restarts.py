@@ -218,8 +218,8 @@ def refine_starts(
     else:
         status = Status.BEST_OF_STARTS
         why = "not clear or already searched" if distinct else "not clear"
-        msg = (f"{refiner.method}: best of {len(results)} starts ({len(skipped)} {why}, "
-               f"skipped): {labels[k]} with length {best.length:.6g}")
+        msg = (f"best of {len(results)} starts ({len(skipped)} {why}, skipped): "
+               f"{labels[k]} with length {best.length:.6g}")
     return MultiStartResult(
         success=best is not None and best.feasible, status=status, message=msg,
         iterations=iters, time_s=time.perf_counter() - t0, best=best, results=tuple(results),
