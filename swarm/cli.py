@@ -424,9 +424,9 @@ def _cmd_mission(args: argparse.Namespace) -> int:
                f"{mission.time_s:.2f} s, {time.perf_counter() - t0:.2f} s with output",
          f"wrote {path}" + (f" and {n_fig} files beside it" if n_fig else ""))
     if not mission.feasible:
-        bad = [f"{leg.source}->{leg.target}" for leg in mission.legs
-               if not ((leg.refined is not None and leg.refined.report.feasible)
-                       or leg.pso.report.feasible)]
+        from .mission import flown_clear
+
+        bad = [f"{leg.source}->{leg.target}" for leg in mission.legs if not flown_clear(leg)]
         print(f"fireswarm: not clear: {', '.join(bad)} (exit status {EXIT_NOT_CLEAR})",
               file=sys.stderr)
         return EXIT_NOT_CLEAR

@@ -26,6 +26,7 @@ import numpy as np
 from trajopt import Environment, Workspace, check
 from trajopt.result import SolverResult
 from trajopt.status import Status
+from trajopt.terrain import is_dem
 
 __all__ = ["LARGE", "COARSE_SIDE", "is_large", "pso_environment", "corridor_environment",
            "recheck"]
@@ -42,8 +43,8 @@ _COARSE: weakref.WeakKeyDictionary[Environment, tuple[int, Environment]] = (
 
 
 def is_large(env: Environment) -> bool:
-    h = getattr(env.terrain, "heights", None)
-    return h is not None and h.size > LARGE
+    """A DEM of more than :data:`LARGE` nodes."""
+    return is_dem(env.terrain) and env.terrain.heights.size > LARGE
 
 
 def pso_environment(env: Environment) -> Environment:

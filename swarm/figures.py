@@ -29,8 +29,9 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from trajopt import GaussianHills, Heightmap, Hill, Workspace
+from trajopt import GaussianHills, Hill, Workspace
 from trajopt.errors import InputError
+from trajopt.terrain import is_dem
 
 from .timeline import TIMELINE_FIGURES
 
@@ -179,7 +180,7 @@ def vertical_exaggeration(terrain: Any, workspace: Workspace, scale: float = 1.0
     """The vertical exaggeration for a 3-D view: 1 on the paper's analytic terrain (true
     proportions); on a heightmap the round number (1, 1.5, 2, 3, ... 50) that makes the
     relief about ``relief_share`` of the larger horizontal extent."""
-    if not isinstance(terrain, Heightmap):
+    if not is_dem(terrain):
         return 1.0
     relief = float(np.ptp(terrain.heights)) * scale
     ext = float(max(workspace.upper[0] - workspace.lower[0],
@@ -200,7 +201,7 @@ def _ve_text(ve: float) -> str:
 def _grid(terrain: Any, ws: Workspace, n: int = 161) -> tuple[np.ndarray, ...]:
     """Terrain on a grid over the workspace: the heightmap's own cells (every k-th, at most
     ``2 n`` a side) or ``n`` x ``n`` samples of the analytic surface."""
-    if isinstance(terrain, Heightmap):
+    if is_dem(terrain):
         kx = max(1, int(np.ceil(len(terrain.x) / (2 * n))))
         ky = max(1, int(np.ceil(len(terrain.y) / (2 * n))))
         x, y = terrain.x[::kx], terrain.y[::ky]
@@ -228,7 +229,7 @@ def hillshade(z: np.ndarray, dx: float, dy: float, vert_exag: float = 1.0,
 
 
 def _dem(sc: Scenario) -> bool:
-    return isinstance(sc.terrain, Heightmap)
+    return is_dem(sc.terrain)
 
 
 def _z_limits(sc: Scenario, extra: Sequence[np.ndarray] = ()) -> tuple[float, float]:

@@ -27,16 +27,19 @@ import numpy as np
 
 from trajopt.defaults import LINE_OFFSETS, N_UAVS, PSO_SEEDS
 from trajopt.errors import InputError
+from trajopt.terrain import is_dem
 
 from . import coarse
 from .allocation import fire_table
 from .interrupt import deferring_solves, sigint_deferred
+from .missionfile import MISSION_SCHEMA
 from .planner import LegPlan, plan_leg
 from .scenario import Scenario
 
-__all__ = ["FlownPath", "Leg", "MissionResult", "plan_mission", "plan_one_leg",
+__all__ = ["FlownPath", "Leg", "MissionResult", "flown", "flown_clear", "flown_plan",
+           "plan_mission", "plan_one_leg",
            "planning_environment",
-           "REFINE_METHODS", "SCHEMA"]
+           "REFINE_METHODS"]
 
 log = logging.getLogger(__name__)
 
@@ -49,8 +52,6 @@ REFINE_STARTS = ("pso", "lines")
 #: the straight line, the others bow out to either side), see :func:`trajopt.lifted_line`.
 #: Defined once in :mod:`trajopt.defaults`; re-exported here.
 __all__ += ["LINE_OFFSETS", "PSO_SEEDS"]
-#: ``mission.json``'s ``schema``: 2 adds the timed trajectories and the mission duration.
-SCHEMA = 2
 
 
 @dataclass(frozen=True, eq=False)
@@ -75,6 +76,26 @@ def _stored_verdict(p: Any) -> bool:
     return bool(rep.feasible if rep is not None else getattr(p, "feasible", False))
 
 
+def flown(leg: Any) -> str:
+    """Which path ``leg`` flies, by the verdicts stored with its paths: ``"refined"`` when
+    it has a refined path and that path is clear, else ``"pso"`` (docs/exports.md, "The
+    flown path"). The one rule: :attr:`Leg.flown`, :attr:`Leg.best_path`,
+    :attr:`MissionResult.feasible`, the command's "not clear" list, the order's leg costs
+    and the view all apply it; :meth:`Leg.flown_path` applies it with "clear" judged again."""
+    r = leg.refined
+    return "refined" if r is not None and _stored_verdict(r) else "pso"
+
+
+def flown_plan(leg: Any) -> Any:
+    """The planned path ``leg`` flies (:func:`flown`): its refined result or its PSO plan."""
+    return leg.refined if flown(leg) == "refined" else leg.pso
+
+
+def flown_clear(leg: Any) -> bool:
+    """Whether the path ``leg`` flies (:func:`flown`) is clear by its stored verdict."""
+    return _stored_verdict(flown_plan(leg))
+
+
 @dataclass(frozen=True, eq=False)
 class Leg:
     """One leg: from ``source`` at ``start`` to fire ``target`` at ``end``; its PSO plan and,
@@ -96,11 +117,8 @@ class Leg:
 
     @property
     def flown(self) -> str:
-        """Which path is flown by the verdicts stored with the paths: ``"refined"`` when
-        refinement succeeded and is clear, else ``"pso"`` (the rule of :attr:`best_path`).
-        :meth:`flown_path` applies the same rule and judges "clear" again."""
-        r = self.refined
-        return "refined" if r is not None and _stored_verdict(r) else "pso"
+        """Which path is flown by the verdicts stored with the paths (:func:`flown`)."""
+        return flown(self)
 
     @property
     def refine_seconds(self) -> float:
@@ -125,13 +143,9 @@ class Leg:
         verdict stored with the path; without it, by the stored verdict (:attr:`flown`).
         """
         r = self.refined
-        if r is None:
-            return FlownPath("pso", _samples_of(self.pso))
+        if env is None or r is None:
+            return FlownPath(flown(self), _samples_of(flown_plan(self)))
         s = _samples_of(r)
-        if env is None:
-            if _stored_verdict(r):
-                return FlownPath("refined", s)
-            return FlownPath("pso", _samples_of(self.pso))
         from trajopt.route import check_polyline
 
         rep, _ = check_polyline(env, s, self.start, self.end)
@@ -146,11 +160,9 @@ class Leg:
 
     @property
     def best_path(self):
-        """The refined path when refinement succeeded and is clear, else the PSO path."""
-        r = self.refined
-        if r is not None and r.report.feasible:
-            return r.path
-        return self.pso.path
+        """The flown path (:func:`flown`): the refined path when it is clear, else the PSO
+        path."""
+        return flown_plan(self).path
 
     def to_dict(self, samples: bool = True, spacing: float | None = None) -> dict[str, Any]:
         """``spacing``: the samples' spacing (a heightmap's quarter cell, via
@@ -202,7 +214,7 @@ class MissionResult:
     planning_clearance: float | None = None  # clearance the legs were planned with (units)
     flights: tuple[Any, ...] = ()  # read back: mission.json's dispatch entries
     #                                (swarm.missionfile.DispatchRecord)
-    schema: int = SCHEMA  # the schema it was written in (read back: 1 or 2)
+    schema: int = MISSION_SCHEMA  # the schema it was written in (read back: 1 or 2)
     min_per_fire: int = 0
     order: Any = None  # swarm.order.Order: the locator's visiting order
     dispatch: Any = None  # swarm.dispatch.Dispatch: the members' flights, deconflicted
@@ -213,8 +225,21 @@ class MissionResult:
         legs' flight times plus, at every fire before the last, the ``[fleet] assess_time``
         it spends assessing that fire before it flies on (the dispatch's locator timeline
         is the same clock; docs/swarm.md)."""
-        hover = self.scenario.fleet.assess_time * max(len(self.legs) - 1, 0)
-        return float(sum(leg.duration for leg in self.legs)) + hover
+        if not self.legs:
+            return 0.0
+        return self.leg_starts[-1] + self.legs[-1].duration
+
+    @property
+    def leg_starts(self) -> list[float]:
+        """Seconds from the locator's take-off at which each leg starts (the mission clock):
+        the legs before it flown, and the ``[fleet] assess_time`` hover at each fire they
+        reached. The dispatch's tracks and ``locator`` in mission.json keep this clock."""
+        at = self.scenario.fleet.assess_time
+        out, t = [], 0.0
+        for leg in self.legs:
+            out.append(t)
+            t += leg.duration + at
+        return out
 
     @classmethod
     def from_dict(cls, d: Any, source: str = "mission.json",
@@ -244,8 +269,7 @@ class MissionResult:
     @property
     def feasible(self) -> bool:
         """Every leg's flown path (refined if clear, else PSO) passes the dense check."""
-        return all(leg.refined is not None and leg.refined.report.feasible
-                   or leg.pso.report.feasible for leg in self.legs)
+        return all(flown_clear(leg) for leg in self.legs)
 
     @property
     def length(self) -> float:
@@ -257,7 +281,7 @@ class MissionResult:
         settings."""
         frame = self.scenario.frame
         d = {
-            "schema": SCHEMA,
+            "schema": MISSION_SCHEMA,
             "scenario": self.scenario.to_dict(),
             **({} if frame is None else {"geo": frame.to_dict()}),
             "seed": self.seed,
@@ -268,7 +292,7 @@ class MissionResult:
             "feasible": self.feasible,
             "length": self.length,
             "time_s": self.time_s,
-            "legs": [leg.to_dict(samples, getattr(self.scenario.terrain, "check_spacing", None))
+            "legs": [leg.to_dict(samples, _sample_spacing(self.scenario.terrain))
                      for leg in self.legs],
             "fires": self.fires,
             **self._swarm_dict(),
@@ -309,6 +333,12 @@ class MissionResult:
         out = FilePath(out_dir)
         out.mkdir(parents=True, exist_ok=True)
         return write_atomic(out / name, self.to_json())
+
+
+def _sample_spacing(terrain: Any) -> float | None:
+    """The spacing of mission.json's samples: a DEM's check spacing (a quarter cell), else
+    None (each path's own dense samples)."""
+    return terrain.check_spacing if is_dem(terrain) else None
 
 
 def _leaf(x: Any) -> bool:
@@ -366,14 +396,14 @@ def _refine(leg: Leg, refiner: Any, env: Any, a: np.ndarray, b: np.ndarray,
     # on a heightmap the lifted lines are the fallback for a leg whose PSO seeds did not
     # refine clear: each costs a full NLP on rough ground (docs/real-terrain.md). Built
     # lazily: most legs never need them.
-    near, wide = ((), offsets) if _dem(env) else (offsets, ())
+    near, wide = ((), offsets) if is_dem(env.terrain) else (offsets, ())
 
     def fallback():
         yield from line_starts(env, a, b, refiner.n_points, wide)
 
     # on a large DEM (swarm.coarse) the one corridor refinement is the leg's; elsewhere the
     # kept path is finished along the leg
-    along = (_dem(env) and getattr(env.terrain, "envelope", None) is not None
+    along = (is_dem(env.terrain) and env.terrain.envelope is not None
              and not coarse.is_large(env))
     ms = refine_starts(refiner, seeds + line_starts(env, a, b, refiner.n_points, near),
                        distinct=True, fallback=fallback(), polish=not along)
@@ -399,10 +429,6 @@ def _refine(leg: Leg, refiner: Any, env: Any, a: np.ndarray, b: np.ndarray,
             best, label = r, "straight"
     return replace(leg, refined=best, refined_from=label, attempts=attempts,
                    refine_time_s=time.perf_counter() - t0)
-
-
-def _dem(env: Any) -> bool:
-    return hasattr(env.terrain, "cell")
 
 
 def planning_environment(scenario: Scenario, tracking_margin: bool = True):
@@ -434,7 +460,7 @@ def _timed(leg: Leg, scenario: Scenario) -> Leg:
     path = leg.best_path
     from .dispatch import export_dt
 
-    spacing = getattr(scenario.terrain, "check_spacing", None)
+    spacing = _sample_spacing(scenario.terrain)
     samples = path.dense() if spacing is None else export_samples(path, spacing)
     # knots at most 0.5 s apart, or on a DEM at most one sample spacing (the same rule as
     # the dispatch's tracks)
@@ -453,7 +479,7 @@ def _leg_summary(leg: Leg, i: int, n: int, method: str) -> str:
         r = leg.refined
         text += (f", {method} {r.length:.2f} (from {leg.refined_from}, "
                  f"{len(leg.attempts)} starts)")
-    clear = (leg.refined is not None and leg.refined.report.feasible) or p.report.feasible
+    clear = flown_clear(leg)
     t = p.time_s + leg.refine_seconds
     return text + (", clear" if clear else ", NOT CLEAR") + f" ({t:.2f} s)"
 

@@ -39,7 +39,8 @@ __all__ = ["DispatchRecord", "MISSION_SCHEMA", "SCHEMAS", "MissionFormatError", 
 
 Array = NDArray[np.float64]
 
-#: The schema this fireswarm writes, and the ones it reads.
+#: The schema this fireswarm writes (its one definition; 2 adds the timed trajectories and
+#: the mission duration), and the ones it reads.
 MISSION_SCHEMA = 2
 SCHEMAS = (1, 2)
 #: Relative tolerance (of the workspace's largest side) for "the same point".

@@ -223,11 +223,6 @@ def _plan_batch(scenario: Scenario, jobs: list[tuple[int, int]], points: list[An
     return out
 
 
-def _flown_clear(leg: Any) -> bool:
-    r = leg.refined
-    return bool(r is not None and r.report.feasible or leg.pso.report.feasible)
-
-
 def leg_matrix(scenario: Scenario, seed: int = 0, *, n_jobs: int = -1,
                dask: str | None = None, **plan_kw: Any) -> LegMatrix:
     """Plan all n^2 directed legs (start -> Fi, Fi -> Fj) with
@@ -236,6 +231,8 @@ def leg_matrix(scenario: Scenario, seed: int = 0, *, n_jobs: int = -1,
     the dask.distributed scheduler at address ``dask`` (:func:`swarm.parallel.map_batches`).
     Leg (i, j) draws its own random stream from ``seed``, so the matrix does not depend on
     the number of workers."""
+    from .mission import flown_clear  # the one flown-path rule (swarm.mission.flown)
+
     t0 = time.perf_counter()
     seq = scenario.waypoints_sequence()
     names = tuple(n for n, _ in seq)
@@ -250,7 +247,7 @@ def leg_matrix(scenario: Scenario, seed: int = 0, *, n_jobs: int = -1,
     legs = dict(results)
     d = np.full((n + 1, n + 1), np.inf)
     for (i, j), leg in legs.items():
-        if _flown_clear(leg):
+        if flown_clear(leg):
             d[i, j] = leg.best_path.length
     return LegMatrix(names, legs, d, time.perf_counter() - t0)
 

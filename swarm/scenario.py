@@ -44,7 +44,7 @@ import numpy as np
 from trajopt.defaults import CLEARANCE, N_UAVS, N_WAYPOINTS, PRESET, PSO_SAMPLES
 from trajopt.environment import Environment, Workspace
 from trajopt.errors import InputError
-from trajopt.terrain import GaussianHills, Heightmap, Hill, terrain_ground
+from trajopt.terrain import GaussianHills, Heightmap, Hill, is_dem, terrain_ground
 from trajopt.vehicle import Vehicle, VehicleError
 
 __all__ = [
@@ -508,7 +508,7 @@ def _parse(d: Mapping[str, Any], source: str, base_dir: str | FilePath | None = 
                 origin = None  # refused below with its own message
         d = georef.resolve_latlon(v, d, terrain, None if origin is None else
                                   georef.LocalFrame(origin, "enu"), scale)
-    if isinstance(terrain, Heightmap):  # the grid must cover the workspace: no extrapolation
+    if is_dem(terrain):  # the grid must cover the workspace: no extrapolation
         gx, gy = terrain.x, terrain.y
         tol = 1e-9 * max(1.0, float(np.abs([gx[0], gx[-1], gy[0], gy[-1]]).max()))
         if (lo[0] < gx[0] - tol or lo[1] < gy[0] - tol or hi[0] > gx[-1] + tol

@@ -36,8 +36,9 @@ from typing import Any
 
 import numpy as np
 
-from trajopt import Heightmap, Workspace
+from trajopt import Workspace
 from trajopt.errors import InputError
+from trajopt.terrain import is_dem
 
 from .figures import (
     CMAP,
@@ -107,6 +108,10 @@ class _Scene:
     geo_origin: tuple[float, float, float] | None
     crs: str | None
     colours: list[str] = field(default_factory=list)
+    #: per leg, which path is flown, "clear" judged again against the scenario's terrain
+    #: (:meth:`swarm.mission.Leg.flown_path`, the reader's rule, as the export does), never
+    #: by the verdict stored in the file
+    flown: tuple[str, ...] = ()
 
     @property
     def scenario(self) -> Any:
@@ -150,7 +155,7 @@ class _Scene:
 
     @property
     def dem(self) -> bool:
-        return isinstance(self.terrain, Heightmap)
+        return is_dem(self.terrain)
 
     def fire_colour(self, name: str) -> str:
         for i, leg in enumerate(self.legs):
@@ -203,8 +208,10 @@ def _scene(mission: Mapping[str, Any], base_dir: str | FilePath | None = None,
     given = isinstance(sd.get("fleet"), Mapping) and sd["fleet"].get("base")
     bases = [np.asarray(b, float) for b in sc.fleet.base] if given else []
     origin, frame = sc.geo_origin, sc.frame  # the mission's geo.origin is the scenario's now
+    env = sc.environment
     return _Scene(m, fires, bases, None if origin is None else tuple(map(float, origin)),
-                  None if frame is None else frame.crs, colours=leg_colours(len(m.legs)))
+                  None if frame is None else frame.crs, colours=leg_colours(len(m.legs)),
+                  flown=tuple(leg.flown_path(env).kind for leg in m.legs))
 
 
 def _thin(a: np.ndarray, n: int = MAX_TRACE_POINTS) -> np.ndarray:
@@ -236,18 +243,17 @@ def _speeds(t: np.ndarray, p: np.ndarray, v: np.ndarray | None, scale: float) ->
 
 
 def _locator_track(s: _Scene) -> tuple[np.ndarray, np.ndarray] | None:
-    """The locator's (t, position) over the whole mission, from the legs' trajectories
-    (leg-local clocks are chained end to end; mission clocks are kept)."""
+    """The locator's (t, position) on the mission clock, the dispatch tracks' clock (s from
+    its take-off): each leg's stored trajectory, started at the leg's
+    :attr:`swarm.mission.MissionResult.leg_starts` (the legs before it flown and the
+    ``[fleet] assess_time`` hover at each fire they reached), so it holds still at a fire
+    while the fire is assessed."""
     parts = [_trajectory(leg.trajectory) for leg in s.legs]
     if not parts or any(p is None for p in parts):
         return None
-    ts, ps, offset = [], [], 0.0
-    for t, p, _ in parts:
-        if ts and t[0] < ts[-1][-1] - 1e-9:  # this leg's clock restarts: chain it
-            offset = ts[-1][-1] - t[0]
-        else:
-            offset = 0.0
-        ts.append(t + offset)
+    ts, ps = [], []
+    for (t, p, _), start in zip(parts, s.mission.leg_starts):
+        ts.append(t - t[0] + start)  # a leg-local or a mission clock alike
         ps.append(p)
     return np.concatenate(ts), np.vstack(ps)
 
@@ -264,7 +270,7 @@ def _units(s: _Scene) -> tuple[LengthUnit, LengthUnit]:
 
 def _surface_grid(s: _Scene) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     ws, t = s.workspace, s.terrain
-    if isinstance(t, Heightmap):
+    if is_dem(t):
         kx = max(1, math.ceil(len(t.x) / DEM_CELLS))
         ky = max(1, math.ceil(len(t.y) / DEM_CELLS))
         return t.x[::kx], t.y[::ky], t.heights[::ky, ::kx]
@@ -368,7 +374,7 @@ def _scene_figure(s: _Scene, mission: Mapping[str, Any], exaggeration: float | N
     for i, leg in enumerate(s.legs):
         c = s.colours[i]
         label = f"P{i + 1} {leg.source}→{leg.target}"
-        flown = leg.flown  # by the stored verdicts: the view shows the file as written
+        flown = s.flown[i]
         refined = leg.refined is not None  # else the PSO path is flown
         for key, dash, width in (("pso", "dash" if refined else "solid", 3 if refined else 5),
                                  ("refined", "solid", 6)):
@@ -383,7 +389,8 @@ def _scene_figure(s: _Scene, mission: Mapping[str, Any], exaggeration: float | N
                     f"min clearance {_fmt(vu(part.min_clearance))} {vu.label}"
                     f"<br>clear {'yes' if part.feasible else 'NO'}")
             custom = None
-            tj = _trajectory(leg.trajectory) if key == flown else None
+            # the trajectory is of the path the writer timed (its stored verdicts)
+            tj = _trajectory(leg.trajectory) if key == leg.flown else None
             if tj is not None:  # the flown path at its times: hover gives t and speed
                 t, p, v = tj
                 k = _thin(p)
@@ -469,7 +476,7 @@ def _scene_figure(s: _Scene, mission: Mapping[str, Any], exaggeration: float | N
     ey = (ws.upper[1] - ws.lower[1]) * s.scale
     ez = (z1 - z0) * s.scale * ve
     m = max(ex, ey)
-    n_clear = sum(1 for leg in s.legs if _part(leg, leg.flown).feasible)
+    n_clear = sum(1 for i, leg in enumerate(s.legs) if _part(leg, s.flown[i]).feasible)
     title = (f"{html.escape(s.name)}: {len(s.legs)} legs, {n_clear} clear"
              + (f", length {_fmt(hu(mission['length']))} {hu.label}"
                 if isinstance(mission.get("length"), (int, float)) else "")
@@ -519,7 +526,7 @@ def _hillshade_lonlat(s: _Scene, cells: int = 360) -> tuple[str, tuple[float, ..
     from scipy.ndimage import map_coordinates
 
     ws, t = s.workspace, s.terrain
-    if isinstance(t, Heightmap):
+    if is_dem(t):
         kx = max(1, math.ceil(len(t.x) / cells))
         ky = max(1, math.ceil(len(t.y) / cells))
         x, y, z = t.x[::kx], t.y[::ky], t.heights[::ky, ::kx]
@@ -575,8 +582,8 @@ def _map_points(s: _Scene) -> dict[str, Any]:
     """Everything the map shows, in (lat, lon, alt): legs' flown paths, fires, start, bases,
     dispatch tracks."""
     legs = []
-    for leg in s.legs:
-        p = np.asarray(_part(leg, leg.flown).samples, float)
+    for i, leg in enumerate(s.legs):
+        p = np.asarray(_part(leg, s.flown[i]).samples, float)
         legs.append(_geodetic(s, p[_thin(p, 800)]))
     fires = [_geodetic(s, f["position"]) for f in s.fires]
     tracks = []
@@ -589,7 +596,7 @@ def _map_points(s: _Scene) -> dict[str, Any]:
 
 def _leg_hover(s: _Scene, i: int, leg: Any) -> str:
     hu, vu = _units(s)
-    part = _part(leg, leg.flown)
+    part = _part(leg, s.flown[i])
     return (f"<b>P{i + 1} {leg.source}→{leg.target}</b><br>"
             f"length {_fmt(hu(part.length))} {hu.label}<br>min clearance "
             f"{_fmt(vu(part.min_clearance))} {vu.label}")
@@ -774,7 +781,7 @@ def _legs_table(s: _Scene) -> str:
     hu, vu = _units(s)
     rows = []
     for i, leg in enumerate(s.legs):
-        k = leg.flown
+        k = s.flown[i]
         part = _part(leg, k)
         dur = None if leg.trajectory is None else leg.trajectory.duration
         ok = bool(part.feasible)

@@ -350,3 +350,40 @@ def test_the_ctrl_c_tests_pass_when_the_suite_is_started_with_sigint_ignored():
                        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_IGN))
     assert r.returncode == 0, r.stdout[-3000:]
     assert "5 passed" in r.stdout
+
+
+def test_the_mission_schema_is_defined_once(mission):
+    """Issue 21, defect 7: ``swarm.mission.SCHEMA`` and ``missionfile.MISSION_SCHEMA`` were two
+    constants for one version; the writer and the reader now share the reader's."""
+    import swarm.mission as sm
+    from swarm import missionfile
+
+    assert not hasattr(sm, "SCHEMA")
+    assert mission.to_dict(False)["schema"] == mission.schema == missionfile.MISSION_SCHEMA
+    assert missionfile.MISSION_SCHEMA == max(missionfile.SCHEMAS)
+
+
+def test_one_flown_rule_for_every_reader(mission, paper):
+    """Issue 21, defect 8: "which path is flown" was written again in Leg.best_path,
+    MissionResult.feasible, the leg summary, the command's not-clear list and the order's
+    leg costs. A leg whose refined path is not clear flies its PSO path by every reader."""
+    from dataclasses import replace
+
+    import swarm.mission as sm
+    from trajopt.constraints import FeasibilityReport
+
+    seq = paper.waypoints_sequence()
+    leg = sm.plan_one_leg(paper, "start", seq[0][1], "F1", seq[1][1], refine="nlp",
+                          particles=10, iterations=10)
+    assert leg.refined is not None and leg.refined.report.feasible
+    assert sm.flown(leg) == "refined" and leg.best_path is leg.refined.path
+    bad = replace(leg.refined.report, feasible=False)
+    assert isinstance(bad, FeasibilityReport)
+    unclear = replace(leg, refined=replace(leg.refined, report=bad))
+    assert sm.flown(unclear) == unclear.flown == "pso"
+    assert unclear.best_path is leg.pso.path and sm.flown_plan(unclear) is leg.pso
+    assert sm.flown_clear(unclear) == leg.pso.report.feasible
+    assert unclear.flown_path().kind == "pso"
+    m2 = replace(mission, legs=(unclear,))
+    assert m2.feasible == leg.pso.report.feasible
+    assert m2.length == pytest.approx(leg.pso.path.length)

@@ -402,3 +402,45 @@ def test_web_tiles_are_fetched_only_when_asked(browser, tile_server, tmp_path):
         not_blank(plot_region(page.shot(tmp_path / "tiles.png"), tmp_path / "tiles_plot.png"))
     finally:
         page.close()
+
+
+def test_the_locator_keeps_the_mission_clock_with_the_assessment_holds(paper_run):
+    """Issue 21, defect 6: the view chained the legs' own clocks without the ``assess_time``
+    hovers, while the dispatch tracks (and mission.json's ``locator``) keep the mission
+    clock: the locator flew on 30 s early at every fire. Against the file's own locator
+    track, written by the dispatch."""
+    from swarm.view import _locator_track, _scene
+
+    m = json.loads((paper_run / "mission.json").read_text())
+    stored = m["locator"]["trajectory"]
+    t_file, p_file = np.asarray(stored["t"]), np.asarray(stored["position"])
+    t, p = _locator_track(_scene(m))
+    at = m["scenario"]["fleet"].get("assess_time", 30.0)
+    assert at > 0 and len(m["legs"]) > 1
+    last = m["legs"][-1]["target"]
+    assert t[-1] == pytest.approx(m["locator"]["arrive"][last], abs=0.2)  # reached on time
+    k = t_file <= t[-1]  # the file's track then holds at the last fire to the dispatch's end
+    ours = np.column_stack([np.interp(t_file[k], t, p[:, j]) for j in range(3)])
+    assert np.abs(ours - p_file[k]).max() < 0.01 * float(np.ptp(p_file[:, :2]))
+    for name, arrive in m["locator"]["arrive"].items():  # holding still while it assesses
+        i = np.searchsorted(t, [arrive + 1.0, arrive + at - 1.0])
+        if i[1] < len(t):
+            np.testing.assert_allclose(p[i[0]], p[i[1]], atol=1e-9, err_msg=name)
+
+
+def test_the_view_judges_the_flown_path_again(paper_run):
+    """Issue 21, defect 6: the view took the flown path from the file's stored verdict; a
+    refined path that says "feasible" but runs under the terrain is not flown (the reader's
+    rule, swarm.mission.Leg.flown_path, as the export applies it)."""
+    from swarm.view import _scene
+
+    m = json.loads((paper_run / "mission.json").read_text())
+    i = next(k for k, leg in enumerate(m["legs"]) if leg.get("refined", {}).get("feasible"))
+    assert _scene(m).flown[i] == "refined"
+    r = m["legs"][i]["refined"]
+    s = np.asarray(r["samples"])
+    s[1:-1, 2] -= 40.0  # through the hills, the verdict left "feasible": true
+    r["samples"] = s.tolist()
+    scene = _scene(m)
+    assert scene.legs[i].flown == "refined"  # what the file says ...
+    assert scene.flown[i] == "pso"            # ... is not what the view shows as flown

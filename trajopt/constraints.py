@@ -47,6 +47,7 @@ from numpy.typing import ArrayLike, NDArray
 from . import _certify
 from .environment import Environment
 from .path import Path
+from .terrain import is_dem
 
 __all__ = ["FeasibilityReport", "check", "check_samples", "check_spacing", "violations",
            "CHECK_SPACING"]
@@ -248,9 +249,8 @@ def check_spacing(env: Environment) -> float:
     fs = float(getattr(env.terrain, "feature_size", math.inf))
     if math.isfinite(fs) and fs > 0:
         base = min(base, fs / CHECK_PER_FEATURE)
-    grid = getattr(env.terrain, "check_spacing", None)  # a heightmap: a quarter cell
-    if grid is not None:
-        base = min(base, float(grid))
+    if is_dem(env.terrain):  # a heightmap: a quarter cell
+        base = min(base, float(env.terrain.check_spacing))
     return base
 
 

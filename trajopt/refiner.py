@@ -81,6 +81,7 @@ from .path import Path
 from .refine_result import RefineResult
 from .spline import basis
 from .status import Status
+from .terrain import is_dem
 
 __all__ = ["Refiner", "RoundOutcome", "PathConstraint", "solver_failure"]
 
@@ -198,8 +199,8 @@ class Refiner:
         # a heightmap's spline holds nothing finer than its knot cells (a grid cell, or a
         # fraction of one on a DEM's upper spline): constraint samples at most two knot cells
         # apart, verification at a quarter of one (docs/real-terrain.md)
-        cell = getattr(env.terrain, "knot_spacing", None)
-        if cell is not None:
+        if is_dem(env.terrain):
+            cell = env.terrain.knot_spacing
             if constraint_spacing is None:
                 constraint_spacing = min(0.75 * scale, SAMPLES_PER_KNOT_SPACING * float(cell))
             if fine_spacing is None:

@@ -22,7 +22,8 @@ from ._bicubic import HAVE_NUMBA, bicubic_eval
 from ._hills import hills_gradient, hills_height, hills_slope_near
 from .errors import InputError
 
-__all__ = ["Hill", "GaussianHills", "Heightmap", "Terrain", "terrain_from_dict", "terrain_ground"]
+__all__ = ["Hill", "GaussianHills", "Heightmap", "Terrain", "is_dem", "terrain_from_dict",
+           "terrain_ground"]
 
 Array = NDArray[np.float64]
 
@@ -748,6 +749,14 @@ def terrain_ground(terrain: Any, x: ArrayLike, y: ArrayLike) -> Array:
     (:meth:`Heightmap.ground`), else the terrain's height."""
     g = getattr(terrain, "ground", None)
     return terrain.height(x, y) if g is None else g(x, y)
+
+
+def is_dem(terrain: Any) -> bool:
+    """Whether ``terrain`` is a gridded terrain (a :class:`Heightmap`: a DEM read from a
+    GeoTIFF, or a grid given in the scenario), with its ``cell``, ``check_spacing``,
+    ``knot_spacing`` and ``heights``; else an analytic surface (Gaussian hills). The one
+    test of it."""
+    return isinstance(terrain, Heightmap)
 
 
 def terrain_from_dict(d: Mapping[str, Any]) -> GaussianHills | Heightmap:
