@@ -19,8 +19,6 @@ import traceback
 from collections.abc import Sequence
 from pathlib import Path as FilePath
 
-from trajopt.errors import InputError
-
 from .fileio import OutputFolder, write_atomic
 
 __all__ = ["main", "EXIT_INTERNAL", "EXIT_USAGE", "EXIT_NOT_CLEAR", "EXIT_INTERRUPTED"]
@@ -276,7 +274,7 @@ def _progress(args: argparse.Namespace):
     return show
 
 
-class UsageError(InputError):
+class UsageError(ValueError):
     """A bad option of the command (the one-line message names it and the value)."""
 
 
@@ -501,7 +499,7 @@ def _cmd_assess(args: argparse.Namespace) -> int:
         _say(args, f"fireswarm assess: {sc.name}, {args.uavs} UAVs", "", table.to_text())
     for alloc in (table.proportional, table.milp):
         if not alloc.success:
-            raise InputError(f"{alloc.method} allocation: {alloc.message}")
+            raise UsageError(f"{alloc.method} allocation: {alloc.message}")
     return 0
 
 
@@ -583,18 +581,23 @@ def _route_line(r) -> str:
 
 def _user_errors() -> tuple[type[BaseException], ...]:
     """What the command reports as bad input (one line, exit 2): every
-    :class:`trajopt.errors.InputError`, the error classes of the modules whose errors are
-    not based on it yet (each a ValueError naming the key), and an OS error on a file the
-    user named (missing, unreadable, a full disk). Anything else is a bug (exit 1)."""
+    :class:`trajopt.errors.InputError`; this module's :class:`UsageError` and
+    :class:`swarm.fileio.OutputError`, which stay ValueErrors so that ``fireswarm --help``
+    imports no numerical code (``trajopt`` loads its core on import); the error classes of
+    the modules whose errors are not based on InputError yet (each a ValueError naming the
+    key); and an OS error on a file the user named (missing, unreadable, a full disk).
+    Anything else is a bug (exit 1). Imported here, when an error is being reported."""
+    from trajopt.errors import InputError
     from trajopt.timing import TimingError
 
     from .deconflict import DeconflictError
     from .dispatch import DispatchError
     from .export import ExportError
+    from .fileio import OutputError
     from .parallel import SchedulerError
 
-    return (InputError, OSError, DeconflictError, DispatchError, ExportError, SchedulerError,
-            TimingError)
+    return (InputError, UsageError, OutputError, OSError, DeconflictError, DispatchError,
+            ExportError, SchedulerError, TimingError)
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -39,8 +39,6 @@ from collections.abc import Callable, Iterable, Iterator
 from pathlib import Path as FilePath
 from typing import Any
 
-from trajopt.errors import InputError
-
 __all__ = ["MAX_DEPTH", "MAX_MISSION_BYTES", "MAX_SCENARIO_BYTES", "OutputError",
            "OutputFolder", "loads", "read_text", "same_file", "write_atomic"]
 
@@ -58,7 +56,7 @@ STAGE_PREFIX = ".fireswarm-"
 LEGACY_STAGE_AGE_S = 24 * 3600.0
 
 
-class OutputError(InputError):
+class OutputError(ValueError):
     """An output the user named cannot be written: the message names the option and the path
     and says what to do."""
 
