@@ -7,7 +7,8 @@ value; the command prints that line and exits 2 (docs/architecture.md, "Bad inpu
 other exception is a bug of ours, never bad input: the command shows its traceback and exits
 1. (The command's own option and output errors, ``swarm.cli.UsageError`` and
 ``swarm.fileio.OutputError``, stay plain ValueErrors so that ``fireswarm --help`` imports no
-numerical code; ``swarm.cli`` lists them with this class.) ``InputError`` is a ``ValueError``, so callers that catch ``ValueError`` keep working.
+numerical code; ``swarm.cli`` lists them with this class.) ``InputError`` is a
+``ValueError``, so callers that catch ``ValueError`` keep working.
 """
 
 from __future__ import annotations
