@@ -1,13 +1,16 @@
 """The whole strategy of Fig. 6: locate each fire in turn, assess it, allocate UAVs, go on.
 
 :func:`plan_mission` flies start -> F1 -> ... -> Fn in the scenario's order. Each leg is
-planned by PSO (Eqs. 2-10, :func:`swarm.planner.plan_leg`) and, if asked, refined by the
-CasADi/IPOPT NLP or the convex SCP (:mod:`trajopt.refine`); every path is judged by the
-independent dense check. At each fire the member UAVs assess it (Eqs. 14-16) and the fleet
-is allocated in proportion to F_contrl (Eq. 12), cross-checked by an exact integer
-programme. Each leg's flown path is then timed under the scenario's ``[vehicle]`` limits
-(:func:`trajopt.timing.time_parametrize`; docs/vehicle-and-trajectories.md). The
-:class:`MissionResult` writes ``mission.json`` (schema 2; ``docs/mission-json.md``).
+planned by :func:`plan_one_leg`, the one leg pipeline the order and the dispatch also use:
+PSO (Eqs. 2-10, :func:`swarm.planner.plan_leg`; coarse-to-fine on a large DEM,
+:mod:`swarm.coarse`) and, if asked, refinement by the CasADi/IPOPT NLP or the convex SCP
+(:mod:`trajopt.nlp`, :mod:`trajopt.scp`, driven by :mod:`trajopt.refiner`); every path is
+judged by the independent dense check. At each fire the member UAVs assess it (Eqs.
+14-16) and the fleet is allocated in proportion to F_contrl (Eq. 12), cross-checked by an
+exact integer programme. Each leg's flown path is then timed under the scenario's
+``[vehicle]`` limits (:func:`trajopt.timing.time_parametrize`;
+docs/vehicle-and-trajectories.md). The :class:`MissionResult` writes ``mission.json``
+(schema 2; ``docs/mission-json.md``).
 """
 
 from __future__ import annotations
@@ -23,15 +26,20 @@ from typing import Any
 import numpy as np
 
 from trajopt.defaults import LINE_OFFSETS, N_UAVS, PSO_SEEDS
+from trajopt.errors import InputError
+from trajopt.terrain import is_dem
 
+from . import coarse
 from .allocation import fire_table
-from .interrupt import deferring_solves
+from .interrupt import deferring_solves, sigint_deferred
+from .missionfile import MISSION_SCHEMA
 from .planner import LegPlan, plan_leg
 from .scenario import Scenario
 
-__all__ = ["FlownPath", "Leg", "MissionResult", "plan_mission", "plan_one_leg",
+__all__ = ["FlownPath", "Leg", "MissionResult", "flown", "flown_clear", "flown_plan",
+           "plan_mission", "plan_one_leg",
            "planning_environment",
-           "REFINE_METHODS", "SCHEMA"]
+           "REFINE_METHODS"]
 
 log = logging.getLogger(__name__)
 
@@ -44,8 +52,6 @@ REFINE_STARTS = ("pso", "lines")
 #: the straight line, the others bow out to either side), see :func:`trajopt.lifted_line`.
 #: Defined once in :mod:`trajopt.defaults`; re-exported here.
 __all__ += ["LINE_OFFSETS", "PSO_SEEDS"]
-#: ``mission.json``'s ``schema``: 2 adds the timed trajectories and the mission duration.
-SCHEMA = 2
 
 
 @dataclass(frozen=True, eq=False)
@@ -70,10 +76,30 @@ def _stored_verdict(p: Any) -> bool:
     return bool(rep.feasible if rep is not None else getattr(p, "feasible", False))
 
 
+def flown(leg: Any) -> str:
+    """Which path ``leg`` flies, by the verdicts stored with its paths: ``"refined"`` when
+    it has a refined path and that path is clear, else ``"pso"`` (docs/exports.md, "The
+    flown path"). The one rule: :attr:`Leg.flown`, :attr:`Leg.best_path`,
+    :attr:`MissionResult.feasible`, the command's "not clear" list, the order's leg costs
+    and the view all apply it; :meth:`Leg.flown_path` applies it with "clear" judged again."""
+    r = leg.refined
+    return "refined" if r is not None and _stored_verdict(r) else "pso"
+
+
+def flown_plan(leg: Any) -> Any:
+    """The planned path ``leg`` flies (:func:`flown`): its refined result or its PSO plan."""
+    return leg.refined if flown(leg) == "refined" else leg.pso
+
+
+def flown_clear(leg: Any) -> bool:
+    """Whether the path ``leg`` flies (:func:`flown`) is clear by its stored verdict."""
+    return _stored_verdict(flown_plan(leg))
+
+
 @dataclass(frozen=True, eq=False)
 class Leg:
     """One leg: from ``source`` at ``start`` to fire ``target`` at ``end``; its PSO plan and,
-    when refinement was asked, the refiner's result (a :class:`trajopt.refine.RefineResult`):
+    when refinement was asked, the refiner's result (a :class:`trajopt.refine_result.RefineResult`):
     the best of ``attempts``, one per refinement start, ``refined_from`` naming its start."""
 
     source: str
@@ -91,11 +117,8 @@ class Leg:
 
     @property
     def flown(self) -> str:
-        """Which path is flown by the verdicts stored with the paths: ``"refined"`` when
-        refinement succeeded and is clear, else ``"pso"`` (the rule of :attr:`best_path`).
-        :meth:`flown_path` applies the same rule and judges "clear" again."""
-        r = self.refined
-        return "refined" if r is not None and _stored_verdict(r) else "pso"
+        """Which path is flown by the verdicts stored with the paths (:func:`flown`)."""
+        return flown(self)
 
     @property
     def refine_seconds(self) -> float:
@@ -120,13 +143,9 @@ class Leg:
         verdict stored with the path; without it, by the stored verdict (:attr:`flown`).
         """
         r = self.refined
-        if r is None:
-            return FlownPath("pso", _samples_of(self.pso))
+        if env is None or r is None:
+            return FlownPath(flown(self), _samples_of(flown_plan(self)))
         s = _samples_of(r)
-        if env is None:
-            if _stored_verdict(r):
-                return FlownPath("refined", s)
-            return FlownPath("pso", _samples_of(self.pso))
         from trajopt.route import check_polyline
 
         rep, _ = check_polyline(env, s, self.start, self.end)
@@ -141,11 +160,9 @@ class Leg:
 
     @property
     def best_path(self):
-        """The refined path when refinement succeeded and is clear, else the PSO path."""
-        r = self.refined
-        if r is not None and r.report.feasible:
-            return r.path
-        return self.pso.path
+        """The flown path (:func:`flown`): the refined path when it is clear, else the PSO
+        path."""
+        return flown_plan(self).path
 
     def to_dict(self, samples: bool = True, spacing: float | None = None) -> dict[str, Any]:
         """``spacing``: the samples' spacing (a heightmap's quarter cell, via
@@ -197,7 +214,7 @@ class MissionResult:
     planning_clearance: float | None = None  # clearance the legs were planned with (units)
     flights: tuple[Any, ...] = ()  # read back: mission.json's dispatch entries
     #                                (swarm.missionfile.DispatchRecord)
-    schema: int = SCHEMA  # the schema it was written in (read back: 1 or 2)
+    schema: int = MISSION_SCHEMA  # the schema it was written in (read back: 1 or 2)
     min_per_fire: int = 0
     order: Any = None  # swarm.order.Order: the locator's visiting order
     dispatch: Any = None  # swarm.dispatch.Dispatch: the members' flights, deconflicted
@@ -208,8 +225,21 @@ class MissionResult:
         legs' flight times plus, at every fire before the last, the ``[fleet] assess_time``
         it spends assessing that fire before it flies on (the dispatch's locator timeline
         is the same clock; docs/swarm.md)."""
-        hover = self.scenario.fleet.assess_time * max(len(self.legs) - 1, 0)
-        return float(sum(leg.duration for leg in self.legs)) + hover
+        if not self.legs:
+            return 0.0
+        return self.leg_starts[-1] + self.legs[-1].duration
+
+    @property
+    def leg_starts(self) -> list[float]:
+        """Seconds from the locator's take-off at which each leg starts (the mission clock):
+        the legs before it flown, and the ``[fleet] assess_time`` hover at each fire they
+        reached. The dispatch's tracks and ``locator`` in mission.json keep this clock."""
+        at = self.scenario.fleet.assess_time
+        out, t = [], 0.0
+        for leg in self.legs:
+            out.append(t)
+            t += leg.duration + at
+        return out
 
     @classmethod
     def from_dict(cls, d: Any, source: str = "mission.json",
@@ -224,10 +254,6 @@ class MissionResult:
 
         return mission_from_dict(d, source, base_dir)
 
-    def flown_paths(self) -> list[FlownPath]:
-        """Every leg's :meth:`Leg.flown_path`, judged again on this mission's scenario."""
-        env = self.scenario.environment
-        return [leg.flown_path(env) for leg in self.legs]
     not_assessed: str | None = None  # why the fires could not be assessed (a DEM fire
     # without outline): mission.json then marks every fire "assessed": false
 
@@ -243,8 +269,7 @@ class MissionResult:
     @property
     def feasible(self) -> bool:
         """Every leg's flown path (refined if clear, else PSO) passes the dense check."""
-        return all(leg.refined is not None and leg.refined.report.feasible
-                   or leg.pso.report.feasible for leg in self.legs)
+        return all(flown_clear(leg) for leg in self.legs)
 
     @property
     def length(self) -> float:
@@ -256,7 +281,7 @@ class MissionResult:
         settings."""
         frame = self.scenario.frame
         d = {
-            "schema": SCHEMA,
+            "schema": MISSION_SCHEMA,
             "scenario": self.scenario.to_dict(),
             **({} if frame is None else {"geo": frame.to_dict()}),
             "seed": self.seed,
@@ -267,7 +292,7 @@ class MissionResult:
             "feasible": self.feasible,
             "length": self.length,
             "time_s": self.time_s,
-            "legs": [leg.to_dict(samples, getattr(self.scenario.terrain, "check_spacing", None))
+            "legs": [leg.to_dict(samples, _sample_spacing(self.scenario.terrain))
                      for leg in self.legs],
             "fires": self.fires,
             **self._swarm_dict(),
@@ -308,6 +333,12 @@ class MissionResult:
         out = FilePath(out_dir)
         out.mkdir(parents=True, exist_ok=True)
         return write_atomic(out / name, self.to_json())
+
+
+def _sample_spacing(terrain: Any) -> float | None:
+    """The spacing of mission.json's samples: a DEM's check spacing (a quarter cell), else
+    None (each path's own dense samples)."""
+    return terrain.check_spacing if is_dem(terrain) else None
 
 
 def _leaf(x: Any) -> bool:
@@ -353,8 +384,6 @@ def _refine(leg: Leg, refiner: Any, env: Any, a: np.ndarray, b: np.ndarray,
     shorter)."""
     from trajopt.restarts import line_starts, refine_starts
 
-    from . import coarse
-
     t0 = time.perf_counter()
     seeds: list[tuple[str, Any]] = []
     offsets: tuple[float, ...] = ()
@@ -367,14 +396,14 @@ def _refine(leg: Leg, refiner: Any, env: Any, a: np.ndarray, b: np.ndarray,
     # on a heightmap the lifted lines are the fallback for a leg whose PSO seeds did not
     # refine clear: each costs a full NLP on rough ground (docs/real-terrain.md). Built
     # lazily: most legs never need them.
-    near, wide = ((), offsets) if _dem(env) else (offsets, ())
+    near, wide = ((), offsets) if is_dem(env.terrain) else (offsets, ())
 
     def fallback():
         yield from line_starts(env, a, b, refiner.n_points, wide)
 
     # on a large DEM (swarm.coarse) the one corridor refinement is the leg's; elsewhere the
     # kept path is finished along the leg
-    along = (_dem(env) and getattr(env.terrain, "envelope", None) is not None
+    along = (is_dem(env.terrain) and env.terrain.envelope is not None
              and not coarse.is_large(env))
     ms = refine_starts(refiner, seeds + line_starts(env, a, b, refiner.n_points, near),
                        distinct=True, fallback=fallback(), polish=not along)
@@ -384,7 +413,8 @@ def _refine(leg: Leg, refiner: Any, env: Any, a: np.ndarray, b: np.ndarray,
         # of the polish (trajopt.alongtrack; kept when proven clear here and shorter)
         from trajopt.alongtrack import refine_along
 
-        best = refine_along(env, best, refiner.method, n_points=refiner.n_points)
+        with sigint_deferred():  # its solves, like the refiner's (swarm.interrupt)
+            best = refine_along(env, best, refiner.method, n_points=refiner.n_points)
         attempts = tuple((lab, best if r is ms.best else r) for lab, r in attempts)
     if getattr(env, "envelope", None) is not None:
         # a fixed wing: the straight chord keeps any turn and climb limit, so the NLP starts
@@ -399,10 +429,6 @@ def _refine(leg: Leg, refiner: Any, env: Any, a: np.ndarray, b: np.ndarray,
             best, label = r, "straight"
     return replace(leg, refined=best, refined_from=label, attempts=attempts,
                    refine_time_s=time.perf_counter() - t0)
-
-
-def _dem(env: Any) -> bool:
-    return hasattr(env.terrain, "cell")
 
 
 def planning_environment(scenario: Scenario, tracking_margin: bool = True):
@@ -434,7 +460,7 @@ def _timed(leg: Leg, scenario: Scenario) -> Leg:
     path = leg.best_path
     from .dispatch import export_dt
 
-    spacing = getattr(scenario.terrain, "check_spacing", None)
+    spacing = _sample_spacing(scenario.terrain)
     samples = path.dense() if spacing is None else export_samples(path, spacing)
     # knots at most 0.5 s apart, or on a DEM at most one sample spacing (the same rule as
     # the dispatch's tracks)
@@ -453,7 +479,7 @@ def _leg_summary(leg: Leg, i: int, n: int, method: str) -> str:
         r = leg.refined
         text += (f", {method} {r.length:.2f} (from {leg.refined_from}, "
                  f"{len(leg.attempts)} starts)")
-    clear = (leg.refined is not None and leg.refined.report.feasible) or p.report.feasible
+    clear = flown_clear(leg)
     t = p.time_s + leg.refine_seconds
     return text + (", clear" if clear else ", NOT CLEAR") + f" ({t:.2f} s)"
 
@@ -484,9 +510,8 @@ def plan_one_leg(
     fly (the visiting order's leg matrix, the members' dispatch). The environment is the
     mission's, :func:`planning_environment` (``tracking_margin`` as there), unless ``env``
     is given. The leg is not timed (:func:`plan_mission` times the legs it flies)."""
-    method = "none" if refine in (None, "none") else str(refine)
-    if method not in REFINE_METHODS:
-        raise ValueError(f"refine: unknown method {refine!r} (use nlp, scp or none)")
+    method = _method(refine)
+    _check_starts(refine_starts, method)
     pl = scenario.planner
     overrides = {k: v for k, v in (("particles", pl.particles), ("iterations", pl.iterations))
                  if v is not None}
@@ -495,15 +520,50 @@ def plan_one_leg(
     a = np.asarray(start, float)
     b = np.asarray(end, float)
     rng = np.random.default_rng(seed)
-    plan = plan_leg(env, a, b, preset or pl.preset, n_waypoints=pl.waypoints,
-                    samples=pl.samples, seed=rng, **overrides)
+    # large DEMs (swarm.coarse): PSO on a decimated grid, judged on the full one
+    large = coarse.is_large(env)
+    plan = plan_leg(coarse.pso_environment(env), a, b, preset or pl.preset,
+                    n_waypoints=pl.waypoints, samples=pl.samples, seed=rng, **overrides)
+    if large:
+        plan = coarse.recheck(env, plan)
     leg = Leg(source, target, tuple(map(float, a)), tuple(map(float, b)), plan)
-    if method != "none":
-        from trajopt.refine import make_refiner
+    if method == "none":
+        return leg
+    if large:
+        # one start (the PSO's best path), refined in the leg's corridor: each NLP in a
+        # corridor of ~10^6 nodes costs 5-15 s here; the other starts never won on the
+        # measured tile. The verdict is the dense check on the full grid again.
+        cenv = coarse.corridor_environment(env, plan.seeds(1))
+        leg = _refine(leg, solving_refiner(method, cenv, refine_options), cenv, a, b,
+                      refine_starts, 1)
+        return replace(leg, refined=coarse.recheck(env, leg.refined))
+    return _refine(leg, solving_refiner(method, env, refine_options), env, a, b,
+                   refine_starts, pso_seeds)
 
-        refiner = make_refiner(method, env, **(refine_options or {}))
-        leg = _refine(leg, refiner, env, a, b, refine_starts, pso_seeds)
-    return leg
+
+def _method(refine: str | None) -> str:
+    method = "none" if refine in (None, "none") else str(refine)
+    if method not in REFINE_METHODS:
+        raise InputError(f"refine: unknown method {refine!r} (use nlp, scp or none)")
+    return method
+
+
+def _check_starts(refine_starts: tuple[str, ...], method: str) -> None:
+    bad = [s for s in refine_starts if s not in REFINE_STARTS]
+    if method != "none" and (bad or not refine_starts or refine_starts[0] != "pso"):
+        raise InputError(f"refine_starts: need 'pso' first, then any of {REFINE_STARTS}, "
+                         f"got {refine_starts!r}")
+
+
+def solving_refiner(method: str, env: Any, refine_options: dict[str, Any] | None = None
+                    ) -> Any:
+    """The refiner every leg is refined with (:func:`trajopt.registry.make_refiner`, cached
+    per environment and options), each of its solves and polishes run with Ctrl-C deferred
+    (:class:`swarm.interrupt.deferring_solves`): the mission's legs, the order's leg matrix
+    and the dispatch's routes all come here through :func:`plan_one_leg`."""
+    from trajopt.registry import make_refiner
+
+    return deferring_solves(make_refiner(method, env, **(refine_options or {})))
 
 
 def plan_mission(
@@ -563,40 +623,25 @@ def plan_mission(
     """
     if n_uavs is None:
         n_uavs = scenario.fleet.size
-    method = "none" if refine in (None, "none") else str(refine)
-    if method not in REFINE_METHODS:
-        raise ValueError(f"refine: unknown method {refine!r} (use nlp, scp or none)")
+    method = _method(refine)
     if isinstance(n_uavs, bool) or not isinstance(n_uavs, (int, np.integer)) or n_uavs < 1:
-        raise ValueError(f"uavs: need a whole number >= 1, got {n_uavs!r}")
+        raise InputError(f"uavs: need a whole number >= 1, got {n_uavs!r}")
     if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
-        raise ValueError(f"seed: need a whole number >= 0, got {seed!r}")
+        raise InputError(f"seed: need a whole number >= 0, got {seed!r}")
     from .order import ORDERS, plan_order
     from .preflight import check_mission
 
     if order not in ORDERS:
-        raise ValueError(f"order: unknown order {order!r} (use given or shortest)")
+        raise InputError(f"order: unknown order {order!r} (use given or shortest)")
 
     # what the mission will need, estimated before anything is allocated (swarm.preflight)
     check_mission(scenario, int(n_uavs), dispatch, order, timing, tracking_margin)
+    _check_starts(refine_starts, method)
     t0 = time.perf_counter()
-    pl = scenario.planner
-    prm_name = preset or pl.preset
-    overrides = {k: v for k, v in (("particles", pl.particles), ("iterations", pl.iterations))
-                 if v is not None}
-    overrides.update(pso_overrides)
+    prm_name = preset or scenario.planner.preset
     env = planning_environment(scenario, tracking_margin)
     seq = scenario.waypoints_sequence()
     rngs = _leg_seeds(int(seed), len(seq) - 1)
-    refiner = None
-    if method != "none":
-        from trajopt.refine import make_refiner
-
-        # a Ctrl-C during a solve is raised after it, not swallowed by IPOPT (swarm.interrupt)
-        refiner = deferring_solves(make_refiner(method, env, **(refine_options or {})))
-        bad = [s for s in refine_starts if s not in REFINE_STARTS]
-        if bad or not refine_starts or refine_starts[0] != "pso":
-            raise ValueError(f"refine_starts: need 'pso' first, then any of {REFINE_STARTS}, "
-                             f"got {refine_starts!r}")
     # Eqs. 12, 14-16 at every fire: assessment, probability, both allocations (first: an
     # assessment that cannot be allocated is an input error, found before the planning)
     table, not_assessed = None, None
@@ -614,7 +659,6 @@ def plan_mission(
         log.warning("allocation: %s / %s", table.proportional.message, table.milp.message)
     if progress is not None:
         progress(f"assessed {len(scenario.fires)} fires, allocated {int(n_uavs)} UAVs")
-    from . import coarse  # large DEMs: PSO on a decimated grid, refinement in a corridor
     visit, matrix = plan_order(scenario, order, int(seed), n_jobs=n_jobs, dask=dask,
                                preset=prm_name, refine=method, refine_options=refine_options,
                                refine_starts=refine_starts, pso_seeds=pso_seeds,
@@ -624,20 +668,9 @@ def plan_mission(
     legs = []
     n_legs = len(seq) - 1
     for (src, a), (dst, b), rng in zip(seq[:-1], seq[1:], rngs):
-        plan = plan_leg(coarse.pso_environment(env), a, b, prm_name, n_waypoints=pl.waypoints,
-                        samples=pl.samples, seed=rng, **overrides)
-        if coarse.is_large(env):
-            plan = coarse.recheck(env, plan)
-        leg = Leg(src, dst, tuple(map(float, a)), tuple(map(float, b)), plan)
-        if refiner is not None and coarse.is_large(env):
-            # one start (the PSO's best path): each NLP in a corridor of ~10^6 nodes costs
-            # 5-15 s here; the other starts never won on the measured tile
-            cenv = coarse.corridor_environment(env, plan.seeds(1))
-            leg = _refine(leg, make_refiner(method, cenv, **(refine_options or {})), cenv,
-                          a, b, refine_starts, 1)
-            leg = replace(leg, refined=coarse.recheck(env, leg.refined))
-        elif refiner is not None:
-            leg = _refine(leg, refiner, env, a, b, refine_starts, pso_seeds)
+        leg = plan_one_leg(scenario, src, a, dst, b, seed=rng, preset=prm_name, refine=method,
+                           refine_options=refine_options, refine_starts=refine_starts,
+                           pso_seeds=pso_seeds, env=env, **pso_overrides)
         if timing:
             leg = _timed(leg, scenario)
         legs.append(leg)

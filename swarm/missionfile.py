@@ -30,20 +30,24 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from trajopt.defaults import N_UAVS, PRESET
+from trajopt.errors import InputError
+
 __all__ = ["DispatchRecord", "MISSION_SCHEMA", "SCHEMAS", "MissionFormatError", "PathRecord",
            "SampledPath", "StoredVerdict", "TimedPath", "mission_from_dict",
            "read_mission_file"]
 
 Array = NDArray[np.float64]
 
-#: The schema this fireswarm writes, and the ones it reads.
+#: The schema this fireswarm writes (its one definition; 2 adds the timed trajectories and
+#: the mission duration), and the ones it reads.
 MISSION_SCHEMA = 2
 SCHEMAS = (1, 2)
 #: Relative tolerance (of the workspace's largest side) for "the same point".
 POINT_TOL = 1e-6
 
 
-class MissionFormatError(ValueError):
+class MissionFormatError(InputError):
     """A ``mission.json`` that cannot be read; the message names the field path and value."""
 
 
@@ -390,10 +394,10 @@ def mission_from_dict(d: Any, source: str = "mission.json", base_dir: Any = None
                    "does not end at station")
             dispatch.append(DispatchRecord(uav, fire, base, station, dep, arr, tr))
     seed = d.get("seed", 0)
-    uavs = d.get("uavs", 20)
+    uavs = d.get("uavs", N_UAVS)
     return MissionResult(
         sc, seed if isinstance(seed, int) and not isinstance(seed, bool) else 0, tuple(legs),
-        None, uavs if isinstance(uavs, int) and not isinstance(uavs, bool) else 20,
-        str(d.get("preset", "paper")), str(d.get("refine", "none")),
+        None, uavs if isinstance(uavs, int) and not isinstance(uavs, bool) else N_UAVS,
+        str(d.get("preset", PRESET)), str(d.get("refine", "none")),
         float(d["time_s"]) if isinstance(d.get("time_s"), (int, float)) else 0.0,
         flights=tuple(dispatch), schema=int(schema))

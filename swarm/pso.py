@@ -18,10 +18,11 @@ come from the same ``numpy.random.Generator`` in the same order either way.
 
 The velocity clamp is what keeps the paper's ``w = 1.2 > 1`` from diverging: with ``w > 1``
 plain PSO's velocities grow geometrically. The ``paper`` preset keeps Table 2's numbers
-(M = 50, k = 100, w = 1.2, c1 = c2 = 2) with ``vmax = 0.2 * span``, a common choice in the
-PSO literature (Eberhart & Shi 2000). Beside it: ``constriction`` (Clerc & Kennedy 2002,
-chi = 0.7298, c1 = c2 = 1.49618, the convergent standard) and ``inertia`` (Shi & Eberhart
-1998, w falling linearly from 0.9 to 0.4).
+(M = 50, k = 100, w = 1.2, c1 = c2 = 2) with ``vmax = 0.1 * span`` (:data:`PRESETS`; a
+velocity clamp of a fraction of the span is the common choice in the PSO literature,
+Eberhart & Shi 2000; the other presets keep the default 0.2). Beside it: ``constriction``
+(Clerc & Kennedy 2002, chi = 0.7298, c1 = c2 = 1.49618, the convergent standard) and
+``inertia`` (Shi & Eberhart 1998, w falling linearly from 0.9 to 0.4).
 """
 
 from __future__ import annotations
@@ -36,7 +37,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from trajopt.defaults import PSO_ENGINE
+from trajopt.defaults import PRESET, PSO_ENGINE
+from trajopt.errors import InputError
 from trajopt.result import SolverResult
 from trajopt.status import Status
 
@@ -120,15 +122,15 @@ class PSOParams:
 
     def __post_init__(self) -> None:
         if int(self.particles) < 2:
-            raise ValueError(f"pso.particles: need at least 2, got {self.particles}")
+            raise InputError(f"pso.particles: need at least 2, got {self.particles}")
         if int(self.iterations) < 1:
-            raise ValueError(f"pso.iterations: need at least 1, got {self.iterations}")
+            raise InputError(f"pso.iterations: need at least 1, got {self.iterations}")
         for key in ("w", "c1", "c2"):
             v = getattr(self, key)
             if not math.isfinite(v) or v < 0:
-                raise ValueError(f"pso.{key}: must be a finite number >= 0, got {v}")
+                raise InputError(f"pso.{key}: must be a finite number >= 0, got {v}")
         if self.vmax_fraction is not None and not (0 < self.vmax_fraction <= 1):
-            raise ValueError(f"pso.vmax_fraction: must be in (0, 1], got {self.vmax_fraction}")
+            raise InputError(f"pso.vmax_fraction: must be in (0, 1], got {self.vmax_fraction}")
 
     def inertia(self, k: int) -> float:
         """Inertia weight at iteration ``k`` (0-based)."""
@@ -154,10 +156,10 @@ PRESETS: dict[str, PSOParams] = {
 def preset(p: str | PSOParams | None, **overrides: Any) -> PSOParams:
     """A preset by name (``paper``, ``constriction``, ``inertia``) or the given params."""
     if p is None:
-        p = "paper"
+        p = PRESET
     if isinstance(p, str):
         if p not in PRESETS:
-            raise ValueError(f"pso.preset: unknown preset {p!r} (choose from {sorted(PRESETS)})")
+            raise InputError(f"pso.preset: unknown preset {p!r} (choose from {sorted(PRESETS)})")
         p = PRESETS[p]
     return replace(p, **overrides) if overrides else p
 
@@ -202,23 +204,23 @@ class PSO:
 
     lower: ArrayLike
     upper: ArrayLike
-    params: PSOParams = field(default_factory=lambda: PRESETS["paper"])
+    params: PSOParams = field(default_factory=lambda: PRESETS[PRESET])
     seed: int | np.random.Generator | None = None
     x0: ArrayLike | None = None
     engine: str = PSO_ENGINE
 
     def __post_init__(self) -> None:
         if self.engine not in ENGINES:
-            raise ValueError(f"pso.engine: use one of {ENGINES}, got {self.engine!r}")
+            raise InputError(f"pso.engine: use one of {ENGINES}, got {self.engine!r}")
         if self.engine == "numba" and not HAVE_NUMBA:
-            raise ValueError("pso.engine: 'numba' needs numba installed")
+            raise InputError("pso.engine: 'numba' needs numba installed")
         self.compiled = self.engine == "numba" or (self.engine == "auto" and HAVE_NUMBA)
         lo = np.asarray(self.lower, float).ravel()
         hi = np.asarray(self.upper, float).ravel()
         if lo.shape != hi.shape or not np.all(np.isfinite(lo)) or not np.all(np.isfinite(hi)):
-            raise ValueError("pso.bounds: lower and upper must be finite and of one shape")
+            raise InputError("pso.bounds: lower and upper must be finite and of one shape")
         if np.any(hi <= lo):
-            raise ValueError("pso.bounds: need lower < upper in every dimension")
+            raise InputError("pso.bounds: need lower < upper in every dimension")
         self.lower, self.upper = lo, hi
         self.rng = np.random.default_rng(self.seed)
         p, d = int(self.params.particles), lo.size
@@ -251,7 +253,7 @@ class PSO:
         """Values ``(P,)`` of the last ``ask()``; NaN counts as +inf. Then Eqs. 2-3."""
         f = np.asarray(f, float).reshape(-1)
         if f.shape[0] != self.x.shape[0]:
-            raise ValueError(f"pso.tell: expected {self.x.shape[0]} values, got {f.shape[0]}")
+            raise InputError(f"pso.tell: expected {self.x.shape[0]} values, got {f.shape[0]}")
         if self.compiled:
             self._tell_compiled(np.array(f, dtype=float), self.rng.random((2, *self.x.shape)))
             return
@@ -327,7 +329,7 @@ class PSO:
             else:
                 val = np.asarray(f(x), float).reshape(-1)
                 if val.shape[0] != p:
-                    raise ValueError(f"pso.tell: expected {p} values, got {val.shape[0]}")
+                    raise InputError(f"pso.tell: expected {p} values, got {val.shape[0]}")
                 fb[:] = val
             step(x, v, fb, pb, pf, gb, g, r[it, 0], r[it, 1], w[it], c1, c2, vmax, lo, hi)
             hist.append(float(g[0]))
@@ -363,7 +365,7 @@ def minimize(
     f: Objective,
     lower: ArrayLike,
     upper: ArrayLike,
-    params: str | PSOParams | None = "paper",
+    params: str | PSOParams | None = PRESET,
     seed: int | np.random.Generator | None = None,
     x0: ArrayLike | None = None,
     callback: Callable[[PSO], Any] | None = None,

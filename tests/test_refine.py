@@ -49,6 +49,26 @@ def test_factory_caches_per_environment_and_options(paper):
     assert make_refiner("scp", env, n_points=12) is not a
 
 
+def test_the_cache_holds_refiners_with_dict_and_list_options(paper):
+    """Issue 21, defect 5: an ``ipopt`` dict or a ``path_constraints`` list made the key
+    unhashable and the refiner was silently rebuilt on every call (every leg)."""
+    env = paper.environment
+
+    def no_op(env, P, disc):
+        return P[0, 0], -1e9, 1e9
+
+    kw = {"ipopt": {"print_level": 0, "mu_strategy": "adaptive"}, "path_constraints": [no_op]}
+    a = make_refiner("nlp", env, **kw)
+    assert make_refiner("nlp", env, ipopt={"mu_strategy": "adaptive", "print_level": 0},
+                        path_constraints=[no_op]) is a
+    assert make_refiner("nlp", env, ipopt={"print_level": 1},
+                        path_constraints=[no_op]) is not a
+    assert make_refiner("scp", env, osqp={"eps_abs": 1e-6}) is make_refiner(
+        "scp", env, osqp={"eps_abs": 1e-6})
+    with pytest.raises(ValueError, match="refine option ipopt.x"):
+        make_refiner("nlp", env, ipopt={"x": bytearray(b"1")})
+
+
 @pytest.mark.parametrize("method", METHODS)
 def test_to_dict_is_the_mission_json_refined_block(paper, seed, method):
     r = make_refiner(method, paper.environment).solve(seed)
@@ -227,3 +247,27 @@ def test_a_multistart_polishes_only_the_result_it_keeps(paper):
     assert all(r._resume is None for r in ms.results)
     alone = NLPRefiner(env, polish=False).solve(line_starts(env, a, b, ref.n_points, (0.0,))[0][1])
     assert ms.length < alone.length and check(env, ms.path).feasible
+
+
+@pytest.mark.parametrize("error, data", [(RuntimeError("Error in Function::call"), True),
+                                         (FloatingPointError("overflow"), True),
+                                         (TypeError("unsupported operand"), False),
+                                         (KeyError("n_samples"), False),
+                                         (NotImplementedError(), False)])
+def test_a_solver_failure_is_data_and_a_bug_propagates(paper, seed, error, data):
+    """Issue 21, defect 12: ``Refiner.solve`` caught every Exception, so a bug in a round
+    became a "failed solve" (status Solver_Error) and the mission went on with the seed."""
+    from trajopt.nlp import NLPRefiner
+
+    class Broken(NLPRefiner):
+        def _solve_round(self, *args, **kwargs):
+            raise error
+
+    ref = Broken(paper.environment)
+    if data:
+        r = ref.solve(seed)
+        assert not r.success and r.status == "Solver_Error" and r.kept_seed
+    else:
+        with pytest.raises(type(error)):
+            ref.solve(seed)
+

@@ -4,12 +4,15 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
+from dataclasses import replace as _replace
 from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from .defaults import CLEARANCE
+from .errors import InputError
 from .margin import ClearanceMargin, default_ramp
 from .terrain import GaussianHills, Heightmap, terrain_from_dict
 
@@ -33,11 +36,11 @@ class Workspace:
         lo = tuple(float(v) for v in self.lower)
         hi = tuple(float(v) for v in self.upper)
         if len(lo) != 3 or len(hi) != 3:
-            raise ValueError("workspace.lower/upper: need three numbers each")
+            raise InputError("workspace.lower/upper: need three numbers each")
         if not all(math.isfinite(v) for v in lo + hi):
-            raise ValueError(f"workspace: bounds must be finite, got {list(lo)}, {list(hi)}")
+            raise InputError(f"workspace: bounds must be finite, got {list(lo)}, {list(hi)}")
         if any(a >= b for a, b in zip(lo, hi)):
-            raise ValueError(f"workspace: need lower < upper, got {list(lo)} and {list(hi)}")
+            raise InputError(f"workspace: need lower < upper, got {list(lo)} and {list(hi)}")
         object.__setattr__(self, "lower", lo)
         object.__setattr__(self, "upper", hi)
 
@@ -96,7 +99,7 @@ class Environment:
 
     terrain: GaussianHills | Heightmap
     workspace: Workspace = Workspace()
-    clearance: float = 0.5
+    clearance: float = CLEARANCE
     ramp: float | None = None
     #: a fixed wing's turn / climb limits (trajopt.envelope.FlightEnvelope) that refinement
     #: keeps and the dense check reports; None (a multirotor) for none
@@ -105,22 +108,22 @@ class Environment:
     def __post_init__(self) -> None:
         c = float(self.clearance)
         if not math.isfinite(c) or c < 0:
-            raise ValueError(f"planner.clearance: must be a finite number >= 0, got {c}")
+            raise InputError(f"planner.clearance: must be a finite number >= 0, got {c}")
         object.__setattr__(self, "clearance", c)
         r = default_ramp(c) if self.ramp is None else float(self.ramp)
         if not math.isfinite(r) or r <= 0:
-            raise ValueError(f"planner.clearance_ramp: must be a finite number > 0, got {r}")
+            raise InputError(f"planner.clearance_ramp: must be a finite number > 0, got {r}")
         object.__setattr__(self, "ramp", r)
         object.__setattr__(self, "_margin", ClearanceMargin(c, r))
         if c > 0:
             lo, hi = self.workspace.lower, self.workspace.upper
             room = hi[2] - lo[2]
             if c >= room:
-                raise ValueError(f"planner.clearance: {c:g} does not fit under the ceiling "
+                raise InputError(f"planner.clearance: {c:g} does not fit under the ceiling "
                                  f"(the workspace is {room:g} high)")
             ground = self.lowest_ground()
             if math.isfinite(ground) and max(ground, lo[2]) + c > hi[2]:
-                raise ValueError(f"planner.clearance: {c:g} does not fit under the ceiling "
+                raise InputError(f"planner.clearance: {c:g} does not fit under the ceiling "
                                  f"z = {hi[2]:g} (the lowest ground is at {ground:.6g})")
 
     @property
@@ -186,12 +189,20 @@ class Environment:
         return cls(
             terrain=terrain_from_dict(d["terrain"]),
             workspace=Workspace.from_dict(d["workspace"]),
-            clearance=d.get("clearance", 0.5),
+            clearance=d.get("clearance", CLEARANCE),
             ramp=d.get("clearance_ramp"),
         )
 
-    def with_clearance(self, clearance: float, ramp: float | None = None) -> Environment:
-        return Environment(self.terrain, self.workspace, clearance, ramp, self.envelope)
+    def replace(self, **changes: Any) -> Environment:
+        """This environment with ``changes`` (field names: ``terrain``, ``workspace``,
+        ``clearance``, ``ramp``, ``envelope``); every other field, ``envelope`` included, is
+        kept. Validated like a new one. An unknown name -> ``TypeError`` naming it."""
+        known = {f.name for f in fields(self)}
+        bad = sorted(set(changes) - known)
+        if bad:
+            raise TypeError(f"Environment.replace: unknown field(s) {bad} "
+                            f"(use {sorted(known)})")
+        return _replace(self, **changes)
 
 
 def checked_terrain(terrain: Any) -> Any:
@@ -205,5 +216,5 @@ def as_point(p: Sequence[float] | Array, name: str = "point") -> Array:
     """A finite 3-vector, or a ValueError naming ``name``."""
     a = np.asarray(p, dtype=float)
     if a.shape != (3,) or not np.all(np.isfinite(a)):
-        raise ValueError(f"{name}: need three finite numbers, got {p!r}")
+        raise InputError(f"{name}: need three finite numbers, got {p!r}")
     return a

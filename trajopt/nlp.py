@@ -1,7 +1,7 @@
 """CasADi + IPOPT refinement of a seed path under the clearance and bound constraints (Eqs. 5-7).
 
 The nonlinear programme, over the free control points ``X (m - 2, 3)`` of a clamped cubic
-B-spline whose end rows are the leg's endpoints ``a``, ``b`` (see :mod:`trajopt.refine` for
+B-spline whose end rows are the leg's endpoints ``a``, ``b`` (see :mod:`trajopt.refiner` for
 why each piece is what it is)::
 
     P        = [a; X; b]                                      (m, 3)   Eqs. 8-10
@@ -51,6 +51,7 @@ from .casadi_model import parametric_nlp, parametric_terrain, parametric_values,
 from .defaults import N_POINTS
 from .discretisation import Discretisation, discretisation, objective_scale
 from .environment import Environment
+from .errors import InputError
 from .refiner import PathConstraint, Refiner, RoundOutcome
 from .status import Status
 
@@ -83,7 +84,7 @@ class NLPRefiner(Refiner):
     """CasADi/IPOPT refiner; build once (per process on Gaussian hills, else per
     environment), ``solve(seed)`` for every leg.
 
-    Options beyond :class:`trajopt.refine.Refiner`'s: ``symbolic`` (one of
+    Options beyond :class:`trajopt.refiner.Refiner`'s: ``symbolic`` (one of
     :data:`SYMBOLICS`), ``max_iter`` (IPOPT iterations per solve, default 300), ``tol``
     (IPOPT's, default 1e-9 on the scaled problem), ``ipopt`` (extra IPOPT options, dict),
     ``warm_start`` (default True: rounds after the first start from the previous round's
@@ -114,9 +115,9 @@ class NLPRefiner(Refiner):
     ) -> None:
         super().__init__(env, n_points, **common)
         if symbolic not in SYMBOLICS:
-            raise ValueError(f"symbolic: unknown {symbolic!r} (use one of {SYMBOLICS})")
+            raise InputError(f"symbolic: unknown {symbolic!r} (use one of {SYMBOLICS})")
         if int(max_iter) < 1:
-            raise ValueError(f"max_iter: need at least 1, got {max_iter!r}")
+            raise InputError(f"max_iter: need at least 1, got {max_iter!r}")
         self.symbolic = symbolic
         self.max_iter = int(max_iter)
         self.tol = float(tol)
@@ -129,7 +130,7 @@ class NLPRefiner(Refiner):
             self.path_constraints += (nlp_rows,)
         for i, c in enumerate(self.path_constraints):
             if not callable(c):
-                raise ValueError(f"path_constraints[{i}]: need a callable builder, got {c!r}")
+                raise InputError(f"path_constraints[{i}]: need a callable builder, got {c!r}")
         self._built: dict[int, _Built] = {}
         self._parametric = (symbolic in ("auto", "parametric") and not self.path_constraints
                             and parametric_terrain(env))

@@ -60,6 +60,7 @@ from numpy.typing import ArrayLike
 from .constraints import check
 from .defaults import MULTISTART_OFFSETS
 from .environment import Environment, as_point
+from .errors import InputError
 from .path import Path
 from .refine_result import RefineResult
 from .refiner import Refiner
@@ -215,11 +216,10 @@ def refine_starts(
         status = Status.NO_FEASIBLE_START
         msg = f"none of {len(results)} refined starts gave a clear path"
     else:
-        status = Status.SOLVE_SUCCEEDED
-        msg = (f"best of {len(results)} starts ({len(skipped)} not clear, skipped): "
+        status = Status.BEST_OF_STARTS
+        why = "not clear or already searched" if distinct else "not clear"
+        msg = (f"best of {len(results)} starts ({len(skipped)} {why}, skipped): "
                f"{labels[k]} with length {best.length:.6g}")
-        msg = msg.replace("not clear, skipped", "not clear or already searched, skipped"
-                          if distinct else "not clear, skipped")
     return MultiStartResult(
         success=best is not None and best.feasible, status=status, message=msg,
         iterations=iters, time_s=time.perf_counter() - t0, best=best, results=tuple(results),
@@ -245,9 +245,9 @@ def multistart(
     labelled: list[tuple[str, Path]] = []
     for i, sd in enumerate(seeds):
         if not isinstance(sd, Path):
-            raise ValueError(f"seeds[{i}]: need a trajopt.Path, got {type(sd).__name__}")
+            raise InputError(f"seeds[{i}]: need a trajopt.Path, got {type(sd).__name__}")
         if not (np.allclose(sd.start, s) and np.allclose(sd.end, e)):
-            raise ValueError(f"seeds[{i}]: its endpoints differ from start/end")
+            raise InputError(f"seeds[{i}]: its endpoints differ from start/end")
         labelled.append((f"seed[{i}]", sd))
     labelled += line_starts(env, s, e, ref.n_points, offsets)
     return refine_starts(ref, labelled, prefer_first=0.0)

@@ -1,6 +1,6 @@
 """Sequential convex programming (SCP) refinement: a convex QP per iteration, in cvxpy, by OSQP.
 
-Same variables, objective and constraints as :mod:`trajopt.nlp` (see :mod:`trajopt.refine`):
+Same variables, objective and constraints as :mod:`trajopt.nlp` (see :mod:`trajopt.refiner`):
 control points ``X (m - 2, 3)`` of a clamped cubic B-spline, energy ``J(P)`` (a convex
 quadratic with the same minimiser as length, Eq. 4), clearance ``g_j(P) >= beta_j`` at K
 samples (Eq. 7 with the margin) and the workspace box on the control points (Eqs. 5-7).
@@ -66,6 +66,7 @@ from .casadi_model import evaluate, sample_function
 from .defaults import N_POINTS
 from .discretisation import Discretisation, discretisation, energy, objective_scale
 from .environment import Environment
+from .errors import InputError
 from .refiner import Refiner, RoundOutcome
 from .status import Status
 
@@ -92,7 +93,7 @@ class _QP:
 class SCPRefiner(Refiner):
     """SCvx-style SCP refiner (module docstring); build once, ``solve(seed)`` for every leg.
 
-    Options beyond :class:`trajopt.refine.Refiner`'s: ``max_iter`` (SCP iterations per
+    Options beyond :class:`trajopt.refiner.Refiner`'s: ``max_iter`` (SCP iterations per
     round, default 60), ``tol`` (relative predicted decrease at convergence, 1e-8),
     ``trust_radius`` (initial ``Delta``; default 2 % of the workspace span), ``penalty``
     (initial ``lambda`` on the scaled objective ``J / |b - a|^2``, default 0.1 per length
@@ -122,7 +123,7 @@ class SCPRefiner(Refiner):
     ) -> None:
         super().__init__(env, n_points, **common)
         if int(max_iter) < 1:
-            raise ValueError(f"max_iter: need at least 1, got {max_iter!r}")
+            raise InputError(f"max_iter: need at least 1, got {max_iter!r}")
         span = float(np.max(env.workspace.span))
         self.max_iter = int(max_iter)
         self.tol = float(tol)
@@ -135,7 +136,7 @@ class SCPRefiner(Refiner):
         for name in ("tol", "trust_radius", "penalty"):
             v = getattr(self, name)
             if not np.isfinite(v) or v <= 0:
-                raise ValueError(f"{name}: must be a positive number, got {v!r}")
+                raise InputError(f"{name}: must be a positive number, got {v!r}")
         self.osqp_options = {"eps_abs": 1e-5, "eps_rel": 1e-5, "max_iter": 20000,
                              "polishing": True, **(osqp or {})}
         self._qps: dict[int, _QP] = {}
