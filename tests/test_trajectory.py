@@ -145,6 +145,46 @@ def test_point_leg_and_bad_input():
         Trajectory([0, 1, 1], np.zeros((3, 3)), np.zeros((3, 3)), np.zeros((3, 3)))
 
 
+@pytest.mark.parametrize("seed", range(3))
+def test_a_tight_wiggle_is_timed_finite_and_within_limits(seed):
+    """A path of 60 random steps of a millimetre allows a tiny fraction of the speed
+    ceiling everywhere; normalised by the ceiling its ``b`` fell under the solver's
+    tolerance, the profile touched zero between its points and the time to get there was
+    infinite: ``h**3`` overflowed in the quintic, a NaN was cast to int and linspace died
+    with "Maximum allowed size exceeded" (issue 19's crash). Now: finite, within limits."""
+    import warnings
+
+    p = np.cumsum(np.random.default_rng(seed).normal(0, 1e-3, (60, 3)), axis=0)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # no overflow, no invalid cast on the way
+        tr = time_parametrize(p, Vehicle())
+    assert tr.solver.success and np.all(np.isfinite(tr.times)) and 0 < tr.duration < 60
+    assert np.all(np.isfinite(tr.velocities)) and np.all(np.isfinite(tr.accelerations))
+    assert tr.check(Vehicle()).ok
+
+
+def test_a_profile_that_stops_inside_the_path_is_reported_not_timed_forever():
+    """A path that turns back on itself exactly (a cusp) must stop there; the result is
+    finite and within the limits whatever the solver does at the cusp."""
+    there = np.linspace([0, 0, 5], [10, 0, 5], 30)
+    p = np.vstack([there, there[-2::-1]])
+    tr = time_parametrize(p, Vehicle())
+    assert np.all(np.isfinite(tr.times)) and tr.duration < 60
+    assert tr.check(Vehicle()).ok
+
+
+def test_knots_that_overflow_the_quintic_are_refused():
+    # a knot interval of 1e150 s (the infinite profile of issue 19) made h**3 .. h**5
+    # overflow to a curve that missed its end knot; one of 1e-70 s, inf coefficients
+    z = np.zeros((2, 3))
+    for h in (1e150, 1e-70):
+        with pytest.raises(TrajectoryError, match="knot intervals must lie in"):
+            Trajectory([0.0, h], [[0, 0, 0], [1, 0, 0]], z, z)
+    big = np.array([[0, 0, 0], [1e300, 0, 0]])
+    with pytest.raises(TrajectoryError, match="overflow"):
+        Trajectory([0.0, 1e-3], big, z, z)
+
+
 @pytest.mark.parametrize("leg", range(5))
 def test_duration_agrees_with_toppra(paper, leg):
     """The same path, the same limits, toppra's reachability algorithm: within 1 %."""
@@ -258,7 +298,7 @@ def _cvxpy_programme(K):
     cons = [b[1:] == b[:-1] + cp.multiply(du, a[:-1] + a[1:]),
             B == Sb @ b + Od @ cp.multiply(du, 0.75 * a[:-1] + 0.25 * a[1:]),
             b[0] == b0, b[K] == bK, B <= ub, B >= lb, cp.norm(acc, 2, axis=1) <= amax,
-            cp.square(c) <= B, c >= 0]
+            cp.square(c) <= B, c >= 0, b[:-1] + cp.multiply(du, a[:-1]) >= 0]
     half = cp.hstack([cp.multiply(0.5, du), cp.multiply(0.5, du)])
     order = np.r_[np.arange(K) * 2, np.arange(K) * 2 + 1]
     prob = cp.Problem(cp.Minimize(2.0 * (half @ cp.inv_pos(c[:-1] + c[1:])[order])), cons)

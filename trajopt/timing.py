@@ -139,7 +139,9 @@ class _Programme:
 
     - zero: ``b_{k+1} - b_k - du_k (a_k + a_{k+1})``; ``B_2k - b_k``; ``B_{2k+1} - b_k - du_k
       (3 a_k + a_{k+1}) / 4``; ``b_0 - b0``; ``b_K - bK``;
-    - non-negative: ``ub - B``, ``B - lb``, ``c``;
+    - non-negative: ``ub - B``, ``B - lb``, ``c``; per span ``b_k + du_k a_k`` (the middle
+      Bernstein coefficient of the quadratic b: b >= 0 on the whole span, not only at its
+      points);
     - second-order, per point: ``||P1 A + P2 B|| <= amax`` (``A`` = a at the point),
       ``||(2 c, B - 1)|| <= B + 1`` (``c^2 <= B``); per half-span ``||(2, d - y)|| <= d + y``
       with ``y = c_j + c_{j+1}`` (``d y >= 1``);
@@ -166,7 +168,7 @@ class _Programme:
             c.append(np.asarray(cols).ravel())
             tag.append(np.broadcast_to(what, np.shape(cols)).ravel())
 
-        ONE, MONE, MDU, MDU34, MDU14 = 0, 1, 3, 4, 5
+        ONE, MONE, MDU1, MDU, MDU34, MDU14 = 0, 1, 2, 3, 4, 5
         # zero cone: continuity of b, B at the points, the boundary values
         put(row + k, ib[k + 1], ONE)
         put(row + k, ib[k], MONE)
@@ -185,11 +187,15 @@ class _Programme:
         put(row + 1, ib[K], ONE)
         row += 2
         self.n_zero = row
-        # non-negative: ub - B, B - lb, c
+        # non-negative: ub - B, B - lb, c, and per span the middle Bernstein coefficient of
+        # b, b_k + du_k a_k (b is quadratic on a span: with b_k, b_k+1 and this >= 0 it is
+        # >= 0 all over the span, not only at the points)
         put(row + m, iB, ONE)
         put(row + M + m, iB, MONE)
         put(row + 2 * M + m, ic, MONE)
-        row += 3 * M
+        put(row + 3 * M + k, ib[k], MONE)
+        put(row + 3 * M + k, ia[k], MDU1)
+        row += 3 * M + K
         self.n_nonneg = row - self.n_zero
         # SOC (4) per point: (amax, P1 A + P2 B); A_2k = a_k, A_2k+1 = (a_k + a_k+1) / 2
         self.r_acc = row + 4 * m  # the amax rows
@@ -240,6 +246,7 @@ class _Programme:
         v[t == 1] = -1.0
         v[t == 9] = -2.0
         # MDU entries: the b-continuity rows (row k, two per row, a_k then a_k+1)
+        v[t == 2] = -du  # the Bernstein rows, one per span
         v[t == 3] = -np.concatenate([du, du])
         v[t == 4] = -0.75 * du
         v[t == 5] = -0.25 * du
@@ -260,7 +267,7 @@ class _Programme:
 
         K, M = self.K, self.M
         if self.cones is None:
-            self.cones = ([clarabel.ZeroConeT(self.n_zero), clarabel.NonnegativeConeT(3 * M)]
+            self.cones = ([clarabel.ZeroConeT(self.n_zero), clarabel.NonnegativeConeT(3 * M + K)]
                           + [clarabel.SecondOrderConeT(4)] * M
                           + [clarabel.SecondOrderConeT(3)] * (M + 2 * K))
         h = np.zeros(self.m_rows)
@@ -387,17 +394,20 @@ def time_parametrize(
 
     K = spans if spans is not None else \
         int(min(MAX_SPANS, max(SPANS, 20 * math.ceil(L / SPAN_LENGTH / 20))))
-    T0 = L / vcap  # normalised units: length L, time T0, so b ~ 1 at the speed ceiling
+    # normalised units: length L, time T0 = L / vn, so b ~ 1 at the path's typical speed
+    vn = _reference_speed(spl, L, veh, vcap)
+    T0 = L / vn
     extra = np.zeros((0, 2))
     tight = None  # per-point factors on the limits, < 1 where a pass exceeded them
     iters = 0
     solve_s = 0.0
     un = _nodes(spl, L, K, None, veh, vcap)
     for attempt in range(REPAIRS + 1):
-        bn, an, status, message, st = _solve(spl, L, un, veh, vcap, float(plan_factor), tight)
+        bn, an, status, message, st = _solve(spl, L, un, veh, vcap, vn, float(plan_factor),
+                                             tight)
         iters += st[0]
         solve_s += st[1]
-        traj = _build(spl, L, T0, vcap, un, bn, an, scale, step_m, float(max_dt),
+        traj = _build(spl, L, T0, vn, un, bn, an, scale, step_m, float(max_dt),
                       KNOT_DA * veh.max_accel)
         where, ratio = _excess(traj, veh, vcap)
         if status not in ("optimal", "optimal_inaccurate") or where.size == 0 \
@@ -435,10 +445,11 @@ def time_parametrize(
                       res)
 
 
-def _solve(spl: Any, L: float, un: Array, veh: Vehicle, vcap: float, f: float,
+def _solve(spl: Any, L: float, un: Array, veh: Vehicle, vcap: float, vn: float, f: float,
            tight: Array | None = None):
-    """One solve of the programme on nodes ``un``: ``(b, a, status, message, (iters, s))``.
-    ``tight`` (2K + 1,) scales the limits at each point (repairs), default 1."""
+    """One solve of the programme on nodes ``un``: ``(b, a, status, message, (iters, s))``,
+    ``b`` in units of ``vn^2`` (the reference speed). ``tight`` (2K + 1,) scales the limits
+    at each point (repairs), default 1."""
     K = len(un) - 1
     prog = _programme(K)
     u = np.empty(2 * K + 1)
@@ -448,10 +459,10 @@ def _solve(spl: Any, L: float, un: Array, veh: Vehicle, vcap: float, f: float,
     P1 = spl(s, 1)                  # dP/ds (~unit) = d(P/L)/du
     P2 = spl(s, 2) * L              # L d2P/ds2 = d2(P/L)/du2
     n2 = np.maximum((P1 * P1).sum(axis=1), 1e-12)
-    ub = _ub(P1, f, f * veh.max_climb_rate / vcap, f * veh.max_descent_rate / vcap)
+    ub = _ub(P1, f * vcap / vn, f * veh.max_climb_rate / vn, f * veh.max_descent_rate / vn)
     if veh.fixed_wing:
-        lb = (veh.min_speed / vcap) ** 2 / n2
-        ends = (veh.cruise_speed / vcap) ** 2
+        lb = (veh.min_speed / vn) ** 2 / n2
+        ends = (veh.cruise_speed / vn) ** 2
         b0, bK = ends / n2[0], ends / n2[-1]
         ub = np.maximum(ub, lb)
     else:
@@ -460,7 +471,7 @@ def _solve(spl: Any, L: float, un: Array, veh: Vehicle, vcap: float, f: float,
     ub_prog = ub
     g = np.ones(2 * K + 1) if tight is None else np.asarray(tight, float)
     ub = np.maximum(ub * g * g, lb)
-    amax = g * (f * veh.max_accel * L / vcap**2)
+    amax = g * (f * veh.max_accel * L / vn**2)
     b0, bK = min(b0, ub[0]), min(bK, ub[-1])
     status, message, stats = "optimal", "minimum-time profile found", (0, 0.0)
     bn = an = None
@@ -481,7 +492,38 @@ def _solve(spl: Any, L: float, un: Array, veh: Vehicle, vcap: float, f: float,
             message = (f"the speed-profile programme is {status}: the path asks more than the "
                        f"vehicle's limits allow")
         bn, an = _fallback(ub, lb, K)
-    return bn, _consistent(un, bn, an), status, message, stats
+        return bn, an, status, message, stats
+    an = _consistent(un, bn, an)
+    if not _positive(un, bn, an, veh.fixed_wing):
+        # b touches zero inside the path (to the solver's tolerance): the C^2 profile would
+        # take an infinite time to get there (a path turning back on itself)
+        status, message = "degenerate", ("the speed profile stops inside the path (does it "
+                                         "turn back on itself?)")
+        bn, an = _fallback(ub, lb, K)
+    return bn, an, status, message, stats
+
+
+def _positive(un: Array, bn: Array, an: Array, fixed_wing: bool) -> bool:
+    """Whether ``b`` (quadratic on each span, ``a`` continuous) is positive everywhere but at
+    the ends of a rest-to-rest profile, where it must rise from zero (``a_0 > 0``, ``a_K <
+    0``): otherwise the time to reach a zero of ``b`` is infinite, the trajectory is not."""
+    if not (np.all(np.isfinite(bn)) and np.all(np.isfinite(an))):
+        return False
+    h = np.diff(un)
+    slope = np.diff(an) / h
+    inner = bn[1:-1]
+    if inner.size and float(inner.min()) <= 0.0:
+        return False
+    if not fixed_wing and not (an[0] > 0 and an[-1] < 0):
+        return False
+    if fixed_wing and min(bn[0], bn[-1]) <= 0.0:
+        return False
+    # the vertex of each span's parabola, where it lies inside the span
+    with np.errstate(divide="ignore", invalid="ignore"):
+        vx = np.where(slope > 0, -an[:-1] / slope, -1.0)
+    inside = (vx > 0) & (vx < h)
+    low = bn[:-1][inside] - an[:-1][inside] ** 2 / slope[inside]
+    return not (low.size and float(low.min()) <= 0.0)
 
 
 def _ratios(v: Array, a: Array, veh: Vehicle, vcap: float) -> tuple[Array, Array]:
@@ -520,23 +562,19 @@ def _slow_down(traj: Trajectory, veh: Vehicle, vcap: float) -> tuple[Trajectory,
                       traj.accelerations / lam**2, traj.scale), lam - 1.0
 
 
-def _nodes(spl: Any, L: float, K: int, extra: Array | None = None,
-           veh: Vehicle | None = None, vcap: float = 1.0) -> Array:
-    """Span nodes ``u_0 = 0 < ... < u_K = 1``: half of them uniform in an estimate of the
-    time (the speed each limit alone allows: the ceiling, ``sqrt(a_max / kappa)`` in turns,
-    the climb and descent rates, ``sqrt(2 a_max d)`` at distance d from a stop), half uniform
-    in turning angle. Transitions of the optimal profile (where the acceleration switches)
-    take a span each, so spans are made short where they take the time, and tight turns
-    get the points their fast-changing normal acceleration needs. ``extra`` rows
-    ``(s, width)`` (m; where a previous pass exceeded a limit) each draw a further share."""
-    s = np.linspace(0.0, L, 32 * K + 1)
+def _speed_estimate(spl: Any, L: float, veh: Vehicle, vcap: float, n: int
+                    ) -> tuple[Array, Array, Array]:
+    """``(s (n + 1,), v, kappa)``: arc lengths (m) along the path, the speed each limit alone
+    allows there (the ceiling, ``sqrt(a_max / kappa)`` in turns, the climb and descent
+    rates, ``sqrt(2 a_max d)`` at distance d from a stop; an upper bound of the optimal
+    profile's speed) and the curvature (1/m; finite: a point where the spline's derivative
+    vanishes counts as a turn on the spot)."""
+    s = np.linspace(0.0, L, n + 1)
     d1, d2 = spl(s, 1), spl(s, 2)
     sp1 = np.maximum(np.linalg.norm(d1, axis=1), 1e-12)
-    kappa = np.linalg.norm(np.cross(d1, d2), axis=1) / sp1**3
-    seg = np.diff(s)
-    km = 0.5 * (kappa[:-1] + kappa[1:])
-    theta = float((km * seg).sum())
-    veh = Vehicle() if veh is None else veh
+    with np.errstate(over="ignore", invalid="ignore"):
+        kappa = np.linalg.norm(np.cross(d1, d2), axis=1) / sp1**3
+    kappa = np.nan_to_num(kappa, nan=1e12, posinf=1e12)
     v = np.full_like(s, vcap)
     v = np.minimum(v, np.sqrt(veh.max_accel / np.maximum(kappa, 1e-12)))
     tz = d1[:, 2] / sp1
@@ -545,6 +583,33 @@ def _nodes(spl: Any, L: float, K: int, extra: Array | None = None,
     if not veh.fixed_wing:
         d_end = np.minimum(s, L - s)
         v = np.minimum(v, np.sqrt(2.0 * veh.max_accel * d_end) + 1e-3 * vcap)
+    return s, np.maximum(v, 1e-9 * vcap), kappa
+
+
+def _reference_speed(spl: Any, L: float, veh: Vehicle, vcap: float) -> float:
+    """The speed (m/s) the programme is normalised by: the mean speed of
+    :func:`_speed_estimate` (its length over its time), at most the ceiling. With the
+    ceiling itself, a path that allows only a small fraction of it everywhere (a tight,
+    short wiggle) has ``b`` below the solver's tolerance, and the profile it returns can
+    touch zero inside the path (an infinite time)."""
+    s, v, _ = _speed_estimate(spl, L, veh, vcap, 2048)
+    vm = 0.5 * (v[:-1] + v[1:])
+    return float(min(vcap, max(L / float((np.diff(s) / vm).sum()), 1e-9 * vcap)))
+
+
+def _nodes(spl: Any, L: float, K: int, extra: Array | None = None,
+           veh: Vehicle | None = None, vcap: float = 1.0) -> Array:
+    """Span nodes ``u_0 = 0 < ... < u_K = 1``: half of them uniform in an estimate of the
+    time (:func:`_speed_estimate`), half uniform in turning angle. Transitions of the
+    optimal profile (where the acceleration switches) take a span each, so spans are made
+    short where they take the time, and tight turns get the points their fast-changing
+    normal acceleration needs. ``extra`` rows ``(s, width)`` (m; where a previous pass
+    exceeded a limit) each draw a further share."""
+    veh = Vehicle() if veh is None else veh
+    s, v, kappa = _speed_estimate(spl, L, veh, vcap, 32 * K)
+    seg = np.diff(s)
+    km = 0.5 * (kappa[:-1] + kappa[1:])
+    theta = float((km * seg).sum())
     vm = 0.5 * (v[:-1] + v[1:])
     wt = 1.0 / vm
     wt = wt / float((wt * seg).sum())
@@ -612,7 +677,7 @@ def _interval_times(uf: Array, un: Array, bn: Array, an: Array) -> Array:
     return _span_times(b0, b1, a0, a1, h)
 
 
-def _build(spl: Any, L: float, T0: float, vcap: float, un: Array, bn: Array, an: Array,
+def _build(spl: Any, L: float, T0: float, vn: float, un: Array, bn: Array, an: Array,
            scale: float, step_m: float, max_dt: float, max_da: float) -> Trajectory:
     """Knots of the trajectory: a fine grid in u at which position, velocity and acceleration
     are evaluated exactly from P(s) and b(u); spacing <= step, time gaps <= max_dt, and the
@@ -625,8 +690,8 @@ def _build(spl: Any, L: float, T0: float, vcap: float, un: Array, bn: Array, an:
     def states(uf: Array):
         bf, af = _eval_profile(uf, un, bn, an)
         s = uf * L
-        sdot = vcap * np.sqrt(bf)                  # ds/dt (m/s)
-        sddot = vcap**2 / L * af                   # d2s/dt2 (m/s^2)
+        sdot = vn * np.sqrt(bf)                    # ds/dt (m/s)
+        sddot = vn**2 / L * af                     # d2s/dt2 (m/s^2)
         d1 = spl(s, 1)
         vel = d1 * sdot[:, None]
         acc = d1 * sddot[:, None] + spl(s, 2) * (sdot**2)[:, None]
@@ -642,7 +707,10 @@ def _build(spl: Any, L: float, T0: float, vcap: float, un: Array, bn: Array, an:
         dev = np.linalg.norm(acc_m - 0.5 * (acc[:-1] + acc[1:]), axis=1)
         n_t = np.ceil(dt / max_dt)
         n_a = np.maximum(np.ceil(da / max_da), np.where(dev > 0.1 * max_da, 2, 1))
-        n = np.maximum(n_t, np.minimum(n_a, 8)).astype(int)
+        # (capped: a profile that passed _positive has finite times; the cap only keeps a
+        # bad one from asking for an array of absurd size)
+        n = np.nan_to_num(np.maximum(n_t, np.minimum(n_a, 8)), nan=1.0, posinf=64.0)
+        n = np.clip(n, 1, 64).astype(int)
         n[np.diff(uf) < 1e-9] = 1
         bad = np.flatnonzero(n > 1)
         if bad.size == 0 or len(uf) > 200_000:

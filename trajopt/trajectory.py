@@ -35,6 +35,10 @@ Array = NDArray[np.float64]
 
 #: Relative tolerance of :func:`check_limits` (finite differences and the solver's own 1e-6).
 LIMIT_RTOL = 1e-3
+#: Shortest and longest interval between knots (s): beyond them the quintic's ``h^5``
+#: underflows or overflows (the coefficients turn to inf or to a curve that misses its
+#: end knot).
+MIN_INTERVAL, MAX_INTERVAL = 1e-12, 1e9
 
 
 class TrajectoryError(ValueError):
@@ -90,6 +94,13 @@ class Trajectory:
             raise TrajectoryError(f"trajectory.t: must start at 0, got {t[0]!r}")
         if len(t) > 1 and not np.all(np.diff(t) > 0):
             raise TrajectoryError("trajectory.t: times must be strictly increasing")
+        if len(t) > 1:
+            h = np.diff(t)
+            if h.min() < MIN_INTERVAL or h.max() > MAX_INTERVAL:
+                raise TrajectoryError(
+                    f"trajectory.t: knot intervals must lie in [{MIN_INTERVAL:g}, "
+                    f"{MAX_INTERVAL:g}] s (the quintic's h^5 overflows beyond), got "
+                    f"{h.min():.3g} to {h.max():.3g}")
         scale = float(self.scale)
         if not (math.isfinite(scale) and scale > 0):
             raise TrajectoryError(f"trajectory.scale: must be positive, got {self.scale!r}")
@@ -101,8 +112,12 @@ class Trajectory:
         for name, a in arrays.items():
             object.__setattr__(self, name, a)
         if len(t) >= 2:
-            c = _quintic_coefficients(t, arrays["positions"], arrays["velocities"] / scale,
-                                      arrays["accelerations"] / scale)
+            with np.errstate(over="ignore", invalid="ignore"):
+                c = _quintic_coefficients(t, arrays["positions"], arrays["velocities"] / scale,
+                                          arrays["accelerations"] / scale)
+            if not np.all(np.isfinite(c)):
+                raise TrajectoryError("trajectory: the knots' states make the quintic between "
+                                      "them overflow (NaN/inf coefficients)")
             pp = PPoly(c, t, extrapolate=False)
             object.__setattr__(self, "_pp", [pp] + [pp.derivative(k) for k in range(1, 5)])
         else:
