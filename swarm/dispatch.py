@@ -1,4 +1,5 @@
-"""Dispatch: every member UAV flies from its base to a station at its fire, timed and deconflicted.
+"""Dispatch: every member UAV flies from its base to a station at its fire, timed and kept
+``separation`` from every other UAV by construction.
 
 Fig. 6 of the paper: the locating UAV reaches a fire, the fire is assessed, and the member
 UAVs allocated to it (Eq. 12) set off. Here that becomes a plan per member
@@ -7,27 +8,42 @@ UAVs allocated to it (Eq. 12) set off. Here that becomes a plan per member
 1. **The locator's timeline.** Each leg's flown path (refined if clear, else PSO) is
    time-parametrised under ``[vehicle]`` (:func:`trajopt.timing.time_parametrize`); at each
    fire the locator hovers ``[fleet] assess_time`` seconds. A fire is *assessed* at the
-   locator's arrival + assess_time, and that is when its members take off.
+   locator's arrival + assess_time, and that is when its members may take off.
 2. **Pads.** Members wait on pads around their base (a square grid ``PAD_SPACING``
    separations apart, nearest first, inside the workspace, clear of the locator's flown
-   path), spread over the bases in turn.
+   path, not under a fire), spread over the bases in turn.
 3. **Shared plans.** For every (base, fire) the route from above the base to the centre of
    the fire's station ring is planned once, by the mission's own leg planner
    (:func:`swarm.mission.plan_one_leg`: PSO + refinement, the dense check) and timed: its
    planned flight time is the cost fed to :func:`swarm.allocation.assign`, which picks which
    UAV goes where (Eq. 12's counts as the goal, travel time as the cost).
-4. **Stations.** The members of a fire get distinct stations on a ring around it (radius:
-   the fire's extent + ``STANDOFF`` separations, evenly spaced, at least
-   ``STATION_SPACING`` separations apart; ``RING_RISE`` separations above the fire, and at least the
-   clearance + the tracking margin above the ground); more rings when one does not hold them.
-5. **Members' flights.** Vertical take-off ``TAKEOFF`` separations above the pad, then the
-   shared route with its ends moved to the member's pad and station (a blend of the two
-   offsets along the route), verified by the independent dense check (else the member's own
-   leg is planned), time-parametrised; members of a fire leave one after another,
-   ``STREAM`` separations of track apart at cruise speed, the far-side stations first.
-6. **Deconfliction** (:mod:`swarm.deconflict`): the prioritised scheme (locator first, then
-   by departure): departure delays, then SCP; the independent separation check gives the
-   verdict reported in ``mission.json``'s ``separation``.
+4. **Stations.** The members of a fire get stations on a ring around it (radius: the
+   fire's extent + ``STANDOFF`` separations, ``RING_RISE`` separations above the fire, at
+   least the clearance + the tracking margin above the ground; more rings when one does not
+   hold them), at least ``STATION_SPACING`` separations *horizontally* from every other
+   station, every fire point and every pad, and ``HOP`` separations from every point of the
+   locator's path after the fire is assessed.
+5. **Members' flights, clear of every UAV that holds still.** A vertical take-off
+   ``TAKEOFF`` separations above the pad, the shared route with its ends moved to the
+   member's pad and to ``ARRIVE`` separations above its station (else its own leg), lifted
+   (:func:`lift_over`) where it passes within ``HOP`` separations of a point where a UAV
+   holds still (every pad, every station, every fire point), and a vertical descent onto
+   the station; each piece timed by :func:`trajopt.timing.time_parametrize` (within the
+   vehicle's limits by construction, checked by :meth:`Trajectory.check`), the route by the
+   dense terrain check, the whole flight measured against the still points.
+6. **Deconfliction** (:func:`swarm.deconflict.prioritise`): prioritised planning against a
+   space-time reservation table (the locator first, then the members by departure), where
+   a member's only freedom is to wait on its pad; the independent separation check gives
+   the verdict reported in ``mission.json``'s ``separation``.
+
+Why the search always finds a departure: the pads' columns, the stations' columns and the
+fire points are at least ``STATION_SPACING`` separations apart horizontally, so a climb or a
+descent at any height passes clear of all of them, and the lift makes every route clear of
+them too; once every UAV placed before a member has stopped (on station, and the locator at
+its last fire), only still points are left, and the member's flight keeps its distance
+from each. A member whose flight cannot be made so (a lift above the ceiling, a route that
+cannot be timed) is not flown: it stays on its pad and ``dispatch_summary.grounded`` says
+why.
 """
 
 from __future__ import annotations
@@ -37,6 +53,7 @@ import math
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass
+from functools import lru_cache
 from typing import Any
 
 import numpy as np
@@ -44,15 +61,16 @@ from numpy.typing import NDArray
 
 from trajopt import check_samples
 
-from .deconflict import Placement, SeparationReport, Track, prioritise, separation_check
+from .deconflict import SeparationReport, Track, prioritise, separation_check
 from .parallel import Call, map_batches
 from .scenario import Scenario
 
-__all__ = ["Dispatch", "Flight", "DispatchError", "dispatch", "moved", "pads", "stations",
-           "STANDOFF", "ARRIVE", "RING_RISE", "PAD_SPACING", "TAKEOFF", "STATION_SPACING",
-           "STREAM", "HOLD"]
+__all__ = ["Dispatch", "Flight", "DispatchError", "dispatch", "lift_over", "moved", "pads",
+           "stations", "STANDOFF", "ARRIVE", "RING_RISE", "PAD_SPACING", "TAKEOFF",
+           "STATION_SPACING", "STREAM", "HOLD", "HOP", "MARGIN"]
 
 log = logging.getLogger(__name__)
+Array = NDArray[np.float64]
 
 #: Time step (s) of the tracks written to mission.json: at most 0.5 s apart, dense enough to
 #: check speed, acceleration and separation by finite differences (docs/mission-json.md);
@@ -60,16 +78,6 @@ log = logging.getLogger(__name__)
 #: longer, as long as no UAV moves more than one sample spacing (a quarter cell) in it:
 #: :func:`export_dt`.
 EXPORT_DT = 0.5
-
-
-def export_dt(scenario: Any) -> float:
-    """The tracks' time step in mission.json: :data:`EXPORT_DT`, or on a DEM the time the
-    vehicle takes at full speed to cross one sample spacing (a quarter cell), if longer."""
-    spacing = getattr(scenario.terrain, "check_spacing", None)
-    if spacing is None:
-        return EXPORT_DT
-    return max(EXPORT_DT, float(spacing) * scenario.scale / scenario.vehicle.max_speed)
-Array = NDArray[np.float64]
 
 #: Ring radius beyond the fire's extent, in separations.
 STANDOFF = 2.0
@@ -82,7 +90,8 @@ RING_RISE = 1.5
 PAD_SPACING = 1.5
 #: Vertical take-off height above the pad before the transit, in separations.
 TAKEOFF = 2.0
-#: Least distance between two stations (and from a station to any fire point), separations.
+#: Least horizontal distance between two stations, and from a station to any fire point
+#: and any pad, in separations (so that a climb or descent column passes clear of them).
 STATION_SPACING = 1.25
 #: Along-track spacing of the members of one fire as they leave, in separations.
 STREAM = 1.5
@@ -92,15 +101,42 @@ HOLD = 5.0
 LIFT_DETOUR = 1.5
 #: Members planned per worker task (a large fire is split over the workers).
 MEMBER_BATCH = 12
-#: Distance a route keeps from UAVs holding still (on station, on a pad, the locator at a
-#: fire) when it is lifted over them (:func:`hop_over`), in separations.
+#: Distance a route keeps from every point where a UAV holds still (pads, stations, fire
+#: points), in separations: at least what the reservation table asks (the separation x
+#: (1 + MARGIN) + its Lipschitz bound, at most 0.1 separation) plus room for the spline
+#: between the route's samples.
 HOP = 1.2
-#: Samples of the vertical take-off path.
+#: Relative margin on the separation in the reservation table (swarm.deconflict).
+MARGIN = 0.02
+#: Samples of the vertical take-off and descent paths.
 _CLIMB_SAMPLES = 25
 
 
 class DispatchError(ValueError):
     """A dispatch that cannot be planned as asked; the message names the cause."""
+
+
+def export_dt(scenario: Any) -> float:
+    """The tracks' time step in mission.json: :data:`EXPORT_DT`, or on a DEM the time the
+    vehicle takes at full speed to cross one sample spacing (a quarter cell), if longer."""
+    spacing = getattr(scenario.terrain, "check_spacing", None)
+    if spacing is None:
+        return EXPORT_DT
+    return max(EXPORT_DT, float(spacing) * scenario.scale / scenario.vehicle.max_speed)
+
+
+def plan_dt(scenario: Any) -> float:
+    """The reservation table's time step (s): a tenth of a separation at full speed, at
+    most 0.05 s (:func:`swarm.deconflict.prioritise`)."""
+    v = _vehicle(scenario).max_speed / scenario.scale
+    return min(0.05, 0.1 * scenario.fleet.separation / v)
+
+
+def need(scenario: Any) -> float:
+    """The distance the reservation table asks at its grid instants (units): the separation
+    x (1 + :data:`MARGIN`) + the Lipschitz bound ``v plan_dt``."""
+    v = _vehicle(scenario).max_speed / scenario.scale
+    return scenario.fleet.separation * (1 + MARGIN) + v * plan_dt(scenario)
 
 
 # --------------------------------------------------------------------------------------------
@@ -114,61 +150,51 @@ def _vehicle(scenario: Scenario) -> Any:
     return v if v is not None else Vehicle()
 
 
+class _Untimed(Exception):
+    """A path the timing could not fly within the limits (the message says why)."""
+
+
 def _timed(samples: Array, vehicle: Any, scale: float, max_dt: float | None = None) -> Any:
     """:func:`trajopt.timing.time_parametrize` of a sampled path (scenario units; knots at
-    most ``max_dt`` s apart, default the timing's own), slowed uniformly (:func:`slowed`) if
-    the finite-difference check finds a limit exceeded."""
-    from trajopt.timing import MAX_DT, time_parametrize
+    most ``max_dt`` s apart, default the timing's own): within the vehicle's limits by
+    construction, verified by :meth:`Trajectory.check`. Raises :class:`_Untimed` when the
+    programme fails or the check does not pass."""
+    from trajopt.timing import MAX_DT, TimingError, time_parametrize
+    from trajopt.trajectory import TrajectoryError
 
-    tr = time_parametrize(np.asarray(samples, float), vehicle, scale,
-                          max_dt=MAX_DT if max_dt is None else max_dt)
-    return within_limits(tr, vehicle)
+    try:
+        tr = time_parametrize(np.asarray(samples, float), vehicle, scale,
+                              max_dt=MAX_DT if max_dt is None else max_dt)
+    except (TimingError, TrajectoryError) as e:
+        raise _Untimed(str(e)) from None
+    if tr.solver is not None and not tr.solver.success:
+        raise _Untimed(f"the timing failed: {tr.solver.message}")
+    rep = tr.check(vehicle)
+    if not rep.ok:
+        raise _Untimed(f"the timed path exceeds the limits: {', '.join(rep.violations)}")
+    return tr
 
 
-def _timed_path(path: Any, scenario: Any) -> Any:
-    """A planned path flown in time (:func:`_timed`), sampled as the locator's legs are
-    (``swarm.mission``): ``path.dense()`` on analytic terrain; on a DEM at the terrain's
-    check spacing (a quarter cell, :func:`trajopt.path.export_samples`) with knots at most
-    :func:`export_dt` apart. ``path.dense()``'s absolute spacing gave 144,000 knots on a
-    29 km leg of a one-arc-second tile: 10 s of timing and ~70 MB of polynomial pieces per
-    member flight (issue 11's long missions)."""
+def _route_samples(path: Any, scenario: Any) -> Array:
+    """A planned path's samples as the locator's legs are timed (``swarm.mission``):
+    ``path.dense()`` on analytic terrain; on a DEM at the terrain's check spacing (a quarter
+    cell, :func:`trajopt.path.export_samples`). ``path.dense()``'s absolute spacing gave
+    144,000 knots on a 29 km leg of a one-arc-second tile: 10 s of timing and ~70 MB of
+    polynomial pieces per member flight (issue 11's long missions)."""
     spacing = getattr(scenario.terrain, "check_spacing", None)
     if spacing is None:
-        return _timed(path.dense(), _vehicle(scenario), scenario.scale)
+        return np.asarray(path.dense(), float)
     from trajopt.path import export_samples
 
-    return _timed(export_samples(path, float(spacing)), _vehicle(scenario), scenario.scale,
-                  max_dt=export_dt(scenario))
+    return np.asarray(export_samples(path, float(spacing)), float)
 
 
-def slowed(tr: Any, k: float) -> Any:
-    """The same path flown ``k >= 1`` times slower: times x k, velocities / k,
-    accelerations / k^2 (a uniform time scaling keeps the curve and its smoothness)."""
-    from trajopt.trajectory import Trajectory
-
-    return Trajectory(tr.times * k, tr.positions, tr.velocities / k, tr.accelerations / k**2,
-                      tr.scale)
-
-
-def within_limits(tr: Any, vehicle: Any, margin: float = 1.002, dt: float | None = None
-                  ) -> Any:
-    """``tr`` if its finite-difference check (:meth:`Trajectory.check`, samples ``dt``
-    apart) passes, else slowed by the smallest uniform factor that brings every measured
-    excess under its limit, times ``margin``."""
-    rep = tr.check(vehicle, dt=dt)
-    if rep.ok:
-        return tr
-    k = max(1.0, rep.max_speed / vehicle.max_speed,
-            math.sqrt(rep.max_accel / vehicle.max_accel),
-            rep.max_climb / vehicle.max_climb_rate, rep.max_descent / vehicle.max_descent_rate)
-    return slowed(tr, k * margin)
-
-
-def _trajectory(times: Array, positions: Array, vel_units: Array, acc_units: Array,
-                scale: float) -> Any:
-    from trajopt.trajectory import Trajectory
-
-    return Trajectory(times, positions, vel_units * scale, acc_units * scale, scale)
+def _timed_route(samples: Array, scenario: Any) -> Any:
+    """A route's samples flown in time (:func:`_timed`), its knots at most :func:`export_dt`
+    apart on a DEM."""
+    dem = getattr(scenario.terrain, "check_spacing", None) is not None
+    return _timed(samples, _vehicle(scenario), scenario.scale,
+                  export_dt(scenario) if dem else None)
 
 
 # --------------------------------------------------------------------------------------------
@@ -194,10 +220,12 @@ def pads(scenario: Scenario, n: int, avoid: Array | None = None, keep: float | N
     Bases take turns; each takes its nearest free grid point (spacing ``PAD_SPACING``
     separations), inside the workspace, at the base's height above the ground, not within
     ``keep`` (default: the pad spacing) of any point of ``avoid (K, 3)`` (the locator's
-    flown path) or of another pad, and outside the horizontal ``discs (F, 3)`` (x, y,
-    radius: the airspace of the fires' station rings). Raises :class:`DispatchError` if
-    the workspace has no room for ``n`` pads.
+    flown path), at least the pad spacing from another pad, and outside the horizontal
+    ``discs (F, 3)`` (x, y, radius: the fire points, the airspace of the fires' station
+    rings). Raises :class:`DispatchError` if the workspace has no room for ``n`` pads.
     """
+    from scipy.spatial import cKDTree
+
     fl = scenario.fleet
     sep = fl.separation
     g = PAD_SPACING * sep
@@ -205,10 +233,13 @@ def pads(scenario: Scenario, n: int, avoid: Array | None = None, keep: float | N
     ws = scenario.workspace
     bases = np.asarray(fl.base or (scenario.start,), float)
     av = np.zeros((0, 3)) if avoid is None else np.asarray(avoid, float).reshape(-1, 3)
+    av_tree = cKDTree(av) if av.size else None
+    dsc = np.zeros((0, 3)) if discs is None else np.asarray(discs, float).reshape(-1, 3)
     cands = []
-    reach = int(math.ceil(math.sqrt(n) + 2)) + 1
+    per_base = int(math.ceil(n / len(bases)))
     for b in bases:
         agl = b[2] - float(_ground(scenario, b[:2])[0])
+        reach = int(math.ceil(math.sqrt(per_base) + 2)) + 1
         while True:
             ij = np.arange(-reach, reach + 1)
             gx, gy = np.meshgrid(ij, ij, indexing="ij")
@@ -217,24 +248,34 @@ def pads(scenario: Scenario, n: int, avoid: Array | None = None, keep: float | N
             xy = xy[inside]
             z = _ground(scenario, xy) + agl
             pts = np.column_stack([xy, z])
-            ok = pts[:, 2] <= ws.hi[2] - TAKEOFF * sep
-            pts = pts[ok]
-            if av.size and len(pts):
-                from scipy.spatial import cKDTree
-
-                near = cKDTree(av).query(pts, distance_upper_bound=keep)[0]
+            pts = pts[pts[:, 2] <= ws.hi[2] - TAKEOFF * sep]
+            if av_tree is not None and len(pts):
+                near = av_tree.query(pts, distance_upper_bound=keep)[0]
                 pts = pts[~np.isfinite(near) | (near >= keep)]
-            if discs is not None and len(discs):
-                dd = np.linalg.norm(pts[:, None, :2] - np.asarray(discs)[None, :, :2], axis=2)
-                pts = pts[np.all(dd >= np.asarray(discs)[None, :, 2], axis=1)]
+            if len(dsc) and len(pts):
+                dd = np.linalg.norm(pts[:, None, :2] - dsc[None, :, :2], axis=2)
+                pts = pts[np.all(dd >= dsc[None, :, 2], axis=1)]
             order = np.argsort(np.linalg.norm(pts - b, axis=1), kind="stable")
             if len(pts) >= n or reach > 4 * math.sqrt(n) + 10:
                 cands.append(pts[order])
                 break
             reach *= 2
+    # the bases take turns; a pad of one base must keep the pad spacing from the pads of
+    # the others (a base's own grid points are the spacing apart already)
     chosen: list[Array] = []
     base_of: list[int] = []
+    cell: dict[tuple[int, int], list[int]] = {}
     ptr = [0] * len(bases)
+
+    def free(p: Array) -> bool:
+        i, j = int(math.floor(p[0] / g)), int(math.floor(p[1] / g))
+        for di in (-1, 0, 1):
+            for dj in (-1, 0, 1):
+                for q in cell.get((i + di, j + dj), ()):
+                    if np.linalg.norm(p - chosen[q]) < g * (1 - 1e-9):
+                        return False
+        return True
+
     while len(chosen) < n:
         progressed = False
         for k in range(len(bases)):
@@ -244,7 +285,9 @@ def pads(scenario: Scenario, n: int, avoid: Array | None = None, keep: float | N
             while ptr[k] < len(c):
                 p = c[ptr[k]]
                 ptr[k] += 1
-                if all(np.linalg.norm(p - q) >= g * (1 - 1e-9) for q in chosen):
+                if len(bases) == 1 or free(p):
+                    key = (int(math.floor(p[0] / g)), int(math.floor(p[1] / g)))
+                    cell.setdefault(key, []).append(len(chosen))
                     chosen.append(p)
                     base_of.append(k)
                     progressed = True
@@ -266,10 +309,12 @@ def _fire_radius(fire: Any) -> float:
 
 def ring_height(scenario: Scenario, fire: Any) -> float:
     """Height of a fire's station ring centre: :data:`RING_RISE` separations above the fire
-    point (capped under the ceiling), so that members crossing the ring's middle on their
-    way to the far side pass over the locator hovering at the fire, not through it."""
+    point, so that members crossing the ring's middle on their way to the far side pass
+    over the locator hovering at the fire, not through it; and low enough under the
+    ceiling for an arrival :data:`ARRIVE` separations above it and a lift of one more."""
     sep = scenario.fleet.separation
-    return float(min(fire.position[2] + RING_RISE * sep, scenario.workspace.hi[2] - 1e-6))
+    return float(min(fire.position[2] + RING_RISE * sep,
+                     scenario.workspace.hi[2] - (ARRIVE + 1.0) * sep))
 
 
 def ring_radius(scenario: Scenario, fire: Any, n: int) -> float:
@@ -282,12 +327,16 @@ def ring_radius(scenario: Scenario, fire: Any, n: int) -> float:
 
 
 def stations(scenario: Scenario, fire: Any, n: int, occupied: Array | None = None,
-             approach: Array | None = None) -> Array:
-    """``(n, 3)`` distinct stations for ``n`` members at ``fire`` (module text), at least
-    ``STATION_SPACING`` separations from each other, from ``occupied (M, 3)`` (other fires'
-    stations and fire points) and inside the workspace above the ground. Sorted far side
-    first along ``approach`` (the horizontal direction the members arrive from), the order
-    in which they should arrive. Raises :class:`DispatchError` if no room is found."""
+             approach: Array | None = None, avoid: Array | None = None) -> Array:
+    """``(n, 3)`` stations for ``n`` members at ``fire`` (module text): at least
+    ``STATION_SPACING`` separations *horizontally* from each other and from every point of
+    ``occupied (M, 3)`` (other stations, fire points, pads), ``HOP`` separations from every
+    point of ``avoid (K, 3)`` (the locator's path once the fire is assessed), inside the
+    workspace and above the ground. Sorted far side first along ``approach`` (the
+    horizontal direction the members arrive from), the order in which they should arrive.
+    Raises :class:`DispatchError` if no room is found."""
+    from scipy.spatial import cKDTree
+
     if n <= 0:
         return np.zeros((0, 3))
     sep = scenario.fleet.separation
@@ -297,7 +346,11 @@ def stations(scenario: Scenario, fire: Any, n: int, occupied: Array | None = Non
     z0 = ring_height(scenario, fire)
     clear = _required_clearance(scenario)
     occ = np.zeros((0, 3)) if occupied is None else np.asarray(occupied, float).reshape(-1, 3)
+    occ_tree = cKDTree(occ[:, :2]) if len(occ) else None
+    av = np.zeros((0, 3)) if avoid is None else np.asarray(avoid, float).reshape(-1, 3)
+    av_tree = cKDTree(av) if len(av) else None
     r0 = ring_radius(scenario, fire, n)
+    top = ws.hi[2] - (ARRIVE + 1.0) * sep  # room above for the arrival and a lift
 
     def ring(r: float, m: int, phase: float) -> Array:
         a = phase + 2 * math.pi * np.arange(m) / m
@@ -308,10 +361,16 @@ def stations(scenario: Scenario, fire: Any, n: int, occupied: Array | None = Non
     def usable(p: Array, taken: list[Array]) -> bool:
         if not (np.all(p[:2] >= ws.lo[:2]) and np.all(p[:2] <= ws.hi[:2])):
             return False
-        if p[2] > ws.hi[2] - 1e-6:
+        if p[2] > top:
             return False
-        others = np.vstack([occ, *taken]) if (taken or occ.size) else np.zeros((0, 3))
-        return not others.size or float(np.linalg.norm(others - p, axis=1).min()) >= spacing
+        if occ_tree is not None and occ_tree.query(p[:2], distance_upper_bound=spacing)[0] \
+                < spacing:
+            return False
+        if av_tree is not None and av_tree.query(p, distance_upper_bound=HOP * sep)[0] \
+                < HOP * sep:
+            return False
+        return not taken or float(np.linalg.norm(np.asarray(taken)[:, :2] - p[:2],
+                                                 axis=1).min()) >= spacing
 
     out: list[Array] = []
     # a station far above the ring (on a hillside) makes long climbs: first look for stations
@@ -358,9 +417,11 @@ def stations(scenario: Scenario, fire: Any, n: int, occupied: Array | None = Non
 class Flight:
     """One member's plan: ``uav`` id, its ``fire``, ``base`` index, ``pad`` (where it waits),
     ``station``; ``depart``/``arrive`` (s, mission time) after deconfliction; ``delay`` the
-    departure delay the deconfliction added; the :class:`swarm.deconflict.Track` flown;
-    ``route`` "shared" (the (base, fire) plan moved to its ends) or "own" (its own leg);
-    ``length`` of the flown route (units); ``scp`` windows reshaped."""
+    departure delay the reservation table gave it; the :class:`swarm.deconflict.Track`
+    flown; ``route`` "shared" (the (base, fire) plan moved to its ends), "shared-lifted"
+    (lifted clear of the terrain) or "own" (its own leg); ``length`` of the flown route
+    (units); ``hop`` whether it was lifted over UAVs holding still; ``scp`` is always 0 (no
+    flight is reshaped after it is timed; kept for mission.json's readers)."""
 
     uav: int
     fire: str
@@ -375,7 +436,7 @@ class Flight:
     length: float
     scp: int = 0
     limits: Any = None  # trajopt.trajectory.LimitReport of the flown track (0.01 s samples)
-    hop: bool = False  # lifted over UAVs holding still on its way (hop_over)
+    hop: bool = False  # lifted over UAVs holding still on its way (lift_over)
 
     def samples(self, dt: float = 0.1) -> tuple[Array, Array]:
         """``(t, positions)`` from take-off to the end of its last motion, ``dt`` apart."""
@@ -401,10 +462,11 @@ class Flight:
 class Dispatch:
     """The members' dispatch: ``flights`` (by uav id), the locator's :class:`Track` and per
     fire (visiting order) its ``arrivals``, ``assessed`` and ``covered`` times (the last
-    member on station); ``separation`` the independent check's
-    :class:`swarm.deconflict.SeparationReport`; ``assignment`` (the
+    member on station), ``uncovered`` (fire: why it is not covered); ``separation`` the
+    independent check's :class:`swarm.deconflict.SeparationReport`; ``assignment`` (the
     :class:`swarm.allocation.Assignment`); ``shared`` per (base, fire) route length and
-    duration; ``timings`` wall time per step (s)."""
+    duration; ``grounded`` the members that stay on their pads (uav, fire, pad, reason);
+    ``timings`` wall time per step (s)."""
 
     flights: tuple[Flight, ...]
     locator: Track
@@ -416,6 +478,8 @@ class Dispatch:
     shared: tuple[dict[str, Any], ...]
     timings: dict[str, float]
     t_end: float
+    uncovered: dict[str, str] | None = None
+    grounded: tuple[dict[str, Any], ...] = ()
 
     @property
     def conflicts(self) -> int:
@@ -450,6 +514,8 @@ class Dispatch:
                 "over_limits": [f.uav for f in self.flights
                                 if f.limits is not None and not f.limits.ok],
                 "max_delay": max((f.delay for f in self.flights), default=0.0),
+                "grounded": [dict(g) for g in self.grounded],
+                "uncovered": dict(self.uncovered or {}),
                 "end": self.t_end,
                 "timings_s": dict(self.timings),
             },
@@ -471,7 +537,7 @@ def locator_track(mission: Any, vehicle: Any) -> tuple[Track, dict[str, float], 
     for leg in mission.legs:
         tr = getattr(leg, "trajectory", None)
         if tr is None:
-            tr = _timed_path(leg.best_path, sc)
+            tr = _timed_route(_route_samples(leg.best_path, sc), sc)
         pieces.append((t, tr))
         t += tr.duration
         arrivals[leg.target] = t
@@ -482,8 +548,10 @@ def locator_track(mission: Any, vehicle: Any) -> tuple[Track, dict[str, float], 
 
 def _plan_shared(scenario: Scenario, jobs: list[tuple[int, int, Array, Array, str]],
                  seed: int, refine: str, refine_options: dict[str, Any] | None,
-                 starts: tuple[str, ...], pso_seeds: int) -> list[tuple[int, int, Any, Any]]:
-    """Plan and time the (base, fire) routes of ``jobs`` (one worker's share)."""
+                 starts: tuple[str, ...], pso_seeds: int
+                 ) -> list[tuple[int, int, Any, Array, Any]]:
+    """Plan and time the (base, fire) routes of ``jobs`` (one worker's share): ``(base,
+    fire, leg, samples, trajectory or None)`` (None: it could not be timed)."""
     from .mission import plan_one_leg
 
     out = []
@@ -492,72 +560,28 @@ def _plan_shared(scenario: Scenario, jobs: list[tuple[int, int, Array, Array, st
                            seed=np.random.SeedSequence([int(seed), 104729, b, f]),
                            refine=refine, refine_options=refine_options,
                            refine_starts=starts, pso_seeds=pso_seeds)
-        out.append((b, f, leg, _timed_path(leg.best_path, scenario)))
+        samples = _route_samples(leg.best_path, scenario)
+        try:
+            tr = _timed_route(samples, scenario)
+        except _Untimed as e:
+            log.warning("dispatch: route base%d -> %s: %s", b, name, e)
+            tr = None
+        out.append((b, f, leg, samples, tr))
     return out
 
 
-def _arc_fraction(tr: Any, t: Array) -> tuple[Array, Array, Array]:
-    """Arc-length fraction ``w(t)`` of a trajectory and its first two time derivatives at
-    ``t`` (units: 1, 1/s, 1/s^2): ``w' = |v| / L``, ``w'' = (v . a / |v|) / L``."""
-    fine = np.linspace(0.0, tr.duration, max(4 * len(tr.times), 200))
-    p = tr.position(fine)
-    cum = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(p, axis=0), axis=1))])
-    L = float(cum[-1])
-    if L <= 0:
-        z = np.zeros_like(t)
-        return z, z, z
-    w = np.interp(t, fine, cum / L)
-    v = tr.velocity(t) / tr.scale
-    acc = tr.acceleration(t) / tr.scale
-    sp = np.linalg.norm(v, axis=1)
-    at = np.where(sp > 1e-9, (v * acc).sum(axis=1) / np.maximum(sp, 1e-12),
-                  np.linalg.norm(acc, axis=1) * np.where(t < tr.duration / 2, 1.0, -1.0))
-    return w, sp / L, at / L
+def _arc(p: Array) -> Array:
+    """Cumulative arc length of the polyline ``p (N, 3)`` (0 first)."""
+    return np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(p, axis=0), axis=1))])
 
 
-def moved(tr: Any, d0: Array, d1: Array, vehicle: Any) -> Any:
-    """The shared trajectory ``tr`` with its ends moved by ``d0`` (start) and ``d1`` (end):
-    ``P(t) = P_s(t / k) + (1 - w) d0 + w d1`` with ``w`` the shared route's arc-length
-    fraction at ``t / k``; velocity and acceleration follow by the chain rule. The time
-    factor ``k >= 1`` slows the profile by the largest stretch of the moved route over the
-    shared one (and ``sqrt(1 + |d1 - d0| / L)`` for the acceleration), so speed and
-    acceleration stay within the shared profile's; the caller verifies by finite
-    differences (:func:`trajopt.trajectory.check_limits`)."""
-    from trajopt.trajectory import Trajectory
-
-    t = np.asarray(tr.times, float)
-    w, w1, w2 = _arc_fraction(tr, t)
-    dd = np.asarray(d1, float) - np.asarray(d0, float)
-    v = tr.velocity(t) / tr.scale
-    sp = np.linalg.norm(v, axis=1)
-    vm = v + dd[None] * w1[:, None]
-    ok = sp > 1e-9
-    stretch = float((np.linalg.norm(vm[ok], axis=1) / sp[ok]).max()) if ok.any() else 1.0
-    L = float(tr.length()) or 1.0
-    k = max(1.0, stretch, math.sqrt(1.0 + float(np.linalg.norm(dd)) / L)) * 1.001
-    pos = tr.positions + (1 - w)[:, None] * d0 + w[:, None] * d1
-    vel = vm / k * tr.scale
-    acc = (tr.acceleration(t) / tr.scale + dd[None] * w2[:, None]) / (k * k) * tr.scale
-    return Trajectory(t * k, pos, vel, acc, tr.scale)
-
-
-def _translated(tr: Any, d: Array) -> Any:
-    from trajopt.trajectory import Trajectory
-
-    return Trajectory(tr.times, tr.positions + d, tr.velocities, tr.accelerations, tr.scale)
-
-
-def _verify(tr: Any, env: Any, vehicle: Any, dt: float = 0.02) -> tuple[bool, str]:
-    """Limits (finite differences) and terrain/bounds (the dense check) of a trajectory."""
-    from trajopt.trajectory import check_limits
-
-    t = tr.sample(min(dt, max(tr.duration / 200, 1e-3)))
-    p = tr.position(t)
-    lim = check_limits(t, p, vehicle, tr.scale)
-    rep = check_samples(env, p)
-    if lim.ok and rep.feasible:
-        return True, "ok"
-    return False, ("; ".join(lim.violations) if not lim.ok else rep.summary())
+def moved(samples: Array, d0: Array, d1: Array) -> Array:
+    """The shared route ``samples (N, 3)`` with its ends moved by ``d0`` (start) and ``d1``
+    (end): ``P + (1 - w) d0 + w d1``, ``w`` the arc-length fraction along the route."""
+    p = np.asarray(samples, float)
+    cum = _arc(p)
+    w = cum / cum[-1] if cum[-1] > 0 else np.linspace(0.0, 1.0, len(p))
+    return p + (1 - w)[:, None] * np.asarray(d0, float) + w[:, None] * np.asarray(d1, float)
 
 
 def lift_clear(env: Any, samples: Array, margin: float, width: float) -> Array | None:
@@ -580,7 +604,7 @@ def lift_clear(env: Any, samples: Array, margin: float, width: float) -> Array |
     w = max(int(width / max(ds, 1e-9)), 1)
     lift = gaussian_filter1d(maximum_filter1d(deficit, 4 * w + 1, mode="nearest"), w / 2,
                              mode="nearest")
-    cum = np.concatenate([[0.0], np.cumsum(seg)])
+    cum = _arc(p)
     x = np.clip(np.minimum(cum, cum[-1] - cum) / max(width, 1e-9), 0.0, 1.0)
     taper = x * x * (3 - 2 * x)
     q = p.copy()
@@ -588,265 +612,221 @@ def lift_clear(env: Any, samples: Array, margin: float, width: float) -> Array |
     return q if check_samples(env, q).feasible else None
 
 
-def _required_lift(q: Array, tree: Any, pts: Array, need: float) -> tuple[Array, Array]:
-    """Per position of ``q (K, 3)``: how much higher (``up``) or lower (``down``) it must be
-    to pass ``need`` over (under) every point of ``pts`` (a :class:`scipy.spatial.cKDTree`
-    ``tree``) it comes within ``need`` of; both 0 where it is clear of all."""
-    k = min(16, len(pts))
-    dist, idx = tree.query(q, k=k, distance_upper_bound=need)
-    dist, idx = dist.reshape(len(q), k), idx.reshape(len(q), k)
-    near = np.isfinite(dist)
-    if not near.any():
-        z = np.zeros(len(q))
-        return z, z
-    s = pts[np.where(near, idx, 0)]  # (K, k, 3)
-    dh2 = ((s[..., :2] - q[:, None, :2]) ** 2).sum(axis=2)
-    half = np.sqrt(np.maximum(need * need - dh2, 0.0))
-    up = np.where(near, np.maximum(s[..., 2] + half - q[:, None, 2], 0.0), 0.0).max(axis=1)
-    down = np.where(near, np.maximum(q[:, None, 2] - s[..., 2] + half, 0.0), 0.0).max(axis=1)
-    return up, down
+def lift_over(samples: Array, points: Array, clearance: float, vehicle: Any, scale: float,
+              quantum: float = 0.0) -> tuple[Array, float, float]:
+    """The route ``samples (N, 3)`` lifted over every point of ``points (M, 3)`` it passes
+    within ``clearance`` of horizontally, so that it passes at least ``clearance`` from
+    each: ``(lifted samples, lift at the start, lift at the end)``.
 
-
-def _least_lift(want: Array, h: float, rise: Array, sink: Array, accel: float,
-                penalty: float = 1e3) -> Array:
-    """The least vertical offset ``L`` on a grid ``h`` s apart with ``L >= want`` where
-    ``want > 0`` (passing over) and ``L <= want`` where ``want < 0`` (passing under), at
-    rest at both ends (``L = L' = 0``), climbing at most at ``rise (n - 1,)`` and sinking
-    at most at ``sink`` over each step (what the route's own climb leaves of the vehicle's
-    rates) and accelerating at most at ``accel`` (finite differences). A linear programme (HiGHS):
-    minimise ``sum |L|`` plus ``penalty`` x the shortfall, so it always has a solution and
-    the shortfall (what the limits cannot reach, e.g. next to the station) is left to the
-    deconfliction."""
-    from scipy.optimize import linprog
-    from scipy.sparse import csr_matrix
-
-    n = want.size
-    c_idx = np.nonzero(want != 0)[0]
-    m = c_idx.size
-    # variables x = (P, M, S): L = P - M (P, M >= 0), shortfalls S >= 0 at constrained
-    # instants; rows: +-(L_{i+1} - L_i), +-(L_i - 2 L_{i+1} + L_{i+2}), then the wants
-    i1, i2 = np.arange(n - 1), np.arange(n - 2)
-    d1c = np.stack([i1, i1 + 1], axis=1)
-    d1v = np.array([-1.0, 1.0])
-    d2c = np.stack([i2, i2 + 1, i2 + 2], axis=1)
-    d2v = np.array([1.0, -2.0, 1.0])
-    rows, cols, vals = [], [], []
-    r0 = 0
-    for cidx, v, sgn in ((d1c, d1v, 1.0), (d1c, d1v, -1.0), (d2c, d2v, 1.0), (d2c, d2v, -1.0)):
-        rr = np.repeat(np.arange(r0, r0 + len(cidx)), cidx.shape[1])
-        for off, sv in ((0, 1.0), (n, -1.0)):  # P and M columns
-            rows.append(rr)
-            cols.append(cidx.ravel() + off)
-            vals.append(np.tile(v * sgn * sv, len(cidx)))
-        r0 += len(cidx)
-    sign = np.sign(want[c_idx])
-    # over: L + S >= want  ->  -L - S <= -want ; under: L - S <= want
-    rw = np.arange(r0, r0 + m)
-    rows += [rw, rw, rw]
-    cols += [c_idx, c_idx + n, 2 * n + np.arange(m)]
-    vals += [-sign, sign, -np.ones(m)]
-    a_ub = csr_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
-                      shape=(r0 + m, 2 * n + m))
-    rhs = [np.maximum(rise, 0.0) * h, np.maximum(sink, 0.0) * h,
-           np.full(n - 2, accel * h * h), np.full(n - 2, accel * h * h), -sign * want[c_idx]]
-    ends = np.zeros((4, 2 * n + m))
-    for r_, k_ in enumerate((0, 1, n - 2, n - 1)):
-        ends[r_, k_], ends[r_, n + k_] = 1.0, -1.0
-    cost = np.concatenate([np.ones(2 * n), np.full(m, penalty)])
-    res = linprog(cost, A_ub=a_ub, b_ub=np.concatenate(rhs),
-                  A_eq=ends, b_eq=np.zeros(4), bounds=(0, None), method="highs")
-    if res.x is None:
-        return np.zeros(n)
-    return res.x[:n] - res.x[n:2 * n]
-
-
-def hop_over(tr: Any, points: Array, need: float, vehicle: Any, env: Any = None,
-             dt: float = 0.02, coarse: float = 0.1, max_stretch: float = 1.8) -> Any | None:
-    """The timed route ``tr`` lifted over (or lowered under) the still UAVs at ``points
-    (M, 3)`` (members on station, members waiting on their pads, the locator hovering at a
-    fire), so that it passes at least ``need`` from every one of them: conflict-free by
-    construction for what a departure delay cannot clear (docs/swarm.md).
-
-    The offset is vertical, a function of time added to the motion: on a ``coarse`` grid,
-    the height each instant lacks (``obstacle z + sqrt(need^2 - horizontal distance^2) -
-    z``) or must lose to pass under, each stretch of conflict the smaller of the two (or
-    all over), and the least offset that meets it within what the route's own climb leaves
-    of the vehicle's climb and descent rates and half its acceleration, at rest at both ends
-    (:func:`_least_lift`, a linear programme); what
-    the offset path then comes near is added to the requirement and the programme solved
-    again (at most four times). Velocity and acceleration follow by differentiating its
-    cubic spline; :func:`within_limits` then slows the whole flight uniformly if the sum
-    asks more than the vehicle can (the geometry, hence the clearance of every point, is
-    unchanged by the slow-down). The result must keep the terrain clearance (``env``, the
-    dense check). None if the route is clear of every point already, no offset clears
-    more of its instants, or the slow-down exceeds ``max_stretch``."""
-    from scipy.interpolate import CubicSpline
+    Where a point of the route is ``dh < clearance`` away horizontally from a still UAV at
+    height ``z_p``, it must be at least at ``z_p + sqrt(clearance^2 - dh^2)``. On a uniform
+    resampling of the route along its arc (a tenth of the clearance apart) the height each
+    sample lacks is spread by a running maximum over a ramp width either side and
+    smoothed by a Gaussian of half a ramp width, scaled to cover the deficit at every
+    sample and added to the route's height (the horizontal path is unchanged, so the
+    distances it was computed from still hold). The ramp is wide enough for the vehicle to
+    fly the lift near cruise speed: three times the height (climb and descent rates about
+    a third of the cruise speed) and ``sqrt(v^2 H / a_max)`` (the vertical acceleration of
+    a bump of height H at speed v). The lift is not tapered at the ends: the vertical
+    take-off and the descent onto the station make up what it leaves there; with
+    ``quantum`` > 0 the lift at each end is raised to a multiple of it (a smooth ramp over
+    a ramp width), so that those vertical flights come in few heights (each timed once).
+    The samples returned are the route's own and, where it is lifted, the resampling's.
+    """
+    from scipy.ndimage import gaussian_filter1d, maximum_filter1d
     from scipy.spatial import cKDTree
 
-    from trajopt.trajectory import Trajectory
-
+    p = np.asarray(samples, float)
     pts = np.asarray(points, float).reshape(-1, 3)
-    if not len(pts) or tr.duration < 10 * coarse:
-        return None
-    tree = cKDTree(pts)
-    # a quick screen: positions 0.5 s apart, each within half a step's flight of the route
-    ts = np.linspace(0.0, tr.duration, max(int(math.ceil(tr.duration / 0.5)), 2) + 1)
-    reach = need + 0.5 * (ts[1] - ts[0]) * vehicle.max_speed / tr.scale
-    if not np.isfinite(tree.query(tr.position(ts), distance_upper_bound=reach)[0]).any():
-        return None
-
-    def attempt(tr: Any) -> tuple[int, Any] | None:
-        k = max(int(math.ceil(tr.duration / dt)), 8)
-        tg = np.linspace(0.0, tr.duration, k + 1)
-        p = tr.position(tg)
-        up0, down0 = _required_lift(p, tree, pts, need)
-        before = int((up0 > 0).sum())
-        if not before:
-            return None
-        kc = max(int(math.ceil(tr.duration / coarse)), 10)
-        tc = np.linspace(0.0, tr.duration, kc + 1)
-        hc = tc[1] - tc[0]
-        cell = np.clip(np.rint(tg / hc).astype(int), 0, kc)  # each fine instant's coarse one
-
-        def coarse_max(v: Array) -> Array:
-            out = np.zeros(kc + 1)
-            np.maximum.at(out, cell, v)
-            return out
-
-        # the route's own vertical speed over each coarse step leaves the rest of the rates
-        pz = tr.position(tc)[:, 2]
-        vz = np.diff(pz) / hc
-        rise = 0.9 * vehicle.max_climb_rate / tr.scale - np.maximum(vz, 0.0) - 0.1 * np.abs(vz)
-        sink = 0.9 * vehicle.max_descent_rate / tr.scale + np.minimum(vz, 0.0) - 0.1 * np.abs(vz)
-        accel = 0.5 * vehicle.max_accel / tr.scale
-        best: tuple[int, Any] | None = None
-        for mode in ("nearest", "over"):
-            uc, dc = coarse_max(up0 * 1.02), coarse_max(down0 * 1.02)
-            want = np.where(uc > 0, uc, 0.0)
-            if mode == "nearest":
-                runs = np.split(np.arange(kc + 1), np.nonzero(np.diff(uc > 0))[0] + 1)
-                for run in runs:
-                    if uc[run[0]] > 0 and dc[run].max() < uc[run].max():
-                        want[run] = -dc[run]
-            for _ in range(4):
-                lc = _least_lift(want, hc, rise, sink, accel)
-                lift = CubicSpline(tc, lc, bc_type="clamped")
-                q = p.copy()
-                q[:, 2] += lift(tg)
-                up, down = _required_lift(q, tree, pts, need)
-                if not (up > 0).any():
-                    break
-                # what the offset path comes near: more of the same side (a new stretch: over)
-                ua, da = coarse_max(up * 1.02), coarse_max(down * 1.02)
-                hit = ua > 0
-                below = hit & (want < 0)
-                want[below] = np.minimum(want[below], lc[below] - da[below])
-                above = hit & (want >= 0)
-                want[above] = np.maximum(want[above], lc[above] + ua[above])
-            left = int((up > 0).sum())
-            clear = env is None or check_samples(env, q).feasible
-            log.debug("hop %s: %d of %d instants left near a still UAV, terrain %s", mode, left,
-                      before, "clear" if clear else "NOT clear")
-            if left >= before or not clear:
-                continue
-            if best is None or left < best[0]:
-                best = (left, lift)
-            if not left:
-                break
-        if best is None:
-            return None
-        cs = best[1]
-        t = np.asarray(tr.times, float)
-        dz = np.zeros((len(t), 3))
-        pos, vel, acc = dz.copy(), dz.copy(), dz.copy()
-        pos[:, 2], vel[:, 2], acc[:, 2] = cs(t), cs(t, 1), cs(t, 2)
-        out = Trajectory(t, tr.positions + pos, tr.velocities + vel * tr.scale,
-                         tr.accelerations + acc * tr.scale, tr.scale)
-        # the offset's own rates interpolated between the knots: measured finer, wider margin
-        slow = within_limits(out, vehicle, margin=1.02, dt=min(0.005, out.duration / 2000))
-        log.debug("hop: %.1f s -> %.1f s", tr.duration, slow.duration)
-        return best[0], slow
-
-    # the route's own climb may leave no room for the offset: then slow it first (which
-    # leaves the rates k times more room)
-    found: tuple[int, Any] | None = None
-    for k in (1.0, 1.25, 1.5):
-        got = attempt(tr if k == 1.0 else slowed(tr, k))
-        if got is not None and got[1].duration <= max_stretch * tr.duration and (
-                found is None or got[0] < found[0]):
-            found = got
-        if found is not None and found[0] == 0:
-            break
-    return None if found is None else found[1]
+    cum = _arc(p)
+    if not len(pts) or cum[-1] <= 0:
+        return p, 0.0, 0.0
+    m = int(math.ceil(cum[-1] / (0.1 * clearance)))
+    su = np.linspace(0.0, cum[-1], m + 1)
+    h = su[1] - su[0]
+    pu = np.stack([np.interp(su, cum, p[:, k]) for k in range(3)], axis=1)
+    pairs = cKDTree(pu[:, :2]).sparse_distance_matrix(cKDTree(pts[:, :2]), clearance,
+                                                      output_type="ndarray")
+    if not len(pairs):
+        return p, 0.0, 0.0
+    i, j, dh = pairs["i"], pairs["j"], pairs["v"]
+    lack = pts[j, 2] + np.sqrt(np.maximum(clearance**2 - dh**2, 0.0)) - pu[i, 2]
+    deficit = np.zeros(len(su))
+    np.maximum.at(deficit, i, lack)
+    if not (deficit > 0).any():
+        return p, 0.0, 0.0
+    top = float(deficit.max())
+    v, a = vehicle.cruise_speed / scale, vehicle.max_accel / scale
+    width = max(clearance, 3.0 * top, math.sqrt(v * v * top / a))
+    w = max(int(round(width / h)), 1)
+    lift = gaussian_filter1d(maximum_filter1d(deficit, 2 * w + 1, mode="nearest"), w / 2,
+                             mode="nearest")
+    # the Gaussian's far tails (a millimetre's worth) would lift the whole route a little:
+    # cut them continuously, then cover the deficit everywhere
+    lift = np.maximum(lift - 1e-3 * clearance, 0.0)
+    need = deficit > 0
+    lift *= max(1.0, float((deficit[need] / np.maximum(lift[need], 1e-300)).max())) \
+        * (1 + 1e-9)
+    ends = [float(lift[0]), float(lift[-1])]
+    if quantum > 0:
+        for k, dist in ((0, su), (1, su[-1] - su)):
+            if ends[k] > 0:
+                lq = math.ceil(ends[k] / quantum - 1e-9) * quantum
+                x = np.clip(1.0 - dist / width, 0.0, 1.0)
+                lift += (lq - ends[k]) * x * x * (3 - 2 * x)
+                ends[k] = lq
+        lift[0], lift[-1] = ends
+    # the resampling's points where (or beside where) it is lifted, the route's own samples
+    # elsewhere (none within half a step of a resampled point: two samples almost on top
+    # of each other, one on the polyline and one on the route, make a kink the speed
+    # profile crawls through)
+    near = maximum_filter1d((lift > 0).astype(np.int8), 5, mode="nearest") > 0
+    lo_s, hi_s = su[near].min() - 0.5 * h, su[near].max() + 0.5 * h
+    runs = np.split(np.nonzero(near)[0], np.nonzero(np.diff(np.nonzero(near)[0]) > 1)[0] + 1)
+    own = np.ones(len(cum), dtype=bool)
+    for r in runs:
+        own &= ~((cum > su[r[0]] - 0.5 * h) & (cum < su[r[-1]] + 0.5 * h))
+    own[[0, -1]] = own[[0, -1]] | (cum[[0, -1]] < lo_s) | (cum[[0, -1]] > hi_s)
+    s_out = np.union1d(cum[own], su[near])
+    q = np.stack([np.interp(s_out, cum, p[:, k]) for k in range(3)], axis=1)
+    q[:, 2] += np.interp(s_out, su, lift)
+    return q, ends[0], ends[1]
 
 
 def _chord(p: Array) -> float:
     return float(np.linalg.norm(np.diff(np.asarray(p, float), axis=0), axis=1).sum())
 
 
+@lru_cache(maxsize=512)
+def _vertical_at(dz: float, vehicle: Any, scale: float) -> Any:
+    return _timed(np.linspace(np.zeros(3), [0.0, 0.0, dz], _CLIMB_SAMPLES), vehicle, scale)
+
+
+def _vertical(dz: float, vehicle: Any, scale: float) -> Any:
+    """A rest-to-rest vertical flight of ``dz`` units (up if > 0, down if < 0) from the
+    origin, timed once per height and vehicle in a process."""
+    return _vertical_at(round(float(dz), 9), vehicle, float(scale))
+
+
+def _translated(tr: Any, d: Array) -> Any:
+    from trajopt.trajectory import Trajectory
+
+    return Trajectory(tr.times, tr.positions + d, tr.velocities, tr.accelerations, tr.scale,
+                      tr.solver)
+
+
+def _clearance_of_flight(pieces: Sequence[Any], points: Array, spacing: float,
+                         v_max: float, reach: float) -> float:
+    """A lower bound of the least distance from the flight (its timed ``pieces``) to
+    ``points``, exact to ``spacing`` where it is below ``reach``: each piece sampled 20
+    ``spacing`` of flight apart, and ``spacing`` apart around the samples that come within
+    ``reach`` + that step (a point of the flight lies within half a step of a sample)."""
+    from scipy.spatial import cKDTree
+
+    if not len(points):
+        return math.inf
+    tree = cKDTree(points)
+    best = math.inf
+    for tr in pieces:
+        dt = max(20 * spacing / max(v_max, 1e-9), 1e-4)
+        t = tr.sample(dt)
+        d = tree.query(tr.position(t))[0]
+        step = 20 * spacing
+        close = np.nonzero(d < reach + step)[0]
+        far = np.ones(d.size, dtype=bool)
+        far[close] = False
+        if far.any():  # no point of the flight near these samples comes within reach
+            best = min(best, float(d[far].min()) - step / 2)
+        if close.size:
+            fine = np.unique(np.concatenate([np.linspace(t[max(i - 1, 0)], t[min(i + 1,
+                                                         len(t) - 1)], 41) for i in close]))
+            best = min(best, float(tree.query(tr.position(fine))[0].min()) - spacing)
+    return best
+
+
 def _plan_members(scenario: Scenario, members: list[dict[str, Any]], seed: int,
                   refine: str, refine_options: dict[str, Any] | None,
-                  starts: tuple[str, ...], pso_seeds: int) -> list[dict[str, Any]]:
-    """Routes and timed pieces for the members of one fire (one worker's share): the shared
-    (base, fire) trajectory moved to the member's ends, verified; else re-timed on the moved
-    route; else the member's own leg planned and timed."""
+                  starts: tuple[str, ...], pso_seeds: int, still: Array,
+                  need_m: float) -> list[dict[str, Any]]:
+    """Flights for the members of one batch (one worker's share), module text step 5: the
+    shared (base, fire) route moved to the member's ends (lifted clear of the terrain where
+    it clips it, else the member's own leg), lifted over the points where UAVs hold still
+    (``still``: every pad, then every station, in uav order, then the fire points), timed
+    piece by piece, and measured: its least distance to those points (its own pad and
+    station aside) must be at least ``need_m``, the reservation table's. A member for which
+    that fails is returned with ``reason`` set (it stays on its pad)."""
     from .mission import plan_one_leg, planning_environment
 
     veh = _vehicle(scenario)
-    env = planning_environment(scenario)  # the mission's rule: clearance + tracking margin
+    sc = scenario
+    sep = sc.fleet.separation
+    env = planning_environment(sc)  # the mission's rule: clearance + tracking margin
+    n = int(members[0]["n"]) if members else 0
+    v_max = veh.max_speed / sc.scale
+    top_z = sc.workspace.hi[2] - 1e-6
     out = []
-    descents: dict[float, Any] = {}
     for m in members:
+        u = int(m["uav"])
         pad, top, st = m["pad"], m["top"], m["station"]
-        climb = _translated(m["climb"], pad)
-        rise = m["rise"]
-        above = st + np.array([0.0, 0.0, rise])  # arrival from above, then straight down
-        if rise > 0 and rise not in descents:  # timed once per height, moved to each station
-            descents[rise] = _timed(np.linspace([0.0, 0.0, rise], np.zeros(3), _CLIMB_SAMPLES),
-                                    veh, scenario.scale)
-        descent = _translated(descents[rise], st) if rise > 0 else None
-        tr = moved(m["shared_traj"], top - m["from"], above - m["to"], veh)
-        route = "shared"
-        ok, why = _verify(tr, env, veh)
-        if not ok:  # lift the moved route clear of the terrain where it clips, re-time it
-            # 600 samples; on a DEM at least one per export_dt (a quarter cell at full
-            # speed): 600 over a 25 km route are 40 m apart, and a lift measured only there
-            # leaves the ridge between them in the margin (the route is then refused)
-            dt = max(tr.duration / 600, 0.01)
-            if getattr(scenario.terrain, "check_spacing", None) is not None:
-                dt = min(dt, export_dt(scenario))
-            samples = tr.position(tr.sample(dt))
-            lifted = lift_clear(env, samples, 0.02 * scenario.fleet.separation,
-                                2.0 * scenario.fleet.separation)
-            why = why if lifted is not None else why + "; lifting it did not clear it"
-            if lifted is not None and _chord(lifted) > LIFT_DETOUR * _chord(samples):
-                why += f"; lifting it makes it over {LIFT_DETOUR:g} x longer"
-                lifted = None
-            if lifted is not None:
-                tr = _timed(lifted, veh, scenario.scale)
-                route = "shared-lifted"
-                ok, why2 = _verify(tr, env, veh)
-                why = f"{why}; lifted: {why2}"
-        if not ok:  # the moved route clips the terrain: the member's own leg
-            log.info("dispatch: uav %d to %s: moved route refused (%s); own leg", m["uav"],
-                     m["fire"], why)
-            leg = plan_one_leg(scenario, f"pad{m['uav']}", top, m["fire"], above,
-                               seed=np.random.SeedSequence([int(seed), 15485863, m["uav"]]),
-                               refine=refine, refine_options=refine_options,
-                               refine_starts=starts, pso_seeds=pso_seeds)
-            tr = _timed_path(leg.best_path, scenario)
-            route = "own"
-            ok, why = _verify(tr, env, veh)
-            if not ok:
-                log.warning("dispatch: uav %d route to %s: %s", m["uav"], m["fire"], why)
-        hopped = False
-        if ok and len(m.get("avoid", ())):  # over the UAVs holding still on its way
-            up = hop_over(tr, m["avoid"], HOP * scenario.fleet.separation, veh, env)
-            if up is not None and _verify(up, env, veh)[0]:
-                tr, hopped = up, True
-        out.append({**m, "climb": climb, "transit": tr, "descent": descent, "route": route,
-                    "hop": hopped, "clear": ok,
-                    "length": float(tr.length() + np.linalg.norm(top - pad) + rise)})
+        above = st + np.array([0.0, 0.0, m["rise"]])  # arrival from above, then straight down
+        mask = np.ones(len(still), dtype=bool)
+        mask[[u, n + u]] = False  # its own pad and station
+        others = still[mask]
+        tries: list[tuple[str, Array]] = []
+        base = moved(m["shared_samples"], top - m["from"], above - m["to"])
+        if check_samples(env, base).feasible:
+            tries.append(("shared", base))
+        else:  # lift the moved route clear of the terrain where it clips it
+            lifted = lift_clear(env, base, 0.02 * sep, 2.0 * sep)
+            if lifted is not None and _chord(lifted) <= LIFT_DETOUR * _chord(base):
+                tries.append(("shared-lifted", lifted))
+        tries.append(("own", None))
+        reason = "no route"
+        row = None
+        for route, path in tries:
+            if path is None:  # the member's own leg
+                leg = plan_one_leg(sc, f"pad{u}", top, m["fire"], above,
+                                   seed=np.random.SeedSequence([int(seed), 15485863, u]),
+                                   refine=refine, refine_options=refine_options,
+                                   refine_starts=starts, pso_seeds=pso_seeds)
+                path = _route_samples(leg.best_path, sc)
+                if not check_samples(env, path).feasible:
+                    reason = f"its own leg to {m['fire']} is not clear of the terrain"
+                    continue
+            q, la, lb = lift_over(path, others, HOP * sep, veh, sc.scale, 0.25 * sep)
+            hop = la > 0 or lb > 0 or q.shape != path.shape or not np.array_equal(q, path)
+            if q[:, 2].max() > top_z:
+                reason = (f"lifting its {route} route over the UAVs holding still takes it "
+                          f"above the ceiling")
+                continue
+            if hop and not check_samples(env, q).feasible:
+                reason = f"its {route} route lifted over the UAVs holding still clips the terrain"
+                continue
+            try:
+                climb = _translated(_vertical(TAKEOFF * sep + la, veh, sc.scale),
+                                    pad)
+                transit = _timed_route(q, sc)
+                down = m["rise"] + lb
+                descent = _translated(_vertical(-down, veh, sc.scale),
+                                      st + np.array([0.0, 0.0, down])) if down > 0 else None
+            except _Untimed as e:
+                reason = f"its {route} route cannot be timed: {e}"
+                continue
+            pieces = [climb, transit] + ([descent] if descent is not None else [])
+            gap = _clearance_of_flight(pieces, others, 0.02 * sep, v_max, need_m)
+            if gap < need_m:
+                reason = (f"its {route} route passes {gap:.3g} from a UAV holding still "
+                          f"(asked {need_m:.3g})")
+                continue
+            row = {**m, "climb": climb, "transit": transit, "descent": descent,
+                   "route": route, "hop": bool(hop), "reason": "",
+                   "length": float(transit.length() + TAKEOFF * sep + la + down)}
+            break
+        if row is None:
+            log.warning("dispatch: uav%d to %s stays on its pad: %s", u, m["fire"], reason)
+            row = {**m, "climb": None, "transit": None, "descent": None, "route": "none",
+                   "hop": False, "reason": reason, "length": 0.0}
+        out.append({k: v for k, v in row.items() if k != "shared_samples"})
     return out
 
 
@@ -868,68 +848,13 @@ def _limits(track: Track, depart: float, vehicle: Any, scale: float) -> Any:
     return check_limits(t, track.position(t), vehicle, scale)
 
 
-def _flyable(track: Track, vehicle: Any, scale: float, env: Any) -> bool:
-    """Whether a member's (swerved) track keeps the vehicle's limits (finite differences,
-    0.01 s) and is clear of the terrain and inside the bounds (the dense check), take-off
-    to rest."""
-    t = np.arange(track.start_time, track.end_time + 0.01, 0.01)
-    p = track.position(t)
-    from trajopt.trajectory import check_limits
+def _still_track(name: str, point: Array, scale: float) -> Track:
+    """A UAV that holds ``point`` for the whole mission (a member left on its pad)."""
+    from trajopt.trajectory import Trajectory
 
-    return check_limits(t, p, vehicle, scale).ok and check_samples(env, p).feasible
-
-
-def _path_of(track: Track, t0: float, t1: float, spacing: float) -> Array:
-    """The path ``track`` flies over ``[t0, t1]``: its positions resampled ``spacing``
-    units of arc apart (the instants it holds still dropped)."""
-    t = np.linspace(t0, t1, max(int((t1 - t0) / 0.01), 8) + 1)
-    p = track.position(t)
-    cum = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(p, axis=0), axis=1))])
-    keep = np.concatenate([[True], np.diff(cum) > 1e-9])
-    cum, p = cum[keep], p[keep]
-    m = max(int(math.ceil(cum[-1] / spacing)), 8)
-    s = np.linspace(0.0, cum[-1], m + 1)
-    return np.stack([np.interp(s, cum, p[:, k]) for k in range(3)], axis=1)
-
-
-def retimed(track: Track, scenario: Scenario, env: Any) -> Track | None:
-    """A member's swerved ``track`` (take-off, transit, the SCP's corrections) flown again
-    under the vehicle's limits: the path it flies after take-off (from take-off on, if a
-    correction reaches into the climb), lifted clear of the terrain where the SCP's
-    linearised clearance let it dip (:func:`lift_clear`), time-parametrised anew by
-    :func:`trajopt.timing.time_parametrize` and verified (limits, the dense terrain
-    check). None if that fails."""
-    veh = _vehicle(scenario)
-    (tc, climb), (ts, _transit) = track.pieces[:2]  # then the descent, flown as one path
-    first = min((t0 for t0, _ in track.deltas), default=ts)
-    whole = first < ts - 1e-9
-    a = tc if whole else ts
-    spacing = max(0.05 * scenario.fleet.separation, 1e-3)
-    path = _path_of(track, a, track.end_time, spacing)
-    if not check_samples(env, path).feasible:  # the linearised terrain let it dip: lift it
-        lifted = lift_clear(env, path, 0.02 * scenario.fleet.separation,
-                            2.0 * scenario.fleet.separation)
-        if lifted is None:
-            log.info("dispatch: %s: the swerve clips the terrain and lifting it does not "
-                     "clear it", track.name)
-            return None
-        path = lifted
-    tr = _timed(path, veh, scenario.scale)
-    ok, why = _verify(tr, env, veh)
-    if not ok:
-        log.info("dispatch: %s: the re-timed swerve is refused (%s)", track.name, why)
-        return None
-    pieces = ((tc, tr),) if whole else ((tc, climb), (ts, tr))
-    return Track(track.name, pieces)
-
-
-def _arrival(track: Track, station: Array, depart: float, tol: float = 1e-6) -> float:
-    """When ``track`` reaches ``station`` for good (after the deconfliction's reshaping)."""
-    t1 = track.end_time
-    t = np.linspace(depart, t1, max(int((t1 - depart) / 0.01), 2) + 1)
-    away = np.linalg.norm(track.position(t) - station, axis=1) > tol
-    return float(t[np.nonzero(away)[0][-1] + 1]) if away.any() and away[-1] == 0 \
-        else float(t1)
+    z = np.zeros((1, 3))
+    return Track(name, ((0.0, Trajectory(np.zeros(1), np.asarray(point, float).reshape(1, 3),
+                                         z, z, scale)),))
 
 
 def dispatch(
@@ -941,7 +866,6 @@ def dispatch(
     refine_options: dict[str, Any] | None = None,
     refine_starts: tuple[str, ...] = ("pso",),
     pso_seeds: int = 1,
-    max_delay: float | None = None,
 ) -> Dispatch:
     """Plan every member's flight for a planned ``mission`` (a :class:`MissionResult`;
     module text). ``refine`` defaults to the mission's method (``"none"`` keeps the PSO
@@ -949,8 +873,8 @@ def dispatch(
     only, the mission's refinement run on fewer starts: every route is still judged by the
     dense check). Work is split across fires on joblib (``n_jobs``) or on a dask scheduler
     (``dask``). Raises :class:`DispatchError` when the fleet cannot be placed (no room for
-    pads or stations); conflicts the deconfliction could not remove are reported in
-    ``separation``, not raised.
+    pads or stations, a fixed-wing fleet); separation is kept by construction and verified
+    by the independent check in ``separation``.
     """
     from .allocation import assign
 
@@ -960,127 +884,118 @@ def dispatch(
     fl = sc.fleet
     sep = fl.separation
     veh = _vehicle(sc)
+    if veh.fixed_wing:
+        raise DispatchError("vehicle.kind: the members take off vertically and hover on "
+                            "station, which a fixed_wing cannot; the dispatch flies "
+                            "multirotors only")
     scale = sc.scale
     method = mission.refine if refine is None else refine
     seed = int(mission.seed)
     n = int(mission.uavs)
+    fires = list(sc.fires)
+    fire_idx = {f.name: i for i, f in enumerate(fires)}
+    order = [leg.target for leg in mission.legs]
 
     t0 = time.perf_counter()
     loc, arrivals, assessed = locator_track(mission, veh)
-    loc_pts = np.vstack([leg.best_path.dense() for leg in mission.legs])
+    leg_pts = [leg.best_path.dense() for leg in mission.legs]
+    loc_pts = np.vstack(leg_pts)
     timings["locator"] = time.perf_counter() - t0
 
     t0 = time.perf_counter()
-    # the ring airspace of a fire low over the ground (the ring for the fire's share of the
-    # fleet, the hop's distance and a take-off height beyond it) is no place for a pad,
-    # unless the workspace has no other room
+    # no pad under a fire point, nor in the ring airspace of a fire low over the ground
+    # (the ring for the fire's share of the fleet, the hop's distance and a take-off height
+    # beyond it), unless the workspace has no other room for the latter
     share = {r["name"]: int(r["uavs"]["proportional"]) for r in mission.fires}
     low = (TAKEOFF + ARRIVE + HOP + RING_RISE) * sep
-    discs = np.array([[f.position[0], f.position[1],
+    under = np.array([[f.position[0], f.position[1], STATION_SPACING * sep]
+                      for f in fires]).reshape(-1, 3)
+    rings = np.array([[f.position[0], f.position[1],
                        ring_radius(sc, f, max(share.get(f.name, 1), 1))
-                       + (HOP + TAKEOFF) * sep] for f in sc.fires
+                       + (HOP + TAKEOFF) * sep] for f in fires
                       if ring_height(sc, f) - float(_ground(sc, f.position[:2])[0]) < low
                       ]).reshape(-1, 3)
     try:
-        pad_pts, base_of = pads(sc, n, avoid=loc_pts, keep=2.0 * sep, discs=discs)
+        pad_pts, base_of = pads(sc, n, avoid=loc_pts, keep=2.0 * sep,
+                                discs=np.vstack([under, rings]))
     except DispatchError:
-        if not len(discs):
+        if not len(rings):
             raise
         log.info("dispatch: no room for %d pads outside the low fires' rings; pads under "
                  "them too", n)
-        pad_pts, base_of = pads(sc, n, avoid=loc_pts, keep=2.0 * sep)
+        pad_pts, base_of = pads(sc, n, avoid=loc_pts, keep=2.0 * sep, discs=under)
     bases = np.asarray(fl.base or (sc.start,), float)
     top_h = TAKEOFF * sep
     lift = np.array([0.0, 0.0, top_h])
     tops = pad_pts + lift
     btops = bases + lift
-    # one vertical take-off, timed once, moved to every pad
-    climb = _timed(np.linspace(np.zeros(3), lift, _CLIMB_SAMPLES), veh, scale)
     timings["pads"] = time.perf_counter() - t0
 
     # shared (base, fire) routes, in parallel across fires
     t0 = time.perf_counter()
-    fires = list(sc.fires)
     hubs = np.array([[f.position[0], f.position[1], ring_height(sc, f)] for f in fires])
     used_bases = sorted(set(int(b) for b in base_of))
     jobs = [[(b, fi, btops[b], hubs[fi], fires[fi].name) for b in used_bases]
             for fi in range(len(fires))]
     res = map_batches(Call(_plan_shared, sc, seed, method, refine_options, refine_starts,
                            pso_seeds), jobs, n_jobs, dask)
-    shared = {(b, f): (leg, tr) for b, f, leg, tr in res}
+    shared = {(b, f): (leg, samples, tr) for b, f, leg, samples, tr in res}
     timings["shared_routes"] = time.perf_counter() - t0
 
     # which UAV goes where: planned flight time as the cost, Eq. 12's counts as the goal
     t0 = time.perf_counter()
     cost = np.full((n, len(fires)), np.inf)
-    for u in range(n):
-        b = int(base_of[u])
-        for fi in range(len(fires)):
-            leg, tr = shared[(b, fi)]
-            clear = leg.refined is not None and leg.refined.report.feasible \
-                or leg.pso.report.feasible
-            if clear:
-                extra = (np.linalg.norm(tops[u] - btops[b]) * scale / veh.cruise_speed
-                         + top_h * scale / veh.max_climb_rate)
-                cost[u, fi] = tr.duration + extra
+    for (b, fi), (leg, _, tr) in shared.items():
+        clear = leg.refined is not None and leg.refined.report.feasible \
+            or leg.pso.report.feasible
+        if clear and tr is not None:
+            us = np.nonzero(base_of == b)[0]
+            extra = (np.linalg.norm(tops[us] - btops[b], axis=1) * scale / veh.cruise_speed
+                     + top_h * scale / veh.max_climb_rate)
+            cost[us, fi] = tr.duration + extra
     control = [a.control for a in mission.table.assessments]
     asg = assign(cost, control)
     if not asg.success:
         raise DispatchError(f"assignment: {asg.message}")
     timings["assign"] = time.perf_counter() - t0
 
-    # stations per fire (distinct over all fires) and the members' order of departure
+    # stations per fire (apart from every other station, fire point and pad) and the
+    # members' order of departure
     t0 = time.perf_counter()
-    order = [leg.target for leg in mission.legs]
-    fire_idx = {f.name: i for i, f in enumerate(fires)}
-    occupied = [np.asarray(f.position, float) for f in fires]
+    occupied = [np.asarray([f.position for f in fires], float), pad_pts]
     members_of: dict[int, list[dict[str, Any]]] = {}
     tau = STREAM * sep * scale / veh.cruise_speed
-    for name in order:
+    station_of = np.zeros((n, 3))
+    for k, name in enumerate(order):
         fi = fire_idx[name]
         us = [u for u in range(n) if asg.fire_of[u] == fi]
         if not us:
             continue
-        # arrival direction: the mean last tenth of the shared routes to this fire
-        ends = [shared[(int(base_of[u]), fi)][0].best_path.dense() for u in us[:1]]
-        e = ends[0]
+        # arrival direction: the last tenth of the shared route to this fire
+        e = shared[(int(base_of[us[0]]), fi)][1]
         approach = e[-1] - e[int(0.9 * (len(e) - 1))]
-        st = stations(sc, fires[fi], len(us), np.asarray(occupied), approach)
-        occupied.extend(st)
+        # where the locator flies once this fire is assessed: its later legs
+        later = np.vstack(leg_pts[k + 1:]) if k + 1 < len(leg_pts) else None
+        st = stations(sc, fires[fi], len(us), np.vstack(occupied), approach, later)
+        occupied.append(st)
         # the member whose pad is nearest the route's first stretch leaves first
         us = sorted(us, key=lambda u: (float(np.linalg.norm(pad_pts[u] - bases[base_of[u]])),
                                        u))
         rows = []
         for j, u in enumerate(us):
             b = int(base_of[u])
-            leg, _ = shared[(b, fi)]
-            rows.append({"uav": u, "fire": name, "base": b, "pad": pad_pts[u], "top": tops[u],
-                         "station": st[j], "from": btops[b], "to": hubs[fi],
-                         "shared_traj": shared[(b, fi)][1], "climb": climb,
+            station_of[u] = st[j]
+            rows.append({"uav": u, "n": n, "fire": name, "base": b, "pad": pad_pts[u],
+                         "top": tops[u], "station": st[j], "from": btops[b], "to": hubs[fi],
+                         "shared_samples": shared[(b, fi)][1],
                          "rise": float(max(0.0, min(ARRIVE * sep,
                                                     sc.workspace.hi[2] - 1e-6 - st[j][2]))),
                          "depart": assessed[name] + j * tau})
         members_of[fi] = rows
-    # what each member's route must pass clear of, holding still while it flies: the
-    # stations of the fires visited before its own and of its own fire's other members, the
-    # fires the locator is still to hover at and its last position, the pads of the members
-    # leaving after it
-    rank = {name: i for i, name in enumerate(order)}
-    every = [r for rows in members_of.values() for r in rows]
-    st_of = {fi: np.array([r["station"] for r in rows]) for fi, rows in members_of.items()}
-    for fi, rows in members_of.items():
-        i = rank[fires[fi].name]
-        before = [st_of[g] for g in st_of if rank[fires[g].name] < i]
-        later_fires = np.array([fires[g].position for g in range(len(fires))
-                                if rank.get(fires[g].name, -1) > i]
-                               + [loc.last]).reshape(-1, 3)  # where the locator stays
-        for r in rows:
-            waiting = np.array([q["pad"] for q in every if q["depart"] > r["depart"]
-                                ]).reshape(-1, 3)
-            # its own fire's other stations: a member bound for a near station arrives
-            # early, whatever the order of departure
-            own = st_of[fi][[q is not r for q in rows]]
-            r["avoid"] = np.vstack([*before, own, later_fires, waiting])
+    idle = [u for u in range(n) if asg.fire_of[u] < 0]
+    station_of[idle] = pad_pts[idle]  # no fire in reach: they stay on their pads
+    # the points where UAVs hold still: every pad, every station (uav order), fire points
+    still = np.vstack([pad_pts, station_of, [f.position for f in fires]])
     timings["stations"] = time.perf_counter() - t0
 
     t0 = time.perf_counter()
@@ -1088,63 +1003,73 @@ def dispatch(
     batches = [rows[k:k + MEMBER_BATCH] for rows in members_of.values()
                for k in range(0, len(rows), MEMBER_BATCH)]
     planned = map_batches(Call(_plan_members, sc, seed, method, refine_options, refine_starts,
-                               pso_seeds), batches, n_jobs, dask)
+                               pso_seeds, still, need(sc)), batches, n_jobs, dask)
+    planned += [{"uav": u, "fire": None, "base": int(base_of[u]), "pad": pad_pts[u],
+                 "station": pad_pts[u], "depart": math.inf, "transit": None,
+                 "reason": "no fire in its reach (the assignment leaves it idle)"}
+                for u in idle]
     timings["member_routes"] = time.perf_counter() - t0
 
-    # deconfliction: locator first, then members by departure
+    # deconfliction: the reservation table, the locator first, then members by departure
     t0 = time.perf_counter()
-    from .mission import planning_environment
-
-    env = planning_environment(sc)
     planned.sort(key=lambda m: (m["depart"], m["uav"]))
-    movers = [Track(f"uav{m['uav']}", _pieces(m)) for m in planned]
-    if max_delay is None:
-        max_delay = max([60.0] + [tr.end_time - tr.start_time for tr in movers])
-    horizon = max([loc.end_time] + [tr.end_time for tr in movers]) + max_delay + HOLD
-    ws = sc.workspace
-    terrain = sc.terrain
-    placements: list[Placement] = prioritise(
-        [loc], movers, sep, speed=veh.max_speed / scale, max_accel=veh.max_accel / scale,
-        max_climb=veh.max_climb_rate / scale, max_descent=veh.max_descent_rate / scale,
-        t_end=horizon, make_trajectory=lambda t, p, v, a: _trajectory(t, p, v, a, scale),
-        lower=ws.lo, upper=ws.hi, ground=terrain.height, ground_gradient=terrain.gradient,
-        clearance=_required_clearance(sc), delay_step=max(tau / 2, 0.25),
-        max_delay=max_delay,
-        flyable=lambda tr: _flyable(tr, veh, scale, env),
-        retime=lambda tr: retimed(tr, sc, env))
+    movers = [(f"uav{m['uav']}", m["pad"],
+               Track(f"uav{m['uav']}", _pieces(m)) if m["transit"] is not None else None)
+              for m in planned]
+    placements = prioritise([loc], movers, sep, speed=veh.max_speed / scale,
+                            plan_dt=plan_dt(sc), delay_step=max(tau / 2, 0.25),
+                            margin=MARGIN)
     timings["deconflict"] = time.perf_counter() - t0
 
-    flights = []
+    flights, grounded = [], []
     for m, pl in zip(planned, placements):
-        dep = m["depart"] + pl.delay
-        arr = _arrival(pl.track, m["station"], dep)
+        if not pl.flown:
+            grounded.append({"uav": int(m["uav"]), "fire": m["fire"],
+                             "pad": list(map(float, m["pad"])),
+                             "reason": m["reason"] or pl.reason})
+            continue
+        dep = pl.track.start_time
         flights.append(Flight(int(m["uav"]), m["fire"], int(m["base"]),
                               tuple(map(float, m["pad"])), tuple(map(float, m["station"])),
-                              float(dep), float(arr), float(pl.delay), pl.track, m["route"],
-                              float(m["length"]), sum(r.success for r in pl.scp),
+                              float(dep), float(pl.track.end_time), float(pl.delay), pl.track,
+                              m["route"], float(m["length"]), 0,
                               _limits(pl.track, dep, veh, scale), bool(m["hop"])))
     flights.sort(key=lambda f: f.uav)
+    grounded.sort(key=lambda g: g["uav"])
     t_end = max([loc.end_time] + [f.track.end_time for f in flights]) + HOLD
 
-    # the independent check: every pair, locator included, on a dense common grid
+    # the independent check: every pair, locator and members left on their pads included,
+    # on a dense common grid
     t0 = time.perf_counter()
-    report = separation_check([loc] + [f.track for f in flights], sep,
-                              speed_bound=veh.max_speed / scale, t_start=0.0, t_end=t_end)
+    tracks = [loc] + [f.track for f in flights] + [
+        _still_track(f"uav{g['uav']}", np.asarray(g["pad"]), scale) for g in grounded]
+    report = separation_check(tracks, sep, speed_bound=veh.max_speed / scale, t_start=0.0,
+                              t_end=t_end)
     timings["check"] = time.perf_counter() - t0
-    covered = {}
+    covered, uncovered = {}, {}
+    counts = dict(zip([f.name for f in fires], asg.counts))
     for name in order:
+        left = [g for g in grounded if g["fire"] == name]
         arr = [f.arrive for f in flights if f.fire == name]
-        if arr:
+        if left:
+            uncovered[name] = (f"{len(left)} of its {len(left) + len(arr)} members stay on "
+                               f"their pads (uav{left[0]['uav']}: {left[0]['reason']})")
+        elif arr:
             covered[name] = max(arr)
+        else:
+            uncovered[name] = (f"no member allocated (Eq. 12 gives it {counts.get(name, 0)} "
+                               f"of {n}; --min-per-fire 1 gives every fire one)")
     shared_info = tuple({"base": int(b), "fire": fires[f].name,
-                         "length": float(leg.best_path.length), "duration": float(tr.duration),
+                         "length": float(leg.best_path.length),
+                         "duration": float(tr.duration) if tr is not None else None,
                          "clear": bool(leg.refined is not None and leg.refined.report.feasible
                                        or leg.pso.report.feasible)}
-                        for (b, f), (leg, tr) in sorted(shared.items()))
+                        for (b, f), (leg, _, tr) in sorted(shared.items()))
     timings["total"] = time.perf_counter() - t_all
-    log.info("dispatch: %d UAVs, %s", len(flights), report.summary())
+    log.info("dispatch: %d UAVs flown, %d on their pads, %s", len(flights), len(grounded),
+             report.summary())
     return Dispatch(tuple(flights), loc, arrivals, assessed, covered, report, asg,
-                    shared_info, timings, float(t_end))
+                    shared_info, timings, float(t_end), uncovered, tuple(grounded))
 
 
 def fleet_tracks(d: Dispatch) -> Sequence[Track]:

@@ -1,11 +1,12 @@
-"""Separation (swarm/deconflict.py): the independent check, the SCP, the prioritised scheme."""
+"""Separation (swarm/deconflict.py): the independent check and the prioritised scheme
+(reservation table, departures searched on its grid)."""
 
 import math
 
 import numpy as np
 import pytest
 
-from swarm.deconflict import SampledTrack, Track, prioritise, scp_separate, separation_check
+from swarm.deconflict import SampledTrack, Track, prioritise, separation_check
 from trajopt.trajectory import Trajectory
 
 
@@ -55,58 +56,86 @@ def test_track_holds_before_and_after_its_pieces():
     assert np.allclose(a.shifted(2.0).position(7.0), a.position(5.0))
 
 
-def test_scp_separates_a_head_on_pair():
-    # forced conflict: two UAVs fly the same line in opposite directions at the same time
-    h = 0.1
-    t = np.arange(0, 10 + 1e-9, h)
-    s = (t / 10) ** 3 * (10 - 15 * t / 10 + 6 * (t / 10) ** 2)
-    a = np.stack([50 * s, 0 * t, 10 + 0 * t], 1)
-    b = np.stack([50 - 50 * s, 0 * t, 10 + 0 * t], 1)
-    assert np.linalg.norm(a - b, axis=1).min() < 1e-9
-    r = scp_separate(np.stack([a, b]), [], h, 3.3, max_speed=12.0, max_accel=3.0,
-                     max_climb=4.0, max_descent=3.0)
-    assert r.success, r.message
-    p = r.positions
-    assert np.linalg.norm(p[0] - p[1], axis=1).min() >= 3.3 - 1e-6
-    for q, nom in zip(p, (a, b)):
-        assert np.allclose(q[:2], nom[:2]) and np.allclose(q[-2:], nom[-2:])
-        assert (np.linalg.norm(np.diff(q, axis=0), axis=1) / h).max() <= 12.0 + 1e-6
-        assert (np.linalg.norm(np.diff(q, 2, axis=0), axis=1) / h**2).max() <= 3.0 + 1e-6
-        assert (np.diff(q[:, 2]) / h).max() <= 4.0 + 1e-6
-
-
-def test_prioritised_scheme_resolves_a_forced_conflict():
-    # the second UAV crosses the first's path at the same moment: a delay (or the SCP)
-    # must clear it, and the independent check must agree
+def test_prioritised_scheme_delays_a_crossing_until_it_is_clear():
+    # the mover would cross the locator's path as it passes (they would collide at t = 6
+    # s): it waits on its pad until its whole flight is clear, and the check agrees
     loc = Track("locator", ((0.0, line([0, 20, 10], [60, 20, 10], 0, 12)),))
     mover = Track("m", ((0.0, line([30, -5, 10], [30, 45, 10], 0, 12)),))
     before = separation_check([loc, mover], 3.0, speed_bound=12.0)
-    assert before.conflicts == 1 and before.min < 0.01  # they would collide at t = 6 s
-
-    def make(t, p, v, a):
-        return Trajectory(t, p, v, a)
-
-    placed = prioritise([loc], [mover], 3.0, speed=12.0, max_accel=3.0, max_climb=4.0,
-                        max_descent=3.0, t_end=60.0, make_trajectory=make)
-    assert placed[0].resolved
-    after = separation_check([loc, placed[0].track], 3.0, speed_bound=12.0, t_end=60.0)
+    assert before.conflicts == 1 and before.min < 0.01
+    (pl,) = prioritise([loc], [("m", [30, -5, 10], mover)], 3.0, speed=12.0)
+    assert pl.flown and pl.delay > 0
+    assert np.allclose(pl.track.position(0.0), [30, -5, 10])  # on its pad meanwhile
+    after = separation_check([loc, pl.track], 3.0, speed_bound=12.0, t_end=60.0)
     assert after.conflicts == 0 and after.min >= 3.0
 
 
-def test_prioritised_scheme_swerves_when_no_delay_can_help():
-    # the obstacle hovers on the mover's path for the whole mission: only the SCP helps
-    hover = Track("h", ((0.0, line([30, 25, 10], [30, 25, 10.0001], 0, 1)),))
+def test_a_uav_holding_still_in_the_way_grounds_the_mover_never_a_conflict():
+    # a UAV hovers on the mover's path for the whole mission: no departure clears it, so
+    # the mover stays on its pad (a reservation itself), with the reason
+    hover = Track("h", ((0.0, line([30, 25, 10], [30, 25, 10.5], 0, 1)),))
     mover = Track("m", ((5.0, line([30, 0, 10], [30, 50, 10], 0, 14)),))
-    placed = prioritise([hover], [mover], 3.0, speed=12.0, max_accel=3.0, max_climb=4.0,
-                        max_descent=3.0, t_end=40.0, max_delay=5.0,
-                        make_trajectory=lambda t, p, v, a: Trajectory(t, p, v, a))
-    pl = placed[0]
-    assert pl.resolved and pl.scp and pl.scp[-1].success
-    rep = separation_check([hover, pl.track], 3.0, speed_bound=13.0, t_end=40.0)
+    (pl,) = prioritise([hover], [("m", [30, 0, 10], mover)], 3.0, speed=12.0)
+    assert not pl.flown and "h (holding)" in pl.reason
+
+
+def test_a_uav_that_leaves_is_waited_for():
+    # the same hover, but it leaves at t = 40 s: the mover goes once it is out of the way
+    hover = Track("h", ((40.0, line([30, 25, 10], [90, 25, 10], 0, 10)),))
+    mover = Track("m", ((5.0, line([30, 0, 10], [30, 50, 10], 0, 14)),))
+    (pl,) = prioritise([hover], [("m", [30, 0, 10], mover)], 3.0, speed=12.0)
+    assert pl.flown and pl.delay > 30
+    rep = separation_check([hover, pl.track], 3.0, speed_bound=13.0, t_end=120.0)
     assert rep.conflicts == 0
-    # the swerve keeps the ends: it still starts and ends where it was planned
-    assert np.allclose(pl.track.position(0.0), [30, 0, 10])
-    assert np.allclose(pl.track.position(40.0), [30, 50, 10], atol=1e-6)
+
+
+def test_movers_waiting_on_their_pads_are_reservations():
+    # the first mover's route passes over the second's pad at 2 units: the second has not
+    # left yet, so the first may not fly there; with it lifted to 4 units it may
+    low = Track("a", ((0.0, line([0, 0, 2], [40, 0, 2], 0, 10)),))
+    high = Track("a", ((0.0, line([0, 0, 4], [40, 0, 4], 0, 10)),))
+    late = Track("b", ((100.0, line([20, 0, 0], [20, 30, 0], 0, 10)),))
+    for first, flown in ((low, False), (high, True)):
+        a, b = prioritise([], [("a", [0, 0, 2], first), ("b", [20, 0, 0], late)], 3.0,
+                          speed=12.0)
+        assert a.flown is flown and b.flown
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_the_tables_query_is_what_measuring_every_instant_says(seed):
+    # random reservations (flights, holds, pads) and random motions at random starts: the
+    # box-screened query answers what the distance at every instant, for ever, says
+    from swarm.deconflict import Reservations
+
+    rng = np.random.default_rng(seed)
+    dt, need = 0.05, 3.0
+    table = Reservations(dt, need, chunk=16)
+    full = []  # each reservation's positions at every instant up to the horizon
+    horizon = 800
+    for k in range(8):
+        a = rng.uniform(0, 30, 3)
+        if k % 3 == 0:
+            table.add_still(f"s{k}", a)
+            full.append(np.broadcast_to(a, (horizon, 3)))
+            continue
+        s = int(rng.integers(0, 200))
+        tr = line(a, rng.uniform(0, 30, 3), 0, float(rng.uniform(3, 12)))
+        p = tr.position(np.arange(int(tr.duration / dt) + 1) * dt)
+        table.add(f"m{k}", p, s)
+        f = np.empty((horizon, 3))
+        f[:s], f[s:s + len(p)], f[s + len(p):] = p[0], p, p[-1]
+        full.append(f)
+    for _ in range(25):
+        tr = line(rng.uniform(0, 30, 3), rng.uniform(0, 30, 3), 0, float(rng.uniform(2, 10)))
+        p = tr.position(np.arange(int(tr.duration / dt) + 1) * dt)
+        s = int(rng.integers(0, 300))
+        mine = np.empty((horizon, 3))
+        mine[:s], mine[s:s + len(p)], mine[s + len(p):] = np.nan, p, p[-1]
+        d = min(float(np.nanmin(np.linalg.norm(f - mine, axis=1))) for f in full)
+        ok, md, _ = table.clear(p, s)
+        assert ok == (d >= need)
+        if not ok:  # it stops at the first conflict: a distance that is one
+            assert d - 1e-12 <= md < need
 
 
 def test_bad_inputs_are_refused():
@@ -135,32 +164,23 @@ def test_the_checks_coarse_screen_changes_nothing():
         [(c.a, c.b, c.t_first, c.t_last) for c in screened.details]
 
 
-def test_grid_stores_holding_still_as_constants_losslessly():
-    # the planner's grid keeps a track's samples only where it moves; what it reads back,
-    # and the conflicts it finds, are those of the full sampled arrays, bit for bit
-    from swarm.deconflict import _Grid
+def test_table_stores_holding_still_as_constants_losslessly():
+    # the reservation table keeps a motion's samples only where it moves; what it reads
+    # back is the given samples, bit for bit, and a UAV holding still costs no samples
+    from swarm.deconflict import Reservations
 
     t = np.linspace(0.0, 60.0, 2401)
-    mover = Track("m", ((20.0, line([0, 0, 5], [30, 0, 5], 0, 10)),))
-    crosser = Track("c", ((24.0, line([15, -12, 5], [15, 12, 5], 0, 4)),))
-    waiting = np.broadcast_to(np.array([15.0, 0.5, 5.0]), t.shape + (3,)).copy()
-    full = [mover.position(t), crosser.position(t), waiting]
-    g = _Grid(t, chunk=40)
-    for i, p in enumerate(full):
-        g.add(f"t{i}", p)
-    assert g._seg[2][1].shape[0] == 0  # holding still throughout: no samples at all
-    a, seg, _, _ = g._seg[0]
-    assert seg.shape[0] < t.size // 4 and t[a] >= 20.0  # only the ten seconds it flies
-    for j, p in enumerate(full):
-        assert np.array_equal(g.span(j, 0, t.size), p)
-    probe = Track("p", ((22.0, line([15, 10, 5], [15, -10, 5], 0, 6)),)).position(t)
-    for need in (1.0, 3.0, 6.0):
-        md, bad, hits = g.conflicts(probe, need)
-        d = np.stack([np.linalg.norm(p - probe, axis=1) for p in full])
-        assert np.array_equal(bad, (d < need).any(axis=0))
-        assert hits == sorted(j for j in range(3) if (d[j] < need).any())
-        if bad.any():
-            assert md == float(d.min())
+    dt = t[1]
+    mover = Track("m", ((20.0, line([0, 0, 5], [30, 0, 5], 0, 10)),)).position(t)
+    table = Reservations(dt, 3.0)
+    j = table.add("m", mover)
+    k = table.add_still("w", [15.0, 0.5, 5.0])
+    assert table._seg[k].shape[0] == 0
+    assert table._seg[j].shape[0] < t.size // 4 and table._a[j] * dt >= 20.0 - dt
+    idx = np.arange(t.size + 500)
+    back = table._gather(j, idx)
+    assert np.array_equal(back[:t.size], mover) and np.all(back[t.size:] == mover[-1])
+    assert np.all(table._gather(k, idx) == [15.0, 0.5, 5.0])
 
 
 def test_track_holds_a_pieces_end_exactly():

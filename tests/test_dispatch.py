@@ -165,23 +165,26 @@ def test_mission_json_carries_the_timeline_and_an_independent_check_agrees(dispa
 # -- conflict-free by construction, flyable, deterministic --------------------------------------
 
 
-def test_hop_over_keeps_its_distance_from_still_uavs_within_the_limits(paper):
-    from swarm.dispatch import hop_over, within_limits
-    from swarm.mission import planning_environment
+def test_lift_over_keeps_its_distance_from_still_uavs_and_is_flown_within_limits(paper):
+    from swarm.dispatch import lift_over
     from trajopt.timing import time_parametrize
 
-    veh, env = paper.vehicle, planning_environment(paper)
-    path = np.linspace([5.0, 5.0, 20.0], [95.0, 5.0, 20.0], 200)  # a straight line over flat ground
-    tr = within_limits(time_parametrize(path, veh), veh)
-    still = np.array([[50.0, 5.0, 20.0], [50.0, 7.0, 21.0], [30.0, 4.0, 19.0]])
-    up = hop_over(tr, still, 3.6, veh, env)
-    assert up is not None
-    t = np.arange(0.0, up.duration, 0.005)
-    p = up.position(t)
-    assert np.linalg.norm(p[:, None] - still[None], axis=2).min() >= 3.6 - 1e-3
-    assert np.allclose(p[0], path[0]) and np.allclose(up.position(up.duration), path[-1])
-    assert check_limits(t, p, veh).ok
-    assert up.duration <= 1.8 * tr.duration
+    veh = paper.vehicle
+    path = np.linspace([5.0, 5.0, 20.0], [95.0, 5.0, 20.0], 200)  # a line over flat ground
+    still = np.array([[50.0, 5.0, 20.0], [50.0, 7.0, 21.0], [45.0, 4.0, 19.0],
+                      [95.0, 6.0, 21.0]])  # the last one beside the end
+    q, la, lb = lift_over(path, still, 3.6, veh, paper.scale, quantum=0.75)
+    assert la == 0 and lb > 0 and lb % 0.75 == pytest.approx(0, abs=1e-9)
+    assert np.allclose(q[0], path[0]) and np.allclose(q[-1], path[-1] + [0, 0, lb])
+    tr = time_parametrize(q, veh)
+    assert tr.solver.success and tr.check(veh).ok
+    t = np.arange(0.0, tr.duration, 0.005)
+    p = tr.position(t)
+    assert np.linalg.norm(p[:, None] - still[None], axis=2).min() >= 3.6 - 1e-2
+    assert np.abs(p[:, 1] - 5.0).max() < 1e-6  # lifted, not moved sideways
+    # a lift ramps over at least three times its height: the flight stays brisk
+    flat = time_parametrize(path, veh)
+    assert tr.duration <= 1.3 * flat.duration
 
 
 def _ten_fires(paper):
