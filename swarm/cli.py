@@ -375,6 +375,10 @@ def _cmd_mission(args: argparse.Namespace) -> int:
         from .timeline import timeline_text
 
         _say(args, *timeline_text(mission), "")
+    elif not args.no_dispatch and scenario.vehicle.fixed_wing:
+        from .mission import DISPATCH_NEEDS_HOVER
+
+        _say(args, f"note: no dispatch: {DISPATCH_NEEDS_HOVER}", "")
     ok = "all legs clear" if mission.feasible else "SOME LEGS ARE NOT CLEAR"
     total = f"{mission.length:.2f} {scenario.length_unit}"
     if scenario.length_unit != "m":

@@ -65,9 +65,10 @@ from .deconflict import SeparationReport, Track, prioritise, separation_check
 from .parallel import Call, map_batches
 from .scenario import Scenario
 
-__all__ = ["Dispatch", "Flight", "DispatchError", "dispatch", "lift_over", "moved", "pads",
+__all__ = ["Dispatch", "Flight", "DispatchError", "dispatch", "lift_over", "moved",
+           "moved_trajectory", "pads",
            "stations", "STANDOFF", "ARRIVE", "RING_RISE", "PAD_SPACING", "TAKEOFF",
-           "STATION_SPACING", "STREAM", "HOLD", "HOP", "MARGIN"]
+           "STATION_SPACING", "STREAM", "HOLD", "HOP", "MARGIN", "CEILING_ROOM"]
 
 log = logging.getLogger(__name__)
 Array = NDArray[np.float64]
@@ -106,6 +107,9 @@ MEMBER_BATCH = 12
 #: (1 + MARGIN) + its Lipschitz bound, at most 0.1 separation) plus room for the spline
 #: between the route's samples.
 HOP = 1.2
+#: Separations a station keeps under the ceiling: the arrival from above (ARRIVE) and two
+#: more for the lift of the routes passing over the other stations on the way in.
+CEILING_ROOM = ARRIVE + 2.0
 #: Relative margin on the separation in the reservation table (swarm.deconflict).
 MARGIN = 0.02
 #: Samples of the vertical take-off and descent paths.
@@ -311,10 +315,11 @@ def ring_height(scenario: Scenario, fire: Any) -> float:
     """Height of a fire's station ring centre: :data:`RING_RISE` separations above the fire
     point, so that members crossing the ring's middle on their way to the far side pass
     over the locator hovering at the fire, not through it; and low enough under the
-    ceiling for an arrival :data:`ARRIVE` separations above it and a lift of one more."""
+    ceiling for an arrival :data:`ARRIVE` separations above it and a lift over its
+    neighbours (:data:`CEILING_ROOM`)."""
     sep = scenario.fleet.separation
     return float(min(fire.position[2] + RING_RISE * sep,
-                     scenario.workspace.hi[2] - (ARRIVE + 1.0) * sep))
+                     scenario.workspace.hi[2] - CEILING_ROOM * sep))
 
 
 def ring_radius(scenario: Scenario, fire: Any, n: int) -> float:
@@ -350,7 +355,7 @@ def stations(scenario: Scenario, fire: Any, n: int, occupied: Array | None = Non
     av = np.zeros((0, 3)) if avoid is None else np.asarray(avoid, float).reshape(-1, 3)
     av_tree = cKDTree(av) if len(av) else None
     r0 = ring_radius(scenario, fire, n)
-    top = ws.hi[2] - (ARRIVE + 1.0) * sep  # room above for the arrival and a lift
+    top = ws.hi[2] - CEILING_ROOM * sep  # room above for the arrival and a lift
 
     def ring(r: float, m: int, phase: float) -> Array:
         a = phase + 2 * math.pi * np.arange(m) / m
@@ -584,6 +589,58 @@ def moved(samples: Array, d0: Array, d1: Array) -> Array:
     return p + (1 - w)[:, None] * np.asarray(d0, float) + w[:, None] * np.asarray(d1, float)
 
 
+def _arc_fraction(tr: Any, t: Array) -> tuple[Array, Array, Array]:
+    """Arc-length fraction ``w(t)`` of a trajectory and its first two time derivatives at
+    ``t`` (units: 1, 1/s, 1/s^2): ``w' = |v| / L``, ``w'' = (v . a / |v|) / L``."""
+    fine = np.linspace(0.0, tr.duration, max(4 * len(tr.times), 200))
+    cum = _arc(tr.position(fine))
+    L = float(cum[-1])
+    if L <= 0:
+        z = np.zeros_like(t)
+        return z, z, z
+    w = np.interp(t, fine, cum / L)
+    v = tr.velocity(t) / tr.scale
+    acc = tr.acceleration(t) / tr.scale
+    sp = np.linalg.norm(v, axis=1)
+    at = np.where(sp > 1e-9, (v * acc).sum(axis=1) / np.maximum(sp, 1e-12),
+                  np.linalg.norm(acc, axis=1) * np.where(t < tr.duration / 2, 1.0, -1.0))
+    return w, sp / L, at / L
+
+
+def moved_trajectory(tr: Any, d0: Array, d1: Array, vehicle: Any,
+                     max_stretch: float = 1.02) -> Any | None:
+    """The shared trajectory ``tr`` with its ends moved by ``d0`` and ``d1`` (the route of
+    :func:`moved`, its profile kept): knots ``P_s + (1 - w) d0 + w d1`` with the chain
+    rule's velocities and accelerations (``w`` the arc fraction, :func:`_arc_fraction`),
+    then slowed uniformly by the least factor that brings the exact speed, acceleration,
+    climb and descent of the resulting curve (at its knots and four points between each
+    two) within the limits (a uniform time scaling divides speeds by the factor and
+    accelerations by its square, exactly). None if that factor exceeds ``max_stretch``:
+    then the moved route is timed anew (a faster flight). Saves the speed-profile
+    programme for the members whose ends are near the shared route's."""
+    from trajopt.trajectory import Trajectory
+
+    t = np.asarray(tr.times, float)
+    if t.size < 2:
+        return None
+    w, w1, w2 = _arc_fraction(tr, t)
+    dd = np.asarray(d1, float) - np.asarray(d0, float)
+    pos = tr.positions + (1 - w)[:, None] * d0 + w[:, None] * d1
+    vel = tr.velocities + dd[None] * w1[:, None] * tr.scale
+    acc = tr.accelerations + dd[None] * w2[:, None] * tr.scale
+    out = Trajectory(t, pos, vel, acc, tr.scale)
+    tt = np.concatenate([t, (t[:-1, None] + np.diff(t)[:, None] * np.linspace(0, 1, 6)[1:-1]
+                             ).ravel()])
+    v, a = out.velocity(tt), out.acceleration(tt)
+    k = max(1.0, float(np.linalg.norm(v, axis=1).max()) / vehicle.cruise_speed,
+            math.sqrt(float(np.linalg.norm(a, axis=1).max()) / vehicle.max_accel),
+            float(v[:, 2].max()) / vehicle.max_climb_rate,
+            float(-v[:, 2].min()) / vehicle.max_descent_rate) * (1 + 1e-4)
+    if k > max_stretch:
+        return None
+    return Trajectory(t * k, pos, vel / k, acc / (k * k), tr.scale)
+
+
 def lift_clear(env: Any, samples: Array, margin: float, width: float) -> Array | None:
     """The route ``samples (K, 3)`` lifted where it is not clear of the terrain: the deficit
     ``margin - slack`` (slack of the dense check, endpoint ramp included) is spread by a
@@ -613,7 +670,7 @@ def lift_clear(env: Any, samples: Array, margin: float, width: float) -> Array |
 
 
 def lift_over(samples: Array, points: Array, clearance: float, vehicle: Any, scale: float,
-              quantum: float = 0.0) -> tuple[Array, float, float]:
+              quantum: float = 0.0, ceiling: float = math.inf) -> tuple[Array, float, float]:
     """The route ``samples (N, 3)`` lifted over every point of ``points (M, 3)`` it passes
     within ``clearance`` of horizontally, so that it passes at least ``clearance`` from
     each: ``(lifted samples, lift at the start, lift at the end)``.
@@ -630,7 +687,8 @@ def lift_over(samples: Array, points: Array, clearance: float, vehicle: Any, sca
     a bump of height H at speed v). The lift is not tapered at the ends: the vertical
     take-off and the descent onto the station make up what it leaves there; with
     ``quantum`` > 0 the lift at each end is raised to a multiple of it (a smooth ramp over
-    a ramp width), so that those vertical flights come in few heights (each timed once).
+    a ramp width; not above ``ceiling``), so that those vertical flights come in few
+    heights (each timed once).
     The samples returned are the route's own and, where it is lifted, the resampling's.
     """
     from scipy.ndimage import gaussian_filter1d, maximum_filter1d
@@ -650,28 +708,42 @@ def lift_over(samples: Array, points: Array, clearance: float, vehicle: Any, sca
     if not len(pairs):
         return p, 0.0, 0.0
     i, j, dh = pairs["i"], pairs["j"], pairs["v"]
-    lack = pts[j, 2] + np.sqrt(np.maximum(clearance**2 - dh**2, 0.0)) - pu[i, 2]
-    deficit = np.zeros(len(su))
-    np.maximum.at(deficit, i, lack)
-    if not (deficit > 0).any():
-        return p, 0.0, 0.0
-    top = float(deficit.max())
+    half = np.sqrt(np.maximum(clearance**2 - dh**2, 0.0))
+    over = pts[j, 2] + half - pu[i, 2]  # the lift that passes the pair's point above it
+    under = pts[j, 2] - half            # the route is clear below this
     v, a = vehicle.cruise_speed / scale, vehicle.max_accel / scale
-    width = max(clearance, 3.0 * top, math.sqrt(v * v * top / a))
-    w = max(int(round(width / h)), 1)
-    lift = gaussian_filter1d(maximum_filter1d(deficit, 2 * w + 1, mode="nearest"), w / 2,
-                             mode="nearest")
-    # the Gaussian's far tails (a millimetre's worth) would lift the whole route a little:
-    # cut them continuously, then cover the deficit everywhere
-    lift = np.maximum(lift - 1e-3 * clearance, 0.0)
-    need = deficit > 0
-    lift *= max(1.0, float((deficit[need] / np.maximum(lift[need], 1e-300)).max())) \
-        * (1 + 1e-9)
+    lift = np.zeros(len(su))
+    width = clearance
+    # a point counts while the (lifted) route is not below it by its half-chord: lifting
+    # over one may bring the route up to another, higher one, so repeat until none is left
+    for _ in range(8):
+        active = pu[i, 2] + lift[i] > under
+        deficit = np.zeros(len(su))
+        np.maximum.at(deficit, i[active], over[active])
+        need = deficit > lift * (1 + 1e-9) + 1e-12
+        if not need.any():
+            break
+        top = float(deficit.max())
+        width = max(width, clearance, 3.0 * top, math.sqrt(v * v * top / a))
+        w = max(int(round(width / h)), 1)
+        env = gaussian_filter1d(maximum_filter1d(np.maximum(deficit, lift), 2 * w + 1,
+                                                 mode="nearest"), w / 2, mode="nearest")
+        # the Gaussian's far tails (a millimetre's worth) would lift the whole route a
+        # little: cut them continuously, then cover the deficit everywhere
+        env = np.maximum(env - 1e-3 * clearance, 0.0)
+        want = np.maximum(deficit, lift) > 0
+        env *= max(1.0, float((np.maximum(deficit, lift)[want]
+                               / np.maximum(env[want], 1e-300)).max())) * (1 + 1e-9)
+        lift = np.maximum(lift, env)
+    if not (lift > 0).any():
+        return p, 0.0, 0.0
     ends = [float(lift[0]), float(lift[-1])]
     if quantum > 0:
         for k, dist in ((0, su), (1, su[-1] - su)):
             if ends[k] > 0:
                 lq = math.ceil(ends[k] / quantum - 1e-9) * quantum
+                if pu[-k, 2] + lq > ceiling:  # no room under the ceiling: the exact lift
+                    continue
                 x = np.clip(1.0 - dist / width, 0.0, 1.0)
                 lift += (lq - ends[k]) * x * x * (3 - 2 * x)
                 ends[k] = lq
@@ -793,7 +865,8 @@ def _plan_members(scenario: Scenario, members: list[dict[str, Any]], seed: int,
                 if not check_samples(env, path).feasible:
                     reason = f"its own leg to {m['fire']} is not clear of the terrain"
                     continue
-            q, la, lb = lift_over(path, others, HOP * sep, veh, sc.scale, 0.25 * sep)
+            q, la, lb = lift_over(path, others, HOP * sep, veh, sc.scale, 0.25 * sep,
+                                  top_z)
             hop = la > 0 or lb > 0 or q.shape != path.shape or not np.array_equal(q, path)
             if q[:, 2].max() > top_z:
                 reason = (f"lifting its {route} route over the UAVs holding still takes it "
@@ -805,7 +878,17 @@ def _plan_members(scenario: Scenario, members: list[dict[str, Any]], seed: int,
             try:
                 climb = _translated(_vertical(TAKEOFF * sep + la, veh, sc.scale),
                                     pad)
-                transit = _timed_route(q, sc)
+                transit = None
+                if route == "shared" and not hop and m["shared_traj"] is not None:
+                    transit = moved_trajectory(m["shared_traj"], top - m["from"],
+                                               above - m["to"], veh)
+                    if transit is not None and not (
+                            transit.check(veh).ok and check_samples(
+                                env, transit.position(transit.sample(
+                                    max(transit.duration / len(q), 1e-3)))).feasible):
+                        transit = None
+                if transit is None:
+                    transit = _timed_route(q, sc)
                 down = m["rise"] + lb
                 descent = _translated(_vertical(-down, veh, sc.scale),
                                       st + np.array([0.0, 0.0, down])) if down > 0 else None
@@ -826,7 +909,8 @@ def _plan_members(scenario: Scenario, members: list[dict[str, Any]], seed: int,
             log.warning("dispatch: uav%d to %s stays on its pad: %s", u, m["fire"], reason)
             row = {**m, "climb": None, "transit": None, "descent": None, "route": "none",
                    "hop": False, "reason": reason, "length": 0.0}
-        out.append({k: v for k, v in row.items() if k != "shared_samples"})
+        out.append({k: v for k, v in row.items() if k not in ("shared_samples",
+                                                              "shared_traj")})
     return out
 
 
@@ -885,9 +969,9 @@ def dispatch(
     sep = fl.separation
     veh = _vehicle(sc)
     if veh.fixed_wing:
-        raise DispatchError("vehicle.kind: the members take off vertically and hover on "
-                            "station, which a fixed_wing cannot; the dispatch flies "
-                            "multirotors only")
+        from .mission import DISPATCH_NEEDS_HOVER
+
+        raise DispatchError(f"vehicle.kind: {DISPATCH_NEEDS_HOVER}")
     scale = sc.scale
     method = mission.refine if refine is None else refine
     seed = int(mission.seed)
@@ -988,6 +1072,7 @@ def dispatch(
             rows.append({"uav": u, "n": n, "fire": name, "base": b, "pad": pad_pts[u],
                          "top": tops[u], "station": st[j], "from": btops[b], "to": hubs[fi],
                          "shared_samples": shared[(b, fi)][1],
+                         "shared_traj": shared[(b, fi)][2],
                          "rise": float(max(0.0, min(ARRIVE * sep,
                                                     sc.workspace.hi[2] - 1e-6 - st[j][2]))),
                          "depart": assessed[name] + j * tau})

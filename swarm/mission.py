@@ -49,6 +49,9 @@ REFINE_STARTS = ("pso", "lines")
 __all__ += ["LINE_OFFSETS", "PSO_SEEDS"]
 #: ``mission.json``'s ``schema``: 2 adds the timed trajectories and the mission duration.
 SCHEMA = 2
+#: Why a fixed-wing fleet is not dispatched (docs/swarm.md).
+DISPATCH_NEEDS_HOVER = ("the members take off vertically and hover on station: a fixed_wing "
+                        "vehicle cannot, so its fleet is not dispatched")
 
 
 @dataclass(frozen=True, eq=False)
@@ -662,6 +665,8 @@ def plan_mission(
                            order=visit)
     if dispatch and table is None:
         log.warning("dispatch skipped: the fires are not assessed (%s)", not_assessed)
+    elif dispatch and scenario.vehicle.fixed_wing:
+        log.warning("dispatch skipped: %s", DISPATCH_NEEDS_HOVER)
     elif dispatch:
         from .dispatch import dispatch as plan_dispatch
 

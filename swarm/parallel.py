@@ -1,13 +1,25 @@
 """Batches of independent work run in this process, on joblib workers, or on a
 dask.distributed scheduler: the one place the leg matrix (:mod:`swarm.order`) and the
-dispatch (:mod:`swarm.dispatch`) fan out their planning (docs/architecture.md)."""
+dispatch (:mod:`swarm.dispatch`) fan out their planning (docs/architecture.md).
+
+Where a batch runs never changes what it returns: every batch is planned by the same
+function from the same inputs (its own random streams), so the results are bit-identical
+in this process, on joblib's workers and on a dask cluster (``tests/test_parallel.py``
+runs a real ``dask scheduler`` and two ``dask worker`` processes)."""
 
 from __future__ import annotations
 
+import time
 from collections.abc import Callable, Sequence
 from typing import Any
 
-__all__ = ["Call", "map_batches", "n_workers"]
+__all__ = ["Call", "map_batches", "n_workers", "POOL_WORTH"]
+
+#: Seconds of work (estimated from the first batch) below which the rest of a joblib map
+#: stays in this process: starting the workers (processes importing numpy, scipy, CasADi)
+#: costs 2-8 s of wall time on a 2-core machine (measured: yan2024's five shared routes
+#: took 0.6 s here and 8.4 s with the pool's start), and two workers only halve the work.
+POOL_WORTH = 6.0
 
 
 class Call:
@@ -30,8 +42,10 @@ def n_workers(n_jobs: int | None) -> int:
 def map_batches(fn: Callable[[Any], Sequence[Any]], batches: Sequence[Any], n_jobs: int = -1,
                 dask: str | None = None) -> list[Any]:
     """``fn(batch)`` for every non-empty batch, results concatenated in batch order: on the
-    dask scheduler at address ``dask``, else on ``n_jobs`` joblib workers (in this process
-    when one worker or one batch)."""
+    dask scheduler at address ``dask`` (every batch), else on ``n_jobs`` joblib workers.
+    With joblib the first batch runs in this process; the others follow it here too when
+    they would take less than :data:`POOL_WORTH` seconds at its pace (one worker, one
+    batch, or little work: the pool's start would cost more than it saves)."""
     batches = [b for b in batches if b]
     if not batches:
         return []
@@ -46,9 +60,12 @@ def map_batches(fn: Callable[[Any], Sequence[Any]], batches: Sequence[Any], n_jo
             return [r for f in [client.submit(fn, b, pure=False) for b in batches]
                     for r in f.result()]
     workers = n_workers(n_jobs)
-    if workers == 1 or len(batches) == 1:
-        return [r for b in batches for r in fn(b)]
+    t0 = time.perf_counter()
+    out = list(fn(batches[0]))
+    rest = batches[1:]
+    if workers == 1 or not rest or (time.perf_counter() - t0) * len(rest) < POOL_WORTH:
+        return out + [r for b in rest for r in fn(b)]
     from joblib import Parallel, delayed
 
-    return [r for res in Parallel(n_jobs=min(workers, len(batches)))(
-        delayed(fn)(b) for b in batches) for r in res]
+    return out + [r for res in Parallel(n_jobs=min(workers, len(rest)))(
+        delayed(fn)(b) for b in rest) for r in res]

@@ -47,16 +47,19 @@ def timeline_text(mission: Any) -> list[str]:
     lines = [fmt(head), fmt(["-" * x for x in w])] + [fmt(r) for r in rows]
     lines.append(f"dispatch: {len(d.flights)} UAVs, routes "
                  + ", ".join(f"{k} {v}" for k, v in sorted(routes.items()))
-                 + f"; {sum(f.hop for f in d.flights)} over/under UAVs holding still"
-                 + f"; {len(delayed)} delayed (at most "
-                 f"{max((f.delay for f in delayed), default=0.0):.2f} s), "
-                 f"{sum(f.scp for f in d.flights)} SCP windows; planned in "
+                 + f"; {sum(f.hop for f in d.flights)} lifted over UAVs holding still"
+                 + f"; {len(delayed)} wait on their pads (at most "
+                 f"{max((f.delay for f in delayed), default=0.0):.2f} s); planned in "
                  f"{d.timings['total']:.2f} s")
     over = [f for f in d.flights if f.limits is not None and not f.limits.ok]
-    if over:
-        lines.append(f"limits: {len(over)} swerved flights exceed the vehicle's limits: "
+    if over:  # never by construction: every piece is timed within the limits and checked
+        lines.append(f"limits: {len(over)} flights exceed the vehicle's limits: "
                      + "; ".join(f"uav{f.uav} {', '.join(f.limits.violations)}"
                                  for f in over[:5]))
+    for g in d.grounded:
+        lines.append(f"uav{g['uav']} stays on its pad: {g['reason']}")
+    for name, why in (d.uncovered or {}).items():
+        lines.append(f"{name} not covered: {why}")
     lines.append(d.separation.summary())
     return lines
 

@@ -13,9 +13,6 @@ Distribution of :func:`hills_world` (seeded by ``numpy.random.default_rng(seed)`
   must lie inside the workspace; two fires on one spot are one fire);
 * the start on the ground at the origin; every other key the scenario default (the
   default ``[fleet]`` of 20 members at the start, the default vehicle and planner).
-
-:func:`wide_world` is the same law scaled to a wide square (side ``size``) with ``fires``
-fires and a few bases, for the fleet-size benchmark.
 """
 
 from __future__ import annotations
@@ -59,34 +56,3 @@ def hills_world(seed: int, uavs: int | None = None) -> dict[str, Any]:
     if uavs is not None:
         d["fleet"] = {"size": int(uavs)}
     return d
-
-
-def wide_world(seed: int, size: float = 600.0, fires: int = 50, uavs: int = 1000,
-               bases: int = 4) -> dict[str, Any]:
-    """The same law on a ``size``-square workspace (ceiling 100): hill count, fire count and
-    spacing scaled with the area (``fires`` fires, ``size^2 / 1000`` hills), ``bases``
-    bases on the ground spread along the south edge, ``uavs`` members."""
-    rng = np.random.default_rng(seed)
-    area = (size / 100.0) ** 2
-    hills = [{"center": [float(rng.uniform(5, size - 5)), float(rng.uniform(5, size - 5))],
-              "height": float(rng.uniform(30, 85)),
-              "spread": [float(rng.uniform(3, 12)), float(rng.uniform(3, 12))]}
-             for _ in range(int(rng.integers(4, 11) * area))]
-    out: list[dict[str, Any]] = []
-    while len(out) < fires:
-        x, y = (float(v) for v in rng.uniform(10, size - 10, 2))
-        z = _height(hills, x, y) + float(rng.uniform(1, 6))
-        if z > 90 or any(np.hypot(x - f["position"][0], y - f["position"][1]) < 30
-                         for f in out):
-            continue
-        out.append({"name": f"F{len(out) + 1}", "position": [x, y, z]})
-    xs = np.linspace(0.1 * size, 0.9 * size, bases)
-    base = [[float(x), 2.0, _height(hills, float(x), 2.0)] for x in xs]
-    return {
-        "name": f"wide-{seed}",
-        "workspace": {"lower": [0.0, 0.0, 0.0], "upper": [size, size, 100.0]},
-        "terrain": {"kind": "gaussian_hills", "base": 0.0, "hills": hills},
-        "start": {"position": [0.0, 0.0, _height(hills, 0.0, 0.0)]},
-        "fires": out,
-        "fleet": {"size": int(uavs), "base": base},
-    }

@@ -217,16 +217,3 @@ def test_a_crowded_fleet_on_ten_fires_is_separated_flyable_and_clear(paper):
         t, p = f.samples(0.01)
         assert check_samples(env, p).feasible, f.uav
         assert np.all(sc.workspace.contains(p))
-
-
-def test_the_dispatch_is_deterministic(paper):
-    a = plan_mission(paper, refine="none", n_uavs=12, dispatch=True, n_jobs=1).dispatch
-    b = plan_mission(paper, refine="none", n_uavs=12, dispatch=True, n_jobs=2).dispatch
-    assert [f.uav for f in a.flights] == [f.uav for f in b.flights]
-    for fa, fb in zip(a.flights, b.flights):
-        assert (fa.fire, fa.depart, fa.arrive, fa.station) == (fb.fire, fb.depart, fb.arrive,
-                                                               fb.station)
-        ta, pa = fa.samples(0.25)
-        tb, pb = fb.samples(0.25)
-        assert np.array_equal(ta, tb) and np.array_equal(pa, pb)
-    assert a.separation.min == b.separation.min

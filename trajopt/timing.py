@@ -638,14 +638,20 @@ def _fallback(ub: Array, lb: Array, K: int) -> tuple[Array, Array]:
 
 def _consistent(un: Array, bn: Array, an: Array) -> Array:
     """The smallest change to ``a`` that makes ``b_{k+1} = b_k + du_k (a_k + a_{k+1})`` hold
-    exactly for the solver's ``b`` (it meets it to its tolerance, ~1e-8)."""
+    exactly for the solver's ``b`` (it meets it to its tolerance, ~1e-8): the minimum-norm
+    ``delta`` of ``A delta = r`` for the bidiagonal ``A`` (``du_k`` at ``(k, k)`` and ``(k,
+    k + 1)``), ``delta = A^T y`` with the tridiagonal ``A A^T y = r`` solved in O(K)."""
+    from scipy.linalg import solveh_banded
+
     du = np.diff(un)
-    K = len(du)
-    A = np.zeros((K, K + 1))
-    idx = np.arange(K)
-    A[idx, idx] = A[idx, idx + 1] = du
-    r = np.diff(bn) - A @ an
-    delta, *_ = np.linalg.lstsq(A, r, rcond=None)
+    r = np.diff(bn) - du * (an[:-1] + an[1:])
+    ab = np.zeros((2, du.size))
+    ab[0, 1:] = du[:-1] * du[1:]  # the super-diagonal of A A^T (upper form)
+    ab[1] = 2.0 * du * du
+    y = solveh_banded(ab, r)
+    delta = np.zeros(du.size + 1)
+    delta[:-1] += du * y
+    delta[1:] += du * y
     return an + delta
 
 
@@ -715,8 +721,12 @@ def _build(spl: Any, L: float, T0: float, vn: float, un: Array, bn: Array, an: A
         bad = np.flatnonzero(n > 1)
         if bad.size == 0 or len(uf) > 200_000:
             break
-        extra = [np.linspace(uf[i], uf[i + 1], n[i] + 1)[1:-1] for i in bad]
-        uf = np.unique(np.concatenate([uf, *extra]))
+        # n[i] - 1 points evenly inside each interval i of ``bad`` (vectorised)
+        reps = n[bad] - 1
+        at = np.repeat(bad, reps)
+        frac = (np.arange(at.size) - np.repeat(np.cumsum(reps) - reps, reps) + 1) \
+            / np.repeat(n[bad], reps)
+        uf = np.unique(np.concatenate([uf, uf[at] + frac * (uf[at + 1] - uf[at])]))
     else:
         log.warning("timing: knot refinement stopped before meeting its spacing rules")
     t = np.concatenate([[0.0], np.cumsum(dt)])
