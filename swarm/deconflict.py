@@ -303,22 +303,43 @@ def separation_check(
         # the dense grid, for the tracks that come near only (one instant of a track that
         # holds still over the whole chunk: the same position at every instant)
         dense = {j: _held(tracks[j], tc, spans[j]) for j in need}
-        for a, b in zip(iu[near], ju[near]):
-            if still[a] and still[b]:  # both hold still: one distance, at every instant
-                d = np.full(tc.size, np.linalg.norm(dense[a][:1] - dense[b][:1], axis=1)[0])
-            else:
-                d = np.linalg.norm(dense[a] - dense[b], axis=1)
-            m = int(np.argmin(d))
-            if d[m] < best[0]:
-                best = (float(d[m]), (names[a], names[b]), float(tc[m]))
+        A, B = iu[near], ju[near]
+        # every near pair's distances at the chunk's instants, a group of pairs at a time
+        # (two tracks holding still: one distance, the same at every instant)
+        dmin = np.empty(A.size)
+        kmin = np.zeros(A.size, dtype=np.int64)
+        both = np.array([still[a] and still[b] for a, b in zip(A, B)], dtype=bool)
+        if both.any():
+            pa = np.stack([dense[a][0] for a in A[both]])
+            pb = np.stack([dense[b][0] for b in B[both]])
+            dmin[both] = np.linalg.norm(pa - pb, axis=1)
+        moving = np.nonzero(~both)[0]
+        first_bad = np.full(A.size, -1, dtype=np.int64)
+        last_bad = np.full(A.size, -1, dtype=np.int64)
+        group = max(1, 4_000_000 // max(tc.size, 1))
+        for g0 in range(0, moving.size, group):
+            sel = moving[g0:g0 + group]
+            d = np.linalg.norm(np.stack([dense[a] for a in A[sel]])
+                               - np.stack([dense[b] for b in B[sel]]), axis=2)
+            k = np.argmin(d, axis=1)
+            kmin[sel] = k
+            dmin[sel] = d[np.arange(sel.size), k]
             bad = d < separation
-            if bad.any():
-                w = found.setdefault((int(a), int(b)), [math.inf, -math.inf, 0.0, math.inf])
-                tb = tc[bad]
-                w[0] = min(w[0], float(tb[0]))
-                w[1] = max(w[1], float(tb[-1]))
-                if d[m] < w[3]:
-                    w[2], w[3] = float(tc[m]), float(d[m])
+            hit = bad.any(axis=1)
+            first_bad[sel[hit]] = np.argmax(bad[hit], axis=1)
+            last_bad[sel[hit]] = tc.size - 1 - np.argmax(bad[hit][:, ::-1], axis=1)
+        first_bad[both & (dmin < separation)] = 0
+        last_bad[both & (dmin < separation)] = tc.size - 1
+        # the smallest distance of the chunk: the first pair (in pair order) that has it
+        q = int(np.argmin(dmin))
+        if dmin[q] < best[0]:
+            best = (float(dmin[q]), (names[A[q]], names[B[q]]), float(tc[kmin[q]]))
+        for r in np.nonzero(first_bad >= 0)[0]:
+            w = found.setdefault((int(A[r]), int(B[r])), [math.inf, -math.inf, 0.0, math.inf])
+            w[0] = min(w[0], float(tc[first_bad[r]]))
+            w[1] = max(w[1], float(tc[last_bad[r]]))
+            if dmin[r] < w[3]:
+                w[2], w[3] = float(tc[kmin[r]]), float(dmin[r])
     details = sorted((Conflict(names[a], names[b], w[0], w[1], w[2], w[3])
                       for (a, b), w in found.items()), key=lambda c: c.min_distance)
     return SeparationReport(float(separation), best[0], best[1], best[2], len(details),

@@ -669,26 +669,46 @@ def lift_clear(env: Any, samples: Array, margin: float, width: float) -> Array |
     return q if check_samples(env, q).feasible else None
 
 
+def _ramp_envelope(req: Array, z0: Array, rise: float) -> Array:
+    """The lowest height profile above ``req`` (absolute heights; ``-inf`` where nothing is
+    asked) that climbs, per sample, at most the route ``z0``'s own climb + ``rise``, and
+    sinks at most its own descent + ``rise``: a lifted route may always fly level, and
+    ramps up or down ``rise`` per sample faster than the route itself. With the climb and
+    descent budgets ``U`` and ``D`` (their running sums) it is ``max(max_{k >= i} (req_k -
+    U_k) + U_i, max_{k <= i} (req_k + D_k) - D_i)``, by running maxima (O(n))."""
+    dz = np.diff(z0)
+    U = np.r_[0.0, np.cumsum(np.maximum(dz, 0.0) + rise)]
+    D = np.r_[0.0, np.cumsum(np.maximum(-dz, 0.0) + rise)]
+    after = (np.maximum.accumulate((req - U)[::-1]))[::-1] + U  # to reach a later ask
+    before = np.maximum.accumulate(req + D) - D                 # coming down from one
+    return np.maximum(after, before)
+
+
 def lift_over(samples: Array, points: Array, clearance: float, vehicle: Any, scale: float,
               quantum: float = 0.0, ceiling: float = math.inf) -> tuple[Array, float, float]:
     """The route ``samples (N, 3)`` lifted over every point of ``points (M, 3)`` it passes
     within ``clearance`` of horizontally, so that it passes at least ``clearance`` from
     each: ``(lifted samples, lift at the start, lift at the end)``.
 
-    Where a point of the route is ``dh < clearance`` away horizontally from a still UAV at
-    height ``z_p``, it must be at least at ``z_p + sqrt(clearance^2 - dh^2)``. On a uniform
-    resampling of the route along its arc (a tenth of the clearance apart) the height each
-    sample lacks is spread by a running maximum over a ramp width either side and
-    smoothed by a Gaussian of half a ramp width, scaled to cover the deficit at every
-    sample and added to the route's height (the horizontal path is unchanged, so the
-    distances it was computed from still hold). The ramp is wide enough for the vehicle to
-    fly the lift near cruise speed: three times the height (climb and descent rates about
-    a third of the cruise speed) and ``sqrt(v^2 H / a_max)`` (the vertical acceleration of
-    a bump of height H at speed v). The lift is not tapered at the ends: the vertical
-    take-off and the descent onto the station make up what it leaves there; with
-    ``quantum`` > 0 the lift at each end is raised to a multiple of it (a smooth ramp over
-    a ramp width; not above ``ceiling``), so that those vertical flights come in few
-    heights (each timed once).
+    On a uniform resampling of the route along its arc (a tenth of the clearance apart),
+    each pass through a point's disc (the samples ``dh < clearance`` from it
+    horizontally) goes either under the point, the whole pass at least ``sqrt(clearance^2
+    - dh^2)`` below it, or over it, the whole pass that much above it (a route climbing
+    past a point within its disc cannot be under it at one sample and over it at the
+    next). A pass that is not under counts; the heights they ask are joined by ramps
+    (:func:`_ramp_envelope`) that climb or sink at most ``g`` (80 % of the vehicle's climb
+    or descent rate over its cruise speed, the smaller: the vehicle flies them at cruise
+    speed) faster than the route itself, and may fly level (a route that climbs by itself
+    needs less lift further on), and the lift is smoothed by a Gaussian of
+    ``sigma`` (so that the vertical acceleration at cruise speed over a ramp's corner is
+    at most 0.75 ``max_accel``; the heights asked are raised by ``0.8 g sigma``, what the
+    smoothing takes off a corner, and the lift never below them). The ramps stop short of
+    the points a pass goes under; a point the lift then reaches is passed over, which may
+    reach another: repeated until none is left. The horizontal path is unchanged, so the
+    distances it was computed from still hold. The lift is not tapered at the ends: the
+    vertical take-off and the descent onto the station make up what it leaves there; with
+    ``quantum`` > 0 the lift at each end is raised to a multiple of it (not above
+    ``ceiling``), so that those vertical flights come in few heights (each timed once).
     The samples returned are the route's own and, where it is lifted, the resampling's.
     """
     from scipy.ndimage import gaussian_filter1d, maximum_filter1d
@@ -707,34 +727,37 @@ def lift_over(samples: Array, points: Array, clearance: float, vehicle: Any, sca
                                                       output_type="ndarray")
     if not len(pairs):
         return p, 0.0, 0.0
-    i, j, dh = pairs["i"], pairs["j"], pairs["v"]
+    order = np.lexsort((pairs["i"], pairs["j"]))  # by point, then along the route
+    i, j, dh = pairs["i"][order], pairs["j"][order], pairs["v"][order]
+    first = np.r_[True, (np.diff(j) != 0) | (np.diff(i) != 1)]
+    run = np.cumsum(first) - 1
+    starts = np.nonzero(first)[0]
     half = np.sqrt(np.maximum(clearance**2 - dh**2, 0.0))
     over = pts[j, 2] + half - pu[i, 2]  # the lift that passes the pair's point above it
     under = pts[j, 2] - half            # the route is clear below this
     v, a = vehicle.cruise_speed / scale, vehicle.max_accel / scale
+    g = 0.8 * min(vehicle.max_climb_rate, vehicle.max_descent_rate) / vehicle.cruise_speed
+    sigma = max(clearance, 2.0 * g * v * v / (0.75 * a * math.sqrt(2 * math.pi)))
+    extra = 0.8 * g * sigma
+    z0 = pu[:, 2]
     lift = np.zeros(len(su))
-    width = clearance
-    # a point counts while the (lifted) route is not below it by its half-chord: lifting
-    # over one may bring the route up to another, higher one, so repeat until none is left
     for _ in range(8):
-        active = pu[i, 2] + lift[i] > under
+        above = (z0[i] + lift[i] > under - 1e-9).astype(np.int8)
+        active = (np.maximum.reduceat(above, starts) > 0)[run]
         deficit = np.zeros(len(su))
         np.maximum.at(deficit, i[active], over[active])
-        need = deficit > lift * (1 + 1e-9) + 1e-12
-        if not need.any():
+        cap = np.full(len(su), np.inf)
+        np.minimum.at(cap, i[~active], under[~active] - z0[i[~active]] - 1e-6)
+        if not (deficit > lift * (1 + 1e-9) + 1e-12).any():
             break
-        top = float(deficit.max())
-        width = max(width, clearance, 3.0 * top, math.sqrt(v * v * top / a))
-        w = max(int(round(width / h)), 1)
-        env = gaussian_filter1d(maximum_filter1d(np.maximum(deficit, lift), 2 * w + 1,
-                                                 mode="nearest"), w / 2, mode="nearest")
-        # the Gaussian's far tails (a millimetre's worth) would lift the whole route a
-        # little: cut them continuously, then cover the deficit everywhere
-        env = np.maximum(env - 1e-3 * clearance, 0.0)
-        want = np.maximum(deficit, lift) > 0
-        env *= max(1.0, float((np.maximum(deficit, lift)[want]
-                               / np.maximum(env[want], 1e-300)).max())) * (1 + 1e-9)
-        lift = np.maximum(lift, env)
+        want = np.maximum(deficit, lift)
+        req = np.where(want > 0, z0 + want + extra, -np.inf)
+        env = np.maximum(_ramp_envelope(req, z0, g * h) - z0, 0.0)
+        # smoothed; its far tails (a millimetre's worth) cut continuously, or they would
+        # lift the whole route a little
+        env = np.maximum(gaussian_filter1d(env, sigma / h, mode="nearest")
+                         - 1e-3 * clearance, 0.0)
+        lift = np.maximum(np.minimum(env, cap), want)
     if not (lift > 0).any():
         return p, 0.0, 0.0
     ends = [float(lift[0]), float(lift[-1])]
@@ -744,7 +767,7 @@ def lift_over(samples: Array, points: Array, clearance: float, vehicle: Any, sca
                 lq = math.ceil(ends[k] / quantum - 1e-9) * quantum
                 if pu[-k, 2] + lq > ceiling:  # no room under the ceiling: the exact lift
                     continue
-                x = np.clip(1.0 - dist / width, 0.0, 1.0)
+                x = np.clip(1.0 - dist * g / max(lq, 1e-9), 0.0, 1.0)
                 lift += (lq - ends[k]) * x * x * (3 - 2 * x)
                 ends[k] = lq
         lift[0], lift[-1] = ends
@@ -809,9 +832,10 @@ def _clearance_of_flight(pieces: Sequence[Any], points: Array, spacing: float,
         far[close] = False
         if far.any():  # no point of the flight near these samples comes within reach
             best = min(best, float(d[far].min()) - step / 2)
-        if close.size:
-            fine = np.unique(np.concatenate([np.linspace(t[max(i - 1, 0)], t[min(i + 1,
-                                                         len(t) - 1)], 41) for i in close]))
+        if close.size:  # 41 instants across the two steps around each close sample
+            lo = t[np.maximum(close - 1, 0)]
+            hi = t[np.minimum(close + 1, len(t) - 1)]
+            fine = np.unique((lo[:, None] + (hi - lo)[:, None] * np.linspace(0, 1, 41)).ravel())
             best = min(best, float(tree.query(tr.position(fine))[0].min()) - spacing)
     return best
 

@@ -170,7 +170,7 @@ def test_lift_over_keeps_its_distance_from_still_uavs_and_is_flown_within_limits
     from trajopt.timing import time_parametrize
 
     veh = paper.vehicle
-    path = np.linspace([5.0, 5.0, 20.0], [95.0, 5.0, 20.0], 200)  # a line over flat ground
+    path = np.linspace([-105.0, 5.0, 20.0], [95.0, 5.0, 20.0], 400)  # a level line
     still = np.array([[50.0, 5.0, 20.0], [50.0, 7.0, 21.0], [45.0, 4.0, 19.0],
                       [95.0, 6.0, 21.0]])  # the last one beside the end
     q, la, lb = lift_over(path, still, 3.6, veh, paper.scale, quantum=0.75)
@@ -182,9 +182,17 @@ def test_lift_over_keeps_its_distance_from_still_uavs_and_is_flown_within_limits
     p = tr.position(t)
     assert np.linalg.norm(p[:, None] - still[None], axis=2).min() >= 3.6 - 1e-2
     assert np.abs(p[:, 1] - 5.0).max() < 1e-6  # lifted, not moved sideways
-    # a lift ramps over at least three times its height: the flight stays brisk
+    # the lift ramps at a quarter of the cruise speed's climb: the flight stays brisk
     flat = time_parametrize(path, veh)
-    assert tr.duration <= 1.3 * flat.duration
+    assert tr.duration <= 1.15 * flat.duration
+    # a route climbing past a still UAV within its disc (1.6 units from its start) passes
+    # over it as a whole: it climbs before it gets there, not through it
+    climb = np.linspace([0.0, 0.0, 10.0], [10.0, 0.0, 40.0], 300)
+    q, la, lb = lift_over(climb, np.array([[5.0, 1.0, 30.0]]), 3.6, veh, paper.scale)
+    dh = np.hypot(q[:, 0] - 5.0, q[:, 1] - 1.0)
+    inside = dh < 3.6
+    assert inside.any() and la > 15  # it climbs at the start (vertically) to pass over
+    assert np.all(q[inside, 2] >= 30.0 + np.sqrt(3.6**2 - dh[inside] ** 2) - 1e-9)
 
 
 def _ten_fires(paper):
