@@ -392,10 +392,12 @@ def stations(scenario: Scenario, fire: Any, n: int, occupied: Array | None = Non
                 break
         if out:
             break
-        r = r0  # rings outward, greedy, densest spacing
+        # rings outward from the standoff (not from the one ring's radius, which for a big
+        # group leaves the whole disc inside it empty), greedy, densest spacing
+        r1 = r = _fire_radius(fire) + STANDOFF * sep
         for _ in range(60):
             m = max(int(2 * math.pi * r / spacing), 1)
-            for p in ring(r, m, 0.5 * (r - r0) / max(r, 1e-9)):
+            for p in ring(r, m, 0.5 * (r - r1) / max(r, 1e-9)):
                 if len(out) < n and p[2] - z0 <= high and usable(p, out):
                     out.append(p)
             if len(out) >= n:
@@ -702,11 +704,13 @@ def lift_over(samples: Array, points: Array, clearance: float, vehicle: Any, sca
     needs less lift further on), and the lift is smoothed by a Gaussian of
     ``sigma`` (so that the vertical acceleration at cruise speed over a ramp's corner is
     at most 0.75 ``max_accel``; the heights asked are raised by ``0.8 g sigma``, what the
-    smoothing takes off a corner, and the lift never below them). The ramps stop short of
-    the points a pass goes under; a point the lift then reaches is passed over, which may
-    reach another: repeated until none is left. The horizontal path is unchanged, so the
-    distances it was computed from still hold. The lift is not tapered at the ends: the
-    vertical take-off and the descent onto the station make up what it leaves there; with
+    smoothing takes off a corner, and the lift never below them). A point the lift brings
+    the route up to (within a tenth of the clearance of its band) is passed over too,
+    which may reach another: repeated until none is left (a lift that stopped short of a
+    point it passes under would have a kink, and the spline through it overshoots). The
+    horizontal path is unchanged, so the distances it was computed from still hold. The
+    lift is not tapered at the ends: the vertical take-off and the descent onto the
+    station make up what it leaves there; with
     ``quantum`` > 0 the lift at each end is raised to a multiple of it (not above
     ``ceiling``), so that those vertical flights come in few heights (each timed once).
     The samples returned are the route's own and, where it is lifted, the resampling's.
@@ -741,13 +745,12 @@ def lift_over(samples: Array, points: Array, clearance: float, vehicle: Any, sca
     extra = 0.8 * g * sigma
     z0 = pu[:, 2]
     lift = np.zeros(len(su))
-    for _ in range(8):
-        above = (z0[i] + lift[i] > under - 1e-9).astype(np.int8)
+    slack = 0.1 * clearance  # room for the spline between the samples
+    for _ in range(12):
+        above = (z0[i] + lift[i] > under - slack).astype(np.int8)
         active = (np.maximum.reduceat(above, starts) > 0)[run]
         deficit = np.zeros(len(su))
         np.maximum.at(deficit, i[active], over[active])
-        cap = np.full(len(su), np.inf)
-        np.minimum.at(cap, i[~active], under[~active] - z0[i[~active]] - 1e-6)
         if not (deficit > lift * (1 + 1e-9) + 1e-12).any():
             break
         want = np.maximum(deficit, lift)
@@ -757,7 +760,7 @@ def lift_over(samples: Array, points: Array, clearance: float, vehicle: Any, sca
         # lift the whole route a little
         env = np.maximum(gaussian_filter1d(env, sigma / h, mode="nearest")
                          - 1e-3 * clearance, 0.0)
-        lift = np.maximum(np.minimum(env, cap), want)
+        lift = np.maximum(env, want)
     if not (lift > 0).any():
         return p, 0.0, 0.0
     ends = [float(lift[0]), float(lift[-1])]

@@ -173,6 +173,33 @@ def test_a_profile_that_stops_inside_the_path_is_reported_not_timed_forever():
     assert tr.check(Vehicle()).ok
 
 
+@pytest.mark.parametrize("waypoints", [
+    [[32.82046129728438, 4.912061404017834, 17.35007744778818],
+     [-24.469618168736513, 2.0817798894300097, 15.703041821847597],
+     [-32.88514878029824, 38.55541545013649, 17.141868013673232]],
+    [[6.300680265880203, -24.221204216330516, 24.244102554407043],
+     [-0.8923171096592029, 39.09562666942557, 5.488299740271562]],
+    [[34.92528667794352, -8.986063043544856, 4.943479561980105],
+     [30.154631466320865, 31.578279750949477, 1.4479678500568594]],
+    [[20.588960988569767, 27.676587514563252, 4.099560236599763],
+     [19.80689401800685, -2.4140900581435076, 9.776502243821565],
+     [18.744230203912593, 27.611446476656113, 9.673822726895178]],
+])
+def test_the_flown_acceleration_between_the_knots_keeps_the_limit(waypoints):
+    """The quintic between two knots may bulge beyond both; the last uniform slow-down
+    measures 15 instants inside each interval (four let these paths fly 3.0004-3.0007
+    m/s^2, and a member's lifted route 3.0038, which the 0.01 s check then read as 3.003).
+    Measured 100 times per interval: within 1e-4 of the limit."""
+    veh = Vehicle()
+    tr = time_parametrize(Path([0, 0, 0], [50, 0, 10], np.asarray(waypoints), "interp").dense(),
+                          veh)
+    tk = tr.times
+    t = np.concatenate([tk, (tk[:-1, None] + np.diff(tk)[:, None]
+                             * np.linspace(0, 1, 101)[1:-1]).ravel()])
+    assert np.linalg.norm(tr.acceleration(t), axis=1).max() <= veh.max_accel * (1 + 1e-4)
+    assert np.linalg.norm(tr.velocity(t), axis=1).max() <= veh.cruise_speed * (1 + 1e-4)
+
+
 def test_knots_that_overflow_the_quintic_are_refused():
     # a knot interval of 1e150 s (the infinite profile of issue 19) made h**3 .. h**5
     # overflow to a curve that missed its end knot; one of 1e-70 s, inf coefficients

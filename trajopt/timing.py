@@ -547,11 +547,14 @@ def _excess(traj: Trajectory, veh: Vehicle, vcap: float) -> tuple[Array, Array]:
 def _slow_down(traj: Trajectory, veh: Vehicle, vcap: float) -> tuple[Trajectory, float]:
     """The last resort: stretch time by the factor that brings every limit within 1 on a
     fine resampling of the curve (speeds scale by 1/lambda, accelerations by 1/lambda^2).
-    Returns the trajectory and ``lambda - 1`` (0 if nothing was needed)."""
+    Returns the trajectory and ``lambda - 1`` (0 if nothing was needed). The resampling
+    takes 15 instants inside every knot interval: the quintic between two knots may bulge
+    beyond both (measured: 3.0038 m/s^2 at 0.75 of a 0.28 s interval whose knots have 2.89
+    and 2.93, which four instants inside missed)."""
     if traj.duration <= 0:
         return traj, 0.0
     tk = traj.times
-    t = np.concatenate([tk, (tk[:-1, None] + np.diff(tk)[:, None] * np.linspace(0, 1, 6)[1:-1]
+    t = np.concatenate([tk, (tk[:-1, None] + np.diff(tk)[:, None] * np.linspace(0, 1, 17)[1:-1]
                              ).ravel()])
     rv, ra = _ratios(traj.velocity(t), traj.acceleration(t), veh, vcap)
     lam = max(1.0, float(rv.max()), float(np.sqrt(ra.max())))
@@ -690,8 +693,9 @@ def _build(spl: Any, L: float, T0: float, vn: float, un: Array, bn: Array, an: A
     acceleration changing by at most ``max_da`` (m/s^2) from knot to knot, so that the
     quintic between the knots follows the exact curve (refined by bisection)."""
     per = np.maximum(1, np.ceil(np.diff(un) * L / step_m).astype(int))
-    uf = np.concatenate([np.linspace(un[k], un[k + 1], n + 1)[:-1] for k, n in enumerate(per)]
-                        + [[1.0]])
+    at = np.repeat(np.arange(per.size), per)  # per[k] points evenly on span k (vectorised)
+    frac = (np.arange(at.size) - np.repeat(np.cumsum(per) - per, per)) / per[at]
+    uf = np.concatenate([un[at] + frac * np.diff(un)[at], [1.0]])
 
     def states(uf: Array):
         bf, af = _eval_profile(uf, un, bn, an)
