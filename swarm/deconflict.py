@@ -275,8 +275,14 @@ def separation_check(
     spans = [(float(tr.start_time), float(tr.end_time)) for tr in tracks]
     coarse = max(int(coarse), 1)
     step = coarse * dt_eff
-    block = chunk * 50
+    # the coarse positions of every track are taken a block of chunks at a time (at most
+    # 50 chunks, and about 2 million positions: 48 MB), and the dense positions of a track
+    # that moves near another over a window of 8 chunks at a time (one evaluation, not one
+    # per chunk; the same numbers)
+    block = chunk * max(1, min(50, int(2e6 * coarse / max(n * chunk, 1))))
+    window = chunk * 8
     bpos, bidx = np.zeros((n, 0, 3)), np.zeros(0, dtype=np.int64)
+    wpos: dict[int, tuple[int, Array]] = {}
     for c0 in range(0, grid.size, chunk):
         tc = grid[c0:c0 + chunk]
         if c0 % block == 0:  # the coarse instants of the next chunks, every track at once
@@ -284,6 +290,8 @@ def separation_check(
             bidx = np.unique(np.concatenate([np.arange(c0, b1, coarse),
                                              np.arange(c0 + chunk - 1, b1, chunk), [b1 - 1]]))
             bpos = np.stack([_held(tr, grid[bidx], sp) for tr, sp in zip(tracks, spans)])
+        if c0 % window == 0:
+            wpos.clear()
         # each track's box over the chunk from its coarse instants (every ``coarse``-th and
         # the chunk's ends), inflated by 1.1 x what it can fly from the nearest of them at
         # the speed bound; not at all if it holds still over the whole chunk (before its
@@ -302,7 +310,17 @@ def separation_check(
         need = sorted(set(iu[near].tolist()) | set(ju[near].tolist()))
         # the dense grid, for the tracks that come near only (one instant of a track that
         # holds still over the whole chunk: the same position at every instant)
-        dense = {j: _held(tracks[j], tc, spans[j]) for j in need}
+        dense = {}
+        for j in need:
+            if still[j]:
+                dense[j] = _held(tracks[j], tc, spans[j])
+                continue
+            if j not in wpos:
+                w0 = c0 - c0 % window
+                wpos[j] = (w0, np.asarray(tracks[j].position(grid[w0:w0 + window]),
+                                          float).reshape(-1, 3))
+            w0, wp = wpos[j]
+            dense[j] = wp[c0 - w0:c0 - w0 + tc.size]
         A, B = iu[near], ju[near]
         # every near pair's distances at the chunk's instants, a group of pairs at a time
         # (two tracks holding still: one distance, the same at every instant)
