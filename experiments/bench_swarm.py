@@ -47,12 +47,14 @@ def _height(hills: list[dict[str, Any]], x: float, y: float) -> float:
 
 
 def wide_world(seed: int = 0, size: float = 600.0, fires: int = 50, uavs: int = 1000,
-               bases: int = 4) -> dict[str, Any]:
+               bases: int = 4, cell: float = 1.0) -> dict[str, Any]:
     """A wide scenario: ``size`` x ``size`` units (ceiling 100), hills drawn as in
     ``tests/hills_world.py`` (heights 30-85, spreads 3-12) at its density (4-10 per 100 x
     100), ``fires`` fires 1-6 units above the ground at least 30 apart and 10 under the
     ceiling, ``bases`` bases on the ground along the south edge, the start at the origin,
-    ``uavs`` members."""
+    ``uavs`` members. The terrain is the hills sampled every ``cell`` units (a heightmap,
+    interpolated bicubically): the NLP's cost grows with the number of hills (324 of them
+    here: 68 s per leg as hills, 1.5 s as a heightmap)."""
     rng = np.random.default_rng(seed)
     area = (size / 100.0) ** 2
     hills = [{"center": [float(rng.uniform(5, size - 5)), float(rng.uniform(5, size - 5))],
@@ -68,14 +70,22 @@ def wide_world(seed: int = 0, size: float = 600.0, fires: int = 50, uavs: int = 
             continue
         out.append({"name": f"F{len(out) + 1}", "position": [x, y, z]})
     xs = np.linspace(0.1 * size, 0.9 * size, bases)
+    g = np.arange(0.0, size + cell / 2, cell)
+    X, Y = np.meshgrid(g, g)
+    Z = np.zeros_like(X)
+    for hl in hills:
+        (cx, cy), (sx, sy) = hl["center"], hl["spread"]
+        Z += hl["height"] * np.exp(-((X - cx) / sx) ** 2 - ((Y - cy) / sy) ** 2)
     return {
         "name": f"wide-{seed}",
         "workspace": {"lower": [0.0, 0.0, 0.0], "upper": [size, size, 100.0]},
-        "terrain": {"kind": "gaussian_hills", "base": 0.0, "hills": hills},
-        "start": {"position": [0.0, 0.0, _height(hills, 0.0, 0.0)]},
+        "terrain": {"kind": "heightmap", "x": g.tolist(), "y": g.tolist(),
+                    "heights": Z.tolist()},
+        "start": {"position": [0.0, 0.0, float(Z[0, 0])]},
         "fires": out,
-        "fleet": {"size": int(uavs),
-                  "base": [[float(x), 2.0, _height(hills, float(x), 2.0)] for x in xs]},
+        "fleet": {"size": int(uavs),  # the bases on grid nodes, where the surface is Z
+                  "base": [[float(round(x / cell) * cell), 2 * cell,
+                            float(Z[2, int(round(x / cell))])] for x in xs]},
     }
 
 

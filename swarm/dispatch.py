@@ -62,13 +62,14 @@ from numpy.typing import NDArray
 from trajopt import check_samples
 
 from .deconflict import SeparationReport, Track, prioritise, separation_check
-from .parallel import Call, map_batches
+from .parallel import Call, Pending, map_batches, start_batches
 from .scenario import Scenario
 
 __all__ = ["Dispatch", "Flight", "DispatchError", "dispatch", "lift_over", "moved",
-           "moved_trajectory", "pads",
+           "moved_trajectory", "pads", "start_shared",
            "stations", "STANDOFF", "ARRIVE", "RING_RISE", "PAD_SPACING", "TAKEOFF",
-           "STATION_SPACING", "STREAM", "HOLD", "HOP", "MARGIN", "CEILING_ROOM"]
+           "STATION_SPACING", "STREAM", "HOLD", "HOP", "MARGIN", "CEILING_ROOM",
+           "SHARED_BASES", "BLEND", "TERRAIN_ROOM"]
 
 log = logging.getLogger(__name__)
 Array = NDArray[np.float64]
@@ -100,6 +101,10 @@ STREAM = 1.5
 HOLD = 5.0
 #: A lifted route longer than this factor x the moved one gives way to the member's own leg.
 LIFT_DETOUR = 1.5
+#: A fire's members come from its nearest bases, this many (straight-line distance): one
+#: shared route is planned per (base, fire), so with many bases and fires the routes
+#: would be the dispatch's largest cost (4 bases x 50 fires: 200 routes).
+SHARED_BASES = 2
 #: Members planned per worker task (a large fire is split over the workers).
 MEMBER_BATCH = 12
 #: Distance a route keeps from every point where a UAV holds still (pads, stations, fire
@@ -112,6 +117,10 @@ HOP = 1.2
 CEILING_ROOM = ARRIVE + 2.0
 #: Relative margin on the separation in the reservation table (swarm.deconflict).
 MARGIN = 0.02
+#: Clearance (separations) a route lifted clear of the terrain keeps beyond the planning
+#: clearance: room for the timing's spline between its samples (0.02 left 20 of 54 lifted
+#: routes of the wide benchmark clipping the terrain once timed).
+TERRAIN_ROOM = 0.1
 #: Samples of the vertical take-off and descent paths.
 _CLIMB_SAMPLES = 25
 
@@ -577,46 +586,104 @@ def _plan_shared(scenario: Scenario, jobs: list[tuple[int, int, Array, Array, st
     return out
 
 
+def _shared_jobs(scenario: Scenario, n: int) -> list[list[tuple[int, int, Array, Array, str]]]:
+    """The (base, fire) routes to plan, one batch per fire: from the tops of the bases that
+    get pads (the first ``n``, in turn) to each fire's ring centre, from its
+    :data:`SHARED_BASES` nearest bases."""
+    sc = scenario
+    sep = sc.fleet.separation
+    bases = np.asarray(sc.fleet.base or (sc.start,), float)
+    used = np.arange(min(int(n), len(bases)))
+    fires = list(sc.fires)
+    hubs = np.array([[f.position[0], f.position[1], ring_height(sc, f)] for f in fires])
+    jobs = []
+    for fi in range(len(fires)):
+        near = used[np.argsort(np.linalg.norm(bases[used, :2] - hubs[fi, :2], axis=1),
+                               kind="stable")[:SHARED_BASES]]
+        jobs.append([(int(b), fi, bases[b] + [0.0, 0.0, TAKEOFF * sep], hubs[fi],
+                      fires[fi].name) for b in sorted(near)])
+    return jobs
+
+
+def start_shared(scenario: Scenario, n: int, seed: int, refine: str, *, n_jobs: int = -1,
+                 dask: str | None = None, refine_options: dict[str, Any] | None = None,
+                 refine_starts: tuple[str, ...] = ("pso",), pso_seeds: int = 1,
+                 wait: bool = False) -> Pending:
+    """The shared routes of a dispatch of ``n`` members (:func:`_shared_jobs`, planned by
+    :func:`_plan_shared`): started at once on the workers (:func:`swarm.parallel.
+    start_batches`), so that :func:`swarm.mission.plan_mission` plans the locator's legs
+    meanwhile; ``wait`` plans them now (:func:`swarm.parallel.map_batches`, which keeps
+    little work in this process). They depend on the scenario and the fleet only, not on
+    the locator's legs. Pass the result to :func:`dispatch` (``prefetched``)."""
+    call = Call(_plan_shared, scenario, int(seed), refine, refine_options, refine_starts,
+                pso_seeds)
+    jobs = _shared_jobs(scenario, n)
+    if wait:
+        out = map_batches(call, jobs, n_jobs, dask)
+        return Pending(lambda: out)
+    return start_batches(call, jobs, n_jobs, dask)
+
+
 def _arc(p: Array) -> Array:
     """Cumulative arc length of the polyline ``p (N, 3)`` (0 first)."""
     return np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(p, axis=0), axis=1))])
 
 
-def moved(samples: Array, d0: Array, d1: Array) -> Array:
+#: The end offsets of a moved route fade out over this many times their length (or four
+#: separations, at most half the route): the route leaves the shared one gently (a slope of
+#: about 1/3 of the way along) and is back on it soon, where the shared route was planned.
+BLEND = 3.0
+
+
+def _fade(s: Array, d0: Array, d1: Array, L: float, sep: float
+          ) -> tuple[Array, Array, Array, Array, Array, Array]:
+    """The start offset's weight ``1 - S(s / l0)`` and the end offset's ``S((s - L + l1) /
+    l1)`` at arc lengths ``s`` and their first two derivatives in ``s``: ``S`` the
+    smootherstep ``6x^5 - 15x^4 + 10x^3`` (zero slope and curvature at both ends), ``l =
+    min(L / 2, max(BLEND |d|, 4 sep))``."""
+    out = []
+    for d, x0, sign in ((d0, 0.0, -1.0), (d1, None, 1.0)):
+        length = min(0.5 * L, max(BLEND * float(np.linalg.norm(d)), 4.0 * sep, 1e-9))
+        x = np.clip((s if x0 is not None else s - (L - length)) / length, 0.0, 1.0)
+        S = x**3 * (10 - 15 * x + 6 * x * x)
+        S1 = 30 * x * x * (1 - x) ** 2 / length
+        S2 = 60 * x * (1 - x) * (1 - 2 * x) / length**2
+        out += [1 - S, -S1, -S2] if sign < 0 else [S, S1, S2]
+    return tuple(out)  # type: ignore[return-value]
+
+
+def moved(samples: Array, d0: Array, d1: Array, sep: float) -> Array:
     """The shared route ``samples (N, 3)`` with its ends moved by ``d0`` (start) and ``d1``
-    (end): ``P + (1 - w) d0 + w d1``, ``w`` the arc-length fraction along the route."""
+    (end): ``P + B0(s) d0 + B1(s) d1``, the weights fading along the arc ``s`` near each
+    end (:func:`_fade`)."""
     p = np.asarray(samples, float)
     cum = _arc(p)
-    w = cum / cum[-1] if cum[-1] > 0 else np.linspace(0.0, 1.0, len(p))
-    return p + (1 - w)[:, None] * np.asarray(d0, float) + w[:, None] * np.asarray(d1, float)
+    b0, _, _, b1, _, _ = _fade(cum, np.asarray(d0, float), np.asarray(d1, float),
+                               float(cum[-1]), sep)
+    return p + b0[:, None] * np.asarray(d0, float) + b1[:, None] * np.asarray(d1, float)
 
 
-def _arc_fraction(tr: Any, t: Array) -> tuple[Array, Array, Array]:
-    """Arc-length fraction ``w(t)`` of a trajectory and its first two time derivatives at
-    ``t`` (units: 1, 1/s, 1/s^2): ``w' = |v| / L``, ``w'' = (v . a / |v|) / L``."""
+def _arc_of(tr: Any, t: Array) -> tuple[Array, Array, Array, float]:
+    """Arc length ``s(t)`` of a trajectory (scenario units) and its first two time
+    derivatives at ``t``: ``s' = |v|``, ``s'' = v . a / |v|``; and the whole length."""
     fine = np.linspace(0.0, tr.duration, max(4 * len(tr.times), 200))
     cum = _arc(tr.position(fine))
-    L = float(cum[-1])
-    if L <= 0:
-        z = np.zeros_like(t)
-        return z, z, z
-    w = np.interp(t, fine, cum / L)
     v = tr.velocity(t) / tr.scale
     acc = tr.acceleration(t) / tr.scale
     sp = np.linalg.norm(v, axis=1)
     at = np.where(sp > 1e-9, (v * acc).sum(axis=1) / np.maximum(sp, 1e-12),
                   np.linalg.norm(acc, axis=1) * np.where(t < tr.duration / 2, 1.0, -1.0))
-    return w, sp / L, at / L
+    return np.interp(t, fine, cum), sp, at, float(cum[-1])
 
 
-def moved_trajectory(tr: Any, d0: Array, d1: Array, vehicle: Any,
+def moved_trajectory(tr: Any, d0: Array, d1: Array, vehicle: Any, sep: float,
                      max_stretch: float = 1.02) -> Any | None:
     """The shared trajectory ``tr`` with its ends moved by ``d0`` and ``d1`` (the route of
-    :func:`moved`, its profile kept): knots ``P_s + (1 - w) d0 + w d1`` with the chain
-    rule's velocities and accelerations (``w`` the arc fraction, :func:`_arc_fraction`),
-    then slowed uniformly by the least factor that brings the exact speed, acceleration,
-    climb and descent of the resulting curve (at its knots and four points between each
-    two) within the limits (a uniform time scaling divides speeds by the factor and
+    :func:`moved`, its profile kept): knots ``P_s + B0(s) d0 + B1(s) d1`` with the chain
+    rule's velocities and accelerations (``s`` the arc length, :func:`_arc_of`), then
+    slowed uniformly by the least factor that brings the exact speed, acceleration, climb
+    and descent of the resulting curve (at its knots and 15 instants between each two)
+    within the limits (a uniform time scaling divides speeds by the factor and
     accelerations by its square, exactly). None if that factor exceeds ``max_stretch``:
     then the moved route is timed anew (a faster flight). Saves the speed-profile
     programme for the members whose ends are near the shared route's."""
@@ -625,13 +692,18 @@ def moved_trajectory(tr: Any, d0: Array, d1: Array, vehicle: Any,
     t = np.asarray(tr.times, float)
     if t.size < 2:
         return None
-    w, w1, w2 = _arc_fraction(tr, t)
-    dd = np.asarray(d1, float) - np.asarray(d0, float)
-    pos = tr.positions + (1 - w)[:, None] * d0 + w[:, None] * d1
-    vel = tr.velocities + dd[None] * w1[:, None] * tr.scale
-    acc = tr.accelerations + dd[None] * w2[:, None] * tr.scale
+    s, s1, s2, L = _arc_of(tr, t)
+    if L <= 0:
+        return None
+    d0, d1 = np.asarray(d0, float), np.asarray(d1, float)
+    b0, b01, b02, b1, b11, b12 = _fade(s, d0, d1, L, sep)
+    off1 = b01[:, None] * d0 + b11[:, None] * d1          # d offset / ds
+    off2 = b02[:, None] * d0 + b12[:, None] * d1          # d2 offset / ds2
+    pos = tr.positions + b0[:, None] * d0 + b1[:, None] * d1
+    vel = tr.velocities + off1 * s1[:, None] * tr.scale
+    acc = tr.accelerations + (off2 * (s1 * s1)[:, None] + off1 * s2[:, None]) * tr.scale
     out = Trajectory(t, pos, vel, acc, tr.scale)
-    tt = np.concatenate([t, (t[:-1, None] + np.diff(t)[:, None] * np.linspace(0, 1, 6)[1:-1]
+    tt = np.concatenate([t, (t[:-1, None] + np.diff(t)[:, None] * np.linspace(0, 1, 17)[1:-1]
                              ).ravel()])
     v, a = out.velocity(tt), out.acceleration(tt)
     k = max(1.0, float(np.linalg.norm(v, axis=1).max()) / vehicle.cruise_speed,
@@ -643,32 +715,41 @@ def moved_trajectory(tr: Any, d0: Array, d1: Array, vehicle: Any,
     return Trajectory(t * k, pos, vel / k, acc / (k * k), tr.scale)
 
 
-def lift_clear(env: Any, samples: Array, margin: float, width: float) -> Array | None:
-    """The route ``samples (K, 3)`` lifted where it is not clear of the terrain: the deficit
-    ``margin - slack`` (slack of the dense check, endpoint ramp included) is spread by a
-    running maximum over ``2 width`` units of arc either side and smoothed by a Gaussian of
-    standard deviation ``width / 2`` (so the lift is smooth, for the speed profile, and at
-    least 0.9999 of the deficit everywhere), then tapered to zero at both ends over
-    ``width`` (the endpoints stay). None if the lifted route is still not clear (e.g.
-    under the ceiling)."""
-    from scipy.ndimage import gaussian_filter1d, maximum_filter1d
-
+def lift_clear(env: Any, samples: Array, margin: float, vehicle: Any, scale: float,
+               spacing: float, start: Array | None = None, end: Array | None = None
+               ) -> tuple[Array, float, float] | None:
+    """The route ``samples (N, 3)`` lifted where it is not clear of the terrain: ``(lifted
+    samples, lift at the start, lift at the end)``, or None if the lifted route is still not
+    clear (the dense check; e.g. under the ceiling). On a resampling ``spacing`` apart the
+    deficit ``margin - slack`` (the dense check's slack, its endpoint ramp included) is
+    joined by the same ramps as :func:`lift_over`'s (:func:`_smooth_lift`); not tapered at
+    the ends, where the vertical take-off and descent make up what it leaves. The
+    clearance ramps from ``start`` and ``end`` (default the route's ends; a member's pad
+    and station: its flight's ends)."""
     p = np.asarray(samples, float)
-    slack = env.clearance_of(p, p[0], p[-1])
-    if np.all(slack >= 0):
-        return p
-    deficit = np.where(slack < margin, margin - slack, 0.0)
-    seg = np.linalg.norm(np.diff(p, axis=0), axis=1)
-    ds = float(np.median(seg)) if seg.size else 1.0
-    w = max(int(width / max(ds, 1e-9)), 1)
-    lift = gaussian_filter1d(maximum_filter1d(deficit, 4 * w + 1, mode="nearest"), w / 2,
-                             mode="nearest")
+    a = p[0] if start is None else np.asarray(start, float)
+    b = p[-1] if end is None else np.asarray(end, float)
+    if check_samples(env, p, a, b).feasible:
+        return p, 0.0, 0.0
     cum = _arc(p)
-    x = np.clip(np.minimum(cum, cum[-1] - cum) / max(width, 1e-9), 0.0, 1.0)
-    taper = x * x * (3 - 2 * x)
-    q = p.copy()
-    q[:, 2] += lift * taper
-    return q if check_samples(env, q).feasible else None
+    m = max(int(math.ceil(cum[-1] / max(spacing, 1e-9))), 8)
+    su = np.linspace(0.0, cum[-1], m + 1)
+    h = su[1] - su[0]
+    pu = np.stack([np.interp(su, cum, p[:, k]) for k in range(3)], axis=1)
+    g, sigma, extra = _ramp_shape(vehicle, scale, 4 * h)
+    lift = np.zeros(len(su))
+    q = p
+    for _ in range(3):  # what the dense check still finds between the samples: again
+        slack = env.clearance_of(pu + np.c_[np.zeros((len(su), 2)), lift], a, b)
+        deficit = np.where(slack < margin, lift + margin - slack, 0.0)
+        if not (deficit > lift).any():
+            break
+        lift = _smooth_lift(np.maximum(deficit, lift), pu[:, 2], h, g, sigma, 0.0, 1e-3 * h)
+        q = _resampled(p, cum, su, lift, h)
+        if check_samples(env, q, a, b).feasible:
+            return q, float(lift[0]), float(lift[-1])
+        margin *= 2
+    return None
 
 
 def _ramp_envelope(req: Array, z0: Array, rise: float) -> Array:
@@ -684,6 +765,55 @@ def _ramp_envelope(req: Array, z0: Array, rise: float) -> Array:
     after = (np.maximum.accumulate((req - U)[::-1]))[::-1] + U  # to reach a later ask
     before = np.maximum.accumulate(req + D) - D                 # coming down from one
     return np.maximum(after, before)
+
+
+def _ramp_shape(vehicle: Any, scale: float, floor: float) -> tuple[float, float, float]:
+    """The lifts' ramps: ``(g, sigma, extra)``: the steepest extra climb or descent ``g`` (80
+    % of the smaller of the climb and descent rates over the cruise speed: flown at cruise
+    speed), the Gaussian that rounds a ramp's corners (so that the vertical acceleration
+    at cruise speed there is at most 0.75 ``max_accel``; at least ``floor``) and what it
+    takes off a corner's height, ``0.8 g sigma``."""
+    v, a = vehicle.cruise_speed / scale, vehicle.max_accel / scale
+    g = 0.8 * min(vehicle.max_climb_rate, vehicle.max_descent_rate) / vehicle.cruise_speed
+    sigma = max(floor, 2.0 * g * v * v / (0.75 * a * math.sqrt(2 * math.pi)))
+    return g, sigma, 0.8 * g * sigma
+
+
+def _smooth_lift(want: Array, z0: Array, h: float, g: float, sigma: float, extra: float,
+                 tail: float) -> Array:
+    """The least smooth lift at least ``want`` (per sample ``h`` apart along the route, whose
+    heights are ``z0``): the heights asked (+ ``extra``) joined by :func:`_ramp_envelope`'s
+    ramps, smoothed by a Gaussian of ``sigma``, its far tails (below ``tail``) cut
+    continuously, and never below ``want``."""
+    from scipy.ndimage import gaussian_filter1d
+
+    req = np.where(want > 0, z0 + want + extra, -np.inf)
+    env = np.maximum(_ramp_envelope(req, z0, g * h) - z0, 0.0)
+    env = np.maximum(gaussian_filter1d(env, sigma / h, mode="nearest") - tail, 0.0)
+    return np.maximum(env, want)
+
+
+def _resampled(p: Array, cum: Array, su: Array, lift: Array, h: float) -> Array:
+    """The route ``p`` (arc lengths ``cum``) with ``lift`` (given on the uniform arc
+    lengths ``su``, ``h`` apart) added: the resampling's points where (or beside where) it
+    is lifted, the route's own samples elsewhere (none within half a step of a resampled
+    point: two samples almost on top of each other, one on the polyline and one on the
+    route, make a kink the speed profile crawls through)."""
+    from scipy.ndimage import maximum_filter1d
+
+    near = maximum_filter1d((lift > 0).astype(np.int8), 5, mode="nearest") > 0
+    if not near.any():
+        return p
+    lo_s, hi_s = su[near].min() - 0.5 * h, su[near].max() + 0.5 * h
+    runs = np.split(np.nonzero(near)[0], np.nonzero(np.diff(np.nonzero(near)[0]) > 1)[0] + 1)
+    own = np.ones(len(cum), dtype=bool)
+    for r in runs:
+        own &= ~((cum > su[r[0]] - 0.5 * h) & (cum < su[r[-1]] + 0.5 * h))
+    own[[0, -1]] = own[[0, -1]] | (cum[[0, -1]] < lo_s) | (cum[[0, -1]] > hi_s)
+    s_out = np.union1d(cum[own], su[near])
+    q = np.stack([np.interp(s_out, cum, p[:, k]) for k in range(3)], axis=1)
+    q[:, 2] += np.interp(s_out, su, lift)
+    return q
 
 
 def lift_over(samples: Array, points: Array, clearance: float, vehicle: Any, scale: float,
@@ -715,7 +845,6 @@ def lift_over(samples: Array, points: Array, clearance: float, vehicle: Any, sca
     ``ceiling``), so that those vertical flights come in few heights (each timed once).
     The samples returned are the route's own and, where it is lifted, the resampling's.
     """
-    from scipy.ndimage import gaussian_filter1d, maximum_filter1d
     from scipy.spatial import cKDTree
 
     p = np.asarray(samples, float)
@@ -739,10 +868,7 @@ def lift_over(samples: Array, points: Array, clearance: float, vehicle: Any, sca
     half = np.sqrt(np.maximum(clearance**2 - dh**2, 0.0))
     over = pts[j, 2] + half - pu[i, 2]  # the lift that passes the pair's point above it
     under = pts[j, 2] - half            # the route is clear below this
-    v, a = vehicle.cruise_speed / scale, vehicle.max_accel / scale
-    g = 0.8 * min(vehicle.max_climb_rate, vehicle.max_descent_rate) / vehicle.cruise_speed
-    sigma = max(clearance, 2.0 * g * v * v / (0.75 * a * math.sqrt(2 * math.pi)))
-    extra = 0.8 * g * sigma
+    g, sigma, extra = _ramp_shape(vehicle, scale, clearance)
     z0 = pu[:, 2]
     lift = np.zeros(len(su))
     slack = 0.1 * clearance  # room for the spline between the samples
@@ -753,14 +879,8 @@ def lift_over(samples: Array, points: Array, clearance: float, vehicle: Any, sca
         np.maximum.at(deficit, i[active], over[active])
         if not (deficit > lift * (1 + 1e-9) + 1e-12).any():
             break
-        want = np.maximum(deficit, lift)
-        req = np.where(want > 0, z0 + want + extra, -np.inf)
-        env = np.maximum(_ramp_envelope(req, z0, g * h) - z0, 0.0)
-        # smoothed; its far tails (a millimetre's worth) cut continuously, or they would
-        # lift the whole route a little
-        env = np.maximum(gaussian_filter1d(env, sigma / h, mode="nearest")
-                         - 1e-3 * clearance, 0.0)
-        lift = np.maximum(env, want)
+        lift = _smooth_lift(np.maximum(deficit, lift), z0, h, g, sigma, extra,
+                            1e-3 * clearance)
     if not (lift > 0).any():
         return p, 0.0, 0.0
     ends = [float(lift[0]), float(lift[-1])]
@@ -774,21 +894,16 @@ def lift_over(samples: Array, points: Array, clearance: float, vehicle: Any, sca
                 lift += (lq - ends[k]) * x * x * (3 - 2 * x)
                 ends[k] = lq
         lift[0], lift[-1] = ends
-    # the resampling's points where (or beside where) it is lifted, the route's own samples
-    # elsewhere (none within half a step of a resampled point: two samples almost on top
-    # of each other, one on the polyline and one on the route, make a kink the speed
-    # profile crawls through)
-    near = maximum_filter1d((lift > 0).astype(np.int8), 5, mode="nearest") > 0
-    lo_s, hi_s = su[near].min() - 0.5 * h, su[near].max() + 0.5 * h
-    runs = np.split(np.nonzero(near)[0], np.nonzero(np.diff(np.nonzero(near)[0]) > 1)[0] + 1)
-    own = np.ones(len(cum), dtype=bool)
-    for r in runs:
-        own &= ~((cum > su[r[0]] - 0.5 * h) & (cum < su[r[-1]] + 0.5 * h))
-    own[[0, -1]] = own[[0, -1]] | (cum[[0, -1]] < lo_s) | (cum[[0, -1]] > hi_s)
-    s_out = np.union1d(cum[own], su[near])
-    q = np.stack([np.interp(s_out, cum, p[:, k]) for k in range(3)], axis=1)
-    q[:, 2] += np.interp(s_out, su, lift)
-    return q, ends[0], ends[1]
+    return _resampled(p, cum, su, lift, h), ends[0], ends[1]
+
+
+def _spacing(scenario: Any, samples: Array) -> float:
+    """The resampling step of a terrain lift: the route's median sample spacing, at most a
+    DEM's check spacing (a quarter cell)."""
+    seg = np.linalg.norm(np.diff(np.asarray(samples, float), axis=0), axis=1)
+    h = float(np.median(seg)) if seg.size else 1.0
+    cs = getattr(scenario.terrain, "check_spacing", None)
+    return min(h, float(cs)) if cs is not None else h
 
 
 def _chord(p: Array) -> float:
@@ -871,35 +986,44 @@ def _plan_members(scenario: Scenario, members: list[dict[str, Any]], seed: int,
         mask = np.ones(len(still), dtype=bool)
         mask[[u, n + u]] = False  # its own pad and station
         others = still[mask]
-        tries: list[tuple[str, Array]] = []
-        base = moved(m["shared_samples"], top - m["from"], above - m["to"])
-        if check_samples(env, base).feasible:
-            tries.append(("shared", base))
+        tries: list[tuple[str, Array | None, float, float]] = []
+        base = moved(m["shared_samples"], top - m["from"], above - m["to"], sep)
+        # every terrain check of the transit with the clearance ramp of the whole flight,
+        # from the pad to the station
+        if check_samples(env, base, pad, st).feasible:
+            tries.append(("shared", base, 0.0, 0.0))
         else:  # lift the moved route clear of the terrain where it clips it
-            lifted = lift_clear(env, base, 0.02 * sep, 2.0 * sep)
-            if lifted is not None and _chord(lifted) <= LIFT_DETOUR * _chord(base):
-                tries.append(("shared-lifted", lifted))
-        tries.append(("own", None))
+            lifted = lift_clear(env, base, TERRAIN_ROOM * sep, veh, sc.scale, _spacing(sc, base),
+                                pad, st)
+            if lifted is not None and _chord(lifted[0]) <= LIFT_DETOUR * _chord(base):
+                tries.append(("shared-lifted", *lifted))
+        tries.append(("own", None, 0.0, 0.0))
         reason = "no route"
         row = None
-        for route, path in tries:
-            if path is None:  # the member's own leg
+        for route, path, l0, l1 in tries:
+            if reason != "no route":
+                log.debug("dispatch: uav%d: %s", u, reason)
+            if path is None:  # the member's own leg (lifted clear of the terrain if need be)
                 leg = plan_one_leg(sc, f"pad{u}", top, m["fire"], above,
                                    seed=np.random.SeedSequence([int(seed), 15485863, u]),
                                    refine=refine, refine_options=refine_options,
                                    refine_starts=starts, pso_seeds=pso_seeds)
                 path = _route_samples(leg.best_path, sc)
-                if not check_samples(env, path).feasible:
+                lifted = lift_clear(env, path, TERRAIN_ROOM * sep, veh, sc.scale,
+                                    _spacing(sc, path), pad, st)
+                if lifted is None:
                     reason = f"its own leg to {m['fire']} is not clear of the terrain"
                     continue
+                path, l0, l1 = lifted
             q, la, lb = lift_over(path, others, HOP * sep, veh, sc.scale, 0.25 * sep,
                                   top_z)
-            hop = la > 0 or lb > 0 or q.shape != path.shape or not np.array_equal(q, path)
+            la, lb = la + l0, lb + l1
+            hop = q.shape != path.shape or not np.array_equal(q, path)
             if q[:, 2].max() > top_z:
                 reason = (f"lifting its {route} route over the UAVs holding still takes it "
                           f"above the ceiling")
                 continue
-            if hop and not check_samples(env, q).feasible:
+            if hop and not check_samples(env, q, pad, st).feasible:
                 reason = f"its {route} route lifted over the UAVs holding still clips the terrain"
                 continue
             try:
@@ -908,14 +1032,16 @@ def _plan_members(scenario: Scenario, members: list[dict[str, Any]], seed: int,
                 transit = None
                 if route == "shared" and not hop and m["shared_traj"] is not None:
                     transit = moved_trajectory(m["shared_traj"], top - m["from"],
-                                               above - m["to"], veh)
-                    if transit is not None and not (
-                            transit.check(veh).ok and check_samples(
-                                env, transit.position(transit.sample(
-                                    max(transit.duration / len(q), 1e-3)))).feasible):
+                                               above - m["to"], veh, sep)
+                    if transit is not None and not transit.check(veh).ok:
                         transit = None
                 if transit is None:
                     transit = _timed_route(q, sc)
+                # the flown curve (the timing's spline through the samples), as the route was
+                flown = transit.position(transit.sample(max(transit.duration / len(q), 1e-3)))
+                if not check_samples(env, flown, pad, st).feasible:
+                    reason = f"its {route} route, timed, clips the terrain"
+                    continue
                 down = m["rise"] + lb
                 descent = _translated(_vertical(-down, veh, sc.scale),
                                       st + np.array([0.0, 0.0, down])) if down > 0 else None
@@ -977,13 +1103,16 @@ def dispatch(
     refine_options: dict[str, Any] | None = None,
     refine_starts: tuple[str, ...] = ("pso",),
     pso_seeds: int = 1,
+    prefetched: Pending | None = None,
 ) -> Dispatch:
     """Plan every member's flight for a planned ``mission`` (a :class:`MissionResult`;
     module text). ``refine`` defaults to the mission's method (``"none"`` keeps the PSO
     routes); the shared routes are refined from ``refine_starts`` (default the PSO seed
     only, the mission's refinement run on fewer starts: every route is still judged by the
     dense check). Work is split across fires on joblib (``n_jobs``) or on a dask scheduler
-    (``dask``). Raises :class:`DispatchError` when the fleet cannot be placed (no room for
+    (``dask``); ``prefetched`` is :func:`start_shared`'s result when the shared routes were
+    started before (the same routes). Raises :class:`DispatchError` when the fleet cannot
+    be placed (no room for
     pads or stations, a fixed-wing fleet); separation is kept by construction and verified
     by the independent check in ``separation``.
     """
@@ -1042,15 +1171,15 @@ def dispatch(
     btops = bases + lift
     timings["pads"] = time.perf_counter() - t0
 
-    # shared (base, fire) routes, in parallel across fires
+    # shared (base, fire) routes, in parallel across fires (or started before, while the
+    # locator's legs were planned: plan_mission)
     t0 = time.perf_counter()
     hubs = np.array([[f.position[0], f.position[1], ring_height(sc, f)] for f in fires])
-    used_bases = sorted(set(int(b) for b in base_of))
-    jobs = [[(b, fi, btops[b], hubs[fi], fires[fi].name) for b in used_bases]
-            for fi in range(len(fires))]
-    res = map_batches(Call(_plan_shared, sc, seed, method, refine_options, refine_starts,
-                           pso_seeds), jobs, n_jobs, dask)
-    shared = {(b, f): (leg, samples, tr) for b, f, leg, samples, tr in res}
+    if prefetched is None:
+        prefetched = start_shared(sc, n, seed, method, n_jobs=n_jobs, dask=dask,
+                                  refine_options=refine_options, refine_starts=refine_starts,
+                                  pso_seeds=pso_seeds, wait=True)
+    shared = {(b, f): (leg, samples, tr) for b, f, leg, samples, tr in prefetched.result()}
     timings["shared_routes"] = time.perf_counter() - t0
 
     # which UAV goes where: planned flight time as the cost, Eq. 12's counts as the goal

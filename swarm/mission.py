@@ -457,6 +457,24 @@ def _timed(leg: Leg, scenario: Scenario) -> Leg:
     return replace(leg, trajectory=traj, limits=traj.check(scenario.vehicle))
 
 
+def _prefetch_shared(scenario: Scenario, n_uavs: int, seed: int, method: str, n_jobs: int,
+                     dask: str | None, refine_options: dict[str, Any] | None,
+                     leg_s: float) -> Any:
+    """The dispatch's shared routes (:func:`swarm.dispatch.start_shared`) started on the
+    workers now, so that they are planned while the locator's other legs are, when at the
+    pace of its first leg (``leg_s`` seconds) they would take more than
+    :data:`swarm.parallel.POOL_WORTH`; else None (the dispatch plans them, in this process
+    if they are few)."""
+    from .dispatch import _shared_jobs, start_shared
+    from .parallel import POOL_WORTH, n_workers
+
+    routes = sum(len(b) for b in _shared_jobs(scenario, n_uavs))
+    if not dask and (n_workers(n_jobs) == 1 or leg_s * routes < POOL_WORTH):
+        return None
+    return start_shared(scenario, n_uavs, seed, method, n_jobs=n_jobs, dask=dask,
+                        refine_options=refine_options)
+
+
 def _leg_summary(leg: Leg, i: int, n: int, method: str) -> str:
     """One line on a planned leg, for the log and the command's progress."""
     p = leg.pso
@@ -631,7 +649,10 @@ def plan_mission(
         seq, rngs = [], []
     legs = []
     n_legs = len(seq) - 1
+    prefetched = None  # the dispatch's shared routes, started on the workers after one leg
+    dispatching = dispatch and table is not None and not scenario.vehicle.fixed_wing
     for (src, a), (dst, b), rng in zip(seq[:-1], seq[1:], rngs):
+        t_leg = time.perf_counter()
         plan = plan_leg(coarse.pso_environment(env), a, b, prm_name, n_waypoints=pl.waypoints,
                         samples=pl.samples, seed=rng, **overrides)
         if coarse.is_large(env):
@@ -649,6 +670,9 @@ def plan_mission(
         if timing:
             leg = _timed(leg, scenario)
         legs.append(leg)
+        if dispatching and len(legs) == 1:
+            prefetched = _prefetch_shared(scenario, int(n_uavs), int(seed), method, n_jobs,
+                                          dask, refine_options, time.perf_counter() - t_leg)
         msg = _leg_summary(leg, len(legs), n_legs, method)
         log.debug("%s", msg)
         if progress is not None:
@@ -672,6 +696,7 @@ def plan_mission(
 
         if progress is not None:
             progress(f"dispatching {int(n_uavs)} UAVs")
-        fleet = plan_dispatch(result, n_jobs=n_jobs, dask=dask, refine_options=refine_options)
+        fleet = plan_dispatch(result, n_jobs=n_jobs, dask=dask, refine_options=refine_options,
+                              prefetched=prefetched)
         result = replace(result, dispatch=fleet, time_s=time.perf_counter() - t0)
     return result

@@ -13,7 +13,7 @@ import time
 from collections.abc import Callable, Sequence
 from typing import Any
 
-__all__ = ["Call", "map_batches", "n_workers", "POOL_WORTH"]
+__all__ = ["Call", "Pending", "map_batches", "n_workers", "start_batches", "POOL_WORTH"]
 
 #: Seconds of work (estimated from the first batch) below which the rest of a joblib map
 #: stays in this process: starting the workers (processes importing numpy, scipy, CasADi)
@@ -69,3 +69,52 @@ def map_batches(fn: Callable[[Any], Sequence[Any]], batches: Sequence[Any], n_jo
 
     return out + [r for res in Parallel(n_jobs=min(workers, len(rest)))(
         delayed(fn)(b) for b in rest) for r in res]
+
+
+class Pending:
+    """Batches started by :func:`start_batches`: :meth:`result` waits for them and returns
+    what :func:`map_batches` would have (the same values, in batch order)."""
+
+    def __init__(self, collect: Callable[[], list[Any]]) -> None:
+        self._collect, self._out = collect, None
+
+    def result(self) -> list[Any]:
+        if self._out is None:
+            self._out = self._collect()
+        return self._out
+
+
+def start_batches(fn: Callable[[Any], Sequence[Any]], batches: Sequence[Any],
+                  n_jobs: int = -1, dask: str | None = None) -> Pending:
+    """Start ``fn(batch)`` for every non-empty batch now, on the dask scheduler at ``dask``
+    or on ``n_jobs`` joblib workers (joblib dispatches them from a thread of its own), and
+    return at once: the caller goes on with other work meanwhile (the dispatch's shared
+    routes while the locator's legs are planned). With one worker the batches wait and run
+    here when the result is asked for."""
+    batches = [b for b in batches if b]
+    if not batches:
+        return Pending(list)
+    if dask:
+        try:
+            from dask.distributed import Client
+        except ImportError:
+            raise ValueError("--dask: needs dask.distributed (pip install 'dask[distributed]')"
+                             ) from None
+        client = Client(dask)
+        futures = [client.submit(fn, b, pure=False) for b in batches]
+
+        def gather() -> list[Any]:
+            try:
+                return [r for f in futures for r in f.result()]
+            finally:
+                client.close()
+
+        return Pending(gather)
+    workers = n_workers(n_jobs)
+    if workers == 1:
+        return Pending(lambda: [r for b in batches for r in fn(b)])
+    from joblib import Parallel, delayed
+
+    gen = Parallel(n_jobs=min(workers, len(batches)), return_as="generator")(
+        delayed(fn)(b) for b in batches)
+    return Pending(lambda: [r for res in gen for r in res])

@@ -66,3 +66,23 @@ def test_benchmark_prints_issue_12s_table_with_verdicts(capsys):
     assert len(rows) >= 8
     assert all(("met" in r) or ("not measured" in r) for r in rows)
     assert any("false-feasible" in r and "| 0 " in r for r in rows)
+
+
+def test_bench_swarm_prints_its_table(capsys):
+    # the issue-19 benchmark's yan2024 rows (small, PSO routes); the wide scenario and the
+    # jacksboro command are its long part, run by hand
+    bench = _load("bench_swarm")
+    rows = bench.main(["--sizes", "6", "--wide-sizes", "--no-jacksboro", "--refine", "none",
+                       "--jobs", "1"])
+    out = capsys.readouterr().out
+    assert len(rows) == 1 and rows[0]["uavs"] == 6 and rows[0]["conflicts"] == 0
+    assert rows[0]["over_limits"] == 0 and "ms/UAV" in out
+
+
+def test_bench_swarms_wide_world_is_a_valid_scenario():
+    from swarm import load_scenario
+
+    bench = _load("bench_swarm")
+    sc = load_scenario(bench.wide_world(0, size=200.0, fires=6, uavs=40, bases=2, cell=2.0))
+    assert len(sc.fires) == 6 and len(sc.fleet.base) == 2 and sc.fleet.size == 40
+    assert all(f.position[2] > sc.terrain.height(*f.position[:2]) for f in sc.fires)
