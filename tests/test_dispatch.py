@@ -225,3 +225,55 @@ def test_a_crowded_fleet_on_ten_fires_is_separated_flyable_and_clear(paper):
         t, p = f.samples(0.01)
         assert check_samples(env, p).feasible, f.uav
         assert np.all(sc.workspace.contains(p))
+
+
+def test_a_moved_route_keeps_its_new_ends_and_rejoins_the_shared_route(paper):
+    # the end offsets fade out by a smootherstep over BLEND x their length (at least four
+    # separations): the middle of a long route is the shared route itself, and the moved
+    # trajectory (the shared profile, its knots moved, slowed by the factor the limits
+    # need) is within them
+    from swarm.dispatch import BLEND, moved, moved_trajectory
+    from trajopt.timing import time_parametrize
+
+    veh, sep = paper.vehicle, paper.fleet.separation
+    p = np.linspace([10.0, 10.0, 60.0], [90.0, 70.0, 80.0], 301)  # 102 units long
+    d0, d1 = np.array([1.0, -2.0, 0.5]), np.array([-1.5, 1.0, 2.0])
+    q = moved(p, d0, d1, sep)
+    assert np.allclose(q[0], p[0] + d0) and np.allclose(q[-1], p[-1] + d1)
+    s = np.linalg.norm(p - p[0], axis=1)
+    reach = max(BLEND * np.linalg.norm(d1), 4 * sep)  # 12 units: the longer of the two
+    mid = (s > reach) & (s < s[-1] - reach)
+    assert mid.sum() > 150 and np.array_equal(q[mid], p[mid])
+    tr = time_parametrize(p, veh)
+    # slowed uniformly into the limits (a straight route flown at full speed: 1.5 x here)
+    mt = moved_trajectory(tr, d0, d1, veh, sep, max_stretch=2.0)
+    assert mt is not None and mt.check(veh).ok and mt.duration > tr.duration
+    # beyond the default 1.02 the moved route is timed anew instead
+    assert moved_trajectory(tr, d0, d1, veh, sep) is None
+    assert np.allclose(mt.position(np.array([0.0, mt.duration])), [p[0] + d0, p[-1] + d1])
+
+
+def test_lift_clear_lifts_a_route_over_a_hill_smoothly_and_flyably(paper):
+    # a level line through the top of yan2024's hill at (25, 45) (67 units high) comes out
+    # clear of the terrain by the dense check, lifted only (the same horizontal path),
+    # and timed within the vehicle's limits; a route already clear is returned as it is
+    from swarm.dispatch import lift_clear
+    from swarm.mission import planning_environment
+    from trajopt import check_samples
+    from trajopt.timing import time_parametrize
+
+    veh, sep = paper.vehicle, paper.fleet.separation
+    env = planning_environment(paper)
+    p = np.linspace([0.0, 45.0, 66.0], [50.0, 45.0, 66.0], 201)
+    assert not check_samples(env, p).feasible
+    q, l0, l1 = lift_clear(env, p, 0.1 * sep, veh, paper.scale, 0.25)
+    assert check_samples(env, q).feasible
+    assert np.allclose(q[:, 1], 45.0) and np.all(np.diff(q[:, 0]) > 0)
+    assert np.all(q[:, 2] >= 66.0 - 1e-9) and l0 >= 0 and l1 >= 0
+    # not tapered: the ends' lifts are returned (the take-off and descent make them up)
+    assert q[0, 2] == pytest.approx(66.0 + l0) and q[-1, 2] == pytest.approx(66.0 + l1)
+    tr = time_parametrize(q, veh)
+    assert tr.solver.success and tr.check(veh).ok
+    high = p + [0.0, 0.0, 20.0]
+    same, a, b = lift_clear(env, high, 0.1 * sep, veh, paper.scale, 0.25)
+    assert same is high and (a, b) == (0.0, 0.0)

@@ -90,3 +90,21 @@ def test_small_work_stays_in_this_process(monkeypatch):
     monkeypatch.setattr(swarm.parallel, "POOL_WORTH", 0.0)
     with pytest.raises(AssertionError, match="pool"):
         map_batches(lambda b: b, [[1], [2]], n_jobs=2)
+
+
+def _doubled(batch):
+    return [2 * x for x in batch]
+
+
+@pytest.mark.parametrize("n_jobs", [1, 2])
+def test_batches_started_early_give_what_the_map_gives(n_jobs):
+    # the dispatch's shared routes are started while the locator's legs are planned: the
+    # same values, in batch order, as map_batches (joblib's workers or this process)
+    from swarm.parallel import map_batches, start_batches
+
+    batches = [[1, 2], [], [3], [4, 5, 6]]
+    pending = start_batches(_doubled, batches, n_jobs=n_jobs)
+    assert pending.result() == map_batches(_doubled, batches, n_jobs=n_jobs) == \
+        [2, 4, 6, 8, 10, 12]
+    assert pending.result() is pending.result()  # asked twice, run once
+    assert start_batches(_doubled, [[], []]).result() == []
