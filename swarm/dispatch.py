@@ -1116,7 +1116,7 @@ def dispatch(
     pads or stations, a fixed-wing fleet); separation is kept by construction and verified
     by the independent check in ``separation``.
     """
-    from .allocation import assign
+    from .allocation import Assignment, assign
 
     timings: dict[str, float] = {}
     t_all = time.perf_counter()
@@ -1194,9 +1194,16 @@ def dispatch(
                      + top_h * scale / veh.max_climb_rate)
             cost[us, fi] = tr.duration + extra
     control = [a.control for a in mission.table.assessments]
-    asg = assign(cost, control)
-    if not asg.success:
-        raise DispatchError(f"assignment: {asg.message}")
+    if np.isfinite(cost).any():
+        asg = assign(cost, control)
+        if not asg.success:
+            raise DispatchError(f"assignment: {asg.message}")
+    else:  # no route from any base to any fire is clear: every member stays on its pad
+        msg = "no clear route from any base to any fire: every member idle"
+        log.warning("dispatch: %s", msg)
+        zeros = (0,) * len(fires)
+        asg = Assignment(False, "Not_Run", msg, 0, 0.0, (-1,) * n, zeros, zeros, 0.0, 0,
+                         0.0, 0.0, zeros, (msg,))
     timings["assign"] = time.perf_counter() - t0
 
     # stations per fire (apart from every other station, fire point and pad) and the
@@ -1247,7 +1254,9 @@ def dispatch(
                                pso_seeds, still, need(sc)), batches, n_jobs, dask)
     planned += [{"uav": u, "fire": None, "base": int(base_of[u]), "pad": pad_pts[u],
                  "station": pad_pts[u], "depart": math.inf, "transit": None,
-                 "reason": "no fire in its reach (the assignment leaves it idle)"}
+                 "reason": "no fire in its reach (the assignment leaves it idle)"
+                 if np.isfinite(cost[u]).any() else
+                 "no clear route from its base to any fire"}
                 for u in idle]
     timings["member_routes"] = time.perf_counter() - t0
 
@@ -1297,6 +1306,8 @@ def dispatch(
                                f"their pads (uav{left[0]['uav']}: {left[0]['reason']})")
         elif arr:
             covered[name] = max(arr)
+        elif not np.isfinite(cost[:, fire_idx[name]]).any():
+            uncovered[name] = "no clear route to it from any base"
         else:
             uncovered[name] = (f"no member allocated (Eq. 12 gives it {counts.get(name, 0)} "
                                f"of {n}; --min-per-fire 1 gives every fire one)")

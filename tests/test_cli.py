@@ -185,7 +185,14 @@ def test_mission_not_clear_exits_3_after_writing(tmp_path, capsys, monkeypatch):
     assert main(["mission", "--out", str(tmp_path), *FAST]) == 3
     out, err = capsys.readouterr()
     assert "SOME LEGS ARE NOT CLEAR" in out and "not clear: start->F1" in err
-    assert json.loads((tmp_path / "mission.json").read_text())["feasible"] is False
+    j = json.loads((tmp_path / "mission.json").read_text())
+    assert j["feasible"] is False
+    # no clear route from the base to any fire either: every member stays on its pad, and
+    # every fire says why (not an assignment error, exit 2)
+    summary = j["dispatch_summary"]
+    assert len(summary["grounded"]) == 20 and set(summary["uncovered"]) == \
+        {"F1", "F2", "F3", "F4", "F5"}
+    assert all(r == "no clear route to it from any base" for r in summary["uncovered"].values())
 
 
 @pytest.mark.parametrize("make, word", [
