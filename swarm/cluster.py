@@ -49,8 +49,13 @@ def local_cluster(workers: int = 2, threads: int = 1, timeout: float = 120.0,
     scheduler's address (``tcp://127.0.0.1:PORT``); the processes are stopped on exit.
     They inherit this process's environment (``PYTHONPATH``: the same code), with ``env``
     on top and ``OMP_NUM_THREADS`` = ``threads`` unless given. Raises
-    :class:`ClusterError` if the cluster is not up within ``timeout`` seconds."""
-    from dask.distributed import Client
+    :class:`ClusterError` if the cluster is not up within ``timeout`` seconds, or if
+    dask.distributed (the ``dask`` extra) is not installed."""
+    try:
+        from dask.distributed import Client
+    except ImportError:
+        raise ClusterError("local_cluster: needs dask.distributed (pip install "
+                           "'dask[distributed]')") from None
 
     base = dict(os.environ)
     base.setdefault("OMP_NUM_THREADS", str(threads))
