@@ -52,6 +52,9 @@ REFINE_STARTS = ("pso", "lines")
 #: the straight line, the others bow out to either side), see :func:`trajopt.lifted_line`.
 #: Defined once in :mod:`trajopt.defaults`; re-exported here.
 __all__ += ["LINE_OFFSETS", "PSO_SEEDS"]
+#: Why a fixed-wing fleet is not dispatched (docs/swarm.md).
+DISPATCH_NEEDS_HOVER = ("the members take off vertically and hover on station: a fixed_wing "
+                        "vehicle cannot, so its fleet is not dispatched")
 
 
 @dataclass(frozen=True, eq=False)
@@ -471,6 +474,24 @@ def _timed(leg: Leg, scenario: Scenario) -> Leg:
     return replace(leg, trajectory=traj, limits=traj.check(scenario.vehicle))
 
 
+def _prefetch_shared(scenario: Scenario, n_uavs: int, seed: int, method: str, n_jobs: int,
+                     dask: str | None, refine_options: dict[str, Any] | None,
+                     leg_s: float) -> Any:
+    """The dispatch's shared routes (:func:`swarm.dispatch.start_shared`) started on the
+    workers now, so that they are planned while the locator's other legs are, when at the
+    pace of its first leg (``leg_s`` seconds) they would take more than
+    :data:`swarm.parallel.POOL_WORTH`; else None (the dispatch plans them, in this process
+    if they are few)."""
+    from .dispatch import _shared_jobs, start_shared
+    from .parallel import POOL_WORTH, n_workers
+
+    routes = sum(len(b) for b in _shared_jobs(scenario, n_uavs))
+    if not dask and (n_workers(n_jobs) == 1 or leg_s * routes < POOL_WORTH):
+        return None
+    return start_shared(scenario, n_uavs, seed, method, n_jobs=n_jobs, dask=dask,
+                        refine_options=refine_options)
+
+
 def _leg_summary(leg: Leg, i: int, n: int, method: str) -> str:
     """One line on a planned leg, for the log and the command's progress."""
     p = leg.pso
@@ -667,13 +688,19 @@ def plan_mission(
         seq, rngs = [], []
     legs = []
     n_legs = len(seq) - 1
+    prefetched = None  # the dispatch's shared routes, started on the workers after one leg
+    dispatching = dispatch and table is not None and not scenario.vehicle.fixed_wing
     for (src, a), (dst, b), rng in zip(seq[:-1], seq[1:], rngs):
+        t_leg = time.perf_counter()
         leg = plan_one_leg(scenario, src, a, dst, b, seed=rng, preset=prm_name, refine=method,
                            refine_options=refine_options, refine_starts=refine_starts,
                            pso_seeds=pso_seeds, env=env, **pso_overrides)
         if timing:
             leg = _timed(leg, scenario)
         legs.append(leg)
+        if dispatching and len(legs) == 1:
+            prefetched = _prefetch_shared(scenario, int(n_uavs), int(seed), method, n_jobs,
+                                          dask, refine_options, time.perf_counter() - t_leg)
         msg = _leg_summary(leg, len(legs), n_legs, method)
         log.debug("%s", msg)
         if progress is not None:
@@ -690,11 +717,14 @@ def plan_mission(
                            order=visit)
     if dispatch and table is None:
         log.warning("dispatch skipped: the fires are not assessed (%s)", not_assessed)
+    elif dispatch and scenario.vehicle.fixed_wing:
+        log.warning("dispatch skipped: %s", DISPATCH_NEEDS_HOVER)
     elif dispatch:
         from .dispatch import dispatch as plan_dispatch
 
         if progress is not None:
             progress(f"dispatching {int(n_uavs)} UAVs")
-        fleet = plan_dispatch(result, n_jobs=n_jobs, dask=dask, refine_options=refine_options)
+        fleet = plan_dispatch(result, n_jobs=n_jobs, dask=dask, refine_options=refine_options,
+                              prefetched=prefetched)
         result = replace(result, dispatch=fleet, time_s=time.perf_counter() - t0)
     return result

@@ -165,23 +165,34 @@ def test_mission_json_carries_the_timeline_and_an_independent_check_agrees(dispa
 # -- conflict-free by construction, flyable, deterministic --------------------------------------
 
 
-def test_hop_over_keeps_its_distance_from_still_uavs_within_the_limits(paper):
-    from swarm.dispatch import hop_over, within_limits
-    from swarm.mission import planning_environment
+def test_lift_over_keeps_its_distance_from_still_uavs_and_is_flown_within_limits(paper):
+    from swarm.dispatch import lift_over
     from trajopt.timing import time_parametrize
 
-    veh, env = paper.vehicle, planning_environment(paper)
-    path = np.linspace([5.0, 5.0, 20.0], [95.0, 5.0, 20.0], 200)  # a straight line over flat ground
-    tr = within_limits(time_parametrize(path, veh), veh)
-    still = np.array([[50.0, 5.0, 20.0], [50.0, 7.0, 21.0], [30.0, 4.0, 19.0]])
-    up = hop_over(tr, still, 3.6, veh, env)
-    assert up is not None
-    t = np.arange(0.0, up.duration, 0.005)
-    p = up.position(t)
-    assert np.linalg.norm(p[:, None] - still[None], axis=2).min() >= 3.6 - 1e-3
-    assert np.allclose(p[0], path[0]) and np.allclose(up.position(up.duration), path[-1])
-    assert check_limits(t, p, veh).ok
-    assert up.duration <= 1.8 * tr.duration
+    veh = paper.vehicle
+    path = np.linspace([-105.0, 5.0, 20.0], [95.0, 5.0, 20.0], 400)  # a level line
+    still = np.array([[50.0, 5.0, 20.0], [50.0, 7.0, 21.0], [45.0, 4.0, 19.0],
+                      [95.0, 6.0, 21.0]])  # the last one beside the end
+    q, la, lb = lift_over(path, still, 3.6, veh, paper.scale, quantum=0.75)
+    assert la == 0 and lb > 0 and lb % 0.75 == pytest.approx(0, abs=1e-9)
+    assert np.allclose(q[0], path[0]) and np.allclose(q[-1], path[-1] + [0, 0, lb])
+    tr = time_parametrize(q, veh)
+    assert tr.solver.success and tr.check(veh).ok
+    t = np.arange(0.0, tr.duration, 0.005)
+    p = tr.position(t)
+    assert np.linalg.norm(p[:, None] - still[None], axis=2).min() >= 3.6 - 1e-2
+    assert np.abs(p[:, 1] - 5.0).max() < 1e-6  # lifted, not moved sideways
+    # the lift ramps at a quarter of the cruise speed's climb: the flight stays brisk
+    flat = time_parametrize(path, veh)
+    assert tr.duration <= 1.15 * flat.duration
+    # a route climbing past a still UAV within its disc (1.6 units from its start) passes
+    # over it as a whole: it climbs before it gets there, not through it
+    climb = np.linspace([0.0, 0.0, 10.0], [10.0, 0.0, 40.0], 300)
+    q, la, lb = lift_over(climb, np.array([[5.0, 1.0, 30.0]]), 3.6, veh, paper.scale)
+    dh = np.hypot(q[:, 0] - 5.0, q[:, 1] - 1.0)
+    inside = dh < 3.6
+    assert inside.any() and la > 15  # it climbs at the start (vertically) to pass over
+    assert np.all(q[inside, 2] >= 30.0 + np.sqrt(3.6**2 - dh[inside] ** 2) - 1e-9)
 
 
 def _ten_fires(paper):
@@ -229,10 +240,12 @@ def test_the_dispatch_is_deterministic(paper):
     assert a.separation.min == b.separation.min
 
 
-def test_a_fleet_that_cannot_reach_any_fire_says_why_and_leaves_nothing(tmp_path, capsys, paper):
-    """issue 20: a fixed wing whose routes are all unflyable ended with "assignment:
-    infeasible: no UAV can reach any fire within its endurance" (there is no endurance key:
-    every route was refused by the check) and an empty out/ left behind."""
+def test_a_fixed_wing_fleet_is_not_dispatched_and_says_why(tmp_path, caplog, paper):
+    """issue 20: a fixed wing whose routes were all unflyable ended with "assignment:
+    infeasible: no UAV can reach any fire within its endurance" (naming no key) and an empty
+    out/ left behind. The members take off vertically and hold station (docs/swarm.md): a
+    fixed-wing fleet is not dispatched, the command says so, and writes the locator's
+    mission whole (exit 0, or 3 when its legs are not clear)."""
     import json
 
     from swarm.cli import main
@@ -243,11 +256,62 @@ def test_a_fleet_that_cannot_reach_any_fire_says_why_and_leaves_nothing(tmp_path
     f = tmp_path / "fw.json"
     f.write_text(json.dumps(d))
     out = tmp_path / "out"
-    assert main(["-q", "mission", "--scenario", str(f), "--out", str(out), "--refine", "none",
-                 "--no-figures"]) == 2
-    err = capsys.readouterr().err.strip().splitlines()[-1]
-    assert err.startswith("fireswarm: error: dispatch: no member UAV can reach any fire: none "
-                          "of the 5 routes from the 1 base(s) to the 5 fires is clear (the "
-                          "shortest, base 0 -> F")
-    assert "s of flight: NOT flyable" in err and "vehicle.min_turn_radius 500 m" in err
-    assert not out.exists()
+    code = main(["mission", "--scenario", str(f), "--out", str(out), "--refine", "none",
+                 "--no-figures"])
+    assert code in (0, 3)
+    assert "dispatch skipped: the members take off vertically and hover on station: a " \
+        "fixed_wing vehicle cannot" in caplog.text
+    m = json.loads((out / "mission.json").read_text())
+    assert not m.get("dispatch")
+
+
+def test_a_moved_route_keeps_its_new_ends_and_rejoins_the_shared_route(paper):
+    # the end offsets fade out by a smootherstep over BLEND x their length (at least four
+    # separations): the middle of a long route is the shared route itself, and the moved
+    # trajectory (the shared profile, its knots moved, slowed by the factor the limits
+    # need) is within them
+    from swarm.dispatch import BLEND, moved, moved_trajectory
+    from trajopt.timing import time_parametrize
+
+    veh, sep = paper.vehicle, paper.fleet.separation
+    p = np.linspace([10.0, 10.0, 60.0], [90.0, 70.0, 80.0], 301)  # 102 units long
+    d0, d1 = np.array([1.0, -2.0, 0.5]), np.array([-1.5, 1.0, 2.0])
+    q = moved(p, d0, d1, sep)
+    assert np.allclose(q[0], p[0] + d0) and np.allclose(q[-1], p[-1] + d1)
+    s = np.linalg.norm(p - p[0], axis=1)
+    reach = max(BLEND * np.linalg.norm(d1), 4 * sep)  # 12 units: the longer of the two
+    mid = (s > reach) & (s < s[-1] - reach)
+    assert mid.sum() > 150 and np.array_equal(q[mid], p[mid])
+    tr = time_parametrize(p, veh)
+    # slowed uniformly into the limits (a straight route flown at full speed: 1.5 x here)
+    mt = moved_trajectory(tr, d0, d1, veh, sep, max_stretch=2.0)
+    assert mt is not None and mt.check(veh).ok and mt.duration > tr.duration
+    # beyond the default 1.02 the moved route is timed anew instead
+    assert moved_trajectory(tr, d0, d1, veh, sep) is None
+    assert np.allclose(mt.position(np.array([0.0, mt.duration])), [p[0] + d0, p[-1] + d1])
+
+
+def test_lift_clear_lifts_a_route_over_a_hill_smoothly_and_flyably(paper):
+    # a level line through the top of yan2024's hill at (25, 45) (67 units high) comes out
+    # clear of the terrain by the dense check, lifted only (the same horizontal path),
+    # and timed within the vehicle's limits; a route already clear is returned as it is
+    from swarm.dispatch import lift_clear
+    from swarm.mission import planning_environment
+    from trajopt import check_samples
+    from trajopt.timing import time_parametrize
+
+    veh, sep = paper.vehicle, paper.fleet.separation
+    env = planning_environment(paper)
+    p = np.linspace([0.0, 45.0, 66.0], [50.0, 45.0, 66.0], 201)
+    assert not check_samples(env, p).feasible
+    q, l0, l1 = lift_clear(env, p, 0.1 * sep, veh, paper.scale, 0.25)
+    assert check_samples(env, q).feasible
+    assert np.allclose(q[:, 1], 45.0) and np.all(np.diff(q[:, 0]) > 0)
+    assert np.all(q[:, 2] >= 66.0 - 1e-9) and l0 >= 0 and l1 >= 0
+    # not tapered: the ends' lifts are returned (the take-off and descent make them up)
+    assert q[0, 2] == pytest.approx(66.0 + l0) and q[-1, 2] == pytest.approx(66.0 + l1)
+    tr = time_parametrize(q, veh)
+    assert tr.solver.success and tr.check(veh).ok
+    high = p + [0.0, 0.0, 20.0]
+    same, a, b = lift_clear(env, high, 0.1 * sep, veh, paper.scale, 0.25)
+    assert same is high and (a, b) == (0.0, 0.0)

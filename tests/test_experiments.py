@@ -97,3 +97,29 @@ def test_bench_energy_reports_every_leg_in_still_air_and_wind():
     for r in rows:
         assert lo <= r["mean_power_w"] <= hi, r
         assert r["wh_worst"] >= max(r["wh_wind"], 0.0) and r["wh_still"] > 0
+
+
+def test_bench_swarm_prints_its_table(capsys):
+    # the issue-19 benchmark's yan2024 rows (small, PSO routes); the wide scenario and the
+    # jacksboro command are its long part, run by hand
+    bench = _load("bench_swarm")
+    rows = bench.main(["--sizes", "6", "--wide-sizes", "--no-jacksboro", "--refine", "none",
+                       "--jobs", "1"])
+    out = capsys.readouterr().out
+    assert len(rows) == 1 and rows[0]["uavs"] == 6 and rows[0]["conflicts"] == 0
+    assert rows[0]["over_limits"] == 0 and "ms/UAV" in out
+
+
+def test_bench_swarms_wide_world_is_a_valid_scenario():
+    from swarm import load_scenario
+
+    bench = _load("bench_swarm")
+    sc = load_scenario(bench.wide_world(0, size=200.0, fires=6, uavs=40, bases=2, cell=2.0))
+    assert len(sc.fires) == 6 and len(sc.fleet.base) == 2 and sc.fleet.size == 40
+    # each fire at or above the surface the optimisers plan on (a point given `agl` above
+    # the ground is lifted onto it, docs/model.md), so above the ground
+    from trajopt.terrain import terrain_ground
+
+    for f in sc.fires:
+        assert f.position[2] >= sc.terrain.height(*f.position[:2]) - 1e-9
+        assert f.position[2] > terrain_ground(sc.terrain, *f.position[:2])
