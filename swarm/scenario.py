@@ -24,6 +24,8 @@ also loads)::
                  (trajopt.vehicle.Vehicle; docs/vehicle-and-trajectories.md)
     [fleet]      size = 20  base = [[0, 0, 0]]  separation = 3.0  assess_time = 30.0
                  # optional (docs/swarm.md); base_latlon = [[lat, lon], ...] instead of base
+    [wind]       speed = 5.0  direction = 270  profile = "power"   # optional, calm default
+                 (trajopt.wind.Wind; docs/vehicle-energy-wind.md)
 
 Everything is validated when loaded; a bad file raises :class:`ScenarioError` (a
 ``ValueError``) whose one-line message names the key and the value.
@@ -45,6 +47,7 @@ from trajopt.defaults import N_UAVS
 from trajopt.environment import Environment, Workspace
 from trajopt.terrain import GaussianHills, Heightmap, Hill, terrain_ground
 from trajopt.vehicle import Vehicle, VehicleError
+from trajopt.wind import Wind, WindError
 
 __all__ = [
     "Fire",
@@ -211,6 +214,7 @@ class Scenario:
     geo_origin: tuple[float, float, float] | None = None
     vehicle: Vehicle = field(default_factory=Vehicle)
     fleet: Fleet = field(default_factory=Fleet)
+    wind: Wind = field(default_factory=Wind)
 
     @property
     def terrain(self) -> GaussianHills | Heightmap:
@@ -270,7 +274,38 @@ class Scenario:
             d["geo"] = {"origin": list(self.geo_origin)} if frame is None else frame.to_dict()
         d["vehicle"] = self.vehicle.to_dict()
         d["fleet"] = self.fleet.to_dict()
+        d["wind"] = self.wind.to_dict()
         return d
+
+    @property
+    def in_wind(self) -> dict[str, Any]:
+        """``{"wind": Wind, "terrain": height(x, y)}``, the keywords with which
+        :func:`trajopt.timing.time_parametrize`, :func:`trajopt.trajectory.check_limits` and
+        :func:`trajopt.energy.energy_wh` see this scenario's wind over its terrain; ``{}``
+        when calm."""
+        if self.wind.calm:
+            return {}
+        return {"wind": self.wind, "terrain": self.terrain.height}
+
+    @property
+    def wind_max(self) -> float:
+        """The largest wind speed (m/s) inside the workspace: at its ceiling above the lowest
+        ground (a profile's speed grows with height), 0 when calm."""
+        if self.wind.calm:
+            return 0.0
+        ws = self.workspace
+        return float(self.wind.speed_at((ws.hi[2] - ws.lo[2]) * self.scale))
+
+    def weather(self, moisture: Any = None) -> Any:
+        """The scenario's ``[wind]`` as the spread engine's :class:`swarm.spread.Weather`:
+        the wind's speed at the 10 m the fire models read (its profile evaluated there) and
+        its direction, so the fire and the fleet feel the same wind (docs/spread.md).
+        ``moisture`` is a :class:`swarm.spread.Moisture` (default: the engine's)."""
+        from .spread import Moisture, Weather
+
+        return Weather(wind_speed=float(self.wind.speed_at(10.0)),
+                       wind_from=self.wind.direction,
+                       moisture=Moisture() if moisture is None else moisture)
 
     @classmethod
     def from_dict(cls, d: Mapping[str, Any], source: str = "scenario",
@@ -458,7 +493,7 @@ def _show(v: Any) -> str:
 
 
 _TOP = ("name", "units", "scale", "workspace", "terrain", "start", "fires", "planner", "geo",
-        "vehicle", "fleet")
+        "vehicle", "fleet", "wind")
 _FLEET = ("size", "base", "base_latlon", "separation", "assess_time")
 _PLANNER = tuple(f.name for f in fields(PlannerSettings))
 
@@ -603,7 +638,12 @@ def _parse(d: Mapping[str, Any], source: str, base_dir: str | FilePath | None = 
     except VehicleError as e:
         raise ScenarioError(f"{source}: {e}") from None
     fleet = _parse_fleet(v, d.get("fleet", {}), env, start, frame, scale)
-    return Scenario(name, env, start, tuple(fires), pl, units, scale, geo, vehicle, fleet)
+    try:
+        wind = Wind.from_dict(d.get("wind"))
+    except WindError as e:
+        raise ScenarioError(f"{source}: {e}") from None
+    return Scenario(name, env, start, tuple(fires), pl, units, scale, geo, vehicle, fleet,
+                    wind)
 
 
 def _check_frame(v: _V, g: Mapping[str, Any], frame: Any) -> None:
@@ -788,7 +828,8 @@ def _toml_value(x: Any) -> str:
 
 def _to_toml(d: Mapping[str, Any]) -> str:
     lines = [f"{k} = {_toml_value(d[k])}" for k in ("name", "units", "scale") if k in d]
-    for table in ("workspace", "terrain", "start", "planner", "geo", "vehicle", "fleet"):
+    for table in ("workspace", "terrain", "start", "planner", "geo", "vehicle", "fleet",
+                  "wind"):
         if table not in d or not d[table]:
             continue
         lines += ["", f"[{table}]"]

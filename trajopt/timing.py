@@ -29,6 +29,20 @@ sparsity built once per ``K``, the path entering only as values; no cvxpy import
 canonicalisation per solve); ``experiments/bench_trajectory.py`` measures it
 against toppra (Pham & Pham, IEEE T-RO 34(3), 2018) on the same path.
 
+**Wind** (:class:`trajopt.wind.Wind`, steady and horizontal, known along the path before the
+solve). The speed limit bounds the *airspeed*: with the ground velocity ``P' sqrt(b)`` and the
+wind ``w(s)`` at the point, ``|P' c - w| <= V`` for ``c = sqrt(b) >= 0`` is the quadratic
+``|P'|^2 c^2 - 2 (P'.w) c + |w|^2 - V^2 <= 0``; while ``|w| < V`` its lower root is negative,
+so it is exactly the upper bound ``c <= c_hi = ((P'.w) + sqrt((P'.w)^2 - |P'|^2 (|w|^2 -
+V^2))) / |P'|^2`` (:func:`ground_speed_bound`; with ``|P'| = 1`` the ground speed ``w_t +
+sqrt(V^2 - w_c^2)`` of a tailwind ``w_t`` and crosswind ``w_c``), i.e. ``b <= c_hi^2``, a
+per-point bound like the still-air one, which it equals for ``w = 0``. A fixed wing's stall
+margin ``|P' c - w| >= v_min`` keeps the upper of its two intervals, ``c >= c_hi(v_min)``
+(convex and conservative). Climb, descent and acceleration are unchanged (the wind is
+horizontal and steady, so the inertial acceleration is ``P' a + P'' b`` still). A wind at or
+above the airspeed limit anywhere along the path makes the profile infeasible, reported in
+the result. The post-solve repairs and the uniform slow-down measure the airspeed too.
+
 Boundary conditions: a multirotor starts and ends at rest (``b = 0``; the acceleration may
 step at the two ends, from and to hover). A fixed wing is airborne at both ends of a leg,
 flying through at ``cruise_speed`` (take-off and landing are the autopilot's, see
@@ -53,7 +67,7 @@ from .trajectory import Trajectory
 from .vehicle import Vehicle
 
 __all__ = ["time_parametrize", "TimingResult", "TimingError", "path_spline", "SPANS",
-           "PLAN_FACTOR"]
+           "PLAN_FACTOR", "ground_speed_bound"]
 
 log = logging.getLogger(__name__)
 Array = NDArray[np.float64]
@@ -95,7 +109,8 @@ class TimingError(ValueError):
 class TimingResult(SolverResult):
     """The speed-profile programme's outcome: ``duration`` (s), ``spans``, the solver's
     ``solve_time_s`` (inside Clarabel) beside the total ``time_s``, ``length_m`` of the path,
-    the speed ceiling ``speed`` (m/s) and the boundary speeds (m/s)."""
+    the speed ceiling ``speed`` (m/s; an airspeed in wind) and the boundary speeds (m/s, over
+    the ground); ``wind_speed`` the largest wind speed (m/s) along the path (0: still air)."""
 
     duration: float = 0.0
     spans: int = 0
@@ -104,6 +119,7 @@ class TimingResult(SolverResult):
     speed: float = 0.0
     start_speed: float = 0.0
     end_speed: float = 0.0
+    wind_speed: float = 0.0
 
     def to_dict(self) -> dict[str, Any]:
         """Every field but the solver-internal clock (``time_s`` is the wall clock)."""
@@ -307,10 +323,25 @@ def _programme(K: int) -> _Programme:
     return _Programme(K)
 
 
-def _ub(P1: Array, vmax: float, climb: float, descent: float) -> Array:
-    """Upper bounds on b (normalised) from speed, climb and descent at the points."""
+def ground_speed_bound(P1: ArrayLike, w: ArrayLike, V: float) -> Array:
+    """The largest ``c >= 0`` with ``|P1 c - w| <= V``: the path speed ``sdot`` at which the
+    airspeed is exactly ``V`` flying along the tangent ``P1 (..., 3)`` in the wind ``w (...,
+    3)`` (any consistent units). Exact, the upper root of ``|P1|^2 c^2 - 2 (P1.w) c + |w|^2 -
+    V^2``; where ``|w| >= V`` and no ``c`` meets it, 0. ``V / |P1|`` for ``w = 0``."""
+    P1 = np.asarray(P1, float)
+    w = np.asarray(w, float)
+    n2 = np.maximum((P1 * P1).sum(axis=-1), 1e-24)
+    pw = (P1 * w).sum(axis=-1)
+    disc = pw * pw - n2 * ((w * w).sum(axis=-1) - V * V)
+    return np.maximum((pw + np.sqrt(np.maximum(disc, 0.0))) / n2, 0.0)
+
+
+def _ub(P1: Array, vmax: float, climb: float, descent: float, w: Array | None = None) -> Array:
+    """Upper bounds on b (normalised) from the airspeed (ground speed in still air, ``w``
+    None; else :func:`ground_speed_bound` with the normalised wind ``w``), climb and
+    descent at the points."""
     n2 = np.maximum((P1 * P1).sum(axis=1), 1e-12)
-    ub = vmax**2 / n2
+    ub = vmax**2 / n2 if w is None else ground_speed_bound(P1, w, vmax) ** 2
     z2 = P1[:, 2] ** 2
     up, down = P1[:, 2] > 0, P1[:, 2] < 0
     ub[up] = np.minimum(ub[up], climb**2 / z2[up])
@@ -346,6 +377,8 @@ def time_parametrize(
     max_dt: float = MAX_DT,
     max_step: float | None = None,
     plan_factor: float = PLAN_FACTOR,
+    wind: Any = None,
+    terrain: Any = None,
 ) -> Trajectory:
     """The minimum-time trajectory along the path through ``samples (N, 3)`` (scenario units).
 
@@ -357,6 +390,10 @@ def time_parametrize(
     and carries the programme's :class:`TimingResult` as ``solver``. A programme that
     fails (e.g. a fixed wing on a curve tighter than its limits allow) is reported there
     (``success = False``) with the most cautious profile it has, never silently.
+
+    ``wind`` (a :class:`trajopt.wind.Wind`) makes ``speed`` and ``max_speed`` airspeed
+    limits, ground velocity = air velocity + wind (module text); ``terrain(x, y)`` gives the
+    ground height (scenario units) under a wind profile (None: z = 0).
     """
     t0 = time.perf_counter()
     veh = Vehicle() if vehicle is None else vehicle
@@ -385,6 +422,7 @@ def time_parametrize(
     if max_step is None:
         max_step = float(np.linalg.norm(np.diff(q, axis=0), axis=1).max())
     step_m = max(float(max_step) * scale, 1e-9)
+    air = _air(wind, terrain, scale)
 
     K = spans if spans is not None else \
         int(min(MAX_SPANS, max(SPANS, 20 * math.ceil(L / SPAN_LENGTH / 20))))
@@ -394,13 +432,15 @@ def time_parametrize(
     iters = 0
     solve_s = 0.0
     un = _nodes(spl, L, K, None, veh, vcap)
+    wmax = 0.0
     for attempt in range(REPAIRS + 1):
-        bn, an, status, message, st = _solve(spl, L, un, veh, vcap, float(plan_factor), tight)
+        bn, an, status, message, st, wmax = _solve(spl, L, un, veh, vcap, float(plan_factor),
+                                                   tight, air, scale)
         iters += st[0]
         solve_s += st[1]
         traj = _build(spl, L, T0, vcap, un, bn, an, scale, step_m, float(max_dt),
                       KNOT_DA * veh.max_accel)
-        where, ratio = _excess(traj, veh, vcap)
+        where, ratio = _excess(traj, veh, vcap, air)
         if status not in ("optimal", "optimal_inaccurate") or where.size == 0 \
                 or ratio.max() <= REPAIR_ABOVE:
             break
@@ -421,7 +461,7 @@ def time_parametrize(
                 lo, hi = max(0, 2 * j - 2), min(2 * K, 2 * j + 4)
                 tight[lo:hi + 1] = np.minimum(tight[lo:hi + 1], tight[lo:hi + 1] / r)
         log.debug("timing: pass %d exceeds a limit at s = %s m; repairing", attempt, where)
-    traj, slowed = _slow_down(traj, veh, vcap)
+    traj, slowed = _slow_down(traj, veh, vcap, air)
     if slowed > 0:
         message += f"; slowed down uniformly by {100 * slowed:.2f} % to meet the limits"
     ok = status in ("optimal", "optimal_inaccurate")
@@ -430,16 +470,31 @@ def time_parametrize(
         iterations=iters, time_s=time.perf_counter() - t0, duration=traj.duration, spans=K,
         solve_time_s=solve_s, length_m=L, speed=vcap,
         start_speed=float(np.linalg.norm(traj.velocities[0])),
-        end_speed=float(np.linalg.norm(traj.velocities[-1])),
+        end_speed=float(np.linalg.norm(traj.velocities[-1])), wind_speed=wmax,
     )
     return Trajectory(traj.times, traj.positions, traj.velocities, traj.accelerations, scale,
                       res)
 
 
+def _air(wind: Any, terrain: Any, scale: float):
+    """``air(points)``: the wind (m/s, ``(..., 3)``) at points in scenario units over the
+    ground ``terrain(x, y)`` (None: z = 0); None in still air."""
+    if wind is None or wind.calm:
+        return None
+
+    def air(p: Array) -> Array:
+        p = np.asarray(p, float)
+        ground = 0.0 if terrain is None else np.asarray(terrain(p[..., 0], p[..., 1]), float)
+        return wind.velocity(p, ground, scale)
+
+    return air
+
+
 def _solve(spl: Any, L: float, un: Array, veh: Vehicle, vcap: float, f: float,
-           tight: Array | None = None):
-    """One solve of the programme on nodes ``un``: ``(b, a, status, message, (iters, s))``.
-    ``tight`` (2K + 1,) scales the limits at each point (repairs), default 1."""
+           tight: Array | None = None, air: Any = None, scale: float = 1.0):
+    """One solve of the programme on nodes ``un``: ``(b, a, status, message, (iters, s),
+    wind_max)``. ``tight`` (2K + 1,) scales the limits at each point (repairs), default 1;
+    ``air`` (:func:`_air`) the wind, whose largest speed along the path is ``wind_max``."""
     K = len(un) - 1
     prog = _programme(K)
     u = np.empty(2 * K + 1)
@@ -449,11 +504,18 @@ def _solve(spl: Any, L: float, un: Array, veh: Vehicle, vcap: float, f: float,
     P1 = spl(s, 1)                  # dP/ds (~unit) = d(P/L)/du
     P2 = spl(s, 2) * L              # L d2P/ds2 = d2(P/L)/du2
     n2 = np.maximum((P1 * P1).sum(axis=1), 1e-12)
-    ub = _ub(P1, f, f * veh.max_climb_rate / vcap, f * veh.max_descent_rate / vcap)
+    wn = None if air is None else air(spl(s) / scale) / vcap  # normalised wind at the points
+    wmax = 0.0 if wn is None else float(np.linalg.norm(wn, axis=1).max() * vcap)
+    ub = _ub(P1, f, f * veh.max_climb_rate / vcap, f * veh.max_descent_rate / vcap, wn)
     if veh.fixed_wing:
-        lb = (veh.min_speed / vcap) ** 2 / n2
-        ends = (veh.cruise_speed / vcap) ** 2
-        b0, bK = ends / n2[0], ends / n2[-1]
+        if wn is None:
+            lb = (veh.min_speed / vcap) ** 2 / n2
+            ends = (veh.cruise_speed / vcap) ** 2
+            b0, bK = ends / n2[0], ends / n2[-1]
+        else:  # the upper of the stall margin's two intervals; the ends at cruise airspeed
+            lb = ground_speed_bound(P1, wn, veh.min_speed / vcap) ** 2
+            cr = ground_speed_bound(P1[[0, -1]], wn[[0, -1]], veh.cruise_speed / vcap) ** 2
+            b0, bK = float(cr[0]), float(cr[1])
         ub = np.maximum(ub, lb)
     else:
         lb = np.zeros_like(ub)
@@ -465,37 +527,56 @@ def _solve(spl: Any, L: float, un: Array, veh: Vehicle, vcap: float, f: float,
     b0, bK = min(b0, ub[0]), min(bK, ub[-1])
     status, message, stats = "optimal", "minimum-time profile found", (0, 0.0)
     bn = an = None
-    try:
-        status, bn, an, it, st = prog.solve(np.diff(un), P1, P2, ub_prog, lb, amax, b0, bK)
-        stats = (it, st)
-        if status == "solver_error":
-            message = "Clarabel stopped on a numerical error"
-    except Exception as e:  # a solver failure is data in the result
-        status, message = "solver_error", f"{type(e).__name__}: {e}".splitlines()[0]
+    strong = None if wn is None else np.linalg.norm(wn, axis=1) >= f
+    if strong is not None and strong.any():  # no airspeed within the limit holds station
+        j = int(np.argmax(strong))
+        status = "infeasible"
+        message = (f"wind {wmax:.3g} m/s exceeds the airspeed limit {f * vcap:.3g} m/s at "
+                   f"s = {s[j]:.1f} m")
+    else:
+        try:
+            status, bn, an, it, st = prog.solve(np.diff(un), P1, P2, ub_prog, lb, amax, b0,
+                                                bK)
+            stats = (it, st)
+            if status == "solver_error":
+                message = "Clarabel stopped on a numerical error"
+        except Exception as e:  # a solver failure is data in the result
+            status, message = "solver_error", f"{type(e).__name__}: {e}".splitlines()[0]
     if status in ("optimal", "optimal_inaccurate") and bn is not None:
         bn = np.maximum(bn, 0.0)
         bn[0], bn[-1] = b0, bK
         if status != "optimal":
             message = "solved to reduced accuracy"
     else:
-        if status != "solver_error":
+        if status != "solver_error" and (strong is None or not strong.any()):
             message = (f"the speed-profile programme is {status}: the path asks more than the "
                        f"vehicle's limits allow")
         bn, an = _fallback(ub, lb, K)
-    return bn, _consistent(un, bn, an), status, message, stats
+    return bn, _consistent(un, bn, an), status, message, stats, wmax
 
 
-def _ratios(v: Array, a: Array, veh: Vehicle, vcap: float) -> tuple[Array, Array]:
-    """Per-sample ratios to the limits: speed-like (speed, climb, descent) and acceleration."""
-    rv = np.maximum.reduce([np.linalg.norm(v, axis=1) / vcap, v[:, 2] / veh.max_climb_rate,
-                            -v[:, 2] / veh.max_descent_rate])
+def _ratios(v: Array, a: Array, veh: Vehicle, vcap: float, w: Array | None = None
+            ) -> tuple[Array, Array]:
+    """Per-sample ratios to the limits: speed-like (the ground speed over the speed the
+    airspeed limit allows along the sample's own direction in the wind ``w`` (m/s; None:
+    still air), climb, descent) and acceleration. A uniform slow-down by the speed ratio
+    brings the airspeed within its limit (the ground speed then is at most that speed)."""
+    sp = np.linalg.norm(v, axis=1)
+    if w is None:
+        rs = sp / vcap
+    else:
+        d = v / np.maximum(sp, 1e-300)[:, None]
+        rs = sp / np.maximum(ground_speed_bound(d, w, vcap), 1e-300)
+    rv = np.maximum.reduce([rs, v[:, 2] / veh.max_climb_rate, -v[:, 2] / veh.max_descent_rate])
     return rv, np.linalg.norm(a, axis=1) / veh.max_accel
 
 
-def _excess(traj: Trajectory, veh: Vehicle, vcap: float) -> tuple[Array, Array]:
+def _excess(traj: Trajectory, veh: Vehicle, vcap: float, air: Any = None
+            ) -> tuple[Array, Array]:
     """Arc lengths (m) of the knots where the trajectory exceeds a limit by more than 1e-4,
     and by how much (the factor the limit there must shrink by)."""
-    rv, ra = _ratios(traj.velocities, traj.accelerations, veh, vcap)
+    w = None if air is None else air(traj.positions)
+    rv, ra = _ratios(traj.velocities, traj.accelerations, veh, vcap, w)
     r = np.maximum(rv, ra)
     over = r > 1 + 1e-4
     seg = np.linalg.norm(np.diff(traj.positions, axis=0), axis=1) * traj.scale
@@ -503,19 +584,24 @@ def _excess(traj: Trajectory, veh: Vehicle, vcap: float) -> tuple[Array, Array]:
     return s[over], r[over]
 
 
-def _slow_down(traj: Trajectory, veh: Vehicle, vcap: float) -> tuple[Trajectory, float]:
+def _slow_down(traj: Trajectory, veh: Vehicle, vcap: float, air: Any = None
+               ) -> tuple[Trajectory, float]:
     """The last resort: stretch time by the factor that brings every limit within 1 on a
-    fine resampling of the curve (speeds scale by 1/lambda, accelerations by 1/lambda^2).
-    Returns the trajectory and ``lambda - 1`` (0 if nothing was needed)."""
+    fine resampling of the curve (speeds scale by 1/lambda, accelerations by 1/lambda^2; in
+    wind the airspeed by the ground speed the limit allows along each sample's direction,
+    :func:`_ratios`). Returns the trajectory and ``lambda - 1`` (0 if nothing was needed)."""
     if traj.duration <= 0:
         return traj, 0.0
     tk = traj.times
     t = np.concatenate([tk, (tk[:-1, None] + np.diff(tk)[:, None] * np.linspace(0, 1, 6)[1:-1]
                              ).ravel()])
-    rv, ra = _ratios(traj.velocity(t), traj.acceleration(t), veh, vcap)
+    w = None if air is None else air(traj.position(t))
+    rv, ra = _ratios(traj.velocity(t), traj.acceleration(t), veh, vcap, w)
     lam = max(1.0, float(rv.max()), float(np.sqrt(ra.max())))
     if lam <= 1.0 + 1e-6:
         return traj, 0.0
+    if not lam < 1e3:  # no slow-down meets the limit (a wind at the airspeed limit): the
+        return traj, 0.0  # failed programme says so
     lam *= 1.0 + 1e-6
     return Trajectory(traj.times * lam, traj.positions, traj.velocities / lam,
                       traj.accelerations / lam**2, traj.scale), lam - 1.0
@@ -568,6 +654,8 @@ def _nodes(spl: Any, L: float, K: int, extra: Array | None = None,
 def _fallback(ub: Array, lb: Array, K: int) -> tuple[Array, Array]:
     """A constant-b profile at the smallest upper bound (clipped to the lower ones)."""
     level = float(max(min(ub.min(), 0.01), lb.max()))
+    if level <= 0:  # a wind at the airspeed limit leaves no speed: creep (flagged failed)
+        level = 0.01
     bn = np.full(K + 1, level)
     return bn, np.zeros(K + 1)
 

@@ -168,13 +168,15 @@ class Trajectory:
 
     # -- checks -----------------------------------------------------------------------------
     def check(self, vehicle: Vehicle, dt: float | None = None, speed: float | None = None,
-              rtol: float = LIMIT_RTOL) -> LimitReport:
+              rtol: float = LIMIT_RTOL, wind: Any = None, terrain: Any = None) -> LimitReport:
         """:func:`check_limits` on a uniform resampling ``dt`` apart (default: a thousandth
-        of the duration, at most 0.01 s) of this trajectory's positions."""
+        of the duration, at most 0.01 s) of this trajectory's positions; ``wind`` and
+        ``terrain`` as there (the airspeed is checked)."""
         if dt is None:
             dt = min(0.01, self.duration / 1000) if self.duration > 0 else 0.01
         t = self.sample(dt)
-        return check_limits(t, self.position(t), vehicle, self.scale, speed=speed, rtol=rtol)
+        return check_limits(t, self.position(t), vehicle, self.scale, speed=speed, rtol=rtol,
+                            wind=wind, terrain=terrain)
 
     # -- serialisation ----------------------------------------------------------------------
     def to_dict(self, scale: float | None = None) -> dict[str, Any]:
@@ -214,10 +216,12 @@ class Trajectory:
 class LimitReport:
     """What :func:`check_limits` measured (SI) and its verdict.
 
-    ``max_speed``, ``min_speed`` (over the interior samples), ``max_accel`` (norm),
-    ``max_climb`` (largest upward velocity), ``max_descent`` (largest downward velocity, as a
-    positive number), ``max_jerk``; ``violations`` lists the limits exceeded, e.g.
-    ``["max_accel 3.2 > 3"]``; ``ok`` is True when there are none.
+    ``max_speed``, ``min_speed`` (over the interior samples; airspeeds when checked in a
+    wind), ``max_accel`` (norm), ``max_climb`` (largest upward velocity), ``max_descent``
+    (largest downward velocity, as a positive number), ``max_jerk``; ``violations`` lists the
+    limits exceeded, e.g. ``["max_accel 3.2 > 3"]``; ``ok`` is True when there are none;
+    ``max_ground_speed`` the largest speed over the ground (equal to ``max_speed`` in still
+    air).
     """
 
     ok: bool
@@ -229,6 +233,7 @@ class LimitReport:
     max_jerk: float
     n_samples: int
     violations: tuple[str, ...] = ()
+    max_ground_speed: float | None = None
 
     def to_dict(self) -> dict[str, Any]:
         d = dict(self.__dict__)
@@ -256,7 +261,8 @@ def _fd_derivatives(t: Array, p: Array) -> tuple[Array, Array, Array]:
 
 def check_limits(
     t: ArrayLike, position: ArrayLike, vehicle: Vehicle, scale: float = 1.0,
-    speed: float | None = None, rtol: float = LIMIT_RTOL,
+    speed: float | None = None, rtol: float = LIMIT_RTOL, wind: Any = None,
+    terrain: Any = None,
 ) -> LimitReport:
     """Independent finite-difference check of sampled positions against a vehicle's limits.
 
@@ -266,6 +272,11 @@ def check_limits(
     ``vehicle.max_speed``), |a| <= ``max_accel``, upward velocity <= ``max_climb_rate``,
     downward <= ``max_descent_rate``, and for a fixed wing speed >= ``min_speed``, each with
     relative tolerance ``rtol``. Knows nothing of how the trajectory was made.
+
+    With ``wind`` (a :class:`trajopt.wind.Wind`) the speeds checked are the airspeeds: the
+    finite-difference ground velocity minus the wind at each sampled position, over the
+    ground ``terrain(x, y)`` (scenario units; None: z = 0). Climb and descent are the
+    vertical ground velocity (the wind is horizontal).
     """
     tt = np.asarray(t, float).reshape(-1)
     p = np.asarray(position, float).reshape(-1, 3) * float(scale)
@@ -277,6 +288,11 @@ def check_limits(
     if not np.all(np.diff(tt) > 0):
         raise TrajectoryError("t: times must be strictly increasing")
     v, a, j = _fd_derivatives(tt, p)
+    ground_speed = float(np.linalg.norm(v, axis=1).max())
+    if wind is not None and not wind.calm:
+        q = p / float(scale)
+        h = 0.0 if terrain is None else np.asarray(terrain(q[:, 0], q[:, 1]), float)
+        v = v - wind.velocity(q, h, scale)
     sp = np.linalg.norm(v, axis=1)
     acc = np.linalg.norm(a, axis=1)
     rep = dict(
@@ -296,4 +312,5 @@ def check_limits(
             bad.append(f"{key} {rep[key]:.4g} > {limit:g}")
     if vehicle.fixed_wing and rep["min_speed"] < vehicle.min_speed * (1 - rtol):
         bad.append(f"min_speed {rep['min_speed']:.4g} < {vehicle.min_speed:g}")
-    return LimitReport(ok=not bad, n_samples=len(tt), violations=tuple(bad), **rep)
+    return LimitReport(ok=not bad, n_samples=len(tt), violations=tuple(bad),
+                       max_ground_speed=ground_speed, **rep)
