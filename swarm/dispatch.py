@@ -114,15 +114,17 @@ def _vehicle(scenario: Scenario) -> Any:
     return v if v is not None else Vehicle()
 
 
-def _timed(samples: Array, vehicle: Any, scale: float, max_dt: float | None = None) -> Any:
+def _timed(samples: Array, vehicle: Any, scale: float, max_dt: float | None = None,
+           air: dict[str, Any] | None = None) -> Any:
     """:func:`trajopt.timing.time_parametrize` of a sampled path (scenario units; knots at
     most ``max_dt`` s apart, default the timing's own), slowed uniformly (:func:`slowed`) if
-    the finite-difference check finds a limit exceeded."""
+    the finite-difference check finds a limit exceeded. ``air``: the scenario's
+    :attr:`~swarm.scenario.Scenario.in_wind` (the airspeed limits in its wind)."""
     from trajopt.timing import MAX_DT, time_parametrize
 
     tr = time_parametrize(np.asarray(samples, float), vehicle, scale,
-                          max_dt=MAX_DT if max_dt is None else max_dt)
-    return within_limits(tr, vehicle)
+                          max_dt=MAX_DT if max_dt is None else max_dt, **(air or {}))
+    return within_limits(tr, vehicle, air=air)
 
 
 def _timed_path(path: Any, scenario: Any) -> Any:
@@ -134,11 +136,11 @@ def _timed_path(path: Any, scenario: Any) -> Any:
     member flight (issue 11's long missions)."""
     spacing = getattr(scenario.terrain, "check_spacing", None)
     if spacing is None:
-        return _timed(path.dense(), _vehicle(scenario), scenario.scale)
+        return _timed(path.dense(), _vehicle(scenario), scenario.scale, air=scenario.in_wind)
     from trajopt.path import export_samples
 
     return _timed(export_samples(path, float(spacing)), _vehicle(scenario), scenario.scale,
-                  max_dt=export_dt(scenario))
+                  max_dt=export_dt(scenario), air=scenario.in_wind)
 
 
 def slowed(tr: Any, k: float) -> Any:
@@ -150,18 +152,25 @@ def slowed(tr: Any, k: float) -> Any:
                       tr.scale)
 
 
-def within_limits(tr: Any, vehicle: Any, margin: float = 1.002, dt: float | None = None
-                  ) -> Any:
+def within_limits(tr: Any, vehicle: Any, margin: float = 1.002, dt: float | None = None,
+                  air: dict[str, Any] | None = None) -> Any:
     """``tr`` if its finite-difference check (:meth:`Trajectory.check`, samples ``dt``
-    apart) passes, else slowed by the smallest uniform factor that brings every measured
-    excess under its limit, times ``margin``."""
-    rep = tr.check(vehicle, dt=dt)
-    if rep.ok:
-        return tr
-    k = max(1.0, rep.max_speed / vehicle.max_speed,
-            math.sqrt(rep.max_accel / vehicle.max_accel),
-            rep.max_climb / vehicle.max_climb_rate, rep.max_descent / vehicle.max_descent_rate)
-    return slowed(tr, k * margin)
+    apart; in the wind of ``air``, the airspeed) passes, else slowed by the smallest uniform
+    factor that brings every measured excess under its limit, times ``margin`` (in wind the
+    airspeed does not scale with the slow-down: checked again, a few times)."""
+    out = tr
+    for _ in range(4):
+        rep = out.check(vehicle, dt=dt, **(air or {}))
+        if rep.ok:
+            return out
+        k = max(1.0, rep.max_speed / vehicle.max_speed,
+                math.sqrt(rep.max_accel / vehicle.max_accel),
+                rep.max_climb / vehicle.max_climb_rate,
+                rep.max_descent / vehicle.max_descent_rate)
+        out = slowed(out, k * margin)
+        if not air:
+            return out
+    return out
 
 
 def _trajectory(times: Array, positions: Array, vel_units: Array, acc_units: Array,
@@ -399,6 +408,7 @@ class Flight:
     scp: int = 0
     limits: Any = None  # trajopt.trajectory.LimitReport of the flown track (0.01 s samples)
     hop: bool = False  # lifted over UAVs holding still on its way (hop_over)
+    energy: Any = None  # swarm.endurance.flight_energy: Wh out, hold, back; battery states
 
     def samples(self, dt: float = 0.1) -> tuple[Array, Array]:
         """``(t, positions)`` from take-off to the end of its last motion, ``dt`` apart."""
@@ -417,6 +427,7 @@ class Flight:
                 "route": self.route, "hop": self.hop, "length": self.length,
                 "scp_windows": self.scp,
                 "limits": None if self.limits is None else self.limits.to_dict(),
+                **(self.energy or {}),
                 "trajectory": {"t": t.tolist(), "position": p.tolist()}}
 
 
@@ -439,6 +450,7 @@ class Dispatch:
     shared: tuple[dict[str, Any], ...]
     timings: dict[str, float]
     t_end: float
+    energy: Any = None  # the assignment's energy rule and the sorties' budget (to_dict)
 
     @property
     def conflicts(self) -> int:
@@ -475,6 +487,7 @@ class Dispatch:
                 "max_delay": max((f.delay for f in self.flights), default=0.0),
                 "end": self.t_end,
                 "timings_s": dict(self.timings),
+                **({} if self.energy is None else {"energy": dict(self.energy)}),
             },
         }
 
@@ -570,13 +583,15 @@ def _translated(tr: Any, d: Array) -> Any:
     return Trajectory(tr.times, tr.positions + d, tr.velocities, tr.accelerations, tr.scale)
 
 
-def _verify(tr: Any, env: Any, vehicle: Any, dt: float = 0.02) -> tuple[bool, str]:
-    """Limits (finite differences) and terrain/bounds (the dense check) of a trajectory."""
+def _verify(tr: Any, env: Any, vehicle: Any, dt: float = 0.02,
+            air: dict[str, Any] | None = None) -> tuple[bool, str]:
+    """Limits (finite differences; the airspeed in the wind of ``air``) and terrain/bounds
+    (the dense check) of a trajectory."""
     from trajopt.trajectory import check_limits
 
     t = tr.sample(min(dt, max(tr.duration / 200, 1e-3)))
     p = tr.position(t)
-    lim = check_limits(t, p, vehicle, tr.scale)
+    lim = check_limits(t, p, vehicle, tr.scale, **(air or {}))
     rep = check_samples(env, p)
     if lim.ok and rep.feasible:
         return True, "ok"
@@ -817,6 +832,7 @@ def _plan_members(scenario: Scenario, members: list[dict[str, Any]], seed: int,
 
     veh = _vehicle(scenario)
     env = planning_environment(scenario)  # the mission's rule: clearance + tracking margin
+    air = scenario.in_wind
     out = []
     descents: dict[float, Any] = {}
     for m in members:
@@ -826,11 +842,11 @@ def _plan_members(scenario: Scenario, members: list[dict[str, Any]], seed: int,
         above = st + np.array([0.0, 0.0, rise])  # arrival from above, then straight down
         if rise > 0 and rise not in descents:  # timed once per height, moved to each station
             descents[rise] = _timed(np.linspace([0.0, 0.0, rise], np.zeros(3), _CLIMB_SAMPLES),
-                                    veh, scenario.scale)
+                                    veh, scenario.scale, air=air)
         descent = _translated(descents[rise], st) if rise > 0 else None
         tr = moved(m["shared_traj"], top - m["from"], above - m["to"], veh)
         route = "shared"
-        ok, why = _verify(tr, env, veh)
+        ok, why = _verify(tr, env, veh, air=air)
         if not ok:  # lift the moved route clear of the terrain where it clips, re-time it
             # 600 samples; on a DEM at least one per export_dt (a quarter cell at full
             # speed): 600 over a 25 km route are 40 m apart, and a lift measured only there
@@ -846,9 +862,9 @@ def _plan_members(scenario: Scenario, members: list[dict[str, Any]], seed: int,
                 why += f"; lifting it makes it over {LIFT_DETOUR:g} x longer"
                 lifted = None
             if lifted is not None:
-                tr = _timed(lifted, veh, scenario.scale)
+                tr = _timed(lifted, veh, scenario.scale, air=air)
                 route = "shared-lifted"
-                ok, why2 = _verify(tr, env, veh)
+                ok, why2 = _verify(tr, env, veh, air=air)
                 why = f"{why}; lifted: {why2}"
         if not ok:  # the moved route clips the terrain: the member's own leg
             log.info("dispatch: uav %d to %s: moved route refused (%s); own leg", m["uav"],
@@ -859,13 +875,13 @@ def _plan_members(scenario: Scenario, members: list[dict[str, Any]], seed: int,
                                refine_starts=starts, pso_seeds=pso_seeds)
             tr = _timed_path(leg.best_path, scenario)
             route = "own"
-            ok, why = _verify(tr, env, veh)
+            ok, why = _verify(tr, env, veh, air=air)
             if not ok:
                 log.warning("dispatch: uav %d route to %s: %s", m["uav"], m["fire"], why)
         hopped = False
         if ok and len(m.get("avoid", ())):  # over the UAVs holding still on its way
             up = hop_over(tr, m["avoid"], HOP * scenario.fleet.separation, veh, env)
-            if up is not None and _verify(up, env, veh)[0]:
+            if up is not None and _verify(up, env, veh, air=air)[0]:
                 tr, hopped = up, True
         out.append({**m, "climb": climb, "transit": tr, "descent": descent, "route": route,
                     "hop": hopped, "clear": ok,
@@ -883,15 +899,18 @@ def _pieces(m: dict[str, Any]) -> tuple[tuple[float, Any], ...]:
     return tuple(out)
 
 
-def _limits(track: Track, depart: float, vehicle: Any, scale: float) -> Any:
-    """The finite-difference limit check of a member's flown track, take-off to rest."""
+def _limits(track: Track, depart: float, vehicle: Any, scale: float,
+            air: dict[str, Any] | None = None) -> Any:
+    """The finite-difference limit check of a member's flown track, take-off to rest (the
+    airspeed in the wind of ``air``)."""
     from trajopt.trajectory import check_limits
 
     t = np.arange(depart, track.end_time + 0.01, 0.01)
-    return check_limits(t, track.position(t), vehicle, scale)
+    return check_limits(t, track.position(t), vehicle, scale, **(air or {}))
 
 
-def _flyable(track: Track, vehicle: Any, scale: float, env: Any) -> bool:
+def _flyable(track: Track, vehicle: Any, scale: float, env: Any,
+             air: dict[str, Any] | None = None) -> bool:
     """Whether a member's (swerved) track keeps the vehicle's limits (finite differences,
     0.01 s) and is clear of the terrain and inside the bounds (the dense check), take-off
     to rest."""
@@ -899,7 +918,8 @@ def _flyable(track: Track, vehicle: Any, scale: float, env: Any) -> bool:
     p = track.position(t)
     from trajopt.trajectory import check_limits
 
-    return check_limits(t, p, vehicle, scale).ok and check_samples(env, p).feasible
+    return check_limits(t, p, vehicle, scale, **(air or {})).ok \
+        and check_samples(env, p).feasible
 
 
 def _path_of(track: Track, t0: float, t1: float, spacing: float) -> Array:
@@ -937,8 +957,8 @@ def retimed(track: Track, scenario: Scenario, env: Any) -> Track | None:
                      "clear it", track.name)
             return None
         path = lifted
-    tr = _timed(path, veh, scenario.scale)
-    ok, why = _verify(tr, env, veh)
+    tr = _timed(path, veh, scenario.scale, air=scenario.in_wind)
+    ok, why = _verify(tr, env, veh, air=scenario.in_wind)
     if not ok:
         log.info("dispatch: %s: the re-timed swerve is refused (%s)", track.name, why)
         return None
@@ -965,6 +985,7 @@ def dispatch(
     refine_starts: tuple[str, ...] = ("pso",),
     pso_seeds: int = 1,
     max_delay: float | None = None,
+    energy: bool = True,
 ) -> Dispatch:
     """Plan every member's flight for a planned ``mission`` (a :class:`MissionResult`;
     module text). ``refine`` defaults to the mission's method (``"none"`` keeps the PSO
@@ -974,8 +995,15 @@ def dispatch(
     (``dask``). Raises :class:`DispatchError` when the fleet cannot be placed (no room for
     pads or stations); conflicts the deconfliction could not remove are reported in
     ``separation``, not raised.
+
+    With ``energy`` (default) the assignment's costs are the sorties' energies (Wh: out,
+    hold station ``assess_time``, back; :func:`swarm.endurance.sortie_costs`) and a UAV is
+    sent only where its battery's available energy covers them; ``energy=False`` is the
+    energy-blind rule (planned flight time, no battery), whose flights may run dry
+    (``dispatch[i].runs_dry``).
     """
     from .allocation import assign
+    from .endurance import flight_energy, sortie_costs
 
     timings: dict[str, float] = {}
     t_all = time.perf_counter()
@@ -1018,7 +1046,7 @@ def dispatch(
     tops = pad_pts + lift
     btops = bases + lift
     # one vertical take-off, timed once, moved to every pad
-    climb = _timed(np.linspace(np.zeros(3), lift, _CLIMB_SAMPLES), veh, scale)
+    climb = _timed(np.linspace(np.zeros(3), lift, _CLIMB_SAMPLES), veh, scale, air=sc.in_wind)
     timings["pads"] = time.perf_counter() - t0
 
     # shared (base, fire) routes, in parallel across fires
@@ -1049,9 +1077,21 @@ def dispatch(
     control = [a.control for a in mission.table.assessments]
     if not np.isfinite(cost).any():  # no member has a clear route: say which and why
         raise DispatchError(_no_route(sc, shared, fires, used_bases))
-    asg = assign(cost, control)
+    # the sorties' energies (out, hold station, back), the battery's available energy
+    t_e = time.perf_counter()
+    rises = [float(max(0.0, min(ARRIVE * sep, sc.workspace.hi[2] - 1e-6 - h[2]))) for h in hubs]
+    wh, available, budget = sortie_costs(sc, shared, base_of, pad_pts, tops, btops, top_h,
+                                         rises, np.isfinite(cost))
+    timings["energy"] = time.perf_counter() - t_e
+    if energy:
+        asg = assign(wh, control, endurance=available)
+    else:
+        asg = assign(cost, control)
     if not asg.success:
-        raise DispatchError(f"assignment: {asg.message}")
+        raise DispatchError(f"assignment: {asg.message}" + (
+            f" (energy: the battery's {available:.1f} Wh to the reserve must fly a member out, "
+            f"hold station {fl.assess_time:g} s and back; the cheapest sortie takes "
+            f"{float(np.min(wh)):.1f} Wh)" if energy else ""))
     timings["assign"] = time.perf_counter() - t0
 
     # stations per fire (distinct over all fires) and the members' order of departure
@@ -1135,7 +1175,7 @@ def dispatch(
         lower=ws.lo, upper=ws.hi, ground=terrain.height, ground_gradient=terrain.gradient,
         clearance=_required_clearance(sc), delay_step=max(tau / 2, 0.25),
         max_delay=max_delay,
-        flyable=lambda tr: _flyable(tr, veh, scale, env),
+        flyable=lambda tr: _flyable(tr, veh, scale, env, sc.in_wind),
         retime=lambda tr: retimed(tr, sc, env))
     timings["deconflict"] = time.perf_counter() - t0
 
@@ -1143,18 +1183,26 @@ def dispatch(
     for m, pl in zip(planned, placements):
         dep = m["depart"] + pl.delay
         arr = _arrival(pl.track, m["station"], dep)
+        u, fi = int(m["uav"]), fire_idx[m["fire"]]
+        route = budget["routes"][f"{int(m['base'])},{fi}"]
+        hops = wh[u, fi] - route["out_wh"] - route["hold_wh"] - route["back_wh"]
+        back = route["back_wh"] + hops / 2  # the route flown back, then over to its pad
         flights.append(Flight(int(m["uav"]), m["fire"], int(m["base"]),
                               tuple(map(float, m["pad"])), tuple(map(float, m["station"])),
                               float(dep), float(arr), float(pl.delay), pl.track, m["route"],
                               float(m["length"]), sum(r.success for r in pl.scp),
-                              _limits(pl.track, dep, veh, scale), bool(m["hop"])))
+                              _limits(pl.track, dep, veh, scale, sc.in_wind),
+                              bool(m["hop"]),
+                              flight_energy(sc, pl.track, dep, m["station"], back)))
     flights.sort(key=lambda f: f.uav)
     t_end = max([loc.end_time] + [f.track.end_time for f in flights]) + HOLD
 
     # the independent check: every pair, locator included, on a dense common grid
     t0 = time.perf_counter()
+    # the ground speed is at most the airspeed limit plus the wind
     report = separation_check([loc] + [f.track for f in flights], sep,
-                              speed_bound=veh.max_speed / scale, t_start=0.0, t_end=t_end)
+                              speed_bound=(veh.max_speed + sc.wind_max) / scale, t_start=0.0,
+                              t_end=t_end)
     timings["check"] = time.perf_counter() - t0
     covered = {}
     for name in order:
@@ -1168,8 +1216,15 @@ def dispatch(
                         for (b, f), (leg, tr) in sorted(shared.items()))
     timings["total"] = time.perf_counter() - t_all
     log.info("dispatch: %d UAVs, %s", len(flights), report.summary())
+    dry = [f.uav for f in flights if f.energy["runs_dry"]]
+    if dry:
+        log.warning("dispatch: %d UAVs would run dry (land below the %.0f %% reserve): %s",
+                    len(dry), 100 * veh.battery_reserve, dry[:10])
+    summary = {"aware": bool(energy), "available_wh": available, "hold_s": fl.assess_time,
+               "runs_dry": dry, "total_wh": float(sum(f.energy["total_wh"] for f in flights)),
+               "idle": [u for u in range(n) if asg.fire_of[u] < 0]}
     return Dispatch(tuple(flights), loc, arrivals, assessed, covered, report, asg,
-                    shared_info, timings, float(t_end))
+                    shared_info, timings, float(t_end), summary)
 
 
 def fleet_tracks(d: Dispatch) -> Sequence[Track]:

@@ -88,6 +88,7 @@ class Leg:
     #                         back from mission.json, a swarm.missionfile.TimedPath
     limits: Any = None      # trajopt.LimitReport: the finite-difference check of it
     refine_time_s: float | None = None  # the whole refinement: starts built, checked, refined
+    energy_wh: float | None = None  # Wh to fly the trajectory (swarm.endurance.leg_energy)
 
     @property
     def flown(self) -> str:
@@ -179,6 +180,8 @@ class Leg:
             d["trajectory"] = self.trajectory.to_dict()
             if self.limits is not None:
                 d["trajectory"]["check"] = self.limits.to_dict()
+        if self.energy_wh is not None:
+            d["energy_wh"] = self.energy_wh
         return d
 
 
@@ -267,18 +270,33 @@ class MissionResult:
             "feasible": self.feasible,
             "length": self.length,
             "time_s": self.time_s,
-            "legs": [leg.to_dict(samples, getattr(self.scenario.terrain, "check_spacing", None))
-                     for leg in self.legs],
+            "legs": self._legs_dict(samples),
             "fires": self.fires,
             **self._swarm_dict(),
         }
         if any(leg.trajectory is not None for leg in self.legs):
             d["duration"] = self.duration
+        if any(leg.energy_wh is not None for leg in self.legs):
+            from .endurance import locator_energy
+
+            d["energy"] = {"locator": locator_energy(self)[1]}
         if self.planning_clearance is not None:
             d["planning"] = {"clearance": self.planning_clearance,
                              "nominal_clearance": self.scenario.environment.clearance,
                              "tracking_margin_m": self.scenario.vehicle.tracking_margin}
         return d
+
+    def _legs_dict(self, samples: bool) -> list[dict[str, Any]]:
+        """``legs``, each with its ``energy_wh`` and the locator's ``battery_arrive`` (the
+        state of charge on arrival at its fire, docs/mission-json.md) when timed."""
+        spacing = getattr(self.scenario.terrain, "check_spacing", None)
+        out = [leg.to_dict(samples, spacing) for leg in self.legs]
+        if any(leg.energy_wh is not None for leg in self.legs):
+            from .endurance import locator_energy
+
+            for d, e in zip(out, locator_energy(self)[0]):
+                d.update(e)
+        return out
 
     def _swarm_dict(self) -> dict[str, Any]:
         """``order``, ``order_detail`` and, when dispatched, ``dispatch``, ``covered``,
@@ -438,11 +456,16 @@ def _timed(leg: Leg, scenario: Scenario) -> Leg:
     samples = path.dense() if spacing is None else export_samples(path, spacing)
     # knots at most 0.5 s apart, or on a DEM at most one sample spacing (the same rule as
     # the dispatch's tracks)
+    # in the scenario's wind, the airspeed limit (ground velocity = air velocity + wind)
     traj = time_parametrize(samples, scenario.vehicle, scenario.scale,
-                            max_dt=export_dt(scenario))
+                            max_dt=export_dt(scenario), **scenario.in_wind)
     if not traj.solver.success:
         log.warning("leg %s -> %s: %s", leg.source, leg.target, traj.solver.message)
-    return replace(leg, trajectory=traj, limits=traj.check(scenario.vehicle))
+    from .endurance import leg_energy
+
+    return replace(leg, trajectory=traj, limits=traj.check(scenario.vehicle,
+                                                           **scenario.in_wind),
+                   energy_wh=leg_energy(traj, scenario))
 
 
 def _leg_summary(leg: Leg, i: int, n: int, method: str) -> str:
@@ -523,6 +546,7 @@ def plan_mission(
     dispatch: bool = False,
     n_jobs: int = -1,
     dask: str | None = None,
+    energy: bool = True,
     **pso_overrides: Any,
 ) -> MissionResult:
     """Plan the whole mission of Fig. 6 on ``scenario``.
@@ -559,7 +583,9 @@ def plan_mission(
     flown). ``dispatch=True`` then plans every member's timed, deconflicted flight from its
     base to its station (:func:`swarm.dispatch.dispatch`, docs/swarm.md). ``n_jobs`` /
     ``dask`` parallelise the leg matrix and the dispatch's plans (joblib; a dask scheduler
-    address).
+    address). ``energy`` (default) dispatches under the battery: a member is sent only if
+    it can fly out, hold station and come back with the reserve, the assignment minimising
+    the sorties' energies (:func:`swarm.dispatch.dispatch`); ``False`` is energy-blind.
     """
     if n_uavs is None:
         n_uavs = scenario.fleet.size
@@ -662,6 +688,7 @@ def plan_mission(
 
         if progress is not None:
             progress(f"dispatching {int(n_uavs)} UAVs")
-        fleet = plan_dispatch(result, n_jobs=n_jobs, dask=dask, refine_options=refine_options)
+        fleet = plan_dispatch(result, n_jobs=n_jobs, dask=dask, refine_options=refine_options,
+                              energy=energy)
         result = replace(result, dispatch=fleet, time_s=time.perf_counter() - t0)
     return result

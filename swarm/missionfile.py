@@ -131,6 +131,7 @@ class DispatchRecord:
     depart: float
     arrive: float
     trajectory: TimedPath
+    energy_wh: float | None = None  # Wh take-off to on station (absent in older files)
 
 
 # --------------------------------------------------------------------------------------------
@@ -354,9 +355,12 @@ def mission_from_dict(d: Any, source: str = "mission.json", base_dir: Any = None
             traj = _timed(r, ld["trajectory"], f"{p}.trajectory", lo, hi)
         src = ld.get("source", prev[0])
         rf = ld.get("refined", {}) or {}
+        # energy_wh: written since the battery was modelled (an older file has none)
+        e_wh = None if ld.get("energy_wh") is None else r.number(ld["energy_wh"],
+                                                                 f"{p}.energy_wh", 0)
         legs.append(Leg(src if isinstance(src, str) else prev[0], target, a, b, pso, refined,
                         str(rf.get("start", "pso")) if isinstance(rf, Mapping) else "pso",
-                        trajectory=traj))
+                        trajectory=traj, energy_wh=e_wh))
         prev = (target, b)
     order = d.get("order")
     if order is not None and (not isinstance(order, list)
@@ -388,7 +392,9 @@ def mission_from_dict(d: Any, source: str = "mission.json", base_dir: Any = None
                    "does not start at base")
             r.same(tr.position[-1], station, tol, f"{p}.trajectory.position[-1]",
                    "does not end at station")
-            dispatch.append(DispatchRecord(uav, fire, base, station, dep, arr, tr))
+            e_wh = None if e.get("energy_wh") is None else r.number(e["energy_wh"],
+                                                                    f"{p}.energy_wh", 0)
+            dispatch.append(DispatchRecord(uav, fire, base, station, dep, arr, tr, e_wh))
     seed = d.get("seed", 0)
     uavs = d.get("uavs", 20)
     return MissionResult(
