@@ -36,7 +36,7 @@ import logging
 import math
 import time
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
@@ -1085,9 +1085,19 @@ def dispatch(
     timings["energy"] = time.perf_counter() - t_e
     if energy:
         asg = assign(wh, control, endurance=available)
+        if not asg.success and not (wh <= available).any():
+            # no sortie the battery covers: every member stays on its pad, said, not raised
+            why = (f"no UAV can reach any fire and come back: the battery's {available:.1f} Wh "
+                   f"to the reserve against the cheapest sortie's {float(np.min(wh)):.1f} Wh "
+                   f"(out, hold station {fl.assess_time:g} s, back)")
+            log.warning("dispatch: %s; no member is sent", why)
+            asg = replace(asg, fire_of=(-1,) * n, counts=(0,) * len(fires),
+                          targets=tuple(int(c) for c in mission.table.milp.counts)
+                          if mission.table.milp.success else (), message=why,
+                          notes=(why,), travel=0.0)
     else:
         asg = assign(cost, control)
-    if not asg.success:
+    if not asg.success and not (energy and not (wh <= available).any()):
         raise DispatchError(f"assignment: {asg.message}" + (
             f" (energy: the battery's {available:.1f} Wh to the reserve must fly a member out, "
             f"hold station {fl.assess_time:g} s and back; the cheapest sortie takes "

@@ -150,3 +150,15 @@ def test_the_reader_reads_files_with_and_without_the_energy(aware):
     bad["legs"][1]["energy_wh"] = -2.0
     with pytest.raises(MissionFormatError, match=r"legs\[1\]\.energy_wh: expected a number >= 0"):
         MissionResult.from_dict(bad)
+
+
+def test_a_battery_that_covers_no_sortie_sends_no_member_and_says_why(caplog):
+    sc = load_scenario(binding_scenario(battery_wh=6.0))  # 4.3 Wh to the reserve
+    m = plan_mission(sc, refine="none", dispatch=True, n_jobs=1, iterations=30, particles=12)
+    d = json.loads(m.to_json())
+    assert d["dispatch"] == [] and d["covered"] == {}
+    a = d["dispatch_summary"]["assignment"]
+    assert not a["success"] and a["counts"] == [0, 0, 0]
+    assert "no UAV can reach any fire and come back" in a["message"]
+    assert d["dispatch_summary"]["energy"]["idle"] == list(range(6))
+    assert any("no member is sent" in r.getMessage() for r in caplog.records)
