@@ -1,23 +1,30 @@
-"""Energy of the locator's legs from their timed trajectories, in still air and in wind
-(first version; docs/vehicle-energy-wind.md).
+"""Energy and wind in the plan: the legs' and members' energies, the energy-blind against the
+energy-aware dispatch, the durations in still air and in wind, and what it all costs in
+planning time (docs/vehicle-energy-wind.md).
 
 For each scenario (``yan2024``, whose units are metres, and ``jacksboro``, a real DEM in
-metres) the mission is planned with ``swarm.mission.plan_mission(sc, seed=0, refine=...)``
-and every leg's timed trajectory is integrated with :func:`trajopt.energy.energy_wh` for the
-scenario's vehicle (the default: Zeng, Xu & Zhang 2019's Table I rotorcraft behind an 80 %
-drive, 100 Wh battery, 90 % usable, 20 % reserve). Per leg: length, flight time, energy in
-still air, in a constant ``--wind`` m/s wind from ``--direction`` degrees, and the largest
-over eight wind directions; then the locator's whole flight with its hover of
-``assess_time`` at each fire, against the battery's usable energy.
+metres) the whole mission with its dispatch is planned three times in one run, side by side:
 
-The timing is NOT wind-aware yet: every figure in wind integrates the still-air
-trajectories (same ground speeds, same durations) with the airspeed ground velocity - wind;
-a wind-aware speed profile would stretch the upwind legs (docs/vehicle-energy-wind.md).
+1. ``blind``: calm, the energy-blind dispatch (``plan_mission(..., energy=False)``: planned
+   flight time as the assignment's cost, no battery): the baseline, today's rule;
+2. ``aware``: calm, the energy-aware dispatch (the sorties' Wh as the cost, a UAV sent only
+   if it can fly out, hold station ``assess_time`` and come back with the reserve);
+3. ``aware+wind``: the same in a constant ``--wind`` m/s wind from ``--direction``, every leg
+   and member timed with the airspeed limit in that wind.
+
+Per leg: length, duration and Wh calm and in wind, the locator's battery on arrival. Per run:
+the UAVs sent to each fire, the UAVs that would run dry (land below the reserve), the Wh of
+the sorties; and the planning time against the baseline. The vehicle is the scenario's (the
+default: Zeng, Xu & Zhang 2019's Table I rotorcraft behind an 80 % drive, 100 Wh battery, 90 %
+usable, 20 % reserve: 72 Wh to the reserve).
 
 Run: ``python experiments/bench_energy.py [--scenario yan2024 jacksboro] [--wind 5]
-[--direction 270] [--profile constant|power|log] [--refine nlp] [--json out.json]
+[--direction 270] [--profile constant|power|log] [--refine nlp] [--uavs N] [--json out.json]
 [--fly-line]``; ``--fly-line`` also flies a 100 m line in rotorpy in the same wind speed,
-constant and with Dryden gusts (docs/vehicle-energy-wind.md).
+constant and with Dryden gusts (docs/vehicle-energy-wind.md). ``--fly-legs
+[--fly-seconds S]`` instead flies every leg of the scenarios, timed in the wind, in rotorpy in
+that wind plus Dryden gusts, and reports the max and RMS tracking error per leg (``S``: only
+the first S seconds of each jacksboro leg).
 """
 
 from __future__ import annotations
@@ -32,77 +39,106 @@ import numpy as np
 
 from swarm import load_scenario
 from swarm.mission import plan_mission
-from trajopt.energy import Battery, energy_wh, hover_power, power_model
+from trajopt.energy import Battery, hover_power, power_model
 from trajopt.wind import Wind
 
-DIRECTIONS = tuple(range(0, 360, 45))
+
+def _runs(sc: Any, wind: Wind, refine: str, uavs: int | None) -> list[tuple[str, Any, float]]:
+    """The three plans of the module text, timed: ``(label, mission, seconds)``."""
+    windy = load_scenario({**sc.to_dict(), "wind": wind.to_dict()})
+    out = []
+    for label, s, energy in (("blind", sc, False), ("aware", sc, True),
+                             ("aware+wind", windy, True)):
+        t0 = time.perf_counter()
+        m = plan_mission(s, seed=0, refine=refine, n_uavs=uavs, dispatch=True, n_jobs=1,
+                         energy=energy)
+        out.append((label, m, time.perf_counter() - t0))
+    return out
 
 
 def run(names: tuple[str, ...] = ("yan2024", "jacksboro"), wind: float = 5.0,
         direction: float = 270.0, profile: str = "constant", refine: str = "nlp",
-        report=print) -> list[dict[str, Any]]:
-    """Plan each scenario and report its legs' energies; returns one row per leg."""
+        uavs: int | None = None, report=print) -> list[dict[str, Any]]:
+    """Plan each scenario three ways and report; returns one row per leg and per run."""
     rows: list[dict[str, Any]] = []
+    w = Wind(speed=wind, direction=direction, profile=profile)
     for name in names:
         sc = load_scenario(name)
         veh = sc.vehicle
-        terrain = sc.environment.terrain.height
-        t0 = time.perf_counter()
-        m = plan_mission(sc, seed=0, refine=refine)
-        t_plan = time.perf_counter() - t0
-        w = Wind(speed=wind, direction=direction, profile=profile)
-        turns = [Wind(speed=wind, direction=d, profile=profile) for d in DIRECTIONS]
         bat = Battery.of(veh)
         model = power_model(veh)
-        report(f"\n{name}: plan_mission(seed=0, refine={refine!r}) {t_plan:.1f} s; scale "
+        runs = _runs(sc, w, refine, uavs)
+        report(f"\n{name}: plan_mission(seed=0, refine={refine!r}, dispatch=True); scale "
                f"{sc.scale:g} m/unit; vehicle {veh.kind}, {veh.mass:.2f} kg, hover "
                f"{hover_power(veh):.1f} W, V_me {model.max_endurance_speed():.1f} m/s, "
                f"V_mr {model.max_range_speed():.1f} m/s; battery {veh.battery_wh:g} Wh, "
-               f"{bat.available_wh:.1f} Wh to the {100 * veh.battery_reserve:.0f} % reserve")
-        report(f"wind {wind:g} m/s from {direction:g} deg, profile {profile!r}; "
-               "timing NOT wind-aware (still-air trajectories, airspeed = ground - wind)")
-        head = (f"{'leg':10} {'km':>7} {'flight s':>9} {'Wh still':>9} {'Wh wind':>9} "
-                f"{'ratio':>6} {'Wh worst':>9} {'from':>5} {'W mean':>7} {'% usable':>8}")
+               f"{bat.available_wh:.1f} Wh to the {100 * veh.battery_reserve:.0f} % reserve; "
+               f"wind {wind:g} m/s from {direction:g} deg ({profile})")
+        calm, windy = runs[1][1], runs[2][1]
+        head = (f"{'leg':10} {'km':>7} {'s calm':>8} {'s wind':>8} {'ratio':>6} "
+                f"{'Wh calm':>8} {'Wh wind':>8} {'bat. calm':>9} {'bat. wind':>9}")
         report(head)
         report("-" * len(head))
-        totals = {"s": 0.0, "still": 0.0, "wind": 0.0, "worst": 0.0}
-        for leg in m.legs:
-            tr = leg.trajectory
-            e0 = energy_wh(tr, veh)
-            ew = energy_wh(tr, veh, wind=w, terrain=terrain)
-            ews = [energy_wh(tr, veh, wind=x, terrain=terrain) for x in turns]
-            k = int(np.argmax(ews))
-            km = tr.length() * sc.scale / 1000.0
+        dc, dw = calm.to_dict(samples=False), windy.to_dict(samples=False)
+        for leg, lw, a, b in zip(calm.legs, windy.legs, dc["legs"], dw["legs"]):
+            km = leg.trajectory.length() * sc.scale / 1000.0
             row = {"scenario": name, "leg": f"{leg.source}->{leg.target}", "km": km,
-                   "duration_s": tr.duration, "wh_still": e0, "wh_wind": ew,
-                   "wh_worst": ews[k], "worst_from_deg": DIRECTIONS[k],
-                   "mean_power_w": 3600 * e0 / tr.duration if tr.duration else 0.0,
-                   "plan_s": t_plan}
+                   "duration_calm_s": leg.duration, "duration_wind_s": lw.duration,
+                   "wh_calm": leg.energy_wh, "wh_wind": lw.energy_wh,
+                   "battery_calm": a["battery_arrive"], "battery_wind": b["battery_arrive"]}
             rows.append(row)
-            for key, val in (("s", tr.duration), ("still", e0), ("wind", ew),
-                             ("worst", ews[k])):
-                totals[key] += val
-            report(f"{row['leg']:10} {km:7.3f} {tr.duration:9.1f} {e0:9.3f} {ew:9.3f} "
-                   f"{ew / e0:6.3f} {ews[k]:9.3f} {DIRECTIONS[k]:5d} {row['mean_power_w']:7.1f} "
-                   f"{100 * e0 / bat.usable_wh:8.1f}")
-        n = len(m.legs)
-        hold = n * sc.fleet.assess_time
-        e_hold0 = hover_power(veh) * hold / 3600
-        e_holdw = float(model(wind, 0.0)) * hold / 3600  # hovering in the wind's airspeed
-        # (the wind at each fire's height differs for a profile; the constant wind is exact)
-        used0, usedw = totals["still"] + e_hold0, totals["wind"] + e_holdw
+            report(f"{row['leg']:10} {km:7.3f} {leg.duration:8.1f} {lw.duration:8.1f} "
+                   f"{lw.duration / leg.duration:6.3f} {leg.energy_wh:8.2f} "
+                   f"{lw.energy_wh:8.2f} {100 * a['battery_arrive']:8.1f}% "
+                   f"{100 * b['battery_arrive']:8.1f}%")
         report("-" * len(head))
-        report(f"{'legs':10} {'':7} {totals['s']:9.1f} {totals['still']:9.3f} "
-               f"{totals['wind']:9.3f} {totals['wind'] / totals['still']:6.3f} "
-               f"{totals['worst']:9.3f}")
-        need = max(used0, usedw)
-        soc = (f"battery on arrival at the last fire {100 * float(bat.state_of_charge(used0)):.1f}"
-               f" % still, {100 * float(bat.state_of_charge(usedw)):.1f} % in wind (reserve "
-               f"{100 * veh.battery_reserve:.0f} %)" if bat.suffices(need) else
-               f"RUNS DRY on one battery: {need / bat.available_wh:.2f} x the available energy")
-        report(f"locator: {n} legs + {n} x {sc.fleet.assess_time:g} s assessing = "
-               f"{used0:.2f} Wh still, {usedw:.2f} Wh in wind, of {bat.available_wh:.1f} Wh "
-               f"available: {soc}")
+        for label, d in (("calm", dc), ("wind", dw)):
+            loc = d["energy"]["locator"]
+            report(f"locator ({label}): {len(calm.legs)} legs + assess_time "
+                   f"{sc.fleet.assess_time:g} s at each fire before the last = "
+                   f"{loc['wh']:.2f} Wh of {loc['available_wh']:.1f}: battery at the end "
+                   f"{100 * loc['battery_end']:.1f} %" + (" (RUNS DRY)" if loc["runs_dry"]
+                                                          else ""))
+        report("")
+        head = (f"{'run':11} {'plan s':>7} {'x base':>6} {'energy s':>8} {'sent':>5} "
+                f"{'per fire':>18} {'dry':>4} {'Wh sorties':>10} {'max Wh':>7} "
+                f"{'min end %':>9}")
+        report(head)
+        report("-" * len(head))
+        base_s = runs[0][2]
+        for label, m, secs in runs:
+            d = m.dispatch
+            fl = [f.energy for f in d.flights]
+            per = [sum(f.fire == fire for f in d.flights) for fire in m.order.names] \
+                if m.order is not None else []
+            en = d.energy
+            row = {"scenario": name, "run": label, "plan_s": secs, "ratio": secs / base_s,
+                   "energy_step_s": d.timings.get("energy", 0.0), "sent": len(d.flights),
+                   "per_fire": dict(zip(m.order.names, per)), "runs_dry": en["runs_dry"],
+                   "sortie_wh": en["total_wh"],
+                   "max_sortie_wh": max((e["total_wh"] for e in fl), default=0.0),
+                   "min_battery_end": min((e["battery_end"] for e in fl), default=1.0),
+                   "members": [{"uav": f.uav, "fire": f.fire, **f.energy}
+                               for f in d.flights]}
+            rows.append(row)
+            report(f"{label:11} {secs:7.1f} {secs / base_s:6.2f} {row['energy_step_s']:8.2f} "
+                   f"{len(d.flights):5d} {' '.join(map(str, per)):>18} "
+                   f"{len(en['runs_dry']):4d} {en['total_wh']:10.1f} "
+                   f"{row['max_sortie_wh']:7.1f} {100 * row['min_battery_end']:9.1f}")
+        report("-" * len(head))
+        for label, m, _ in runs:
+            if not m.dispatch.flights:
+                report(f"members ({label}): none sent: "
+                       f"{m.dispatch.assignment.message}")
+                continue
+            by: dict[str, list[Any]] = {}
+            for f in m.dispatch.flights:
+                by.setdefault(f.fire, []).append(f.energy)
+            parts = [f"{k}: {len(v)} x {np.mean([e['energy_wh'] for e in v]):.1f} Wh out, "
+                     f"sortie {max(e['total_wh'] for e in v):.1f}"
+                     + (f", {sum(e['runs_dry'] for e in v)} dry" if any(
+                         e["runs_dry"] for e in v) else "") for k, v in by.items()]
+            report(f"members ({label}): " + "; ".join(parts))
     return rows
 
 
@@ -128,6 +164,49 @@ def fly_line(wind: float = 5.0, report=print) -> list[dict[str, Any]]:
     return out
 
 
+def _window(tr: Any, seconds: float | None) -> Any:
+    """The first ``seconds`` of a trajectory (its knots up to then), or all of it."""
+    from trajopt.trajectory import Trajectory
+
+    if seconds is None or tr.duration <= seconds:
+        return tr
+    k = int(np.searchsorted(tr.times, seconds, side="right"))
+    return Trajectory(tr.times[:k], tr.positions[:k], tr.velocities[:k],
+                      tr.accelerations[:k], tr.scale)
+
+
+def fly_legs(names: tuple[str, ...], wind: float = 5.0, direction: float = 270.0,
+             refine: str = "nlp", seconds: dict[str, float] | None = None,
+             report=print) -> list[dict[str, Any]]:
+    """Every leg of each scenario, planned and timed in the ``[wind]`` (``wind`` m/s from
+    ``direction``), flown in rotorpy in that wind plus its Dryden gusts
+    (:func:`swarm.flight.scenario_wind`, seed 0); ``seconds[name]`` flies only the first
+    that many seconds of each leg (settle 0). Max and RMS tracking error per leg."""
+    from swarm.flight import fly, scenario_wind
+
+    out = []
+    for name in names:
+        sc0 = load_scenario(name)
+        sc = load_scenario({**sc0.to_dict(), "wind": {"speed": wind, "direction": direction}})
+        m = plan_mission(sc, seed=0, refine=refine)
+        cut = (seconds or {}).get(name)
+        report(f"\n{name}: legs timed in {wind:g} m/s from {direction:g} deg, flown in rotorpy "
+               f"(Hummingbird, se3+drag, 100 Hz) in that wind + Dryden gusts"
+               + (f"; first {cut:g} s of each leg" if cut else ""))
+        report(f"{'leg':10} {'flown s':>8} {'max err m':>10} {'RMS m':>7} {'margin m':>9}")
+        for leg in m.legs:
+            tr = _window(leg.trajectory, cut)
+            f = fly(tr, sc.environment, wind=scenario_wind(sc, gusts=True),
+                    name=f"{leg.source}->{leg.target}", settle=0.0 if cut else 1.0)
+            row = {"scenario": name, "fly_leg": f.name, "flown_s": tr.duration,
+                   "max_error_m": f.max_error, "rms_error_m": f.rms_error,
+                   "margin_m": sc.vehicle.tracking_margin}
+            out.append(row)
+            report(f"{f.name:10} {tr.duration:8.1f} {f.max_error:10.3f} {f.rms_error:7.3f} "
+                   f"{sc.vehicle.tracking_margin:9.2f}")
+    return out
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--scenario", nargs="+", default=["yan2024", "jacksboro"])
@@ -136,16 +215,30 @@ def main(argv: list[str] | None = None) -> int:
                     help="degrees the wind blows from (270: a westerly)")
     ap.add_argument("--profile", default="constant", choices=("constant", "power", "log"))
     ap.add_argument("--refine", default="nlp", choices=("nlp", "scp", "none"))
+    ap.add_argument("--uavs", type=int, default=None, help="fleet size (default [fleet] size)")
     ap.add_argument("--json", default=None, help="write the rows to this file")
     ap.add_argument("--fly-line", action="store_true",
                     help="also fly a straight line in rotorpy in the wind (needs rotorpy)")
+    ap.add_argument("--fly-legs", action="store_true",
+                    help="only fly every leg of the scenarios, timed in the wind, in rotorpy "
+                    "with Dryden gusts (needs rotorpy)")
+    ap.add_argument("--fly-seconds", type=float, default=None,
+                    help="with --fly-legs: fly only the first this many seconds of each "
+                    "jacksboro leg (its legs last 400-1200 s)")
     a = ap.parse_args(argv)
     try:
         Wind(speed=a.wind, direction=a.direction, profile=a.profile)
     except ValueError as e:
         print(f"bench_energy: {e}", file=sys.stderr)
         return 2
-    rows = run(tuple(a.scenario), a.wind, a.direction, a.profile, a.refine)
+    if a.fly_legs:
+        rows = fly_legs(tuple(a.scenario), a.wind, a.direction, a.refine,
+                        {"jacksboro": a.fly_seconds} if a.fly_seconds else None)
+        if a.json:
+            with open(a.json, "w") as f:
+                json.dump(rows, f, indent=1)
+        return 0
+    rows = run(tuple(a.scenario), a.wind, a.direction, a.profile, a.refine, a.uavs)
     if a.fly_line:
         rows += fly_line(a.wind)
     if a.json:

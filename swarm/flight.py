@@ -32,7 +32,7 @@ from trajopt.environment import Environment
 from trajopt.trajectory import Trajectory
 
 __all__ = ["FlatOutput", "FlightResult", "fly", "fly_mission", "plot_flight", "dryden_gusts",
-           "PARAMETER_SETS"]
+           "scenario_wind", "PARAMETER_SETS"]
 
 log = logging.getLogger(__name__)
 Array = NDArray[np.float64]
@@ -333,6 +333,38 @@ def dryden_gusts(mean: Sequence[float], sigma: Sequence[float] | None = None,
     dt = 1.0 / float(sim_rate)
     s_in = s * math.sqrt(3.0 * math.pi / dt)
     return _WindProfile(DrydenWind(*m, *s_in, altitude=float(altitude)), dt, int(seed))
+
+
+class _ScenarioWind:
+    """rotorpy's wind-profile interface for a scenario's ``[wind]``: at each step the
+    :class:`trajopt.wind.Wind` at the vehicle's position (its profile at the height above
+    the scenario's terrain) plus, when given, the zero-mean part of a Dryden gust model."""
+
+    def __init__(self, scenario: Any, gusts: Any = None, mean: Array | None = None) -> None:
+        self.wind = scenario.wind
+        self.height = scenario.terrain.height
+        self.scale = float(scenario.scale)
+        self.gusts = gusts
+        self.mean = np.zeros(3) if mean is None else np.asarray(mean, float)
+
+    def update(self, t: float, position: Array) -> Array:
+        q = np.asarray(position, float) / self.scale
+        w = self.wind.velocity(q, float(np.asarray(self.height(q[0], q[1]))), self.scale)
+        if self.gusts is not None:
+            w = w + self.gusts.update(t, position) - self.mean
+        return w
+
+
+def scenario_wind(scenario: Any, gusts: bool = True, altitude: float = 10.0,
+                  sim_rate: float = 100.0, seed: int = 0) -> Any:
+    """The scenario's ``[wind]`` as a wind profile for :func:`fly` (m/s, world frame), with
+    rotorpy's Dryden gusts (:func:`dryden_gusts`: MIL-F-8785C intensities of the wind at
+    ``altitude`` m, ``seed``) added when ``gusts``; the planner timed the legs in the same
+    wind (docs/vehicle-energy-wind.md)."""
+    mean = scenario.wind.velocity([0.0, 0.0, float(altitude)])
+    g = dryden_gusts(mean, altitude=altitude, sim_rate=sim_rate, seed=seed) if gusts and \
+        not scenario.wind.calm else None
+    return _ScenarioWind(scenario, g, mean)
 
 
 def fly_mission(mission: Any, params: str = "hummingbird", **kw: Any) -> list[FlightResult]:

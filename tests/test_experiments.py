@@ -79,21 +79,26 @@ def test_bench_spread_prints_the_rothermel_and_restart_tables(capsys):
     assert bench.main(["--only", "nope"]) == 2
 
 
-def test_bench_energy_reports_every_leg_in_still_air_and_wind():
-    """experiments/bench_energy.py on yan2024: one row per leg; each leg's mean power lies
-    between the least level-flight power and hover plus the steepest climb's W v_z."""
+def test_bench_energy_reports_legs_members_and_the_three_plans():
+    """experiments/bench_energy.py on yan2024 (PSO only, 6 UAVs): one row per leg, each leg's
+    mean power between the least level-flight power and hover plus the steepest climb's
+    W v_z; the blind, aware and aware-in-wind plans side by side, none running dry."""
     from trajopt import Vehicle
     from trajopt.energy import hover_power, power_model
 
     bench_energy = _load("bench_energy")
     lines = []
-    rows = bench_energy.run(("yan2024",), report=lines.append)
-    assert [r["leg"] for r in rows] == ["start->F1", "F1->F2", "F2->F3", "F3->F4", "F4->F5"]
-    assert any("NOT wind-aware" in x for x in lines)
+    rows = bench_energy.run(("yan2024",), refine="none", uavs=6, report=lines.append)
+    legs = [r for r in rows if "leg" in r]
+    runs = [r for r in rows if "run" in r]
+    assert [r["leg"] for r in legs] == ["start->F1", "F1->F2", "F2->F3", "F3->F4", "F4->F5"]
+    assert [r["run"] for r in runs] == ["blind", "aware", "aware+wind"]
+    assert runs[0]["ratio"] == 1.0 and all(r["sent"] == 6 and not r["runs_dry"] for r in runs)
+    assert any(x.startswith("aware+wind") for x in lines)
     v = Vehicle()
     m = power_model(v)
     lo = float(m.level(m.max_endurance_speed())) / v.drive_efficiency
     hi = hover_power(v) + v.weight * v.max_climb_rate / v.drive_efficiency
-    for r in rows:
-        assert lo <= r["mean_power_w"] <= hi, r
-        assert r["wh_worst"] >= max(r["wh_wind"], 0.0) and r["wh_still"] > 0
+    for r in legs:
+        assert lo <= 3600 * r["wh_calm"] / r["duration_calm_s"] <= hi, r
+        assert r["wh_wind"] > 0 and 0 < r["battery_wind"] < 1

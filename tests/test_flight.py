@@ -106,3 +106,21 @@ def test_straight_line_in_5_m_s_wind_within_the_margin(wind):
     assert f.exit.startswith("Timeout") and np.isfinite(f.max_error)
     assert f.max_error <= veh.tracking_margin
     assert f.rms_error >= still.rms_error - 1e-3  # the wind costs some tracking
+
+
+def test_yan2024_legs_timed_and_flown_in_5_m_s_wind_with_gusts_within_the_margin(paper):
+    """The scenario's [wind] (5 m/s from the west) times the legs (the airspeed limit) and is
+    flown in rotorpy with its Dryden gusts (swarm.flight.scenario_wind): every leg tracked
+    within tracking_margin; the max and RMS error per leg are docs/vehicle-energy-wind.md's."""
+    from swarm.flight import scenario_wind
+    from swarm.scenario import load_scenario
+
+    sc = load_scenario({**paper.to_dict(), "wind": {"speed": 5.0, "direction": 270.0}})
+    m = plan_mission(sc, seed=0, refine="nlp")
+    margin = sc.vehicle.tracking_margin
+    for leg in m.legs:
+        assert leg.limits.ok and leg.trajectory.solver.wind_speed == 5.0
+        f = fly(leg.trajectory, sc.environment, wind=scenario_wind(sc, gusts=True),
+                name=f"{leg.source}->{leg.target}")
+        assert f.exit.startswith("Timeout") and f.max_error <= margin, (f.name, f.max_error)
+        assert f.min_height >= -1e-9
