@@ -167,22 +167,24 @@ class _Untimed(Exception):
     """A path the timing could not fly within the limits (the message says why)."""
 
 
-def _timed(samples: Array, vehicle: Any, scale: float, max_dt: float | None = None) -> Any:
+def _timed(samples: Array, vehicle: Any, scale: float, max_dt: float | None = None,
+           air: dict[str, Any] | None = None) -> Any:
     """:func:`trajopt.timing.time_parametrize` of a sampled path (scenario units; knots at
-    most ``max_dt`` s apart, default the timing's own): within the vehicle's limits by
-    construction, verified by :meth:`Trajectory.check`. Raises :class:`_Untimed` when the
-    programme fails or the check does not pass."""
+    most ``max_dt`` s apart, default the timing's own; ``air``: the scenario's
+    :attr:`~swarm.scenario.Scenario.in_wind`, the airspeed limit in its wind): within the
+    vehicle's limits by construction, verified by :meth:`Trajectory.check` (in that wind).
+    Raises :class:`_Untimed` when the programme fails or the check does not pass."""
     from trajopt.timing import MAX_DT, TimingError, time_parametrize
     from trajopt.trajectory import TrajectoryError
 
     try:
         tr = time_parametrize(np.asarray(samples, float), vehicle, scale,
-                              max_dt=MAX_DT if max_dt is None else max_dt)
+                              max_dt=MAX_DT if max_dt is None else max_dt, **(air or {}))
     except (TimingError, TrajectoryError) as e:
         raise _Untimed(str(e)) from None
     if tr.solver is not None and not tr.solver.success:
         raise _Untimed(f"the timing failed: {tr.solver.message}")
-    rep = tr.check(vehicle)
+    rep = tr.check(vehicle, **(air or {}))
     if not rep.ok:
         raise _Untimed(f"the timed path exceeds the limits: {', '.join(rep.violations)}")
     return tr
@@ -207,7 +209,7 @@ def _timed_route(samples: Array, scenario: Any) -> Any:
     apart on a DEM."""
     dem = getattr(scenario.terrain, "check_spacing", None) is not None
     return _timed(samples, _vehicle(scenario), scenario.scale,
-                  export_dt(scenario) if dem else None)
+                  export_dt(scenario) if dem else None, air=scenario.in_wind)
 
 
 # --------------------------------------------------------------------------------------------
@@ -471,6 +473,7 @@ class Flight:
     scp: int = 0
     limits: Any = None  # trajopt.trajectory.LimitReport of the flown track (0.01 s samples)
     hop: bool = False  # lifted over UAVs holding still on its way (lift_over)
+    energy: Any = None  # swarm.endurance.flight_energy: Wh out, hold, back; battery states
 
     def samples(self, dt: float = 0.1) -> tuple[Array, Array]:
         """``(t, positions)`` from take-off to the end of its last motion, ``dt`` apart."""
@@ -489,6 +492,7 @@ class Flight:
                 "route": self.route, "hop": self.hop, "length": self.length,
                 "scp_windows": self.scp,
                 "limits": None if self.limits is None else self.limits.to_dict(),
+                **(self.energy or {}),
                 "trajectory": {"t": t.tolist(), "position": p.tolist()}}
 
 
@@ -514,6 +518,7 @@ class Dispatch:
     t_end: float
     uncovered: dict[str, str] | None = None
     grounded: tuple[dict[str, Any], ...] = ()
+    energy: Any = None  # the assignment's energy rule and the sorties' budget (to_dict)
 
     @property
     def conflicts(self) -> int:
@@ -552,6 +557,7 @@ class Dispatch:
                 "uncovered": dict(self.uncovered or {}),
                 "end": self.t_end,
                 "timings_s": dict(self.timings),
+                **({} if self.energy is None else {"energy": dict(self.energy)}),
             },
         }
 
@@ -996,6 +1002,7 @@ def _plan_members(scenario: Scenario, members: list[dict[str, Any]], seed: int,
     n = int(members[0]["n"]) if members else 0
     v_max = veh.max_speed / sc.scale
     top_z = sc.workspace.hi[2] - 1e-6
+    air = sc.in_wind
     out = []
     for m in members:
         u = int(m["uav"])
@@ -1051,7 +1058,7 @@ def _plan_members(scenario: Scenario, members: list[dict[str, Any]], seed: int,
                 if route == "shared" and not hop and m["shared_traj"] is not None:
                     transit = moved_trajectory(m["shared_traj"], top - m["from"],
                                                above - m["to"], veh, sep)
-                    if transit is not None and not transit.check(veh).ok:
+                    if transit is not None and not transit.check(veh, **air).ok:
                         transit = None
                 if transit is None:
                     transit = _timed_route(q, sc)
@@ -1095,12 +1102,14 @@ def _pieces(m: dict[str, Any]) -> tuple[tuple[float, Any], ...]:
     return tuple(out)
 
 
-def _limits(track: Track, depart: float, vehicle: Any, scale: float) -> Any:
-    """The finite-difference limit check of a member's flown track, take-off to rest."""
+def _limits(track: Track, depart: float, vehicle: Any, scale: float,
+            air: dict[str, Any] | None = None) -> Any:
+    """The finite-difference limit check of a member's flown track, take-off to rest (the
+    airspeed in the wind of ``air``)."""
     from trajopt.trajectory import check_limits
 
     t = np.arange(depart, track.end_time + 0.01, 0.01)
-    return check_limits(t, track.position(t), vehicle, scale)
+    return check_limits(t, track.position(t), vehicle, scale, **(air or {}))
 
 
 def _still_track(name: str, point: Array, scale: float) -> Track:
@@ -1122,6 +1131,7 @@ def dispatch(
     refine_starts: tuple[str, ...] = ("pso",),
     pso_seeds: int = 1,
     prefetched: Pending | None = None,
+    energy: bool = True,
 ) -> Dispatch:
     """Plan every member's flight for a planned ``mission`` (a :class:`MissionResult`;
     module text). ``refine`` defaults to the mission's method (``"none"`` keeps the PSO
@@ -1133,8 +1143,15 @@ def dispatch(
     be placed (no room for
     pads or stations, a fixed-wing fleet); separation is kept by construction and verified
     by the independent check in ``separation``.
+
+    With ``energy`` (default) the assignment's costs are the sorties' energies (Wh: out,
+    hold station ``assess_time``, back; :func:`swarm.endurance.sortie_costs`) and a UAV is
+    sent only where its battery's available energy covers them; ``energy=False`` is the
+    energy-blind rule (planned flight time, no battery), whose flights may run dry
+    (``dispatch[i].runs_dry``).
     """
     from .allocation import Assignment, assign
+    from .endurance import flight_energy, sortie_costs
 
     timings: dict[str, float] = {}
     t_all = time.perf_counter()
@@ -1212,17 +1229,37 @@ def dispatch(
                      + top_h * scale / veh.max_climb_rate)
             cost[us, fi] = tr.duration + extra
     control = [a.control for a in mission.table.assessments]
-    if np.isfinite(cost).any():
-        asg = assign(cost, control)
-        if not asg.success:
-            raise DispatchError(f"assignment: {asg.message}")
-    else:  # no route from any base to any fire is clear: every member stays on its pad
+    zeros = (0,) * len(fires)
+    # the sorties' energies (out, hold station, back), the battery's available energy
+    t_e = time.perf_counter()
+    rises = [float(max(0.0, min(ARRIVE * sep, sc.workspace.hi[2] - 1e-6 - h[2]))) for h in hubs]
+    timed_routes = {k: (v[0], v[2]) for k, v in shared.items() if v[2] is not None}
+    wh, available, budget = sortie_costs(sc, timed_routes, base_of, pad_pts, tops, btops,
+                                         top_h, rises, np.isfinite(cost))
+    timings["energy"] = time.perf_counter() - t_e
+    if not np.isfinite(cost).any():  # no route from any base to any fire is clear
         msg = "no clear route from any base to any fire: every member idle"
         log.warning("%s (%s)", _no_route(sc, {k: (v[0], v[2]) for k, v in shared.items()},
                                          fires, sorted(set(map(int, base_of)))), msg)
-        zeros = (0,) * len(fires)
         asg = Assignment(False, "Not_Run", msg, 0, 0.0, (-1,) * n, zeros, zeros, 0.0, 0,
                          0.0, 0.0, zeros, (msg,))
+    elif energy and not (wh <= available).any():
+        # no sortie the battery covers: every member stays on its pad, said, not raised
+        why = (f"no UAV can reach any fire and come back: the battery's {available:.1f} Wh "
+               f"to the reserve against the cheapest sortie's {float(np.min(wh)):.1f} Wh "
+               f"(out, hold station {fl.assess_time:g} s, back)")
+        log.warning("dispatch: %s; no member is sent", why)
+        targets = tuple(int(c) for c in mission.table.milp.counts) \
+            if mission.table.milp.success else zeros
+        asg = Assignment(False, "Not_Run", why, 0, 0.0, (-1,) * n, zeros, targets, 0.0, 0,
+                         0.0, 0.0, zeros, (why,))
+    else:
+        asg = assign(wh, control, endurance=available) if energy else assign(cost, control)
+        if not asg.success:
+            raise DispatchError(f"assignment: {asg.message}" + (
+                f" (energy: the battery's {available:.1f} Wh to the reserve must fly a member "
+                f"out, hold station {fl.assess_time:g} s and back; the cheapest sortie takes "
+                f"{float(np.min(wh)):.1f} Wh)" if energy else ""))
     timings["assign"] = time.perf_counter() - t0
 
     # stations per fire (apart from every other station, fire point and pad) and the
@@ -1298,11 +1335,16 @@ def dispatch(
                              "reason": m["reason"] or pl.reason})
             continue
         dep = pl.track.start_time
+        u, fi = int(m["uav"]), fire_idx[m["fire"]]
+        route = budget["routes"][f"{int(m['base'])},{fi}"]
+        hops = wh[u, fi] - route["out_wh"] - route["hold_wh"] - route["back_wh"]
+        back = route["back_wh"] + hops / 2  # the route flown back, then over to its pad
         flights.append(Flight(int(m["uav"]), m["fire"], int(m["base"]),
                               tuple(map(float, m["pad"])), tuple(map(float, m["station"])),
                               float(dep), float(pl.track.end_time), float(pl.delay), pl.track,
                               m["route"], float(m["length"]), 0,
-                              _limits(pl.track, dep, veh, scale), bool(m["hop"])))
+                              _limits(pl.track, dep, veh, scale, sc.in_wind), bool(m["hop"]),
+                              flight_energy(sc, pl.track, dep, m["station"], back)))
     flights.sort(key=lambda f: f.uav)
     grounded.sort(key=lambda g: g["uav"])
     t_end = max([loc.end_time] + [f.track.end_time for f in flights]) + HOLD
@@ -1312,8 +1354,9 @@ def dispatch(
     t0 = time.perf_counter()
     tracks = [loc] + [f.track for f in flights] + [
         _still_track(f"uav{g['uav']}", np.asarray(g["pad"]), scale) for g in grounded]
-    report = separation_check(tracks, sep, speed_bound=veh.max_speed / scale, t_start=0.0,
-                              t_end=t_end)
+    # the ground speed is at most the airspeed limit plus the wind
+    report = separation_check(tracks, sep, speed_bound=(veh.max_speed + sc.wind_max) / scale,
+                              t_start=0.0, t_end=t_end)
     timings["check"] = time.perf_counter() - t0
     covered, uncovered = {}, {}
     counts = dict(zip([f.name for f in fires], asg.counts))
@@ -1339,8 +1382,15 @@ def dispatch(
     timings["total"] = time.perf_counter() - t_all
     log.info("dispatch: %d UAVs flown, %d on their pads, %s", len(flights), len(grounded),
              report.summary())
+    dry = [f.uav for f in flights if f.energy["runs_dry"]]
+    if dry:
+        log.warning("dispatch: %d UAVs would run dry (land below the %.0f %% reserve): %s",
+                    len(dry), 100 * veh.battery_reserve, dry[:10])
+    summary = {"aware": bool(energy), "available_wh": available, "hold_s": fl.assess_time,
+               "runs_dry": dry, "total_wh": float(sum(f.energy["total_wh"] for f in flights)),
+               "idle": [u for u in range(n) if asg.fire_of[u] < 0]}
     return Dispatch(tuple(flights), loc, arrivals, assessed, covered, report, asg,
-                    shared_info, timings, float(t_end), uncovered, tuple(grounded))
+                    shared_info, timings, float(t_end), uncovered, tuple(grounded), summary)
 
 
 def fleet_tracks(d: Dispatch) -> Sequence[Track]:

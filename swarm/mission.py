@@ -117,6 +117,7 @@ class Leg:
     #                         back from mission.json, a swarm.missionfile.TimedPath
     limits: Any = None      # trajopt.LimitReport: the finite-difference check of it
     refine_time_s: float | None = None  # the whole refinement: starts built, checked, refined
+    energy_wh: float | None = None  # Wh to fly the trajectory (swarm.endurance.leg_energy)
 
     @property
     def flown(self) -> str:
@@ -199,6 +200,8 @@ class Leg:
             d["trajectory"] = self.trajectory.to_dict()
             if self.limits is not None:
                 d["trajectory"]["check"] = self.limits.to_dict()
+        if self.energy_wh is not None:
+            d["energy_wh"] = self.energy_wh
         return d
 
 
@@ -295,18 +298,32 @@ class MissionResult:
             "feasible": self.feasible,
             "length": self.length,
             "time_s": self.time_s,
-            "legs": [leg.to_dict(samples, _sample_spacing(self.scenario.terrain))
-                     for leg in self.legs],
+            "legs": self._legs_dict(samples),
             "fires": self.fires,
             **self._swarm_dict(),
         }
         if any(leg.trajectory is not None for leg in self.legs):
             d["duration"] = self.duration
+        if any(leg.energy_wh is not None for leg in self.legs):
+            from .endurance import locator_energy
+
+            d["energy"] = {"locator": locator_energy(self)[1]}
         if self.planning_clearance is not None:
             d["planning"] = {"clearance": self.planning_clearance,
                              "nominal_clearance": self.scenario.environment.clearance,
                              "tracking_margin_m": self.scenario.vehicle.tracking_margin}
         return d
+
+    def _legs_dict(self, samples: bool) -> list[dict[str, Any]]:
+        """``legs``, each with its ``energy_wh`` and the locator's ``battery_arrive`` (the
+        state of charge on arrival at its fire, docs/mission-json.md) when timed."""
+        out = [leg.to_dict(samples, _sample_spacing(self.scenario.terrain)) for leg in self.legs]
+        if any(leg.energy_wh is not None for leg in self.legs):
+            from .endurance import locator_energy
+
+            for d, e in zip(out, locator_energy(self)[0]):
+                d.update(e)
+        return out
 
     def _swarm_dict(self) -> dict[str, Any]:
         """``order``, ``order_detail`` and, when dispatched, ``dispatch``, ``covered``,
@@ -467,11 +484,16 @@ def _timed(leg: Leg, scenario: Scenario) -> Leg:
     samples = path.dense() if spacing is None else export_samples(path, spacing)
     # knots at most 0.5 s apart, or on a DEM at most one sample spacing (the same rule as
     # the dispatch's tracks)
+    # in the scenario's wind, the airspeed limit (ground velocity = air velocity + wind)
     traj = time_parametrize(samples, scenario.vehicle, scenario.scale,
-                            max_dt=export_dt(scenario))
+                            max_dt=export_dt(scenario), **scenario.in_wind)
     if not traj.solver.success:
         log.warning("leg %s -> %s: %s", leg.source, leg.target, traj.solver.message)
-    return replace(leg, trajectory=traj, limits=traj.check(scenario.vehicle))
+    from .endurance import leg_energy
+
+    return replace(leg, trajectory=traj, limits=traj.check(scenario.vehicle,
+                                                           **scenario.in_wind),
+                   energy_wh=leg_energy(traj, scenario))
 
 
 def _prefetch_shared(scenario: Scenario, n_uavs: int, seed: int, method: str, n_jobs: int,
@@ -604,6 +626,7 @@ def plan_mission(
     dispatch: bool = False,
     n_jobs: int = -1,
     dask: str | None = None,
+    energy: bool = True,
     **pso_overrides: Any,
 ) -> MissionResult:
     """Plan the whole mission of Fig. 6 on ``scenario``.
@@ -640,7 +663,9 @@ def plan_mission(
     flown). ``dispatch=True`` then plans every member's timed, deconflicted flight from its
     base to its station (:func:`swarm.dispatch.dispatch`, docs/swarm.md). ``n_jobs`` /
     ``dask`` parallelise the leg matrix and the dispatch's plans (joblib; a dask scheduler
-    address).
+    address). ``energy`` (default) dispatches under the battery: a member is sent only if
+    it can fly out, hold station and come back with the reserve, the assignment minimising
+    the sorties' energies (:func:`swarm.dispatch.dispatch`); ``False`` is energy-blind.
     """
     if n_uavs is None:
         n_uavs = scenario.fleet.size
@@ -725,6 +750,6 @@ def plan_mission(
         if progress is not None:
             progress(f"dispatching {int(n_uavs)} UAVs")
         fleet = plan_dispatch(result, n_jobs=n_jobs, dask=dask, refine_options=refine_options,
-                              prefetched=prefetched)
+                              prefetched=prefetched, energy=energy)
         result = replace(result, dispatch=fleet, time_s=time.perf_counter() - t0)
     return result
