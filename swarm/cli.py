@@ -191,7 +191,18 @@ def _build_parser() -> argparse.ArgumentParser:
                    help="waypoint acceptance radius in metres; closer waypoints are merged "
                    "(default: 2 m, a fixed wing's min_turn_radius if larger)")
     x.add_argument("--firmware", choices=("px4", "ardupilot", "generic"), default="px4",
-                   help=".plan firmwareType (default: px4)")
+                   help=".plan firmwareType, and whose parameters the .params file beside a "
+                   "qgc-wpl or plan mission sets (battery failsafe, fence; none for generic; "
+                   "default: px4)")
+    x.add_argument("--alt-frame", choices=("relative", "amsl", "terrain"), default="relative",
+                   help="altitude frame of the items: above home (MAV_FRAME 3), above mean "
+                   "sea level (0), or above the DEM (10, ArduPilot only; default: relative)")
+    x.add_argument("--max-items", type=int, default=None, metavar="N",
+                   help="most mission items a route may have: thinned further to fit, else "
+                   "refused (--all-uavs: split into parts that chain; default: 250)")
+    x.add_argument("--battery-volts", type=float, default=None, metavar="V",
+                   help="nominal pack voltage for ArduPilot's mAh thresholds (default: 22.2, "
+                   "a 6S pack)")
     x.add_argument("--all-uavs", default=None, metavar="DIR",
                    help="write one file per UAV of the mission's dispatch (and the locator) "
                    "into DIR, plus DIR/fleet.json")
@@ -286,14 +297,15 @@ def _mission_owns(name: str) -> bool:
 
 
 def _fleet_owns(name: str) -> bool:
-    """The files ``fireswarm export --all-uavs DIR`` writes: fleet.json and one route file per
-    UAV (locator, uavNN) in any export format."""
+    """The files ``fireswarm export --all-uavs DIR`` writes: fleet.json, one route file per
+    UAV (locator, uavNN) in any export format, or its numbered parts, and its .params."""
     import re
 
     from .export import SUFFIX
 
     exts = "|".join(re.escape(x) for x in SUFFIX.values())
-    return name == "fleet.json" or re.fullmatch(rf"(locator|uav\d+)({exts})", name) is not None
+    return name == "fleet.json" or re.fullmatch(
+        rf"(locator|uav\d+)((\.part\d+)?({exts})|\.params)", name) is not None
 
 
 def _check_jobs(args: argparse.Namespace) -> None:
@@ -503,7 +515,17 @@ def _cmd_assess(args: argparse.Namespace) -> int:
 
 
 def _cmd_export(args: argparse.Namespace) -> int:
-    from .export import SUFFIX, ExportOptions, export_fleet, mission_route, render
+    from .export import (
+        BATTERY_VOLTS,
+        MAX_ITEMS,
+        MISSION_FORMATS,
+        SUFFIX,
+        ExportOptions,
+        export_fleet,
+        mission_route,
+        params_file,
+        render,
+    )
     from .fileio import check_target, same_file
     from .missionfile import read_mission_file
 
@@ -512,7 +534,10 @@ def _cmd_export(args: argparse.Namespace) -> int:
         raise UsageError(f"mission: no such file {args.mission!r}")
     opts = ExportOptions(tolerance=args.tolerance, end=args.end, loiter=args.loiter,
                          accept_radius=args.accept_radius, firmware=args.firmware,
-                         force=args.force)
+                         force=args.force, alt_frame=args.alt_frame,
+                         max_items=MAX_ITEMS if args.max_items is None else args.max_items,
+                         battery_volts=(BATTERY_VOLTS if args.battery_volts is None
+                                        else args.battery_volts))
     if args.all_uavs:
         out_dir = FilePath(args.all_uavs)
         if out_dir.exists() and not out_dir.is_dir():
@@ -530,6 +555,13 @@ def _cmd_export(args: argparse.Namespace) -> int:
         route = mission_route(mission, opts, args.origin, src.name, src.parent)
         routes = [route]
         files = {out.name: render(route, args.format)}
+        ptext = params_file(route) if args.format in MISSION_FORMATS else None
+        params = out.with_suffix(".params") if ptext is not None else None
+        if params is not None:
+            if same_file(params, src) or params == out:
+                raise UsageError(f"--out: the parameter file {str(params)!r} beside it would "
+                                 "overwrite the input mission or the mission itself")
+            check_target(params, "--out", [src], "input mission")
     bad = [line for r in routes for line in r.violations()]
     for line in bad:
         print(f"fireswarm: {line}", file=sys.stderr)
@@ -544,8 +576,10 @@ def _cmd_export(args: argparse.Namespace) -> int:
             folder.publish(last="fleet.json")
         where = str(out_dir / "fleet.json")
     else:
+        if params is not None:
+            write_atomic(params, ptext, "--out", [src], "input mission")
         write_atomic(out, files[out.name], "--out", [src], "input mission")
-        where = str(out)
+        where = str(out) + (f" and {params}" if params is not None else "")
     for r in routes:
         _say(args, _route_line(r))
         close = sum(leg.close for leg in r.legs)
@@ -572,8 +606,10 @@ def _route_line(r) -> str:
     reserve = 0.0 if -1e-6 < r.reserve < 0.0 else r.reserve  # within the check's tolerance
     verdict = (f"clear, {reserve:.3f} m above the clearance margin at least" if r.feasible
                else "NOT CLEAR")
-    return (f"{r.name}: {len(r.items)} items ({n} positioned) over {len(r.legs)} legs "
-            f"[{kinds}]{ret}; {verdict}")
+    fence = (f"; fence {len(r.fence)} vertices up to {r.fence_alt_m:g} m above home, "
+             f"{len(r.rally)} rally points" if r.fence else "")
+    return (f"{r.name}: {len(r.items)} items ({n} positioned, {r.options.alt_frame} "
+            f"altitudes) over {len(r.legs)} legs [{kinds}]{ret}; {verdict}{fence}")
 
 
 def main(argv: Sequence[str] | None = None) -> int:

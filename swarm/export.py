@@ -36,8 +36,14 @@ Geodetic coordinates: local x east, y north, z up (scenario units) times ``scale
 per unit), through the scenario's :class:`trajopt.geo.LocalFrame` (pyproj, exact): a DEM's own
 azimuthal-equidistant frame, else the east-north-up frame of the origin (``--origin``, the
 scenario's ``[geo] origin``, or ``mission.json``'s ``geo.origin``; the origin's altitude is
-metres above mean sea level). Waypoint altitudes are ``MAV_FRAME_GLOBAL_RELATIVE_ALT``
-(metres above home); a WPL file's line 0 and a ``.plan``'s ``plannedHomePosition`` are AMSL.
+metres above mean sea level). Waypoint altitudes are in the frame of ``alt_frame``
+(:data:`ALT_FRAMES`): ``MAV_FRAME_GLOBAL_RELATIVE_ALT`` (metres above home, the default),
+``MAV_FRAME_GLOBAL`` (AMSL) or ``MAV_FRAME_GLOBAL_TERRAIN_ALT`` (above the DEM, ArduPilot
+only; the terrain-following path between items is what is checked:
+:mod:`swarm.autopilot`); a WPL file's line 0 and a ``.plan``'s ``plannedHomePosition`` are
+AMSL. The ``.plan`` carries the geofence and rally points of :mod:`swarm.autopilot`; a route
+with more than ``max_items`` items is thinned at a larger tolerance (repair keeps it clear)
+until it fits, or refused (a fleet's route is split into parts that chain).
 
 A route that is not clear is never written unless asked (``force=True``, ``--force``); the
 command then says on stderr which leg, where (x, y, z and lat/lon) and by how much.
@@ -61,10 +67,15 @@ from trajopt import FeasibilityReport
 from trajopt.route import check_polyline, rdp, segment_spacing, thin_with_repair
 from trajopt.vehicle import Vehicle, VehicleError
 
+from . import autopilot
 from .scenario import Scenario, ScenarioError, check_geo_origin
 
 __all__ = [
+    "ALT_FRAMES",
     "END_ACTIONS",
+    "MAX_ITEMS",
+    "MAV_FRAME_GLOBAL_TERRAIN_ALT",
+    "split_items",
     "ExportError",
     "ExportOptions",
     "FIRMWARES",
@@ -107,6 +118,17 @@ MAV_CMD_DO_CHANGE_SPEED = 178
 MAV_FRAME_GLOBAL = 0
 MAV_FRAME_MISSION = 2
 MAV_FRAME_GLOBAL_RELATIVE_ALT = 3
+MAV_FRAME_GLOBAL_TERRAIN_ALT = 10
+#: ``--alt-frame``: the MAV_FRAME of the positioned items.
+ALT_FRAMES = {"relative": MAV_FRAME_GLOBAL_RELATIVE_ALT, "amsl": MAV_FRAME_GLOBAL,
+              "terrain": MAV_FRAME_GLOBAL_TERRAIN_ALT}
+#: Default ``--max-items``: QGroundControl edits and uploads a plan of up to about 250 items
+#: without slowing (beyond, QGC #12236), well inside what the autopilots store (ArduPilot
+#: about 718 items on small boards, PX4 more).
+MAX_ITEMS = 250
+#: Default nominal pack voltage (V) for ArduPilot's mAh thresholds: a 6S pack (6 x 3.7 V),
+#: the usual one of the 2-5 kg survey multirotor the vehicle defaults describe.
+BATTERY_VOLTS = 6 * autopilot.CELL_VOLTS
 NAV_COMMANDS = (MAV_CMD_NAV_WAYPOINT, MAV_CMD_NAV_LOITER_TIME, MAV_CMD_NAV_TAKEOFF,
                 MAV_CMD_NAV_LAND)
 
@@ -181,6 +203,9 @@ class ExportOptions:
     accept_radius: float | None = None
     firmware: str = "px4"
     force: bool = False
+    alt_frame: str = "relative"
+    max_items: int | None = MAX_ITEMS
+    battery_volts: float = BATTERY_VOLTS
 
     def __post_init__(self) -> None:
         t = self.tolerance
@@ -199,6 +224,22 @@ class ExportOptions:
         if self.firmware not in FIRMWARES:
             raise ExportError(f"firmware: must be one of {', '.join(FIRMWARES)}, got "
                               f"{self.firmware!r}")
+        if self.alt_frame not in ALT_FRAMES:
+            raise ExportError(f"--alt-frame: must be one of {', '.join(ALT_FRAMES)}, got "
+                              f"{self.alt_frame!r}")
+        if self.alt_frame == "terrain" and self.firmware != "ardupilot":
+            raise ExportError(f"--alt-frame: terrain (MAV_FRAME_GLOBAL_TERRAIN_ALT, 10) is "
+                              f"flown by ArduPilot only (PX4 refuses the frame); use "
+                              f"--firmware ardupilot, or --alt-frame amsl for "
+                              f"{self.firmware!r}")
+        n = self.max_items
+        if n is not None and (isinstance(n, bool) or not isinstance(n, int) or n < 4):
+            raise ExportError(f"--max-items: must be a whole number >= 4 (take-off, speed, "
+                              f"waypoint, end), got {n!r}")
+        v = self.battery_volts
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not (0 < v < 1000):
+            raise ExportError(f"--battery-volts: must be a pack voltage in (0, 1000) V, got "
+                              f"{v!r}")
 
 
 def parse_origin(text: str | Sequence[float], key: str = "--origin"
@@ -309,6 +350,12 @@ class Route:
     return_alt_m: float | None = None
     delay: float = 0.0
     info: dict[str, Any] = field(default_factory=dict)
+    #: the geofence's inclusion polygon [[lat, lon], ...] and maximum altitude (m above home)
+    fence: tuple[tuple[float, float], ...] = ()
+    fence_alt_m: float = 0.0
+    #: rally points (lat, lon, metres above home) and what each is ("base", "F2 leg", ...)
+    rally: tuple[tuple[float, float, float], ...] = ()
+    rally_tags: tuple[str, ...] = ()
 
     @property
     def feasible(self) -> bool:
@@ -476,12 +523,28 @@ def home_of(sc: Scenario, start: ArrayLike) -> Array:
     return np.array([p[0], p[1], min(float(p[2]), float(posts.lowest(p[0], p[1])))])
 
 
+def _terrain_leg(sc: Scenario, leg: RouteLeg, gap: float) -> RouteLeg:
+    """``leg`` flown in the terrain frame: split until its terrain-following path is clear
+    (:func:`swarm.autopilot.terrain_follow`), that path's report, the speeds carried over."""
+    w, orig, rep = autopilot.terrain_follow(sc, leg.waypoints, leg.start, leg.end, gap)
+    speeds = leg.speeds[np.minimum(orig, len(leg.speeds) - 1)] if len(leg.speeds) else \
+        leg.speeds
+    return replace(leg, waypoints=w, report=rep, speeds=speeds,
+                   splits=leg.splits + len(w) - len(leg.waypoints))
+
+
 def _build(name: str, sc: Scenario, origin: tuple[float, float, float], veh: Vehicle,
            opts: ExportOptions, home: Array, legs: list[RouteLeg], delay: float,
-           end_ok: bool = True) -> Route:
-    """Take-off, speeds, waypoints / loiters, the end; every straight segment checked."""
+           end_ok: bool = True, bases: Sequence[ArrayLike] = ()) -> Route:
+    """Take-off, speeds, waypoints / loiters, the end; every straight segment checked (in
+    the terrain frame, every terrain-following segment); the geofence and rally points."""
     env = sc.environment
     accept = _accept(veh, opts)
+    frame = ALT_FRAMES[opts.alt_frame]
+    if opts.alt_frame == "terrain" and getattr(sc.terrain, "envelope", None) is None:
+        raise ExportError(f"--alt-frame: terrain needs a scenario on a DEM (heights above "
+                          f"the DEM the autopilot's terrain data holds); scenario "
+                          f"{sc.name!r} has analytic terrain, got 'terrain'")
     items: list[MissionItem] = []
     geo_cache: dict[tuple[float, float, float], Array] = {}
 
@@ -494,12 +557,19 @@ def _build(name: str, sc: Scenario, origin: tuple[float, float, float], veh: Veh
     def rel(p: Array) -> float:
         return float((p[2] - home[2]) * sc.scale)
 
+    def alt(p: Array) -> float:
+        """The item's altitude in the route's frame (metres)."""
+        if frame == MAV_FRAME_GLOBAL:
+            return float(geo(p)[2])
+        if frame == MAV_FRAME_GLOBAL_TERRAIN_ALT:
+            return float((p[2] - autopilot.dem_reading(sc, p)) * sc.scale)
+        return rel(p)
+
     def nav(cmd: int, p: Array, p1: float = 0.0, p2: float = 0.0, p3: float = 0.0,
             p4: float = NAN, tag: str = "") -> None:
         g = geo(p)
-        items.append(MissionItem(cmd, MAV_FRAME_GLOBAL_RELATIVE_ALT,
-                                 (p1, p2, p3, p4, float(g[0]), float(g[1]), rel(p)),
-                                 tuple(map(float, p)), tag))
+        items.append(MissionItem(cmd, frame, (p1, p2, p3, p4, float(g[0]), float(g[1]),
+                                              alt(p)), tuple(map(float, p)), tag))
 
     speed_type = 0.0 if veh.kind == "fixed_wing" else 1.0  # airspeed / ground speed
     current: list[float] = []
@@ -522,6 +592,9 @@ def _build(name: str, sc: Scenario, origin: tuple[float, float, float], veh: Veh
     # planning surface) is the vertical take-off from the ground
     lift, home = np.asarray(home, float), home_of(sc, home)  # the leg's start, and home
     legs[0] = _takeoff(sc, legs[0], home)
+    if frame == MAV_FRAME_GLOBAL_TERRAIN_ALT:  # the vehicle follows its terrain data
+        gap = max(accept / sc.scale, segment_spacing(env))
+        legs = [_terrain_leg(sc, leg, gap) for leg in legs]
     top = legs[0].waypoints[1]
     # param 1: minimum pitch (deg), used by fixed wings only (ArduPlane / PX4 take-off)
     nav(MAV_CMD_NAV_TAKEOFF, top, TAKEOFF_PITCH if veh.kind == "fixed_wing" else 0.0,
@@ -562,11 +635,52 @@ def _build(name: str, sc: Scenario, origin: tuple[float, float, float], veh: Veh
         legs.append(RouteLeg("land", "land", final, ground, np.vstack([final, ground]),
                              np.vstack([final, ground]), rep, np.full(1, SPEED_FLOOR)))
         g = geo(final)
-        items.append(MissionItem(MAV_CMD_NAV_LAND, MAV_FRAME_GLOBAL_RELATIVE_ALT,
-                                 (0.0, 0.0, 0.0, NAN, float(g[0]), float(g[1]), 0.0),
+        # the ground: 0 above home / above the terrain; its AMSL height in frame 0
+        z_land = float(geo(ground)[2]) if frame == MAV_FRAME_GLOBAL else 0.0
+        items.append(MissionItem(MAV_CMD_NAV_LAND, frame,
+                                 (0.0, 0.0, 0.0, NAN, float(g[0]), float(g[1]), z_land),
                                  tuple(map(float, ground)), "land"))
-    return Route(name, sc, origin, veh, opts, np.asarray(home, float), tuple(legs),
-                 tuple(items), float(accept), ret_alt, float(delay))
+    route = Route(name, sc, origin, veh, opts, np.asarray(home, float), tuple(legs),
+                  tuple(items), float(accept), ret_alt, float(delay))
+    return _fence_and_rally(route, bases)
+
+
+def _fence_and_rally(route: Route, bases: Sequence[ArrayLike]) -> Route:
+    """``route`` with its geofence and rally points (:mod:`swarm.autopilot`); every
+    positioned item and rally point checked to lie inside the fence."""
+    sc, veh = route.scenario, route.vehicle
+    grow = veh.tracking_margin + route.accept_radius
+    fence = to_geodetic(sc, np.column_stack([autopilot.fence_local(sc, grow), np.zeros(
+        4 * autopilot.FENCE_EDGE_VERTICES)]), route.origin)[:, :2]
+    fence = np.round(fence, 8)
+    safe = autopilot.safe_altitude(sc, veh.tracking_margin)
+    places = [np.asarray(route.home, float)]
+    tags = ["home"]
+    for b in bases:
+        b = np.asarray(b, float)
+        if min(float(np.linalg.norm((b - p)[:2])) for p in places) > 1e-9:
+            places.append(b)
+            tags.append("base")
+    for leg_name, p in autopilot.landing_points(
+            sc, [leg for leg in route.legs if leg.kind not in ("rtl", "land")]):
+        places.append(p)
+        tags.append(f"{leg_name} leg")
+    places, tags = places[:autopilot.MAX_RALLY], tags[:autopilot.MAX_RALLY]
+    g = to_geodetic(sc, np.vstack(places), route.origin)
+    rally_alt = round(float((safe - route.home[2]) * sc.scale), 3)
+    rally = tuple((round(float(q[0]), 8), round(float(q[1]), 8), rally_alt) for q in g)
+    pos = np.asarray([it.params[4:6] for it in route.items if it.local is not None], float)
+    out = ~autopilot.inside(fence, np.vstack([pos, np.asarray(rally)[:, :2]]))
+    if out.any():  # pragma: no cover - every point is checked inside the workspace
+        raise RuntimeError(f"{route.name}: {int(out.sum())} positioned item(s) or rally "
+                           "point(s) outside the geofence")
+    top = max(float(np.max(leg.waypoints[:, 2])) for leg in route.legs)
+    if route.options.alt_frame == "terrain":
+        top = max(top, *(float(np.max(autopilot.terrain_path(sc, leg.waypoints)[:, 2]))
+                         for leg in route.legs if leg.kind not in ("rtl", "land")))
+    high = max((top - route.home[2]) * sc.scale, rally_alt) + veh.tracking_margin
+    return replace(route, fence=tuple(map(tuple, fence.tolist())),
+                   fence_alt_m=float(math.ceil(high)), rally=rally, rally_tags=tuple(tags))
 
 
 def _load(mission: Any, origin: Sequence[float] | str | None, source: str = "mission.json",
@@ -597,10 +711,71 @@ def mission_route(mission: Any, options: ExportOptions | None = None,
     ``source`` names it in errors, ``base_dir`` is its folder (for a DEM named relatively)."""
     opts = options or ExportOptions()
     m, o, veh = _load(mission, origin, source, base_dir)
-    return _locator_route(m, o, veh, opts)
+    route = _fit(lambda op: _locator_route(m, o, veh, op), opts)
+    _refuse_long(route)
+    return route
 
 
-def _locator_route(m: Any, o: tuple, veh: Vehicle, opts: ExportOptions) -> Route:
+def _fit(make: Any, opts: ExportOptions) -> Route:
+    """``make(opts)``'s route, or, when it has more than ``opts.max_items`` items, the first
+    one that fits as the thinning tolerance doubles (repair keeps every one clear), up to
+    the workspace's size; else the one with the fewest items (its ``info["max_items"]``
+    says it does not fit)."""
+    route = make(opts)
+    n = opts.max_items
+    if n is None or len(route.items) <= n:
+        return route
+    ws = route.scenario.environment.workspace
+    size = float(np.linalg.norm(np.asarray(ws.upper, float) - np.asarray(ws.lower, float)))
+    best, tol = route, opts.tolerance
+    while tol < size:
+        tol *= 2.0
+        r = make(replace(opts, tolerance=tol))
+        if len(r.items) <= n and r.feasible:
+            r.info["tolerance"] = tol
+            return r
+        if len(r.items) < len(best.items) and r.feasible >= best.feasible:
+            best = r
+    best.info["max_items"] = False
+    return best
+
+
+def _refuse_long(route: Route) -> None:
+    n = route.options.max_items
+    if n is not None and len(route.items) > n:
+        raise ExportError(f"--max-items: route {route.name} needs {len(route.items)} items "
+                          f"(thinned as far as the clearance allows), more than --max-items "
+                          f"{n}; raise it (ArduPilot stores about 718 on small boards) or "
+                          "export with --all-uavs, which splits a route into parts")
+
+
+def split_items(items: Sequence[MissionItem], n: int) -> list[list[MissionItem]]:
+    """``items`` in parts of at most ``n`` that chain (docs/exports.md): each part but the
+    last ends at a waypoint, where the vehicle holds (a mission's end); the next starts
+    with the speed then commanded and flies on from there. Cuts only before a waypoint or
+    loiter item (never inside the take-off). ExportError when ``n`` is too small."""
+    items = list(items)
+    cuts = [i for i, it in enumerate(items) if i > 0 and it.command in (
+        MAV_CMD_NAV_WAYPOINT, MAV_CMD_NAV_LOITER_TIME) and any(
+        x.command == MAV_CMD_NAV_TAKEOFF for x in items[:i])]
+    parts: list[list[MissionItem]] = []
+    s, head = 0, []
+    while len(head) + len(items) - s > n:
+        ok = [c for c in cuts if c > s + (0 if head else 1) and len(head) + c - s <= n]
+        if not ok:
+            raise ExportError(f"--max-items: {n} is too few to split route items into "
+                              "parts that chain (a part needs its take-off or speed and "
+                              "a waypoint)")
+        c = ok[-1]
+        parts.append(head + items[s:c])
+        speeds = [it for it in items[:c] if it.command == MAV_CMD_DO_CHANGE_SPEED]
+        head, s = speeds[-1:], c
+    parts.append(head + items[s:])
+    return parts
+
+
+def _locator_route(m: Any, o: tuple, veh: Vehicle, opts: ExportOptions,
+                   bases: Sequence[ArrayLike] = ()) -> Route:
     sc = m.scenario
     gap = _accept(veh, opts) / sc.scale
     legs = []
@@ -610,7 +785,8 @@ def _locator_route(m: Any, o: tuple, veh: Vehicle, opts: ExportOptions) -> Route
         # the trajectory's speeds are used only where it follows the flown samples
         legs.append(_thin(sc, leg.target, fp.kind, fp.samples, a, b, opts, gap,
                           leg.trajectory, veh, fp.refused))
-    return _build("locator", sc, o, veh, opts, np.asarray(sc.start, float), legs, 0.0)
+    return _build("locator", sc, o, veh, opts, np.asarray(sc.start, float), legs, 0.0,
+                  bases=bases)
 
 
 def fleet_routes(mission: Any, options: ExportOptions | None = None,
@@ -626,14 +802,18 @@ def fleet_routes(mission: Any, options: ExportOptions | None = None,
         raise ExportError("dispatch: the mission has no member UAV flights to export (no "
                           "'dispatch' entries in mission.json)")
     sc = m.scenario
-    gap = _accept(veh, opts) / sc.scale
-    routes = [_locator_route(m, o, veh, opts)]
-    for e in sorted(m.flights, key=lambda e: e.uav):
+    bases = [np.asarray(sc.start, float)] + [np.asarray(e.base, float) for e in m.flights]
+    routes = [_fit(lambda op: _locator_route(m, o, veh, op, bases), opts)]
+
+    def member(e: Any, op: ExportOptions) -> Route:
         tr = e.trajectory
         a, b = np.asarray(e.base, float), np.asarray(e.station, float)
-        leg = _thin(sc, e.fire, "dispatch", np.asarray(tr.position, float), a, b, opts, gap,
-                    tr, veh)
-        r = _build(f"uav{e.uav:02d}", sc, o, veh, opts, a, [leg], e.depart)
+        leg = _thin(sc, e.fire, "dispatch", np.asarray(tr.position, float), a, b, op,
+                    _accept(veh, op) / sc.scale, tr, veh)
+        return _build(f"uav{e.uav:02d}", sc, o, veh, op, a, [leg], e.depart, bases=bases)
+
+    for e in sorted(m.flights, key=lambda e: e.uav):
+        r = _fit(lambda op, e=e: member(e, op), opts)
         r.info.update(uav=e.uav, fire=e.fire, depart=e.depart, arrive=e.arrive)
         routes.append(r)
     return routes
@@ -651,26 +831,30 @@ def _num(v: float, nd: int) -> str:
     return "nan" if not math.isfinite(v) else f"{v:.{nd}f}"
 
 
-def qgc_wpl(route: Route) -> str:
-    """QGC WPL 110 text: tab-separated, home on line 0 (frame 0, AMSL), then the items."""
+def qgc_wpl(route: Route, items: Sequence[MissionItem] | None = None) -> str:
+    """QGC WPL 110 text: tab-separated, home on line 0 (frame 0, AMSL), then the items (or
+    ``items``, a part of them: :func:`split_items`). A WPL file has no fence or rally
+    points."""
     home = _home_geo(route)
     fmt = lambda *f: "\t".join(str(v) for v in f)  # noqa: E731
     rows = ["QGC WPL 110",
             fmt(0, 1, MAV_FRAME_GLOBAL, MAV_CMD_NAV_WAYPOINT, 0, 0, 0, 0, f"{home[0]:.8f}",
                 f"{home[1]:.8f}", f"{home[2]:.3f}", 1)]
-    for i, it in enumerate(route.items, start=1):
+    for i, it in enumerate(route.items if items is None else items, start=1):
         p = it.params
         rows.append(fmt(i, 0, it.frame, it.command, *(_num(v, 6) for v in p[:4]),
                         _num(p[4], 8), _num(p[5], 8), _num(p[6], 3), 1))
     return "\n".join(rows) + "\n"
 
 
-def qgc_plan(route: Route) -> str:
+def qgc_plan(route: Route, part: Sequence[MissionItem] | None = None) -> str:
     """QGroundControl ``.plan`` JSON (fileType Plan, version 1; mission version 2) with the
-    vehicle type, the speeds and every item as a ``SimpleItem`` (NaN params as null)."""
+    vehicle type, the speeds and every item (or those of ``part``: :func:`split_items`) as a
+    ``SimpleItem`` (NaN params as null); ``geoFence`` (version 2) holds the route's
+    inclusion polygon, ``rallyPoints`` (version 2) its rally points, altitudes above home."""
     home = _home_geo(route)
     items = []
-    for i, it in enumerate(route.items, start=1):
+    for i, it in enumerate(route.items if part is None else part, start=1):
         p = [None if not math.isfinite(v) else round(float(v), 8 if k in (4, 5) else 6)
              for k, v in enumerate(it.params)]
         d: dict[str, Any] = {"type": "SimpleItem", "autoContinue": True, "command": it.command,
@@ -681,8 +865,11 @@ def qgc_plan(route: Route) -> str:
     veh = route.vehicle
     plan = {
         "fileType": "Plan", "version": 1, "groundStation": "QGroundControl",
-        "geoFence": {"circles": [], "polygons": [], "version": 2},
-        "rallyPoints": {"points": [], "version": 2},
+        "geoFence": {"circles": [], "version": 2,
+                     "polygons": [{"version": 1, "inclusion": True,
+                                   "polygon": [list(v) for v in route.fence]}]
+                     if route.fence else []},
+        "rallyPoints": {"points": [list(p) for p in route.rally], "version": 2},
         "mission": {"version": 2, "firmwareType": FIRMWARES[route.options.firmware],
                     "vehicleType": VEHICLE_TYPES[veh.kind],
                     "cruiseSpeed": veh.cruise_speed, "hoverSpeed": veh.cruise_speed,
@@ -744,13 +931,24 @@ def samples_csv(route: Route) -> str:
 
 
 WRITERS = {"qgc-wpl": qgc_wpl, "plan": qgc_plan, "geojson": geojson, "csv": samples_csv}
+#: The formats that are missions (an autopilot's item limit and the .params apply).
+MISSION_FORMATS = ("qgc-wpl", "plan")
 
 
-def render(route: Route, fmt: str) -> str:
-    """The text of ``route`` in ``fmt`` (one of :data:`FORMATS`)."""
+def render(route: Route, fmt: str, part: Sequence[MissionItem] | None = None) -> str:
+    """The text of ``route`` in ``fmt`` (one of :data:`FORMATS`); of ``part`` of its items
+    for a mission format."""
     if fmt not in WRITERS:
         raise ExportError(f"format: unknown format {fmt!r} (choose from {', '.join(FORMATS)})")
+    if part is not None and fmt in MISSION_FORMATS:
+        return WRITERS[fmt](route, part)
     return WRITERS[fmt](route)
+
+
+def params_file(route: Route) -> str | None:
+    """The QGroundControl ``.params`` text of ``route`` (battery failsafe and fence,
+    :func:`swarm.autopilot.failsafe_params`), None for the ``generic`` firmware."""
+    return autopilot.params_text(route) if autopilot.failsafe_params(route) else None
 
 
 def export_mission(mission: Any, fmt: str, tolerance: float = 0.25,
@@ -782,6 +980,9 @@ def fleet_manifest(routes: Sequence[Route], files: Sequence[str], fmt: str,
                     "return_altitude_m": r.return_alt_m,
                     "home": [float(v) for v in _home_geo(r)]})
     r0 = routes[0]
+    for entry, r in zip(out, routes):
+        entry.update(fence_max_alt_m=r.fence_alt_m, rally_points=len(r.rally),
+                     alt_frame=r.options.alt_frame)
     return {"fileType": "fireswarm-fleet", "version": 1, "mission": mission_file,
             "format": fmt, "origin": list(r0.origin),
             "start": "start every file at the same moment (t = 0, the locator's take-off); "
@@ -799,8 +1000,29 @@ def export_fleet(mission: Any, fmt: str, options: ExportOptions | None = None,
     if fmt not in WRITERS:
         raise ExportError(f"format: unknown format {fmt!r} (choose from {', '.join(FORMATS)})")
     name = FilePath(mission_file).name if mission_file else "mission.json"
-    routes = fleet_routes(mission, options, origin, name, base_dir)
-    files = {f"{r.name}{SUFFIX[fmt]}": render(r, fmt) for r in routes}
-    man = fleet_manifest(routes, list(files), fmt, mission_file)
+    opts = options or ExportOptions()
+    routes = fleet_routes(mission, opts, origin, name, base_dir)
+    files: dict[str, str] = {}
+    firsts, chains = [], []
+    for r in routes:
+        n = opts.max_items
+        parts = (split_items(r.items, n) if fmt in MISSION_FORMATS and n is not None
+                 and len(r.items) > n else [None])
+        names = ([f"{r.name}{SUFFIX[fmt]}"] if len(parts) == 1 else
+                 [f"{r.name}.part{k}{SUFFIX[fmt]}" for k in range(1, len(parts) + 1)])
+        for fname, part in zip(names, parts):
+            files[fname] = render(r, fmt, part)
+        firsts.append(names[0])
+        chains.append(names)
+        if fmt in MISSION_FORMATS and (ptext := params_file(r)) is not None:
+            files[f"{r.name}.params"] = ptext
+    man = fleet_manifest(routes, firsts, fmt, mission_file)
+    for entry, names in zip(man["routes"], chains):
+        if len(names) > 1:
+            entry["parts"] = names
+    if any(len(c) > 1 for c in chains):
+        man["parts"] = ("a route in parts: upload part k + 1 when the vehicle reaches the last "
+                        "waypoint of part k, where it holds (the end of a mission); part k + 1 "
+                        "starts with the speed and flies on from there")
     files["fleet.json"] = json.dumps(man, indent=1, allow_nan=False) + "\n"
     return files, routes
