@@ -582,6 +582,10 @@ def _cmd_export(args: argparse.Namespace) -> int:
         where = str(out) + (f" and {params}" if params is not None else "")
     for r in routes:
         _say(args, _route_line(r))
+        if "tolerance" in r.info:
+            print(f"fireswarm: warning: {r.name}: thinned at tolerance {r.info['tolerance']:g} "
+                  f"(not {args.tolerance:g}) to fit --max-items {opts.max_items}: the route "
+                  f"departs from the planned path by up to that much", file=sys.stderr)
         close = sum(leg.close for leg in r.legs)
         if close:
             print(f"fireswarm: warning: {r.name}: {close} waypoint(s) closer than the "

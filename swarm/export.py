@@ -126,6 +126,8 @@ ALT_FRAMES = {"relative": MAV_FRAME_GLOBAL_RELATIVE_ALT, "amsl": MAV_FRAME_GLOBA
 #: without slowing (beyond, QGC #12236), well inside what the autopilots store (ArduPilot
 #: about 718 items on small boards, PX4 more).
 MAX_ITEMS = 250
+#: How many times the thinning tolerance may double to fit ``max_items`` (16 x at most).
+FIT_DOUBLINGS = 4
 #: Default nominal pack voltage (V) for ArduPilot's mAh thresholds: a 6S pack (6 x 3.7 V),
 #: the usual one of the 2-5 kg survey multirotor the vehicle defaults describe.
 BATTERY_VOLTS = 6 * autopilot.CELL_VOLTS
@@ -712,41 +714,38 @@ def mission_route(mission: Any, options: ExportOptions | None = None,
     opts = options or ExportOptions()
     m, o, veh = _load(mission, origin, source, base_dir)
     route = _fit(lambda op: _locator_route(m, o, veh, op), opts)
-    _refuse_long(route)
+    if route.feasible:  # one not clear is reported as such (exit 3; --force writes it)
+        _refuse_long(route)
     return route
 
 
 def _fit(make: Any, opts: ExportOptions) -> Route:
-    """``make(opts)``'s route, or, when it has more than ``opts.max_items`` items, the first
-    one that fits as the thinning tolerance doubles (repair keeps every one clear), up to
-    the workspace's size; else the one with the fewest items (its ``info["max_items"]``
-    says it does not fit)."""
+    """``make(opts)``'s route, or, when it is clear and has more than ``opts.max_items``
+    items, the first one that fits as the thinning tolerance doubles, at most
+    :data:`FIT_DOUBLINGS` times (repair keeps every one clear; RDP keeps every sample within
+    the tolerance of the route, so that bounds how far it departs from the planned path);
+    else the first. A route that is not clear is returned as it is, to be reported."""
     route = make(opts)
     n = opts.max_items
-    if n is None or len(route.items) <= n:
+    if n is None or len(route.items) <= n or not route.feasible:
         return route
-    ws = route.scenario.environment.workspace
-    size = float(np.linalg.norm(np.asarray(ws.upper, float) - np.asarray(ws.lower, float)))
-    best, tol = route, opts.tolerance
-    while tol < size:
+    tol = opts.tolerance
+    for _ in range(FIT_DOUBLINGS):
         tol *= 2.0
         r = make(replace(opts, tolerance=tol))
         if len(r.items) <= n and r.feasible:
             r.info["tolerance"] = tol
             return r
-        if len(r.items) < len(best.items) and r.feasible >= best.feasible:
-            best = r
-    best.info["max_items"] = False
-    return best
+    return route
 
 
 def _refuse_long(route: Route) -> None:
     n = route.options.max_items
     if n is not None and len(route.items) > n:
         raise ExportError(f"--max-items: route {route.name} needs {len(route.items)} items "
-                          f"(thinned as far as the clearance allows), more than --max-items "
-                          f"{n}; raise it (ArduPilot stores about 718 on small boards) or "
-                          "export with --all-uavs, which splits a route into parts")
+                          f"(thinned at up to {2 ** FIT_DOUBLINGS} x --tolerance), more than "
+                          f"--max-items {n}; raise it (ArduPilot stores about 718 on small "
+                          "boards) or export with --all-uavs, which splits a route into parts")
 
 
 def split_items(items: Sequence[MissionItem], n: int) -> list[list[MissionItem]]:
@@ -802,18 +801,17 @@ def fleet_routes(mission: Any, options: ExportOptions | None = None,
         raise ExportError("dispatch: the mission has no member UAV flights to export (no "
                           "'dispatch' entries in mission.json)")
     sc = m.scenario
+    # no thinning beyond the tolerance to fit --max-items here: the dispatch checked the
+    # members' separation on their planned paths; a long route is split (export_fleet)
+    gap = _accept(veh, opts) / sc.scale
     bases = [np.asarray(sc.start, float)] + [np.asarray(e.base, float) for e in m.flights]
-    routes = [_fit(lambda op: _locator_route(m, o, veh, op, bases), opts)]
-
-    def member(e: Any, op: ExportOptions) -> Route:
+    routes = [_locator_route(m, o, veh, opts, bases)]
+    for e in sorted(m.flights, key=lambda e: e.uav):
         tr = e.trajectory
         a, b = np.asarray(e.base, float), np.asarray(e.station, float)
-        leg = _thin(sc, e.fire, "dispatch", np.asarray(tr.position, float), a, b, op,
-                    _accept(veh, op) / sc.scale, tr, veh)
-        return _build(f"uav{e.uav:02d}", sc, o, veh, op, a, [leg], e.depart, bases=bases)
-
-    for e in sorted(m.flights, key=lambda e: e.uav):
-        r = _fit(lambda op, e=e: member(e, op), opts)
+        leg = _thin(sc, e.fire, "dispatch", np.asarray(tr.position, float), a, b, opts, gap,
+                    tr, veh)
+        r = _build(f"uav{e.uav:02d}", sc, o, veh, opts, a, [leg], e.depart, bases=bases)
         r.info.update(uav=e.uav, fire=e.fire, depart=e.depart, arrive=e.arrive)
         routes.append(r)
     return routes

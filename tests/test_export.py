@@ -537,8 +537,10 @@ def test_all_uavs_files_delays_and_manifest(mission_dict, tmp_path, capsys):
     out = tmp_path / "fleet"
     assert main(["-q", "export", str(f), "--all-uavs", str(out), "--format", "qgc-wpl"]) == 0
     names = sorted(os.listdir(out))
-    assert names == sorted(["fleet.json", "locator.waypoints"]
-                           + [f"uav{e['uav']:02d}.waypoints" for e in d["dispatch"]])
+    # each route file has its .params (battery failsafe, fence) beside it
+    assert names == sorted(["fleet.json", "locator.waypoints", "locator.params"]
+                           + [f"uav{e['uav']:02d}{x}" for e in d["dispatch"]
+                              for x in (".waypoints", ".params")])
     man = json.loads((out / "fleet.json").read_text())
     assert man["fileType"] == "fireswarm-fleet" and len(man["routes"]) == 1 + len(d["dispatch"])
     for r in man["routes"][1:]:
