@@ -4,8 +4,9 @@ battery and fence parameters of a QGroundControl ``.params`` file.
 
 * **Geofence**: one inclusion polygon, the workspace rectangle (the area every point of the
   route is checked to lie in) grown on each side by the vehicle's tracking margin plus the
-  acceptance radius, :data:`FENCE_EDGE_VERTICES` vertices per side so that the straight
-  lat/lon edges an autopilot tests against follow the local frame's straight sides. The
+  acceptance radius, :data:`FENCE_EDGE_VERTICES` vertices per side (more where a straight
+  lat/lon edge, as an autopilot tests it, would stray from the local side by more than half
+  that growth: :func:`fence_latlon`). The
   ``.plan`` format has no fence altitude: the maximum altitude is a vehicle parameter
   (PX4 ``GF_MAX_VER_DIST``, ArduPilot ``FENCE_ALT_MAX``, both metres above home), written to
   the ``.params`` file: the route's highest point (or the rally altitude, if higher) plus the
@@ -149,16 +150,42 @@ def safe_altitude(sc: Scenario, tracking_margin_m: float) -> float:
     return _ground_max(sc) + sc.environment.clearance + tracking_margin_m / sc.scale
 
 
-def fence_local(sc: Scenario, grow_m: float) -> Array:
+def fence_local(sc: Scenario, grow_m: float, k: int = FENCE_EDGE_VERTICES) -> Array:
     """The fence's vertices ``(4 k, 2)`` in local coordinates, counter-clockwise from the
-    south-west corner: the workspace rectangle grown by ``grow_m`` metres."""
+    south-west corner: the workspace rectangle grown by ``grow_m`` metres, ``k`` per side."""
     env = sc.environment
     b = grow_m / sc.scale
     x0, y0 = env.workspace.lower[0] - b, env.workspace.lower[1] - b
     x1, y1 = env.workspace.upper[0] + b, env.workspace.upper[1] + b
     corners = np.array([[x0, y0], [x1, y0], [x1, y1], [x0, y1], [x0, y0]])
-    t = np.linspace(0.0, 1.0, FENCE_EDGE_VERTICES + 1)[:-1, None]
+    t = np.linspace(0.0, 1.0, k + 1)[:-1, None]
     return np.vstack([a + t * (c - a) for a, c in zip(corners[:-1], corners[1:])])
+
+
+def fence_latlon(sc: Scenario, grow_m: float, to_geo: Any) -> Array:
+    """The fence polygon ``(n, 2)`` of (lat, lon): :func:`fence_local` through ``to_geo``
+    (local (N, 3) -> (lat, lon, alt)), with :data:`FENCE_EDGE_VERTICES` per side, doubled
+    (up to 64) while a straight lat/lon edge strays from the local side it stands for by
+    more than half of ``grow_m`` at its middle (strong meridian convergence, near a pole)."""
+    k = FENCE_EDGE_VERTICES
+    while True:
+        v = fence_local(sc, grow_m, k)
+        mid = 0.5 * (v + np.roll(v, -1, axis=0))
+        g = to_geo(np.column_stack([np.vstack([v, mid]), np.zeros(2 * len(v))]))
+        gv, gm = g[:len(v), :2], g[len(v):, :2]
+        lon = _unwrap(gv[:, 1], gv[0, 1])
+        chord = 0.5 * (np.column_stack([gv[:, 0], lon])
+                       + np.roll(np.column_stack([gv[:, 0], lon]), -1, axis=0))
+        dlon = (_unwrap(gm[:, 1], gv[0, 1]) - chord[:, 1]) * np.cos(np.radians(chord[:, 0]))
+        stray = 111_320.0 * np.hypot(gm[:, 0] - chord[:, 0], dlon)
+        if float(np.max(stray)) <= 0.5 * grow_m or k >= 64:
+            return gv
+        k *= 2
+
+
+def _unwrap(lon: Array, ref: float) -> Array:
+    """Longitudes within 180 degrees of ``ref`` (a polygon across the antimeridian)."""
+    return ref + np.mod(np.asarray(lon, float) - ref + 180.0, 360.0) - 180.0
 
 
 def _slope(sc: Scenario, xy: Array) -> Array:
@@ -198,9 +225,11 @@ def inside(polygon_latlon: Sequence[Sequence[float]], points_latlon: Array) -> N
     (as PX4's and ArduPilot's fence tests take them)."""
     from shapely import Polygon, covers, points
 
-    poly = Polygon([(lon, lat) for lat, lon in polygon_latlon])
+    v = np.asarray(polygon_latlon, float)
+    ref = float(v[0, 1])
+    poly = Polygon(np.column_stack([_unwrap(v[:, 1], ref), v[:, 0]]))
     p = np.asarray(points_latlon, float)
-    return np.asarray(covers(poly, points(p[:, 1], p[:, 0])), bool)
+    return np.asarray(covers(poly, points(_unwrap(p[:, 1], ref), p[:, 0])), bool)
 
 
 # --------------------------------------------------------------------------------------------

@@ -652,9 +652,8 @@ def _fence_and_rally(route: Route, bases: Sequence[ArrayLike]) -> Route:
     positioned item and rally point checked to lie inside the fence."""
     sc, veh = route.scenario, route.vehicle
     grow = veh.tracking_margin + route.accept_radius
-    fence = to_geodetic(sc, np.column_stack([autopilot.fence_local(sc, grow), np.zeros(
-        4 * autopilot.FENCE_EDGE_VERTICES)]), route.origin)[:, :2]
-    fence = np.round(fence, 8)
+    fence = np.round(autopilot.fence_latlon(
+        sc, grow, lambda p: to_geodetic(sc, p, route.origin)), 8)
     safe = autopilot.safe_altitude(sc, veh.tracking_margin)
     places = [np.asarray(route.home, float)]
     tags = ["home"]
