@@ -620,7 +620,9 @@ def test_takeoff_goes_to_the_routes_height_and_never_dips_into_the_first_leg():
 
     sc = load_scenario("jacksboro")  # clearance 40 m, ramped over 160 m from the start
     m = plan_mission(sc, seed=0, refine=None, timing=False).to_dict()
-    _, route = export_mission(m, "plan")
+    # its 302 items at the default tolerance, not thinned further to fit the default
+    # --max-items (250; docs/exports.md, "Mission size")
+    _, route = export_mission(m, "plan", options=ExportOptions(max_items=None))
     assert route.feasible
     nav = [it for it in route.items if it.local is not None]
     top, first = nav[0], nav[1]

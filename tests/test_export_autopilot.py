@@ -254,3 +254,25 @@ def test_bad_new_options_exit_2_in_one_line_nothing_written(mission_dict, tmp_pa
     err = [line for line in capsys.readouterr().err.splitlines() if "error:" in line]
     assert len(err) == 1 and key in err[0] and args[1] in err[0], err
     assert sorted(p.name for p in tmp_path.iterdir()) == ["m.json"]
+
+
+@pytest.mark.parametrize("frame, number", [("amsl", 0), ("terrain", 10)])
+def test_amsl_and_terrain_frame_plans_upload_to_a_mavsdk_autopilot(dem_mission, frame, number):
+    """MAVSDK imports the frame-0 and frame-10 plans and a MissionRawServer receives every
+    positioned item in that frame with its altitude (ArduPilot takes frame 10; PX4 would
+    refuse it, which is why the export refuses terrain with --firmware px4)."""
+    pytest.importorskip("mavsdk")
+    from test_export_mavsdk import upload_plan
+
+    mission, _ = dem_mission
+    text, route = export_mission(json.loads(mission.read_text()), "plan",
+                                 options=ExportOptions(alt_frame=frame, firmware="ardupilot"))
+    assert route.feasible
+    _, received = upload_plan(text)
+    items = json.loads(text)["mission"]["items"]
+    assert len(received) == len(items)
+    pos = [(r, it) for r, it in zip(received, items) if it["command"] in (16, 19, 21, 22)]
+    assert pos and all(r.frame == number for r, _ in pos)
+    for r, it in pos:
+        assert abs(r.x - it["params"][4] * 1e7) <= 0.5 + 1e-6
+        assert r.z == pytest.approx(it["params"][6], abs=1e-3)
