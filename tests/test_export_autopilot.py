@@ -276,3 +276,28 @@ def test_amsl_and_terrain_frame_plans_upload_to_a_mavsdk_autopilot(dem_mission, 
     for r, it in pos:
         assert abs(r.x - it["params"][4] * 1e7) <= 0.5 + 1e-6
         assert r.z == pytest.approx(it["params"][6], abs=1e-3)
+
+
+def test_terrain_frame_splits_a_segment_whose_terrain_following_path_dips(tmp_path):
+    """A straight segment 2 m above the clearance at both ends and clear all along, flown in
+    the terrain frame, follows the DEM's bilinear reading at the interpolated height above
+    it: across this slope that path comes 4.2 m under the margin of the highest of the 4
+    posts. The export splits the segment at its middles until the path is clear."""
+    from swarm.autopilot import terrain_follow, terrain_path
+    from swarm.scenario import load_scenario
+    from trajopt.route import check_polyline
+
+    sc = load_scenario(str(write_dem_scenario(tmp_path)))
+    env, posts = sc.environment, sc.terrain.envelope
+    xy = np.array([[3054.3909, 1827.2724], [3513.8428, 1200.5061]])  # local metres
+    w = np.column_stack([xy, posts.height(xy[:, 0], xy[:, 1]) + env.clearance + 2.0])
+    far = w + [5000.0, 5000.0, 0.0]  # the leg's ends far away: the full margin all along
+    assert check_polyline(env, w, far[0], far[1])[0].feasible
+    dip = check_polyline(env, terrain_path(sc, w), far[0], far[1])[0]
+    assert not dip.feasible and dip.min_slack < -4.0
+    split, orig, rep = terrain_follow(sc, w, far[0], far[1], 2.0)
+    assert rep.feasible and len(split) > 2 and list(orig) == [0] * (len(split) - 1)
+    assert check_polyline(env, terrain_path(sc, split), far[0], far[1])[0].feasible
+    # the path flown, against the posts themselves: never under the margin
+    p = terrain_path(sc, split, 1.0)
+    assert float(np.min(p[:, 2] - posts.height(p[:, 0], p[:, 1]))) >= env.clearance - 1e-6
