@@ -537,8 +537,10 @@ def test_all_uavs_files_delays_and_manifest(mission_dict, tmp_path, capsys):
     out = tmp_path / "fleet"
     assert main(["-q", "export", str(f), "--all-uavs", str(out), "--format", "qgc-wpl"]) == 0
     names = sorted(os.listdir(out))
-    assert names == sorted(["fleet.json", "locator.waypoints"]
-                           + [f"uav{e['uav']:02d}.waypoints" for e in d["dispatch"]])
+    # each route file has its .params (battery failsafe, fence) beside it
+    assert names == sorted(["fleet.json", "locator.waypoints", "locator.params"]
+                           + [f"uav{e['uav']:02d}{x}" for e in d["dispatch"]
+                              for x in (".waypoints", ".params")])
     man = json.loads((out / "fleet.json").read_text())
     assert man["fileType"] == "fireswarm-fleet" and len(man["routes"]) == 1 + len(d["dispatch"])
     for r in man["routes"][1:]:
@@ -618,7 +620,9 @@ def test_takeoff_goes_to_the_routes_height_and_never_dips_into_the_first_leg():
 
     sc = load_scenario("jacksboro")  # clearance 40 m, ramped over 160 m from the start
     m = plan_mission(sc, seed=0, refine=None, timing=False).to_dict()
-    _, route = export_mission(m, "plan")
+    # its 302 items at the default tolerance, not thinned further to fit the default
+    # --max-items (250; docs/exports.md, "Mission size")
+    _, route = export_mission(m, "plan", options=ExportOptions(max_items=None))
     assert route.feasible
     nav = [it for it in route.items if it.local is not None]
     top, first = nav[0], nav[1]
