@@ -24,6 +24,10 @@ also loads)::
                  (trajopt.vehicle.Vehicle; docs/vehicle-and-trajectories.md)
     [fleet]      size = 20  base = [[0, 0, 0]]  separation = 3.0  assess_time = 30.0
                  # optional (docs/swarm.md); base_latlon = [[lat, lon], ...] instead of base
+    [spread]     fuel = "GR2"  wind_speed = 6.0  wind_from = 225.0  horizon = 7200.0
+                 replan_interval = 600.0   # optional: fires that spread (docs/monitor.md);
+                 # engine, fuel_file, moisture = {...}, start_time, window, cell, truth = {...}
+    [sensor]     fov = 60.0  altitude = 120.0   # optional: the members' footprint
 
 Everything is validated when loaded; a bad file raises :class:`ScenarioError` (a
 ``ValueError``) whose one-line message names the key and the value.
@@ -52,6 +56,8 @@ __all__ = [
     "PlannerSettings",
     "Scenario",
     "ScenarioError",
+    "Sensor",
+    "SpreadSettings",
     "builtin_names",
     "load_scenario",
     "random_scenario",
@@ -114,6 +120,7 @@ class Fire:
     perimeter_latlon: tuple[tuple[float, float], ...] | None = None
     area: float | None = None
     severity: float | None = None
+    ignition_time: float | None = None  # s on the [spread] clock: when a spreading fire starts
 
     def to_dict(self) -> dict[str, Any]:
         d: dict[str, Any] = {"name": self.name, "position": list(self.position)}
@@ -122,7 +129,7 @@ class Fire:
         for k in ("perimeter", "perimeter_latlon"):
             if getattr(self, k) is not None:
                 d[k] = [list(p) for p in getattr(self, k)]
-        for k in ("area", "severity"):
+        for k in ("area", "severity", "ignition_time"):
             if getattr(self, k) is not None:
                 d[k] = getattr(self, k)
         return d
@@ -189,6 +196,77 @@ class Fleet:
                 "separation": self.separation, "assess_time": self.assess_time}
 
 
+MOISTURE_KEYS = ("dead_1h", "dead_10h", "dead_100h", "live_herbaceous", "live_woody")
+
+
+@dataclass(frozen=True)
+class SpreadSettings:
+    """The ``[spread]`` table (docs/monitor.md): the fires spread over the terrain.
+
+    ``engine`` (:data:`swarm.spread.ENGINES`); ``fuel`` one fuel model (number or code,
+    :mod:`swarm.spread.fuels`) or ``fuel_file``, a GeoTIFF of fuel model numbers on the
+    DEM's own grid; the 10-m wind ``wind_speed`` (m/s) coming from ``wind_from`` (degrees
+    from north); ``moisture`` (fractions, :data:`MOISTURE_KEYS`, defaults D2L2); the clock:
+    ``start_time``, ``horizon`` (s after the start) and ``replan_interval`` (s); the grid
+    the fire burns on: ``window`` (m of margin around the fires, None: the whole terrain)
+    and ``cell`` (m, None: the DEM's cell, or 1/100 of the workspace's side on analytic
+    terrain); ``truth``: the twin experiment's "true" weather (``wind_speed``,
+    ``wind_from``, ``moisture``), None to draw it from the seed."""
+
+    fuel: int | str = "GR2"
+    fuel_file: str | None = None
+    engine: str = "pyretechnics"
+    wind_speed: float = 5.0
+    wind_from: float = 270.0
+    moisture: tuple[tuple[str, float], ...] = ()
+    start_time: float = 0.0
+    horizon: float = 7200.0
+    replan_interval: float = 600.0
+    window: float | None = None
+    cell: float | None = None
+    truth: tuple[tuple[str, Any], ...] | None = None
+
+    @property
+    def cycles(self) -> int:
+        """Replanning cycles over the horizon (the last may be shorter)."""
+        return max(1, int(math.ceil(self.horizon / self.replan_interval - 1e-9)))
+
+    def to_dict(self) -> dict[str, Any]:
+        d: dict[str, Any] = {"engine": self.engine}
+        if self.fuel_file is not None:
+            d["fuel_file"] = self.fuel_file
+        else:
+            d["fuel"] = self.fuel
+        d.update(wind_speed=self.wind_speed, wind_from=self.wind_from,
+                 start_time=self.start_time, horizon=self.horizon,
+                 replan_interval=self.replan_interval)
+        if self.moisture:
+            d["moisture"] = dict(self.moisture)
+        for k in ("window", "cell"):
+            if getattr(self, k) is not None:
+                d[k] = getattr(self, k)
+        if self.truth is not None:
+            d["truth"] = {k: (dict(x) if k == "moisture" else x) for k, x in self.truth}
+        return d
+
+
+@dataclass(frozen=True)
+class Sensor:
+    """The ``[sensor]`` table: a downward camera of full cone angle ``fov`` (degrees) flown
+    ``altitude`` metres above the ground. Its footprint on flat ground is a disc of radius
+    :attr:`footprint` = altitude x tan(fov / 2) (m)."""
+
+    fov: float = 60.0
+    altitude: float = 120.0
+
+    @property
+    def footprint(self) -> float:
+        return self.altitude * math.tan(math.radians(self.fov) / 2.0)
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"fov": self.fov, "altitude": self.altitude}
+
+
 @dataclass(frozen=True, eq=False)
 class Scenario:
     """A complete problem: the world (:class:`Environment`), the start, the fires, settings.
@@ -211,6 +289,8 @@ class Scenario:
     geo_origin: tuple[float, float, float] | None = None
     vehicle: Vehicle = field(default_factory=Vehicle)
     fleet: Fleet = field(default_factory=Fleet)
+    spread: SpreadSettings | None = None
+    sensor: Sensor | None = None
 
     @property
     def terrain(self) -> GaussianHills | Heightmap:
@@ -270,6 +350,10 @@ class Scenario:
             d["geo"] = {"origin": list(self.geo_origin)} if frame is None else frame.to_dict()
         d["vehicle"] = self.vehicle.to_dict()
         d["fleet"] = self.fleet.to_dict()
+        if self.spread is not None:
+            d["spread"] = self.spread.to_dict()
+        if self.sensor is not None:
+            d["sensor"] = self.sensor.to_dict()
         return d
 
     @classmethod
@@ -458,7 +542,9 @@ def _show(v: Any) -> str:
 
 
 _TOP = ("name", "units", "scale", "workspace", "terrain", "start", "fires", "planner", "geo",
-        "vehicle", "fleet")
+        "vehicle", "fleet", "spread", "sensor")
+_SPREAD = ("engine", "fuel", "fuel_file", "wind_speed", "wind_from", "moisture", "start_time",
+           "horizon", "replan_interval", "window", "cell", "truth")
 _FLEET = ("size", "base", "base_latlon", "separation", "assess_time")
 _PLANNER = tuple(f.name for f in fields(PlannerSettings))
 
@@ -575,7 +661,7 @@ def _parse(d: Mapping[str, Any], source: str, base_dir: str | FilePath | None = 
     for i, f in enumerate(fires_d):
         key = f"fires[{i}]"
         v.table(f, key, ("name", "position", "hill", "latlon", "agl", "perimeter",
-                         "perimeter_latlon", "area", "severity"), ("position",))
+                         "perimeter_latlon", "area", "severity", "ignition_time"), ("position",))
         fname = v.string(f.get("name", f"F{i + 1}"), f"{key}.name")
         if fname in seen:
             raise v.fail(f"{key}.name", "duplicate fire name", fname)
@@ -587,7 +673,13 @@ def _parse(d: Mapping[str, Any], source: str, base_dir: str | FilePath | None = 
             hill = v.integer(f["hill"], f"{key}.hill", 0)
             if hill >= n_hills:
                 raise v.fail(f"{key}.hill", f"must index terrain.hills (0..{n_hills - 1})", hill)
-        fires.append(Fire(fname, pos, hill, *_outline(v, f, key)))
+        ign = None
+        if "ignition_time" in f:
+            if "spread" not in d:
+                raise v.fail(f"{key}.ignition_time", "needs a [spread] table (the fire "
+                             "spreads from then on)", f["ignition_time"])
+            ign = v.number(f["ignition_time"], f"{key}.ignition_time", nonneg=True)
+        fires.append(Fire(fname, pos, hill, *_outline(v, f, key), ignition_time=ign))
     geo, g = None, {}
     if "geo" in d:
         g = v.table(d["geo"], "geo", ("origin", "frame", "crs"), ("origin",))
@@ -603,7 +695,123 @@ def _parse(d: Mapping[str, Any], source: str, base_dir: str | FilePath | None = 
     except VehicleError as e:
         raise ScenarioError(f"{source}: {e}") from None
     fleet = _parse_fleet(v, d.get("fleet", {}), env, start, frame, scale)
-    return Scenario(name, env, start, tuple(fires), pl, units, scale, geo, vehicle, fleet)
+    spread = None if "spread" not in d else _parse_spread(v, d["spread"], terrain, base_dir)
+    for i, fi in enumerate(fires):
+        if spread is not None and fi.ignition_time is not None and not (
+                spread.start_time <= fi.ignition_time < spread.start_time + spread.horizon):
+            raise v.fail(f"fires[{i}].ignition_time", f"must lie in spread.start_time.."
+                         f"start_time + horizon = [{spread.start_time:g}, "
+                         f"{spread.start_time + spread.horizon:g})", fi.ignition_time)
+    sensor = None
+    if "sensor" in d:
+        s_d = v.table(d["sensor"], "sensor", ("fov", "altitude"))
+        fov = v.number(s_d.get("fov", 60.0), "sensor.fov", positive=True)
+        if fov >= 170.0:
+            raise v.fail("sensor.fov", "must be below 170 degrees (a downward camera's full "
+                         "cone angle)", fov)
+        sensor = Sensor(fov, v.number(s_d.get("altitude", 120.0), "sensor.altitude",
+                                      positive=True))
+    return Scenario(name, env, start, tuple(fires), pl, units, scale, geo, vehicle, fleet,
+                    spread, sensor)
+
+
+def _parse_moisture(v: _V, m: Any, key: str) -> tuple[tuple[str, float], ...]:
+    v.table(m, key, MOISTURE_KEYS)
+    out = []
+    for k in MOISTURE_KEYS:
+        if k in m:
+            x = v.number(m[k], f"{key}.{k}", positive=True)
+            hi = 1.0 if k.startswith("dead") else 5.0
+            if not 0.01 <= x <= hi:
+                raise v.fail(f"{key}.{k}", f"must be a fraction in [0.01, {hi:g}] (of "
+                             "oven-dry weight)", x)
+            out.append((k, x))
+    return tuple(out)
+
+
+def _parse_spread(v: _V, s: Any, terrain: Any, base_dir: str | FilePath | None
+                  ) -> SpreadSettings:
+    """The ``[spread]`` table, validated (keys named in the errors)."""
+    from .spread import ENGINES
+    from .spread.fuels import fuel_number
+
+    v.table(s, "spread", _SPREAD, ("horizon", "replan_interval"))
+    engine = v.string(s.get("engine", "pyretechnics"), "spread.engine")
+    if engine not in ENGINES:
+        raise v.fail("spread.engine", f"unknown engine (use {' or '.join(sorted(ENGINES))})",
+                     engine)
+    if "fuel" in s and "fuel_file" in s:
+        raise v.fail("spread.fuel_file", "give spread.fuel or spread.fuel_file, not both")
+    fuel: int | str = "GR2"
+    fuel_file = None
+    if "fuel_file" in s:
+        f = FilePath(v.string(s["fuel_file"], "spread.fuel_file"))
+        if not f.is_absolute() and base_dir is not None:
+            f = FilePath(base_dir) / f
+        if not f.is_file():
+            raise v.fail("spread.fuel_file", "no such file", str(f))
+        src = getattr(terrain, "source", None) or {}
+        if "file" not in src:
+            raise v.fail("spread.fuel_file", "needs a GeoTIFF terrain (kind = \"geotiff\") "
+                         "whose grid it shares; give spread.fuel instead", str(f))
+        fuel_file = str(f)
+        from .landscape import check_fuel_file
+
+        try:
+            check_fuel_file(fuel_file, src["file"])
+        except ValueError as e:
+            raise v.fail("spread.fuel_file", str(e), str(f)) from None
+    elif "fuel" in s:
+        raw = s["fuel"]
+        if isinstance(raw, bool) or not isinstance(raw, (int, str)):
+            raise v.fail("spread.fuel", "must be a fuel model number or code (102, \"GR2\")",
+                         raw)
+        try:
+            fuel_number(raw)
+        except ValueError:
+            raise v.fail("spread.fuel", "unknown fuel model (Anderson 1-13 / FM1-FM13, Scott & "
+                         "Burgan 101-204 / GR1-SB4)", raw) from None
+        from .spread.fuels import FUEL_MODELS
+
+        if not FUEL_MODELS[fuel_number(raw)].burnable:
+            raise v.fail("spread.fuel", "is a non-burnable class: nothing would spread", raw)
+        fuel = raw
+    speed = v.number(s.get("wind_speed", 5.0), "spread.wind_speed", nonneg=True)
+    if speed > 60.0:
+        raise v.fail("spread.wind_speed", "must be at most 60 m/s (the 10-m wind)", speed)
+    wfrom = v.number(s.get("wind_from", 270.0), "spread.wind_from")
+    if not 0.0 <= wfrom <= 360.0:
+        raise v.fail("spread.wind_from", "must be in [0, 360] degrees from north", wfrom)
+    moist = _parse_moisture(v, s.get("moisture", {}), "spread.moisture")
+    start = v.number(s.get("start_time", 0.0), "spread.start_time", nonneg=True)
+    horizon = v.number(s["horizon"], "spread.horizon", positive=True)
+    if horizon > 7 * 86400.0:
+        raise v.fail("spread.horizon", "must be at most a week (604800 s)", horizon)
+    every = v.number(s["replan_interval"], "spread.replan_interval", positive=True)
+    if every < 10.0 or every > horizon:
+        raise v.fail("spread.replan_interval", f"must be in [10, horizon = {horizon:g}] s",
+                     every)
+    if horizon / every > 1000:
+        raise v.fail("spread.replan_interval", "gives more than 1000 cycles over the horizon",
+                     every)
+    window = None if "window" not in s else v.number(s["window"], "spread.window",
+                                                     positive=True)
+    cell = None if "cell" not in s else v.number(s["cell"], "spread.cell", positive=True)
+    truth = None
+    if "truth" in s:
+        t = v.table(s["truth"], "spread.truth", ("wind_speed", "wind_from", "moisture"))
+        items: list[tuple[str, Any]] = []
+        if "wind_speed" in t:
+            items.append(("wind_speed", v.number(t["wind_speed"], "spread.truth.wind_speed",
+                                                 nonneg=True)))
+        if "wind_from" in t:
+            items.append(("wind_from", v.number(t["wind_from"], "spread.truth.wind_from")))
+        if "moisture" in t:
+            items.append(("moisture", _parse_moisture(v, t["moisture"],
+                                                      "spread.truth.moisture")))
+        truth = tuple(items)
+    return SpreadSettings(fuel, fuel_file, engine, speed, wfrom, moist, start, horizon, every,
+                          window, cell, truth)
 
 
 def _check_frame(v: _V, g: Mapping[str, Any], frame: Any) -> None:
@@ -788,7 +996,8 @@ def _toml_value(x: Any) -> str:
 
 def _to_toml(d: Mapping[str, Any]) -> str:
     lines = [f"{k} = {_toml_value(d[k])}" for k in ("name", "units", "scale") if k in d]
-    for table in ("workspace", "terrain", "start", "planner", "geo", "vehicle", "fleet"):
+    for table in ("workspace", "terrain", "start", "planner", "geo", "vehicle", "fleet",
+                  "spread", "sensor"):
         if table not in d or not d[table]:
             continue
         lines += ["", f"[{table}]"]
