@@ -198,6 +198,41 @@ def _build_parser() -> argparse.ArgumentParser:
     x.add_argument("--force", action="store_true",
                    help="write the files even if the route is NOT clear (exit status stays 3)")
 
+    mo = sub.add_parser("monitor", parents=[common],
+                        help="replan a swarm over spreading fires and write mission.json",
+                        description=textwrap.fill(
+                            "Spread the scenario's fires ([spread]) over its horizon; every "
+                            "replan interval advance the engine, assimilate what the UAVs "
+                            "observed of a perturbed 'truth' fire, re-assess every fire, "
+                            "re-allocate the members with a switching cost and fly them to "
+                            "stations along the forecast perimeter. Write DIR/mission.json "
+                            "(schema 3, with cycles) and the figures; print a table per "
+                            "cycle and the twin experiment's metrics. Exit status 3 when two "
+                            "UAVs come closer than the separation or a flight is not clear; "
+                            "130 when interrupted (nothing is written).", 88),
+                        epilog="docs: docs/monitor.md, docs/mission-json.md",
+                        formatter_class=argparse.RawDescriptionHelpFormatter)
+    mo.add_argument("scenario", nargs="?", default="jacksboro-spread",
+                    help="built-in name or .toml/.json file with a [spread] table (default: "
+                    "jacksboro-spread)")
+    mo.add_argument("--out", default="out", help="output folder (default: ./out)")
+    mo.add_argument("--seed", type=int, default=0,
+                    help="random seed of the plans and of the truth's perturbation (default: 0)")
+    mo.add_argument("--uavs", type=int, default=None,
+                    help="member UAVs (default: the scenario's [fleet] size)")
+    mo.add_argument("--switch-cost", type=float, default=1.0, metavar="C",
+                    help="what leaving its fire costs a member, in UAVs of the allocation's "
+                    "deviation from Eq. 12's shares (default: 1.0)")
+    mo.add_argument("--static", action="store_true",
+                    help="the baseline: dispatch once, never replan")
+    mo.add_argument("--no-assimilation", action="store_true",
+                    help="never restart the forecast from the observations")
+    mo.add_argument("--horizon", type=float, default=None, metavar="S",
+                    help="seconds to monitor (default: the scenario's [spread] horizon)")
+    mo.add_argument("--no-figures", action="store_true", help="write mission.json only")
+    mo.add_argument("--dpi", type=float, default=150,
+                    help="figure resolution in dots per inch, 10 to 1200 (default: 150)")
+
     w = sub.add_parser("view", parents=[common],
                        help="write an interactive HTML view of a mission.json",
                        description="One self-contained HTML file (plotly, its JavaScript "
@@ -432,6 +467,106 @@ def _cmd_mission(args: argparse.Namespace) -> int:
     return 0
 
 
+def _monitor_owns(name: str) -> bool:
+    """The files ``fireswarm monitor`` writes into ``--out``."""
+    from .monitor_figures import MONITOR_FIGURES
+
+    return name == "mission.json" or name in {f"{n}.png" for n in MONITOR_FIGURES}
+
+
+def _cmd_monitor(args: argparse.Namespace) -> int:
+    from .preflight import LIMITS
+    from .scenario import Scenario, load_scenario
+
+    t0 = time.perf_counter()
+    if args.seed < 0:
+        raise UsageError(f"--seed: need a whole number >= 0, got {args.seed}")
+    if args.uavs is not None and not 1 <= args.uavs <= LIMITS["uavs"]:
+        raise UsageError(f"--uavs: need a whole number in 1..{LIMITS['uavs']}, got {args.uavs}")
+    if not (args.switch_cost >= 0 and args.switch_cost < float("inf")):
+        raise UsageError(f"--switch-cost: need a number >= 0, got {args.switch_cost}")
+    if not 10 <= args.dpi <= 1200:
+        raise UsageError(f"--dpi: need a number in 10..1200, got {args.dpi:g}")
+    scenario = load_scenario(args.scenario)
+    if scenario.spread is None:
+        raise UsageError(f"scenario: {scenario.name!r} has no [spread] table: nothing spreads "
+                         "(give one, docs/monitor.md, or try jacksboro-spread)")
+    if args.horizon is not None:
+        if not args.horizon > 0:
+            raise UsageError(f"--horizon: need a number of seconds > 0, got {args.horizon:g}")
+        d = scenario.to_dict()
+        d["spread"]["horizon"] = float(args.horizon)
+        d["spread"]["replan_interval"] = min(d["spread"]["replan_interval"], args.horizon)
+        scenario = Scenario.from_dict(d, scenario.name)
+    from .spread import ENGINES, engine_available
+
+    if not engine_available(scenario.spread.engine):
+        eng = scenario.spread.engine
+        raise UsageError(f"spread.engine: {eng!r} is not installed in the release fireswarm "
+                         f"drives; pip install 'fireswarm[{ENGINES[eng]}]'")
+    from .monitor import run_monitor
+
+    n = args.uavs or scenario.fleet.size
+    with OutputFolder(args.out, "--out", _monitor_owns) as folder:
+        sp = scenario.spread
+        _say(args, f"fireswarm monitor: {scenario.name}, seed {args.seed}, {sp.engine}, "
+                   f"{len(scenario.fires)} fires, {n} UAVs, {sp.horizon:g} s every "
+                   f"{sp.replan_interval:g} s" + (" (static plan)" if args.static else ""))
+        res = run_monitor(scenario, args.seed, n, mode="static" if args.static else "replan",
+                          switch_cost=args.switch_cost, assimilate=not args.no_assimilation,
+                          progress=_progress(args))
+        res.save(folder.stage)
+        n_fig = 0
+        if not args.no_figures:
+            import matplotlib
+
+            matplotlib.use("Agg")
+            from .monitor_figures import save_monitor_figures
+
+            n_fig = len(save_monitor_figures(res, folder.stage, dpi=args.dpi))
+        folder.publish(last="mission.json")
+    _say(args, "", *_monitor_table(res), "")
+    m = res.metrics
+    ja = m["jaccard"]
+    _say(args, f"observed fraction of the truth perimeter (time-averaged): "
+               f"{m['observed_fraction']:.3f}; longest unobserved stretch of the front: "
+               f"{m['longest_gap_s']:.0f} s",
+         "forecast Jaccard of the burnt area, with / without assimilation: "
+         + ", ".join(f"+{int(k) // 60} min {v['with']:.3f} / {v['without']:.3f}"
+                     for k, v in ja.items()),
+         f"{res.separation.summary()}; clearance: {res.clearance['flights']} flights, "
+         + ("all clear" if res.clearance["ok"] else
+            f"NOT CLEAR: {', '.join(res.clearance['not_clear'])}"),
+         f"cycle time median {m['cycle_time_s']['median']:.2f} s, max "
+         f"{m['cycle_time_s']['max']:.2f} s; {time.perf_counter() - t0:.1f} s in all",
+         f"wrote {FilePath(args.out) / 'mission.json'}"
+         + (f" and {n_fig} figures beside it" if n_fig else ""))
+    if res.separation.conflicts or not res.clearance["ok"]:
+        print(f"fireswarm: not safe: {res.separation.conflicts} separation conflicts, "
+              f"{len(res.clearance['not_clear'])} flights not clear (exit status "
+              f"{EXIT_NOT_CLEAR})", file=sys.stderr)
+        return EXIT_NOT_CLEAR
+    return 0
+
+
+def _monitor_table(res) -> list[str]:
+    """One line per cycle: time, each fire's A_f (ha), S_f and UAVs, the flights."""
+    lines = [f"{'t (min)':>7}  {'fire':<6} {'A_f (ha)':>9} {'S_f':>6} {'UAVs':>5} "
+             f"{'stations':>8}  flights"]
+    for c in res.cycles:
+        rows = c["assessments"] or [None]
+        for i, a in enumerate(rows):
+            t = f"{c['time'] / 60:7.0f}" if i == 0 else " " * 7
+            fl = str(len(c["flights"])) if i == 0 else ""
+            if a is None:
+                lines.append(f"{t}  {'-':<6} {'-':>9} {'-':>6} {'-':>5} {'-':>8}  {fl}")
+                continue
+            al = c["allocation"].get(a["fire"], {})
+            lines.append(f"{t}  {a['fire']:<6} {a['area'] / 1e4:9.2f} {a['severity']:6.1f} "
+                         f"{al.get('uavs', 0):5d} {al.get('stations', '-')!s:>8}  {fl}")
+    return lines
+
+
 def _cmd_view(args: argparse.Namespace) -> int:
     from .view import check_exaggeration, write_view
 
@@ -592,7 +727,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             logging.getLogger(name).setLevel(logging.INFO)
             logging.getLogger(name).propagate = False
     handlers = {"mission": _cmd_mission, "scenario": _cmd_scenario, "assess": _cmd_assess,
-                "export": _cmd_export, "view": _cmd_view}
+                "export": _cmd_export, "view": _cmd_view, "monitor": _cmd_monitor}
     if args.command is None:
         parser.print_help()
         return EXIT_USAGE

@@ -7,7 +7,7 @@ independent dense check. At each fire the member UAVs assess it (Eqs. 14-16) and
 is allocated in proportion to F_contrl (Eq. 12), cross-checked by an exact integer
 programme. Each leg's flown path is then timed under the scenario's ``[vehicle]`` limits
 (:func:`trajopt.timing.time_parametrize`; docs/vehicle-and-trajectories.md). The
-:class:`MissionResult` writes ``mission.json`` (schema 2; ``docs/mission-json.md``).
+:class:`MissionResult` writes ``mission.json`` (schema 3; ``docs/mission-json.md``).
 """
 
 from __future__ import annotations
@@ -44,8 +44,9 @@ REFINE_STARTS = ("pso", "lines")
 #: the straight line, the others bow out to either side), see :func:`trajopt.lifted_line`.
 #: Defined once in :mod:`trajopt.defaults`; re-exported here.
 __all__ += ["LINE_OFFSETS", "PSO_SEEDS"]
-#: ``mission.json``'s ``schema``: 2 adds the timed trajectories and the mission duration.
-SCHEMA = 2
+#: ``mission.json``'s ``schema``: 2 adds the timed trajectories and the mission duration;
+#: 3 the replanning cycles of ``fireswarm monitor`` (optional: a plain mission has none).
+SCHEMA = 3
 
 
 @dataclass(frozen=True, eq=False)
@@ -197,10 +198,11 @@ class MissionResult:
     planning_clearance: float | None = None  # clearance the legs were planned with (units)
     flights: tuple[Any, ...] = ()  # read back: mission.json's dispatch entries
     #                                (swarm.missionfile.DispatchRecord)
-    schema: int = SCHEMA  # the schema it was written in (read back: 1 or 2)
+    schema: int = SCHEMA  # the schema it was written in (read back: 1, 2 or 3)
     min_per_fire: int = 0
     order: Any = None  # swarm.order.Order: the locator's visiting order
     dispatch: Any = None  # swarm.dispatch.Dispatch: the members' flights, deconflicted
+    cycles: tuple[dict[str, Any], ...] = ()  # read back (schema 3): mission.json's cycles
 
     @property
     def duration(self) -> float:
@@ -214,7 +216,7 @@ class MissionResult:
     @classmethod
     def from_dict(cls, d: Any, source: str = "mission.json",
                   base_dir: Any = None) -> MissionResult:
-        """A mission from ``mission.json``'s object (schema 1 or 2), every field it uses
+        """A mission from ``mission.json``'s object (schema 1, 2 or 3), every field it uses
         validated: :class:`swarm.missionfile.MissionFormatError` (a ValueError) names the
         field path and value otherwise. Loaded legs hold
         :class:`swarm.missionfile.PathRecord` paths (samples and stored verdicts); ask

@@ -12,6 +12,9 @@ Schema versions (the ``"schema"`` key; docs/exports.md, "Reading mission.json"):
   with ``pso`` and optional ``refined`` blocks, fires, uavs.
 * 2 - adds ``schema``, optional ``legs[i].trajectory`` (``t``, ``position`` and optionally
   ``velocity``), ``dispatch`` (one entry per member UAV) and ``order``.
+* 3 - adds the optional ``cycles`` (``fireswarm monitor``'s replanning cycles: ``time``,
+  ``perimeters`` as GeoJSON MultiPolygons, ``assessments``, ``allocation``, ``flights``) and
+  ``monitor`` (its metrics and checks); a schema-2 file is a schema-3 file without them.
 
 Beyond types, what makes a mission one route is checked too: the first leg starts at the
 scenario's start, each leg starts where the previous one ended and ends at its fire, and its
@@ -37,8 +40,8 @@ __all__ = ["DispatchRecord", "MISSION_SCHEMA", "SCHEMAS", "MissionFormatError", 
 Array = NDArray[np.float64]
 
 #: The schema this fireswarm writes, and the ones it reads.
-MISSION_SCHEMA = 2
-SCHEMAS = (1, 2)
+MISSION_SCHEMA = 3
+SCHEMAS = (1, 2, 3)
 #: Relative tolerance (of the workspace's largest side) for "the same point".
 POINT_TOL = 1e-6
 
@@ -293,8 +296,40 @@ def read_mission_file(path: Any) -> Any:
                  MissionFormatError)
 
 
+def _cycles(r: Any, cl: Any) -> tuple[dict[str, Any], ...]:
+    """Schema 3's ``cycles``: a list of tables, ``time`` increasing, ``perimeters`` GeoJSON
+    MultiPolygons by fire, ``flights`` a list of tables with ``uav``, ``from``, ``to``,
+    ``depart`` and ``arrive``."""
+    if not isinstance(cl, list):
+        raise r.fail("cycles", "expected a list of replanning cycles", cl)
+    out, prev = [], -math.inf
+    for i, c in enumerate(cl):
+        p = f"cycles[{i}]"
+        c = r.table(c, p, ("time", "perimeters", "assessments", "allocation", "flights"))
+        t = r.number(c["time"], f"{p}.time")
+        if t <= prev:
+            raise r.fail(f"{p}.time", f"must increase (the cycle before is at {prev:g})", t)
+        prev = t
+        per = r.table(c["perimeters"], f"{p}.perimeters")
+        for name, g in per.items():
+            g = r.table(g, f"{p}.perimeters.{name}", ("type", "coordinates"))
+            if g["type"] != "MultiPolygon" or not isinstance(g["coordinates"], list):
+                raise r.fail(f"{p}.perimeters.{name}", "expected a GeoJSON MultiPolygon",
+                             g["type"])
+        fl = c["flights"]
+        if not isinstance(fl, list):
+            raise r.fail(f"{p}.flights", "expected a list of flights", fl)
+        for j, e in enumerate(fl):
+            q = f"{p}.flights[{j}]"
+            e = r.table(e, q, ("uav", "from", "to", "depart", "arrive"))
+            dep = r.number(e["depart"], f"{q}.depart", 0)
+            r.number(e["arrive"], f"{q}.arrive", dep)
+        out.append(dict(c))
+    return tuple(out)
+
+
 def mission_from_dict(d: Any, source: str = "mission.json", base_dir: Any = None) -> Any:
-    """A :class:`swarm.mission.MissionResult` from a ``mission.json`` object (schema 1 or 2),
+    """A :class:`swarm.mission.MissionResult` from a ``mission.json`` object (schema 1-3),
     every used field validated (:class:`MissionFormatError` naming its path otherwise).
     ``base_dir`` (the mission file's folder) resolves a DEM file named relatively."""
     from .mission import Leg, MissionResult
@@ -389,6 +424,7 @@ def mission_from_dict(d: Any, source: str = "mission.json", base_dir: Any = None
             r.same(tr.position[-1], station, tol, f"{p}.trajectory.position[-1]",
                    "does not end at station")
             dispatch.append(DispatchRecord(uav, fire, base, station, dep, arr, tr))
+    cycles = () if d.get("cycles") is None else _cycles(r, d["cycles"])
     seed = d.get("seed", 0)
     uavs = d.get("uavs", 20)
     return MissionResult(
@@ -396,4 +432,4 @@ def mission_from_dict(d: Any, source: str = "mission.json", base_dir: Any = None
         None, uavs if isinstance(uavs, int) and not isinstance(uavs, bool) else 20,
         str(d.get("preset", "paper")), str(d.get("refine", "none")),
         float(d["time_s"]) if isinstance(d.get("time_s"), (int, float)) else 0.0,
-        flights=tuple(dispatch), schema=int(schema))
+        flights=tuple(dispatch), schema=int(schema), cycles=cycles)

@@ -386,7 +386,7 @@ def test_schema_1_files_still_load(mission_dict):
     d.pop("schema", None)
     m = MissionResult.from_dict(d)
     assert m.schema == 1 and len(m.legs) == 5
-    assert MissionResult.from_dict(mission_dict).schema == 2
+    assert MissionResult.from_dict(mission_dict).schema == 3  # what it writes
     # a loaded mission answers like a planned one: length, verdicts, best paths
     assert m.length == pytest.approx(mission_dict["length"], rel=1e-3)
     assert m.feasible == mission_dict["feasible"]

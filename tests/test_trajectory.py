@@ -195,7 +195,7 @@ def mission_json(paper, tmp_path_factory):
 
 def test_mission_json_trajectories_pass_an_independent_finite_difference_check(mission_json):
     d = mission_json
-    assert d["schema"] == 2
+    assert d["schema"] == 3
     vehicle = Vehicle.from_dict(d["scenario"]["vehicle"])
     scale = d["scenario"]["scale"]
     total = 0.0
