@@ -27,6 +27,13 @@ Sections (each engine that is installed; docs/spread.md quotes a run):
               344 x 403 cells of 74.6 x 92.5 m), GR2, a 6 m/s wind from the south-west,
               ignited on the escarpment at fire F1 of the ``jacksboro`` scenario, 2 h in
               5-min steps: total, median and slowest advance, burnt area.
+  monitor     ``fireswarm monitor``'s table (docs/monitor.md): jacksboro-spread with 20 UAVs
+              (2 h, every 10 min) and a yan2024-scale case (the paper's hills and five
+              fires at 10 m per unit, 20 UAVs, 30 min every 5 min), each replanned and as
+              the static plan: one cycle's time, the observed fraction of the truth
+              perimeter, the longest gap, the forecast Jaccard at +30 / +60 min with and
+              without assimilation, separation and clearance by the independent checks.
+              ``--figures DIR`` writes the jacksboro figures there.
   releases    the same 100 x 100 fire through pyretechnics 2024.11.7's API here and, with
               ``--pyretechnics-2026 PYTHON`` (an interpreter of a venv holding 2026.8.10
               and numpy 1.26), through 2026.8.10's.
@@ -63,7 +70,8 @@ from swarm.spread import (  # noqa: E402
 
 MPH = 0.44704
 MIDFLAME_MPH = 5.0
-SECTIONS = ("rothermel", "crosscheck", "restart", "timing", "releases")
+SECTIONS = ("rothermel", "crosscheck", "restart", "timing", "monitor", "releases")
+MONITOR_CASES = ("jacksboro-spread", "yan2024-spread")
 
 
 def ten_metre_wind(fuel: str) -> float:
@@ -362,6 +370,62 @@ def section_timing(engines: list[str]) -> None:
     print()
 
 
+def yan2024_spread():
+    """The yan2024-scale case: the paper's five hills and fires at 10 m per unit (a 1 km
+    box), every fire lit at the start in GR1 (short, sparse grass) under a 3 m/s west wind,
+    20 UAVs, sensors at 60 m; 30 min, replanned every 5 min, on 10 m cells."""
+    from swarm.scenario import Scenario, load_scenario
+
+    d = load_scenario("yan2024").to_dict()
+    d.update(name="yan2024-spread", units="unit", scale=10.0)
+    d["fleet"] = {"size": 20, "separation": 3.0, "assess_time": 10.0}
+    d["spread"] = {"fuel": "GR1", "wind_speed": 3.0, "wind_from": 270.0, "horizon": 1800.0,
+                   "replan_interval": 300.0, "cell": 10.0}
+    d["sensor"] = {"fov": 60.0, "altitude": 60.0}
+    return Scenario.from_dict(d, "yan2024-spread")
+
+
+def section_monitor(figures: str | None, cases: tuple[str, ...] = MONITOR_CASES) -> None:
+    from swarm.monitor import run_monitor
+    from swarm.scenario import load_scenario
+
+    print("\n## fireswarm monitor: replanned against the static plan (seed 0)\n")
+    print("| case | UAVs | cycles | cycle s (median / max) | observed fraction (static) | "
+          "longest gap s (static) | Jaccard +30 min with / without | +60 min with / without "
+          "| separation: min / required, conflicts | flights clear | run s |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|")
+    make = {"jacksboro-spread": lambda: load_scenario("jacksboro-spread"),
+            "yan2024-spread": yan2024_spread}
+    for sc in (make[c]() for c in cases):
+        t0 = time.perf_counter()
+        res = run_monitor(sc, 0, 20)
+        run_s = time.perf_counter() - t0
+        static = run_monitor(sc, 0, 20, mode="static")
+        m, ms = res.metrics, static.metrics
+        ja = m["jaccard"]
+        sep = res.separation
+        print(f"| {sc.name} | 20 | {len(res.cycles)} | {m['cycle_time_s']['median']:.2f} / "
+              f"{m['cycle_time_s']['max']:.2f} | {m['observed_fraction']:.3f} "
+              f"({ms['observed_fraction']:.3f}) | {m['longest_gap_s']:.0f} "
+              f"({ms['longest_gap_s']:.0f}) | {ja['1800']['with']:.3f} / "
+              f"{ja['1800']['without']:.3f} | {ja['3600']['with']:.3f} / "
+              f"{ja['3600']['without']:.3f} | {sep.min:.2f} / {sep.required:g}, "
+              f"{sep.conflicts} (static {static.separation.conflicts}) | "
+              f"{res.clearance['flights'] - len(res.clearance['not_clear'])}/"
+              f"{res.clearance['flights']} (static "
+              f"{static.clearance['flights'] - len(static.clearance['not_clear'])}/"
+              f"{static.clearance['flights']}) | {run_s:.0f} |", flush=True)
+        if figures and sc.name == "jacksboro-spread":
+            import matplotlib
+
+            matplotlib.use("Agg")
+            from swarm.monitor_figures import save_monitor_figures
+
+            Path(figures).mkdir(parents=True, exist_ok=True)
+            for p in save_monitor_figures(res, figures, dpi=110, baseline=static):
+                print(f"wrote {p}")
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--only", default=",".join(SECTIONS),
@@ -370,6 +434,10 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--pyretechnics-2026", default=None, metavar="PYTHON",
                     help="an interpreter with pyretechnics 2026.8.10 (a numpy-1.26 venv) for "
                          "the releases section")
+    ap.add_argument("--figures", default=None, metavar="DIR",
+                    help="the monitor section's figures of jacksboro-spread go there")
+    ap.add_argument("--cases", default=",".join(MONITOR_CASES),
+                    help=f"the monitor section's cases, of {MONITOR_CASES}")
     args = ap.parse_args(argv)
     only = [s.strip() for s in args.only.split(",") if s.strip()]
     bad = [s for s in only if s not in SECTIONS]
@@ -397,6 +465,12 @@ def main(argv: list[str] | None = None) -> int:
         section_restart(engines)
     if "timing" in only:
         section_timing(engines)
+    if "monitor" in only and "pyretechnics" in engines:
+        cases = tuple(c.strip() for c in args.cases.split(",") if c.strip())
+        if any(c not in MONITOR_CASES for c in cases):
+            print(f"--cases: choose from {', '.join(MONITOR_CASES)}", file=sys.stderr)
+            return 2
+        section_monitor(args.figures, cases)
     if "releases" in only and "pyretechnics" in engines:
         section_releases(args.pyretechnics_2026)
     return 0

@@ -74,6 +74,10 @@ OBS_PER_INTERVAL = 10
 TRUTH_SIGMA = (0.2, 15.0, 0.15)
 #: Jaccard lead times (s).
 LEADS = (1800.0, 3600.0)
+#: Least distance between two stations, and how far a move passes from a UAV holding
+#: still, in separations (the dispatch's STATION_SPACING and hop distance).
+STATION_GAP = 1.25
+HOP = 1.2
 
 Array = NDArray[np.float64]
 
@@ -308,9 +312,11 @@ def _hold_clearance(scenario: Scenario) -> float:
 
 
 def _move(scenario: Scenario, env: Any, a: Array, b: Array, name: str, target: str,
-          seed: Any) -> tuple[Any, str, float]:
+          seed: Any, avoid: Array | None = None) -> tuple[Any, str, float]:
     """The timed flight a -> b (scenario units): the straight segment when the dense check
-    passes it, else a leg of the mission's planner. (trajectory, route, length)."""
+    passes it, else a leg of the mission's planner; lifted over the UAVs holding still at
+    ``avoid`` by the dispatch's :func:`swarm.dispatch.hop_over` when it passes near them.
+    (trajectory, route, length)."""
     from trajopt.route import check_polyline
     from trajopt.timing import time_parametrize
 
@@ -326,6 +332,15 @@ def _move(scenario: Scenario, env: Any, a: Array, b: Array, name: str, target: s
         pts = np.asarray(leg.pso.path.dense(), float)
         route = "own"
     tr = time_parametrize(pts, scenario.vehicle, scenario.scale, max_dt=export_dt(scenario))
+    if avoid is not None and len(avoid):
+        from .dispatch import hop_over
+
+        need = HOP * scenario.fleet.separation
+        far = (np.linalg.norm(avoid - a, axis=1) > need) & (np.linalg.norm(avoid - b, axis=1)
+                                                            > need)
+        up = hop_over(tr, avoid[far], need, scenario.vehicle, env)
+        if up is not None:
+            tr, route = up, route + "+hop"
     return tr, route, float(np.sum(np.linalg.norm(np.diff(pts, axis=0), axis=1)))
 
 
@@ -540,7 +555,8 @@ def run_monitor(scenario: Scenario, seed: int = 0, n_uavs: int | None = None, *,
         if mode == "replan" and located:
             control = np.array([max(a["control"], 1e-9) for a in assessments])
             _, q = quotas(control, n)
-            st_of = [perimeter_stations(scenario, ahead[f.name]) for f in located]
+            st_of = _distinct([perimeter_stations(scenario, ahead[f.name]) for f in located],
+                              STATION_GAP * scenario.fleet.separation)
             lidx = {f.name: i for i, f in enumerate(located)}
             cur = [lidx.get(fires[on_fire[u]].name) if on_fire.get(u) is not None else None
                    for u in names]
@@ -554,18 +570,31 @@ def run_monitor(scenario: Scenario, seed: int = 0, n_uavs: int | None = None, *,
                                         veh.cruise_speed / k, interval, switch_cost,
                                         travel_weight)
             movers, plans = [], []
+            goals = {}
             for ui, u in enumerate(names):
                 if pick[ui] is None or ui in busy:
                     continue
                 fi, s = pick[ui]
-                goal = st_of[fi][s]
                 here = np.asarray(tracks[u].position(max(mt, arrive[u])), float).reshape(3)
+                if np.linalg.norm(st_of[fi][s] - here) * k >= 1.0:
+                    goals[ui] = (here, st_of[fi][s])
+            still = [np.asarray(tracks[u].position(mt), float).reshape(3)
+                     for ui, u in enumerate(names) if ui not in goals]
+            for ui, u in enumerate(names):
+                if pick[ui] is None or ui in busy:
+                    continue
+                fi, s = pick[ui]
                 station_now[u] = (located[fi].name, s)
                 on_fire[u] = idx[located[fi].name]
-                if np.linalg.norm(goal - here) * k < 1.0:
+                if ui not in goals:
                     continue
+                here, goal = goals[ui]
+                # what holds still while it flies: the UAVs that stay, the locator, the
+                # other movers' stations
+                avoid = np.array(still + [lpos[0]] + [g for uj, (_, g) in goals.items()
+                                                      if uj != ui]).reshape(-1, 3)
                 tr, route, length = _move(scenario, env, here, goal, u, located[fi].name,
-                                          np.random.SeedSequence([seed, ci, ui]))
+                                          np.random.SeedSequence([seed, ci, ui]), avoid)
                 movers.append(Track(u, ((max(mt, arrive[u]) - mt, tr),)))
                 plans.append((u, located[fi].name, here, goal, route, length))
             placed = _deconflict(scenario, tracks, names, locator, movers, mt, interval,
@@ -616,6 +645,21 @@ def run_monitor(scenario: Scenario, seed: int = 0, n_uavs: int | None = None, *,
     return MonitorResult(scenario, mode, mission, tuple(cycles), tuple(all_tracks), metrics,
                          sep, clear, series, truth, time.perf_counter() - t_all, land,
                          {f.name: f.truth.time_of_arrival() for f in fires}, tuple(local_per))
+
+
+def _distinct(stations: list[Array], gap: float) -> list[Array]:
+    """Each fire's stations without those closer than ``gap`` to one kept before (over
+    all fires, in order)."""
+    kept: list[Array] = []
+    out = []
+    for st in stations:
+        mine = []
+        for p in st:
+            if all(np.linalg.norm(p - q) >= gap for q in kept):
+                kept.append(p)
+                mine.append(p)
+        out.append(np.asarray(mine, float).reshape(-1, 3))
+    return out
 
 
 def _jaccard(a: NDArray[np.bool_], b: NDArray[np.bool_]) -> float:

@@ -372,3 +372,17 @@ def test_monitor_command_bad_input_is_one_line_status_2(tmp_path, capsys):
     assert main(["monitor", "jacksboro-spread", "--horizon", "-3", "--out",
                  str(tmp_path / "o")]) == 2
     assert "--horizon" in capsys.readouterr().err
+
+
+def test_stations_of_neighbouring_fires_keep_the_station_gap(world):
+    from swarm.monitor import STATION_GAP, _distinct, perimeter_stations
+
+    a = perimeter_stations(world, shapely.MultiPolygon([Point(900, 1000).buffer(150, 64)]))
+    b = perimeter_stations(world, shapely.MultiPolygon([Point(902, 1000).buffer(150, 64)]))
+    c = perimeter_stations(world, shapely.MultiPolygon([Point(1300, 1000).buffer(150, 64)]))
+    gap = STATION_GAP * world.fleet.separation
+    ka, kb, kc = _distinct([a, b, c], gap)
+    assert len(ka) == len(a) and len(kb) == 0 and len(kc) == len(c)  # b: on a's stations
+    every = np.vstack([ka, kc])
+    d = np.linalg.norm(every[:, None] - every[None], axis=2) + np.eye(len(every)) * 1e9
+    assert d.min() >= gap
