@@ -556,7 +556,8 @@ def run_monitor(scenario: Scenario, seed: int = 0, n_uavs: int | None = None, *,
             control = np.array([max(a["control"], 1e-9) for a in assessments])
             _, q = quotas(control, n)
             st_of = _distinct([perimeter_stations(scenario, ahead[f.name]) for f in located],
-                              STATION_GAP * scenario.fleet.separation)
+                              STATION_GAP * scenario.fleet.separation,
+                              np.array([sf.position for sf in scenario.fires], float))
             lidx = {f.name: i for i, f in enumerate(located)}
             cur = [lidx.get(fires[on_fire[u]].name) if on_fire.get(u) is not None else None
                    for u in names]
@@ -647,10 +648,11 @@ def run_monitor(scenario: Scenario, seed: int = 0, n_uavs: int | None = None, *,
                          {f.name: f.truth.time_of_arrival() for f in fires}, tuple(local_per))
 
 
-def _distinct(stations: list[Array], gap: float) -> list[Array]:
+def _distinct(stations: list[Array], gap: float, points: Array | None = None) -> list[Array]:
     """Each fire's stations without those closer than ``gap`` to one kept before (over
-    all fires, in order)."""
-    kept: list[Array] = []
+    all fires, in order) or to any of ``points`` (the fire points, where the locator
+    hovers)."""
+    kept: list[Array] = [] if points is None else list(np.asarray(points, float))
     out = []
     for st in stations:
         mine = []

@@ -386,3 +386,6 @@ def test_stations_of_neighbouring_fires_keep_the_station_gap(world):
     every = np.vstack([ka, kc])
     d = np.linalg.norm(every[:, None] - every[None], axis=2) + np.eye(len(every)) * 1e9
     assert d.min() >= gap
+    # nor on a fire point, where the locator hovers
+    (kd,) = _distinct([a], gap, a[:1] + [0.0, 0.0, 1.0])
+    assert len(kd) == len(a) - 1
