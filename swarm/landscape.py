@@ -1,4 +1,4 @@
-"""The grid a scenario's fires burn on: a :class:`swarm.spread.Landscape` built from the
+"""The grid a scenario's fires burn on: a :class:`swarm.spread.inputs.Landscape` built from the
 scenario's terrain and its ``[spread]`` table, and the conversions between that grid's local
 metres, scenario units and WGS84 (docs/monitor.md).
 
@@ -77,7 +77,7 @@ def _fuel_from_file(scenario: Any, X: NDArray, Y: NDArray, path: str) -> NDArray
 
 
 def mission_landscape(scenario: Any) -> Any:
-    """The :class:`swarm.spread.Landscape` the scenario's fires burn on (module text)."""
+    """The :class:`swarm.spread.inputs.Landscape` the scenario's fires burn on (module text)."""
     from .spread import Landscape
 
     sp = scenario.spread

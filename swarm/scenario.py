@@ -382,10 +382,10 @@ class Scenario:
         return float(self.wind.speed_at((ws.hi[2] - ws.lo[2]) * self.scale))
 
     def weather(self, moisture: Any = None) -> Any:
-        """The scenario's ``[wind]`` as the spread engine's :class:`swarm.spread.Weather`:
+        """The scenario's ``[wind]`` as the spread engine's :class:`swarm.spread.inputs.Weather`:
         the wind's speed at the 10 m the fire models read (its profile evaluated there) and
         its direction, so the fire and the fleet feel the same wind (docs/spread.md).
-        ``moisture`` is a :class:`swarm.spread.Moisture` (default: the engine's)."""
+        ``moisture`` is a :class:`swarm.spread.inputs.Moisture` (default: the engine's)."""
         from .spread import Moisture, Weather
 
         return Weather(wind_speed=float(self.wind.speed_at(10.0)),
