@@ -1000,7 +1000,7 @@ def export_fleet(mission: Any, fmt: str, options: ExportOptions | None = None,
     opts = options or ExportOptions()
     routes = fleet_routes(mission, opts, origin, name, base_dir)
     files: dict[str, str] = {}
-    firsts, chains = [], []
+    firsts, chains, params = [], [], []
     for r in routes:
         n = opts.max_items
         parts = (split_items(r.items, n) if fmt in MISSION_FORMATS and n is not None
@@ -1011,12 +1011,16 @@ def export_fleet(mission: Any, fmt: str, options: ExportOptions | None = None,
             files[fname] = render(r, fmt, part)
         firsts.append(names[0])
         chains.append(names)
-        if fmt in MISSION_FORMATS and (ptext := params_file(r)) is not None:
+        ptext = params_file(r) if fmt in MISSION_FORMATS else None
+        if ptext is not None:
             files[f"{r.name}.params"] = ptext
+        params.append(None if ptext is None else f"{r.name}.params")
     man = fleet_manifest(routes, firsts, fmt, mission_file)
-    for entry, names in zip(man["routes"], chains):
+    for entry, names, pname in zip(man["routes"], chains, params):
         if len(names) > 1:
             entry["parts"] = names
+        if pname is not None:  # its battery failsafe and fence, beside it
+            entry["params"] = pname
     if any(len(c) > 1 for c in chains):
         man["parts"] = ("a route in parts: upload part k + 1 when the vehicle reaches the last "
                         "waypoint of part k, where it holds (the end of a mission); part k + 1 "

@@ -249,5 +249,6 @@ def test_all_uavs_removes_the_files_of_a_larger_earlier_fleet(tmp_path, capsys):
                  "--all-uavs", str(fleet)]) == 0
     names = sorted(os.listdir(fleet))
     assert "uav25.plan" not in names and "notes.md" in names and "fleet.json" in names
-    files = {r["file"] for r in json.loads((fleet / "fleet.json").read_text())["routes"]}
+    routes = json.loads((fleet / "fleet.json").read_text())["routes"]
+    files = {r["file"] for r in routes} | {r["params"] for r in routes}  # each with its .params
     assert set(names) == files | {"fleet.json", "notes.md"}
