@@ -454,7 +454,8 @@ def main(argv: list[str] | None = None) -> int:
     for e in set(args.engines) - set(engines):
         print(f"note: engine {e} is not installed; skipped", file=sys.stderr)
     if not engines:
-        print("no spread engine is installed: pip install 'fireswarm[spread]'", file=sys.stderr)
+        print("no spread engine is installed: pip install 'pyretechnics==2024.11.7'",
+              file=sys.stderr)
         return 2
     fires: dict = {}
     if "rothermel" in only:

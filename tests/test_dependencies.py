@@ -80,16 +80,16 @@ def test_every_unguarded_import_of_the_packages_is_a_core_dependency():
 
 
 def test_spread_engines_are_extras_and_never_core():
-    """The MIT core never depends on a spread engine: pyretechnics (EPL-2.0) is the
-    ``spread`` extra and the test extra, ForeFire (GPL-3.0-or-later) only the ``forefire``
-    extra and the test extra (run, never conveyed), each pinned to the release its adapter
-    drives (docs/spread.md)."""
+    """The default spread engine, pyretechnics (EPL-2.0, a licence that lets the MIT core
+    depend on the unmodified library), is a core dependency, so that the base install runs
+    ``fireswarm monitor``; ForeFire (GPL-3.0-or-later) is never core, only the
+    ``forefire`` extra and the test extra (run, never conveyed); each pinned to the release
+    its adapter drives (docs/spread.md)."""
     project = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]
     extras = project["optional-dependencies"]
-    assert not any(d.startswith(("pyretechnics", "forefire")) for d in project["dependencies"])
-    assert "pyretechnics==2024.11.7" in extras["spread"]
+    assert "pyretechnics==2024.11.7" in project["dependencies"]
+    assert not any(d.startswith("forefire") for d in project["dependencies"])
     assert any(d.startswith("forefire==2.5.0") for d in extras["forefire"])
-    assert "pyretechnics==2024.11.7" in extras["test"]
     assert any(d.startswith("forefire==2.5.0") for d in extras["test"])
 
 

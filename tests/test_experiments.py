@@ -70,7 +70,6 @@ def test_benchmark_prints_issue_12s_table_with_verdicts(capsys):
 
 @pytest.mark.slow
 def test_bench_spread_prints_the_rothermel_and_restart_tables(capsys):
-    pytest.importorskip("pyretechnics")
     bench = _load("bench_spread")
     assert bench.main(["--only", "rothermel,restart", "--engines", "pyretechnics"]) == 0
     out = capsys.readouterr().out

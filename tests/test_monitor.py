@@ -14,8 +14,8 @@ from shapely.ops import unary_union
 from swarm.scenario import Scenario, ScenarioError, load_scenario
 from swarm.spread import engine_available
 
-pytestmark = pytest.mark.skipif(not engine_available("pyretechnics"),
-                                reason="pip install 'fireswarm[spread]'")
+# pyretechnics, the default engine, is a core dependency: these tests never skip
+assert engine_available("pyretechnics"), "pyretechnics 2024.11.7 (a core dependency) is missing"
 
 
 #: the forecast leads of the tests' Jaccard (s): short, so the fires stay small

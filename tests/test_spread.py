@@ -40,12 +40,9 @@ from swarm.spread import (
 from swarm.spread.assessment import INTENSITY_ANCHORS, front_cells
 
 ROOT = Path(__file__).resolve().parents[1]
-HAVE_PYRETECHNICS = engine_available("pyretechnics")
 HAVE_FOREFIRE = engine_available("forefire")
-needs_pyretechnics = pytest.mark.skipif(not HAVE_PYRETECHNICS,
-                                        reason="pyretechnics 2024.11.7 not installed")
 needs_forefire = pytest.mark.skipif(not HAVE_FOREFIRE, reason="forefire 2.5.0 not installed")
-ENGINES = [pytest.param("pyretechnics", marks=needs_pyretechnics),
+ENGINES = [pytest.param("pyretechnics"),  # a core dependency: never skipped
            pytest.param("forefire", marks=needs_forefire)]
 
 MOISTURE = Moisture()  # Scott & Burgan D2L2: 1-h 6 %, 10-h 7 %, 100-h 8 %, herb 60 %, woody 90 %
@@ -97,7 +94,6 @@ def test_reference_midflame_wind_is_the_engines():
         assert midflame_wind(u10, fuel_number(fuel)) == pytest.approx(MIDFLAME_MPH * MPH, rel=1e-9)
 
 
-@needs_pyretechnics
 @pytest.mark.slow
 @pytest.mark.parametrize("fuel", ["FM1", "GR2"])
 def test_head_rate_of_spread_matches_rothermel(fuel):
@@ -110,7 +106,6 @@ def test_head_rate_of_spread_matches_rothermel(fuel):
     assert rate == pytest.approx(ref.ros_m_s, rel=0.10), (rate * 60, ref.ros * FT)
 
 
-@needs_pyretechnics
 @pytest.mark.slow
 @pytest.mark.parametrize("fuel", ["FM1", "GR2"])
 def test_head_fireline_intensity_matches_byram_from_rothermel(fuel):
@@ -125,7 +120,6 @@ def test_head_fireline_intensity_matches_byram_from_rothermel(fuel):
 # ---- (b) the fire's length-to-breadth ratio against Anderson (1983) ------------------------
 
 
-@needs_pyretechnics
 @pytest.mark.slow
 @pytest.mark.parametrize("fuel", ["FM1", "GR2"])
 def test_length_to_breadth_matches_anderson_1983(fuel):
@@ -144,7 +138,6 @@ def test_length_to_breadth_matches_anderson_1983(fuel):
 # ---- (c) the two engines against each other ------------------------------------------------
 
 
-@needs_pyretechnics
 @needs_forefire
 @pytest.mark.slow
 @pytest.mark.parametrize("fuel", ["FM1", "GR2"])
@@ -226,7 +219,6 @@ def test_two_forefire_models_do_not_share_one_session():
 # ---- (e) slopes ----------------------------------------------------------------------------
 
 
-@needs_pyretechnics
 @pytest.mark.slow
 def test_uphill_spreads_faster_by_rothermels_slope_factor():
     tan = 0.3  # 16.7 degrees, rising to the east
@@ -303,7 +295,6 @@ def test_a_restart_from_an_observed_perimeter_carries_on_the_fire(engine):
     assert jaccard > {"pyretechnics": 0.90, "forefire": 0.65}[engine], jaccard
 
 
-@needs_pyretechnics
 def test_restart_replaces_the_forecast_by_the_observation():
     land = grid(24, 16, 30.0, fuel="GR2")
     fire = make_model(land, Weather(6.0, 270.0))
@@ -377,7 +368,6 @@ def test_fires_on_random_worlds_keep_the_invariants(engine, seed):
     assert np.sum(lit < -1e-9) <= 2  # at most the two ignitions came first
 
 
-@needs_pyretechnics
 def test_a_dem_read_back_with_rasterio_burns_uphill_first():
     # the built-in Jacksboro DEM through rasterio alone: a window on the escarpment
     import rasterio
@@ -421,7 +411,6 @@ def test_severity_scale_is_the_fire_characteristics_chart():
         severity_from_intensity(-1.0)
 
 
-@needs_pyretechnics
 def test_assessment_is_the_perimeters_area_times_the_fronts_severity():
     land = grid(20, 14, 30.0, fuel="GR2")
     fire = make_model(land, Weather(6.0, 270.0))
@@ -487,7 +476,6 @@ def test_bad_inputs_name_the_field(make, match):
         make()
 
 
-@needs_pyretechnics
 def test_bad_calls_name_the_field():
     land = grid(8, 8, 30.0)
     with pytest.raises(SpreadError, match="engine.*nope"):
@@ -514,7 +502,7 @@ def test_a_missing_engine_says_what_to_install(monkeypatch):
     monkeypatch.setattr(pyretechnics_engine, "installed_version", lambda: None)
     monkeypatch.setattr(forefire_engine, "installed_version", lambda: "2.4.2")
     land = grid(8, 8, 30.0)
-    with pytest.raises(EngineUnavailable, match=r"fireswarm\[spread\]"):
+    with pytest.raises(EngineUnavailable, match=r"pip install 'pyretechnics==2024\.11\.7'"):
         make_model(land, Weather(3.0, 0.0))
     with pytest.raises(EngineUnavailable, match="forefire 2.4.2.*2.5.0"):
         make_model(land, Weather(3.0, 0.0), engine="forefire")

@@ -2,8 +2,8 @@
 interface, an adapter per engine, and the paper's assessment (Eqs. 14-16) of a spreading
 fire.
 
-Engines (``docs/spread.md``): ``pyretechnics`` (EPL-2.0, the default, ``pip install
-'fireswarm[spread]'``) and ``forefire`` (GPL-3.0-or-later, the cross-check, ``pip install
+Engines (``docs/spread.md``): ``pyretechnics`` (EPL-2.0, the default, a core dependency)
+and ``forefire`` (GPL-3.0-or-later, the cross-check, ``pip install
 'fireswarm[forefire]'``). Neither is imported until a model asks for it.
 
     from swarm.spread import Landscape, Weather, make_model

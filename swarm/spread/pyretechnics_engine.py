@@ -51,7 +51,7 @@ def _import():
     v = installed_version()
     if v is None:
         raise EngineUnavailable("engine: 'pyretechnics' is not installed; "
-                                "pip install 'fireswarm[spread]'")
+                                f"pip install 'pyretechnics=={SUPPORTED_VERSION}'")
     if v != SUPPORTED_VERSION:  # another API (2026.8.10) or another licence (>= 2026.10.20)
         raise EngineUnavailable(f"engine: pyretechnics {v} is installed; this adapter drives "
                                 f"{SUPPORTED_VERSION} (pip install "
