@@ -7,7 +7,6 @@ battery-failsafe values MAVSDK sets on a MAVSDK parameter server.
 Both MAVSDK ends run in-process on the loopback interface, as in tests/test_export_mavsdk.py.
 """
 
-import contextlib
 import json
 import threading
 import time
@@ -15,11 +14,10 @@ import time
 import pytest
 
 mavsdk = pytest.importorskip("mavsdk")
-from mavsdk import ComponentType, Configuration, Mavsdk  # noqa: E402
 from mavsdk.plugins.mission_raw import MissionRaw, MissionRawError  # noqa: E402
 from mavsdk.plugins.mission_raw_server import MissionRawServer  # noqa: E402
 from pymavlink.dialects.v20 import common as mavlink  # noqa: E402
-from test_export_mavsdk import _free_udp_port  # noqa: E402
+from test_export_mavsdk import mavsdk_link as _link  # noqa: E402
 
 # a fence polygon, an exclusion zone, a circle and two rally points near Jacksboro, TN
 FENCE = [[36.30123456, -84.20234567], [36.30123456, -84.15876543], [36.34567891, -84.15876543],
@@ -47,25 +45,6 @@ def _plan(geofence=True, rally=True):
     if rally:
         plan["rallyPoints"] = {"version": 2, "points": RALLY}
     return json.dumps(plan)
-
-
-@contextlib.contextmanager
-def _link(timeout=20.0):
-    """A MAVSDK ground station and a MAVSDK autopilot joined over UDP on 127.0.0.1; yields
-    (ground-station system, autopilot's server component)."""
-    port = _free_udp_port()
-    vehicle = Mavsdk(Configuration.create_with_component_type(ComponentType.AUTOPILOT))
-    gcs = Mavsdk(Configuration.create_with_component_type(ComponentType.GROUND_STATION))
-    try:
-        assert gcs.add_any_connection(f"udpin://127.0.0.1:{port}") == 0
-        assert vehicle.add_any_connection(f"udpout://127.0.0.1:{port}") == 0
-        server = vehicle.server_component()
-        system = gcs.first_autopilot(timeout)
-        assert system is not None, "the ground station saw no autopilot on the loopback link"
-        yield system, server
-    finally:
-        gcs.destroy()
-        vehicle.destroy()
 
 
 def _deg(i):

@@ -46,27 +46,15 @@ def dem_mission(tmp_path_factory):
 
 
 def test_geofence_and_rally_points_through_mavsdk_importer(mission_dict):
-    mavsdk = pytest.importorskip("mavsdk")  # noqa: F841
-    from mavsdk import ComponentType, Configuration, Mavsdk
+    pytest.importorskip("mavsdk")
     from mavsdk.plugins.mission_raw import MissionRaw
+    from test_export_mavsdk import mavsdk_link
 
     text, route = export_mission(mission_dict, "plan")
     assert route.feasible and len(route.fence) == 16 and route.rally_tags[0] == "home"
     assert len(route.rally) >= 2  # home and at least one landing point along a leg
-    from test_export_mavsdk import _free_udp_port
-
-    port = _free_udp_port()
-    vehicle = Mavsdk(Configuration.create_with_component_type(ComponentType.AUTOPILOT))
-    gcs = Mavsdk(Configuration.create_with_component_type(ComponentType.GROUND_STATION))
-    try:
-        assert gcs.add_any_connection(f"udpin://127.0.0.1:{port}") == 0
-        assert vehicle.add_any_connection(f"udpout://127.0.0.1:{port}") == 0
-        system = gcs.first_autopilot(20.0)
-        assert system is not None
+    with mavsdk_link() as (system, _):
         data = MissionRaw(system).import_qgroundcontrol_mission_from_string(text)
-    finally:
-        gcs.destroy()
-        vehicle.destroy()
     fence, rally = data.geofence_items, data.rally_items
     assert len(fence) == len(route.fence) and len(rally) == len(route.rally)
     for it, (lat, lon) in zip(fence, route.fence):

@@ -10,6 +10,7 @@ MAVLink's own mission protocol (MISSION_COUNT, MISSION_REQUEST_INT, MISSION_ITEM
 MISSION_ACK) between two endpoints on 127.0.0.1.
 """
 
+import contextlib
 import json
 import math
 import socket
@@ -46,16 +47,31 @@ def _free_udp_port() -> int:
         return s.getsockname()[1]
 
 
-def upload_plan(plan_text: str, timeout: float = 20.0):
-    """Import ``plan_text`` with MAVSDK's QGC parser, upload it from a ground station to a
-    MissionRawServer autopilot over UDP loopback; return (imported items, received items)."""
+@contextlib.contextmanager
+def mavsdk_link(timeout: float = 20.0):
+    """A MAVSDK ground station and a MAVSDK autopilot joined over UDP on 127.0.0.1, both in
+    this process; yields (the ground station's autopilot system, the autopilot's server
+    component). The one loopback link of the MAVSDK tests."""
     port = _free_udp_port()
     vehicle = Mavsdk(Configuration.create_with_component_type(ComponentType.AUTOPILOT))
     gcs = Mavsdk(Configuration.create_with_component_type(ComponentType.GROUND_STATION))
     try:
         assert gcs.add_any_connection(f"udpin://127.0.0.1:{port}") == 0
         assert vehicle.add_any_connection(f"udpout://127.0.0.1:{port}") == 0
-        server = MissionRawServer(vehicle.server_component())
+        server = vehicle.server_component()
+        system = gcs.first_autopilot(timeout)
+        assert system is not None, "the ground station saw no autopilot on the loopback link"
+        yield system, server
+    finally:
+        gcs.destroy()
+        vehicle.destroy()
+
+
+def upload_plan(plan_text: str, timeout: float = 20.0):
+    """Import ``plan_text`` with MAVSDK's QGC parser, upload it from a ground station to a
+    MissionRawServer autopilot over UDP loopback; return (imported items, received items)."""
+    with mavsdk_link(timeout) as (system, component):
+        server = MissionRawServer(component)
         got, done = [], threading.Event()
 
         def on_mission(result, plan, _ud):
@@ -63,8 +79,6 @@ def upload_plan(plan_text: str, timeout: float = 20.0):
             done.set()
 
         server.subscribe_incoming_mission(on_mission)
-        system = gcs.first_autopilot(timeout)
-        assert system is not None, "the ground station saw no autopilot on the loopback link"
         client = MissionRaw(system)
         imported = client.import_qgroundcontrol_mission_from_string(plan_text).mission_items
         assert len(imported) > 0
@@ -82,9 +96,6 @@ def upload_plan(plan_text: str, timeout: float = 20.0):
         result, received = got[-1]
         assert int(result) == 1  # MissionRawServerResult.SUCCESS
         return imported, received
-    finally:
-        gcs.destroy()
-        vehicle.destroy()
 
 
 def _close(a, b, tol):
