@@ -60,6 +60,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from trajopt import check_samples
+from trajopt.terrain import sample_spacing
 
 from .deconflict import SeparationReport, Track, prioritise, separation_check
 from .parallel import Call, Pending, map_batches, start_batches
@@ -132,10 +133,10 @@ class DispatchError(ValueError):
 def export_dt(scenario: Any) -> float:
     """The tracks' time step in mission.json: :data:`EXPORT_DT`, or on a DEM the time the
     vehicle takes at full speed to cross one sample spacing (a quarter cell), if longer."""
-    spacing = getattr(scenario.terrain, "check_spacing", None)
+    spacing = sample_spacing(scenario.terrain)
     if spacing is None:
         return EXPORT_DT
-    return max(EXPORT_DT, float(spacing) * scenario.scale / scenario.vehicle.max_speed)
+    return max(EXPORT_DT, spacing * scenario.scale / scenario.vehicle.max_speed)
 
 
 def plan_dt(scenario: Any) -> float:
@@ -196,18 +197,18 @@ def _route_samples(path: Any, scenario: Any) -> Array:
     cell, :func:`trajopt.path.export_samples`). ``path.dense()``'s absolute spacing gave
     144,000 knots on a 29 km leg of a one-arc-second tile: 10 s of timing and ~70 MB of
     polynomial pieces per member flight (issue 11's long missions)."""
-    spacing = getattr(scenario.terrain, "check_spacing", None)
+    spacing = sample_spacing(scenario.terrain)
     if spacing is None:
         return np.asarray(path.dense(), float)
     from trajopt.path import export_samples
 
-    return np.asarray(export_samples(path, float(spacing)), float)
+    return np.asarray(export_samples(path, spacing), float)
 
 
 def _timed_route(samples: Array, scenario: Any) -> Any:
     """A route's samples flown in time (:func:`_timed`), its knots at most :func:`export_dt`
     apart on a DEM."""
-    dem = getattr(scenario.terrain, "check_spacing", None) is not None
+    dem = sample_spacing(scenario.terrain) is not None
     return _timed(samples, _vehicle(scenario), scenario.scale,
                   export_dt(scenario) if dem else None, air=scenario.in_wind)
 
@@ -926,8 +927,8 @@ def _spacing(scenario: Any, samples: Array) -> float:
     DEM's check spacing (a quarter cell)."""
     seg = np.linalg.norm(np.diff(np.asarray(samples, float), axis=0), axis=1)
     h = float(np.median(seg)) if seg.size else 1.0
-    cs = getattr(scenario.terrain, "check_spacing", None)
-    return min(h, float(cs)) if cs is not None else h
+    cs = sample_spacing(scenario.terrain)
+    return min(h, cs) if cs is not None else h
 
 
 def _chord(p: Array) -> float:

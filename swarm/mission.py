@@ -27,7 +27,7 @@ import numpy as np
 
 from trajopt.defaults import LINE_OFFSETS, N_UAVS, PSO_SEEDS
 from trajopt.errors import InputError
-from trajopt.terrain import is_dem
+from trajopt.terrain import is_dem, sample_spacing
 
 from . import coarse
 from .allocation import fire_table
@@ -318,7 +318,7 @@ class MissionResult:
     def _legs_dict(self, samples: bool) -> list[dict[str, Any]]:
         """``legs``, each with its ``energy_wh`` and the locator's ``battery_arrive`` (the
         state of charge on arrival at its fire, docs/mission-json.md) when timed."""
-        out = [leg.to_dict(samples, _sample_spacing(self.scenario.terrain)) for leg in self.legs]
+        out = [leg.to_dict(samples, sample_spacing(self.scenario.terrain)) for leg in self.legs]
         if any(leg.energy_wh is not None for leg in self.legs):
             from .endurance import locator_energy
 
@@ -354,12 +354,6 @@ class MissionResult:
         out = FilePath(out_dir)
         out.mkdir(parents=True, exist_ok=True)
         return write_atomic(out / name, self.to_json())
-
-
-def _sample_spacing(terrain: Any) -> float | None:
-    """The spacing of mission.json's samples: a DEM's check spacing (a quarter cell), else
-    None (each path's own dense samples)."""
-    return terrain.check_spacing if is_dem(terrain) else None
 
 
 def _leaf(x: Any) -> bool:
@@ -481,7 +475,7 @@ def _timed(leg: Leg, scenario: Scenario) -> Leg:
     path = leg.best_path
     from .dispatch import export_dt
 
-    spacing = _sample_spacing(scenario.terrain)
+    spacing = sample_spacing(scenario.terrain)
     samples = path.dense() if spacing is None else export_samples(path, spacing)
     # knots at most 0.5 s apart, or on a DEM at most one sample spacing (the same rule as
     # the dispatch's tracks)

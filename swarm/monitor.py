@@ -355,10 +355,10 @@ def _move(scenario: Scenario, env: Any, a: Array, b: Array, name: str, target: s
 
 
 def _spacing(scenario: Scenario) -> float:
-    from trajopt.terrain import is_dem
+    from trajopt.terrain import sample_spacing
 
-    t = scenario.terrain
-    return float(t.check_spacing) if is_dem(t) else 0.01 * float(max(scenario.workspace.span[:2]))
+    s = sample_spacing(scenario.terrain)
+    return s if s is not None else 0.01 * float(max(scenario.workspace.span[:2]))
 
 
 # --------------------------------------------------------------------------------------------

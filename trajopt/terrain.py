@@ -22,8 +22,8 @@ from ._bicubic import HAVE_NUMBA, bicubic_eval
 from ._hills import hills_gradient, hills_height, hills_slope_near
 from .errors import InputError
 
-__all__ = ["Hill", "GaussianHills", "Heightmap", "Terrain", "is_dem", "terrain_from_dict",
-           "terrain_ground"]
+__all__ = ["Hill", "GaussianHills", "Heightmap", "Terrain", "is_dem", "sample_spacing",
+           "terrain_from_dict", "terrain_ground"]
 
 Array = NDArray[np.float64]
 
@@ -757,6 +757,13 @@ def is_dem(terrain: Any) -> bool:
     ``knot_spacing`` and ``heights``; else an analytic surface (Gaussian hills). The one
     test of it."""
     return isinstance(terrain, Heightmap)
+
+
+def sample_spacing(terrain: Any) -> float | None:
+    """The spacing flown paths are sampled at: a DEM's check spacing (a quarter cell), else
+    None (each path's own dense samples). The one rule of mission.json's samples, the
+    dispatch's routes and their time step."""
+    return float(terrain.check_spacing) if is_dem(terrain) else None
 
 
 def terrain_from_dict(d: Mapping[str, Any]) -> GaussianHills | Heightmap:
