@@ -486,11 +486,22 @@ def _takeoff(sc: Scenario, first: RouteLeg, home: Array) -> RouteLeg:
     k = 1
     while k < len(wps) - 1 and wps[k][2] < zt - 1e-9:
         k += 1
-    while True:  # drop the low waypoints if that stays clear, else keep one more of them
-        leg = _recheck(sc, first, np.vstack([first.start, top, wps[k:]]))
-        if leg.clear or k == 1:  # the planned speeds of the segments kept, in order
-            return replace(leg, speeds=first.speeds[k - 1:])
-        k -= 1
+    # Drop the low waypoints if that stays clear, else keep one more of them. The route
+    # start -> top -> wps[k:] is clear when its two new segments are and the segments of
+    # wps[k:] are: those are checked once (segment i is wps[i] -> wps[i + 1]), so the search
+    # costs one short check per k, not a check of the whole route.
+    if k > 1:
+        _, bad = check_polyline(sc.environment, wps, first.start, first.end)
+        while k > 1 and not np.any(bad >= k):
+            head, _ = check_polyline(sc.environment, np.vstack([first.start, top, wps[k]]),
+                                     first.start, first.end)
+            if head.feasible:
+                break
+            k -= 1
+        if np.any(bad >= k):  # the kept waypoints are not clear whichever are dropped
+            k = 1
+    leg = _recheck(sc, first, np.vstack([first.start, top, wps[k:]]))
+    return replace(leg, speeds=first.speeds[k - 1:])  # the planned speeds of the kept segments
 
 
 def _return_altitude(sc: Scenario, a: Array, home: Array, veh: Vehicle) -> float:
