@@ -19,7 +19,7 @@ import traceback
 from collections.abc import Sequence
 from pathlib import Path as FilePath
 
-from .fileio import OutputFolder, write_atomic
+from .fileio import OutputError, OutputFolder, write_atomic
 
 __all__ = ["main", "EXIT_INTERNAL", "EXIT_USAGE", "EXIT_NOT_CLEAR", "EXIT_INTERRUPTED"]
 
@@ -758,25 +758,24 @@ def _route_line(r) -> str:
             f"altitudes) over {len(r.legs)} legs [{kinds}]{ret}; {verdict}{fence}")
 
 
+#: The OS errors of a file the user named that the command reports as bad input (one line,
+#: exit 2): missing, unreadable, a folder given as a file or a file as a folder. (A failed
+#: write, a full disk included, is already a :class:`swarm.fileio.OutputError`; a scenario,
+#: DEM or mission file that cannot be read is its module's InputError.) Any other OSError
+#: (a reset connection, an I/O error) is not the user's mistake and exits 1.
+USER_FILE_ERRORS = (FileNotFoundError, PermissionError, IsADirectoryError, NotADirectoryError)
+
+
 def _user_errors() -> tuple[type[BaseException], ...]:
     """What the command reports as bad input (one line, exit 2): every
     :class:`trajopt.errors.InputError`; this module's :class:`UsageError` and
     :class:`swarm.fileio.OutputError`, which stay ValueErrors so that ``fireswarm --help``
-    imports no numerical code (``trajopt`` loads its core on import); the error classes of
-    the modules whose errors are not based on InputError yet (each a ValueError naming the
-    key); and an OS error on a file the user named (missing, unreadable, a full disk).
-    Anything else is a bug (exit 1). Imported here, when an error is being reported."""
+    imports no numerical code (``trajopt`` loads its core on import); and
+    :data:`USER_FILE_ERRORS`. Anything else is a bug (exit 1). Imported here, when an error
+    is being reported."""
     from trajopt.errors import InputError
-    from trajopt.timing import TimingError
 
-    from .deconflict import DeconflictError
-    from .dispatch import DispatchError
-    from .export import ExportError
-    from .fileio import OutputError
-    from .parallel import SchedulerError
-
-    return (InputError, UsageError, OutputError, OSError, DeconflictError, DispatchError,
-            ExportError, SchedulerError, TimingError)
+    return (InputError, UsageError, OutputError, *USER_FILE_ERRORS)
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -49,6 +49,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from trajopt.errors import InputError
+
 __all__ = ["Conflict", "SampledTrack", "SeparationReport", "Track", "Placement",
            "Reservations", "DeconflictError", "prioritise", "separation_check"]
 
@@ -56,7 +58,7 @@ log = logging.getLogger(__name__)
 Array = NDArray[np.float64]
 
 
-class DeconflictError(ValueError):
+class DeconflictError(InputError):
     """Bad input to the separation tools; the one-line message names the argument."""
 
 

@@ -60,6 +60,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from trajopt import check_samples
+from trajopt.errors import InputError
 from trajopt.terrain import sample_spacing
 
 from .deconflict import SeparationReport, Track, prioritise, separation_check
@@ -126,7 +127,7 @@ TERRAIN_ROOM = 0.1
 _CLIMB_SAMPLES = 25
 
 
-class DispatchError(ValueError):
+class DispatchError(InputError):
     """A dispatch that cannot be planned as asked; the message names the cause."""
 
 

@@ -64,6 +64,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from trajopt import FeasibilityReport
+from trajopt.errors import InputError
 from trajopt.route import check_polyline, rdp, segment_spacing, thin_with_repair
 from trajopt.vehicle import Vehicle, VehicleError
 
@@ -157,7 +158,7 @@ TAKEOFF_PITCH = 15.0
 NAN = float("nan")
 
 
-class ExportError(ValueError):
+class ExportError(InputError):
     """A mission that cannot be exported (the message says which field or option, and why)."""
 
 

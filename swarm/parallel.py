@@ -13,6 +13,8 @@ import time
 from collections.abc import Callable, Sequence
 from typing import Any
 
+from trajopt.errors import InputError
+
 __all__ = ["Call", "Pending", "SchedulerError", "PROBE_TIMEOUT", "POOL_WORTH", "check_scheduler",
            "map_batches", "n_workers", "start_batches"]
 
@@ -25,7 +27,7 @@ OTHER_SCHEMES = ("inproc", "tls", "ws", "wss", "ucx")
 _HANDSHAKE_MAX = 1 << 20
 
 
-class SchedulerError(ValueError):
+class SchedulerError(InputError):
     """The ``--dask`` address is not a dask scheduler one can use (the message says why)."""
 
 #: Seconds of work (estimated from the first batch) below which the rest of a joblib map
@@ -135,7 +137,8 @@ def map_batches(fn: Callable[[Any], Sequence[Any]], batches: Sequence[Any], n_jo
         try:
             from dask.distributed import Client
         except ImportError:
-            raise ValueError("--dask: needs dask.distributed (pip install 'dask[distributed]')"
+            raise SchedulerError("--dask: needs dask.distributed (pip install "
+                                 "'dask[distributed]')"
                              ) from None
 
         address = check_scheduler(dask)
@@ -187,7 +190,8 @@ def start_batches(fn: Callable[[Any], Sequence[Any]], batches: Sequence[Any],
         try:
             from dask.distributed import Client
         except ImportError:
-            raise ValueError("--dask: needs dask.distributed (pip install 'dask[distributed]')"
+            raise SchedulerError("--dask: needs dask.distributed (pip install "
+                                 "'dask[distributed]')"
                              ) from None
         client = Client(dask)
         futures = [client.submit(fn, b, pure=False) for b in batches]

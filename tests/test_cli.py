@@ -482,3 +482,31 @@ def test_an_internal_bug_is_a_traceback_and_exit_1_not_bad_input(monkeypatch, ca
         err = capsys.readouterr().err
         assert err.count("\n") == 1 and "Traceback" not in err and str(user) in err
 
+
+
+def test_every_error_class_of_bad_input_is_an_input_error():
+    """Issue 21, defect 12: the error classes of dispatch, deconflict, parallel, export and
+    timing were plain ValueErrors that the command listed one by one beside InputError (and
+    the ``--dask`` import refusal was a bare ValueError, reported as a bug); every one is an
+    :class:`trajopt.errors.InputError` now, and the command reports as bad input only
+    InputError, its own option/output errors and the OS errors of a file the user named."""
+    import errno
+
+    import swarm.cli as cli
+    from swarm.deconflict import DeconflictError
+    from swarm.dispatch import DispatchError
+    from swarm.export import ExportError
+    from swarm.parallel import SchedulerError
+    from trajopt.errors import InputError
+    from trajopt.timing import TimingError
+
+    for cls in (DeconflictError, DispatchError, ExportError, SchedulerError, TimingError):
+        assert issubclass(cls, InputError), cls
+    assert set(cli._user_errors()) == {InputError, cli.UsageError, cli.OutputError,
+                                       *cli.USER_FILE_ERRORS}
+    for bug in (ConnectionResetError("reset by peer"), OSError(errno.EIO, "I/O error"),
+                BlockingIOError("resource temporarily unavailable")):
+        assert not isinstance(bug, cli._user_errors()), bug
+    for user in (FileNotFoundError("x.toml"), PermissionError("x.toml"),
+                 IsADirectoryError("x.toml"), NotADirectoryError("a/x.toml")):
+        assert isinstance(user, cli._user_errors()), user

@@ -62,6 +62,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.interpolate import make_interp_spline
 
+from .errors import InputError
 from .result import SolverResult
 from .trajectory import Trajectory
 from .vehicle import Vehicle
@@ -101,7 +102,7 @@ KNOT_DA = 0.05
 _GAUSS = np.polynomial.legendre.leggauss(10)
 
 
-class TimingError(ValueError):
+class TimingError(InputError):
     """Input that cannot be time-parametrised; the message names the argument and value."""
 
 
