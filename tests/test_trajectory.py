@@ -366,3 +366,23 @@ def test_conic_programme_equals_the_cvxpy_one(seed, fixed_wing):
         return float((du * (1 / (pts[:, 0] + pts[:, 1]) + 1 / (pts[:, 1] + pts[:, 2]))).sum())
 
     assert travel_time(bn, an) == pytest.approx(travel_time(b.value, a_ref), rel=1e-4)
+
+
+def test_every_timing_status_is_a_word_of_the_one_vocabulary(monkeypatch):
+    """Issue 21, defect 11 (the timing's part): the speed-profile solve reported
+    "solver_error", "user_limit", "unbounded_inaccurate" and "degenerate", words outside
+    :class:`trajopt.status.Status` (kept as plain strings). Each is a member now."""
+    import trajopt.timing as timing
+    from trajopt.status import SUCCESS, Status
+
+    for word in timing._CLARABEL_STATUS.values():
+        assert isinstance(Status.of(word), Status), word
+
+    def broken(self, *a, **k):
+        raise RuntimeError("the solver fell over")
+
+    monkeypatch.setattr(timing._Programme, "solve", broken)
+    tr = time_parametrize(line([0, 0, 0], [100, 0, 0]), Vehicle(), plan_factor=1.0)
+    assert isinstance(tr.solver.status, Status) and tr.solver.status == "solver_error"
+    assert not tr.solver.success and tr.solver.status not in SUCCESS
+    assert isinstance(Status.of("degenerate"), Status)

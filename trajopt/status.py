@@ -54,7 +54,12 @@ class Status(str, Enum):  # noqa: UP042 - StrEnum would change str(status)
     OPTIMAL_INACCURATE = "optimal_inaccurate"
     INFEASIBLE_INACCURATE = "infeasible_inaccurate"
     UNBOUNDED = "unbounded"
+    UNBOUNDED_INACCURATE = "unbounded_inaccurate"
+    USER_LIMIT = "user_limit"
+    CVX_SOLVER_ERROR = "solver_error"
     UNKNOWN = "unknown"
+    # the speed-profile programme (trajopt.timing): the profile stops inside the path
+    DEGENERATE = "degenerate"
 
     def __str__(self) -> str:  # f"{status}" prints the word, not "Status.X"
         return self.value
