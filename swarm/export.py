@@ -409,10 +409,6 @@ class Route:
                        f"({w[0]:.3f}, {w[1]:.3f}, {w[2]:.3f}) [{ll}]: {how}{oob}")
         return out
 
-    def nav_points(self) -> Array:
-        """Local positions ``(N, 3)`` of the positioned items, in order."""
-        return np.asarray([it.local for it in self.items if it.local is not None], float)
-
 
 def _speeds_from(timed: Any, dense: Array, idx: NDArray[np.intp], scale: float
                  ) -> Array | None:

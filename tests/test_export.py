@@ -662,3 +662,15 @@ def test_the_route_line_says_what_the_reserve_is(mission_dict, tmp_path, capsys)
     assert reserve >= 0
     for w in err.splitlines():
         assert "only -" not in w
+
+
+def test_the_dead_fleet_and_export_code_is_gone():
+    """Issue 21, defect 9 (the dispatch/deconflict/export part): ``Route.nav_points``,
+    ``deconflict.with_override``, ``_vel``/``_acc`` and the SCP's ``ScpResult`` were read by
+    nothing but their own tests."""
+    import swarm.deconflict as deconflict
+    from swarm.export import Route
+
+    assert not hasattr(Route, "nav_points")
+    for name in ("with_override", "_vel", "_acc", "ScpResult"):
+        assert not hasattr(deconflict, name), name
