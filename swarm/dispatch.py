@@ -64,6 +64,7 @@ from trajopt.errors import InputError
 from trajopt.terrain import sample_spacing
 
 from .deconflict import SeparationReport, Track, prioritise, separation_check
+from .missionfile import DispatchRecord, TimedPath
 from .parallel import Call, Pending, map_batches, start_batches
 from .scenario import Scenario
 
@@ -484,18 +485,21 @@ class Flight:
         t = np.linspace(self.depart, t1, k + 1)
         return t, self.track.position(t)
 
-    def to_dict(self, dt: float | None = None) -> dict[str, Any]:
-        """``mission.json``'s ``dispatch[i]``: the track sampled every :data:`EXPORT_DT` s
-        (the bound for finite-difference checks, docs/mission-json.md)."""
+    def record(self, dt: float | None = None) -> DispatchRecord:
+        """Its ``mission.json`` entry (:class:`swarm.missionfile.DispatchRecord`, the one
+        type a written and a read dispatch entry share): the track sampled every
+        :data:`EXPORT_DT` s (the bound for finite-difference checks, docs/mission-json.md)."""
         t, p = self.samples(EXPORT_DT if dt is None else dt)
-        return {"uav": self.uav, "fire": self.fire, "base": list(self.pad),
-                "base_index": self.base, "station": list(self.station),
-                "depart": self.depart, "arrive": self.arrive, "delay": self.delay,
-                "route": self.route, "hop": self.hop, "length": self.length,
-                "scp_windows": self.scp,
-                "limits": None if self.limits is None else self.limits.to_dict(),
-                **(self.energy or {}),
-                "trajectory": {"t": t.tolist(), "position": p.tolist()}}
+        return DispatchRecord(
+            self.uav, self.fire, self.pad, self.station, self.depart, self.arrive,
+            TimedPath(t, p), base_index=self.base, delay=self.delay, route=self.route,
+            hop=self.hop, length=self.length, scp_windows=self.scp,
+            limits=None if self.limits is None else self.limits.to_dict(),
+            energy=self.energy)
+
+    def to_dict(self, dt: float | None = None) -> dict[str, Any]:
+        """``mission.json``'s ``dispatch[i]``: :meth:`record`'s."""
+        return self.record(dt).to_dict()
 
 
 @dataclass(frozen=True, eq=False)

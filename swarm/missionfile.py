@@ -128,9 +128,15 @@ class TimedPath:
 
 @dataclass(frozen=True, eq=False)
 class DispatchRecord:
-    """One member UAV's flight (``mission.json``'s ``dispatch`` entries): ``uav`` number, the
-    ``fire`` it serves, its ``base`` and ``station`` (scenario units), ``depart`` / ``arrive``
-    (s from the locator's take-off) and its ``trajectory``."""
+    """One member UAV's flight, the one type of ``mission.json``'s ``dispatch`` entries: the
+    planner writes :meth:`swarm.dispatch.Flight.record` through :meth:`to_dict` and the
+    reader returns it. ``uav`` number, the ``fire`` it serves, its ``base`` (the pad) and
+    ``station`` (scenario units), ``depart`` / ``arrive`` (s from the locator's take-off),
+    its ``trajectory``; ``base_index``, ``delay`` (s the reservation table held it),
+    ``route`` ("shared", "shared-lifted" or "own"), ``hop``, ``length`` (units),
+    ``scp_windows``, ``limits`` (the limit report's fields) and ``energy`` (the endurance
+    figures, :func:`swarm.endurance.flight_energy`), each as written (absent in older
+    files: the defaults)."""
 
     uav: int
     fire: str
@@ -139,7 +145,33 @@ class DispatchRecord:
     depart: float
     arrive: float
     trajectory: TimedPath
-    energy_wh: float | None = None  # Wh take-off to on station (absent in older files)
+    base_index: int = 0
+    delay: float = 0.0
+    route: str = ""
+    hop: bool = False
+    length: float = float("nan")
+    scp_windows: int = 0
+    limits: Mapping[str, Any] | None = None
+    energy: Mapping[str, Any] | None = None
+
+    @property
+    def energy_wh(self) -> float | None:
+        """Wh from take-off to on station (None when the file has no energy figures)."""
+        e = (self.energy or {}).get("energy_wh")
+        return None if e is None else float(e)
+
+    def to_dict(self) -> dict[str, Any]:
+        """``mission.json``'s ``dispatch[i]`` (docs/mission-json.md)."""
+        tr = self.trajectory
+        return {"uav": self.uav, "fire": self.fire, "base": list(self.base),
+                "base_index": self.base_index, "station": list(self.station),
+                "depart": self.depart, "arrive": self.arrive, "delay": self.delay,
+                "route": self.route, "hop": self.hop, "length": self.length,
+                "scp_windows": self.scp_windows,
+                "limits": None if self.limits is None else dict(self.limits),
+                **(self.energy or {}),
+                "trajectory": {"t": np.asarray(tr.t, float).tolist(),
+                               "position": np.asarray(tr.position, float).tolist()}}
 
 
 # --------------------------------------------------------------------------------------------
@@ -334,6 +366,12 @@ def _cycles(r: Any, cl: Any) -> tuple[dict[str, Any], ...]:
     return tuple(out)
 
 
+#: The keys of a ``dispatch`` entry other than its energy figures (those are the rest).
+_DISPATCH_KEYS = frozenset({"uav", "fire", "base", "base_index", "station", "depart",
+                            "arrive", "delay", "route", "hop", "length", "scp_windows",
+                            "limits", "trajectory"})
+
+
 def mission_from_dict(d: Any, source: str = "mission.json", base_dir: Any = None) -> Any:
     """A :class:`swarm.mission.MissionResult` from a ``mission.json`` object (schema 1-3),
     every used field validated (:class:`MissionFormatError` naming its path otherwise).
@@ -432,9 +470,21 @@ def mission_from_dict(d: Any, source: str = "mission.json", base_dir: Any = None
                    "does not start at base")
             r.same(tr.position[-1], station, tol, f"{p}.trajectory.position[-1]",
                    "does not end at station")
-            e_wh = None if e.get("energy_wh") is None else r.number(e["energy_wh"],
-                                                                    f"{p}.energy_wh", 0)
-            dispatch.append(DispatchRecord(uav, fire, base, station, dep, arr, tr, e_wh))
+            energy = None
+            if e.get("energy_wh") is not None:
+                r.number(e["energy_wh"], f"{p}.energy_wh", 0)
+                energy = {k: e[k] for k in e if k not in _DISPATCH_KEYS}
+            lim = None if e.get("limits") is None else r.table(e["limits"], f"{p}.limits")
+            dispatch.append(DispatchRecord(
+                uav, fire, base, station, dep, arr, tr,
+                base_index=r.integer(e.get("base_index", 0), f"{p}.base_index"),
+                delay=r.number(e.get("delay", 0.0), f"{p}.delay", 0),
+                route=r.string(e.get("route", ""), f"{p}.route"),
+                hop=r.boolean(e.get("hop", False), f"{p}.hop"),
+                length=float("nan") if e.get("length") is None
+                else r.number(e["length"], f"{p}.length", 0),
+                scp_windows=r.integer(e.get("scp_windows", 0), f"{p}.scp_windows"),
+                limits=lim, energy=energy))
     cycles = () if d.get("cycles") is None else _cycles(r, d["cycles"])
     seed = d.get("seed", 0)
     uavs = d.get("uavs", N_UAVS)

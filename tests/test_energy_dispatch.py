@@ -162,3 +162,19 @@ def test_a_battery_that_covers_no_sortie_sends_no_member_and_says_why(caplog):
     assert "no UAV can reach any fire and come back" in a["message"]
     assert d["dispatch_summary"]["energy"]["idle"] == list(range(6))
     assert any("no member is sent" in r.getMessage() for r in caplog.records)
+
+
+def test_a_dispatch_entry_is_one_type_written_and_read(aware):
+    """Issue 21, defect 7: ``dispatch.Flight`` wrote a dispatch entry its own way and
+    ``missionfile.DispatchRecord`` read back a part of it; the entry is one type now: a
+    flight writes its :class:`~swarm.missionfile.DispatchRecord`, the reader returns one,
+    and it writes back the entry it was read from, every key."""
+    import json
+
+    from swarm.missionfile import DispatchRecord
+
+    sc, d = aware
+    d = json.loads(json.dumps(d))  # as the file holds it
+    m = MissionResult.from_dict(d)
+    assert m.flights and all(isinstance(f, DispatchRecord) for f in m.flights)
+    assert [f.to_dict() for f in m.flights] == d["dispatch"]
