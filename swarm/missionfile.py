@@ -479,7 +479,7 @@ def mission_from_dict(d: Any, source: str = "mission.json", base_dir: Any = None
                 uav, fire, base, station, dep, arr, tr,
                 base_index=r.integer(e.get("base_index", 0), f"{p}.base_index"),
                 delay=r.number(e.get("delay", 0.0), f"{p}.delay", 0),
-                route=r.string(e.get("route", ""), f"{p}.route"),
+                route="" if e.get("route") is None else r.string(e["route"], f"{p}.route"),
                 hop=r.boolean(e.get("hop", False), f"{p}.hop"),
                 length=float("nan") if e.get("length") is None
                 else r.number(e["length"], f"{p}.length", 0),
