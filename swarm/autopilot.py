@@ -64,7 +64,7 @@ INT8, INT32, REAL32 = 2, 6, 9
 def dem_reading(sc: Scenario, xy: Array) -> Array:
     """The DEM's bilinear reading between its posts at local points ``(..., 2+)`` (scenario
     units): what an autopilot's terrain database holds there."""
-    posts = getattr(sc.terrain, "envelope", None)
+    posts = sc.terrain.envelope
     if posts is None:
         raise ValueError("terrain frame: the scenario has no DEM")
     xy = np.asarray(xy, float)
@@ -190,7 +190,7 @@ def _unwrap(lon: Array, ref: float) -> Array:
 
 def _slope(sc: Scenario, xy: Array) -> Array:
     g = sc.environment.checked_terrain
-    ground = getattr(g, "ground", None) or g.height
+    ground = g.ground
     d = 20.0 * segment_spacing(sc.environment)  # one feature of the terrain
     x, y = xy[:, 0], xy[:, 1]
     gx = (ground(x + d, y) - ground(x - d, y)) / (2 * d)

@@ -1,9 +1,9 @@
 """Coarse-to-fine planning on large DEMs (docs/real-terrain.md).
 
-On a grid of more than :data:`LARGE` nodes (a 1-arc-second SRTM tile cropped to a mission
-spanning tens of km holds ~10^7), planning as on a small grid costs minutes: the PSO samples
-every leg at 4 points per feature (two cells), and CasADi builds the derivatives of a spline
-with 10^7 coefficients. So:
+On a grid of more than :data:`trajopt.terrain.LARGE` nodes (a 1-arc-second SRTM tile cropped
+to a mission spanning tens of km holds ~10^7), planning as on a small grid costs minutes: the
+PSO samples every leg at 4 points per feature (two cells), and CasADi builds the derivatives
+of a spline with 10^7 coefficients. So:
 
 * the PSO plans on a decimated grid (:meth:`trajopt.Heightmap.decimated`: every k-th node),
   with k chosen so that the coarse grid has at most :data:`COARSE_SIDE` nodes along its
@@ -26,13 +26,10 @@ import numpy as np
 from trajopt import Environment, Workspace, check
 from trajopt.result import SolverResult
 from trajopt.status import Status
-from trajopt.terrain import is_dem
 
-__all__ = ["LARGE", "COARSE_SIDE", "is_large", "pso_environment", "corridor_environment",
+__all__ = ["COARSE_SIDE", "is_large", "pso_environment", "corridor_environment",
            "recheck"]
 
-#: Grids with more nodes than this are planned coarse-to-fine.
-LARGE = 1_000_000
 #: Longest side (nodes) of the decimated grid the PSO plans on.
 COARSE_SIDE = 600
 
@@ -43,8 +40,9 @@ _COARSE: weakref.WeakKeyDictionary[Environment, tuple[int, Environment]] = (
 
 
 def is_large(env: Environment) -> bool:
-    """A DEM of more than :data:`LARGE` nodes."""
-    return is_dem(env.terrain) and env.terrain.heights.size > LARGE
+    """A grid of more than :data:`trajopt.terrain.LARGE` nodes
+    (:attr:`trajopt.terrain.Terrain.is_large`)."""
+    return bool(env.terrain.is_large)
 
 
 def pso_environment(env: Environment) -> Environment:

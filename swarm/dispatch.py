@@ -1225,10 +1225,11 @@ def dispatch(
 
     # which UAV goes where: planned flight time as the cost, Eq. 12's counts as the goal
     t0 = time.perf_counter()
+    from .mission import flown_clear  # the one flown rule (swarm.mission imports this module)
+
     cost = np.full((n, len(fires)), np.inf)
     for (b, fi), (leg, _, tr) in shared.items():
-        clear = leg.refined is not None and leg.refined.report.feasible \
-            or leg.pso.report.feasible
+        clear = flown_clear(leg)
         if clear and tr is not None:
             us = np.nonzero(base_of == b)[0]
             extra = (np.linalg.norm(tops[us] - btops[b], axis=1) * scale / veh.cruise_speed
@@ -1382,8 +1383,7 @@ def dispatch(
     shared_info = tuple({"base": int(b), "fire": fires[f].name,
                          "length": float(leg.best_path.length),
                          "duration": float(tr.duration) if tr is not None else None,
-                         "clear": bool(leg.refined is not None and leg.refined.report.feasible
-                                       or leg.pso.report.feasible)}
+                         "clear": flown_clear(leg)}
                         for (b, f), (leg, _, tr) in sorted(shared.items()))
     timings["total"] = time.perf_counter() - t_all
     log.info("dispatch: %d UAVs flown, %d on their pads, %s", len(flights), len(grounded),

@@ -516,7 +516,7 @@ def home_of(sc: Scenario, start: ArrayLike) -> Array:
     above the ground; the route's altitudes are relative to home, so a home taken no
     higher than the ground can be means they are never flown lower than planned."""
     p = np.asarray(start, float)
-    posts = getattr(sc.terrain, "envelope", None)
+    posts = sc.terrain.envelope
     if posts is None:
         return p
     return np.array([p[0], p[1], min(float(p[2]), float(posts.lowest(p[0], p[1])))])
@@ -540,7 +540,7 @@ def _build(name: str, sc: Scenario, origin: tuple[float, float, float], veh: Veh
     env = sc.environment
     accept = _accept(veh, opts)
     frame = ALT_FRAMES[opts.alt_frame]
-    if opts.alt_frame == "terrain" and getattr(sc.terrain, "envelope", None) is None:
+    if opts.alt_frame == "terrain" and sc.terrain.envelope is None:
         raise ExportError(f"--alt-frame: terrain needs a scenario on a DEM (heights above "
                           f"the DEM the autopilot's terrain data holds); scenario "
                           f"{sc.name!r} has analytic terrain, got 'terrain'")

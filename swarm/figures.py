@@ -442,7 +442,9 @@ def _leg_paths(mission: MissionResult) -> list[tuple[Any, np.ndarray, np.ndarray
 
 
 def _flown(leg: Any, seed: np.ndarray, ref: np.ndarray | None) -> np.ndarray:
-    return ref if ref is not None and leg.refined.report.feasible else seed
+    from .mission import flown
+
+    return ref if ref is not None and flown(leg) == "refined" else seed
 
 
 def paths_3d_figure(mission: MissionResult, elev: float = 28, azim: float = -62) -> Figure:

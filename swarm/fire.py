@@ -271,7 +271,7 @@ def _resolve_method(scenario: Scenario, method: str, region: Region | float | No
     if method not in ("auto", *METHODS):
         raise FireError(f"method: must be one of auto, {', '.join(METHODS)}; got {method!r}")
     if method == "auto":
-        if region is None and getattr(scenario.terrain, "frame", None) is not None:
+        if region is None and scenario.terrain.frame is not None:
             raise FireError(
                 "fire: a fire on a georeferenced DEM needs its outline: give it "
                 "`perimeter_latlon`, `perimeter` or `area` (and `severity`); an elevation "

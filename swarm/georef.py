@@ -61,7 +61,7 @@ def scenario_frame(scenario: Any, origin: Any = None) -> LocalFrame | None:
     A DEM's own frame; else the east-north-up frame of ``origin`` (if given) or of the
     scenario's ``[geo] origin``; None without a georeference. An ``origin`` that differs
     from a DEM's is refused (the DEM fixes the frame)."""
-    dem = getattr(scenario.terrain, "frame", None)
+    dem = scenario.terrain.frame
     if dem is not None:
         if origin is not None and not np.allclose(np.asarray(origin, float), dem.origin,
                                                   rtol=0.0, atol=1e-9):

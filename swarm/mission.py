@@ -27,6 +27,7 @@ import numpy as np
 
 from trajopt.defaults import LINE_OFFSETS, N_UAVS, PSO_SEEDS
 from trajopt.errors import InputError
+from trajopt.planned import PlannedPath
 from trajopt.terrain import is_dem, sample_spacing
 
 from . import coarse
@@ -68,15 +69,13 @@ class FlownPath:
     refused: Any = None
 
 
-def _samples_of(p: Any) -> np.ndarray:
-    """Dense samples of a planned path (LegPlan / RefineResult) or a loaded PathRecord."""
-    s = getattr(p, "samples", None)
-    return np.asarray(s if s is not None else p.path.dense(), float)
+def _samples_of(p: PlannedPath) -> np.ndarray:
+    """Dense samples of a planned path (LegPlan, RefineResult or a loaded PathRecord)."""
+    return np.asarray(p.samples, float)
 
 
-def _stored_verdict(p: Any) -> bool:
-    rep = getattr(p, "report", None)
-    return bool(rep.feasible if rep is not None else getattr(p, "feasible", False))
+def _stored_verdict(p: PlannedPath) -> bool:
+    return bool(p.report.feasible)
 
 
 def flown(leg: Any) -> str:
@@ -431,7 +430,7 @@ def _refine(leg: Leg, refiner: Any, env: Any, a: np.ndarray, b: np.ndarray,
         with sigint_deferred():  # its solves, like the refiner's (swarm.interrupt)
             best = refine_along(env, best, refiner.method, n_points=refiner.n_points)
         attempts = tuple((lab, best if r is ms.best else r) for lab, r in attempts)
-    if getattr(env, "envelope", None) is not None:
+    if env.envelope is not None:
         # a fixed wing: the straight chord keeps any turn and climb limit, so the NLP starts
         # inside the envelope and only has to lift the path clear (measured: from the
         # lifted lines, which climb steeply, IPOPT often ends at its iteration limit)
@@ -686,9 +685,9 @@ def plan_mission(
     # Eqs. 12, 14-16 at every fire: assessment, probability, both allocations (first: an
     # assessment that cannot be allocated is an input error, found before the planning)
     table, not_assessed = None, None
-    dem_fires = [f.name for f in scenario.fires if getattr(scenario.terrain, "frame", None)
-                 is not None and not any(getattr(f, k, None) is not None
-                                         for k in ("perimeter", "perimeter_latlon", "area"))]
+    dem_fires = [f.name for f in scenario.fires if scenario.terrain.frame is not None
+                 and not any(getattr(f, k, None) is not None
+                             for k in ("perimeter", "perimeter_latlon", "area"))]
     if dem_fires:  # a DEM fire without outline: planned, but not assessed (never a height sum)
         not_assessed = (f"fires {', '.join(dem_fires)} on a georeferenced DEM have no outline: "
                         "give them `perimeter_latlon`, `perimeter` or `area` "

@@ -66,6 +66,21 @@ class LegPlan:
     def success(self) -> bool:
         return self.result.success and self.report.feasible
 
+    # the planned-path interface (trajopt.planned.PlannedPath)
+    @property
+    def method(self) -> str:
+        return "pso"
+
+    @property
+    def status(self) -> str:
+        """The PSO's own status (of the kept round)."""
+        return self.result.status
+
+    @property
+    def samples(self) -> np.ndarray:
+        """Dense samples of :attr:`path` (:meth:`trajopt.Path.dense`)."""
+        return self.path.dense()
+
     def seeds(self, k: int = 4, spread: float = 0.05) -> list[Path]:
         """Up to ``k`` distinct seed paths for a local refiner, best first: the returned
         path, then the swarm's personal bests in order of fitness, skipping any whose path
@@ -122,7 +137,7 @@ def _rank(plan: tuple[Path, FeasibilityReport]) -> tuple[int, float]:
 def penalty_samples(env: Environment, start: ArrayLike, end: ArrayLike, samples: int) -> int:
     """Penalty samples for the first round of a leg (see the module docstring)."""
     d = float(np.linalg.norm(np.subtract(end, start)))
-    scale = getattr(env.terrain, "feature_size", np.inf)
+    scale = env.terrain.feature_size
     need = 0 if not np.isfinite(scale) or scale <= 0 else SAMPLES_PER_FEATURE * d / scale
     return int(min(max(int(samples), int(np.ceil(need))), max(MAX_SAMPLES, int(samples))))
 

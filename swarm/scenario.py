@@ -720,7 +720,7 @@ def _parse(d: Mapping[str, Any], source: str, base_dir: str | FilePath | None = 
     if "geo" in d:
         g = v.table(d["geo"], "geo", ("origin", "frame", "crs"), ("origin",))
         geo = check_geo_origin(g["origin"], "geo.origin", source)
-    frame = getattr(terrain, "frame", None)
+    frame = terrain.frame
     if frame is not None:  # a DEM fixes the georeference
         geo = frame.origin
     elif geo is not None:

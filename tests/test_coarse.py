@@ -2,7 +2,7 @@
 and corridor environments keep every field of the full one (a fixed wing's envelope
 included), the recheck's verdict agrees with its report, and every leg planner
 (:func:`swarm.mission.plan_one_leg`, which the mission, the order and the dispatch call)
-plans coarse-to-fine. ``coarse.LARGE`` is lowered so that a small grid counts as large."""
+plans coarse-to-fine. ``trajopt.terrain.LARGE`` is lowered so that a small grid counts as large."""
 
 from dataclasses import replace
 
@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 import swarm.mission as mission
+import trajopt.terrain
 from swarm import coarse, load_scenario
 from trajopt import Environment, Heightmap, Path, Workspace, check
 from trajopt.envelope import FlightEnvelope
@@ -46,7 +47,7 @@ def test_replace_keeps_every_field_the_envelope_included():
 def test_the_coarse_and_corridor_environments_keep_the_envelope(monkeypatch):
     """Issue 21, defect 1: both were rebuilt without ``envelope``, so the PSO and the
     corridor NLP of a fixed wing on a large DEM ignored its turn and climb limits."""
-    monkeypatch.setattr(coarse, "LARGE", 1000)
+    monkeypatch.setattr(trajopt.terrain, "LARGE", 1000)
     monkeypatch.setattr(coarse, "COARSE_SIDE", 40)
     env = _grid_env()
     assert coarse.is_large(env)
@@ -95,7 +96,7 @@ def test_plan_one_leg_plans_coarse_to_fine_on_a_large_dem(monkeypatch, tmp_path)
     ran the PSO on the full grid of a large DEM; it now plans as the mission does."""
     scen = _dem_scenario(tmp_path)
     env = mission.planning_environment(scen)
-    monkeypatch.setattr(coarse, "LARGE", env.terrain.heights.size // 4)
+    monkeypatch.setattr(trajopt.terrain, "LARGE", env.terrain.heights.size // 4)
     monkeypatch.setattr(coarse, "COARSE_SIDE", 30)
     assert coarse.is_large(env)
     seen = []

@@ -387,3 +387,39 @@ def test_one_flown_rule_for_every_reader(mission, paper):
     m2 = replace(mission, legs=(unclear,))
     assert m2.feasible == leg.pso.report.feasible
     assert m2.length == pytest.approx(leg.pso.path.length)
+
+
+def test_every_planned_path_is_a_planned_path_and_flown_is_not_derived_again(mission, paper):
+    """Issue 21, "one planned-path model": the PSO plan, the refine result and the path read
+    back from mission.json each offer ``path``, ``samples``, ``report``, ``length``,
+    ``method``, ``status`` (:class:`trajopt.planned.PlannedPath`), so the flown rule reads
+    them without probing; and no module outside swarm/mission.py derives "which path is
+    flown" again from ``refined.report.feasible`` (the dispatch's route costs and the
+    figures did)."""
+    import re
+    from dataclasses import replace
+    from pathlib import Path
+
+    import swarm.mission as sm
+    from trajopt.planned import PlannedPath
+
+    seq = paper.waypoints_sequence()
+    leg = sm.plan_one_leg(paper, "start", seq[0][1], "F1", seq[1][1], refine="nlp",
+                          particles=10, iterations=10)
+    one = replace(mission, legs=(leg,), order=None)
+    back = sm.MissionResult.from_dict(json.loads(one.to_json())).legs[0]
+    for p in (leg.pso, leg.refined, back.pso, back.refined):
+        assert isinstance(p, PlannedPath), type(p)
+        assert p.samples.ndim == 2 and p.samples.shape[1] == 3
+        assert p.method in ("pso", "nlp", "scp") and isinstance(p.status, str)
+        assert p.length > 0 and isinstance(bool(p.report.feasible), bool)
+    assert leg.pso.method == back.pso.method == "pso"
+    assert leg.refined.method == back.refined.method
+    np.testing.assert_allclose(leg.pso.samples, leg.pso.path.dense())
+    root = Path(__file__).resolve().parents[1]
+    again = re.compile(r"refined\.report\.feasible|refined\.feasible")
+    bad = [f"{p.relative_to(root)}: {m.group(0)}"
+           for d in ("swarm", "trajopt") for p in sorted((root / d).rglob("*.py"))
+           if p.name != "mission.py"
+           for m in again.finditer(p.read_text(encoding="utf-8"))]
+    assert not bad, bad

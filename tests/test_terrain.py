@@ -163,3 +163,44 @@ def test_is_this_a_dem_is_asked_one_way():
     x = np.linspace(0, 10, 6)
     assert is_dem(Heightmap.of_posts(x, x, np.zeros((6, 6))))
     assert not is_dem(GaussianHills((Hill((5, 5), 3, (2, 2)),)))
+
+
+def test_every_terrain_has_the_capabilities_no_caller_probes_for():
+    """Issue 21, "terrain capabilities on the protocol": ``cell``, ``check_spacing``,
+    ``slope_bound_near``, ``frame``, ``is_large`` (and ``envelope``, ``ground``) were
+    probed with getattr/hasattr in 21 places; they are on :class:`trajopt.terrain.Terrain`
+    with defaults, every terrain class has them, and nothing in swarm/ or trajopt/ probes
+    a terrain for them."""
+    import re
+    from pathlib import Path
+
+    import trajopt.terrain as terrain_mod
+    from trajopt.terrain import Terrain
+
+    x = np.linspace(0, 10, 6)
+    hills = GaussianHills((Hill((5, 5), 3, (2, 2)),))
+    field = Heightmap(x, x, np.outer(np.sin(x), np.cos(x)))
+    dem = Heightmap.of_posts(x, x, np.outer(np.sin(x), np.cos(x)))
+    for t in (hills, field, dem):
+        assert isinstance(t, Terrain)
+        near = t.slope_bound_near(np.array([1.0, 5.0]), np.array([2.0, 5.0]), 0.5)
+        assert near.shape == (2,) and np.all(near <= t.slope_bound + 1e-12)
+        np.testing.assert_allclose(t.ground(3.0, 4.0), dem.envelope.ground(3.0, 4.0)
+                                   if t is dem else t.height(3.0, 4.0))
+        assert t.frame is None and t.is_large is False
+    assert hills.cell is None and hills.check_spacing is None and hills.envelope is None
+    assert field.cell == pytest.approx(2.0) and field.check_spacing == pytest.approx(0.5)
+    assert field.envelope is None and dem.envelope is not None
+    big = terrain_mod.LARGE
+    try:
+        terrain_mod.LARGE = 35
+        assert dem.is_large and field.is_large and not hills.is_large
+    finally:
+        terrain_mod.LARGE = big
+    root = Path(__file__).resolve().parents[1]
+    probe = re.compile(r'(?:getattr|hasattr)\([^)]*"(?:cell|check_spacing|slope_bound_near|'
+                       r'slope_bound|feature_size|frame|is_large|envelope|ground)"')
+    bad = [f"{p.relative_to(root)}: {m.group(0)}"
+           for d in ("swarm", "trajopt") for p in sorted((root / d).rglob("*.py"))
+           for m in probe.finditer(p.read_text(encoding="utf-8"))]
+    assert not bad, bad

@@ -167,7 +167,7 @@ def refine_along(env: Environment, result: Any, method: str = "nlp",
     t0 = time.perf_counter()
     hm = env.terrain
     path = result.path
-    if (getattr(hm, "envelope", None) is None or not hasattr(hm.envelope, "box_max")
+    if (hm.envelope is None or not hasattr(hm.envelope, "box_max")
             or path is None or not result.report.feasible
             or float(np.linalg.norm((path.end - path.start)[:2])) <= 1e-9
             or not room(env, path)):

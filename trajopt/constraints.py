@@ -47,7 +47,6 @@ from numpy.typing import ArrayLike, NDArray
 from . import _certify
 from .environment import Environment
 from .path import Path
-from .terrain import is_dem
 
 __all__ = ["FeasibilityReport", "check", "check_samples", "check_spacing", "violations",
            "CHECK_SPACING"]
@@ -219,7 +218,7 @@ def _report(env: Environment, ev: _Evaluated, s: Array, e: Array, tol: float,
     i, n_below, n_out, finite = st["argmin"], st["n_below_margin"], st["n_out_of_bounds"], (
         st["finite"])
     extra: dict = {}
-    if envelope and getattr(env, "envelope", None) is not None and finite:
+    if envelope and env.envelope is not None and finite:
         from .envelope import measure
 
         er = measure(p, env.envelope)
@@ -246,21 +245,13 @@ def check_spacing(env: Environment) -> float:
     """The dense check's first-pass spacing: ``min(0.05 per 100 units of workspace,
     feature_size / 8)`` (see the module docstring)."""
     base = CHECK_SPACING * float(np.max(env.workspace.span)) / 100.0
-    fs = float(getattr(env.terrain, "feature_size", math.inf))
+    fs = float(env.terrain.feature_size)
     if math.isfinite(fs) and fs > 0:
         base = min(base, fs / CHECK_PER_FEATURE)
-    if is_dem(env.terrain):  # a heightmap: a quarter cell
-        base = min(base, float(env.terrain.check_spacing))
+    asked = env.terrain.check_spacing  # a grid: a quarter cell
+    if asked is not None:
+        base = min(base, float(asked))
     return base
-
-
-def _slope_bound(terrain: object) -> float:
-    b = getattr(terrain, "slope_bound", None)
-    if b is None:
-        log.warning("check: %s has no slope_bound; the check cannot be proven clear",
-                    type(terrain).__name__)
-        return math.inf
-    return float(b)
 
 
 def check(
@@ -299,8 +290,8 @@ def check(
     if box_max is not None:
         lam_global = math.inf  # every stretch is bounded by the posts under its box
     else:
-        lam_global = math.hypot(1.0, _slope_bound(ground)) + mslope
-    near = getattr(ground, "slope_bound_near", None)
+        lam_global = math.hypot(1.0, float(ground.slope_bound)) + mslope
+    near = None if box_max is not None else ground.slope_bound_near
 
     def lipschitz(t0: Array, t1: Array, f0: Array, f1: Array, q: Array, ell: Array) -> Array:
         """Per-interval bound on the slack's slope from the interval's first point ``q``:

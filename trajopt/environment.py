@@ -208,7 +208,7 @@ class Environment:
 def checked_terrain(terrain: Any) -> Any:
     """The ground a terrain's verdicts are judged against: its ``envelope`` (a DEM's posts)
     when it has one, else the terrain itself."""
-    env = getattr(terrain, "envelope", None)
+    env = terrain.envelope
     return terrain if env is None else env
 
 

@@ -124,7 +124,7 @@ class NLPRefiner(Refiner):
         self.ipopt_options = dict(ipopt or {})
         self.warm_start = bool(warm_start)
         self.path_constraints = tuple(path_constraints)
-        if getattr(env, "envelope", None) is not None:  # a fixed wing's turn and climb limits
+        if env.envelope is not None:  # a fixed wing's turn and climb limits
             from .envelope import nlp_rows
 
             self.path_constraints += (nlp_rows,)

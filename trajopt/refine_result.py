@@ -70,6 +70,12 @@ class RefineResult(SolverResult):
         return self.report.feasible
 
     @property
+    def samples(self) -> Array:
+        """Dense samples of :attr:`path` (:meth:`Path.dense`; the planned-path interface,
+        :class:`trajopt.planned.PlannedPath`)."""
+        return self.path.dense()
+
+    @property
     def min_clearance(self) -> float:
         return self.report.min_clearance
 

@@ -56,7 +56,7 @@ CERTIFY_MAX_POINTS = 4_000_000
 
 def segment_spacing(env: Environment) -> float:
     """Spacing (length units) of the segment check on ``env``: ``min(0.05, feature / 20)``."""
-    fs = float(getattr(env.terrain, "feature_size", math.inf))
+    fs = float(env.terrain.feature_size)
     if not math.isfinite(fs) or fs <= 0:
         return CHECK_SPACING
     return min(CHECK_SPACING, fs / SPACING_PER_FEATURE)

@@ -22,11 +22,13 @@ from ._bicubic import HAVE_NUMBA, bicubic_eval
 from ._hills import hills_gradient, hills_height, hills_slope_near
 from .errors import InputError
 
-__all__ = ["Hill", "GaussianHills", "Heightmap", "Terrain", "is_dem", "sample_spacing",
+__all__ = ["Hill", "GaussianHills", "Heightmap", "LARGE", "Terrain", "is_dem", "sample_spacing",
            "terrain_from_dict", "terrain_ground"]
 
 Array = NDArray[np.float64]
 
+#: Grids with more nodes than this are planned coarse-to-fine (:attr:`Terrain.is_large`).
+LARGE = 1_000_000
 
 
 @runtime_checkable
@@ -48,6 +50,47 @@ class Terrain(Protocol):
     def slope_bound(self) -> float: ...
 
     def to_dict(self) -> dict[str, Any]: ...
+
+    # -- capabilities: every terrain class has them (these defaults are an analytic
+    # surface's; :class:`Heightmap` gives a grid's), so no caller probes for them
+
+    @property
+    def cell(self) -> float | None:
+        """The grid's finest step (length units); None on an analytic surface."""
+        return None
+
+    @property
+    def check_spacing(self) -> float | None:
+        """The dense check's spacing the terrain asks for (a grid: a quarter cell); None
+        when the check's own rule (:func:`trajopt.constraints.check_spacing`) decides."""
+        return None
+
+    def slope_bound_near(self, x: ArrayLike, y: ArrayLike, radius: ArrayLike) -> Array:
+        """An upper bound on |grad Z| within ``radius`` of each point: by default
+        :attr:`slope_bound` everywhere (shape: broadcast of the inputs)."""
+        shape = np.broadcast_shapes(np.shape(x), np.shape(y), np.shape(radius))
+        return np.full(shape, float(self.slope_bound))
+
+    @property
+    def frame(self) -> Any:
+        """The :class:`trajopt.geo.LocalFrame` of a georeferenced DEM; None otherwise."""
+        return None
+
+    @property
+    def envelope(self) -> Any:
+        """A DEM's posts (:class:`trajopt.posts.PostEnvelope`); None otherwise."""
+        return None
+
+    @property
+    def is_large(self) -> bool:
+        """A grid of more than :data:`LARGE` nodes (planned coarse-to-fine,
+        :mod:`swarm.coarse`); never an analytic surface."""
+        return False
+
+    def ground(self, x: ArrayLike, y: ArrayLike) -> Array:
+        """The ground under points (a DEM: the bilinear reading between its posts); by
+        default the height itself."""
+        return self.height(x, y)
 
 
 @dataclass(frozen=True)
@@ -83,7 +126,7 @@ class Hill:
 
 
 @dataclass(frozen=True, eq=False)
-class GaussianHills:
+class GaussianHills(Terrain):
     """Eq. 1: ``Z(x, y) = z0 + sum_i h_i exp(-((x - x_i)/xs_i)^2 - ((y - y_i)/ys_i)^2)``.
 
     Heights, gradients and the local slope bound take inputs of any shape and are compiled
@@ -273,7 +316,7 @@ class _HillsEvaluator:
 
 
 @dataclass(frozen=True, eq=False)
-class Heightmap:
+class Heightmap(Terrain):
     """Heights on a rectilinear grid and the bicubic spline every method plans on.
 
     ``heights[j, i]`` is the height at ``(x[i], y[j])`` (image/row-major layout, shape
@@ -460,6 +503,11 @@ class Heightmap:
     def check_spacing(self) -> float:
         """Spacing of the independent dense check on this grid (= :attr:`sample_spacing`)."""
         return self.sample_spacing
+
+    @property
+    def is_large(self) -> bool:
+        """More than :data:`LARGE` nodes (planned coarse-to-fine, :mod:`swarm.coarse`)."""
+        return self.heights.size > LARGE
 
     def hillshade(self, azdeg: float = 315.0, altdeg: float = 45.0,
                   vert_exag: float = 1.0) -> Array:
@@ -747,8 +795,7 @@ def _spline_callback() -> Any:
 def terrain_ground(terrain: Any, x: ArrayLike, y: ArrayLike) -> Array:
     """The ground under points: a DEM's bilinear reading between its posts
     (:meth:`Heightmap.ground`), else the terrain's height."""
-    g = getattr(terrain, "ground", None)
-    return terrain.height(x, y) if g is None else g(x, y)
+    return terrain.ground(x, y)
 
 
 def is_dem(terrain: Any) -> bool:
