@@ -252,3 +252,16 @@ def test_all_uavs_removes_the_files_of_a_larger_earlier_fleet(tmp_path, capsys):
     routes = json.loads((fleet / "fleet.json").read_text())["routes"]
     files = {r["file"] for r in routes} | {r["params"] for r in routes}  # each with its .params
     assert set(names) == files | {"fleet.json", "notes.md"}
+
+
+def test_every_file_is_written_by_the_one_writer():
+    """Issue 21, defect 7: export.py and mission.py each had their own ``write_atomic`` (one
+    without ``encoding="utf-8"``); :func:`swarm.fileio.write_atomic` is the only one."""
+    import re
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1]
+    defs = [str(p.relative_to(root)) for d in ("swarm", "trajopt")
+            for p in sorted((root / d).rglob("*.py"))
+            if re.search(r"^\s*def write_atomic\(", p.read_text(encoding="utf-8"), re.M)]
+    assert defs == ["swarm/fileio.py"], defs
