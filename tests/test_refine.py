@@ -271,3 +271,19 @@ def test_a_solver_failure_is_data_and_a_bug_propagates(paper, seed, error, data)
         with pytest.raises(type(error)):
             ref.solve(seed)
 
+
+
+def test_the_resume_state_is_a_named_dataclass(paper, seed):
+    """Issue 21, "the refiner's resume state becomes a dataclass, not a 10-tuple": a
+    verified solve keeps a :class:`trajopt.refiner.ResumeState` for :meth:`Refiner.polish`,
+    whose fields are named; the polish uses it once."""
+    from trajopt.refiner import ResumeState
+
+    ref = NLPRefiner(paper.environment, polish=False)
+    r = ref.solve(seed)
+    assert r.success and isinstance(r._resume, ResumeState)
+    st = r._resume
+    assert st.seed is seed and st.rounds == r.rounds and st.iterations == r.iterations
+    assert st.last.points.shape == (ref.n_points, 3) and len(st.history) >= 1
+    p = ref.polish(r)
+    assert p._resume is None and p.report.feasible and p.length <= r.length

@@ -83,7 +83,7 @@ from .spline import basis
 from .status import Status
 from .terrain import is_dem
 
-__all__ = ["Refiner", "RoundOutcome", "PathConstraint", "solver_failure"]
+__all__ = ["Refiner", "RoundOutcome", "ResumeState", "PathConstraint", "solver_failure"]
 
 log = logging.getLogger(__name__)
 Array = NDArray[np.float64]
@@ -137,6 +137,26 @@ class RoundOutcome:
     history: list[float]
     objective: float = float("nan")
     state: Any = None  # method-specific warm-start data (multipliers, trust radius, ...)
+
+
+@dataclass(frozen=True, eq=False)
+class ResumeState:
+    """What :meth:`Refiner.polish` needs to take a verified refinement one round further:
+    the ``seed`` with its ``seed_report`` and ``seed_length``, the ``last`` round's outcome
+    and its ``verdict``, the discretisation ``disc`` and back-offs ``beta`` it ended on, the
+    objective ``history``, and the ``iterations`` and ``rounds`` spent. Set by
+    :meth:`Refiner.solve` on a verified success only (``RefineResult._resume``), used once."""
+
+    seed: Path
+    seed_report: FeasibilityReport
+    seed_length: float
+    last: RoundOutcome
+    verdict: Any  # _Verdict
+    disc: Discretisation
+    beta: Array
+    history: tuple[float, ...]
+    iterations: int
+    rounds: int
 
 
 @dataclass(frozen=True)
@@ -543,8 +563,9 @@ class Refiner:
         res.info["repaired"] = repaired
         if (res.success and not res.kept_seed and verdict is not None and verdict.ok
                 and disc is not None and last is not None and last.points is not None):
-            res = replace(res, _resume=(seed, seed_report, seed_length, last, verdict, disc,
-                                        beta, tuple(history), iterations, rounds))
+            res = replace(res, _resume=ResumeState(seed, seed_report, seed_length, last,
+                                                   verdict, disc, beta, tuple(history),
+                                                   iterations, rounds))
             if self.auto_polish if polish is None else polish:
                 res = self.polish(res)
         return res
@@ -561,7 +582,9 @@ class Refiner:
         state = result._resume  # set by solve on a verified success only, used once
         if state is None:
             return result
-        seed, seed_report, seed_length, last, verdict, disc, beta, history, its, rounds = state
+        seed, seed_report, seed_length = state.seed, state.seed_report, state.seed_length
+        last, verdict, disc, beta = state.last, state.verdict, state.disc, state.beta
+        history, its, rounds = state.history, state.iterations, state.rounds
         t0 = time.perf_counter()
         pol = None
         if rounds < self.max_rounds:
