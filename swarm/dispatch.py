@@ -60,9 +60,11 @@ import numpy as np
 from numpy.typing import NDArray
 
 from trajopt import check_samples
+from trajopt.errors import InputError
 from trajopt.terrain import sample_spacing
 
 from .deconflict import SeparationReport, Track, prioritise, separation_check
+from .missionfile import DispatchRecord, TimedPath
 from .parallel import Call, Pending, map_batches, start_batches
 from .scenario import Scenario
 
@@ -126,7 +128,7 @@ TERRAIN_ROOM = 0.1
 _CLIMB_SAMPLES = 25
 
 
-class DispatchError(ValueError):
+class DispatchError(InputError):
     """A dispatch that cannot be planned as asked; the message names the cause."""
 
 
@@ -483,18 +485,21 @@ class Flight:
         t = np.linspace(self.depart, t1, k + 1)
         return t, self.track.position(t)
 
-    def to_dict(self, dt: float | None = None) -> dict[str, Any]:
-        """``mission.json``'s ``dispatch[i]``: the track sampled every :data:`EXPORT_DT` s
-        (the bound for finite-difference checks, docs/mission-json.md)."""
+    def record(self, dt: float | None = None) -> DispatchRecord:
+        """Its ``mission.json`` entry (:class:`swarm.missionfile.DispatchRecord`, the one
+        type a written and a read dispatch entry share): the track sampled every
+        :data:`EXPORT_DT` s (the bound for finite-difference checks, docs/mission-json.md)."""
         t, p = self.samples(EXPORT_DT if dt is None else dt)
-        return {"uav": self.uav, "fire": self.fire, "base": list(self.pad),
-                "base_index": self.base, "station": list(self.station),
-                "depart": self.depart, "arrive": self.arrive, "delay": self.delay,
-                "route": self.route, "hop": self.hop, "length": self.length,
-                "scp_windows": self.scp,
-                "limits": None if self.limits is None else self.limits.to_dict(),
-                **(self.energy or {}),
-                "trajectory": {"t": t.tolist(), "position": p.tolist()}}
+        return DispatchRecord(
+            self.uav, self.fire, self.pad, self.station, self.depart, self.arrive,
+            TimedPath(t, p), base_index=self.base, delay=self.delay, route=self.route,
+            hop=self.hop, length=self.length, scp_windows=self.scp,
+            limits=None if self.limits is None else self.limits.to_dict(),
+            energy=self.energy)
+
+    def to_dict(self, dt: float | None = None) -> dict[str, Any]:
+        """``mission.json``'s ``dispatch[i]``: :meth:`record`'s."""
+        return self.record(dt).to_dict()
 
 
 @dataclass(frozen=True, eq=False)
@@ -1220,10 +1225,11 @@ def dispatch(
 
     # which UAV goes where: planned flight time as the cost, Eq. 12's counts as the goal
     t0 = time.perf_counter()
+    from .mission import flown_clear  # the one flown rule (swarm.mission imports this module)
+
     cost = np.full((n, len(fires)), np.inf)
     for (b, fi), (leg, _, tr) in shared.items():
-        clear = leg.refined is not None and leg.refined.report.feasible \
-            or leg.pso.report.feasible
+        clear = flown_clear(leg)
         if clear and tr is not None:
             us = np.nonzero(base_of == b)[0]
             extra = (np.linalg.norm(tops[us] - btops[b], axis=1) * scale / veh.cruise_speed
@@ -1377,8 +1383,7 @@ def dispatch(
     shared_info = tuple({"base": int(b), "fire": fires[f].name,
                          "length": float(leg.best_path.length),
                          "duration": float(tr.duration) if tr is not None else None,
-                         "clear": bool(leg.refined is not None and leg.refined.report.feasible
-                                       or leg.pso.report.feasible)}
+                         "clear": flown_clear(leg)}
                         for (b, f), (leg, _, tr) in sorted(shared.items()))
     timings["total"] = time.perf_counter() - t_all
     log.info("dispatch: %d UAVs flown, %d on their pads, %s", len(flights), len(grounded),

@@ -64,6 +64,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from trajopt import FeasibilityReport
+from trajopt.errors import InputError
 from trajopt.route import check_polyline, rdp, segment_spacing, thin_with_repair
 from trajopt.vehicle import Vehicle, VehicleError
 
@@ -157,7 +158,7 @@ TAKEOFF_PITCH = 15.0
 NAN = float("nan")
 
 
-class ExportError(ValueError):
+class ExportError(InputError):
     """A mission that cannot be exported (the message says which field or option, and why)."""
 
 
@@ -408,10 +409,6 @@ class Route:
                        f"({w[0]:.3f}, {w[1]:.3f}, {w[2]:.3f}) [{ll}]: {how}{oob}")
         return out
 
-    def nav_points(self) -> Array:
-        """Local positions ``(N, 3)`` of the positioned items, in order."""
-        return np.asarray([it.local for it in self.items if it.local is not None], float)
-
 
 def _speeds_from(timed: Any, dense: Array, idx: NDArray[np.intp], scale: float
                  ) -> Array | None:
@@ -530,7 +527,7 @@ def home_of(sc: Scenario, start: ArrayLike) -> Array:
     above the ground; the route's altitudes are relative to home, so a home taken no
     higher than the ground can be means they are never flown lower than planned."""
     p = np.asarray(start, float)
-    posts = getattr(sc.terrain, "envelope", None)
+    posts = sc.terrain.envelope
     if posts is None:
         return p
     return np.array([p[0], p[1], min(float(p[2]), float(posts.lowest(p[0], p[1])))])
@@ -554,7 +551,7 @@ def _build(name: str, sc: Scenario, origin: tuple[float, float, float], veh: Veh
     env = sc.environment
     accept = _accept(veh, opts)
     frame = ALT_FRAMES[opts.alt_frame]
-    if opts.alt_frame == "terrain" and getattr(sc.terrain, "envelope", None) is None:
+    if opts.alt_frame == "terrain" and sc.terrain.envelope is None:
         raise ExportError(f"--alt-frame: terrain needs a scenario on a DEM (heights above "
                           f"the DEM the autopilot's terrain data holds); scenario "
                           f"{sc.name!r} has analytic terrain, got 'terrain'")
