@@ -78,6 +78,11 @@ LEADS = (1800.0, 3600.0)
 #: still, in separations (the dispatch's STATION_SPACING and hop distance).
 STATION_GAP = 1.25
 HOP = 1.2
+#: Seconds on the pad from landing to a fresh battery (the swap), before a member is a relief.
+SWAP_S = 120.0
+#: The members go back when their bound of the battery at landing comes within this fraction
+#: of the energy to the reserve (a margin for the bound's own error).
+RESERVE_MARGIN = 0.02
 
 Array = NDArray[np.float64]
 
@@ -327,10 +332,30 @@ def _move(scenario: Scenario, env: Any, a: Array, b: Array, name: str, target: s
     pts = np.linspace(a, b, n)
     rep, _ = check_polyline(env, pts, a, b)
     route = "straight"
-    if not rep.feasible:
-        leg = plan_one_leg(scenario, name, a, target, b, seed=seed, env=env)
-        pts = np.asarray(leg.pso.path.dense(), float)
-        route = "own"
+    if not rep.feasible:  # the straight segment lifted clear of the terrain, as the
+        # dispatch lifts its shared routes (swarm.dispatch.lift_clear); else its own leg
+        from .dispatch import LIFT_DETOUR, TERRAIN_ROOM, lift_clear
+
+        sep = scenario.fleet.separation
+        top = float(scenario.workspace.hi[2]) - 1e-6
+        got = lift_clear(env, pts, TERRAIN_ROOM * sep, scenario.vehicle, scenario.scale,
+                         _spacing(scenario), a, b)
+        lifted = None
+        if got is not None:
+            q, la, lb = got
+            ends = max(int(math.ceil(max(la, lb) / max(_spacing(scenario), 1e-9))), 2)
+            up = np.linspace(a, q[0], ends)[:-1] if la > 0 else np.zeros((0, 3))
+            down = np.linspace(q[-1], b, ends)[1:] if lb > 0 else np.zeros((0, 3))
+            lifted = np.vstack([up, q, down])
+            if not (float(lifted[:, 2].max()) <= top and _chord(lifted) <= LIFT_DETOUR
+                    * _chord(pts) and check_polyline(env, lifted, a, b)[0].feasible):
+                lifted = None
+        if lifted is not None:
+            pts, route = lifted, "lifted"
+        else:
+            leg = plan_one_leg(scenario, name, a, target, b, seed=seed, env=env)
+            pts = np.asarray(leg.pso.path.dense(), float)
+            route = "own"
     if avoid is not None and len(avoid):
         # over (or under) the UAVs holding still on the way, by the dispatch's own lift
         # (swarm.dispatch.lift_over); the lift at either end is flown vertically there
@@ -354,11 +379,243 @@ def _move(scenario: Scenario, env: Any, a: Array, b: Array, name: str, target: s
     return tr, route, float(np.sum(np.linalg.norm(np.diff(pts, axis=0), axis=1)))
 
 
+def _chord(p: Array) -> float:
+    return float(np.sum(np.linalg.norm(np.diff(p, axis=0), axis=1)))
+
+
 def _spacing(scenario: Scenario) -> float:
     from trajopt.terrain import sample_spacing
 
     s = sample_spacing(scenario.terrain)
     return s if s is not None else 0.01 * float(max(scenario.workspace.span[:2]))
+
+
+# --------------------------------------------------------------------------------------------
+# batteries: the members' rotation to their base (docs/monitor.md, "Battery rotation")
+
+
+@dataclass
+class _Battery:
+    """One member's battery: ``takeoff`` (mission time its current battery left the pad; None
+    on the ground), ``ready`` (when it is on its pad with a fresh battery), ``home`` (going
+    back or on the ground), ``pad`` (units) and the Wh of the pieces of its track already
+    counted (by their start time)."""
+
+    pad: Array
+    takeoff: float | None = 0.0
+    ready: float = math.inf
+    home: bool = False
+    land: float | None = None  # when its flight back lands
+    pieces: dict[float, float] = field(default_factory=dict)
+    landings: list[float] = field(default_factory=list)  # state of charge on each landing
+
+
+def _used_wh(scenario: Scenario, track: Any, b: _Battery, t: float) -> float:
+    """Wh drawn from the battery fitted at ``b.takeoff`` up to mission time ``t``: every
+    piece of ``track`` that starts in between counted whole (:func:`swarm.endurance.
+    leg_energy`), and the hover at the track's point between them (:func:`swarm.endurance.
+    hold_wh`)."""
+    from .endurance import hold_wh, leg_energy
+
+    if b.takeoff is None:
+        return 0.0
+    wh, at = 0.0, b.takeoff
+    for ts, tr in track.pieces:
+        if ts < b.takeoff - 1e-9 or ts > t:
+            continue
+        if ts > at:
+            wh += hold_wh(scenario, np.asarray(track.position(at), float).reshape(3), ts - at)
+        if ts not in b.pieces:
+            b.pieces[ts] = leg_energy(tr, scenario)
+        wh += b.pieces[ts]
+        at = max(at, ts + tr.duration)
+    if t > at:
+        wh += hold_wh(scenario, np.asarray(track.position(at), float).reshape(3), t - at)
+    return wh
+
+
+def _bound_power(scenario: Scenario) -> float:
+    """A bound (W) of the level-flight power of a flight at up to the cruise speed in the
+    scenario's strongest wind: the largest of the power model at airspeeds 0 to cruise +
+    wind."""
+    from trajopt.energy import power_model
+
+    veh = scenario.vehicle
+    v = np.linspace(0.0, veh.cruise_speed + scenario.wind_max, 25)
+    return float(np.max(power_model(veh)(v, np.zeros_like(v))))
+
+
+def _flight_bound(scenario: Scenario, a: Array, b: Array) -> tuple[float, float]:
+    """(s, Wh) bounds of a flight a -> b (units) not yet planned: the straight distance at
+    the cruise speed less the wind (at least half the cruise speed) and the height at the
+    slower of the climb and descent rates, times 1.5 for the route's detours, plus 20 s
+    of acceleration; at :func:`_bound_power`, plus the climb's potential energy."""
+    from trajopt.energy import power_model
+
+    veh, k = scenario.vehicle, scenario.scale
+    ground = max(veh.cruise_speed - scenario.wind_max, 0.5 * veh.cruise_speed)
+    dz = float(b[2] - a[2]) * k
+    s = 1.5 * (float(np.linalg.norm(np.asarray(b[:2]) - a[:2])) * k / ground
+               + abs(dz) / min(veh.max_climb_rate, veh.max_descent_rate)) + 20.0
+    climb = veh.mass * 9.81 * max(dz, 0.0) / power_model(veh).efficiency
+    return s, (_bound_power(scenario) * s + climb) / 3600.0
+
+
+def _nearest(ready: list[int], batt: dict[str, _Battery], names: list[str],
+             here: Array) -> int | None:
+    """The member on the ground with a fresh battery whose pad is nearest ``here``, taken
+    out of ``ready`` (None if none)."""
+    if not ready:
+        return None
+    r = min(ready, key=lambda j: (float(np.linalg.norm(batt[names[j]].pad - here)), j))
+    ready.remove(r)
+    return r
+
+
+def _held(name: str, point: Array, scale: float) -> Any:
+    """A UAV holding ``point`` (a member waiting on its pad)."""
+    from trajopt.trajectory import Trajectory
+
+    from .deconflict import Track
+
+    z = np.zeros((1, 3))
+    return Track(name, ((0.0, Trajectory(np.zeros(1), np.asarray(point, float).reshape(1, 3),
+                                         z, z, scale)),))
+
+
+def _spare_pads(scenario: Scenario, disp: Any, spares: int, tracks: dict[str, Any],
+                arrive: dict[str, float], batt: dict[str, _Battery]) -> None:
+    """The members kept on the ground as reliefs: pads by the dispatch's rule
+    (:func:`swarm.dispatch.pads`) the pad spacing from the deployment's pads and from every
+    point the deployment's flights and the locator pass (sampled every second)."""
+    from .dispatch import pads
+
+    pts = [np.asarray(fl.pad, float).reshape(1, 3) for fl in disp.flights]
+    pts += [np.asarray(g["pad"], float).reshape(1, 3) for g in disp.grounded]
+    for tr in [disp.locator] + [fl.track for fl in disp.flights]:
+        pts.append(np.asarray(tr.position(np.arange(0.0, tr.end_time + 1.0, 1.0)), float))
+    at, _ = pads(scenario, spares, avoid=np.vstack(pts))
+    first = 1 + max([fl.uav for fl in disp.flights] + [int(g["uav"]) for g in disp.grounded]
+                    + [-1])
+    for i, p in enumerate(at):
+        u = f"uav{first + i}"
+        tracks[u] = _held(u, p, scenario.scale)
+        arrive[u] = 0.0
+        batt[u] = _Battery(np.asarray(p, float), takeoff=None, ready=0.0, home=True)
+
+
+def _vertical_flight(scenario: Scenario, a: Array, b: Array) -> Any:
+    """The timed vertical flight a -> b (the take-off from a pad, or the descent onto it)."""
+    from trajopt.timing import time_parametrize
+
+    return time_parametrize(np.linspace(a, b, 25), scenario.vehicle, scenario.scale,
+                            **scenario.in_wind)
+
+
+def _launch(scenario: Scenario, env: Any, pad: Array, goal: Array, name: str, target: str,
+            seed: Any, avoid: Array) -> tuple[tuple[tuple[float, Any], ...], str, float]:
+    """A relief's flight: up ``TAKEOFF`` separations from its pad, then :func:`_move` to the
+    station. (pieces from 0, route, length)."""
+    from .dispatch import TAKEOFF
+
+    top = np.asarray(pad, float) + [0.0, 0.0, TAKEOFF * scenario.fleet.separation]
+    up = _vertical_flight(scenario, pad, top)
+    tr, route, length = _move(scenario, env, top, goal, name, target, seed, avoid)
+    return ((0.0, up), (up.duration, tr)), route, length + float(top[2] - pad[2])
+
+
+def _land(scenario: Scenario, env: Any, here: Array, pad: Array, name: str, wait: float,
+          seed: Any, avoid: Array) -> tuple[tuple[tuple[float, Any], ...], str, float]:
+    """A member's flight back after holding ``wait`` s: :func:`_move` to ``TAKEOFF``
+    separations above its pad, then down onto it. (pieces, route, length)."""
+    from .dispatch import TAKEOFF
+
+    top = np.asarray(pad, float) + [0.0, 0.0, TAKEOFF * scenario.fleet.separation]
+    tr, route, length = _move(scenario, env, here, top, name, "base", seed, avoid)
+    down = _vertical_flight(scenario, top, pad)
+    return ((wait, tr), (wait + tr.duration, down)), route, length + float(top[2] - pad[2])
+
+
+def _samples(track: Any, t0: float, t1: float) -> dict[str, list]:
+    """A flight of ``track`` over ``[t0, t1]`` sampled :data:`swarm.dispatch.EXPORT_DT` apart
+    (mission.json's ``trajectory``, as a dispatch entry's)."""
+    from .dispatch import EXPORT_DT
+
+    m = max(int(math.ceil((t1 - t0) / EXPORT_DT)), 1)
+    t = np.linspace(t0, t1, m + 1)
+    return {"t": t.tolist(), "position": np.asarray(track.position(t), float).tolist()}
+
+
+def _battery_states(scenario: Scenario, names: list[str], tracks: dict[str, Any],
+                    batt: dict[str, _Battery], mt: float) -> dict[str, dict[str, Any]]:
+    """Each member's battery at mission time ``mt`` (mission.json ``cycles[].battery``):
+    ``state`` (``aloft``, ``returning``, ``swapping``, ``ready`` or ``down``), ``used_wh``
+    since its battery was fitted, ``charge`` (state of charge, fraction of the usable
+    energy), ``takeoff``."""
+    from trajopt.energy import Battery
+
+    bat = Battery.of(scenario.vehicle)
+    out = {}
+    for u in names:
+        b = batt[u]
+        if b.takeoff is not None and (b.land is None or b.land > mt):
+            used = _used_wh(scenario, tracks[u], b, mt)
+            state = "returning" if b.home else "aloft"
+        else:
+            used = 0.0 if b.ready <= mt else (1.0 - b.landings[-1]) * bat.usable_wh \
+                if b.landings else 0.0
+            state = "ready" if b.ready <= mt else ("down" if b.ready == math.inf
+                                                   else "swapping")
+        out[u] = {"state": state, "used_wh": float(used),
+                  "charge": float(bat.state_of_charge(used)), "takeoff": b.takeoff}
+    return out
+
+
+def _battery_metrics(scenario: Scenario, cycles: list[dict[str, Any]],
+                     batt: dict[str, _Battery], rotate: bool, spares: int) -> dict[str, Any]:
+    """``monitor.metrics.battery``: the rotation, the hand-overs and their gaps, the lowest
+    state of charge on landing and in the cycles, against the reserve."""
+    from trajopt.energy import Battery
+
+    bat = Battery.of(scenario.vehicle)
+    hands = [h for c in cycles for h in c.get("handovers", ())]
+    gaps = [h["gap_s"] for h in hands if h["gap_s"] is not None]
+    land = [x for b in batt.values() for x in b.landings]
+    aloft = [s["charge"] for c in cycles for s in c.get("battery", {}).values()
+             if s["state"] in ("aloft", "returning")]
+    return {"rotation": rotate, "spares": spares, "swap_s": SWAP_S,
+            "reserve": bat.reserve, "available_wh": bat.available_wh,
+            "returns": len(hands), "relieved": len(gaps),
+            "unrelieved": len(hands) - len(gaps),
+            "gap_max_s": max(gaps) if gaps else None,
+            "gap_median_s": float(np.median(gaps)) if gaps else None,
+            "lowest_landing": min(land) if land else None,
+            "lowest_aloft": min(aloft) if aloft else None}
+
+
+def rotation_spares(scenario: Scenario, n: int, pads_at: Array) -> int:
+    """How many of ``n`` members wait on the ground as reliefs (docs/monitor.md): with m the
+    replan intervals a battery holds station after its flights out and back to the
+    farthest fire (:func:`_flight_bound`, hovering, the reserve kept), each cycle relieves
+    about a 1/m of the members aloft, so n m / (m + 1) fly and the rest wait; none when the
+    horizon fits in one battery."""
+    from trajopt.energy import Battery
+
+    from .endurance import hold_wh
+
+    sp = scenario.spread
+    far = max((np.asarray(f.position, float) for f in scenario.fires),
+              key=lambda p: float(np.min(np.linalg.norm(pads_at - p, axis=1))))
+    pad = pads_at[int(np.argmin(np.linalg.norm(pads_at - far, axis=1)))]
+    _, out = _flight_bound(scenario, pad, far)
+    _, back = _flight_bound(scenario, far, pad)
+    per_s = hold_wh(scenario, far, 1.0)
+    left = Battery.of(scenario.vehicle).available_wh - out - back
+    on_station = left / per_s if per_s > 0 else math.inf
+    if on_station >= sp.horizon:
+        return 0
+    m = max(int(on_station // sp.replan_interval), 1)
+    return min(n - 1, int(math.ceil(n / (m + 1))))
 
 
 # --------------------------------------------------------------------------------------------
@@ -447,13 +704,20 @@ def _deployment(scenario: Scenario, fires: list[_Fire], t0: float, seed: int, n_
 def run_monitor(scenario: Scenario, seed: int = 0, n_uavs: int | None = None, *,
                 mode: str = "replan", switch_cost: float = 1.0, travel_weight: float = 0.5,
                 assimilate: bool = True, leads: tuple[float, ...] = LEADS,
+                rotation: bool = True,
                 progress: Callable[[str], None] | None = None) -> MonitorResult:
     """Monitor ``scenario``'s spreading fires over ``[spread] horizon`` (module text).
 
     ``leads``: the forecast lead times (s) the Jaccard of the burnt area is measured at,
-    with and without assimilation (the measurement is not part of a cycle's time)."""
+    with and without assimilation (the measurement is not part of a cycle's time).
+    ``rotation``: members go back to their pads before their battery reaches the reserve
+    and a relief from the ground takes their station (replan mode); False: they go back
+    and stay on the ground (docs/monitor.md, "Battery rotation")."""
+    from trajopt.energy import Battery
+
     from .allocation import quotas
     from .deconflict import Track, prioritise, separation_check
+    from .endurance import hold_wh
     from .mission import planning_environment
     from .spread import assess_spread
 
@@ -474,7 +738,10 @@ def run_monitor(scenario: Scenario, seed: int = 0, n_uavs: int | None = None, *,
     for f in fires:
         f.advance("truth", t_end + max(leads))
         f.advance("free", t_end + max(leads))
-    mission, first = _deployment(scenario, fires, t0, seed, n)
+    bases = np.asarray(scenario.fleet.base or (scenario.start,), float).reshape(-1, 3)
+    rotate = rotation and mode == "replan"
+    spares = rotation_spares(scenario, n, bases) if rotate else 0
+    mission, first = _deployment(scenario, fires, t0, seed, n - spares)
     disp = mission.dispatch
     env = planning_environment(scenario)
     for name in first:
@@ -482,7 +749,12 @@ def run_monitor(scenario: Scenario, seed: int = 0, n_uavs: int | None = None, *,
             if f.name == name:
                 f.located = t0 + disp.assessed[name]
     tracks = {f"uav{fl.uav}": fl.track for fl in disp.flights}
-    arrive = {f"uav{fl.uav}": t0 + fl.arrive for fl in disp.flights}
+    arrive = {f"uav{fl.uav}": fl.arrive for fl in disp.flights}  # mission time
+    batt = {f"uav{fl.uav}": _Battery(np.asarray(fl.pad, float), takeoff=fl.depart)
+            for fl in disp.flights}
+    if spares:
+        _spare_pads(scenario, disp, spares, tracks, arrive, batt)
+    avail_wh = Battery.of(veh).available_wh
     on_fire: dict[str, int | None] = {}
     idx = {f.name: i for i, f in enumerate(fires)}
     for fl in disp.flights:
@@ -515,11 +787,14 @@ def run_monitor(scenario: Scenario, seed: int = 0, n_uavs: int | None = None, *,
             locator = Track("locator", (*locator.pieces, (dep, tr)))
             loc_free = dep + tr.duration + scenario.fleet.assess_time
             f.located = t0 + loc_free
-            flights.append({"uav": "locator", "fire": f.name, "from": here.tolist(),
-                            "to": goal.tolist(), "depart": dep, "arrive": dep + tr.duration,
-                            "route": route, "length": length, "delay": 0.0})
+            flights.append({"uav": "locator", "fire": f.name, "kind": "locate",
+                            "from": here.tolist(), "to": goal.tolist(), "depart": dep,
+                            "arrive": dep + tr.duration, "route": route, "length": length,
+                            "delay": 0.0, "trajectory": _samples(locator, dep,
+                                                                 dep + tr.duration)})
         # 2. observe at tc and assimilate
-        pos = np.array([np.asarray(tracks[u].position(mt), float).reshape(3) for u in names])
+        pos = np.array([np.asarray(tracks[u].position(mt), float).reshape(3)
+                        for u in names]).reshape(-1, 3)
         lpos = np.asarray(locator.position(mt), float).reshape(1, 3)
         xy, rad = _footprints(scenario, np.vstack([lpos, pos]))
         seen = footprint_union(xy, rad)
@@ -561,11 +836,67 @@ def run_monitor(scenario: Scenario, seed: int = 0, n_uavs: int | None = None, *,
                 jac.setdefault(lead, []).append(
                     (_jaccard(fc.burnt(), truth), _jaccard(f.free.burnt(tc + lead), truth)))
             c0 += time.perf_counter() - m0
-        # 4-5. stations and the allocation with a switching cost
+        # 4. batteries: who goes back to its pad now, and which member on the ground
+        # relieves it (docs/monitor.md, "Battery rotation")
+        going: dict[int, int | None] = {}  # member going back -> its relief (None: none)
+        slack: dict[int, float] = {}  # s a member aloft may still hold and fly back
+        launch: list[int] = []  # members on the ground sent up to make up the fleet
+        handovers: list[dict[str, Any]] = []
+        if mode == "replan":
+            for u in names:
+                b = batt[u]
+                if b.home and b.takeoff is not None and b.land is not None and b.land <= mt:
+                    b.takeoff = None  # landed: its battery is changed by b.ready
+            ready = [ui for ui, u in enumerate(names)
+                     if batt[u].takeoff is None and batt[u].ready <= mt + 1e-9]
+            due, charge = [], []
+            for ui, u in enumerate(names):
+                b = batt[u]
+                if b.home or b.takeoff is None or arrive[u] > mt + 1e-6:
+                    continue  # on the ground, going back, or still flying to its station
+                    # (decided once it is there: the independent energy check judges)
+                here = np.asarray(tracks[u].position(mt), float).reshape(3)
+                used = _used_wh(scenario, tracks[u], b, mt)
+                back = _flight_bound(scenario, here, b.pad)[1]
+                per_s = max(hold_wh(scenario, here, 1.0), 1e-12)
+                # how long it may still hold here and fly back with the reserve
+                slack[ui] = (avail_wh * (1.0 - RESERVE_MARGIN) - used - back) / per_s
+                # due: it cannot hold to the next cycle (and a relief's flight after it)
+                wait = interval + (_flight_bound(scenario, b.pad, here)[0] if rotate else 0.0)
+                if slack[ui] < wait:
+                    due.append((slack[ui], ui, here))
+                else:
+                    charge.append((used, ui, here))
+            # the due first (least slack first), each with the nearest member on the ground
+            # that has a fresh battery; those left make up the fleet aloft, then relieve the
+            # members aloft with the least charge before they are due (so the hand-overs
+            # spread over the cycles instead of coming in waves)
+            for _, ui, here in sorted(due, key=lambda d: (d[0], d[1])):
+                going[ui] = _nearest(ready, batt, names, here) if rotate else None
+                if going[ui] is None and slack[ui] >= interval:
+                    del going[ui]  # no relief yet: it can wait for one to the next cycle
+            if rotate:
+                aloft = sum(1 for ui, u in enumerate(names) if batt[u].takeoff is not None
+                            and not batt[u].home and ui not in going)
+                aloft += sum(1 for r in going.values() if r is not None)
+                launch = ready[:max(0, n - spares - aloft)]
+                del ready[:len(launch)]
+                for _, ui, here in sorted(charge, key=lambda d: (-d[0], d[1])):
+                    if not ready:
+                        break
+                    going[ui] = _nearest(ready, batt, names, here)
+        reliefs = {r: ui for ui, r in going.items() if r is not None}
+        # 5. stations and the allocation with a switching cost: over the members aloft
+        # and the reliefs
         alloc: dict[str, Any] = {}
-        if mode == "replan" and located:
+        movers, plans = [], []
+        act = [ui for ui, u in enumerate(names)
+               if (ui in reliefs) or ui in launch or (batt[u].takeoff is not None
+                                                       and not batt[u].home
+                                                       and ui not in going)]
+        if mode == "replan" and located and act:
             control = np.array([max(a["control"], 1e-9) for a in assessments])
-            _, q = quotas(control, n)
+            _, q = quotas(control, len(act))
             st_of = _distinct([perimeter_stations(scenario, ahead[f.name]) for f in located],
                               STATION_GAP * scenario.fleet.separation,
                               np.array([sf.position for sf in scenario.fires], float))
@@ -574,26 +905,47 @@ def run_monitor(scenario: Scenario, seed: int = 0, n_uavs: int | None = None, *,
                    for u in names]
             busy = {}
             for ui, u in enumerate(names):  # still flying: keeps its station
-                if arrive[u] > mt + 1e-6 and station_now[u] is not None:
+                if ui in act and arrive[u] > mt + 1e-6 and station_now[u] is not None:
                     fname, s = station_now[u]
                     if fname in lidx and s < len(st_of[lidx[fname]]):
                         busy[ui] = (lidx[fname], s)
-            pick = switching_allocation(np.asarray(q, float), st_of, pos, cur, busy,
-                                        veh.cruise_speed / k, interval, switch_cost,
-                                        travel_weight)
-            movers, plans = [], []
+            for r, ui in sorted(reliefs.items()):  # a relief takes the station nearest its
+                # member's, on its fire if it has one free
+                taken = set(busy.values())
+                here = np.asarray(tracks[names[ui]].position(max(mt, arrive[names[ui]])),
+                                  float).reshape(3)
+                mine = cur[ui]
+                cand = [(fi, s) for fi in range(len(located)) for s in range(len(st_of[fi]))
+                        if (fi, s) not in taken]
+                if not cand:
+                    going[ui] = None
+                    act.remove(r)
+                    continue
+                busy[r] = min(cand, key=lambda c: (c[0] != mine, float(np.linalg.norm(
+                    st_of[c[0]][c[1]] - here)), c))
+            reliefs = {r: ui for ui, r in going.items() if r is not None}
+            sub = switching_allocation(np.asarray(q, float), st_of, pos[act],
+                                       [cur[ui] for ui in act],
+                                       {act.index(ui): v for ui, v in busy.items()},
+                                       veh.cruise_speed / k, interval, switch_cost,
+                                       travel_weight)
+            pick: list[tuple[int, int] | None] = [None] * len(names)
+            for j, ui in enumerate(act):
+                pick[ui] = sub[j]
+            up = set(reliefs) | set(launch)  # from their pads
             goals = {}
             for ui, u in enumerate(names):
-                if pick[ui] is None or ui in busy:
+                if pick[ui] is None or (ui in busy and ui not in reliefs):
                     continue
                 fi, s = pick[ui]
                 here = np.asarray(tracks[u].position(max(mt, arrive[u])), float).reshape(3)
-                if np.linalg.norm(st_of[fi][s] - here) * k >= 1.0:
+                if ui in up or np.linalg.norm(st_of[fi][s] - here) * k >= 1.0:
                     goals[ui] = (here, st_of[fi][s])
             still = [np.asarray(tracks[u].position(mt), float).reshape(3)
-                     for ui, u in enumerate(names) if ui not in goals]
+                     for ui, u in enumerate(names) if ui not in goals
+                     and batt[u].takeoff is not None]
             for ui, u in enumerate(names):
-                if pick[ui] is None or ui in busy:
+                if pick[ui] is None or (ui in busy and ui not in reliefs):
                     continue
                 fi, s = pick[ui]
                 station_now[u] = (located[fi].name, s)
@@ -605,29 +957,87 @@ def run_monitor(scenario: Scenario, seed: int = 0, n_uavs: int | None = None, *,
                 # other movers' stations
                 avoid = np.array(still + [lpos[0]] + [g for uj, (_, g) in goals.items()
                                                       if uj != ui]).reshape(-1, 3)
-                tr, route, length = _move(scenario, env, here, goal, u, located[fi].name,
-                                          np.random.SeedSequence([seed, ci, ui]), avoid)
-                movers.append(Track(u, ((max(mt, arrive[u]) - mt, tr),)))
-                plans.append((u, located[fi].name, here, goal, route, length))
-            placed = _deconflict(scenario, tracks, names, locator, movers, mt, interval,
-                                 prioritise)
-            for (u, fname, here, goal, route, length), pl in zip(plans, placed):
-                if not pl.flown:  # no departure keeps it clear: it holds where it is
-                    log.warning("monitor: cycle %d: %s holds where it is: %s", ci, u,
-                                pl.reason)
-                    station_now[u] = None
-                    continue
-                dep = mt + pl.track.start_time
-                pieces = tuple((t + mt, tr) for t, tr in pl.track.pieces)
-                tracks[u] = Track(u, (*tracks[u].pieces, *pieces))
-                arrive[u] = mt + pl.track.end_time
-                flights.append({"uav": u, "fire": fname, "from": here.tolist(),
-                                "to": goal.tolist(), "depart": dep, "arrive": arrive[u],
-                                "route": route, "length": length, "delay": pl.delay})
+                rng = np.random.SeedSequence([seed, ci, ui])
+                if ui in up:  # up from its pad, then over to the station
+                    pieces, route, length = _launch(scenario, env, here, goal, u,
+                                                    located[fi].name, rng, avoid)
+                    kind = "relief"
+                else:
+                    tr, route, length = _move(scenario, env, here, goal, u, located[fi].name,
+                                              rng, avoid)
+                    pieces, kind = ((max(mt, arrive[u]) - mt, tr),), "move"
+                movers.append(Track(u, pieces))
+                plans.append((u, located[fi].name, here, goal, route, length, kind))
             alloc = {f.name: {"quota": float(q[i]),
                               "uavs": sum(1 for p in pick if p is not None and p[0] == i),
                               "stations": len(st_of[i])} for i, f in enumerate(located)}
-        elif located:  # the static plan: the dispatch's members, where they are
+        if going:
+            # the members going back: each holds its station until its relief's flight
+            # would arrive, then flies to its pad; placed before the others
+            at = {p[0]: j for j, p in enumerate(plans)}
+            back_m, back_p = [], []
+            for ui, r in sorted(going.items()):
+                u = names[ui]
+                here = np.asarray(tracks[u].position(max(mt, arrive[u])), float).reshape(3)
+                hold = max(0.0, slack.get(ui, 0.0))  # what its battery allows
+                if r is not None and names[r] in at:
+                    # the relief leaves its pad so as to arrive when the member must go
+                    # (at once when it is relieved before it is due)
+                    j = at[names[r]]
+                    if hold < interval:
+                        movers[j] = movers[j].shifted(max(0.0, hold - movers[j].end_time))
+                    wait = max(max(mt, arrive[u]) - mt, movers[j].end_time)
+                else:
+                    wait = max(max(mt, arrive[u]) - mt, hold)
+                avoid = np.array([np.asarray(tracks[w].position(mt), float).reshape(3)
+                                  for w in names if w != u and batt[w].takeoff is not None]
+                                 + [lpos[0]]).reshape(-1, 3)
+                pieces, route, length = _land(scenario, env, here, batt[u].pad, u, wait,
+                                              np.random.SeedSequence([seed, ci, ui, 1]),
+                                              avoid)
+                back_m.append(Track(u, pieces))
+                back_p.append((u, "base", here, batt[u].pad, route, length, "return"))
+                station_now[u] = None
+                on_fire[u] = None
+            movers, plans = back_m + movers, back_p + plans
+        placed = _deconflict(scenario, tracks, names, locator, movers, mt, interval,
+                             prioritise)
+        left: dict[str, float] = {}
+        for (u, fname, here, goal, route, length, kind), pl in zip(plans, placed):
+            b = batt[u]
+            if not pl.flown:  # no departure keeps it clear: it holds where it is
+                log.warning("monitor: cycle %d: %s holds where it is: %s", ci, u, pl.reason)
+                station_now[u] = None
+                continue
+            dep = mt + pl.track.start_time
+            pieces = tuple((t + mt, tr) for t, tr in pl.track.pieces)
+            tracks[u] = Track(u, (*tracks[u].pieces, *pieces))
+            arrive[u] = mt + pl.track.end_time
+            if kind == "return":
+                b.home, b.land = True, arrive[u]
+                b.landings.append(float(Battery.of(veh).state_of_charge(
+                    _used_wh(scenario, tracks[u], b, arrive[u]))))
+                b.ready = arrive[u] + SWAP_S if rotate else math.inf
+                left[u] = dep
+            elif kind == "relief":
+                b.takeoff, b.home, b.land, b.pieces = dep, False, None, {}
+            flights.append({"uav": u, "fire": fname, "kind": kind, "from": here.tolist(),
+                            "to": np.asarray(goal, float).tolist(), "depart": dep,
+                            "arrive": arrive[u], "route": route, "length": length,
+                            "delay": pl.delay, "trajectory": _samples(tracks[u], dep,
+                                                                     arrive[u])})
+        for ui, r in sorted(going.items()):
+            u, v = names[ui], (names[r] if r is not None else None)
+            got = v is not None and batt[v].takeoff is not None and not batt[v].home
+            leave = left.get(u)
+            came = arrive[v] if got else None
+            handovers.append({"uav": u, "relief": v if got else None, "leave": leave,
+                              "relief_arrive": came,
+                              "gap_s": None if (leave is None or came is None)
+                              else max(0.0, came - leave)})
+            if v is not None and not got:
+                station_now[v] = None
+        if mode != "replan" and located:  # the static plan: the dispatch's members
             alloc = {f.name: {"uavs": sum(1 for u in names if on_fire.get(u) == idx[f.name])}
                      for f in located}
         cycle_times.append(time.perf_counter() - c0)
@@ -637,7 +1047,9 @@ def run_monitor(scenario: Scenario, seed: int = 0, n_uavs: int | None = None, *,
             "jaccard": {str(int(lead)): {"with": float(np.mean([w for w, _ in v])),
                                          "without": float(np.mean([o for _, o in v]))}
                         for lead, v in jac.items()},
-            "time_s": cycle_times[-1]})
+            "time_s": cycle_times[-1],
+            **({"battery": _battery_states(scenario, names, tracks, batt, mt),
+                "handovers": handovers} if mode == "replan" else {})})
         if progress is not None:
             progress(f"cycle {ci + 1}/{len(times)} t = {tc:.0f} s: {len(located)} fires, "
                      f"{len(flights)} flights ({cycle_times[-1]:.2f} s)")
@@ -650,6 +1062,8 @@ def run_monitor(scenario: Scenario, seed: int = 0, n_uavs: int | None = None, *,
     metrics["jaccard"] = ja
     metrics["cycle_time_s"] = {"median": float(np.median(cycle_times)),
                                "max": float(np.max(cycle_times))}
+    if mode == "replan":
+        metrics["battery"] = _battery_metrics(scenario, cycles, batt, rotate, spares)
     t_stop = max(t_end - t0, max(tr.end_time for tr in all_tracks)) + 1.0
     sep = separation_check(all_tracks, scenario.fleet.separation,
                            speed_bound=veh.max_speed / k, t_start=0.0, t_end=t_stop)
