@@ -396,11 +396,14 @@ def section_monitor(figures: str | None, cases: tuple[str, ...] = MONITOR_CASES)
     print("|---|---|---|---|---|---|---|---|---|---|---|")
     make = {"jacksboro-spread": lambda: load_scenario("jacksboro-spread"),
             "yan2024-spread": yan2024_spread}
+    rows = []
     for sc in (make[c]() for c in cases):
         t0 = time.perf_counter()
         res = run_monitor(sc, 0, 20)
         run_s = time.perf_counter() - t0
         static = run_monitor(sc, 0, 20, mode="static")
+        norot = run_monitor(sc, 0, 20, rotation=False)
+        rows.append((sc.name, res, norot))
         m, ms = res.metrics, static.metrics
         ja = m["jaccard"]
         sep = res.separation
@@ -424,6 +427,36 @@ def section_monitor(figures: str | None, cases: tuple[str, ...] = MONITOR_CASES)
             Path(figures).mkdir(parents=True, exist_ok=True)
             for p in save_monitor_figures(res, figures, dpi=110, baseline=static):
                 print(f"wrote {p}")
+    print("\n## battery rotation (issue 23): the same runs, and without rotation (members go "
+          "back when the reserve calls them and stay down)\n")
+    print("| case | batteries in the horizon | spares | returns | relieved | hand-over gap s "
+          "(median / max) | lowest battery on landing (reserve) | lowest aloft | observed "
+          "fraction with / without rotation | without: lowest on landing | conflicts, "
+          "flights clear (without) |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|")
+    for name, res, norot in rows:
+        b, nb = res.metrics["battery"], norot.metrics["battery"]
+        per_member = _member_wh(res) / b["available_wh"]
+
+        def f(x, fmt=".3f"):
+            return "-" if x is None else format(x, fmt)
+
+        print(f"| {name} | {per_member:.1f} | {b['spares']} | {b['returns']} | "
+              f"{b['relieved']} | {f(b['gap_median_s'], '.1f')} / {f(b['gap_max_s'], '.1f')} "
+              f"| {f(b['lowest_landing'])} ({b['reserve']:g}) | {f(b['lowest_aloft'])} | "
+              f"{res.metrics['observed_fraction']:.3f} / "
+              f"{norot.metrics['observed_fraction']:.3f} | {f(nb['lowest_landing'])} | "
+              f"{res.separation.conflicts}, {res.clearance['ok']} ({norot.separation.conflicts}"
+              f", {norot.clearance['ok']}) |", flush=True)
+
+
+def _member_wh(res) -> float:
+    """The Wh a member on station through the whole horizon would draw hovering: how many
+    batteries the horizon is."""
+    from swarm.endurance import hold_wh
+
+    sc = res.scenario
+    return hold_wh(sc, sc.fires[0].position, sc.spread.horizon)
 
 
 def main(argv: list[str] | None = None) -> int:

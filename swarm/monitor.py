@@ -826,10 +826,12 @@ def run_monitor(scenario: Scenario, seed: int = 0, n_uavs: int | None = None, *,
                                 "rate_of_spread": a.rate_of_spread})
             perims[f.name] = to_geojson_latlon(scenario, a.perimeter)
             local[f.name] = a.perimeter
-            fc = f.forecast.copy()
-            fc.advance(tc + interval / 2.0)
-            ahead[f.name] = fc.perimeter()
+            # the forecast itself goes on to half an interval ahead (the stations' time):
+            # the next cycle's advance carries on from there, so no copy is advanced twice
+            f.forecast.advance(tc + interval / 2.0)
+            ahead[f.name] = f.forecast.perimeter()
             m0 = time.perf_counter()  # the twin experiment's measurement, not the cycle's
+            fc = f.forecast.copy()
             for lead in leads:
                 fc.advance(tc + lead)
                 truth = f.truth.burnt(tc + lead)

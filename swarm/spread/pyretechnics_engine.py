@@ -61,7 +61,42 @@ def _import():
         from pyretechnics.space_time_cube import SpaceTimeCube
     except ImportError as err:  # installed but broken
         raise EngineUnavailable(f"engine: pyretechnics {v} does not import: {err}") from None
+    if not isinstance(els.fm, _Memo):
+        els.fm = _Memo(els.fm, "moisturize")
+        els.sf = _Memo(els.sf, "calc_surface_fire_behavior_no_wind_no_slope")
     return els, SpaceTimeCube
+
+
+class _Memo:
+    """A module seen through a memo of one of its pure functions, for pyretechnics' level
+    set (its own "TODO: Memoize calc_surface_fire_behavior_no_wind_no_slope"): the level set
+    moisturizes the fuel model and recomputes its no-wind, no-slope behaviour for every
+    burning cell at every step, the same values wherever fuel and moistures are the same.
+    The arguments are keyed by identity (the fuel table's models, the memo's own results)
+    and value (moistures, adjustments); the results are the function's own objects, which
+    the level set only reads. At most :attr:`SIZE` entries (then it starts again)."""
+
+    SIZE = 4096
+
+    def __init__(self, module, name: str):
+        self._module, self._name, self._memo = module, name, {}
+        self._f = getattr(module, name)
+
+    def __getattr__(self, attr):
+        if attr == self._name:
+            return self._call
+        return getattr(self._module, attr)
+
+    def _call(self, obj, arg):
+        key = (id(obj), tuple(arg) if isinstance(arg, list) else arg)
+        hit = self._memo.get(key)
+        if hit is not None and hit[0] is obj:
+            return hit[1]
+        if len(self._memo) >= self.SIZE:
+            self._memo.clear()
+        out = self._f(obj, arg)
+        self._memo[key] = (obj, out)  # obj kept alive: its id stays its own
+        return out
 
 
 class PyretechnicsModel(GridFireModel):
