@@ -241,6 +241,9 @@ def _build_parser() -> argparse.ArgumentParser:
                     help="the baseline: dispatch once, never replan")
     mo.add_argument("--no-assimilation", action="store_true",
                     help="never restart the forecast from the observations")
+    mo.add_argument("--no-rotation", action="store_true",
+                    help="no battery rotation: members go back to their pads when the "
+                    "reserve calls them and stay down (docs/monitor.md)")
     mo.add_argument("--horizon", type=float, default=None, metavar="S",
                     help="seconds to monitor (default: the scenario's [spread] horizon)")
     mo.add_argument("--no-figures", action="store_true", help="write mission.json only")
@@ -533,7 +536,7 @@ def _cmd_monitor(args: argparse.Namespace) -> int:
                    f"{sp.replan_interval:g} s" + (" (static plan)" if args.static else ""))
         res = run_monitor(scenario, args.seed, n, mode="static" if args.static else "replan",
                           switch_cost=args.switch_cost, assimilate=not args.no_assimilation,
-                          progress=_progress(args))
+                          rotation=not args.no_rotation, progress=_progress(args))
         res.save(folder.stage)
         n_fig = 0
         if not args.no_figures:
@@ -556,6 +559,7 @@ def _cmd_monitor(args: argparse.Namespace) -> int:
          f"{res.separation.summary()}; clearance: {res.clearance['flights']} flights, "
          + ("all clear" if res.clearance["ok"] else
             f"NOT CLEAR: {', '.join(res.clearance['not_clear'])}"),
+         *_battery_line(m.get("battery")),
          f"cycle time median {m['cycle_time_s']['median']:.2f} s, max "
          f"{m['cycle_time_s']['max']:.2f} s; {time.perf_counter() - t0:.1f} s in all",
          f"wrote {FilePath(args.out) / 'mission.json'}"
@@ -566,6 +570,20 @@ def _cmd_monitor(args: argparse.Namespace) -> int:
               f"{EXIT_NOT_CLEAR})", file=sys.stderr)
         return EXIT_NOT_CLEAR
     return 0
+
+
+def _battery_line(b) -> list[str]:
+    """The battery rotation's line of ``fireswarm monitor`` (none for the static plan)."""
+    if not b:
+        return []
+
+    def f(x, fmt):
+        return "-" if x is None else format(x, fmt)
+
+    return [f"batteries: rotation {'on' if b['rotation'] else 'off'}, {b['spares']} spares, "
+            f"{b['returns']} flights back, {b['relieved']} relieved (hand-over gap median "
+            f"{f(b['gap_median_s'], '.1f')} s, max {f(b['gap_max_s'], '.1f')} s); lowest "
+            f"battery on landing {f(b['lowest_landing'], '.3f')} (reserve {b['reserve']:g})"]
 
 
 def _monitor_table(res) -> list[str]:
