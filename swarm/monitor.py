@@ -446,17 +446,18 @@ def _bound_power(scenario: Scenario) -> float:
 
 
 def _flight_bound(scenario: Scenario, a: Array, b: Array) -> tuple[float, float]:
-    """(s, Wh) bounds of a flight a -> b (units) not yet planned: the straight distance at
-    the cruise speed less the wind (at least half the cruise speed) and the height at the
-    slower of the climb and descent rates, times 1.5 for the route's detours, plus 20 s
-    of acceleration; at :func:`_bound_power`, plus the climb's potential energy."""
+    """(s, Wh) bounds of a flight a -> b (units) not yet planned: the longer of the
+    straight distance at the cruise speed less the wind (at least half the cruise speed)
+    and the height at the slower of the climb and descent rates, times 1.5 for the route's
+    detours, plus 20 s of acceleration; at :func:`_bound_power`, plus the climb's potential
+    energy."""
     from trajopt.energy import power_model
 
     veh, k = scenario.vehicle, scenario.scale
     ground = max(veh.cruise_speed - scenario.wind_max, 0.5 * veh.cruise_speed)
     dz = float(b[2] - a[2]) * k
-    s = 1.5 * (float(np.linalg.norm(np.asarray(b[:2]) - a[:2])) * k / ground
-               + abs(dz) / min(veh.max_climb_rate, veh.max_descent_rate)) + 20.0
+    s = 1.5 * max(float(np.linalg.norm(np.asarray(b[:2]) - a[:2])) * k / ground,
+                  abs(dz) / min(veh.max_climb_rate, veh.max_descent_rate)) + 20.0
     climb = veh.mass * 9.81 * max(dz, 0.0) / power_model(veh).efficiency
     return s, (_bound_power(scenario) * s + climb) / 3600.0
 

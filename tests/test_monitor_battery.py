@@ -166,3 +166,34 @@ def test_a_horizon_within_one_battery_keeps_no_spares():
     assert rotation_spares(w, 6, bases) == 0
     assert rotation_spares(battery_world(), 6, bases) > 0
     assert math.isfinite(rotation_spares(battery_world(), 6, bases))
+
+
+def test_a_battery_too_small_for_any_sortie_sends_no_member_and_the_cycles_run():
+    """The energy-aware dispatch may send nobody (every sortie beyond the battery): the
+    cycles still run, on the locator alone (this crashed on an empty array of members)."""
+    from swarm.monitor import run_monitor
+
+    w = spread_world(3, n_fires=2, later=True, horizon=600.0)
+    d = w.to_dict()
+    d.setdefault("vehicle", {})["battery_wh"] = 20.0
+    r = run_monitor(Scenario.from_dict(d, w.name), seed=1, leads=(300.0,), rotation=False)
+    assert not r.mission.dispatch.flights
+    assert len(r.cycles) == 2 and r.separation.conflicts == 0 and r.clearance["ok"]
+
+
+def test_jacksboro_spreads_base_is_within_a_battery_of_its_fires():
+    """The built-in's forward base: out to F1 and back, bounded, plus a replan interval on
+    station, fit in the battery (from the start, 7.7 km away, no sortie did)."""
+    from swarm.endurance import hold_wh
+    from swarm.monitor import _flight_bound
+    from swarm.scenario import load_scenario
+    from trajopt.energy import Battery
+
+    s = load_scenario("jacksboro-spread")
+    base = np.asarray(s.fleet.base[0], float)
+    f1 = np.asarray(s.fire("F1").position, float)
+    need = (_flight_bound(s, base, f1)[1] + _flight_bound(s, f1, base)[1]
+            + hold_wh(s, f1, s.spread.replan_interval))
+    assert need < Battery.of(s.vehicle).available_wh
+    start = np.asarray(s.start, float)
+    assert _flight_bound(s, start, f1)[1] + _flight_bound(s, f1, start)[1] > need
