@@ -1002,7 +1002,11 @@ def run_monitor(scenario: Scenario, seed: int = 0, n_uavs: int | None = None, *,
                 back_p.append((u, "base", here, batt[u].pad, route, length, "return"))
                 station_now[u] = None
                 on_fire[u] = None
-            movers, plans = back_m + movers, back_p + plans
+            # then the reliefs, before the other moves: their arrival sets the hand-over
+            first = [j for j, p in enumerate(plans) if p[6] == "relief"]
+            rest = [j for j in range(len(plans)) if j not in first]
+            movers = back_m + [movers[j] for j in first + rest]
+            plans = back_p + [plans[j] for j in first + rest]
         placed = _deconflict(scenario, tracks, names, locator, movers, mt, interval,
                              prioritise)
         left: dict[str, float] = {}
