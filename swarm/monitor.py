@@ -38,6 +38,12 @@ Bailon-Ruiz, Bit-Monnot & Lacroix (RAS 2022) and Seraj & Gombolay (2022):
    separation_check` over the whole horizon; the dense clearance check of every UAV's
    sampled track) give the verdict.
 
+7. **Battery rotation** (``rotation=True``, replan mode): members go back to their pads
+   before their battery would reach the ``[vehicle]`` reserve (a bound of the flight back,
+   :func:`_flight_bound`), a member on the ground with a fresh battery takes each one's
+   station as it leaves, and the spares on the ground are sized from the battery
+   (:func:`rotation_spares`); docs/monitor.md, "Battery rotation".
+
 ``mode = "static"`` is the baseline: the members fly to the dispatch's stations and stay
 there; nothing is replanned (the observation and the truth are the same).
 """
@@ -1197,4 +1203,4 @@ def _observation_metrics(scenario: Scenario, fires: list[_Fire], tracks: list[An
     return metrics, {"t": at, "observed_fraction": [float(x) for x in frac]}
 
 
-__all__ += ["perimeter_stations", "switching_allocation", "forecast_weather"]
+__all__ += ["perimeter_stations", "switching_allocation", "forecast_weather", "rotation_spares"]
