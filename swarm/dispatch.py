@@ -136,20 +136,22 @@ def export_dt(scenario: Any) -> float:
     spacing = sample_spacing(scenario.terrain)
     if spacing is None:
         return EXPORT_DT
-    return max(EXPORT_DT, spacing * scenario.scale / scenario.vehicle.max_speed)
+    return max(EXPORT_DT, spacing * scenario.scale / scenario.ground_speed_max)
 
 
 def plan_dt(scenario: Any) -> float:
-    """The reservation table's time step (s): a tenth of a separation at full speed, at
+    """The reservation table's time step (s): a tenth of a separation at full speed (the
+    ground speed bound in the wind, :attr:`swarm.scenario.Scenario.ground_speed_max`), at
     most 0.05 s (:func:`swarm.deconflict.prioritise`)."""
-    v = _vehicle(scenario).max_speed / scenario.scale
+    v = scenario.ground_speed_max / scenario.scale
     return min(0.05, 0.1 * scenario.fleet.separation / v)
 
 
 def need(scenario: Any) -> float:
     """The distance the reservation table asks at its grid instants (units): the separation
-    x (1 + :data:`MARGIN`) + the Lipschitz bound ``v plan_dt``."""
-    v = _vehicle(scenario).max_speed / scenario.scale
+    x (1 + :data:`MARGIN`) + the Lipschitz bound ``v plan_dt``, ``v`` the ground speed bound
+    in the wind (:attr:`swarm.scenario.Scenario.ground_speed_max`)."""
+    v = scenario.ground_speed_max / scenario.scale
     return scenario.fleet.separation * (1 + MARGIN) + v * plan_dt(scenario)
 
 
@@ -1001,7 +1003,7 @@ def _plan_members(scenario: Scenario, members: list[dict[str, Any]], seed: int,
     sep = sc.fleet.separation
     env = planning_environment(sc)  # the mission's rule: clearance + tracking margin
     n = int(members[0]["n"]) if members else 0
-    v_max = veh.max_speed / sc.scale
+    v_max = sc.ground_speed_max / sc.scale  # over the ground, in the wind
     top_z = sc.workspace.hi[2] - 1e-6
     air = sc.in_wind
     out = []
@@ -1323,7 +1325,7 @@ def dispatch(
     movers = [(f"uav{m['uav']}", m["pad"],
                Track(f"uav{m['uav']}", _pieces(m)) if m["transit"] is not None else None)
               for m in planned]
-    placements = prioritise([loc], movers, sep, speed=veh.max_speed / scale,
+    placements = prioritise([loc], movers, sep, speed=sc.ground_speed_max / scale,
                             plan_dt=plan_dt(sc), delay_step=max(tau / 2, 0.25),
                             margin=MARGIN)
     timings["deconflict"] = time.perf_counter() - t0
@@ -1356,7 +1358,7 @@ def dispatch(
     tracks = [loc] + [f.track for f in flights] + [
         _still_track(f"uav{g['uav']}", np.asarray(g["pad"]), scale) for g in grounded]
     # the ground speed is at most the airspeed limit plus the wind
-    report = separation_check(tracks, sep, speed_bound=(veh.max_speed + sc.wind_max) / scale,
+    report = separation_check(tracks, sep, speed_bound=sc.ground_speed_max / scale,
                               t_start=0.0, t_end=t_end)
     timings["check"] = time.perf_counter() - t0
     covered, uncovered = {}, {}

@@ -3,11 +3,12 @@
 Planning, timing and the dispatch allocate in proportion to quantities the scenario fixes
 before any path exists: a flight's time steps grow with its duration (the flown path is
 timed every :func:`swarm.dispatch.export_dt` seconds), the separation check's instants with
-the mission's duration over ``0.01 x separation / max_speed`` (its grid,
-:func:`swarm.deconflict.separation_check`), the pads with the fleet, the leg matrix of
+the mission's duration over ``0.01 x separation / v`` (its grid,
+:func:`swarm.deconflict.separation_check`; ``v`` the ground speed bound in the scenario's
+wind), the pads with the fleet, the leg matrix of
 ``--order shortest`` with the square of the fires. Each is bounded here *from below* (a
-flight is never shorter than the straight line flown at cruise speed within the
-acceleration and climb limits), and a mission whose lower bound already exceeds a limit is
+flight is never shorter than the straight line flown at cruise airspeed, in the
+strongest tailwind the scenario's wind gives, within the acceleration and climb limits), and a mission whose lower bound already exceeds a limit is
 refused at once, in one line naming the scenario key(s) to change and the limit
 (:class:`swarm.scenario.ScenarioError`), instead of running for minutes into an exhausted
 memory. The limits are in :data:`LIMITS` (docs/scenario-format.md, "Limits").
@@ -50,21 +51,45 @@ def _human(seconds: float) -> str:
 
 
 def flight_time_bound(a: Sequence[float], b: Sequence[float], vehicle: Any,
-                      scale: float = 1.0) -> tuple[float, str]:
+                      scale: float = 1.0, wind: Any = None,
+                      wind_max: float = 0.0) -> tuple[float, str]:
     """A lower bound (seconds) on the time ``vehicle`` takes from ``a`` to ``b`` (scenario
     units, ``scale`` metres each) and the ``[vehicle]`` key that sets it: the straight line
     at ``cruise_speed`` (the speed profile's ceiling), from rest to rest within
     ``max_accel`` (a multirotor), the climb within ``max_climb_rate`` and the descent within
-    ``max_descent_rate``."""
+    ``max_descent_rate``.
+
+    In a ``wind`` (:class:`trajopt.wind.Wind`) of at most ``wind_max`` m/s, ``cruise_speed``
+    bounds the *airspeed* (docs/vehicle-energy-wind.md), so the ground speed may exceed it
+    in a tailwind. The displacement ``d`` is then ``int v_air dt + int w dt`` with ``int w dt
+    = S e`` (``e`` the wind's direction, ``0 <= S <= wind_max T``), so ``T >= |d| /
+    max_s c(s)``, ``c(s)`` the ground speed along ``d`` at airspeed ``cruise_speed`` in the
+    wind ``s e`` (:func:`trajopt.timing.ground_speed_bound`, concave in ``s``: its maximum
+    over ``[0, wind_max]`` is at ``min(wind_max, V cot phi)``, ``phi`` the angle between ``d``
+    and ``e``); the acceleration from and to rest is bounded with the largest ground speed
+    ``cruise_speed + wind_max``."""
+    from trajopt.timing import ground_speed_bound
+
     d = (np.asarray(b, float) - np.asarray(a, float)) * scale
     length = float(np.linalg.norm(d))
     v, acc = vehicle.cruise_speed, vehicle.max_accel
-    bounds = {"cruise_speed": length / v}
+    v_top = v  # the largest ground speed along the line
+    v_acc = v  # the largest ground speed at all (the acceleration phase's ceiling)
+    w = 0.0 if wind is None or wind.calm else float(wind_max)
+    if w > 0.0 and length > 0.0:
+        e = wind.unit_vector
+        cos = float(np.dot(d / length, e))
+        sin = math.sqrt(max(1.0 - cos * cos, 0.0))
+        if cos > 0.0:
+            s = w if sin * w <= v * cos else v * cos / sin
+            v_top = float(ground_speed_bound(d / length, s * e, v))
+        v_acc = v + w
+    bounds = {"cruise_speed": length / v_top}
     if not vehicle.fixed_wing:  # starts and stops at rest: accelerates to cruise and back
-        if length < v * v / acc:  # never reaches cruise: the acceleration sets the time
+        if length < v_acc * v_acc / acc:  # never reaches cruise: the acceleration sets it
             bounds["max_accel"] = 2.0 * math.sqrt(length / acc)
         else:
-            bounds["cruise_speed"] = length / v + v / acc
+            bounds["cruise_speed"] = max(length / v_top, length / v_acc + v_acc / acc)
     dz = float(d[2])
     bounds["max_climb_rate" if dz > 0 else "max_descent_rate"] = abs(dz) / (
         vehicle.max_climb_rate if dz > 0 else vehicle.max_descent_rate)
@@ -137,7 +162,8 @@ def check_mission(scenario: Any, n_uavs: int | None = None, dispatch: bool = Tru
         return
     step = export_dt(scenario)
     legs = _legs(scenario, order, dispatch)
-    times = [flight_time_bound(a, b, veh, scale) for _, _, a, b in legs]
+    times = [flight_time_bound(a, b, veh, scale, scenario.wind, scenario.wind_max)
+             for _, _, a, b in legs]
     worst = int(np.argmax([t for t, _ in times]))
     t_leg, key = times[worst]
     if t_leg / step > LIMITS["flight steps"]:
@@ -159,17 +185,22 @@ def check_mission(scenario: Any, n_uavs: int | None = None, dispatch: bool = Tru
                             "fleet.separation")
     # the locator's flight, a lower bound on the mission's duration
     if order == "shortest":
-        t_loc = max(flight_time_bound(scenario.start, f.position, veh, scale)[0]
+        t_loc = max(flight_time_bound(scenario.start, f.position, veh, scale, scenario.wind,
+                                      scenario.wind_max)[0]
                     for f in scenario.fires)
     else:  # the first legs are the locator's, in order
         t_loc = sum(t for t, _ in times[:n_fires])
     t_mission = t_loc + fl.assess_time * max(n_fires - 1, 0)
-    dt = min(0.05, 0.01 * fl.separation * scale / veh.max_speed)
+    # the separation check's grid: 1 % of the separation at the ground speed bound in the
+    # wind (swarm.dispatch's; Scenario.ground_speed_max)
+    v_ground = scenario.ground_speed_max
+    dt = min(0.05, 0.01 * fl.separation * scale / v_ground)
     instants = t_mission / dt
     if instants > LIMITS["separation instants"]:
+        windy = f" + wind {scenario.wind_max:g}" if scenario.wind_max > 0 else ""
         raise ScenarioError(
             f"{src}: fleet.separation: {fl.separation:g} with vehicle.max_speed "
-            f"{veh.max_speed:g} m/s: the separation check samples every {dt:.3g} s (1 % of the "
-            f"separation at full speed), at least {instants:.3g} instants over the mission's "
+            f"{veh.max_speed:g}{windy} m/s: the separation check samples every {dt:.3g} s (1 % "
+            f"of the separation at full speed), at least {instants:.3g} instants over the mission's "
             f"{_human(t_mission)} or more, more than the limit {LIMITS['separation instants']:.3g};"
             " raise fleet.separation or lower vehicle.max_speed")

@@ -381,6 +381,18 @@ class Scenario:
         ws = self.workspace
         return float(self.wind.speed_at((ws.hi[2] - ws.lo[2]) * self.scale))
 
+    @property
+    def ground_speed_max(self) -> float:
+        """The largest ground speed (m/s) a UAV of this scenario reaches: the airspeed limit
+        ``vehicle.max_speed`` in the strongest wind of the workspace (:attr:`wind_max`) blowing
+        along its track, :func:`trajopt.timing.ground_speed_bound` (``max_speed + wind_max``;
+        ``max_speed`` when calm). Every speed bound of the separation scheme, the reservation
+        table and the preflight estimates is this one (docs/vehicle-energy-wind.md)."""
+        from trajopt.timing import ground_speed_bound
+
+        e = np.array([1.0, 0.0, 0.0])
+        return float(ground_speed_bound(e, self.wind_max * e, self.vehicle.max_speed))
+
     def weather(self, moisture: Any = None) -> Any:
         """The scenario's ``[wind]`` as the spread engine's :class:`swarm.spread.inputs.Weather`:
         the wind's speed at the 10 m the fire models read (its profile evaluated there) and
