@@ -33,7 +33,7 @@ from trajopt.errors import InputError
 from trajopt.trajectory import Trajectory
 
 __all__ = ["FlatOutput", "FlightResult", "fly", "fly_mission", "plot_flight", "dryden_gusts",
-           "scenario_wind", "PARAMETER_SETS"]
+           "scenario_wind", "window", "PARAMETER_SETS"]
 
 log = logging.getLogger(__name__)
 Array = NDArray[np.float64]
@@ -177,6 +177,7 @@ def fly(
     name: str = "leg",
     controller: str = "se3+drag",
     ground_zone: float = 1.0,
+    start: str = "hover",
 ) -> FlightResult:
     """Simulate ``trajectory`` in rotorpy and measure how it was flown.
 
@@ -189,6 +190,10 @@ def fly(
     the end).
     ``controller="se3+drag"`` (default) feeds the model's drag forward
     (:func:`_drag_compensated`); ``"se3"`` is rotorpy's controller as shipped.
+    ``start="planned"`` starts the vehicle in the trajectory's own state at its start (its
+    velocity, and the attitude and rotor speeds the controller commands there, in the wind
+    at that point), for a stretch cut out of a leg (:func:`window`); ``"hover"`` (default)
+    starts it at rest, as a leg from rest to rest does.
     With ``environment``, the flown positions are checked against its terrain (see
     :class:`FlightResult` for the touchdown zones of ``ground_zone`` metres). Positions are
     flown in metres (``trajectory.scale`` per unit).
@@ -208,7 +213,6 @@ def fly(
     hover = float(np.sqrt(qp["mass"] * 9.81 / (qp["num_rotors"] * qp["k_eta"])))
     state0 = {"x": x0, "v": np.zeros(3), "q": np.array([0.0, 0.0, 0.0, 1.0]), "w": np.zeros(3),
               "wind": np.zeros(3), "rotor_speeds": np.full(qp["num_rotors"], hover)}
-    vehicle = Multirotor(qp, initial_state=state0)
     if hasattr(wind, "update"):
         wind_profile = wind
     else:
@@ -223,6 +227,17 @@ def fly(
         ctrl = _drag_compensated(qp)
     else:
         raise InputError(f"controller: unknown {controller!r} (use 'se3+drag' or 'se3')")
+    if start == "planned":  # in the planned state, trimmed by the controller's own command
+        flat0 = FlatOutput(trajectory).update(0.0)
+        state0["v"] = np.asarray(flat0["x_dot"], float)
+        state0["wind"] = np.asarray(_peek_wind(wind_profile, x0), float)
+        for _ in range(3):  # attitude and rotor speeds of the command at that state
+            cmd = ctrl.update(0.0, state0, flat0)
+            state0["q"] = np.asarray(cmd["cmd_q"], float)
+            state0["rotor_speeds"] = np.asarray(cmd["cmd_motor_speeds"], float)
+    elif start != "hover":
+        raise InputError(f"start: unknown {start!r} (use 'hover' or 'planned')")
+    vehicle = Multirotor(qp, initial_state=state0)
     sim = RotorpyEnvironment(vehicle=vehicle, controller=ctrl,
                              trajectory=FlatOutput(trajectory), wind_profile=wind_profile,
                              world=world, sim_rate=int(sim_rate))
@@ -230,9 +245,12 @@ def fly(
     t_final = trajectory.duration + float(settle)
     sim.run(t_final=t_final, terminate=False, plot=False, animate_bool=False, verbose=False)
     res = sim.result
-    t = np.asarray(res["time"], float)
-    flown_m = np.asarray(res["state"]["x"], float)
-    planned_m = np.asarray(res["flat"]["x"], float)
+    # rotorpy records one step past t_final: the samples up to t_final only (a window cut
+    # out of a leg ends in motion, where the flat output switches to holding its end)
+    keep = np.asarray(res["time"], float) <= t_final + 1e-9
+    t = np.asarray(res["time"], float)[keep]
+    flown_m = np.asarray(res["state"]["x"], float)[keep]
+    planned_m = np.asarray(res["flat"]["x"], float)[keep]
     err = np.linalg.norm(flown_m - planned_m, axis=1)
     flown = flown_m / scale
     planned = planned_m / scale
@@ -253,13 +271,36 @@ def fly(
         min_slack = float(slack.min())
     return FlightResult(
         name=name, t=t, planned=planned, flown=flown,
-        speed=np.linalg.norm(np.asarray(res["state"]["v"], float), axis=1),
-        planned_speed=np.linalg.norm(np.asarray(res["flat"]["x_dot"], float), axis=1),
+        speed=np.linalg.norm(np.asarray(res["state"]["v"], float)[keep], axis=1),
+        planned_speed=np.linalg.norm(np.asarray(res["flat"]["x_dot"], float)[keep], axis=1),
         error=err, max_error=float(err.max()), rms_error=float(np.sqrt((err**2).mean())),
         min_height=min_height, min_slack=min_slack, exit=str(res["exit"].value),
         params=params, time_s=time.perf_counter() - t0, controller=controller,
         min_height_all=min_all, n_below=n_below,
     )
+
+
+def _peek_wind(profile: Any, position: Array) -> Array:
+    """The wind ``profile`` gives at ``position`` now, without advancing its gusts."""
+    if isinstance(profile, _ScenarioWind):
+        return profile.steady(position)
+    if isinstance(profile, _WindProfile):
+        m = profile.model
+        return np.array([m.wx_nominal, m.wy_nominal, m.wz_nominal], float)
+    return np.asarray(profile.update(0.0, position), float)
+
+
+def window(trajectory: Trajectory, t0: float, t1: float) -> Trajectory:
+    """The stretch ``[t0, t1]`` (s) of ``trajectory`` as a trajectory of its own (times from
+    0): its knots inside plus the two ends, evaluated exactly (the quintic Hermite pieces
+    between them are the same curve). Fly it with ``fly(..., start="planned")``."""
+    t0, t1 = max(0.0, float(t0)), min(trajectory.duration, float(t1))
+    if not t1 > t0:
+        raise InputError(f"window: need 0 <= t0 < t1 <= duration, got [{t0:g}, {t1:g}]")
+    inside = trajectory.times[(trajectory.times > t0) & (trajectory.times < t1)]
+    t = np.concatenate([[t0], inside, [t1]])
+    return Trajectory(t - t0, trajectory.position(t), trajectory.velocity(t),
+                      trajectory.acceleration(t), trajectory.scale)
 
 
 class _WindProfile:
@@ -348,9 +389,13 @@ class _ScenarioWind:
         self.gusts = gusts
         self.mean = np.zeros(3) if mean is None else np.asarray(mean, float)
 
-    def update(self, t: float, position: Array) -> Array:
+    def steady(self, position: Array) -> Array:
+        """The scenario's steady wind at ``position`` (m), without the gusts."""
         q = np.asarray(position, float) / self.scale
-        w = self.wind.velocity(q, float(np.asarray(self.height(q[0], q[1]))), self.scale)
+        return self.wind.velocity(q, float(np.asarray(self.height(q[0], q[1]))), self.scale)
+
+    def update(self, t: float, position: Array) -> Array:
+        w = self.steady(position)
         if self.gusts is not None:
             w = w + self.gusts.update(t, position) - self.mean
         return w

@@ -5,11 +5,11 @@ before any path exists: a flight's time steps grow with its duration (the flown 
 timed every :func:`swarm.dispatch.export_dt` seconds), the separation check's instants with
 the mission's duration over ``0.01 x separation / v`` (its grid,
 :func:`swarm.deconflict.separation_check`; ``v`` the ground speed bound in the scenario's
-wind), the pads with the fleet, the leg matrix of
-``--order shortest`` with the square of the fires. Each is bounded here *from below* (a
-flight is never shorter than the straight line flown at cruise airspeed, in the
-strongest tailwind the scenario's wind gives, within the acceleration and climb limits), and a mission whose lower bound already exceeds a limit is
-refused at once, in one line naming the scenario key(s) to change and the limit
+wind), the pads with the fleet, the leg matrix of ``--order shortest`` with the square of
+the fires. Each is bounded here *from below* (a flight is never shorter than the straight
+line flown at cruise airspeed, in the strongest tailwind the scenario's wind gives, within
+the acceleration and climb limits), and a mission whose lower bound already exceeds a limit
+is refused at once, in one line naming the scenario key(s) to change and the limit
 (:class:`swarm.scenario.ScenarioError`), instead of running for minutes into an exhausted
 memory. The limits are in :data:`LIMITS` (docs/scenario-format.md, "Limits").
 
@@ -200,7 +200,8 @@ def check_mission(scenario: Any, n_uavs: int | None = None, dispatch: bool = Tru
         windy = f" + wind {scenario.wind_max:g}" if scenario.wind_max > 0 else ""
         raise ScenarioError(
             f"{src}: fleet.separation: {fl.separation:g} with vehicle.max_speed "
-            f"{veh.max_speed:g}{windy} m/s: the separation check samples every {dt:.3g} s (1 % "
-            f"of the separation at full speed), at least {instants:.3g} instants over the mission's "
-            f"{_human(t_mission)} or more, more than the limit {LIMITS['separation instants']:.3g};"
-            " raise fleet.separation or lower vehicle.max_speed")
+            f"{veh.max_speed:g}{windy} m/s: the separation check samples every {dt:.3g} s "
+            f"(1 % of the separation at full speed), at least {instants:.3g} instants over the "
+            f"mission's {_human(t_mission)} or more, more than the limit "
+            f"{LIMITS['separation instants']:.3g}; raise fleet.separation or lower "
+            "vehicle.max_speed")

@@ -124,3 +124,60 @@ def test_yan2024_legs_timed_and_flown_in_5_m_s_wind_with_gusts_within_the_margin
                 name=f"{leg.source}->{leg.target}")
         assert f.exit.startswith("Timeout") and f.max_error <= margin, (f.name, f.max_error)
         assert f.min_height >= -1e-9
+
+
+def _hardest_stretch(tr, length, edge=10.0, dt=0.05):
+    """The start of the ``length``-s stretch of ``tr`` (away from its first and last ``edge``
+    s) over which the planned acceleration changes most: the turns and the climbs over the
+    ridges, where the controller's error is largest (the cruise in between is steady)."""
+    t = np.arange(0.0, tr.duration, dt)
+    a = tr.acceleration(t)
+    k = int(round(1.0 / dt))
+    change = np.linalg.norm(a[k:] - a[:-k], axis=1)
+    inside = (t[:-k] > edge) & (t[:-k] < tr.duration - edge - length)
+    i = int(np.argmax(np.where(inside, change, -1.0)))
+    return max(edge, float(t[i]) - 0.5 * length + 0.5)
+
+
+def test_jacksboro_legs_timed_and_flown_in_5_m_s_wind_with_gusts_within_the_margin():
+    """jacksboro (a real DEM, 4-12 km legs of 680-1230 s) timed in a 5 m/s westerly and flown
+    in rotorpy in that wind plus its Dryden gusts. A whole leg takes 40-100 min to simulate
+    here, too slow for the suite: each leg's hardest stretch (the largest change of the
+    planned acceleration) and its arrival at the fire are flown, each from the planned state
+    (swarm.flight.window, start="planned"); the whole legs are flown by `python
+    experiments/bench_energy.py --fly-legs --scenario jacksboro` (docs/vehicle-energy-
+    wind.md)."""
+    from swarm import load_scenario
+    from swarm.flight import scenario_wind, window
+
+    sc0 = load_scenario("jacksboro")
+    sc = load_scenario({**sc0.to_dict(), "wind": {"speed": 5.0, "direction": 270.0}})
+    m = plan_mission(sc, seed=0, refine="nlp")
+    margin = sc.vehicle.tracking_margin
+    for leg in m.legs:
+        tr = leg.trajectory
+        assert leg.limits.ok and tr.solver.wind_speed == 5.0
+        t_hard = _hardest_stretch(tr, 4.0)
+        for t0, t1 in ((t_hard, t_hard + 4.0), (tr.duration - 4.0, tr.duration)):
+            f = fly(window(tr, t0, t1), sc.environment, wind=scenario_wind(sc, gusts=True),
+                    start="planned", name=f"{leg.source}->{leg.target} [{t0:.0f}, {t1:.0f}] s")
+            assert f.exit.startswith("Timeout") and f.max_error <= margin, (f.name, f.max_error)
+            assert f.min_height >= -1e-9, (f.name, f.min_height)
+
+
+def test_a_window_flown_from_the_planned_state_starts_on_the_plan():
+    """fly(..., start="planned") starts in the trajectory's state (its velocity, the attitude
+    and rotor speeds the controller commands there), so a stretch cut out of a leg is
+    tracked from its first instant; from hover it would start 10 m/s slow."""
+    from swarm.flight import window
+
+    tr = time_parametrize(Path.straight([0, 0, 10], [200, 0, 10]).dense(), Vehicle())
+    w = window(tr, 8.0, 12.0)
+    np.testing.assert_allclose(w.position(0.0), tr.position(8.0))
+    np.testing.assert_allclose(w.velocity(w.duration), tr.velocity(12.0), atol=1e-9)
+    planned = fly(w, start="planned", settle=0.0)
+    hover = fly(w, settle=0.0)
+    # the steady cruise error of the whole leg there is 0.19 m (the drag feed-forward's)
+    assert planned.max_error < 0.25 and hover.max_error > 1.0
+    with pytest.raises(ValueError, match="start"):
+        fly(w, start="moving")
