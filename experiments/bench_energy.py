@@ -24,7 +24,8 @@ Run: ``python experiments/bench_energy.py [--scenario yan2024 jacksboro] [--wind
 constant and with Dryden gusts (docs/vehicle-energy-wind.md). ``--fly-legs
 [--fly-seconds S]`` instead flies every leg of the scenarios, timed in the wind, in rotorpy in
 that wind plus Dryden gusts, and reports the max and RMS tracking error per leg (``S``: only
-the first S seconds of each jacksboro leg).
+the first S seconds of each jacksboro leg; ``--legs F4->F5 ...``: only those legs; a whole
+jacksboro leg takes 40-100 min of simulation on the shared machine).
 """
 
 from __future__ import annotations
@@ -44,8 +45,12 @@ from trajopt.wind import Wind
 
 
 def _runs(sc: Any, wind: Wind, refine: str, uavs: int | None) -> list[tuple[str, Any, float]]:
-    """The three plans of the module text, timed: ``(label, mission, seconds)``."""
+    """The three plans of the module text, timed: ``(label, mission, seconds)``. An
+    untimed warm-up plan first (the locator's legs, no dispatch) pays what the first plan
+    of a process pays alone (imports, the NLP's compiled functions, the terrain's caches),
+    which otherwise inflated the baseline, the first timed run (by 30 % on yan2024)."""
     windy = load_scenario({**sc.to_dict(), "wind": wind.to_dict()})
+    plan_mission(sc, seed=0, refine=refine, n_uavs=uavs, dispatch=False)
     out = []
     for label, s, energy in (("blind", sc, False), ("aware", sc, True),
                              ("aware+wind", windy, True)):
@@ -164,25 +169,15 @@ def fly_line(wind: float = 5.0, report=print) -> list[dict[str, Any]]:
     return out
 
 
-def _window(tr: Any, seconds: float | None) -> Any:
-    """The first ``seconds`` of a trajectory (its knots up to then), or all of it."""
-    from trajopt.trajectory import Trajectory
-
-    if seconds is None or tr.duration <= seconds:
-        return tr
-    k = int(np.searchsorted(tr.times, seconds, side="right"))
-    return Trajectory(tr.times[:k], tr.positions[:k], tr.velocities[:k],
-                      tr.accelerations[:k], tr.scale)
-
-
 def fly_legs(names: tuple[str, ...], wind: float = 5.0, direction: float = 270.0,
              refine: str = "nlp", seconds: dict[str, float] | None = None,
-             report=print) -> list[dict[str, Any]]:
+             report=print, legs: tuple[str, ...] = ()) -> list[dict[str, Any]]:
     """Every leg of each scenario, planned and timed in the ``[wind]`` (``wind`` m/s from
     ``direction``), flown in rotorpy in that wind plus its Dryden gusts
     (:func:`swarm.flight.scenario_wind`, seed 0); ``seconds[name]`` flies only the first
-    that many seconds of each leg (settle 0). Max and RMS tracking error per leg."""
-    from swarm.flight import fly, scenario_wind
+    that many seconds of each leg (settle 0); ``legs`` (names such as ``"F4->F5"``) flies
+    only those. Max and RMS tracking error per leg, and the simulation's wall time."""
+    from swarm.flight import fly, scenario_wind, window
 
     out = []
     for name in names:
@@ -193,17 +188,22 @@ def fly_legs(names: tuple[str, ...], wind: float = 5.0, direction: float = 270.0
         report(f"\n{name}: legs timed in {wind:g} m/s from {direction:g} deg, flown in rotorpy "
                f"(Hummingbird, se3+drag, 100 Hz) in that wind + Dryden gusts"
                + (f"; first {cut:g} s of each leg" if cut else ""))
-        report(f"{'leg':10} {'flown s':>8} {'max err m':>10} {'RMS m':>7} {'margin m':>9}")
+        report(f"{'leg':10} {'flown s':>8} {'max err m':>10} {'RMS m':>7} {'margin m':>9} "
+               f"{'wall s':>7}")
         for leg in m.legs:
-            tr = _window(leg.trajectory, cut)
+            if legs and f"{leg.source}->{leg.target}" not in legs:
+                continue
+            tr = leg.trajectory
+            if cut and tr.duration > cut:  # its first ``cut`` seconds (from rest: the start)
+                tr = window(tr, 0.0, cut)
             f = fly(tr, sc.environment, wind=scenario_wind(sc, gusts=True),
                     name=f"{leg.source}->{leg.target}", settle=0.0 if cut else 1.0)
             row = {"scenario": name, "fly_leg": f.name, "flown_s": tr.duration,
                    "max_error_m": f.max_error, "rms_error_m": f.rms_error,
-                   "margin_m": sc.vehicle.tracking_margin}
+                   "margin_m": sc.vehicle.tracking_margin, "wall_s": f.time_s}
             out.append(row)
             report(f"{f.name:10} {tr.duration:8.1f} {f.max_error:10.3f} {f.rms_error:7.3f} "
-                   f"{sc.vehicle.tracking_margin:9.2f}")
+                   f"{sc.vehicle.tracking_margin:9.2f} {f.time_s:7.0f}")
     return out
 
 
@@ -224,7 +224,9 @@ def main(argv: list[str] | None = None) -> int:
                     "with Dryden gusts (needs rotorpy)")
     ap.add_argument("--fly-seconds", type=float, default=None,
                     help="with --fly-legs: fly only the first this many seconds of each "
-                    "jacksboro leg (its legs last 400-1200 s)")
+                    "jacksboro leg (its legs last 680-1230 s)")
+    ap.add_argument("--legs", nargs="+", default=(),
+                    help="with --fly-legs: fly only these legs (e.g. 'F4->F5')")
     a = ap.parse_args(argv)
     try:
         Wind(speed=a.wind, direction=a.direction, profile=a.profile)
@@ -233,7 +235,8 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     if a.fly_legs:
         rows = fly_legs(tuple(a.scenario), a.wind, a.direction, a.refine,
-                        {"jacksboro": a.fly_seconds} if a.fly_seconds else None)
+                        {"jacksboro": a.fly_seconds} if a.fly_seconds else None,
+                        legs=tuple(a.legs))
         if a.json:
             with open(a.json, "w") as f:
                 json.dump(rows, f, indent=1)

@@ -293,7 +293,9 @@ def _peek_wind(profile: Any, position: Array) -> Array:
 def window(trajectory: Trajectory, t0: float, t1: float) -> Trajectory:
     """The stretch ``[t0, t1]`` (s) of ``trajectory`` as a trajectory of its own (times from
     0): its knots inside plus the two ends, evaluated exactly (the quintic Hermite pieces
-    between them are the same curve). Fly it with ``fly(..., start="planned")``."""
+    between them are the same curve). Fly it with ``fly(..., start="planned")``, and with
+    ``settle=0`` if it ends in motion (after its end the flat output holds the end point at
+    rest, which a vehicle still moving cannot track)."""
     t0, t1 = max(0.0, float(t0)), min(trajectory.duration, float(t1))
     if not t1 > t0:
         raise InputError(f"window: need 0 <= t0 < t1 <= duration, got [{t0:g}, {t1:g}]")

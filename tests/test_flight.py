@@ -158,9 +158,13 @@ def test_jacksboro_legs_timed_and_flown_in_5_m_s_wind_with_gusts_within_the_marg
         tr = leg.trajectory
         assert leg.limits.ok and tr.solver.wind_speed == 5.0
         t_hard = _hardest_stretch(tr, 4.0)
-        for t0, t1 in ((t_hard, t_hard + 4.0), (tr.duration - 4.0, tr.duration)):
+        # the hardest stretch ends in motion: no settling after it (the flat output would
+        # hold its end at rest); the arrival ends at rest on the fire and settles there
+        for t0, t1, settle in ((t_hard, t_hard + 4.0, 0.0),
+                               (tr.duration - 4.0, tr.duration, 1.0)):
             f = fly(window(tr, t0, t1), sc.environment, wind=scenario_wind(sc, gusts=True),
-                    start="planned", name=f"{leg.source}->{leg.target} [{t0:.0f}, {t1:.0f}] s")
+                    start="planned", settle=settle,
+                    name=f"{leg.source}->{leg.target} [{t0:.1f}, {t1:.1f}] s")
             assert f.exit.startswith("Timeout") and f.max_error <= margin, (f.name, f.max_error)
             assert f.min_height >= -1e-9, (f.name, f.min_height)
 
