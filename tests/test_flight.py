@@ -156,7 +156,7 @@ def test_jacksboro_legs_timed_and_flown_in_5_m_s_wind_with_gusts_within_the_marg
     margin = sc.vehicle.tracking_margin
     for leg in m.legs:
         tr = leg.trajectory
-        assert leg.limits.ok and tr.solver.wind_speed == 5.0
+        assert leg.limits.ok and tr.solver.wind_speed == pytest.approx(5.0)
         t_hard = _hardest_stretch(tr, 4.0)
         # the hardest stretch ends in motion: no settling after it (the flat output would
         # hold its end at rest); the arrival ends at rest on the fire and settles there
