@@ -209,6 +209,10 @@ def _build_parser() -> argparse.ArgumentParser:
     x.add_argument("--all-uavs", default=None, metavar="DIR",
                    help="write one file per UAV of the mission's dispatch (and the locator) "
                    "into DIR, plus DIR/fleet.json")
+    x.add_argument("--cycle", type=int, default=None, metavar="K",
+                   help="with --all-uavs on a fireswarm monitor mission: the flights of "
+                   "replanning cycle K only (mission.json cycles[K], 0 = the first; default: "
+                   "the whole horizon, each UAV's route split by cycle to fit --max-items)")
     x.add_argument("--force", action="store_true",
                    help="write the files even if the route is NOT clear (exit status stays 3)")
 
@@ -336,14 +340,15 @@ def _mission_owns(name: str) -> bool:
 
 def _fleet_owns(name: str) -> bool:
     """The files ``fireswarm export --all-uavs DIR`` writes: fleet.json, one route file per
-    UAV (locator, uavNN) in any export format, or its numbered parts, and its .params."""
+    UAV (locator, uavNN; one cycle's: uavNN.cycleKK) in any export format, or its numbered
+    parts, and its .params."""
     import re
 
     from .export import SUFFIX
 
     exts = "|".join(re.escape(x) for x in SUFFIX.values())
     return name == "fleet.json" or re.fullmatch(
-        rf"(locator|uav\d+)((\.part\d+)?({exts})|\.params)", name) is not None
+        rf"(locator|uav\d+)(\.cycle\d+)?((\.part\d+)?({exts})|\.params)", name) is not None
 
 
 def _check_jobs(args: argparse.Namespace) -> None:
@@ -680,6 +685,9 @@ def _cmd_export(args: argparse.Namespace) -> int:
                          max_items=MAX_ITEMS if args.max_items is None else args.max_items,
                          battery_volts=(BATTERY_VOLTS if args.battery_volts is None
                                         else args.battery_volts))
+    if args.cycle is not None and not args.all_uavs:
+        raise UsageError(f"--cycle: exports the flights of one cycle for the whole fleet; "
+                         f"give --all-uavs DIR with it, got --cycle {args.cycle}")
     if args.all_uavs:
         out_dir = FilePath(args.all_uavs)
         if out_dir.exists() and not out_dir.is_dir():
@@ -690,7 +698,7 @@ def _cmd_export(args: argparse.Namespace) -> int:
     mission = read_mission_file(src)
     if args.all_uavs:
         files, routes = export_fleet(mission, args.format, opts, args.origin, str(src),
-                                     src.parent)
+                                     src.parent, args.cycle)
         if any(same_file(out_dir / name, src) for name in files):
             raise UsageError(f"--all-uavs: would overwrite the input mission {str(src)!r}")
     else:

@@ -537,9 +537,15 @@ def _terrain_leg(sc: Scenario, leg: RouteLeg, gap: float) -> RouteLeg:
 
 def _build(name: str, sc: Scenario, origin: tuple[float, float, float], veh: Vehicle,
            opts: ExportOptions, home: Array, legs: list[RouteLeg], delay: float,
-           end_ok: bool = True, bases: Sequence[ArrayLike] = ()) -> Route:
+           end_ok: bool = True, bases: Sequence[ArrayLike] = (),
+           holds: Sequence[float | None] | None = None) -> Route:
     """Take-off, speeds, waypoints / loiters, the end; every straight segment checked (in
-    the terrain frame, every terrain-following segment); the geofence and rally points."""
+    the terrain frame, every terrain-following segment); the geofence and rally points.
+
+    ``holds[k]`` (s), when given and not None, is the loiter at the end of leg ``k`` (a
+    monitored UAV waiting on its station for its next flight) instead of ``--loiter``. The
+    index of each leg's first item is kept in ``info["leg_items"]`` (where a route of a
+    monitored horizon is split by cycle)."""
     env = sc.environment
     accept = _accept(veh, opts)
     frame = ALT_FRAMES[opts.alt_frame]
@@ -601,16 +607,20 @@ def _build(name: str, sc: Scenario, origin: tuple[float, float, float], veh: Veh
     # param 1: minimum pitch (deg), used by fixed wings only (ArduPlane / PX4 take-off)
     nav(MAV_CMD_NAV_TAKEOFF, top, TAKEOFF_PITCH if veh.kind == "fixed_wing" else 0.0,
         tag="takeoff")
-    for leg in legs:
+    leg_items = []
+    for li, leg in enumerate(legs):
+        leg_items.append(0 if li == 0 else len(items))
         wps = leg.waypoints
         start = 2 if leg is legs[0] else 1  # leg 0: home, take-off top, then waypoints
         sp = leg.speeds
+        hold = holds[li] if holds is not None and holds[li] is not None else opts.loiter
         for k in range(start, len(wps)):
             seg = min(max(k - (2 if leg is legs[0] else 1), 0), len(sp) - 1)
             speed(float(sp[seg]))
             last = k == len(wps) - 1
-            if last and opts.loiter > 0:
-                nav(MAV_CMD_NAV_LOITER_TIME, wps[k], float(opts.loiter), 0.0, 0.0, NAN, leg.name)
+            if last and hold > 0:
+                nav(MAV_CMD_NAV_LOITER_TIME, wps[k], round(float(hold), 2), 0.0, 0.0, NAN,
+                    leg.name)
             else:
                 nav(MAV_CMD_NAV_WAYPOINT, wps[k], 0.0, float(accept), 0.0, NAN,
                     leg.name if last else "")
@@ -643,7 +653,8 @@ def _build(name: str, sc: Scenario, origin: tuple[float, float, float], veh: Veh
                                  (0.0, 0.0, 0.0, NAN, float(g[0]), float(g[1]), z_land),
                                  tuple(map(float, ground)), "land"))
     route = Route(name, sc, origin, veh, opts, np.asarray(home, float), tuple(legs),
-                  tuple(items), float(accept), ret_alt, float(delay))
+                  tuple(items), float(accept), ret_alt, float(delay),
+                  info={"leg_items": leg_items})
     return _fence_and_rally(route, bases)
 
 
@@ -751,11 +762,13 @@ def split_items(items: Sequence[MissionItem], n: int) -> list[list[MissionItem]]
     """``items`` in parts of at most ``n`` that chain (docs/exports.md): each part but the
     last ends at a waypoint, where the vehicle holds (a mission's end); the next starts
     with the speed then commanded and flies on from there. Cuts only before a waypoint or
-    loiter item (never inside the take-off). ExportError when ``n`` is too small."""
+    loiter item (never inside the take-off; a part flown from the air, without one, before
+    any). ExportError when ``n`` is too small."""
     items = list(items)
+    airborne = not any(x.command == MAV_CMD_NAV_TAKEOFF for x in items)
     cuts = [i for i, it in enumerate(items) if i > 0 and it.command in (
-        MAV_CMD_NAV_WAYPOINT, MAV_CMD_NAV_LOITER_TIME) and any(
-        x.command == MAV_CMD_NAV_TAKEOFF for x in items[:i])]
+        MAV_CMD_NAV_WAYPOINT, MAV_CMD_NAV_LOITER_TIME) and (airborne or any(
+            x.command == MAV_CMD_NAV_TAKEOFF for x in items[:i]))]
     parts: list[list[MissionItem]] = []
     s, head = 0, []
     while len(head) + len(items) - s > n:
@@ -772,8 +785,48 @@ def split_items(items: Sequence[MissionItem], n: int) -> list[list[MissionItem]]
     return parts
 
 
+def _cycle_flights(m: Any) -> dict[str, list[tuple[int, Any]]]:
+    """A monitored mission's cycle flights by UAV (``"locator"``, ``"uavN"``): ``[(cycle
+    index, swarm.missionfile.CycleFlight), ...]`` in time order; ExportError for a flight
+    without its stored trajectory (a file written before they were)."""
+    out: dict[str, list[tuple[int, Any]]] = {}
+    for k, c in enumerate(m.cycles):
+        for j, f in enumerate(c["flights"]):
+            if f.trajectory is None:
+                raise ExportError(f"cycles[{k}].flights[{j}].trajectory: {f.uav}'s flight has "
+                                  "no stored trajectory (a mission.json written before the "
+                                  "per-cycle export); run fireswarm monitor again")
+            out.setdefault(f.uav, []).append((k, f))
+    for v in out.values():
+        v.sort(key=lambda e: e[1].depart)
+    return out
+
+
+def _cycle_legs(sc: Scenario, flights: Sequence[tuple[int, Any]], opts: ExportOptions,
+                gap: float, veh: Vehicle) -> list[RouteLeg]:
+    """One leg per cycle flight: its stored trajectory thinned with repair at its speeds."""
+    legs = []
+    for _, f in flights:
+        pos = np.asarray(f.trajectory.position, float)
+        legs.append(_thin(sc, f.fire or "station", "cycle", pos, pos[0], pos[-1], opts, gap,
+                          f.trajectory, veh))
+    return legs
+
+
+def _waits(arrivals: Sequence[float | None], departs: Sequence[float]) -> list[float | None]:
+    """The hold on station at the end of each leg but the last: the next departure less its
+    arrival (None where a time is unknown); the last leg keeps ``--loiter``."""
+    out: list[float | None] = []
+    for a, d in zip(arrivals, departs):
+        out.append(None if a is None else max(0.0, float(d) - float(a)))
+    return out + [None]
+
+
 def _locator_route(m: Any, o: tuple, veh: Vehicle, opts: ExportOptions,
-                   bases: Sequence[ArrayLike] = ()) -> Route:
+                   bases: Sequence[ArrayLike] = (),
+                   flights: Sequence[tuple[int, Any]] = ()) -> Route:
+    """The locator's route: its legs and, over a monitored horizon, its cycle flights
+    (``flights``), holding at each fire as the mission's clock does."""
     sc = m.scenario
     gap = _accept(veh, opts) / sc.scale
     legs = []
@@ -783,19 +836,37 @@ def _locator_route(m: Any, o: tuple, veh: Vehicle, opts: ExportOptions,
         # the trajectory's speeds are used only where it follows the flown samples
         legs.append(_thin(sc, leg.target, fp.kind, fp.samples, a, b, opts, gap,
                           leg.trajectory, veh, fp.refused))
-    return _build("locator", sc, o, veh, opts, np.asarray(sc.start, float), legs, 0.0,
-                  bases=bases)
+    holds = None
+    if flights:
+        legs += _cycle_legs(sc, flights, opts, gap, veh)
+        starts = m.leg_starts
+        arrive = [None if leg.trajectory is None else s + leg.duration
+                  for s, leg in zip(starts, m.legs)] + [f.arrive for _, f in flights]
+        depart = starts[1:] + [f.depart for _, f in flights]
+        holds = _waits(arrive[:-1], depart)
+    r = _build("locator", sc, o, veh, opts, np.asarray(sc.start, float), legs, 0.0,
+               bases=bases, holds=holds)
+    r.info["leg_cycles"] = [None] * len(m.legs) + [k for k, _ in flights]
+    return r
 
 
 def fleet_routes(mission: Any, options: ExportOptions | None = None,
                  origin: Sequence[float] | str | None = None, source: str = "mission.json",
-                 base_dir: Any = None) -> list[Route]:
+                 base_dir: Any = None, cycle: int | None = None) -> list[Route]:
     """One route per member UAV of ``mission.json``'s ``dispatch`` (docs/exports.md): wait on
     the ground until ``depart`` (MAV_CMD_NAV_DELAY), take off at its base, fly its
     trajectory's positions thinned with repair at the trajectory's speeds, loiter at its
-    station if asked, end. The locator's route comes first."""
+    station if asked, end. The locator's route comes first.
+
+    Over a monitored horizon (``cycles``, ``fireswarm monitor``) each UAV's route goes on
+    with its flight of every cycle, from station to station, each its stored trajectory
+    thinned with repair, holding on station (MAV_CMD_NAV_LOITER_TIME) until its next
+    departure; the end action after the last. ``info["leg_cycles"]`` says which cycle each
+    leg flies (None: the deployment), where :func:`cycle_parts` splits it; ``cycle`` is
+    checked against the mission (:func:`check_cycle`) before any route is built."""
     opts = options or ExportOptions()
     m, o, veh = _load(mission, origin, source, base_dir)
+    check_cycle(cycle, m)
     if not m.flights:
         raise ExportError("dispatch: the mission has no member UAV flights to export (no "
                           "'dispatch' entries in mission.json)")
@@ -804,16 +875,86 @@ def fleet_routes(mission: Any, options: ExportOptions | None = None,
     # members' separation on their planned paths; a long route is split (export_fleet)
     gap = _accept(veh, opts) / sc.scale
     bases = [np.asarray(sc.start, float)] + [np.asarray(e.base, float) for e in m.flights]
-    routes = [_locator_route(m, o, veh, opts, bases)]
+    later = _cycle_flights(m)
+    routes = [_locator_route(m, o, veh, opts, bases, later.get("locator", ()))]
     for e in sorted(m.flights, key=lambda e: e.uav):
         tr = e.trajectory
         a, b = np.asarray(e.base, float), np.asarray(e.station, float)
-        leg = _thin(sc, e.fire, "dispatch", np.asarray(tr.position, float), a, b, opts, gap,
-                    tr, veh)
-        r = _build(f"uav{e.uav:02d}", sc, o, veh, opts, a, [leg], e.depart, bases=bases)
-        r.info.update(uav=e.uav, fire=e.fire, depart=e.depart, arrive=e.arrive)
+        legs = [_thin(sc, e.fire, "dispatch", np.asarray(tr.position, float), a, b, opts, gap,
+                      tr, veh)]
+        fl = later.get(f"uav{e.uav}", [])
+        legs += _cycle_legs(sc, fl, opts, gap, veh)
+        holds = _waits([e.arrive] + [f.arrive for _, f in fl[:-1]],
+                       [f.depart for _, f in fl]) if fl else None
+        r = _build(f"uav{e.uav:02d}", sc, o, veh, opts, a, legs, e.depart, bases=bases,
+                   holds=holds)
+        r.info.update(uav=e.uav, fire=e.fire, depart=e.depart, arrive=e.arrive,
+                      leg_cycles=[None] + [k for k, _ in fl],
+                      flights={k: f for k, f in fl})
+        if fl:
+            r.info.update(fire=fl[-1][1].fire or e.fire, arrive=fl[-1][1].arrive)
         routes.append(r)
+    routes[0].info["flights"] = {k: f for k, f in later.get("locator", [])}
+    for r in routes:
+        r.info["cycle_times"] = [float(c["time"]) for c in m.cycles]
     return routes
+
+
+def _speed_head(items: Sequence[MissionItem], st: int) -> list[MissionItem]:
+    """What a part starting at item ``st`` needs first: the speed then commanded (none if
+    the part starts with one, or at the route's start)."""
+    if st == 0 or items[st].command == MAV_CMD_DO_CHANGE_SPEED:
+        return []
+    return [it for it in items[:st] if it.command == MAV_CMD_DO_CHANGE_SPEED][-1:]
+
+
+def cycle_parts(route: Route, n: int | None, cycle: int | None = None
+                ) -> list[tuple[list[MissionItem], list[int]]]:
+    """``route``'s items as files: ``[(items, cycles it flies), ...]``, split by cycle.
+
+    The route is cut only where a cycle's flight begins (:func:`fleet_routes`'s
+    ``info["leg_cycles"]``): a whole horizon of at most ``n`` items is one file; a longer one
+    is packed into as few parts of consecutive cycles as fit ``n``, and a single cycle that
+    does not fit is split further by :func:`split_items`. Each part after the first starts
+    with the speed then commanded and flies on from where the one before ended (holding on
+    station). With ``cycle`` K: only the part(s) of K's flight (none if it does not fly in
+    K). ``n`` None: no limit."""
+    items = list(route.items)
+    starts = route.info.get("leg_items", [0])
+    kc = route.info.get("leg_cycles") or [None] * len(starts)
+    bounds: list[tuple[int, int | None]] = []
+    for st, c in zip(starts, kc):
+        if not bounds or bounds[-1][1] != c:
+            bounds.append((st, c))
+    segs = [(st, bounds[i + 1][0] if i + 1 < len(bounds) else len(items), c)
+            for i, (st, c) in enumerate(bounds)]
+
+    def fit(chunk: list[MissionItem], cyc: list[int]) -> list[tuple[list[MissionItem],
+                                                                   list[int]]]:
+        if n is None or len(chunk) <= n:
+            return [(chunk, cyc)]
+        return [(p, cyc) for p in split_items(chunk, n)]
+
+    if cycle is not None:
+        sel = [sg for sg in segs if sg[2] == cycle]
+        if not sel:
+            return []
+        st, en, c = sel[0]
+        return fit(_speed_head(items, st) + items[st:en], [cycle])
+    parts: list[tuple[list[MissionItem], list[int]]] = []
+    i = 0
+    while i < len(segs):
+        st = segs[i][0]
+        head = _speed_head(items, st)
+        j = i
+        while n is not None and j + 1 < len(segs) and len(head) + segs[j + 1][1] - st <= n:
+            j += 1
+        if n is None:
+            j = len(segs) - 1
+        parts += fit(head + items[st:segs[j][1]],
+                     [c for _, _, c in segs[i:j + 1] if c is not None])
+        i = j + 1
+    return parts
 
 
 # --------------------------------------------------------------------------------------------
@@ -989,41 +1130,92 @@ def fleet_manifest(routes: Sequence[Route], files: Sequence[str], fmt: str,
             "accept_radius_m": r0.accept_radius, "routes": out}
 
 
+def check_cycle(cycle: Any, m: Any) -> int | None:
+    """``--cycle`` (None: the whole horizon) checked against the mission ``m``: a whole
+    number naming one of its ``cycles`` (0 = the first) in which some UAV flies;
+    ExportError naming the option and the value otherwise."""
+    if cycle is None:
+        return None
+    n = len(m.cycles)
+    if not n:
+        raise ExportError(f"--cycle: the mission has no replanning cycles (mission.json "
+                          f"'cycles', written by fireswarm monitor), got {cycle!r}")
+    if isinstance(cycle, bool) or not isinstance(cycle, int) or not 0 <= cycle < n:
+        raise ExportError(f"--cycle: need a cycle of the mission, 0 to {n - 1}, got "
+                          f"{cycle!r}")
+    if not m.cycles[cycle]["flights"]:
+        busy = [k for k, c in enumerate(m.cycles) if c["flights"]]
+        raise ExportError(f"--cycle: no UAV flies in cycle {cycle} (t = "
+                          f"{m.cycles[cycle]['time']:g} s); cycles with flights: "
+                          f"{', '.join(map(str, busy)) or 'none'}, got {cycle!r}")
+    return cycle
+
+
 def export_fleet(mission: Any, fmt: str, options: ExportOptions | None = None,
                  origin: Sequence[float] | str | None = None, mission_file: str = "",
-                 base_dir: Any = None) -> tuple[dict[str, str], list[Route]]:
+                 base_dir: Any = None, cycle: int | None = None
+                 ) -> tuple[dict[str, str], list[Route]]:
     """Texts of every route of the fleet (``{file name: text}``, the manifest
-    ``fleet.json`` last) and the routes."""
+    ``fleet.json`` last) and the routes.
+
+    A monitored mission (``cycles``) is exported over its whole horizon, each UAV's route
+    split by cycle where it exceeds ``--max-items`` (:func:`cycle_parts`); with ``cycle``
+    K, only the flights of cycle K (files ``uavNN.cycleKK.<ext>``), flown from the air."""
     if fmt not in WRITERS:
         raise ExportError(f"format: unknown format {fmt!r} (choose from {', '.join(FORMATS)})")
     name = FilePath(mission_file).name if mission_file else "mission.json"
     opts = options or ExportOptions()
-    routes = fleet_routes(mission, opts, origin, name, base_dir)
+    routes = fleet_routes(mission, opts, origin, name, base_dir, cycle)
+    if cycle is not None:  # the UAVs that fly in the cycle
+        routes = [r for r in routes if cycle in (r.info.get("leg_cycles") or ())]
     files: dict[str, str] = {}
-    firsts, chains, params = [], [], []
+    firsts, chains, params, counts, covers = [], [], [], [], []
+    wps = []
+    tag = "" if cycle is None else f".cycle{cycle:02d}"
     for r in routes:
-        n = opts.max_items
-        parts = (split_items(r.items, n) if fmt in MISSION_FORMATS and n is not None
-                 and len(r.items) > n else [None])
-        names = ([f"{r.name}{SUFFIX[fmt]}"] if len(parts) == 1 else
-                 [f"{r.name}.part{k}{SUFFIX[fmt]}" for k in range(1, len(parts) + 1)])
-        for fname, part in zip(names, parts):
-            files[fname] = render(r, fmt, part)
+        n = opts.max_items if fmt in MISSION_FORMATS else None
+        parts = cycle_parts(r, n, cycle)
+        if fmt not in MISSION_FORMATS:  # a map or the samples: the route whole
+            parts = [(list(r.items), parts[0][1] if parts else [])]
+        names = ([f"{r.name}{tag}{SUFFIX[fmt]}"] if len(parts) == 1 else
+                 [f"{r.name}{tag}.part{k}{SUFFIX[fmt]}" for k in range(1, len(parts) + 1)])
+        whole = cycle is None and len(parts) == 1
+        for fname, (part, _) in zip(names, parts):
+            files[fname] = render(r, fmt, None if whole else part)
         firsts.append(names[0])
         chains.append(names)
+        counts.append(sum(len(p) for p, _ in parts))
+        wps.append(int(sum(it.command in NAV_COMMANDS for p, _ in parts for it in p)))
+        covers.append([c for _, cyc in parts for c in cyc])
         ptext = params_file(r) if fmt in MISSION_FORMATS else None
         if ptext is not None:
-            files[f"{r.name}.params"] = ptext
-        params.append(None if ptext is None else f"{r.name}.params")
+            files[f"{r.name}{tag}.params"] = ptext
+        params.append(None if ptext is None else f"{r.name}{tag}.params")
     man = fleet_manifest(routes, firsts, fmt, mission_file)
-    for entry, names, pname in zip(man["routes"], chains, params):
+    for entry, r, names, pname, k, w, cyc in zip(man["routes"], routes, chains, params,
+                                                 counts, wps, covers):
         if len(names) > 1:
             entry["parts"] = names
         if pname is not None:  # its battery failsafe and fence, beside it
             entry["params"] = pname
+        if r.info.get("leg_cycles") and any(c is not None for c in r.info["leg_cycles"]):
+            entry["cycles"] = sorted(set(cyc))
+        if cycle is not None:  # this cycle's flight only
+            f = r.info["flights"][cycle]
+            entry.update(cycle=cycle, depart=f.depart, arrive=f.arrive, fire=f.fire or None,
+                         items=k, waypoints=w)
+        elif len(names) > 1:
+            entry["part_cycles"] = [c for _, c in cycle_parts(
+                r, opts.max_items if fmt in MISSION_FORMATS else None)]
     if any(len(c) > 1 for c in chains):
         man["parts"] = ("a route in parts: upload part k + 1 when the vehicle reaches the last "
                         "waypoint of part k, where it holds (the end of a mission); part k + 1 "
                         "starts with the speed and flies on from there")
+    if cycle is not None:
+        man["cycle"] = {"index": cycle, "time": routes[0].info["cycle_times"][cycle]}
+        man["start"] = ("the flights of one replanning cycle: each UAV is in the air, holding "
+                        "on its station; start its file at its 'depart' (s of mission time, "
+                        "from the locator's take-off); it flies on from where it holds")
     files["fleet.json"] = json.dumps(man, indent=1, allow_nan=False) + "\n"
     return files, routes
+

@@ -36,8 +36,8 @@ from numpy.typing import NDArray
 from trajopt.defaults import N_UAVS, PRESET
 from trajopt.errors import InputError
 
-__all__ = ["DispatchRecord", "MISSION_SCHEMA", "SCHEMAS", "MissionFormatError", "PathRecord",
-           "SampledPath", "StoredVerdict", "TimedPath", "mission_from_dict",
+__all__ = ["CycleFlight", "DispatchRecord", "MISSION_SCHEMA", "SCHEMAS", "MissionFormatError",
+           "PathRecord", "SampledPath", "StoredVerdict", "TimedPath", "mission_from_dict",
            "read_mission_file"]
 
 Array = NDArray[np.float64]
@@ -302,10 +302,33 @@ def read_mission_file(path: Any) -> Any:
                  MissionFormatError)
 
 
-def _cycles(r: Any, cl: Any) -> tuple[dict[str, Any], ...]:
+@dataclass(frozen=True, eq=False)
+class CycleFlight:
+    """One move of a replanning cycle (``cycles[k].flights[j]``): ``uav`` (``"locator"`` or
+    ``"uavN"``), the ``fire`` it serves, ``start`` / ``end`` (scenario units), ``depart`` /
+    ``arrive`` (mission time, s) and, in files written since the view and the per-cycle
+    export fly them, its ``trajectory`` on the mission clock (None in older files)."""
+
+    uav: str
+    fire: str
+    start: tuple[float, float, float]
+    end: tuple[float, float, float]
+    depart: float
+    arrive: float
+    trajectory: TimedPath | None = None
+
+    @property
+    def member(self) -> int | None:
+        """The member's number (``"uav7"`` -> 7), None for the locator."""
+        return None if self.uav == "locator" else int(self.uav[3:])
+
+
+def _cycles(r: Any, cl: Any, lo: Array, hi: Array, tol: float) -> tuple[dict[str, Any], ...]:
     """Schema 3's ``cycles``: a list of tables, ``time`` increasing, ``perimeters`` GeoJSON
-    MultiPolygons by fire, ``flights`` a list of tables with ``uav``, ``from``, ``to``,
-    ``depart`` and ``arrive``."""
+    MultiPolygons by fire, ``flights`` a list of tables with ``uav`` (``locator`` or
+    ``uavN``), ``from``, ``to``, ``depart`` and ``arrive``, and optionally a ``trajectory``
+    from ``from`` to ``to``. Each cycle is kept as read, its ``flights`` as
+    :class:`CycleFlight` records."""
     if not isinstance(cl, list):
         raise r.fail("cycles", "expected a list of replanning cycles", cl)
     out, prev = [], -math.inf
@@ -316,6 +339,8 @@ def _cycles(r: Any, cl: Any) -> tuple[dict[str, Any], ...]:
         if t <= prev:
             raise r.fail(f"{p}.time", f"must increase (the cycle before is at {prev:g})", t)
         prev = t
+        if c.get("mission_time") is not None:
+            r.number(c["mission_time"], f"{p}.mission_time")
         per = r.table(c["perimeters"], f"{p}.perimeters")
         for name, g in per.items():
             g = r.table(g, f"{p}.perimeters.{name}", ("type", "coordinates"))
@@ -325,12 +350,28 @@ def _cycles(r: Any, cl: Any) -> tuple[dict[str, Any], ...]:
         fl = c["flights"]
         if not isinstance(fl, list):
             raise r.fail(f"{p}.flights", "expected a list of flights", fl)
+        flights = []
         for j, e in enumerate(fl):
             q = f"{p}.flights[{j}]"
             e = r.table(e, q, ("uav", "from", "to", "depart", "arrive"))
+            uav = e["uav"]
+            if not isinstance(uav, str) or not (uav == "locator" or (
+                    uav.startswith("uav") and uav[3:].isdigit())):
+                raise r.fail(f"{q}.uav", "expected 'locator' or 'uavN'", uav)
+            fire = e.get("fire", "")
+            a, b = r.point(e["from"], f"{q}.from"), r.point(e["to"], f"{q}.to")
             dep = r.number(e["depart"], f"{q}.depart", 0)
-            r.number(e["arrive"], f"{q}.arrive", dep)
-        out.append(dict(c))
+            arr = r.number(e["arrive"], f"{q}.arrive", dep)
+            tr = None
+            if e.get("trajectory") is not None:
+                tr = _timed(r, e["trajectory"], f"{q}.trajectory", lo, hi)
+                r.same(tr.position[0], a, tol, f"{q}.trajectory.position[0]",
+                       "does not start at from")
+                r.same(tr.position[-1], b, tol, f"{q}.trajectory.position[-1]",
+                       "does not end at to")
+            flights.append(CycleFlight(uav, fire if isinstance(fire, str) else "", a, b, dep,
+                                       arr, tr))
+        out.append({**c, "flights": tuple(flights)})
     return tuple(out)
 
 
@@ -435,7 +476,7 @@ def mission_from_dict(d: Any, source: str = "mission.json", base_dir: Any = None
             e_wh = None if e.get("energy_wh") is None else r.number(e["energy_wh"],
                                                                     f"{p}.energy_wh", 0)
             dispatch.append(DispatchRecord(uav, fire, base, station, dep, arr, tr, e_wh))
-    cycles = () if d.get("cycles") is None else _cycles(r, d["cycles"])
+    cycles = () if d.get("cycles") is None else _cycles(r, d["cycles"], lo, hi, tol)
     seed = d.get("seed", 0)
     uavs = d.get("uavs", N_UAVS)
     return MissionResult(

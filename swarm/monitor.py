@@ -517,7 +517,9 @@ def run_monitor(scenario: Scenario, seed: int = 0, n_uavs: int | None = None, *,
             f.located = t0 + loc_free
             flights.append({"uav": "locator", "fire": f.name, "from": here.tolist(),
                             "to": goal.tolist(), "depart": dep, "arrive": dep + tr.duration,
-                            "route": route, "length": length, "delay": 0.0})
+                            "route": route, "length": length, "delay": 0.0,
+                            "trajectory": flight_samples(Track("locator", ((dep, tr),)),
+                                                         dep, dep + tr.duration)})
         # 2. observe at tc and assimilate
         pos = np.array([np.asarray(tracks[u].position(mt), float).reshape(3) for u in names])
         lpos = np.asarray(locator.position(mt), float).reshape(1, 3)
@@ -623,7 +625,9 @@ def run_monitor(scenario: Scenario, seed: int = 0, n_uavs: int | None = None, *,
                 arrive[u] = mt + pl.track.end_time
                 flights.append({"uav": u, "fire": fname, "from": here.tolist(),
                                 "to": goal.tolist(), "depart": dep, "arrive": arrive[u],
-                                "route": route, "length": length, "delay": pl.delay})
+                                "route": route, "length": length, "delay": pl.delay,
+                                "trajectory": flight_samples(Track(u, pieces), dep,
+                                                             arrive[u])})
             alloc = {f.name: {"quota": float(q[i]),
                               "uavs": sum(1 for p in pick if p is not None and p[0] == i),
                               "stations": len(st_of[i])} for i, f in enumerate(located)}
@@ -660,6 +664,18 @@ def run_monitor(scenario: Scenario, seed: int = 0, n_uavs: int | None = None, *,
     return MonitorResult(scenario, mode, mission, tuple(cycles), tuple(all_tracks), metrics,
                          sep, clear, series, truth, time.perf_counter() - t_all, land,
                          {f.name: f.truth.time_of_arrival() for f in fires}, tuple(local_per))
+
+
+def flight_samples(track: Any, t0: float, t1: float) -> dict[str, Any]:
+    """A cycle flight's ``trajectory`` in mission.json: ``track`` (a
+    :class:`swarm.deconflict.Track` on the mission clock) sampled from ``t0`` to ``t1``
+    every :data:`swarm.dispatch.EXPORT_DT` s, as the dispatch writes its flights (the view
+    and the per-cycle export fly these samples)."""
+    from .dispatch import EXPORT_DT
+
+    k = max(int(math.ceil((t1 - t0) / EXPORT_DT)), 1)
+    t = np.linspace(t0, t1, k + 1)
+    return {"t": t.tolist(), "position": np.asarray(track.position(t), float).tolist()}
 
 
 def _distinct(stations: list[Array], gap: float, points: Array | None = None) -> list[Array]:

@@ -154,6 +154,18 @@ class _Scene:
         return self.mission.refine
 
     @property
+    def cycles(self) -> tuple[dict[str, Any], ...]:
+        """``fireswarm monitor``'s replanning cycles as the reader kept them (none before
+        schema 3)."""
+        return self.mission.cycles
+
+    @property
+    def perimeter_fires(self) -> list[str]:
+        """The fires with a stored perimeter in some cycle, in the scenario's order."""
+        have = {n for c in self.cycles for n in c["perimeters"]}
+        return [f["name"] for f in self.fires if f["name"] in have]
+
+    @property
     def dem(self) -> bool:
         return is_dem(self.terrain)
 
@@ -259,6 +271,187 @@ def _locator_track(s: _Scene) -> tuple[np.ndarray, np.ndarray] | None:
 
 
 # --------------------------------------------------------------------------------------------
+# the UAVs and the perimeters over mission time (the animation clock)
+
+
+@dataclass(frozen=True)
+class _Track:
+    """One UAV on the animation clock: ``t (K,)`` mission time (s, increasing) and
+    ``position (K, 3)`` (units), held at its first sample before and its last after;
+    between two stored flights it holds where the first ended."""
+
+    name: str
+    t: np.ndarray
+    position: np.ndarray
+    colour: str
+    group: str
+
+    def at(self, t: float) -> np.ndarray:
+        return np.array([np.interp(t, self.t, self.position[:, j]) for j in range(3)])
+
+
+def _joined(parts: Sequence[tuple[np.ndarray, np.ndarray]]) -> tuple[np.ndarray, np.ndarray]:
+    """Stored flights ``[(t, position), ...]`` of one UAV as one track, in departure order; a
+    flight cut short by a later one ends where the later one departs."""
+    parts = sorted((p for p in parts if len(p[0])), key=lambda p: float(p[0][0]))
+    ts, ps = [], []
+    for t, p in parts:
+        if ts:
+            keep = ts[-1] < t[0]  # a later flight takes over from its departure
+            ts[-1], ps[-1] = ts[-1][keep], ps[-1][keep]
+        ts.append(np.asarray(t, float))
+        ps.append(np.asarray(p, float))
+    t, p = np.concatenate(ts), np.vstack(ps)
+    # equal times (one flight ending where the next departs): keep the later sample
+    last = np.append(np.diff(t) > 0, True)
+    return t[last], p[last]
+
+
+def _tracks(s: _Scene) -> list[_Track]:
+    """Every timed UAV's track on the mission clock (s from the locator's take-off): the
+    locator's legs (:func:`_locator_track`) and, in a ``fireswarm monitor`` mission, its
+    flights of every cycle; each member's ``dispatch`` trajectory and its cycle flights
+    (``cycles[k].flights[j].trajectory``), the stored samples as written."""
+    cycle: dict[str, list[tuple[np.ndarray, np.ndarray]]] = {}
+    for c in s.cycles:
+        for f in c["flights"]:
+            if f.trajectory is not None:
+                cycle.setdefault(f.uav, []).append(
+                    (np.asarray(f.trajectory.t, float), np.asarray(f.trajectory.position, float)))
+    out = []
+    loc = _locator_track(s)
+    if loc is not None or "locator" in cycle:
+        t, p = _joined(([loc] if loc is not None else []) + cycle.get("locator", []))
+        out.append(_Track("locator", t, p, "black", "locator"))
+    for d in s.dispatch:
+        tj = _trajectory(d.trajectory)
+        t, p = _joined([(tj[0], tj[1])] + cycle.get(f"uav{d.uav}", []))
+        out.append(_Track(f"UAV {d.uav}→{d.fire}", t, p, s.fire_colour(d.fire), "dispatch"))
+    return out
+
+
+def _clock(s: _Scene, tracks: Sequence[_Track]) -> np.ndarray:
+    """The animation's :data:`FRAMES` times (mission time, s): from the first timed sample to
+    the last, and over a monitored horizon to its end (``[spread] horizon``)."""
+    if not tracks:
+        return np.array([])
+    t0 = min(float(tr.t[0]) for tr in tracks)
+    t1 = max(float(tr.t[-1]) for tr in tracks)
+    if s.cycles and s.scenario.spread is not None:
+        t1 = max(t1, float(s.scenario.spread.horizon))
+    return np.linspace(t0, t1, FRAMES) if t1 > t0 else np.array([t0])
+
+
+def _cycle_time(s: _Scene, c: Mapping[str, Any]) -> float:
+    """A cycle's mission time (s from the locator's take-off)."""
+    if c.get("mission_time") is not None:
+        return float(c["mission_time"])
+    sp = s.scenario.spread
+    return float(c["time"]) - (0.0 if sp is None else float(sp.start_time))
+
+
+def _rings(s: _Scene, geom: Mapping[str, Any]) -> list[np.ndarray]:
+    """The rings ``(K, 2)`` of a stored GeoJSON MultiPolygon in local scenario units
+    (``[lon, lat]`` converted through the scenario's frame where georeferenced, else local
+    metres), outer rings and holes alike, each closed."""
+    out = []
+    frame = s.scenario.frame
+    for poly in geom["coordinates"]:
+        for ring in poly:
+            a = np.asarray(ring, float).reshape(-1, 2)
+            if len(a) < 3:
+                continue
+            xy = a if frame is None else frame.from_latlon(a[:, 1], a[:, 0])[:, :2]
+            out.append(xy / s.scale)
+    return out
+
+
+def _perimeter_states(s: _Scene) -> list[tuple[float, dict[str, Any]]]:
+    """``[(mission time, {fire: GeoJSON MultiPolygon}), ...]`` of the stored cycles, in time
+    order: the forecast perimeters each cycle assessed."""
+    return [(_cycle_time(s, c), dict(c["perimeters"])) for c in s.cycles]
+
+
+def _perimeters_at(states: Sequence[tuple[float, dict[str, Any]]], names: Sequence[str],
+                   t: float) -> list[Mapping[str, Any] | None]:
+    """Per fire of ``names``, its perimeter of the latest cycle at or before ``t`` (None
+    before its first)."""
+    out: list[Mapping[str, Any] | None] = [None] * len(names)
+    for tc, per in states:
+        if tc > t + 1e-6:
+            break
+        for i, n in enumerate(names):
+            if n in per:
+                out[i] = per[n]
+    return out
+
+
+def _draped(s: _Scene, rings: Sequence[np.ndarray]) -> np.ndarray:
+    """Rings laid on the terrain for the 3-D scene: each edge cut into pieces of at most
+    one terrain sample (a DEM cell, else 1/200 of the workspace), every point on the ground
+    plus 1 % of the height range; rings separated by a NaN row."""
+    import shapely
+
+    t, ws = s.terrain, s.workspace
+    step = float(abs(t.x[1] - t.x[0])) if is_dem(t) else 0.005 * float(
+        max(ws.upper[0] - ws.lower[0], ws.upper[1] - ws.lower[1]))
+    lift = 0.01 * float(ws.upper[2] - ws.lower[2])
+    parts = []
+    for r in rings:
+        d = shapely.get_coordinates(shapely.segmentize(shapely.LineString(r), step))
+        z = np.asarray(t.height(d[:, 0], d[:, 1]), float) + lift
+        parts += [np.column_stack([d, z]), np.full((1, 3), np.nan)]
+    return np.vstack(parts) if parts else np.empty((0, 3))
+
+
+def _gaps(a: np.ndarray) -> list[Any]:
+    """A column with NaN gaps as plotly wants them (None breaks the line)."""
+    return [None if not math.isfinite(v) else float(v) for v in a]
+
+
+def _n_moves(s: _Scene) -> int:
+    return sum(1 for c in s.cycles for f in c["flights"] if f.trajectory is not None)
+
+
+def _cycle_moves(s: _Scene, n: int = 200) -> np.ndarray | None:
+    """Every cycle flight's stored samples (at most ``n`` each), flights separated by a NaN
+    row, or None when there is none."""
+    parts = []
+    for c in s.cycles:
+        for f in c["flights"]:
+            if f.trajectory is not None:
+                p = np.asarray(f.trajectory.position, float)
+                parts += [p[_thin(p, n)], np.full((1, 3), np.nan)]
+    return np.vstack(parts) if parts else None
+
+
+def _time_controls(times: np.ndarray, y: float = 0.04, x: float = 0.12
+                   ) -> tuple[list[dict[str, Any]], list[dict[str, Any]]]:
+    """The animation's slider (one step per frame, named by its mission time) and its play /
+    pause buttons: the same clock on every tab."""
+    anim = dict(mode="immediate", frame=dict(duration=0, redraw=True),
+                transition=dict(duration=0))
+    sliders = [dict(  # the step labels crowd: hidden, the current time is shown above
+        active=0, x=x, y=y, len=0.94 - x, pad=dict(t=0), ticklen=3, minorticklen=0,
+        font=dict(color="rgba(0,0,0,0)", size=8),
+        currentvalue=dict(prefix="mission time ", suffix=" s", xanchor="left",
+                          font=dict(color="#222", size=13)),
+        steps=[dict(method="animate", label=f"{t:.0f}", args=[[f"{t:.1f}"], anim])
+               for t in times])]
+    menus = [dict(type="buttons", direction="left", x=0.0, y=y, xanchor="left",
+                  yanchor="top", pad=dict(t=10, r=10), showactive=False, buttons=[
+                      dict(label="▶ play", method="animate", args=[None, dict(
+                          frame=dict(duration=60, redraw=True), fromcurrent=True,
+                          transition=dict(duration=0))]),
+                      dict(label="❚❚ pause", method="animate", args=[[None], anim])])]
+    return sliders, menus
+
+
+PERIMETER_LINE = "#ff3300"
+PERIMETER_FILL = "rgba(255, 80, 0, 0.35)"
+
+
+# --------------------------------------------------------------------------------------------
 # the 3-D scene
 
 
@@ -268,15 +461,47 @@ def _units(s: _Scene) -> tuple[LengthUnit, LengthUnit]:
     return length_unit(s.units, s.scale, ext), length_unit(s.units, s.scale, km=False)
 
 
-def _surface_grid(s: _Scene) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def _surface_grid(s: _Scene, box: tuple[float, float, float, float] | None = None
+                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The terrain drawn: the DEM's cells (at most :data:`DEM_CELLS` a side) or Eq. 1 on a
+    grid, over the workspace or over ``box`` (x0, x1, y0, y1) only."""
     ws, t = s.workspace, s.terrain
+    x0, x1, y0, y1 = box or (ws.lower[0], ws.upper[0], ws.lower[1], ws.upper[1])
     if is_dem(t):
-        kx = max(1, math.ceil(len(t.x) / DEM_CELLS))
-        ky = max(1, math.ceil(len(t.y) / DEM_CELLS))
-        return t.x[::kx], t.y[::ky], t.heights[::ky, ::kx]
-    x = np.linspace(ws.lower[0], ws.upper[0], SURFACE_GRID)
-    y = np.linspace(ws.lower[1], ws.upper[1], SURFACE_GRID)
+        ix = np.flatnonzero((t.x >= x0) & (t.x <= x1))
+        iy = np.flatnonzero((t.y >= y0) & (t.y <= y1))
+        ix = np.arange(max(ix[0] - 1, 0), min(ix[-1] + 2, len(t.x)))
+        iy = np.arange(max(iy[0] - 1, 0), min(iy[-1] + 2, len(t.y)))
+        kx = max(1, math.ceil(len(ix) / DEM_CELLS))
+        ky = max(1, math.ceil(len(iy) / DEM_CELLS))
+        ix, iy = ix[::kx], iy[::ky]
+        return t.x[ix], t.y[iy], t.heights[np.ix_(iy, ix)]
+    x = np.linspace(x0, x1, SURFACE_GRID)
+    y = np.linspace(y0, y1, SURFACE_GRID)
     return x, y, t.height(*np.meshgrid(x, y))
+
+
+def _focus(s: _Scene) -> tuple[float, float, float, float] | None:
+    """Where a monitored horizon happens, (x0, x1, y0, y1) in units: the fires, every cycle's
+    perimeters and the cycle flights, grown by a quarter of its size (at least 300 m) on
+    each side, within the workspace; None for a mission without cycles (the whole
+    workspace is drawn). The 3-D scene and the map open on it."""
+    if not s.cycles:
+        return None
+    pts = [np.array([f["position"][:2] for f in s.fires])]
+    for c in s.cycles:
+        for g in c["perimeters"].values():
+            pts += _rings(s, g)
+        for f in c["flights"]:
+            if f.trajectory is not None:
+                pts.append(np.asarray(f.trajectory.position, float)[:, :2])
+    a = np.vstack(pts)
+    lo, hi = a.min(axis=0), a.max(axis=0)
+    pad = np.maximum(0.25 * (hi - lo), 300.0 / s.scale)
+    ws = s.workspace
+    lo = np.maximum(lo - pad, np.asarray(ws.lower[:2], float))
+    hi = np.minimum(hi + pad, np.asarray(ws.upper[:2], float))
+    return float(lo[0]), float(hi[0]), float(lo[1]), float(hi[1])
 
 
 def _colourscale(name: str, n: int = 11) -> list[list[Any]]:
@@ -328,7 +553,9 @@ def _scene_figure(s: _Scene, mission: Mapping[str, Any], exaggeration: float | N
     disp = lambda p: (hu(p[:, 0]), hu(p[:, 1]), vu(p[:, 2]))  # noqa: E731
     traces = []
     # terrain
-    gx, gy, gz = _surface_grid(s)
+    box = _focus(s)
+    bx0, bx1, by0, by1 = box or (ws.lower[0], ws.upper[0], ws.lower[1], ws.upper[1])
+    gx, gy, gz = _surface_grid(s, box)
     traces.append(go.Surface(
         x=hu(gx), y=hu(gy), z=vu(gz), name="terrain",
         colorscale=_colourscale(DEM_CMAP if s.dem else CMAP), showscale=True,
@@ -405,38 +632,50 @@ def _scene_figure(s: _Scene, mission: Mapping[str, Any], exaggeration: float | N
                 line=dict(color=c, width=width, dash=dash), customdata=custom,
                 hovertemplate=head + f"<br>x %{{x:.1f}}, y %{{y:.1f}} {hu.label}, "
                 f"z %{{z:.1f}} {vu.label}<extra></extra>"))
-    # timed tracks: the dispatched UAVs (and the locator when its legs are timed)
-    tracks = []
-    loc = _locator_track(s)
-    if loc is not None:
-        tracks.append(("locator", loc[0], loc[1], "black", "locator"))
+    # timed tracks: the dispatched UAVs (and the locator when its legs are timed), with
+    # their flights of every replanning cycle of a monitored horizon
+    tracks = _tracks(s)
     for d in s.dispatch:
-        t, p, _ = _trajectory(d.trajectory)
-        uav, fire = d.uav, d.fire
-        c = s.fire_colour(fire)
-        tracks.append((f"UAV {uav}→{fire}", t, p, c, "dispatch"))
-        pk = p[_thin(p, 400)]
-        x, y, z = disp(pk)
+        p = np.asarray(d.trajectory.position, float)
+        x, y, z = disp(p[_thin(p, 400)])
         traces.append(go.Scatter3d(
             x=x, y=y, z=z, mode="lines", name=f"dispatch tracks ({len(s.dispatch)} UAVs)",
             legendgroup="dispatch", showlegend=not any(
                 getattr(tr, "legendgroup", None) == "dispatch" for tr in traces),
-            line=dict(color=c, width=2, dash="dot"),
-            hovertemplate=f"<b>UAV {uav}</b> → {html.escape(str(fire))}<br>depart "
+            line=dict(color=s.fire_colour(d.fire), width=2, dash="dot"),
+            hovertemplate=f"<b>UAV {d.uav}</b> → {html.escape(str(d.fire))}<br>depart "
             f"{_fmt(d.depart, 1)} s, arrive {_fmt(d.arrive, 1)} s<extra></extra>"))
+    moves = _cycle_moves(s)
+    if moves is not None:
+        x, y, z = disp(moves)
+        traces.append(go.Scatter3d(
+            x=_gaps(x), y=_gaps(y), z=_gaps(z), mode="lines", connectgaps=False,
+            name=f"cycle flights ({_n_moves(s)})", line=dict(color="#555555", width=2),
+            hoverinfo="skip", visible="legendonly"))
     frames, sliders, menus = [], [], []
+    times = _clock(s, tracks)
     if tracks:
-        t0 = min(float(tr[1][0]) for tr in tracks)
-        t1 = max(float(tr[1][-1]) for tr in tracks)
-        times = np.linspace(t0, t1, FRAMES) if t1 > t0 else np.array([t0])
+        states, pnames = _perimeter_states(s), s.perimeter_fires
+        drape: dict[int, np.ndarray] = {}  # one draped outline per stored perimeter
 
-        def at(t: float) -> np.ndarray:
-            return np.array([[np.interp(t, tt, pp[:, j]) for j in range(3)]
-                             for _, tt, pp, _, _ in tracks])
+        def outline(g: Mapping[str, Any] | None) -> tuple[list[Any], ...]:
+            if g is None:
+                return [], [], []
+            if id(g) not in drape:
+                drape[id(g)] = _draped(s, _rings(s, g))
+            return tuple(_gaps(a) for a in disp(drape[id(g)]))
 
-        names = [tr[0] for tr in tracks]
-        cols = [tr[3] for tr in tracks]
-        p0 = at(times[0])
+        per_index = len(traces)
+        for i, (name, g) in enumerate(zip(pnames, _perimeters_at(states, pnames, times[0]))):
+            x, y, z = outline(g)
+            traces.append(go.Scatter3d(
+                x=x, y=y, z=z, mode="lines", connectgaps=False,
+                name="forecast perimeters (at the cycle)", legendgroup="perimeter",
+                showlegend=i == 0, line=dict(color=PERIMETER_LINE, width=7),
+                hovertemplate=f"<b>{html.escape(name)}</b> perimeter<extra></extra>"))
+        names = [tr.name for tr in tracks]
+        cols = [tr.colour for tr in tracks]
+        p0 = np.array([tr.at(times[0]) for tr in tracks])
         marker_index = len(traces)
         traces.append(go.Scatter3d(
             x=hu(p0[:, 0]), y=hu(p0[:, 1]), z=vu(p0[:, 2]), mode="markers",
@@ -444,24 +683,13 @@ def _scene_figure(s: _Scene, mission: Mapping[str, Any], exaggeration: float | N
             marker=dict(size=7, color=cols, line=dict(color="white", width=1)),
             hovertemplate="%{text}<extra></extra>"))
         for t in times:
-            p = at(float(t))
-            frames.append(go.Frame(name=f"{t:.1f}", traces=[marker_index], data=[go.Scatter3d(
-                x=hu(p[:, 0]), y=hu(p[:, 1]), z=vu(p[:, 2]))]))
-        anim = dict(mode="immediate", frame=dict(duration=0, redraw=True),
-                    transition=dict(duration=0))
-        sliders = [dict(  # the step labels crowd: hidden, the current time is shown above
-            active=0, x=0.12, y=0.04, len=0.82, pad=dict(t=0), ticklen=3, minorticklen=0,
-            font=dict(color="rgba(0,0,0,0)", size=8),
-            currentvalue=dict(prefix="mission time ", suffix=" s", xanchor="left",
-                              font=dict(color="#222", size=13)),
-            steps=[dict(method="animate", label=f"{t:.0f}", args=[[f"{t:.1f}"], anim])
-                   for t in times])]
-        menus = [dict(type="buttons", direction="left", x=0.0, y=0.04, xanchor="left",
-                      yanchor="top", pad=dict(t=10, r=10), showactive=False, buttons=[
-                          dict(label="▶ play", method="animate", args=[None, dict(
-                              frame=dict(duration=60, redraw=True), fromcurrent=True,
-                              transition=dict(duration=0))]),
-                          dict(label="❚❚ pause", method="animate", args=[[None], anim])])]
+            p = np.array([tr.at(float(t)) for tr in tracks])
+            data = [go.Scatter3d(x=x, y=y, z=z) for x, y, z in
+                    map(outline, _perimeters_at(states, pnames, float(t)))]
+            data.append(go.Scatter3d(x=hu(p[:, 0]), y=hu(p[:, 1]), z=vu(p[:, 2])))
+            frames.append(go.Frame(name=f"{t:.1f}", data=data, traces=list(
+                range(per_index, per_index + len(pnames))) + [marker_index]))
+        sliders, menus = _time_controls(times)
     # proportions: true in metres, heights stretched by the stated exaggeration
     ve = check_exaggeration(exaggeration) or vertical_exaggeration(s.terrain, ws, s.scale)
     if s.dem:
@@ -472,23 +700,23 @@ def _scene_figure(s: _Scene, mission: Mapping[str, Any], exaggeration: float | N
         z0, z1 = z0 - pad, z1 + pad
     else:
         z0, z1 = float(ws.lower[2]), float(ws.upper[2])
-    ex = (ws.upper[0] - ws.lower[0]) * s.scale
-    ey = (ws.upper[1] - ws.lower[1]) * s.scale
+    ex = (bx1 - bx0) * s.scale
+    ey = (by1 - by0) * s.scale
     ez = (z1 - z0) * s.scale * ve
     m = max(ex, ey)
     n_clear = sum(1 for i, leg in enumerate(s.legs) if _part(leg, s.flown[i]).feasible)
     title = (f"{html.escape(s.name)}: {len(s.legs)} legs, {n_clear} clear"
              + (f", length {_fmt(hu(mission['length']))} {hu.label}"
                 if isinstance(mission.get("length"), (int, float)) else "")
-             + f" — vertical exaggeration ×{ve:g}")
+             + f" — vertical exaggeration ×{ve:g}"
+             + (f"; {len(s.cycles)} replanning cycles, drawn around the fires"
+                if box else ""))
     fig = go.Figure(data=traces, frames=frames)
     fig.update_layout(
         title=dict(text=title, x=0.01, font=dict(size=15)),
         scene=dict(
-            xaxis=dict(title=dict(text=f"x east ({hu.label})"),
-                       range=[hu(ws.lower[0]), hu(ws.upper[0])]),
-            yaxis=dict(title=dict(text=f"y north ({hu.label})"),
-                       range=[hu(ws.lower[1]), hu(ws.upper[1])]),
+            xaxis=dict(title=dict(text=f"x east ({hu.label})"), range=[hu(bx0), hu(bx1)]),
+            yaxis=dict(title=dict(text=f"y north ({hu.label})"), range=[hu(by0), hu(by1)]),
             zaxis=dict(title=dict(text=f"z ({vu.label})"), range=[vu(z0), vu(z1)]),
             aspectmode="manual", aspectratio=dict(x=ex / m, y=ey / m, z=ez / m),
             camera=dict(eye=dict(x=-1.1, y=-1.35, z=0.8) if s.dem
@@ -594,6 +822,35 @@ def _map_points(s: _Scene) -> dict[str, Any]:
                 bases=[_geodetic(s, b) for b in s.bases], tracks=tracks)
 
 
+def _lonlat_rings(s: _Scene, geom: Mapping[str, Any]) -> list[np.ndarray]:
+    """The rings ``(K, 2)`` of a stored perimeter in (lon, lat): the GeoJSON's own positions
+    where the scenario is georeferenced (they are written so), else its local metres
+    converted through :func:`swarm.export.to_geodetic` like every point of the map."""
+    if s.scenario.frame is not None:
+        return [np.asarray(r, float).reshape(-1, 2) for poly in geom["coordinates"]
+                for r in poly if len(r) >= 3]
+    out = []
+    for r in _rings(s, geom):
+        g = _geodetic(s, np.column_stack([r, np.zeros(len(r))]))
+        out.append(np.column_stack([g[:, 1], g[:, 0]]))
+    return out
+
+
+def _map_box(s: _Scene, bounds: tuple[float, float, float, float]
+             ) -> tuple[float, float, float, float] | None:
+    """(lon0, lon1, lat0, lat1) of :func:`_focus`'s box, within ``bounds`` (the
+    hillshade's)."""
+    box = _focus(s)
+    if box is None:
+        return None
+    x0, x1, y0, y1 = box
+    corners = np.array([[x, y, 0.0] for x in (x0, x1) for y in (y0, y1)])
+    g = _geodetic(s, corners)
+    lo0, lo1, la0, la1 = bounds
+    return (max(lo0, float(g[:, 1].min())), min(lo1, float(g[:, 1].max())),
+            max(la0, float(g[:, 0].min())), min(la1, float(g[:, 0].max())))
+
+
 def _leg_hover(s: _Scene, i: int, leg: Any) -> str:
     hu, vu = _units(s)
     part = _part(leg, s.flown[i])
@@ -666,13 +923,71 @@ def _map_figure(s: _Scene, tiles: str | None = None) -> Any:
             line=dict(color=s.fire_colour(d.fire), width=1.5, dash="dot"),
             hovertemplate=f"UAV {d.uav} → {html.escape(str(d.fire))}"
             "<extra></extra>"))
+    moves = _cycle_moves(s, 100)
+    if moves is not None:
+        ok = np.isfinite(moves[:, 0])
+        g_m = np.full_like(moves, np.nan)
+        g_m[ok] = _geodetic(s, moves[ok])
+        traces.append(go.Scatter(
+            x=_gaps(g_m[:, 1]), y=_gaps(g_m[:, 0]), mode="lines", connectgaps=False,
+            name=f"cycle flights ({_n_moves(s)})", line=dict(color="#333333", width=1.2),
+            hoverinfo="skip", visible="legendonly"))
+    # the animation: the forecast perimeters of each cycle and the UAVs, one clock
+    tracks = _tracks(s)
+    times = _clock(s, tracks)
+    frames, sliders, menus = [], [], []
+    view_box = None
+    if tracks:
+        states, pnames = _perimeter_states(s), s.perimeter_fires
+
+        def polygon(g: Mapping[str, Any] | None) -> tuple[list[Any], list[Any]]:
+            """A stored perimeter's rings in (lon, lat) as written, NaN-separated."""
+            if g is None:
+                return [], []
+            xs: list[Any] = []
+            ys: list[Any] = []
+            for ring in _lonlat_rings(s, g):
+                xs += [*map(float, ring[:, 0]), None]
+                ys += [*map(float, ring[:, 1]), None]
+            return xs, ys
+
+        per_index = len(traces)
+        for i, (name, g) in enumerate(zip(pnames, _perimeters_at(states, pnames, times[0]))):
+            x, y = polygon(g)
+            traces.append(go.Scatter(
+                x=x, y=y, mode="lines", fill="toself", fillcolor=PERIMETER_FILL,
+                line=dict(color=PERIMETER_LINE, width=3), connectgaps=False,
+                name="forecast perimeters (at the cycle)", legendgroup="perimeter",
+                showlegend=i == 0,
+                hovertemplate=f"<b>{html.escape(name)}</b> perimeter<extra></extra>"))
+        marker_index = len(traces)
+
+        def uavs(t: float) -> np.ndarray:
+            return _geodetic(s, np.array([tr.at(t) for tr in tracks]))
+
+        g0 = uavs(float(times[0]))
+        traces.append(go.Scatter(
+            x=g0[:, 1], y=g0[:, 0], mode="markers", name="UAVs at time t",
+            text=[tr.name for tr in tracks],
+            marker=dict(size=8, color=[tr.colour for tr in tracks],
+                        line=dict(color="black", width=1)),
+            hovertemplate="%{text}<br>lat %{y:.5f}, lon %{x:.5f}<extra></extra>"))
+        for t in times:
+            gt = uavs(float(t))
+            data = [go.Scatter(x=x, y=y) for x, y in
+                    map(polygon, _perimeters_at(states, pnames, float(t)))]
+            data.append(go.Scatter(x=gt[:, 1], y=gt[:, 0]))
+            frames.append(go.Frame(name=f"{t:.1f}", data=data, traces=list(
+                range(per_index, per_index + len(pnames))) + [marker_index]))
+        sliders, menus = _time_controls(times, y=-0.1, x=0.2)
+        if s.cycles:  # open on where the fires burn (zoom out to see all)
+            view_box = _map_box(s, (lon0, lon1, lat0, lat1))
     lat_mid = 0.5 * (lat0 + lat1)
     shade = dict(source=uri, xref="x", yref="y", x=lon0, y=lat1, sizex=lon1 - lon0,
                  sizey=lat1 - lat0, sizing="stretch", layer="below", opacity=1.0,
                  name="hillshade")
     tile_imgs = _tile_images(tiles, lon0, lon1, lat0, lat1) if tiles else []
     images = tile_imgs + [shade]  # drawn in order: tiles under the hillshade
-    menus = []
     if tile_imgs:  # relayout of every image: tiles shown (fetched) only on request
         n = len(tile_imgs)
 
@@ -681,27 +996,29 @@ def _map_figure(s: _Scene, tiles: str | None = None) -> Any:
             d[f"images[{n}].opacity"] = 0.45 if on else 1.0
             return d
 
-        menus = [dict(type="buttons", direction="left", x=1.0, y=1.0, xanchor="right",
+        menus = menus + [dict(type="buttons", direction="left", x=1.0, y=1.0, xanchor="right",
                       yanchor="bottom", pad=dict(b=4), showactive=True, active=0, buttons=[
                           dict(label="hillshade (offline)", method="relayout",
                                args=[state(False)]),
                           dict(label="web tiles (online)", method="relayout",
                                args=[state(True)])])]
-    fig = go.Figure(data=traces)
+    x0, x1, y0, y1 = view_box or (lon0, lon1, lat0, lat1)
+    fig = go.Figure(data=traces, frames=frames)
     fig.update_layout(
         title=dict(text=f"{html.escape(s.name)}: route in WGS84 over the terrain's hillshade "
                    f"(origin {s.geo_origin[0]:.5f}, {s.geo_origin[1]:.5f}"
                    + (f", {html.escape(str(s.crs))}" if s.crs else "") + ")",
                    x=0.01, font=dict(size=15)),
         images=images, updatemenus=menus,
-        xaxis=dict(title=dict(text="longitude (° E)"), range=[lon0, lon1], showgrid=False,
+        xaxis=dict(title=dict(text="longitude (° E)"), range=[x0, x1], showgrid=False,
                    tickformat=".3f", constrain="domain"),
-        yaxis=dict(title=dict(text="latitude (° N)"), range=[lat0, lat1], showgrid=False,
+        yaxis=dict(title=dict(text="latitude (° N)"), range=[y0, y1], showgrid=False,
                    tickformat=".3f", scaleanchor="x",
                    scaleratio=1.0 / math.cos(math.radians(lat_mid)), constrain="domain"),
-        annotations=arrows, plot_bgcolor="white", height=760,
+        annotations=arrows, plot_bgcolor="white", height=800 if frames else 760,
         legend=dict(groupclick="togglegroup", bgcolor="rgba(255,255,255,0.8)"),
-        margin=dict(l=70, r=10, t=40, b=60))
+        sliders=sliders,
+        margin=dict(l=70, r=10, t=40, b=110 if frames else 60))
     return fig
 
 
