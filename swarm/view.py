@@ -670,7 +670,7 @@ def _scene_figure(s: _Scene, mission: Mapping[str, Any], exaggeration: float | N
             x, y, z = outline(g)
             traces.append(go.Scatter3d(
                 x=x, y=y, z=z, mode="lines", connectgaps=False,
-                name="forecast perimeters (at the cycle)", legendgroup="perimeter",
+                name="forecast perimeters (at the cycle)", legendgroup="perimeter", meta=name,
                 showlegend=i == 0, line=dict(color=PERIMETER_LINE, width=7),
                 hovertemplate=f"<b>{html.escape(name)}</b> perimeter<extra></extra>"))
         names = [tr.name for tr in tracks]
@@ -957,7 +957,7 @@ def _map_figure(s: _Scene, tiles: str | None = None) -> Any:
             traces.append(go.Scatter(
                 x=x, y=y, mode="lines", fill="toself", fillcolor=PERIMETER_FILL,
                 line=dict(color=PERIMETER_LINE, width=3), connectgaps=False,
-                name="forecast perimeters (at the cycle)", legendgroup="perimeter",
+                name="forecast perimeters (at the cycle)", legendgroup="perimeter", meta=name,
                 showlegend=i == 0,
                 hovertemplate=f"<b>{html.escape(name)}</b> perimeter<extra></extra>"))
         marker_index = len(traces)

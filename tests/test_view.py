@@ -51,9 +51,10 @@ def expected_scene_traces(m):
 
 
 def expected_map_traces(m):
-    """Each leg's flown path, fires, start, bases?, dispatch tracks."""
+    """Each leg's flown path, fires, start, bases?, dispatch tracks, marker (timed)."""
     bases = 1 if (m["scenario"].get("fleet") or {}).get("base") else 0
-    return len(m["legs"]) + 2 + bases + len(m.get("dispatch", []))
+    timed = m.get("dispatch") or all("trajectory" in leg for leg in m["legs"])
+    return len(m["legs"]) + 2 + bases + len(m.get("dispatch", [])) + (1 if timed else 0)
 
 
 # --------------------------------------------------------------------------------------------
@@ -444,3 +445,143 @@ def test_the_view_judges_the_flown_path_again(paper_run):
     scene = _scene(m)
     assert scene.legs[i].flown == "refined"  # what the file says ...
     assert scene.flown[i] == "pso"            # ... is not what the view shows as flown
+
+
+# --------------------------------------------------------------------------------------------
+# a monitored horizon: the perimeters of each cycle growing with the UAVs
+
+
+@pytest.fixture(scope="module")
+def monitored(tmp_path_factory):
+    from monitor_mission import write_monitored
+
+    return write_monitored(tmp_path_factory.mktemp("monitor"))
+
+
+def stored_position(m, uav, t):
+    """Where mission.json puts member ``uav`` (a number) at mission time ``t``, read plainly:
+    the stored flight (its dispatch, then its cycle flights) under way at ``t``, linearly
+    interpolated, else where the last one before ``t`` ended (the first's start before)."""
+    d = next(e for e in m["dispatch"] if e["uav"] == uav)
+    flights = [d["trajectory"]] + [f["trajectory"] for c in m["cycles"] for f in c["flights"]
+                                   if f["uav"] == f"uav{uav}"]
+    flights.sort(key=lambda f: f["t"][0])
+    begun = [f for f in flights if f["t"][0] <= t]
+    if not begun:
+        return np.asarray(flights[0]["position"][0], float)
+    f = begun[-1]
+    tt, p = np.asarray(f["t"], float), np.asarray(f["position"], float)
+    if t >= tt[-1]:
+        return p[-1]
+    return np.array([np.interp(t, tt, p[:, j]) for j in range(3)])
+
+
+def stored_perimeters(m, t):
+    """Per fire, the GeoJSON perimeter of the latest cycle at or before mission time ``t``."""
+    out = {}
+    for c in m["cycles"]:
+        if c["mission_time"] <= t + 1e-6:
+            out.update(c["perimeters"])
+    return out
+
+
+def _rings_of(xs, ys):
+    """Plotly's None-separated line as a list of (K, 2) rings."""
+    rings, cur = [], []
+    for x, y in zip(xs, ys):
+        if x is None:
+            if cur:
+                rings.append(np.array(cur, float))
+            cur = []
+        else:
+            cur.append((x, y))
+    if cur:
+        rings.append(np.array(cur, float))
+    return rings
+
+
+@pytest.mark.slow
+def test_monitored_mission_animates_perimeters_with_the_uavs(monitored, browser, tmp_path):
+    """`fireswarm view` of a `fireswarm monitor` mission, in chromium: on both tabs, at a
+    mid-horizon frame and a later one, the perimeter in the page is the stored perimeter of
+    the latest cycle (its lon/lat vertices exactly on the map; draped on the terrain in 3-D,
+    every stored vertex kept and the same area in the DEM's own frame by pyproj), and every
+    member's marker is where its stored trajectories put it at that time."""
+    import pyproj
+    import shapely
+
+    src, _ = monitored
+    m = json.loads(src.read_text())
+    out = tmp_path / "monitor.html"
+    assert main(["-q", "view", str(src), "--out", str(out)]) == 0
+    to_local = pyproj.Transformer.from_crs("EPSG:4326", m["geo"]["crs"], always_xy=True)
+    page = Page(browser, out)
+    try:
+        assert page.errors == []
+        horizon = m["scenario"]["spread"]["horizon"]
+        checked = {"perimeter": 0, "moving": 0}
+        for tab in ("scene", "map"):
+            if tab == "map":
+                page.page.click("button[data-tab='tab-map']")
+            gd = f"#plot-{tab}"
+            assert page.js(f"document.querySelector('{gd}')._transitionData._frames.length"
+                           ) == FRAMES
+            for k in (FRAMES // 2, int(0.75 * FRAMES)):
+                t = k * horizon / (FRAMES - 1)
+                got = page.page.evaluate(
+                    "([sel, k]) => { const g = document.querySelector(sel); const fr = "
+                    "g._transitionData._frames[k]; return Plotly.animate(g, [fr.name], {mode: "
+                    "'immediate', frame: {duration: 0, redraw: true}, transition: {duration: "
+                    "0}}).then(() => [fr.name, g._fullData.map(d => ({name: d.name, meta: "
+                    "(g.data[d.index] || {}).meta || '', text: d.text, x: Array.from(d.x || []), y: "
+                    "Array.from(d.y || []), z: Array.from(d.z || [])}))]); }", [gd, k])
+                name, data = got
+                assert float(name) == pytest.approx(t, abs=0.05)
+                want = stored_perimeters(m, t)
+                for fire in ("F1", "F2"):
+                    tr = next(d for d in data if d["name"].startswith("forecast perimeters")
+                              and d["meta"] == fire)
+                    rings = _rings_of(tr["x"], tr["y"])
+                    if fire not in want:
+                        assert rings == []
+                        continue
+                    geo = [np.asarray(r, float) for poly in want[fire]["coordinates"]
+                           for r in poly]
+                    assert len(rings) == len(geo)
+                    for r, g in zip(rings, geo):
+                        if tab == "map":  # the stored lon/lat, vertex for vertex
+                            assert r.shape == g.shape
+                            np.testing.assert_allclose(r, g, rtol=0, atol=1e-12)
+                        else:  # draped: the stored vertices kept, the same area (m²)
+                            gx, gy = to_local.transform(g[:, 0], g[:, 1])
+                            gl = np.column_stack([gx, gy])
+                            assert len(r) >= len(g)
+                            near = np.min(np.linalg.norm(r[:, None] - gl[None], axis=2), axis=0)
+                            assert near.max() < 1e-6
+                            assert shapely.Polygon(r).area == pytest.approx(
+                                shapely.Polygon(gl).area, rel=1e-9)
+                        checked["perimeter"] += 1
+                mk = next(d for d in data if d["name"] == "UAVs at time t")
+                for i, label in enumerate(mk["text"]):
+                    if label == "locator":
+                        continue
+                    uav = int(label.split()[1].split("→")[0])
+                    p = stored_position(m, uav, t)
+                    if tab == "scene":
+                        np.testing.assert_allclose([mk["x"][i], mk["y"][i], mk["z"][i]], p,
+                                                   atol=1e-6)
+                    else:
+                        lon, lat = to_local.transform(p[0], p[1], direction="INVERSE")
+                        np.testing.assert_allclose([mk["x"][i], mk["y"][i]], [lon, lat],
+                                                   atol=1e-9)
+                    checked["moving"] += int(any(
+                        f["trajectory"]["t"][0] < t < f["trajectory"]["t"][-1]
+                        for c in m["cycles"] for f in c["flights"] if f["uav"] == f"uav{uav}"))
+            page.page.wait_for_timeout(500)
+            not_blank(plot_region(page.shot(tmp_path / f"{tab}.png"),
+                                  tmp_path / f"{tab}_plot.png"))
+        # both tabs, both frames: F1 at mid-horizon, F1 and F2 later, a member in flight
+        assert checked["perimeter"] >= 2 * 3 and checked["moving"] >= 1, checked
+        assert page.errors == []
+    finally:
+        page.close()
