@@ -996,12 +996,12 @@ def _map_figure(s: _Scene, tiles: str | None = None) -> Any:
             d[f"images[{n}].opacity"] = 0.45 if on else 1.0
             return d
 
-        menus = menus + [dict(type="buttons", direction="left", x=1.0, y=1.0, xanchor="right",
+        menus = [dict(type="buttons", direction="left", x=1.0, y=1.0, xanchor="right",
                       yanchor="bottom", pad=dict(b=4), showactive=True, active=0, buttons=[
                           dict(label="hillshade (offline)", method="relayout",
                                args=[state(False)]),
                           dict(label="web tiles (online)", method="relayout",
-                               args=[state(True)])])]
+                               args=[state(True)])])] + menus  # the tiles' first
     x0, x1, y0, y1 = view_box or (lon0, lon1, lat0, lat1)
     fig = go.Figure(data=traces, frames=frames)
     fig.update_layout(
