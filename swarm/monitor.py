@@ -543,16 +543,6 @@ def _land(scenario: Scenario, env: Any, here: Array, pad: Array, name: str, wait
     return ((wait, tr), (wait + tr.duration, down)), route, length + float(top[2] - pad[2])
 
 
-def _samples(track: Any, t0: float, t1: float) -> dict[str, list]:
-    """A flight of ``track`` over ``[t0, t1]`` sampled :data:`swarm.dispatch.EXPORT_DT` apart
-    (mission.json's ``trajectory``, as a dispatch entry's)."""
-    from .dispatch import EXPORT_DT
-
-    m = max(int(math.ceil((t1 - t0) / EXPORT_DT)), 1)
-    t = np.linspace(t0, t1, m + 1)
-    return {"t": t.tolist(), "position": np.asarray(track.position(t), float).tolist()}
-
-
 def _battery_states(scenario: Scenario, names: list[str], tracks: dict[str, Any],
                     batt: dict[str, _Battery], mt: float) -> dict[str, dict[str, Any]]:
     """Each member's battery at mission time ``mt`` (mission.json ``cycles[].battery``):
@@ -797,7 +787,7 @@ def run_monitor(scenario: Scenario, seed: int = 0, n_uavs: int | None = None, *,
             flights.append({"uav": "locator", "fire": f.name, "kind": "locate",
                             "from": here.tolist(), "to": goal.tolist(), "depart": dep,
                             "arrive": dep + tr.duration, "route": route, "length": length,
-                            "delay": 0.0, "trajectory": _samples(locator, dep,
+                            "delay": 0.0, "trajectory": flight_samples(locator, dep,
                                                                  dep + tr.duration)})
         # 2. observe at tc and assimilate
         pos = np.array([np.asarray(tracks[u].position(mt), float).reshape(3)
@@ -1037,7 +1027,7 @@ def run_monitor(scenario: Scenario, seed: int = 0, n_uavs: int | None = None, *,
             flights.append({"uav": u, "fire": fname, "kind": kind, "from": here.tolist(),
                             "to": np.asarray(goal, float).tolist(), "depart": dep,
                             "arrive": arrive[u], "route": route, "length": length,
-                            "delay": pl.delay, "trajectory": _samples(tracks[u], dep,
+                            "delay": pl.delay, "trajectory": flight_samples(tracks[u], dep,
                                                                      arrive[u])})
         for ui, r in sorted(going.items()):
             u, v = names[ui], (names[r] if r is not None else None)
@@ -1087,6 +1077,18 @@ def run_monitor(scenario: Scenario, seed: int = 0, n_uavs: int | None = None, *,
     return MonitorResult(scenario, mode, mission, tuple(cycles), tuple(all_tracks), metrics,
                          sep, clear, series, truth, time.perf_counter() - t_all, land,
                          {f.name: f.truth.time_of_arrival() for f in fires}, tuple(local_per))
+
+
+def flight_samples(track: Any, t0: float, t1: float) -> dict[str, Any]:
+    """A cycle flight's ``trajectory`` in mission.json: ``track`` (a
+    :class:`swarm.deconflict.Track` on the mission clock) sampled from ``t0`` to ``t1``
+    every :data:`swarm.dispatch.EXPORT_DT` s, as the dispatch writes its flights (the view
+    and the per-cycle export fly these samples)."""
+    from .dispatch import EXPORT_DT
+
+    k = max(int(math.ceil((t1 - t0) / EXPORT_DT)), 1)
+    t = np.linspace(t0, t1, k + 1)
+    return {"t": t.tolist(), "position": np.asarray(track.position(t), float).tolist()}
 
 
 def _distinct(stations: list[Array], gap: float, points: Array | None = None) -> list[Array]:
