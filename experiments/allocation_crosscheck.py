@@ -8,7 +8,7 @@ Sections, each written to ``DIR/<section>.csv`` and summarised in ``DIR/summary.
 
   table3          yan2024's fires (Table 3) with the proportional and MILP counts for 20 UAVs.
   agreement       thousands of random instances (F, N, min_per_fire): do
-                  ``swarm.allocation.proportional`` and ``swarm.allocation.milp`` agree?
+                  ``swarm.fires.allocation.proportional`` and ``swarm.fires.allocation.milp`` agree?
                   (target: 100 % up to ties - equal counts, or, where the instance is tied,
                   equal objective sum |n - q|), and the time per solve of each.
   scale_counts    the counts MILP with 1,000 fires and 10,000 UAVs (with and without the
@@ -43,7 +43,7 @@ except ImportError:  # tqdm is in the experiments extra; without it, no progress
         return x
 
 import swarm
-from swarm.allocation import (
+from swarm.fires.allocation import (
     assign,
     fire_table,
     milp,
@@ -51,7 +51,7 @@ from swarm.allocation import (
     simulate_following,
     travel_costs,
 )
-from swarm.fire import identify
+from swarm.fires.fire import identify
 
 DISTRIBUTIONS = ("uniform", "lognormal", "small_integers", "thousands", "one_big")
 
@@ -200,7 +200,7 @@ def section_identification(samples: list[int], seeds: int) -> list[dict]:
 
 
 def section_following(trials: list[int], seed: int, n_uavs: int) -> list[dict]:
-    fires = swarm.fire.assess_all(swarm.load_scenario("yan2024"))
+    fires = swarm.fires.fire.assess_all(swarm.load_scenario("yan2024"))
     rows = []
     for t in tqdm(trials, desc="following", unit="size"):
         s = simulate_following(fires, n_uavs, trials=t, seed=seed)

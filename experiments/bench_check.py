@@ -64,7 +64,7 @@ def main(argv: list[str] | None = None) -> None:
 
     import swarm
     import trajopt
-    from swarm.mission import plan_mission
+    from swarm.strategy.mission import plan_mission
 
     with tempfile.TemporaryDirectory() as tmp:
         ref = load_ref(args.ref_rev, Path(tmp))

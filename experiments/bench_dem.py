@@ -50,7 +50,7 @@ from pathlib import Path
 import numpy as np
 
 import swarm
-from trajopt.route import check_polyline
+from trajopt.feasibility.route import check_polyline
 
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent
@@ -66,7 +66,8 @@ def bitstar(env, a, b, budget: float = 1.0, spacing: float | None = None, seed: 
     check proves against).
 
     Returns ``(raw_length, simplified_length, time_s)``; lengths are NaN when BIT* found no
-    exact solution or its polyline fails our check (:func:`trajopt.route.check_polyline`,
+    exact solution or its polyline fails our check
+    (:func:`trajopt.feasibility.route.check_polyline`,
     the export's: proven between its check points, on a DEM against the posts)."""
     import importlib.util
 
@@ -248,7 +249,7 @@ def random_points(sc, n: int, seed: int = 0, lo_m: float = 3800.0, hi_m: float =
 
 
 def _plan(sc, warm: bool = True):
-    from swarm.mission import plan_mission
+    from swarm.strategy.mission import plan_mission
 
     if warm:
         plan_mission(sc, seed=0, refine="nlp")  # numba kernels, CasADi graphs
@@ -258,7 +259,7 @@ def _plan(sc, warm: bool = True):
 
 
 def _leg_row(sc, leg, before_leg, budget: float, same_leg=None) -> dict:
-    from swarm.mission import planning_environment
+    from swarm.strategy.mission import planning_environment
 
     ours = leg.best_path.length
     raw, simp, t_b = bitstar(planning_environment(sc), leg.start, leg.end, budget)
@@ -338,7 +339,7 @@ def bench_coarse(budget: float = 1.0, report=print) -> dict:
 
 
 def bench_random(n: int = 24, budget: float = 1.0, report=print, seed: int = 0) -> dict:
-    from swarm.mission import plan_mission
+    from swarm.strategy.mission import plan_mission
 
     sc0 = swarm.load_scenario("jacksboro")
     pairs = random_points(sc0, n, seed)

@@ -38,9 +38,9 @@ from typing import Any
 import numpy as np
 
 from swarm import load_scenario
-from swarm.mission import plan_mission
-from trajopt.energy import Battery, hover_power, power_model
-from trajopt.wind import Wind
+from swarm.strategy.mission import plan_mission
+from trajopt.motion.energy import Battery, hover_power, power_model
+from trajopt.motion.wind import Wind
 
 
 def _runs(sc: Any, wind: Wind, refine: str, uavs: int | None) -> list[tuple[str, Any, float]]:
@@ -144,9 +144,9 @@ def run(names: tuple[str, ...] = ("yan2024", "jacksboro"), wind: float = 5.0,
 
 def fly_line(wind: float = 5.0, report=print) -> list[dict[str, Any]]:
     """rotorpy's wind models on a 100 m straight line at 10 m, flown at 10 m/s by the
-    Hummingbird (swarm.flight.fly): still air, a crosswind and a headwind of ``wind`` m/s,
-    constant and with Dryden gusts (swarm.flight.dryden_gusts, seed 0)."""
-    from swarm.flight import dryden_gusts, fly
+    Hummingbird (swarm.fleet.flight.fly): still air, a crosswind and a headwind of ``wind`` m/s,
+    constant and with Dryden gusts (swarm.fleet.flight.dryden_gusts, seed 0)."""
+    from swarm.fleet.flight import dryden_gusts, fly
     from trajopt import Path, Vehicle, time_parametrize
 
     tr = time_parametrize(Path.straight([0, 0, 10], [100, 0, 10]).dense(), Vehicle())
@@ -166,7 +166,7 @@ def fly_line(wind: float = 5.0, report=print) -> list[dict[str, Any]]:
 
 def _window(tr: Any, seconds: float | None) -> Any:
     """The first ``seconds`` of a trajectory (its knots up to then), or all of it."""
-    from trajopt.trajectory import Trajectory
+    from trajopt.motion.trajectory import Trajectory
 
     if seconds is None or tr.duration <= seconds:
         return tr
@@ -180,9 +180,9 @@ def fly_legs(names: tuple[str, ...], wind: float = 5.0, direction: float = 270.0
              report=print) -> list[dict[str, Any]]:
     """Every leg of each scenario, planned and timed in the ``[wind]`` (``wind`` m/s from
     ``direction``), flown in rotorpy in that wind plus its Dryden gusts
-    (:func:`swarm.flight.scenario_wind`, seed 0); ``seconds[name]`` flies only the first
+    (:func:`swarm.fleet.flight.scenario_wind`, seed 0); ``seconds[name]`` flies only the first
     that many seconds of each leg (settle 0). Max and RMS tracking error per leg."""
-    from swarm.flight import fly, scenario_wind
+    from swarm.fleet.flight import fly, scenario_wind
 
     out = []
     for name in names:

@@ -1,4 +1,5 @@
-"""Benchmark of the refiners (trajopt.nlp, trajopt.scp) on the paper's five legs.
+"""Benchmark of the refiners (trajopt.refinement.nlp, trajopt.refinement.scp) on the paper's five
+legs.
 
 Prints, and returns from :func:`run` as a dict, the refiners' figures against the reference
 lengths of the paper's legs (``docs/architecture.md``, "Reference lengths"):
@@ -27,10 +28,10 @@ from typing import Any
 import numpy as np
 
 import swarm
-from swarm.planner import plan_leg
+from swarm.planning.planner import plan_leg
 from trajopt import check
-from trajopt.nlp import NLPRefiner
-from trajopt.scp import SCPRefiner
+from trajopt.refinement.nlp import NLPRefiner
+from trajopt.refinement.scp import SCPRefiner
 
 #: Best-known lengths of the paper's legs (docs/architecture.md; F2 -> F3 is 52.62-52.64).
 BEST_KNOWN = {("start", "F1"): 79.53, ("F1", "F2"): 39.37, ("F2", "F3"): 52.62,

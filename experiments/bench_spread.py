@@ -374,7 +374,7 @@ def yan2024_spread():
     """The yan2024-scale case: the paper's five hills and fires at 10 m per unit (a 1 km
     box), every fire lit at the start in GR1 (short, sparse grass) under a 3 m/s west wind,
     20 UAVs, sensors at 60 m; 30 min, replanned every 5 min, on 10 m cells."""
-    from swarm.scenario import Scenario, load_scenario
+    from swarm.scenarios.scenario import Scenario, load_scenario
 
     d = load_scenario("yan2024").to_dict()
     d.update(name="yan2024-spread", units="unit", scale=10.0)
@@ -386,8 +386,8 @@ def yan2024_spread():
 
 
 def section_monitor(figures: str | None, cases: tuple[str, ...] = MONITOR_CASES) -> None:
-    from swarm.monitor import run_monitor
-    from swarm.scenario import load_scenario
+    from swarm.scenarios.scenario import load_scenario
+    from swarm.strategy.monitor import run_monitor
 
     print("\n## fireswarm monitor: replanned against the static plan (seed 0)\n")
     print("| case | UAVs | cycles | cycle s (median / max) | observed fraction (static) | "
@@ -419,7 +419,7 @@ def section_monitor(figures: str | None, cases: tuple[str, ...] = MONITOR_CASES)
             import matplotlib
 
             matplotlib.use("Agg")
-            from swarm.monitor_figures import save_monitor_figures
+            from swarm.show.monitor_figures import save_monitor_figures
 
             Path(figures).mkdir(parents=True, exist_ok=True)
             for p in save_monitor_figures(res, figures, dpi=110, baseline=static):

@@ -7,7 +7,7 @@
   the locator's mission planned once, then the dispatch for each fleet size (default 250,
   500 and 1000) on a dask cluster: ``--dask ADDRESS``, or by default two ``dask worker``
   processes and a ``dask scheduler`` started on the loopback interface
-  (:func:`swarm.cluster.local_cluster`); time per UAV against fleet size;
+  (:func:`swarm.runtime.cluster.local_cluster`); time per UAV against fleet size;
 * the built-in ``fireswarm mission --scenario jacksboro --no-figures`` (the whole
   command, dispatch included, a fresh process), wall time.
 
@@ -32,10 +32,10 @@ from typing import Any
 
 import numpy as np
 
-from swarm.allocation import fire_table
-from swarm.dispatch import dispatch
-from swarm.mission import plan_mission
-from swarm.scenario import load_scenario
+from swarm.fires.allocation import fire_table
+from swarm.fleet.dispatch import dispatch
+from swarm.scenarios.scenario import load_scenario
+from swarm.strategy.mission import plan_mission
 
 
 def _height(hills: list[dict[str, Any]], x: float, y: float) -> float:
@@ -156,7 +156,7 @@ def main(argv: list[str] | None = None) -> list:
             rows.append(run(mission, n, args.jobs, None))
             print(_row(rows[-1]), flush=True)
     if args.wide_sizes:
-        from swarm.cluster import local_cluster
+        from swarm.runtime.cluster import local_cluster
 
         with contextlib.ExitStack() as stack:
             address = args.dask or stack.enter_context(local_cluster(args.workers))

@@ -6,8 +6,9 @@ For every leg's flown path of a planned mission (yan2024 and a few random scenar
 
 - ours: :func:`trajopt.time_parametrize` wall time (median of ``--repeat`` runs after one
   warm-up that builds the cached programme) and duration;
-- toppra (Pham & Pham 2018): the same path and limits (:func:`trajopt.timing.toppra_reference`,
-  1000 stations), wall time, duration and the ratio ours / toppra;
+- toppra (Pham & Pham 2018): the same path and limits
+  (:func:`trajopt.motion.timing.toppra_reference`, 1000 stations), wall time, duration and
+  the ratio ours / toppra;
 - MinSnap (rotorpy.trajectories.minsnap, Mellinger & Kumar 2011; time allocation from an
   average speed): on the leg's waypoints thinned by Ramer-Douglas-Peucker at 0.25 units,
   (a) at ``v_avg = cruise_speed``: its duration, peak acceleration and whether it meets the
@@ -30,10 +31,10 @@ from typing import Any
 import numpy as np
 
 from swarm import load_scenario, random_scenario
-from swarm.export import rdp
-from swarm.mission import plan_mission
+from swarm.exports.export import rdp
+from swarm.strategy.mission import plan_mission
 from trajopt import check_limits, time_parametrize
-from trajopt.timing import toppra_reference
+from trajopt.motion.timing import toppra_reference
 
 
 def _minsnap(points_m: np.ndarray, v_avg: float, v_max: float):

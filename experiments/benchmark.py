@@ -44,7 +44,7 @@ from pathlib import Path
 import numpy as np
 
 import swarm
-from swarm.pso import minimize, preset
+from swarm.optimisers.pso import minimize, preset
 from trajopt import LegObjective, check
 
 HERE = Path(__file__).resolve().parent
@@ -163,7 +163,7 @@ def bench_pso(repeats: int, report=print) -> dict:
 def _exact_share(obj, lo, hi, prm) -> float:
     """The share of the samples of one run's populations below the kernel's terrain ceiling
     (where the fused kernel evaluates Eq. 1's exponentials)."""
-    from trajopt.objective_kernel import GRID, _ceiling
+    from trajopt.cost.objective_kernel import GRID, _ceiling
 
     pops = []
     minimize(lambda x: (pops.append(x.copy()), obj(x))[1], lo, hi, prm, seed=0,
@@ -216,7 +216,8 @@ def ompl_setup(env, a, b, planner: str, spacing: float | None = None, proven: bo
     or a DEM's posts), path-length objective, ``planner`` (``BITstar``,
     ``RRTstar``, ...). Motions are checked every ``spacing`` units (default: 0.002 of the
     space's extent, 0.35 units on the paper's box); with ``proven`` by our own segment
-    check instead (:func:`trajopt.route.segment_clear`: check points every ``spacing``, the
+    check instead (:func:`trajopt.feasibility.route.segment_clear`: check points every ``spacing``,
+    the
     gaps between them proven, as the export's route check), so that no motion it accepts
     cuts the envelope between its checks. Also used by experiments/bench_dem.py."""
     from ompl import base as ob
@@ -238,7 +239,7 @@ def ompl_setup(env, a, b, planner: str, spacing: float | None = None, proven: bo
     si.setStateValidityCheckingResolution(
         0.002 if spacing is None else spacing / sp.getMaximumExtent())
     if proven:
-        from trajopt.route import segment_clear
+        from trajopt.feasibility.route import segment_clear
 
         class Proven(ob.MotionValidator):
             def checkMotion(self, s1, s2, *last):
@@ -293,9 +294,9 @@ def bench_ompl(repeats: int, report=print, legs: int = 12) -> dict | None:
     if importlib.util.find_spec("ompl") is None:
         report("\nompl not installed (pip install ompl): no OMPL comparison")
         return None
-    from swarm.mission import plan_mission
+    from swarm.strategy.mission import plan_mission
     from trajopt import check_samples
-    from trajopt.constraints import check_spacing
+    from trajopt.feasibility.constraints import check_spacing
 
     sc = swarm.load_scenario("yan2024")
     cases = [(sc, i) for i in range(len(sc.fires))]
@@ -374,7 +375,7 @@ def _verdict(ok: bool | None, why: str = "") -> str:
 def _false_feasible(env, path) -> bool:
     """A path the check calls clear but a 20x finer brute-force sampling finds not clear."""
     from trajopt import check_samples
-    from trajopt.constraints import check_spacing
+    from trajopt.feasibility.constraints import check_spacing
 
     if not check(env, path).feasible:
         return False
@@ -389,9 +390,9 @@ def bench_table(repeats: int, report=print, scenarios: int = 3, ompl_legs: int =
     (``tracking_margin=False``: the paper's lengths, and the multi-start reference's
     environment), and the fresh command without the members' dispatch (``--no-dispatch``),
     which the issue's 4-5 s did not include."""
-    from swarm.mission import plan_mission
+    from swarm.strategy.mission import plan_mission
     from trajopt import multistart
-    from trajopt.constraints import check_spacing  # noqa: F401
+    from trajopt.feasibility.constraints import check_spacing  # noqa: F401
 
     rows: list[tuple[str, str, str, str, str]] = []
     out: dict = {}

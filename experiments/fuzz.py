@@ -123,7 +123,7 @@ class Assets:
         self._dem: bytes | None = None
         self._lock = threading.Lock()
         sys.path.insert(0, str(ROOT))
-        from swarm.scenario import load_scenario
+        from swarm.scenarios.scenario import load_scenario
 
         d = load_scenario("yan2024").to_dict()
         d["fleet"]["size"] = 4
@@ -1070,7 +1070,7 @@ def judge(case: Case, rc: int | None, err: str, timed_out: bool, before: dict[st
         if rc != 2:
             return "broken", f"exit {rc}, expected 2: {_last(err)}"
         # the error is one line, the last; before it only argparse's usage or what the run
-        # logged while it worked (a late error: "fireswarm: swarm.mission: ...")
+        # logged while it worked (a late error: "fireswarm: swarm.strategy.mission: ...")
         errors = [x for x in lines if x.startswith("fireswarm: error: ")]
         other = [x for x in lines if not x.startswith("fireswarm: error: ")
                  and not x.startswith("usage: ") and not x.startswith(" ")

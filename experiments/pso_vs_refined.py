@@ -16,10 +16,10 @@ Methods, per leg (every path judged by the same independent dense check, ``trajo
   line_nlp          IPOPT from the straight line lifted above the terrain (no PSO: shows
                     what global seeds are for)
   mission           what ``fireswarm mission`` does: the pso_nlp starts plus the fan of
-                    lifted lines ``swarm.mission.LINE_OFFSETS``, those that are clear to
+                    lifted lines ``swarm.strategy.mission.LINE_OFFSETS``, those that are clear to
                     begin with (and the PSO's best path always), the best
   multistart        IPOPT from both PSOs' seeds and nine lifted/side-stepped lines
-                    (``trajopt.nlp.DEFAULT_OFFSETS``), the best: the best-known reference
+                    (``trajopt.refinement.nlp.DEFAULT_OFFSETS``), the best: the best-known reference
 
 Metrics: length, gap to the best known (%), feasible, min clearance, max curvature (1/units),
 max turn angle between 400 samples (deg), time (s). Output in ``--out`` (default
@@ -51,7 +51,7 @@ import numpy as np  # noqa: E402
 METHODS = ("pso_paper", "pso_constriction", "pso_nlp", "pso_scp", "pso_c_nlp", "line_nlp",
            "mission", "multistart")
 SUITE_SEED = 1000
-PSO_SEEDS = 4  # as swarm.mission.PSO_SEEDS
+PSO_SEEDS = 4  # as swarm.strategy.mission.PSO_SEEDS
 
 
 def _scenario(name: str):
@@ -91,10 +91,10 @@ def _best(results: list[Any]) -> Any:
 
 def run_scenario(name: str) -> dict[str, Any]:
     """All methods on every leg of one scenario (runs in a worker process)."""
-    from swarm.mission import LINE_OFFSETS
-    from swarm.planner import plan_leg
-    from trajopt.nlp import DEFAULT_OFFSETS
-    from trajopt.refine import lifted_line, make_refiner
+    from swarm.planning.planner import plan_leg
+    from swarm.strategy.mission import LINE_OFFSETS
+    from trajopt.refinement.nlp import DEFAULT_OFFSETS
+    from trajopt.refinement.refine import lifted_line, make_refiner
 
     sc = _scenario(name)
     env = sc.environment
@@ -130,7 +130,7 @@ def run_scenario(name: str) -> dict[str, Any]:
         r0, t0_line = lines[0.0]
         out["line_nlp"] = _refined_metrics(env, [r0], 0.0)
         out["line_nlp"]["time_s"] = t0_line
-        # the mission's rule (swarm.mission._refine): the PSO's best path always, further
+        # the mission's rule (swarm.strategy.mission._refine): the PSO's best path always, further
         # seeds and lifted lines only when they are clear to begin with
         fan = [lines[o][0] for o in LINE_OFFSETS if lines[o][0].seed_report.feasible]
         mine = [r for i, r in enumerate(tries["pso_nlp"]) if i == 0 or r.seed_report.feasible]
@@ -184,7 +184,7 @@ def _run_all(names: list[str], cases: FilePath, jobs: int, dask: str | None) -> 
         return
     bar = tqdm(total=len(todo), desc="scenarios", unit="sc")
 
-    from swarm.fileio import write_atomic  # the package's one atomic writer
+    from swarm.runtime.fileio import write_atomic  # the package's one atomic writer
 
     def save(res: dict[str, Any]) -> None:
         write_atomic(cases / f"{res['scenario']}.json", json.dumps(res, default=float),
@@ -326,9 +326,9 @@ def examples_figure(names: list[str], out: FilePath, n: int = 4) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from swarm.planner import plan_leg
-    from trajopt.nlp import multistart
-    from trajopt.refine import lifted_line, make_refiner
+    from swarm.planning.planner import plan_leg
+    from trajopt.refinement.nlp import multistart
+    from trajopt.refinement.refine import lifted_line, make_refiner
 
     legs = _load(out / "cases", names)
     pick = sorted((g for g in legs if math.isfinite(g["pso_paper"]["gap_pct"])),

@@ -19,8 +19,8 @@ from pathlib import Path
 import numpy as np
 
 import swarm
-from swarm.figures import save_all
-from swarm.mission import plan_mission
+from swarm.show.figures import save_all
+from swarm.strategy.mission import plan_mission
 
 try:
     from tqdm import tqdm

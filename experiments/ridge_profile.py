@@ -38,7 +38,7 @@ def main(argv=None) -> Path:
     import matplotlib.pyplot as plt
 
     import swarm
-    from swarm.mission import plan_mission
+    from swarm.strategy.mission import plan_mission
 
     b = _bench()
     with tempfile.TemporaryDirectory() as tmp:

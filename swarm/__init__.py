@@ -2,19 +2,23 @@
 
 Modules, in the order of the paper:
 
-* :mod:`swarm.scenario`   scenarios (Tables 1-2 built in as ``yan2024``; TOML/JSON files;
-  :func:`random_scenario`), validated with one-line errors naming the key;
-* :mod:`swarm.pso`        particle swarm optimisation (Eqs. 2-3), ask/tell and ``minimize``,
-  presets ``paper`` (with its velocity clamp), ``constriction``, ``inertia``;
-* :mod:`swarm.planner`    the PSO leg planner (Eqs. 2-10), judged by :func:`trajopt.check`;
-* :mod:`swarm.abc`        the artificial bee colony (Eqs. 11-13), ask/tell and ``minimize``;
-* :mod:`swarm.fire`       fire assessment A_f, S_f, F = A_f x S_f (Eqs. 14-16, Table 3) and the
-  colony's identification of a fire from UAV readings;
-* :mod:`swarm.allocation` UAVs to fires in proportion to F (Eq. 12): largest remainder, the
-  exact MILP cross-check, the onlookers' stochastic reading, per-UAV assignment;
-* :mod:`swarm.mission`    the whole strategy of Fig. 6, :func:`plan_mission` -> ``mission.json``;
-* :mod:`swarm.figures`    the paper's figures (3, 7-11); :mod:`swarm.export` ground-station files;
-* :mod:`swarm.cli`        the ``fireswarm`` command.
+* :mod:`swarm.scenarios.scenario` scenarios (Tables 1-2 built in as ``yan2024``; TOML/JSON
+  files; :func:`random_scenario`), validated with one-line errors naming the key;
+* :mod:`swarm.optimisers.pso` particle swarm optimisation (Eqs. 2-3), ask/tell and
+  ``minimize``, presets ``paper`` (with its velocity clamp), ``constriction``, ``inertia``;
+* :mod:`swarm.planning.planner` the PSO leg planner (Eqs. 2-10), judged by
+  :func:`trajopt.check`;
+* :mod:`swarm.optimisers.abc` the artificial bee colony (Eqs. 11-13), ask/tell and
+  ``minimize``;
+* :mod:`swarm.fires.fire` fire assessment A_f, S_f, F = A_f x S_f (Eqs. 14-16, Table 3) and
+  the colony's identification of a fire from UAV readings;
+* :mod:`swarm.fires.allocation` UAVs to fires in proportion to F (Eq. 12): largest remainder,
+  the exact MILP cross-check, the onlookers' stochastic reading, per-UAV assignment;
+* :mod:`swarm.strategy.mission` the whole strategy of Fig. 6, :func:`plan_mission` ->
+  ``mission.json``;
+* :mod:`swarm.show.figures` the paper's figures (3, 7-11); :mod:`swarm.exports.export`
+  ground-station files;
+* :mod:`swarm.cli` the ``fireswarm`` command.
 
 Imports :mod:`trajopt`, never the reverse.
 """
@@ -27,13 +31,15 @@ from typing import Any
 #: Public names and the module defining each: loaded on first use, so that
 #: ``import swarm`` (and ``fireswarm --help``) costs nothing until something is planned.
 _LAZY = {
-    "Leg": "mission", "MissionResult": "mission", "plan_mission": "mission",
-    "LegPlan": "planner", "plan_leg": "planner",
-    "PRESETS": "pso", "PSO": "pso", "PSOParams": "pso", "PSOResult": "pso",
-    "minimize": "pso",
-    "Fire": "scenario", "PlannerSettings": "scenario", "Scenario": "scenario",
-    "ScenarioError": "scenario", "builtin_names": "scenario", "load_scenario": "scenario",
-    "random_scenario": "scenario",
+    "Leg": "strategy.mission", "MissionResult": "strategy.mission",
+    "plan_mission": "strategy.mission",
+    "LegPlan": "planning.planner", "plan_leg": "planning.planner",
+    "PRESETS": "optimisers.pso", "PSO": "optimisers.pso", "PSOParams": "optimisers.pso",
+    "PSOResult": "optimisers.pso", "minimize": "optimisers.pso",
+    "Fire": "scenarios.scenario", "PlannerSettings": "scenarios.scenario",
+    "Scenario": "scenarios.scenario", "ScenarioError": "scenarios.scenario",
+    "builtin_names": "scenarios.scenario", "load_scenario": "scenarios.scenario",
+    "random_scenario": "scenarios.scenario",
 }
 
 

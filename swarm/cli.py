@@ -19,7 +19,7 @@ import traceback
 from collections.abc import Sequence
 from pathlib import Path as FilePath
 
-from .fileio import OutputFolder, write_atomic
+from .runtime.fileio import OutputFolder, write_atomic
 
 __all__ = ["main", "EXIT_INTERNAL", "EXIT_USAGE", "EXIT_NOT_CLEAR", "EXIT_INTERRUPTED"]
 
@@ -327,7 +327,7 @@ class UsageError(ValueError):
 def _mission_owns(name: str) -> bool:
     """The files a ``fireswarm mission`` run writes into ``--out``: mission.json, mission.html
     and the figures in any format (a run removes those of an earlier run it did not write)."""
-    from .figures import FIGURE_NAMES, FORMATS
+    from .show.figures import FIGURE_NAMES, FORMATS
 
     stem, _, ext = name.rpartition(".")
     return name in ("mission.json", "mission.html") or (stem in FIGURE_NAMES
@@ -339,7 +339,7 @@ def _fleet_owns(name: str) -> bool:
     UAV (locator, uavNN) in any export format, or its numbered parts, and its .params."""
     import re
 
-    from .export import SUFFIX
+    from .exports.export import SUFFIX
 
     exts = "|".join(re.escape(x) for x in SUFFIX.values())
     return name == "fleet.json" or re.fullmatch(
@@ -349,7 +349,7 @@ def _fleet_owns(name: str) -> bool:
 def _check_jobs(args: argparse.Namespace) -> None:
     """``--jobs``: -1 (every core) or a whole number >= 1, capped at the cores (said on
     stderr): more workers than cores only multiply the memory."""
-    from .parallel import n_workers
+    from .runtime.parallel import n_workers
 
     if args.jobs == 0 or args.jobs < -1:
         raise UsageError(f"--jobs: need -1 (all cores) or a whole number >= 1, got {args.jobs}")
@@ -363,8 +363,8 @@ def _check_jobs(args: argparse.Namespace) -> None:
 def _allocation_scenario(args: argparse.Namespace):
     """The options ``mission`` and ``assess`` share (``--uavs``, ``--min-per-fire``) checked,
     the scenario loaded, ``--uavs`` defaulted to its ``[fleet] size``: the scenario."""
-    from .preflight import LIMITS
-    from .scenario import load_scenario
+    from .scenarios.scenario import load_scenario
+    from .strategy.preflight import LIMITS
 
     if args.uavs is not None and not 1 <= args.uavs <= LIMITS["uavs"]:
         raise UsageError(f"--uavs: need a whole number in 1..{LIMITS['uavs']}, got {args.uavs}")
@@ -390,18 +390,18 @@ def _cmd_mission(args: argparse.Namespace) -> int:
             raise UsageError("--dask: with --no-dispatch and --order given nothing runs on a "
                              "scheduler (it runs the dispatch and the --order shortest leg "
                              "matrix); drop --dask")
-        from .parallel import check_scheduler
+        from .runtime.parallel import check_scheduler
 
         args.dask = check_scheduler(args.dask)  # a scheduler that answers, within 5 s
     scenario = _allocation_scenario(args)
     n = len(scenario.fires)
     if not args.no_figures:
-        from .figures import check_figure_options
+        from .show.figures import check_figure_options
 
         check_figure_options(args.dpi, args.fig_format, args.uavs + 1)
-    from .mission import plan_mission
-    from .preflight import check_mission
-    from .pso import PRESETS
+    from .optimisers.pso import PRESETS
+    from .strategy.mission import plan_mission
+    from .strategy.preflight import check_mission
 
     if args.preset is not None and args.preset not in PRESETS:
         raise UsageError(f"--preset: unknown preset {args.preset!r} (choose from "
@@ -428,15 +428,15 @@ def _cmd_mission(args: argparse.Namespace) -> int:
             import matplotlib
 
             matplotlib.use("Agg")
-            from .figures import save_all
+            from .show.figures import save_all
 
             n_fig = len(save_all(mission, stage, dpi=args.dpi, fmt=args.fig_format))
             if mission.dispatch is not None:
-                from .timeline import save_timeline
+                from .show.timeline import save_timeline
 
                 n_fig += len(save_timeline(mission, stage, dpi=args.dpi, fmt=args.fig_format))
         if args.view:
-            from .view import write_view
+            from .show.view import write_view
 
             write_view(stage / "mission.json")
             n_fig += 1
@@ -456,11 +456,11 @@ def _cmd_mission(args: argparse.Namespace) -> int:
                    f"against {o.given_length:.2f} in file order (saves {o.saving:.2f}, "
                    f"{100 * o.saving / o.given_length:.1f} %)", "")
     if mission.dispatch is not None:
-        from .timeline import timeline_text
+        from .show.timeline import timeline_text
 
         _say(args, *timeline_text(mission), "")
     elif not args.no_dispatch and scenario.vehicle.fixed_wing:
-        from .mission import DISPATCH_NEEDS_HOVER
+        from .strategy.mission import DISPATCH_NEEDS_HOVER
 
         _say(args, f"note: no dispatch: {DISPATCH_NEEDS_HOVER}", "")
     ok = "all legs clear" if mission.feasible else "SOME LEGS ARE NOT CLEAR"
@@ -473,7 +473,7 @@ def _cmd_mission(args: argparse.Namespace) -> int:
                f"{mission.time_s:.2f} s, {time.perf_counter() - t0:.2f} s with output",
          f"wrote {path}" + (f" and {n_fig} files beside it" if n_fig else ""))
     if not mission.feasible:
-        from .mission import flown_clear
+        from .strategy.mission import flown_clear
 
         bad = [f"{leg.source}->{leg.target}" for leg in mission.legs if not flown_clear(leg)]
         print(f"fireswarm: not clear: {', '.join(bad)} (exit status {EXIT_NOT_CLEAR})",
@@ -488,14 +488,14 @@ def _cmd_mission(args: argparse.Namespace) -> int:
 
 def _monitor_owns(name: str) -> bool:
     """The files ``fireswarm monitor`` writes into ``--out``."""
-    from .monitor_figures import MONITOR_FIGURES
+    from .show.monitor_figures import MONITOR_FIGURES
 
     return name == "mission.json" or name in {f"{n}.png" for n in MONITOR_FIGURES}
 
 
 def _cmd_monitor(args: argparse.Namespace) -> int:
-    from .preflight import LIMITS
-    from .scenario import Scenario, load_scenario
+    from .scenarios.scenario import Scenario, load_scenario
+    from .strategy.preflight import LIMITS
 
     t0 = time.perf_counter()
     if args.seed < 0:
@@ -523,7 +523,7 @@ def _cmd_monitor(args: argparse.Namespace) -> int:
         eng = scenario.spread.engine
         raise UsageError(f"spread.engine: {eng!r} is not installed in the release fireswarm "
                          f"drives; pip install 'fireswarm[{ENGINES[eng]}]'")
-    from .monitor import run_monitor
+    from .strategy.monitor import run_monitor
 
     n = args.uavs or scenario.fleet.size
     with OutputFolder(args.out, "--out", _monitor_owns) as folder:
@@ -540,7 +540,7 @@ def _cmd_monitor(args: argparse.Namespace) -> int:
             import matplotlib
 
             matplotlib.use("Agg")
-            from .monitor_figures import save_monitor_figures
+            from .show.monitor_figures import save_monitor_figures
 
             n_fig = len(save_monitor_figures(res, folder.stage, dpi=args.dpi))
         folder.publish(last="mission.json")
@@ -587,7 +587,7 @@ def _monitor_table(res) -> list[str]:
 
 
 def _cmd_view(args: argparse.Namespace) -> int:
-    from .view import check_exaggeration, write_view
+    from .show.view import check_exaggeration, write_view
 
     check_exaggeration(args.exaggeration)
     src = FilePath(args.mission)
@@ -599,7 +599,7 @@ def _cmd_view(args: argparse.Namespace) -> int:
 
 
 def _cmd_scenario(args: argparse.Namespace) -> int:
-    from .scenario import builtin_names, load_scenario
+    from .scenarios.scenario import builtin_names, load_scenario
 
     if args.action in (None, "list"):
         _say(args, *builtin_names())
@@ -617,7 +617,7 @@ def _cmd_scenario(args: argparse.Namespace) -> int:
         lines.append(f"start     {list(sc.start)}")
         for f in sc.fires:
             # the ground (on a DEM the bilinear reading of its posts, not the planning surface)
-            from trajopt.terrain import terrain_ground
+            from trajopt.terrains.terrain import terrain_ground
 
             ground = float(terrain_ground(sc.terrain, f.position[0], f.position[1]))
             hill = "" if f.hill is None else f", hill M{f.hill + 1}"
@@ -640,7 +640,7 @@ def _cmd_scenario(args: argparse.Namespace) -> int:
 def _cmd_assess(args: argparse.Namespace) -> int:
     import json
 
-    from .allocation import fire_table
+    from .fires.allocation import fire_table
 
     sc = _allocation_scenario(args)
     table = fire_table(sc, args.uavs, args.min_per_fire)
@@ -657,7 +657,7 @@ def _cmd_assess(args: argparse.Namespace) -> int:
 
 
 def _cmd_export(args: argparse.Namespace) -> int:
-    from .export import (
+    from .exports.export import (
         BATTERY_VOLTS,
         MAX_ITEMS,
         MISSION_FORMATS,
@@ -668,8 +668,8 @@ def _cmd_export(args: argparse.Namespace) -> int:
         params_file,
         render,
     )
-    from .fileio import check_target, same_file
-    from .missionfile import read_mission_file
+    from .runtime.fileio import check_target, same_file
+    from .strategy.missionfile import read_mission_file
 
     src = FilePath(args.mission)
     if not src.exists():
@@ -760,20 +760,20 @@ def _route_line(r) -> str:
 
 def _user_errors() -> tuple[type[BaseException], ...]:
     """What the command reports as bad input (one line, exit 2): every
-    :class:`trajopt.errors.InputError`; this module's :class:`UsageError` and
-    :class:`swarm.fileio.OutputError`, which stay ValueErrors so that ``fireswarm --help``
+    :class:`trajopt.base.errors.InputError`; this module's :class:`UsageError` and
+    :class:`swarm.runtime.fileio.OutputError`, which stay ValueErrors so that ``fireswarm --help``
     imports no numerical code (``trajopt`` loads its core on import); the error classes of
     the modules whose errors are not based on InputError yet (each a ValueError naming the
     key); and an OS error on a file the user named (missing, unreadable, a full disk).
     Anything else is a bug (exit 1). Imported here, when an error is being reported."""
-    from trajopt.errors import InputError
-    from trajopt.timing import TimingError
+    from trajopt.base.errors import InputError
+    from trajopt.motion.timing import TimingError
 
-    from .deconflict import DeconflictError
-    from .dispatch import DispatchError
-    from .export import ExportError
-    from .fileio import OutputError
-    from .parallel import SchedulerError
+    from .exports.export import ExportError
+    from .fleet.deconflict import DeconflictError
+    from .fleet.dispatch import DispatchError
+    from .runtime.fileio import OutputError
+    from .runtime.parallel import SchedulerError
 
     return (InputError, UsageError, OutputError, OSError, DeconflictError, DispatchError,
             ExportError, SchedulerError, TimingError)

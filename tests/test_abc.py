@@ -1,4 +1,4 @@
-"""The artificial bee colony (swarm/abc.py, Eqs. 11-13): known optima, reproducibility, ask/tell."""
+"""The artificial bee colony (swarm/optimisers/abc.py, Eqs. 11-13): known optima, reproducibility, ask/tell."""
 
 from __future__ import annotations
 
@@ -7,8 +7,15 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from swarm.abc import ABC, ABCParams, ABCResult, fitness, minimize, selection_probabilities
-from trajopt.result import SolverResult
+from swarm.optimisers.abc import (
+    ABC,
+    ABCParams,
+    ABCResult,
+    fitness,
+    minimize,
+    selection_probabilities,
+)
+from trajopt.base.result import SolverResult
 
 
 def sphere(X):

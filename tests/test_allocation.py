@@ -1,4 +1,4 @@
-"""UAV allocation (swarm/allocation.py, Eq. 12): Hamilton vs the MILP, following, assignment."""
+"""UAV allocation (swarm/fires/allocation.py, Eq. 12): Hamilton vs the MILP, following, assignment."""
 
 from __future__ import annotations
 
@@ -11,7 +11,7 @@ from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 from scipy.optimize import linear_sum_assignment
 
-from swarm.allocation import (
+from swarm.fires.allocation import (
     Allocation,
     AllocationError,
     assign,
@@ -22,9 +22,9 @@ from swarm.allocation import (
     simulate_following,
     travel_costs,
 )
-from swarm.fire import assess_all
-from swarm.scenario import load_scenario
-from trajopt.result import SolverResult
+from swarm.fires.fire import assess_all
+from swarm.scenarios.scenario import load_scenario
+from trajopt.base.result import SolverResult
 
 YAN = load_scenario("yan2024")
 ALABAMA = [1500, 1500, 900, 500, 500, 200]
@@ -310,9 +310,9 @@ def test_fire_table_names_the_fire_whose_control_is_not_finite():
     # planning); a scenario built past the loader's bounds overflows A_f
     from dataclasses import replace
 
-    from swarm.fire import FireError
+    from swarm.fires.fire import FireError
     from trajopt import GaussianHills, Hill
-    from trajopt.environment import Environment
+    from trajopt.feasibility.environment import Environment
 
     t = GaussianHills((Hill((50, 50), 1e308, (40, 40)),), 0.0)
     # clearance 0: no path is planned here, and no clearance fits under such a mountain
@@ -346,7 +346,7 @@ def test_milp_on_highs_needs_no_cvxpy():
     import subprocess
     import sys
 
-    code = ("import sys; from swarm.allocation import milp; "
+    code = ("import sys; from swarm.fires.allocation import milp; "
             "a = milp([3.0, 1.0, 2.0], 7); "
             "print(a.counts, 'cvxpy' in sys.modules)")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,

@@ -1,5 +1,5 @@
-"""The parametric NLP graph (trajopt.casadi_model) and its compiled point functions
-(trajopt.casadi_jit): the same g, Jacobian and Hessian as the per-environment graph, one
+"""The parametric NLP graph (trajopt.refinement.casadi_model) and its compiled point functions
+(trajopt.refinement.casadi_jit): the same g, Jacobian and Hessian as the per-environment graph, one
 graph per hill count reused across scenarios, and the interpreted fallback without a C
 compiler."""
 
@@ -12,10 +12,10 @@ import numpy as np
 import pytest
 
 import swarm
-from trajopt import casadi_jit, casadi_model
-from trajopt.discretisation import discretisation, objective_scale
-from trajopt.nlp import NLPRefiner
-from trajopt.starts import lifted_line
+from trajopt.refinement import casadi_jit, casadi_model
+from trajopt.refinement.discretisation import discretisation, objective_scale
+from trajopt.refinement.nlp import NLPRefiner
+from trajopt.refinement.starts import lifted_line
 
 
 def _point(env, disc, seed):
@@ -153,7 +153,7 @@ def test_a_failing_compiler_falls_back(tmp_path, monkeypatch):
 def test_mission_without_compiler_gives_the_same_paths(tmp_path):
     """The whole paper mission in a process without a C compiler (the CI machine may have
     none): the same refined lengths as with compiled point functions, to rounding."""
-    code = ("import json, swarm; from swarm.mission import plan_mission; "
+    code = ("import json, swarm; from swarm.strategy.mission import plan_mission; "
             "m = plan_mission(swarm.load_scenario('yan2024'), seed=0, refine='nlp', "
             "tracking_margin=False, timing=False); "
             "print(json.dumps([leg.refined.length for leg in m.legs]))")

@@ -10,7 +10,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from trajopt import Environment, GaussianHills, Heightmap, Hill, Path, Workspace, check
-from trajopt.constraints import check_samples, check_spacing
+from trajopt.feasibility.constraints import check_samples, check_spacing
 
 NEEDLE = GaussianHills((Hill((50, 50), 90, (0.01, 0.01)),))
 NEEDLE_ENV = Environment(NEEDLE, Workspace((0, 0, 0), (100, 100, 100)), clearance=0.5)
@@ -115,7 +115,7 @@ def test_clearance_that_cannot_fit_under_the_ceiling_is_refused():
 
 
 def test_planned_short_leg_is_clear_with_its_full_clearance():
-    from swarm.planner import plan_leg
+    from swarm.planning.planner import plan_leg
 
     env = Environment(GaussianHills(()), Workspace((0, 0, 0), (100, 100, 100)), clearance=40)
     plan = plan_leg(env, [10, 10, 0], [60, 10, 0], seed=1)

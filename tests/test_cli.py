@@ -91,7 +91,7 @@ import os  # noqa: E402
 import signal  # noqa: E402
 import time  # noqa: E402
 
-import swarm.mission  # noqa: E402
+import swarm.strategy.mission  # noqa: E402
 
 FAST = ["--refine", "none", "--no-figures"]
 
@@ -100,7 +100,7 @@ def _no_planning(monkeypatch):
     def boom(*a, **k):
         raise AssertionError("planning started before the input was checked")
 
-    monkeypatch.setattr(swarm.mission, "plan_leg", boom)
+    monkeypatch.setattr(swarm.strategy.mission, "plan_leg", boom)
 
 
 @pytest.mark.parametrize("where", ["before", "after"])
@@ -174,7 +174,7 @@ def test_assess_infeasible_minimum_is_exit_2_on_stderr(capsys):
 
 
 def test_mission_not_clear_exits_3_after_writing(tmp_path, capsys, monkeypatch):
-    from swarm.planner import plan_leg as real
+    from swarm.planning.planner import plan_leg as real
 
     def unclear(*a, **k):  # the dense check refuses every PSO leg (as on a wall of peaks)
         import dataclasses
@@ -182,7 +182,7 @@ def test_mission_not_clear_exits_3_after_writing(tmp_path, capsys, monkeypatch):
         p = real(*a, **k)
         return dataclasses.replace(p, report=dataclasses.replace(p.report, feasible=False))
 
-    monkeypatch.setattr(swarm.mission, "plan_leg", unclear)
+    monkeypatch.setattr(swarm.strategy.mission, "plan_leg", unclear)
     assert main(["mission", "--out", str(tmp_path), *FAST]) == 3
     out, err = capsys.readouterr()
     assert "SOME LEGS ARE NOT CLEAR" in out and "not clear: start->F1" in err
@@ -262,7 +262,7 @@ def test_scenario_export_with_emoji_reads_back(tmp_path, capsys, paper):
 
 
 def test_save_uses_a_unique_temporary_and_leaves_none(tmp_path, monkeypatch, paper):
-    from swarm.mission import MissionResult
+    from swarm.strategy.mission import MissionResult
 
     m = MissionResult(paper, 0, ())
     (tmp_path / "mission.json.tmp").mkdir()  # the old fixed name, taken (another run)
@@ -343,13 +343,13 @@ def test_progress_goes_to_a_terminal_without_asking(tmp_path):
 
 def test_read_only_out_is_refused_before_planning(tmp_path, capsys, monkeypatch):
     # (the tests may run as root, who can write anywhere: the refusal is simulated)
-    import swarm.fileio
+    import swarm.runtime.fileio
 
     def denied(*a, **k):
         raise PermissionError(13, "Permission denied")
 
     _no_planning(monkeypatch)
-    monkeypatch.setattr(swarm.fileio.tempfile, "mkdtemp", denied)
+    monkeypatch.setattr(swarm.runtime.fileio.tempfile, "mkdtemp", denied)
     assert main(["mission", "--out", str(tmp_path), *FAST]) == 2
     err = capsys.readouterr().err
     assert err == f"fireswarm: error: --out: cannot write in {tmp_path}: Permission denied\n"
@@ -461,7 +461,7 @@ def test_an_internal_bug_is_a_traceback_and_exit_1_not_bad_input(monkeypatch, ca
     (exit 2, one line), so a bug of ours looked like the user's mistake."""
     import swarm.cli as cli
     from swarm.cli import EXIT_INTERNAL, EXIT_USAGE
-    from swarm.scenario import ScenarioError
+    from swarm.scenarios.scenario import ScenarioError
 
     for bug in (KeyError("legs"), ValueError("operands could not be broadcast"),
                 TypeError("'NoneType' object is not subscriptable")):

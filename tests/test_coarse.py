@@ -1,7 +1,7 @@
-"""swarm.coarse and the one leg pipeline on large DEMs (docs/real-terrain.md): the decimated
+"""swarm.planning.coarse and the one leg pipeline on large DEMs (docs/real-terrain.md): the decimated
 and corridor environments keep every field of the full one (a fixed wing's envelope
 included), the recheck's verdict agrees with its report, and every leg planner
-(:func:`swarm.mission.plan_one_leg`, which the mission, the order and the dispatch call)
+(:func:`swarm.strategy.mission.plan_one_leg`, which the mission, the order and the dispatch call)
 plans coarse-to-fine. ``coarse.LARGE`` is lowered so that a small grid counts as large."""
 
 from dataclasses import replace
@@ -9,11 +9,12 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-import swarm.mission as mission
-from swarm import coarse, load_scenario
+import swarm.strategy.mission as mission
+from swarm import load_scenario
+from swarm.planning import coarse
 from trajopt import Environment, Heightmap, Path, Workspace, check
-from trajopt.envelope import FlightEnvelope
-from trajopt.status import Status
+from trajopt.base.status import Status
+from trajopt.feasibility.envelope import FlightEnvelope
 
 ENVELOPE = FlightEnvelope(1 / 60, 0.2, 0.2)
 

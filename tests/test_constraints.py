@@ -1,4 +1,4 @@
-"""trajopt.constraints and trajopt.objective: Eqs. 5-7, the dense check, the PSO fitness."""
+"""trajopt.feasibility.constraints and trajopt.cost.objective: Eqs. 5-7, the dense check, the PSO fitness."""
 
 import numpy as np
 import pytest

@@ -1,12 +1,12 @@
-"""Where the planning runs never changes the plan (swarm/parallel.py): a real dask cluster
+"""Where the planning runs never changes the plan (swarm/runtime/parallel.py): a real dask cluster
 on the loopback interface (``dask scheduler`` and two ``dask worker`` processes, started
-by swarm.cluster from the installed distributed's command) and joblib's worker processes
+by swarm.runtime.cluster from the installed distributed's command) and joblib's worker processes
 give the same mission, bit for bit, as this process alone."""
 
 import numpy as np
 import pytest
 
-from swarm.mission import plan_mission
+from swarm.strategy.mission import plan_mission
 
 
 def _same(a, b):
@@ -39,7 +39,7 @@ def test_a_real_dask_cluster_plans_the_same_mission_bit_for_bit(paper, in_proces
     pytest.importorskip("dask.distributed")
     from dask.distributed import Client
 
-    from swarm.cluster import local_cluster
+    from swarm.runtime.cluster import local_cluster
 
     with local_cluster(workers=2) as address:
         assert address.startswith("tcp://127.0.0.1:")
@@ -53,7 +53,7 @@ def test_a_real_dask_cluster_plans_the_same_mission_bit_for_bit(paper, in_proces
 @pytest.mark.slow
 def test_the_shortest_order_on_dask_is_the_in_process_order(paper):
     # the leg matrix (n^2 legs) fans out through the same map as the dispatch
-    from swarm.cluster import local_cluster
+    from swarm.runtime.cluster import local_cluster
 
     here = plan_mission(paper, refine="none", order="shortest", n_jobs=1)
     with local_cluster(workers=2) as address:
@@ -65,10 +65,10 @@ def test_the_shortest_order_on_dask_is_the_in_process_order(paper):
 
 def test_joblib_workers_plan_the_same_dispatch_bit_for_bit(paper, monkeypatch):
     # the pool is forced (it is skipped when the first batch says the work is small)
-    import swarm.parallel
+    import swarm.runtime.parallel
 
     a = plan_mission(paper, refine="none", n_uavs=12, dispatch=True, n_jobs=1)
-    monkeypatch.setattr(swarm.parallel, "POOL_WORTH", 0.0)
+    monkeypatch.setattr(swarm.runtime.parallel, "POOL_WORTH", 0.0)
     b = plan_mission(paper, refine="none", n_uavs=12, dispatch=True, n_jobs=2)
     _same(a, b)
 
@@ -78,8 +78,8 @@ def test_small_work_stays_in_this_process(monkeypatch):
     # no pool is started (joblib's Parallel is never called)
     import joblib
 
-    import swarm.parallel
-    from swarm.parallel import map_batches
+    import swarm.runtime.parallel
+    from swarm.runtime.parallel import map_batches
 
     def boom(*a, **k):
         raise AssertionError("a pool was started")
@@ -87,7 +87,7 @@ def test_small_work_stays_in_this_process(monkeypatch):
     monkeypatch.setattr(joblib, "Parallel", boom)
     assert map_batches(lambda b: [x * 2 for x in b], [[1, 2], [3], [], [4]], n_jobs=2) == \
         [2, 4, 6, 8]
-    monkeypatch.setattr(swarm.parallel, "POOL_WORTH", 0.0)
+    monkeypatch.setattr(swarm.runtime.parallel, "POOL_WORTH", 0.0)
     with pytest.raises(AssertionError, match="pool"):
         map_batches(lambda b: b, [[1], [2]], n_jobs=2)
 
@@ -100,7 +100,7 @@ def _doubled(batch):
 def test_batches_started_early_give_what_the_map_gives(n_jobs):
     # the dispatch's shared routes are started while the locator's legs are planned: the
     # same values, in batch order, as map_batches (joblib's workers or this process)
-    from swarm.parallel import map_batches, start_batches
+    from swarm.runtime.parallel import map_batches, start_batches
 
     batches = [[1, 2], [], [3], [4, 5, 6]]
     pending = start_batches(_doubled, batches, n_jobs=n_jobs)

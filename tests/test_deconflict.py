@@ -1,4 +1,4 @@
-"""Separation (swarm/deconflict.py): the independent check and the prioritised scheme
+"""Separation (swarm/fleet/deconflict.py): the independent check and the prioritised scheme
 (reservation table, departures searched on its grid)."""
 
 import math
@@ -6,8 +6,8 @@ import math
 import numpy as np
 import pytest
 
-from swarm.deconflict import SampledTrack, Track, prioritise, separation_check
-from trajopt.trajectory import Trajectory
+from swarm.fleet.deconflict import SampledTrack, Track, prioritise, separation_check
+from trajopt.motion.trajectory import Trajectory
 
 
 def line(a, b, t0, duration, k=41):
@@ -105,7 +105,7 @@ def test_movers_waiting_on_their_pads_are_reservations():
 def test_the_tables_query_is_what_measuring_every_instant_says(seed):
     # random reservations (flights, holds, pads) and random motions at random starts: the
     # box-screened query answers what the distance at every instant, for ever, says
-    from swarm.deconflict import Reservations
+    from swarm.fleet.deconflict import Reservations
 
     rng = np.random.default_rng(seed)
     dt, need = 0.05, 3.0
@@ -167,7 +167,7 @@ def test_the_checks_coarse_screen_changes_nothing():
 def test_table_stores_holding_still_as_constants_losslessly():
     # the reservation table keeps a motion's samples only where it moves; what it reads
     # back is the given samples, bit for bit, and a UAV holding still costs no samples
-    from swarm.deconflict import Reservations
+    from swarm.fleet.deconflict import Reservations
 
     t = np.linspace(0.0, 60.0, 2401)
     dt = t[1]

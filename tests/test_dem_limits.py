@@ -1,5 +1,5 @@
 """GeoTIFF DEMs within bounds (issue 20): only the window the mission needs is read, at a
-bounded resolution (a grid of at most trajopt.geo.MAX_CELLS cells; a finer source window is
+bounded resolution (a grid of at most trajopt.terrains.geo.MAX_CELLS cells; a finer source window is
 read in strips as block maxima, never lower ground), a cell that would exceed it is refused
 naming terrain.cell, and a truncated or damaged file is one line naming the file. The
 rasters are written here; heights are compared with rasterio's own reading of them."""
@@ -17,9 +17,9 @@ from pyproj import Transformer
 from rasterio.transform import from_origin
 from rasterio.windows import Window
 
-import trajopt.geo
+import trajopt.terrains.geo
 from swarm.cli import main
-from swarm.scenario import ScenarioError, load_scenario
+from swarm.scenarios.scenario import ScenarioError, load_scenario
 
 ROOT = Path(__file__).resolve().parents[1]
 E0, N0, CRS = 700000.0, 4000000.0, "EPSG:32616"
@@ -66,7 +66,7 @@ def test_a_default_cell_is_made_coarser_to_fit(tmp_path, monkeypatch,
     z = _dem(tmp_path / "d.tif")
     s = _scenario(tmp_path, "d.tif")
     fine = load_scenario(s).terrain
-    monkeypatch.setattr(trajopt.geo, "MAX_CELLS", 4000)  # a small budget, the same logic
+    monkeypatch.setattr(trajopt.terrains.geo, "MAX_CELLS", 4000)  # a small budget, the same logic
     coarse = load_scenario(s).terrain
     assert coarse.heights.size <= 4000 < fine.heights.size
     assert coarse.cell > fine.cell
@@ -78,10 +78,10 @@ def test_a_default_cell_is_made_coarser_to_fit(tmp_path, monkeypatch,
 def test_block_maxima_read_in_strips_match_rasterio(tmp_path, monkeypatch):
     z = _dem(tmp_path / "d.tif", n=97)
     z[5, 7] = -9999.0
-    monkeypatch.setattr(trajopt.geo, "MAX_CELLS", 500)  # strips of a few rows
+    monkeypatch.setattr(trajopt.terrains.geo, "MAX_CELLS", 500)  # strips of a few rows
     with rasterio.open(tmp_path / "d.tif") as src:
         w = Window(3, 2, 90, 91)
-        got = trajopt.geo._read_block_max(src, 1, w, 4, nodata_value=-9999.0)
+        got = trajopt.terrains.geo._read_block_max(src, 1, w, 4, nodata_value=-9999.0)
         full = src.read(1, window=w).astype(float)
     full[full == -9999.0] = np.nan
     pad = np.full((92, 92), np.nan)
@@ -138,7 +138,7 @@ def test_a_pixel_dem_beyond_the_limit_is_refused(tmp_path, monkeypatch):
                  '[terrain]\nkind = "geotiff"\nfile = "p.tif"\n[start]\nposition = [1, 1, 0]\n'
                  '[[fires]]\nposition = [60, 60, 0]\narea = 100.0\n')
     assert load_scenario(s).terrain.heights.shape == (80, 80)
-    monkeypatch.setattr(trajopt.geo, "MAX_CELLS", 4000)
+    monkeypatch.setattr(trajopt.terrains.geo, "MAX_CELLS", 4000)
     with pytest.raises(ScenarioError, match=r"terrain\.file: p\.tif has 80 x 80 pixels, more "
                        r"than the 4,000 a DEM without a CRS may have"):
         load_scenario(s)
@@ -158,7 +158,7 @@ def test_a_huge_sparse_tiled_geotiff_is_read_by_window_within_3_gb(tmp_path):
         z = 300 + 100 * np.exp(-((xx - 2048) ** 2 + (yy - 2048) ** 2) / 800 ** 2)
         dst.write(z.astype("float32"), 1, window=Window(48000, 48000, 4096, 4096))
     s = _scenario(tmp_path, "big.tif", a=(48500.0, n - 51500.0), b=(50000.0, n - 50000.0))
-    code = ("import json, sys\nfrom swarm.scenario import load_scenario\n"
+    code = ("import json, sys\nfrom swarm.scenarios.scenario import load_scenario\n"
             f"t = load_scenario({str(s)!r}).terrain\n"
             "print(json.dumps([t.heights.size, t.cell, float(t.heights.max())]))")
 
@@ -169,7 +169,7 @@ def test_a_huge_sparse_tiled_geotiff_is_read_by_window_within_3_gb(tmp_path):
                        preexec_fn=cap, cwd=ROOT, timeout=600)
     assert r.returncode == 0, r.stderr[-2000:]
     size, cell, top = json.loads(r.stdout)
-    assert size <= trajopt.geo.MAX_CELLS and cell > 1.0  # coarser than the 1 m native cell
+    assert size <= trajopt.terrains.geo.MAX_CELLS and cell > 1.0  # coarser than the 1 m native cell
     with rasterio.open(tmp_path / "big.tif") as src:  # the written hill's top, by rasterio
         peak = float(src.read(1, window=Window(48000 + 2047, 48000 + 2047, 2, 2)).max())
     assert top == pytest.approx(peak, abs=0.5)
@@ -184,7 +184,7 @@ def test_a_decimated_read_is_still_above_every_source_post(tmp_path, monkeypatch
 
     z = _dem(tmp_path / "d.tif")
     s = _scenario(tmp_path, "d.tif")
-    monkeypatch.setattr(trajopt.geo, "MAX_CELLS", 4000)  # forces k > 1 on this window
+    monkeypatch.setattr(trajopt.terrains.geo, "MAX_CELLS", 4000)  # forces k > 1 on this window
     sc = load_scenario(s)
     t = sc.terrain
     env = t.envelope

@@ -1,15 +1,15 @@
-"""Dispatch of every member UAV (swarm/dispatch.py) and the [fleet] table (swarm/scenario.py)."""
+"""Dispatch of every member UAV (swarm/fleet/dispatch.py) and the [fleet] table (swarm/scenarios/scenario.py)."""
 
 import json
 
 import numpy as np
 import pytest
 
-from swarm.deconflict import SampledTrack, separation_check
-from swarm.dispatch import STATION_SPACING, pads, stations
-from swarm.mission import plan_mission
-from swarm.scenario import Fleet, ScenarioError, load_scenario
-from trajopt.trajectory import check_limits
+from swarm.fleet.deconflict import SampledTrack, separation_check
+from swarm.fleet.dispatch import STATION_SPACING, pads, stations
+from swarm.scenarios.scenario import Fleet, ScenarioError, load_scenario
+from swarm.strategy.mission import plan_mission
+from trajopt.motion.trajectory import check_limits
 
 # -- [fleet] ----------------------------------------------------------------------------------
 
@@ -142,7 +142,7 @@ def test_mission_json_carries_the_timeline_and_an_independent_check_agrees(dispa
     # re-check from the file alone: samples, linear interpolation, holds at pad and station
     tracks = [SampledTrack("locator", np.asarray(j["locator"]["trajectory"]["t"]),
                            np.asarray(j["locator"]["trajectory"]["position"]))]
-    from trajopt.vehicle import Vehicle
+    from trajopt.motion.vehicle import Vehicle
 
     veh = Vehicle(**{k: v for k, v in j["scenario"].get("vehicle", {}).items()})
     for e in j["dispatch"]:
@@ -166,8 +166,8 @@ def test_mission_json_carries_the_timeline_and_an_independent_check_agrees(dispa
 
 
 def test_lift_over_keeps_its_distance_from_still_uavs_and_is_flown_within_limits(paper):
-    from swarm.dispatch import lift_over
-    from trajopt.timing import time_parametrize
+    from swarm.fleet.dispatch import lift_over
+    from trajopt.motion.timing import time_parametrize
 
     veh = paper.vehicle
     path = np.linspace([-105.0, 5.0, 20.0], [95.0, 5.0, 20.0], 400)  # a level line
@@ -209,7 +209,7 @@ def _ten_fires(paper):
 def test_a_crowded_fleet_on_ten_fires_is_separated_flyable_and_clear(paper):
     # 60 members on ten fires, four of them inside the pad field's reach: the independent
     # check finds no conflict, every flight keeps the vehicle's limits and the terrain
-    from swarm.mission import planning_environment
+    from swarm.strategy.mission import planning_environment
 
     sc = _ten_fires(paper)
     m = plan_mission(sc, refine="none", n_uavs=60, dispatch=True, n_jobs=1)
@@ -270,8 +270,8 @@ def test_a_moved_route_keeps_its_new_ends_and_rejoins_the_shared_route(paper):
     # separations): the middle of a long route is the shared route itself, and the moved
     # trajectory (the shared profile, its knots moved, slowed by the factor the limits
     # need) is within them
-    from swarm.dispatch import BLEND, moved, moved_trajectory
-    from trajopt.timing import time_parametrize
+    from swarm.fleet.dispatch import BLEND, moved, moved_trajectory
+    from trajopt.motion.timing import time_parametrize
 
     veh, sep = paper.vehicle, paper.fleet.separation
     p = np.linspace([10.0, 10.0, 60.0], [90.0, 70.0, 80.0], 301)  # 102 units long
@@ -295,10 +295,10 @@ def test_lift_clear_lifts_a_route_over_a_hill_smoothly_and_flyably(paper):
     # a level line through the top of yan2024's hill at (25, 45) (67 units high) comes out
     # clear of the terrain by the dense check, lifted only (the same horizontal path),
     # and timed within the vehicle's limits; a route already clear is returned as it is
-    from swarm.dispatch import lift_clear
-    from swarm.mission import planning_environment
+    from swarm.fleet.dispatch import lift_clear
+    from swarm.strategy.mission import planning_environment
     from trajopt import check_samples
-    from trajopt.timing import time_parametrize
+    from trajopt.motion.timing import time_parametrize
 
     veh, sep = paper.vehicle, paper.fleet.separation
     env = planning_environment(paper)

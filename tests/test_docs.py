@@ -28,7 +28,7 @@ def test_every_cited_doc_exists_and_the_three_formats_are_written():
 
 
 def test_scenario_doc_lists_every_planner_key_and_default():
-    from swarm.scenario import LIMITS, PlannerSettings
+    from swarm.scenarios.scenario import LIMITS, PlannerSettings
 
     text = (ROOT / "docs" / "scenario-format.md").read_text()
     for key in PlannerSettings.__dataclass_fields__:
@@ -37,8 +37,8 @@ def test_scenario_doc_lists_every_planner_key_and_default():
 
 
 def test_mission_doc_lists_every_top_level_key():
-    from swarm.mission import MissionResult
-    from swarm.scenario import load_scenario
+    from swarm.scenarios.scenario import load_scenario
+    from swarm.strategy.mission import MissionResult
 
     keys = MissionResult(load_scenario("yan2024"), 0, ()).to_dict().keys()
     text = (ROOT / "docs" / "mission-json.md").read_text()
@@ -61,7 +61,7 @@ def test_notebook_02_and_readme_agree_on_the_missions_legs_within_half_a_percent
 
 
 def test_docstring_references_point_at_the_definitions():
-    """Issue 21, defect 10: nlp.py and scp.py sent the reader to ``trajopt.refine``, a module
+    """Issue 21, defect 10: nlp.py and scp.py sent the reader to ``trajopt.refinement.refine``, a module
     that only re-exports names. Every ``:mod:``/``:class:``/``:func:`` reference to a
     ``swarm``/``trajopt`` name in the code resolves; a module referred to is not a re-export
     module (it defines at least one of its callables); ``:class:``/``:func:`` through a
@@ -101,7 +101,7 @@ def test_docstring_references_point_at_the_definitions():
 
 def test_the_pso_docstring_gives_the_paper_presets_velocity_clamp():
     """Issue 21, defect 10: the module text said 0.2 x span where the paper preset uses 0.1."""
-    import swarm.pso as pso
+    import swarm.optimisers.pso as pso
 
     said = re.search(r"``vmax = ([\d.]+) \* span``", pso.__doc__)
     assert said and float(said.group(1)) == pso.PRESETS["paper"].vmax_fraction

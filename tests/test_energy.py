@@ -1,4 +1,4 @@
-"""trajopt.energy: the power models against their papers' own figures, and the energy of
+"""trajopt.motion.energy: the power models against their papers' own figures, and the energy of
 timed trajectories (docs/vehicle-energy-wind.md)."""
 
 import math
@@ -9,7 +9,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from trajopt import Path, Vehicle, time_parametrize
-from trajopt.energy import (
+from trajopt.motion.energy import (
     ZENG2019,
     ZENG_ZHANG2017,
     Battery,
@@ -21,9 +21,9 @@ from trajopt.energy import (
     power_along,
     power_model,
 )
-from trajopt.trajectory import Trajectory
-from trajopt.vehicle import G
-from trajopt.wind import Wind
+from trajopt.motion.trajectory import Trajectory
+from trajopt.motion.vehicle import G
+from trajopt.motion.wind import Wind
 
 ZENG = RotaryWingPower.zeng2019()
 

@@ -9,10 +9,10 @@ import json
 import numpy as np
 import pytest
 
-from swarm.mission import MissionResult, plan_mission
-from swarm.missionfile import MissionFormatError
-from swarm.scenario import load_scenario
-from trajopt.energy import Battery, power_model
+from swarm.scenarios.scenario import load_scenario
+from swarm.strategy.mission import MissionResult, plan_mission
+from swarm.strategy.missionfile import MissionFormatError
+from trajopt.motion.energy import Battery, power_model
 
 
 def binding_scenario(battery_wh: float = 25.0, wind: dict | None = None) -> dict:
@@ -89,7 +89,7 @@ def test_every_flight_of_the_energy_aware_dispatch_comes_back_with_the_reserve(a
 
 
 def _flown_back(tr, sc):
-    from trajopt.timing import time_parametrize
+    from trajopt.motion.timing import time_parametrize
 
     q = np.asarray(tr["position"], float)[::-1]
     back = time_parametrize(q, sc.vehicle, sc.scale)

@@ -1,13 +1,13 @@
-"""trajopt.envelope: a fixed wing's turn radius and climb angle, kept by the NLP refinement
+"""trajopt.feasibility.envelope: a fixed wing's turn radius and climb angle, kept by the NLP refinement
 and reported by the dense check (docs/vehicle-and-trajectories.md)."""
 
 import numpy as np
 import pytest
 
 from swarm import load_scenario
-from swarm.mission import planning_environment
+from swarm.strategy.mission import planning_environment
 from trajopt import Path, Vehicle, check
-from trajopt.envelope import FlightEnvelope, casadi_constraints, measure
+from trajopt.feasibility.envelope import FlightEnvelope, casadi_constraints, measure
 
 FW = {"kind": "fixed_wing", "max_speed": 20, "cruise_speed": 15, "min_speed": 10,
       "min_turn_radius": 60, "max_accel": 4, "max_climb_rate": 3, "max_descent_rate": 3}
@@ -73,7 +73,7 @@ def test_dense_check_reports_envelope_violations():
 def test_nlp_keeps_the_turn_radius_and_climb_angle():
     """Over a 40-unit hill: planned as a multirotor, the refined path climbs at 0.206 and
     turns at radius 51 m; as the fixed wing (R >= 60 m, climb slope <= 0.204) it keeps both."""
-    from trajopt.nlp import NLPRefiner
+    from trajopt.refinement.nlp import NLPRefiner
 
     fw, mr = _hill(FW), _hill(None)
     a, b = np.array(fw.start), np.array(fw.fires[0].position)

@@ -83,7 +83,7 @@ def test_bench_energy_reports_legs_members_and_the_three_plans():
     mean power between the least level-flight power and hover plus the steepest climb's
     W v_z; the blind, aware and aware-in-wind plans side by side, none running dry."""
     from trajopt import Vehicle
-    from trajopt.energy import hover_power, power_model
+    from trajopt.motion.energy import hover_power, power_model
 
     bench_energy = _load("bench_energy")
     lines = []
@@ -122,7 +122,7 @@ def test_bench_swarms_wide_world_is_a_valid_scenario():
     assert len(sc.fires) == 6 and len(sc.fleet.base) == 2 and sc.fleet.size == 40
     # each fire at or above the surface the optimisers plan on (a point given `agl` above
     # the ground is lifted onto it, docs/model.md), so above the ground
-    from trajopt.terrain import terrain_ground
+    from trajopt.terrains.terrain import terrain_ground
 
     for f in sc.fires:
         assert f.position[2] >= sc.terrain.height(*f.position[:2]) - 1e-9

@@ -1,4 +1,4 @@
-"""swarm.export: routes (take-off, speeds, waypoints, loiter, end) kept clear by thin-with-repair,
+"""swarm.exports.export: routes (take-off, speeds, waypoints, loiter, end) kept clear by thin-with-repair,
 read back by real parsers (pymavlink for QGC WPL), mission.json validated on load, unsafe
 output never written. The MAVSDK upload test is tests/test_export_mavsdk.py."""
 
@@ -15,7 +15,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from swarm.cli import main
-from swarm.export import (
+from swarm.exports.export import (
     MAV_CMD_DO_CHANGE_SPEED,
     MAV_CMD_NAV_DELAY,
     MAV_CMD_NAV_LAND,
@@ -30,12 +30,12 @@ from swarm.export import (
     export_mission,
     rdp,
 )
-from swarm.fileio import write_atomic
-from swarm.mission import MissionResult, plan_mission
-from swarm.missionfile import MissionFormatError
-from swarm.scenario import random_scenario
+from swarm.runtime.fileio import write_atomic
+from swarm.scenarios.scenario import random_scenario
+from swarm.strategy.mission import MissionResult, plan_mission
+from swarm.strategy.missionfile import MissionFormatError
 from trajopt import check_samples
-from trajopt.route import check_polyline, segment_spacing, slope_bound, thin_with_repair
+from trajopt.feasibility.route import check_polyline, segment_spacing, slope_bound, thin_with_repair
 
 ORIGIN = (46.55, 7.98, 1500.0)
 FIRES = ["F1", "F2", "F3", "F4", "F5"]
@@ -274,7 +274,7 @@ def test_repair_keeps_half_the_planned_reserve(paper):
 def test_needle_peak_is_caught_by_the_terrain_following_spacing():
     """A straight segment under a needle hill (spread 0.01) that a fixed 0.05 spacing steps
     over is found not clear: the spacing follows the narrowest feature."""
-    from swarm.scenario import load_scenario
+    from swarm.scenarios.scenario import load_scenario
 
     sc = load_scenario({"name": "needle", "workspace": {"lower": [0, 0, 0],
                                                         "upper": [100, 100, 100]},
@@ -615,8 +615,8 @@ def test_takeoff_goes_to_the_routes_height_and_never_dips_into_the_first_leg():
     """The .plan took off to the clearance (40 m on jacksboro), then flew down to the first
     waypoint at 13-15 m above home, then climbed again. The take-off now goes to the height
     the route needs there, and no waypoint of the first leg is below it before the climb."""
-    from swarm.export import MIN_TAKEOFF_M
-    from swarm.scenario import load_scenario
+    from swarm.exports.export import MIN_TAKEOFF_M
+    from swarm.scenarios.scenario import load_scenario
 
     sc = load_scenario("jacksboro")  # clearance 40 m, ramped over 160 m from the start
     m = plan_mission(sc, seed=0, refine=None, timing=False).to_dict()
@@ -641,7 +641,7 @@ def test_a_clear_routes_reserve_is_never_negative():
     an endpoint but horizontally on its ramp. It is measured where the full margin applies
     (the dense check's own rule), so a clear route keeps it."""
     from trajopt import Heightmap, Workspace
-    from trajopt.environment import Environment
+    from trajopt.feasibility.environment import Environment
 
     x, y = np.linspace(0, 20, 41), np.linspace(0, 10, 21)
     env = Environment(Heightmap(x, y, 2.1 * np.meshgrid(x, y)[0]),

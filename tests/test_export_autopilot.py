@@ -13,9 +13,9 @@ from dem_scene import write_dem_scenario
 from test_autopilot_facts import _read_params_file
 from test_export import ORIGIN, dispatch_from_legs
 
-from swarm.autopilot import inside
 from swarm.cli import main
-from swarm.export import (
+from swarm.exports.autopilot import inside
+from swarm.exports.export import (
     MAV_CMD_DO_CHANGE_SPEED,
     ExportOptions,
     export_fleet,
@@ -24,7 +24,7 @@ from swarm.export import (
     params_file,
     split_items,
 )
-from swarm.mission import plan_mission
+from swarm.strategy.mission import plan_mission
 
 
 @pytest.fixture(scope="module")
@@ -116,7 +116,7 @@ def test_three_altitude_frames_rechecked_against_the_dem(dem_mission, tmp_path):
     lon = np.array([it["params"][5] for it in pt])
     agl = np.array([it["params"][6] for it in pt])
     bil = dem_readings.readings(tif, lat, lon)["bilinear"]
-    from swarm.export import to_geodetic
+    from swarm.exports.export import to_geodetic
 
     planned = to_geodetic(route.scenario, np.array([it.local for it in route.items
                                                      if it.local is not None]), route.origin)
@@ -271,9 +271,9 @@ def test_terrain_frame_splits_a_segment_whose_terrain_following_path_dips(tmp_pa
     the terrain frame, follows the DEM's bilinear reading at the interpolated height above
     it: across this slope that path comes 4.2 m under the margin of the highest of the 4
     posts. The export splits the segment at its middles until the path is clear."""
-    from swarm.autopilot import terrain_follow, terrain_path
-    from swarm.scenario import load_scenario
-    from trajopt.route import check_polyline
+    from swarm.exports.autopilot import terrain_follow, terrain_path
+    from swarm.scenarios.scenario import load_scenario
+    from trajopt.feasibility.route import check_polyline
 
     sc = load_scenario(str(write_dem_scenario(tmp_path)))
     env, posts = sc.environment, sc.terrain.envelope

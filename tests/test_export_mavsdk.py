@@ -20,7 +20,7 @@ import time
 import numpy as np
 import pytest
 
-from swarm.export import (
+from swarm.exports.export import (
     MAV_CMD_DO_CHANGE_SPEED,
     MAV_CMD_NAV_DELAY,
     MAV_CMD_NAV_LAND,
@@ -32,7 +32,7 @@ from swarm.export import (
     export_fleet,
     export_mission,
 )
-from swarm.mission import plan_mission
+from swarm.strategy.mission import plan_mission
 
 mavsdk = pytest.importorskip("mavsdk")
 from mavsdk import ComponentType, Configuration, Mavsdk  # noqa: E402

@@ -1,4 +1,4 @@
-"""swarm.figures fit for a paper (docs/view.md): PNG/PDF/SVG at a chosen dpi, units on every
+"""swarm.show.figures fit for a paper (docs/view.md): PNG/PDF/SVG at a chosen dpi, units on every
 axis, nothing clipped (every text inside the figure), a leg colour cycle distinct past 10
 legs, direction arrows on the flown paths, and on a DEM a hillshade and a stated vertical
 exaggeration."""
@@ -16,8 +16,8 @@ from matplotlib.patches import FancyArrowPatch  # noqa: E402
 from mpl_toolkits.mplot3d.art3d import Line3DCollection, Text3D  # noqa: E402
 
 import swarm  # noqa: E402
-from swarm import figures  # noqa: E402
 from swarm.cli import main  # noqa: E402
+from swarm.show import figures  # noqa: E402
 
 
 @pytest.fixture(scope="module")

@@ -1,5 +1,5 @@
 """Nothing lost (issue 20): every file fireswarm writes goes through one atomic writer
-(swarm.fileio.write_atomic: a unique temporary beside the target, fsync, rename, the umask's
+(swarm.runtime.fileio.write_atomic: a unique temporary beside the target, fsync, rename, the umask's
 mode, cleanup on any error, one line naming the user's path), input files are never
 overwritten, a run's output folder never mixes two runs, and killed runs leave nothing that
 stays. The commands are run on a small mission file written once per module."""
@@ -15,9 +15,9 @@ from pathlib import Path
 
 import pytest
 
-import swarm.fileio
+import swarm.runtime.fileio
 from swarm.cli import main
-from swarm.fileio import OutputError, OutputFolder, stale_stages, write_atomic
+from swarm.runtime.fileio import OutputError, OutputFolder, stale_stages, write_atomic
 
 FAST = ["--refine", "none", "--no-figures", "--no-dispatch"]
 ROOT = Path(__file__).resolve().parents[1]
@@ -50,7 +50,7 @@ def test_write_atomic_unique_temp_mode_and_old_file_kept_on_failure(tmp_path, mo
     def full(fd):  # the data reached the file system, which then has no room for it
         raise OSError(errno.ENOSPC, "No space left on device")
 
-    monkeypatch.setattr(swarm.fileio.os, "fsync", full)
+    monkeypatch.setattr(swarm.runtime.fileio.os, "fsync", full)
     with pytest.raises(OutputError) as e:
         write_atomic(p, "two" * 1000, "--out")
     assert str(e.value) == (f"--out: cannot write {str(p)!r}: no space left on the device; "
@@ -93,7 +93,7 @@ def test_a_full_disk_during_view_leaves_nothing_and_says_so(tmp_path, mission_fi
         def full(fd):
             raise OSError(errno.ENOSPC, "No space left on device")
 
-        monkeypatch.setattr(swarm.fileio.os, "fsync", full)
+        monkeypatch.setattr(swarm.runtime.fileio.os, "fsync", full)
     try:
         (exp / "v.html").write_text("the previous view")
         assert main(["view", str(mission_file), "--out", str(exp / "v.html")]) == 2
@@ -189,7 +189,7 @@ def test_stale_staging_folders_of_killed_runs_are_removed(tmp_path):
     gone = out / f".fireswarm-{dead.pid}-1-abcd"  # a run killed with SIGKILL
     gone.mkdir()
     (gone / "mission.json").write_text("{}")
-    mine = out / f".fireswarm-{os.getpid()}-{swarm.fileio._start_time(os.getpid())}-efgh"
+    mine = out / f".fireswarm-{os.getpid()}-{swarm.runtime.fileio._start_time(os.getpid())}-efgh"
     mine.mkdir()  # a live run's: kept
     legacy_old, legacy_new = out / ".fireswarm-oldstyle", out / ".fireswarm-young123"
     legacy_old.mkdir()
@@ -220,12 +220,12 @@ def test_a_run_killed_with_sigkill_is_cleaned_up_by_the_next(tmp_path):
 def test_an_error_after_the_folder_was_made_leaves_no_empty_folder(tmp_path, capsys,
                                                                    monkeypatch):
     # issue 20: every exit-2 error found after --out was prepared left an empty out/ behind
-    import swarm.mission
+    import swarm.strategy.mission
 
     def late(*a, **k):
-        raise swarm.fileio.OutputError("--out: a late input error")
+        raise swarm.runtime.fileio.OutputError("--out: a late input error")
 
-    monkeypatch.setattr(swarm.mission, "plan_mission", late)
+    monkeypatch.setattr(swarm.strategy.mission, "plan_mission", late)
     out = tmp_path / "a" / "b"
     assert main(["mission", "--out", str(out), *FAST]) == 2
     assert "a late input error" in capsys.readouterr().err

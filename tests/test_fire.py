@@ -1,4 +1,4 @@
-"""Fire assessment (swarm/fire.py, Eqs. 14-16): Table 3 exactly, the other definitions, ABC reads."""
+"""Fire assessment (swarm/fires/fire.py, Eqs. 14-16): Table 3 exactly, the other definitions, ABC reads."""
 
 from __future__ import annotations
 
@@ -10,7 +10,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from swarm.fire import (
+from swarm.fires.fire import (
     MAX_REGION_NODES,
     FireAssessment,
     FireError,
@@ -20,7 +20,7 @@ from swarm.fire import (
     fire_hill,
     identify,
 )
-from swarm.scenario import load_scenario, random_scenario
+from swarm.scenarios.scenario import load_scenario, random_scenario
 
 YAN = load_scenario("yan2024")
 

@@ -28,7 +28,7 @@ WORLDS = [(seed, None) for seed in range(50)] + [(seed, 50) for seed in range(10
 def _fly(seed: int, uavs: int | None) -> dict:
     """One world's default mission, summed up as plain data (or the traceback)."""
     from swarm import load_scenario
-    from swarm.mission import plan_mission
+    from swarm.strategy.mission import plan_mission
 
     try:
         sc = load_scenario(hills_world(seed, uavs))

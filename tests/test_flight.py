@@ -1,4 +1,4 @@
-"""swarm.flight: every leg's trajectory flown in rotorpy, its SE(3) controller and its
+"""swarm.fleet.flight: every leg's trajectory flown in rotorpy, its SE(3) controller and its
 Hummingbird model (docs/vehicle-and-trajectories.md). The simulated positions, not the
 plan, are checked against the terrain."""
 
@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 from swarm import random_scenario
-from swarm.flight import FlatOutput, fly, fly_mission, plot_flight
-from swarm.mission import plan_mission
+from swarm.fleet.flight import FlatOutput, fly, fly_mission, plot_flight
+from swarm.strategy.mission import plan_mission
 from trajopt import Path, Vehicle, time_parametrize
 
 pytestmark = pytest.mark.slow
@@ -78,7 +78,7 @@ def test_dryden_gusts_have_the_requested_intensity_and_are_reproducible():
     """rotorpy's Dryden filters as shipped give ~sigma sqrt(dt / (3 pi)) (0.035 m/s for 1 m/s
     at 100 Hz); dryden_gusts hands them the corrected intensities. Measured over 1500 s at
     20 Hz and 2 m (length scales 4.6 m vertical, 15 m horizontal: ~100 correlation times)."""
-    from swarm.flight import dryden_gusts
+    from swarm.fleet.flight import dryden_gusts
 
     state = np.random.get_state()  # noqa: NPY002 (what rotorpy draws from)
     g = dryden_gusts((3.0, 4.0, 0.0), sigma=(1.0, 0.8, 0.4), altitude=2.0, sim_rate=20, seed=3)
@@ -96,7 +96,7 @@ def test_straight_line_in_5_m_s_wind_within_the_margin(wind):
     """rotorpy's own wind models: a 5 m/s crosswind, constant (rotorpy's ConstantWind) or
     with its Dryden gusts (MIL-F-8785C intensities at 10 m). The drag feed-forward reads the
     wind rotorpy puts in the state, so the controller knows the wind (docs)."""
-    from swarm.flight import dryden_gusts
+    from swarm.fleet.flight import dryden_gusts
 
     veh = Vehicle()
     tr = time_parametrize(Path.straight([0, 0, 10], [100, 0, 10]).dense(), veh)
@@ -110,10 +110,10 @@ def test_straight_line_in_5_m_s_wind_within_the_margin(wind):
 
 def test_yan2024_legs_timed_and_flown_in_5_m_s_wind_with_gusts_within_the_margin(paper):
     """The scenario's [wind] (5 m/s from the west) times the legs (the airspeed limit) and is
-    flown in rotorpy with its Dryden gusts (swarm.flight.scenario_wind): every leg tracked
+    flown in rotorpy with its Dryden gusts (swarm.fleet.flight.scenario_wind): every leg tracked
     within tracking_margin; the max and RMS error per leg are docs/vehicle-energy-wind.md's."""
-    from swarm.flight import scenario_wind
-    from swarm.scenario import load_scenario
+    from swarm.fleet.flight import scenario_wind
+    from swarm.scenarios.scenario import load_scenario
 
     sc = load_scenario({**paper.to_dict(), "wind": {"speed": 5.0, "direction": 270.0}})
     m = plan_mission(sc, seed=0, refine="nlp")

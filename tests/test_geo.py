@@ -13,11 +13,11 @@ from rasterio.transform import Affine, from_origin
 from rasterio.warp import Resampling, calculate_default_transform, reproject
 
 import swarm
-from swarm.export import mission_route, to_geodetic
-from swarm.fire import FireError, assess
-from swarm.mission import plan_mission
+from swarm.exports.export import mission_route, to_geodetic
+from swarm.fires.fire import FireError, assess
+from swarm.strategy.mission import plan_mission
 from trajopt import Heightmap, check
-from trajopt.geo import LocalFrame
+from trajopt.terrains.geo import LocalFrame
 
 LAT0, LON0 = 46.50, 7.50  # the synthetic DEM's centre (UTM zone 32N)
 ARCSEC = 1.0 / 3600.0

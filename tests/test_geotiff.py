@@ -6,7 +6,7 @@ import rasterio
 from rasterio.transform import from_origin
 
 import swarm
-from swarm.planner import plan_leg
+from swarm.planning.planner import plan_leg
 from trajopt import GaussianHills, Heightmap, Hill, check
 
 

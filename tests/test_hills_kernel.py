@@ -1,4 +1,4 @@
-"""trajopt._hills and trajopt._certify: the compiled Eq. 1 and the check's bookkeeping.
+"""trajopt.terrains._hills and trajopt.feasibility._certify: the compiled Eq. 1 and the check's bookkeeping.
 
 The kernels must equal the numpy forms they replaced to round-off (Eq. 1 and its gradient),
 keep the local slope bound a true bound, and lay out the certificate's intervals exactly as
@@ -12,8 +12,9 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from trajopt import GaussianHills, Hill, _certify
-from trajopt._hills import BLOCK, FAR_BOUND, R_FAR, exp_neg_array
+from trajopt import GaussianHills, Hill
+from trajopt.feasibility import _certify
+from trajopt.terrains._hills import BLOCK, FAR_BOUND, R_FAR, exp_neg_array
 
 
 def _ref_terms(t: GaussianHills, x, y):
@@ -159,7 +160,7 @@ def test_slope_bound_near_bounds_the_gradient_in_the_disc(seed):
 
 
 def _ref_children(idx, n, ends, new):
-    """The numpy bookkeeping the check used before :mod:`trajopt._certify`."""
+    """The numpy bookkeeping the check used before :mod:`trajopt.feasibility._certify`."""
     t0, t1, f0, f1, b0, b1, q0 = (a[idx] for a in ends)
     tn, fn, bn, pn = new
     m = int(n.sum())
@@ -234,7 +235,7 @@ def test_triage_and_arc_bound_equal_the_numpy_form():
 @pytest.mark.parametrize("m", [2, 3, 4, 5, 12, 24])
 def test_the_checks_curve_equals_path_at(kind, m):
     from trajopt import Path
-    from trajopt.constraints import _curve
+    from trajopt.feasibility.constraints import _curve
 
     rng = np.random.default_rng(m)
     p = Path(rng.uniform(0, 100, 3), rng.uniform(0, 100, 3), rng.uniform(-5, 105, (m - 2, 3)),

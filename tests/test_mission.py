@@ -1,4 +1,4 @@
-"""swarm.mission: the Fig. 6 strategy and the mission.json contract of docs/mission-json.md."""
+"""swarm.strategy.mission: the Fig. 6 strategy and the mission.json contract of docs/mission-json.md."""
 
 import json
 import re
@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from swarm import random_scenario
-from swarm.mission import plan_mission
+from swarm.strategy.mission import plan_mission
 from trajopt import check_samples, polyline_length
 
 
@@ -172,14 +172,14 @@ def test_progress_reports_the_assessment_then_every_leg(paper):
 
 
 def test_unallocatable_fires_fail_before_any_leg_is_planned(monkeypatch):
-    import swarm.mission
+    import swarm.strategy.mission
     from swarm import load_scenario
-    from swarm.fire import FireError
+    from swarm.fires.fire import FireError
 
     def boom(*a, **k):
         raise AssertionError("a leg was planned")
 
-    monkeypatch.setattr(swarm.mission, "plan_leg", boom)
+    monkeypatch.setattr(swarm.strategy.mission, "plan_leg", boom)
     flat = load_scenario({"workspace": {"lower": [0, 0, 0], "upper": [100, 100, 100]},
                           "terrain": {"hills": []}, "start": {"position": [0, 0, 0]},
                           "fires": [{"position": [50, 50, 0]}, {"position": [20, 70, 0]}]})
@@ -203,7 +203,7 @@ def test_sigint_during_a_deferred_block_is_raised_after_it(sigint_default):
     import os
     import signal
 
-    from swarm.interrupt import sigint_deferred
+    from swarm.runtime.interrupt import sigint_deferred
 
     steps = []
     with pytest.raises(KeyboardInterrupt):
@@ -223,7 +223,7 @@ def test_sigint_polled_by_a_native_solver_is_not_lost(sigint_default):
     # handler that raised there was turned into a failed solve and forgotten
     import signal
 
-    from swarm.interrupt import sigint_deferred
+    from swarm.runtime.interrupt import sigint_deferred
 
     with pytest.raises(KeyboardInterrupt):
         with sigint_deferred():
@@ -236,7 +236,7 @@ def test_an_ignored_sigint_stays_ignored(sigint_default):
     import os
     import signal
 
-    from swarm.interrupt import sigint_deferred
+    from swarm.runtime.interrupt import sigint_deferred
 
     old = signal.signal(signal.SIGINT, signal.SIG_IGN)  # as for a shell's background job
     try:
@@ -251,7 +251,7 @@ def test_the_missions_refiner_defers_sigint_around_each_solve(sigint_default):
     import os
     import signal
 
-    from swarm.interrupt import deferring_solves
+    from swarm.runtime.interrupt import deferring_solves
 
     class Slow:
         n_points = 24
@@ -272,7 +272,7 @@ def test_a_polish_is_deferred_like_a_solve(sigint_default):
     import os
     import signal
 
-    from swarm.interrupt import deferring_solves
+    from swarm.runtime.interrupt import deferring_solves
 
     done = []
 
@@ -291,9 +291,9 @@ def test_a_polish_is_deferred_like_a_solve(sigint_default):
 def test_every_legs_refiner_defers_its_solves(monkeypatch, paper, large):
     """Issue 21, defect 4: the refiners :func:`plan_one_leg` built (for the order's leg
     matrix and the dispatch), and the corridor refiner of a large DEM, were not wrapped."""
-    import swarm.mission as mission
-    from swarm import coarse
-    from swarm.interrupt import deferring_solves
+    import swarm.strategy.mission as mission
+    from swarm.planning import coarse
+    from swarm.runtime.interrupt import deferring_solves
 
     used = []
 
@@ -314,12 +314,12 @@ def test_every_legs_refiner_defers_its_solves(monkeypatch, paper, large):
 
 
 def test_mission_json_text_is_json_with_one_line_arrays(mission):
-    """swarm.mission.json_text: the same values as json.dumps (floats by repr, NaN and
+    """swarm.strategy.mission.json_text: the same values as json.dumps (floats by repr, NaN and
     infinities as json writes them, non-string keys as strings), nested objects indented,
     arrays of numbers and of points on one line."""
     import json
 
-    from swarm.mission import json_text
+    from swarm.strategy.mission import json_text
 
     d = mission.to_dict(True)
     text = json_text(d)
@@ -353,10 +353,10 @@ def test_the_ctrl_c_tests_pass_when_the_suite_is_started_with_sigint_ignored():
 
 
 def test_the_mission_schema_is_defined_once(mission):
-    """Issue 21, defect 7: ``swarm.mission.SCHEMA`` and ``missionfile.MISSION_SCHEMA`` were two
+    """Issue 21, defect 7: ``swarm.strategy.mission.SCHEMA`` and ``missionfile.MISSION_SCHEMA`` were two
     constants for one version; the writer and the reader now share the reader's."""
-    import swarm.mission as sm
-    from swarm import missionfile
+    import swarm.strategy.mission as sm
+    from swarm.strategy import missionfile
 
     assert not hasattr(sm, "SCHEMA")
     assert mission.to_dict(False)["schema"] == mission.schema == missionfile.MISSION_SCHEMA
@@ -369,8 +369,8 @@ def test_one_flown_rule_for_every_reader(mission, paper):
     leg costs. A leg whose refined path is not clear flies its PSO path by every reader."""
     from dataclasses import replace
 
-    import swarm.mission as sm
-    from trajopt.constraints import FeasibilityReport
+    import swarm.strategy.mission as sm
+    from trajopt.feasibility.constraints import FeasibilityReport
 
     seq = paper.waypoints_sequence()
     leg = sm.plan_one_leg(paper, "start", seq[0][1], "F1", seq[1][1], refine="nlp",

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from trajopt import Environment, GaussianHills, Hill, LegObjective, Path, Status, Workspace
-from trajopt.margin import CA, ClearanceMargin
+from trajopt.feasibility.margin import CA, ClearanceMargin
 
 HILLS = GaussianHills((Hill((40, 50), 50, (6, 9)), Hill((70, 30), 30, (3, 4))))
 ENV = Environment(HILLS, Workspace((0, 0, 0), (100, 100, 100)), clearance=0.5)
@@ -34,8 +34,8 @@ def test_margin_numpy_and_casadi_forms_are_one_definition():
 
 
 def test_scp_uses_casadis_jacobian_of_the_nlps_constraint():
-    from trajopt.discretisation import discretisation
-    from trajopt.scp import SCPRefiner
+    from trajopt.refinement.discretisation import discretisation
+    from trajopt.refinement.scp import SCPRefiner
 
     ref = SCPRefiner(ENV)
     disc = discretisation(24, 64)
@@ -44,7 +44,7 @@ def test_scp_uses_casadis_jacobian_of_the_nlps_constraint():
     w = np.zeros(64)
     p, g, grad = ref._g_and_grad(disc, P, w)
     assert np.all(g <= ENV.clearance_of(p, P[0], P[-1]) + 1e-9)  # conservative branch form
-    from trajopt.casadi_model import evaluate
+    from trajopt.refinement.casadi_model import evaluate
 
     fn = ref._gfun[64]
     h = 1e-6
@@ -64,14 +64,19 @@ def test_scp_uses_casadis_jacobian_of_the_nlps_constraint():
 
 
 def test_refine_modules_import_without_the_registry():
-    code = ("import sys, trajopt.nlp, trajopt.scp; "
-            "print('trajopt.registry' in sys.modules, 'trajopt.restarts' in sys.modules)")
+    code = ("import sys, trajopt.refinement.nlp, trajopt.refinement.scp; "
+            "print('trajopt.refinement.registry' in sys.modules, 'trajopt.refinement.restarts' in sys.modules)")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          check=True).stdout.split()
     assert out == ["False", "False"]
     # the old names stay importable
-    from trajopt.nlp import multistart, refine  # noqa: F401
-    from trajopt.refine import METHODS, RefineResult, lifted_line, make_refiner  # noqa: F401
+    from trajopt.refinement.nlp import multistart, refine  # noqa: F401
+    from trajopt.refinement.refine import (  # noqa: F401
+        METHODS,
+        RefineResult,
+        lifted_line,
+        make_refiner,
+    )
 
 
 def test_import_is_lazy():
@@ -83,7 +88,7 @@ def test_import_is_lazy():
 
 
 def test_one_status_vocabulary_string_compatible():
-    from swarm.pso import minimize
+    from swarm.optimisers.pso import minimize
 
     r = minimize(lambda x: (x * x).sum(axis=1), np.zeros(2), np.ones(2), seed=0)
     assert isinstance(r.status, Status) and r.status == "max_iterations"
@@ -96,14 +101,14 @@ def test_one_status_vocabulary_string_compatible():
 def test_defaults_are_defined_once():
     import inspect
 
-    from swarm.mission import plan_mission
-    from trajopt import defaults
-    from trajopt.nlp import NLPRefiner
-    from trajopt.starts import lifted_line
+    from swarm.strategy.mission import plan_mission
+    from trajopt.base import defaults
+    from trajopt.refinement.nlp import NLPRefiner
+    from trajopt.refinement.starts import lifted_line
 
     # n_uavs=None: the scenario's [fleet] size, whose default is the one N_UAVS
     assert inspect.signature(plan_mission).parameters["n_uavs"].default is None
-    from swarm.scenario import Fleet
+    from swarm.scenarios.scenario import Fleet
     assert Fleet().size == defaults.N_UAVS
     assert inspect.signature(NLPRefiner).parameters["n_points"].default == defaults.N_POINTS
     assert inspect.signature(lifted_line).parameters["n_points"].default == defaults.N_POINTS
@@ -118,13 +123,13 @@ def test_a_changed_default_reaches_every_reader():
     code = """
 import sys, types
 from pathlib import Path
-d = types.ModuleType("trajopt.defaults")  # the defaults file, changed, read before trajopt
-exec(Path("trajopt/defaults.py").read_text(), d.__dict__)
+d = types.ModuleType("trajopt.base.defaults")  # the defaults file, changed, read before trajopt
+exec(Path("trajopt/base/defaults.py").read_text(), d.__dict__)
 d.CLEARANCE, d.PRESET, d.N_WAYPOINTS, d.PSO_SAMPLES, d.N_UAVS = 0.7, "inertia", 4, 120, 9
-sys.modules["trajopt.defaults"] = d
-from swarm.scenario import PlannerSettings, load_scenario
-from swarm.missionfile import mission_from_dict
-from swarm.pso import preset
+sys.modules["trajopt.base.defaults"] = d
+from swarm.scenarios.scenario import PlannerSettings, load_scenario
+from swarm.strategy.missionfile import mission_from_dict
+from swarm.optimisers.pso import preset
 from trajopt import Environment, GaussianHills, Hill
 sc = load_scenario({"workspace": {"lower": [0, 0, 0], "upper": [100, 100, 100]},
                     "terrain": {"hills": [{"center": [50, 50], "height": 20, "spread": [9, 9]}]},
@@ -137,7 +142,7 @@ env = Environment(GaussianHills((Hill((50, 50), 20, (9, 9)),)))
 assert env.clearance == 0.7 and Environment.from_dict(
     {k: v for k, v in env.to_dict().items() if k != "clearance"}).clearance == 0.7
 assert preset(None).name == "inertia"
-from swarm.mission import plan_mission
+from swarm.strategy.mission import plan_mission
 md = plan_mission(sc, timing=False, tracking_margin=False, particles=6, iterations=3).to_dict()
 assert md["preset"] == "inertia"
 m = mission_from_dict({k: v for k, v in md.items() if k not in ("preset", "uavs")})
@@ -151,9 +156,9 @@ print("ok")
 
 def test_the_dead_code_is_gone():
     """Issue 21, defect 9 (the part outside dispatch/deconflict/export): nothing used these."""
-    from swarm.mission import MissionResult
+    from swarm.strategy.mission import MissionResult
     from trajopt import Environment
-    from trajopt.refine_result import RefineResult
+    from trajopt.refinement.refine_result import RefineResult
 
     assert not hasattr(Environment, "with_clearance")
     assert not hasattr(RefineResult, "gap_to_seed")
@@ -176,8 +181,8 @@ def test_fused_objective_equals_the_numpy_one(seed):
 
 def test_extra_path_constraints_enter_the_nlp(paper):
     """The place for vehicle constraints: a builder's rows become NLP constraints."""
-    from trajopt.nlp import NLPRefiner
-    from trajopt.starts import lifted_line
+    from trajopt.refinement.nlp import NLPRefiner
+    from trajopt.refinement.starts import lifted_line
 
     env = paper.environment
     seq = dict(paper.waypoints_sequence())

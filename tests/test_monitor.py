@@ -11,7 +11,7 @@ import shapely
 from shapely.geometry import Point, box
 from shapely.ops import unary_union
 
-from swarm.scenario import Scenario, ScenarioError, load_scenario
+from swarm.scenarios.scenario import Scenario, ScenarioError, load_scenario
 from swarm.spread import engine_available
 
 # pyretechnics, the default engine, is a core dependency: these tests never skip
@@ -51,7 +51,7 @@ def spread_world(seed=0, n_fires=1, later=False, horizon=1200.0, every=300.0, ua
                               "moisture": {"dead_1h": 0.04}}},
          "sensor": {"fov": 60.0, "altitude": 60.0}}
     # each fire on the ground (the hills' height there) + 20 m
-    from trajopt.terrain import GaussianHills
+    from trajopt.terrains.terrain import GaussianHills
 
     t = GaussianHills.from_dict(d["terrain"])
     for f in fires:
@@ -67,7 +67,7 @@ def world():
 
 @pytest.fixture(scope="module")
 def monitored(world):
-    from swarm.monitor import run_monitor
+    from swarm.strategy.monitor import run_monitor
 
     return run_monitor(world, seed=1, leads=LEADS)
 
@@ -138,7 +138,7 @@ def test_a_fuel_geotiff_on_the_dems_grid_is_read_at_the_cell_centres(tmp_path):
     import rasterio
     from rasterio.transform import Affine
 
-    from swarm.landscape import mission_landscape
+    from swarm.spread.landscape import mission_landscape
 
     src = load_scenario("jacksboro-spread").terrain.source["file"]
     with rasterio.open(src) as dem:
@@ -175,7 +175,7 @@ def test_a_fuel_geotiff_on_the_dems_grid_is_read_at_the_cell_centres(tmp_path):
 
 
 def test_members_on_station_stay_unless_moving_gains_more_than_it_costs():
-    from swarm.monitor import switching_allocation
+    from swarm.strategy.monitor import switching_allocation
 
     st = [np.array([[0.0, float(i), 0.0] for i in range(6)]),
           np.array([[100.0, float(i), 0.0] for i in range(6)])]
@@ -198,7 +198,7 @@ def test_members_on_station_stay_unless_moving_gains_more_than_it_costs():
 
 
 def test_stations_lie_on_the_perimeter_one_footprint_diameter_apart(world):
-    from swarm.monitor import perimeter_stations
+    from swarm.strategy.monitor import perimeter_stations
 
     per = shapely.MultiPolygon([Point(1000, 1000).buffer(300, 64)])
     st = perimeter_stations(world, per)
@@ -264,7 +264,7 @@ def test_observed_fraction_recomputed_independently_with_shapely(world, monitore
 
 
 def test_replanning_observes_more_than_the_static_plan(world, monitored):
-    from swarm.monitor import run_monitor
+    from swarm.strategy.monitor import run_monitor
 
     static = run_monitor(world, seed=1, mode="static", leads=LEADS)
     assert monitored.metrics["observed_fraction"] > static.metrics["observed_fraction"]
@@ -281,7 +281,7 @@ def test_assimilation_improves_the_forecast(monitored):
 
 @pytest.mark.slow
 def test_the_same_seed_gives_the_same_cycles(world, monitored):
-    from swarm.monitor import run_monitor
+    from swarm.strategy.monitor import run_monitor
 
     again = run_monitor(world, seed=1, leads=LEADS)
 
@@ -293,7 +293,7 @@ def test_the_same_seed_gives_the_same_cycles(world, monitored):
     assert again.metrics["observed_fraction"] == monitored.metrics["observed_fraction"]
 
 def test_the_truth_is_drawn_from_the_seed_unless_given(world):
-    from swarm.monitor import forecast_weather, truth_weather
+    from swarm.strategy.monitor import forecast_weather, truth_weather
 
     d = world.to_dict()
     del d["spread"]["truth"]
@@ -310,8 +310,8 @@ def test_the_truth_is_drawn_from_the_seed_unless_given(world):
 
 
 def test_mission_json_schema_3_carries_the_cycles_and_reads_back(world, monitored, tmp_path):
-    from swarm.mission import MissionResult
-    from swarm.missionfile import MISSION_SCHEMA as SCHEMA
+    from swarm.strategy.mission import MissionResult
+    from swarm.strategy.missionfile import MISSION_SCHEMA as SCHEMA
 
     path = monitored.save(tmp_path)
     d = json.loads(path.read_text())
@@ -334,7 +334,7 @@ def test_mission_json_schema_3_carries_the_cycles_and_reads_back(world, monitore
 
 
 def test_geojson_perimeters_are_lon_lat_where_georeferenced():
-    from swarm.landscape import geodesic_area, to_geojson_latlon
+    from swarm.spread.landscape import geodesic_area, to_geojson_latlon
 
     s = load_scenario("jacksboro-spread")
     sq = shapely.MultiPolygon([box(0, 0, 1000, 1000)])
@@ -376,7 +376,7 @@ def test_monitor_command_bad_input_is_one_line_status_2(tmp_path, capsys):
 
 
 def test_stations_of_neighbouring_fires_keep_the_station_gap(world):
-    from swarm.monitor import STATION_GAP, _distinct, perimeter_stations
+    from swarm.strategy.monitor import STATION_GAP, _distinct, perimeter_stations
 
     a = perimeter_stations(world, shapely.MultiPolygon([Point(900, 1000).buffer(150, 64)]))
     b = perimeter_stations(world, shapely.MultiPolygon([Point(902, 1000).buffer(150, 64)]))
@@ -395,7 +395,7 @@ def test_stations_of_neighbouring_fires_keep_the_station_gap(world):
 def test_the_fire_feels_the_fleets_wind(world):
     """With a [wind] table the spread engine's wind is that wind (its speed at 10 m, its
     direction), and a second wind in [spread] is refused naming the key."""
-    from swarm.scenario import Scenario, ScenarioError
+    from swarm.scenarios.scenario import Scenario, ScenarioError
 
     d = world.to_dict()
     d["spread"].pop("wind_speed", None)

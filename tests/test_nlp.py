@@ -1,4 +1,4 @@
-"""trajopt.nlp: CasADi/IPOPT refinement (Eqs. 4-10 under Eqs. 5-7)."""
+"""trajopt.refinement.nlp: CasADi/IPOPT refinement (Eqs. 4-10 under Eqs. 5-7)."""
 
 from __future__ import annotations
 
@@ -8,8 +8,8 @@ import pytest
 import swarm
 import trajopt
 from trajopt import Path, check
-from trajopt.nlp import NLPRefiner, multistart, refine
-from trajopt.refine import lifted_line, make_refiner
+from trajopt.refinement.nlp import NLPRefiner, multistart, refine
+from trajopt.refinement.refine import lifted_line, make_refiner
 
 # PSO seeds of the paper's legs (paper preset, seed 0; 3 interp waypoints, rounded): fixed
 # here so these tests do not move with the PSO.

@@ -1,4 +1,4 @@
-"""trajopt.objective and trajopt.objective_kernel: the fused leg kernel (numba) equals the
+"""trajopt.cost.objective and trajopt.cost.objective_kernel: the fused leg kernel (numba) equals the
 numpy form on populations far from, near and on top of hills; its terrain ceiling is an
 upper bound; its compiled fitness equals the objective's value bit for bit."""
 
@@ -67,7 +67,7 @@ def test_the_cases_are_exercised():
 
 
 def test_ceiling_bounds_the_terrain_everywhere_in_its_cells():
-    from trajopt.objective_kernel import GRID, _ceiling
+    from trajopt.cost.objective_kernel import GRID, _ceiling
 
     rng = np.random.default_rng(3)
     for _ in range(5):

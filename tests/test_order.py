@@ -1,4 +1,4 @@
-"""The visiting order (swarm/order.py): exact Held-Karp, LKH, planned leg matrix, --order."""
+"""The visiting order (swarm/planning/order.py): exact Held-Karp, LKH, planned leg matrix, --order."""
 
 import itertools
 
@@ -7,8 +7,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from swarm.mission import plan_mission
-from swarm.order import (
+from swarm.planning.order import (
     EXACT_MAX,
     OrderError,
     brute_force,
@@ -18,7 +17,8 @@ from swarm.order import (
     plan_order,
     shortest_path,
 )
-from swarm.scenario import random_scenario
+from swarm.scenarios.scenario import random_scenario
+from swarm.strategy.mission import plan_mission
 
 
 @st.composite

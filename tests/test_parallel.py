@@ -1,4 +1,4 @@
-"""swarm.parallel: the worker count never exceeds the cores, and a --dask address is probed
+"""swarm.runtime.parallel: the worker count never exceeds the cores, and a --dask address is probed
 within a bounded time and refused in one line when it is not a dask scheduler (issue 20:
 a web server's "HTTP/1.1 400" was read as a 3 EiB frame, a closed port took 33 s)."""
 
@@ -9,7 +9,7 @@ import threading
 import pytest
 
 from swarm.cli import main
-from swarm.parallel import PROBE_TIMEOUT, SchedulerError, check_scheduler, n_workers
+from swarm.runtime.parallel import PROBE_TIMEOUT, SchedulerError, check_scheduler, n_workers
 
 FAST = ["--refine", "none", "--no-figures"]
 
@@ -20,7 +20,7 @@ def test_workers_are_capped_at_the_cores(capsys, tmp_path, monkeypatch):
     cores = cpu_count()
     assert n_workers(-1) == n_workers(None) == cores
     assert n_workers(1000) == cores and n_workers(1) == 1
-    import swarm.mission
+    import swarm.strategy.mission
 
     seen = {}
 
@@ -28,7 +28,7 @@ def test_workers_are_capped_at_the_cores(capsys, tmp_path, monkeypatch):
         seen["n_jobs"] = k["n_jobs"]
         raise KeyboardInterrupt  # stop before planning: only the option is looked at
 
-    monkeypatch.setattr(swarm.mission, "plan_mission", record)
+    monkeypatch.setattr(swarm.strategy.mission, "plan_mission", record)
     assert main(["mission", "--out", str(tmp_path / "o"), *FAST, "--jobs", "1000"]) == 130
     err = capsys.readouterr().err
     assert f"--jobs 1000: this machine has {cores} cores; using {cores} workers" in err
@@ -109,12 +109,12 @@ def test_a_real_scheduler_passes_the_probe():
 @pytest.mark.parametrize("which", ["web", "closed"])
 def test_the_command_refuses_before_planning_and_writes_nothing(servers, which, tmp_path,
                                                                 capsys, monkeypatch):
-    import swarm.mission
+    import swarm.strategy.mission
 
     def boom(*a, **k):
         raise AssertionError("planning started before --dask was checked")
 
-    monkeypatch.setattr(swarm.mission, "plan_leg", boom)
+    monkeypatch.setattr(swarm.strategy.mission, "plan_leg", boom)
     out = tmp_path / "o"
     assert main(["mission", "--out", str(out), *FAST, "--dask", servers[which]]) == 2
     err = capsys.readouterr().err

@@ -1,4 +1,4 @@
-"""trajopt.path: Path, Eq. 4 length, dense sampling, fitting."""
+"""trajopt.base.path: Path, Eq. 4 length, dense sampling, fitting."""
 
 import numpy as np
 import pytest

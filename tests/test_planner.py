@@ -1,4 +1,4 @@
-"""swarm.planner: PSO legs judged by the dense check only."""
+"""swarm.planning.planner: PSO legs judged by the dense check only."""
 
 import numpy as np
 import pytest
@@ -6,7 +6,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from swarm import random_scenario
-from swarm.planner import plan_leg
+from swarm.planning.planner import plan_leg
 from trajopt import Environment, GaussianHills, Hill, Workspace, check
 
 
@@ -47,7 +47,7 @@ def test_a_thin_ridge_is_crossed_not_tunnelled():
 def test_tunnelling_is_caught_by_the_dense_check_and_retried(monkeypatch):
     """With the adaptive sampling switched off, 12 penalty samples let PSO tunnel through
     the ridge; the dense check refuses that and the planner retries with 3x the samples."""
-    import swarm.planner as planner
+    import swarm.planning.planner as planner
 
     monkeypatch.setattr(planner, "SAMPLES_PER_FEATURE", 0.0)
     env = _wall()

@@ -1,4 +1,4 @@
-"""A DEM's posts (trajopt.posts, docs/model.md "Clear on a DEM"): the envelope E (the highest
+"""A DEM's posts (trajopt.terrains.posts, docs/model.md "Clear on a DEM"): the envelope E (the highest
 of the 4 posts around a point), the planning surface above it, the check proving against E,
 voids, the antimeridian; and the refiner's rules for real DEMs (repair, growing back-offs,
 the fallback when nothing is a verified optimum).
@@ -12,8 +12,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from trajopt import Environment, Heightmap, Path, Workspace, check
-from trajopt.geo import lon_centre
-from trajopt.posts import PostEnvelope, fill_voids, transform_grid, upper_spline
+from trajopt.terrains.geo import lon_centre
+from trajopt.terrains.posts import PostEnvelope, fill_voids, transform_grid, upper_spline
 
 
 def _posts(seed, nx=23, ny=19, cell=10.0, rough=40.0):
@@ -72,7 +72,7 @@ def test_upper_spline_through_a_turned_transform_is_above_the_posts():
     assert env.eps < 1e-5  # a linear map: no curvature, round-off only
     xs = np.linspace(40.0, 160.0, 25)
     tck = upper_spline(env, xs, xs, 2)
-    from trajopt._bicubic import bicubic_eval
+    from trajopt.terrains._bicubic import bicubic_eval
 
     rng = np.random.default_rng(3)
     px, py = rng.uniform(40, 160, 20_000), rng.uniform(40, 160, 20_000)

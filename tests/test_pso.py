@@ -1,9 +1,9 @@
-"""swarm.pso: Eqs. 2-3, presets, ask/tell, reproducibility."""
+"""swarm.optimisers.pso: Eqs. 2-3, presets, ask/tell, reproducibility."""
 
 import numpy as np
 import pytest
 
-from swarm.pso import PRESETS, PSO, PSOParams, minimize, preset, settled_at
+from swarm.optimisers.pso import PRESETS, PSO, PSOParams, minimize, preset, settled_at
 
 
 def sphere(x):

@@ -1,4 +1,4 @@
-"""trajopt.refine: the shared result, the factory, and properties of both refiners."""
+"""trajopt.refinement.refine: the shared result, the factory, and properties of both refiners."""
 
 from __future__ import annotations
 
@@ -12,11 +12,11 @@ from hypothesis import strategies as st
 from test_nlp import PAPER_SEEDS
 
 import swarm
-from swarm.planner import plan_leg
+from swarm.planning.planner import plan_leg
 from trajopt import Path, check, lifted_line
-from trajopt.nlp import NLPRefiner
-from trajopt.refine import METHODS, RefineResult, discretisation, energy, make_refiner
-from trajopt.scp import SCPRefiner
+from trajopt.refinement.nlp import NLPRefiner
+from trajopt.refinement.refine import METHODS, RefineResult, discretisation, energy, make_refiner
+from trajopt.refinement.scp import SCPRefiner
 
 
 @pytest.fixture(scope="module")
@@ -159,7 +159,7 @@ def test_a_start_that_cannot_beat_the_best_stops_early(paper, seed):
 def test_pruning_keeps_the_multistart_best(paper):
     """The mission's multi-start with and without pruning the losing starts: the same kept
     path on every paper leg (pruning only skips work that could not win)."""
-    from trajopt.restarts import line_starts, refine_starts
+    from trajopt.refinement.restarts import line_starts, refine_starts
 
     env = paper.environment
     ref = make_refiner("nlp", env)
@@ -177,7 +177,7 @@ def test_fallback_starts_are_refined_only_when_nothing_before_them_is_clear(pape
     """refine_starts(fallback=...): after a clear result the fallback is never consumed (not
     even built); when no start gives a clear path, the fallback starts are refined by the
     same rules and the best of them is kept."""
-    from trajopt.restarts import line_starts, refine_starts
+    from trajopt.refinement.restarts import line_starts, refine_starts
 
     env = paper.environment
     ref = make_refiner("nlp", env)
@@ -235,7 +235,7 @@ def test_a_multistart_polishes_only_the_result_it_keeps(paper):
     """refine_starts rule 7: every start is refined without the polish; the kept result is
     polished afterwards (here it changes: F2 -> F3 from the lifted lines), and no result
     keeps the refiner's resume state."""
-    from trajopt.restarts import line_starts, refine_starts
+    from trajopt.refinement.restarts import line_starts, refine_starts
 
     env = paper.environment
     ref = make_refiner("nlp", env)
@@ -257,7 +257,7 @@ def test_a_multistart_polishes_only_the_result_it_keeps(paper):
 def test_a_solver_failure_is_data_and_a_bug_propagates(paper, seed, error, data):
     """Issue 21, defect 12: ``Refiner.solve`` caught every Exception, so a bug in a round
     became a "failed solve" (status Solver_Error) and the mission went on with the seed."""
-    from trajopt.nlp import NLPRefiner
+    from trajopt.refinement.nlp import NLPRefiner
 
     class Broken(NLPRefiner):
         def _solve_round(self, *args, **kwargs):

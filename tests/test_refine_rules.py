@@ -10,9 +10,9 @@ import pytest
 
 import trajopt
 from trajopt import Environment, Heightmap, Path, Workspace, check, make_refiner
-from trajopt.alongtrack import LocalView, refine_along
-from trajopt.discretisation import discretisation
-from trajopt.restarts import refine_starts
+from trajopt.refinement.alongtrack import LocalView, refine_along
+from trajopt.refinement.discretisation import discretisation
+from trajopt.refinement.restarts import refine_starts
 
 
 def test_a_path_short_by_centimetres_is_lifted_clear(paper):
@@ -155,8 +155,8 @@ def test_refining_along_the_leg_is_shorter_and_proven_on_the_posts():
 def test_a_multistarts_status_is_its_own_word_for_every_method(paper):
     """Issue 21, defect 11: refine_starts reported IPOPT's "Solve_Succeeded" for an SCP
     multi-start too, and patched its message with str.replace."""
-    from trajopt.restarts import multistart
-    from trajopt.status import SUCCESS, Status
+    from trajopt.base.status import SUCCESS, Status
+    from trajopt.refinement.restarts import multistart
 
     seq = dict(paper.waypoints_sequence())
     ms = multistart(paper.environment, seq["F2"], seq["F3"], offsets=(0.0,), method="scp")

@@ -1,4 +1,4 @@
-"""swarm.scenario: the file contract of docs/scenario-format.md, validation, built-ins, random scenarios."""
+"""swarm.scenarios.scenario: the file contract of docs/scenario-format.md, validation, built-ins, random scenarios."""
 
 import json
 
@@ -141,7 +141,7 @@ def test_ground_tolerance_is_relative_and_the_point_is_put_on_the_ground():
     ground = float(s.terrain.height(0, 0))
     assert 1e-4 < ground < 1e-3  # the tail is above the old 1e-6 slack ...
     assert s.start == (0.0, 0.0, ground)  # ... and the start is put on the ground
-    from swarm.scenario import ground_tolerance
+    from swarm.scenarios.scenario import ground_tolerance
 
     assert ground_tolerance(s.workspace) == pytest.approx(1e-3)  # 1e-5 x the 100 height
     d["workspace"]["upper"] = [100, 100, 1]  # a flat 1-unit box: the floor of 1e-6 holds
@@ -152,7 +152,7 @@ def test_ground_tolerance_is_relative_and_the_point_is_put_on_the_ground():
 
 
 def test_a_planned_leg_from_a_start_given_a_little_low_is_clear():
-    from swarm.planner import plan_leg
+    from swarm.planning.planner import plan_leg
 
     d = {"workspace": {"lower": [0, 0, 0], "upper": [100, 100, 100]},
          "terrain": {"hills": [{"center": [50, 50], "height": 80, "spread": [20, 20]}]},

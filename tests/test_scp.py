@@ -1,4 +1,4 @@
-"""trajopt.scp: sequential convex programming on cvxpy/OSQP (same problem as trajopt.nlp)."""
+"""trajopt.refinement.scp: sequential convex programming on cvxpy/OSQP (same problem as trajopt.refinement.nlp)."""
 
 from __future__ import annotations
 
@@ -9,8 +9,8 @@ from test_nlp import BEST_KNOWN, PAPER_SEEDS
 import swarm
 import trajopt
 from trajopt import Path, check
-from trajopt.refine import make_refiner
-from trajopt.scp import SCPRefiner, refine
+from trajopt.refinement.refine import make_refiner
+from trajopt.refinement.scp import SCPRefiner, refine
 
 
 @pytest.fixture(scope="module")

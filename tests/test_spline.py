@@ -1,4 +1,4 @@
-"""trajopt.spline: the fixed cubic B-spline basis of Eqs. 8-10."""
+"""trajopt.base.spline: the fixed cubic B-spline basis of Eqs. 8-10."""
 
 import numpy as np
 import pytest

@@ -431,11 +431,11 @@ def test_assessment_is_the_perimeters_area_times_the_fronts_severity():
 
 
 def test_static_fires_are_not_assessed_by_the_spread_mapping():
-    # Table 3 stays exact: swarm.fire neither imports nor calls swarm.spread
+    # Table 3 stays exact: swarm.fires.fire neither imports nor calls swarm.spread
     text = (ROOT / "swarm" / "fire.py").read_text()
     assert "swarm.spread" not in text and "from .spread" not in text
-    from swarm.fire import assess_all
-    from swarm.scenario import load_scenario
+    from swarm.fires.fire import assess_all
+    from swarm.scenarios.scenario import load_scenario
 
     got = [(round(f.area), round(f.severity)) for f in assess_all(load_scenario("yan2024"))]
     assert got == [(11787, 67), (6692, 71), (7323, 37), (2121, 75), (20207, 80)]

@@ -1,4 +1,4 @@
-"""trajopt.terrain: Eq. 1, its gradient, the CasADi form and heightmaps."""
+"""trajopt.terrains.terrain: Eq. 1, its gradient, the CasADi form and heightmaps."""
 
 import casadi as ca
 import numpy as np
@@ -143,21 +143,21 @@ def test_round_trip_dicts():
 def test_is_this_a_dem_is_asked_one_way():
     """Issue 21, defect 8: "is this a DEM" was written four ways (``hasattr(t, "cell")``,
     ``getattr(t, "heights", None)``, ``getattr(t, "check_spacing", None)``,
-    ``isinstance(t, Heightmap)``); :func:`trajopt.terrain.is_dem` is the one test. The
+    ``isinstance(t, Heightmap)``); :func:`trajopt.terrains.terrain.is_dem` is the one test. The
     dispatch (being changed on another branch) is left for the redesign step."""
     import re
     from pathlib import Path
 
     from trajopt import GaussianHills, Hill
-    from trajopt.terrain import is_dem
+    from trajopt.terrains.terrain import is_dem
 
     root = Path(__file__).resolve().parents[1]
     pat = re.compile(r'isinstance\([^)]*Heightmap\)|hasattr\([^)]*"cell"\)|getattr\([^)]*'
                      r'"(?:heights|check_spacing|knot_spacing|cell)"')
-    left = {"swarm/dispatch.py"}  # for the redesign step
+    left = {"swarm/fleet/dispatch.py"}  # for the redesign step
     bad = [f"{p.relative_to(root)}: {m.group(0)}"
            for d in ("swarm", "trajopt") for p in sorted((root / d).rglob("*.py"))
-           if str(p.relative_to(root)) not in left | {"trajopt/terrain.py"}
+           if str(p.relative_to(root)) not in left | {"trajopt/terrains/terrain.py"}
            for m in pat.finditer(p.read_text(encoding="utf-8"))]
     assert not bad, bad
     x = np.linspace(0, 10, 6)

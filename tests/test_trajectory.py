@@ -1,4 +1,4 @@
-"""trajopt.timing and trajopt.trajectory: minimum-time profiles under vehicle limits, C^2
+"""trajopt.motion.timing and trajopt.motion.trajectory: minimum-time profiles under vehicle limits, C^2
 trajectories, the finite-difference limit check and the toppra cross-check
 (docs/vehicle-and-trajectories.md)."""
 
@@ -10,11 +10,11 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from swarm import random_scenario
-from swarm.mission import plan_mission
-from swarm.planner import plan_leg
+from swarm.planning.planner import plan_leg
+from swarm.strategy.mission import plan_mission
 from trajopt import Path, Trajectory, Vehicle, check_limits, time_parametrize
-from trajopt.timing import PLAN_FACTOR, TimingError, toppra_reference
-from trajopt.trajectory import TrajectoryError
+from trajopt.motion.timing import PLAN_FACTOR, TimingError, toppra_reference
+from trajopt.motion.trajectory import TrajectoryError
 
 
 def line(a, b, n=400):
@@ -305,7 +305,7 @@ def test_mission_plans_with_the_tracking_margin(paper, mission_json):
 
 def _cvxpy_programme(K):
     """The speed-profile programme as it was posed through cvxpy (DPP, before the direct
-    conic form): the independent reference for trajopt.timing._Programme."""
+    conic form): the independent reference for trajopt.motion.timing._Programme."""
     import cvxpy as cp
     import scipy.sparse as sp
 
@@ -338,7 +338,7 @@ def test_conic_programme_equals_the_cvxpy_one(seed, fixed_wing):
     """The programme posed to Clarabel directly has the cvxpy formulation's optimum: the
     same travel time (to 1e-4; Clarabel stops at a 1e-6 gap) and b(s) within 2e-3 (the
     optimum is flat in a few directions: a = b'/2 there differs more, at the same time)."""
-    from trajopt.timing import CLARABEL_OPTIONS, _programme
+    from trajopt.motion.timing import CLARABEL_OPTIONS, _programme
 
     rng = np.random.default_rng(seed)
     K = 24

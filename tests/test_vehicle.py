@@ -1,4 +1,4 @@
-"""trajopt.vehicle: the [vehicle] table (docs/vehicle-and-trajectories.md) and Scenario.vehicle."""
+"""trajopt.motion.vehicle: the [vehicle] table (docs/vehicle-and-trajectories.md) and Scenario.vehicle."""
 
 import math
 
@@ -7,8 +7,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from swarm import load_scenario
-from swarm.scenario import ScenarioError
-from trajopt.vehicle import ENERGY_KEYS, G, Vehicle, VehicleError
+from swarm.scenarios.scenario import ScenarioError
+from trajopt.motion.vehicle import ENERGY_KEYS, G, Vehicle, VehicleError
 
 DEFAULTS = {"kind": "multirotor", "max_speed": 12.0, "cruise_speed": 10.0, "max_accel": 3.0,
             "max_climb_rate": 4.0, "max_descent_rate": 3.0, "min_speed": 0.0,

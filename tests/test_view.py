@@ -1,4 +1,4 @@
-"""swarm.view and `fireswarm view` / `mission --view`, opened in a real browser: Debian's
+"""swarm.show.view and `fireswarm view` / `mission --view`, opened in a real browser: Debian's
 chromium driven headless by playwright (docs/view.md). The HTML must load from file://
 with no JavaScript error, hold the expected traces, animate the UAVs of a timed mission,
 show a non-blank scene (pixel variance of the screenshot) and, for a georeferenced DEM
@@ -13,7 +13,7 @@ import pytest
 from dem_scene import add_timing, write_dem_scenario
 
 from swarm.cli import main
-from swarm.view import FRAMES, ViewError, map_figure, scene_figure, view_html, write_view
+from swarm.show.view import FRAMES, ViewError, map_figure, scene_figure, view_html, write_view
 
 CHROMIUM = "/usr/bin/chromium"
 ARGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
@@ -261,7 +261,7 @@ def test_view_reads_a_first_format_mission():
     (lambda m: m["scenario"].update(fleet={"size": "many"}), r"fleet\.size: must be an integer"),
 ])
 def test_view_refuses_what_the_export_refuses(change, match, tmp_path, capsys):
-    from swarm.missionfile import MissionFormatError
+    from swarm.strategy.missionfile import MissionFormatError
 
     m = _tiny_mission()
     change(m)
@@ -290,7 +290,7 @@ def test_scenario_units_and_scale_label_the_axes():
 
 
 def test_bad_input_is_one_line(tmp_path, capsys):
-    from swarm.missionfile import MissionFormatError
+    from swarm.strategy.missionfile import MissionFormatError
 
     bad = tmp_path / "bad.json"
     bad.write_text("{not json")
@@ -335,7 +335,7 @@ def _geo_mission():
 
 def test_georeferenced_analytic_mission_gets_a_map():
     """A Gaussian-hill mission with a [geo] origin: the map tab places the route through
-    swarm.export.to_geodetic (ENU about the origin today)."""
+    swarm.exports.export.to_geodetic (ENU about the origin today)."""
     m = _geo_mission()
     fig = map_figure(m)
     lat, lon = np.array(fig.data[0].y), np.array(fig.data[0].x)
@@ -409,7 +409,7 @@ def test_the_locator_keeps_the_mission_clock_with_the_assessment_holds(paper_run
     hovers, while the dispatch tracks (and mission.json's ``locator``) keep the mission
     clock: the locator flew on 30 s early at every fire. Against the file's own locator
     track, written by the dispatch."""
-    from swarm.view import _locator_track, _scene
+    from swarm.show.view import _locator_track, _scene
 
     m = json.loads((paper_run / "mission.json").read_text())
     stored = m["locator"]["trajectory"]
@@ -431,8 +431,8 @@ def test_the_locator_keeps_the_mission_clock_with_the_assessment_holds(paper_run
 def test_the_view_judges_the_flown_path_again(paper_run):
     """Issue 21, defect 6: the view took the flown path from the file's stored verdict; a
     refined path that says "feasible" but runs under the terrain is not flown (the reader's
-    rule, swarm.mission.Leg.flown_path, as the export applies it)."""
-    from swarm.view import _scene
+    rule, swarm.strategy.mission.Leg.flown_path, as the export applies it)."""
+    from swarm.show.view import _scene
 
     m = json.loads((paper_run / "mission.json").read_text())
     i = next(k for k, leg in enumerate(m["legs"]) if leg.get("refined", {}).get("feasible"))

@@ -1,4 +1,4 @@
-"""trajopt.wind: the [wind] table, its profiles against their textbook forms, and its
+"""trajopt.motion.wind: the [wind] table, its profiles against their textbook forms, and its
 refusals (docs/vehicle-energy-wind.md)."""
 
 import math
@@ -8,7 +8,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from trajopt.wind import Wind, WindError
+from trajopt.motion.wind import Wind, WindError
 
 
 def test_direction_is_where_the_wind_blows_from():

@@ -6,11 +6,11 @@ import math
 import numpy as np
 import pytest
 
-from swarm.scenario import ScenarioError, load_scenario
+from swarm.scenarios.scenario import ScenarioError, load_scenario
 from trajopt import Path, Vehicle, time_parametrize
-from trajopt.timing import ground_speed_bound
-from trajopt.trajectory import Trajectory, check_limits
-from trajopt.wind import Wind
+from trajopt.motion.timing import ground_speed_bound
+from trajopt.motion.trajectory import Trajectory, check_limits
+from trajopt.motion.wind import Wind
 
 VEH = Vehicle()
 LINE = Path.straight([0, 0, 10], [400, 0, 10]).dense()  # 400 m east at 10 m
@@ -82,7 +82,7 @@ def test_the_check_measures_the_airspeed_and_catches_a_perturbed_trajectory():
 def test_a_profile_wind_over_hills_keeps_the_airspeed_along_a_climbing_leg():
     """A power-law wind over Gaussian hills: the wind grows with the height above the
     ground under the leg; the timing's bound and the independent check agree."""
-    from trajopt.terrain import GaussianHills, Hill
+    from trajopt.terrains.terrain import GaussianHills, Hill
 
     hills = GaussianHills((Hill((150.0, 20.0), 60.0, (40.0, 40.0)),), 0.0)
     samples = Path([0, 0, 5], [300, 0, 20], [[100, 10, 70], [200, 30, 90]]).dense()
@@ -166,7 +166,7 @@ def test_the_command_refuses_a_bad_wind_with_exit_2(tmp_path, capsys):
 
 def test_a_mission_in_wind_times_its_legs_in_the_air():
     sc = load_scenario(_with_wind({"speed": 4, "direction": 200}))
-    from swarm.mission import plan_mission
+    from swarm.strategy.mission import plan_mission
 
     m = plan_mission(sc, refine="none", iterations=10, particles=8)
     calm = plan_mission(load_scenario("yan2024"), refine="none", iterations=10, particles=8)

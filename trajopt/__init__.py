@@ -2,8 +2,9 @@
 
 Terrains (Eq. 1), workspace and clearance (Eqs. 5-7), cubic B-spline paths (Eqs. 8-10) and
 their length (Eq. 4), the independent dense feasibility check, and the refiners that turn a
-seed path into a locally optimal one: CasADi/IPOPT (:mod:`trajopt.nlp`) and a convex SCP on
-cvxpy/OSQP (:mod:`trajopt.scp`). Knows nothing of fires or swarms.
+seed path into a locally optimal one: CasADi/IPOPT (:mod:`trajopt.refinement.nlp`) and a convex SCP
+on
+cvxpy/OSQP (:mod:`trajopt.refinement.scp`). Knows nothing of fires or swarms.
 
 Imports are lazy: ``import trajopt`` loads numpy and scipy only; CasADi and cvxpy are
 loaded when a refiner is first used.
@@ -14,32 +15,32 @@ from __future__ import annotations
 import importlib
 from typing import Any
 
-from .constraints import FeasibilityReport, check, check_samples, violations
-from .environment import Environment, Workspace
-from .objective import LegObjective
-from .path import Path, polyline_length
-from .result import SolverResult
-from .spline import SplineBasis, basis
-from .status import Status
-from .terrain import GaussianHills, Heightmap, Hill, Terrain, terrain_from_dict
-from .timing import TimingResult, time_parametrize
-from .trajectory import LimitReport, Trajectory, check_limits
-from .vehicle import Vehicle, VehicleError
+from .base.path import Path, polyline_length
+from .base.result import SolverResult
+from .base.spline import SplineBasis, basis
+from .base.status import Status
+from .cost.objective import LegObjective
+from .feasibility.constraints import FeasibilityReport, check, check_samples, violations
+from .feasibility.environment import Environment, Workspace
+from .motion.timing import TimingResult, time_parametrize
+from .motion.trajectory import LimitReport, Trajectory, check_limits
+from .motion.vehicle import Vehicle, VehicleError
+from .terrains.terrain import GaussianHills, Heightmap, Hill, Terrain, terrain_from_dict
 
 #: Public names loaded on first use (module that defines each).
 _LAZY = {
-    "NLPRefiner": "nlp",
-    "SCPRefiner": "scp",
-    "multistart": "restarts",
-    "MultiStartResult": "restarts",
-    "refine_starts": "restarts",
-    "Refiner": "refiner",
-    "RefineResult": "refine_result",
-    "lifted_line": "starts",
-    "make_refiner": "registry",
-    "ClearanceMargin": "margin",
-    "Wind": "wind",
-    "energy_wh": "energy",
+    "NLPRefiner": "refinement.nlp",
+    "SCPRefiner": "refinement.scp",
+    "multistart": "refinement.restarts",
+    "MultiStartResult": "refinement.restarts",
+    "refine_starts": "refinement.restarts",
+    "Refiner": "refinement.refiner",
+    "RefineResult": "refinement.refine_result",
+    "lifted_line": "refinement.starts",
+    "make_refiner": "refinement.registry",
+    "ClearanceMargin": "feasibility.margin",
+    "Wind": "motion.wind",
+    "energy_wh": "motion.energy",
 }
 
 

@@ -18,7 +18,7 @@
 - **F(t)** = A_f(t) x S_f(t) (Eq. 16).
 
 This applies to spreading fires only: a static scenario's fires keep the grid, region or
-outline methods of ``swarm.fire`` and Table 3 stays exact.
+outline methods of ``swarm.fires.fire`` and Table 3 stays exact.
 """
 
 from __future__ import annotations
@@ -30,7 +30,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from shapely.geometry import MultiPolygon, mapping
 
-from trajopt.errors import InputError
+from trajopt.base.errors import InputError
 
 from .base import FireModel
 

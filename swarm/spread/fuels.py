@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from trajopt.errors import InputError
+from trajopt.base.errors import InputError
 
 __all__ = ["FUEL_MODELS", "FuelModel", "fuel_grid", "fuel_number"]
 

@@ -4,7 +4,7 @@ bad input.
 
 Conventions shared by every engine: ``elevation[j, i]`` is the ground at ``(x[i], y[j])``,
 the cell centres, both axes increasing and evenly spaced (south row first, as
-:class:`trajopt.terrain.Heightmap` holds a DEM); directions are azimuths in degrees
+:class:`trajopt.terrains.terrain.Heightmap` holds a DEM); directions are azimuths in degrees
 clockwise from north; the wind is given where forecasts give it, 10 m above the ground,
 and *comes from* ``wind_from``; times are seconds, lengths metres, speeds m/s.
 """
@@ -18,7 +18,7 @@ from functools import cached_property
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from trajopt.errors import InputError
+from trajopt.base.errors import InputError
 
 from .fuels import FUEL_MODELS, fuel_grid
 
