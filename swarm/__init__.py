@@ -20,13 +20,15 @@ Modules, in the order of the paper:
   ground-station files;
 * :mod:`swarm.cli` the ``fireswarm`` command.
 
-Imports :mod:`trajopt`, never the reverse.
+Imports :mod:`trajopt`, never the reverse. The subpackages, in layer order (each imports
+only those before it; docs/architecture.md): ``optimisers``, ``runtime``, ``spread``,
+``scenarios``, ``fires``, ``planning``, ``fleet``, ``strategy``, ``exports``, ``show``, then
+:mod:`swarm.cli`. The names below load through the same lazy façade as :mod:`trajopt`'s.
 """
 
 from __future__ import annotations
 
-import importlib
-from typing import Any
+from trajopt.base.lazy import lazy_exports
 
 #: Public names and the module defining each: loaded on first use, so that
 #: ``import swarm`` (and ``fireswarm --help``) costs nothing until something is planned.
@@ -43,17 +45,7 @@ _LAZY = {
 }
 
 
-def __getattr__(name: str) -> Any:
-    mod = _LAZY.get(name)
-    if mod is None:
-        raise AttributeError(f"module 'swarm' has no attribute {name!r}")
-    value = getattr(importlib.import_module(f".{mod}", __name__), name)
-    globals()[name] = value
-    return value
-
-
-def __dir__() -> list[str]:
-    return sorted(set(globals()) | set(_LAZY))
+__getattr__, __dir__ = lazy_exports(__name__, _LAZY)
 
 
 __all__ = [

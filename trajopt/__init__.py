@@ -6,56 +6,44 @@ seed path into a locally optimal one: CasADi/IPOPT (:mod:`trajopt.refinement.nlp
 on
 cvxpy/OSQP (:mod:`trajopt.refinement.scp`). Knows nothing of fires or swarms.
 
-Imports are lazy: ``import trajopt`` loads numpy and scipy only; CasADi and cvxpy are
-loaded when a refiner is first used.
+Imports are lazy (:func:`trajopt.base.lazy.lazy_exports`, the one mechanism of both
+packages' façades): ``import trajopt`` loads nothing heavy; a name loads the module defining
+it when first used, CasADi and cvxpy when a refiner is first used. The subpackages, in layer
+order (each imports only those before it; docs/architecture.md): ``base``, ``terrains``,
+``feasibility``, ``cost``, ``refinement``, ``motion``.
 """
 
 from __future__ import annotations
 
-import importlib
-from typing import Any
+from .base.lazy import lazy_exports
 
-from .base.path import Path, polyline_length
-from .base.result import SolverResult
-from .base.spline import SplineBasis, basis
-from .base.status import Status
-from .cost.objective import LegObjective
-from .feasibility.constraints import FeasibilityReport, check, check_samples, violations
-from .feasibility.environment import Environment, Workspace
-from .motion.timing import TimingResult, time_parametrize
-from .motion.trajectory import LimitReport, Trajectory, check_limits
-from .motion.vehicle import Vehicle, VehicleError
-from .terrains.terrain import GaussianHills, Heightmap, Hill, Terrain, terrain_from_dict
-
-#: Public names loaded on first use (module that defines each).
+#: Public names and the module defining each (relative to this package).
 _LAZY = {
-    "NLPRefiner": "refinement.nlp",
-    "SCPRefiner": "refinement.scp",
-    "multistart": "refinement.restarts",
-    "MultiStartResult": "refinement.restarts",
-    "refine_starts": "refinement.restarts",
-    "Refiner": "refinement.refiner",
-    "RefineResult": "refinement.refine_result",
-    "lifted_line": "refinement.starts",
-    "make_refiner": "refinement.registry",
+    "FeasibilityReport": "feasibility.constraints", "check": "feasibility.constraints",
+    "check_samples": "feasibility.constraints", "violations": "feasibility.constraints",
+    "Environment": "feasibility.environment", "Workspace": "feasibility.environment",
     "ClearanceMargin": "feasibility.margin",
-    "Wind": "motion.wind",
-    "energy_wh": "motion.energy",
+    "LegObjective": "cost.objective",
+    "Path": "base.path", "polyline_length": "base.path",
+    "SolverResult": "base.result",
+    "SplineBasis": "base.spline", "basis": "base.spline",
+    "Status": "base.status",
+    "GaussianHills": "terrains.terrain", "Heightmap": "terrains.terrain",
+    "Hill": "terrains.terrain", "Terrain": "terrains.terrain",
+    "terrain_from_dict": "terrains.terrain",
+    "TimingResult": "motion.timing", "time_parametrize": "motion.timing",
+    "LimitReport": "motion.trajectory", "Trajectory": "motion.trajectory",
+    "check_limits": "motion.trajectory",
+    "Vehicle": "motion.vehicle", "VehicleError": "motion.vehicle",
+    "Wind": "motion.wind", "energy_wh": "motion.energy",
+    "NLPRefiner": "refinement.nlp", "SCPRefiner": "refinement.scp",
+    "multistart": "refinement.restarts", "MultiStartResult": "refinement.restarts",
+    "refine_starts": "refinement.restarts",
+    "Refiner": "refinement.refiner", "RefineResult": "refinement.refine_result",
+    "lifted_line": "refinement.starts", "make_refiner": "refinement.registry",
 }
 
-
-def __getattr__(name: str) -> Any:
-    mod = _LAZY.get(name)
-    if mod is None:
-        raise AttributeError(f"module 'trajopt' has no attribute {name!r}")
-    value = getattr(importlib.import_module(f".{mod}", __name__), name)
-    globals()[name] = value
-    return value
-
-
-def __dir__() -> list[str]:
-    return sorted(set(globals()) | set(_LAZY))
-
+__getattr__, __dir__ = lazy_exports(__name__, _LAZY)
 
 __all__ = [
     "ClearanceMargin",
