@@ -474,7 +474,7 @@ class Flight:
     scp: int = 0
     limits: Any = None  # trajopt.motion.trajectory.LimitReport of the flown track (0.01 s samples)
     hop: bool = False  # lifted over UAVs holding still on its way (lift_over)
-    energy: Any = None  # swarm.fleet.endurance.flight_energy: Wh out, hold, back; battery states
+    energy: Any = None  # swarm.planning.endurance.flight_energy: Wh out, hold, back; battery states
 
     def samples(self, dt: float = 0.1) -> tuple[Array, Array]:
         """``(t, positions)`` from take-off to the end of its last motion, ``dt`` apart."""
@@ -1146,13 +1146,13 @@ def dispatch(
     by the independent check in ``separation``.
 
     With ``energy`` (default) the assignment's costs are the sorties' energies (Wh: out,
-    hold station ``assess_time``, back; :func:`swarm.fleet.endurance.sortie_costs`) and a UAV is
+    hold station ``assess_time``, back; :func:`swarm.planning.endurance.sortie_costs`) and a UAV is
     sent only where its battery's available energy covers them; ``energy=False`` is the
     energy-blind rule (planned flight time, no battery), whose flights may run dry
     (``dispatch[i].runs_dry``).
     """
     from ..fires.allocation import Assignment, assign
-    from .endurance import flight_energy, sortie_costs
+    from ..planning.endurance import flight_energy, sortie_costs
 
     timings: dict[str, float] = {}
     t_all = time.perf_counter()

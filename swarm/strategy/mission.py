@@ -119,7 +119,7 @@ class Leg:
     #                         back from mission.json, a swarm.strategy.missionfile.TimedPath
     limits: Any = None      # trajopt.LimitReport: the finite-difference check of it
     refine_time_s: float | None = None  # the whole refinement: starts built, checked, refined
-    energy_wh: float | None = None  # Wh to fly the trajectory (swarm.fleet.endurance.leg_energy)
+    energy_wh: float | None = None  # Wh to fly the trajectory (swarm.planning.endurance.leg_energy)
 
     @property
     def flown(self) -> str:
@@ -309,7 +309,7 @@ class MissionResult:
         if any(leg.trajectory is not None for leg in self.legs):
             d["duration"] = self.duration
         if any(leg.energy_wh is not None for leg in self.legs):
-            from ..fleet.endurance import locator_energy
+            from ..planning.endurance import locator_energy
 
             d["energy"] = {"locator": locator_energy(self)[1]}
         if self.planning_clearance is not None:
@@ -323,7 +323,7 @@ class MissionResult:
         state of charge on arrival at its fire, docs/mission-json.md) when timed."""
         out = [leg.to_dict(samples, sample_spacing(self.scenario.terrain)) for leg in self.legs]
         if any(leg.energy_wh is not None for leg in self.legs):
-            from ..fleet.endurance import locator_energy
+            from ..planning.endurance import locator_energy
 
             for d, e in zip(out, locator_energy(self)[0]):
                 d.update(e)
@@ -488,7 +488,7 @@ def _timed(leg: Leg, scenario: Scenario) -> Leg:
                             max_dt=export_dt(scenario), **scenario.in_wind)
     if not traj.solver.success:
         log.warning("leg %s -> %s: %s", leg.source, leg.target, traj.solver.message)
-    from ..fleet.endurance import leg_energy
+    from ..planning.endurance import leg_energy
 
     return replace(leg, trajectory=traj, limits=traj.check(scenario.vehicle,
                                                            **scenario.in_wind),
