@@ -259,7 +259,7 @@ def _plan(sc, warm: bool = True):
 
 
 def _leg_row(sc, leg, before_leg, budget: float, same_leg=None) -> dict:
-    from swarm.strategy.mission import planning_environment
+    from swarm.planning.legs import planning_environment
 
     ours = leg.best_path.length
     raw, simp, t_b = bitstar(planning_environment(sc), leg.start, leg.end, budget)

@@ -16,7 +16,7 @@ Methods, per leg (every path judged by the same independent dense check, ``trajo
   line_nlp          IPOPT from the straight line lifted above the terrain (no PSO: shows
                     what global seeds are for)
   mission           what ``fireswarm mission`` does: the pso_nlp starts plus the fan of
-                    lifted lines ``swarm.strategy.mission.LINE_OFFSETS``, those that are clear to
+                    lifted lines ``swarm.planning.legs.LINE_OFFSETS``, those that are clear to
                     begin with (and the PSO's best path always), the best
   multistart        IPOPT from both PSOs' seeds and nine lifted/side-stepped lines
                     (``trajopt.refinement.nlp.DEFAULT_OFFSETS``), the best: the best-known reference
@@ -51,7 +51,7 @@ import numpy as np  # noqa: E402
 METHODS = ("pso_paper", "pso_constriction", "pso_nlp", "pso_scp", "pso_c_nlp", "line_nlp",
            "mission", "multistart")
 SUITE_SEED = 1000
-PSO_SEEDS = 4  # as swarm.strategy.mission.PSO_SEEDS
+PSO_SEEDS = 4  # as swarm.planning.legs.PSO_SEEDS
 
 
 def _scenario(name: str):
@@ -91,8 +91,8 @@ def _best(results: list[Any]) -> Any:
 
 def run_scenario(name: str) -> dict[str, Any]:
     """All methods on every leg of one scenario (runs in a worker process)."""
+    from swarm.planning.legs import LINE_OFFSETS
     from swarm.planning.planner import plan_leg
-    from swarm.strategy.mission import LINE_OFFSETS
     from trajopt.refinement.nlp import DEFAULT_OFFSETS
     from trajopt.refinement.refine import lifted_line, make_refiner
 
@@ -130,7 +130,7 @@ def run_scenario(name: str) -> dict[str, Any]:
         r0, t0_line = lines[0.0]
         out["line_nlp"] = _refined_metrics(env, [r0], 0.0)
         out["line_nlp"]["time_s"] = t0_line
-        # the mission's rule (swarm.strategy.mission._refine): the PSO's best path always, further
+        # the mission's rule (swarm.planning.legs._refine): the PSO's best path always, further
         # seeds and lifted lines only when they are clear to begin with
         fan = [lines[o][0] for o in LINE_OFFSETS if lines[o][0].seed_report.feasible]
         mine = [r for i, r in enumerate(tries["pso_nlp"]) if i == 0 or r.seed_report.feasible]
@@ -327,8 +327,8 @@ def examples_figure(names: list[str], out: FilePath, n: int = 4) -> None:
     import matplotlib.pyplot as plt
 
     from swarm.planning.planner import plan_leg
-    from trajopt.refinement.nlp import multistart
     from trajopt.refinement.refine import lifted_line, make_refiner
+    from trajopt.refinement.restarts import multistart
 
     legs = _load(out / "cases", names)
     pick = sorted((g for g in legs if math.isfinite(g["pso_paper"]["gap_pct"])),

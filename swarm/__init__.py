@@ -33,7 +33,7 @@ from trajopt.base.lazy import lazy_exports
 #: Public names and the module defining each: loaded on first use, so that
 #: ``import swarm`` (and ``fireswarm --help``) costs nothing until something is planned.
 _LAZY = {
-    "Leg": "strategy.mission", "MissionResult": "strategy.mission",
+    "Leg": "planning.legs", "MissionResult": "strategy.missionfile",
     "plan_mission": "strategy.mission",
     "LegPlan": "planning.planner", "plan_leg": "planning.planner",
     "PRESETS": "optimisers.pso", "PSO": "optimisers.pso", "PSOParams": "optimisers.pso",

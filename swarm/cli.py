@@ -460,7 +460,7 @@ def _cmd_mission(args: argparse.Namespace) -> int:
 
         _say(args, *timeline_text(mission), "")
     elif not args.no_dispatch and scenario.vehicle.fixed_wing:
-        from .strategy.mission import DISPATCH_NEEDS_HOVER
+        from .planning.legs import DISPATCH_NEEDS_HOVER
 
         _say(args, f"note: no dispatch: {DISPATCH_NEEDS_HOVER}", "")
     ok = "all legs clear" if mission.feasible else "SOME LEGS ARE NOT CLEAR"
@@ -473,7 +473,7 @@ def _cmd_mission(args: argparse.Namespace) -> int:
                f"{mission.time_s:.2f} s, {time.perf_counter() - t0:.2f} s with output",
          f"wrote {path}" + (f" and {n_fig} files beside it" if n_fig else ""))
     if not mission.feasible:
-        from .strategy.mission import flown_clear
+        from .planning.legs import flown_clear
 
         bad = [f"{leg.source}->{leg.target}" for leg in mission.legs if not flown_clear(leg)]
         print(f"fireswarm: not clear: {', '.join(bad)} (exit status {EXIT_NOT_CLEAR})",

@@ -91,7 +91,7 @@ import os  # noqa: E402
 import signal  # noqa: E402
 import time  # noqa: E402
 
-import swarm.strategy.mission  # noqa: E402
+import swarm.planning.legs  # noqa: E402
 
 FAST = ["--refine", "none", "--no-figures"]
 
@@ -100,7 +100,7 @@ def _no_planning(monkeypatch):
     def boom(*a, **k):
         raise AssertionError("planning started before the input was checked")
 
-    monkeypatch.setattr(swarm.strategy.mission, "plan_leg", boom)
+    monkeypatch.setattr(swarm.planning.legs, "plan_leg", boom)
 
 
 @pytest.mark.parametrize("where", ["before", "after"])
@@ -182,7 +182,7 @@ def test_mission_not_clear_exits_3_after_writing(tmp_path, capsys, monkeypatch):
         p = real(*a, **k)
         return dataclasses.replace(p, report=dataclasses.replace(p.report, feasible=False))
 
-    monkeypatch.setattr(swarm.strategy.mission, "plan_leg", unclear)
+    monkeypatch.setattr(swarm.planning.legs, "plan_leg", unclear)
     assert main(["mission", "--out", str(tmp_path), *FAST]) == 3
     out, err = capsys.readouterr()
     assert "SOME LEGS ARE NOT CLEAR" in out and "not clear: start->F1" in err
@@ -262,7 +262,7 @@ def test_scenario_export_with_emoji_reads_back(tmp_path, capsys, paper):
 
 
 def test_save_uses_a_unique_temporary_and_leaves_none(tmp_path, monkeypatch, paper):
-    from swarm.strategy.mission import MissionResult
+    from swarm.strategy.missionfile import MissionResult
 
     m = MissionResult(paper, 0, ())
     (tmp_path / "mission.json.tmp").mkdir()  # the old fixed name, taken (another run)

@@ -1,7 +1,7 @@
 """swarm.planning.coarse and the one leg pipeline on large DEMs (docs/real-terrain.md): the decimated
 and corridor environments keep every field of the full one (a fixed wing's envelope
 included), the recheck's verdict agrees with its report, and every leg planner
-(:func:`swarm.strategy.mission.plan_one_leg`, which the mission, the order and the dispatch call)
+(:func:`swarm.planning.legs.plan_one_leg`, which the mission, the order and the dispatch call)
 plans coarse-to-fine. ``coarse.LARGE`` is lowered so that a small grid counts as large."""
 
 from dataclasses import replace
@@ -9,7 +9,7 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-import swarm.strategy.mission as mission
+import swarm.planning.legs as legs
 from swarm import load_scenario
 from swarm.planning import coarse
 from trajopt import Environment, Heightmap, Path, Workspace, check
@@ -95,20 +95,20 @@ def test_plan_one_leg_plans_coarse_to_fine_on_a_large_dem(monkeypatch, tmp_path)
     """Issue 21, defect 3: ``plan_one_leg`` (the order's and the dispatch's leg planner)
     ran the PSO on the full grid of a large DEM; it now plans as the mission does."""
     scen = _dem_scenario(tmp_path)
-    env = mission.planning_environment(scen)
+    env = legs.planning_environment(scen)
     monkeypatch.setattr(coarse, "LARGE", env.terrain.heights.size // 4)
     monkeypatch.setattr(coarse, "COARSE_SIDE", 30)
     assert coarse.is_large(env)
     seen = []
-    real = mission.plan_leg
+    real = legs.plan_leg
 
     def spy(e, *a, **k):
         seen.append(e.terrain.heights.size)
         return real(e, *a, **k)
 
-    monkeypatch.setattr(mission, "plan_leg", spy)
+    monkeypatch.setattr(legs, "plan_leg", spy)
     seq = scen.waypoints_sequence()
-    leg = mission.plan_one_leg(scen, "start", seq[0][1], "F1", seq[1][1], seed=0, env=env)
+    leg = legs.plan_one_leg(scen, "start", seq[0][1], "F1", seq[1][1], seed=0, env=env)
     assert seen and seen[0] < env.terrain.heights.size  # the PSO ran on the decimated grid
     full = check(env, leg.pso.path)  # judged on the full grid
     assert (leg.pso.report.feasible, leg.pso.report.n_samples) == (full.feasible,

@@ -209,7 +209,7 @@ def _ten_fires(paper):
 def test_a_crowded_fleet_on_ten_fires_is_separated_flyable_and_clear(paper):
     # 60 members on ten fires, four of them inside the pad field's reach: the independent
     # check finds no conflict, every flight keeps the vehicle's limits and the terrain
-    from swarm.strategy.mission import planning_environment
+    from swarm.planning.legs import planning_environment
 
     sc = _ten_fires(paper)
     m = plan_mission(sc, refine="none", n_uavs=60, dispatch=True, n_jobs=1)
@@ -296,7 +296,7 @@ def test_lift_clear_lifts_a_route_over_a_hill_smoothly_and_flyably(paper):
     # clear of the terrain by the dense check, lifted only (the same horizontal path),
     # and timed within the vehicle's limits; a route already clear is returned as it is
     from swarm.fleet.dispatch import lift_clear
-    from swarm.strategy.mission import planning_environment
+    from swarm.planning.legs import planning_environment
     from trajopt import check_samples
     from trajopt.motion.timing import time_parametrize
 

@@ -38,7 +38,7 @@ def test_scenario_doc_lists_every_planner_key_and_default():
 
 def test_mission_doc_lists_every_top_level_key():
     from swarm.scenarios.scenario import load_scenario
-    from swarm.strategy.mission import MissionResult
+    from swarm.strategy.missionfile import MissionResult
 
     keys = MissionResult(load_scenario("yan2024"), 0, ()).to_dict().keys()
     text = (ROOT / "docs" / "mission-json.md").read_text()

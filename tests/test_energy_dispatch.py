@@ -10,8 +10,8 @@ import numpy as np
 import pytest
 
 from swarm.scenarios.scenario import load_scenario
-from swarm.strategy.mission import MissionResult, plan_mission
-from swarm.strategy.missionfile import MissionFormatError
+from swarm.strategy.mission import plan_mission
+from swarm.strategy.missionfile import MissionFormatError, MissionResult
 from trajopt.motion.energy import Battery, power_model
 
 

@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from swarm import load_scenario
-from swarm.strategy.mission import planning_environment
+from swarm.planning.legs import planning_environment
 from trajopt import Path, Vehicle, check
 from trajopt.feasibility.envelope import FlightEnvelope, casadi_constraints, measure
 

@@ -32,8 +32,8 @@ from swarm.exports.export import (
 )
 from swarm.runtime.fileio import write_atomic
 from swarm.scenarios.scenario import random_scenario
-from swarm.strategy.mission import MissionResult, plan_mission
-from swarm.strategy.missionfile import MissionFormatError
+from swarm.strategy.mission import plan_mission
+from swarm.strategy.missionfile import MissionFormatError, MissionResult
 from trajopt import check_samples
 from trajopt.feasibility.route import check_polyline, segment_spacing, slope_bound, thin_with_repair
 

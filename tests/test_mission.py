@@ -172,14 +172,14 @@ def test_progress_reports_the_assessment_then_every_leg(paper):
 
 
 def test_unallocatable_fires_fail_before_any_leg_is_planned(monkeypatch):
-    import swarm.strategy.mission
+    import swarm.planning.legs
     from swarm import load_scenario
     from swarm.fires.fire import FireError
 
     def boom(*a, **k):
         raise AssertionError("a leg was planned")
 
-    monkeypatch.setattr(swarm.strategy.mission, "plan_leg", boom)
+    monkeypatch.setattr(swarm.planning.legs, "plan_leg", boom)
     flat = load_scenario({"workspace": {"lower": [0, 0, 0], "upper": [100, 100, 100]},
                           "terrain": {"hills": []}, "start": {"position": [0, 0, 0]},
                           "fires": [{"position": [50, 50, 0]}, {"position": [20, 70, 0]}]})
@@ -291,7 +291,7 @@ def test_a_polish_is_deferred_like_a_solve(sigint_default):
 def test_every_legs_refiner_defers_its_solves(monkeypatch, paper, large):
     """Issue 21, defect 4: the refiners :func:`plan_one_leg` built (for the order's leg
     matrix and the dispatch), and the corridor refiner of a large DEM, were not wrapped."""
-    import swarm.strategy.mission as mission
+    import swarm.planning.legs as legs
     from swarm.planning import coarse
     from swarm.runtime.interrupt import deferring_solves
 
@@ -301,25 +301,25 @@ def test_every_legs_refiner_defers_its_solves(monkeypatch, paper, large):
         used.append(refiner)
         return leg
 
-    monkeypatch.setattr(mission, "_refine", spy)
+    monkeypatch.setattr(legs, "_refine", spy)
     if large:
         monkeypatch.setattr(coarse, "is_large", lambda env: True)
         monkeypatch.setattr(coarse, "pso_environment", lambda env: env)
         monkeypatch.setattr(coarse, "corridor_environment", lambda env, paths: env)
         monkeypatch.setattr(coarse, "recheck", lambda env, r: r)
     seq = paper.waypoints_sequence()
-    mission.plan_one_leg(paper, "start", seq[0][1], "F1", seq[1][1], refine="nlp",
-                         particles=6, iterations=3)
+    legs.plan_one_leg(paper, "start", seq[0][1], "F1", seq[1][1], refine="nlp",
+                      particles=6, iterations=3)
     assert len(used) == 1 and isinstance(used[0], deferring_solves)
 
 
 def test_mission_json_text_is_json_with_one_line_arrays(mission):
-    """swarm.strategy.mission.json_text: the same values as json.dumps (floats by repr, NaN and
+    """swarm.strategy.missionfile.json_text: the same values as json.dumps (floats by repr, NaN and
     infinities as json writes them, non-string keys as strings), nested objects indented,
     arrays of numbers and of points on one line."""
     import json
 
-    from swarm.strategy.mission import json_text
+    from swarm.strategy.missionfile import json_text
 
     d = mission.to_dict(True)
     text = json_text(d)
@@ -369,7 +369,7 @@ def test_one_flown_rule_for_every_reader(mission, paper):
     leg costs. A leg whose refined path is not clear flies its PSO path by every reader."""
     from dataclasses import replace
 
-    import swarm.strategy.mission as sm
+    import swarm.planning.legs as sm
     from trajopt.feasibility.constraints import FeasibilityReport
 
     seq = paper.waypoints_sequence()

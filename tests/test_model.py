@@ -69,8 +69,8 @@ def test_refine_modules_import_without_the_registry():
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          check=True).stdout.split()
     assert out == ["False", "False"]
-    # the old names stay importable
-    from trajopt.refinement.nlp import multistart, refine  # noqa: F401
+    # the façade module's names stay importable (the methods' own compatibility names went:
+    # they imported the registry back, the nlp/scp <-> registry circle of tests/test_layers.py)
     from trajopt.refinement.refine import (  # noqa: F401
         METHODS,
         RefineResult,
@@ -156,7 +156,7 @@ print("ok")
 
 def test_the_dead_code_is_gone():
     """Issue 21, defect 9 (the part outside dispatch/deconflict/export): nothing used these."""
-    from swarm.strategy.mission import MissionResult
+    from swarm.strategy.missionfile import MissionResult
     from trajopt import Environment
     from trajopt.refinement.refine_result import RefineResult
 

@@ -310,8 +310,8 @@ def test_the_truth_is_drawn_from_the_seed_unless_given(world):
 
 
 def test_mission_json_schema_3_carries_the_cycles_and_reads_back(world, monitored, tmp_path):
-    from swarm.strategy.mission import MissionResult
     from swarm.strategy.missionfile import MISSION_SCHEMA as SCHEMA
+    from swarm.strategy.missionfile import MissionResult
 
     path = monitored.save(tmp_path)
     d = json.loads(path.read_text())

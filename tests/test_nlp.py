@@ -8,8 +8,10 @@ import pytest
 import swarm
 import trajopt
 from trajopt import Path, check
-from trajopt.refinement.nlp import NLPRefiner, multistart, refine
+from trajopt.refinement.nlp import NLPRefiner
 from trajopt.refinement.refine import lifted_line, make_refiner
+from trajopt.refinement.registry import refine
+from trajopt.refinement.restarts import multistart
 
 # PSO seeds of the paper's legs (paper preset, seed 0; 3 interp waypoints, rounded): fixed
 # here so these tests do not move with the PSO.
@@ -111,7 +113,7 @@ def test_same_inputs_same_result(paper, nlp, legs, refined):
 
 def test_refine_convenience_reuses_the_cached_refiner(paper, nlp, legs, refined):
     assert make_refiner("nlp", paper.environment) is nlp
-    r = refine(paper.environment, legs[("F1", "F2")])
+    r = refine(paper.environment, legs[("F1", "F2")], "nlp")
     np.testing.assert_array_equal(r.path.points, refined[("F1", "F2")].path.points)
 
 

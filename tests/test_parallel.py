@@ -109,12 +109,12 @@ def test_a_real_scheduler_passes_the_probe():
 @pytest.mark.parametrize("which", ["web", "closed"])
 def test_the_command_refuses_before_planning_and_writes_nothing(servers, which, tmp_path,
                                                                 capsys, monkeypatch):
-    import swarm.strategy.mission
+    import swarm.planning.legs
 
     def boom(*a, **k):
         raise AssertionError("planning started before --dask was checked")
 
-    monkeypatch.setattr(swarm.strategy.mission, "plan_leg", boom)
+    monkeypatch.setattr(swarm.planning.legs, "plan_leg", boom)
     out = tmp_path / "o"
     assert main(["mission", "--out", str(out), *FAST, "--dask", servers[which]]) == 2
     err = capsys.readouterr().err

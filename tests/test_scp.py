@@ -10,7 +10,8 @@ import swarm
 import trajopt
 from trajopt import Path, check
 from trajopt.refinement.refine import make_refiner
-from trajopt.refinement.scp import SCPRefiner, refine
+from trajopt.refinement.registry import refine
+from trajopt.refinement.scp import SCPRefiner
 
 
 @pytest.fixture(scope="module")
@@ -70,7 +71,7 @@ def test_max_iter_is_a_failure_that_keeps_the_seed(paper, legs):
 
 def test_same_inputs_same_result(paper, legs, refined):
     seed = legs[("F2", "F3")]
-    again = refine(paper.environment, seed)
+    again = refine(paper.environment, seed, "scp")
     np.testing.assert_array_equal(again.path.points, refined[("F2", "F3")].path.points)
 
 

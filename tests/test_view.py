@@ -431,7 +431,7 @@ def test_the_locator_keeps_the_mission_clock_with_the_assessment_holds(paper_run
 def test_the_view_judges_the_flown_path_again(paper_run):
     """Issue 21, defect 6: the view took the flown path from the file's stored verdict; a
     refined path that says "feasible" but runs under the terrain is not flown (the reader's
-    rule, swarm.strategy.mission.Leg.flown_path, as the export applies it)."""
+    rule, swarm.planning.legs.Leg.flown_path, as the export applies it)."""
     from swarm.show.view import _scene
 
     m = json.loads((paper_run / "mission.json").read_text())

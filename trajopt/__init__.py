@@ -30,7 +30,7 @@ _LAZY = {
     "Status": "base.status",
     "GaussianHills": "terrains.terrain", "Heightmap": "terrains.terrain",
     "Hill": "terrains.terrain", "Terrain": "terrains.terrain",
-    "terrain_from_dict": "terrains.terrain",
+    "terrain_from_dict": "terrains.geo",
     "TimingResult": "motion.timing", "time_parametrize": "motion.timing",
     "LimitReport": "motion.trajectory", "Trajectory": "motion.trajectory",
     "check_limits": "motion.trajectory",

@@ -1,10 +1,10 @@
 """Missions out to flight software: routes a ground station and an autopilot accept, written
 as QGC WPL 110, QGroundControl ``.plan``, GeoJSON or CSV (docs/exports.md).
 
-The mission is read only through :meth:`swarm.strategy.mission.MissionResult.from_dict` (the
+The mission is read only through :meth:`swarm.strategy.missionfile.MissionResult.from_dict` (the
 versioned
 ``mission.json`` schema, every field validated) and the one flown-path rule,
-:meth:`swarm.strategy.mission.Leg.flown_path`: the refined path when it is clear, else the PSO path,
+:meth:`swarm.planning.legs.Leg.flown_path`: the refined path when it is clear, else the PSO path,
 where *clear* is judged again here against the scenario's terrain, never read from the file.
 
 **The route.** Each leg's flown samples are thinned with repair
@@ -692,7 +692,7 @@ def _fence_and_rally(route: Route, bases: Sequence[ArrayLike]) -> Route:
 
 def _load(mission: Any, origin: Sequence[float] | str | None, source: str = "mission.json",
           base_dir: Any = None) -> tuple[Any, tuple, Vehicle]:
-    from ..strategy.mission import MissionResult
+    from ..strategy.missionfile import MissionResult
 
     # one way in: a planned MissionResult goes through its mission.json form as well
     raw = mission.to_dict() if isinstance(mission, MissionResult) else mission

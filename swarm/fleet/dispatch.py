@@ -14,7 +14,7 @@ UAVs allocated to it (Eq. 12) set off. Here that becomes a plan per member
    path, not under a fire), spread over the bases in turn.
 3. **Shared plans.** For every (base, fire) the route from above the base to the centre of
    the fire's station ring is planned once, by the mission's own leg planner
-   (:func:`swarm.strategy.mission.plan_one_leg`: PSO + refinement, the dense check) and timed: its
+   (:func:`swarm.planning.legs.plan_one_leg`: PSO + refinement, the dense check) and timed: its
    planned flight time is the cost fed to :func:`swarm.fires.allocation.assign`, which picks which
    UAV goes where (Eq. 12's counts as the goal, travel time as the cost).
 4. **Stations.** The members of a fire get stations on a ring around it (radius: the
@@ -62,6 +62,7 @@ from numpy.typing import NDArray
 from trajopt import check_samples
 from trajopt.terrains.terrain import sample_spacing
 
+from ..planning.legs import EXPORT_DT, export_dt
 from ..runtime.parallel import Call, Pending, map_batches, start_batches
 from ..scenarios.scenario import Scenario
 from .deconflict import SeparationReport, Track, prioritise, separation_check
@@ -74,13 +75,6 @@ __all__ = ["Dispatch", "Flight", "DispatchError", "dispatch", "lift_over", "move
 
 log = logging.getLogger(__name__)
 Array = NDArray[np.float64]
-
-#: Time step (s) of the tracks written to mission.json: at most 0.5 s apart, dense enough to
-#: check speed, acceleration and separation by finite differences (docs/mission-json.md);
-#: a denser grid (0.1 s) made the jacksboro mission.json 30 MB. On a DEM the step may be
-#: longer, as long as no UAV moves more than one sample spacing (a quarter cell) in it:
-#: :func:`export_dt`.
-EXPORT_DT = 0.5
 
 #: Ring radius beyond the fire's extent, in separations.
 STANDOFF = 2.0
@@ -128,15 +122,6 @@ _CLIMB_SAMPLES = 25
 
 class DispatchError(ValueError):
     """A dispatch that cannot be planned as asked; the message names the cause."""
-
-
-def export_dt(scenario: Any) -> float:
-    """The tracks' time step in mission.json: :data:`EXPORT_DT`, or on a DEM the time the
-    vehicle takes at full speed to cross one sample spacing (a quarter cell), if longer."""
-    spacing = sample_spacing(scenario.terrain)
-    if spacing is None:
-        return EXPORT_DT
-    return max(EXPORT_DT, spacing * scenario.scale / scenario.vehicle.max_speed)
 
 
 def plan_dt(scenario: Any) -> float:
@@ -593,7 +578,7 @@ def _plan_shared(scenario: Scenario, jobs: list[tuple[int, int, Array, Array, st
                  ) -> list[tuple[int, int, Any, Array, Any]]:
     """Plan and time the (base, fire) routes of ``jobs`` (one worker's share): ``(base,
     fire, leg, samples, trajectory or None)`` (None: it could not be timed)."""
-    from ..strategy.mission import plan_one_leg
+    from ..planning.legs import plan_one_leg
 
     out = []
     for b, f, a, z, name in jobs:
@@ -994,7 +979,7 @@ def _plan_members(scenario: Scenario, members: list[dict[str, Any]], seed: int,
     piece by piece, and measured: its least distance to those points (its own pad and
     station aside) must be at least ``need_m``, the reservation table's. A member for which
     that fails is returned with ``reason`` set (it stays on its pad)."""
-    from ..strategy.mission import plan_one_leg, planning_environment
+    from ..planning.legs import plan_one_leg, planning_environment
 
     veh = _vehicle(scenario)
     sc = scenario
@@ -1161,7 +1146,7 @@ def dispatch(
     sep = fl.separation
     veh = _vehicle(sc)
     if veh.fixed_wing:
-        from ..strategy.mission import DISPATCH_NEEDS_HOVER
+        from ..planning.legs import DISPATCH_NEEDS_HOVER
 
         raise DispatchError(f"vehicle.kind: {DISPATCH_NEEDS_HOVER}")
     scale = sc.scale

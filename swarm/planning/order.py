@@ -4,7 +4,7 @@ Fig. 6 of the paper flies start -> F1 -> ... -> Fn in the order the fires are li
 ``how="shortest"`` the order is the open travelling-salesman path from the start over all
 fires that minimises the **total planned flight length** (the sum of the refined legs'
 arc lengths, Eq. 4), not straight-line distances: every directed leg start -> Fi and
-Fi -> Fj is planned by the mission's own leg planner (:func:`swarm.strategy.mission.plan_one_leg`,
+Fi -> Fj is planned by the mission's own leg planner (:func:`swarm.planning.legs.plan_one_leg`,
 PSO + refinement, judged by the dense check), n^2 legs for n fires, in parallel (joblib, or
 a dask scheduler). A leg that cannot be made clear costs ``inf`` (a route through it is never
 chosen while another exists).
@@ -198,7 +198,7 @@ def shortest_path(d: ArrayLike) -> tuple[tuple[int, ...], float, str]:
 class LegMatrix:
     """Every directed leg between the start (node 0) and the fires (nodes 1..n), planned.
 
-    ``names`` ("start", fire names...); ``legs[(i, j)]`` the :class:`swarm.strategy.mission.Leg`;
+    ``names`` ("start", fire names...); ``legs[(i, j)]`` the :class:`swarm.planning.legs.Leg`;
     ``lengths (n+1, n+1)`` the flown path's arc length, ``inf`` on the diagonal, into the
     start, and where the flown path is not clear; ``time_s`` wall time of the planning."""
 
@@ -214,7 +214,7 @@ def _leg_seed(seed: int, i: int, j: int) -> np.random.SeedSequence:
 
 def _plan_batch(scenario: Scenario, jobs: list[tuple[int, int]], points: list[Any],
                 names: tuple[str, ...], seed: int, kw: dict[str, Any]) -> list[Any]:
-    from ..strategy.mission import plan_one_leg
+    from .legs import plan_one_leg
 
     out = []
     for i, j in jobs:
@@ -226,14 +226,12 @@ def _plan_batch(scenario: Scenario, jobs: list[tuple[int, int]], points: list[An
 def leg_matrix(scenario: Scenario, seed: int = 0, *, n_jobs: int = -1,
                dask: str | None = None, **plan_kw: Any) -> LegMatrix:
     """Plan all n^2 directed legs (start -> Fi, Fi -> Fj) with
-    :func:`swarm.strategy.mission.plan_one_leg` (``plan_kw``: ``preset``, ``refine``, ...), split
+    :func:`swarm.planning.legs.plan_one_leg` (``plan_kw``: ``preset``, ``refine``, ...), split
     into one batch per worker (``n_jobs``; each builds its refiner once) on joblib, or on
     the dask.distributed scheduler at address ``dask`` (:func:`swarm.runtime.parallel.map_batches`).
     Leg (i, j) draws its own random stream from ``seed``, so the matrix does not depend on
     the number of workers."""
-    from ..strategy.mission import (
-        flown_clear,  # the one flown-path rule (swarm.strategy.mission.flown)
-    )
+    from .legs import flown_clear  # the one flown-path rule (swarm.planning.legs.flown)
 
     t0 = time.perf_counter()
     seq = scenario.waypoints_sequence()

@@ -40,7 +40,7 @@ from pathlib import Path as FilePath
 from typing import Any
 
 __all__ = ["MAX_DEPTH", "MAX_MISSION_BYTES", "MAX_SCENARIO_BYTES", "OutputError",
-           "OutputFolder", "loads", "read_text", "same_file", "write_atomic"]
+           "OutputFolder", "loads", "read_text", "same_file", "save_figure", "write_atomic"]
 
 #: Largest scenario file read (bytes). A DEM belongs in a GeoTIFF (``kind = "geotiff"``);
 #: an inline ``heightmap`` this size is about 4 million cells.
@@ -374,3 +374,13 @@ class OutputFolder:
             if p.is_symlink() or p.is_file():
                 with contextlib.suppress(OSError):
                     p.unlink()
+
+
+def save_figure(fig: Any, path: str | FilePath, dpi: float) -> FilePath:
+    """``fig`` written to ``path`` (its format from the suffix) whole or not at all, through
+    the one atomic writer (:func:`swarm.runtime.fileio.write_atomic`)."""
+    import io
+
+    buf = io.BytesIO()
+    fig.savefig(buf, dpi=dpi, format=FilePath(path).suffix[1:])
+    return write_atomic(path, buf.getvalue(), "--out")

@@ -58,7 +58,7 @@ class deferring_solves:  # noqa: N801 - a thin wrapper, named for what it does
     """``refiner`` with every call that runs a native solve (:data:`SOLVING`: ``solve`` and
     ``polish``, one more round of it) inside :func:`sigint_deferred`; all other attributes
     are the refiner's own. Every leg's refiner is wrapped in it
-    (:func:`swarm.strategy.mission.solving_refiner`), so whichever code drives the solves (the
+    (:func:`swarm.planning.legs.solving_refiner`), so whichever code drives the solves (the
     mission, the order's leg matrix, the dispatch, the multi-start driver), a Ctrl-C during
     one is raised after it."""
 

@@ -50,7 +50,7 @@ DEM_KEYS = ("kind", "file", "band", "nodata", "nodata_value", "cell", "sha256", 
 
 
 def _err(v: Any, e: Any) -> ValueError:
-    from .scenario import ScenarioError
+    from .errors import ScenarioError
 
     return ScenarioError(f"{v.source}: {e}")
 

@@ -48,11 +48,12 @@ from typing import Any
 import numpy as np
 
 from trajopt.base.defaults import CLEARANCE, N_UAVS, N_WAYPOINTS, PRESET, PSO_SAMPLES
-from trajopt.base.errors import InputError
 from trajopt.feasibility.environment import Environment, Workspace
 from trajopt.motion.vehicle import Vehicle, VehicleError
 from trajopt.motion.wind import Wind, WindError
 from trajopt.terrains.terrain import GaussianHills, Heightmap, Hill, is_dem, terrain_ground
+
+from .errors import ScenarioError
 
 __all__ = [
     "Fire",
@@ -98,10 +99,6 @@ LIMITS = {
 #: Metres per unit of the unit names that mean a fixed length; ``scale`` must agree with
 #: them (any other ``units`` name is a free label and ``scale`` says what it is).
 UNIT_METRES = {"m": 1.0, "km": 1000.0, "ft": 0.3048}
-
-
-class ScenarioError(InputError):
-    """A scenario that cannot be used; the message names the key and the value."""
 
 
 # --------------------------------------------------------------------------------------------

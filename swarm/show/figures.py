@@ -33,13 +33,14 @@ from trajopt import GaussianHills, Hill, Workspace
 from trajopt.base.errors import InputError
 from trajopt.terrains.terrain import is_dem
 
+from ..runtime.fileio import save_figure
 from .timeline import TIMELINE_FIGURES
 
 if TYPE_CHECKING:  # pragma: no cover
     from matplotlib.figure import Figure
 
     from ..scenarios.scenario import Scenario
-    from ..strategy.mission import MissionResult
+    from ..strategy.missionfile import MissionResult
 
 __all__ = [
     "FORMATS",
@@ -626,15 +627,3 @@ def save_all(mission: MissionResult, out_dir: str | FilePath, dpi: int = 150,
         written.append(save_figure(fig, out / f"{name}.{fmt}", dpi))
         plt.close(fig)
     return written
-
-
-def save_figure(fig: Any, path: str | FilePath, dpi: float) -> FilePath:
-    """``fig`` written to ``path`` (its format from the suffix) whole or not at all, through
-    the one atomic writer (:func:`swarm.runtime.fileio.write_atomic`)."""
-    import io
-
-    from ..runtime.fileio import write_atomic
-
-    buf = io.BytesIO()
-    fig.savefig(buf, dpi=dpi, format=FilePath(path).suffix[1:])
-    return write_atomic(path, buf.getvalue(), "--out")

@@ -225,7 +225,7 @@ def save_timeline(mission: Any, out_dir: str | FilePath, dpi: float = 150,
     paths."""
     import matplotlib.pyplot as plt
 
-    from .figures import save_figure
+    from ..runtime.fileio import save_figure
 
     out = FilePath(out_dir)
     out.mkdir(parents=True, exist_ok=True)

@@ -99,7 +99,8 @@ def check_exaggeration(x: float | None, key: str = "--exaggeration") -> float | 
 @dataclass
 class _Scene:
     """What the view draws: the mission as the versioned reader validated it (``mission``, a
-    :class:`swarm.strategy.mission.MissionResult` whose legs hold the stored paths and verdicts) and
+    :class:`swarm.strategy.missionfile.MissionResult` whose legs hold the stored paths and verdicts)
+    and
     the display-only extras of the file (the fires table, the stated length)."""
 
     mission: Any
@@ -109,7 +110,7 @@ class _Scene:
     crs: str | None
     colours: list[str] = field(default_factory=list)
     #: per leg, which path is flown, "clear" judged again against the scenario's terrain
-    #: (:meth:`swarm.strategy.mission.Leg.flown_path`, the reader's rule, as the export does), never
+    #: (:meth:`swarm.planning.legs.Leg.flown_path`, the reader's rule, as the export does), never
     #: by the verdict stored in the file
     flown: tuple[str, ...] = ()
 
@@ -245,7 +246,7 @@ def _speeds(t: np.ndarray, p: np.ndarray, v: np.ndarray | None, scale: float) ->
 def _locator_track(s: _Scene) -> tuple[np.ndarray, np.ndarray] | None:
     """The locator's (t, position) on the mission clock, the dispatch tracks' clock (s from
     its take-off): each leg's stored trajectory, started at the leg's
-    :attr:`swarm.strategy.mission.MissionResult.leg_starts` (the legs before it flown and the
+    :attr:`swarm.strategy.missionfile.MissionResult.leg_starts` (the legs before it flown and the
     ``[fleet] assess_time`` hover at each fire they reached), so it holds still at a fire
     while the fire is assessed."""
     parts = [_trajectory(leg.trajectory) for leg in s.legs]

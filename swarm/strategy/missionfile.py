@@ -1,6 +1,8 @@
-"""Reading ``mission.json`` back: the versioned schema, validated field by field.
+"""The mission document: :class:`MissionResult` (what :func:`swarm.strategy.mission.plan_mission`
+gives), written to ``mission.json`` and read back by the versioned schema, validated field by
+field.
 
-``MissionResult.from_dict`` (:mod:`swarm.strategy.mission`) lands here. Every field the readers use
+``MissionResult.from_dict`` lands in :func:`mission_from_dict`. Every field the readers use
 (the export, viewers) is checked before anything is computed from it, and a bad one is
 refused with one line naming its path and value, e.g.::
 
@@ -19,16 +21,17 @@ Schema versions (the ``"schema"`` key; docs/exports.md, "Reading mission.json"):
 Beyond types, what makes a mission one route is checked too: the first leg starts at the
 scenario's start, each leg starts where the previous one ended and ends at its fire, and its
 samples run from its ``from`` to its ``to`` (a truncated or reordered leg is refused). Whether
-a path is *clear* is never read from the file: :meth:`swarm.strategy.mission.Leg.flown_path` judges
-it
+a path is *clear* is never read from the file: :meth:`swarm.planning.legs.Leg.flown_path` judges it
 again against the scenario's terrain.
 """
 
 from __future__ import annotations
 
+import json
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, fields
+from pathlib import Path as FilePath
 from typing import Any
 
 import numpy as np
@@ -36,10 +39,14 @@ from numpy.typing import NDArray
 
 from trajopt.base.defaults import N_UAVS, PRESET
 from trajopt.base.errors import InputError
+from trajopt.terrains.terrain import sample_spacing
 
-__all__ = ["DispatchRecord", "MISSION_SCHEMA", "SCHEMAS", "MissionFormatError", "PathRecord",
-           "SampledPath", "StoredVerdict", "TimedPath", "mission_from_dict",
-           "read_mission_file"]
+from ..planning.legs import Leg, export_dt, flown_clear
+from ..scenarios.scenario import Scenario
+
+__all__ = ["DispatchRecord", "MISSION_SCHEMA", "MissionResult", "json_text", "SCHEMAS",
+           "MissionFormatError", "PathRecord", "SampledPath", "StoredVerdict", "TimedPath",
+           "mission_from_dict", "read_mission_file"]
 
 Array = NDArray[np.float64]
 
@@ -337,11 +344,10 @@ def _cycles(r: Any, cl: Any) -> tuple[dict[str, Any], ...]:
 
 
 def mission_from_dict(d: Any, source: str = "mission.json", base_dir: Any = None) -> Any:
-    """A :class:`swarm.strategy.mission.MissionResult` from a ``mission.json`` object (schema 1-3),
+    """A :class:`swarm.strategy.missionfile.MissionResult` from a ``mission.json`` object (schema
+    1-3),
     every used field validated (:class:`MissionFormatError` naming its path otherwise).
     ``base_dir`` (the mission file's folder) resolves a DEM file named relatively."""
-    from .mission import Leg, MissionResult
-
     r = _R(source)
     d = r.table(d, "", ("scenario", "legs"))
     schema = d.get("schema", 1)
@@ -446,3 +452,184 @@ def mission_from_dict(d: Any, source: str = "mission.json", base_dir: Any = None
         str(d.get("preset", PRESET)), str(d.get("refine", "none")),
         float(d["time_s"]) if isinstance(d.get("time_s"), (int, float)) else 0.0,
         flights=tuple(dispatch), schema=int(schema), cycles=cycles)
+
+
+@dataclass(frozen=True, eq=False)
+class MissionResult:
+    """The planned mission: legs in order, fire assessments/allocations, settings used."""
+
+    scenario: Scenario
+    seed: int
+    legs: tuple[Leg, ...]
+    table: Any = None  # swarm.fires.allocation.FireTable: assessments and both allocations
+    uavs: int = N_UAVS
+    preset: str = "paper"
+    refine: str = "none"
+    time_s: float = 0.0
+    planning_clearance: float | None = None  # clearance the legs were planned with (units)
+    flights: tuple[Any, ...] = ()  # read back: mission.json's dispatch entries
+    #                                (swarm.strategy.missionfile.DispatchRecord)
+    schema: int = MISSION_SCHEMA  # the schema it was written in (read back: 1, 2 or 3)
+    min_per_fire: int = 0
+    order: Any = None  # swarm.planning.order.Order: the locator's visiting order
+    dispatch: Any = None  # swarm.fleet.dispatch.Dispatch: the members' flights, deconflicted
+    cycles: tuple[dict[str, Any], ...] = ()  # read back (schema 3): mission.json's cycles
+
+    @property
+    def duration(self) -> float:
+        """Seconds from the locator's take-off to its arrival at the last fire (Fig. 6): its
+        legs' flight times plus, at every fire before the last, the ``[fleet] assess_time``
+        it spends assessing that fire before it flies on (the dispatch's locator timeline
+        is the same clock; docs/swarm.md)."""
+        if not self.legs:
+            return 0.0
+        return self.leg_starts[-1] + self.legs[-1].duration
+
+    @property
+    def leg_starts(self) -> list[float]:
+        """Seconds from the locator's take-off at which each leg starts (the mission clock):
+        the legs before it flown, and the ``[fleet] assess_time`` hover at each fire they
+        reached. The dispatch's tracks and ``locator`` in mission.json keep this clock."""
+        at = self.scenario.fleet.assess_time
+        out, t = [], 0.0
+        for leg in self.legs:
+            out.append(t)
+            t += leg.duration + at
+        return out
+
+    @classmethod
+    def from_dict(cls, d: Any, source: str = "mission.json",
+                  base_dir: Any = None) -> MissionResult:
+        """A mission from ``mission.json``'s object (schema 1, 2 or 3), every field it uses
+        validated: :class:`swarm.strategy.missionfile.MissionFormatError` (a ValueError) names the
+        field path and value otherwise. Loaded legs hold
+        :class:`swarm.strategy.missionfile.PathRecord` paths (samples and stored verdicts); ask
+        :meth:`Leg.flown_path` for the flown path. ``table`` is not rebuilt (None);
+        ``base_dir`` (the file's folder) resolves a DEM file the scenario names relatively."""
+        return mission_from_dict(d, source, base_dir)
+
+    not_assessed: str | None = None  # why the fires could not be assessed (a DEM fire
+    # without outline): mission.json then marks every fire "assessed": false
+
+
+    @property
+    def fires(self) -> list[dict[str, Any]]:
+        """``mission.json``'s ``fires`` list: A_f, S_f, F, probability, both UAV counts."""
+        if self.table is None and self.not_assessed is not None:
+            return [{"name": f.name, "assessed": False, "reason": self.not_assessed}
+                    for f in self.scenario.fires]
+        return [] if self.table is None else self.table.to_dict()
+
+    @property
+    def feasible(self) -> bool:
+        """Every leg's flown path (refined if clear, else PSO) passes the dense check."""
+        return all(flown_clear(leg) for leg in self.legs)
+
+    @property
+    def length(self) -> float:
+        """Total length of the flown paths."""
+        return float(sum(leg.best_path.length for leg in self.legs))
+
+    def to_dict(self, samples: bool = True) -> dict[str, Any]:
+        """``mission.json`` (``docs/mission-json.md``: scenario, seed, legs, fires, uavs) plus
+        settings."""
+        frame = self.scenario.frame
+        d = {
+            "schema": MISSION_SCHEMA,
+            "scenario": self.scenario.to_dict(),
+            **({} if frame is None else {"geo": frame.to_dict()}),
+            "seed": self.seed,
+            "preset": self.preset,
+            "refine": self.refine,
+            "uavs": self.uavs,
+            "min_per_fire": self.min_per_fire,
+            "feasible": self.feasible,
+            "length": self.length,
+            "time_s": self.time_s,
+            "legs": self._legs_dict(samples),
+            "fires": self.fires,
+            **self._swarm_dict(),
+        }
+        if any(leg.trajectory is not None for leg in self.legs):
+            d["duration"] = self.duration
+        if any(leg.energy_wh is not None for leg in self.legs):
+            from ..planning.endurance import locator_energy
+
+            d["energy"] = {"locator": locator_energy(self)[1]}
+        if self.planning_clearance is not None:
+            d["planning"] = {"clearance": self.planning_clearance,
+                             "nominal_clearance": self.scenario.environment.clearance,
+                             "tracking_margin_m": self.scenario.vehicle.tracking_margin}
+        return d
+
+    def _legs_dict(self, samples: bool) -> list[dict[str, Any]]:
+        """``legs``, each with its ``energy_wh`` and the locator's ``battery_arrive`` (the
+        state of charge on arrival at its fire, docs/mission-json.md) when timed."""
+        out = [leg.to_dict(samples, sample_spacing(self.scenario.terrain)) for leg in self.legs]
+        if any(leg.energy_wh is not None for leg in self.legs):
+            from ..planning.endurance import locator_energy
+
+            for d, e in zip(out, locator_energy(self)[0]):
+                d.update(e)
+        return out
+
+    def _swarm_dict(self) -> dict[str, Any]:
+        """``order``, ``order_detail`` and, when dispatched, ``dispatch``, ``covered``,
+        ``locator``, ``separation`` (docs/swarm.md)."""
+        names = [leg.target for leg in self.legs]
+        d: dict[str, Any] = {"order": names}
+        if self.order is not None:
+            d["order_detail"] = self.order.to_dict()
+        if self.dispatch is not None:
+            d.update(self.dispatch.to_dict(export_dt(self.scenario)))
+        return d
+
+    def to_json(self, samples: bool = True) -> str:
+        return json_text(self.to_dict(samples))
+
+    def save(self, out_dir: str | FilePath, name: str = "mission.json") -> FilePath:
+        """Write ``out_dir/mission.json`` atomically; returns its path.
+
+        The text goes to a temporary file of a unique name in the same folder, which then
+        replaces the target in one step (``os.replace``): a reader sees the old file or the
+        new one, never half of one; two runs writing at once each replace it whole; an
+        interrupt leaves the old file and no temporary behind."""
+        from ..runtime.fileio import write_atomic
+
+        out = FilePath(out_dir)
+        out.mkdir(parents=True, exist_ok=True)
+        return write_atomic(out / name, self.to_json())
+
+
+def _leaf(x: Any) -> bool:
+    """A number, string, bool or None, or a list of them: written on one line."""
+    if isinstance(x, (list, tuple)):
+        return all(not isinstance(y, (dict, list, tuple)) for y in x)
+    return not isinstance(x, dict)
+
+
+def json_text(obj: Any, level: int = 0) -> str:
+    """``obj`` as JSON text, indented one space per level like ``json.dumps(obj, indent=1)``
+    except that a list of numbers, or of short lists of numbers (a point, a track of
+    samples), is one line. The same values, written with the same ``repr`` of each float
+    (NaN and infinities as ``json`` writes them); those lines go through ``json``'s C
+    encoder, which an ``indent`` turns off: a paper mission's ``mission.json`` is 1.7 MB
+    instead of 2.5 and takes 90 ms to write instead of 145 (measured)."""
+    if isinstance(obj, dict):
+        if not obj:
+            return "{}"
+        pad = "\n" + " " * (level + 1)
+        body = ("," + pad).join(
+            # a key as json writes it (a number or None becomes a string)
+            f"{json.dumps(k) if isinstance(k, str) else json.dumps({k: 0})[1:-4]}: "
+            f"{json_text(v, level + 1)}" for k, v in obj.items())
+        return "{" + pad + body + "\n" + " " * level + "}"
+    if isinstance(obj, (list, tuple)):
+        if not obj:
+            return "[]"
+        if all(_leaf(x) for x in obj):
+            return json.dumps(obj)
+        pad = "\n" + " " * (level + 1)
+        return "[" + pad + ("," + pad).join(json_text(v, level + 1) for v in obj) + "\n" + \
+            " " * level + "]"
+    return json.dumps(obj)

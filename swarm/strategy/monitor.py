@@ -32,7 +32,7 @@ Bailon-Ruiz, Bit-Monnot & Lacroix (RAS 2022) and Seraj & Gombolay (2022):
 6. **Moves**: each member flies from where it is to its new station on the straight
    segment when the dense check passes it (:func:`trajopt.feasibility.route.check_polyline`), else
    on
-   a leg of the mission's planner (:func:`swarm.strategy.mission.plan_one_leg`); timed under
+   a leg of the mission's planner (:func:`swarm.planning.legs.plan_one_leg`); timed under
    ``[vehicle]`` (:func:`trajopt.motion.timing.time_parametrize`) and deconflicted by the
    dispatch's prioritised scheme (:func:`swarm.fleet.deconflict.prioritise`: the UAVs not moving
    and the locator fixed). The independent checks (:func:`swarm.fleet.deconflict.
@@ -321,8 +321,7 @@ def _move(scenario: Scenario, env: Any, a: Array, b: Array, name: str, target: s
     from trajopt.feasibility.route import check_polyline
     from trajopt.motion.timing import time_parametrize
 
-    from ..fleet.dispatch import export_dt
-    from .mission import plan_one_leg
+    from ..planning.legs import export_dt, plan_one_leg
 
     n = max(2, int(np.linalg.norm(b - a) / max(_spacing(scenario), 1e-9)) + 1)
     pts = np.linspace(a, b, n)
@@ -403,7 +402,7 @@ class MonitorResult:
         from pathlib import Path
 
         from ..runtime.fileio import write_atomic
-        from .mission import json_text
+        from .missionfile import json_text
 
         out = Path(out_dir)
         out.mkdir(parents=True, exist_ok=True)
@@ -455,8 +454,8 @@ def run_monitor(scenario: Scenario, seed: int = 0, n_uavs: int | None = None, *,
     with and without assimilation (the measurement is not part of a cycle's time)."""
     from ..fires.allocation import quotas
     from ..fleet.deconflict import Track, prioritise, separation_check
+    from ..planning.legs import planning_environment
     from ..spread import assess_spread
-    from .mission import planning_environment
 
     if mode not in MODES:
         raise ValueError(f"mode: must be one of {MODES}, got {mode!r}")

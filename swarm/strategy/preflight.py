@@ -2,7 +2,7 @@
 
 Planning, timing and the dispatch allocate in proportion to quantities the scenario fixes
 before any path exists: a flight's time steps grow with its duration (the flown path is
-timed every :func:`swarm.fleet.dispatch.export_dt` seconds), the separation check's instants with
+timed every :func:`swarm.planning.legs.export_dt` seconds), the separation check's instants with
 the mission's duration over ``0.01 x separation / max_speed`` (its grid,
 :func:`swarm.fleet.deconflict.separation_check`), the pads with the fleet, the leg matrix of
 ``--order shortest`` with the square of the fires. Each is bounded here *from below* (a
@@ -109,8 +109,8 @@ def check_mission(scenario: Any, n_uavs: int | None = None, dispatch: bool = Tru
     (``clearance`` + the vehicle's ``tracking_margin`` when ``tracking_margin``) does not
     fit under the ceiling. ``n_uavs`` defaults to ``[fleet] size``; ``source`` names the
     scenario in the error (its file; default: its name)."""
-    from ..fleet.dispatch import PAD_SPACING, export_dt
-    from .mission import planning_environment
+    from ..fleet.dispatch import PAD_SPACING
+    from ..planning.legs import export_dt, planning_environment
 
     src = scenario.name if source is None else source
     veh, fl, scale = scenario.vehicle, scenario.fleet, scenario.scale

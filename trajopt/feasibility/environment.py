@@ -13,7 +13,8 @@ from numpy.typing import ArrayLike, NDArray
 
 from ..base.defaults import CLEARANCE
 from ..base.errors import InputError
-from ..terrains.terrain import GaussianHills, Heightmap, terrain_from_dict
+from ..terrains.geo import terrain_from_dict
+from ..terrains.terrain import GaussianHills, Heightmap
 from .margin import ClearanceMargin, default_ramp
 
 __all__ = ["Workspace", "Environment", "checked_terrain"]

@@ -319,20 +319,5 @@ class NLPRefiner(Refiner):
         return {"symbolic": built.symbolic if built is not None else None}
 
 
-def __getattr__(name: str) -> Any:
-    """Names that moved above the methods (kept importable from here, loaded lazily so
-    that this module never imports the registry): ``refine``, ``multistart``,
-    ``MultiStartResult`` (:mod:`trajopt.refinement.restarts`)."""
-    if name == "refine":
-        from .registry import refine
-
-        return lambda env, seed, **options: refine(env, seed, "nlp", **options)
-    if name in ("multistart", "MultiStartResult"):
-        import importlib
-
-        return getattr(importlib.import_module("trajopt.refinement.restarts"), name)
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-
-
 #: Default lateral offsets of the lifted lines of :func:`trajopt.refinement.restarts.multistart`.
 from ..base.defaults import MULTISTART_OFFSETS as DEFAULT_OFFSETS  # noqa: E402

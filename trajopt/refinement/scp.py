@@ -404,14 +404,3 @@ class SCPRefiner(Refiner):
         if last is None or last.state is None:
             return {}
         return {"trust_radius": float(last.state[0]), "penalty": float(last.state[1])}
-
-
-def __getattr__(name: str) -> Any:
-    """``refine`` moved above the methods (:func:`trajopt.refinement.registry.refine`); kept
-    importable
-    from here, loaded lazily so that this module never imports the registry."""
-    if name == "refine":
-        from .registry import refine
-
-        return lambda env, seed, **options: refine(env, seed, "scp", **options)
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

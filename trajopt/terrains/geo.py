@@ -41,9 +41,10 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from ..base.errors import InputError
+from .terrain import GaussianHills, Heightmap
 
 __all__ = ["GeoError", "LocalFrame", "DemFile", "MAX_CELLS", "load_dem", "read_error",
-           "read_posts", "sha256_of", "lon_centre", "wrap_lon"]
+           "read_posts", "sha256_of", "lon_centre", "terrain_from_dict", "wrap_lon"]
 
 Array = NDArray[np.float64]
 log = logging.getLogger(__name__)
@@ -456,8 +457,6 @@ def load_dem(path: str | FilePath, frame: LocalFrame, box: Sequence[float],
     file. The heightmap remembers its frame and its file (``Heightmap.source``), so
     ``to_dict`` writes a reference, not the grid.
     """
-    from .terrain import Heightmap
-
     path = str(FilePath(path).resolve())
     digest = sha256_of(path)
     if sha256 is not None and sha256 != digest:
@@ -494,8 +493,6 @@ def load_dem(path: str | FilePath, frame: LocalFrame, box: Sequence[float],
 def dem_from_dict(d: Mapping[str, Any]):
     """Reload a DEM heightmap from the reference ``Heightmap.to_dict`` wrote."""
     if "file" in d and "origin" not in d:  # a raster without CRS, read as it is
-        from .terrain import Heightmap
-
         digest = sha256_of(d["file"])
         if d.get("sha256") not in (None, digest):
             raise GeoError(f"terrain.sha256: {FilePath(d['file']).name} has changed")
@@ -509,3 +506,15 @@ def dem_from_dict(d: Mapping[str, Any]):
     frame = LocalFrame(tuple(d["origin"]), "aeqd")
     return load_dem(d["file"], frame, d["bounds"], d.get("cell"), int(d.get("band", 1)),
                     str(d.get("nodata", "fill")), d.get("nodata_value"), d.get("sha256"))
+
+
+def terrain_from_dict(d: Mapping[str, Any]) -> GaussianHills | Heightmap:
+    """Build a terrain from a scenario's ``[terrain]`` table (already validated)."""
+    kind = d.get("kind", "gaussian_hills")
+    if kind == "gaussian_hills":
+        return GaussianHills.from_dict(d)
+    if kind == "heightmap":
+        return Heightmap.from_dict(d)
+    if kind == "geotiff":
+        return dem_from_dict(d)
+    raise InputError(f"terrain.kind: unknown kind {kind!r} (use 'gaussian_hills' or 'heightmap')")

@@ -23,7 +23,7 @@ from ._bicubic import HAVE_NUMBA, bicubic_eval
 from ._hills import hills_gradient, hills_height, hills_slope_near
 
 __all__ = ["Hill", "GaussianHills", "Heightmap", "Terrain", "is_dem", "sample_spacing",
-           "terrain_from_dict", "terrain_ground"]
+           "terrain_ground"]
 
 Array = NDArray[np.float64]
 
@@ -767,16 +767,3 @@ def sample_spacing(terrain: Any) -> float | None:
     dispatch's routes and their time step."""
     return float(terrain.check_spacing) if is_dem(terrain) else None
 
-
-def terrain_from_dict(d: Mapping[str, Any]) -> GaussianHills | Heightmap:
-    """Build a terrain from a scenario's ``[terrain]`` table (already validated)."""
-    kind = d.get("kind", "gaussian_hills")
-    if kind == "gaussian_hills":
-        return GaussianHills.from_dict(d)
-    if kind == "heightmap":
-        return Heightmap.from_dict(d)
-    if kind == "geotiff":
-        from .geo import dem_from_dict
-
-        return dem_from_dict(d)
-    raise InputError(f"terrain.kind: unknown kind {kind!r} (use 'gaussian_hills' or 'heightmap')")
