@@ -138,7 +138,7 @@ def test_a_fuel_geotiff_on_the_dems_grid_is_read_at_the_cell_centres(tmp_path):
     import rasterio
     from rasterio.transform import Affine
 
-    from swarm.spread.landscape import mission_landscape
+    from swarm.scenarios.landscape import mission_landscape
 
     src = load_scenario("jacksboro-spread").terrain.source["file"]
     with rasterio.open(src) as dem:
@@ -334,7 +334,7 @@ def test_mission_json_schema_3_carries_the_cycles_and_reads_back(world, monitore
 
 
 def test_geojson_perimeters_are_lon_lat_where_georeferenced():
-    from swarm.spread.landscape import geodesic_area, to_geojson_latlon
+    from swarm.scenarios.landscape import geodesic_area, to_geojson_latlon
 
     s = load_scenario("jacksboro-spread")
     sq = shapely.MultiPolygon([box(0, 0, 1000, 1000)])

@@ -798,7 +798,7 @@ def _parse_spread(v: _V, s: Any, terrain: Any, base_dir: str | FilePath | None,
             raise v.fail("spread.fuel_file", "needs a GeoTIFF terrain (kind = \"geotiff\") "
                          "whose grid it shares; give spread.fuel instead", str(f))
         fuel_file = str(f)
-        from ..spread.landscape import check_fuel_file
+        from .landscape import check_fuel_file
 
         try:
             check_fuel_file(fuel_file, src["file"])

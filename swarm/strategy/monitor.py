@@ -58,8 +58,8 @@ from numpy.typing import NDArray
 from shapely.geometry import MultiPolygon, Point, Polygon
 from shapely.ops import unary_union
 
+from ..scenarios.landscape import geodesic_area, mission_landscape, to_geojson_latlon
 from ..scenarios.scenario import Scenario, Sensor
-from ..spread.landscape import geodesic_area, mission_landscape, to_geojson_latlon
 
 __all__ = ["MODES", "MonitorResult", "footprint_union", "observed_fraction", "run_monitor",
            "truth_weather"]

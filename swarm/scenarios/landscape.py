@@ -37,7 +37,7 @@ def check_fuel_file(fuel_path: str, dem_path: str) -> None:
     transform and size) and holds known fuel model numbers."""
     import rasterio
 
-    from .fuels import fuel_number
+    from ..spread.fuels import fuel_number
 
     with rasterio.open(fuel_path) as f, rasterio.open(dem_path) as d:
         if f.crs != d.crs:
@@ -78,7 +78,7 @@ def _fuel_from_file(scenario: Any, X: NDArray, Y: NDArray, path: str) -> NDArray
 
 def mission_landscape(scenario: Any) -> Any:
     """The :class:`swarm.spread.inputs.Landscape` the scenario's fires burn on (module text)."""
-    from . import Landscape
+    from ..spread import Landscape
 
     sp = scenario.spread
     if sp is None:
