@@ -67,8 +67,8 @@ def bitstar(env, a, b, budget: float = 1.0, spacing: float | None = None, seed: 
 
     Returns ``(raw_length, simplified_length, time_s)``; lengths are NaN when BIT* found no
     exact solution or its polyline fails our check
-    (:func:`trajopt.feasibility.route.check_polyline`,
-    the export's: proven between its check points, on a DEM against the posts)."""
+    (:func:`trajopt.feasibility.route.check_polyline`, the export's: proven between its check
+    points, on a DEM against the posts)."""
     import importlib.util
 
     from ompl import util as ou

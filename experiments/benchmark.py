@@ -217,8 +217,7 @@ def ompl_setup(env, a, b, planner: str, spacing: float | None = None, proven: bo
     ``RRTstar``, ...). Motions are checked every ``spacing`` units (default: 0.002 of the
     space's extent, 0.35 units on the paper's box); with ``proven`` by our own segment
     check instead (:func:`trajopt.feasibility.route.segment_clear`: check points every ``spacing``,
-    the
-    gaps between them proven, as the export's route check), so that no motion it accepts
+    the gaps between them proven, as the export's route check), so that no motion it accepts
     cuts the envelope between its checks. Also used by experiments/bench_dem.py."""
     from ompl import base as ob
     from ompl import geometric as og

@@ -3,8 +3,7 @@
 Terrains (Eq. 1), workspace and clearance (Eqs. 5-7), cubic B-spline paths (Eqs. 8-10) and
 their length (Eq. 4), the independent dense feasibility check, and the refiners that turn a
 seed path into a locally optimal one: CasADi/IPOPT (:mod:`trajopt.refinement.nlp`) and a convex SCP
-on
-cvxpy/OSQP (:mod:`trajopt.refinement.scp`). Knows nothing of fires or swarms.
+on cvxpy/OSQP (:mod:`trajopt.refinement.scp`). Knows nothing of fires or swarms.
 
 Imports are lazy (:func:`trajopt.base.lazy.lazy_exports`, the one mechanism of both
 packages' façades): ``import trajopt`` loads nothing heavy; a name loads the module defining

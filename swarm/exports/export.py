@@ -2,17 +2,15 @@
 as QGC WPL 110, QGroundControl ``.plan``, GeoJSON or CSV (docs/exports.md).
 
 The mission is read only through :meth:`swarm.strategy.missionfile.MissionResult.from_dict` (the
-versioned
-``mission.json`` schema, every field validated) and the one flown-path rule,
+versioned ``mission.json`` schema, every field validated) and the one flown-path rule,
 :meth:`swarm.planning.legs.Leg.flown_path`: the refined path when it is clear, else the PSO path,
 where *clear* is judged again here against the scenario's terrain, never read from the file.
 
 **The route.** Each leg's flown samples are thinned with repair
 (:func:`trajopt.feasibility.route.thin_with_repair`: Ramer-Douglas-Peucker within ``tolerance``,
-waypoints
-closer than the acceptance radius merged, then every straight segment that cuts the clearance
-margin split at the sample nearest its worst violation until all are clear; a segment that is
-clear but gives away more than half of the reserve the planned path had above the margin, up
+waypoints closer than the acceptance radius merged, then every straight segment that cuts the
+clearance margin split at the sample nearest its worst violation until all are clear; a segment that
+is clear but gives away more than half of the reserve the planned path had above the margin, up
 to the vehicle's tracking margin, is split too). Every straight
 segment the vehicle is told to fly (take-off climb, waypoints, the return) is then verified by
 the segment check at a spacing that follows the terrain
@@ -36,8 +34,7 @@ the segment check at a spacing that follows the terrain
 
 Geodetic coordinates: local x east, y north, z up (scenario units) times ``scale`` (metres
 per unit), through the scenario's :class:`trajopt.terrains.geo.LocalFrame` (pyproj, exact): a DEM's
-own
-azimuthal-equidistant frame, else the east-north-up frame of the origin (``--origin``, the
+own azimuthal-equidistant frame, else the east-north-up frame of the origin (``--origin``, the
 scenario's ``[geo] origin``, or ``mission.json``'s ``geo.origin``; the origin's altitude is
 metres above mean sea level). Waypoint altitudes are in the frame of ``alt_frame``
 (:data:`ALT_FRAMES`): ``MAV_FRAME_GLOBAL_RELATIVE_ALT`` (metres above home, the default),
@@ -520,8 +517,7 @@ def home_of(sc: Scenario, start: ArrayLike) -> Array:
     """Where the vehicle stands before its take-off to the leg's ``start``: the start itself,
     or on a DEM, when the start is above it, the lowest post of the cell under it
     (:meth:`trajopt.terrains.posts.PostEnvelope.lowest`). A DEM's legs start on the planning
-    surface,
-    above the ground; the route's altitudes are relative to home, so a home taken no
+    surface, above the ground; the route's altitudes are relative to home, so a home taken no
     higher than the ground can be means they are never flown lower than planned."""
     p = np.asarray(start, float)
     posts = getattr(sc.terrain, "envelope", None)
@@ -960,8 +956,7 @@ def export_mission(mission: Any, fmt: str, tolerance: float = 0.25,
     """The text of ``mission`` (a ``mission.json`` object) in ``fmt`` and its route.
 
     Raises :class:`ExportError` / :class:`swarm.strategy.missionfile.MissionFormatError` for bad
-    input;
-    a route that is not clear is still returned (``route.feasible`` False) for the caller to
+    input; a route that is not clear is still returned (``route.feasible`` False) for the caller to
     refuse or, explicitly, write."""
     if fmt not in WRITERS:
         raise ExportError(f"format: unknown format {fmt!r} (choose from {', '.join(FORMATS)})")

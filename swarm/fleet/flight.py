@@ -370,8 +370,7 @@ def scenario_wind(scenario: Any, gusts: bool = True, altitude: float = 10.0,
 
 def fly_mission(mission: Any, params: str = "hummingbird", **kw: Any) -> list[FlightResult]:
     """:func:`fly` every timed leg of a :class:`swarm.strategy.missionfile.MissionResult`, checking
-    the
-    flown positions against the scenario's terrain and nominal clearance."""
+    the flown positions against the scenario's terrain and nominal clearance."""
     env = mission.scenario.environment
     out = []
     for leg in mission.legs:

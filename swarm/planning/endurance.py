@@ -3,9 +3,8 @@
 The energy of a timed trajectory is :func:`trajopt.motion.energy.energy_wh` (Zeng, Xu & Zhang 2019's
 rotary-wing power, or the drag polar of a fixed wing) from the airspeed in the scenario's
 ``[wind]``; the battery is the ``[vehicle]``'s (:class:`trajopt.motion.energy.Battery`:
-``battery_wh``,
-``battery_usable``, ``battery_reserve``). The state of charge is the fraction of the usable
-energy left (what an autopilot's battery estimate shows); a flight *runs dry* when it would
+``battery_wh``, ``battery_usable``, ``battery_reserve``). The state of charge is the fraction of the
+usable energy left (what an autopilot's battery estimate shows); a flight *runs dry* when it would
 land below the reserve.
 
 **A member's sortie** (docs/vehicle-energy-wind.md, "Allocation under energy"): take off from

@@ -112,8 +112,8 @@ def flown_clear(leg: Any) -> bool:
 class Leg:
     """One leg: from ``source`` at ``start`` to fire ``target`` at ``end``; its PSO plan and,
     when refinement was asked, the refiner's result (a
-    :class:`trajopt.refinement.refine_result.RefineResult`):
-    the best of ``attempts``, one per refinement start, ``refined_from`` naming its start."""
+    :class:`trajopt.refinement.refine_result.RefineResult`): the best of ``attempts``, one per
+    refinement start, ``refined_from`` naming its start."""
 
     source: str
     target: str
@@ -154,8 +154,7 @@ class Leg:
         With ``env`` (an :class:`trajopt.Environment`) "clear" is judged here, by the dense
         check of the straight segments between the samples
         (:func:`trajopt.feasibility.route.check_polyline`, spacing following the terrain), never by
-        the
-        verdict stored with the path; without it, by the stored verdict (:attr:`flown`).
+        the verdict stored with the path; without it, by the stored verdict (:attr:`flown`).
         """
         r = self.refined
         if env is None or r is None:
@@ -278,8 +277,7 @@ def planning_environment(scenario: Scenario, tracking_margin: bool = True):
     that the flown vehicle, off the plan by up to that much, still keeps the nominal
     clearance. The ramp at the endpoints follows the scenario's ``clearance_ramp`` rule.
     A fixed wing's turn radius and climb angle come with it (:mod:`trajopt.feasibility.envelope`):
-    the
-    NLP refinement keeps them and the dense check reports them."""
+    the NLP refinement keeps them and the dense check reports them."""
     from trajopt.feasibility.envelope import FlightEnvelope
     from trajopt.feasibility.environment import Environment
 
@@ -340,8 +338,7 @@ def plan_one_leg(
 ) -> Leg:
     """One leg ``start -> end`` planned exactly as :func:`plan_mission` plans each of its legs
     (PSO by :func:`swarm.planning.planner.plan_leg` with the scenario's ``[planner]`` settings, then
-    the
-    same refinement from the same starts); for callers that need legs the mission does not
+    the same refinement from the same starts); for callers that need legs the mission does not
     fly (the visiting order's leg matrix, the members' dispatch). The environment is the
     mission's, :func:`planning_environment` (``tracking_margin`` as there), unless ``env``
     is given. The leg is not timed (:func:`plan_mission` times the legs it flies)."""
@@ -393,8 +390,7 @@ def _check_starts(refine_starts: tuple[str, ...], method: str) -> None:
 def solving_refiner(method: str, env: Any, refine_options: dict[str, Any] | None = None
                     ) -> Any:
     """The refiner every leg is refined with (:func:`trajopt.refinement.registry.make_refiner`,
-    cached
-    per environment and options), each of its solves and polishes run with Ctrl-C deferred
+    cached per environment and options), each of its solves and polishes run with Ctrl-C deferred
     (:class:`swarm.runtime.interrupt.deferring_solves`): the mission's legs, the order's leg matrix
     and the dispatch's routes all come here through :func:`plan_one_leg`."""
     from trajopt.refinement.registry import make_refiner

@@ -363,9 +363,8 @@ class Scenario:
     def in_wind(self) -> dict[str, Any]:
         """``{"wind": Wind, "terrain": height(x, y)}``, the keywords with which
         :func:`trajopt.motion.timing.time_parametrize`,
-        :func:`trajopt.motion.trajectory.check_limits` and
-        :func:`trajopt.motion.energy.energy_wh` see this scenario's wind over its terrain; ``{}``
-        when calm."""
+        :func:`trajopt.motion.trajectory.check_limits` and :func:`trajopt.motion.energy.energy_wh`
+        see this scenario's wind over its terrain; ``{}`` when calm."""
         if self.wind.calm:
             return {}
         return {"wind": self.wind, "terrain": self.terrain.height}
@@ -883,8 +882,7 @@ def _parse_fleet(v: _V, f: Any, env: Environment, start: tuple[float, ...],
                  frame: Any = None, scale: float = 1.0) -> Fleet:
     """The ``[fleet]`` table, defaults filled (base: the start); bases checked like the start.
     ``base_latlon`` goes through the scenario's :class:`trajopt.terrains.geo.LocalFrame` ``frame``
-    (the
-    one conversion the start and the fires use too)."""
+    (the one conversion the start and the fires use too)."""
     v.table(f, "fleet", _FLEET)
     if "base" in f and "base_latlon" in f:
         raise v.fail("fleet.base_latlon", "give either fleet.base or fleet.base_latlon, not both")

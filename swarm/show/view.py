@@ -100,8 +100,7 @@ def check_exaggeration(x: float | None, key: str = "--exaggeration") -> float | 
 class _Scene:
     """What the view draws: the mission as the versioned reader validated it (``mission``, a
     :class:`swarm.strategy.missionfile.MissionResult` whose legs hold the stored paths and verdicts)
-    and
-    the display-only extras of the file (the fires table, the stated length)."""
+    and the display-only extras of the file (the fires table, the stated length)."""
 
     mission: Any
     fires: list[dict[str, Any]]

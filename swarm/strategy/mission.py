@@ -110,10 +110,9 @@ def plan_mission(
     other basins a leg may have (a line that cannot clear the terrain under the ceiling is
     not tried, nor a start that goes round the hills the same way as one already refined:
     :func:`trajopt.refinement.restarts.refine_starts`). The leg keeps the shortest clear result
-    (ties go to the
-    PSO's best path) and records every attempt. ``experiments/pso_vs_refined.py`` measures
-    what each kind of start contributes. ``n_uavs`` is the fleet to allocate. Each leg gets its own
-    random stream spawned from ``seed``: the same seed gives a bit-identical mission.
+    (ties go to the PSO's best path) and records every attempt. ``experiments/pso_vs_refined.py``
+    measures what each kind of start contributes. ``n_uavs`` is the fleet to allocate. Each leg gets
+    its own random stream spawned from ``seed``: the same seed gives a bit-identical mission.
     ``progress(message)`` is called as each leg finishes (the command shows it).
     With ``tracking_margin`` (default) legs are planned and refined in
     :func:`planning_environment`: clearance + the vehicle's tracking margin; ``False`` plans

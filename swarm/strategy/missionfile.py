@@ -295,9 +295,8 @@ def _scenario(r: _R, d: Any, base_dir: Any = None) -> tuple[Any, Mapping[str, An
 def read_mission_file(path: Any) -> Any:
     """The JSON object of the ``mission.json`` file ``path``, read within bounds
     (:func:`swarm.runtime.fileio.read_text`: at most :data:`swarm.runtime.fileio.MAX_MISSION_BYTES`,
-    nesting
-    at most :data:`swarm.runtime.fileio.MAX_DEPTH` deep); :class:`MissionFormatError` naming the
-    file otherwise. Validate it with :func:`mission_from_dict`."""
+    nesting at most :data:`swarm.runtime.fileio.MAX_DEPTH` deep); :class:`MissionFormatError` naming
+    the file otherwise. Validate it with :func:`mission_from_dict`."""
     from pathlib import Path
 
     from ..runtime.fileio import MAX_MISSION_BYTES, loads, read_text
@@ -345,8 +344,7 @@ def _cycles(r: Any, cl: Any) -> tuple[dict[str, Any], ...]:
 
 def mission_from_dict(d: Any, source: str = "mission.json", base_dir: Any = None) -> Any:
     """A :class:`swarm.strategy.missionfile.MissionResult` from a ``mission.json`` object (schema
-    1-3),
-    every used field validated (:class:`MissionFormatError` naming its path otherwise).
+    1-3), every used field validated (:class:`MissionFormatError` naming its path otherwise).
     ``base_dir`` (the mission file's folder) resolves a DEM file named relatively."""
     r = _R(source)
     d = r.table(d, "", ("scenario", "legs"))

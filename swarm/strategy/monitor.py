@@ -31,8 +31,7 @@ Bailon-Ruiz, Bit-Monnot & Lacroix (RAS 2022) and Seraj & Gombolay (2022):
    on its fire unless moving cuts the deviation by more than the switching cost.
 6. **Moves**: each member flies from where it is to its new station on the straight
    segment when the dense check passes it (:func:`trajopt.feasibility.route.check_polyline`), else
-   on
-   a leg of the mission's planner (:func:`swarm.planning.legs.plan_one_leg`); timed under
+   on a leg of the mission's planner (:func:`swarm.planning.legs.plan_one_leg`); timed under
    ``[vehicle]`` (:func:`trajopt.motion.timing.time_parametrize`) and deconflicted by the
    dispatch's prioritised scheme (:func:`swarm.fleet.deconflict.prioritise`: the UAVs not moving
    and the locator fixed). The independent checks (:func:`swarm.fleet.deconflict.
@@ -715,8 +714,7 @@ def _deconflict(scenario: Scenario, tracks: dict[str, Any], names: list[str], lo
 
 def _clearance(scenario: Scenario, tracks: list[Any], t_stop: float) -> dict[str, Any]:
     """The dense check (:func:`trajopt.feasibility.route.check_polyline`, the scenario's own
-    clearance,
-    ramped at each flight's ends as for a leg) of every flight of every UAV: its track
+    clearance, ramped at each flight's ends as for a leg) of every flight of every UAV: its track
     sampled over the flight, at most one check spacing apart at full speed."""
     from trajopt.feasibility.route import check_polyline
 

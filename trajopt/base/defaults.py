@@ -30,8 +30,7 @@ PSO_SEEDS = 4
 LINE_OFFSETS = (0.0, 0.1, -0.1, 0.2, -0.2, 0.35, -0.35)
 MULTISTART_OFFSETS = (0.0, 0.1, -0.1, 0.2, -0.2, 0.35, -0.35, 0.5, -0.5)
 #: The PSO's engine (swarm.optimisers.pso and trajopt.LegObjective): "auto" runs compiled (numba)
-# where
-#: it is installed, "numpy" in array expressions. The compiled PSO leg is ~4.5x faster; numba
+# where : it is installed, "numpy" in array expressions. The compiled PSO leg is ~4.5x faster; numba
 #: costs each fresh process ~0.3 s of import and first dispatch (docs/model.md, Speed). The
 #: engines' objectives differ in the last bits, so a plan is bit-identical per seed within
 #: one engine.

@@ -117,8 +117,7 @@ class LegObjective:
 
         Same quantities as :func:`trajopt.polyline_length` and
         :func:`trajopt.feasibility.constraints.violations` on :meth:`samples` (a test holds them
-        equal),
-        computed on ``(S, P)`` coordinate planes in preallocated buffers: this is the PSO's
+        equal), computed on ``(S, P)`` coordinate planes in preallocated buffers: this is the PSO's
         inner loop, so nothing is allocated per call beyond the three results.
         """
         w = np.asarray(w, float).reshape(-1, self.n_waypoints, 3)
@@ -144,9 +143,8 @@ class LegObjective:
         length = acc.sum(axis=0)
         # depth below the margin (Eq. 7): max(Z + margin - z, 0), with the endpoint-ramped
         # margin of trajopt.feasibility.margin (Environment.margin). The ramp only lowers the
-        # margin, so
-        # it is computed only where the full margin is violated (usually a small fraction of
-        # the samples).
+        # margin, so it is computed only where the full margin is violated (usually a small fraction
+        # of the samples).
         c = env.clearance * (1.0 + self.safety)
         below = wk.below
         np.add(wk.height(x, y).reshape(below.shape), c, out=below)

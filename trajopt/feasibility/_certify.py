@@ -1,8 +1,7 @@
 """The interval bookkeeping of the dense check's certificate, compiled (numba).
 
 :func:`trajopt.feasibility.constraints.check` proves the slack between its samples interval by
-interval
-and splits the intervals it cannot yet prove (module docstring there). Each round is a few
+interval and splits the intervals it cannot yet prove (module docstring there). Each round is a few
 array expressions over the open intervals; on a path that grazes the margin there are ten
 rounds or more, some over a handful of intervals and one over tens of thousands, so the
 numpy form spent most of the check in call overhead and in boolean-mask scatters. These
@@ -362,8 +361,7 @@ def summary(p: np.ndarray, above: np.ndarray, slack: np.ndarray, out: np.ndarray
             d_end: np.ndarray, thr: float, tol: float) -> dict:
     """The report's numbers over samples ``p (K, 3)`` (``K >= 1``) in one pass (see
     :func:`trajopt.feasibility.constraints._report`): the least height above the terrain where the
-    full
-    margin applies (``d_end >= thr``; else where ``d_end > tol``; else anywhere), the sample
+    full margin applies (``d_end >= thr``; else where ``d_end > tol``; else anywhere), the sample
     of the least slack, the counts below the margin, out of bounds and under the terrain, the
     largest bound violation and whether everything is finite."""
     if not _COMPILED:

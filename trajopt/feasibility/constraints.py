@@ -3,8 +3,7 @@
 Eqs. 5-7 ask ``x, y`` inside the flight area and ``Z(x, y) < z <= zmax``. Here a point of a leg
 is *clear* when it is inside the workspace box and ``z >= Z(x, y) + margin`` with the
 endpoint-ramped margin of :class:`trajopt.feasibility.environment.Environment`; on a DEM ``Z`` is
-the
-highest of the 4 posts of the DEM around the point (docs/model.md, "Clear on a DEM").
+the highest of the 4 posts of the DEM around the point (docs/model.md, "Clear on a DEM").
 
 The optimisers see the constraints on a few samples (cheap, and cheatable: a path can tunnel
 through a narrow peak between samples). What a method reports as ``feasible`` is only ever
@@ -30,10 +29,8 @@ for any terrain:
    (``n_uncertain``). So "clear" is a proof, never a sampling accident.
 
 The arithmetic of steps 1-3 runs compiled (:mod:`trajopt.feasibility._certify`; on Gaussian hills
-the
-terrain too, :mod:`trajopt.terrains._hills`), each sample's terrain is evaluated once, and the
-report
-is made from the values of every round (docs/model.md).
+the terrain too, :mod:`trajopt.terrains._hills`), each sample's terrain is evaluated once, and the
+report is made from the values of every round (docs/model.md).
 """
 
 from __future__ import annotations
@@ -404,8 +401,7 @@ def _curve(path: Path) -> Callable[[Array], Array]:
     """The points of ``path`` at parameters ``t`` (clipped to [0, 1]), as :meth:`Path.at`
     but with the basis folded into the curve: the B-spline with the ``(n_coef, 3)``
     coefficients ``c @ points`` (:func:`trajopt.feasibility._certify.curve_at`; equal to
-    :meth:`Path.at`
-    to round-off)."""
+    :meth:`Path.at` to round-off)."""
     spl = path.basis._spline
     knots = np.ascontiguousarray(spl.t, dtype=float)
     coef = np.ascontiguousarray(np.asarray(spl.c, float) @ path.points)

@@ -9,8 +9,7 @@ them. In scenario units: ``kappa_max = scale / R_min`` per unit.
 
 :class:`FlightEnvelope` holds the limits; :func:`casadi_constraints` builds the NLP rows
 ``g >= 0`` on the control points of a clamped B-spline (used by :mod:`trajopt.refinement.nlp` when
-the
-environment carries an envelope); :func:`measure` is the independent check on dense samples
+the environment carries an envelope); :func:`measure` is the independent check on dense samples
 (Menger curvature of consecutive sample triples, slope of each chord).
 """
 
@@ -125,6 +124,5 @@ def casadi_constraints(P: Any, n_points: int, t: ArrayLike, envelope: FlightEnve
 
 def nlp_rows(env: Any, P: Any, disc: Any) -> tuple[Any, float, float]:
     """The envelope as a :class:`trajopt.refinement.nlp.NLPRefiner` path-constraint builder: the
-    rows
-    of :func:`casadi_constraints` at the discretisation's parameters, each ``>= 0``."""
+    rows of :func:`casadi_constraints` at the discretisation's parameters, each ``>= 0``."""
     return casadi_constraints(P, int(P.size1()), disc.t, env.envelope), 0.0, np.inf

@@ -85,8 +85,7 @@ class Environment:
         d_h(p) = min(|p - a|_h, |p - b|_h),   r = min(ramp, 0.25 * |b - a|_h)
 
     (``|.|_h`` horizontal distance). The margin, :class:`trajopt.feasibility.margin.ClearanceMargin`
-    (its
-    one definition), ramps linearly from zero over the endpoints (take-off from and arrival
+    (its one definition), ramps linearly from zero over the endpoints (take-off from and arrival
     on the ground are allowed, docs/model.md) to ``clearance`` at horizontal distance ``r``
     from them. ``ramp`` defaults to ``max(4 * clearance, 1)`` units (2 for the paper's 0.5):
     a climb out of flat ground meets the margin at any angle steeper than
@@ -104,8 +103,7 @@ class Environment:
     clearance: float = CLEARANCE
     ramp: float | None = None
     #: a fixed wing's turn / climb limits (trajopt.feasibility.envelope.FlightEnvelope) that
-    # refinement
-    #: keeps and the dense check reports; None (a multirotor) for none
+    # refinement : keeps and the dense check reports; None (a multirotor) for none
     envelope: Any = None
 
     def __post_init__(self) -> None:

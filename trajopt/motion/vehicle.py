@@ -15,8 +15,7 @@ A ``fixed_wing`` vehicle must also state its stall-safe ``min_speed`` and ``min_
 
 The energy fields (docs/vehicle-energy-wind.md) are the parameters of the power models of
 :mod:`trajopt.motion.energy` and the battery. A multirotor's defaults are the rotorcraft of Zeng, Xu
-&
-Zhang, "Energy minimization for wireless communication with rotary-wing UAV", IEEE Trans.
+& Zhang, "Energy minimization for wireless communication with rotary-wing UAV", IEEE Trans.
 Wireless Commun. 18(4), 2019, Table I: a 2.04 kg (20 N) vehicle whose rotors (0.503 m^2 of
 disc, 120 m/s tip speed, solidity 0.05, profile drag coefficient 0.012, induced-power
 correction 0.1) hover at 168.5 W of propulsion power, with its fuselage drag area

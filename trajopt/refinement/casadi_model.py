@@ -7,10 +7,9 @@ At ``K`` constraint samples of the clamped cubic B-spline with control points
 
 with ``Z`` the terrain's own CasADi expression (Eq. 1, or the heightmap's bspline
 interpolant) and ``m_j`` the smooth branch form of
-:class:`trajopt.feasibility.margin.ClearanceMargin`
-(the same source as the numpy margin). The NLP puts ``g >= beta`` into IPOPT; the SCP
-evaluates ``g`` and its Jacobian with respect to the samples through
-:func:`sample_function` (CasADi's algorithmic differentiation instead of a hand gradient).
+:class:`trajopt.feasibility.margin.ClearanceMargin` (the same source as the numpy margin). The NLP
+puts ``g >= beta`` into IPOPT; the SCP evaluates ``g`` and its Jacobian with respect to the samples
+through :func:`sample_function` (CasADi's algorithmic differentiation instead of a hand gradient).
 
 Two forms: :func:`sampled_constraint`, one graph per environment with the terrain's numbers
 inside (any terrain), and :func:`parametric_nlp`, one graph per terrain *structure* (the
@@ -157,10 +156,9 @@ def point_function(n_terrain: int) -> tuple[Any, tuple[tuple[int, int], ...]]:
 
     ``g = z - Z(x, y; T) - m(p)`` at one point (Eq. 7): ``Z`` Eq. 1 with the terrain
     numbers ``T`` (``1 + 5 n`` values,
-    :meth:`trajopt.terrains.terrain.GaussianHills.casadi_parameters`)
-    and ``m`` the margin's smooth branch (:meth:`trajopt.feasibility.margin.ClearanceMargin.branch`)
-    from
-    endpoint ``e`` with branch ``w``, ramp length ``r`` and clearance ``c``. SX, built once.
+    :meth:`trajopt.terrains.terrain.GaussianHills.casadi_parameters`) and ``m`` the margin's smooth
+    branch (:meth:`trajopt.feasibility.margin.ClearanceMargin.branch`) from endpoint ``e`` with
+    branch ``w``, ramp length ``r`` and clearance ``c``. SX, built once.
     """
     import casadi as ca
 
@@ -189,8 +187,7 @@ _PIECES: dict[int, tuple[Any, Any, Any, tuple[tuple[int, int], ...]]] = {}
 def _point_pieces(n_terrain: int) -> tuple[Any, Any, Any, tuple[tuple[int, int], ...]]:
     """:func:`point_function` split into ``(g)``, ``(g, grad)`` and ``(hess)`` functions,
     each compiled to native code when a C compiler is available
-    (:mod:`trajopt.refinement.casadi_jit`),
-    and the Hessian's ``pairs``; cached per process."""
+    (:mod:`trajopt.refinement.casadi_jit`), and the Hessian's ``pairs``; cached per process."""
     hit = _PIECES.get(n_terrain)
     if hit is None:
         import casadi as ca

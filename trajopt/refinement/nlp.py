@@ -2,8 +2,7 @@
 
 The nonlinear programme, over the free control points ``X (m - 2, 3)`` of a clamped cubic
 B-spline whose end rows are the leg's endpoints ``a``, ``b`` (see :mod:`trajopt.refinement.refiner`
-for
-why each piece is what it is)::
+for why each piece is what it is)::
 
     P        = [a; X; b]                                      (m, 3)   Eqs. 8-10
     p_j      = B_j P,   j = 1..K                              (K, 3)   constraint samples
@@ -25,8 +24,7 @@ ramp length are parameters too, so one graph per (number of hills, m, K) serves 
 of every scenario in the process, and IPOPT gets exact derivatives assembled from an SX
 point function (compiled with the machine's C compiler when there is one,
 :mod:`trajopt.refinement.casadi_jit`) instead of CasADi's differentiation of an MX graph. Measured
-on
-the paper's leg start -> F1 (K = 128, 11 IPOPT iterations): 11 ms per solve against 16-21
+on the paper's leg start -> F1 (K = 128, 11 IPOPT iterations): 11 ms per solve against 16-21
 ms for the per-environment MX graph, whose Hessian alone cost 0.5-1 ms per iteration; a
 build is 10 ms against 0.2-0.4 s per sample count (and none at all for a second scenario
 with as many hills). Heightmaps, terrains whose ``casadi`` differs from Eq. 1 and extra path

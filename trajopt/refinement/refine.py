@@ -3,8 +3,8 @@
 The pieces now live in modules that each do one job:
 
 * :mod:`trajopt.refinement.refine_result` - :class:`RefineResult`, the result type;
-* :mod:`trajopt.refinement.discretisation` - the fixed matrices of one problem and the
-  objective scale;
+* :mod:`trajopt.refinement.discretisation` - the fixed matrices of one problem and the objective
+  scale;
 * :mod:`trajopt.refinement.refiner` - :class:`Refiner`, the driver shared by the methods (the
   problem and its rounds are documented there);
 * :mod:`trajopt.refinement.casadi_model` - the sampled clearance constraint as one CasADi graph;

@@ -1,6 +1,5 @@
 """The refinement driver shared by the CasADi/IPOPT refiner (:mod:`trajopt.refinement.nlp`) and the
-convex
-SCP (:mod:`trajopt.refinement.scp`): fit, rounds of (solve, verify, re-sample), the verdict.
+convex SCP (:mod:`trajopt.refinement.scp`): fit, rounds of (solve, verify, re-sample), the verdict.
 
 Both refiners solve the same problem over the ``m`` control points ``P (m, 3)`` of a clamped
 uniform cubic B-spline (Eqs. 8-10, :mod:`trajopt.base.spline`), whose first and last rows are the

@@ -32,11 +32,10 @@ def make_refiner(method: str, env: Environment, **options: Any) -> Refiner:
     Refiners are cached per environment and options, so calling this once per leg reuses
     the problems already built; on Gaussian hills the NLP's graphs and IPOPT solvers are
     shared further, by every environment with as many hills
-    (:mod:`trajopt.refinement.casadi_model`),
-    so a new scenario builds nothing its hill count has not built before. The cache key is
-    the options made hashable (:func:`frozen`: an ``ipopt`` dict, a ``path_constraints``
-    list), so equal options always share one refiner. Unknown method, or an option value
-    that cannot be made hashable -> ``ValueError`` naming it.
+    (:mod:`trajopt.refinement.casadi_model`), so a new scenario builds nothing its hill count has
+    not built before. The cache key is the options made hashable (:func:`frozen`: an ``ipopt`` dict,
+    a ``path_constraints`` list), so equal options always share one refiner. Unknown method, or an
+    option value that cannot be made hashable -> ``ValueError`` naming it.
     """
     factories: dict[str, Callable[..., Refiner]] = {}
     if method == "nlp":

@@ -17,8 +17,7 @@ The rules, written once:
    find the ways round;
 3. with ``distinct=True`` (the mission's default), a start is also skipped when it goes the
    same way round every hill (:func:`trajopt.refinement.starts.homotopy_signature`) as a class
-   already
-   searched: the class where an earlier refinement *successfully* ended, and that
+   already searched: the class where an earlier refinement *successfully* ended, and that
    refinement's start class when its result was competitive (within ``COMPETITIVE``, 1 %,
    of the best clear length so far): a local refiner from there would, as a rule, land in
    that basin again. A failed refinement leaves both classes open, and one that drifted
@@ -33,8 +32,7 @@ The rules, written once:
    and (the kept one is not clear, or it is shorter by more than ``prefer_first``);
 5. (``prune=True``, the default) a start after the first is refined against the best clear
    length so far (:meth:`trajopt.refinement.refiner.Refiner.solve`'s ``beat``): once a round's path
-   is
-   no shorter, later rounds could only lengthen it, so it stops there (status
+   is no shorter, later rounds could only lengthen it, so it stops there (status
    ``Not_Competitive``) without further rounds or its dense check. Its round's path counts
    for rule 3 like a result. Measured on the paper mission: 0.76 s of CPU instead of 1.03
    s, the same lengths; on 119 random legs the same quality (below).

@@ -1,11 +1,10 @@
 """Sequential convex programming (SCP) refinement: a convex QP per iteration, in cvxpy, by OSQP.
 
 Same variables, objective and constraints as :mod:`trajopt.refinement.nlp` (see
-:mod:`trajopt.refinement.refiner`):
-control points ``X (m - 2, 3)`` of a clamped cubic B-spline, energy ``J(P)`` (a convex
-quadratic with the same minimiser as length, Eq. 4), clearance ``g_j(P) >= beta_j`` at K
-samples (Eq. 7 with the margin) and the workspace box on the control points (Eqs. 5-7).
-Only ``g`` is non-convex; each iteration linearises it about the current path ``P^k``::
+:mod:`trajopt.refinement.refiner`): control points ``X (m - 2, 3)`` of a clamped cubic B-spline,
+energy ``J(P)`` (a convex quadratic with the same minimiser as length, Eq. 4), clearance ``g_j(P) >=
+beta_j`` at K samples (Eq. 7 with the margin) and the workspace box on the control points (Eqs.
+5-7). Only ``g`` is non-convex; each iteration linearises it about the current path ``P^k``::
 
     g_j(P) ~ g_j(P^k) + grad g_j(p_j^k) . (p_j - p_j^k)
     grad g = (-Z_x - m_x, -Z_y - m_y, 1 - m_z)

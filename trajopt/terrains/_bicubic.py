@@ -10,8 +10,7 @@ recursion (Piegl & Tiller, The NURBS Book, Algorithm A2.2), then the 4 x 4 weigh
 Values agree with FITPACK to round-off; first derivatives use the derivative of the basis
 (degree-2 functions, A2.3), second derivatives the derivative of those (for the NLP's exact
 Hessian, :class:`trajopt.terrains.terrain.Heightmap`'s CasADi form). Inputs outside the knot range
-are
-clamped by the caller.
+are clamped by the caller.
 
 Without numba the FITPACK spline itself is used.
 """

@@ -141,8 +141,7 @@ class GaussianHills:
         """Z(x, y) of Eq. 1; output shape = broadcast shape of x and y.
 
         Compiled (:mod:`trajopt.terrains._hills`: one pass over the points; a hill with ``q > 40``
-        at
-        a point counts as 0 there, below the round-off of the sum)."""
+        at a point counts as 0 there, below the round-off of the sum)."""
         xf, yf, shape = self._flat(x, y)
         return hills_height(xf, yf, self.base, self._inv, self._off, self._h).reshape(shape)
 
@@ -290,8 +289,7 @@ class Heightmap:
       :func:`trajopt.terrains.posts.upper_spline` (at least that envelope everywhere, with
       ``knots`` knot cells per grid cell, by default knot cells of at most 30 length units,
       :func:`trajopt.terrains.posts.knots_per_cell`), and ``heights`` is the ground read at the
-      grid's
-      nodes (:meth:`ground`). The dense check proves against the envelope, never the spline;
+      grid's nodes (:meth:`ground`). The dense check proves against the envelope, never the spline;
     * a **sampled field** (no ``envelope``, ``Heightmap(x, y, z)`` in code, e.g.
       :meth:`from_function`): the interpolating spline of the nodes (scipy
       ``RectBivariateSpline``, kx = ky = 3, s = 0) is the terrain itself.
