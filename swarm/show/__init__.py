@@ -1,1 +1,3 @@
-"""swarm.show."""
+"""Pictures of a mission: the paper's figures, the timeline, the monitor's figures and the HTML
+view.
+"""
