@@ -168,3 +168,14 @@ def test_the_facades_load_every_public_name_through_one_mechanism():
         for name in pkg.__all__:
             assert getattr(pkg, name) is not None
             assert name in dir(pkg)
+
+
+def test_every_subpackage_is_installed():
+    """pyproject.toml lists the packages explicitly: a subpackage missing there would be left
+    out of a wheel (and the installed command would fail on import)."""
+    import tomllib
+
+    listed = set(tomllib.loads((ROOT / "pyproject.toml").read_text(encoding="utf-8"))
+                 ["tool"]["setuptools"]["packages"])
+    found = {m for m, (_, is_pkg) in modules().items() if is_pkg}
+    assert found == listed
