@@ -298,8 +298,6 @@ def _timed(leg: Leg, scenario: Scenario) -> Leg:
     # path.dense() on analytic terrain, a quarter cell on a DEM (path.dense()'s absolute
     # 0.2 units there gave 31,000 knots on a 6 km leg, 58 MB of mission.json)
     path = leg.best_path
-    from .legs import export_dt
-
     spacing = sample_spacing(scenario.terrain)
     samples = path.dense() if spacing is None else export_samples(path, spacing)
     # knots at most 0.5 s apart, or on a DEM at most one sample spacing (the same rule as
