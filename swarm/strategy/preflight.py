@@ -9,7 +9,7 @@ the mission's duration over ``0.01 x separation / max_speed`` (its grid,
 flight is never shorter than the straight line flown at cruise speed within the
 acceleration and climb limits), and a mission whose lower bound already exceeds a limit is
 refused at once, in one line naming the scenario key(s) to change and the limit
-(:class:`swarm.scenarios.scenario.ScenarioError`), instead of running for minutes into an exhausted
+(:class:`swarm.scenarios.errors.ScenarioError`), instead of running for minutes into an exhausted
 memory. The limits are in :data:`LIMITS` (docs/scenario-format.md, "Limits").
 
 :func:`check_mission` is called by :func:`swarm.strategy.mission.plan_mission` and, before it makes
