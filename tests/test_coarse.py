@@ -1,20 +1,21 @@
-"""swarm.coarse and the one leg pipeline on large DEMs (docs/real-terrain.md): the decimated
+"""swarm.planning.coarse and the one leg pipeline on large DEMs (docs/real-terrain.md): the decimated
 and corridor environments keep every field of the full one (a fixed wing's envelope
 included), the recheck's verdict agrees with its report, and every leg planner
-(:func:`swarm.mission.plan_one_leg`, which the mission, the order and the dispatch call)
-plans coarse-to-fine. ``trajopt.terrain.LARGE`` is lowered so that a small grid counts as large."""
+(:func:`swarm.planning.legs.plan_one_leg`, which the mission, the order and the dispatch call)
+plans coarse-to-fine. ``trajopt.terrains.terrain.LARGE`` is lowered so that a small grid counts as large."""
 
 from dataclasses import replace
 
 import numpy as np
 import pytest
 
-import swarm.mission as mission
-import trajopt.terrain
-from swarm import coarse, load_scenario
+import swarm.planning.legs as legs
+import trajopt.terrains.terrain
+from swarm import load_scenario
+from swarm.planning import coarse
 from trajopt import Environment, Heightmap, Path, Workspace, check
-from trajopt.envelope import FlightEnvelope
-from trajopt.status import Status
+from trajopt.base.status import Status
+from trajopt.feasibility.envelope import FlightEnvelope
 
 ENVELOPE = FlightEnvelope(1 / 60, 0.2, 0.2)
 
@@ -47,7 +48,7 @@ def test_replace_keeps_every_field_the_envelope_included():
 def test_the_coarse_and_corridor_environments_keep_the_envelope(monkeypatch):
     """Issue 21, defect 1: both were rebuilt without ``envelope``, so the PSO and the
     corridor NLP of a fixed wing on a large DEM ignored its turn and climb limits."""
-    monkeypatch.setattr(trajopt.terrain, "LARGE", 1000)
+    monkeypatch.setattr(trajopt.terrains.terrain, "LARGE", 1000)
     monkeypatch.setattr(coarse, "COARSE_SIDE", 40)
     env = _grid_env()
     assert coarse.is_large(env)
@@ -95,20 +96,20 @@ def test_plan_one_leg_plans_coarse_to_fine_on_a_large_dem(monkeypatch, tmp_path)
     """Issue 21, defect 3: ``plan_one_leg`` (the order's and the dispatch's leg planner)
     ran the PSO on the full grid of a large DEM; it now plans as the mission does."""
     scen = _dem_scenario(tmp_path)
-    env = mission.planning_environment(scen)
-    monkeypatch.setattr(trajopt.terrain, "LARGE", env.terrain.heights.size // 4)
+    env = legs.planning_environment(scen)
+    monkeypatch.setattr(trajopt.terrains.terrain, "LARGE", env.terrain.heights.size // 4)
     monkeypatch.setattr(coarse, "COARSE_SIDE", 30)
     assert coarse.is_large(env)
     seen = []
-    real = mission.plan_leg
+    real = legs.plan_leg
 
     def spy(e, *a, **k):
         seen.append(e.terrain.heights.size)
         return real(e, *a, **k)
 
-    monkeypatch.setattr(mission, "plan_leg", spy)
+    monkeypatch.setattr(legs, "plan_leg", spy)
     seq = scen.waypoints_sequence()
-    leg = mission.plan_one_leg(scen, "start", seq[0][1], "F1", seq[1][1], seed=0, env=env)
+    leg = legs.plan_one_leg(scen, "start", seq[0][1], "F1", seq[1][1], seed=0, env=env)
     assert seen and seen[0] < env.terrain.heights.size  # the PSO ran on the decimated grid
     full = check(env, leg.pso.path)  # judged on the full grid
     assert (leg.pso.report.feasible, leg.pso.report.n_samples) == (full.feasible,

@@ -9,10 +9,10 @@ import json
 import numpy as np
 import pytest
 
-from swarm.mission import MissionResult, plan_mission
-from swarm.missionfile import MissionFormatError
-from swarm.scenario import load_scenario
-from trajopt.energy import Battery, power_model
+from swarm.scenarios.scenario import load_scenario
+from swarm.strategy.mission import plan_mission
+from swarm.strategy.missionfile import MissionFormatError, MissionResult
+from trajopt.motion.energy import Battery, power_model
 
 
 def binding_scenario(battery_wh: float = 25.0, wind: dict | None = None) -> dict:
@@ -89,7 +89,7 @@ def test_every_flight_of_the_energy_aware_dispatch_comes_back_with_the_reserve(a
 
 
 def _flown_back(tr, sc):
-    from trajopt.timing import time_parametrize
+    from trajopt.motion.timing import time_parametrize
 
     q = np.asarray(tr["position"], float)[::-1]
     back = time_parametrize(q, sc.vehicle, sc.scale)
@@ -167,11 +167,11 @@ def test_a_battery_that_covers_no_sortie_sends_no_member_and_says_why(caplog):
 def test_a_dispatch_entry_is_one_type_written_and_read(aware):
     """Issue 21, defect 7: ``dispatch.Flight`` wrote a dispatch entry its own way and
     ``missionfile.DispatchRecord`` read back a part of it; the entry is one type now: a
-    flight writes its :class:`~swarm.missionfile.DispatchRecord`, the reader returns one,
+    flight writes its :class:`~swarm.strategy.missionfile.DispatchRecord`, the reader returns one,
     and it writes back the entry it was read from, every key."""
     import json
 
-    from swarm.missionfile import DispatchRecord
+    from swarm.strategy.missionfile import DispatchRecord
 
     sc, d = aware
     d = json.loads(json.dumps(d))  # as the file holds it

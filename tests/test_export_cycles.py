@@ -14,7 +14,7 @@ from monitor_mission import write_monitored
 from test_export_mavsdk import assert_received_matches_plan, upload_plan
 
 from swarm.cli import main
-from swarm.export import (
+from swarm.exports.export import (
     MAV_CMD_DO_CHANGE_SPEED,
     MAV_CMD_NAV_DELAY,
     MAV_CMD_NAV_LOITER_TIME,
@@ -24,7 +24,7 @@ from swarm.export import (
     cycle_parts,
     export_fleet,
 )
-from swarm.missionfile import MissionFormatError, mission_from_dict
+from swarm.strategy.missionfile import MissionFormatError, mission_from_dict
 
 
 @pytest.fixture(scope="module")

@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 from test_monitor import spread_world
 
-from swarm.scenario import Scenario
+from swarm.scenarios.scenario import Scenario
 
 pytestmark = pytest.mark.slow  # two monitored half-hours of six members
 
@@ -28,14 +28,14 @@ def battery_world():
 
 @pytest.fixture(scope="module")
 def rotated():
-    from swarm.monitor import run_monitor
+    from swarm.strategy.monitor import run_monitor
 
     return run_monitor(battery_world(), seed=1, leads=(300.0,))
 
 
 @pytest.fixture(scope="module")
 def unrotated():
-    from swarm.monitor import run_monitor
+    from swarm.strategy.monitor import run_monitor
 
     return run_monitor(battery_world(), seed=1, leads=(300.0,), rotation=False)
 
@@ -64,7 +64,7 @@ def recomputed_batteries(doc, scenario):
     power while it holds aloft between flights; a battery is fitted when a member leaves
     its pad (its deployment or a relief flight) and ends when a flight back lands. Returns
     per member the list of ``(takeoff, landing or None, Wh)``."""
-    from trajopt.energy import power_model
+    from trajopt.motion.energy import power_model
 
     veh = scenario.vehicle
     model = power_model(veh)
@@ -95,7 +95,7 @@ def recomputed_batteries(doc, scenario):
 
 
 def test_members_rotate_and_every_battery_keeps_the_reserve(rotated):
-    from trajopt.energy import Battery
+    from trajopt.motion.energy import Battery
 
     r = rotated
     doc = json.loads(json.dumps(r.to_dict()))  # as written to mission.json
@@ -148,7 +148,7 @@ def test_separation_and_clearance_hold_over_the_horizon_with_the_flights_back(ro
 
 def test_rotation_observes_more_than_members_that_just_go_home(rotated, unrotated):
     """Without rotation the members go back when the reserve calls them and stay down."""
-    from trajopt.energy import Battery
+    from trajopt.motion.energy import Battery
 
     bat = Battery.of(unrotated.scenario.vehicle)
     mb = unrotated.metrics["battery"]
@@ -162,7 +162,7 @@ def test_rotation_observes_more_than_members_that_just_go_home(rotated, unrotate
 
 
 def test_a_horizon_within_one_battery_keeps_no_spares():
-    from swarm.monitor import rotation_spares
+    from swarm.strategy.monitor import rotation_spares
 
     w = spread_world(3, n_fires=2, later=True, horizon=600.0)
     bases = np.asarray([w.start], float)
@@ -174,7 +174,7 @@ def test_a_horizon_within_one_battery_keeps_no_spares():
 def test_a_battery_too_small_for_any_sortie_sends_no_member_and_the_cycles_run():
     """The energy-aware dispatch may send nobody (every sortie beyond the battery): the
     cycles still run, on the locator alone (this crashed on an empty array of members)."""
-    from swarm.monitor import run_monitor
+    from swarm.strategy.monitor import run_monitor
 
     w = spread_world(3, n_fires=2, later=True, horizon=600.0)
     d = w.to_dict()
@@ -187,10 +187,10 @@ def test_a_battery_too_small_for_any_sortie_sends_no_member_and_the_cycles_run()
 def test_jacksboro_spreads_base_is_within_a_battery_of_its_fires():
     """The built-in's forward base: out to F1 and back, bounded, plus a replan interval on
     station, fit in the battery (from the start, 7.7 km away, no sortie did)."""
-    from swarm.endurance import hold_wh
-    from swarm.monitor import _flight_bound
-    from swarm.scenario import load_scenario
-    from trajopt.energy import Battery
+    from swarm.planning.endurance import hold_wh
+    from swarm.scenarios.scenario import load_scenario
+    from swarm.strategy.monitor import _flight_bound
+    from trajopt.motion.energy import Battery
 
     s = load_scenario("jacksboro-spread")
     base = np.asarray(s.fleet.base[0], float)

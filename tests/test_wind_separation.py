@@ -2,7 +2,7 @@
 tailwind exceed the still-air ``max_speed`` (the airspeed limit holds, docs/vehicle-energy-
 wind.md), so every speed bound of the reservation table, the independent check and the
 preflight estimates is the ground speed bound in the wind,
-:attr:`swarm.scenario.Scenario.ground_speed_max`."""
+:attr:`swarm.scenarios.scenario.Scenario.ground_speed_max`."""
 
 import math
 
@@ -10,13 +10,13 @@ import numpy as np
 import pytest
 
 from swarm import load_scenario
-from swarm.deconflict import separation_check
-from swarm.dispatch import MARGIN, fleet_tracks, need, plan_dt
-from swarm.mission import plan_mission
-from swarm.preflight import flight_time_bound
+from swarm.fleet.deconflict import separation_check
+from swarm.fleet.dispatch import MARGIN, fleet_tracks, need, plan_dt
+from swarm.strategy.mission import plan_mission
+from swarm.strategy.preflight import flight_time_bound
 from trajopt import Path, Vehicle, time_parametrize
-from trajopt.timing import ground_speed_bound
-from trajopt.wind import Wind
+from trajopt.motion.timing import ground_speed_bound
+from trajopt.motion.wind import Wind
 
 
 def _windy_paper(paper, speed=8.0, direction=225.0):
@@ -89,8 +89,8 @@ def test_the_preflight_counts_the_separation_instants_of_the_check_it_predicts(
     does, at 1 % of the separation at the ground speed bound in the wind."""
     import re
 
-    from swarm import preflight
-    from swarm.scenario import ScenarioError
+    from swarm.scenarios.scenario import ScenarioError
+    from swarm.strategy import preflight
 
     sc, m = tailwind_dispatch
     rep = m.dispatch.separation

@@ -2,59 +2,47 @@
 
 Terrains (Eq. 1), workspace and clearance (Eqs. 5-7), cubic B-spline paths (Eqs. 8-10) and
 their length (Eq. 4), the independent dense feasibility check, and the refiners that turn a
-seed path into a locally optimal one: CasADi/IPOPT (:mod:`trajopt.nlp`) and a convex SCP on
-cvxpy/OSQP (:mod:`trajopt.scp`). Knows nothing of fires or swarms.
+seed path into a locally optimal one: CasADi/IPOPT (:mod:`trajopt.refinement.nlp`) and a convex SCP
+on cvxpy/OSQP (:mod:`trajopt.refinement.scp`). Knows nothing of fires or swarms.
 
-Imports are lazy: ``import trajopt`` loads numpy and scipy only; CasADi and cvxpy are
-loaded when a refiner is first used.
+Imports are lazy (:func:`trajopt.base.lazy.lazy_exports`, the one mechanism of both
+packages' façades): ``import trajopt`` loads nothing heavy; a name loads the module defining
+it when first used, CasADi and cvxpy when a refiner is first used. The subpackages, in layer
+order (each imports only those before it; docs/architecture.md): ``base``, ``terrains``,
+``feasibility``, ``cost``, ``refinement``, ``motion``.
 """
 
 from __future__ import annotations
 
-import importlib
-from typing import Any
+from .base.lazy import lazy_exports
 
-from .constraints import FeasibilityReport, check, check_samples, violations
-from .environment import Environment, Workspace
-from .objective import LegObjective
-from .path import Path, polyline_length
-from .result import SolverResult
-from .spline import SplineBasis, basis
-from .status import Status
-from .terrain import GaussianHills, Heightmap, Hill, Terrain, terrain_from_dict
-from .timing import TimingResult, time_parametrize
-from .trajectory import LimitReport, Trajectory, check_limits
-from .vehicle import Vehicle, VehicleError
-
-#: Public names loaded on first use (module that defines each).
+#: Public names and the module defining each (relative to this package).
 _LAZY = {
-    "NLPRefiner": "nlp",
-    "SCPRefiner": "scp",
-    "multistart": "restarts",
-    "MultiStartResult": "restarts",
-    "refine_starts": "restarts",
-    "Refiner": "refiner",
-    "RefineResult": "refine_result",
-    "lifted_line": "starts",
-    "make_refiner": "registry",
-    "ClearanceMargin": "margin",
-    "Wind": "wind",
-    "energy_wh": "energy",
+    "FeasibilityReport": "feasibility.constraints", "check": "feasibility.constraints",
+    "check_samples": "feasibility.constraints", "violations": "feasibility.constraints",
+    "Environment": "feasibility.environment", "Workspace": "feasibility.environment",
+    "ClearanceMargin": "feasibility.margin",
+    "LegObjective": "cost.objective",
+    "Path": "base.path", "polyline_length": "base.path",
+    "SolverResult": "base.result",
+    "SplineBasis": "base.spline", "basis": "base.spline",
+    "Status": "base.status",
+    "GaussianHills": "terrains.terrain", "Heightmap": "terrains.terrain",
+    "Hill": "terrains.terrain", "Terrain": "terrains.terrain",
+    "terrain_from_dict": "terrains.geo",
+    "TimingResult": "motion.timing", "time_parametrize": "motion.timing",
+    "LimitReport": "motion.trajectory", "Trajectory": "motion.trajectory",
+    "check_limits": "motion.trajectory",
+    "Vehicle": "motion.vehicle", "VehicleError": "motion.vehicle",
+    "Wind": "motion.wind", "energy_wh": "motion.energy",
+    "NLPRefiner": "refinement.nlp", "SCPRefiner": "refinement.scp",
+    "multistart": "refinement.restarts", "MultiStartResult": "refinement.restarts",
+    "refine_starts": "refinement.restarts",
+    "Refiner": "refinement.refiner", "RefineResult": "refinement.refine_result",
+    "lifted_line": "refinement.starts", "make_refiner": "refinement.registry",
 }
 
-
-def __getattr__(name: str) -> Any:
-    mod = _LAZY.get(name)
-    if mod is None:
-        raise AttributeError(f"module 'trajopt' has no attribute {name!r}")
-    value = getattr(importlib.import_module(f".{mod}", __name__), name)
-    globals()[name] = value
-    return value
-
-
-def __dir__() -> list[str]:
-    return sorted(set(globals()) | set(_LAZY))
-
+__getattr__, __dir__ = lazy_exports(__name__, _LAZY)
 
 __all__ = [
     "ClearanceMargin",

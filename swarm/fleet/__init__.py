@@ -1,0 +1,3 @@
+"""The members: the deconflicted dispatch from the bases to the stations, the separation
+bookkeeping, and flying the trajectories in rotorpy.
+"""
