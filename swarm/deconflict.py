@@ -491,6 +491,8 @@ class Reservations:
     def _gather(self, j: int, idx: Array) -> Array:
         """Reservation ``j``'s positions at the grid instants ``idx``."""
         a, b = int(self._a[j]), int(self._b[j])
+        if idx.size and idx[0] >= a and idx[-1] < b:  # sorted, all in its motion
+            return self._seg[j][idx - a]
         out = np.empty((idx.size, 3))
         before, after = idx < a, idx >= b
         out[before] = self._p0[j]
@@ -522,6 +524,11 @@ class Reservations:
         if 0 <= skip < n:
             others[skip] = False
 
+        def span(sel: Array) -> Array:
+            """The instants (relative to ``start``) of the motion's chunks ``sel``."""
+            lo, ln = bounds[sel], bounds[sel + 1] - bounds[sel]
+            return np.repeat(lo - np.r_[0, np.cumsum(ln)[:-1]], ln) + np.arange(ln.sum())
+
         def worse(d: Array, idx: Array, j: int, what: str) -> bool:
             nonlocal best, why
             k = int(np.argmin(d))
@@ -539,7 +546,7 @@ class Reservations:
             jj, cc = np.nonzero(gap < need)
             for j in np.unique(jj):
                 sel = cc[jj == j]
-                idx = np.concatenate([np.arange(bounds[c], bounds[c + 1]) for c in sel]) + s
+                idx = span(sel) + s
                 idx = idx[(idx >= self._a[j]) & (idx < self._b[j])]
                 if idx.size and worse(np.linalg.norm(self._gather(int(j), idx) - p[idx - s],
                                                      axis=1), idx, int(j), "flying"):
@@ -555,7 +562,7 @@ class Reservations:
                 if i1 <= i0:
                     continue
                 sel = cc[jj == j]
-                idx = np.concatenate([np.arange(bounds[c], bounds[c + 1]) for c in sel]) + s
+                idx = span(sel) + s
                 idx = idx[(idx >= i0) & (idx < i1)]
                 if idx.size and worse(np.linalg.norm(pts[j] - p[idx - s], axis=1), idx, int(j),
                                       "holding"):
