@@ -1,18 +1,26 @@
-"""How the dispatch scales with the fleet, measured in one run (issue 19's table).
+"""How the dispatch scales with the fleet, measured in one run: issue 19's table.
 
 * yan2024 (5 fires): the locator's mission (NLP) planned once, then the dispatch alone
   (shared routes, assignment, stations, member flights, the reservation table, the
   independent check) for each fleet size (default 20 and 200) on joblib (``--jobs``);
 * a generated wide scenario (:func:`wide_world`: 600 x 600 units, 50 fires, four bases):
-  the locator's mission planned once, then the dispatch for each fleet size (default 250,
-  500 and 1000) on a dask cluster: ``--dask ADDRESS``, or by default two ``dask worker``
+  the locator's mission planned once, then the dispatch for each fleet size (default 50,
+  250 and 1000) on a dask cluster: ``--dask ADDRESS``, or by default two ``dask worker``
   processes and a ``dask scheduler`` started on the loopback interface
   (:func:`swarm.cluster.local_cluster`); time per UAV against fleet size;
 * the built-in ``fireswarm mission --scenario jacksboro --no-figures`` (the whole
   command, dispatch included, a fresh process), wall time.
 
+Every row is judged as the tests judge it: ``conflicts`` by the independent separation
+check (:func:`swarm.deconflict.separation_check`), ``breaches`` the members whose flown
+track (finite differences at 0.01 s) or any timed piece of it (:meth:`Trajectory.check`)
+exceeds the vehicle's limits, or whose flown track the dense terrain check
+(:func:`trajopt.check_samples`, against the DEM's posts on a DEM) does not pass. The
+table ends with the issue's targets and whether each is met, then the time per UAV
+against the fleet size.
+
     OMP_NUM_THREADS=1 python experiments/bench_swarm.py
-    python experiments/bench_swarm.py --sizes 20 --wide-sizes 100 --no-jacksboro   # quick
+    python experiments/bench_swarm.py --sizes 20 --wide-sizes 50 --no-jacksboro   # quick
     python experiments/bench_swarm.py --dask tcp://127.0.0.1:8786
 """
 
@@ -89,13 +97,45 @@ def wide_world(seed: int = 0, size: float = 600.0, fires: int = 50, uavs: int = 
     }
 
 
-def run(mission: Any, n: int, jobs: int, dask: str | None) -> dict:
+#: Issue 19's targets: the dispatch's wall time (s) per (scenario kind, fleet size), and the
+#: whole jacksboro command's.
+TARGETS = {("yan2024", 20): 2.0, ("yan2024", 200): 60.0, ("wide", 1000): 600.0}
+JACKSBORO_TARGET = 10.0
+
+
+def breaches(d: Any, scenario: Any) -> list[str]:
+    """The members whose flight breaks a guarantee other than separation: the flown track's
+    limits (finite differences at 0.01 s, ``Flight.limits``), every timed piece's
+    (:meth:`Trajectory.check`, in the scenario's wind) and the dense terrain check of the
+    flown track sampled every 0.05 s (with the planning clearance, pad to station)."""
+    from swarm.mission import planning_environment
+    from trajopt import check_samples
+
+    env = planning_environment(scenario)
+    veh, air = scenario.vehicle, scenario.in_wind
+    out = []
+    for f in d.flights:
+        bad = [] if f.limits.ok else list(f.limits.violations)
+        bad += [v for _, tr in f.track.pieces for v in tr.check(veh, **air).violations]
+        _, p = f.samples(0.05)
+        rep = check_samples(env, p, np.asarray(f.pad), np.asarray(f.station))
+        if not rep.feasible:
+            bad.append(f"terrain: {rep.summary()}")
+        if bad:
+            out.append(f"uav{f.uav}: {'; '.join(bad)}")
+    return out
+
+
+def run(mission: Any, n: int, jobs: int, dask: str | None, kind: str) -> dict:
     m = replace(mission, uavs=n, table=fire_table(mission.scenario, n))
     t0, c0 = time.perf_counter(), time.process_time()
     d = dispatch(m, n_jobs=jobs, dask=dask)
     wall, cpu = time.perf_counter() - t0, time.process_time() - c0
     s = d.separation
-    return {"scenario": mission.scenario.name, "fires": len(mission.legs), "uavs": n,
+    bad = breaches(d, mission.scenario)
+    return {"scenario": mission.scenario.name, "kind": kind, "fires": len(mission.legs),
+            "uavs": n, "breaches": len(bad), "breach_list": bad[:10],
+            "target_s": TARGETS.get((kind, n)),
             "where": "dask" if dask else f"joblib {jobs}", "time_s": wall, "cpu_s": cpu,
             "per_uav_s": wall / n, "conflicts": s.conflicts, "min": s.min,
             "required": s.required, "bound": s.bound, "grounded": len(d.grounded),
@@ -112,7 +152,44 @@ def _row(r: dict) -> str:
     return (f"{r['uavs']:5d}  {r['fires']:5d}  {r['scenario']:10s}  {r['where']:9s}  "
             f"{r['time_s']:7.1f}  {r['cpu_s']:6.1f}  {1e3 * r['per_uav_s']:6.0f}  "
             f"{r['conflicts']:9d}  {r['min']:8.3f}  {r['grounded']:8d}  {r['hopped']:6d}  "
-            f"{r['delayed']:7d}  {r['max_delay_s']:9.1f}  {r['over_limits']:11d}")
+            f"{r['delayed']:7d}  {r['max_delay_s']:9.1f}  {r['breaches']:8d}")
+
+
+def _met(r: dict) -> str:
+    ok = r["conflicts"] == 0 and r["breaches"] == 0
+    if r.get("target_s") is None:
+        return "yes" if ok else "NO"
+    return "yes" if ok and r["time_s"] <= r["target_s"] else "NO"
+
+
+def target_table(rows: list[dict], jb: dict | None) -> str:
+    """Issue 19's table: fleet, fires, conflicts, breaches, dispatch seconds, target, met."""
+    lines = ["| fleet | fires | scenario | where | conflicts | breaches | dispatch s | "
+             "target | met? |", "|---:|---:|---|---|---:|---:|---:|---|---|"]
+    for r in rows:
+        t = r.get("target_s")
+        target = "0 conflicts, 0 breaches" + (f", <= {t:g} s" if t is not None else "")
+        lines.append(f"| {r['uavs']} | {r['fires']} | {r['scenario']} | {r['where']} | "
+                     f"{r['conflicts']} | {r['breaches']} | {r['time_s']:.1f} | {target} | "
+                     f"{_met(r)} |")
+    if jb is not None:
+        ok = jb["conflicts"] == 0 and not jb["over_limits"] and \
+            jb["wall_s"] <= JACKSBORO_TARGET
+        lines.append(f"| {jb['uavs']} | {jb['fires']} | jacksboro (whole command) | "
+                     f"process | {jb['conflicts']} | {len(jb['over_limits'])} | "
+                     f"{jb['wall_s']:.1f} (dispatch {jb['dispatch_s']:.1f}) | 0 conflicts, "
+                     f"<= {JACKSBORO_TARGET:g} s | {'yes' if ok else 'NO'} |")
+    return "\n".join(lines)
+
+
+def per_uav_line(rows: list[dict]) -> str:
+    """Time per UAV against the fleet size, per scenario."""
+    out = []
+    for sc in dict.fromkeys(r["scenario"] for r in rows):
+        pts = [f"{r['uavs']}: {1e3 * r['per_uav_s']:.0f} ms" for r in rows
+               if r["scenario"] == sc]
+        out.append(f"time per UAV against fleet size, {sc}: " + ", ".join(pts))
+    return "\n".join(out)
 
 
 def jacksboro(out: Path) -> dict:
@@ -122,7 +199,9 @@ def jacksboro(out: Path) -> dict:
                     "jacksboro", "--no-figures", "--out", str(out)], check=False)
     wall = time.perf_counter() - t0
     j = json.loads((out / "mission.json").read_text())
-    return {"wall_s": wall, "planning_s": j["time_s"], "conflicts": j["separation"]["conflicts"],
+    return {"wall_s": wall, "uavs": j["dispatch_summary"]["uavs"],
+            "fires": len(j["locator"]["arrive"]),
+            "planning_s": j["time_s"], "conflicts": j["separation"]["conflicts"],
             "min": j["separation"]["min"], "over_limits": j["dispatch_summary"]["over_limits"],
             "grounded": len(j["dispatch_summary"]["grounded"]),
             "dispatch_s": j["dispatch_summary"]["timings_s"]["total"]}
@@ -132,8 +211,8 @@ def main(argv: list[str] | None = None) -> list:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--sizes", type=int, nargs="*", default=[20, 200],
                     help="fleet sizes on yan2024 (default: 20 200)")
-    ap.add_argument("--wide-sizes", type=int, nargs="*", default=[250, 500, 1000],
-                    help="fleet sizes on the wide 50-fire scenario (default: 250 500 1000)")
+    ap.add_argument("--wide-sizes", type=int, nargs="*", default=[50, 250, 1000],
+                    help="fleet sizes on the wide 50-fire scenario (default: 50 250 1000)")
     ap.add_argument("--jobs", type=int, default=os.cpu_count() or 1, help="joblib workers")
     ap.add_argument("--dask", default=None, metavar="ADDRESS",
                     help="the wide scenario's dask scheduler (default: start one and two "
@@ -145,7 +224,7 @@ def main(argv: list[str] | None = None) -> list:
     args = ap.parse_args(argv)
     rows = []
     head = ("fleet  fires  scenario    where       wall s   CPU s  ms/UAV  conflicts  min dist"
-            "  grounded  lifted  delayed  max delay  over limits")
+            "  grounded  lifted  delayed  max delay  breaches")
     if args.sizes:
         sc = load_scenario("yan2024")
         t0 = time.perf_counter()
@@ -153,7 +232,7 @@ def main(argv: list[str] | None = None) -> list:
         print(f"{sc.name}: locator mission planned in {time.perf_counter() - t0:.1f} s",
               flush=True)
         for n in args.sizes:
-            rows.append(run(mission, n, args.jobs, None))
+            rows.append(run(mission, n, args.jobs, None, "yan2024"))
             print(_row(rows[-1]), flush=True)
     if args.wide_sizes:
         from swarm.cluster import local_cluster
@@ -167,7 +246,7 @@ def main(argv: list[str] | None = None) -> list:
                   f"{time.perf_counter() - t0:.1f} s, {mission.duration:.0f} s of flight "
                   f"and assessment", flush=True)
             for n in args.wide_sizes:
-                rows.append(run(mission, n, args.jobs, address))
+                rows.append(run(mission, n, args.jobs, address, "wide"))
                 print(_row(rows[-1]), flush=True)
     print("\n" + head)
     for r in rows:
@@ -181,6 +260,8 @@ def main(argv: list[str] | None = None) -> list:
               f"wall (planning {jb['planning_s']:.1f} s, of which the dispatch "
               f"{jb['dispatch_s']:.1f} s); {jb['conflicts']} conflicts, min {jb['min']:.3f}, "
               f"{len(jb['over_limits'])} over limits, {jb['grounded']} on their pads")
+    print("\n" + target_table(rows, jb))
+    print(per_uav_line(rows))
     if args.json:
         with open(args.json, "w") as f:
             json.dump({"rows": rows, "jacksboro": jb}, f, indent=1)

@@ -111,7 +111,12 @@ def test_bench_swarm_prints_its_table(capsys):
                        "--jobs", "1"])
     out = capsys.readouterr().out
     assert len(rows) == 1 and rows[0]["uavs"] == 6 and rows[0]["conflicts"] == 0
-    assert rows[0]["over_limits"] == 0 and "ms/UAV" in out
+    assert rows[0]["over_limits"] == 0 and rows[0]["breaches"] == 0 and "ms/UAV" in out
+    # the table, with its targets (none for 6 UAVs: separation and limits only)
+    assert "| fleet | fires | scenario | where | conflicts | breaches | dispatch s | target " \
+           "| met? |" in out
+    assert "| 6 | 5 | yan2024 | joblib 1 | 0 | 0 |" in out and "| yes |" in out
+    assert "time per UAV against fleet size, yan2024: 6: " in out
 
 
 def test_bench_swarms_wide_world_is_a_valid_scenario():
