@@ -106,6 +106,24 @@ class Track:
             out = np.broadcast_to(self.first, (flat.size, 3)).copy()
         else:
             out = np.zeros((flat.size, 3))
+        starts = [float(t0) for t0, _ in self.pieces]
+        ends = [t0 + tr.duration for t0, tr in self.pieces]
+        if all(starts[k + 1] >= ends[k] for k in range(len(starts) - 1)) and (
+                flat.size < 2 or bool((flat[1:] >= flat[:-1]).all())):
+            # times in order and pieces one after another (the tracks the dispatch makes,
+            # the grids the checks ask): each piece's instants and the hold after it are
+            # slices, found by bisection; the same values as the masks below
+            for k, (t0, tr) in enumerate(self.pieces):
+                i0 = int(np.searchsorted(flat, t0, side="left"))
+                i1 = int(np.searchsorted(flat, ends[k], side="right"))
+                if i1 > i0:
+                    out[i0:i1] = getattr(tr, what)(flat[i0:i1] - t0)
+                if what == "position":
+                    i2 = int(np.searchsorted(flat, starts[k + 1], side="left")) \
+                        if k + 1 < len(starts) else flat.size
+                    if i2 > i1:
+                        out[i1:i2] = tr.position(tr.duration)
+            return out.reshape(np.shape(t) + (3,))
         for t0, tr in self.pieces:
             m = (flat >= t0) & (flat <= t0 + tr.duration)
             if m.any():
@@ -301,10 +319,9 @@ def separation_check(
         still = [t_s > tc[-1] or t_e < tc[0] for t_s, t_e in spans]
         room = np.array([0.0 if h else 0.55 * speed_bound * step for h in still])[:, None]
         lo, hi = cpos.min(axis=1) - room, cpos.max(axis=1) + room
-        gap = np.maximum(lo[iu] - hi[ju], lo[ju] - hi[iu]).max(axis=1)
         # pairs whose boxes stay apart by more than the separation cannot conflict; the
         # nearest of them still bounds the reported minimum from above
-        near = gap <= max(separation, best[0])
+        near = _near_pairs(lo, hi, max(separation, best[0]))
         if not near.any():
             continue
         need = sorted(set(iu[near].tolist()) | set(ju[near].tolist()))
@@ -366,6 +383,34 @@ def separation_check(
                             time.perf_counter() - t0)
 
 
+def _near_pairs(lo: Array, hi: Array, reach: float) -> Array:
+    """Which pairs ``i < j`` of the boxes ``lo, hi (n, 3)`` come within ``reach`` of each
+    other (the largest of the per-axis gaps ``<= reach``), as a mask over the pairs in
+    :func:`numpy.triu_indices` order. Sweep and prune: the boxes sorted by their low x, each
+    is paired only with the boxes after it that start within ``reach`` of its high x
+    (every pair that comes within ``reach`` is among them), and only those pairs are
+    measured (for n = 1000 boxes spread over a mission's area a few thousand of the half
+    million)."""
+    n = lo.shape[0]
+    near = np.zeros(n * (n - 1) // 2, dtype=bool)
+    if n < 2:
+        return near
+    order = np.argsort(lo[:, 0], kind="stable")
+    ends = np.searchsorted(lo[order, 0], hi[order, 0] + reach, side="right")
+    cnt = np.maximum(ends - np.arange(n) - 1, 0)
+    if not cnt.any():
+        return near
+    P = np.repeat(np.arange(n), cnt)
+    Q = np.arange(int(cnt.sum())) - np.repeat(np.cumsum(cnt) - cnt, cnt) + P + 1
+    a, b = order[P], order[Q]
+    i, j = np.minimum(a, b), np.maximum(a, b)
+    gap = np.maximum(lo[i] - hi[j], lo[j] - hi[i]).max(axis=1)
+    keep = gap <= reach
+    i, j = i[keep], j[keep]
+    near[i * n - i * (i + 1) // 2 + (j - i - 1)] = True
+    return near
+
+
 def _held(track: Any, t: Array, span: tuple[float, float]) -> Array:
     """``track``'s positions ``(len(t), 3)`` at the times ``t``; when they all lie before its
     first motion or after its last (``span``: its start and end times) it holds still
@@ -411,6 +456,8 @@ class Reservations:
         self._p1 = np.zeros((16, 3))
         self._lo = np.full((16, 16, 3), np.inf)  # chunk boxes of the motions
         self._hi = np.full((16, 16, 3), -np.inf)
+        self._blo = np.full((16, 3), np.inf)  # the box of each whole motion
+        self._bhi = np.full((16, 3), -np.inf)
 
     def __len__(self) -> int:
         return len(self.names)
@@ -426,16 +473,18 @@ class Reservations:
         self._lo, self._hi = lo, hi
         old = self._a.size
         if r2 > old:
-            for name in ("_a", "_b", "_p0", "_p1"):
+            for name in ("_a", "_b", "_p0", "_p1", "_blo", "_bhi"):
                 v = getattr(self, name)
                 w = np.zeros((r2,) + v.shape[1:], dtype=v.dtype)
                 w[:old] = v
                 setattr(self, name, w)
+            self._blo[old:], self._bhi[old:] = np.inf, -np.inf
 
     def _store(self, j: int, name: str, p: Array, start: int) -> None:
         p = np.asarray(p, float).reshape(-1, 3)
         moves = np.any(p != p[0], axis=1)
         self._lo[j], self._hi[j] = np.inf, -np.inf
+        self._blo[j], self._bhi[j] = np.inf, -np.inf
         if not moves.any():  # holds one point from ``start`` on (and before it)
             self._seg[j] = np.zeros((0, 3))
             self._a[j] = self._b[j] = start if start > 0 else 0
@@ -455,6 +504,7 @@ class Reservations:
         self._lo[j, c0:c1 + 1] = np.minimum.reduceat(seg, cuts, axis=0)
         self._hi[j, c0:c1 + 1] = np.maximum.reduceat(seg, cuts, axis=0)
         self._seg[j] = seg
+        self._blo[j], self._bhi[j] = seg.min(axis=0), seg.max(axis=0)
         self._a[j], self._b[j] = a, b
         self._p0[j], self._p1[j] = p[0], p[-1]
         self.names[j] = name
@@ -537,13 +587,22 @@ class Reservations:
                 why = f"{self.names[j]} ({what}) at {idx[k] * self.dt:.2f} s"
             return bool(d[k] < need)
 
+        # the reservations whose whole motion's box, and the points they hold whose
+        # distance to the whole motion's box, come within ``need`` (the only ones whose
+        # chunk boxes can)
+        Mlo, Mhi = p.min(axis=0), p.max(axis=0)
+
+        def within(lo: Array, hi: Array) -> Array:
+            return np.nonzero(others & (np.maximum(lo - Mhi, Mlo - hi).max(axis=1) < need))[0]
+
         # 1. the motion against the others' motions, chunk by chunk
         cols = min(c1 + 1, self._lo.shape[1])
-        if cols > c0:
-            L, H = self._lo[:n, c0:cols], self._hi[:n, c0:cols]
+        rows = within(self._blo[:n], self._bhi[:n])
+        if cols > c0 and rows.size:
+            L, H = self._lo[rows, c0:cols], self._hi[rows, c0:cols]
             gap = np.maximum(L - mhi[None, :cols - c0], mlo[None, :cols - c0] - H).max(axis=2)
-            gap[~others] = np.inf
             jj, cc = np.nonzero(gap < need)
+            jj = rows[jj]
             for j in np.unique(jj):
                 sel = cc[jj == j]
                 idx = span(sel) + s
@@ -554,9 +613,13 @@ class Reservations:
         # 2. the motion against the points the others hold (before and after their motions)
         for pts, active in ((self._p0[:n], lambda j: (s, min(e, int(self._a[j])))),
                             (self._p1[:n], lambda j: (max(s, int(self._b[j])), e))):
-            gap = np.maximum(pts[:, None] - mhi[None], mlo[None] - pts[:, None]).max(axis=2)
-            gap[~others] = np.inf
+            rows = within(pts, pts)
+            if not rows.size:
+                continue
+            gap = np.maximum(pts[rows, None] - mhi[None], mlo[None] - pts[rows, None]
+                             ).max(axis=2)
             jj, cc = np.nonzero(gap < need)
+            jj = rows[jj]
             for j in np.unique(jj):
                 i0, i1 = active(int(j))
                 if i1 <= i0:
@@ -571,6 +634,9 @@ class Reservations:
         # and the points they hold then
         q = p[-1]
         later = others & (self._b[:n] > e) & (self._b[:n] < _NEVER)
+        if later.any():  # only those whose whole motion's box comes within ``need`` of it
+            box = np.maximum(self._blo[:n] - q, q - self._bhi[:n])
+            later &= box.max(axis=1) < need
         for j in np.nonzero(later)[0]:
             a, b = max(int(self._a[j]), e), int(self._b[j])
             k0, k1 = a // C, min((b - 1) // C + 1, self._lo.shape[1])

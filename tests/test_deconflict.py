@@ -212,3 +212,20 @@ def test_check_reads_a_track_holding_still_once_per_chunk_same_verdict():
     assert fast.conflicts == slow.conflicts >= 2  # a-b crossing, c-d waiting 2.6 apart
     assert (fast.min, fast.pair, fast.t_min) == (slow.min, slow.pair, slow.t_min)
     assert fast.details == slow.details
+
+
+def test_the_checks_pair_screen_is_the_all_pairs_screen():
+    # the sweep and prune over box x-extents finds exactly the pairs the all-pairs box test
+    # finds (ties in x, boxes of no size, an unbounded reach), in the same pair order
+    from swarm.deconflict import _near_pairs
+
+    rng = np.random.default_rng(1)
+    for n in (1, 2, 3, 40, 400):
+        c = rng.uniform(0, 100, (n, 3))
+        c[: n // 3, 0] = 7.0
+        w = rng.uniform(0, 5, (n, 3)) * (rng.uniform(size=(n, 1)) < 0.7)
+        lo, hi = c - w, c + w
+        iu, ju = np.triu_indices(n, 1)
+        for reach in (3.0, 0.0, np.inf):
+            ref = np.maximum(lo[iu] - hi[ju], lo[ju] - hi[iu]).max(axis=1) <= reach
+            assert np.array_equal(_near_pairs(lo, hi, reach), ref), (n, reach)
