@@ -1026,6 +1026,8 @@ def _plan_members(scenario: Scenario, members: list[dict[str, Any]], seed: int,
         tries.append(("own", None, 0.0, 0.0))
         reason = "no route"
         row = None
+        relifted: Any = None  # a timed route that clipped the terrain, lifted, tried again
+        was_hop = False
         for route, path, l0, l1 in tries:
             if reason != "no route":
                 log.debug("dispatch: uav%d: %s", u, reason)
@@ -1044,7 +1046,8 @@ def _plan_members(scenario: Scenario, members: list[dict[str, Any]], seed: int,
             q, la, lb = lift_over(path, others, HOP * sep, veh, sc.scale, 0.25 * sep,
                                   top_z)
             la, lb = la + l0, lb + l1
-            hop = q.shape != path.shape or not np.array_equal(q, path)
+            hop = q.shape != path.shape or not np.array_equal(q, path) or (
+                was_hop and path is relifted)
             if q[:, 2].max() > top_z:
                 reason = (f"lifting its {route} route over the UAVs holding still takes it "
                           f"above the ceiling")
@@ -1067,6 +1070,17 @@ def _plan_members(scenario: Scenario, members: list[dict[str, Any]], seed: int,
                 flown = transit.position(transit.sample(max(transit.duration / len(q), 1e-3)))
                 if not check_samples(env, flown, pad, st).feasible:
                     reason = f"its {route} route, timed, clips the terrain"
+                    # the flown curve lifted clear where it clips (with the terrain room),
+                    # tried before the member's own leg: the spline between the samples of
+                    # a route over a rough DEM may dip under where its samples do not
+                    if route != "own" and relifted is None:
+                        relift = lift_clear(env, flown, TERRAIN_ROOM * sep, veh, sc.scale,
+                                            _spacing(sc, flown), pad, st)
+                        if relift is not None and \
+                                _chord(relift[0]) <= LIFT_DETOUR * _chord(base):
+                            relifted, was_hop = relift[0], hop
+                            tries.insert(len(tries) - 1, ("shared-lifted", relift[0],
+                                                          la + relift[1], lb + relift[2]))
                     continue
                 down = m["rise"] + lb
                 descent = _translated(_vertical(-down, veh, sc.scale),
