@@ -207,6 +207,25 @@ def jacksboro(out: Path) -> dict:
             "dispatch_s": j["dispatch_summary"]["timings_s"]["total"]}
 
 
+def _mission(sc: Any, refine: str, cache: str | None, **kw: Any) -> Any:
+    """The locator's mission of ``sc`` (:func:`plan_mission`), or the one planned before and
+    kept in the folder ``cache`` (a pickle per scenario, refinement and fleet size): the
+    dispatch rows are measured either way; the locator's 50-fire mission alone takes 5-17
+    minutes on a loaded 2-core machine."""
+    import pickle
+
+    path = Path(cache) / f"{sc.name}-{refine}-{sc.fleet.size}.pkl" if cache else None
+    if path is not None and path.exists():
+        with path.open("rb") as f:
+            return pickle.load(f)
+    mission = plan_mission(sc, refine=refine, **kw)
+    if path is not None:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        with path.open("wb") as f:
+            pickle.dump(mission, f)
+    return mission
+
+
 def main(argv: list[str] | None = None) -> list:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--sizes", type=int, nargs="*", default=[20, 200],
@@ -221,6 +240,8 @@ def main(argv: list[str] | None = None) -> list:
     ap.add_argument("--refine", default="nlp", choices=("nlp", "scp", "none"))
     ap.add_argument("--no-jacksboro", action="store_true", help="skip the jacksboro command")
     ap.add_argument("--json", default=None, help="also write the rows to this file")
+    ap.add_argument("--cache", default=None, metavar="DIR",
+                    help="keep the locators' planned missions in DIR and reuse them")
     args = ap.parse_args(argv)
     rows = []
     head = ("fleet  fires  scenario    where       wall s   CPU s  ms/UAV  conflicts  min dist"
@@ -228,7 +249,7 @@ def main(argv: list[str] | None = None) -> list:
     if args.sizes:
         sc = load_scenario("yan2024")
         t0 = time.perf_counter()
-        mission = plan_mission(sc, refine=args.refine, n_jobs=args.jobs)
+        mission = _mission(sc, args.refine, args.cache, n_jobs=args.jobs)
         print(f"{sc.name}: locator mission planned in {time.perf_counter() - t0:.1f} s",
               flush=True)
         for n in args.sizes:
@@ -241,7 +262,7 @@ def main(argv: list[str] | None = None) -> list:
             address = args.dask or stack.enter_context(local_cluster(args.workers))
             sc = load_scenario(wide_world(0, uavs=max(args.wide_sizes)))
             t0 = time.perf_counter()
-            mission = plan_mission(sc, refine=args.refine, dask=address)
+            mission = _mission(sc, args.refine, args.cache, dask=address)
             print(f"{sc.name}: locator mission ({len(sc.fires)} fires) planned in "
                   f"{time.perf_counter() - t0:.1f} s, {mission.duration:.0f} s of flight "
                   f"and assessment", flush=True)

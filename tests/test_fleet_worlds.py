@@ -97,3 +97,33 @@ def test_every_fire_is_covered_or_says_why(flown):
     grounded = sum(r["grounded"] for r in flown if "crash" not in r)
     members = sum(r["uavs"] for r in flown if "crash" not in r)
     assert grounded <= math.ceil(0.01 * members), (grounded, members)
+
+
+@pytest.mark.slow
+def test_two_hundred_members_on_a_hills_world_keep_their_separation():
+    """A fleet of 200 on one of the generator's worlds (seed 0): the default mission with
+    the dispatch, then the independent check run again on the flown tracks on a grid twice
+    as fine as the dispatch's own (1.25 ms): no pair closer than the separation, every
+    member accounted for, every flight within the vehicle's limits."""
+    from swarm import load_scenario
+    from swarm.deconflict import separation_check
+    from swarm.dispatch import _still_track
+    from swarm.mission import plan_mission
+
+    sc = load_scenario(hills_world(0, 200))
+    m = plan_mission(sc, seed=0, refine="nlp", dispatch=True, n_jobs=2)
+    d = m.dispatch
+    assert len(d.flights) + len(d.grounded) == 200
+    assert len(d.grounded) <= 2, d.grounded  # the fleet flies
+    sep, veh = sc.fleet.separation, sc.vehicle
+    tracks = [d.locator] + [f.track for f in d.flights] + [
+        _still_track(f"uav{g['uav']}", g["pad"], sc.scale) for g in d.grounded]
+    bound = (veh.max_speed + sc.wind_max) / sc.scale
+    rep = separation_check(tracks, sep, speed_bound=bound, t_start=0.0, t_end=d.t_end,
+                           dt=d.separation.dt / 2)
+    assert rep.uavs == 201 and rep.conflicts == 0, rep.summary()
+    assert rep.min - rep.bound >= sep, rep.summary()
+    assert d.separation.conflicts == 0
+    bad = [f.uav for f in d.flights if not f.limits.ok
+           or not all(tr.check(veh).ok for _, tr in f.track.pieces)]
+    assert not bad, bad
