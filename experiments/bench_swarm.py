@@ -12,7 +12,7 @@
   command, dispatch included, a fresh process), wall time.
 
 Every row is judged as the tests judge it: ``conflicts`` by the independent separation
-check (:func:`swarm.deconflict.separation_check`), ``breaches`` the members whose flown
+check (:func:`swarm.fleet.deconflict.separation_check`), ``breaches`` the members whose flown
 track (finite differences at 0.01 s) or any timed piece of it (:meth:`Trajectory.check`)
 exceeds the vehicle's limits, or whose flown track the dense terrain check
 (:func:`trajopt.check_samples`, against the DEM's posts on a DEM) does not pass. The
@@ -108,7 +108,7 @@ def breaches(d: Any, scenario: Any) -> list[str]:
     limits (finite differences at 0.01 s, ``Flight.limits``), every timed piece's
     (:meth:`Trajectory.check`, in the scenario's wind) and the dense terrain check of the
     flown track sampled every 0.05 s (with the planning clearance, pad to station)."""
-    from swarm.mission import planning_environment
+    from swarm.planning.legs import planning_environment
     from trajopt import check_samples
 
     env = planning_environment(scenario)

@@ -217,7 +217,7 @@ def test_check_reads_a_track_holding_still_once_per_chunk_same_verdict():
 def test_the_checks_pair_screen_is_the_all_pairs_screen():
     # the sweep and prune over box x-extents finds exactly the pairs the all-pairs box test
     # finds (ties in x, boxes of no size, an unbounded reach), in the same pair order
-    from swarm.deconflict import _near_pairs
+    from swarm.fleet.deconflict import _near_pairs
 
     rng = np.random.default_rng(1)
     for n in (1, 2, 3, 40, 400):

@@ -106,9 +106,9 @@ def test_two_hundred_members_on_a_hills_world_keep_their_separation():
     as fine as the dispatch's own (1.25 ms): no pair closer than the separation, every
     member accounted for, every flight within the vehicle's limits."""
     from swarm import load_scenario
-    from swarm.deconflict import separation_check
-    from swarm.dispatch import _still_track
-    from swarm.mission import plan_mission
+    from swarm.fleet.deconflict import separation_check
+    from swarm.fleet.dispatch import _still_track
+    from swarm.strategy.mission import plan_mission
 
     sc = load_scenario(hills_world(0, 200))
     m = plan_mission(sc, seed=0, refine="nlp", dispatch=True, n_jobs=2)
