@@ -19,7 +19,10 @@ import traceback
 from collections.abc import Sequence
 from pathlib import Path as FilePath
 
+from trajopt.refinement.registry import METHODS
+
 from .runtime.fileio import OutputError, OutputFolder, write_atomic
+from .strategy.options import MissionOptions
 
 __all__ = ["main", "EXIT_INTERNAL", "EXIT_USAGE", "EXIT_NOT_CLEAR", "EXIT_INTERRUPTED"]
 
@@ -99,7 +102,8 @@ def _build_parser() -> argparse.ArgumentParser:
     alloc = argparse.ArgumentParser(add_help=False)
     alloc.add_argument("--uavs", type=int, default=None,
                        help="fleet size to allocate (default: the scenario's [fleet] size, 20)")
-    alloc.add_argument("--min-per-fire", type=int, default=0, metavar="M",
+    alloc.add_argument("--min-per-fire", type=int, default=MissionOptions.min_per_fire,
+                       metavar="M",
                        help="UAVs every fire gets at least (default: 0, so a small fire may "
                        "get none)")
 
@@ -116,16 +120,22 @@ def _build_parser() -> argparse.ArgumentParser:
     m.add_argument("--scenario", default="yan2024",
                    help="built-in name or .toml/.json file (default: yan2024)")
     m.add_argument("--out", default="out", help="output folder (default: ./out)")
-    m.add_argument("--seed", type=int, default=0, help="random seed (default: 0)")
-    m.add_argument("--refine", choices=("nlp", "scp", "none"), default="nlp",
+    m.add_argument("--seed", type=int, default=MissionOptions.seed,
+                   help=f"random seed (default: {MissionOptions.seed})")
+    m.add_argument("--refine", choices=(*METHODS, "none"), default="nlp",
                    help="refine the PSO seeds by CasADi/IPOPT (nlp), the convex SCP (scp) "
                    "or not at all (default: nlp)")
-    m.add_argument("--order", choices=("given", "shortest"), default="given",
+    m.add_argument("--refine-option", dest="refine_option", action="append", default=[],
+                   metavar="KEY=VALUE",
+                   help="an option of the --refine method (repeatable; VALUE a TOML value, "
+                   "KEY.SUB for a solver table: max_iter=100, ipopt.mu_strategy=adaptive; "
+                   "docs/model.md)")
+    m.add_argument("--order", choices=("given", "shortest"), default=MissionOptions.order,
                    help="the locator's visiting order: the fires in file order (the paper's) "
                    "or the shortest open path over the planned legs (default: given)")
     m.add_argument("--no-dispatch", action="store_true",
                    help="skip the members' dispatch (timed, deconflicted flights)")
-    m.add_argument("--jobs", type=int, default=-1,
+    m.add_argument("--jobs", type=int, default=MissionOptions.n_jobs,
                    help="joblib workers for the leg matrix and the dispatch, at most the "
                    "cores (default: -1, all cores)")
     m.add_argument("--dask", default=None, metavar="ADDRESS",
@@ -388,6 +398,33 @@ def _allocation_scenario(args: argparse.Namespace):
     return scenario
 
 
+def _refine_options(args: argparse.Namespace) -> dict | None:
+    """``--refine-option KEY=VALUE`` as the method's options dict (``KEY.SUB=VALUE`` into the
+    table ``KEY``; VALUE read as TOML, else as a string); checked by the method's options class
+    (:func:`trajopt.refinement.registry.refiner_options`)."""
+    import tomllib
+
+    if not args.refine_option:
+        return None
+    if args.refine == "none":
+        raise UsageError("--refine-option: given with --refine none; drop it or choose a method")
+    out: dict = {}
+    for item in args.refine_option:
+        key, eq, text = item.partition("=")
+        if not eq or not key.strip():
+            raise UsageError(f"--refine-option: need KEY=VALUE, got {item!r}")
+        try:
+            value = tomllib.loads(f"v = {text}")["v"]
+        except tomllib.TOMLDecodeError:
+            value = text
+        head, dot, sub = key.strip().partition(".")
+        if dot:
+            out.setdefault(head, {})[sub] = value
+        else:
+            out[head] = value
+    return out
+
+
 def _cmd_mission(args: argparse.Namespace) -> int:
     t0 = time.perf_counter()
     if args.seed < 0:
@@ -414,6 +451,10 @@ def _cmd_mission(args: argparse.Namespace) -> int:
     if args.preset is not None and args.preset not in PRESETS:
         raise UsageError(f"--preset: unknown preset {args.preset!r} (choose from "
                          f"{', '.join(PRESETS)})")
+    options = MissionOptions(seed=args.seed, preset=args.preset, refine=args.refine,
+                             refine_options=_refine_options(args), n_uavs=args.uavs,
+                             min_per_fire=args.min_per_fire, order=args.order,
+                             dispatch=not args.no_dispatch, n_jobs=args.jobs, dask=args.dask)
     # what the mission will need, against the limits, before the output folder is made
     spec = FilePath(args.scenario)
     check_mission(scenario, args.uavs, not args.no_dispatch, args.order,
@@ -424,12 +465,7 @@ def _cmd_mission(args: argparse.Namespace) -> int:
         preset = args.preset or scenario.planner.preset
         _say(args, f"fireswarm mission: {scenario.name}, seed {args.seed}, PSO preset "
                    f"'{preset}', refine {args.refine}, {n} fires, {args.uavs} UAVs")
-        mission = plan_mission(scenario, seed=args.seed, preset=args.preset,
-                               refine=None if args.refine == "none" else args.refine,
-                               n_uavs=args.uavs, min_per_fire=args.min_per_fire,
-                               progress=_progress(args), order=args.order,
-                               dispatch=not args.no_dispatch, n_jobs=args.jobs,
-                               dask=args.dask)
+        mission = plan_mission(scenario, options, progress=_progress(args))
         mission.save(stage)
         n_fig = 0
         if not args.no_figures:

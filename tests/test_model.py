@@ -107,7 +107,33 @@ def test_defaults_are_defined_once():
     from trajopt.refinement.starts import lifted_line
 
     # n_uavs=None: the scenario's [fleet] size, whose default is the one N_UAVS
-    assert inspect.signature(plan_mission).parameters["n_uavs"].default is None
+    assert "options" in inspect.signature(plan_mission).parameters
+    from dataclasses import fields
+
+    from swarm.cli import _build_parser as build_parser
+    from swarm.planning.legs import plan_one_leg
+    from swarm.strategy.options import MissionOptions
+    from trajopt.refinement.options import NlpOptions, RefinerOptions, ScpOptions
+    from trajopt.refinement.refiner import Refiner
+    from trajopt.refinement.scp import SCPRefiner
+
+    o = MissionOptions()
+    assert o.n_uavs is None
+    assert (o.pso_seeds, o.refine_starts) == (defaults.PSO_SEEDS, defaults.REFINE_STARTS)
+    leg = inspect.signature(plan_one_leg).parameters
+    assert (leg["pso_seeds"].default, leg["refine_starts"].default) == (o.pso_seeds,
+                                                                       o.refine_starts)
+    # the command's defaults are the options' (its --refine default, nlp, is its own choice)
+    args = build_parser().parse_args(["mission"])
+    assert (args.seed, args.order, args.jobs, args.min_per_fire, args.no_dispatch) == (
+        o.seed, o.order, o.n_jobs, o.min_per_fire, False)
+    # each refiner's constructor defaults are its options class's
+    for cls, opts in ((Refiner, RefinerOptions), (NLPRefiner, NlpOptions),
+                      (SCPRefiner, ScpOptions)):
+        sig = inspect.signature(cls).parameters
+        for f in fields(opts):
+            if f.name in sig and f.name not in opts.MAPPINGS + opts.SEQUENCES:
+                assert sig[f.name].default == f.default, (cls.__name__, f.name)
     from swarm.scenarios.scenario import Fleet
     assert Fleet().size == defaults.N_UAVS
     assert inspect.signature(NLPRefiner).parameters["n_points"].default == defaults.N_POINTS

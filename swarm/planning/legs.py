@@ -16,14 +16,17 @@ from __future__ import annotations
 
 import logging
 import time
+from collections.abc import Mapping
 from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
 
-from trajopt.base.defaults import LINE_OFFSETS, PSO_SEEDS
+from trajopt.base.defaults import LINE_OFFSETS, PSO_SEEDS, REFINE_STARTS
 from trajopt.base.errors import InputError
 from trajopt.base.planned import PlannedPath
+from trajopt.refinement.options import RefinerOptions
+from trajopt.refinement.registry import METHODS, make_refiner
 from trajopt.terrains.terrain import is_dem, sample_spacing
 
 from ..runtime.interrupt import deferring_solves, sigint_deferred
@@ -44,10 +47,11 @@ log = logging.getLogger(__name__)
 #: :func:`export_dt`.
 EXPORT_DT = 0.5
 
-#: Values accepted by ``plan_mission(refine=...)`` and ``fireswarm mission --refine``.
-REFINE_METHODS = ("nlp", "scp", "none")
-#: Where refinement starts from: the PSO seeds, and a fan of lines lifted over the terrain.
-REFINE_STARTS = ("pso", "lines")
+#: Values accepted by ``plan_mission(refine=...)`` and ``fireswarm mission --refine``: the
+#: registered refiners (:data:`trajopt.refinement.registry.METHODS`) and ``"none"``.
+#: :data:`REFINE_STARTS` (where refinement starts from: the PSO seeds, and a fan of lines
+#: lifted over the terrain) is defined once in :mod:`trajopt.base.defaults`; re-exported here.
+REFINE_METHODS = (*METHODS, "none")
 #: How many distinct PSO seeds (the best path and distinct personal bests) are refined, and
 #: the lateral offsets of the lifted lines (fractions of the leg's horizontal length; 0 is
 #: the straight line, the others bow out to either side), see :func:`trajopt.lifted_line`.
@@ -328,7 +332,7 @@ def plan_one_leg(
     seed: int | np.random.Generator | np.random.SeedSequence = 0,
     preset: str | None = None,
     refine: str | None = None,
-    refine_options: dict[str, Any] | None = None,
+    refine_options: Mapping[str, Any] | RefinerOptions | None = None,
     refine_starts: tuple[str, ...] = REFINE_STARTS,
     pso_seeds: int = PSO_SEEDS,
     env: Any = None,
@@ -375,7 +379,8 @@ def plan_one_leg(
 def _method(refine: str | None) -> str:
     method = "none" if refine in (None, "none") else str(refine)
     if method not in REFINE_METHODS:
-        raise InputError(f"refine: unknown method {refine!r} (use nlp, scp or none)")
+        raise InputError(f"refine: unknown method {refine!r} "
+                         f"(use {', '.join(METHODS)} or none)")
     return method
 
 
@@ -386,12 +391,10 @@ def _check_starts(refine_starts: tuple[str, ...], method: str) -> None:
                          f"got {refine_starts!r}")
 
 
-def solving_refiner(method: str, env: Any, refine_options: dict[str, Any] | None = None
-                    ) -> Any:
+def solving_refiner(method: str, env: Any,
+                    refine_options: Mapping[str, Any] | RefinerOptions | None = None) -> Any:
     """The refiner every leg is refined with (:func:`trajopt.refinement.registry.make_refiner`,
     cached per environment and options), each of its solves and polishes run with Ctrl-C deferred
     (:class:`swarm.runtime.interrupt.deferring_solves`): the mission's legs, the order's leg matrix
     and the dispatch's routes all come here through :func:`plan_one_leg`."""
-    from trajopt.refinement.registry import make_refiner
-
-    return deferring_solves(make_refiner(method, env, **(refine_options or {})))
+    return deferring_solves(make_refiner(method, env, refine_options))

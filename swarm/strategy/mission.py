@@ -22,19 +22,13 @@ from collections.abc import Callable
 from dataclasses import replace
 from typing import Any
 
-import numpy as np
-
-from trajopt.base.defaults import PSO_SEEDS
-from trajopt.base.errors import InputError
+from trajopt.refinement.options import RefinerOptions
 
 from ..fires.allocation import fire_table
 from ..planning.legs import (
     DISPATCH_NEEDS_HOVER,
-    REFINE_STARTS,
     Leg,
-    _check_starts,
     _leg_seeds,
-    _method,
     _timed,
     flown_clear,
     plan_one_leg,
@@ -42,6 +36,7 @@ from ..planning.legs import (
 )
 from ..scenarios.scenario import Scenario
 from .missionfile import MissionResult
+from .options import MissionOptions
 
 __all__ = ["plan_mission"]
 
@@ -49,7 +44,7 @@ log = logging.getLogger(__name__)
 
 
 def _prefetch_shared(scenario: Scenario, n_uavs: int, seed: int, method: str, n_jobs: int,
-                     dask: str | None, refine_options: dict[str, Any] | None,
+                     dask: str | None, refine_options: RefinerOptions | None,
                      leg_s: float) -> Any:
     """The dispatch's shared routes (:func:`swarm.fleet.dispatch.start_shared`) started on the
     workers now, so that they are planned while the locator's other legs are, when at the
@@ -81,25 +76,17 @@ def _leg_summary(leg: Leg, i: int, n: int, method: str) -> str:
 
 def plan_mission(
     scenario: Scenario,
-    seed: int = 0,
-    preset: str | None = None,
-    refine: str | None = None,
-    n_uavs: int | None = None,
-    refine_options: dict[str, Any] | None = None,
-    refine_starts: tuple[str, ...] = REFINE_STARTS,
-    pso_seeds: int = PSO_SEEDS,
+    options: MissionOptions | None = None,
+    *,
     progress: Callable[[str], None] | None = None,
-    tracking_margin: bool = True,
-    timing: bool = True,
-    min_per_fire: int = 0,
-    order: str = "given",
-    dispatch: bool = False,
-    n_jobs: int = -1,
-    dask: str | None = None,
-    energy: bool = True,
-    **pso_overrides: Any,
+    **kwargs: Any,
 ) -> MissionResult:
-    """Plan the whole mission of Fig. 6 on ``scenario``.
+    """Plan the whole mission of Fig. 6 on ``scenario`` as ``options`` say
+    (:class:`swarm.strategy.options.MissionOptions`, the one set of options the command also
+    builds). The keywords are a convenience: ``plan_mission(sc, seed=0, refine="nlp",
+    particles=30)`` is ``plan_mission(sc, MissionOptions.from_kwargs(...))`` (with
+    ``options`` too, they change it); an unknown keyword is an
+    :class:`trajopt.base.errors.InputError` naming it.
 
     ``preset`` defaults to the scenario's ``[planner] preset``; ``refine`` is ``"nlp"``,
     ``"scp"`` or ``None``/``"none"``. The refiner starts from each of ``refine_starts``:
@@ -137,27 +124,20 @@ def plan_mission(
     it can fly out, hold station and come back with the reserve, the assignment minimising
     the sorties' energies (:func:`swarm.fleet.dispatch.dispatch`); ``False`` is energy-blind.
     """
-    if n_uavs is None:
-        n_uavs = scenario.fleet.size
-    method = _method(refine)
-    if isinstance(n_uavs, bool) or not isinstance(n_uavs, (int, np.integer)) or n_uavs < 1:
-        raise InputError(f"uavs: need a whole number >= 1, got {n_uavs!r}")
-    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
-        raise InputError(f"seed: need a whole number >= 0, got {seed!r}")
-    from ..planning.order import ORDERS, plan_order
+    o = (MissionOptions.from_kwargs(**kwargs) if options is None
+         else options.updated(**kwargs))
+    n_uavs = scenario.fleet.size if o.n_uavs is None else o.n_uavs
+    method = o.refine
+    from ..planning.order import plan_order
     from .preflight import check_mission
 
-    if order not in ORDERS:
-        raise InputError(f"order: unknown order {order!r} (use given or shortest)")
-
     # what the mission will need, estimated before anything is allocated (swarm.strategy.preflight)
-    check_mission(scenario, int(n_uavs), dispatch, order, timing, tracking_margin)
-    _check_starts(refine_starts, method)
+    check_mission(scenario, int(n_uavs), o.dispatch, o.order, o.timing, o.tracking_margin)
     t0 = time.perf_counter()
-    prm_name = preset or scenario.planner.preset
-    env = planning_environment(scenario, tracking_margin)
+    prm_name = o.preset or scenario.planner.preset
+    env = planning_environment(scenario, o.tracking_margin)
     seq = scenario.waypoints_sequence()
-    rngs = _leg_seeds(int(seed), len(seq) - 1)
+    rngs = _leg_seeds(int(o.seed), len(seq) - 1)
     # Eqs. 12, 14-16 at every fire: assessment, probability, both allocations (first: an
     # assessment that cannot be allocated is an input error, found before the planning)
     table, not_assessed = None, None
@@ -170,32 +150,32 @@ def plan_mission(
                         "(docs/real-terrain.md)")
         log.warning("fires not assessed: %s", not_assessed)
     else:
-        table = fire_table(scenario, int(n_uavs), min_per_fire)
+        table = fire_table(scenario, int(n_uavs), o.min_per_fire)
     if table is not None and not (table.proportional.success and table.milp.success):
         log.warning("allocation: %s / %s", table.proportional.message, table.milp.message)
     if progress is not None:
         progress(f"assessed {len(scenario.fires)} fires, allocated {int(n_uavs)} UAVs")
-    visit, matrix = plan_order(scenario, order, int(seed), n_jobs=n_jobs, dask=dask,
-                               preset=prm_name, refine=method, refine_options=refine_options,
-                               refine_starts=refine_starts, pso_seeds=pso_seeds,
-                               tracking_margin=tracking_margin, **pso_overrides)
+    visit, matrix = plan_order(scenario, o.order, int(o.seed), n_jobs=o.n_jobs, dask=o.dask,
+                               preset=prm_name, refine=method, refine_options=o.refine_options,
+                               refine_starts=o.refine_starts, pso_seeds=o.pso_seeds,
+                               tracking_margin=o.tracking_margin, **dict(o.pso))
     if matrix is not None:  # the legs were planned for the order: fly those (below)
         seq, rngs = [], []
     legs = []
     n_legs = len(seq) - 1
     prefetched = None  # the dispatch's shared routes, started on the workers after one leg
-    dispatching = dispatch and table is not None and not scenario.vehicle.fixed_wing
+    dispatching = o.dispatch and table is not None and not scenario.vehicle.fixed_wing
     for (src, a), (dst, b), rng in zip(seq[:-1], seq[1:], rngs):
         t_leg = time.perf_counter()
         leg = plan_one_leg(scenario, src, a, dst, b, seed=rng, preset=prm_name, refine=method,
-                           refine_options=refine_options, refine_starts=refine_starts,
-                           pso_seeds=pso_seeds, env=env, **pso_overrides)
-        if timing:
+                           refine_options=o.refine_options, refine_starts=o.refine_starts,
+                           pso_seeds=o.pso_seeds, env=env, **dict(o.pso))
+        if o.timing:
             leg = _timed(leg, scenario)
         legs.append(leg)
         if dispatching and len(legs) == 1:
-            prefetched = _prefetch_shared(scenario, int(n_uavs), int(seed), method, n_jobs,
-                                          dask, refine_options, time.perf_counter() - t_leg)
+            prefetched = _prefetch_shared(scenario, int(n_uavs), int(o.seed), method, o.n_jobs,
+                                          o.dask, o.refine_options, time.perf_counter() - t_leg)
         msg = _leg_summary(leg, len(legs), n_legs, method)
         log.debug("%s", msg)
         if progress is not None:
@@ -204,22 +184,23 @@ def plan_mission(
         idx = {name: i for i, name in enumerate(matrix.names)}
         names = ["start", *visit.names]
         legs = [matrix.legs[(idx[a], idx[b])] for a, b in zip(names[:-1], names[1:])]
-        if timing:
+        if o.timing:
             legs = [_timed(leg, scenario) for leg in legs]
-    result = MissionResult(scenario, int(seed), tuple(legs), table, int(n_uavs), prm_name,
+    result = MissionResult(scenario, int(o.seed), tuple(legs), table, int(n_uavs), prm_name,
                            method, time.perf_counter() - t0, env.clearance,
-                           min_per_fire=int(min_per_fire), not_assessed=not_assessed,
+                           min_per_fire=int(o.min_per_fire), not_assessed=not_assessed,
                            order=visit)
-    if dispatch and table is None:
+    if o.dispatch and table is None:
         log.warning("dispatch skipped: the fires are not assessed (%s)", not_assessed)
-    elif dispatch and scenario.vehicle.fixed_wing:
+    elif o.dispatch and scenario.vehicle.fixed_wing:
         log.warning("dispatch skipped: %s", DISPATCH_NEEDS_HOVER)
-    elif dispatch:
+    elif o.dispatch:
         from ..fleet.dispatch import dispatch as plan_dispatch
 
         if progress is not None:
             progress(f"dispatching {int(n_uavs)} UAVs")
-        fleet = plan_dispatch(result, n_jobs=n_jobs, dask=dask, refine_options=refine_options,
-                              prefetched=prefetched, energy=energy)
+        fleet = plan_dispatch(result, n_jobs=o.n_jobs, dask=o.dask,
+                              refine_options=o.refine_options, prefetched=prefetched,
+                              energy=o.energy)
         result = replace(result, dispatch=fleet, time_s=time.perf_counter() - t0)
     return result

@@ -7,7 +7,7 @@ from __future__ import annotations
 
 __all__ = [
     "N_POINTS", "N_UAVS", "N_WAYPOINTS", "PSO_SAMPLES", "PSO_SEEDS", "LINE_OFFSETS",
-    "MULTISTART_OFFSETS", "CLEARANCE", "PRESET", "PSO_ENGINE",
+    "MULTISTART_OFFSETS", "CLEARANCE", "PRESET", "PSO_ENGINE", "REFINE_STARTS",
 ]
 
 #: Control points of the refiners' clamped cubic B-spline (incl. both endpoints).
@@ -23,6 +23,9 @@ CLEARANCE = 0.5
 PRESET = "paper"
 #: Distinct PSO seeds (best path + distinct personal bests) refined per leg by the mission.
 PSO_SEEDS = 4
+#: Where the mission's refinement starts from: the PSO seeds, and a fan of lines lifted over
+#: the terrain (swarm.planning.legs, swarm.strategy.options).
+REFINE_STARTS = ("pso", "lines")
 #: Lateral offsets (fractions of the leg's horizontal length) of the lifted-line starts
 #: the mission may refine, and the wider fan of the best-known reference (multistart).
 #: The wider lines (+-0.20, +-0.35) are needed: as a fallback only, 14 of the 143 legs of

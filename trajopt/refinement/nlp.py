@@ -47,12 +47,12 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from ..base.defaults import N_POINTS
 from ..base.errors import InputError
 from ..base.status import Status
 from ..feasibility.environment import Environment
 from .casadi_model import parametric_nlp, parametric_terrain, parametric_values, sampled_constraint
 from .discretisation import Discretisation, discretisation, objective_scale
+from .options import NlpOptions
 from .refiner import PathConstraint, Refiner, RoundOutcome
 
 __all__ = ["NLPRefiner", "MultiStartResult", "refine", "multistart", "SYMBOLICS",  # noqa: F822
@@ -103,14 +103,14 @@ class NLPRefiner(Refiner):
     def __init__(
         self,
         env: Environment,
-        n_points: int = N_POINTS,
+        n_points: int = NlpOptions.n_points,
         *,
-        symbolic: str = "auto",
+        symbolic: str = NlpOptions.symbolic,
         path_constraints: Sequence[PathConstraint] = (),
-        max_iter: int = 300,
-        tol: float = 1e-9,
+        max_iter: int = NlpOptions.max_iter,
+        tol: float = NlpOptions.tol,
         ipopt: dict[str, Any] | None = None,
-        warm_start: bool = True,
+        warm_start: bool = NlpOptions.warm_start,
         **common: Any,
     ) -> None:
         super().__init__(env, n_points, **common)

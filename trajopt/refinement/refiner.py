@@ -65,7 +65,6 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from ..base.defaults import N_POINTS
 from ..base.errors import InputError
 from ..base.path import Path
 from ..base.spline import basis
@@ -81,6 +80,7 @@ from .discretisation import (
     fine_matrix,
     round_up,
 )
+from .options import RefinerOptions
 from .refine_result import RefineResult
 
 __all__ = ["Refiner", "RoundOutcome", "ResumeState", "PathConstraint", "solver_failure"]
@@ -195,16 +195,16 @@ class Refiner:
     def __init__(
         self,
         env: Environment,
-        n_points: int = N_POINTS,
+        n_points: int = RefinerOptions.n_points,
         n_samples: int | None = None,
         constraint_spacing: float | None = None,
-        max_rounds: int = 6,
-        max_samples: int = 2048,
+        max_rounds: int = RefinerOptions.max_rounds,
+        max_samples: int = RefinerOptions.max_samples,
         safety: float | None = None,
         fine_spacing: float | None = None,
         densify_above: float | None = None,
-        objective_samples: int = 512,
-        polish: bool = True,
+        objective_samples: int = RefinerOptions.objective_samples,
+        polish: bool = RefinerOptions.polish,
     ) -> None:
         if not isinstance(env, Environment):
             raise InputError(f"env: need a trajopt.Environment, got {type(env).__name__}")

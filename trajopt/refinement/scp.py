@@ -62,12 +62,12 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from ..base.defaults import N_POINTS
 from ..base.errors import InputError
 from ..base.status import Status
 from ..feasibility.environment import Environment
 from .casadi_model import evaluate, sample_function
 from .discretisation import Discretisation, discretisation, energy, objective_scale
+from .options import ScpOptions
 from .refiner import Refiner, RoundOutcome
 
 __all__ = ["SCPRefiner", "refine"]  # noqa: F822 (refine: lazy, see __getattr__)
@@ -110,14 +110,14 @@ class SCPRefiner(Refiner):
     def __init__(
         self,
         env: Environment,
-        n_points: int = N_POINTS,
+        n_points: int = ScpOptions.n_points,
         *,
-        max_iter: int = 60,
-        tol: float = 1e-8,
+        max_iter: int = ScpOptions.max_iter,
+        tol: float = ScpOptions.tol,
         trust_radius: float | None = None,
-        penalty: float = 0.1,
-        penalty_max: float = 1e4,
-        slack_quad: float = 1.0,
+        penalty: float = ScpOptions.penalty,
+        penalty_max: float = ScpOptions.penalty_max,
+        slack_quad: float = ScpOptions.slack_quad,
         osqp: dict[str, Any] | None = None,
         **common: Any,
     ) -> None:
