@@ -35,7 +35,7 @@ from . import coarse
 from .planner import LegPlan, plan_leg
 
 __all__ = ["DISPATCH_NEEDS_HOVER", "EXPORT_DT", "FlownPath", "Leg", "LINE_OFFSETS", "PSO_SEEDS",
-           "REFINE_METHODS", "REFINE_STARTS", "export_dt", "flown", "flown_clear", "flown_plan",
+           "REFINE_STARTS", "export_dt", "flown", "flown_clear", "flown_plan",
            "plan_one_leg", "planning_environment", "solving_refiner"]
 
 log = logging.getLogger(__name__)
@@ -47,11 +47,10 @@ log = logging.getLogger(__name__)
 #: :func:`export_dt`.
 EXPORT_DT = 0.5
 
-#: Values accepted by ``plan_mission(refine=...)`` and ``fireswarm mission --refine``: the
-#: registered refiners (:data:`trajopt.refinement.registry.METHODS`) and ``"none"``.
+#: ``plan_mission(refine=...)`` and ``fireswarm mission --refine`` take the registered
+#: refiners (:data:`trajopt.refinement.registry.METHODS`) and ``"none"``.
 #: :data:`REFINE_STARTS` (where refinement starts from: the PSO seeds, and a fan of lines
 #: lifted over the terrain) is defined once in :mod:`trajopt.base.defaults`; re-exported here.
-REFINE_METHODS = (*METHODS, "none")
 #: How many distinct PSO seeds (the best path and distinct personal bests) are refined, and
 #: the lateral offsets of the lifted lines (fractions of the leg's horizontal length; 0 is
 #: the straight line, the others bow out to either side), see :func:`trajopt.lifted_line`.
@@ -378,7 +377,7 @@ def plan_one_leg(
 
 def _method(refine: str | None) -> str:
     method = "none" if refine in (None, "none") else str(refine)
-    if method not in REFINE_METHODS:
+    if method != "none" and method not in METHODS:
         raise InputError(f"refine: unknown method {refine!r} "
                          f"(use {', '.join(METHODS)} or none)")
     return method

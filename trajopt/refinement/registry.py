@@ -8,7 +8,7 @@ is first asked for); they never import it."""
 from __future__ import annotations
 
 import weakref
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
@@ -38,9 +38,30 @@ class _Method:
 
 _REGISTRY: dict[str, _Method] = {}
 
+
+class _Methods(Sequence[str]):
+    """The registered names, read live from the registry (a module that imported
+    :data:`METHODS` sees a method registered later); compares equal to the tuple of them."""
+
+    def __getitem__(self, i):  # type: ignore[override]
+        return tuple(_REGISTRY)[i]
+
+    def __len__(self) -> int:
+        return len(_REGISTRY)
+
+    def __eq__(self, other: object) -> bool:
+        return tuple(self) == (tuple(other) if isinstance(other, Sequence) else other)
+
+    def __hash__(self) -> int:
+        return hash(tuple(self))
+
+    def __repr__(self) -> str:
+        return repr(tuple(self))
+
+
 #: Refinement methods known to :func:`make_refiner`, in registration order (the command's
 #: ``--refine`` choices and the mission's methods read it; :func:`register_refiner` extends it).
-METHODS: tuple[str, ...] = ()
+METHODS: Sequence[str] = _Methods()
 
 
 def register_refiner(name: str, cls: Any, options_cls: type[RefinerOptions]) -> None:
@@ -50,14 +71,12 @@ def register_refiner(name: str, cls: Any, options_cls: type[RefinerOptions]) -> 
     no solver), ``options_cls`` (a frozen
     :class:`trajopt.refinement.options.RefinerOptions` subclass) its options. Registering a
     name again replaces it."""
-    global METHODS
     if not (isinstance(name, str) and name.isidentifier()) or name == "none":
         raise InputError(f"refine method: need a name other than 'none', got {name!r}")
     if not (isinstance(options_cls, type) and issubclass(options_cls, RefinerOptions)):
         raise InputError(f"refine method {name}: options_cls must be a RefinerOptions "
                          f"subclass, got {options_cls!r}")
     _REGISTRY[name] = _Method(cls, options_cls)
-    METHODS = tuple(_REGISTRY)
 
 
 def _nlp() -> type[Refiner]:
@@ -79,7 +98,7 @@ register_refiner("scp", _scp, ScpOptions)
 def _entry(method: str) -> _Method:
     entry = _REGISTRY.get(method)
     if entry is None:
-        raise InputError(f"refine method: unknown method {method!r} (use one of {METHODS})")
+        raise InputError(f"refine method: unknown method {method!r} (use one of {tuple(METHODS)})")
     return entry
 
 
