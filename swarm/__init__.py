@@ -34,7 +34,7 @@ from trajopt.base.lazy import lazy_exports
 #: ``import swarm`` (and ``fireswarm --help``) costs nothing until something is planned.
 _LAZY = {
     "Leg": "planning.legs", "MissionResult": "strategy.missionfile",
-    "plan_mission": "strategy.mission",
+    "plan_mission": "strategy.mission", "MissionOptions": "strategy.options",
     "LegPlan": "planning.planner", "plan_leg": "planning.planner",
     "PRESETS": "optimisers.pso", "PSO": "optimisers.pso", "PSOParams": "optimisers.pso",
     "PSOResult": "optimisers.pso", "minimize": "optimisers.pso",
@@ -55,6 +55,7 @@ __all__ = [
     "PSOResult",
     "Fire",
     "Leg",
+    "MissionOptions",
     "LegPlan",
     "MissionResult",
     "PlannerSettings",

@@ -22,7 +22,7 @@ LAYERS = (
     "trajopt.terrains",     # terrains: hills, DEMs, GeoTIFF, posts
     "trajopt.feasibility",  # workspace, margin, envelope, environment, the dense check, routes
     "trajopt.cost",         # the leg's objective (Eqs. 2-10)
-    "trajopt.refinement",   # the refiners (NLP, SCP), their registry, starts and restarts
+    "trajopt.refinement",   # the refiners (NLP, SCP), their options, registry, starts, restarts
     "trajopt.motion",       # vehicle, time parametrisation, trajectories, wind, energy
     "trajopt",              # the package façade
     "swarm.optimisers",     # PSO, ABC
@@ -32,7 +32,7 @@ LAYERS = (
     "swarm.fires",          # fire assessment and the fleet's allocation
     "swarm.planning",       # the PSO leg planner, coarse-to-fine, the one leg pipeline, order
     "swarm.fleet",          # the members' dispatch, deconfliction, endurance, flight
-    "swarm.strategy",       # the mission result and file, plan_mission, preflight, monitor
+    "swarm.strategy",       # MissionOptions, the mission file, plan_mission, preflight, monitor
     "swarm.exports",        # ground-station and autopilot files
     "swarm.show",           # figures, the timeline, the HTML view
     "swarm.cli",            # the command

@@ -40,6 +40,8 @@ _LAZY = {
     "refine_starts": "refinement.restarts",
     "Refiner": "refinement.refiner", "RefineResult": "refinement.refine_result",
     "lifted_line": "refinement.starts", "make_refiner": "refinement.registry",
+    "register_refiner": "refinement.registry", "NlpOptions": "refinement.options",
+    "ScpOptions": "refinement.options",
 }
 
 __getattr__, __dir__ = lazy_exports(__name__, _LAZY)
@@ -55,10 +57,12 @@ __all__ = [
     "LegObjective",
     "MultiStartResult",
     "NLPRefiner",
+    "NlpOptions",
     "Path",
     "RefineResult",
     "Refiner",
     "SCPRefiner",
+    "ScpOptions",
     "SolverResult",
     "SplineBasis",
     "Status",
@@ -76,6 +80,7 @@ __all__ = [
     "energy_wh",
     "lifted_line",
     "make_refiner",
+    "register_refiner",
     "multistart",
     "polyline_length",
     "refine_starts",

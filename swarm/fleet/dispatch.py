@@ -51,10 +51,10 @@ from __future__ import annotations
 import logging
 import math
 import time
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from functools import lru_cache
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -68,6 +68,9 @@ from ..runtime.parallel import Call, Pending, map_batches, start_batches
 from ..scenarios.scenario import Scenario
 from .deconflict import SeparationReport, Track, prioritise, separation_check
 from .records import DispatchRecord, TimedPath
+
+if TYPE_CHECKING:
+    from trajopt.refinement.options import RefinerOptions
 
 __all__ = ["Dispatch", "Flight", "DispatchError", "dispatch", "lift_over", "moved",
            "moved_trajectory", "pads", "start_shared",
@@ -580,7 +583,7 @@ def locator_track(mission: Any, vehicle: Any) -> tuple[Track, dict[str, float], 
 
 
 def _plan_shared(scenario: Scenario, jobs: list[tuple[int, int, Array, Array, str]],
-                 seed: int, refine: str, refine_options: dict[str, Any] | None,
+                 seed: int, refine: str, refine_options: Mapping[str, Any] | RefinerOptions | None,
                  starts: tuple[str, ...], pso_seeds: int
                  ) -> list[tuple[int, int, Any, Array, Any]]:
     """Plan and time the (base, fire) routes of ``jobs`` (one worker's share): ``(base,
@@ -623,7 +626,8 @@ def _shared_jobs(scenario: Scenario, n: int) -> list[list[tuple[int, int, Array,
 
 
 def start_shared(scenario: Scenario, n: int, seed: int, refine: str, *, n_jobs: int = -1,
-                 dask: str | None = None, refine_options: dict[str, Any] | None = None,
+                 dask: str | None = None,
+                 refine_options: Mapping[str, Any] | RefinerOptions | None = None,
                  refine_starts: tuple[str, ...] = ("pso",), pso_seeds: int = 1,
                  wait: bool = False) -> Pending:
     """The shared routes of a dispatch of ``n`` members (:func:`_shared_jobs`, planned by
@@ -976,7 +980,7 @@ def _clearance_of_flight(pieces: Sequence[Any], points: Array, spacing: float,
 
 
 def _plan_members(scenario: Scenario, members: list[dict[str, Any]], seed: int,
-                  refine: str, refine_options: dict[str, Any] | None,
+                  refine: str, refine_options: Mapping[str, Any] | RefinerOptions | None,
                   starts: tuple[str, ...], pso_seeds: int, still: Array,
                   need_m: float) -> list[dict[str, Any]]:
     """Flights for the members of one batch (one worker's share), module text step 5: the
@@ -1134,7 +1138,7 @@ def dispatch(
     n_jobs: int = -1,
     dask: str | None = None,
     refine: str | None = None,
-    refine_options: dict[str, Any] | None = None,
+    refine_options: Mapping[str, Any] | RefinerOptions | None = None,
     refine_starts: tuple[str, ...] = ("pso",),
     pso_seeds: int = 1,
     prefetched: Pending | None = None,
