@@ -42,6 +42,7 @@ from swarm import load_scenario
 from swarm.strategy.mission import plan_mission
 from trajopt.motion.energy import Battery, hover_power, power_model
 from trajopt.motion.wind import Wind
+from trajopt.refinement.registry import METHODS
 
 
 def _runs(sc: Any, wind: Wind, refine: str, uavs: int | None) -> list[tuple[str, Any, float]]:
@@ -214,7 +215,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--direction", type=float, default=270.0,
                     help="degrees the wind blows from (270: a westerly)")
     ap.add_argument("--profile", default="constant", choices=("constant", "power", "log"))
-    ap.add_argument("--refine", default="nlp", choices=("nlp", "scp", "none"))
+    ap.add_argument("--refine", default="nlp", choices=(*METHODS, "none"))
     ap.add_argument("--uavs", type=int, default=None, help="fleet size (default [fleet] size)")
     ap.add_argument("--json", default=None, help="write the rows to this file")
     ap.add_argument("--fly-line", action="store_true",

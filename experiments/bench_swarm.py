@@ -44,6 +44,7 @@ from swarm.fires.allocation import fire_table
 from swarm.fleet.dispatch import dispatch
 from swarm.scenarios.scenario import load_scenario
 from swarm.strategy.mission import plan_mission
+from trajopt.refinement.registry import METHODS
 
 
 def _height(hills: list[dict[str, Any]], x: float, y: float) -> float:
@@ -237,7 +238,7 @@ def main(argv: list[str] | None = None) -> list:
                     help="the wide scenario's dask scheduler (default: start one and two "
                     "workers on 127.0.0.1)")
     ap.add_argument("--workers", type=int, default=2, help="dask workers to start")
-    ap.add_argument("--refine", default="nlp", choices=("nlp", "scp", "none"))
+    ap.add_argument("--refine", default="nlp", choices=(*METHODS, "none"))
     ap.add_argument("--no-jacksboro", action="store_true", help="skip the jacksboro command")
     ap.add_argument("--json", default=None, help="also write the rows to this file")
     ap.add_argument("--cache", default=None, metavar="DIR",

@@ -35,6 +35,7 @@ from swarm.exports.export import rdp
 from swarm.strategy.mission import plan_mission
 from trajopt import check_limits, time_parametrize
 from trajopt.motion.timing import toppra_reference
+from trajopt.refinement.registry import METHODS
 
 
 def _minsnap(points_m: np.ndarray, v_avg: float, v_max: float):
@@ -160,7 +161,7 @@ def table(rows: list[dict[str, Any]]) -> str:
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--random", type=int, default=2, help="random scenarios besides yan2024")
-    p.add_argument("--refine", default="nlp", choices=("nlp", "scp", "none"))
+    p.add_argument("--refine", default="nlp", choices=(*METHODS, "none"))
     p.add_argument("--repeat", type=int, default=5)
     p.add_argument("--json", default=None, help="also write the rows to this file")
     a = p.parse_args(argv)
