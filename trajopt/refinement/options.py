@@ -15,6 +15,7 @@ importing this module loads no numpy (the command's ``--help`` reads the registr
 
 from __future__ import annotations
 
+import math
 import operator
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, fields
@@ -81,8 +82,9 @@ def _real(v: Any, name: str, positive: bool = True) -> float:
         x = float(v)
     except (TypeError, ValueError):
         x = float("nan")
-    if isinstance(v, bool) or x != x or (positive and not 0 < x < float("inf")):
-        raise InputError(f"refine option {name}: need a positive number, got {v!r}")
+    if isinstance(v, bool) or not math.isfinite(x) or (positive and x <= 0):
+        kind = "a positive number" if positive else "a finite number"
+        raise InputError(f"refine option {name}: need {kind}, got {v!r}")
     return x
 
 
