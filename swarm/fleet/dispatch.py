@@ -476,7 +476,7 @@ class Flight:
         return t, self.track.position(t)
 
     def record(self, dt: float | None = None) -> DispatchRecord:
-        """Its ``mission.json`` entry (:class:`swarm.strategy.missionfile.DispatchRecord`, the one
+        """Its ``mission.json`` entry (:class:`swarm.fleet.records.DispatchRecord`, the one
         type a written and a read dispatch entry share): the track sampled every
         :data:`EXPORT_DT` s (the bound for finite-difference checks, docs/mission-json.md)."""
         t, p = self.samples(EXPORT_DT if dt is None else dt)
