@@ -136,7 +136,8 @@ def test_max_items_splits_by_cycle_and_the_parts_chain(monitored):
 @pytest.mark.slow
 def test_one_cycle_is_flown_from_the_air(monitored, tmp_path):
     """--cycle K: one file per UAV that flies in cycle K, starting with the speed (no
-    take-off, no delay), ending at its station, items as in the whole horizon's route."""
+    take-off, no delay; a relief, a spare up from its pad, waits and takes off), ending at
+    its station, items as in the whole horizon's route."""
     from pymavlink import mavwp
 
     src, _ = monitored
@@ -161,8 +162,11 @@ def test_one_cycle_is_flown_from_the_air(monitored, tmp_path):
         _, received = upload_plan(text)
         assert_received_matches_plan(text, received)
         cmds = [x.command for x in received]
-        assert cmds[0] == MAV_CMD_DO_CHANGE_SPEED
-        assert MAV_CMD_NAV_TAKEOFF not in cmds and MAV_CMD_NAV_DELAY not in cmds
+        if f.get("kind") == "relief":  # a spare up from its pad: it waits, then takes off
+            assert cmds.index(MAV_CMD_NAV_DELAY) < cmds.index(MAV_CMD_NAV_TAKEOFF)
+        else:
+            assert cmds[0] == MAV_CMD_DO_CHANGE_SPEED
+            assert MAV_CMD_NAV_TAKEOFF not in cmds and MAV_CMD_NAV_DELAY not in cmds
         items = json.loads(text)["mission"]["items"]
         last = [it for it in items if it["command"] in (16, 19)][-1]
         lat, lon = _latlon(m, f["to"])

@@ -432,7 +432,7 @@ def test_assessment_is_the_perimeters_area_times_the_fronts_severity():
 
 def test_static_fires_are_not_assessed_by_the_spread_mapping():
     # Table 3 stays exact: swarm.fires.fire neither imports nor calls swarm.spread
-    text = (ROOT / "swarm" / "fire.py").read_text()
+    text = (ROOT / "swarm" / "fires" / "fire.py").read_text()
     assert "swarm.spread" not in text and "from .spread" not in text
     from swarm.fires.fire import assess_all
     from swarm.scenarios.scenario import load_scenario

@@ -462,9 +462,9 @@ def stored_position(m, uav, t):
     """Where mission.json puts member ``uav`` (a number) at mission time ``t``, read plainly:
     the stored flight (its dispatch, then its cycle flights) under way at ``t``, linearly
     interpolated, else where the last one before ``t`` ended (the first's start before)."""
-    d = next(e for e in m["dispatch"] if e["uav"] == uav)
-    flights = [d["trajectory"]] + [f["trajectory"] for c in m["cycles"] for f in c["flights"]
-                                   if f["uav"] == f"uav{uav}"]
+    d = [e["trajectory"] for e in m["dispatch"] if e["uav"] == uav]  # none for a spare
+    flights = d + [f["trajectory"] for c in m["cycles"] for f in c["flights"]
+                   if f["uav"] == f"uav{uav}"]
     flights.sort(key=lambda f: f["t"][0])
     begun = [f for f in flights if f["t"][0] <= t]
     if not begun:
@@ -518,7 +518,11 @@ def test_monitored_mission_animates_perimeters_with_the_uavs(monitored, browser,
     page = Page(browser, out)
     try:
         assert page.errors == []
-        horizon = m["scenario"]["spread"]["horizon"]
+        # the animation's clock: from the locator's take-off to the horizon's end, or to the
+        # last stored sample when a flight (back to a pad) ends after it
+        horizon = max([m["scenario"]["spread"]["horizon"]]
+                      + [e["trajectory"]["t"][-1] for e in m["dispatch"]]
+                      + [f["trajectory"]["t"][-1] for c in m["cycles"] for f in c["flights"]])
         checked = {"perimeter": 0, "moving": 0}
         for tab in ("scene", "map"):
             if tab == "map":

@@ -860,6 +860,55 @@ def _locator_route(m: Any, o: tuple, veh: Vehicle, opts: ExportOptions,
     return r
 
 
+def _sorties(e: Any, flights: Sequence[tuple[int, Any]]) -> list[list[tuple[int | None, Any]]]:
+    """A member's flights, its deployment ``e`` (None for a spare that first flies as a
+    relief) and its cycle flights, as sorties: a new one starts after each flight back to
+    its pad (``kind`` ``return``: it lands there and changes its battery)."""
+    out: list[list[tuple[int | None, Any]]] = [[] if e is None else [(None, e)]]
+    for k, f in flights:
+        out[-1].append((k, f))
+        if getattr(f, "kind", "") == "return":
+            out.append([])
+    return [s for s in out if s]
+
+
+def _member_routes(sc: Scenario, o: tuple, veh: Vehicle, opts: ExportOptions, gap: float,
+                   bases: Sequence[ArrayLike], uav: int, e: Any,
+                   flights: Sequence[tuple[int, Any]]) -> list[Route]:
+    """Member ``uav``'s routes, one per sortie (:func:`_sorties`): each waits on its pad
+    until its first departure, takes off, flies its deployment (``e``, the dispatch entry)
+    and / or its cycle flights, holding on station until each next departure, and ends
+    after its last flight (a flight back lands on the pad). The first sortie is
+    ``uavNN``, a later one ``uavNN.sortieK`` (K = 1, 2, ...)."""
+    routes = []
+    for si, sortie in enumerate(_sorties(e, flights)):
+        legs, arrive, depart = [], [], []
+        for k, f in sortie:
+            pos = np.asarray(f.trajectory.position, float)
+            if k is None:  # the deployment: base to station
+                a, b = np.asarray(f.base, float), np.asarray(f.station, float)
+                legs.append(_thin(sc, f.fire, "dispatch", pos, a, b, opts, gap,
+                                  f.trajectory, veh))
+            else:
+                legs += _cycle_legs(sc, [(k, f)], opts, gap, veh)
+            arrive.append(f.arrive)
+            depart.append(f.depart)
+        cyc = [(k, f) for k, f in sortie if k is not None]
+        holds = _waits(arrive[:-1], depart[1:]) if len(sortie) > 1 else None
+        home = np.asarray(sortie[0][1].base, float) if sortie[0][0] is None else \
+            np.asarray(sortie[0][1].trajectory.position[0], float)
+        name = f"uav{uav:02d}" + ("" if si == 0 else f".sortie{si}")
+        r = _build(name, sc, o, veh, opts, home, legs, float(depart[0]), bases=bases,
+                   holds=holds)
+        last = sortie[-1][1]
+        r.info.update(uav=uav, fire=(e.fire if e is not None else "") if not cyc
+                      else (cyc[-1][1].fire or (e.fire if e is not None else "")),
+                      depart=float(depart[0]), arrive=float(last.arrive),
+                      leg_cycles=[k for k, _ in sortie], flights=dict(cyc), sortie=si)
+        routes.append(r)
+    return routes
+
+
 def fleet_routes(mission: Any, options: ExportOptions | None = None,
                  origin: Sequence[float] | str | None = None, source: str = "mission.json",
                  base_dir: Any = None, cycle: int | None = None) -> list[Route]:
@@ -887,23 +936,12 @@ def fleet_routes(mission: Any, options: ExportOptions | None = None,
     bases = [np.asarray(sc.start, float)] + [np.asarray(e.base, float) for e in m.flights]
     later = _cycle_flights(m)
     routes = [_locator_route(m, o, veh, opts, bases, later.get("locator", ()))]
-    for e in sorted(m.flights, key=lambda e: e.uav):
-        tr = e.trajectory
-        a, b = np.asarray(e.base, float), np.asarray(e.station, float)
-        legs = [_thin(sc, e.fire, "dispatch", np.asarray(tr.position, float), a, b, opts, gap,
-                      tr, veh)]
-        fl = later.get(f"uav{e.uav}", [])
-        legs += _cycle_legs(sc, fl, opts, gap, veh)
-        holds = _waits([e.arrive] + [f.arrive for _, f in fl[:-1]],
-                       [f.depart for _, f in fl]) if fl else None
-        r = _build(f"uav{e.uav:02d}", sc, o, veh, opts, a, legs, e.depart, bases=bases,
-                   holds=holds)
-        r.info.update(uav=e.uav, fire=e.fire, depart=e.depart, arrive=e.arrive,
-                      leg_cycles=[None] + [k for k, _ in fl],
-                      flights={k: f for k, f in fl})
-        if fl:
-            r.info.update(fire=fl[-1][1].fire or e.fire, arrive=fl[-1][1].arrive)
-        routes.append(r)
+    deployed = {e.uav: e for e in m.flights}
+    spares = sorted(int(u[3:]) for u in later if u != "locator" and int(u[3:]) not in deployed)
+    for uav in sorted(deployed) + spares:
+        for r in _member_routes(sc, o, veh, opts, gap, bases, uav, deployed.get(uav),
+                                later.get(f"uav{uav}", [])):
+            routes.append(r)
     routes[0].info["flights"] = {k: f for k, f in later.get("locator", [])}
     for r in routes:
         r.info["cycle_times"] = [float(c["time"]) for c in m.cycles]

@@ -327,6 +327,13 @@ def _tracks(s: _Scene) -> list[_Track]:
         tj = _trajectory(d.trajectory)
         t, p = _joined([(tj[0], tj[1])] + cycle.get(f"uav{d.uav}", []))
         out.append(_Track(f"UAV {d.uav}→{d.fire}", t, p, s.fire_colour(d.fire), "dispatch"))
+    # the spares of a battery rotation: on their pads until their first cycle flight (a relief)
+    sent = {f"uav{d.uav}" for d in s.dispatch}
+    for u in sorted((u for u in cycle if u != "locator" and u not in sent),
+                    key=lambda u: int(u[3:])):
+        t, p = _joined(cycle[u])
+        fire = next(f.fire for c in s.cycles for f in c["flights"] if f.uav == u)
+        out.append(_Track(f"UAV {u[3:]}→{fire}", t, p, s.fire_colour(fire), "dispatch"))
     return out
 
 

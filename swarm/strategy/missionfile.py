@@ -285,8 +285,9 @@ def read_mission_file(path: Any) -> Any:
 class CycleFlight:
     """One move of a replanning cycle (``cycles[k].flights[j]``): ``uav`` (``"locator"`` or
     ``"uavN"``), the ``fire`` it serves, ``start`` / ``end`` (scenario units), ``depart`` /
-    ``arrive`` (mission time, s) and, in files written since the view and the per-cycle
-    export fly them, its ``trajectory`` on the mission clock (None in older files)."""
+    ``arrive`` (mission time, s), in files written since the view and the per-cycle
+    export fly them, its ``trajectory`` on the mission clock (None in older files), and its
+    ``kind`` (``move``, ``relief``, ``return``, ``locate``; "" in older files)."""
 
     uav: str
     fire: str
@@ -295,6 +296,7 @@ class CycleFlight:
     depart: float
     arrive: float
     trajectory: TimedPath | None = None
+    kind: str = ""
 
     @property
     def member(self) -> int | None:
@@ -348,8 +350,9 @@ def _cycles(r: Any, cl: Any, lo: Array, hi: Array, tol: float) -> tuple[dict[str
                        "does not start at from")
                 r.same(tr.position[-1], b, tol, f"{q}.trajectory.position[-1]",
                        "does not end at to")
+            kind = "" if e.get("kind") is None else r.string(e["kind"], f"{q}.kind")
             flights.append(CycleFlight(uav, fire if isinstance(fire, str) else "", a, b, dep,
-                                       arr, tr))
+                                       arr, tr, kind))
         out.append({**c, "flights": tuple(flights)})
     return tuple(out)
 
