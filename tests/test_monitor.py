@@ -408,3 +408,41 @@ def test_the_fire_feels_the_fleets_wind(world):
     assert Scenario.from_dict(sc.to_dict()).spread == sc.spread  # it round-trips
     with pytest.raises(ScenarioError, match=r"spread\.wind_speed: differs from the \[wind\]"):
         Scenario.from_dict(d)
+
+
+
+@pytest.mark.slow
+def test_in_a_wind_the_horizons_speed_bounds_are_the_ground_speed_bound(monkeypatch):
+    """With a [wind] the UAVs may fly faster over the ground than the airspeed limit: the
+    monitor's reservation table (``prioritise(speed=)``) and its independent separation
+    check (``speed_bound``) both use ``Scenario.ground_speed_max`` (max_speed + the
+    strongest wind), as the dispatch does (docs/vehicle-energy-wind.md), never the
+    still-air ``max_speed``; the horizon stays separated."""
+    import swarm.fleet.deconflict as dc
+    from swarm.scenarios.scenario import Scenario
+    from swarm.strategy.monitor import run_monitor
+
+    d = spread_world(5, n_fires=1, horizon=600.0).to_dict()
+    d["spread"].pop("wind_speed", None)
+    d["spread"].pop("wind_from", None)
+    d["wind"] = {"speed": 7.0, "direction": 45.0, "profile": "constant"}
+    sc = Scenario.from_dict(d)
+    seen = {"prioritise": [], "check": []}
+    real_p, real_c = dc.prioritise, dc.separation_check
+
+    def prioritise(*a, **kw):
+        seen["prioritise"].append(kw["speed"])
+        return real_p(*a, **kw)
+
+    def check(tracks, separation, speed_bound, *a, **kw):
+        seen["check"].append(speed_bound)
+        return real_c(tracks, separation, speed_bound, *a, **kw)
+
+    monkeypatch.setattr(dc, "prioritise", prioritise)
+    monkeypatch.setattr(dc, "separation_check", check)
+    res = run_monitor(sc, seed=0)
+    want = sc.ground_speed_max / sc.scale
+    assert want > sc.vehicle.max_speed / sc.scale
+    assert seen["check"] and seen["prioritise"]
+    assert all(v == pytest.approx(want) for v in seen["check"] + seen["prioritise"]), seen
+    assert res.separation.ok and res.separation.speed_bound == pytest.approx(want)

@@ -1068,7 +1068,8 @@ def run_monitor(scenario: Scenario, seed: int = 0, n_uavs: int | None = None, *,
         metrics["battery"] = _battery_metrics(scenario, cycles, batt, rotate, spares)
     t_stop = max(t_end - t0, max(tr.end_time for tr in all_tracks)) + 1.0
     sep = separation_check(all_tracks, scenario.fleet.separation,
-                           speed_bound=veh.max_speed / k, t_start=0.0, t_end=t_stop)
+                           speed_bound=scenario.ground_speed_max / k, t_start=0.0,
+                           t_end=t_stop)
     clear = _clearance(scenario, all_tracks, t_stop)
     tw = truth_weather(scenario, seed)
     truth = {"wind_speed": float(tw.wind_speed), "wind_from": float(tw.wind_from),
@@ -1122,7 +1123,6 @@ def _deconflict(scenario: Scenario, tracks: dict[str, Any], names: list[str], lo
     if not movers:
         return []
     k = scenario.scale
-    veh = scenario.vehicle
     moving = {m.name for m in movers}
     span = max([interval] + [m.end_time for m in movers]) + 5.0
 
@@ -1137,8 +1137,8 @@ def _deconflict(scenario: Scenario, tracks: dict[str, Any], names: list[str], lo
     # each mover waits where it holds (its track's first point) until the reservation
     # table gives it a departure that keeps the separation from everything placed before
     waiting = [(m.name, m.position(np.array([m.start_time]))[0], m) for m in movers]
-    return prioritise(fixed, waiting, scenario.fleet.separation, speed=veh.max_speed / k,
-                      delay_step=1.0)
+    return prioritise(fixed, waiting, scenario.fleet.separation,
+                      speed=scenario.ground_speed_max / k, delay_step=1.0)
 
 
 def _clearance(scenario: Scenario, tracks: list[Any], t_stop: float) -> dict[str, Any]:
@@ -1148,7 +1148,7 @@ def _clearance(scenario: Scenario, tracks: list[Any], t_stop: float) -> dict[str
     from trajopt.feasibility.route import check_polyline
 
     env = scenario.environment
-    dt = max(0.05, _spacing(scenario) * scenario.scale / scenario.vehicle.max_speed)
+    dt = max(0.05, _spacing(scenario) * scenario.scale / scenario.ground_speed_max)
     bad, flights, worst = [], 0, math.inf
     for tr in tracks:
         for t0, piece in tr.pieces:
