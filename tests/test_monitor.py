@@ -443,6 +443,6 @@ def test_in_a_wind_the_horizons_speed_bounds_are_the_ground_speed_bound(monkeypa
     res = run_monitor(sc, seed=0)
     want = sc.ground_speed_max / sc.scale
     assert want > sc.vehicle.max_speed / sc.scale
-    assert seen["check"] and seen["prioritise"]
+    assert seen["check"]  # the horizon's check (a reservation only when a member moves)
     assert all(v == pytest.approx(want) for v in seen["check"] + seen["prioritise"]), seen
     assert res.separation.ok and res.separation.speed_bound == pytest.approx(want)

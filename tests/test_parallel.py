@@ -24,8 +24,8 @@ def test_workers_are_capped_at_the_cores(capsys, tmp_path, monkeypatch):
 
     seen = {}
 
-    def record(*a, **k):
-        seen["n_jobs"] = k["n_jobs"]
+    def record(scenario, options=None, **k):
+        seen["n_jobs"] = options.n_jobs  # the command's one MissionOptions
         raise KeyboardInterrupt  # stop before planning: only the option is looked at
 
     monkeypatch.setattr(swarm.strategy.mission, "plan_mission", record)
