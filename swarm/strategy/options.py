@@ -11,7 +11,6 @@ it parses its arguments).
 
 from __future__ import annotations
 
-import operator
 from collections.abc import Mapping
 from dataclasses import dataclass, fields
 from typing import Any
@@ -19,19 +18,10 @@ from typing import Any
 from trajopt.base.defaults import PSO_SEEDS, REFINE_STARTS
 from trajopt.base.errors import InputError
 from trajopt.refinement.options import RefinerOptions, frozen
+from trajopt.refinement.options import whole as _whole
 from trajopt.refinement.registry import refiner_options
 
 __all__ = ["MissionOptions"]
-
-
-def _whole(value: Any, name: str, least: int) -> int:
-    try:
-        n = None if isinstance(value, bool) else operator.index(value)
-    except TypeError:
-        n = None
-    if n is None or n < least:
-        raise InputError(f"{name}: need a whole number >= {least}, got {value!r}")
-    return int(n)
 
 
 def _flag(value: Any, name: str) -> bool:

@@ -67,14 +67,20 @@ def _pairs(value: Any, name: str) -> tuple[tuple[str, Any], ...]:
     return tuple(sorted(value.items()))
 
 
-def _whole(v: Any, name: str, least: int) -> int:
+def whole(v: Any, label: str, least: int) -> int:
+    """``v`` as a whole number >= ``least`` (not a bool), else an InputError naming
+    ``label``: the one check of a whole-number option (the refiners' and the mission's)."""
     try:
         n = None if isinstance(v, bool) else operator.index(v)
     except TypeError:
         n = None
     if n is None or n < least:
-        raise InputError(f"refine option {name}: need a whole number >= {least}, got {v!r}")
+        raise InputError(f"{label}: need a whole number >= {least}, got {v!r}")
     return int(n)
+
+
+def _whole(v: Any, name: str, least: int) -> int:
+    return whole(v, f"refine option {name}", least)
 
 
 def _real(v: Any, name: str, positive: bool = True) -> float:
