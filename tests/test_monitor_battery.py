@@ -125,13 +125,19 @@ def test_members_rotate_and_every_battery_keeps_the_reserve(rotated):
 
 
 def test_stations_stay_covered_across_each_hand_over(rotated):
-    hands = [h for c in rotated.cycles for h in c["handovers"] if h["relief"] is not None]
+    from swarm.strategy.monitor import DELAY_ROOM
+
+    hands = [(c, h) for c in rotated.cycles for h in c["handovers"] if h["relief"] is not None]
     assert hands
-    for h in hands:
-        # the relief is on station when the member leaves it, to what the deconfliction
-        # delays it by (the reliefs are placed right after the members going back)
-        assert h["gap_s"] is not None and h["gap_s"] <= 30.0, h
+    for c, h in hands:
+        # the relief aims to be on station DELAY_ROOM before the member leaves it: a gap only
+        # where the deconfliction delays the relief's flight by more than that
+        delay = next(f["delay"] for f in c["flights"]
+                     if f["uav"] == h["relief"] and f["kind"] == "relief")
+        assert h["gap_s"] is not None and h["gap_s"] <= max(0.0, delay - DELAY_ROOM) + 1.0, h
         assert h["gap_s"] == pytest.approx(max(0.0, h["relief_arrive"] - h["leave"]))
+    assert sum(h["gap_s"] == 0.0 for _, h in hands) > len(hands) / 2
+    hands = [h for _, h in hands]
     gaps = [h["gap_s"] for h in hands]
     assert rotated.metrics["battery"]["gap_max_s"] == pytest.approx(max(gaps))
 
@@ -143,7 +149,7 @@ def test_separation_and_clearance_hold_over_the_horizon_with_the_flights_back(ro
     assert r.clearance["ok"]
     back = sum(1 for c in r.cycles for f in c["flights"] if f["kind"] in ("return", "relief"))
     # every piece of every track is checked: the returns and reliefs fly two pieces each
-    assert r.clearance["flights"] >= 2 * back
+    assert r.clearance["pieces"] >= 2 * back
 
 
 def test_rotation_observes_more_than_members_that_just_go_home(rotated, unrotated):

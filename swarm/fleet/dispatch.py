@@ -76,7 +76,7 @@ __all__ = ["Dispatch", "Flight", "DispatchError", "dispatch", "lift_over", "move
            "moved_trajectory", "pads", "start_shared",
            "stations", "STANDOFF", "ARRIVE", "RING_RISE", "PAD_SPACING", "TAKEOFF",
            "STATION_SPACING", "STREAM", "HOLD", "HOP", "MARGIN", "CEILING_ROOM",
-           "SHARED_BASES", "BLEND", "TERRAIN_ROOM"]
+           "SHARED_BASES", "BLEND", "TERRAIN_ROOM", "lift_clear", "timed", "Untimed"]
 
 log = logging.getLogger(__name__)
 Array = NDArray[np.float64]
@@ -156,17 +156,17 @@ def _vehicle(scenario: Scenario) -> Any:
     return v if v is not None else Vehicle()
 
 
-class _Untimed(Exception):
+class Untimed(Exception):
     """A path the timing could not fly within the limits (the message says why)."""
 
 
-def _timed(samples: Array, vehicle: Any, scale: float, max_dt: float | None = None,
+def timed(samples: Array, vehicle: Any, scale: float, max_dt: float | None = None,
            air: dict[str, Any] | None = None) -> Any:
     """:func:`trajopt.motion.timing.time_parametrize` of a sampled path (scenario units; knots at
     most ``max_dt`` s apart, default the timing's own; ``air``: the scenario's
     :attr:`~swarm.scenarios.scenario.Scenario.in_wind`, the airspeed limit in its wind): within the
     vehicle's limits by construction, verified by :meth:`Trajectory.check` (in that wind).
-    Raises :class:`_Untimed` when the programme fails or the check does not pass."""
+    Raises :class:`Untimed` when the programme fails or the check does not pass."""
     from trajopt.motion.timing import MAX_DT, TimingError, time_parametrize
     from trajopt.motion.trajectory import TrajectoryError
 
@@ -174,12 +174,12 @@ def _timed(samples: Array, vehicle: Any, scale: float, max_dt: float | None = No
         tr = time_parametrize(np.asarray(samples, float), vehicle, scale,
                               max_dt=MAX_DT if max_dt is None else max_dt, **(air or {}))
     except (TimingError, TrajectoryError) as e:
-        raise _Untimed(str(e)) from None
+        raise Untimed(str(e)) from None
     if tr.solver is not None and not tr.solver.success:
-        raise _Untimed(f"the timing failed: {tr.solver.message}")
+        raise Untimed(f"the timing failed: {tr.solver.message}")
     rep = tr.check(vehicle, **(air or {}))
     if not rep.ok:
-        raise _Untimed(f"the timed path exceeds the limits: {', '.join(rep.violations)}")
+        raise Untimed(f"the timed path exceeds the limits: {', '.join(rep.violations)}")
     return tr
 
 
@@ -198,10 +198,10 @@ def _route_samples(path: Any, scenario: Any) -> Array:
 
 
 def _timed_route(samples: Array, scenario: Any) -> Any:
-    """A route's samples flown in time (:func:`_timed`), its knots at most :func:`export_dt`
+    """A route's samples flown in time (:func:`timed`), its knots at most :func:`export_dt`
     apart on a DEM."""
     dem = sample_spacing(scenario.terrain) is not None
-    return _timed(samples, _vehicle(scenario), scenario.scale,
+    return timed(samples, _vehicle(scenario), scenario.scale,
                   export_dt(scenario) if dem else None, air=scenario.in_wind)
 
 
@@ -599,7 +599,7 @@ def _plan_shared(scenario: Scenario, jobs: list[tuple[int, int, Array, Array, st
         samples = _route_samples(leg.best_path, scenario)
         try:
             tr = _timed_route(samples, scenario)
-        except _Untimed as e:
+        except Untimed as e:
             log.warning("dispatch: route base%d -> %s: %s", b, name, e)
             tr = None
         out.append((b, f, leg, samples, tr))
@@ -933,7 +933,7 @@ def _chord(p: Array) -> float:
 
 @lru_cache(maxsize=512)
 def _vertical_at(dz: float, vehicle: Any, scale: float) -> Any:
-    return _timed(np.linspace(np.zeros(3), [0.0, 0.0, dz], _CLIMB_SAMPLES), vehicle, scale)
+    return timed(np.linspace(np.zeros(3), [0.0, 0.0, dz], _CLIMB_SAMPLES), vehicle, scale)
 
 
 def _vertical(dz: float, vehicle: Any, scale: float) -> Any:
@@ -1081,7 +1081,7 @@ def _plan_members(scenario: Scenario, members: list[dict[str, Any]], seed: int,
                 down = m["rise"] + lb
                 descent = _translated(_vertical(-down, veh, sc.scale),
                                       st + np.array([0.0, 0.0, down])) if down > 0 else None
-            except _Untimed as e:
+            except Untimed as e:
                 reason = f"its {route} route cannot be timed: {e}"
                 continue
             pieces = [climb, transit] + ([descent] if descent is not None else [])

@@ -55,7 +55,7 @@ import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 import shapely
@@ -63,6 +63,7 @@ from numpy.typing import NDArray
 from shapely.geometry import MultiPolygon, Point, Polygon
 from shapely.ops import unary_union
 
+from ..fleet.dispatch import STATION_SPACING
 from ..scenarios.landscape import geodesic_area, mission_landscape, to_geojson_latlon
 from ..scenarios.scenario import Scenario, Sensor
 
@@ -80,15 +81,17 @@ OBS_PER_INTERVAL = 10
 TRUTH_SIGMA = (0.2, 15.0, 0.15)
 #: Jaccard lead times (s).
 LEADS = (1800.0, 3600.0)
-#: Least distance between two stations, and how far a move passes from a UAV holding
-#: still, in separations (the dispatch's STATION_SPACING and hop distance).
-STATION_GAP = 1.25
-HOP = 1.2
+#: Least distance between two stations, in separations: the dispatch's.
+STATION_GAP = STATION_SPACING
 #: Seconds on the pad from landing to a fresh battery (the swap), before a member is a relief.
 SWAP_S = 120.0
 #: The members go back when their bound of the battery at landing comes within this fraction
 #: of the energy to the reserve (a margin for the bound's own error).
 RESERVE_MARGIN = 0.02
+#: Seconds kept for the deconfliction's delays at a hand-over: a member going back leaves
+#: this long before its battery's latest departure, and its relief aims to arrive this long
+#: before that (docs/monitor.md, "Battery rotation").
+DELAY_ROOM = 30.0
 
 Array = NDArray[np.float64]
 
@@ -322,66 +325,129 @@ def _hold_clearance(scenario: Scenario) -> float:
         scenario.vehicle.tracking_margin) / scenario.scale
 
 
+class _Moved(NamedTuple):
+    """A timed move: its ``pieces`` ((start s from 0, trajectory), rest to rest), the
+    ``route`` it took, its ``length`` (units) and whether it is ``clear`` as flown (the
+    independent check's rule, :func:`_flown_report`)."""
+
+    pieces: tuple[tuple[float, Any], ...]
+    route: str
+    length: float
+    clear: bool
+
+    @property
+    def duration(self) -> float:
+        t, tr = self.pieces[-1]
+        return float(t + tr.duration)
+
+
 def _move(scenario: Scenario, env: Any, a: Array, b: Array, name: str, target: str,
-          seed: Any, avoid: Array | None = None) -> tuple[Any, str, float]:
+          seed: Any, avoid: Array | None = None, own: bool = False) -> _Moved:
     """The timed flight a -> b (scenario units): the straight segment when the dense check
-    passes it, else a leg of the mission's planner; lifted over the UAVs holding still at
-    ``avoid`` by the dispatch's :func:`swarm.fleet.dispatch.lift_over` when it passes near them.
-    (trajectory, route, length)."""
+    passes it, else that segment lifted clear of the terrain as the dispatch lifts its shared
+    routes (:func:`swarm.fleet.dispatch.lift_clear`), else (or with ``own``) a leg of the
+    mission's planner; lifted over the UAVs holding still at ``avoid`` by the dispatch's
+    :func:`swarm.fleet.dispatch.lift_over` when it passes near them. A lift at either end is
+    flown vertically there, rest to rest, as the dispatch flies its climbs: the spline through
+    a corner would overshoot it (out of the workspace beside a pad on its edge, or under the
+    margin). The flight is checked as flown (:func:`_flown_report`); a straight or lifted
+    route that is not clear so is replaced by the planner's leg, and one that is still not
+    clear comes back with ``clear = False`` (the caller does not fly it)."""
     from trajopt.feasibility.route import check_polyline
-    from trajopt.motion.timing import time_parametrize
 
-    from ..planning.legs import export_dt, plan_one_leg
+    from ..fleet.dispatch import HOP, LIFT_DETOUR, TERRAIN_ROOM, lift_clear, lift_over
+    from ..planning.legs import plan_one_leg
 
-    n = max(2, int(np.linalg.norm(b - a) / max(_spacing(scenario), 1e-9)) + 1)
-    pts = np.linspace(a, b, n)
-    rep, _ = check_polyline(env, pts, a, b)
+    a, b = np.asarray(a, float).reshape(3), np.asarray(b, float).reshape(3)
+    h = max(_spacing(scenario), 1e-9)
+    top = float(scenario.workspace.hi[2]) - 1e-6
+    pts = np.linspace(a, b, max(2, int(np.linalg.norm(b - a) / h) + 1))
     route = "straight"
-    if not rep.feasible:  # the straight segment lifted clear of the terrain, as the
-        # dispatch lifts its shared routes (swarm.fleet.dispatch.lift_clear); else its own leg
-        from ..fleet.dispatch import LIFT_DETOUR, TERRAIN_ROOM, lift_clear
-
-        sep = scenario.fleet.separation
-        top = float(scenario.workspace.hi[2]) - 1e-6
-        got = lift_clear(env, pts, TERRAIN_ROOM * sep, scenario.vehicle, scenario.scale,
-                         _spacing(scenario), a, b)
-        lifted = None
-        if got is not None:
-            q, la, lb = got
-            ends = max(int(math.ceil(max(la, lb) / max(_spacing(scenario), 1e-9))), 2)
-            up = np.linspace(a, q[0], ends)[:-1] if la > 0 else np.zeros((0, 3))
-            down = np.linspace(q[-1], b, ends)[1:] if lb > 0 else np.zeros((0, 3))
-            lifted = np.vstack([up, q, down])
-            if not (float(lifted[:, 2].max()) <= top and _chord(lifted) <= LIFT_DETOUR
-                    * _chord(pts) and check_polyline(env, lifted, a, b)[0].feasible):
-                lifted = None
-        if lifted is not None:
-            pts, route = lifted, "lifted"
+    if own or not check_polyline(env, pts, a, b)[0].feasible:
+        got = None if own else lift_clear(env, pts, TERRAIN_ROOM * scenario.fleet.separation,
+                                          scenario.vehicle, scenario.scale, h, a, b)
+        if got is not None and float(got[0][:, 2].max()) <= top and _chord(
+                _with_ends(a, got[0], b)) <= LIFT_DETOUR * _chord(pts) and check_polyline(
+                env, _with_ends(a, got[0], b), a, b)[0].feasible:
+            pts, route = got[0], "lifted"
         else:
             leg = plan_one_leg(scenario, name, a, target, b, seed=seed, env=env)
-            pts = np.asarray(leg.pso.path.dense(), float)
-            route = "own"
+            pts, route = np.asarray(leg.pso.path.dense(), float), "own"
     if avoid is not None and len(avoid):
-        # over (or under) the UAVs holding still on the way, by the dispatch's own lift
-        # (swarm.fleet.dispatch.lift_over); the lift at either end is flown vertically there
-        from ..fleet.dispatch import lift_over
-
         need = HOP * scenario.fleet.separation
         far = (np.linalg.norm(avoid - a, axis=1) > need) & (np.linalg.norm(avoid - b, axis=1)
                                                             > need)
-        top = float(scenario.workspace.hi[2]) - 1e-6
-        q, la, lb = lift_over(pts, avoid[far], need, scenario.vehicle, scenario.scale, 0.0,
-                              top)
-        if q.shape != pts.shape or not np.array_equal(q, pts):
-            ends = max(int(math.ceil(max(la, lb) / max(_spacing(scenario), 1e-9))), 2)
-            up = np.linspace(a, q[0], ends)[:-1] if la > 0 else np.zeros((0, 3))
-            down = np.linspace(q[-1], b, ends)[1:] if lb > 0 else np.zeros((0, 3))
-            lifted = np.vstack([up, q, down])
-            if float(lifted[:, 2].max()) <= top and check_polyline(env, lifted, a, b)[0].feasible:
-                pts, route = lifted, route + "+hop"
-    tr = time_parametrize(pts, scenario.vehicle, scenario.scale, max_dt=export_dt(scenario),
-                          **scenario.in_wind)
-    return tr, route, float(np.sum(np.linalg.norm(np.diff(pts, axis=0), axis=1)))
+        q, _, _ = lift_over(pts, avoid[far], need, scenario.vehicle, scenario.scale, 0.0, top)
+        if (q.shape != pts.shape or not np.array_equal(q, pts)) and float(
+                q[:, 2].max()) <= top and check_polyline(env, _with_ends(a, q, b), a,
+                                                         b)[0].feasible:
+            pts, route = q, route + "+hop"
+    pieces = _rest_to_rest(scenario, a, pts, b)
+    clear = pieces is not None and _flown_report(scenario, env, pieces).feasible
+    if not clear and route.split("+")[0] != "own":
+        log.debug("monitor: %s: the %s flight to %s is not clear as flown: its own leg",
+                  name, route, target)
+        return _move(scenario, env, a, b, name, target, seed, avoid, own=True)
+    if pieces is None:
+        pieces = ((0.0, _vertical_flight(scenario, a, a)),)
+    return _Moved(pieces, route, _chord(_with_ends(a, pts, b)), clear)
+
+
+def _with_ends(a: Array, pts: Array, b: Array) -> Array:
+    """``pts`` with ``a`` before and ``b`` after where they are not its ends already."""
+    out = [pts]
+    if np.linalg.norm(pts[0] - a) > 1e-9:
+        out.insert(0, a.reshape(1, 3))
+    if np.linalg.norm(pts[-1] - b) > 1e-9:
+        out.append(b.reshape(1, 3))
+    return np.vstack(out)
+
+
+def _rest_to_rest(scenario: Scenario, a: Array, pts: Array, b: Array
+                  ) -> tuple[tuple[float, Any], ...] | None:
+    """The flight a -> ``pts`` -> b in pieces from rest to rest: vertically from ``a`` up
+    (or down) to ``pts[0]`` where they differ, along ``pts``, and vertically on to ``b``;
+    each timed within the vehicle's limits and verified (the dispatch's
+    :func:`swarm.fleet.dispatch.timed`). None if a piece cannot be flown so."""
+    from ..fleet.dispatch import Untimed, timed
+    from ..planning.legs import export_dt
+
+    runs = []
+    if np.linalg.norm(pts[0] - a) > 1e-9:
+        runs.append(np.linspace(a, pts[0], 25))
+    runs.append(pts if len(pts) >= 4 else np.linspace(pts[0], pts[-1], 4))
+    if np.linalg.norm(pts[-1] - b) > 1e-9:
+        runs.append(np.linspace(pts[-1], b, 25))
+    out, t = [], 0.0
+    for run in runs:
+        try:
+            tr = timed(run, scenario.vehicle, scenario.scale, export_dt(scenario),
+                       air=scenario.in_wind)
+        except Untimed as e:
+            log.debug("monitor: a flight piece cannot be timed: %s", e)
+            return None
+        out.append((t, tr))
+        t += float(tr.duration)
+    return tuple(out)
+
+
+def _flown_report(scenario: Scenario, env: Any, pieces: Any, t0: float | None = None,
+                  t1: float | None = None) -> Any:
+    """The dense check (:func:`trajopt.feasibility.route.check_polyline`, the scenario's own
+    clearance, ramped at the flight's two ends as for a leg) of a flight as flown: the track
+    of ``pieces`` (or a :class:`~swarm.fleet.deconflict.Track`) from ``t0`` to ``t1``
+    (default: all of it) sampled at most one check spacing apart at full speed. The one rule
+    of :func:`_move` and the independent :func:`_clearance`."""
+    from trajopt.feasibility.route import check_polyline
+
+    from ..fleet.deconflict import Track
+
+    tr = pieces if isinstance(pieces, Track) else Track("flight", tuple(pieces))
+    t0 = tr.start_time if t0 is None else t0
+    t1 = tr.end_time if t1 is None else t1
+    dt = max(0.05, _spacing(scenario) * scenario.scale / scenario.ground_speed_max)
+    q = np.asarray(tr.position(np.linspace(t0, t1, int((t1 - t0) / dt) + 2)), float)
+    return check_polyline(env, q, q[0], q[-1])[0]
 
 
 def _chord(p: Array) -> float:
@@ -467,6 +533,58 @@ def _flight_bound(scenario: Scenario, a: Array, b: Array) -> tuple[float, float]
     return s, (_bound_power(scenario) * s + climb) / 3600.0
 
 
+def _wh(scenario: Scenario, m: _Moved) -> float:
+    """The Wh of a timed move: :func:`swarm.planning.endurance.leg_energy` of each piece."""
+    from ..planning.endurance import leg_energy
+
+    return float(sum(leg_energy(tr, scenario) for _, tr in m.pieces))
+
+
+def _back_wh(scenario: Scenario, env: Any, here: Array, pad: Array, name: str,
+             cache: dict[tuple[float, ...], float]) -> float:
+    """The Wh of the flight back from ``here`` to ``pad`` as :func:`_land` plans it (before
+    the hops over the UAVs holding still that the flight itself adds), once per pair of ends
+    (``cache``); the bound :func:`_flight_bound` where no such flight is clear."""
+    key = (*np.round(here, 9).tolist(), *np.round(pad, 9).tolist())
+    if key not in cache:
+        seed = np.random.SeedSequence([7, *(int(abs(x) * 1e6) % 2**32 for x in key)])
+        m = _land(scenario, env, here, pad, name, seed, None)
+        cache[key] = _wh(scenario, m) if m.clear else _flight_bound(scenario, here, pad)[1]
+    return cache[key]
+
+
+def _can_move(scenario: Scenario, env: Any, track: Any, b: _Battery, t: float, m: _Moved,
+              goal: Array, mt: float, interval: float, avail_wh: float,
+              backs: dict[tuple[float, ...], float], name: str) -> bool:
+    """Whether a member aloft may fly the move ``m`` from mission time ``t`` to ``goal`` in
+    the cycle at ``mt``: what its battery has given by then, the move, the hover at ``goal``
+    to the first cycle after it arrives (when it is next judged) and the flight back from
+    there (:func:`_back_wh`) leave the reserve (less the :data:`RESERVE_MARGIN`); else that
+    cycle would find it unable to go back."""
+    from ..planning.endurance import hold_wh
+
+    arrive = t + m.duration
+    t_next = mt + interval * max(1, math.ceil((arrive - mt) / interval - 1e-9))
+    need = (_used_wh(scenario, track, b, t) + _wh(scenario, m)
+            + hold_wh(scenario, goal, max(0.0, t_next - arrive))
+            + _back_wh(scenario, env, goal, b.pad, name, backs))
+    return need <= avail_wh * (1.0 - RESERVE_MARGIN)
+
+
+def _hold_left(scenario: Scenario, track: Any, b: _Battery, t: float, here: Array,
+               avail_wh: float, back: _Moved) -> float:
+    """How long (s) a member at ``here`` from mission time ``t`` may still hover and then fly
+    the flight ``back`` to its pad with the reserve kept: the Wh left to the reserve (less
+    the :data:`RESERVE_MARGIN`) after what its battery has given by ``t``
+    (:func:`_used_wh`) and that flight's own energy (:func:`swarm.planning.endurance.
+    leg_energy` of each piece), at the hover's power there; 0 if none is left."""
+    from ..planning.endurance import hold_wh
+
+    left = avail_wh * (1.0 - RESERVE_MARGIN) - _used_wh(scenario, track, b, t) - _wh(scenario,
+                                                                                   back)
+    return max(0.0, left / max(hold_wh(scenario, here, 1.0), 1e-12))
+
+
 def _nearest(ready: list[int], batt: dict[str, _Battery], names: list[str],
              here: Array) -> int | None:
     """The member on the ground with a fresh battery whose pad is nearest ``here``, taken
@@ -511,35 +629,40 @@ def _spare_pads(scenario: Scenario, disp: Any, spares: int, tracks: dict[str, An
 
 
 def _vertical_flight(scenario: Scenario, a: Array, b: Array) -> Any:
-    """The timed vertical flight a -> b (the take-off from a pad, or the descent onto it)."""
-    from trajopt.motion.timing import time_parametrize
+    """The timed vertical flight a -> b (the take-off from a pad, or the descent onto it),
+    rest to rest, within the vehicle's limits (the dispatch's
+    :func:`swarm.fleet.dispatch.timed`)."""
+    from ..fleet.dispatch import timed
+    from ..planning.legs import export_dt
 
-    return time_parametrize(np.linspace(a, b, 25), scenario.vehicle, scenario.scale,
-                            **scenario.in_wind)
+    return timed(np.linspace(a, b, 25), scenario.vehicle, scenario.scale, export_dt(scenario),
+                 air=scenario.in_wind)
 
 
 def _launch(scenario: Scenario, env: Any, pad: Array, goal: Array, name: str, target: str,
-            seed: Any, avoid: Array) -> tuple[tuple[tuple[float, Any], ...], str, float]:
+            seed: Any, avoid: Array) -> _Moved:
     """A relief's flight: up ``TAKEOFF`` separations from its pad, then :func:`_move` to the
-    station. (pieces from 0, route, length)."""
+    station (pieces from 0)."""
     from ..fleet.dispatch import TAKEOFF
 
     top = np.asarray(pad, float) + [0.0, 0.0, TAKEOFF * scenario.fleet.separation]
     up = _vertical_flight(scenario, pad, top)
-    tr, route, length = _move(scenario, env, top, goal, name, target, seed, avoid)
-    return ((0.0, up), (up.duration, tr)), route, length + float(top[2] - pad[2])
+    m = _move(scenario, env, top, goal, name, target, seed, avoid)
+    return _Moved(((0.0, up), *((up.duration + t, tr) for t, tr in m.pieces)), m.route,
+                  m.length + float(top[2] - pad[2]), m.clear)
 
 
-def _land(scenario: Scenario, env: Any, here: Array, pad: Array, name: str, wait: float,
-          seed: Any, avoid: Array) -> tuple[tuple[tuple[float, Any], ...], str, float]:
-    """A member's flight back after holding ``wait`` s: :func:`_move` to ``TAKEOFF``
-    separations above its pad, then down onto it. (pieces, route, length)."""
+def _land(scenario: Scenario, env: Any, here: Array, pad: Array, name: str, seed: Any,
+          avoid: Array) -> _Moved:
+    """A member's flight back: :func:`_move` to ``TAKEOFF`` separations above its pad, then
+    down onto it (pieces from 0)."""
     from ..fleet.dispatch import TAKEOFF
 
     top = np.asarray(pad, float) + [0.0, 0.0, TAKEOFF * scenario.fleet.separation]
-    tr, route, length = _move(scenario, env, here, top, name, "base", seed, avoid)
+    m = _move(scenario, env, here, top, name, "base", seed, avoid)
     down = _vertical_flight(scenario, top, pad)
-    return ((wait, tr), (wait + tr.duration, down)), route, length + float(top[2] - pad[2])
+    return _Moved((*m.pieces, (m.duration, down)), m.route, m.length + float(top[2] - pad[2]),
+                  m.clear)
 
 
 def _battery_states(scenario: Scenario, names: list[str], tracks: dict[str, Any],
@@ -751,6 +874,7 @@ def run_monitor(scenario: Scenario, seed: int = 0, n_uavs: int | None = None, *,
     if spares:
         _spare_pads(scenario, disp, spares, tracks, arrive, batt)
     avail_wh = Battery.of(veh).available_wh
+    backs: dict[tuple[float, ...], float] = {}  # _back_wh's flights back, by their ends
     on_fire: dict[str, int | None] = {}
     idx = {f.name: i for i, f in enumerate(fires)}
     for fl in disp.flights:
@@ -777,17 +901,34 @@ def run_monitor(scenario: Scenario, seed: int = 0, n_uavs: int | None = None, *,
             here = np.asarray(here, float).reshape(3)
             f = min(pending, key=lambda f: math.dist(here[:2], np.asarray(f.xy) / k))
             goal = np.asarray(scenario.fire(f.name).position, float)
-            tr, route, length = _move(scenario, env, here, goal, "locator", f.name,
-                                      np.random.SeedSequence([seed, 31, ci]))
+            # over the members holding still (where their flights now end) and on their
+            # pads, then placed among every member's track: it leaves when that is clear
+            holders = np.array([np.asarray(tracks[u].position(max(mt, arrive[u])),
+                                           float).reshape(3) for u in names
+                                if batt[u].takeoff is not None]
+                               + [np.asarray(batt[u].pad, float) for u in names
+                                  if batt[u].takeoff is None]).reshape(-1, 3)
+            m = _move(scenario, env, here, goal, "locator", f.name,
+                      np.random.SeedSequence([seed, 31, ci]), holders)
             dep = max(mt, loc_free)
-            locator = Track("locator", (*locator.pieces, (dep, tr)))
-            loc_free = dep + tr.duration + scenario.fleet.assess_time
-            f.located = t0 + loc_free
-            flights.append({"uav": "locator", "fire": f.name, "kind": "locate",
-                            "from": here.tolist(), "to": goal.tolist(), "depart": dep,
-                            "arrive": dep + tr.duration, "route": route, "length": length,
-                            "delay": 0.0, "trajectory": flight_samples(locator, dep,
-                                                                 dep + tr.duration)})
+            nominal = Track("locator", tuple((dep - mt + t, tr) for t, tr in m.pieces))
+            (pl,) = _deconflict(scenario, tracks, names, None, [nominal], mt, interval,
+                                prioritise)
+            if not m.clear or not pl.flown:
+                log.warning("monitor: cycle %d: the locator does not fly to %s this cycle: %s",
+                            ci, f.name, "its flight is not clear as flown" if not m.clear
+                            else pl.reason)
+            else:
+                dep = mt + pl.track.start_time
+                locator = Track("locator", (*locator.pieces,
+                                            *((mt + t, tr) for t, tr in pl.track.pieces)))
+                loc_free = dep + m.duration + scenario.fleet.assess_time
+                f.located = t0 + loc_free
+                flights.append({"uav": "locator", "fire": f.name, "kind": "locate",
+                                "from": here.tolist(), "to": goal.tolist(), "depart": dep,
+                                "arrive": dep + m.duration, "route": m.route,
+                                "length": m.length, "delay": pl.delay,
+                                "trajectory": flight_samples(locator, dep, dep + m.duration)})
         # 2. observe at tc and assimilate
         pos = np.array([np.asarray(tracks[u].position(mt), float).reshape(3)
                         for u in names]).reshape(-1, 3)
@@ -852,10 +993,11 @@ def run_monitor(scenario: Scenario, seed: int = 0, n_uavs: int | None = None, *,
                 b = batt[u]
                 if b.home or b.takeoff is None or arrive[u] > mt + 1e-6:
                     continue  # on the ground, going back, or still flying to its station
-                    # (decided once it is there: the independent energy check judges)
+                    # (decided at the first cycle it is there: every move it is given
+                    # leaves it the battery to hold to then and fly back, _can_move)
                 here = np.asarray(tracks[u].position(mt), float).reshape(3)
                 used = _used_wh(scenario, tracks[u], b, mt)
-                back = _flight_bound(scenario, here, b.pad)[1]
+                back = _back_wh(scenario, env, here, b.pad, u, backs)
                 per_s = max(hold_wh(scenario, here, 1.0), 1e-12)
                 # how long it may still hold here and fly back with the reserve
                 slack[ui] = (avail_wh * (1.0 - RESERVE_MARGIN) - used - back) / per_s
@@ -915,6 +1057,11 @@ def run_monitor(scenario: Scenario, seed: int = 0, n_uavs: int | None = None, *,
                 mine = cur[ui]
                 cand = [(fi, s) for fi in range(len(located)) for s in range(len(st_of[fi]))
                         if (fi, s) not in taken]
+                # not the member's own spot: the two hover apart for the hand-over, so the
+                # relief need not wait for it to leave (and the station stays watched)
+                apart = [c for c in cand if np.linalg.norm(st_of[c[0]][c[1]] - here)
+                         >= STATION_GAP * scenario.fleet.separation]
+                cand = apart or cand
                 if not cand:
                     going[ui] = None
                     act.remove(r)
@@ -939,36 +1086,57 @@ def run_monitor(scenario: Scenario, seed: int = 0, n_uavs: int | None = None, *,
                 here = np.asarray(tracks[u].position(max(mt, arrive[u])), float).reshape(3)
                 if ui in up or np.linalg.norm(st_of[fi][s] - here) * k >= 1.0:
                     goals[ui] = (here, st_of[fi][s])
-            still = [np.asarray(tracks[u].position(mt), float).reshape(3)
+            # what holds still: the members aloft that stay (where their flight now ends),
+            # and every member on its pad (a relief waits on it until it leaves)
+            still = [np.asarray(tracks[u].position(max(mt, arrive[u])), float).reshape(3)
                      for ui, u in enumerate(names) if ui not in goals
-                     and batt[u].takeoff is not None]
+                     and batt[u].takeoff is not None] + [
+                np.asarray(batt[u].pad, float) for u in names if batt[u].takeoff is None]
             for ui, u in enumerate(names):
                 if pick[ui] is None or (ui in busy and ui not in reliefs):
                     continue
                 fi, s = pick[ui]
+                was = station_now[u], on_fire.get(u)
                 station_now[u] = (located[fi].name, s)
                 on_fire[u] = idx[located[fi].name]
                 if ui not in goals:
                     continue
                 here, goal = goals[ui]
                 # what holds still while it flies: the UAVs that stay, the locator, the
-                # other movers' stations
-                avoid = np.array(still + [lpos[0]] + [g for uj, (_, g) in goals.items()
-                                                      if uj != ui]).reshape(-1, 3)
+                # other movers' stations (its own pad is the start of a relief's flight)
+                avoid = np.array([p for p in still if ui not in up
+                                  or np.linalg.norm(p - batt[u].pad) > 1e-9]
+                                 + [lpos[0]] + [g for uj, (_, g) in goals.items()
+                                                if uj != ui]).reshape(-1, 3)
                 rng = np.random.SeedSequence([seed, ci, ui])
                 if ui in up:  # up from its pad, then over to the station
-                    pieces, route, length = _launch(scenario, env, here, goal, u,
-                                                    located[fi].name, rng, avoid)
-                    kind = "relief"
+                    m = _launch(scenario, env, here, goal, u, located[fi].name, rng, avoid)
+                    kind, off = "relief", 0.0
                 else:
-                    tr, route, length = _move(scenario, env, here, goal, u, located[fi].name,
-                                              rng, avoid)
-                    pieces, kind = ((max(mt, arrive[u]) - mt, tr),), "move"
-                movers.append(Track(u, pieces))
-                plans.append((u, located[fi].name, here, goal, route, length, kind))
+                    m = _move(scenario, env, here, goal, u, located[fi].name, rng, avoid)
+                    kind, off = "move", max(mt, arrive[u]) - mt
+                if not m.clear:  # never flown: it holds where it is
+                    log.warning("monitor: cycle %d: %s holds where it is: no flight to its "
+                                "station on %s is clear as flown", ci, u, located[fi].name)
+                    station_now[u] = None
+                    continue
+                if not _can_move(scenario, env, tracks[u], batt[u], mt + off, m, goal, mt,
+                                 interval, avail_wh, backs, u):
+                    log.debug("monitor: cycle %d: %s stays: after its %s to %s its battery "
+                              "would not hold to the next cycle and bring it back", ci, u,
+                              kind, located[fi].name)
+                    station_now[u] = was[0]
+                    if was[1] is None:
+                        on_fire.pop(u, None)
+                    else:
+                        on_fire[u] = was[1]
+                    continue
+                movers.append(Track(u, tuple((off + t, tr) for t, tr in m.pieces)))
+                plans.append((u, located[fi].name, here, goal, m.route, m.length, kind))
             alloc = {f.name: {"quota": float(q[i]),
                               "uavs": sum(1 for p in pick if p is not None and p[0] == i),
                               "stations": len(st_of[i])} for i, f in enumerate(located)}
+        latest_of: dict[str, float] = {}  # the latest departure of a flight back (cycle clock)
         if going:
             # the members going back: each holds its station until its relief's flight
             # would arrive, then flies to its pad; placed before the others
@@ -976,25 +1144,44 @@ def run_monitor(scenario: Scenario, seed: int = 0, n_uavs: int | None = None, *,
             back_m, back_p = [], []
             for ui, r in sorted(going.items()):
                 u = names[ui]
-                here = np.asarray(tracks[u].position(max(mt, arrive[u])), float).reshape(3)
-                hold = max(0.0, slack.get(ui, 0.0))  # what its battery allows
-                if r is not None and names[r] in at:
-                    # the relief leaves its pad so as to arrive when the member must go
-                    # (at once when it is relieved before it is due)
-                    j = at[names[r]]
-                    if hold < interval:
-                        movers[j] = movers[j].shifted(max(0.0, hold - movers[j].end_time))
-                    wait = max(max(mt, arrive[u]) - mt, movers[j].end_time)
-                else:
-                    wait = max(max(mt, arrive[u]) - mt, hold)
-                avoid = np.array([np.asarray(tracks[w].position(mt), float).reshape(3)
+                t_here = max(mt, arrive[u])
+                here = np.asarray(tracks[u].position(t_here), float).reshape(3)
+                # what holds still: the members aloft (where their flight now ends: a pad
+                # for one going back), the locator, and the members on their pads
+                avoid = np.array([np.asarray(tracks[w].position(max(mt, arrive[w])),
+                                             float).reshape(3)
                                   for w in names if w != u and batt[w].takeoff is not None]
+                                 + [np.asarray(batt[w].pad, float) for w in names
+                                    if w != u and batt[w].takeoff is None]
                                  + [lpos[0]]).reshape(-1, 3)
-                pieces, route, length = _land(scenario, env, here, batt[u].pad, u, wait,
-                                              np.random.SeedSequence([seed, ci, ui, 1]),
-                                              avoid)
-                back_m.append(Track(u, pieces))
-                back_p.append((u, "base", here, batt[u].pad, route, length, "return"))
+                m = _land(scenario, env, here, batt[u].pad, u,
+                          np.random.SeedSequence([seed, ci, ui, 1]), avoid)
+                if not m.clear:
+                    log.warning("monitor: cycle %d: %s holds where it is: no flight back to "
+                                "its pad is clear as flown", ci, u)
+                    continue
+                # the latest it may leave (cycle clock): hovering here until then and flying
+                # this very flight back still lands with the reserve
+                latest = t_here - mt + _hold_left(scenario, tracks[u], batt[u], t_here, here,
+                                                  avail_wh, m)
+                go = max(t_here - mt, latest - DELAY_ROOM)
+                if r is not None and names[r] in at:
+                    # the relief leaves its pad so as to arrive DELAY_ROOM before the
+                    # member must go, room for its own deconfliction delay (at once when it
+                    # is relieved before it is due)
+                    j = at[names[r]]
+                    if go < interval:
+                        movers[j] = movers[j].shifted(max(0.0, go - DELAY_ROOM
+                                                          - movers[j].end_time))
+                    wait = max(t_here - mt, min(movers[j].end_time + DELAY_ROOM, go))
+                else:
+                    wait = go
+                log.debug("monitor: cycle %d: %s goes back: at %.0f s, latest %.0f s, waits to "
+                          "%.0f s, flies %.0f s (%s)", ci, u, t_here, mt + latest, mt + wait,
+                          m.duration, m.route)
+                back_m.append(Track(u, tuple((wait + t, tr) for t, tr in m.pieces)))
+                back_p.append((u, "base", here, batt[u].pad, m.route, m.length, "return"))
+                latest_of[u] = max(latest, wait)
                 station_now[u] = None
                 on_fire[u] = None
             # then the reliefs, before the other moves: their arrival sets the hand-over
@@ -1016,9 +1203,15 @@ def run_monitor(scenario: Scenario, seed: int = 0, n_uavs: int | None = None, *,
             tracks[u] = Track(u, (*tracks[u].pieces, *pieces))
             arrive[u] = mt + pl.track.end_time
             if kind == "return":
+                if dep > mt + latest_of[u] + 1e-6:  # the deconfliction's delay ate the room
+                    log.warning("monitor: cycle %d: %s leaves for its pad at %.0f s, %.0f s "
+                                "after its battery's latest departure: it lands under the "
+                                "reserve", ci, u, dep, dep - mt - latest_of[u])
                 b.home, b.land = True, arrive[u]
                 b.landings.append(float(Battery.of(veh).state_of_charge(
                     _used_wh(scenario, tracks[u], b, arrive[u]))))
+                log.debug("monitor: cycle %d: %s lands at %.0f s with %.3f of its battery",
+                          ci, u, arrive[u], b.landings[-1])
                 b.ready = arrive[u] + SWAP_S if rotate else math.inf
                 left[u] = dep
             elif kind == "relief":
@@ -1115,7 +1308,8 @@ def _jaccard(a: NDArray[np.bool_], b: NDArray[np.bool_]) -> float:
 def _deconflict(scenario: Scenario, tracks: dict[str, Any], names: list[str], locator: Any,
                 movers: list[Any], mt: float, interval: float, prioritise: Any) -> list[Any]:
     """The dispatch's prioritised scheme over one cycle (local clock from ``mt``): the UAVs
-    not moving and the locator fixed, the movers placed in turn."""
+    not moving and the ``locator`` (None: it is the one mover) fixed, the movers placed in
+    turn."""
     from trajopt.motion.trajectory import Trajectory
 
     from ..fleet.deconflict import Track
@@ -1132,8 +1326,8 @@ def _deconflict(scenario: Scenario, tracks: dict[str, Any], names: list[str], lo
         z = np.zeros_like(p)
         return Track(name, ((0.0, Trajectory(t - mt, p, z, z, k)),))
 
-    fixed = [local("locator", locator)] + [local(u, tracks[u]) for u in names
-                                           if u not in moving]
+    fixed = ([local("locator", locator)] if locator is not None else []) + [
+        local(u, tracks[u]) for u in names if u not in moving]
     # each mover waits where it holds (its track's first point) until the reservation
     # table gives it a departure that keeps the separation from everything placed before
     waiting = [(m.name, m.position(np.array([m.start_time]))[0], m) for m in movers]
@@ -1142,27 +1336,37 @@ def _deconflict(scenario: Scenario, tracks: dict[str, Any], names: list[str], lo
 
 
 def _clearance(scenario: Scenario, tracks: list[Any], t_stop: float) -> dict[str, Any]:
-    """The dense check (:func:`trajopt.feasibility.route.check_polyline`, the scenario's own
-    clearance, ramped at each flight's ends as for a leg) of every flight of every UAV: its track
-    sampled over the flight, at most one check spacing apart at full speed."""
-    from trajopt.feasibility.route import check_polyline
-
+    """The independent clearance check of every flight of every UAV: a flight is a run of its
+    track's pieces that follow each other without a pause (a take-off, the move and the
+    descent onto a pad are one flight), checked as flown by :func:`_flown_report` (the
+    scenario's own clearance, ramped at the flight's two ends as for a leg). ``flights``
+    counts them, ``pieces`` the timed pieces they are made of."""
     env = scenario.environment
-    dt = max(0.05, _spacing(scenario) * scenario.scale / scenario.ground_speed_max)
-    bad, flights, worst = [], 0, math.inf
+    bad, flights, pieces, worst = [], 0, 0, math.inf
     for tr in tracks:
-        for t0, piece in tr.pieces:
-            if piece.duration < 0.01:
-                continue
-            t = np.linspace(t0, t0 + piece.duration, int(piece.duration / dt) + 2)
-            q = np.asarray(tr.position(t), float)
-            rep, _ = check_polyline(env, q, q[0], q[-1])
-            flights += 1
+        for t0, t1, n in _flights_of(tr):
+            rep = _flown_report(scenario, env, tr, t0, t1)
+            flights, pieces = flights + 1, pieces + n
             worst = min(worst, float(rep.min_clearance))
             if not rep.feasible:
                 bad.append(f"{tr.name}@{t0:.0f}s")
-    return {"flights": flights, "not_clear": bad, "ok": not bad,
+    return {"flights": flights, "pieces": pieces, "not_clear": bad, "ok": not bad,
             "min_clearance": None if not math.isfinite(worst) else worst}
+
+
+def _flights_of(track: Any, pause: float = 1e-6) -> list[tuple[float, float, int]]:
+    """``(start, end, pieces)`` of each flight of ``track``: its pieces longer than 10 ms,
+    joined where one starts within ``pause`` s of the previous one's end."""
+    out: list[list[float]] = []
+    for t0, piece in track.pieces:
+        if piece.duration < 0.01:
+            continue
+        if out and t0 - out[-1][1] <= pause:
+            out[-1][1] = max(out[-1][1], t0 + piece.duration)
+            out[-1][2] += 1
+        else:
+            out.append([t0, t0 + piece.duration, 1])
+    return [(a, b, int(n)) for a, b, n in out]
 
 
 def _observation_metrics(scenario: Scenario, fires: list[_Fire], tracks: list[Any], t0: float,
