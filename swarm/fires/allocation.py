@@ -347,6 +347,39 @@ def _highs_counts(q: Array, n: int, m: int, tight: bool, time_limit: float | Non
     return h.modelStatusToString(ms).lower().replace(" ", "_"), None, iters
 
 
+def _highs_assign(cost: Array, a_uav: Any, a_fire: Any, m: int, tgt: Array, lam: float,
+                  time_limit: float | None) -> tuple[str, Array | None, int]:
+    """:func:`assign`'s MILP posed to HiGHS directly (:func:`scipy.optimize.milp`), without
+    cvxpy's import and canonicalisation: columns ``x`` (one binary per allowed pair, costs
+    ``cost``) and ``d (F,)`` (cost ``lam``); rows ``a_uav x = 1``, ``a_fire x >= m``,
+    ``d - a_fire x >= -tgt``, ``d + a_fire x >= tgt``. Returns ``(status, x, branch-and-bound
+    nodes)`` in cvxpy's status words."""
+    import scipy.sparse as sp
+    from scipy.optimize import Bounds, LinearConstraint, milp
+
+    npairs, f_n, n_u = cost.size, a_fire.shape[0], a_uav.shape[0]
+    eye, zu = sp.identity(f_n, format="csr"), sp.csr_matrix((n_u, f_n))
+    a = sp.vstack([sp.hstack([a_uav, zu]), sp.hstack([a_fire, sp.csr_matrix((f_n, f_n))]),
+                   sp.hstack([-a_fire, eye]), sp.hstack([a_fire, eye])], format="csr")
+    t = np.asarray(tgt, float)
+    lo = np.r_[np.ones(n_u), np.full(f_n, float(m)), -t, t]
+    hi = np.r_[np.ones(n_u), np.full(3 * f_n, np.inf)]
+    opts: dict[str, Any] = {"mip_rel_gap": 1e-9, "disp": False}
+    if time_limit is not None:
+        opts["time_limit"] = float(time_limit)
+    res = milp(np.r_[np.asarray(cost, float), np.full(f_n, float(lam))],
+               constraints=LinearConstraint(a, lo, hi),
+               integrality=np.r_[np.ones(npairs), np.zeros(f_n)],
+               bounds=Bounds(np.r_[np.zeros(npairs), np.full(f_n, -np.inf)],
+                             np.r_[np.ones(npairs), np.full(f_n, np.inf)]), options=opts)
+    nodes = int(getattr(res, "mip_node_count", 0) or 0)
+    if res.status == 0 and res.x is not None:
+        return "optimal", np.asarray(res.x[:npairs], float), nodes
+    if res.status == 2:
+        return "infeasible", None, nodes
+    return {1: "user_limit", 3: "unbounded"}.get(int(res.status), "solver_error"), None, nodes
+
+
 def _mi_solver(solver: Any) -> str:
     if isinstance(solver, str) and solver.upper() == "HIGHS":
         return "HIGHS"  # posed to highspy directly (a core dependency): no cvxpy needed
@@ -663,7 +696,6 @@ def assign(
     Infeasible (a fire reachable by fewer than ``min_per_fire`` UAVs, too few UAVs in
     reach) -> ``success=False`` and the reason; bad input -> :class:`AllocationError`.
     """
-    import cvxpy as cp
     import scipy.sparse as sp
 
     t0 = time.perf_counter()
@@ -717,31 +749,32 @@ def assign(
     a_uav = sp.csr_matrix((np.ones(npairs), (rows, np.arange(npairs))),
                           shape=(active.size, npairs))
     a_fire = sp.csr_matrix((np.ones(npairs), (pf, np.arange(npairs))), shape=(f_n, npairs))
-    x = cp.Variable(npairs, boolean=True)
-    d = cp.Variable(f_n)
-    nf = a_fire @ x
-    prob = cp.Problem(
-        cp.Minimize(c[pu, pf] @ x + lam * cp.sum(d)),
-        [a_uav @ x == 1, nf >= m, d >= nf - tgt, d >= tgt - nf],
-    )
-    options: dict[str, Any] = {}
-    if name == "HIGHS":
-        _quiet_highs()
-        options = {"mip_rel_gap": 1e-9}
-        if time_limit is not None:
-            options["time_limit"] = float(time_limit)
-    try:
-        prob.solve(solver=name, **options)
-    except cp.SolverError as err:
-        return fail("solver_error", f"{name}: {err}".splitlines()[0])
-    iters = int(getattr(prob.solver_stats, "num_iters", 0) or 0)
-    if prob.status in ("infeasible", "infeasible_inaccurate"):
+    if name == "HIGHS":  # posed to HiGHS directly (scipy.optimize.milp): no cvxpy needed
+        status, xval, iters = _highs_assign(c[pu, pf], a_uav, a_fire, m, tgt, lam, time_limit)
+    else:
+        import cvxpy as cp
+
+        x = cp.Variable(npairs, boolean=True)
+        d = cp.Variable(f_n)
+        nf = a_fire @ x
+        prob = cp.Problem(
+            cp.Minimize(c[pu, pf] @ x + lam * cp.sum(d)),
+            [a_uav @ x == 1, nf >= m, d >= nf - tgt, d >= tgt - nf],
+        )
+        try:
+            prob.solve(solver=name)
+        except cp.SolverError as err:
+            return fail("solver_error", f"{name}: {err}".splitlines()[0])
+        iters = int(getattr(prob.solver_stats, "num_iters", 0) or 0)
+        status, xval = str(prob.status), x.value
+    if status in ("infeasible", "infeasible_inaccurate"):
         return fail("infeasible", f"infeasible: {name} found no assignment meeting "
                                   f"min_per_fire={m} within the endurance")
-    if prob.status != "optimal" or x.value is None:
-        return fail(str(prob.status), f"{name} stopped with status {prob.status!r}")
-    xv = np.rint(np.asarray(x.value, float)).astype(np.int64)
-    if np.max(np.abs(x.value - xv)) > 1e-6 or np.any(a_uav @ xv != 1):
+    if status != "optimal" or xval is None:
+        return fail(status, f"{name} stopped with status {status!r}")
+    xval = np.asarray(xval, float)
+    xv = np.rint(xval).astype(np.int64)
+    if np.max(np.abs(xval - xv)) > 1e-6 or np.any(a_uav @ xv != 1):
         return fail("inconsistent", f"{name} returned a point that is not an assignment")
     fire_of = np.full(u_n, -1, dtype=np.int64)
     fire_of[pu[xv == 1]] = pf[xv == 1]

@@ -1143,6 +1143,7 @@ def dispatch(
     pso_seeds: int = 1,
     prefetched: Pending | None = None,
     energy: bool = True,
+    hold_s: float | None = None,
 ) -> Dispatch:
     """Plan every member's flight for a planned ``mission`` (a :class:`MissionResult`;
     module text). ``refine`` defaults to the mission's method (``"none"`` keeps the PSO
@@ -1159,7 +1160,8 @@ def dispatch(
     hold station ``assess_time``, back; :func:`swarm.planning.endurance.sortie_costs`) and a UAV is
     sent only where its battery's available energy covers them; ``energy=False`` is the
     energy-blind rule (planned flight time, no battery), whose flights may run dry
-    (``dispatch[i].runs_dry``).
+    (``dispatch[i].runs_dry``). ``hold_s`` is the time a member must be able to hold station
+    (default ``[fleet] assess_time``; ``fireswarm monitor``: until it is next judged).
     """
     from ..fires.allocation import Assignment, assign
     from ..planning.endurance import flight_energy, sortie_costs
@@ -1248,8 +1250,9 @@ def dispatch(
     t_e = time.perf_counter()
     rises = [float(max(0.0, min(ARRIVE * sep, sc.workspace.hi[2] - 1e-6 - h[2]))) for h in hubs]
     timed_routes = {k: (v[0], v[2]) for k, v in shared.items() if v[2] is not None}
+    hold = fl.assess_time if hold_s is None else float(hold_s)
     wh, available, budget = sortie_costs(sc, timed_routes, base_of, pad_pts, tops, btops,
-                                         top_h, rises, np.isfinite(cost))
+                                         top_h, rises, np.isfinite(cost), hold)
     timings["energy"] = time.perf_counter() - t_e
     if not np.isfinite(cost).any():  # no route from any base to any fire is clear
         msg = "no clear route from any base to any fire: every member idle"
@@ -1261,7 +1264,7 @@ def dispatch(
         # no sortie the battery covers: every member stays on its pad, said, not raised
         why = (f"no UAV can reach any fire and come back: the battery's {available:.1f} Wh "
                f"to the reserve against the cheapest sortie's {float(np.min(wh)):.1f} Wh "
-               f"(out, hold station {fl.assess_time:g} s, back)")
+               f"(out, hold station {hold:g} s, back)")
         log.warning("dispatch: %s; no member is sent", why)
         targets = tuple(int(c) for c in mission.table.milp.counts) \
             if mission.table.milp.success else zeros
@@ -1272,7 +1275,7 @@ def dispatch(
         if not asg.success:
             raise DispatchError(f"assignment: {asg.message}" + (
                 f" (energy: the battery's {available:.1f} Wh to the reserve must fly a member "
-                f"out, hold station {fl.assess_time:g} s and back; the cheapest sortie takes "
+                f"out, hold station {hold:g} s and back; the cheapest sortie takes "
                 f"{float(np.min(wh)):.1f} Wh)" if energy else ""))
     timings["assign"] = time.perf_counter() - t0
 
@@ -1358,7 +1361,7 @@ def dispatch(
                               float(dep), float(pl.track.end_time), float(pl.delay), pl.track,
                               m["route"], float(m["length"]), 0,
                               _limits(pl.track, dep, veh, scale, sc.in_wind), bool(m["hop"]),
-                              flight_energy(sc, pl.track, dep, m["station"], back)))
+                              flight_energy(sc, pl.track, dep, m["station"], back, hold)))
     flights.sort(key=lambda f: f.uav)
     grounded.sort(key=lambda g: g["uav"])
     t_end = max([loc.end_time] + [f.track.end_time for f in flights]) + HOLD
@@ -1399,7 +1402,7 @@ def dispatch(
     if dry:
         log.warning("dispatch: %d UAVs would run dry (land below the %.0f %% reserve): %s",
                     len(dry), 100 * veh.battery_reserve, dry[:10])
-    summary = {"aware": bool(energy), "available_wh": available, "hold_s": fl.assess_time,
+    summary = {"aware": bool(energy), "available_wh": available, "hold_s": hold,
                "runs_dry": dry, "total_wh": float(sum(f.energy["total_wh"] for f in flights)),
                "idle": [u for u in range(n) if asg.fire_of[u] < 0]}
     return Dispatch(tuple(flights), loc, arrivals, assessed, covered, report, asg,

@@ -98,17 +98,18 @@ def track_trajectory(track: Any, t0: float, t1: float, dt: float = 0.25) -> Any:
 def sortie_costs(scenario: Any, shared: dict[tuple[int, int], tuple[Any, Any]],
                  base_of: Sequence[int], pads: np.ndarray, tops: np.ndarray,
                  btops: np.ndarray, takeoff: float, rise: Sequence[float],
-                 clear: np.ndarray) -> tuple[np.ndarray, float, dict[str, Any]]:
+                 clear: np.ndarray, hold_s: float | None = None
+                 ) -> tuple[np.ndarray, float, dict[str, Any]]:
     """``(costs (U, F) Wh, endurance Wh, detail)``: the Wh of UAV u's whole sortie to fire f
     (module text) on the shared route ``shared[(base, f)] = (leg, trajectory)``; ``inf``
     where the route is not clear (``clear (U, F)``). ``pads``/``tops`` are the UAVs' pads
     and the points ``takeoff`` units above them, ``btops`` the bases' tops, ``rise[f]`` the
     height the members descend onto fire f's stations. The endurance is the battery's
     available energy (to the reserve). ``detail`` holds per (base, fire) the out, hold and
-    back Wh."""
+    back Wh. The hold on station is ``hold_s`` seconds (default ``[fleet] assess_time``)."""
     veh = scenario.vehicle
     scale = scenario.scale
-    hold_s = scenario.fleet.assess_time
+    hold_s = scenario.fleet.assess_time if hold_s is None else float(hold_s)
     memo: dict[tuple[float, bool], float] = {}
 
     def vertical(h: float, up: bool) -> float:  # timed once per height and way
@@ -143,15 +144,16 @@ def sortie_costs(scenario: Any, shared: dict[tuple[int, int], tuple[Any, Any]],
 
 
 def flight_energy(scenario: Any, track: Any, depart: float, station: Sequence[float],
-                  back_wh: float) -> dict[str, Any]:
+                  back_wh: float, hold_s: float | None = None) -> dict[str, Any]:
     """A member's figures for mission.json's ``dispatch[i]``: ``energy_wh`` of its flown
-    ``track`` (take-off at ``depart`` to rest on station, :func:`track_trajectory`), ``hold_s`` and
-    ``hold_wh`` on station, ``return_wh`` (``back_wh``: its base's route flown back),
+    ``track`` (take-off at ``depart`` to rest on station, :func:`track_trajectory`), ``hold_s``
+    and ``hold_wh`` on station (``hold_s``, default ``[fleet] assess_time``), ``return_wh``
+    (``back_wh``: its base's route flown back),
     ``battery_arrive`` and ``battery_end`` (state of charge on station and back on its pad,
     fractions of the usable energy) and ``runs_dry`` (it would land below the reserve)."""
     bat = Battery.of(scenario.vehicle)
     out = leg_energy(track_trajectory(track, depart, track.end_time), scenario)
-    hold_s = scenario.fleet.assess_time
+    hold_s = scenario.fleet.assess_time if hold_s is None else float(hold_s)
     hold = hold_wh(scenario, station, hold_s)
     total = out + hold + float(back_wh)
     return {"energy_wh": out, "hold_s": hold_s, "hold_wh": hold, "return_wh": float(back_wh),

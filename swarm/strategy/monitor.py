@@ -92,6 +92,13 @@ RESERVE_MARGIN = 0.02
 #: this long before its battery's latest departure, and its relief aims to arrive this long
 #: before that (docs/monitor.md, "Battery rotation").
 DELAY_ROOM = 30.0
+#: The flight back's Wh as costed before it is flown (:func:`_back_wh`) is this fraction more
+#: than as planned without the hops over the UAVs holding still that the flight adds.
+BACK_MARGIN = 0.05
+#: A move whose bounded needs (:func:`_flight_bound` for the flight back after it) take at
+#: most this fraction of the energy to the reserve is not costed closer (the planned flight
+#: back, :func:`_can_move`).
+ROOMY = 0.7
 
 Array = NDArray[np.float64]
 
@@ -374,14 +381,19 @@ def _move(scenario: Scenario, env: Any, a: Array, b: Array, name: str, target: s
             leg = plan_one_leg(scenario, name, a, target, b, seed=seed, env=env)
             pts, route = np.asarray(leg.pso.path.dense(), float), "own"
     if avoid is not None and len(avoid):
-        need = HOP * scenario.fleet.separation
-        far = (np.linalg.norm(avoid - a, axis=1) > need) & (np.linalg.norm(avoid - b, axis=1)
-                                                            > need)
+        # every point but those a separation from its ends (the flight starts or ends in
+        # conflict with them: no lift helps, the deconfliction judges)
+        need, sep = HOP * scenario.fleet.separation, scenario.fleet.separation
+        far = (np.linalg.norm(avoid - a, axis=1) > sep) & (np.linalg.norm(avoid - b, axis=1)
+                                                           > sep)
         q, _, _ = lift_over(pts, avoid[far], need, scenario.vehicle, scenario.scale, 0.0, top)
         if (q.shape != pts.shape or not np.array_equal(q, pts)) and float(
                 q[:, 2].max()) <= top and check_polyline(env, _with_ends(a, q, b), a,
                                                          b)[0].feasible:
             pts, route = q, route + "+hop"
+        elif q.shape != pts.shape or not np.array_equal(q, pts):
+            log.debug("monitor: %s: the hop over the UAVs holding still is not clear of the "
+                      "terrain or the ceiling: not hopped", name)
     pieces = _rest_to_rest(scenario, a, pts, b)
     clear = pieces is not None and _flown_report(scenario, env, pieces).feasible
     if not clear and route.split("+")[0] != "own":
@@ -543,13 +555,14 @@ def _wh(scenario: Scenario, m: _Moved) -> float:
 def _back_wh(scenario: Scenario, env: Any, here: Array, pad: Array, name: str,
              cache: dict[tuple[float, ...], float]) -> float:
     """The Wh of the flight back from ``here`` to ``pad`` as :func:`_land` plans it (before
-    the hops over the UAVs holding still that the flight itself adds), once per pair of ends
-    (``cache``); the bound :func:`_flight_bound` where no such flight is clear."""
+    the hops over the UAVs holding still that the flight itself adds: ``BACK_MARGIN`` more),
+    once per pair of ends (``cache``); inf where no such flight is clear (no member is sent
+    where it could not come back from)."""
     key = (*np.round(here, 9).tolist(), *np.round(pad, 9).tolist())
     if key not in cache:
         seed = np.random.SeedSequence([7, *(int(abs(x) * 1e6) % 2**32 for x in key)])
         m = _land(scenario, env, here, pad, name, seed, None)
-        cache[key] = _wh(scenario, m) if m.clear else _flight_bound(scenario, here, pad)[1]
+        cache[key] = (1.0 + BACK_MARGIN) * _wh(scenario, m) if m.clear else math.inf
     return cache[key]
 
 
@@ -563,12 +576,14 @@ def _can_move(scenario: Scenario, env: Any, track: Any, b: _Battery, t: float, m
     cycle would find it unable to go back."""
     from ..planning.endurance import hold_wh
 
-    arrive = t + m.duration
+    arrive = t + m.duration + DELAY_ROOM  # room for the deconfliction's delay
     t_next = mt + interval * max(1, math.ceil((arrive - mt) / interval - 1e-9))
     need = (_used_wh(scenario, track, b, t) + _wh(scenario, m)
-            + hold_wh(scenario, goal, max(0.0, t_next - arrive))
-            + _back_wh(scenario, env, goal, b.pad, name, backs))
-    return need <= avail_wh * (1.0 - RESERVE_MARGIN)
+            + hold_wh(scenario, goal, max(0.0, t_next - arrive + DELAY_ROOM)))
+    budget = avail_wh * (1.0 - RESERVE_MARGIN)
+    if need + _flight_bound(scenario, goal, b.pad)[1] <= ROOMY * budget:
+        return True  # far from the reserve: the bound will do
+    return need + _back_wh(scenario, env, goal, b.pad, name, backs) <= budget
 
 
 def _hold_left(scenario: Scenario, track: Any, b: _Battery, t: float, here: Array,
@@ -577,12 +592,13 @@ def _hold_left(scenario: Scenario, track: Any, b: _Battery, t: float, here: Arra
     the flight ``back`` to its pad with the reserve kept: the Wh left to the reserve (less
     the :data:`RESERVE_MARGIN`) after what its battery has given by ``t``
     (:func:`_used_wh`) and that flight's own energy (:func:`swarm.planning.endurance.
-    leg_energy` of each piece), at the hover's power there; 0 if none is left."""
+    leg_energy` of each piece), at the hover's power there; negative if that flight
+    already lands under the reserve."""
     from ..planning.endurance import hold_wh
 
     left = avail_wh * (1.0 - RESERVE_MARGIN) - _used_wh(scenario, track, b, t) - _wh(scenario,
                                                                                    back)
-    return max(0.0, left / max(hold_wh(scenario, here, 1.0), 1e-12))
+    return left / max(hold_wh(scenario, here, 1.0), 1e-12)
 
 
 def _nearest(ready: list[int], batt: dict[str, _Battery], names: list[str],
@@ -631,12 +647,17 @@ def _spare_pads(scenario: Scenario, disp: Any, spares: int, tracks: dict[str, An
 def _vertical_flight(scenario: Scenario, a: Array, b: Array) -> Any:
     """The timed vertical flight a -> b (the take-off from a pad, or the descent onto it),
     rest to rest, within the vehicle's limits (the dispatch's
-    :func:`swarm.fleet.dispatch.timed`)."""
-    from ..fleet.dispatch import timed
+    :func:`swarm.fleet.dispatch.timed`); None if it cannot be flown so (e.g. in a wind
+    stronger than the airspeed limit leaves room for)."""
+    from ..fleet.dispatch import Untimed, timed
     from ..planning.legs import export_dt
 
-    return timed(np.linspace(a, b, 25), scenario.vehicle, scenario.scale, export_dt(scenario),
-                 air=scenario.in_wind)
+    try:
+        return timed(np.linspace(a, b, 25), scenario.vehicle, scenario.scale,
+                     export_dt(scenario), air=scenario.in_wind)
+    except Untimed as e:
+        log.debug("monitor: a vertical flight cannot be timed: %s", e)
+        return None
 
 
 def _launch(scenario: Scenario, env: Any, pad: Array, goal: Array, name: str, target: str,
@@ -648,6 +669,8 @@ def _launch(scenario: Scenario, env: Any, pad: Array, goal: Array, name: str, ta
     top = np.asarray(pad, float) + [0.0, 0.0, TAKEOFF * scenario.fleet.separation]
     up = _vertical_flight(scenario, pad, top)
     m = _move(scenario, env, top, goal, name, target, seed, avoid)
+    if up is None:
+        return m._replace(clear=False)
     return _Moved(((0.0, up), *((up.duration + t, tr) for t, tr in m.pieces)), m.route,
                   m.length + float(top[2] - pad[2]), m.clear)
 
@@ -661,6 +684,8 @@ def _land(scenario: Scenario, env: Any, here: Array, pad: Array, name: str, seed
     top = np.asarray(pad, float) + [0.0, 0.0, TAKEOFF * scenario.fleet.separation]
     m = _move(scenario, env, here, top, name, "base", seed, avoid)
     down = _vertical_flight(scenario, top, pad)
+    if down is None:
+        return m._replace(clear=False)
     return _Moved((*m.pieces, (m.duration, down)), m.route, m.length + float(top[2] - pad[2]),
                   m.clear)
 
@@ -816,7 +841,17 @@ def _deployment(scenario: Scenario, fires: list[_Fire], t0: float, seed: int, n_
     d["fires"] = out
     d.pop("spread", None)
     sc = Scenario.from_dict(d, scenario.name)
-    return plan_mission(sc, seed=seed, n_uavs=n_uavs, refine=None, dispatch=True, n_jobs=1), \
+    mission = plan_mission(sc, seed=seed, n_uavs=n_uavs, refine=None, dispatch=False, n_jobs=1)
+    if sc.vehicle.fixed_wing:
+        return mission, [f.name for f in lit]
+    from dataclasses import replace
+
+    from ..fleet.dispatch import dispatch
+
+    # a member must hold station until it is next judged (the first cycle after it arrives)
+    # and a relief's flight on: an interval, and the hand-over's room, beyond the assessment
+    hold = scenario.fleet.assess_time + scenario.spread.replan_interval + 2 * DELAY_ROOM
+    return replace(mission, dispatch=dispatch(mission, n_jobs=1, hold_s=hold)), \
         [f.name for f in lit]
 
 
@@ -835,7 +870,7 @@ def run_monitor(scenario: Scenario, seed: int = 0, n_uavs: int | None = None, *,
     from trajopt.motion.energy import Battery
 
     from ..fires.allocation import quotas
-    from ..fleet.deconflict import Track, prioritise, separation_check
+    from ..fleet.deconflict import DeconflictError, Placement, Track, prioritise, separation_check
     from ..planning.endurance import hold_wh
     from ..planning.legs import planning_environment
     from ..spread import assess_spread
@@ -912,8 +947,11 @@ def run_monitor(scenario: Scenario, seed: int = 0, n_uavs: int | None = None, *,
                       np.random.SeedSequence([seed, 31, ci]), holders)
             dep = max(mt, loc_free)
             nominal = Track("locator", tuple((dep - mt + t, tr) for t, tr in m.pieces))
-            (pl,) = _deconflict(scenario, tracks, names, None, [nominal], mt, interval,
-                                prioritise)
+            try:
+                (pl,) = _deconflict(scenario, tracks, names, None, [nominal], mt, interval,
+                                    prioritise)
+            except DeconflictError as e:  # a member passes where the locator now holds
+                pl = Placement("locator", None, 0.0, math.nan, str(e))
             if not m.clear or not pl.flown:
                 log.warning("monitor: cycle %d: the locator does not fly to %s this cycle: %s",
                             ci, f.name, "its flight is not clear as flown" if not m.clear
@@ -997,12 +1035,18 @@ def run_monitor(scenario: Scenario, seed: int = 0, n_uavs: int | None = None, *,
                     # leaves it the battery to hold to then and fly back, _can_move)
                 here = np.asarray(tracks[u].position(mt), float).reshape(3)
                 used = _used_wh(scenario, tracks[u], b, mt)
-                back = _back_wh(scenario, env, here, b.pad, u, backs)
                 per_s = max(hold_wh(scenario, here, 1.0), 1e-12)
-                # how long it may still hold here and fly back with the reserve
-                slack[ui] = (avail_wh * (1.0 - RESERVE_MARGIN) - used - back) / per_s
                 # due: it cannot hold to the next cycle (and a relief's flight after it)
                 wait = interval + (_flight_bound(scenario, b.pad, here)[0] if rotate else 0.0)
+                # how long it may still hold here and fly back with the reserve: bounded,
+                # and as planned (_back_wh) where the bound comes within two waits of due
+                back = _flight_bound(scenario, here, b.pad)[1]
+                slack[ui] = (avail_wh * (1.0 - RESERVE_MARGIN) - used - back) / per_s
+                if slack[ui] < 2.0 * wait:
+                    back = _back_wh(scenario, env, here, b.pad, u, backs)
+                    slack[ui] = (avail_wh * (1.0 - RESERVE_MARGIN) - used - back) / per_s
+                log.debug("monitor: cycle %d: %s: used %.1f Wh, back %.1f Wh, slack %.0f s, wait "
+                          "%.0f s", ci, u, used, back, slack[ui], wait)
                 if slack[ui] < wait:
                     due.append((slack[ui], ui, here))
                 else:
@@ -1119,6 +1163,10 @@ def run_monitor(scenario: Scenario, seed: int = 0, n_uavs: int | None = None, *,
                     log.warning("monitor: cycle %d: %s holds where it is: no flight to its "
                                 "station on %s is clear as flown", ci, u, located[fi].name)
                     station_now[u] = None
+                    if was[1] is None:
+                        on_fire.pop(u, None)
+                    else:
+                        on_fire[u] = was[1]
                     continue
                 if not _can_move(scenario, env, tracks[u], batt[u], mt + off, m, goal, mt,
                                  interval, avail_wh, backs, u):
@@ -1160,10 +1208,16 @@ def run_monitor(scenario: Scenario, seed: int = 0, n_uavs: int | None = None, *,
                     log.warning("monitor: cycle %d: %s holds where it is: no flight back to "
                                 "its pad is clear as flown", ci, u)
                     continue
+                if r is not None and names[r] not in at and slack.get(ui, 0.0) >= interval:
+                    continue  # its relief was not sent and it is not due: it stays
                 # the latest it may leave (cycle clock): hovering here until then and flying
                 # this very flight back still lands with the reserve
-                latest = t_here - mt + _hold_left(scenario, tracks[u], batt[u], t_here, here,
-                                                  avail_wh, m)
+                left = _hold_left(scenario, tracks[u], batt[u], t_here, here, avail_wh, m)
+                if left < 0:
+                    log.warning("monitor: cycle %d: %s goes back at once and lands under the "
+                                "reserve: its flight back takes %.0f s of hover more than its "
+                                "battery has", ci, u, -left)
+                latest = t_here - mt + max(0.0, left)
                 go = max(t_here - mt, latest - DELAY_ROOM)
                 if r is not None and names[r] in at:
                     # the relief leaves its pad so as to arrive DELAY_ROOM before the
