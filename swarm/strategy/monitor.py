@@ -424,20 +424,22 @@ def _rest_to_rest(scenario: Scenario, a: Array, pts: Array, b: Array
     from ..fleet.dispatch import Untimed, timed
     from ..planning.legs import export_dt
 
-    runs = []
-    if np.linalg.norm(pts[0] - a) > 1e-9:
-        runs.append(np.linspace(a, pts[0], 25))
-    runs.append(pts if len(pts) >= 4 else np.linspace(pts[0], pts[-1], 4))
-    if np.linalg.norm(pts[-1] - b) > 1e-9:
-        runs.append(np.linspace(pts[-1], b, 25))
     out, t = [], 0.0
-    for run in runs:
-        try:
-            tr = timed(run, scenario.vehicle, scenario.scale, export_dt(scenario),
-                       air=scenario.in_wind)
-        except Untimed as e:
-            log.debug("monitor: a flight piece cannot be timed: %s", e)
-            return None
+    for i, (p, q) in enumerate(((a, pts[0]), (None, None), (pts[-1], b))):
+        if i == 1:
+            try:
+                tr = timed(pts if len(pts) >= 4 else np.linspace(pts[0], pts[-1], 4),
+                           scenario.vehicle, scenario.scale, export_dt(scenario),
+                           air=scenario.in_wind)
+            except Untimed as e:
+                log.debug("monitor: a flight piece cannot be timed: %s", e)
+                return None
+        elif np.linalg.norm(q - p) <= 1e-9:
+            continue
+        else:
+            tr = _vertical_flight(scenario, p, q)
+            if tr is None:
+                return None
         out.append((t, tr))
         t += float(tr.duration)
     return tuple(out)
@@ -649,10 +651,14 @@ def _vertical_flight(scenario: Scenario, a: Array, b: Array) -> Any:
     rest to rest, within the vehicle's limits (the dispatch's
     :func:`swarm.fleet.dispatch.timed`); None if it cannot be flown so (e.g. in a wind
     stronger than the airspeed limit leaves room for)."""
-    from ..fleet.dispatch import Untimed, timed
+    from ..fleet.dispatch import Untimed, _translated, _vertical, timed
     from ..planning.legs import export_dt
 
+    a, b = np.asarray(a, float), np.asarray(b, float)
     try:
+        if not scenario.in_wind:  # calm: the dispatch's, timed once per height, moved here
+            return _translated(_vertical(float(b[2] - a[2]), scenario.vehicle,
+                                         scenario.scale), a)
         return timed(np.linspace(a, b, 25), scenario.vehicle, scenario.scale,
                      export_dt(scenario), air=scenario.in_wind)
     except Untimed as e:
@@ -1185,6 +1191,7 @@ def run_monitor(scenario: Scenario, seed: int = 0, n_uavs: int | None = None, *,
                               "uavs": sum(1 for p in pick if p is not None and p[0] == i),
                               "stations": len(st_of[i])} for i, f in enumerate(located)}
         latest_of: dict[str, float] = {}  # the latest departure of a flight back (cycle clock)
+        unhopped: dict[str, tuple[Array, float]] = {}  # a flight back's start and departure
         if going:
             # the members going back: each holds its station until its relief's flight
             # would arrive, then flies to its pad; placed before the others
@@ -1234,6 +1241,7 @@ def run_monitor(scenario: Scenario, seed: int = 0, n_uavs: int | None = None, *,
                           "%.0f s, flies %.0f s (%s)", ci, u, t_here, mt + latest, mt + wait,
                           m.duration, m.route)
                 back_m.append(Track(u, tuple((wait + t, tr) for t, tr in m.pieces)))
+                unhopped[u] = (here, wait)
                 back_p.append((u, "base", here, batt[u].pad, m.route, m.length, "return"))
                 latest_of[u] = max(latest, wait)
                 station_now[u] = None
@@ -1245,6 +1253,26 @@ def run_monitor(scenario: Scenario, seed: int = 0, n_uavs: int | None = None, *,
             plans = back_p + [plans[j] for j in first + rest]
         placed = _deconflict(scenario, tracks, names, locator, movers, mt, interval,
                              prioritise)
+        stuck = [j for j, (p, pl) in enumerate(zip(plans, placed))
+                 if p[6] == "return" and not pl.flown]
+        if stuck:  # a flight back blocked by a mover waiting in its way (one placed after
+            # it, holding where it is until it leaves, whose own move may cross the flight
+            # back's start): planned again without the hops (its lift's vertical ends may
+            # be what passes the other) and placed last, once those movers are gone
+            log.debug("monitor: cycle %d: %s placed again after the other moves", ci,
+                      ", ".join(plans[j][0] for j in stuck))
+            for j in stuck:
+                u = plans[j][0]
+                here, wait = unhopped[u]
+                m = _land(scenario, env, here, batt[u].pad, u,
+                          np.random.SeedSequence([seed, ci, names.index(u), 2]), None)
+                if m.clear:
+                    movers[j] = Track(u, tuple((wait + t, tr) for t, tr in m.pieces))
+                    plans[j] = (*plans[j][:4], m.route, m.length, "return")
+            order = [j for j in range(len(plans)) if j not in stuck] + stuck
+            movers, plans = [movers[j] for j in order], [plans[j] for j in order]
+            placed = _deconflict(scenario, tracks, names, locator, movers, mt, interval,
+                                 prioritise)
         left: dict[str, float] = {}
         for (u, fname, here, goal, route, length, kind), pl in zip(plans, placed):
             b = batt[u]
