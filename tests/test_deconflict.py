@@ -70,6 +70,24 @@ def test_prioritised_scheme_delays_a_crossing_until_it_is_clear():
     assert after.conflicts == 0 and after.min >= 3.0
 
 
+def test_a_latest_departure_the_crossing_needs_more_delay_than_keeps_the_mover_still():
+    # the same crossing: the first clear departure is some seconds late; a mover that may
+    # leave no later than half of that is not flown (it holds where it is, with the reason),
+    # one allowed twice that leaves at the same first clear departure
+    loc = Track("locator", ((0.0, line([0, 20, 10], [60, 20, 10], 0, 12)),))
+    mover = Track("m", ((0.0, line([30, -5, 10], [30, 45, 10], 0, 12)),))
+    (free,) = prioritise([loc], [("m", [30, -5, 10], mover)], 3.0, speed=12.0)
+    assert free.flown and free.delay > 1.0
+    (late,) = prioritise([loc], [("m", [30, -5, 10], mover)], 3.0, speed=12.0,
+                         latest=[free.delay / 2])
+    assert not late.flown and "no departure by" in late.reason
+    (ok,) = prioritise([loc], [("m", [30, -5, 10], mover)], 3.0, speed=12.0,
+                       latest=[2 * free.delay])
+    assert ok.flown and ok.delay == pytest.approx(free.delay)
+    with pytest.raises(Exception, match="latest: need one per mover"):
+        prioritise([loc], [("m", [30, -5, 10], mover)], 3.0, speed=12.0, latest=[1.0, 2.0])
+
+
 def test_a_uav_holding_still_in_the_way_grounds_the_mover_never_a_conflict():
     # a UAV hovers on the mover's path for the whole mission: no departure clears it, so
     # the mover stays on its pad (a reservation itself), with the reason

@@ -708,6 +708,7 @@ def prioritise(
     plan_dt: float | None = None,
     delay_step: float = 1.0,
     margin: float = 0.02,
+    latest: Sequence[float] | None = None,
 ) -> list[Placement]:
     """Place ``movers`` in the given priority order among the ``fixed`` tracks (the
     locator) and the movers placed before them (module text).
@@ -716,7 +717,10 @@ def prioritise(
     at its nominal departure and flies take-off to station; the member waits on ``pad``
     until it leaves. ``speed`` bounds every UAV's speed (units/s). The table's grid is
     ``plan_dt`` (default ``0.1 separation / speed``, at most 0.05 s); departures are on it,
-    ``delay_step`` apart in the search. Returns one :class:`Placement` per mover, in order.
+    ``delay_step`` apart in the search. ``latest`` (one per mover; inf: none) is the latest
+    departure a mover may be given, on its track's clock: one that cannot leave by then clear
+    of the others is not flown (``fireswarm monitor``: a member whose battery holds it only
+    if it arrives in time). Returns one :class:`Placement` per mover, in order.
     """
     if not (math.isfinite(separation) and separation > 0):
         raise DeconflictError(f"separation: must be a positive number, got {separation!r}")
@@ -740,7 +744,10 @@ def prioritise(
         slot.append(j)
     steps = max(1, int(round(delay_step / dt)))
     out = []
-    for (name, _pad, tr), j in zip(movers, slot):
+    if latest is not None and len(latest) != len(movers):
+        raise DeconflictError(f"latest: need one per mover ({len(movers)}), got {len(latest)}")
+    last = [math.inf] * len(movers) if latest is None else [float(x) for x in latest]
+    for ((name, _pad, tr), j), late in zip(zip(movers, slot), last):
         if tr is None:
             out.append(Placement(name, None, 0.0, math.inf, "not flown"))
             continue
@@ -749,6 +756,12 @@ def prioritise(
         k = int(math.ceil((tr.end_time - tr.start_time) / dt)) + 1
         motion = tr.position(tr.start_time + np.arange(k) * dt)
         s, md, why = table.earliest(motion, s0, j, steps)
+        if s is not None and s * dt > late + 1e-9:
+            log.info("deconfliction: %s: no departure by %.1f s keeps it clear (the first is "
+                     "at %.1f s); it stays", name, late, s * dt)
+            out.append(Placement(name, None, 0.0, md, f"no departure by {late:.1f} s keeps "
+                                                      "it clear"))
+            continue
         if s is None:
             log.warning("deconfliction: %s: no departure keeps it clear (%.3g from %s); it "
                         "stays on its pad", name, md, why)

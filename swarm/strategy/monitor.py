@@ -570,12 +570,13 @@ def _back_wh(scenario: Scenario, env: Any, here: Array, pad: Array, name: str,
 
 def _can_move(scenario: Scenario, env: Any, track: Any, b: _Battery, t: float, m: _Moved,
               goal: Array, mt: float, interval: float, avail_wh: float,
-              backs: dict[tuple[float, ...], float], name: str) -> bool:
+              backs: dict[tuple[float, ...], float], name: str) -> float | None:
     """Whether a member aloft may fly the move ``m`` from mission time ``t`` to ``goal`` in
     the cycle at ``mt``: what its battery has given by then, the move, the hover at ``goal``
     to the first cycle after it arrives (when it is next judged) and the flight back from
     there (:func:`_back_wh`) leave the reserve (less the :data:`RESERVE_MARGIN`); else that
-    cycle would find it unable to go back."""
+    cycle would find it unable to go back. Returns that cycle's mission time (the move must
+    arrive ``DELAY_ROOM`` before it), or None if the battery does not allow the move."""
     from ..planning.endurance import hold_wh
 
     arrive = t + m.duration + DELAY_ROOM  # room for the deconfliction's delay
@@ -584,8 +585,8 @@ def _can_move(scenario: Scenario, env: Any, track: Any, b: _Battery, t: float, m
             + hold_wh(scenario, goal, max(0.0, t_next - arrive + DELAY_ROOM)))
     budget = avail_wh * (1.0 - RESERVE_MARGIN)
     if need + _flight_bound(scenario, goal, b.pad)[1] <= ROOMY * budget:
-        return True  # far from the reserve: the bound will do
-    return need + _back_wh(scenario, env, goal, b.pad, name, backs) <= budget
+        return t_next  # far from the reserve: the bound will do
+    return t_next if need + _back_wh(scenario, env, goal, b.pad, name, backs) <= budget else None
 
 
 def _hold_left(scenario: Scenario, track: Any, b: _Battery, t: float, here: Array,
@@ -1042,8 +1043,10 @@ def run_monitor(scenario: Scenario, seed: int = 0, n_uavs: int | None = None, *,
                 here = np.asarray(tracks[u].position(mt), float).reshape(3)
                 used = _used_wh(scenario, tracks[u], b, mt)
                 per_s = max(hold_wh(scenario, here, 1.0), 1e-12)
-                # due: it cannot hold to the next cycle (and a relief's flight after it)
-                wait = interval + (_flight_bound(scenario, b.pad, here)[0] if rotate else 0.0)
+                # due: it cannot hold to the next cycle (and a relief's flight after it) and
+                # keep DELAY_ROOM for the deconfliction then
+                wait = interval + DELAY_ROOM + (_flight_bound(scenario, b.pad, here)[0]
+                                                if rotate else 0.0)
                 # how long it may still hold here and fly back with the reserve: bounded,
                 # and as planned (_back_wh) where the bound comes within two waits of due
                 back = _flight_bound(scenario, here, b.pad)[1]
@@ -1063,7 +1066,7 @@ def run_monitor(scenario: Scenario, seed: int = 0, n_uavs: int | None = None, *,
             # spread over the cycles instead of coming in waves)
             for _, ui, here in sorted(due, key=lambda d: (d[0], d[1])):
                 going[ui] = _nearest(ready, batt, names, here) if rotate else None
-                if going[ui] is None and slack[ui] >= interval:
+                if going[ui] is None and slack[ui] >= interval + DELAY_ROOM:
                     del going[ui]  # no relief yet: it can wait for one to the next cycle
             if rotate:
                 aloft = sum(1 for ui, u in enumerate(names) if batt[u].takeoff is not None
@@ -1080,6 +1083,7 @@ def run_monitor(scenario: Scenario, seed: int = 0, n_uavs: int | None = None, *,
         # and the reliefs
         alloc: dict[str, Any] = {}
         movers, plans = [], []
+        by_then: dict[str, float] = {}  # the latest departure of a move (cycle clock)
         act = [ui for ui, u in enumerate(names)
                if (ui in reliefs) or ui in launch or (batt[u].takeoff is not None
                                                        and not batt[u].home
@@ -1174,8 +1178,9 @@ def run_monitor(scenario: Scenario, seed: int = 0, n_uavs: int | None = None, *,
                     else:
                         on_fire[u] = was[1]
                     continue
-                if not _can_move(scenario, env, tracks[u], batt[u], mt + off, m, goal, mt,
-                                 interval, avail_wh, backs, u):
+                t_next = _can_move(scenario, env, tracks[u], batt[u], mt + off, m, goal, mt,
+                                   interval, avail_wh, backs, u)
+                if t_next is None:
                     log.debug("monitor: cycle %d: %s stays: after its %s to %s its battery "
                               "would not hold to the next cycle and bring it back", ci, u,
                               kind, located[fi].name)
@@ -1187,6 +1192,9 @@ def run_monitor(scenario: Scenario, seed: int = 0, n_uavs: int | None = None, *,
                     continue
                 movers.append(Track(u, tuple((off + t, tr) for t, tr in m.pieces)))
                 plans.append((u, located[fi].name, here, goal, m.route, m.length, kind))
+                if kind == "move":  # it must arrive DELAY_ROOM before the cycle its
+                    # battery was judged to (a relief's fresh one is not tight)
+                    by_then[u] = t_next - mt - DELAY_ROOM - m.duration
             alloc = {f.name: {"quota": float(q[i]),
                               "uavs": sum(1 for p in pick if p is not None and p[0] == i),
                               "stations": len(st_of[i])} for i, f in enumerate(located)}
@@ -1215,7 +1223,8 @@ def run_monitor(scenario: Scenario, seed: int = 0, n_uavs: int | None = None, *,
                     log.warning("monitor: cycle %d: %s holds where it is: no flight back to "
                                 "its pad is clear as flown", ci, u)
                     continue
-                if r is not None and names[r] not in at and slack.get(ui, 0.0) >= interval:
+                if r is not None and names[r] not in at and slack.get(ui, 0.0) >= (
+                        interval + DELAY_ROOM):
                     continue  # its relief was not sent and it is not due: it stays
                 # the latest it may leave (cycle clock): hovering here until then and flying
                 # this very flight back still lands with the reserve
@@ -1252,7 +1261,7 @@ def run_monitor(scenario: Scenario, seed: int = 0, n_uavs: int | None = None, *,
             movers = back_m + [movers[j] for j in first + rest]
             plans = back_p + [plans[j] for j in first + rest]
         placed = _deconflict(scenario, tracks, names, locator, movers, mt, interval,
-                             prioritise)
+                             prioritise, by_then)
         stuck = [j for j, (p, pl) in enumerate(zip(plans, placed))
                  if p[6] == "return" and not pl.flown]
         if stuck:  # a flight back blocked by a mover waiting in its way (one placed after
@@ -1272,7 +1281,7 @@ def run_monitor(scenario: Scenario, seed: int = 0, n_uavs: int | None = None, *,
             order = [j for j in range(len(plans)) if j not in stuck] + stuck
             movers, plans = [movers[j] for j in order], [plans[j] for j in order]
             placed = _deconflict(scenario, tracks, names, locator, movers, mt, interval,
-                                 prioritise)
+                                 prioritise, by_then)
         left: dict[str, float] = {}
         for (u, fname, here, goal, route, length, kind), pl in zip(plans, placed):
             b = batt[u]
@@ -1388,10 +1397,11 @@ def _jaccard(a: NDArray[np.bool_], b: NDArray[np.bool_]) -> float:
 
 
 def _deconflict(scenario: Scenario, tracks: dict[str, Any], names: list[str], locator: Any,
-                movers: list[Any], mt: float, interval: float, prioritise: Any) -> list[Any]:
+                movers: list[Any], mt: float, interval: float, prioritise: Any,
+                latest: dict[str, float] | None = None) -> list[Any]:
     """The dispatch's prioritised scheme over one cycle (local clock from ``mt``): the UAVs
     not moving and the ``locator`` (None: it is the one mover) fixed, the movers placed in
-    turn."""
+    turn; a mover in ``latest`` leaves by then (cycle clock) or not at all."""
     from trajopt.motion.trajectory import Trajectory
 
     from ..fleet.deconflict import Track
@@ -1413,8 +1423,9 @@ def _deconflict(scenario: Scenario, tracks: dict[str, Any], names: list[str], lo
     # each mover waits where it holds (its track's first point) until the reservation
     # table gives it a departure that keeps the separation from everything placed before
     waiting = [(m.name, m.position(np.array([m.start_time]))[0], m) for m in movers]
+    late = [(latest or {}).get(m.name, math.inf) for m in movers]
     return prioritise(fixed, waiting, scenario.fleet.separation,
-                      speed=scenario.ground_speed_max / k, delay_step=1.0)
+                      speed=scenario.ground_speed_max / k, delay_step=1.0, latest=late)
 
 
 def _clearance(scenario: Scenario, tracks: list[Any], t_stop: float) -> dict[str, Any]:
